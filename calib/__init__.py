@@ -1,0 +1,1 @@
+"""Kinematics, objective, optimisers, identifiability and parameter files. No I/O to devices."""
