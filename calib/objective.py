@@ -1,0 +1,84 @@
+"""The single-point objective: how far the computed tips of one seat spread about their mean.
+
+For each pose k, ``E_k = |p_k - mean(p)|`` (paper eqs 5 and 6) where the mean is over the poses
+of the same cone seat, since with several seats each has its own unknown point. The objective is
+``F = mean(E) + 3 std(E)`` over all poses, with the sample std (N - 1) (eqs 7 to 9). Everything
+is batched over P parameter sets: one call evaluates a whole swarm.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from calib.kinematics import _tips_one, as_param_batch, tip_points_by_axis
+from calib.posedata import PoseData
+
+
+@njit(cache=True, fastmath=True)
+def _objective_batch(params, cs, ss, cone_index, n_cones, out):
+    n = cs.shape[1]
+    tips = np.empty((3, n))
+    e = np.empty(n)
+    counts = np.zeros(n_cones)
+    for k in range(n):
+        counts[cone_index[k]] += 1.0
+    means = np.empty((3, n_cones))
+    for p in range(params.shape[0]):
+        _tips_one(params[p], cs, ss, tips)
+        means[:] = 0.0
+        for axis in range(3):
+            row = tips[axis]
+            for k in range(n):
+                means[axis, cone_index[k]] += row[k]
+            for c in range(n_cones):
+                means[axis, c] /= counts[c]
+        total = 0.0
+        for k in range(n):
+            c = cone_index[k]
+            dx = tips[0, k] - means[0, c]
+            dy = tips[1, k] - means[1, c]
+            dz = tips[2, k] - means[2, c]
+            e[k] = np.sqrt(dx * dx + dy * dy + dz * dz)
+            total += e[k]
+        mean_e = total / n
+        var = 0.0
+        for k in range(n):
+            var += (e[k] - mean_e) ** 2
+        var /= n - 1
+        out[p] = mean_e + 3.0 * np.sqrt(var)
+
+
+def objective(params: np.ndarray, data: PoseData) -> np.ndarray:
+    """F = mean(E) + 3 std(E) in mm for each of P parameter sets (P, 27); returns (P,).
+
+    A (27,) vector gives a (1,) result. Needs at least two poses.
+    """
+    if len(data) < 2:
+        raise ValueError("the objective needs at least two poses")
+    x = as_param_batch(params)
+    out = np.empty(x.shape[0])
+    ps = data.pose_set
+    _objective_batch(x, ps.cos, ps.sin, data.cone_index, len(data.cone_names), out)
+    return out
+
+
+def deviations(params: np.ndarray, data: PoseData) -> np.ndarray:
+    """Tip minus its seat's mean tip, ``p_k - mean(p)`` in mm, shape (P, N, 3)."""
+    tips = tip_points_by_axis(params, data.pose_set)  # (P, 3, N)
+    means = _seat_means(tips, data)
+    return (tips - means[:, :, data.cone_index]).transpose(0, 2, 1)
+
+
+def cone_means(params: np.ndarray, data: PoseData) -> np.ndarray:
+    """Mean tip point of each seat in mm, shape (P, n_cones, 3), in order of ``cone_names``."""
+    return _seat_means(tip_points_by_axis(params, data.pose_set), data).transpose(0, 2, 1)
+
+
+def _seat_means(tips: np.ndarray, data: PoseData) -> np.ndarray:
+    """(P, 3, n_cones) means of axis-major tips (P, 3, N) over each seat's poses."""
+    idx = data.cone_index
+    n_cones = len(data.cone_names)
+    sums = np.zeros((*tips.shape[:2], n_cones))
+    np.add.at(sums, (slice(None), slice(None), idx), tips)
+    return sums / np.bincount(idx, minlength=n_cones)

@@ -1,0 +1,63 @@
+"""A measured pose set: sensor readings and the cone seat each pose was taken in."""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+
+from calib.kinematics import PoseSet
+
+DEFAULT_CONE = "A"
+
+
+@dataclass(frozen=True)
+class PoseData:
+    """N poses: ``readings_deg`` (N, 6) sensor readings in degrees, ``cones`` (N,) seat labels."""
+
+    readings_deg: np.ndarray
+    cones: np.ndarray = field(default=None)  # type: ignore[assignment]
+
+    def __post_init__(self) -> None:
+        readings = np.asarray(self.readings_deg, dtype=float)
+        if readings.ndim != 2 or readings.shape[1] != 6:
+            raise ValueError(f"sensor readings must have shape (N, 6), got {readings.shape}")
+        cones = self.cones
+        if cones is None:
+            cones = np.full(len(readings), DEFAULT_CONE)
+        cones = np.asarray(cones, dtype=str)
+        if cones.shape != (len(readings),):
+            raise ValueError("one cone label is needed per pose")
+        object.__setattr__(self, "readings_deg", readings)
+        object.__setattr__(self, "cones", cones)
+
+    def __len__(self) -> int:
+        return self.readings_deg.shape[0]
+
+    @cached_property
+    def cone_names(self) -> tuple[str, ...]:
+        """Seat labels in order of first appearance."""
+        _, first = np.unique(self.cones, return_index=True)
+        return tuple(str(self.cones[i]) for i in sorted(first))
+
+    @cached_property
+    def cone_index(self) -> np.ndarray:
+        """(N,) index of each pose's seat in :attr:`cone_names`."""
+        lookup = {name: i for i, name in enumerate(self.cone_names)}
+        return np.array([lookup[c] for c in self.cones], dtype=np.int64)
+
+    @cached_property
+    def pose_set(self) -> PoseSet:
+        return PoseSet(self.readings_deg)
+
+    def digest(self) -> str:
+        """SHA-256 of the readings and seat labels: names the data a parameter file came from."""
+        h = hashlib.sha256(np.ascontiguousarray(self.readings_deg, dtype="<f8").tobytes())
+        h.update("\n".join(self.cones.tolist()).encode())
+        return h.hexdigest()
+
+    def subset(self, indices: np.ndarray) -> PoseData:
+        """The poses at ``indices`` (an index or boolean array)."""
+        return PoseData(self.readings_deg[indices], self.cones[indices])
