@@ -1,1 +1,25 @@
-"""Shared fixtures."""
+"""Shared fixtures: the default profile and small simulated captures with known truth."""
+
+from __future__ import annotations
+
+import pytest
+
+from calib.profile import ArmProfile, load_profile
+from sim_fixtures.arm import NO_NOISE, SimulatedCapture, simulate_capture
+
+
+@pytest.fixture(scope="session")
+def profile() -> ArmProfile:
+    return load_profile()
+
+
+@pytest.fixture(scope="session")
+def clean_capture(profile) -> SimulatedCapture:
+    """Noise-free poses in two seats, 40 each."""
+    return simulate_capture(profile, cones=["A", "B"], n_per_cone=40, seed=11, noise=NO_NOISE)
+
+
+@pytest.fixture(scope="session")
+def noisy_capture(profile) -> SimulatedCapture:
+    """One seat, 100 poses, default encoder and seating noise."""
+    return simulate_capture(profile, cones=["A"], n_per_cone=100, seed=5)
