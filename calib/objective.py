@@ -16,37 +16,38 @@ from calib.posedata import PoseData
 
 
 @njit(cache=True, fastmath=True)
-def _objective_batch(params, cs, ss, cone_index, n_cones, out):
+def _objective_batch(params, cs, ss, offsets, out):
+    """F of each parameter set; poses sorted by seat, seat c at offsets[c]:offsets[c + 1]."""
     n = cs.shape[1]
     tips = np.empty((3, n))
     e = np.empty(n)
-    counts = np.zeros(n_cones)
-    for k in range(n):
-        counts[cone_index[k]] += 1.0
-    means = np.empty((3, n_cones))
     for p in range(params.shape[0]):
         _tips_one(params[p], cs, ss, tips)
-        means[:] = 0.0
-        for axis in range(3):
-            row = tips[axis]
-            for k in range(n):
-                means[axis, cone_index[k]] += row[k]
-            for c in range(n_cones):
-                means[axis, c] /= counts[c]
         total = 0.0
-        for k in range(n):
-            c = cone_index[k]
-            dx = tips[0, k] - means[0, c]
-            dy = tips[1, k] - means[1, c]
-            dz = tips[2, k] - means[2, c]
-            e[k] = np.sqrt(dx * dx + dy * dy + dz * dz)
-            total += e[k]
+        for c in range(offsets.shape[0] - 1):
+            lo = offsets[c]
+            hi = offsets[c + 1]
+            mx = 0.0
+            my = 0.0
+            mz = 0.0
+            for k in range(lo, hi):
+                mx += tips[0, k]
+                my += tips[1, k]
+                mz += tips[2, k]
+            mx /= hi - lo
+            my /= hi - lo
+            mz /= hi - lo
+            for k in range(lo, hi):
+                dx = tips[0, k] - mx
+                dy = tips[1, k] - my
+                dz = tips[2, k] - mz
+                e[k] = np.sqrt(dx * dx + dy * dy + dz * dz)
+                total += e[k]
         mean_e = total / n
         var = 0.0
         for k in range(n):
             var += (e[k] - mean_e) ** 2
-        var /= n - 1
-        out[p] = mean_e + 3.0 * np.sqrt(var)
+        out[p] = mean_e + 3.0 * np.sqrt(var / (n - 1))
 
 
 def objective(params: np.ndarray, data: PoseData) -> np.ndarray:
@@ -58,8 +59,8 @@ def objective(params: np.ndarray, data: PoseData) -> np.ndarray:
         raise ValueError("the objective needs at least two poses")
     x = as_param_batch(params)
     out = np.empty(x.shape[0])
-    ps = data.pose_set
-    _objective_batch(x, ps.cos, ps.sin, data.cone_index, len(data.cone_names), out)
+    pose_set, offsets = data.grouped
+    _objective_batch(x, pose_set.cos, pose_set.sin, offsets, out)
     return out
 
 

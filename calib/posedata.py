@@ -52,6 +52,16 @@ class PoseData:
     def pose_set(self) -> PoseSet:
         return PoseSet(self.readings_deg)
 
+    @cached_property
+    def grouped(self) -> tuple[PoseSet, np.ndarray]:
+        """The poses sorted by seat, and the (n_cones + 1,) offsets of each seat's run in it.
+
+        Contiguous seats let the fused objective kernel sum each seat without scatter.
+        """
+        order = np.argsort(self.cone_index, kind="stable")
+        counts = np.bincount(self.cone_index, minlength=len(self.cone_names))
+        return PoseSet(self.readings_deg[order]), np.concatenate([[0], np.cumsum(counts)])
+
     def digest(self) -> str:
         """SHA-256 of the readings and seat labels: names the data a parameter file came from."""
         h = hashlib.sha256(np.ascontiguousarray(self.readings_deg, dtype="<f8").tobytes())
