@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import os
-import shutil
+import stat
 import tempfile
 from pathlib import Path
 
@@ -17,9 +17,17 @@ def _fsync_dir(folder: Path) -> None:
         os.close(fd)
 
 
-def _write_temp(folder: Path, name: str, data: bytes) -> Path:
+def _default_mode() -> int:
+    """What ``open()`` would give a new file: 0o666 less the umask (mkstemp gives 0o600)."""
+    umask = os.umask(0)
+    os.umask(umask)
+    return 0o666 & ~umask
+
+
+def _write_temp(folder: Path, name: str, data: bytes, mode: int) -> Path:
     fd, tmp = tempfile.mkstemp(prefix=f".{name}.", suffix=".tmp", dir=folder)
     try:
+        os.fchmod(fd, mode)
         with os.fdopen(fd, "wb") as f:
             f.write(data)
             f.flush()
@@ -41,13 +49,13 @@ def atomic_write_bytes(path: str | Path, data: bytes, *, backup: bool = True) ->
     path = Path(path)
     folder = path.parent if str(path.parent) else Path(".")
     backup_path = None
-    new = _write_temp(folder, path.name, data)
+    mode = stat.S_IMODE(path.stat().st_mode) if path.exists() else _default_mode()
+    new = _write_temp(folder, path.name, data, mode)
     try:
         if backup and path.exists():
             backup_path = path.with_name(path.name + ".bak")
-            old = _write_temp(folder, backup_path.name, path.read_bytes())
+            old = _write_temp(folder, backup_path.name, path.read_bytes(), mode)
             try:
-                shutil.copymode(path, old)
                 os.replace(old, backup_path)
             except BaseException:
                 with contextlib.suppress(OSError):

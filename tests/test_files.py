@@ -241,3 +241,14 @@ def test_fk_command_writes_the_tips(tmp_path, clean_capture):
 def test_pose_data_rejects_wrong_shapes():
     with pytest.raises(ValueError):
         PoseData(np.zeros((3, 5)))
+
+
+def test_new_files_get_the_usual_permissions_and_keep_existing_ones(tmp_path, profile):
+    path = tmp_path / "params.toml"
+    write_parameter_file(path, content(profile.nominal))
+    umask = os.umask(0)
+    os.umask(umask)
+    assert path.stat().st_mode & 0o777 == 0o666 & ~umask
+    path.chmod(0o640)
+    write_parameter_file(path, content(profile.nominal, "second"))
+    assert path.stat().st_mode & 0o777 == 0o640

@@ -111,3 +111,20 @@ def test_operator_motion_keeps_the_tip_in_the_seat_and_holds_still():
     still = [motion(t) for t in (3.05, 3.5, 3.95)]  # the second hold: 3.0 s to 4.0 s
     assert np.array_equal(still[0], still[2])
     assert not np.array_equal(motion(2.5), motion(2.6))
+
+
+RECORDED = ["table1_A60", "table1_AB50_bar300", "table1_ABC40"]
+
+
+@pytest.mark.parametrize("name", RECORDED)
+def test_recorded_data_sets_load_with_their_truth(profile, name):
+    from importlib import resources
+
+    folder = resources.files("sim_fixtures") / "data"
+    data = read_poses(folder / f"{name}.csv")
+    truth = read_parameter_file(folder / f"{name}.truth.toml")
+    floor = objective(truth.parameters, data)[0]
+    assert 0.005 < floor < 0.04
+    assert objective(profile.nominal, data)[0] > 50 * floor
+    cones = truth.extra["simulation"]["cones_mm"]
+    assert list(cones) == list(data.cone_names)
