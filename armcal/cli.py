@@ -15,6 +15,8 @@ from armcal.errors import ArmcalError
 COMMAND_MODULES = (
     "armcal.commands.fk",
     "armcal.commands.simulate_poses",
+    "armcal.commands.encoders",
+    "armcal.commands.simulate_encoders",
 )
 
 

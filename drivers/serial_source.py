@@ -28,6 +28,20 @@ from drivers.errors import (
 
 log = logging.getLogger(__name__)
 
+try:
+    import termios
+
+    #: What opening a port raises: pyserial's own error, OS errors, and termios's refusals
+    #: (a pty refuses parity, for example) which are not OSError.
+    _OPEN_ERRORS: tuple[type[Exception], ...] = (
+        serial.SerialException,
+        OSError,
+        ValueError,
+        termios.error,
+    )
+except ImportError:  # Windows
+    _OPEN_ERRORS = (serial.SerialException, OSError, ValueError)
+
 
 class ModbusEncoderSource(EncoderSource):
     """Six Modbus RTU encoders on one line.
@@ -148,7 +162,7 @@ class ModbusEncoderSource(EncoderSource):
                 timeout=self.response_timeout_s,
                 **self.serial_options,
             )
-        except (serial.SerialException, OSError, ValueError) as err:
+        except _OPEN_ERRORS as err:
             raise PortLostError(f"cannot open serial port {self.port!r}: {err}") from err
 
     def _reconnect(self, timeout_s: float) -> None:
