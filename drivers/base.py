@@ -178,7 +178,11 @@ class EncoderSource:
             return sample if not events else _with_events(sample, events)
 
     def stream(self, timeout_s: float = DEFAULT_TIMEOUT_S) -> Iterator[Sample]:
-        """Yield samples until the source is closed; a fault that outlasts ``timeout_s`` raises."""
+        """Yield samples until the source is closed; a fault that outlasts ``timeout_s`` raises.
+
+        :raises DriverStateError: the source is not open when iteration starts.
+        """
+        self._check_open()
         while self._open:
             yield self.read(timeout_s)
 

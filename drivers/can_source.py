@@ -140,6 +140,8 @@ class CanEncoderSource(EncoderSource):
             raise DriverInitError(
                 f"cannot open CAN interface {self.interface!r} channel {self.channel!r}: {err}"
             ) from err
+        # A node that never sends a heartbeat is flagged one timeout after connect.
+        self._last_heartbeat = dict.fromkeys(self.node_ids, time.time())
         try:
             self._rx_thread = threading.Thread(
                 target=self._rx_loop, name=f"armcal-can-rx-{self.channel}", daemon=True
@@ -160,11 +162,15 @@ class CanEncoderSource(EncoderSource):
         try:
             return self._samples.get(timeout=timeout_s)
         except queue.Empty:
-            raise self._why_no_sample(timeout_s) from None
+            pass
+        raise self._why_no_sample(timeout_s)
 
     def _close_internal(self) -> None:
         if self._sync_task is not None:
             self._sync_task.stop()
+            thread = getattr(self._sync_task, "thread", None)  # python-can's software timer
+            if thread is not None:
+                thread.join()
             self._sync_task = None
         self._stop.set()
         if self._rx_thread is not None:
@@ -453,6 +459,8 @@ class CanEncoderSource(EncoderSource):
 
     def _why_no_sample(self, timeout_s: float) -> DriverError:
         """The most specific reason no coherent sample came: alarm, silent node, no SYNC."""
+        if self._rx_error is not None:
+            return self._rx_error
         if self._alarms:
             node, emcy = next(iter(self._alarms.items()))
             return self._alarm_error(node, emcy)

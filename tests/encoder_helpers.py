@@ -1,0 +1,51 @@
+"""Helpers for the encoder tests: a leak check, a stand-in motion, short named timeouts."""
+
+from __future__ import annotations
+
+import itertools
+import threading
+import time
+
+import numpy as np
+import pytest
+from can.interfaces import virtual
+
+#: Seconds a test waits for something that should happen at once on the virtual bus.
+TIMEOUT_S = 2.0
+#: Seconds a test waits to see that something does *not* come.
+SHORT_TIMEOUT_S = 0.3
+#: Seconds a leaked thread gets to finish before the test fails.
+THREAD_GRACE_S = 2.0
+
+_channel_ids = itertools.count()
+
+
+def fresh_channel() -> str:
+    """A virtual channel name no other test uses."""
+    return f"armcal-test-{next(_channel_ids)}"
+
+
+def ramp_motion(t_s: float) -> np.ndarray:
+    """Six joints moving together at 20 deg/s, joint j offset by 10*j deg: in a coherent pose,
+    ``angle[j] - 10*j`` is the same for every joint, so a mixed pose shows."""
+    return 20.0 * t_s + 10.0 * np.arange(6) - 150.0
+
+
+def assert_coherent_ramp(angles_deg: np.ndarray, tolerance_deg: float = 0.01) -> None:
+    common = (np.asarray(angles_deg) - 10.0 * np.arange(6) + 180.0) % 360.0
+    spread = np.ptp(common)
+    assert min(spread, 360 - spread) < tolerance_deg, angles_deg
+
+
+@pytest.fixture(autouse=True)
+def no_leaks():
+    """Fail a test that leaves a python-can virtual channel or a thread behind."""
+    before = set(threading.enumerate())
+    yield
+    deadline = time.monotonic() + THREAD_GRACE_S
+    for thread in set(threading.enumerate()) - before:
+        thread.join(max(deadline - time.monotonic(), 0))
+    leaked = [t.name for t in set(threading.enumerate()) - before if t.is_alive()]
+    assert not leaked, f"threads left running: {leaked}"
+    with virtual.channels_lock:
+        assert not virtual.channels, f"virtual channels left open: {list(virtual.channels)}"

@@ -1,0 +1,270 @@
+"""The CAN driver against six simulated CiA 406 nodes on python-can's virtual bus."""
+
+import itertools
+import time
+
+import can
+import pytest
+from encoder_helpers import (
+    SHORT_TIMEOUT_S,
+    TIMEOUT_S,
+    assert_coherent_ramp,
+    fresh_channel,
+    no_leaks,  # noqa: F401 - autouse fixture
+    ramp_motion,
+)
+
+from drivers import EncoderStatus, open_source
+from drivers.can_source import CanEncoderSource
+from drivers.errors import (
+    BusError,
+    DriverInitError,
+    DriverStateError,
+    EncoderFaultError,
+    EncoderTimeoutError,
+)
+from sim_fixtures.can_encoders import SimCanEncoders
+
+CPR = 1 << 19
+
+
+@pytest.fixture
+def rig():
+    """A started simulator and a ``connect(**kwargs)`` that opens a driver on its channel."""
+    channel = fresh_channel()
+    sims, sources = [], []
+
+    def start_sim(**kwargs):
+        sims.append(SimCanEncoders(ramp_motion, channel=channel, **kwargs).start())
+        return sims[-1]
+
+    def connect(**kwargs):
+        kwargs.setdefault("sdo_timeout_s", SHORT_TIMEOUT_S)
+        sources.append(CanEncoderSource(interface="virtual", channel=channel, **kwargs).open())
+        return sources[-1]
+
+    yield start_sim, connect
+    for source in sources:
+        source.close()
+    for sim in sims:
+        sim.stop()
+
+
+def check(sample, sim):
+    """The sample holds exactly what the six nodes sent for that one SYNC, converted."""
+    assert sample.counts == sim.answers[sample.timestamp_s]
+    assert_coherent_ramp(sample.angles_deg)
+
+
+def read_until(source, predicate, limit_s=TIMEOUT_S):
+    """Read samples until ``predicate(sample)``; every sample read is returned."""
+    seen = []
+    deadline = time.monotonic() + limit_s
+    while time.monotonic() < deadline:
+        seen.append(source.read(TIMEOUT_S))
+        if predicate(seen[-1]):
+            return seen
+    raise AssertionError("condition not met")
+
+
+def drain_until_raises(source, error_type):
+    for _ in range(10000):
+        source.read(SHORT_TIMEOUT_S)
+    raise AssertionError(f"{error_type.__name__} not raised")
+
+
+def kinds(sample):
+    return [e.kind for e in sample.events]
+
+
+def test_samples_hold_the_positions_latched_at_one_sync(rig):
+    start_sim, connect = rig
+    sim = start_sim()
+    source = connect(counts_per_rev=CPR)
+    samples = [source.read(TIMEOUT_S) for _ in range(20)]
+    for sample in samples:
+        check(sample, sim)
+        assert sample.status == (EncoderStatus.OK,) * 6
+    counters = [s.sync_counter for s in samples]
+    assert all((b - a) % 240 == 1 for a, b in itertools.pairwise(counters))
+    assert source.samples_lost == 0 and not source.fault_counts
+
+
+def test_resolution_and_serial_numbers_are_read_by_sdo(rig):
+    start_sim, connect = rig
+    resolutions = [CPR, CPR, CPR, 1 << 17, 1 << 17, 1 << 16]
+    start_sim(counts_per_rev=resolutions, serial_numbers=[11, 12, 13, 14, 15, 16])
+    source = connect()
+    assert source.scaling.counts_per_rev == tuple(resolutions)
+    assert source.serial_numbers == (11, 12, 13, 14, 15, 16)
+    assert_coherent_ramp(source.read(TIMEOUT_S).angles_deg, tolerance_deg=0.02)
+
+
+def test_configured_resolution_that_disagrees_refuses_to_connect(rig):
+    start_sim, connect = rig
+    start_sim()
+    with pytest.raises(DriverInitError, match=r"joint 1 \(node 1\) reports 524288"):
+        connect(counts_per_rev=4096)
+
+
+def test_node_missing_at_connect_is_named(rig):
+    start_sim, connect = rig
+    start_sim(node_ids=(1, 2, 3, 4, 5))
+    with pytest.raises(EncoderTimeoutError, match=r"joint 6 \(node 6\).*0x6001") as err:
+        connect()
+    assert (err.value.joint, err.value.node) == (6, 6)
+
+
+def test_silent_node_times_out_naming_it_then_recovers(rig):
+    start_sim, connect = rig
+    sim = start_sim(node_ids=(1, 2, 3, 4, 5, 9))
+    source = connect(counts_per_rev=CPR, node_ids=(1, 2, 3, 4, 5, 9))
+    check(source.read(TIMEOUT_S), sim)
+    sim.silence(9)
+    with pytest.raises(EncoderTimeoutError, match=r"joint 6 \(node 9\)"):
+        drain_until_raises(source, EncoderTimeoutError)
+    sim.silence(9, False)
+    sample = source.read(TIMEOUT_S)
+    check(sample, sim)
+    assert sample.status[5] & EncoderStatus.RECOVERED
+    assert "EncoderTimeoutError" in kinds(sample)
+
+
+def test_shuffled_tpdos_still_make_coherent_samples(rig):
+    start_sim, connect = rig
+    sim = start_sim()
+    sim.shuffle = True
+    source = connect(counts_per_rev=CPR)
+    for _ in range(20):
+        check(source.read(TIMEOUT_S), sim)
+
+
+def test_dropped_tpdo_loses_that_pose_and_reports_it(rig):
+    start_sim, connect = rig
+    sim = start_sim()
+    source = connect(counts_per_rev=CPR)
+    source.read(TIMEOUT_S)
+    sim.drop(3)
+    seen = read_until(source, lambda s: s.events)
+    for sample in seen:
+        check(sample, sim)
+    event = seen[-1].events[0]
+    assert (event.kind, event.joint, event.node) == ("EncoderTimeoutError", 3, 3)
+    assert seen[-1].status[2] & EncoderStatus.RECOVERED
+    assert source.samples_lost == 1
+
+
+def test_late_tpdo_is_never_mixed_into_a_pose(rig):
+    start_sim, connect = rig
+    sim = start_sim()
+    source = connect(counts_per_rev=CPR)
+    source.read(TIMEOUT_S)
+    sim.late(2)
+    seen = read_until(source, lambda s: "FrameError" in kinds(s))
+    for sample in seen:
+        check(sample, sim)
+    late = [e for e in seen[-1].events if e.kind == "FrameError"]
+    assert late[0].joint == 2 and "[late]" in late[0].message
+    assert source.samples_lost == 2  # the window it missed and the one it answered twice
+
+
+def test_truncated_tpdo_is_a_frame_error_not_an_angle(rig):
+    start_sim, connect = rig
+    sim = start_sim()
+    source = connect(counts_per_rev=CPR)
+    source.read(TIMEOUT_S)
+    sim.truncate(4)
+    seen = read_until(source, lambda s: "FrameError" in kinds(s))
+    for sample in seen:
+        check(sample, sim)
+    error = next(e for e in seen[-1].events if e.kind == "FrameError")
+    assert error.joint == 4 and "[length]" in error.message
+
+
+def test_emcy_alarm_withholds_samples_until_reset(rig):
+    start_sim, connect = rig
+    sim = start_sim()
+    source = connect(counts_per_rev=CPR)
+    source.read(TIMEOUT_S)
+    sim.alarm(2, error_code=0x4210, error_register=0x09)
+    with pytest.raises(EncoderFaultError, match=r"joint 2 \(node 2\): EMCY 0x4210 \(temp") as err:
+        drain_until_raises(source, EncoderFaultError)
+    assert err.value.error_code == 0x4210
+    sim.clear_alarm(2)
+    sample = source.read(TIMEOUT_S)
+    check(sample, sim)
+    assert sample.status[1] & EncoderStatus.RECOVERED
+    assert source.fault_counts["EncoderFaultError"] >= 1
+
+
+def test_rebooted_node_is_started_again(rig):
+    start_sim, connect = rig
+    sim = start_sim()
+    source = connect(counts_per_rev=CPR)
+    source.read(TIMEOUT_S)
+    sim.reboot(5)
+    seen = read_until(source, lambda s: any("rebooted" in e.message for e in s.events))
+    for sample in seen:
+        check(sample, sim)
+    check(source.read(TIMEOUT_S), sim)
+
+
+def test_late_heartbeat_is_flagged(rig):
+    start_sim, connect = rig
+    sim = start_sim(heartbeat_period_s=0.02)
+    source = connect(counts_per_rev=CPR, heartbeat_timeout_s=0.1)
+    source.read(TIMEOUT_S)
+    sim.heartbeat_period_s = 0
+    seen = read_until(source, lambda s: s.status[0] & EncoderStatus.HEARTBEAT_LATE)
+    assert "no heartbeat" in " ".join(e.message for s in seen for e in s.events)
+    check(seen[-1], sim)
+
+
+def test_receive_thread_crash_is_raised_on_the_callers_thread(rig, monkeypatch):
+    start_sim, connect = rig
+    start_sim()
+    source = connect(counts_per_rev=CPR)
+
+    def explode(msg):
+        raise RuntimeError("boom")
+
+    monkeypatch.setattr(source, "_dispatch", explode)
+    with pytest.raises(BusError, match="receive thread stopped") as err:
+        drain_until_raises(source, BusError)
+    assert isinstance(err.value.__cause__, RuntimeError)
+
+
+def test_error_frame_becomes_a_bus_error_event(rig):
+    start_sim, connect = rig
+    start_sim()
+    source = connect(counts_per_rev=CPR)
+    # The virtual bus filters in Python and drops error frames, so hand one to the dispatcher.
+    frame = can.Message(arbitration_id=0x040, data=bytes(8), is_error_frame=True)
+    source._dispatch(frame)
+    assert source.events[-1].kind == "BusError" and "bus-off" in source.events[-1].message
+
+
+def test_no_sync_echo_is_explained(rig):
+    start_sim, connect = rig
+    start_sim()
+    source = connect(counts_per_rev=CPR, sync_rate_hz=0.5)
+    with pytest.raises(BusError, match="SYNC is not coming back"):
+        drain_until_raises(source, BusError)
+
+
+def test_life_cycle_checks_state_and_closes_twice(rig):
+    start_sim, connect = rig
+    start_sim()
+    source = connect(counts_per_rev=CPR)
+    assert len(list(itertools.islice(source.stream(TIMEOUT_S), 3))) == 3
+    source.close()
+    source.close()
+    with pytest.raises(DriverStateError):
+        source.read(TIMEOUT_S)
+    with pytest.raises(DriverStateError):
+        next(source.stream())
+
+
+def test_unavailable_interface_is_an_init_error():
+    with pytest.raises(DriverInitError, match="no-such-interface"):
+        open_source("can", interface="no-such-interface", channel="x", counts_per_rev=CPR)
