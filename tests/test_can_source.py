@@ -247,7 +247,7 @@ def test_error_frame_becomes_a_bus_error_event(rig):
 def test_no_sync_echo_is_explained(rig):
     start_sim, connect = rig
     start_sim()
-    source = connect(counts_per_rev=CPR, sync_rate_hz=0.5)
+    source = connect(counts_per_rev=CPR, sync_rate_hz=1.0)
     with pytest.raises(BusError, match="SYNC is not coming back"):
         drain_until_raises(source, BusError)
 

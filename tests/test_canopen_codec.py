@@ -77,7 +77,7 @@ def test_sdo_upload_resolution_of_node_3():
 def test_sdo_abort_and_wrong_answer():
     abort = bytes([0x80, 0x0B, 0x65, 0x00, 0x00, 0x00, 0x02, 0x06])  # 0x06020000
     assert co.sdo_abort(5, 0x650B, 0, 0x06020000) == (0x585, abort)
-    with pytest.raises(co.SdoAbort, match="0x06020000.*does not exist"):
+    with pytest.raises(co.SdoAbort, match=r"0x06020000.*does not exist"):
         co.decode_sdo_upload_response(abort, 0x650B, 0)
     with pytest.raises(co.CodecError, match="not ours"):
         co.decode_sdo_upload_response(bytes.fromhex("4301600000000800"), 0x650B, 0)
