@@ -18,6 +18,7 @@ from typing import Any
 
 import can
 
+from armcal.errors import ConfigError
 from drivers import canopen_codec as co
 from drivers.base import EncoderSource, EncoderStatus, Sample, timeout_error
 from drivers.coherence import SyncAssembler, Window
@@ -81,7 +82,7 @@ class CanEncoderSource(EncoderSource):
         self.node_ids = joint_ids("node_ids", node_ids, 1, 127)
         self.sync_rate_hz = positive("sync_rate_hz", sync_rate_hz)
         if sync_counter_overflow and not 2 <= sync_counter_overflow <= co.SYNC_COUNTER_MAX:
-            raise DriverInitError(f"sync_counter_overflow must be 0 or 2..{co.SYNC_COUNTER_MAX}")
+            raise ConfigError(f"sync_counter_overflow must be 0 or 2..{co.SYNC_COUNTER_MAX}")
         self.sync_counter_overflow = sync_counter_overflow
         self.sync_window_s = sync_window_s
         self.heartbeat_timeout_s = heartbeat_timeout_s

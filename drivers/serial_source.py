@@ -15,6 +15,7 @@ from typing import Any
 
 import serial
 
+from armcal.errors import ConfigError
 from drivers import modbus_codec as mb
 from drivers.base import EncoderSource, EncoderStatus, Sample
 from drivers.config import joint_ids, joint_scaling, positive
@@ -86,11 +87,11 @@ class ModbusEncoderSource(EncoderSource):
     ) -> None:
         super().__init__(joint_scaling(counts_per_rev, direction, offset_deg))
         if width_bits not in (16, 32):
-            raise DriverInitError(f"width_bits must be 16 or 32, got {width_bits}")
+            raise ConfigError(f"width_bits must be 16 or 32, got {width_bits}")
         if word_order not in mb.WORD_ORDERS:
-            raise DriverInitError(f"word_order must be one of {mb.WORD_ORDERS}")
+            raise ConfigError(f"word_order must be one of {mb.WORD_ORDERS}")
         if parity not in ("N", "E", "O") or stopbits not in (1, 2):
-            raise DriverInitError(f"parity N/E/O and stopbits 1/2, got {parity!r} {stopbits!r}")
+            raise ConfigError(f"parity N/E/O and stopbits 1/2, got {parity!r} {stopbits!r}")
         self.port = port
         self.baudrate = int(positive("baudrate", baudrate))
         self.parity = parity

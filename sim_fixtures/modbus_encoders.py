@@ -93,8 +93,7 @@ class SimModbusLine:
         self._pending: dict[str, dict[int, int]] = {
             k: {} for k in ("drop", "corrupt", "bad_crc", "truncate", "exception")
         }
-        #: While True the port is "unplugged": transports fail and refuse to open.
-        self.port_lost = False
+        self._port_lost = False
         self.requests_seen = 0
 
     # --- fault injection --------------------------------------------------------------------
@@ -122,8 +121,14 @@ class SimModbusLine:
     def alarm(self, address: int, on: bool = True, bits: int = ALARM_BIT) -> None:
         self.status[address] = bits if on else 0
 
+    @property
+    def port_lost(self) -> bool:
+        """While True the port is "unplugged": transports fail and refuse to open."""
+        self._run_schedule()
+        return self._port_lost
+
     def set_port_lost(self, on: bool = True) -> None:
-        self.port_lost = on
+        self._port_lost = on
 
     def _add(self, kind: str, address: int, count: int) -> None:
         with self._lock:

@@ -1,0 +1,93 @@
+"""``armcal encoders`` and ``armcal simulate-encoders`` run in-process."""
+
+import json
+
+import numpy as np
+import pytest
+from encoder_helpers import fresh_channel, no_leaks, ramp_motion  # noqa: F401 - autouse
+
+from armcal import cli
+from armcal.commands import encoders, simulate_encoders
+from sim_fixtures import protocol_armsim
+from sim_fixtures.can_encoders import SimCanEncoders
+from sim_fixtures.modbus_encoders import SimModbusLine, register_line, unregister_line
+
+POSE_DEG = np.array([1.0, 2.0, 3.0, 4.0, 5.0, 6.0])
+
+
+@pytest.fixture
+def armsim_url():
+    protocol_armsim.install()
+    register_line("cli", SimModbusLine(lambda t: POSE_DEG, counts_per_rev=36000))
+    yield "armsim://cli"
+    unregister_line("cli")
+    protocol_armsim.uninstall()
+
+
+def test_once_json_over_serial(armsim_url, capsys):
+    argv = ["encoders", "--transport", "serial", "--port", armsim_url]
+    assert cli.main([*argv, "--counts-per-rev", "36000", "--once", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    np.testing.assert_allclose(out["angles_deg"], POSE_DEG, atol=1e-9)
+    assert out["status"] == ["OK"] * 6 and out["poll_end_s"] >= out["poll_start_s"]
+
+
+def test_once_text_from_a_config_file(armsim_url, tmp_path, capsys):
+    config = tmp_path / "arm.toml"
+    config.write_text(
+        "[encoders]\ntransport = 'serial'\ncounts_per_rev = 36000\n"
+        f"[encoders.serial]\nport = '{armsim_url}'\nstatus_offset = 2\n"
+    )
+    assert cli.main(["encoders", "--config", str(config), "--once"]) == 0
+    out = capsys.readouterr().out
+    assert "J1=   1.0000" in out and "all OK" in out
+
+
+def test_once_over_can_reads_resolution_by_sdo(capsys):
+    channel = fresh_channel()
+    with SimCanEncoders(ramp_motion, channel=channel):
+        argv = ["encoders", "--transport", "can", "--interface", "virtual", "--channel", channel]
+        assert cli.main([*argv, "--once", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["sync_counter"] is not None and len(out["counts"]) == 6
+
+
+def test_live_view_until_ctrl_c(armsim_url, monkeypatch, capsys):
+    shown = []
+
+    def show(sample, source, as_json):
+        shown.append(sample)
+        if len(shown) == 3:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(encoders, "_show", show)
+    argv = ["encoders", "--transport", "serial", "--port", armsim_url, "--counts-per-rev", "36000"]
+    assert cli.main([*argv, "--refresh-hz", "1000"]) == 0
+    assert len(shown) == 3
+
+
+def test_errors_are_one_line_and_exit_2(capsys):
+    assert cli.main(["encoders", "--transport", "serial"]) == 2
+    assert "needs --port and --counts-per-rev" in capsys.readouterr().err
+    channel = fresh_channel()
+    argv = ["encoders", "--transport", "can", "--interface", "virtual", "--channel", channel]
+    assert cli.main([*argv, "--once"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("armcal encoders: error: ") and "joint 1 (node 1)" in err
+
+
+def test_simulate_serial_prints_the_pty_path(monkeypatch, capsys):
+    monkeypatch.setattr(simulate_encoders, "_motion", lambda seed: ramp_motion)
+    argv = ["simulate-encoders", "--transport", "serial", "--duration-s", "0.05"]
+    assert cli.main(argv) == 0
+    assert capsys.readouterr().out.startswith("/dev/pts/")
+
+
+def test_simulate_can_with_a_fault_schedule(monkeypatch, tmp_path, capsys):
+    monkeypatch.setattr(simulate_encoders, "_motion", lambda seed: ramp_motion)
+    faults = tmp_path / "faults.toml"
+    faults.write_text("format_version = 1\n[[fault]]\nat_s = 0\naction = 'silence'\nnode = 2\n")
+    argv = ["simulate-encoders", "--transport", "can", "--interface", "virtual"]
+    argv += ["--channel", fresh_channel(), "--duration-s", "0.05", "--faults", str(faults)]
+    assert cli.main(argv) == 0
+    assert "simulating 6 CiA 406 encoders" in capsys.readouterr().err

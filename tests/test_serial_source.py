@@ -1,0 +1,208 @@
+"""The Modbus RTU driver against a simulated encoder line: through pyserial's URL mechanism
+(``armsim://``), a real pty, and ``loop://``."""
+
+import itertools
+import time
+
+import numpy as np
+import pytest
+from encoder_helpers import TIMEOUT_S, no_leaks  # noqa: F401 - autouse fixture
+
+from drivers import EncoderStatus, open_source
+from drivers import modbus_codec as mb
+from drivers.errors import (
+    DriverInitError,
+    EncoderFaultError,
+    EncoderTimeoutError,
+    FrameError,
+    PortLostError,
+)
+from sim_fixtures import protocol_armsim
+from sim_fixtures.modbus_encoders import (
+    WARNING_BIT,
+    PtyModbusServer,
+    SimModbusLine,
+    register_line,
+    unregister_line,
+)
+
+CPR = 1 << 17
+POSE_DEG = np.array([10.0, -20.0, 30.5, -140.25, 179.0, 0.125])
+_names = itertools.count()
+
+
+def still(t_s: float) -> np.ndarray:
+    return POSE_DEG
+
+
+def expected_counts(pose_deg=POSE_DEG, cpr=CPR):
+    return tuple(int(c) for c in np.rint(pose_deg / 360 * cpr).astype(int) % cpr)
+
+
+@pytest.fixture
+def armsim():
+    """``make(**line_kwargs) -> (line, url)``; lines are registered and removed again."""
+    protocol_armsim.install()
+    names = []
+
+    def make(**kwargs):
+        kwargs.setdefault("counts_per_rev", CPR)
+        names.append(f"line{next(_names)}")
+        line = SimModbusLine(kwargs.pop("motion", still), **kwargs)
+        register_line(names[-1], line)
+        return line, f"armsim://{names[-1]}"
+
+    yield make
+    for name in names:
+        unregister_line(name)
+    protocol_armsim.uninstall()
+
+
+@pytest.fixture
+def connect():
+    sources = []
+
+    def open_(url, **kwargs):
+        kwargs.setdefault("counts_per_rev", CPR)
+        kwargs.setdefault("status_offset", 2)
+        kwargs.setdefault("alarm_mask", 0x0001)
+        kwargs.setdefault("warning_mask", WARNING_BIT)
+        sources.append(open_source("serial", port=url, **kwargs))
+        return sources[-1]
+
+    yield open_
+    for source in sources:
+        source.close()
+
+
+def test_one_sample_polls_all_six_with_poll_times(armsim, connect):
+    line, url = armsim()
+    source = connect(url, direction=[1, -1, 1, 1, 1, 1], offset_deg=[0, 0, 0, 0, 10, 0])
+    sample = source.read(TIMEOUT_S)
+    assert sample.counts == expected_counts()
+    want = POSE_DEG * [1, -1, 1, 1, 1, 1] + [0, 0, 0, 0, 10, 0]
+    want = (want + 180) % 360 - 180
+    np.testing.assert_allclose(sample.angles_deg, want, atol=360 / CPR)
+    assert sample.poll_start_s <= sample.timestamp_s <= sample.poll_end_s
+    assert sample.status == (EncoderStatus.OK,) * 6 and sample.sync_counter is None
+    assert line.requests_seen == 6
+
+
+def test_requests_on_the_wire_and_the_silent_interval(armsim, connect):
+    line, url = armsim()
+    seen = []
+    handle = line.handle
+
+    def spy(request):
+        seen.append((time.perf_counter(), request))
+        return handle(request)
+
+    line.handle = spy
+    source = connect(url)
+    source.read(TIMEOUT_S)
+    assert seen[0][1] == bytes.fromhex("01 03 00 00 00 03 05 CB")  # 3 registers from 0
+    assert [r[0] for _, r in seen] == [1, 2, 3, 4, 5, 6]
+    gaps = [b[0] - a[0] for a, b in itertools.pairwise(seen)]
+    assert min(gaps) >= mb.silent_interval_s(115200)  # t3.5 = 1.75 ms above 19200 baud
+
+
+@pytest.mark.parametrize(("width_bits", "word_order"), [(16, "big"), (32, "little")])
+def test_width_and_word_order(armsim, connect, width_bits, word_order):
+    cpr = 1 << 16 if width_bits == 16 else 1 << 20
+    _, url = armsim(counts_per_rev=cpr, width_bits=width_bits, word_order=word_order, register=8)
+    source = connect(
+        url, counts_per_rev=cpr, width_bits=width_bits, word_order=word_order, register=8
+    )
+    assert source.read(TIMEOUT_S).counts == expected_counts(cpr=cpr)
+
+
+@pytest.mark.parametrize(
+    ("fault", "kind", "code"),
+    [
+        ("drop", "EncoderTimeoutError", None),
+        ("bad_crc", "FrameError", "crc"),
+        ("truncate", "FrameError", "truncated"),
+        ("corrupt", "FrameError", None),
+        ("exception", "EncoderFaultError", None),
+    ],
+)
+def test_transient_fault_is_reported_and_no_wrong_angle(armsim, connect, fault, kind, code):
+    line, url = armsim()
+    source = connect(url)
+    getattr(line, fault)(4)
+    sample = source.read(TIMEOUT_S)
+    assert sample.counts == expected_counts()
+    (event,) = sample.events
+    assert (event.kind, event.joint, event.node) == (kind, 4, 4)
+    if code:
+        assert f"[{code}]" in event.message
+    if fault == "exception":
+        assert "0x04 (server device failure)" in event.message
+    assert source.read(TIMEOUT_S).events == ()
+
+
+def test_silent_encoder_times_out_naming_joint_and_address(armsim, connect):
+    line, url = armsim(addresses=[1, 2, 3, 4, 5, 17])
+    source = connect(url, addresses=[1, 2, 3, 4, 5, 17], response_timeout_s=0.02)
+    line.silence(17)
+    with pytest.raises(EncoderTimeoutError, match=r"joint 6 \(address 17\)") as err:
+        source.read(0.1)
+    assert (err.value.joint, err.value.node) == (6, 17)
+    line.silence(17, False)
+    assert source.read(TIMEOUT_S).counts == expected_counts()
+    assert source.fault_counts["EncoderTimeoutError"] >= 1
+
+
+def test_alarm_bits_raise_and_warning_bits_flag(armsim, connect):
+    line, url = armsim()
+    source = connect(url)
+    line.alarm(2)
+    with pytest.raises(EncoderFaultError, match=r"joint 2 \(address 2\).*alarm bits 0x0001"):
+        source.read(0.1)
+    line.alarm(2, on=False)
+    line.alarm(5, bits=WARNING_BIT)
+    sample = source.read(TIMEOUT_S)
+    assert sample.status[4] == EncoderStatus.WARNING and sample.counts == expected_counts()
+
+
+def test_lost_port_is_reported_then_reopened(armsim, connect):
+    line, url = armsim()
+    source = connect(url, reconnect_interval_s=0.01)
+    source.read(TIMEOUT_S)
+    line.set_port_lost(True)
+    with pytest.raises(PortLostError):
+        source.read(0.1)
+    line.set_port_lost(False)
+    sample = source.read(TIMEOUT_S)
+    assert sample.counts == expected_counts()
+    assert all(s & EncoderStatus.RECOVERED for s in sample.status)
+    assert "PortLostError" in [e.kind for e in sample.events]
+
+
+def test_port_that_cannot_open_is_an_init_error(armsim):
+    line, url = armsim()
+    line.set_port_lost(True)
+    with pytest.raises(DriverInitError, match="unplugged"):
+        open_source("serial", port=url, counts_per_rev=CPR)
+
+
+def test_real_pty_end_to_end():
+    line = SimModbusLine(still, counts_per_rev=CPR)
+    with (
+        PtyModbusServer(line) as server,
+        open_source(
+            "serial", port=server.path, parity="N", counts_per_rev=CPR, status_offset=2
+        ) as source,
+    ):
+        assert source.read(TIMEOUT_S).counts == expected_counts()
+        line.bad_crc(6)
+        sample = source.read(TIMEOUT_S)
+        assert sample.counts == expected_counts()
+        assert [(e.kind, e.joint) for e in sample.events] == [("FrameError", 6)]
+
+
+def test_loop_url_echo_is_a_frame_error_not_a_position():
+    # loop:// sends our request back: address 1, function 3, byte count 0 -> a length error.
+    source = open_source("serial", port="loop://", counts_per_rev=CPR, status_offset=2)
+    with source, pytest.raises(FrameError, match=r"joint 1 \(address 1\).*\[length\]"):
+        source.read(0.05)
