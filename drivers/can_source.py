@@ -17,6 +17,7 @@ from collections.abc import Sequence
 from typing import Any
 
 import can
+from can.broadcastmanager import ThreadBasedCyclicSendTask
 
 from armcal.errors import ConfigError
 from drivers import canopen_codec as co
@@ -243,10 +244,20 @@ class CanEncoderSource(EncoderSource):
             frames = [co.sync()]
         messages = [can.Message(arbitration_id=i, data=d, is_extended_id=False) for i, d in frames]
         assert self._bus is not None
+        period_s = 1.0 / self.sync_rate_hz
         try:
-            self._sync_task = self._bus.send_periodic(messages, 1.0 / self.sync_rate_hz)
+            self._sync_task = self._bus.send_periodic(messages, period_s)
         except (can.CanError, OSError) as err:
-            raise DriverInitError(f"cannot start SYNC at {self.sync_rate_hz} Hz: {err}") from err
+            # e.g. a SocketCAN kernel without can-bcm: time SYNC from a thread instead.
+            log.warning("no cyclic sender in %s (%s); SYNC from a thread", self.interface, err)
+            self._sync_task = ThreadBasedCyclicSendTask(
+                self._bus, self._send_lock, messages, period_s, on_error=self._sync_failed
+            )
+
+    def _sync_failed(self, err: Exception) -> bool:
+        """A SYNC could not be sent (bus-off, full queue): count it and keep the timer going."""
+        self._fault(BusError(f"sending SYNC failed: {err}"))
+        return True
 
     def _send(self, cob_id: int, data: bytes) -> None:
         assert self._bus is not None
