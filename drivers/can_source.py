@@ -9,15 +9,15 @@ are recorded as fault events and raised on the caller's thread by the next ``rea
 
 from __future__ import annotations
 
+import itertools
 import logging
 import queue
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import can
-from can.broadcastmanager import ThreadBasedCyclicSendTask
 
 from armcal.errors import ConfigError
 from drivers import canopen_codec as co
@@ -237,27 +237,24 @@ class CanEncoderSource(EncoderSource):
         return int.from_bytes(value, "little")
 
     def _start_sync(self) -> None:
+        """SYNC from the interface's own cyclic sender when it has one (SocketCAN's kernel
+        broadcast manager, some adapters' hardware), else from a paced thread."""
         if self.sync_counter_overflow:
-            counters = range(1, self.sync_counter_overflow + 1)
-            frames = [co.sync(c) for c in counters]
+            frames = [co.sync(c) for c in range(1, self.sync_counter_overflow + 1)]
         else:
             frames = [co.sync()]
-        messages = [can.Message(arbitration_id=i, data=d, is_extended_id=False) for i, d in frames]
         assert self._bus is not None
         period_s = 1.0 / self.sync_rate_hz
-        try:
-            self._sync_task = self._bus.send_periodic(messages, period_s)
-        except (can.CanError, OSError) as err:
-            # e.g. a SocketCAN kernel without can-bcm: time SYNC from a thread instead.
-            log.warning("no cyclic sender in %s (%s); SYNC from a thread", self.interface, err)
-            self._sync_task = ThreadBasedCyclicSendTask(
-                self._bus, self._send_lock, messages, period_s, on_error=self._sync_failed
-            )
-
-    def _sync_failed(self, err: Exception) -> bool:
-        """A SYNC could not be sent (bus-off, full queue): count it and keep the timer going."""
-        self._fault(BusError(f"sending SYNC failed: {err}"))
-        return True
+        if type(self._bus)._send_periodic_internal is not can.BusABC._send_periodic_internal:
+            messages = [
+                can.Message(arbitration_id=i, data=d, is_extended_id=False) for i, d in frames
+            ]
+            try:
+                self._sync_task = self._bus.send_periodic(messages, period_s)
+                return
+            except (can.CanError, OSError) as err:  # e.g. a kernel without can-bcm
+                log.warning("no cyclic sender in %s (%s); SYNC from a thread", self.interface, err)
+        self._sync_task = _SyncThread(self._send, frames, period_s, self._fault)
 
     def _send(self, cob_id: int, data: bytes) -> None:
         assert self._bus is not None
@@ -487,3 +484,41 @@ class CanEncoderSource(EncoderSource):
                 "is the interface up and the bus terminated?"
             )
         return EncoderTimeoutError(f"no coherent sample within {timeout_s:.3g} s")
+
+
+class _SyncThread:
+    """SYNC from a thread, never two closer than half a period.
+
+    python-can's software cyclic sender catches up after a late wake-up by sending the missed
+    frames back to back; two SYNCs a few microseconds apart would interleave the encoders'
+    answers and lose both poses. Here a late SYNC moves the schedule instead: the counter
+    stays continuous and only the rate dips.
+    """
+
+    def __init__(
+        self,
+        send: Callable[[int, bytes], None],
+        frames: Sequence[tuple[int, bytes]],
+        period_s: float,
+        on_error: Callable[[DriverError], None],
+    ) -> None:
+        self._send, self._frames, self._period_s = send, frames, period_s
+        self._on_error = on_error
+        self._stop = threading.Event()
+        self.thread = threading.Thread(target=self._run, name="armcal-can-sync", daemon=True)
+        self.thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+
+    def _run(self) -> None:
+        due_s = time.perf_counter()
+        for frame in itertools.cycle(self._frames):
+            try:
+                self._send(*frame)
+            except DriverError as err:
+                self._on_error(err)
+            now_s = time.perf_counter()
+            due_s = max(due_s + self._period_s, now_s + self._period_s / 2)
+            if self._stop.wait(due_s - now_s):
+                return
