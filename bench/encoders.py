@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import itertools
 import json
+import os
 import threading
 import time
 from pathlib import Path
@@ -60,6 +61,7 @@ def bench_can(seconds: float, sync_hz: float) -> dict:
         sync_thread = getattr(source._sync_task, "thread", None)
         workers = (source._rx_thread, sync_thread, reader)
         lost0, overrun0, syncs0 = source.samples_lost, source.samples_overrun, sim.syncs_seen
+        late0 = sim.answered_late
         cpu0, sim_cpu0, wall0 = thread_cpu_s(*workers), thread_cpu_s(sim._thread), time.monotonic()
         counters = []
         while time.monotonic() - wall0 < seconds:
@@ -67,6 +69,7 @@ def bench_can(seconds: float, sync_hz: float) -> dict:
         wall_s = time.monotonic() - wall0
         cpu_s, sim_cpu_s = thread_cpu_s(*workers) - cpu0, thread_cpu_s(sim._thread) - sim_cpu0
         syncs = sim.syncs_seen - syncs0
+        late = sim.answered_late - late0
         lost = source.samples_lost - lost0
         overrun = source.samples_overrun - overrun0
         gaps = sum((b - a - 1) % 240 for a, b in itertools.pairwise(counters))
@@ -80,6 +83,8 @@ def bench_can(seconds: float, sync_hz: float) -> dict:
         "coherent_samples_per_s": len(counters) / wall_s,
         "samples_lost_incoherent": lost,
         "samples_lost_overrun": overrun,
+        "syncs_answered_late_by_simulation": late,
+        "load_average_1min": os.getloadavg()[0],
         "sync_counter_gaps_in_delivered": gaps,
         "reading_side_cpu_cores": cpu_s / wall_s,
         "simulated_nodes_cpu_cores": sim_cpu_s / wall_s,
@@ -137,8 +142,15 @@ def main() -> None:
         f"{can_fig['sync_counter_gaps_in_delivered']} SYNC counter gaps "
         f"(of {can_fig['syncs_seen_by_nodes']} SYNCs, {can_fig['syncs_per_s']:.1f}/s)"
     )
+    print(
+        f"  ... of which the nodes  : {can_fig['syncs_answered_late_by_simulation']} SYNCs the "
+        "simulated nodes (same interpreter) answered after the next SYNC"
+    )
     print(f"  reading side CPU        : {can_fig['reading_side_cpu_cores']:9.2f} cores")
     print(f"  simulated nodes CPU     : {can_fig['simulated_nodes_cpu_cores']:9.2f} cores")
+    print(
+        f"  load average (1 min)    : {can_fig['load_average_1min']:9.2f} on {os.cpu_count()} CPUs"
+    )
     mb_fig = bench_modbus(args.modbus_seconds)
     print(f"Modbus RTU, {mb_fig['baudrate']} baud (emulated on a pty), six encoders:")
     print(

@@ -495,6 +495,9 @@ class _SyncThread:
     stays continuous and only the rate dips.
     """
 
+    #: Least time between two SYNCs, in periods.
+    MIN_SPACING = 0.5
+
     def __init__(
         self,
         send: Callable[[int, bytes], None],
@@ -519,6 +522,6 @@ class _SyncThread:
             except DriverError as err:
                 self._on_error(err)
             now_s = time.perf_counter()
-            due_s = max(due_s + self._period_s, now_s + self._period_s / 2)
+            due_s = max(due_s + self._period_s, now_s + self._period_s * self.MIN_SPACING)
             if self._stop.wait(due_s - now_s):
                 return

@@ -92,6 +92,10 @@ class SimCanEncoders:
         self.answers: collections.OrderedDict[float, tuple[int, ...]] = collections.OrderedDict()
         #: SYNCs received.
         self.syncs_seen = 0
+        #: SYNCs whose answers went out after the next SYNC was already on the bus (the
+        #: simulation was too slow, as no real encoder is): those poses are lost, rightly.
+        self.answered_late = 0
+        self._last_answer_s = 0.0
 
     # --- life cycle -------------------------------------------------------------------------
 
@@ -224,6 +228,8 @@ class SimCanEncoders:
 
     def _on_sync(self, timestamp_s: float) -> None:
         self.syncs_seen += 1
+        if self._last_answer_s > timestamp_s:
+            self.answered_late += 1
         late, self._late_queue = self._late_queue, []
         for frame in late:
             self._send(*frame)
@@ -253,6 +259,7 @@ class SimCanEncoders:
             random.shuffle(frames)
         for frame in frames:
             self._send(*frame)
+        self._last_answer_s = time.time()
 
     def _timers(self, now_s: float) -> None:
         while self.faults and now_s - self._t0 >= self.faults[0].at_s:
