@@ -163,14 +163,18 @@ class EncoderSource:
         """
         self._check_open()
         deadline = time.monotonic() + timeout_s
+        last_error: DriverError | None = None
         while True:
             remaining_s = max(deadline - time.monotonic(), 0.0)
             try:
                 sample = self._read_internal(remaining_s)
             except DriverError as err:
+                if err is last_error:
+                    raise  # a backend raises the same object for a state retrying cannot change
                 self.record_fault(err)
                 if time.monotonic() >= deadline or not self._open:
                     raise
+                last_error = err
                 continue
             with self._lock:
                 events, self._pending = tuple(self._pending), []
@@ -211,7 +215,11 @@ class EncoderSource:
         raise NotImplementedError
 
     def _read_internal(self, timeout_s: float) -> Sample:
-        """Return one coherent sample within ``timeout_s`` or raise a :class:`DriverError`."""
+        """Return one coherent sample within ``timeout_s`` or raise a :class:`DriverError`.
+
+        ``read`` records the error and calls again until its deadline, unless the same error
+        object comes back: raise one object repeatedly for a fault that will not clear.
+        """
         raise NotImplementedError
 
     def _close_internal(self) -> None:

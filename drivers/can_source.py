@@ -273,9 +273,9 @@ class CanEncoderSource(EncoderSource):
             while not self._stop.is_set():
                 self._rx_once()
         except Exception as err:
-            self._rx_error = BusError(f"CAN receive thread stopped: {err!r}")
-            self._rx_error.__cause__ = err
-            self.record_fault(self._rx_error)
+            error = BusError(f"CAN receive thread stopped: {err!r}")
+            error.__cause__ = err
+            self._rx_error = error  # raised, as this one object, by every read from now on
 
     def _rx_once(self) -> None:
         assert self._bus is not None

@@ -232,6 +232,9 @@ def test_receive_thread_crash_is_raised_on_the_callers_thread(rig, monkeypatch):
     with pytest.raises(BusError, match="receive thread stopped") as err:
         drain_until_raises(source, BusError)
     assert isinstance(err.value.__cause__, RuntimeError)
+    assert source.fault_counts["BusError"] == 1  # raised at once, not retried to the deadline
+    with pytest.raises(BusError, match="receive thread stopped"):
+        source.read(TIMEOUT_S)
 
 
 def test_error_frame_becomes_a_bus_error_event(rig):
