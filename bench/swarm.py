@@ -1,0 +1,155 @@
+"""Benchmark of calib.swarm: the optimiser's own cost per iteration, and CSO against mCSO with
+each of the paper's ambiguities switched, on standard functions in D = 27.
+
+Every problem is posed the way the arm's is: in caller units with a box [c - h, c + h] whose
+centre c (the "nominal", also x0) is far from 0 and whose half widths h differ (1 to 20 units,
+like Table 2's), and an optimum c + h * o near, but not at, the nominal. So "centred" and "raw"
+coordinates really differ, as they do for the arm (a2 = 395 mm in a 20 mm box).
+
+    .venv/bin/python bench/swarm.py [--seeds 5] [--iterations 5000] [--quick]
+
+Prints a table and writes bench/results/swarm.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import time
+from collections.abc import Callable
+from dataclasses import asdict, replace
+from pathlib import Path
+
+import numpy as np
+
+from calib.swarm import SwarmSettings, minimize_swarm
+
+D = 27
+RESULTS = Path(__file__).parent / "results" / "swarm.json"
+#: The lead's batched arm objective on 100 poses, per call (for the paper-scale estimate).
+ARM_OBJECTIVE_S = 0.2e-3
+
+VARIANTS: dict[str, dict] = {
+    "default": {},
+    "fl [0, 2]": {"fl_range": (0.0, 2.0)},
+    "raw coords": {"coordinates": "raw"},
+    "current": {"memory": "current"},
+    "c2 raw": {"c2": "raw"},
+    "c2 raw, cap 50": {"c2": "raw", "max_exponent": 50.0},
+}
+
+
+def _problems() -> dict[str, tuple[Callable[[np.ndarray], np.ndarray], np.ndarray, np.ndarray]]:
+    """name -> (g(u) on normalised u = (x - c) / h, optimum o in u, box centre c)."""
+    rng = np.random.default_rng(12345)
+    q, _ = np.linalg.qr(rng.standard_normal((D, D)))
+    # Eigenvalues 1 .. 1e-6 plus three nearly flat directions, as the arm's scaled Hessian has.
+    lam = np.concatenate([np.logspace(0, -6, D - 3), [1e-10, 1e-11, 1e-12]])
+    h_mat = (q * lam) @ q.T
+    o_far = rng.uniform(-0.5, 0.5, D)
+    o_near = rng.normal(0.0, 0.03, D)  # the arm: truth within a few % of the box from nominal
+
+    def sphere(u: np.ndarray) -> np.ndarray:
+        return (u**2).sum(axis=1)
+
+    def rosenbrock(u: np.ndarray) -> np.ndarray:
+        y = u + 1.0
+        return (100.0 * (y[:, 1:] - y[:, :-1] ** 2) ** 2 + (1.0 - y[:, :-1]) ** 2).sum(axis=1)
+
+    def rastrigin(u: np.ndarray) -> np.ndarray:
+        y = 5.12 * u
+        return 10.0 * D + (y**2 - 10.0 * np.cos(2.0 * np.pi * y)).sum(axis=1)
+
+    def quadratic(u: np.ndarray) -> np.ndarray:
+        return np.einsum("pi,ij,pj->p", u, h_mat, u)
+
+    return {
+        "sphere": (sphere, o_far),
+        "rosenbrock": (rosenbrock, 0.5 * o_far),
+        "rastrigin": (rastrigin, o_far),
+        "ill-cond quad (near)": (quadratic, o_near),
+        "ill-cond quad (far)": (quadratic, o_far),
+    }
+
+
+def _units(seed: int = 99) -> tuple[np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    return rng.uniform(-400.0, 400.0, D), rng.choice([1.0, 5.0, 10.0, 20.0], D)
+
+
+def overhead(algorithm: str, iterations: int, repeats: int = 3) -> float:
+    """Seconds per iteration of the optimiser itself (a trivial objective), best of repeats."""
+    zero = np.zeros(100)
+    best = np.inf
+    for r in range(repeats):
+        t = time.perf_counter()
+        minimize_swarm(lambda x: zero, -np.ones(D), np.ones(D), algorithm=algorithm,
+                       settings=SwarmSettings(iterations=iterations), seed=r)  # fmt: skip
+        best = min(best, time.perf_counter() - t)
+    return best / iterations
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, default=5)
+    ap.add_argument("--iterations", type=int, default=5000)
+    ap.add_argument("--quick", action="store_true", help="2 seeds, 500 iterations")
+    args = ap.parse_args()
+    seeds, iters = (2, 500) if args.quick else (args.seeds, args.iterations)
+
+    minimize_swarm(lambda x: np.zeros(len(x)), -np.ones(2), np.ones(2),
+                   settings=SwarmSettings(iterations=2, n_chickens=5))  # fmt: skip  (JIT warm-up)
+    per_it = {a: overhead(a, 5000) for a in ("cso", "mcso")}
+    print(f"optimiser overhead per iteration (P=100, D=27): "
+          f"cso {per_it['cso'] * 1e6:.1f} us, mcso {per_it['mcso'] * 1e6:.1f} us")  # fmt: skip
+    paper = 5000 * (per_it["mcso"] + ARM_OBJECTIVE_S)
+    print(f"paper-scale mCSO (5000 iterations) with a {ARM_OBJECTIVE_S * 1e3:.1f} ms objective: "
+          f"about {paper:.2f} s\n")  # fmt: skip
+
+    c, h = _units()
+    rows = []
+    for pname, (g, o) in _problems().items():
+        def objective(x: np.ndarray, g=g, o=o) -> np.ndarray:
+            return g((x - c) / h - o)
+
+        f_nominal = float(objective(c[None])[0])
+        for vname, change in VARIANTS.items():
+            settings = replace(SwarmSettings(iterations=iters), **change)
+            row = {"problem": pname, "variant": vname, "f_nominal": f_nominal}
+            for alg in ("cso", "mcso"):
+                t = time.perf_counter()
+                fs = [
+                    minimize_swarm(objective, c - h, c + h, x0=c, algorithm=alg,
+                                   settings=settings, seed=s).fun
+                    for s in range(seeds)
+                ]  # fmt: skip
+                row[alg] = fs
+                row[f"{alg}_s_per_run"] = (time.perf_counter() - t) / seeds
+            rows.append(row)
+
+    print(f"median final F over {seeds} seeds, {iters} iterations (F at nominal in brackets); "
+          f"ratio = F(nominal) / F")  # fmt: skip
+    print(f"{'problem':22} {'variant':15} {'cso':>10} {'ratio':>8} {'mcso':>10} {'ratio':>8}")
+    for r in rows:
+        cells = []
+        for alg in ("cso", "mcso"):
+            m = float(np.median(r[alg]))
+            cells.append(f"{m:10.3e} {r['f_nominal'] / m if m > 0 else np.inf:8.3g}")
+        label = r["problem"] if r["variant"] == "default" else ""
+        if r["variant"] == "default":
+            print(f"{label:22} [F nominal {r['f_nominal']:.3e}]")
+        print(f"{'':22} {r['variant']:15} {cells[0]} {cells[1]}")
+
+    RESULTS.parent.mkdir(parents=True, exist_ok=True)
+    RESULTS.write_text(json.dumps({
+        "machine": platform.platform(), "seeds": seeds, "iterations": iters, "D": D,
+        "defaults": asdict(SwarmSettings()),
+        "overhead_s_per_iteration": per_it, "paper_scale_estimate_s": paper,
+        "variants": VARIANTS, "rows": rows,
+    }, indent=1))  # fmt: skip
+    print(f"\nwrote {RESULTS}")
+
+
+if __name__ == "__main__":
+    main()
