@@ -32,11 +32,15 @@ ARM_OBJECTIVE_S = 0.2e-3
 
 VARIANTS: dict[str, dict] = {
     "default": {},
-    "fl [0, 2]": {"fl_range": (0.0, 2.0)},
+    "fl [0.5, 0.9]": {"fl_range": (0.5, 0.9)},
     "raw coords": {"coordinates": "raw"},
     "current": {"memory": "current"},
     "c2 raw": {"c2": "raw"},
     "c2 raw, cap 50": {"c2": "raw", "max_exponent": 50.0},
+    # The same problem with F in other units (x 1000, as mm -> um); F is reported back in the
+    # original units. Only the raw C2 should notice.
+    "F x 1e3": {"f_scale": 1e3},
+    "c2 raw, F x 1e3": {"c2": "raw", "f_scale": 1e3},
 }
 
 
@@ -114,14 +118,16 @@ def main() -> None:
             return g((x - c) / h - o)
 
         f_nominal = float(objective(c[None])[0])
-        for vname, change in VARIANTS.items():
+        for vname, variant in VARIANTS.items():
+            change = dict(variant)
+            k = change.pop("f_scale", 1.0)
             settings = replace(SwarmSettings(iterations=iters), **change)
             row = {"problem": pname, "variant": vname, "f_nominal": f_nominal}
             for alg in ("cso", "mcso"):
                 t = time.perf_counter()
                 fs = [
-                    minimize_swarm(objective, c - h, c + h, x0=c, algorithm=alg,
-                                   settings=settings, seed=s).fun
+                    minimize_swarm(lambda x, k=k: k * objective(x), c - h, c + h, x0=c,
+                                   algorithm=alg, settings=settings, seed=s).fun / k
                     for s in range(seeds)
                 ]  # fmt: skip
                 row[alg] = fs

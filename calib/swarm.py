@@ -13,7 +13,7 @@ the alternatives are :class:`SwarmSettings` switches so ``bench/swarm.py`` can s
 * ``c2``: eqs 14 and 20 use raw fitness differences, which depend on the objective's units and
   overflow; the default divides by ``|f_i| + eps`` like eqs 11 and 13 (``"relative"``);
 * ``max_exponent``: every exponent of eqs 11, 13, 14 and 20 is capped, so nothing overflows;
-* ``fl_range``: the chick's FL is drawn from [0.5, 0.9] (Meng's code), not the paper's [0, 2];
+* ``fl_range``: the chick's FL is drawn from the paper's [0, 2] (Meng's code uses [0.5, 0.9]);
 * ``memory``: moves start from each chicken's personal best and are kept only if they improve
   it (Meng's reference code), or from the current positions, always kept (the paper's text);
 * ``coordinates``: the search runs in centred, normalised coordinates ``z = (X - x0) / half_width``
@@ -82,9 +82,9 @@ class SwarmSettings:
     regroup_every: int = 10
     #: maxgen, the iteration limit; also the horizon of mCSO's weights w1, w2 (paper: 5000).
     iterations: int = 5000
-    #: Range of the chick's following coefficient FL, eq 15/21. Paper: [0, 2]; Meng's reference
-    #: code and most implementations: [0.5, 0.9] (the default, see docs/optimisers.md).
-    fl_range: tuple[float, float] = (0.5, 0.9)
+    #: Range of the chick's following coefficient FL, eq 15/21: the paper's [0, 2] (the default;
+    #: better in bench/swarm.py); Meng's reference code and most implementations use [0.5, 0.9].
+    fl_range: tuple[float, float] = (0.0, 2.0)
     #: Search coordinates: "centred" z = (X - x0) / half_width (origin = x0, box about [-1, 1]);
     #: "raw" z = X in the caller's units (mCSO's w*X terms then pull toward X = 0).
     coordinates: str = "centred"

@@ -48,7 +48,7 @@ def test_same_seed_same_result_and_different_seeds_differ(algorithm: str) -> Non
     "settings",
     [
         SHORT,
-        SwarmSettings(iterations=60, coordinates="raw", memory="current", fl_range=(0.0, 2.0)),
+        SwarmSettings(iterations=60, coordinates="raw", memory="current", fl_range=(0.5, 0.9)),
         SwarmSettings(iterations=60, c2="raw", max_exponent=50.0),
     ],
 )
@@ -188,3 +188,16 @@ def test_bad_arguments_raise_config_error(call: dict, words: str) -> None:
     with pytest.raises(ConfigError, match=words):
         minimize_swarm(args.pop("objective"), args.pop("lower"), args.pop("upper"),
                        settings=SHORT, **args)  # fmt: skip
+
+
+@pytest.mark.parametrize("algorithm", ["cso", "mcso"])
+def test_relative_c2_makes_the_run_independent_of_objective_units(algorithm: str) -> None:
+    # A power-of-two scale is exact in floating point, so the runs must agree bit for bit.
+    runs = {
+        (c2, k): minimize_swarm(lambda x, k=k: k * sphere(x), LOWER, UPPER, algorithm=algorithm,
+                                settings=SwarmSettings(iterations=60, c2=c2), seed=4)
+        for c2 in ("relative", "raw") for k in (1.0, 1024.0)
+    }  # fmt: skip
+    assert np.array_equal(runs["relative", 1.0].x, runs["relative", 1024.0].x)
+    assert np.array_equal(1024.0 * runs["relative", 1.0].history, runs["relative", 1024.0].history)
+    assert not np.array_equal(runs["raw", 1.0].x, runs["raw", 1024.0].x)
