@@ -82,14 +82,26 @@ def _units(seed: int = 99) -> tuple[np.ndarray, np.ndarray]:
     return rng.uniform(-400.0, 400.0, D), rng.choice([1.0, 5.0, 10.0, 20.0], D)
 
 
+def _it99(history: np.ndarray) -> int:
+    """First iteration whose best F is within 1 % of the run's total improvement."""
+    target = history[-1] + 0.01 * (history[0] - history[-1])
+    return int(np.argmax(history <= target))
+
+
 def overhead(algorithm: str, iterations: int, repeats: int = 3) -> float:
     """Seconds per iteration of the optimiser itself (a trivial objective), best of repeats."""
     zero = np.zeros(100)
     best = np.inf
     for r in range(repeats):
         t = time.perf_counter()
-        minimize_swarm(lambda x: zero, -np.ones(D), np.ones(D), algorithm=algorithm,
-                       settings=SwarmSettings(iterations=iterations), seed=r)  # fmt: skip
+        minimize_swarm(
+            lambda x: zero,
+            -np.ones(D),
+            np.ones(D),
+            algorithm=algorithm,
+            settings=SwarmSettings(iterations=iterations),
+            seed=r,
+        )
         best = min(best, time.perf_counter() - t)
     return best / iterations
 
@@ -102,18 +114,27 @@ def main() -> None:
     args = ap.parse_args()
     seeds, iters = (2, 500) if args.quick else (args.seeds, args.iterations)
 
-    minimize_swarm(lambda x: np.zeros(len(x)), -np.ones(2), np.ones(2),
-                   settings=SwarmSettings(iterations=2, n_chickens=5))  # fmt: skip  (JIT warm-up)
+    minimize_swarm(
+        lambda x: np.zeros(len(x)),
+        -np.ones(2),
+        np.ones(2),
+        settings=SwarmSettings(iterations=2, n_chickens=5),
+    )  # JIT warm-up
     per_it = {a: overhead(a, 5000) for a in ("cso", "mcso")}
-    print(f"optimiser overhead per iteration (P=100, D=27): "
-          f"cso {per_it['cso'] * 1e6:.1f} us, mcso {per_it['mcso'] * 1e6:.1f} us")  # fmt: skip
+    print(
+        f"optimiser overhead per iteration (P=100, D=27): "
+        f"cso {per_it['cso'] * 1e6:.1f} us, mcso {per_it['mcso'] * 1e6:.1f} us"
+    )
     paper = 5000 * (per_it["mcso"] + ARM_OBJECTIVE_S)
-    print(f"paper-scale mCSO (5000 iterations) with a {ARM_OBJECTIVE_S * 1e3:.1f} ms objective: "
-          f"about {paper:.2f} s\n")  # fmt: skip
+    print(
+        f"paper-scale mCSO (5000 iterations) with a {ARM_OBJECTIVE_S * 1e3:.1f} ms objective: "
+        f"about {paper:.2f} s\n"
+    )
 
     c, h = _units()
     rows = []
     for pname, (g, o) in _problems().items():
+
         def objective(x: np.ndarray, g=g, o=o) -> np.ndarray:
             return g((x - c) / h - o)
 
@@ -125,35 +146,56 @@ def main() -> None:
             row = {"problem": pname, "variant": vname, "f_nominal": f_nominal}
             for alg in ("cso", "mcso"):
                 t = time.perf_counter()
-                fs = [
-                    minimize_swarm(lambda x, k=k: k * objective(x), c - h, c + h, x0=c,
-                                   algorithm=alg, settings=settings, seed=s).fun / k
+                runs = [
+                    minimize_swarm(
+                        lambda x, k=k: k * objective(x),
+                        c - h,
+                        c + h,
+                        x0=c,
+                        algorithm=alg,
+                        settings=settings,
+                        seed=s,
+                    )
                     for s in range(seeds)
-                ]  # fmt: skip
-                row[alg] = fs
+                ]
                 row[f"{alg}_s_per_run"] = (time.perf_counter() - t) / seeds
+                row[alg] = [r.fun / k for r in runs]
+                row[f"{alg}_it99"] = [_it99(r.history) for r in runs]
             rows.append(row)
 
-    print(f"median final F over {seeds} seeds, {iters} iterations (F at nominal in brackets); "
-          f"ratio = F(nominal) / F")  # fmt: skip
-    print(f"{'problem':22} {'variant':15} {'cso':>10} {'ratio':>8} {'mcso':>10} {'ratio':>8}")
+    print(
+        f"median over {seeds} seeds, {iters} iterations. ratio = F(nominal) / final F; "
+        f"it99 = iteration by which 99 % of the run's improvement was made"
+    )
+    head = "".join(f"{alg + ' F':>11} {'ratio':>7} {'it99':>5}" for alg in ("cso", "mcso"))
+    print(f"{'problem / variant':24}{head}")
     for r in rows:
-        cells = []
+        if r["variant"] == "default":
+            print(f"{r['problem']} (F nominal {r['f_nominal']:.3e})")
+        cells = ""
         for alg in ("cso", "mcso"):
             m = float(np.median(r[alg]))
-            cells.append(f"{m:10.3e} {r['f_nominal'] / m if m > 0 else np.inf:8.3g}")
-        label = r["problem"] if r["variant"] == "default" else ""
-        if r["variant"] == "default":
-            print(f"{label:22} [F nominal {r['f_nominal']:.3e}]")
-        print(f"{'':22} {r['variant']:15} {cells[0]} {cells[1]}")
+            ratio = r["f_nominal"] / m if m > 0 else np.inf
+            cells += f"{m:11.3e} {ratio:7.3g} {int(np.median(r[alg + '_it99'])):5d}"
+        print(f"  {r['variant']:22}{cells}")
 
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    RESULTS.write_text(json.dumps({
-        "machine": platform.platform(), "seeds": seeds, "iterations": iters, "D": D,
-        "defaults": asdict(SwarmSettings()),
-        "overhead_s_per_iteration": per_it, "paper_scale_estimate_s": paper,
-        "variants": VARIANTS, "rows": rows,
-    }, indent=1))  # fmt: skip
+    RESULTS.write_text(
+        json.dumps(
+            {
+                "machine": platform.platform(),
+                "seeds": seeds,
+                "iterations": iters,
+                "D": D,
+                "defaults": asdict(SwarmSettings()),
+                "overhead_s_per_iteration": per_it,
+                "paper_scale_estimate_s": paper,
+                "variants": VARIANTS,
+                "rows": rows,
+            },
+            indent=1,
+        )
+    )
     print(f"\nwrote {RESULTS}")
 
 

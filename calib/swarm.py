@@ -247,11 +247,33 @@ def minimize_swarm(
         z_trial = np.empty((p, d))
         x_trial = np.empty((p, d))
         _propose(
-            z, f, zbest, fbest, roosters, hens, mates, chicks, mothers, fl,
-            normals[k], u_hens[k], u_pick[k],
-            mcso, w1, w2, s.c2 == "relative", float(s.max_exponent),
-            zlo, zhi, offset, scale, lower, upper, z_trial, x_trial,
-        )  # fmt: skip
+            z,
+            f,
+            zbest,
+            fbest,
+            roosters,
+            hens,
+            mates,
+            chicks,
+            mothers,
+            fl,
+            normals[k],
+            u_hens[k],
+            u_pick[k],
+            mcso,
+            w1,
+            w2,
+            s.c2 == "relative",
+            float(s.max_exponent),
+            zlo,
+            zhi,
+            offset,
+            scale,
+            lower,
+            upper,
+            z_trial,
+            x_trial,
+        )
         f_trial = _evaluate(objective, x_trial, p)
         fbest = _accept(z, f, z_trial, x_trial, f_trial, greedy, zbest, xbest, fbest)
         history[t] = fbest
@@ -264,9 +286,15 @@ def minimize_swarm(
     else:
         message = f"{nit} iterations done"
     return SwarmResult(
-        x=xbest, fun=fbest, history=history[: nit + 1].copy(), nfev=p * (nit + 1), nit=nit,
-        cancelled=cancelled, message=message, algorithm=algorithm,
-    )  # fmt: skip
+        x=xbest,
+        fun=fbest,
+        history=history[: nit + 1].copy(),
+        nfev=p * (nit + 1),
+        nit=nit,
+        cancelled=cancelled,
+        message=message,
+        algorithm=algorithm,
+    )
 
 
 # --- the kernels --------------------------------------------------------------------------------
@@ -284,10 +312,33 @@ def _capped_exp(a: float, cap: float) -> float:
 
 @njit(cache=True)
 def _propose(
-    z, f, zbest, fbest, roosters, hens, mates, chicks, mothers, fl,
-    normals, u_hens, u_pick, mcso, w1, w2, c2_relative, cap,
-    zlo, zhi, offset, scale, lower, upper, z_out, x_out,
-):  # fmt: skip
+    z,
+    f,
+    zbest,
+    fbest,
+    roosters,
+    hens,
+    mates,
+    chicks,
+    mothers,
+    fl,
+    normals,
+    u_hens,
+    u_pick,
+    mcso,
+    w1,
+    w2,
+    c2_relative,
+    cap,
+    zlo,
+    zhi,
+    offset,
+    scale,
+    lower,
+    upper,
+    z_out,
+    x_out,
+):
     """Move every chicken once from the state (z, f), all from the same state (synchronous).
 
     Meng's reference code moves chickens one after another, each seeing the moves before it;

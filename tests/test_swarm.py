@@ -36,8 +36,10 @@ class Recorder:
 
 @pytest.mark.parametrize("algorithm", ["cso", "mcso"])
 def test_same_seed_same_result_and_different_seeds_differ(algorithm: str) -> None:
-    runs = [minimize_swarm(sphere, LOWER, UPPER, algorithm=algorithm, settings=SHORT, seed=s)
-            for s in (7, 7, 8)]  # fmt: skip
+    runs = [
+        minimize_swarm(sphere, LOWER, UPPER, algorithm=algorithm, settings=SHORT, seed=s)
+        for s in (7, 7, 8)
+    ]
     assert np.array_equal(runs[0].x, runs[1].x)
     assert np.array_equal(runs[0].history, runs[1].history)
     assert not np.array_equal(runs[0].history, runs[2].history)
@@ -90,9 +92,12 @@ def test_mcso_reaches_a_shifted_sphere_optimum() -> None:
     d = 5
     opt = OPT[:d]
     res = minimize_swarm(
-        lambda x: ((x - opt) ** 2).sum(axis=1), -np.ones(d), np.ones(d),
-        settings=SwarmSettings(iterations=300), seed=2,
-    )  # fmt: skip
+        lambda x: ((x - opt) ** 2).sum(axis=1),
+        -np.ones(d),
+        np.ones(d),
+        settings=SwarmSettings(iterations=300),
+        seed=2,
+    )
     nominal = (opt**2).sum()  # F at the default x0, mid-box
     assert res.fun < 1e-2 * nominal
     assert np.abs(res.x - opt).max() < 0.03
@@ -113,8 +118,9 @@ def test_cancel_stops_early_with_best_so_far() -> None:
         return sphere(x)
 
     calls: list[int] = []
-    res = minimize_swarm(objective, LOWER, UPPER, settings=SwarmSettings(iterations=1000),
-                         seed=0, cancel=stop)  # fmt: skip
+    res = minimize_swarm(
+        objective, LOWER, UPPER, settings=SwarmSettings(iterations=1000), seed=0, cancel=stop
+    )
     assert res.cancelled and res.nit == 5 and "cancelled" in res.message
     assert res.history.shape == (6,)
     assert res.fun == res.history[-1] == sphere(res.x[None])[0]
@@ -128,8 +134,14 @@ def test_cancel_accepts_a_callable() -> None:
 def test_callback_receives_progress() -> None:
     seen: list[tuple[int, float, np.ndarray]] = []
     settings = SwarmSettings(iterations=25, callback_every=10)
-    res = minimize_swarm(sphere, LOWER, UPPER, settings=settings, seed=0,
-                         callback=lambda it, f, x: seen.append((it, f, x)))  # fmt: skip
+    res = minimize_swarm(
+        sphere,
+        LOWER,
+        UPPER,
+        settings=settings,
+        seed=0,
+        callback=lambda it, f, x: seen.append((it, f, x)),
+    )
     assert [it for it, _, _ in seen] == [10, 20, 25]
     assert [f for _, f, _ in seen] == [res.history[10], res.history[20], res.history[25]]
     assert np.array_equal(seen[-1][2], res.x)
@@ -186,18 +198,26 @@ def test_bad_settings_raise_config_error(kwargs: dict, words: str) -> None:
 def test_bad_arguments_raise_config_error(call: dict, words: str) -> None:
     args = {"objective": sphere, "lower": LOWER, "upper": UPPER} | call
     with pytest.raises(ConfigError, match=words):
-        minimize_swarm(args.pop("objective"), args.pop("lower"), args.pop("upper"),
-                       settings=SHORT, **args)  # fmt: skip
+        minimize_swarm(
+            args.pop("objective"), args.pop("lower"), args.pop("upper"), settings=SHORT, **args
+        )
 
 
 @pytest.mark.parametrize("algorithm", ["cso", "mcso"])
 def test_relative_c2_makes_the_run_independent_of_objective_units(algorithm: str) -> None:
     # A power-of-two scale is exact in floating point, so the runs must agree bit for bit.
     runs = {
-        (c2, k): minimize_swarm(lambda x, k=k: k * sphere(x), LOWER, UPPER, algorithm=algorithm,
-                                settings=SwarmSettings(iterations=60, c2=c2), seed=4)
-        for c2 in ("relative", "raw") for k in (1.0, 1024.0)
-    }  # fmt: skip
+        (c2, k): minimize_swarm(
+            lambda x, k=k: k * sphere(x),
+            LOWER,
+            UPPER,
+            algorithm=algorithm,
+            settings=SwarmSettings(iterations=60, c2=c2),
+            seed=4,
+        )
+        for c2 in ("relative", "raw")
+        for k in (1.0, 1024.0)
+    }
     assert np.array_equal(runs["relative", 1.0].x, runs["relative", 1024.0].x)
     assert np.array_equal(1024.0 * runs["relative", 1.0].history, runs["relative", 1024.0].history)
     assert not np.array_equal(runs["raw", 1.0].x, runs["raw", 1024.0].x)
