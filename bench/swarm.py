@@ -7,6 +7,9 @@ like Table 2's), and an optimum c + h * o near, but not at, the nominal. So "cen
 coordinates really differ, as they do for the arm (a2 = 395 mm in a 20 mm box).
 
     .venv/bin/python bench/swarm.py [--seeds 5] [--iterations 5000] [--quick]
+        [--arm sim_fixtures/data/table1_A60.csv ...] [--profile PROFILE.toml]
+
+``--arm`` adds the real objective on a pose file (nominal and bounds from the profile).
 
 Prints a table and writes bench/results/swarm.json.
 """
@@ -34,6 +37,7 @@ VARIANTS: dict[str, dict] = {
     "default": {},
     "fl [0.5, 0.9]": {"fl_range": (0.5, 0.9)},
     "raw coords": {"coordinates": "raw"},
+    "personal best": {"memory": "personal_best"},
     "current": {"memory": "current"},
     "c2 raw": {"c2": "raw"},
     "c2 raw, cap 50": {"c2": "raw", "max_exponent": 50.0},
@@ -44,8 +48,8 @@ VARIANTS: dict[str, dict] = {
 }
 
 
-def _problems() -> dict[str, tuple[Callable[[np.ndarray], np.ndarray], np.ndarray, np.ndarray]]:
-    """name -> (g(u) on normalised u = (x - c) / h, optimum o in u, box centre c)."""
+def _problems() -> dict[str, tuple[Callable[[np.ndarray], np.ndarray], np.ndarray]]:
+    """name -> (g(u) on normalised u = (x - c) / h - o, with o the optimum in u)."""
     rng = np.random.default_rng(12345)
     q, _ = np.linalg.qr(rng.standard_normal((D, D)))
     # Eigenvalues 1 .. 1e-6 plus three nearly flat directions, as the arm's scaled Hessian has.
@@ -106,11 +110,76 @@ def overhead(algorithm: str, iterations: int, repeats: int = 3) -> float:
     return best / iterations
 
 
+Problem = tuple[Callable[[np.ndarray], np.ndarray], np.ndarray, np.ndarray, np.ndarray]
+
+
+def synthetic_problems() -> dict[str, Problem]:
+    """name -> (objective in caller units, lower, upper, x0 = the nominal box centre)."""
+    c, h = _units()
+    out = {}
+    for name, (g, o) in _problems().items():
+
+        def objective(x: np.ndarray, g=g, o=o) -> np.ndarray:
+            return g((x - c) / h - o)
+
+        out[name] = (objective, c - h, c + h, c)
+    return out
+
+
+def arm_problem(poses: str, profile: str | None) -> Problem:
+    """The real objective on a pose file (needs the lead's calib.objective, posefile, profile)."""
+    from calib.objective import objective
+    from calib.posefile import read_poses
+    from calib.profile import load_profile
+
+    data, prof = read_poses(poses), load_profile(profile)
+    return (lambda x: objective(x, data)), prof.lower, prof.upper, prof.nominal
+
+
+def run_variants(problem: Problem, seeds: int, iters: int) -> list[dict]:
+    """Every variant and both algorithms on one problem, ``seeds`` runs each."""
+    objective, lower, upper, x0 = problem
+    f_nominal = float(objective(x0[None])[0])
+    rows = []
+    for vname, variant in VARIANTS.items():
+        change = dict(variant)
+        k = change.pop("f_scale", 1.0)
+        settings = replace(SwarmSettings(iterations=iters), **change)
+        row = {"variant": vname, "f_nominal": f_nominal}
+        for alg in ("cso", "mcso"):
+            t = time.perf_counter()
+            runs = [
+                minimize_swarm(
+                    lambda x, k=k: k * objective(x),
+                    lower,
+                    upper,
+                    x0=x0,
+                    algorithm=alg,
+                    settings=settings,
+                    seed=s,
+                )
+                for s in range(seeds)
+            ]
+            row[f"{alg}_s_per_run"] = (time.perf_counter() - t) / seeds
+            row[alg] = [r.fun / k for r in runs]
+            row[f"{alg}_it99"] = [_it99(r.history) for r in runs]
+        rows.append(row)
+    return rows
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=5)
     ap.add_argument("--iterations", type=int, default=5000)
     ap.add_argument("--quick", action="store_true", help="2 seeds, 500 iterations")
+    ap.add_argument(
+        "--arm",
+        action="append",
+        default=[],
+        metavar="POSES.csv",
+        help="also run on the arm objective of this pose file (repeatable)",
+    )
+    ap.add_argument("--profile", help="arm profile for --arm (default: the packaged Table 1 arm)")
     args = ap.parse_args()
     seeds, iters = (2, 500) if args.quick else (args.seeds, args.iterations)
 
@@ -131,37 +200,12 @@ def main() -> None:
         f"about {paper:.2f} s\n"
     )
 
-    c, h = _units()
+    problems = synthetic_problems()
+    for poses in args.arm:
+        problems[f"arm {Path(poses).stem}"] = arm_problem(poses, args.profile)
     rows = []
-    for pname, (g, o) in _problems().items():
-
-        def objective(x: np.ndarray, g=g, o=o) -> np.ndarray:
-            return g((x - c) / h - o)
-
-        f_nominal = float(objective(c[None])[0])
-        for vname, variant in VARIANTS.items():
-            change = dict(variant)
-            k = change.pop("f_scale", 1.0)
-            settings = replace(SwarmSettings(iterations=iters), **change)
-            row = {"problem": pname, "variant": vname, "f_nominal": f_nominal}
-            for alg in ("cso", "mcso"):
-                t = time.perf_counter()
-                runs = [
-                    minimize_swarm(
-                        lambda x, k=k: k * objective(x),
-                        c - h,
-                        c + h,
-                        x0=c,
-                        algorithm=alg,
-                        settings=settings,
-                        seed=s,
-                    )
-                    for s in range(seeds)
-                ]
-                row[f"{alg}_s_per_run"] = (time.perf_counter() - t) / seeds
-                row[alg] = [r.fun / k for r in runs]
-                row[f"{alg}_it99"] = [_it99(r.history) for r in runs]
-            rows.append(row)
+    for pname, problem in problems.items():
+        rows += [{"problem": pname} | r for r in run_variants(problem, seeds, iters)]
 
     print(
         f"median over {seeds} seeds, {iters} iterations. ratio = F(nominal) / final F; "

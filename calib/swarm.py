@@ -14,8 +14,10 @@ the alternatives are :class:`SwarmSettings` switches so ``bench/swarm.py`` can s
   overflow; the default divides by ``|f_i| + eps`` like eqs 11 and 13 (``"relative"``);
 * ``max_exponent``: every exponent of eqs 11, 13, 14 and 20 is capped, so nothing overflows;
 * ``fl_range``: the chick's FL is drawn from the paper's [0, 2] (Meng's code uses [0.5, 0.9]);
-* ``memory``: moves start from each chicken's personal best and are kept only if they improve
-  it (Meng's reference code), or from the current positions, always kept (the paper's text);
+* ``memory``: CSO moves from each chicken's personal best and keeps a move only if it improves
+  it (Meng's reference code, which section 3.1 follows); mCSO moves from and always keeps the
+  current positions, remembering only the best (steps 1 to 7 have no other memory); each
+  algorithm can be run either way;
 * ``coordinates``: the search runs in centred, normalised coordinates ``z = (X - x0) / half_width``
   so the origin that mCSO's ``w * X`` terms contract toward is the nominal point ``x0``.
 
@@ -37,7 +39,7 @@ from armcal.errors import ConfigError
 
 ALGORITHMS = ("cso", "mcso")
 COORDINATES = ("centred", "raw")
-MEMORIES = ("personal_best", "current")
+MEMORIES = ("auto", "personal_best", "current")
 C2_FORMS = ("relative", "raw")
 
 #: Iterations' worth of random numbers drawn per Generator call (speed only; results are the
@@ -90,8 +92,9 @@ class SwarmSettings:
     coordinates: str = "centred"
     #: "personal_best": move from each chicken's best point and keep a move only if it improves
     #: it (Meng's code; roles ranked by personal best). "current": move from and always keep the
-    #: current position (the paper's text).
-    memory: str = "personal_best"
+    #: current position, only the overall best is remembered (the paper's steps 1-7). "auto":
+    #: personal_best for cso, current for mcso (the literal sources; both better on the arm).
+    memory: str = "auto"
     #: Form of C2 (eqs 14, 20): "relative" exp((f_r2 - f_i) / (|f_i| + eps)), unit-free;
     #: "raw" exp(f_r2 - f_i) as printed (depends on the objective's units).
     c2: str = "relative"
@@ -189,7 +192,7 @@ def minimize_swarm(
     p, d = s.n_chickens, lower.size
     nr, nh, nc = s.role_counts()
     mcso = algorithm == "mcso"
-    greedy = s.memory == "personal_best"
+    greedy = s.memory == "personal_best" or (s.memory == "auto" and not mcso)
     is_cancelled = _cancel_check(cancel)
 
     # Search coordinates: X = offset + z * scale (exact identity for "raw").
