@@ -15,6 +15,7 @@ from armcal.errors import ArmcalError
 COMMAND_MODULES = (
     "armcal.commands.fk",
     "armcal.commands.simulate_poses",
+    "armcal.commands.solve",
 )
 
 
@@ -35,6 +36,9 @@ def main(argv: list[str] | None = None) -> int:
     except ArmcalError as err:
         print(f"armcal {args.command}: error: {err}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # output piped into head and the like: not an error of ours
+        sys.stderr.close()
+        return 0
     except KeyboardInterrupt:
         print(f"armcal {args.command}: interrupted", file=sys.stderr)
         return 130

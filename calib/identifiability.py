@@ -59,8 +59,9 @@ def choose_held(jac: np.ndarray, columns: list[int], tol: float) -> list[int]:
     """
     if jac.size == 0:
         return list(columns)
-    _, s, vt = np.linalg.svd(jac, full_matrices=True)
-    s = np.concatenate([s, np.zeros(len(columns) - len(s))])
+    _, s, vt = np.linalg.svd(jac, full_matrices=False)
+    if jac.shape[0] < jac.shape[1]:
+        raise ValueError("fewer residuals than parameters: every direction cannot be judged")
     unseen = vt[s <= tol * s[0]].T  # (n, k) basis of the unseen directions
     k = unseen.shape[1]
     order = sorted(range(len(columns)), key=lambda c: HOLD_PREFERENCE.index(NAMES[columns[c]]))
@@ -95,7 +96,7 @@ def uncertainty(
     dof = max(len(residuals) - dof_lost - len(free), 1)
     s2 = float(residuals @ residuals) / dof
     scaled, norms = normalised(jac)
-    u, s, vt = np.linalg.svd(scaled, full_matrices=False)
+    _, s, vt = np.linalg.svd(scaled, full_matrices=False)
     cov_scaled = (vt.T / s**2) @ vt
     cov = cov_scaled / np.outer(norms, norms) * s2
     std = np.sqrt(np.diag(cov))

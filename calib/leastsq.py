@@ -9,25 +9,21 @@ from calib.residuals import ResidualModel
 
 
 def fit_least_squares(
-    model: ResidualModel,
-    z0: np.ndarray,
-    lower: np.ndarray,
-    upper: np.ndarray,
-    *,
-    max_nfev: int = 200,
+    model: ResidualModel, z0: np.ndarray, *, max_nfev: int = 200
 ) -> OptimizeResult:
-    """``scipy.optimize.least_squares`` (trust-region reflective, within the bounds) from z0.
+    """``scipy.optimize.least_squares`` (Levenberg-Marquardt) on the free parameters from z0.
 
-    The Jacobian is the model's batched central difference; ``x_scale="jac"`` puts mm and
-    degrees on an equal footing. Returns scipy's result (``x`` are the free values).
+    Unbounded on purpose: a held parameter's deviation is absorbed by its partners (``a5`` takes
+    ``lz * theta0_5`` when theta0_5 is held), and a partner sitting on a profile bound (a = 0 is
+    the lower bound of every ``a``) must be free to cross it, or the fit fails by far more than
+    the noise. The Jacobian is the model's batched central difference; ``x_scale="jac"`` puts mm
+    and degrees on an equal footing. Returns scipy's result (``x`` are the free values).
     """
-    z0 = np.clip(z0, lower, upper)
     return least_squares(
         model.residuals,
-        z0,
+        np.asarray(z0, dtype=float),
         jac=model.jacobian,
-        bounds=(lower, upper),
-        method="trf",
+        method="lm",
         x_scale="jac",
         xtol=1e-12,
         ftol=1e-12,

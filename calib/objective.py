@@ -16,8 +16,9 @@ from calib.posedata import PoseData
 
 
 @njit(cache=True, fastmath=True)
-def _objective_batch(params, cs, ss, offsets, out):
-    """F of each parameter set; poses sorted by seat, seat c at offsets[c]:offsets[c + 1]."""
+def _objective_batch(params, cs, ss, offsets, out, out_means):
+    """F of each parameter set into out (P,), seat means into out_means (P, C, 3); poses
+    sorted by seat, seat c at offsets[c]:offsets[c + 1]."""
     n = cs.shape[1]
     tips = np.empty((3, n))
     e = np.empty(n)
@@ -37,6 +38,9 @@ def _objective_batch(params, cs, ss, offsets, out):
             mx /= hi - lo
             my /= hi - lo
             mz /= hi - lo
+            out_means[p, c, 0] = mx
+            out_means[p, c, 1] = my
+            out_means[p, c, 2] = mz
             for k in range(lo, hi):
                 dx = tips[0, k] - mx
                 dy = tips[1, k] - my
@@ -55,13 +59,19 @@ def objective(params: np.ndarray, data: PoseData) -> np.ndarray:
 
     A (27,) vector gives a (1,) result. Needs at least two poses.
     """
+    return objective_and_means(params, data)[0]
+
+
+def objective_and_means(params: np.ndarray, data: PoseData) -> tuple[np.ndarray, np.ndarray]:
+    """F (P,) in mm and each seat's mean tip (P, n_cones, 3) in mm, from one kernel pass."""
     if len(data) < 2:
         raise ValueError("the objective needs at least two poses")
     x = as_param_batch(params)
     out = np.empty(x.shape[0])
+    means = np.empty((x.shape[0], len(data.cone_names), 3))
     pose_set, offsets = data.grouped
-    _objective_batch(x, pose_set.cos, pose_set.sin, offsets, out)
-    return out
+    _objective_batch(x, pose_set.cos, pose_set.sin, offsets, out, means)
+    return out, means
 
 
 def deviations(params: np.ndarray, data: PoseData) -> np.ndarray:

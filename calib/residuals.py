@@ -13,8 +13,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from armcal.errors import ConfigError
-from calib.objective import _seat_means
 from calib.kinematics import tip_points_by_axis
+from calib.objective import _seat_means
 from calib.posedata import PoseData
 
 #: Central-difference steps: 1e-5 mm for lengths, 1e-5 degree for angles.
@@ -87,6 +87,22 @@ class ResidualModel:
         batch = self.full(np.concatenate([z + steps, z - steps]))
         r = self.residuals_batch(batch)
         return ((r[:n] - r[n:]) / (2 * FD_STEP)).T
+
+    def distance_jacobian(self, z: np.ndarray) -> np.ndarray:
+        """(N + lengths, n_free) Jacobian of the distances E_k and the length residuals.
+
+        The objective F depends on the deviations only through E_k = |p_k - mean(p)|, so the
+        directions this Jacobian cannot see are those F cannot see, whatever the residuals' size
+        (rigid motions of the base among them).
+        """
+        r = self.residuals(z)
+        jac = self.jacobian(z)
+        n = len(self.data)
+        dev = r[: 3 * n].reshape(n, 3)
+        ddev = jac[: 3 * n].reshape(n, 3, -1)
+        dist = np.linalg.norm(dev, axis=1)
+        djac = np.einsum("ki,kij->kj", dev, ddev) / np.where(dist > 0, dist, 1.0)[:, None]
+        return np.concatenate([djac, jac[3 * n :]])
 
     def length_errors(self, x: np.ndarray) -> dict[str, float]:
         """Measured minus reference length (mm) of each length reference, for parameters x."""

@@ -91,3 +91,13 @@ def test_seat_statistics(profile, clean_capture):
 def test_objective_needs_two_poses(profile, clean_capture):
     with pytest.raises(ValueError, match="two poses"):
         objective(profile.nominal, clean_capture.data.subset(np.array([0])))
+
+
+def test_objective_kernel_seat_means_match(profile, clean_capture):
+    from calib.objective import objective_and_means
+
+    swarm = np.array([profile.nominal, clean_capture.truth])
+    f, means = objective_and_means(swarm, clean_capture.data)
+    assert np.allclose(means, cone_means(swarm, clean_capture.data), atol=1e-9)
+    assert np.allclose(means[1], list(clean_capture.seat_points_mm.values()), atol=1e-8)
+    assert np.array_equal(f, objective(swarm, clean_capture.data))
