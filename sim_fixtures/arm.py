@@ -82,28 +82,45 @@ def seat_points(cones: list[str], lengths_mm: dict[tuple[str, str], float]) -> d
     return points
 
 
+#: Joints that place the tip, tried in turn: shoulder and elbow are joints 2 and 3 on an arm
+#: with parallel joints (Table 1), joints 2 and 4 on a 2-2-2 arm whose joint 3 is a roll.
+POSITION_JOINTS = ((0, 1, 2), (0, 1, 3))
+
+
 def solve_readings(
     params: np.ndarray, targets_mm: np.ndarray, rng: np.random.Generator
 ) -> np.ndarray:
     """Sensor readings (degrees) that put the tip of arm ``params`` on each target (M, 3).
 
-    Joints 4 to 6 are random; joints 1 to 3 are solved from random starts. Rows that did not
-    converge are NaN.
+    Three joints that position the tip are solved from random starts, the other three are
+    random. Rows that did not converge are NaN.
     """
     start = rng.uniform(-1.0, 1.0, (len(targets_mm), 6)) * READING_SPAN_DEG
-    return solve_arm_joints(params, targets_mm, start)
+    best = None
+    for joints in POSITION_JOINTS:
+        r = solve_arm_joints(params, targets_mm, start, joints)
+        if best is None or np.isnan(r).any(axis=1).sum() < np.isnan(best).any(axis=1).sum():
+            best = r
+        if np.isnan(best).any(axis=1).mean() < 0.5:
+            break
+    return best
 
 
 def solve_arm_joints(
-    params: np.ndarray, targets_mm: np.ndarray, start_deg: np.ndarray, iterations: int = 60
+    params: np.ndarray,
+    targets_mm: np.ndarray,
+    start_deg: np.ndarray,
+    joints: tuple[int, int, int] = POSITION_JOINTS[0],
+    iterations: int = 60,
 ) -> np.ndarray:
-    """Readings with joints 4 to 6 as in ``start_deg`` (M, 6) and joints 1 to 3 solved, from
-    there, by damped Newton so that the tip reaches ``targets_mm`` (M, 3); NaN rows failed."""
+    """Readings as ``start_deg`` (M, 6) but with ``joints`` solved, from there, by damped Newton
+    so that the tip reaches ``targets_mm`` (M, 3); rows that failed are NaN."""
     m = len(targets_mm)
     r = np.array(start_deg, dtype=float)
+    cols = list(joints)
     step_deg = 1e-6
     for _ in range(iterations):
-        probes = np.concatenate([r] + [r + step_deg * np.eye(6)[j] for j in range(3)])
+        probes = np.concatenate([r] + [r + step_deg * np.eye(6)[j] for j in cols])
         tips = tip_points(params, probes)[0].reshape(4, m, 3)
         residual = tips[0] - targets_mm
         jac = np.stack([(tips[j + 1] - tips[0]) / step_deg for j in range(3)], axis=2)
@@ -112,7 +129,7 @@ def solve_arm_joints(
         delta[ok] = -np.linalg.solve(jac[ok], residual[ok][:, :, None])[:, :, 0]
         longest = np.abs(delta).max(axis=1, keepdims=True)
         delta *= np.minimum(1.0, 10.0 / np.maximum(longest, 1e-300))
-        r[:, :3] += delta
+        r[:, cols] += delta
     residual = tip_points(params, r)[0] - targets_mm
     r[np.linalg.norm(residual, axis=1) > 1e-9] = np.nan
     return r
