@@ -42,8 +42,8 @@ COORDINATES = ("centred", "raw")
 MEMORIES = ("auto", "personal_best", "current")
 C2_FORMS = ("relative", "raw")
 
-#: Iterations' worth of random numbers drawn per Generator call (speed only; results are the
-#: same for any block size because the streams are separate and consumed in order).
+#: Iterations' worth of random numbers drawn per Generator call (speed only: each kind of draw
+#: has its own stream, consumed in order, so the block size does not change any result).
 _BLOCK = 64
 #: The eps of eqs 11, 13 (and of the relative form of 14 and 20): only keeps 0/0 away.
 _EPS = 1e-300
@@ -167,7 +167,7 @@ def minimize_swarm(
     x0: np.ndarray | None = None,
     algorithm: str = "mcso",
     settings: SwarmSettings = SwarmSettings(),  # frozen, so a shared default is safe
-    seed: int | np.random.SeedSequence | None = None,
+    seed: int | np.random.SeedSequence | np.random.Generator | None = None,
     callback: Callable[[int, float, np.ndarray], None] | None = None,
     cancel: threading.Event | Callable[[], bool] | None = None,
 ) -> SwarmResult:
@@ -176,9 +176,10 @@ def minimize_swarm(
     ``objective(X)`` gets the whole swarm, shape (n_chickens, D), in caller units, and returns
     (n_chickens,) values; non-finite values count as +inf. ``x0`` (default mid-box) is the centre
     of the centred coordinates and the first member of the initial swarm, so the result is never
-    worse than ``x0``. ``seed`` makes the run repeatable. ``callback(iteration, best_f, best_x)``
-    reports progress; ``cancel`` (an Event or a zero-argument callable) stops the run at the next
-    iteration, returning the best so far with ``cancelled=True``.
+    worse than ``x0``. ``seed`` (an int, SeedSequence or Generator) makes the run repeatable.
+    ``callback(iteration, best_f, best_x)`` reports progress; ``cancel`` (an Event or a
+    zero-argument callable) stops the run at the next iteration, returning the best so far with
+    ``cancelled=True``.
 
     Raises:
         ConfigError: unknown algorithm, bad bounds or x0, or an objective returning a wrong shape.
@@ -202,10 +203,15 @@ def minimize_swarm(
         offset, scale = np.zeros(d), np.ones(d)
     zlo, zhi = (lower - offset) / scale, (upper - offset) / scale
 
-    # Separate streams for the initial swarm, the per-iteration moves and the regrouping, so
-    # the block size of the move stream cannot change the result.
-    ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
-    rng_init, rng_move, rng_roles = (np.random.default_rng(c) for c in ss.spawn(3))
+    # One stream per kind of draw (initial swarm, regrouping, hens' rand, roosters' randn, rival
+    # picks), each consumed in order, so the block size of the per-iteration draws cannot
+    # change the result.
+    if isinstance(seed, np.random.Generator):
+        streams = seed.spawn(5)
+    else:
+        ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
+        streams = [np.random.default_rng(c) for c in ss.spawn(5)]
+    rng_init, rng_roles, rng_hens, rng_normal, rng_pick = streams
 
     # Steps 1-2: initial swarm uniform in the box, x0 as its first member; evaluate.
     x_init = lower + rng_init.random((p, d)) * (upper - lower)
@@ -229,12 +235,12 @@ def minimize_swarm(
         k = (t - 1) % _BLOCK
         if k == 0:
             nb = min(_BLOCK, s.iterations - t + 1)
-            u_hens = rng_move.random((nb, nh, 2, d))
+            u_hens = rng_hens.random((nb, nh, 2, d))
             if mcso:  # eq 18 and 19 need no rooster noise and no random rival
                 normals, u_pick = np.empty((nb, 0, d)), np.empty((nb, 0))
             else:
-                normals = rng_move.standard_normal((nb, nr, d))
-                u_pick = rng_move.random((nb, nr + nh))
+                normals = rng_normal.standard_normal((nb, nr, d))
+                u_pick = rng_pick.random((nb, nr + nh))
         if (t - 1) % s.regroup_every == 0:
             # Step 3, mod(iter, G) = 1: rank by fitness (personal best fitness when greedy),
             # best nr roosters, worst nc chicks; each hen joins a random rooster's family and
