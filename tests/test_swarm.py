@@ -26,10 +26,12 @@ class Recorder:
     def __init__(self, lower: np.ndarray, upper: np.ndarray) -> None:
         self.lower, self.upper = lower, upper
         self.shapes: list[tuple[int, ...]] = []
+        self.points: list[np.ndarray] = []
         self.outside = 0
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         self.shapes.append(x.shape)
+        self.points.append(x.copy())
         self.outside += int(((x < self.lower) | (x > self.upper)).sum())
         return ((x - OPT[: x.shape[1]]) ** 2).sum(axis=1)
 
@@ -68,7 +70,7 @@ def test_every_evaluated_point_inside_box_one_call_per_iteration(
     assert rec.shapes == [(settings.n_chickens, D)] * (settings.iterations + 1)
     assert res.nit == settings.iterations
     assert res.nfev == settings.n_chickens * (settings.iterations + 1)
-    assert np.all(res.x >= lower) and np.all(res.x <= upper)
+    assert any((pts == res.x).all(axis=1).any() for pts in rec.points)  # x was evaluated
 
 
 @pytest.mark.parametrize("algorithm", ["cso", "mcso"])
@@ -221,3 +223,16 @@ def test_relative_c2_makes_the_run_independent_of_objective_units(algorithm: str
     assert np.array_equal(runs["relative", 1.0].x, runs["relative", 1024.0].x)
     assert np.array_equal(1024.0 * runs["relative", 1.0].history, runs["relative", 1024.0].history)
     assert not np.array_equal(runs["raw", 1.0].x, runs["raw", 1024.0].x)
+
+
+@pytest.mark.parametrize(("algorithm", "memory"), [("cso", "personal_best"), ("mcso", "current")])
+def test_auto_memory_is_each_algorithms_own_rule(algorithm: str, memory: str) -> None:
+    def run(memory: str) -> np.ndarray:
+        settings = SwarmSettings(iterations=40, memory=memory)
+        return minimize_swarm(
+            sphere, LOWER, UPPER, algorithm=algorithm, settings=settings, seed=5
+        ).history
+
+    assert np.array_equal(run("auto"), run(memory))
+    other = "current" if memory == "personal_best" else "personal_best"
+    assert not np.array_equal(run("auto"), run(other))
