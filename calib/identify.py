@@ -11,7 +11,7 @@
       exceeds ``weak_std_mm`` (lengths in mm, angles as mm at the arm's reach).
    Held parameters stay at nominal and are named in the result.
 3. Run the algorithm on the free parameters: ``lm`` (least squares from nominal), ``mcso`` or
-   ``cso`` (the swarm on F, plus |distance - length| per length reference), or ``mcso+lm``
+   ``cso`` (the swarm on F, plus a smoothed |distance - length| per length reference), or ``mcso+lm``
    (mCSO, then least squares from its best: the default).
 4. Report F and the statistics before and after on training and held-out poses, the length
    errors, the condition number, each identified parameter's standard deviation and strongly
@@ -49,6 +49,9 @@ ALGORITHMS = ("mcso+lm", "mcso", "cso", "lm")
 #: Fewest training poses per seat, and how many residuals per free parameter at least.
 MIN_TRAIN_PER_SEAT = 12
 MIN_REDUNDANCY = 3
+#: The swarm's length term is |distance - length| with its corner rounded over this width (mm):
+#: a sharp |e| let mCSO stall on the ridge it makes (2 runs in 4 at 8x instead of 300x).
+LENGTH_SMOOTHING_MM = 0.05
 #: Fewest parameter directions the data must see to be worth a calibration.
 MIN_SEEN = 10
 
@@ -324,7 +327,8 @@ def _run_swarm(
     def swarm_objective(z: np.ndarray) -> np.ndarray:
         f, means = objective_and_means(model.full(z), model.data)
         for i, j, length in pairs:
-            f = f + np.abs(np.linalg.norm(means[:, i] - means[:, j], axis=1) - length)
+            e = np.linalg.norm(means[:, i] - means[:, j], axis=1) - length
+            f = f + np.sqrt(e * e + LENGTH_SMOOTHING_MM**2) - LENGTH_SMOOTHING_MM
         return f
 
     def report(iteration: int, best_f: float, _best: np.ndarray) -> None:

@@ -38,7 +38,7 @@ from numba import njit
 from armcal.errors import ConfigError
 
 ALGORITHMS = ("cso", "mcso")
-COORDINATES = ("centred", "raw")
+COORDINATES = ("best", "centred", "raw")
 MEMORIES = ("auto", "personal_best", "current")
 C2_FORMS = ("relative", "raw")
 
@@ -87,9 +87,13 @@ class SwarmSettings:
     #: Range of the chick's following coefficient FL, eq 15/21: the paper's [0, 2] (the default;
     #: better in bench/swarm.py); Meng's reference code and most implementations use [0.5, 0.9].
     fl_range: tuple[float, float] = (0.0, 2.0)
-    #: Search coordinates: "centred" z = (X - x0) / half_width (origin = x0, box about [-1, 1]);
-    #: "raw" z = X in the caller's units (mCSO's w*X terms then pull toward X = 0).
-    coordinates: str = "centred"
+    #: Search coordinates, whose origin mCSO's w*X terms contract toward (eqs 18, 19, 21) and
+    #: CSO's rooster steps scale with (eq 10): "best" z = (X - X_best) / half_width, the origin
+    #: following the best point found so far (the default: the contraction then refines around
+    #: the best instead of dragging the swarm back to a fixed point; about 30 to 60 times better
+    #: F on the arm, see bench/swarm.py); "centred" z = (X - x0) / half_width, the origin fixed
+    #: at x0 (the nominal arm); "raw" z = X in the caller's units (the origin at X = 0).
+    coordinates: str = "best"
     #: "personal_best": move from each chicken's best point and keep a move only if it improves
     #: it (Meng's code; roles ranked by personal best). "current": move from and always keep the
     #: current position, only the overall best is remembered (the paper's steps 1-7). "auto":
@@ -197,7 +201,7 @@ def minimize_swarm(
     is_cancelled = _cancel_check(cancel)
 
     # Search coordinates: X = offset + z * scale (exact identity for "raw").
-    if s.coordinates == "centred":
+    if s.coordinates in ("best", "centred"):
         offset, scale = x0, (upper - lower) / 2.0
     else:
         offset, scale = np.zeros(d), np.ones(d)
@@ -223,6 +227,7 @@ def minimize_swarm(
     ibest = int(np.argmin(f))
     zbest, xbest, fbest = z[ibest].copy(), x_eval[ibest].copy(), float(f[ibest])
 
+    zero = np.zeros(d)
     history = np.empty(s.iterations + 1)
     history[0] = fbest
     roosters = hens = chicks = mates = mothers = np.empty(0, np.int64)
@@ -255,10 +260,12 @@ def minimize_swarm(
         w2 = math.cos(math.pi / 2 * t / s.iterations)
         z_trial = np.empty((p, d))
         x_trial = np.empty((p, d))
+        # "best" coordinates: shift the origin to the best point for this move, and back.
+        zb = zbest.copy() if s.coordinates == "best" else zero
         _propose(
-            z,
+            z - zb,
             f,
-            zbest,
+            zbest - zb,
             fbest,
             roosters,
             hens,
@@ -274,15 +281,16 @@ def minimize_swarm(
             w2,
             s.c2 == "relative",
             float(s.max_exponent),
-            zlo,
-            zhi,
-            offset,
+            zlo - zb,
+            zhi - zb,
+            offset + zb * scale,
             scale,
             lower,
             upper,
             z_trial,
             x_trial,
         )
+        z_trial += zb
         f_trial = _evaluate(objective, x_trial, p)
         fbest = _accept(z, f, z_trial, x_trial, f_trial, greedy, zbest, xbest, fbest)
         history[t] = fbest
