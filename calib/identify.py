@@ -11,8 +11,8 @@
       exceeds ``weak_std_mm`` (lengths in mm, angles as mm at the arm's reach).
    Held parameters stay at nominal and are named in the result.
 3. Run the algorithm on the free parameters: ``lm`` (least squares from nominal), ``mcso`` or
-   ``cso`` (the swarm on F, plus a smoothed |distance - length| per length reference), or ``mcso+lm``
-   (mCSO, then least squares from its best: the default).
+   ``cso`` (the swarm on F, plus a smoothed |distance - length| per length reference), or
+   ``mcso+lm`` (mCSO, then least squares from its best: the default).
 4. Report F and the statistics before and after on training and held-out poses, the length
    errors, the condition number, each identified parameter's standard deviation and strongly
    correlated pairs; refuse when the data cannot support the result.
