@@ -142,9 +142,11 @@ def main() -> None:
         f"{can_fig['sync_counter_gaps_in_delivered']} SYNC counter gaps "
         f"(of {can_fig['syncs_seen_by_nodes']} SYNCs, {can_fig['syncs_per_s']:.1f}/s)"
     )
+    late = can_fig["syncs_answered_late_by_simulation"]
+    unexplained = max(0, can_fig["samples_lost_incoherent"] - 2 * late)
     print(
-        f"  ... of which the nodes  : {can_fig['syncs_answered_late_by_simulation']} SYNCs the "
-        "simulated nodes (same interpreter) answered after the next SYNC"
+        f"  ... explained by        : {late} SYNCs the simulated nodes (same interpreter) "
+        f"answered after the next SYNC, 2 poses each; {unexplained} not explained by that"
     )
     print(f"  reading side CPU        : {can_fig['reading_side_cpu_cores']:9.2f} cores")
     print(f"  simulated nodes CPU     : {can_fig['simulated_nodes_cpu_cores']:9.2f} cores")

@@ -19,6 +19,7 @@ import can
 import numpy as np
 
 from drivers import canopen_codec as co
+from drivers.errors import DriverInitError
 from sim_fixtures.faults import FaultStep
 
 Motion = Callable[[float], np.ndarray]
@@ -105,7 +106,10 @@ class SimCanEncoders:
         filters += [
             {"can_id": co.SDO_RX_BASE + n, "can_mask": 0x7FF, "extended": False} for n in self.nodes
         ]
-        self._bus = can.Bus(can_filters=filters, **self._bus_args)
+        try:
+            self._bus = can.Bus(can_filters=filters, **self._bus_args)
+        except (can.CanError, OSError, ValueError) as err:
+            raise DriverInitError(f"cannot open the simulated nodes' bus: {err}") from err
         self._t0 = time.monotonic()
         self._stop.clear()
         for node in self.nodes.values():
