@@ -104,10 +104,11 @@ class CanEncoderSource(EncoderSource):
         self._rx_thread: threading.Thread | None = None
         self._stop = threading.Event()
         self._send_lock = threading.Lock()
-        self._samples: queue.Queue[Sample] = queue.Queue(SAMPLE_QUEUE_LEN)
         self._reset_link_state()
 
     def _reset_link_state(self) -> None:
+        """Forget everything learned on the bus: a reopened source starts afresh."""
+        self._samples: queue.Queue[Sample] = queue.Queue(SAMPLE_QUEUE_LEN)
         self._assembler = SyncAssembler(
             self.node_ids,
             counter_overflow=self.sync_counter_overflow or None,
@@ -170,7 +171,7 @@ class CanEncoderSource(EncoderSource):
     def _close_internal(self) -> None:
         if self._sync_task is not None:
             self._sync_task.stop()
-            thread = getattr(self._sync_task, "thread", None)  # python-can's software timer
+            thread = getattr(self._sync_task, "thread", None)  # ours; the kernel's has none
             if thread is not None:
                 thread.join()
             self._sync_task = None
@@ -324,7 +325,7 @@ class CanEncoderSource(EncoderSource):
             counter = co.decode_sync(data)
         except co.CodecError as err:
             raise BusError(f"another node sends SYNC on this bus: {err}") from err
-        self._last_sync_s = timestamp_s
+        self._last_sync_s = time.time()  # host clock: adapters' timestamps need not be epoch
         window = self._assembler.on_sync(counter, timestamp_s)
         if window is not None:
             self._judge(window)

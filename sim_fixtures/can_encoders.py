@@ -21,16 +21,11 @@ import numpy as np
 from drivers import canopen_codec as co
 from drivers.errors import DriverInitError
 from sim_fixtures.faults import FaultStep
+from sim_fixtures.readings import degrees_to_counts
 
 Motion = Callable[[float], np.ndarray]
 
 ACTIONS = ("silence", "drop", "late", "truncate", "alarm", "reboot", "error_frame", "shuffle")
-
-
-def degrees_to_counts(angles_deg: np.ndarray, counts_per_rev: Sequence[int]) -> list[int]:
-    """What a single-turn absolute encoder reads at these angles (counts in 0..cpr-1)."""
-    cpr = np.asarray(counts_per_rev, dtype=np.int64)
-    return [int(c) for c in np.rint(np.asarray(angles_deg) / 360.0 * cpr).astype(np.int64) % cpr]
 
 
 class _Node:

@@ -22,8 +22,8 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from drivers import modbus_codec as mb
-from sim_fixtures.can_encoders import degrees_to_counts
 from sim_fixtures.faults import FaultStep
+from sim_fixtures.readings import degrees_to_counts
 
 Motion = Callable[[float], np.ndarray]
 
