@@ -1,5 +1,7 @@
 """Fault schedules of the simulated encoders, read from TOML and applied on time."""
 
+from pathlib import Path
+
 import pytest
 from encoder_helpers import (  # noqa: F401 - autouse fixture
     SHORT_TIMEOUT_S,
@@ -34,6 +36,15 @@ def test_schedule_file(tmp_path):
     path.write_text("format_version = 1\n[[fault]]\nwhen = 0\n")
     with pytest.raises(DataFileError, match="fault 1"):
         load_schedule(path, can_encoders.ACTIONS)
+
+
+@pytest.mark.parametrize(
+    ("name", "actions"),
+    [("can_faults.toml", can_encoders.ACTIONS), ("modbus_faults.toml", modbus_encoders.ACTIONS)],
+)
+def test_demonstration_schedules_load(name, actions):
+    steps = load_schedule(Path(can_encoders.__file__).parent / name, actions)
+    assert len({s.action for s in steps}) == len(steps) >= 6
 
 
 def test_can_schedule_silences_a_node_for_a_while():
