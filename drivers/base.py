@@ -18,7 +18,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from drivers.errors import DriverError, DriverStateError, EncoderTimeoutError
+from drivers.errors import DriverError, DriverStateError
 
 log = logging.getLogger(__name__)
 
@@ -233,12 +233,3 @@ class EncoderSource:
 
 def _with_events(sample: Sample, events: tuple[FaultEvent, ...]) -> Sample:
     return replace(sample, events=events)
-
-
-def timeout_error(missing: Sequence[tuple[int, int]], what: str, timeout_s: float) -> DriverError:
-    """An :class:`EncoderTimeoutError` naming every silent (joint, node) pair."""
-    names = ", ".join(f"joint {j} ({what} {n})" for j, n in missing)
-    joint, node = missing[0] if len(missing) == 1 else (None, None)
-    return EncoderTimeoutError(
-        f"no answer within {timeout_s:.3g} s from {names}", joint=joint, node=node
-    )

@@ -21,7 +21,7 @@ import can
 
 from armcal.errors import ConfigError
 from drivers import canopen_codec as co
-from drivers.base import EncoderSource, EncoderStatus, Sample, timeout_error
+from drivers.base import EncoderSource, EncoderStatus, Sample
 from drivers.coherence import SyncAssembler, Window
 from drivers.config import joint_ids, joint_scaling, positive
 from drivers.errors import (
@@ -380,25 +380,25 @@ class CanEncoderSource(EncoderSource):
         return status
 
     def _report_incoherent(self, window: Window) -> None:
-        """One event when a node falls silent (not one per SYNC), and one per late/double TPDO."""
+        """One event when nodes fall silent (not one per SYNC), one per window answered late."""
         newly_silent = [n for n in window.missing if n not in self._silent]
         self._silent.update(window.missing)
         if newly_silent:
             self.record_fault(
-                timeout_error(
-                    [(self._joint_of[n], n) for n in newly_silent], "node", 1 / self.sync_rate_hz
+                EncoderTimeoutError(
+                    f"no answer to SYNC {window.counter} from {self._names(newly_silent)}",
+                    **self._one(newly_silent),
                 ),
                 window.timestamp_s,
             )
-        for node in sorted(window.duplicated | window.late):
-            joint = self._joint_of[node]
+        doubled = sorted(window.duplicated | window.late)
+        if doubled:
             self.record_fault(
                 FrameError(
-                    f"joint {joint} (node {node}) answered SYNC {window.counter} late or twice; "
+                    f"{self._names(doubled)} answered SYNC {window.counter} late or twice; "
                     "pose dropped",
                     code="late",
-                    joint=joint,
-                    node=node,
+                    **self._one(doubled),
                 ),
                 window.timestamp_s,
             )
@@ -407,6 +407,13 @@ class CanEncoderSource(EncoderSource):
                 BusError(f"{window.skipped_syncs} SYNC(s) after counter {window.counter} not seen"),
                 window.timestamp_s,
             )
+
+    def _names(self, nodes: Sequence[int]) -> str:
+        return ", ".join(f"joint {self._joint_of[n]} (node {n})" for n in nodes)
+
+    def _one(self, nodes: Sequence[int]) -> dict[str, int]:
+        """``joint`` and ``node`` for an error about exactly one encoder."""
+        return {"joint": self._joint_of[nodes[0]], "node": nodes[0]} if len(nodes) == 1 else {}
 
     def _on_emcy(self, node: int, data: bytes) -> None:
         joint = self._joint_of[node]
@@ -476,7 +483,10 @@ class CanEncoderSource(EncoderSource):
             return self._alarm_error(node, emcy)
         if self._silent:
             silent = sorted(self._silent)
-            return timeout_error([(self._joint_of[n], n) for n in silent], "node", timeout_s)
+            return EncoderTimeoutError(
+                f"no answer within {timeout_s:.3g} s from {self._names(silent)}",
+                **self._one(silent),
+            )
         if self._last_bus_error and time.time() - self._last_bus_error[0] < max(timeout_s, 1):
             return self._last_bus_error[1]
         if self._last_sync_s is None or time.time() - self._last_sync_s > timeout_s:
