@@ -26,7 +26,8 @@ from pathlib import Path
 import numpy as np
 
 from drivers import modbus_codec as mb
-from drivers import open_source
+from drivers.can_source import CanEncoderSource
+from drivers.serial_source import ModbusEncoderSource
 from sim_fixtures.can_encoders import SimCanEncoders
 from sim_fixtures.modbus_encoders import PtyModbusServer, SimModbusLine
 
@@ -35,11 +36,11 @@ def smooth_motion(t_s: float) -> np.ndarray:
     return 30.0 * np.sin(0.5 * t_s + np.arange(6))
 
 
-def thread_cpu_s(*threads: threading.Thread | None) -> float:
+def thread_cpu_s(*threads: threading.Thread) -> float:
     """CPU seconds used so far by these (running) threads."""
     total = 0.0
     for thread in threads:
-        if thread is not None and thread.ident is not None and thread.is_alive():
+        if thread.ident is not None and thread.is_alive():
             total += time.clock_gettime(time.pthread_getcpuclockid(thread.ident))
     return total
 
@@ -48,26 +49,26 @@ def bench_can(seconds: float, sync_hz: float) -> dict:
     channel = "bench-encoders"
     with (
         SimCanEncoders(smooth_motion, channel=channel) as sim,
-        open_source("can", interface="virtual", channel=channel, sync_rate_hz=sync_hz) as source,
+        CanEncoderSource(interface="virtual", channel=channel, sync_rate_hz=sync_hz) as source,
     ):
         source.read(1.0)
         time.sleep(0.2)  # let the SYNC timer settle
-        while True:  # empty what queued up before the measurement
-            try:
-                source._samples.get_nowait()
-            except Exception:
-                break
+        fresh_s = time.time()
+        while source.read(1.0).timestamp_s < fresh_s:
+            pass  # what queued up before the measurement
         reader = threading.current_thread()
-        sync_thread = getattr(source._sync_task, "thread", None)
-        workers = (source._rx_thread, sync_thread, reader)
+        workers = [t for t in threading.enumerate() if t.name.startswith("armcal-can-")]
+        simulator = [t for t in threading.enumerate() if t.name == "armcal-sim-can"]
         lost0, overrun0, syncs0 = source.samples_lost, source.samples_overrun, sim.syncs_seen
         late0 = sim.answered_late
-        cpu0, sim_cpu0, wall0 = thread_cpu_s(*workers), thread_cpu_s(sim._thread), time.monotonic()
+        cpu0, sim_cpu0 = thread_cpu_s(reader, *workers), thread_cpu_s(*simulator)
+        wall0 = time.monotonic()
         counters = []
         while time.monotonic() - wall0 < seconds:
-            counters.append(source.read(1.0).sync_counter)
+            counters.append(source.read(1.0).sync_counter or 0)
         wall_s = time.monotonic() - wall0
-        cpu_s, sim_cpu_s = thread_cpu_s(*workers) - cpu0, thread_cpu_s(sim._thread) - sim_cpu0
+        cpu_s = thread_cpu_s(reader, *workers) - cpu0
+        sim_cpu_s = thread_cpu_s(*simulator) - sim_cpu0
         syncs = sim.syncs_seen - syncs0
         late = sim.answered_late - late0
         lost = source.samples_lost - lost0
@@ -96,8 +97,7 @@ def bench_modbus(seconds: float, baudrate: int = 115200) -> dict:
     line = SimModbusLine(smooth_motion, baudrate=baudrate)
     with (
         PtyModbusServer(line) as server,
-        open_source(
-            "serial",
+        ModbusEncoderSource(
             port=server.path,
             baudrate=baudrate,
             parity="N",  # a pty carries no parity; the emulated timing counts 11 bits a char

@@ -15,6 +15,7 @@ import threading
 import time
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field, replace
+from typing import Self
 
 import numpy as np
 
@@ -133,7 +134,7 @@ class EncoderSource:
         with self._lock:
             return tuple(self._events)
 
-    def open(self) -> EncoderSource:
+    def open(self) -> Self:
         """Connect to the encoders; returns self so ``with source.open():`` reads well.
 
         :raises DriverInitError: the bus or port cannot be opened or an encoder disagrees
@@ -199,7 +200,7 @@ class EncoderSource:
             self._pending.append(event)
             self.fault_counts[event.kind] += 1
 
-    def __enter__(self) -> EncoderSource:
+    def __enter__(self) -> Self:
         return self.open()
 
     def __exit__(self, *exc_info: object) -> None:

@@ -213,7 +213,7 @@ class CanEncoderSource(EncoderSource):
         self.scaling = joint_scaling(cpr, self.scaling.direction, self.scaling.offset_deg)
 
     def _sdo_upload_u32(self, node: int, index: int, *, required: bool) -> int | None:
-        event, box = threading.Event(), []
+        event, box = threading.Event(), list[bytes]()
         self._sdo_wait[node] = (event, box)
         try:
             self._send(*co.sdo_upload_request(node, index))

@@ -121,7 +121,9 @@ def parse_section(section: dict[str, Any]) -> tuple[str, dict[str, Any]]:
     unknown = set(sub) - allowed
     if unknown:
         raise ConfigError(f"unknown key(s) in [encoders.{transport}]: {', '.join(sorted(unknown))}")
-    kwargs = {k: section[k] for k in ("counts_per_rev", "direction", "offset_deg") if k in section}
+    kwargs: dict[str, Any] = {
+        k: section[k] for k in ("counts_per_rev", "direction", "offset_deg") if k in section
+    }
     bus_options = sub.pop("bus", {})
     kwargs.update(sub)
     kwargs.update(bus_options)

@@ -198,9 +198,9 @@ class SimCanEncoders:
                 if target in (0, node.node_id):
                     self._on_nmt(node, command)
         elif cob_id & 0x780 == co.SDO_RX_BASE:
-            node = self.nodes.get(cob_id & 0x7F)
-            if node is not None and not node.silent:
-                self._on_sdo(node, data)
+            server = self.nodes.get(cob_id & 0x7F)
+            if server is not None and not server.silent:
+                self._on_sdo(server, data)
 
     def _on_nmt(self, node: _Node, command: int) -> None:
         if command == co.NMT_START:
@@ -271,11 +271,11 @@ class SimCanEncoders:
                 self.clear_alarm(node)
         if not self.heartbeat_period_s:
             return
-        for node in self.nodes.values():
-            if now_s >= node.next_heartbeat_s:
-                node.next_heartbeat_s = now_s + self.heartbeat_period_s
-                if not node.silent:
-                    self._send(*co.heartbeat(node.node_id, node.state))
+        for each in self.nodes.values():
+            if now_s >= each.next_heartbeat_s:
+                each.next_heartbeat_s = now_s + self.heartbeat_period_s
+                if not each.silent:
+                    self._send(*co.heartbeat(each.node_id, each.state))
 
     def _apply(self, step: FaultStep, now_s: float) -> None:
         if step.action in ("drop", "late", "truncate"):

@@ -222,7 +222,7 @@ class RequestFramer:
         self.line = line
         self._buffer = bytearray()
 
-    def feed(self, data: bytes) -> list[bytes]:
+    def feed(self, data: bytes) -> list[tuple[bytes, bytes]]:
         """Requests completed by ``data``, each with its answer: ``[(request, answer), ...]``."""
         self._buffer += data
         out = []
