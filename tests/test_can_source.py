@@ -29,9 +29,13 @@ CPR = 1 << 19
 
 
 @pytest.fixture
-def rig():
-    """A started simulator and a ``connect(**kwargs)`` that opens a driver on its channel."""
-    channel = fresh_channel()
+def channel():
+    return fresh_channel()
+
+
+@pytest.fixture
+def rig(channel):
+    """``start_sim(**kwargs)`` and ``connect(**kwargs)``: simulator and driver on ``channel``."""
     sims, sources = [], []
 
     def start_sim(**kwargs):
@@ -88,6 +92,26 @@ def test_samples_hold_the_positions_latched_at_one_sync(rig):
     counters = [s.sync_counter for s in samples]
     assert all((b - a) % 240 == 1 for a, b in itertools.pairwise(counters))
     assert source.samples_lost == 0 and not source.fault_counts
+
+
+def test_frames_the_driver_puts_on_the_bus(rig, channel):
+    """Seen by a separate sniffer bus: SDO reads, addressed NMT start, SYNC with counter."""
+    start_sim, connect = rig
+    start_sim()
+    with can.Bus(interface="virtual", channel=channel) as sniffer:
+        source = connect(counts_per_rev=CPR, sync_rate_hz=200.0)
+        frames = []
+        while len([f for f in frames if f[0] == 0x080]) < 20:
+            msg = sniffer.recv(TIMEOUT_S)
+            frames.append((msg.arbitration_id, bytes(msg.data).hex(" "), msg.timestamp))
+        source.close()
+    sent = [(i, d) for i, d, _ in frames if i in (0x000, 0x080) or 0x601 <= i <= 0x606]
+    assert sent[:2] == [(0x601, "40 01 60 00 00 00 00 00"), (0x601, "40 0b 65 00 00 00 00 00")]
+    assert [(0x000, f"01 0{n}") for n in range(1, 7)] == [f for f in sent if f[0] == 0x000]
+    syncs = [(d, t) for i, d, t in frames if i == 0x080]
+    assert [d for d, _ in syncs] == [f"{c:02x}" for c in range(1, 21)]
+    gaps = [b[1] - a[1] for a, b in itertools.pairwise(syncs)]
+    assert min(gaps) >= 0.5 / 200.0  # never two SYNCs back to back
 
 
 def test_resolution_and_serial_numbers_are_read_by_sdo(rig):
