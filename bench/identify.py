@@ -6,8 +6,11 @@ per seat, never seen by the fit), as the paper judges its result by repeating th
 
 - ``F/floor``: F of the identified parameters over F of the true ones on those poses;
 - ``nominal/F``: the improvement over the nominal parameters (the paper's 2.3626/0.0846 = 28);
-- ``err len`` / ``err ang``: largest error against the truth of the identified lengths (mm) and
-  angles (deg), and ``|z| med``: the median of error / reported std over identified parameters;
+- ``err len`` / ``err ang``: largest error of the identified lengths (mm) and angles (deg)
+  against the truth as the identified set can express it: with some parameters held at nominal,
+  their partners absorb them (lz takes d6's deviation, a3 the scale when a2 holds it), so the
+  reference is the least-squares fit of the same free set to noise-free poses of the true arm;
+  ``|z| med`` is the median of error / reported std over the identified parameters;
 - ``bar um``: distance between the two seats' mean tips on the fresh capture, minus the truth;
 - ``time``: wall time of the whole identification (split, identifiability, fit, refit).
 
@@ -26,12 +29,13 @@ from pathlib import Path
 import numpy as np
 
 from calib.identify import IdentifySettings, identify
+from calib.leastsq import fit_least_squares
 from calib.objective import objective, objective_and_means
 from calib.parameters import IS_ANGLE, NAMES
 from calib.profile import load_profile
-from calib.residuals import LengthReference
+from calib.residuals import LengthReference, ResidualModel
 from calib.swarm import SwarmSettings, minimize_swarm
-from sim_fixtures.arm import simulate_capture
+from sim_fixtures.arm import NO_NOISE, simulate_capture
 
 PROFILES = Path(__file__).resolve().parents[1] / "calib" / "profiles"
 #: (profile, seats, bar A-B length mm or None, poses per seat, seed)
@@ -68,7 +72,7 @@ def run_case(profile_name, seats, bar_mm, n, seed, algo, iterations):
     x = result.parameters
     f_true, f_nom, f_id = objective(np.array([sim.truth, profile.nominal, x]), fresh.data)
     free = [NAMES.index(name) for name in result.free]
-    err = x - sim.truth
+    err = x - expressible_truth(profile, sim.truth, seats, lengths_mm, refs, np.array(free))
     lengths_free = [i for i in free if not IS_ANGLE[i]]
     angles_free = [i for i in free if IS_ANGLE[i]]
     z = [abs(err[i]) / result.precision.std[NAMES[i]] for i in free]
@@ -91,6 +95,21 @@ def run_case(profile_name, seats, bar_mm, n, seed, algo, iterations):
         means = objective_and_means(x, fresh.data)[1][0]
         row["bar_error_um"] = float((np.linalg.norm(means[0] - means[1]) - bar_mm) * 1000)
     return row
+
+
+def expressible_truth(profile, truth, seats, lengths_mm, refs, free) -> np.ndarray:
+    """The truth as the free set can express it, the rest held at nominal (see docstring)."""
+    clean = simulate_capture(
+        profile,
+        cones=seats,
+        n_per_cone=300,
+        seed=4242,
+        lengths_mm=lengths_mm,
+        noise=NO_NOISE,
+        truth=truth,
+    )
+    model = ResidualModel(clean.data, refs, base=profile.nominal.copy(), free=free)
+    return model.full(fit_least_squares(model, truth[free]).x)[0]
 
 
 def paper_scale_mcso() -> dict:
