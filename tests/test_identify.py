@@ -215,3 +215,11 @@ def test_solve_refuses_a_profile_whose_nominal_is_outside_its_bounds(tmp_path, b
     assert main(["solve", str(bar_poses), "--profile", str(bad), "--out", str(out)]) == 2
     assert "nominal lies outside its own bounds for lz" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_a_fit_no_better_than_nominal_on_held_out_poses_is_refused(profile):
+    """An arm that is exactly nominal: fitting only chases the noise, and the held-out poses
+    show it; armcal says so instead of writing a worse file."""
+    sim = simulate_capture(profile, cones=["A"], n_per_cone=60, seed=8, truth=profile.nominal)
+    with pytest.raises(IdentificationError, match="worse than nominal on held-out poses"):
+        identify(sim.data, profile, settings=IdentifySettings(algorithm="lm"))
