@@ -3,10 +3,11 @@
 A single cone cannot identify all 27 parameters: a rigid motion of the base, ``d6 + lz``, the
 parallel joints' ``d2 + d3 + d4``, ``theta0_6`` when the probe lies on the joint 6 axis, and the
 global scale leave the spread unchanged (notes, section 3). Rather than a fixed list, armcal takes
-the singular values of the Jacobian of the stacked residuals with unit-norm columns, counts the
-directions above ``tol`` relative to the largest, and holds at nominal, greedily in
-:data:`HOLD_PREFERENCE` order, each parameter whose removal does not lower that rank. Other arms
-and pose sets thus give fewer or more held parameters.
+the singular value decomposition of a Jacobian of the data (which one, and at which point, is
+:mod:`calib.identify`'s business), calls the directions below ``tol`` times the largest singular
+value unseen, and holds at nominal, in :data:`HOLD_PREFERENCE` order, parameters that lie in the
+unseen subspace until every unseen direction is pinned. Other arms and pose sets thus give fewer
+or more held parameters.
 """
 
 from __future__ import annotations
@@ -25,11 +26,10 @@ HOLD_PREFERENCE: tuple[str, ...] = (
       ("a0", "d1", "alpha0", "theta0_1", "theta0_6", "d6", "d3", "d4")],
 )  # fmt: skip
 
-#: Relative singular value below which a direction counts as unseen: exact degeneracies sit at
-#: 1e-9 and below, weakly seen ones (probe a few tenths of a mm off the joint 6 axis, rotations
-#: of the base at the fitted point) at 1e-3 and below, and well seen ones above 1e-2.
+#: Relative singular value (unit-norm columns) below which a direction is exactly unseen: exact
+#: degeneracies sit at 1e-8 and below; directions a generic point only just reveals (joints 2 to
+#: 4 made slightly non-parallel) from 1e-7 up, and the weak test at the first fit judges those.
 EXACT_TOL = 1e-7
-WEAK_TOL = 3e-3
 
 
 #: A column this small relative to the largest is rounding noise of the finite differences (a

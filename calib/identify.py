@@ -38,7 +38,7 @@ from calib.identifiability import (
 from calib.leastsq import fit_least_squares
 from calib.metrics import SeatStatistics, seat_statistics
 from calib.objective import objective, objective_and_means
-from calib.parameters import IS_ANGLE, NAMES
+from calib.parameters import IS_ANGLE, NAMES, to_table
 from calib.posedata import PoseData
 from calib.profile import ArmProfile
 from calib.residuals import LengthReference, ResidualModel
@@ -115,8 +115,6 @@ class Identification:
     notes: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict:
-        from calib.parameters import to_table
-
         return {
             "parameters": to_table(self.parameters),
             "algorithm": self.algorithm,
