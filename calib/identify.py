@@ -171,7 +171,7 @@ def identify(
             held-out poses; the message says what to collect.
     """
     start = time.perf_counter()
-    ResidualModel(data, lengths)  # refuse a length naming an absent seat before anything else
+    ResidualModel(data, lengths, profile.nominal)  # refuse a length naming an absent seat first
     train_idx, hold_idx = split_holdout(data, settings.holdout_fraction, settings.seed)
     train = data.subset(train_idx)
     _check_counts(train)

@@ -88,8 +88,5 @@ def cone_means(params: np.ndarray, data: PoseData) -> np.ndarray:
 
 def _seat_means(tips: np.ndarray, data: PoseData) -> np.ndarray:
     """(P, 3, n_cones) means of axis-major tips (P, 3, N) over each seat's poses."""
-    idx = data.cone_index
-    n_cones = len(data.cone_names)
-    sums = np.zeros((*tips.shape[:2], n_cones))
-    np.add.at(sums, (slice(None), slice(None), idx), tips)
-    return sums / np.bincount(idx, minlength=n_cones)
+    onehot = data.cone_index[:, None] == np.arange(len(data.cone_names))  # (N, C)
+    return (tips @ onehot) / onehot.sum(axis=0)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import hashlib
-from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
@@ -13,25 +12,21 @@ from calib.kinematics import PoseSet
 DEFAULT_CONE = "A"
 
 
-@dataclass(frozen=True)
 class PoseData:
-    """N poses: ``readings_deg`` (N, 6) sensor readings in degrees, ``cones`` (N,) seat labels."""
+    """N poses: ``readings_deg`` (N, 6) sensor readings in degrees, ``cones`` (N,) seat labels.
 
-    readings_deg: np.ndarray
-    cones: np.ndarray = field(default=None)  # type: ignore[assignment]
+    All poses are in seat :data:`DEFAULT_CONE` when ``cones`` is None. Treat as immutable.
+    """
 
-    def __post_init__(self) -> None:
-        readings = np.asarray(self.readings_deg, dtype=float)
+    def __init__(self, readings_deg: np.ndarray, cones: np.ndarray | None = None) -> None:
+        readings = np.asarray(readings_deg, dtype=float)
         if readings.ndim != 2 or readings.shape[1] != 6:
             raise ValueError(f"sensor readings must have shape (N, 6), got {readings.shape}")
-        cones = self.cones
-        if cones is None:
-            cones = np.full(len(readings), DEFAULT_CONE)
-        cones = np.asarray(cones, dtype=str)
-        if cones.shape != (len(readings),):
+        labels = np.full(len(readings), DEFAULT_CONE) if cones is None else np.asarray(cones, str)
+        if labels.shape != (len(readings),):
             raise ValueError("one cone label is needed per pose")
-        object.__setattr__(self, "readings_deg", readings)
-        object.__setattr__(self, "cones", cones)
+        self.readings_deg = readings
+        self.cones = labels
 
     def __len__(self) -> int:
         return self.readings_deg.shape[0]

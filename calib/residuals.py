@@ -41,9 +41,9 @@ class ResidualModel:
     """
 
     data: PoseData
-    lengths: tuple[LengthReference, ...] = ()
-    base: np.ndarray = field(default=None)  # type: ignore[assignment]
-    free: np.ndarray = field(default=None)  # type: ignore[assignment]
+    lengths: tuple[LengthReference, ...]
+    base: np.ndarray
+    free: np.ndarray = field(default_factory=lambda: np.arange(27))
 
     def __post_init__(self) -> None:
         names = self.data.cone_names
@@ -56,8 +56,6 @@ class ResidualModel:
                         f"(seats: {', '.join(names)})"
                     )
             self._pairs.append((names.index(ref.first), names.index(ref.second), ref.length_mm))
-        if self.free is None:
-            self.free = np.arange(27)
 
     def full(self, z: np.ndarray) -> np.ndarray:
         """(P, 27) parameter sets from (P, n_free) or (n_free,) free values."""
