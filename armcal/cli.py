@@ -16,6 +16,8 @@ COMMAND_MODULES = (
     "armcal.commands.fk",
     "armcal.commands.simulate_poses",
     "armcal.commands.solve",
+    "armcal.commands.encoders",
+    "armcal.commands.simulate_encoders",
 )
 
 
