@@ -1,0 +1,1 @@
+"""Acquisition: the capture state machine, session journal and headless runner."""

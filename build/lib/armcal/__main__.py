@@ -1,0 +1,3 @@
+from armcal.cli import main
+
+raise SystemExit(main())

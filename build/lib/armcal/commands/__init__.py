@@ -1,0 +1,1 @@
+"""Subcommands of the ``armcal`` command line, one module each."""

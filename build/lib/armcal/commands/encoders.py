@@ -1,0 +1,115 @@
+"""``armcal encoders``: live joint angles and encoder status, the first check of a wired arm."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from typing import Any
+
+from armcal.errors import ConfigError
+from drivers import EncoderSource, Sample, open_config, open_source
+from drivers.errors import DriverError
+
+#: Seconds a read may wait before the display reports the fault and tries again.
+READ_TIMEOUT_S = 1.0
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "encoders",
+        help="show live joint angles and encoder status",
+        description="Connect to the arm's six encoders and show angles, status and faults.",
+    )
+    source = parser.add_mutually_exclusive_group(required=True)
+    source.add_argument("--config", metavar="FILE", help="TOML file with an [encoders] section")
+    source.add_argument("--transport", choices=("can", "serial"), help="connect without a file")
+    parser.add_argument("--interface", default="socketcan", help="python-can interface (CAN)")
+    parser.add_argument("--channel", default="can0", help="python-can channel (CAN)")
+    parser.add_argument("--port", help="serial device, pty or pyserial URL (serial)")
+    parser.add_argument("--baudrate", type=int, default=115200, help="serial line speed")
+    parser.add_argument(
+        "--parity", choices=("E", "N", "O"), default="E", help="serial parity (a pty needs N)"
+    )
+    parser.add_argument(
+        "--counts-per-rev", type=int, help="encoder resolution; CAN default: read 0x6001 by SDO"
+    )
+    parser.add_argument("--once", action="store_true", help="print one sample and exit")
+    parser.add_argument("--json", action="store_true", help="one JSON object per sample")
+    parser.add_argument(
+        "--refresh-hz", type=float, default=10.0, help="display rate of the live view"
+    )
+    parser.set_defaults(func=run)
+
+
+def _open(args: argparse.Namespace) -> EncoderSource:
+    if args.config:
+        return open_config(args.config)
+    kwargs: dict[str, Any] = {}
+    if args.counts_per_rev is not None:
+        kwargs["counts_per_rev"] = args.counts_per_rev
+    if args.transport == "can":
+        return open_source("can", interface=args.interface, channel=args.channel, **kwargs)
+    if not args.port or args.counts_per_rev is None:
+        raise ConfigError("--transport serial needs --port and --counts-per-rev")
+    return open_source(
+        "serial", port=args.port, baudrate=args.baudrate, parity=args.parity, **kwargs
+    )
+
+
+def sample_dict(sample: Sample, source: EncoderSource) -> dict[str, Any]:
+    """A sample as JSON-ready data, with the source's fault counts so far."""
+    return {
+        "timestamp_s": sample.timestamp_s,
+        "angles_deg": [round(float(a), 6) for a in sample.angles_deg],
+        "counts": list(sample.counts),
+        "status": [s.name or "OK" for s in sample.status],
+        "sync_counter": sample.sync_counter,
+        "poll_start_s": sample.poll_start_s,
+        "poll_end_s": sample.poll_end_s,
+        "events": [
+            {"kind": e.kind, "joint": e.joint, "node": e.node, "message": e.message}
+            for e in sample.events
+        ],
+        "fault_counts": dict(source.fault_counts),
+    }
+
+
+def sample_line(sample: Sample, source: EncoderSource) -> str:
+    angles = "  ".join(f"J{j}={a:9.4f}" for j, a in enumerate(sample.angles_deg, start=1))
+    flagged = [
+        f"J{j}:{s.name}" for j, s in enumerate(sample.status, start=1) if s.name not in (None, "OK")
+    ]
+    faults = sum(source.fault_counts.values())
+    return f"{angles}  deg  {' '.join(flagged) or 'all OK'}  faults={faults}"
+
+
+def _show(sample: Sample, source: EncoderSource, as_json: bool) -> None:
+    if as_json:
+        print(json.dumps(sample_dict(sample, source)), flush=True)
+        return
+    for event in sample.events:
+        print(f"fault: {event.message}", flush=True)
+    print(sample_line(sample, source), flush=True)
+
+
+def run(args: argparse.Namespace) -> int:
+    with _open(args) as source:
+        if args.once:
+            _show(source.read(READ_TIMEOUT_S), source, args.json)
+            return 0
+        period_s = 1.0 / args.refresh_hz
+        next_s = 0.0
+        try:
+            while True:
+                try:
+                    sample = source.read(READ_TIMEOUT_S)
+                except DriverError as err:
+                    print(f"fault: {err}", file=sys.stderr, flush=True)
+                    continue
+                if time.monotonic() >= next_s or sample.events:
+                    next_s = time.monotonic() + period_s
+                    _show(sample, source, args.json)
+        except KeyboardInterrupt:
+            return 0

@@ -1,0 +1,38 @@
+"""``armcal fk``: the tip point of each pose, as the arm's controller computes it."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from armcal.commands.common import add_profile_option, profile_from
+from calib.atomicfile import atomic_write_bytes
+from calib.kinematics import tip_points
+from calib.paramfile import read_parameter_file
+from calib.posefile import read_poses
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "fk", help="tip point of each pose (x_mm, y_mm, z_mm)", description=__doc__
+    )
+    parser.add_argument("--poses", required=True, metavar="CSV", help="pose file")
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument("--params", metavar="FILE", help="parameter file to compute with")
+    add_profile_option(group)
+    parser.add_argument("--out", metavar="CSV", help="write here instead of standard output")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    params = (
+        read_parameter_file(args.params).parameters if args.params else profile_from(args).nominal
+    )
+    data = read_poses(args.poses)
+    tips = tip_points(params, data.pose_set)[0]
+    text = "x_mm,y_mm,z_mm\n" + "".join(f"{x:.6f},{y:.6f},{z:.6f}\n" for x, y, z in tips)
+    if args.out:
+        atomic_write_bytes(args.out, text.encode(), backup=False)
+    else:
+        sys.stdout.write(text)
+    return 0

@@ -1,0 +1,60 @@
+"""``armcal simulate-poses``: poses of a simulated arm, with known truth, seated in cones."""
+
+from __future__ import annotations
+
+import argparse
+
+from armcal.commands.common import add_length_option, add_profile_option, lengths_dict, profile_from
+from calib.paramfile import ParameterFile, write_parameter_file
+from calib.posefile import write_poses
+from sim_fixtures.arm import Noise, simulate_capture
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "simulate-poses", help="simulate a cone data set and its truth", description=__doc__
+    )
+    add_profile_option(parser)
+    parser.add_argument("--cones", default="A", help="seat labels, comma separated (A,B,C,D)")
+    parser.add_argument("--n", type=int, default=100, help="poses per cone (default 100)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the true arm and the poses")
+    parser.add_argument("--out", required=True, metavar="CSV", help="pose file to write")
+    parser.add_argument("--truth", metavar="TOML", help="truth to write (parameter-file format)")
+    add_length_option(parser, "place seat B exactly MM from seat A (a bar); repeatable")
+    parser.add_argument("--encoder-noise-deg", type=float, default=Noise.encoder_deg)
+    parser.add_argument("--seating-noise-mm", type=float, default=Noise.seating_mm)
+    parser.add_argument("--counts-per-rev", type=int, default=Noise.counts_per_rev)
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    profile = profile_from(args)
+    cones = [c.strip() for c in args.cones.split(",") if c.strip()]
+    noise = Noise(args.encoder_noise_deg, args.counts_per_rev, args.seating_noise_mm)
+    sim = simulate_capture(
+        profile,
+        cones=cones,
+        n_per_cone=args.n,
+        seed=args.seed,
+        lengths_mm=lengths_dict(args.length),
+        noise=noise,
+    )
+    write_poses(args.out, sim.data)
+    if args.truth:
+        simulation = {
+            "seed": args.seed,
+            "profile": profile.source,
+            "encoder_noise_deg": noise.encoder_deg,
+            "counts_per_rev": noise.counts_per_rev,
+            "seating_noise_mm": noise.seating_mm,
+            "cones_mm": {k: [float(v) for v in p] for k, p in sim.seat_points_mm.items()},
+            "lengths_mm": {f"{a}-{b}": v for (a, b), v in sim.lengths_mm.items()},
+        }
+        truth = ParameterFile(
+            sim.truth, profile.name, {"algorithm": "truth (simulated)"}, {"simulation": simulation}
+        )
+        write_parameter_file(args.truth, truth)
+    print(f"wrote {len(sim.data)} poses in seat(s) {', '.join(cones)} to {args.out}")
+    for (a, b), length in sim.lengths_mm.items():
+        print(f"bar {a}-{b}: {length:.6f} mm")
+    return 0

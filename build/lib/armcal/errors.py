@@ -1,0 +1,48 @@
+"""The project's exception tree: one root, a few kinds, each also its matching builtin.
+
+    ArmcalError
+     +-- ConfigError (ValueError)        bad option, profile, bounds, settings
+     +-- DataFileError (ValueError)      a pose, parameter or profile file is malformed
+     +-- IdentificationError             the data cannot support an identification
+     +-- DriverError                     encoder I/O (see drivers.errors for the subtree)
+
+Callers catch ``ArmcalError`` for "anything armcal refused or failed at"; the command line
+turns it into a one-line message and a non-zero exit.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+class ArmcalError(Exception):
+    """Root of every error armcal raises on purpose."""
+
+
+class ConfigError(ArmcalError, ValueError):
+    """A setting, option or profile value is invalid."""
+
+
+class DataFileError(ArmcalError, ValueError):
+    """A file is malformed; the message names the file, and the line and column when known."""
+
+    def __init__(
+        self, path: str | Path, message: str, *, line: int | None = None, column: str | None = None
+    ) -> None:
+        self.path = str(path)
+        self.line = line
+        self.column = column
+        where = self.path
+        if line is not None:
+            where += f", line {line}"
+        if column is not None:
+            where += f", column {column!r}"
+        super().__init__(f"{where}: {message}")
+
+
+class IdentificationError(ArmcalError):
+    """The data cannot support the requested identification; the message says what to collect."""
+
+
+class DriverError(ArmcalError):
+    """Encoder I/O failed; subclasses in ``drivers.errors`` say how."""

@@ -1,0 +1,359 @@
+"""Identification of an arm's parameters from cone data: the whole, trustworthy procedure.
+
+1. Split the poses of every seat into training and held-out poses (seeded).
+2. Find, from the training data, what it cannot see (:mod:`calib.identifiability`):
+   a. exact blind directions of the objective: the Jacobian of the distances E_k at a generic
+      point near nominal (rigid motions of the base, ``d6 + lz``, parallel joint offsets);
+   b. the global scale: without a length reference it is held by fixing the longest nominal
+      length (``a2`` on the Table 1 arm), so lengths come out relative to it; with one, the
+      distance between two seats' mean tips is a residual and the scale is identified;
+   c. weakly seen directions at a first least-squares fit: those whose 1-sigma uncertainty
+      exceeds ``weak_std_mm`` (lengths in mm, angles as mm at the arm's reach).
+   Held parameters stay at nominal and are named in the result.
+3. Run the algorithm on the free parameters: ``lm`` (least squares from nominal), ``mcso`` or
+   ``cso`` (the swarm on F, plus a smoothed |distance - length| per length reference), or
+   ``mcso+lm`` (mCSO, then least squares from its best: the default).
+4. Report F and the statistics before and after on training and held-out poses, the length
+   errors, the condition number, each identified parameter's standard deviation and strongly
+   correlated pairs; refuse when the data cannot support the result.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from armcal.errors import ConfigError, IdentificationError
+from calib.identifiability import (
+    EXACT_TOL,
+    Uncertainty,
+    choose_held,
+    normalised,
+    uncertainty,
+)
+from calib.leastsq import fit_least_squares
+from calib.metrics import SeatStatistics, seat_statistics
+from calib.objective import objective, objective_and_means
+from calib.parameters import IS_ANGLE, NAMES, to_table
+from calib.posedata import PoseData
+from calib.profile import ArmProfile
+from calib.residuals import LengthReference, ResidualModel
+from calib.swarm import SwarmResult, SwarmSettings, minimize_swarm
+
+ALGORITHMS = ("mcso+lm", "mcso", "cso", "lm")
+
+#: Fewest training poses per seat, and how many residuals per free parameter at least.
+MIN_TRAIN_PER_SEAT = 12
+MIN_REDUNDANCY = 3
+#: The swarm's length term is |distance - length| with its corner rounded over this width (mm):
+#: a sharp |e| let mCSO stall on the ridge it makes (2 runs in 4 at 8x instead of 300x).
+LENGTH_SMOOTHING_MM = 0.05
+#: Fewest parameter directions the data must see to be worth a calibration.
+MIN_SEEN = 10
+
+
+@dataclass(frozen=True)
+class IdentifySettings:
+    """How an identification runs; everything has a default."""
+
+    algorithm: str = "mcso+lm"
+    seed: int = 0
+    #: Fraction of each seat's poses held out for validation (0 disables validation).
+    holdout_fraction: float = 0.25
+    #: Hold directions whose 1-sigma uncertainty exceeds this, in mm (angles as mm at reach).
+    weak_std_mm: float = 5.0
+    swarm: SwarmSettings = field(default_factory=SwarmSettings)
+
+    def __post_init__(self) -> None:
+        if self.algorithm not in ALGORITHMS:
+            raise ConfigError(
+                f"unknown algorithm {self.algorithm!r}; valid: {', '.join(ALGORITHMS)}"
+            )
+        if not 0.0 <= self.holdout_fraction < 0.9:
+            raise ConfigError(f"holdout_fraction {self.holdout_fraction} must be in [0, 0.9)")
+        if not self.weak_std_mm > 0:
+            raise ConfigError("weak_std_mm must be positive")
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """F (mm) and statistics of one parameter vector on one set of poses."""
+
+    objective_mm: float
+    seats: list[SeatStatistics]
+    length_errors_mm: dict[str, float]
+
+    def to_dict(self) -> dict:
+        return {
+            "objective_mm": self.objective_mm,
+            "seats": [s.to_dict() for s in self.seats],
+            "length_errors_mm": self.length_errors_mm,
+        }
+
+
+@dataclass
+class Identification:
+    """The outcome: identified parameters (27,) and everything needed to trust them."""
+
+    parameters: np.ndarray
+    algorithm: str
+    free: list[str]
+    held: list[str]
+    scale_held_by: str | None
+    train_poses: int
+    holdout_poses: int
+    before: dict[str, Evaluation]
+    after: dict[str, Evaluation]
+    precision: Uncertainty
+    history: np.ndarray
+    time_s: float
+    data_sha256: str
+    notes: list[str] = field(default_factory=list)
+
+    def to_dict(self) -> dict:
+        return {
+            "parameters": to_table(self.parameters),
+            "algorithm": self.algorithm,
+            "free": self.free,
+            "held_fixed": self.held,
+            "scale_held_by": self.scale_held_by,
+            "train_poses": self.train_poses,
+            "holdout_poses": self.holdout_poses,
+            "objective_mm": {
+                f"{when}_{part}": ev[part].objective_mm
+                for when, ev in (("before", self.before), ("after", self.after))
+                for part in ev
+            },
+            "before": {k: v.to_dict() for k, v in self.before.items()},
+            "after": {k: v.to_dict() for k, v in self.after.items()},
+            "condition_number": self.precision.condition_number,
+            "std": self.precision.std,
+            "correlated": [list(p) for p in self.precision.correlated],
+            "history_mm": [float(v) for v in self.history],
+            "time_s": self.time_s,
+            "data_sha256": self.data_sha256,
+            "notes": self.notes,
+        }
+
+
+def split_holdout(data: PoseData, fraction: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """Indices of training and held-out poses: ``fraction`` of every seat, drawn with ``seed``."""
+    rng = np.random.default_rng(seed)
+    train, hold = [], []
+    for i in range(len(data.cone_names)):
+        idx = rng.permutation(np.flatnonzero(data.cone_index == i))
+        k = round(fraction * len(idx))
+        hold.append(idx[:k])
+        train.append(idx[k:])
+    return np.sort(np.concatenate(train)), np.sort(np.concatenate(hold))
+
+
+def identify(
+    data: PoseData,
+    profile: ArmProfile,
+    *,
+    lengths: tuple[LengthReference, ...] = (),
+    settings: IdentifySettings = IdentifySettings(),
+    progress: Callable[[str, int, float], None] | None = None,
+    cancel: threading.Event | None = None,
+) -> Identification:
+    """Identify ``profile``'s arm from ``data``; see the module docstring for the procedure.
+
+    ``progress(stage, iteration, best_f_mm)`` reports progress; ``cancel`` stops a swarm early.
+
+    Raises:
+        ConfigError: a length names a seat not in the data.
+        IdentificationError: too few poses, too little variety, or a fit worse than nominal on
+            held-out poses; the message says what to collect.
+    """
+    start = time.perf_counter()
+    ResidualModel(data, lengths, profile.nominal)  # refuse a length naming an absent seat first
+    train_idx, hold_idx = split_holdout(data, settings.holdout_fraction, settings.seed)
+    train = data.subset(train_idx)
+    _check_counts(train)
+    holdout = data.subset(hold_idx) if len(hold_idx) else None
+    held, scale_held_by = _choose_free(train, profile, lengths, settings.weak_std_mm)
+    free = np.array([i for i in range(27) if i not in held])
+    _check_redundancy(train, free)
+    model = ResidualModel(train, lengths, base=profile.nominal.copy(), free=free)
+    algo = settings.algorithm
+    history = np.array([objective(profile.nominal, train)[0]])
+    z = profile.nominal[free]
+    if algo in ("mcso", "cso", "mcso+lm"):
+        swarm = _run_swarm(
+            model, profile, "cso" if algo == "cso" else "mcso", settings, progress, cancel
+        )
+        history = swarm.history
+        z = swarm.x
+    refines = algo in ("lm", "mcso+lm")
+    if refines:
+        if progress:
+            progress("least squares", 0, float(history[-1]))
+        z = fit_least_squares(model, z).x
+    x_train = model.full(z)[0]
+    before = _evaluate(profile.nominal, train, holdout, lengths)
+    after = _evaluate(x_train, train, holdout, lengths)
+    notes = []
+    if holdout is None:
+        notes.append("no poses held out: the result is not validated")
+    elif after["holdout"].objective_mm >= before["holdout"].objective_mm:
+        raise IdentificationError(
+            "the fit is worse than nominal on held-out poses "
+            f"(F {after['holdout'].objective_mm:.4f} mm after vs "
+            f"{before['holdout'].objective_mm:.4f} mm before): collect more poses, "
+            "spread over the whole joint range, in more than one seat"
+        )
+    if refines and holdout is not None:
+        # validated: now let every captured pose count, starting from the validated solution
+        model = ResidualModel(data, lengths, base=profile.nominal.copy(), free=free)
+        z = fit_least_squares(model, z).x
+        notes.append(
+            f"validated on {len(hold_idx)} held-out poses, then refit by least squares on all "
+            f"{len(data)} poses (the parameters written)"
+        )
+    x = model.full(z)[0]
+    precision = uncertainty(
+        model.jacobian(z), model.residuals(z), list(free), 3 * len(model.data.cone_names)
+    )
+    if scale_held_by:
+        notes.append(
+            f"no length reference: the scale is held by fixing {scale_held_by} at nominal; "
+            "give --length A-B=MM (a bar between two seats) to identify it"
+        )
+    outside = [NAMES[i] for i in free if not profile.lower[i] <= x[i] <= profile.upper[i]]
+    if outside:
+        notes.append(
+            f"outside the profile bounds: {', '.join(outside)} (each absorbs a held parameter; "
+            "see the correlated pairs)"
+        )
+    return Identification(
+        parameters=x,
+        algorithm=algo,
+        free=[NAMES[i] for i in free],
+        held=[NAMES[i] for i in held],
+        scale_held_by=scale_held_by,
+        train_poses=len(train),
+        holdout_poses=len(hold_idx),
+        before=before,
+        after=after,
+        precision=precision,
+        history=history,
+        time_s=time.perf_counter() - start,
+        data_sha256=data.digest(),
+        notes=notes,
+    )
+
+
+def _check_counts(train: PoseData) -> None:
+    for i, seat in enumerate(train.cone_names):
+        n = int(np.sum(train.cone_index == i))
+        if n < MIN_TRAIN_PER_SEAT:
+            raise IdentificationError(
+                f"too few poses in seat {seat}: {n} for training, at least {MIN_TRAIN_PER_SEAT} "
+                "needed (plus the held-out share); capture more poses in that seat"
+            )
+
+
+def _check_redundancy(train: PoseData, free: np.ndarray) -> None:
+    if len(free) < MIN_SEEN:
+        raise IdentificationError(
+            f"the poses show only {len(free)} parameter directions (at least {MIN_SEEN} needed): "
+            "they are too alike; move every joint through a wide range while the probe is seated"
+        )
+    dof = 3 * len(train) - 3 * len(train.cone_names)
+    if dof < MIN_REDUNDANCY * len(free):
+        need = (MIN_REDUNDANCY * len(free)) // 3 + len(train.cone_names)
+        raise IdentificationError(
+            f"too few poses: {len(train)} training poses for {len(free)} parameters; "
+            f"capture at least {need} (more is better)"
+        )
+
+
+def _generic_point(profile: ArmProfile) -> np.ndarray:
+    """Nominal nudged by 2 % of each half width: breaks the accidental symmetries of the
+    nominal design (exact zeros and right angles) that a real arm does not have."""
+    rng = np.random.default_rng(20231)
+    x = profile.nominal + rng.uniform(-0.02, 0.02, 27) * profile.half_width
+    return np.clip(x, profile.lower, profile.upper)
+
+
+def _choose_free(
+    train: PoseData, profile: ArmProfile, lengths: tuple[LengthReference, ...], weak_std_mm: float
+) -> tuple[list[int], str | None]:
+    """Held parameter indices, and the length that holds the scale (None with a reference)."""
+    xg = _generic_point(profile)
+    everything = ResidualModel(train, lengths, base=xg, free=np.arange(27))
+    held = choose_held(normalised(everything.distance_jacobian(xg))[0], list(range(27)), EXACT_TOL)
+    scale_held_by = None
+    if not lengths:
+        lengths_idx = [i for i in range(27) if not IS_ANGLE[i] and i not in held]
+        longest = max(lengths_idx, key=lambda i: abs(profile.nominal[i]))
+        held.append(longest)
+        scale_held_by = NAMES[longest]
+    free = [i for i in range(27) if i not in held]
+    model = ResidualModel(train, lengths, base=profile.nominal.copy(), free=np.array(free))
+    fit = fit_least_squares(model, profile.nominal[free])
+    seat_points = objective_and_means(model.full(fit.x)[0], train)[1][0]
+    reach_mm = float(np.median(np.linalg.norm(seat_points, axis=1)))
+    scale = np.where(IS_ANGLE[free], np.pi / 180.0 * reach_mm, 1.0)
+    jac = model.jacobian(fit.x) / scale  # per mm, or per mm-at-reach for angles
+    sigma = float(np.sqrt(np.mean(fit.fun**2)))
+    s_max = float(np.linalg.svd(jac, compute_uv=False)[0])
+    # a direction's 1-sigma uncertainty is sigma / s: weak when it exceeds weak_std_mm
+    held += choose_held(jac, free, sigma / (weak_std_mm * s_max))
+    return held, scale_held_by
+
+
+def _run_swarm(
+    model: ResidualModel,
+    profile: ArmProfile,
+    algorithm: str,
+    settings: IdentifySettings,
+    progress,
+    cancel,
+) -> SwarmResult:
+    free = model.free
+    pairs = [
+        (model.data.cone_names.index(r.first), model.data.cone_names.index(r.second), r.length_mm)
+        for r in model.lengths
+    ]
+
+    def swarm_objective(z: np.ndarray) -> np.ndarray:
+        f, means = objective_and_means(model.full(z), model.data)
+        for i, j, length in pairs:
+            e = np.linalg.norm(means[:, i] - means[:, j], axis=1) - length
+            f = f + np.sqrt(e * e + LENGTH_SMOOTHING_MM**2) - LENGTH_SMOOTHING_MM
+        return f
+
+    def report(iteration: int, best_f: float, _best: np.ndarray) -> None:
+        progress(algorithm, iteration, best_f)
+
+    return minimize_swarm(
+        swarm_objective,
+        profile.lower[free],
+        profile.upper[free],
+        x0=profile.nominal[free],
+        algorithm=algorithm,
+        settings=settings.swarm,
+        seed=settings.seed,
+        callback=report if progress else None,
+        cancel=cancel,
+    )
+
+
+def _evaluate(
+    x: np.ndarray, train: PoseData, holdout: PoseData | None, lengths: tuple[LengthReference, ...]
+) -> dict[str, Evaluation]:
+    out = {}
+    for part, data in (("train", train), ("holdout", holdout)):
+        if data is None:
+            continue
+        model = ResidualModel(data, lengths, base=x, free=np.arange(27))
+        out[part] = Evaluation(
+            float(objective(x, data)[0]), seat_statistics(x, data), model.length_errors(x)
+        )
+    return out

@@ -1,0 +1,95 @@
+"""The parameter file the arm's controller loads (TOML), written so that a crash cannot tear it.
+
+Format::
+
+    [arm]
+    name = "table1"
+    [parameters]        # the five keys of a profile table: a_mm, alpha_deg, d_mm, theta0_deg,
+    a_mm = [...]        # probe_mm (lengths mm, angles degrees)
+    [identification]    # how the values were obtained
+    algorithm = "mcso+lm"
+    objective_before_mm = 4.2
+    objective_after_mm = 0.018
+    pose_count = 120
+    data_sha256 = "..."
+    date = "2026-12-12T05:00:00Z"
+
+Further tables (a simulation's truth adds ``[simulation]``) are kept as they are. Writing goes
+through a temporary file in the same folder, fsync and rename, and keeps the previous file as
+``<name>.bak``.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import tomli_w
+
+from armcal.errors import ArmcalError, DataFileError
+from calib.atomicfile import atomic_write_bytes
+from calib.parameters import from_table, to_table
+from calib.profile import read_toml
+
+
+@dataclass
+class ParameterFile:
+    """Contents of a parameter file: ``parameters`` is the (27,) vector in mm and degrees."""
+
+    parameters: np.ndarray
+    arm_name: str
+    identification: dict = field(default_factory=dict)
+    extra: dict = field(default_factory=dict)
+
+    def to_toml(self) -> str:
+        doc = {
+            "arm": {"name": self.arm_name},
+            "parameters": to_table(self.parameters),
+            "identification": {"date": utc_now(), **self.identification},
+            **self.extra,
+        }
+        return tomli_w.dumps(doc)
+
+
+def utc_now() -> str:
+    return dt.datetime.now(dt.UTC).replace(microsecond=0).isoformat().replace("+00:00", "Z")
+
+
+def write_parameter_file(path: str | Path, content: ParameterFile) -> Path | None:
+    """Write atomically, keeping the previous file as ``<path>.bak``; returns the backup path."""
+    data = content.to_toml().encode()
+    read_parameter_text(data.decode(), str(path))  # never write what we could not read back
+    return atomic_write_bytes(path, data, backup=True)
+
+
+def read_parameter_file(path: str | Path) -> ParameterFile:
+    """Read and validate a parameter file (shape, units by key name, finiteness).
+
+    Raises:
+        DataFileError: missing file, bad TOML, or a missing/malformed table or value.
+    """
+    return _from_doc(read_toml(path), str(path))
+
+
+def read_parameter_text(text: str, where: str) -> ParameterFile:
+    return _from_doc(tomllib.loads(text), where)
+
+
+def _from_doc(doc: dict, where: str) -> ParameterFile:
+    try:
+        arm = doc.get("arm")
+        if not isinstance(arm, dict) or not isinstance(arm.get("name"), str):
+            raise DataFileError(where, "needs an [arm] table with a name")
+        if not isinstance(doc.get("parameters"), dict):
+            raise DataFileError(where, "missing table [parameters]")
+        x = from_table(doc["parameters"], "[parameters]")
+    except DataFileError:
+        raise
+    except ArmcalError as err:
+        raise DataFileError(where, str(err)) from err
+    identification = doc.get("identification", {})
+    extra = {k: v for k, v in doc.items() if k not in ("arm", "parameters", "identification")}
+    return ParameterFile(np.asarray(x), arm["name"], dict(identification), extra)

@@ -1,0 +1,100 @@
+"""Pose files (CSV): the sensor readings of each captured pose and the seat it was taken in.
+
+Format: a header row, then one pose per row. Columns ``theta1`` .. ``theta6`` (sensor readings,
+degrees) are required; ``cone`` (seat label, e.g. A, B) is optional, all poses belong to seat
+``A`` when it is absent; other columns are ignored. Blank lines are skipped. Anything else
+malformed is refused with the file, line and column named.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from pathlib import Path
+
+import numpy as np
+
+from armcal.errors import DataFileError
+from calib.atomicfile import atomic_write_bytes
+from calib.posedata import PoseData
+
+THETA_COLUMNS = tuple(f"theta{i}" for i in range(1, 7))
+CONE_COLUMN = "cone"
+
+
+def read_poses(path: str | Path) -> PoseData:
+    """Read a pose file. Raises DataFileError naming the file, line and column of a fault."""
+    try:
+        text = Path(path).read_text(encoding="utf-8-sig")
+    except FileNotFoundError:
+        raise DataFileError(path, "no such file") from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise DataFileError(path, f"cannot read: {err}") from err
+    rows = csv.reader(io.StringIO(text))
+    header = _read_header(path, rows)
+    columns = {name: i for i, name in enumerate(header)}
+    readings, cones = [], []
+    for row in rows:
+        line = rows.line_num
+        if not any(cell.strip() for cell in row):
+            continue
+        readings.append([_number(path, line, name, row, columns[name]) for name in THETA_COLUMNS])
+        if CONE_COLUMN in columns:
+            cones.append(_cell(path, line, CONE_COLUMN, row, columns[CONE_COLUMN]))
+    if not readings:
+        raise DataFileError(path, "no poses after the header row", line=rows.line_num or 1)
+    return PoseData(np.array(readings), np.array(cones) if cones else None)
+
+
+def _read_header(path: str | Path, rows) -> list[str]:
+    for row in rows:
+        if any(cell.strip() for cell in row):
+            header = [cell.strip() for cell in row]
+            break
+    else:
+        raise DataFileError(path, "empty file: expected a header row with theta1..theta6", line=1)
+    line = rows.line_num
+    seen = set()
+    for name in header:
+        if name in seen:
+            raise DataFileError(path, "duplicate column in the header", line=line, column=name)
+        seen.add(name)
+    missing = [name for name in THETA_COLUMNS if name not in seen]
+    if missing:
+        raise DataFileError(
+            path, f"missing required column(s) {', '.join(missing)} in the header", line=line
+        )
+    return header
+
+
+def _cell(path, line: int, name: str, row: list[str], index: int) -> str:
+    if index >= len(row) or not row[index].strip():
+        raise DataFileError(path, "missing value", line=line, column=name)
+    return row[index].strip()
+
+
+def _number(path, line: int, name: str, row: list[str], index: int) -> float:
+    cell = _cell(path, line, name, row, index)
+    try:
+        value = float(cell)
+    except ValueError:
+        raise DataFileError(path, f"{cell!r} is not a number", line=line, column=name) from None
+    if not math.isfinite(value):
+        raise DataFileError(path, f"{cell!r} is not a finite number", line=line, column=name)
+    return value
+
+
+def format_poses(data: PoseData) -> str:
+    """The pose file text of ``data`` (readings written with 9 decimals: below a micro-degree)."""
+    out = io.StringIO()
+    writer = csv.writer(out, lineterminator="\n")
+    writer.writerow([*THETA_COLUMNS, CONE_COLUMN])
+    for reading, cone in zip(data.readings_deg, data.cones, strict=True):
+        writer.writerow([f"{v:.9f}" for v in reading] + [cone])
+    return out.getvalue()
+
+
+def write_poses(path: str | Path, data: PoseData) -> None:
+    """Write a pose file atomically (no backup: pose files are data, not configuration)."""
+    atomic_write_bytes(path, format_poses(data).encode(), backup=False)

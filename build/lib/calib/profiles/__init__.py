@@ -1,0 +1,1 @@
+"""Packaged arm profiles (TOML)."""

@@ -1,0 +1,85 @@
+"""Encoder I/O errors: a shallow subtree of :class:`armcal.errors.DriverError`.
+
+    DriverError
+     +-- DriverInitError                 the bus or port cannot be opened, or an encoder
+     |                                   disagrees with the configuration at connect
+     +-- DriverStateError                an I/O method was called on a closed source
+     +-- EncoderTimeoutError (TimeoutError)  an encoder did not answer in time
+     +-- FrameError                      a frame failed a check: ``code`` is "crc", "late",
+     |                                   "garbage", "truncated", "length" or "exception"
+     +-- EncoderFaultError               the encoder itself reports an alarm (EMCY, alarm bits)
+     +-- BusError                        CAN error frame, error-passive or bus-off, send failure
+     +-- PortLostError (ConnectionError) the serial port disappeared or failed
+
+Every fault is also recorded as a :class:`drivers.base.FaultEvent` on the source that saw it, so
+the caller can count and report faults that a later retry hid.
+"""
+
+from __future__ import annotations
+
+from armcal.errors import DriverError
+
+
+class DriverInitError(DriverError):
+    """Opening the bus or port failed, or an encoder's identity or resolution is wrong."""
+
+
+class DriverStateError(DriverError):
+    """An I/O method was called on a source that is not open."""
+
+    def __init__(self, message: str = "Attempting to use an encoder source that is not open"):
+        super().__init__(message)
+
+
+class _JointError(DriverError):
+    """A fault tied to one encoder: ``joint`` (1-based) and its node ID or Modbus address."""
+
+    def __init__(self, message: str, *, joint: int | None = None, node: int | None = None):
+        self.joint = joint
+        self.node = node
+        super().__init__(message)
+
+
+class EncoderTimeoutError(_JointError, TimeoutError):
+    """An encoder did not answer in time; the message names the joint(s) and node/address."""
+
+
+class FrameError(_JointError):
+    """A frame was garbage, truncated, of the wrong length or failed its CRC (see ``code``)."""
+
+    CODES = ("crc", "garbage", "truncated", "length", "exception", "late")
+
+    def __init__(
+        self, message: str, *, code: str, joint: int | None = None, node: int | None = None
+    ):
+        if code not in self.CODES:
+            raise ValueError(f"unknown frame error code {code!r}")
+        self.code = code
+        super().__init__(f"{message} [{code}]", joint=joint, node=node)
+
+
+class EncoderFaultError(_JointError):
+    """The encoder reports an alarm or error bits; its position is not trusted until it clears."""
+
+    def __init__(
+        self,
+        message: str,
+        *,
+        joint: int | None = None,
+        node: int | None = None,
+        error_code: int | None = None,
+    ):
+        self.error_code = error_code
+        super().__init__(message, joint=joint, node=node)
+
+
+class BusError(DriverError):
+    """The CAN bus reported an error frame, error-passive or bus-off, or a send failed."""
+
+    def __init__(self, message: str, *, bus_off: bool = False):
+        self.bus_off = bus_off
+        super().__init__(message)
+
+
+class PortLostError(DriverError, ConnectionError):
+    """The serial port disappeared or stopped working; the next read tries to reopen it."""

@@ -1,0 +1,1 @@
+"""Simulated arm, simulated encoder devices and recorded data sets."""

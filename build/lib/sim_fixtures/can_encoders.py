@@ -1,0 +1,297 @@
+"""Six simulated CiA 406 encoder nodes on one python-can bus.
+
+Each node starts pre-operational and sends its boot-up heartbeat, answers NMT, expedited SDO
+uploads of 0x6001 (resolution) and 0x650B (serial number), sends its heartbeat, and once
+operational answers every SYNC with TPDO1 carrying 0x6004, the position latched from
+``motion(t_s)`` at that SYNC. Faults are switched on by methods or a :class:`FaultStep` schedule.
+"""
+
+from __future__ import annotations
+
+import collections
+import random
+import threading
+import time
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import can
+import numpy as np
+
+from drivers import canopen_codec as co
+from drivers.errors import DriverInitError
+from sim_fixtures.faults import FaultStep
+from sim_fixtures.readings import degrees_to_counts
+
+Motion = Callable[[float], np.ndarray]
+
+ACTIONS = ("silence", "drop", "late", "truncate", "alarm", "reboot", "error_frame", "shuffle")
+
+
+class _Node:
+    def __init__(self, node_id: int, counts_per_rev: int, serial_number: int) -> None:
+        self.node_id = node_id
+        self.counts_per_rev = counts_per_rev
+        self.serial_number = serial_number
+        self.state = co.STATE_BOOTUP
+        self.silent = False
+        self.drop = 0
+        self.late = 0
+        self.truncate = 0
+        self.next_heartbeat_s = 0.0
+
+
+class SimCanEncoders:
+    """Six encoder nodes sharing one bus connection and one thread.
+
+    :param motion: ``motion(t_s)`` -> six sensor readings in degrees, t_s since ``start``.
+    :param interface, channel: python-can bus the nodes sit on (``virtual`` by default).
+    :param heartbeat_period_s: producer heartbeat time of every node (0: none).
+    :param faults: steps applied at their time after ``start``.
+    """
+
+    #: Seconds the node thread blocks in ``recv`` before checking timers.
+    POLL_S = 0.02
+
+    def __init__(
+        self,
+        motion: Motion,
+        *,
+        interface: str = "virtual",
+        channel: str = "armcal",
+        node_ids: Sequence[int] = (1, 2, 3, 4, 5, 6),
+        counts_per_rev: int | Sequence[int] = 1 << 19,
+        serial_numbers: Sequence[int] | None = None,
+        heartbeat_period_s: float = 1.0,
+        faults: Sequence[FaultStep] = (),
+        **bus_options: Any,
+    ) -> None:
+        cpr = (
+            [counts_per_rev] * len(node_ids) if isinstance(counts_per_rev, int) else counts_per_rev
+        )
+        serials = serial_numbers or [0x4E430000 + n for n in node_ids]
+        self.motion = motion
+        self.nodes = {n: _Node(n, c, s) for n, c, s in zip(node_ids, cpr, serials, strict=True)}
+        self.heartbeat_period_s = heartbeat_period_s
+        self.faults = collections.deque(sorted(faults, key=lambda f: f.at_s))
+        self._undo: list[tuple[float, str, int]] = []
+        self._bus_args = dict(interface=interface, channel=channel, **bus_options)
+        self._bus: can.BusABC | None = None
+        self._thread: threading.Thread | None = None
+        self._stop = threading.Event()
+        self._late_queue: list[tuple[int, bytes]] = []
+        self._t0 = 0.0
+        self._lock = threading.Lock()
+        #: Shuffle the order of the six TPDOs after each SYNC (a bus never does; tests do).
+        self.shuffle = False
+        #: SYNC bus timestamp -> counts sent for it, for tests to compare samples with.
+        self.answers: collections.OrderedDict[float, tuple[int, ...]] = collections.OrderedDict()
+        #: SYNCs received.
+        self.syncs_seen = 0
+        #: SYNCs whose answers went out after the next SYNC was already on the bus (the
+        #: simulation was too slow, as no real encoder is): those poses are lost, rightly.
+        self.answered_late = 0
+        self._last_answer_s = 0.0
+
+    # --- life cycle -------------------------------------------------------------------------
+
+    def start(self) -> SimCanEncoders:
+        filters = [{"can_id": co.NMT_COB_ID, "can_mask": 0x7FF, "extended": False}]
+        filters.append({"can_id": co.SYNC_COB_ID, "can_mask": 0x7FF, "extended": False})
+        filters += [
+            {"can_id": co.SDO_RX_BASE + n, "can_mask": 0x7FF, "extended": False} for n in self.nodes
+        ]
+        try:
+            self._bus = can.Bus(can_filters=filters, **self._bus_args)
+        except (can.CanError, OSError, ValueError) as err:
+            raise DriverInitError(f"cannot open the simulated nodes' bus: {err}") from err
+        self._t0 = time.monotonic()
+        self._stop.clear()
+        for node in self.nodes.values():
+            self._boot(node)
+        self._thread = threading.Thread(target=self._run, name="armcal-sim-can", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        """Stop the nodes and release the bus; safe to call twice."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join()
+            self._thread = None
+        if self._bus is not None:
+            self._bus.shutdown()
+            self._bus = None
+
+    def __enter__(self) -> SimCanEncoders:
+        return self.start()
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.stop()
+
+    # --- fault injection (thread-safe) -------------------------------------------------------
+
+    def silence(self, node: int, on: bool = True) -> None:
+        """The node stops (or resumes) sending anything: TPDO, heartbeat, SDO answers."""
+        self.nodes[node].silent = on
+
+    def drop(self, node: int, count: int = 1) -> None:
+        """The node's next ``count`` TPDOs are lost."""
+        self.nodes[node].drop += count
+
+    def late(self, node: int, count: int = 1) -> None:
+        """The node's next ``count`` TPDOs go out after the following SYNC (too late)."""
+        self.nodes[node].late += count
+
+    def truncate(self, node: int, count: int = 1) -> None:
+        """The node's next ``count`` TPDOs carry 3 bytes instead of 4."""
+        self.nodes[node].truncate += count
+
+    def alarm(self, node: int, error_code: int = 0x5000, error_register: int = 0x01) -> None:
+        """The node reports an error by EMCY (default: device hardware); positions continue."""
+        self._send(*co.emcy(node, error_code, error_register))
+
+    def clear_alarm(self, node: int) -> None:
+        """EMCY 0x0000: the node's errors are gone."""
+        self._send(*co.emcy(node, 0, 0))
+
+    def reboot(self, node: int) -> None:
+        """The node resets: boot-up heartbeat, pre-operational until NMT start."""
+        with self._lock:
+            self._boot(self.nodes[node])
+
+    def error_frame(self, bus_off: bool = False) -> None:
+        """Put an error frame on the bus (a controller problem, or bus-off)."""
+        can_id = co.CAN_ERR_BUSOFF if bus_off else 0x004
+        data = bytes([0, 0x20 if not bus_off else 0, 0, 0, 0, 0, 0, 0])
+        message = can.Message(arbitration_id=can_id, data=data, is_error_frame=True)
+        message.is_extended_id = False
+        assert self._bus is not None
+        self._bus.send(message)
+
+    # --- node behaviour ---------------------------------------------------------------------
+
+    def _boot(self, node: _Node) -> None:
+        node.state = co.STATE_BOOTUP
+        node.drop = node.late = node.truncate = 0
+        if not node.silent:
+            self._send(*co.heartbeat(node.node_id, co.STATE_BOOTUP))
+        node.state = co.STATE_PRE_OPERATIONAL
+        node.next_heartbeat_s = time.monotonic() + self.heartbeat_period_s
+
+    def _run(self) -> None:
+        assert self._bus is not None
+        while not self._stop.is_set():
+            msg = self._bus.recv(self.POLL_S)
+            now = time.monotonic()
+            with self._lock:
+                if msg is not None and not msg.is_error_frame:
+                    self._handle(msg.arbitration_id, bytes(msg.data), msg.timestamp)
+                self._timers(now)
+
+    def _handle(self, cob_id: int, data: bytes, timestamp_s: float) -> None:
+        if cob_id == co.SYNC_COB_ID:
+            self._on_sync(timestamp_s)
+        elif cob_id == co.NMT_COB_ID:
+            command, target = co.decode_nmt(data)
+            for node in self.nodes.values():
+                if target in (0, node.node_id):
+                    self._on_nmt(node, command)
+        elif cob_id & 0x780 == co.SDO_RX_BASE:
+            server = self.nodes.get(cob_id & 0x7F)
+            if server is not None and not server.silent:
+                self._on_sdo(server, data)
+
+    def _on_nmt(self, node: _Node, command: int) -> None:
+        if command == co.NMT_START:
+            node.state = co.STATE_OPERATIONAL
+        elif command == co.NMT_STOP:
+            node.state = co.STATE_STOPPED
+        elif command == co.NMT_PRE_OPERATIONAL:
+            node.state = co.STATE_PRE_OPERATIONAL
+        elif command in (co.NMT_RESET_NODE, co.NMT_RESET_COMMUNICATION):
+            self._boot(node)
+
+    def _on_sdo(self, node: _Node, data: bytes) -> None:
+        try:
+            index, subindex = co.decode_sdo_upload_request(data)
+        except co.CodecError:
+            self._send(*co.sdo_abort(node.node_id, 0, 0, 0x05040001))
+            return
+        values = {co.OD_RESOLUTION: node.counts_per_rev, co.OD_SERIAL_NUMBER: node.serial_number}
+        if index in values and subindex == 0:
+            value = values[index].to_bytes(4, "little")
+            self._send(*co.sdo_upload_response(node.node_id, index, subindex, value))
+        else:
+            self._send(*co.sdo_abort(node.node_id, index, subindex, 0x06020000))
+
+    def _on_sync(self, timestamp_s: float) -> None:
+        self.syncs_seen += 1
+        if self._last_answer_s > timestamp_s:
+            self.answered_late += 1
+        late, self._late_queue = self._late_queue, []
+        for frame in late:
+            self._send(*frame)
+        angles = self.motion(time.monotonic() - self._t0)
+        cprs = [n.counts_per_rev for n in self.nodes.values()]
+        counts = degrees_to_counts(angles, cprs)
+        self.answers[timestamp_s] = tuple(counts)
+        if len(self.answers) > 10000:
+            self.answers.popitem(last=False)
+        frames = []
+        for node, value in zip(self.nodes.values(), counts, strict=True):
+            if node.state != co.STATE_OPERATIONAL or node.silent:
+                continue
+            cob_id, payload = co.position_tpdo(node.node_id, value)
+            if node.drop:
+                node.drop -= 1
+                continue
+            if node.truncate:
+                node.truncate -= 1
+                payload = payload[:3]
+            if node.late:
+                node.late -= 1
+                self._late_queue.append((cob_id, payload))
+                continue
+            frames.append((cob_id, payload))
+        if self.shuffle:
+            random.shuffle(frames)
+        for frame in frames:
+            self._send(*frame)
+        self._last_answer_s = time.time()
+
+    def _timers(self, now_s: float) -> None:
+        while self.faults and now_s - self._t0 >= self.faults[0].at_s:
+            self._apply(self.faults.popleft(), now_s)
+        for due_s, action, node in [u for u in self._undo if u[0] <= now_s]:
+            self._undo.remove((due_s, action, node))
+            if action == "silence":
+                self.silence(node, False)
+            elif action == "alarm":
+                self.clear_alarm(node)
+        if not self.heartbeat_period_s:
+            return
+        for each in self.nodes.values():
+            if now_s >= each.next_heartbeat_s:
+                each.next_heartbeat_s = now_s + self.heartbeat_period_s
+                if not each.silent:
+                    self._send(*co.heartbeat(each.node_id, each.state))
+
+    def _apply(self, step: FaultStep, now_s: float) -> None:
+        if step.action in ("drop", "late", "truncate"):
+            getattr(self, step.action)(step.node, step.count)
+        elif step.action == "error_frame":
+            self.error_frame(bus_off=bool(step.node))
+        elif step.action == "shuffle":
+            self.shuffle = True
+        elif step.action == "reboot":
+            self._boot(self.nodes[step.node])
+        else:
+            getattr(self, step.action)(step.node)
+        if step.duration_s is not None and step.action in ("silence", "alarm"):
+            self._undo.append((now_s + step.duration_s, step.action, step.node))
+
+    def _send(self, cob_id: int, data: bytes) -> None:
+        if self._bus is None:
+            return
+        self._bus.send(can.Message(arbitration_id=cob_id, data=data, is_extended_id=False))
