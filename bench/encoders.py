@@ -45,6 +45,21 @@ def thread_cpu_s(*threads: threading.Thread) -> float:
     return total
 
 
+def stand_in_for_hardware(thread: threading.Thread) -> bool:
+    """Give the simulated nodes' thread real-time priority, where allowed (root, CAP_SYS_NICE).
+
+    Real encoders latch and answer within microseconds of a SYNC; the simulated ones are a
+    thread of this interpreter that the scheduler may leave waiting past the next SYNC at 1 kHz,
+    which then costs poses the driver did not lose. The driver's own threads keep the normal
+    priority. Returns whether the priority was granted.
+    """
+    try:
+        os.sched_setscheduler(thread.native_id, os.SCHED_FIFO, os.sched_param(10))
+    except (PermissionError, OSError, AttributeError):
+        return False
+    return True
+
+
 def bench_can(seconds: float, sync_hz: float) -> dict:
     channel = "bench-encoders"
     with (
@@ -59,6 +74,7 @@ def bench_can(seconds: float, sync_hz: float) -> dict:
         reader = threading.current_thread()
         workers = [t for t in threading.enumerate() if t.name.startswith("armcal-can-")]
         simulator = [t for t in threading.enumerate() if t.name == "armcal-sim-can"]
+        realtime = [stand_in_for_hardware(t) for t in simulator]
         lost0, overrun0, syncs0 = source.samples_lost, source.samples_overrun, sim.syncs_seen
         late0 = sim.answered_late
         cpu0, sim_cpu0 = thread_cpu_s(reader, *workers), thread_cpu_s(*simulator)
@@ -89,6 +105,7 @@ def bench_can(seconds: float, sync_hz: float) -> dict:
         "sync_counter_gaps_in_delivered": gaps,
         "reading_side_cpu_cores": cpu_s / wall_s,
         "simulated_nodes_cpu_cores": sim_cpu_s / wall_s,
+        "simulated_nodes_realtime_priority": all(realtime),
         "fault_counts": faults,
     }
 
@@ -149,7 +166,10 @@ def main() -> None:
         f"answered after the next SYNC, 2 poses each; {unexplained} not explained by that"
     )
     print(f"  reading side CPU        : {can_fig['reading_side_cpu_cores']:9.2f} cores")
-    print(f"  simulated nodes CPU     : {can_fig['simulated_nodes_cpu_cores']:9.2f} cores")
+    print(
+        f"  simulated nodes CPU     : {can_fig['simulated_nodes_cpu_cores']:9.2f} cores "
+        f"(real-time priority: {'yes' if can_fig['simulated_nodes_realtime_priority'] else 'no'})"
+    )
     print(
         f"  load average (1 min)    : {can_fig['load_average_1min']:9.2f} on {os.cpu_count()} CPUs"
     )
