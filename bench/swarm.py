@@ -167,6 +167,19 @@ def run_variants(problem: Problem, seeds: int, iters: int) -> list[dict]:
     return rows
 
 
+def markdown_table(rows: list[dict]) -> str:
+    """Variants down, problems across; each cell is the median F(nominal) / F, "cso / mcso"."""
+    problems = list(dict.fromkeys(r["problem"] for r in rows))
+    cell = {}
+    for r in rows:
+        ratios = [r["f_nominal"] / float(np.median(r[alg])) for alg in ("cso", "mcso")]
+        cell[r["variant"], r["problem"]] = " / ".join(f"{x:.3g}" for x in ratios)
+    lines = ["| variant | " + " | ".join(problems) + " |", "|---" * (len(problems) + 1) + "|"]
+    for v in VARIANTS:
+        lines.append(f"| {v} | " + " | ".join(cell[v, p] for p in problems) + " |")
+    return "\n".join(lines)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=5)
@@ -223,6 +236,8 @@ def main() -> None:
             cells += f"{m:11.3e} {ratio:7.3g} {int(np.median(r[alg + '_it99'])):5d}"
         print(f"  {r['variant']:22}{cells}")
 
+    print("\nF(nominal) / F, median over seeds, cso / mcso:\n")
+    print(markdown_table(rows))
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text(
         json.dumps(
