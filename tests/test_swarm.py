@@ -236,3 +236,30 @@ def test_auto_memory_is_each_algorithms_own_rule(algorithm: str, memory: str) ->
     assert np.array_equal(run("auto"), run(memory))
     other = "current" if memory == "personal_best" else "personal_best"
     assert not np.array_equal(run("auto"), run(other))
+
+
+@pytest.mark.parametrize("algorithm", ["mcso", "cso"])
+def test_best_following_coordinates_refine_where_fixed_origins_stall(algorithm):
+    """The default search coordinates follow the best point, so the contraction of mCSO's
+    w * X terms (and CSO's X-proportional rooster steps) refine around it; with the origin fixed
+    at nominal or at zero the swarm stalls far from a shifted sphere's optimum."""
+    d = 27
+    opt = np.random.default_rng(0).uniform(-0.3, 0.3, d)
+
+    def shifted_sphere(x):
+        return ((x - 5.0 - opt) ** 2).sum(axis=1)
+
+    def final(coordinates):
+        return minimize_swarm(
+            shifted_sphere,
+            np.full(d, 4.0),
+            np.full(d, 6.0),
+            x0=np.full(d, 5.0),
+            algorithm=algorithm,
+            seed=1,
+            settings=SwarmSettings(iterations=500, coordinates=coordinates),
+        ).fun
+
+    best = final("best")
+    assert best < 1e-3
+    assert final("centred") > 30 * best and final("raw") > 30 * best
