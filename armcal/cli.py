@@ -18,6 +18,8 @@ COMMAND_MODULES = (
     "armcal.commands.solve",
     "armcal.commands.encoders",
     "armcal.commands.simulate_encoders",
+    "armcal.commands.acquire",
+    "armcal.commands.calibrate",
 )
 
 

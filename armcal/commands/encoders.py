@@ -8,8 +8,8 @@ import sys
 import time
 from typing import Any
 
-from armcal.errors import ConfigError
-from drivers import EncoderSource, Sample, open_config, open_source
+from armcal.commands.source_options import add_source_options, source_config
+from drivers import EncoderSource, Sample, open_source
 from drivers.errors import DriverError
 
 #: Seconds a read may wait before the display reports the fault and tries again.
@@ -22,19 +22,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="show live joint angles and encoder status",
         description="Connect to the arm's six encoders and show angles, status and faults.",
     )
-    source = parser.add_mutually_exclusive_group(required=True)
-    source.add_argument("--config", metavar="FILE", help="TOML file with an [encoders] section")
-    source.add_argument("--transport", choices=("can", "serial"), help="connect without a file")
-    parser.add_argument("--interface", default="socketcan", help="python-can interface (CAN)")
-    parser.add_argument("--channel", default="can0", help="python-can channel (CAN)")
-    parser.add_argument("--port", help="serial device, pty or pyserial URL (serial)")
-    parser.add_argument("--baudrate", type=int, default=115200, help="serial line speed")
-    parser.add_argument(
-        "--parity", choices=("E", "N", "O"), default="E", help="serial parity (a pty needs N)"
-    )
-    parser.add_argument(
-        "--counts-per-rev", type=int, help="encoder resolution; CAN default: read 0x6001 by SDO"
-    )
+    add_source_options(parser)
     parser.add_argument("--once", action="store_true", help="print one sample and exit")
     parser.add_argument("--json", action="store_true", help="one JSON object per sample")
     parser.add_argument(
@@ -44,18 +32,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _open(args: argparse.Namespace) -> EncoderSource:
-    if args.config:
-        return open_config(args.config)
-    kwargs: dict[str, Any] = {}
-    if args.counts_per_rev is not None:
-        kwargs["counts_per_rev"] = args.counts_per_rev
-    if args.transport == "can":
-        return open_source("can", interface=args.interface, channel=args.channel, **kwargs)
-    if not args.port or args.counts_per_rev is None:
-        raise ConfigError("--transport serial needs --port and --counts-per-rev")
-    return open_source(
-        "serial", port=args.port, baudrate=args.baudrate, parity=args.parity, **kwargs
-    )
+    backend, kwargs = source_config(args)
+    return open_source(backend, **kwargs)
 
 
 def sample_dict(sample: Sample, source: EncoderSource) -> dict[str, Any]:

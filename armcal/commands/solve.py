@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Callable
 
 from armcal.commands.common import (
     add_length_option,
@@ -25,6 +26,14 @@ def register(subparsers) -> None:
     )
     parser.add_argument("poses", metavar="POSES.csv", help="pose file")
     add_profile_option(parser)
+    add_identify_options(parser)
+    parser.add_argument("--out", metavar="params.toml", help="parameter file to write")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.set_defaults(func=run)
+
+
+def add_identify_options(parser: argparse.ArgumentParser) -> None:
+    """``--algo``, ``--length``, ``--seed``, ``--iterations``, ``--holdout``."""
     parser.add_argument(
         "--algo",
         choices=ALGORITHMS,
@@ -45,14 +54,12 @@ def register(subparsers) -> None:
         default=0.25,
         help="fraction of each seat's poses held out for validation",
     )
-    parser.add_argument("--out", metavar="params.toml", help="parameter file to write")
-    parser.add_argument("--json", action="store_true", help="print one JSON object")
-    parser.set_defaults(func=run)
 
 
-def run(args: argparse.Namespace) -> int:
-    profile = profile_from(args)
-    data = read_poses(args.poses)
+def identify_options(
+    args: argparse.Namespace,
+) -> tuple[tuple[LengthReference, ...], IdentifySettings]:
+    """The length references and identification settings the options ask for."""
     lengths = tuple(LengthReference(a, b, mm) for (a, b), mm in lengths_dict(args.length).items())
     settings = IdentifySettings(
         algorithm=args.algo,
@@ -60,7 +67,14 @@ def run(args: argparse.Namespace) -> int:
         holdout_fraction=args.holdout,
         swarm=SwarmSettings(iterations=args.iterations),
     )
-    progress = None if args.json else _progress_printer()
+    return lengths, settings
+
+
+def run(args: argparse.Namespace) -> int:
+    profile = profile_from(args)
+    data = read_poses(args.poses)
+    lengths, settings = identify_options(args)
+    progress = None if args.json else progress_printer()
     result = identify(data, profile, lengths=lengths, settings=settings, progress=progress)
     if args.out:
         write_parameter_file(args.out, parameter_file(result, profile.name, lengths))
@@ -88,7 +102,8 @@ def parameter_file(
     return ParameterFile(result.parameters, arm_name, identification)
 
 
-def _progress_printer():
+def progress_printer() -> Callable[[str, int, float], None]:
+    """Identification progress on stderr: each stage, then every 500 iterations."""
     last = {"stage": None}
 
     def show(stage: str, iteration: int, best_f: float) -> None:

@@ -1,0 +1,521 @@
+"""The capture state machine: which samples become calibration poses, and what to tell the operator.
+
+Pure logic, fed one :class:`drivers.Sample` at a time (no I/O, no clock of its own: time is the
+samples' ``timestamp_s``), so it is tested with synthetic samples and reused by the headless
+runner and the TUI alike.
+
+A pose is captured when the arm has been **still** for ``hold_s``: every joint's readings stayed
+within ``still_tol_deg`` peak to peak, no sample in that window carried a fault event or a
+non-OK status, no serial poll took longer than ``max_poll_s`` (its six joints were read too far
+apart to vouch for each other), and no gap between samples exceeded ``max_gap_s``. Anything else
+restarts the window. The pose captured is the window's mean reading. It must be **distinct**: its
+joint-space distance (Euclidean norm of the six wrapped differences, degrees) to every pose
+already captured in that seat must exceed ``min_separation_deg``, or it is rejected as a
+duplicate. After a capture or a rejection the arm must move that far away before the next window
+can arm.
+
+Seats: the operator says when the probe is in the next seat (:meth:`CaptureMachine.confirm_seat`,
+:meth:`CaptureMachine.select_seat`), and with ``auto_seat`` the machine recognises it too: the
+tip computed with the nominal parameters of a still pose more than ``seat_radius_mm`` from the
+current seat's mean tip belongs to another seat (a known one when it is near that seat's mean,
+else the next seat not yet started). Seats are hundreds of mm apart, nominal errors a few mm.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass, fields
+
+import numpy as np
+
+from armcal.errors import ConfigError
+from calib.kinematics import tip_points
+from calib.metrics import seat_statistics
+from calib.posedata import PoseData
+from drivers.base import EncoderStatus, FaultEvent, Sample
+
+#: A fault of the same kind on the same joint within this many seconds is not shown again.
+FAULT_REPEAT_S = 2.0
+
+
+@dataclass(frozen=True)
+class CaptureSettings:
+    """What makes a pose worth capturing, and how many; units in the names."""
+
+    seats: tuple[str, ...] = ("A",)
+    poses_per_seat: int = 60
+    #: Peak-to-peak limit of every joint's readings over the stillness window.
+    still_tol_deg: float = 0.002
+    #: How long the arm must stay still before a pose is captured.
+    hold_s: float = 0.25
+    #: Least joint-space distance between two poses of one seat; closer is a duplicate.
+    min_separation_deg: float = 5.0
+    #: Longest serial poll (first request to last answer) a still window may contain.
+    max_poll_s: float = 0.05
+    #: Longest gap between two samples inside a still window.
+    max_gap_s: float = 0.1
+    #: Recognise the seat from the nominal tip as well as from the operator's word.
+    auto_seat: bool = False
+    #: A still pose whose nominal tip is farther than this from the seat's mean is elsewhere.
+    seat_radius_mm: float = 25.0
+
+    def __post_init__(self) -> None:
+        if not self.seats or len(set(self.seats)) != len(self.seats):
+            raise ConfigError(f"seats must be distinct names, got {list(self.seats)}")
+        if any(not s or not s.replace("_", "").isalnum() for s in self.seats):
+            raise ConfigError(f"seat names are letters, digits and _, got {list(self.seats)}")
+        if isinstance(self.poses_per_seat, bool) or not (
+            isinstance(self.poses_per_seat, int) and self.poses_per_seat >= 1
+        ):
+            raise ConfigError(f"poses_per_seat must be a positive integer: {self.poses_per_seat}")
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.type == "float" and not (isinstance(value, int | float) and value > 0):
+                raise ConfigError(f"{f.name} must be a positive number, got {value!r}")
+
+    def to_dict(self) -> dict:
+        return asdict(self) | {"seats": list(self.seats)}
+
+    @classmethod
+    def from_dict(cls, doc: Mapping) -> CaptureSettings:
+        """Settings from :meth:`to_dict` output; unknown keys are refused by name."""
+        unknown = set(doc) - {f.name for f in fields(cls)}
+        if unknown:
+            raise ConfigError(f"unknown capture setting(s): {', '.join(sorted(unknown))}")
+        values = dict(doc)
+        if "seats" in values:
+            values["seats"] = tuple(values["seats"])
+        try:
+            return cls(**values)
+        except TypeError as err:
+            raise ConfigError(f"capture settings: {err}") from err
+
+
+class CaptureState(enum.Enum):
+    """Where the operator is in the capture of one seat."""
+
+    #: Waiting for the operator to say the probe is seated in the current seat.
+    WAIT_SEAT = "wait_seat"
+    #: Probe seated, arm moving: waiting for it to come to rest.
+    MOVING = "moving"
+    #: At rest, but not yet for ``hold_s``.
+    HOLDING = "holding"
+    #: A pose was just captured or rejected: the arm must move away before the next.
+    MOVE_AWAY = "move_away"
+    #: Every seat has its poses.
+    DONE = "done"
+
+
+class EventKind(enum.Enum):
+    PROMPT = "prompt"
+    HOLD_STILL = "hold_still"
+    CAPTURED = "captured"
+    DUPLICATE = "duplicate"
+    OFF_SEAT = "off_seat"
+    SEAT_FULL = "seat_full"
+    SEAT_CHANGED = "seat_changed"
+    FAULT = "fault"
+    DONE = "done"
+
+
+@dataclass(frozen=True)
+class Stillness:
+    """How still a captured window was."""
+
+    window_s: float
+    samples: int
+    #: Peak-to-peak of each joint's readings over the window (deg).
+    span_deg: tuple[float, ...]
+    #: Longest serial poll in the window (s); None for CAN samples.
+    max_poll_s: float | None
+
+
+@dataclass(frozen=True)
+class CapturedPose:
+    """One pose: the window's mean readings (deg) in a seat, at the window's last sample."""
+
+    seat: str
+    timestamp_s: float
+    readings_deg: tuple[float, ...]
+    stillness: Stillness
+
+
+@dataclass(frozen=True)
+class Rejection:
+    """A still pose refused as a duplicate of pose ``nearest`` (an index into the poses)."""
+
+    seat: str
+    timestamp_s: float
+    readings_deg: tuple[float, ...]
+    distance_deg: float
+    nearest: int
+
+
+@dataclass(frozen=True)
+class CaptureEvent:
+    """Something the operator should see; ``pose``/``rejection`` ride along for the journal."""
+
+    kind: EventKind
+    message: str
+    timestamp_s: float
+    seat: str | None = None
+    pose: CapturedPose | None = None
+    rejection: Rejection | None = None
+
+
+@dataclass(frozen=True)
+class Progress:
+    """A snapshot for display: state, counts and the live single-point error (mm)."""
+
+    state: CaptureState
+    seat: str
+    counts: dict[str, int]
+    poses_per_seat: int
+    duplicates: int
+    faults: int
+    angles_deg: tuple[float, ...] | None
+    #: Distance of the current pose's tip from the seat's mean captured tip (None: no mean yet).
+    live_error_mm: float | None
+    #: The seat's F = mean(E) + 3 std(E) over its captured poses (None: fewer than 2).
+    seat_f_mm: float | None
+
+
+def joint_distance_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Joint-space distance (deg): norm of the wrapped differences; ``b`` may be (N, 6)."""
+    diff = (np.asarray(a) - np.asarray(b) + 180.0) % 360.0 - 180.0
+    return np.linalg.norm(diff, axis=-1)
+
+
+@dataclass
+class _Window:
+    """Samples since the arm came to rest: running min, max and sum, so each sample is O(1)."""
+
+    start_s: float
+    last_s: float
+    low: np.ndarray
+    high: np.ndarray
+    total: np.ndarray
+    samples: int = 1
+    max_poll_s: float | None = None
+
+    @classmethod
+    def of(cls, t_s: float, angles: np.ndarray, poll_s: float | None) -> _Window:
+        return cls(t_s, t_s, angles.copy(), angles.copy(), angles.copy(), 1, poll_s)
+
+    def add(self, t_s: float, angles: np.ndarray, poll_s: float | None, tol_deg: float) -> bool:
+        """Add a sample; False (and unchanged) if it breaks the tolerance."""
+        low, high = np.minimum(self.low, angles), np.maximum(self.high, angles)
+        if np.any(high - low > tol_deg):
+            return False
+        self.low, self.high, self.last_s = low, high, t_s
+        self.total = self.total + angles
+        self.samples += 1
+        if poll_s is not None:
+            self.max_poll_s = max(self.max_poll_s or 0.0, poll_s)
+        return True
+
+    @property
+    def duration_s(self) -> float:
+        return self.last_s - self.start_s
+
+
+class CaptureMachine:
+    """Decides, sample by sample, what is captured in which seat, and says so in events.
+
+    :param settings: capture rules.
+    :param nominal: the profile's nominal parameters (27,), for seat recognition.
+    :param display_params: parameters of the live single-point error (default ``nominal``).
+    :param poses, duplicates: what a journal already holds, to resume from.
+    """
+
+    def __init__(
+        self,
+        settings: CaptureSettings,
+        nominal: np.ndarray,
+        *,
+        display_params: np.ndarray | None = None,
+        poses: Sequence[CapturedPose] = (),
+        duplicates: int = 0,
+    ) -> None:
+        self.settings = settings
+        self.nominal = np.asarray(nominal, dtype=float)
+        self.display_params = self.nominal if display_params is None else display_params
+        self.poses: list[CapturedPose] = []
+        self.duplicates = duplicates
+        self.faults = 0
+        self._tips: dict[str, list[np.ndarray]] = {s: [] for s in settings.seats}
+        self._seat_f: dict[str, float | None] = dict.fromkeys(settings.seats)
+        for pose in poses:
+            if pose.seat not in self._tips:
+                raise ConfigError(f"a pose in seat {pose.seat!r}, not one of {settings.seats}")
+            self._add(pose)
+        self.seat = next((s for s in settings.seats if not self._full(s)), settings.seats[-1])
+        self.state = CaptureState.DONE if self._all_full() else self._seated_state()
+        self._window: _Window | None = None
+        self._away_from: np.ndarray | None = None
+        self._last_angles: np.ndarray | None = None
+        self._last_fault_s: dict[tuple[str, int | None], float] = {}
+
+    # --- operator commands ------------------------------------------------------------------
+
+    def begin(self, timestamp_s: float) -> list[CaptureEvent]:
+        """The first prompt of a run (a resumed run says what it continues)."""
+        if self.state is CaptureState.DONE:
+            return [self._event(EventKind.DONE, "all seats have their poses", timestamp_s)]
+        return [self._prompt(timestamp_s)]
+
+    def confirm_seat(self, timestamp_s: float) -> list[CaptureEvent]:
+        """The operator says the probe is seated in the current seat."""
+        if self.state is not CaptureState.WAIT_SEAT:
+            return []
+        self.state = CaptureState.MOVING
+        self._window = None
+        return [self._event(EventKind.PROMPT, self._shake_text(), timestamp_s)]
+
+    def select_seat(self, seat: str, timestamp_s: float) -> list[CaptureEvent]:
+        """The operator says the probe is now in ``seat`` (seated: no confirmation needed)."""
+        if seat not in self._tips:
+            raise ConfigError(f"no seat {seat!r}; seats: {', '.join(self.settings.seats)}")
+        if self.state is CaptureState.DONE:
+            return []
+        self.seat = seat
+        self.state = CaptureState.MOVING
+        self._window = self._away_from = None
+        return [
+            self._event(EventKind.SEAT_CHANGED, f"seat {seat}: {self._shake_text()}", timestamp_s)
+        ]
+
+    def next_seat(self, timestamp_s: float) -> list[CaptureEvent]:
+        """The operator moves on to the next seat that still needs poses."""
+        order = self.settings.seats
+        start = order.index(self.seat)
+        for seat in order[start + 1 :] + order[: start + 1]:
+            if not self._full(seat):
+                return self.select_seat(seat, timestamp_s)
+        return []
+
+    # --- samples and faults -----------------------------------------------------------------
+
+    def feed(self, sample: Sample) -> list[CaptureEvent]:
+        """Judge one sample; returns what changed, for display and the journal.
+
+        A sample carrying fault events only restarts the window: report the events themselves
+        with :meth:`fault` (the runner does, once each, whether raised by a read or delivered).
+        """
+        t = sample.timestamp_s
+        angles = np.asarray(sample.angles_deg, dtype=float)
+        self._last_angles = angles
+        if self.state in (CaptureState.DONE, CaptureState.WAIT_SEAT):
+            return []
+        poll_s = None
+        if sample.poll_start_s is not None and sample.poll_end_s is not None:
+            poll_s = sample.poll_end_s - sample.poll_start_s
+        untrusted = sample.events or any(s is not EncoderStatus.OK for s in sample.status)
+        if untrusted or (poll_s is not None and poll_s > self.settings.max_poll_s):
+            self._restart(None)
+            return []
+        if self.state is CaptureState.MOVE_AWAY:
+            assert self._away_from is not None
+            if joint_distance_deg(angles, self._away_from) <= self.settings.min_separation_deg:
+                return []
+            self.state = CaptureState.MOVING
+        return self._track(t, angles, poll_s)
+
+    def fault(self, event: FaultEvent) -> list[CaptureEvent]:
+        """A fault (raised by a read or delivered in a sample): the window restarts; shown
+        unless the same kind on the same joint was shown within :data:`FAULT_REPEAT_S`."""
+        self.faults += 1
+        self._restart(None)
+        key = (event.kind, event.joint)
+        last_s = self._last_fault_s.get(key)
+        self._last_fault_s[key] = event.timestamp_s
+        if last_s is not None and 0 <= event.timestamp_s - last_s < FAULT_REPEAT_S:
+            return []
+        return [self._event(EventKind.FAULT, f"fault: {event.message}", event.timestamp_s)]
+
+    # --- display ----------------------------------------------------------------------------
+
+    def progress(self) -> Progress:
+        """Counts and the live single-point error of the latest sample."""
+        live = None
+        tips = self._tips[self.seat]
+        if self._last_angles is not None and tips:
+            tip = tip_points(self.display_params, self._last_angles[None])[0, 0]
+            live = float(np.linalg.norm(tip - self._mean_tip(self.seat, self.display_params)))
+        return Progress(
+            state=self.state,
+            seat=self.seat,
+            counts=self.counts(),
+            poses_per_seat=self.settings.poses_per_seat,
+            duplicates=self.duplicates,
+            faults=self.faults,
+            angles_deg=None if self._last_angles is None else tuple(self._last_angles.tolist()),
+            live_error_mm=live,
+            seat_f_mm=self._seat_f[self.seat],
+        )
+
+    def counts(self) -> dict[str, int]:
+        return {seat: len(tips) for seat, tips in self._tips.items()}
+
+    # --- internals --------------------------------------------------------------------------
+
+    def _track(self, t: float, angles: np.ndarray, poll_s: float | None) -> list[CaptureEvent]:
+        window = self._window
+        gap = window is not None and not 0 <= t - window.last_s <= self.settings.max_gap_s
+        if window is None or gap or not window.add(t, angles, poll_s, self.settings.still_tol_deg):
+            self._restart(_Window.of(t, angles, poll_s))
+            return []
+        if window.duration_s >= self.settings.hold_s:
+            return self._judge(window)
+        if self.state is CaptureState.MOVING:
+            self.state = CaptureState.HOLDING
+            return [self._event(EventKind.HOLD_STILL, "hold still", t)]
+        return []
+
+    def _restart(self, window: _Window | None) -> None:
+        self._window = window
+        if self.state is CaptureState.HOLDING:
+            self.state = CaptureState.MOVING
+
+    def _judge(self, window: _Window) -> list[CaptureEvent]:
+        """A still window: capture it, or say why not; either way the arm must move away."""
+        t = window.last_s
+        reading = window.total / window.samples
+        self._window = None
+        self._away_from = reading
+        self.state = CaptureState.MOVE_AWAY
+        tip = tip_points(self.nominal, reading[None])[0, 0]
+        events: list[CaptureEvent] = []
+        seat, why = self._seat_of(tip)
+        if seat is None:
+            return [self._event(EventKind.OFF_SEAT, f"off seat: {why}; pose ignored", t)]
+        if self._full(seat):
+            text = f"the probe is in seat {seat}, which is full: {self._next_text()}"
+            return [self._event(EventKind.SEAT_FULL, text, t)]
+        if seat != self.seat:
+            self.seat = seat
+            events.append(
+                self._event(EventKind.SEAT_CHANGED, f"probe recognised in seat {seat}", t)
+            )
+        readings = tuple(float(v) for v in reading)
+        duplicate = self._nearest(seat, reading)
+        if duplicate is not None:
+            index, distance = duplicate
+            self.duplicates += 1
+            rejection = Rejection(seat, t, readings, distance, index)
+            text = (
+                f"duplicate rejected: {distance:.1f} deg from pose {index + 1} "
+                f"(need > {self.settings.min_separation_deg:g}); move the joints further"
+            )
+            return [*events, self._event(EventKind.DUPLICATE, text, t, rejection=rejection)]
+        span = tuple(float(v) for v in window.high - window.low)
+        pose = CapturedPose(
+            seat, t, readings, Stillness(window.duration_s, window.samples, span, window.max_poll_s)
+        )
+        self._add(pose)
+        n, total = len(self._tips[seat]), self.settings.poses_per_seat
+        text = f"captured {n}/{total} in seat {seat}"
+        if self._seat_f[seat] is not None:
+            text += f"; seat F {self._seat_f[seat]:.3f} mm"
+        events.append(self._event(EventKind.CAPTURED, text, t, pose=pose))
+        if self._full(seat):
+            events += self._seat_done(t)
+        return events
+
+    def _seat_done(self, t: float) -> list[CaptureEvent]:
+        if self._all_full():
+            self.state = CaptureState.DONE
+            return [self._event(EventKind.DONE, "all seats have their poses", t)]
+        self.seat = next(s for s in self.settings.seats if not self._full(s))
+        if not self.settings.auto_seat:
+            self.state = CaptureState.WAIT_SEAT
+        return [self._prompt(t)]
+
+    def _seat_of(self, tip: np.ndarray) -> tuple[str | None, str]:
+        """The seat this still pose's nominal tip belongs to, or None and why not."""
+        radius = self.settings.seat_radius_mm
+        if self._tip_distance_mm(self.seat, tip) <= radius:
+            return self.seat, ""
+        near = [s for s in self._tips if s != self.seat and self._tip_distance_mm(s, tip) <= radius]
+        if near and self.settings.auto_seat:
+            return near[0], ""
+        if near:
+            return None, f"the tip is in seat {near[0]}, not {self.seat}"
+        if not self._tips[self.seat]:
+            return self.seat, ""
+        far = self._tip_distance_mm(self.seat, tip)
+        if self.settings.auto_seat:
+            fresh = next((s for s in self.settings.seats if not self._tips[s]), None)
+            if fresh is not None:
+                return fresh, ""
+        return None, f"the tip is {far:.0f} mm from seat {self.seat}'s mean"
+
+    def _nearest(self, seat: str, reading: np.ndarray) -> tuple[int, float] | None:
+        """(index, distance) of the closest pose in ``seat`` if it is a duplicate's."""
+        indices = [i for i, p in enumerate(self.poses) if p.seat == seat]
+        if not indices:
+            return None
+        others = np.array([self.poses[i].readings_deg for i in indices])
+        distances = joint_distance_deg(reading, others)
+        k = int(np.argmin(distances))
+        if distances[k] > self.settings.min_separation_deg:
+            return None
+        return indices[k], float(distances[k])
+
+    def _add(self, pose: CapturedPose) -> None:
+        self.poses.append(pose)
+        reading = np.array(pose.readings_deg)
+        self._tips[pose.seat].append(tip_points(self.nominal, reading[None])[0, 0])
+        seat_poses = [p.readings_deg for p in self.poses if p.seat == pose.seat]
+        if len(seat_poses) >= 2:
+            data = PoseData(np.array(seat_poses), np.array([pose.seat] * len(seat_poses)))
+            self._seat_f[pose.seat] = seat_statistics(self.display_params, data)[0].objective_mm
+
+    def _mean_tip(self, seat: str, params: np.ndarray) -> np.ndarray:
+        if params is self.nominal:
+            return np.mean(self._tips[seat], axis=0)
+        readings = np.array([p.readings_deg for p in self.poses if p.seat == seat])
+        return tip_points(params, readings)[0].mean(axis=0)
+
+    def _tip_distance_mm(self, seat: str, tip: np.ndarray) -> float:
+        if not self._tips[seat]:
+            return math.inf
+        return float(np.linalg.norm(tip - self._mean_tip(seat, self.nominal)))
+
+    def _full(self, seat: str) -> bool:
+        return len(self._tips[seat]) >= self.settings.poses_per_seat
+
+    def _all_full(self) -> bool:
+        return all(self._full(s) for s in self.settings.seats)
+
+    def _seated_state(self) -> CaptureState:
+        return CaptureState.MOVING if self.settings.auto_seat else CaptureState.WAIT_SEAT
+
+    def _shake_text(self) -> str:
+        return "move the joints through their range, holding still now and then"
+
+    def _next_text(self) -> str:
+        pending = [s for s in self.settings.seats if not self._full(s)]
+        return f"seat the probe in {pending[0]}" if pending else "all seats have their poses"
+
+    def _prompt(self, t: float) -> CaptureEvent:
+        n = len(self._tips[self.seat])
+        have = f" ({n}/{self.settings.poses_per_seat} captured)" if n else ""
+        if self.state is CaptureState.WAIT_SEAT:
+            text = f"seat the probe in {self.seat}{have}, then confirm"
+        else:
+            text = f"seat the probe in {self.seat}{have} and {self._shake_text()}"
+        return self._event(EventKind.PROMPT, text, t)
+
+    def _event(
+        self,
+        kind: EventKind,
+        message: str,
+        timestamp_s: float,
+        *,
+        pose: CapturedPose | None = None,
+        rejection: Rejection | None = None,
+    ) -> CaptureEvent:
+        return CaptureEvent(kind, message, timestamp_s, self.seat, pose, rejection)

@@ -1,0 +1,242 @@
+"""The session journal: everything an acquisition captured, rewritten atomically after each change.
+
+A JSON document (format in ``docs/acquisition.md``) holding the settings, the profile, when the
+session started and each run that added to it, every captured pose with its stillness figures,
+the duplicates rejected and the fault events seen. It is replaced with
+:func:`calib.atomicfile.atomic_write_bytes` (temporary file, fsync, rename), so a crash at any
+moment leaves the previous or the new journal, never a torn one: nothing already captured is
+lost. A new run given an existing journal continues from it.
+"""
+
+from __future__ import annotations
+
+import collections
+import json
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from acquisition.capture import CapturedPose, CaptureSettings, Rejection, Stillness
+from armcal.errors import ArmcalError, ConfigError, DataFileError
+from calib.atomicfile import atomic_write_bytes
+from calib.paramfile import utc_now
+from calib.posedata import PoseData
+from calib.posefile import write_poses
+from drivers.base import FaultEvent
+
+FORMAT = "armcal-acquisition-journal"
+FORMAT_VERSION = 1
+#: Fault events kept in the journal (the most recent); ``fault_counts`` counts all of them.
+MAX_FAULTS = 2000
+
+
+@dataclass
+class Journal:
+    """An acquisition session; :meth:`save` writes it to ``path``."""
+
+    path: Path
+    settings: CaptureSettings
+    profile_name: str
+    started_utc: str
+    runs: list[dict[str, Any]] = field(default_factory=list)
+    poses: list[CapturedPose] = field(default_factory=list)
+    duplicates: list[Rejection] = field(default_factory=list)
+    faults: list[FaultEvent] = field(default_factory=list)
+    fault_counts: collections.Counter[str] = field(default_factory=collections.Counter)
+
+    @classmethod
+    def create(cls, path: str | Path, settings: CaptureSettings, profile_name: str) -> Journal:
+        return cls(Path(path), settings, profile_name, utc_now())
+
+    @classmethod
+    def open(
+        cls, path: str | Path, settings: CaptureSettings, profile_name: str, source: str
+    ) -> Journal:
+        """Resume the journal at ``path`` if there is one, else start one; record this run.
+
+        :raises DataFileError: the existing file is not a valid journal.
+        :raises ConfigError: it belongs to another arm, or holds seats this run does not name.
+        """
+        path = Path(path)
+        if not path.exists():
+            journal = cls.create(path, settings, profile_name)
+        else:
+            journal = read_journal(path)
+            journal.check_resumable(settings, profile_name)
+            journal.settings = settings
+        journal.runs.append(
+            {"started_utc": utc_now(), "source": source, "poses_before": len(journal.poses)}
+        )
+        journal.save()
+        return journal
+
+    def check_resumable(self, settings: CaptureSettings, profile_name: str) -> None:
+        if profile_name != self.profile_name:
+            raise ConfigError(
+                f"{self.path}: a journal of arm {self.profile_name!r}, "
+                f"this run is for {profile_name!r}"
+            )
+        missing = sorted({p.seat for p in self.poses} - set(settings.seats))
+        if missing:
+            raise ConfigError(
+                f"{self.path}: the journal has poses in seat(s) {', '.join(missing)}, which "
+                f"--seats {','.join(settings.seats)} does not name"
+            )
+
+    def add_pose(self, pose: CapturedPose) -> None:
+        self.poses.append(pose)
+
+    def add_duplicate(self, rejection: Rejection) -> None:
+        self.duplicates.append(rejection)
+
+    def add_fault(self, event: FaultEvent) -> None:
+        self.fault_counts[event.kind] += 1
+        self.faults.append(event)
+        del self.faults[:-MAX_FAULTS]
+
+    def save(self) -> None:
+        """Replace the file atomically (no ``.bak``: the journal only ever grows)."""
+        text = json.dumps(self.to_dict(), indent=1) + "\n"
+        atomic_write_bytes(self.path, text.encode(), backup=False)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "format": FORMAT,
+            "format_version": FORMAT_VERSION,
+            "profile": self.profile_name,
+            "started_utc": self.started_utc,
+            "saved_utc": utc_now(),
+            "settings": self.settings.to_dict(),
+            "runs": self.runs,
+            "poses": [asdict(p) for p in self.poses],
+            "duplicates": [asdict(r) for r in self.duplicates],
+            "fault_counts": dict(self.fault_counts),
+            "faults": [asdict(f) for f in self.faults],
+        }
+
+    def pose_data(self) -> PoseData:
+        """The captured poses for identification.
+
+        :raises ConfigError: nothing captured yet.
+        """
+        if not self.poses:
+            raise ConfigError(f"{self.path}: no poses captured yet")
+        readings = np.array([p.readings_deg for p in self.poses])
+        return PoseData(readings, np.array([p.seat for p in self.poses]))
+
+    def export_poses(self, path: str | Path) -> None:
+        """Write the captured poses as a pose file (CSV, :mod:`calib.posefile`)."""
+        write_poses(path, self.pose_data())
+
+
+def read_journal(path: str | Path) -> Journal:
+    """Read and validate a journal.
+
+    :raises DataFileError: missing, not JSON, another format or version, or a malformed entry
+        (the message names the file and the entry).
+    """
+    path = Path(path)
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise DataFileError(path, "no such file") from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise DataFileError(path, f"cannot read: {err}") from err
+    except json.JSONDecodeError as err:
+        raise DataFileError(path, f"not valid JSON: {err}", line=err.lineno) from err
+    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
+        raise DataFileError(path, f'not an acquisition journal (no "format": "{FORMAT}")')
+    if doc.get("format_version") != FORMAT_VERSION:
+        raise DataFileError(
+            path,
+            f"format_version {doc.get('format_version')!r}; this armcal reads {FORMAT_VERSION}",
+        )
+    try:
+        return _from_doc(path, doc)
+    except DataFileError:
+        raise
+    except ArmcalError as err:
+        raise DataFileError(path, str(err)) from err
+    except (KeyError, TypeError, ValueError) as err:
+        raise DataFileError(path, f"malformed journal: {err!r}") from err
+
+
+def _from_doc(path: Path, doc: Mapping[str, Any]) -> Journal:
+    settings = CaptureSettings.from_dict(_get(doc, "settings", dict))
+    journal = Journal(
+        path,
+        settings,
+        _get(doc, "profile", str),
+        _get(doc, "started_utc", str),
+        runs=list(_get(doc, "runs", list)),
+    )
+    for i, entry in enumerate(_get(doc, "poses", list), start=1):
+        journal.poses.append(_pose(entry, f"pose {i}", settings.seats))
+    for i, entry in enumerate(_get(doc, "duplicates", list), start=1):
+        where = f"duplicate {i}"
+        journal.duplicates.append(
+            Rejection(
+                seat=_seat(entry, where, settings.seats),
+                timestamp_s=_number(entry, "timestamp_s", where),
+                readings_deg=_readings(entry, where),
+                distance_deg=_number(entry, "distance_deg", where),
+                nearest=int(entry["nearest"]),
+            )
+        )
+    journal.faults = [FaultEvent(**entry) for entry in _get(doc, "faults", list)]
+    journal.fault_counts.update(_get(doc, "fault_counts", dict))
+    return journal
+
+
+def _pose(entry: Any, where: str, seats: Sequence[str]) -> CapturedPose:
+    if not isinstance(entry, dict):
+        raise ConfigError(f"{where}: expected an object")
+    stillness = entry.get("stillness")
+    if not isinstance(stillness, dict):
+        raise ConfigError(f"{where}: missing its stillness figures")
+    span = stillness.get("span_deg")
+    if not isinstance(span, list) or len(span) != 6:
+        raise ConfigError(f"{where}: stillness span_deg must be 6 numbers")
+    poll = stillness.get("max_poll_s")
+    return CapturedPose(
+        seat=_seat(entry, where, seats),
+        timestamp_s=_number(entry, "timestamp_s", where),
+        readings_deg=_readings(entry, where),
+        stillness=Stillness(
+            window_s=_number(stillness, "window_s", where),
+            samples=int(stillness["samples"]),
+            span_deg=tuple(float(v) for v in span),
+            max_poll_s=None if poll is None else float(poll),
+        ),
+    )
+
+
+def _get(doc: Mapping[str, Any], key: str, kind: type) -> Any:
+    if not isinstance(doc.get(key), kind):
+        raise ConfigError(f"missing or malformed {key!r} (expected {kind.__name__})")
+    return doc[key]
+
+
+def _seat(entry: Mapping[str, Any], where: str, seats: Sequence[str]) -> str:
+    seat = entry.get("seat")
+    if seat not in seats:
+        raise ConfigError(f"{where}: seat {seat!r} is not one of the settings' {list(seats)}")
+    return str(seat)
+
+
+def _number(entry: Mapping[str, Any], key: str, where: str) -> float:
+    value = entry.get(key)
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ConfigError(f"{where}: {key} must be a finite number, got {value!r}")
+    return float(value)
+
+
+def _readings(entry: Mapping[str, Any], where: str) -> tuple[float, ...]:
+    values = entry.get("readings_deg")
+    if not isinstance(values, list) or len(values) != 6:
+        raise ConfigError(f"{where}: readings_deg must be 6 numbers (degrees)")
+    return tuple(_number({"v": v}, "v", f"{where} readings_deg") for v in values)

@@ -1,0 +1,202 @@
+"""The headless runner: encoder source -> capture state machine -> journal, until done or stopped.
+
+:meth:`AcquisitionRunner.run` blocks (it reads the encoders); a UI runs it in a worker thread and
+talks to it only through the thread-safe :meth:`~AcquisitionRunner.stop`,
+:meth:`~AcquisitionRunner.confirm_seat` and :meth:`~AcquisitionRunner.select_seat`, which queue a
+request and return at once. The ``progress`` callback is called on the runner's thread.
+
+Hardware faults are expected: a read that raises a :class:`drivers.errors.DriverError` is
+reported and reading goes on; a fault that persists (the same error object again, a closed
+source, or failures for ``reopen_after_s``) closes the source and reopens it through the
+factory, retrying every ``reopen_interval_s``. The journal is saved after every capture and
+every rejection, and on the way out, Ctrl-C included.
+"""
+
+from __future__ import annotations
+
+import queue
+import threading
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+from acquisition.capture import CaptureEvent, CaptureMachine, CaptureState, Progress
+from acquisition.journal import Journal
+from drivers.base import EncoderSource, FaultEvent
+from drivers.errors import DriverError, DriverStateError
+
+#: ``progress(snapshot, events)``: called after every sample that produced events, and at most
+#: every ``progress_interval_s`` otherwise.
+ProgressCallback = Callable[[Progress, Sequence[CaptureEvent]], None]
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """How a run ended."""
+
+    complete: bool
+    interrupted: bool
+    poses: int
+    duplicates: int
+    faults: int
+    reopened: int
+
+
+class AcquisitionRunner:
+    """Runs one acquisition session.
+
+    :param open_source: opens (and reopens) the encoder source; raises ``DriverError``.
+    :param machine: the capture state machine, already holding the journal's poses.
+    :param journal: where everything is recorded.
+    :param read_timeout_s: longest a read blocks (bounds the reaction to :meth:`stop`).
+    """
+
+    def __init__(
+        self,
+        open_source: Callable[[], EncoderSource],
+        machine: CaptureMachine,
+        journal: Journal,
+        *,
+        progress: ProgressCallback | None = None,
+        read_timeout_s: float = 0.5,
+        reopen_after_s: float = 3.0,
+        reopen_interval_s: float = 1.0,
+        progress_interval_s: float = 0.1,
+    ) -> None:
+        self._open_source = open_source
+        self.machine = machine
+        self.journal = journal
+        self._progress = progress
+        self.read_timeout_s = read_timeout_s
+        self.reopen_after_s = reopen_after_s
+        self.reopen_interval_s = reopen_interval_s
+        self.progress_interval_s = progress_interval_s
+        self._stop = threading.Event()
+        self._requests: queue.SimpleQueue[Callable[[float], list[CaptureEvent]]] = (
+            queue.SimpleQueue()
+        )
+        self._source: EncoderSource | None = None
+        self._raised: set[tuple[str, str]] = set()
+        self._failing_since_s: float | None = None
+        self._last_error: DriverError | None = None
+        self._next_progress_s = 0.0
+        self.reopened = 0
+
+    # --- thread-safe requests ---------------------------------------------------------------
+
+    def stop(self) -> None:
+        """Ask the run to end after the current read (returns at once)."""
+        self._stop.set()
+
+    def confirm_seat(self) -> None:
+        """The operator says the probe is seated (returns at once)."""
+        self._requests.put(self.machine.confirm_seat)
+
+    def select_seat(self, seat: str) -> None:
+        """The operator says the probe is now in ``seat`` (returns at once)."""
+        self._requests.put(lambda t: self.machine.select_seat(seat, t))
+
+    def next_seat(self) -> None:
+        self._requests.put(self.machine.next_seat)
+
+    # --- the loop ---------------------------------------------------------------------------
+
+    def run(self) -> RunResult:
+        """Read, judge and record until every seat is full, :meth:`stop` or Ctrl-C.
+
+        :raises DriverError: the source cannot be opened at the start (later failures are
+            reported and retried).
+        """
+        self._source = self._open_source()
+        interrupted = False
+        try:
+            self._emit(self.machine.begin(time.time()))
+            while not self._stop.is_set() and not self._done():
+                self._step()
+        except KeyboardInterrupt:
+            interrupted = True
+        finally:
+            if self._source is not None:
+                self._source.close()
+                self._source = None
+            self.journal.save()
+        return RunResult(
+            complete=self._done(),
+            interrupted=interrupted,
+            poses=len(self.journal.poses),
+            duplicates=len(self.journal.duplicates),
+            faults=sum(self.journal.fault_counts.values()),
+            reopened=self.reopened,
+        )
+
+    def _done(self) -> bool:
+        return self.machine.state is CaptureState.DONE
+
+    def _step(self) -> None:
+        while not self._requests.empty():
+            self._emit(self._requests.get()(time.time()))
+        if self._source is None:
+            self._reopen()
+            return
+        try:
+            sample = self._source.read(self.read_timeout_s)
+        except DriverError as err:
+            self._read_failed(err)
+            return
+        self._failing_since_s = self._last_error = None
+        events: list[CaptureEvent] = []
+        for fault in sample.events:
+            key = (fault.kind, fault.message)
+            if key in self._raised:  # raised by a read already, and recorded then
+                self._raised.discard(key)
+                continue
+            events += self._record_fault(fault)
+        events += self.machine.feed(sample)
+        self._emit(events)
+
+    def _read_failed(self, err: DriverError) -> None:
+        fault = FaultEvent.from_error(err)
+        self._raised.add((fault.kind, fault.message))
+        self._emit(self._record_fault(fault))
+        now_s = time.monotonic()
+        if self._failing_since_s is None:
+            self._failing_since_s = now_s
+        stuck = err is self._last_error or isinstance(err, DriverStateError)
+        self._last_error = err
+        if stuck or now_s - self._failing_since_s >= self.reopen_after_s:
+            assert self._source is not None
+            self._source.close()
+            self._source = None
+
+    def _reopen(self) -> None:
+        try:
+            self._source = self._open_source()
+        except DriverError as err:
+            self._emit(self._record_fault(FaultEvent.from_error(err)))
+            self._stop.wait(self.reopen_interval_s)
+            return
+        self.reopened += 1
+        self._failing_since_s = self._last_error = None
+        self._raised.clear()
+
+    def _record_fault(self, fault: FaultEvent) -> list[CaptureEvent]:
+        self.journal.add_fault(fault)
+        return self.machine.fault(fault)
+
+    def _emit(self, events: list[CaptureEvent]) -> None:
+        changed = False
+        for event in events:
+            if event.pose is not None:
+                self.journal.add_pose(event.pose)
+                changed = True
+            if event.rejection is not None:
+                self.journal.add_duplicate(event.rejection)
+                changed = True
+        if changed:
+            self.journal.save()
+        if self._progress is None:
+            return
+        now_s = time.monotonic()
+        if events or now_s >= self._next_progress_s:
+            self._next_progress_s = now_s + self.progress_interval_s
+            self._progress(self.machine.progress(), events)

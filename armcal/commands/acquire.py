@@ -1,0 +1,230 @@
+"""``armcal acquire``: capture cone poses from the arm's encoders into a journal and a pose file.
+
+``--simulate`` starts simulated encoders in this process (six CAN nodes on a python-can
+``virtual`` bus, or a Modbus line as the pyserial URL ``armsim://NAME``), moved by a simulated
+operator who visits every seat, and points the driver at them: everything from the driver up is
+the code a real arm runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import math
+import os
+import sys
+import threading
+import time
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from acquisition.capture import CaptureEvent, CaptureMachine, CaptureSettings, Progress
+from acquisition.journal import Journal
+from acquisition.runner import AcquisitionRunner, RunResult
+from armcal.commands.common import add_length_option, add_profile_option, lengths_dict, profile_from
+from armcal.commands.source_options import add_source_options, source_config
+from armcal.errors import ConfigError
+from calib.profile import ArmProfile
+from drivers import open_source
+from sim_fixtures.faults import load_schedule
+
+#: Encoder resolution of the simulated encoders (counts per revolution).
+SIM_COUNTS_PER_REV = 1 << 19
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "acquire",
+        help="capture cone poses from the encoders (journal + pose file)",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    add_acquire_options(parser, journal_required=True)
+    add_length_option(parser, "with --simulate: place seat B MM from seat A (a bar); repeatable")
+    parser.add_argument("--out", metavar="poses.csv", help="pose file to write at the end")
+    parser.set_defaults(func=run)
+
+
+def add_acquire_options(parser: argparse.ArgumentParser, *, journal_required: bool) -> None:
+    """Source, profile, capture and simulation options (``--length`` is the caller's)."""
+    add_source_options(parser, required=False)
+    add_profile_option(parser)
+    defaults = CaptureSettings()
+    parser.add_argument("--seats", default="A", help="seat labels in capture order (A,B,...)")
+    parser.add_argument("--poses-per-seat", type=int, default=defaults.poses_per_seat)
+    parser.add_argument(
+        "--journal",
+        metavar="session.json",
+        required=journal_required,
+        help="session journal: written after every capture, resumed when it exists",
+    )
+    parser.add_argument(
+        "--seat-change",
+        choices=("auto", "manual"),
+        help="recognise the seat from the tip (auto) or only on Enter (manual); "
+        "default auto with --simulate, else manual",
+    )
+    parser.add_argument("--still-tol-deg", type=float, default=defaults.still_tol_deg)
+    parser.add_argument("--hold-s", type=float, default=defaults.hold_s)
+    parser.add_argument("--min-separation-deg", type=float, default=defaults.min_separation_deg)
+    parser.add_argument("--seat-radius-mm", type=float, default=defaults.seat_radius_mm)
+    sim = parser.add_argument_group("simulation")
+    sim.add_argument(
+        "--simulate",
+        action="store_true",
+        help="simulated encoders and operator in this process (--transport can or serial)",
+    )
+    sim.add_argument("--sim-seed", type=int, default=0, help="seed of the simulated arm")
+    sim.add_argument("--sim-move-s", type=float, default=0.25, help="operator: move time")
+    sim.add_argument("--sim-hold-s", type=float, default=0.35, help="operator: hold time")
+    sim.add_argument("--sim-transit-s", type=float, default=1.0, help="operator: seat-to-seat time")
+    sim.add_argument("--sim-faults", metavar="FILE", help="fault schedule of the simulator")
+
+
+def capture_settings(args: argparse.Namespace) -> CaptureSettings:
+    seats = tuple(s.strip() for s in args.seats.split(",") if s.strip())
+    seat_change = args.seat_change or ("auto" if args.simulate else "manual")
+    return CaptureSettings(
+        seats=seats,
+        poses_per_seat=args.poses_per_seat,
+        still_tol_deg=args.still_tol_deg,
+        hold_s=args.hold_s,
+        min_separation_deg=args.min_separation_deg,
+        auto_seat=seat_change == "auto",
+        seat_radius_mm=args.seat_radius_mm,
+    )
+
+
+@dataclass
+class Acquisition:
+    """What an acquisition left: the journal, how the run ended, and a simulation's truth."""
+
+    journal: Journal
+    result: RunResult
+    truth: np.ndarray | None
+
+
+def acquire(args: argparse.Namespace, profile: ArmProfile, journal_path: str) -> Acquisition:
+    """Run the capture the options describe, printing progress on stderr."""
+    settings = capture_settings(args)
+    lengths = lengths_dict(args.length)
+    with _encoders(args, settings.seats, lengths, profile) as (backend, kwargs, truth):
+        description = f"{backend} {kwargs.get('channel') or kwargs.get('port') or ''}".strip()
+        if args.config:
+            description = f"{backend} from {args.config}"
+        journal = Journal.open(journal_path, settings, profile.name, description)
+        machine = CaptureMachine(
+            settings, profile.nominal, poses=journal.poses, duplicates=len(journal.duplicates)
+        )
+        runner = AcquisitionRunner(
+            lambda: open_source(backend, **kwargs), machine, journal, progress=_printer()
+        )
+        if not settings.auto_seat:
+            _listen_for_enter(runner)
+        result = runner.run()
+    counts = ", ".join(f"{seat} {n}" for seat, n in machine.counts().items())
+    print(
+        f"{result.poses} poses ({counts}); {result.duplicates} duplicates rejected; "
+        f"{result.faults} faults; journal {journal_path}",
+        file=sys.stderr,
+    )
+    return Acquisition(journal, result, truth)
+
+
+def run(args: argparse.Namespace) -> int:
+    profile = profile_from(args)
+    done = acquire(args, profile, args.journal)
+    if args.out and done.journal.poses:
+        done.journal.export_poses(args.out)
+        print(f"wrote {len(done.journal.poses)} poses to {args.out}")
+    return stopped_status(done.result)
+
+
+def stopped_status(result: RunResult) -> int:
+    """0 when every seat is full; 130 after Ctrl-C (the journal keeps what was captured)."""
+    if result.complete:
+        return 0
+    print("stopped before every seat was full; run the same command to continue", file=sys.stderr)
+    return 130 if result.interrupted else 1
+
+
+def _printer():
+    start_s = time.monotonic()
+
+    def show(progress: Progress, events: Sequence[CaptureEvent]) -> None:
+        for event in events:
+            print(f"[{time.monotonic() - start_s:7.1f} s] {event.message}", file=sys.stderr)
+
+    return show
+
+
+def _listen_for_enter(runner: AcquisitionRunner) -> None:
+    """Manual seat change: Enter confirms the seat, a seat name switches to it."""
+
+    def listen() -> None:
+        print("manual seat change: press Enter once the probe is seated", file=sys.stderr)
+        for line in sys.stdin:
+            name = line.strip()
+            if name:
+                runner.select_seat(name)
+            else:
+                runner.confirm_seat()
+
+    threading.Thread(target=listen, name="armcal-acquire-stdin", daemon=True).start()
+
+
+@contextlib.contextmanager
+def _encoders(
+    args: argparse.Namespace,
+    seats: Sequence[str],
+    lengths: dict[tuple[str, str], float],
+    profile: ArmProfile,
+) -> Iterator[tuple[str, dict[str, Any], np.ndarray | None]]:
+    """``(backend, driver kwargs, truth)``: the options' source, or a running simulator."""
+    if not args.simulate:
+        if lengths:
+            raise ConfigError("--length places simulated seats; it needs --simulate")
+        backend, kwargs = source_config(args)
+        yield backend, kwargs, None
+        return
+    if args.config:
+        raise ConfigError("--simulate makes its own encoders; it takes no --config")
+    from sim_fixtures.motion import multi_seat_motion
+
+    motion, truth = multi_seat_motion(
+        seats,
+        seed=args.sim_seed,
+        profile=profile,
+        lengths_mm=lengths,
+        keyframes=math.ceil(1.25 * args.poses_per_seat) + 2,
+        move_s=args.sim_move_s,
+        hold_s=args.sim_hold_s,
+        transit_s=args.sim_transit_s,
+    )
+    if (args.transport or "can") == "can":
+        from sim_fixtures.can_encoders import ACTIONS, SimCanEncoders
+
+        channel = f"armcal-sim-{os.getpid()}"
+        faults = load_schedule(args.sim_faults, ACTIONS) if args.sim_faults else []
+        with SimCanEncoders(
+            motion, channel=channel, counts_per_rev=SIM_COUNTS_PER_REV, faults=faults
+        ):
+            yield "can", {"interface": "virtual", "channel": channel}, truth
+        return
+    from sim_fixtures import protocol_armsim
+    from sim_fixtures.modbus_encoders import ACTIONS as SERIAL_ACTIONS
+    from sim_fixtures.modbus_encoders import SimModbusLine, register_line, unregister_line
+
+    faults = load_schedule(args.sim_faults, SERIAL_ACTIONS) if args.sim_faults else []
+    name = f"acquire-{os.getpid()}"
+    register_line(name, SimModbusLine(motion, counts_per_rev=SIM_COUNTS_PER_REV, faults=faults))
+    protocol_armsim.install()
+    try:
+        port = {"port": f"armsim://{name}", "counts_per_rev": SIM_COUNTS_PER_REV}
+        yield "serial", {**port, "status_offset": 2}, truth
+    finally:
+        protocol_armsim.uninstall()
+        unregister_line(name)

@@ -1,0 +1,68 @@
+"""``armcal calibrate``: acquire cone poses, identify the parameters, write the parameter file.
+
+The acquisition is ``armcal acquire``'s (same options, same journal: a run stopped halfway
+continues when given the same journal; the default journal sits next to ``--out``), the
+identification and report ``armcal solve``'s. With ``--simulate`` the report ends with the
+simulated arm's truth: F of the true parameters on the captured poses, the noise floor.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from armcal.commands.acquire import acquire, add_acquire_options, stopped_status
+from armcal.commands.common import profile_from
+from armcal.commands.solve import (
+    add_identify_options,
+    identify_options,
+    parameter_file,
+    progress_printer,
+    summary,
+)
+from calib.identify import identify
+from calib.objective import objective
+from calib.paramfile import write_parameter_file
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "calibrate",
+        help="acquire poses, identify the parameters, write the parameter file",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    add_acquire_options(parser, journal_required=False)
+    add_identify_options(parser)
+    parser.add_argument("--out", required=True, metavar="params.toml", help="parameter file")
+    parser.add_argument("--poses-out", metavar="poses.csv", help="also write the pose file")
+    parser.set_defaults(func=run)
+
+
+def default_journal(out: str) -> str:
+    """``params.toml`` -> ``params.journal.json``, next to it."""
+    return str(Path(out).with_suffix(".journal.json"))
+
+
+def run(args: argparse.Namespace) -> int:
+    profile = profile_from(args)
+    lengths, settings = identify_options(args)
+    done = acquire(args, profile, args.journal or default_journal(args.out))
+    if not done.result.complete:
+        return stopped_status(done.result)
+    data = done.journal.pose_data()
+    if args.poses_out:
+        done.journal.export_poses(args.poses_out)
+    result = identify(
+        data, profile, lengths=lengths, settings=settings, progress=progress_printer()
+    )
+    write_parameter_file(args.out, parameter_file(result, profile.name, lengths))
+    print(summary(result, args.out))
+    if done.truth is not None:
+        floor_mm = float(objective(done.truth, data)[0])
+        found_mm = float(objective(result.parameters, data)[0])
+        print(
+            f"simulation: F of the true parameters on these {len(data)} poses {floor_mm:.5f} mm "
+            f"(the floor); identified {found_mm:.5f} mm ({found_mm / floor_mm:.2f} x the floor)"
+        )
+    return 0

@@ -1,0 +1,46 @@
+"""The encoder-source options shared by every command that reads the arm's encoders."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from armcal.errors import ConfigError
+from drivers.config import load_config
+
+
+def add_source_options(parser: argparse.ArgumentParser, *, required: bool = True) -> None:
+    """``--config FILE`` or ``--transport can|serial`` with its connection options."""
+    source = parser.add_mutually_exclusive_group(required=required)
+    source.add_argument("--config", metavar="FILE", help="TOML file with an [encoders] section")
+    source.add_argument("--transport", choices=("can", "serial"), help="connect without a file")
+    parser.add_argument("--interface", default="socketcan", help="python-can interface (CAN)")
+    parser.add_argument("--channel", default="can0", help="python-can channel (CAN)")
+    parser.add_argument("--port", help="serial device, pty or pyserial URL (serial)")
+    parser.add_argument("--baudrate", type=int, default=115200, help="serial line speed")
+    parser.add_argument(
+        "--parity", choices=("E", "N", "O"), default="E", help="serial parity (a pty needs N)"
+    )
+    parser.add_argument(
+        "--counts-per-rev", type=int, help="encoder resolution; CAN default: read 0x6001 by SDO"
+    )
+
+
+def source_config(args: argparse.Namespace) -> tuple[str, dict[str, Any]]:
+    """``(backend, kwargs)`` for :func:`drivers.open_source` from the parsed options.
+
+    :raises ConfigError: serial without ``--port`` and ``--counts-per-rev``, or no source.
+    :raises DataFileError: the ``--config`` file cannot be read.
+    """
+    if args.config:
+        return load_config(args.config)
+    kwargs: dict[str, Any] = {}
+    if args.counts_per_rev is not None:
+        kwargs["counts_per_rev"] = args.counts_per_rev
+    if args.transport == "can":
+        return "can", {"interface": args.interface, "channel": args.channel, **kwargs}
+    if args.transport != "serial":
+        raise ConfigError("give --config FILE or --transport can|serial")
+    if not args.port or args.counts_per_rev is None:
+        raise ConfigError("--transport serial needs --port and --counts-per-rev")
+    return "serial", {"port": args.port, "baudrate": args.baudrate, "parity": args.parity, **kwargs}
