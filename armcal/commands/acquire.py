@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import math
 import os
 import sys
 import threading
@@ -199,7 +198,7 @@ def _encoders(
         seed=args.sim_seed,
         profile=profile,
         lengths_mm=lengths,
-        keyframes=math.ceil(1.25 * args.poses_per_seat) + 2,
+        keyframes=args.poses_per_seat + 2 + args.poses_per_seat // 10,
         move_s=args.sim_move_s,
         hold_s=args.sim_hold_s,
         transit_s=args.sim_transit_s,

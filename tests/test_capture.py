@@ -1,0 +1,242 @@
+"""The capture state machine, fed synthetic samples: no I/O, no clock."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from acquisition.capture import (
+    CaptureMachine,
+    CaptureSettings,
+    CaptureState,
+    EventKind,
+    joint_distance_deg,
+)
+from armcal.errors import ConfigError
+from calib.kinematics import tip_points
+from calib.metrics import seat_statistics
+from calib.posedata import PoseData
+from drivers.base import EncoderStatus, FaultEvent, Sample
+from sim_fixtures.arm import NO_NOISE, simulate_capture
+
+RATE_HZ = 100.0
+OK6 = (EncoderStatus.OK,) * 6
+
+
+def sample(t_s, angles, *, status=OK6, events=(), poll_s=None):
+    poll = {}
+    if poll_s is not None:
+        poll = {"poll_start_s": t_s - poll_s / 2, "poll_end_s": t_s + poll_s / 2}
+    return Sample(t_s, np.asarray(angles, float), (0,) * 6, status, events=events, **poll)
+
+
+class Operator:
+    """Feeds a machine: holds, moves, samples with a fault; records every event."""
+
+    def __init__(self, machine: CaptureMachine) -> None:
+        self.machine = machine
+        self.t_s = 1000.0
+        self.events = []
+        self.pose = None
+
+    def feed(self, s):
+        self.events += self.machine.feed(s)
+
+    def hold(self, angles, duration_s=0.3, jitter_deg=0.0, **kw):
+        rng = np.random.default_rng(0)
+        for _ in range(int(duration_s * RATE_HZ) + 1):
+            noise = rng.uniform(-jitter_deg / 2, jitter_deg / 2, 6)
+            self.feed(sample(self.t_s, np.asarray(angles) + noise, **kw))
+            self.t_s += 1 / RATE_HZ
+        self.pose = np.asarray(angles, float)
+
+    def move(self, to, steps=20):
+        start = self.pose if self.pose is not None else np.asarray(to, float)
+        for s in np.linspace(0, 1, steps)[1:-1]:
+            self.feed(sample(self.t_s, start + (np.asarray(to) - start) * s))
+            self.t_s += 1 / RATE_HZ
+
+    def visit(self, angles, **kw):
+        self.move(angles)
+        self.hold(angles, **kw)
+
+    def kinds(self):
+        return [e.kind for e in self.events]
+
+
+@pytest.fixture(scope="module")
+def seats():
+    """Readings of poses in seats A and B of a slightly wrong (true) arm, 8 per seat."""
+    from calib.profile import load_profile
+
+    capture = simulate_capture(
+        load_profile(), cones=["A", "B"], n_per_cone=8, seed=3, noise=NO_NOISE
+    )
+    data = capture.data
+    return {c: data.readings_deg[data.cones == c] for c in ("A", "B")}
+
+
+def machine_for(profile, **settings):
+    base = {"seats": ("A", "B"), "poses_per_seat": 3, "hold_s": 0.2, "auto_seat": True}
+    return CaptureMachine(CaptureSettings(**(base | settings)), profile.nominal)
+
+
+def test_a_still_pose_is_captured_after_the_hold_time_as_the_window_mean(profile, seats):
+    op = Operator(machine_for(profile))
+    assert op.machine.state is CaptureState.MOVING
+    op.hold(seats["A"][0], duration_s=0.15, jitter_deg=0.001)
+    assert op.machine.state is CaptureState.HOLDING and EventKind.CAPTURED not in op.kinds()
+    op.hold(seats["A"][0], duration_s=0.1, jitter_deg=0.001)
+    (captured,) = [e for e in op.events if e.kind is EventKind.CAPTURED]
+    assert captured.message == "captured 1/3 in seat A" and captured.seat == "A"
+    pose = captured.pose
+    np.testing.assert_allclose(pose.readings_deg, seats["A"][0], atol=0.0005)
+    assert pose.stillness.window_s >= 0.2 and max(pose.stillness.span_deg) <= 0.002
+    assert op.machine.state is CaptureState.MOVE_AWAY
+
+
+def test_jitter_beyond_the_tolerance_is_not_still(profile, seats):
+    op = Operator(machine_for(profile))
+    op.hold(seats["A"][0], duration_s=1.0, jitter_deg=0.01)
+    assert EventKind.CAPTURED not in op.kinds()
+
+
+@pytest.mark.parametrize(
+    "spoiler",
+    [
+        {"status": (EncoderStatus.RECOVERED, *OK6[1:])},
+        {"events": (FaultEvent(0.0, "EncoderTimeoutError", "joint 4 silent", 4, 4),)},
+        {"poll_s": 0.08},
+    ],
+    ids=["status", "fault-event", "slow-poll"],
+)
+def test_an_untrusted_sample_restarts_the_window(profile, seats, spoiler):
+    op = Operator(machine_for(profile))
+    op.hold(seats["A"][0], duration_s=0.15)
+    op.feed(sample(op.t_s, seats["A"][0], **spoiler))
+    op.t_s += 0.01
+    op.hold(seats["A"][0], duration_s=0.15)
+    assert EventKind.CAPTURED not in op.kinds()  # 0.31 s still in all, but not in one window
+    op.hold(seats["A"][0], duration_s=0.1)
+    assert EventKind.CAPTURED in op.kinds()
+
+
+def test_a_gap_between_samples_restarts_the_window(profile, seats):
+    op = Operator(machine_for(profile))
+    op.hold(seats["A"][0], duration_s=0.1)
+    op.t_s += 0.2
+    op.hold(seats["A"][0], duration_s=0.15)
+    assert EventKind.CAPTURED not in op.kinds()
+
+
+def test_the_arm_must_move_away_and_a_near_pose_is_a_duplicate(profile, seats):
+    op = Operator(machine_for(profile))
+    pose = seats["A"][0]
+    op.hold(pose, duration_s=1.5)  # held long: still one capture
+    op.visit(pose + np.array([0, 0, 0, 0, 0, 2.0]))  # within 5 deg: the next window never armed
+    assert op.kinds().count(EventKind.CAPTURED) == 1 and op.machine.state is CaptureState.MOVE_AWAY
+    op.visit(seats["A"][1])
+    op.visit(pose + np.array([0, 0, 0, 3.0, 0, 0]))  # back near pose 1
+    (rejected,) = [e for e in op.events if e.kind is EventKind.DUPLICATE]
+    assert rejected.rejection.nearest == 0 and rejected.rejection.distance_deg == pytest.approx(3)
+    assert "duplicate rejected" in rejected.message and op.machine.duplicates == 1
+    assert op.machine.counts() == {"A": 2, "B": 0}
+
+
+def test_auto_seat_recognition_visits_a_then_b(profile, seats):
+    op = Operator(machine_for(profile))
+    for pose in seats["A"][:3]:
+        op.visit(pose)
+    assert op.events[-1].kind is EventKind.PROMPT and "seat the probe in B" in op.events[-1].message
+    op.visit(seats["A"][3])  # still in A, which is full
+    assert op.events[-1].kind is EventKind.SEAT_FULL and op.machine.seat == "B"
+    for pose in seats["B"][:3]:
+        op.visit(pose)
+    assert op.machine.state is CaptureState.DONE and op.events[-1].kind is EventKind.DONE
+    assert op.machine.counts() == {"A": 3, "B": 3}
+    assert [p.seat for p in op.machine.poses] == ["A"] * 3 + ["B"] * 3
+
+
+def test_auto_seat_recognises_a_known_seat_out_of_order(profile, seats):
+    op = Operator(machine_for(profile))
+    op.visit(seats["A"][0])
+    op.visit(seats["B"][0])  # far from A: the next seat not yet started
+    op.visit(seats["A"][1])  # near A's mean: back in A
+    assert [p.seat for p in op.machine.poses] == ["A", "B", "A"]
+    assert op.kinds().count(EventKind.SEAT_CHANGED) == 2
+
+
+def test_manual_seats_wait_for_the_operator_and_refuse_an_off_seat_pose(profile, seats):
+    op = Operator(machine_for(profile, auto_seat=False, poses_per_seat=2))
+    assert op.machine.state is CaptureState.WAIT_SEAT
+    assert "then confirm" in op.machine.begin(0.0)[0].message
+    op.visit(seats["A"][0])
+    assert not op.machine.poses  # not confirmed yet
+    op.events += op.machine.confirm_seat(op.t_s)
+    op.visit(seats["A"][1])
+    op.visit(seats["B"][0])
+    assert op.events[-1].kind is EventKind.OFF_SEAT and "mm from seat A" in op.events[-1].message
+    op.visit(seats["A"][2])
+    assert op.machine.state is CaptureState.WAIT_SEAT and op.machine.seat == "B"
+    op.events += op.machine.confirm_seat(op.t_s)
+    op.visit(seats["A"][3])
+    assert op.events[-1].kind is EventKind.OFF_SEAT and "in seat A, not B" in op.events[-1].message
+    op.events += op.machine.select_seat("A", op.t_s)
+    assert op.machine.state is CaptureState.MOVING
+    op.events += op.machine.next_seat(op.t_s)
+    assert op.machine.seat == "B"
+    with pytest.raises(ConfigError, match="no seat 'Z'"):
+        op.machine.select_seat("Z", op.t_s)
+
+
+def test_live_error_and_seat_f(profile, seats):
+    op = Operator(machine_for(profile, poses_per_seat=8))
+    assert op.machine.progress().live_error_mm is None
+    for pose in seats["A"][:4]:
+        op.visit(pose)
+    op.move(seats["A"][5])
+    progress = op.machine.progress()
+    tips = tip_points(profile.nominal, seats["A"][:4])[0]
+    here = tip_points(profile.nominal, np.array([progress.angles_deg]))[0, 0]
+    assert progress.live_error_mm == pytest.approx(np.linalg.norm(here - tips.mean(axis=0)))
+    expected = seat_statistics(profile.nominal, PoseData(seats["A"][:4], np.array(["A"] * 4)))
+    assert progress.seat_f_mm == pytest.approx(expected[0].objective_mm)
+    assert progress.counts == {"A": 4, "B": 0} and progress.seat == "A"
+
+
+def test_faults_are_shown_once_per_kind_and_joint_in_a_while(profile):
+    machine = machine_for(profile)
+    fault = FaultEvent(10.0, "EncoderTimeoutError", "joint 4 silent", joint=4)
+    assert machine.fault(fault)[0].message == "fault: joint 4 silent"
+    assert machine.fault(FaultEvent(11.0, "EncoderTimeoutError", "again", joint=4)) == []
+    assert machine.fault(FaultEvent(11.0, "FrameError", "crc", joint=4))
+    assert machine.fault(FaultEvent(13.5, "EncoderTimeoutError", "later", joint=4))
+    assert machine.faults == 4
+
+
+def test_a_machine_resumes_from_captured_poses(profile, seats):
+    first = Operator(machine_for(profile))
+    for pose in seats["A"][:3]:
+        first.visit(pose)
+    resumed = machine_for(profile)
+    resumed.__init__(resumed.settings, profile.nominal, poses=first.machine.poses, duplicates=2)
+    assert resumed.counts() == {"A": 3, "B": 0} and resumed.seat == "B"
+    assert "seat the probe in B" in resumed.begin(0.0)[0].message
+    done = CaptureMachine(
+        CaptureSettings(seats=("A",), poses_per_seat=3), profile.nominal, poses=first.machine.poses
+    )
+    assert done.state is CaptureState.DONE and done.begin(0.0)[0].kind is EventKind.DONE
+
+
+def test_settings_are_validated_and_round_trip():
+    settings = CaptureSettings(seats=("A", "B"), poses_per_seat=5, auto_seat=True)
+    assert CaptureSettings.from_dict(settings.to_dict()) == settings
+    for bad in ({"seats": ()}, {"seats": ("A", "A")}, {"poses_per_seat": 0}, {"hold_s": -1.0}):
+        with pytest.raises(ConfigError):
+            CaptureSettings(**bad)
+    with pytest.raises(ConfigError, match="unknown capture setting"):
+        CaptureSettings.from_dict({"hold": 1})
+
+
+def test_joint_distance_wraps_at_180():
+    assert joint_distance_deg(np.full(6, 179.0), np.full(6, -179.0)) == pytest.approx(2 * 6**0.5)

@@ -1,0 +1,129 @@
+"""The session journal: round trip, atomic replacement, resume rules, validation, pose export."""
+
+from __future__ import annotations
+
+import json
+import os
+
+import numpy as np
+import pytest
+
+from acquisition import journal as journal_module
+from acquisition.capture import CapturedPose, CaptureSettings, Rejection, Stillness
+from acquisition.journal import Journal, read_journal
+from armcal.errors import ConfigError, DataFileError
+from calib.posefile import read_poses
+from drivers.base import FaultEvent
+
+SETTINGS = CaptureSettings(seats=("A", "B"), poses_per_seat=2)
+
+
+def pose(seat, k):
+    still = Stillness(0.3, 31, (0.001,) * 6, None)
+    return CapturedPose(seat, 100.0 + k, tuple(float(k + j) for j in range(6)), still)
+
+
+def filled(path):
+    journal = Journal.open(path, SETTINGS, "table1", "can virtual")
+    journal.add_pose(pose("A", 1))
+    journal.add_pose(pose("B", 2))
+    journal.add_duplicate(Rejection("A", 103.0, (1.0,) * 6, 2.5, 0))
+    journal.add_fault(FaultEvent(104.0, "EncoderTimeoutError", "joint 4 silent", 4, 4))
+    journal.save()
+    return journal
+
+
+def test_round_trip(tmp_path):
+    path = tmp_path / "session.json"
+    written = filled(path)
+    back = read_journal(path)
+    assert back.poses == written.poses and back.duplicates == written.duplicates
+    assert back.faults == written.faults and back.fault_counts == {"EncoderTimeoutError": 1}
+    assert back.settings == SETTINGS and back.profile_name == "table1"
+    assert back.started_utc == written.started_utc and len(back.runs) == 1
+    assert [p.name for p in tmp_path.iterdir()] == ["session.json"]  # no temporary left
+
+
+def test_resume_continues_and_records_the_run(tmp_path):
+    path = tmp_path / "session.json"
+    filled(path)
+    more = CaptureSettings(seats=("A", "B", "C"), poses_per_seat=5)
+    resumed = Journal.open(path, more, "table1", "serial armsim://x")
+    assert len(resumed.poses) == 2 and resumed.settings == more
+    assert [r["poses_before"] for r in resumed.runs] == [0, 2]
+    with pytest.raises(ConfigError, match="journal of arm 'table1'"):
+        Journal.open(path, more, "portable", "x")
+    with pytest.raises(ConfigError, match=r"seat\(s\) B, which --seats A does not name"):
+        Journal.open(path, CaptureSettings(seats=("A",)), "table1", "x")
+
+
+def test_a_crash_while_saving_leaves_the_previous_journal(tmp_path, monkeypatch):
+    path = tmp_path / "session.json"
+    journal = filled(path)
+    before = path.read_bytes()
+    journal.add_pose(pose("A", 3))
+
+    def crash(*args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(os, "replace", crash)
+    with pytest.raises(KeyboardInterrupt):
+        journal.save()
+    assert path.read_bytes() == before
+    assert [p.name for p in tmp_path.iterdir()] == ["session.json"]
+
+
+def test_export_to_the_pose_file(tmp_path):
+    journal = filled(tmp_path / "session.json")
+    journal.export_poses(tmp_path / "poses.csv")
+    data = read_poses(tmp_path / "poses.csv")
+    np.testing.assert_allclose(data.readings_deg, [p.readings_deg for p in journal.poses])
+    assert list(data.cones) == ["A", "B"]
+    with pytest.raises(ConfigError, match="no poses captured yet"):
+        Journal.create(tmp_path / "empty.json", SETTINGS, "table1").pose_data()
+
+
+def corrupt(path, change):
+    doc = json.loads(path.read_text())
+    change(doc)
+    path.write_text(json.dumps(doc))
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (lambda d: d.update(format="other"), "not an acquisition journal"),
+        (lambda d: d.update(format_version=9), "format_version 9"),
+        (lambda d: d["poses"][0].update(readings_deg=[1, 2]), "pose 1: readings_deg must be 6"),
+        (lambda d: d["poses"][1].update(seat="Q"), "pose 2: seat 'Q' is not one of"),
+        (lambda d: d["poses"][0].update(timestamp_s="x"), "pose 1: timestamp_s must be a finite"),
+        (lambda d: d["poses"][0].pop("stillness"), "pose 1: missing its stillness"),
+        (lambda d: d["settings"].update(hold_s=-1), "hold_s must be a positive number"),
+        (lambda d: d.pop("profile"), "missing or malformed 'profile'"),
+    ],
+)
+def test_a_malformed_journal_is_refused_naming_the_file(tmp_path, change, message):
+    path = tmp_path / "session.json"
+    filled(path)
+    corrupt(path, change)
+    with pytest.raises(DataFileError, match=message) as err:
+        read_journal(path)
+    assert str(err.value).startswith(str(path))
+
+
+def test_not_json_and_missing(tmp_path):
+    path = tmp_path / "session.json"
+    path.write_text("{\n  nope")
+    with pytest.raises(DataFileError, match="line 2: not valid JSON"):
+        read_journal(path)
+    with pytest.raises(DataFileError, match="no such file"):
+        read_journal(tmp_path / "absent.json")
+
+
+def test_fault_list_is_bounded_but_counted(tmp_path, monkeypatch):
+    monkeypatch.setattr(journal_module, "MAX_FAULTS", 3)
+    journal = Journal.create(tmp_path / "j.json", SETTINGS, "table1")
+    for i in range(5):
+        journal.add_fault(FaultEvent(float(i), "FrameError", f"crc {i}"))
+    assert [f.message for f in journal.faults] == ["crc 2", "crc 3", "crc 4"]
+    assert journal.fault_counts["FrameError"] == 5
