@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from capture_helpers import OK6, RATE_HZ, sample, seats_fixture  # noqa: F401 - fixture
 
 from acquisition.capture import (
     CaptureMachine,
@@ -16,18 +17,7 @@ from armcal.errors import ConfigError
 from calib.kinematics import tip_points
 from calib.metrics import seat_statistics
 from calib.posedata import PoseData
-from drivers.base import EncoderStatus, FaultEvent, Sample
-from sim_fixtures.arm import NO_NOISE, simulate_capture
-
-RATE_HZ = 100.0
-OK6 = (EncoderStatus.OK,) * 6
-
-
-def sample(t_s, angles, *, status=OK6, events=(), poll_s=None):
-    poll = {}
-    if poll_s is not None:
-        poll = {"poll_start_s": t_s - poll_s / 2, "poll_end_s": t_s + poll_s / 2}
-    return Sample(t_s, np.asarray(angles, float), (0,) * 6, status, events=events, **poll)
+from drivers.base import EncoderStatus, FaultEvent
 
 
 class Operator:
@@ -62,18 +52,6 @@ class Operator:
 
     def kinds(self):
         return [e.kind for e in self.events]
-
-
-@pytest.fixture(scope="module")
-def seats():
-    """Readings of poses in seats A and B of a slightly wrong (true) arm, 8 per seat."""
-    from calib.profile import load_profile
-
-    capture = simulate_capture(
-        load_profile(), cones=["A", "B"], n_per_cone=8, seed=3, noise=NO_NOISE
-    )
-    data = capture.data
-    return {c: data.readings_deg[data.cones == c] for c in ("A", "B")}
 
 
 def machine_for(profile, **settings):

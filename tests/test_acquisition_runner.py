@@ -1,0 +1,131 @@
+"""The headless runner with a scripted encoder source: faults, reopening, Ctrl-C, requests."""
+
+from __future__ import annotations
+
+import itertools
+import threading
+
+from capture_helpers import sample, seats_fixture, visits  # noqa: F401 - fixture
+
+from acquisition.capture import CaptureMachine, CaptureSettings, CaptureState, EventKind
+from acquisition.journal import Journal, read_journal
+from acquisition.runner import AcquisitionRunner
+from drivers.base import EncoderSource, JointScaling
+from drivers.errors import BusError, DriverInitError, EncoderTimeoutError
+
+
+class ScriptedSource(EncoderSource):
+    """Delivers the script's samples and raises its exceptions, in order, shared across reopens."""
+
+    def __init__(self, script) -> None:
+        super().__init__(JointScaling((1 << 19,) * 6))
+        self.script = script
+
+    def _open_internal(self) -> None:
+        pass
+
+    def _read_internal(self, timeout_s: float):
+        item = next(self.script)
+        if isinstance(item, BaseException):
+            raise item
+        return item
+
+    def _close_internal(self) -> None:
+        pass
+
+
+def make_runner(tmp_path, profile, script, *, opener=None, auto=True, per_seat=3, **kw):
+    settings = CaptureSettings(seats=("A",), poses_per_seat=per_seat, hold_s=0.2, auto_seat=auto)
+    journal = Journal.open(tmp_path / "session.json", settings, profile.name, "scripted")
+    machine = CaptureMachine(settings, profile.nominal, poses=journal.poses)
+    shown = []
+    script = iter(script)
+    opens = []
+
+    def open_source():
+        opens.append(1)
+        if opener is not None:
+            opener(len(opens))
+        return ScriptedSource(script).open()
+
+    runner = AcquisitionRunner(
+        open_source,
+        machine,
+        journal,
+        progress=lambda progress, events: shown.append((progress, list(events))),
+        read_timeout_s=0.0,
+        reopen_interval_s=0.0,
+        **kw,
+    )
+    return runner, shown, opens
+
+
+def events_of(shown):
+    return [e for _, events in shown for e in events]
+
+
+def test_a_read_fault_is_reported_once_and_the_run_completes(tmp_path, profile, seats):
+    samples = list(visits(seats["A"][:3]))
+    timeout = EncoderTimeoutError("joint 4 (node 4) silent", joint=4, node=4)
+    script = [*samples[:40], timeout, *samples[40:]]  # mid-hold of the second pose
+    runner, shown, _ = make_runner(tmp_path, profile, script)
+    result = runner.run()
+    assert result.complete and result.poses == 3 and result.faults == 1
+    faults = [e for e in events_of(shown) if e.kind is EventKind.FAULT]
+    assert [e.message for e in faults] == ["fault: joint 4 (node 4) silent"]
+    saved = read_journal(tmp_path / "session.json")
+    assert len(saved.poses) == 3 and saved.fault_counts == {"EncoderTimeoutError": 1}
+    assert shown[-1][0].state is CaptureState.DONE
+
+
+def test_a_stuck_fault_reopens_the_source(tmp_path, profile, seats):
+    samples = list(visits(seats["A"][:3]))
+    dead = BusError("CAN receive thread stopped")
+    failures = iter([DriverInitError("no such channel")])
+
+    def opener(n):
+        if n == 2:
+            raise next(failures)
+
+    script = [*samples[:30], dead, dead, *samples[30:]]
+    runner, shown, opens = make_runner(tmp_path, profile, script, opener=opener)
+    result = runner.run()
+    assert result.complete and result.reopened == 1 and len(opens) == 3
+    messages = [e.message for e in events_of(shown) if e.kind is EventKind.FAULT]
+    assert messages == ["fault: CAN receive thread stopped", "fault: no such channel"]
+
+
+def test_ctrl_c_keeps_the_journal_and_a_new_run_resumes(tmp_path, profile, seats):
+    samples = list(visits(seats["A"][:5]))
+    runner, _, _ = make_runner(tmp_path, profile, [*samples[:110], KeyboardInterrupt()])
+    result = runner.run()
+    assert result.interrupted and not result.complete and result.poses == 2
+    assert len(read_journal(tmp_path / "session.json").poses) == 2
+    rest = list(visits(seats["A"][:5], t0_s=2000.0))
+    runner, shown, _ = make_runner(tmp_path, profile, rest, per_seat=4)
+    assert runner.machine.counts() == {"A": 2}
+    result = runner.run()
+    assert result.complete and result.poses == 4 and result.duplicates == 2
+    saved = read_journal(tmp_path / "session.json")
+    assert [r["poses_before"] for r in saved.runs] == [0, 2] and len(saved.duplicates) == 2
+    assert "seat the probe in A (2/4 captured)" in events_of(shown)[0].message
+
+
+def test_requests_from_another_thread_reach_the_machine(tmp_path, profile, seats):
+    samples = itertools.chain(visits(seats["A"][:3]), itertools.repeat(sample(0.0, seats["A"][0])))
+    runner, shown, _ = make_runner(tmp_path, profile, samples, auto=False)
+
+    operator = threading.Thread(target=runner.confirm_seat)
+    operator.start()
+    operator.join()
+    result = runner.run()
+    assert result.complete
+    kinds = [e.kind for e in events_of(shown)]
+    assert kinds[0] is EventKind.PROMPT and EventKind.CAPTURED in kinds
+
+
+def test_stop_ends_the_run(tmp_path, profile, seats):
+    runner, _, _ = make_runner(tmp_path, profile, itertools.repeat(sample(0.0, seats["A"][0])))
+    runner.stop()
+    result = runner.run()
+    assert not result.complete and not result.interrupted and result.poses == 0
