@@ -1,0 +1,95 @@
+"""End to end: ``armcal calibrate`` / ``armcal acquire --simulate`` with a fast simulated operator,
+resumed journals and faults injected into the simulated encoders mid-run."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from encoder_helpers import no_leaks  # noqa: F401 - autouse
+
+from acquisition.journal import read_journal
+from armcal import cli
+from calib.objective import objective
+from calib.paramfile import read_parameter_file
+from calib.posefile import read_poses
+from sim_fixtures.arm import true_parameters
+
+#: A quick operator and capture: 0.3 s per pose.
+FAST = ["--sim-move-s", "0.1", "--sim-hold-s", "0.2", "--sim-transit-s", "0.4", "--hold-s", "0.1"]
+
+
+def acquire(tmp_path, *extra, journal="session.json"):
+    argv = ["acquire", "--simulate", *FAST, "--journal", str(tmp_path / journal), *extra]
+    return cli.main(argv)
+
+
+def test_calibrate_writes_parameters_near_the_truth(tmp_path, profile, capsys):
+    out = tmp_path / "params.toml"
+    argv = ["calibrate", "--simulate", *FAST, "--seats", "A,B", "--poses-per-seat", "15"]
+    argv += ["--length", "A-B=300", "--algo", "lm", "--holdout", "0", "--out", str(out)]
+    assert cli.main(argv) == 0
+    report = capsys.readouterr().out
+    assert "simulation: F of the true parameters" in report and f"wrote {out}" in report
+    identified = read_parameter_file(out)
+    journal = read_journal(tmp_path / "params.journal.json")
+    assert journal.fault_counts == {} and len(journal.poses) == 30
+    assert identified.identification["pose_count"] == 30
+    data = journal.pose_data()
+    floor_mm = objective(true_parameters(profile, 0), data)[0]
+    found_mm = objective(identified.parameters, data)[0]
+    nominal_mm = objective(profile.nominal, data)[0]
+    assert found_mm < 1.5 * floor_mm and nominal_mm / found_mm > 50
+    a, b = (data.readings_deg[data.cones == seat] for seat in "AB")
+    from calib.kinematics import tip_points
+
+    bar_mm = np.linalg.norm(
+        tip_points(identified.parameters, a)[0].mean(0)
+        - tip_points(identified.parameters, b)[0].mean(0)
+    )
+    assert bar_mm == pytest.approx(300.0, abs=0.01)
+
+
+def test_a_resumed_acquisition_continues_from_its_journal(tmp_path, capsys):
+    assert acquire(tmp_path, "--transport", "serial", "--poses-per-seat", "2") == 0
+    first = read_journal(tmp_path / "session.json").poses
+    csv = tmp_path / "poses.csv"
+    assert (
+        acquire(tmp_path, "--transport", "serial", "--poses-per-seat", "4", "--out", str(csv)) == 0
+    )
+    journal = read_journal(tmp_path / "session.json")
+    assert journal.poses[:2] == first and len(journal.poses) == 4
+    assert [run["poses_before"] for run in journal.runs] == [0, 2]
+    assert len(journal.duplicates) >= 1  # the operator replays the keyframes already captured
+    assert len(read_poses(csv)) == 4
+    err = capsys.readouterr().err
+    assert "seat the probe in A (2/4 captured)" in err and "duplicate rejected" in err
+
+
+@pytest.mark.parametrize(
+    ("transport", "fault", "kind"),
+    [
+        ("can", 'action = "silence"\nnode = 4\nduration_s = 0.5', "EncoderTimeoutError"),
+        ("serial", 'action = "port_lost"\nduration_s = 0.8', "PortLostError"),
+    ],
+    ids=["silenced-can-node", "unplugged-serial-port"],
+)
+def test_a_fault_mid_run_is_reported_and_nothing_is_lost(tmp_path, capsys, transport, fault, kind):
+    schedule = tmp_path / "faults.toml"
+    schedule.write_text(f"format_version = 1\n[[fault]]\nat_s = 0.7\n{fault}\n")
+    extra = ["--transport", transport, "--poses-per-seat", "5", "--sim-faults", str(schedule)]
+    assert acquire(tmp_path, *extra) == 0
+    err = capsys.readouterr().err
+    assert "fault: " in err and "5 poses (A 5)" in err
+    journal = read_journal(tmp_path / "session.json")
+    assert len(journal.poses) == 5 and journal.fault_counts[kind] >= 1
+    before = [p for p in journal.poses if p.timestamp_s < journal.faults[0].timestamp_s]
+    assert before, "a pose was captured before the fault and kept"
+
+
+def test_bad_options_are_one_line_errors(tmp_path, capsys):
+    assert cli.main(["acquire", "--journal", str(tmp_path / "j.json")]) == 2
+    assert "give --config FILE or --transport can|serial" in capsys.readouterr().err
+    argv = ["acquire", "--transport", "can", "--length", "A-B=300", "--journal", "j.json"]
+    assert cli.main(argv) == 2
+    assert "it needs --simulate" in capsys.readouterr().err
+    assert not (tmp_path / "j.json").exists()
