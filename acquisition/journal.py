@@ -58,6 +58,8 @@ class Journal:
     ) -> Journal:
         """Resume the journal at ``path`` if there is one, else start one; record this run.
 
+        Nothing is written until :meth:`save` (the runner saves once the source is open).
+
         :raises DataFileError: the existing file is not a valid journal.
         :raises ConfigError: it belongs to another arm, or holds seats this run does not name.
         """
@@ -71,7 +73,6 @@ class Journal:
         journal.runs.append(
             {"started_utc": utc_now(), "source": source, "poses_before": len(journal.poses)}
         )
-        journal.save()
         return journal
 
     def check_resumable(self, settings: CaptureSettings, profile_name: str) -> None:

@@ -14,6 +14,7 @@ every rejection, and on the way out, Ctrl-C included.
 
 from __future__ import annotations
 
+import collections
 import queue
 import threading
 import time
@@ -76,7 +77,8 @@ class AcquisitionRunner:
             queue.SimpleQueue()
         )
         self._source: EncoderSource | None = None
-        self._raised: set[tuple[str, str]] = set()
+        #: Faults raised by a read, by (kind, message), not yet seen again in a sample's events.
+        self._raised: collections.Counter[tuple[str, str]] = collections.Counter()
         self._failing_since_s: float | None = None
         self._last_error: DriverError | None = None
         self._next_progress_s = 0.0
@@ -147,8 +149,8 @@ class AcquisitionRunner:
         events: list[CaptureEvent] = []
         for fault in sample.events:
             key = (fault.kind, fault.message)
-            if key in self._raised:  # raised by a read already, and recorded then
-                self._raised.discard(key)
+            if self._raised[key] > 0:  # raised by a read already, and recorded then
+                self._raised[key] -= 1
                 continue
             events += self._record_fault(fault)
         events += self.machine.feed(sample)
@@ -156,7 +158,7 @@ class AcquisitionRunner:
 
     def _read_failed(self, err: DriverError) -> None:
         fault = FaultEvent.from_error(err)
-        self._raised.add((fault.kind, fault.message))
+        self._raised[fault.kind, fault.message] += 1
         self._emit(self._record_fault(fault))
         now_s = time.monotonic()
         if self._failing_since_s is None:

@@ -64,17 +64,17 @@ def events_of(shown):
     return [e for _, events in shown for e in events]
 
 
-def test_a_read_fault_is_reported_once_and_the_run_completes(tmp_path, profile, seats):
+def test_read_faults_are_counted_once_shown_once_and_the_run_completes(tmp_path, profile, seats):
     samples = list(visits(seats["A"][:3]))
-    timeout = EncoderTimeoutError("joint 4 (node 4) silent", joint=4, node=4)
-    script = [*samples[:40], timeout, *samples[40:]]  # mid-hold of the second pose
+    timeouts = [EncoderTimeoutError("joint 4 (node 4) silent", joint=4, node=4) for _ in "12"]
+    script = [*samples[:40], *timeouts, *samples[40:]]  # mid-hold of the second pose
     runner, shown, _ = make_runner(tmp_path, profile, script)
     result = runner.run()
-    assert result.complete and result.poses == 3 and result.faults == 1
+    assert result.complete and result.poses == 3 and result.faults == 2
     faults = [e for e in events_of(shown) if e.kind is EventKind.FAULT]
     assert [e.message for e in faults] == ["fault: joint 4 (node 4) silent"]
     saved = read_journal(tmp_path / "session.json")
-    assert len(saved.poses) == 3 and saved.fault_counts == {"EncoderTimeoutError": 1}
+    assert len(saved.poses) == 3 and saved.fault_counts == {"EncoderTimeoutError": 2}
     assert shown[-1][0].state is CaptureState.DONE
 
 
