@@ -330,9 +330,9 @@ class CaptureMachine:
         self._restart(None)
         key = (event.kind, event.joint)
         last_s = self._last_fault_s.get(key)
-        self._last_fault_s[key] = event.timestamp_s
-        if last_s is not None and 0 <= event.timestamp_s - last_s < FAULT_REPEAT_S:
+        if last_s is not None and abs(event.timestamp_s - last_s) < FAULT_REPEAT_S:
             return []
+        self._last_fault_s[key] = event.timestamp_s
         return [self._event(EventKind.FAULT, f"fault: {event.message}", event.timestamp_s)]
 
     # --- display ----------------------------------------------------------------------------

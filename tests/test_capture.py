@@ -187,9 +187,10 @@ def test_faults_are_shown_once_per_kind_and_joint_in_a_while(profile):
     fault = FaultEvent(10.0, "EncoderTimeoutError", "joint 4 silent", joint=4)
     assert machine.fault(fault)[0].message == "fault: joint 4 silent"
     assert machine.fault(FaultEvent(11.0, "EncoderTimeoutError", "again", joint=4)) == []
+    assert machine.fault(FaultEvent(9.0, "EncoderTimeoutError", "delivered late", joint=4)) == []
     assert machine.fault(FaultEvent(11.0, "FrameError", "crc", joint=4))
     assert machine.fault(FaultEvent(13.5, "EncoderTimeoutError", "later", joint=4))
-    assert machine.faults == 4
+    assert machine.faults == 5
 
 
 def test_a_machine_resumes_from_captured_poses(profile, seats):
