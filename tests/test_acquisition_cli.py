@@ -3,12 +3,15 @@ resumed journals and faults injected into the simulated encoders mid-run."""
 
 from __future__ import annotations
 
+import io
+
 import numpy as np
 import pytest
 from encoder_helpers import no_leaks  # noqa: F401 - autouse
 
 from acquisition.journal import read_journal
 from armcal import cli
+from calib.kinematics import tip_points
 from calib.objective import objective
 from calib.paramfile import read_parameter_file
 from calib.posefile import read_poses
@@ -40,8 +43,6 @@ def test_calibrate_writes_parameters_near_the_truth(tmp_path, profile, capsys):
     nominal_mm = objective(profile.nominal, data)[0]
     assert found_mm < 1.5 * floor_mm and nominal_mm / found_mm > 50
     a, b = (data.readings_deg[data.cones == seat] for seat in "AB")
-    from calib.kinematics import tip_points
-
     bar_mm = np.linalg.norm(
         tip_points(identified.parameters, a)[0].mean(0)
         - tip_points(identified.parameters, b)[0].mean(0)
@@ -93,3 +94,10 @@ def test_bad_options_are_one_line_errors(tmp_path, capsys):
     assert cli.main(argv) == 2
     assert "it needs --simulate" in capsys.readouterr().err
     assert not (tmp_path / "j.json").exists()
+
+
+def test_manual_seat_change_waits_for_enter(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr("sys.stdin", io.StringIO("\n"))
+    assert acquire(tmp_path, "--seat-change", "manual", "--poses-per-seat", "2") == 0
+    err = capsys.readouterr().err
+    assert "seat the probe in A, then confirm" in err and "captured 2/2 in seat A" in err

@@ -53,7 +53,12 @@ def add_acquire_options(parser: argparse.ArgumentParser, *, journal_required: bo
     add_profile_option(parser)
     defaults = CaptureSettings()
     parser.add_argument("--seats", default="A", help="seat labels in capture order (A,B,...)")
-    parser.add_argument("--poses-per-seat", type=int, default=defaults.poses_per_seat)
+    parser.add_argument(
+        "--poses-per-seat",
+        type=int,
+        default=defaults.poses_per_seat,
+        help=f"poses to capture in each seat (default {defaults.poses_per_seat})",
+    )
     parser.add_argument(
         "--journal",
         metavar="session.json",
@@ -66,10 +71,14 @@ def add_acquire_options(parser: argparse.ArgumentParser, *, journal_required: bo
         help="recognise the seat from the tip (auto) or only on Enter (manual); "
         "default auto with --simulate, else manual",
     )
-    parser.add_argument("--still-tol-deg", type=float, default=defaults.still_tol_deg)
-    parser.add_argument("--hold-s", type=float, default=defaults.hold_s)
-    parser.add_argument("--min-separation-deg", type=float, default=defaults.min_separation_deg)
-    parser.add_argument("--seat-radius-mm", type=float, default=defaults.seat_radius_mm)
+    for option, text in (
+        ("--still-tol-deg", "still: every joint within this, peak to peak"),
+        ("--hold-s", "still for this long before a capture"),
+        ("--min-separation-deg", "joint-space distance below which a pose is a duplicate"),
+        ("--seat-radius-mm", "a nominal tip farther from the seat's mean is in another seat"),
+    ):
+        default = getattr(defaults, option[2:].replace("-", "_"))
+        parser.add_argument(option, type=float, default=default, help=f"{text} ({default:g})")
     sim = parser.add_argument_group("simulation")
     sim.add_argument(
         "--simulate",
