@@ -20,6 +20,7 @@ COMMAND_MODULES = (
     "armcal.commands.simulate_encoders",
     "armcal.commands.acquire",
     "armcal.commands.calibrate",
+    "armcal.commands.tui",
 )
 
 

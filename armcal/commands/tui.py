@@ -1,0 +1,87 @@
+"""``armcal tui``: the technician's screen while wiring up and calibrating an arm.
+
+Three screens: live (l) joint angles, encoder status, tip and faults; capture (c) the poses,
+with prompts, counts, the live single-point error and duplicate rejections (Enter: probe
+seated, n: next seat); identify (i) in the background (r: run, x: cancel), then the report and
+the parameter file. The options are ``armcal calibrate``'s, which does the same headless; the
+journal (default next to ``--out``) is shared, so either can continue the other's session.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from armcal.commands.acquire import _encoders, add_acquire_options, capture_settings
+from armcal.commands.calibrate import default_journal
+from armcal.commands.common import lengths_dict, profile_from
+from armcal.commands.solve import add_identify_options, identify_options
+from armcal.errors import ConfigError
+from calib.paramfile import read_parameter_file
+from calib.profile import ArmProfile
+from drivers import open_source
+from tui.session import Session
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "tui",
+        help="the technician's screen: live encoders, capture, identification",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    add_acquire_options(parser, journal_required=False)
+    add_identify_options(parser)
+    parser.add_argument(
+        "--params",
+        metavar="FILE",
+        help="parameter file of the live tip and single-point error (default: nominal)",
+    )
+    parser.add_argument(
+        "--out",
+        default="params.toml",
+        metavar="params.toml",
+        help="parameter file the identify screen writes (default params.toml)",
+    )
+    parser.set_defaults(func=run)
+
+
+def display_parameters(args: argparse.Namespace, profile: ArmProfile):
+    """``--params`` (refused when it is another arm's), else the profile's nominal."""
+    if not args.params:
+        return profile.nominal
+    found = read_parameter_file(args.params)
+    if found.arm_name != profile.name:
+        raise ConfigError(f"{args.params} is for arm {found.arm_name!r}, not {profile.name!r}")
+    return found.parameters
+
+
+def run(args: argparse.Namespace) -> int:
+    profile = profile_from(args)
+    lengths, identify_settings = identify_options(args)
+    settings = capture_settings(args)
+    display = display_parameters(args, profile)
+    # a bar length places the simulated seats; on a real arm it only enters the identification
+    placed = lengths_dict(args.length) if args.simulate else {}
+    with _encoders(args, settings.seats, placed, profile) as (backend, kwargs, _truth):
+        where = args.config or kwargs.get("channel") or kwargs.get("port")
+        session = Session(
+            open_source=lambda: open_source(backend, **kwargs),
+            source_name=f"{backend} {where}",
+            profile=profile,
+            display_params=display,
+            capture=settings,
+            journal_path=Path(args.journal or default_journal(args.out)),
+            lengths=lengths,
+            identify=identify_settings,
+            out_path=Path(args.out),
+        )
+        launch(session)
+    return 0
+
+
+def launch(session: Session) -> None:
+    """Run the app until the technician quits (tests replace this)."""
+    from tui.app import ArmcalApp
+
+    ArmcalApp(session).run()

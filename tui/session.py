@@ -1,0 +1,181 @@
+"""What the TUI works on, and the two blocking loops its thread workers run (no Textual here).
+
+The command line builds a :class:`Session` (a source factory, the profile, the capture and
+identification settings, the files) and hands it to the app; the app never knows whether the
+encoders are real or simulated. :class:`LiveReader` is the live view's encoder loop;
+:func:`new_runner` wires the acquisition package's runner exactly as ``armcal acquire`` does.
+"""
+
+from __future__ import annotations
+
+import collections
+import contextlib
+import threading
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from acquisition.capture import CaptureMachine, CaptureSettings
+from acquisition.journal import Journal
+from acquisition.runner import AcquisitionRunner, ProgressCallback
+from calib.identify import IdentifySettings
+from calib.profile import ArmProfile
+from calib.residuals import LengthReference
+from drivers.base import EncoderSource, FaultEvent, Sample
+from drivers.errors import DriverError, DriverStateError
+
+
+@dataclass(frozen=True)
+class Session:
+    """Everything the screens need; built by ``armcal tui`` from its options."""
+
+    #: Opens (and reopens) the encoder source; raises ``DriverError``.
+    open_source: Callable[[], EncoderSource]
+    #: How the source is described in the journal and on screen (``"can vcan0"``).
+    source_name: str
+    profile: ArmProfile
+    #: Parameters (27,) of the live tip and single-point error (nominal or ``--params``).
+    display_params: np.ndarray
+    capture: CaptureSettings
+    journal_path: Path
+    lengths: tuple[LengthReference, ...]
+    identify: IdentifySettings
+    #: Parameter file the calibrate screen writes.
+    out_path: Path
+
+
+def new_runner(session: Session, progress: ProgressCallback) -> AcquisitionRunner:
+    """The acquisition runner of ``session``, resuming its journal when there is one.
+
+    :raises DataFileError: the journal exists but is not a valid journal.
+    :raises ConfigError: it belongs to another arm or names other seats.
+    """
+    journal = Journal.open(
+        session.journal_path, session.capture, session.profile.name, session.source_name
+    )
+    machine = CaptureMachine(
+        session.capture,
+        session.profile.nominal,
+        display_params=session.display_params,
+        poses=journal.poses,
+        duplicates=len(journal.duplicates),
+    )
+    return AcquisitionRunner(session.open_source, machine, journal, progress=progress)
+
+
+@dataclass(frozen=True)
+class LiveReading:
+    """What the live view shows after a read: the sample (None when the read failed), the
+    fault that made it fail, and every fault counted so far by kind."""
+
+    sample: Sample | None
+    fault: FaultEvent | None
+    fault_counts: dict[str, int]
+
+
+class LiveReader:
+    """The live view's loop: read, hand a reading to ``deliver`` at most every ``refresh_s``
+    (at once when it carries faults), until ``stop`` is set.
+
+    A failed read is delivered with its fault and reading goes on; a source that stays failed
+    (the same error object again, a closed source, or failures for ``reopen_after_s``) is closed
+    and reopened every ``reopen_interval_s``, the policy of :class:`AcquisitionRunner`. Fault
+    counts are the drivers' own (``EncoderSource.fault_counts``), kept across reopens.
+    """
+
+    def __init__(
+        self,
+        open_source: Callable[[], EncoderSource],
+        deliver: Callable[[LiveReading], object],
+        stop: threading.Event,
+        *,
+        read_timeout_s: float = 0.5,
+        reopen_after_s: float = 3.0,
+        reopen_interval_s: float = 1.0,
+        refresh_s: float = 0.1,
+    ) -> None:
+        self._open_source = open_source
+        self._deliver = deliver
+        self._stop = stop
+        self.read_timeout_s = read_timeout_s
+        self.reopen_after_s = reopen_after_s
+        self.reopen_interval_s = reopen_interval_s
+        self.refresh_s = refresh_s
+        #: Faults of sources already closed, and failed opens.
+        self._closed_counts: collections.Counter[str] = collections.Counter()
+
+    def run(self) -> None:
+        """Blocks until ``stop`` is set; always closes the source it opened."""
+        source: EncoderSource | None = None
+        last_error: DriverError | None = None
+        failing_since_s: float | None = None
+        next_s = 0.0
+        try:
+            while not self._stop.is_set():
+                if source is None:
+                    source = self._open()
+                    continue
+                try:
+                    sample = source.read(self.read_timeout_s)
+                except DriverError as err:
+                    now_s = time.monotonic()
+                    failing_since_s = failing_since_s or now_s
+                    self._deliver(
+                        LiveReading(None, FaultEvent.from_error(err), self._counts(source))
+                    )
+                    stuck = err is last_error or isinstance(err, DriverStateError)
+                    last_error = err
+                    if stuck or now_s - failing_since_s >= self.reopen_after_s:
+                        self._close(source)
+                        source = None
+                    continue
+                last_error = failing_since_s = None
+                if sample.events or time.monotonic() >= next_s:
+                    next_s = time.monotonic() + self.refresh_s
+                    self._deliver(LiveReading(sample, None, self._counts(source)))
+        finally:
+            if source is not None:
+                self._close(source)
+
+    def _open(self) -> EncoderSource | None:
+        try:
+            return self._open_source()
+        except DriverError as err:
+            fault = FaultEvent.from_error(err)
+            self._closed_counts[fault.kind] += 1
+            self._deliver(LiveReading(None, fault, dict(self._closed_counts)))
+            self._stop.wait(self.reopen_interval_s)
+            return None
+
+    def _close(self, source: EncoderSource) -> None:
+        self._closed_counts += source.fault_counts
+        source.close()
+
+    def _counts(self, source: EncoderSource) -> dict[str, int]:
+        return dict(self._closed_counts + source.fault_counts)
+
+
+class EncoderOwner:
+    """Lets one worker at a time hold the encoders: a screen's worker waits here while the
+    previous screen's worker closes its source (two sources on one bus would both send SYNC)."""
+
+    #: How often a waiting worker looks at its cancellation (s).
+    POLL_S = 0.05
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+
+    @contextlib.contextmanager
+    def hold(self, cancelled: threading.Event) -> Iterator[bool]:
+        """Yields True once the encoders are this worker's, False if cancelled first."""
+        while not self._lock.acquire(timeout=self.POLL_S):
+            if cancelled.is_set():
+                yield False
+                return
+        try:
+            yield True
+        finally:
+            self._lock.release()
