@@ -6,8 +6,8 @@ import contextlib
 from pathlib import Path
 
 import numpy as np
-import pytest
 from encoder_helpers import fresh_channel, no_leaks  # noqa: F401 - autouse
+from tui_helpers import until
 
 from acquisition.capture import CapturedPose, CaptureSettings, Stillness
 from acquisition.journal import Journal
@@ -28,18 +28,6 @@ CPR = 1 << 19
 #: One count of the simulated encoders (deg).
 RESOLUTION_DEG = 360.0 / CPR
 POSE_DEG = np.array([10.0, -20.0, 30.0, -40.0, 50.0, -60.0])
-#: Pilot pauses before a wait gives up: a guard against a hang, not a timing assertion.
-MAX_PAUSES = 400
-
-
-async def until(pilot, condition, what: str):
-    """Let the app run until ``condition()`` is truthy; returns its value."""
-    for _ in range(MAX_PAUSES):
-        value = condition()
-        if value:
-            return value
-        await pilot.pause(0.05)
-    pytest.fail(f"never happened: {what}")
 
 
 def no_encoders() -> EncoderSource:
@@ -126,7 +114,7 @@ async def test_capture_screen_captures_the_simulated_operators_poses(tmp_path, p
             await until(pilot, lambda: counts.state == "done", "every pose captured")
             assert counts.counts == {"A": 3}
             prompt = screen.query_one(Prompt)
-            await until(pilot, lambda: "press i to identify" in prompt.message, "end prompt")
+            await until(pilot, lambda: "press i to calibrate" in prompt.message, "end prompt")
             log = "\n".join(str(line) for line in screen.query_one("#events").lines)
             assert "captured 3/3 in seat A" in log and "hold still" in log
     journal = Journal.open(tmp_path / "session.json", settings, profile.name, "test")
@@ -145,30 +133,35 @@ def captured_journal(tmp_path: Path, profile, per_seat: int) -> CaptureSettings:
     return settings
 
 
+async def run_identification(pilot) -> CalibrateScreen:
+    """Go to the calibrate screen and press r there."""
+    await pilot.press("i")
+    screen = await until(
+        pilot, lambda: isinstance(pilot.app.screen, CalibrateScreen) and pilot.app.screen, "screen"
+    )
+    await pilot.press("r")
+    return screen
+
+
 async def test_identification_runs_writes_the_file_and_can_be_cancelled(tmp_path, profile):
     settings = captured_journal(tmp_path, profile, 60)
     slow = IdentifySettings(algorithm="mcso", swarm=SwarmSettings(iterations=1_000_000))
     session = make_session(tmp_path, profile, None, capture=settings, identify=slow)
     app = ArmcalApp(session)
     async with app.run_test() as pilot:
-        await pilot.press("i")
-        await until(pilot, lambda: isinstance(app.screen, CalibrateScreen), "calibrate screen")
-        progress = app.screen.query_one(IdentifyProgress)
-        await pilot.press("r")
+        screen = await run_identification(pilot)
+        progress = screen.query_one(IdentifyProgress)
         await until(pilot, lambda: progress.iteration > 0, "swarm iterations reported")
         assert progress.state == "running" and progress.best_f_mm is not None
         await pilot.press("x")
         await until(pilot, lambda: progress.state == "cancelled", "cancelled")
         assert not session.out_path.exists()
     quick = make_session(tmp_path, profile, None, capture=settings)
-    app = ArmcalApp(quick)
-    async with app.run_test() as pilot:
-        await pilot.press("i")
-        await until(pilot, lambda: isinstance(app.screen, CalibrateScreen), "calibrate screen")
-        await pilot.press("r")
-        progress = app.screen.query_one(IdentifyProgress)
+    async with ArmcalApp(quick).run_test() as pilot:
+        screen = await run_identification(pilot)
+        progress = screen.query_one(IdentifyProgress)
         await until(pilot, lambda: progress.state in ("done", "failed"), "identification ends")
-        report = str(app.screen.query_one("#report").render())
+        report = str(screen.query_one("#report").render())
         assert progress.state == "done", report
         assert f"wrote {quick.out_path}" in report
     written = read_parameter_file(quick.out_path)
@@ -179,12 +172,8 @@ async def test_an_incomplete_capture_is_not_identified(tmp_path, profile):
     settings = captured_journal(tmp_path, profile, 5)
     more = CaptureSettings(seats=("A",), poses_per_seat=10)
     session = make_session(tmp_path, profile, None, capture=more)
-    app = ArmcalApp(session)
-    async with app.run_test() as pilot:
-        await pilot.press("i")
-        await until(pilot, lambda: isinstance(app.screen, CalibrateScreen), "calibrate screen")
-        await pilot.press("r")
-        report = app.screen.query_one("#report")
+    async with ArmcalApp(session).run_test() as pilot:
+        report = (await run_identification(pilot)).query_one("#report")
         await until(pilot, lambda: "capture incomplete" in str(report.render()), "refusal")
         assert "A 5 of 10" in str(report.render())
     assert not session.out_path.exists() and settings.poses_per_seat == 5

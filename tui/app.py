@@ -12,7 +12,7 @@ from tui.session import EncoderOwner, Session
 
 
 class ArmcalApp(App[None]):
-    """Live encoders (l), pose capture (c), identification (i)."""
+    """Live encoders (l), pose capture (c), calibration (i); q quits."""
 
     CSS_PATH = "armcal.tcss"
     TITLE = "armcal"
@@ -20,7 +20,7 @@ class ArmcalApp(App[None]):
     BINDINGS: ClassVar[list[BindingType]] = [
         Binding("l", "switch_screen('live')", "Live"),
         Binding("c", "switch_screen('capture')", "Capture"),
-        Binding("i", "switch_screen('calibrate')", "Identify"),
+        Binding("i", "switch_screen('calibrate')", "Calibrate"),
         Binding("q", "quit", "Quit"),
     ]
 

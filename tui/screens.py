@@ -72,6 +72,8 @@ class ArmScreen(Screen[None]):
 class LiveScreen(ArmScreen):
     """Connect and watch: six angles, each encoder's status, the tip and the faults."""
 
+    SUB_TITLE = "live encoders"
+
     class Reading(Message):
         def __init__(self, reading: LiveReading) -> None:
             super().__init__()
@@ -132,6 +134,8 @@ def joint_status(previous: Sequence[str], faults: Sequence[FaultEvent]) -> tuple
 class CaptureScreen(ArmScreen):
     """The acquisition: the prompts, counts, live single-point error, angles and faults of an
     :class:`AcquisitionRunner` (the runner ``armcal acquire`` uses), driven by keys."""
+
+    SUB_TITLE = "capture"
 
     BINDINGS: ClassVar[list[BindingType]] = [
         Binding("enter", "confirm_seat", "Probe seated"),
@@ -248,7 +252,7 @@ class CaptureScreen(ArmScreen):
     def on_capture_screen_ended(self, message: Ended) -> None:
         result = message.result
         if result.complete:
-            text, kind = "every seat has its poses: press i to identify", "done"
+            text, kind = "every seat has its poses: press i to calibrate", "done"
         else:
             text, kind = "capture stopped; press c to continue it", "prompt"
         self.say(f"{text} ({result.poses} poses, {result.faults} faults)", kind)
@@ -288,8 +292,10 @@ class CalibrateScreen(ArmScreen):
     """Identify the parameters from the captured journal in a worker, show the report, write
     the parameter file (``armcal calibrate``'s identification, report and file)."""
 
+    SUB_TITLE = "calibrate"
+
     BINDINGS: ClassVar[list[BindingType]] = [
-        Binding("r", "identify", "Identify"),
+        Binding("r", "identify", "Run identification"),
         Binding("x", "cancel", "Cancel"),
     ]
 

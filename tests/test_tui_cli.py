@@ -1,0 +1,67 @@
+"""``armcal tui``: the options become a session; ``--simulate`` points it at simulated encoders."""
+
+from __future__ import annotations
+
+import asyncio
+
+from encoder_helpers import no_leaks  # noqa: F401 - autouse
+from tui_helpers import until
+
+from armcal import cli
+from armcal.commands import tui as tui_command
+from calib.paramfile import ParameterFile, write_parameter_file
+from tui.app import ArmcalApp
+from tui.widgets import JointAngles
+
+
+def launched(monkeypatch, drive=None):
+    """Replace the app's launch: keep the session, and drive the app headless if asked."""
+    seen = {}
+
+    def launch(session):
+        seen["session"] = session
+        if drive is not None:
+            asyncio.run(drive(session, seen))
+
+    monkeypatch.setattr(tui_command, "launch", launch)
+    return seen
+
+
+async def show_angles(session, seen):
+    app = ArmcalApp(session)
+    async with app.run_test() as pilot:
+        angles = app.screen.query_one(JointAngles)
+        seen["angles"] = await until(pilot, lambda: angles.angles_deg, "angles shown")
+
+
+def test_simulate_starts_encoders_the_app_reads(tmp_path, monkeypatch):
+    seen = launched(monkeypatch, show_angles)
+    argv = ["tui", "--simulate", "--seats", "A,B", "--length", "A-B=300"]
+    assert cli.main([*argv, "--out", str(tmp_path / "p.toml")]) == 0
+    session = seen["session"]
+    assert len(seen["angles"]) == 6
+    assert session.source_name.startswith("can armcal-sim-")
+    assert session.journal_path == tmp_path / "p.journal.json"
+    assert session.capture.seats == ("A", "B") and session.capture.auto_seat
+    assert [(r.label(), r.length_mm) for r in session.lengths] == [("A-B", 300.0)]
+
+
+def test_real_encoders_take_a_bar_length_for_the_identification(tmp_path, monkeypatch):
+    seen = launched(monkeypatch)
+    argv = ["tui", "--transport", "can", "--interface", "virtual", "--channel", "bench"]
+    assert cli.main([*argv, "--length", "A-B=300", "--journal", str(tmp_path / "j.json")]) == 0
+    session = seen["session"]
+    assert session.source_name == "can bench" and not session.capture.auto_seat
+    assert session.lengths[0].length_mm == 300.0
+
+
+def test_display_parameters_of_another_arm_are_refused(tmp_path, monkeypatch, profile, capsys):
+    seen = launched(monkeypatch)
+    params = tmp_path / "other.toml"
+    write_parameter_file(params, ParameterFile(profile.nominal, "another-arm"))
+    assert cli.main(["tui", "--transport", "can", "--params", str(params)]) == 2
+    assert "is for arm 'another-arm', not 'table1'" in capsys.readouterr().err
+    assert not seen
+    write_parameter_file(params, ParameterFile(profile.nominal + 0.01, profile.name))
+    assert cli.main(["tui", "--transport", "can", "--params", str(params)]) == 0
+    assert seen["session"].display_params[2] == profile.nominal[2] + 0.01

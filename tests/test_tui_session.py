@@ -1,0 +1,37 @@
+"""The live view's encoder loop on a scripted source: faults delivered, a stuck source reopened."""
+
+from __future__ import annotations
+
+import threading
+
+from capture_helpers import sample
+from test_acquisition_runner import ScriptedSource
+
+from drivers.errors import BusError, DriverInitError
+from tui.session import LiveReader
+
+
+def test_faults_are_delivered_counted_and_a_stuck_source_reopened():
+    stuck = BusError("bus-off", bus_off=True)  # the same object again: it will not clear
+    script = iter([sample(1.0, [1.0] * 6), stuck, stuck, sample(2.0, [2.0] * 6)])
+    opens, shown, stop = [], [], threading.Event()
+
+    def opener():
+        opens.append(1)
+        if len(opens) == 1:
+            raise DriverInitError("port busy")
+        return ScriptedSource(script).open()
+
+    def deliver(reading):
+        shown.append(reading)
+        if len(shown) == 5:
+            stop.set()
+
+    LiveReader(opener, deliver, stop, read_timeout_s=0, reopen_interval_s=0, refresh_s=0).run()
+    assert len(opens) == 3  # failed, opened, reopened after the stuck fault
+    failed_open, first, *faults, last = shown
+    assert failed_open.fault.message == "port busy" and failed_open.sample is None
+    assert first.sample.timestamp_s == 1.0 and first.fault is None
+    assert [f.fault.kind for f in faults] == ["BusError", "BusError"]
+    assert last.sample.timestamp_s == 2.0
+    assert last.fault_counts == {"DriverInitError": 1, "BusError": 2}  # kept across reopens
