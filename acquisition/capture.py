@@ -34,7 +34,7 @@ from armcal.errors import ConfigError
 from calib.kinematics import tip_points
 from calib.metrics import seat_statistics
 from calib.posedata import PoseData
-from drivers.base import EncoderStatus, FaultEvent, Sample
+from drivers.base import FaultEvent, Sample
 
 #: A fault of the same kind on the same joint within this many seconds is not shown again.
 FAULT_REPEAT_S = 2.0
@@ -312,7 +312,7 @@ class CaptureMachine:
         poll_s = None
         if sample.poll_start_s is not None and sample.poll_end_s is not None:
             poll_s = sample.poll_end_s - sample.poll_start_s
-        untrusted = sample.events or any(s is not EncoderStatus.OK for s in sample.status)
+        untrusted = bool(sample.events) or any(sample.status)  # OK is the empty flag
         if untrusted or (poll_s is not None and poll_s > self.settings.max_poll_s):
             self._restart(None)
             return []

@@ -3,7 +3,8 @@
 :meth:`AcquisitionRunner.run` blocks (it reads the encoders); a UI runs it in a worker thread and
 talks to it only through the thread-safe :meth:`~AcquisitionRunner.stop`,
 :meth:`~AcquisitionRunner.confirm_seat` and :meth:`~AcquisitionRunner.select_seat`, which queue a
-request and return at once. The ``progress`` callback is called on the runner's thread.
+request and return at once. The ``progress`` callback is called on the runner's thread with a
+snapshot; other threads read the snapshots, never the machine itself.
 
 Hardware faults are expected: a read that raises a :class:`drivers.errors.DriverError` is
 reported and reading goes on; a fault that persists (the same error object again, a closed
