@@ -76,6 +76,8 @@ def add_acquire_options(parser: argparse.ArgumentParser, *, journal_required: bo
         ("--hold-s", "still for this long before a capture"),
         ("--min-separation-deg", "joint-space distance below which a pose is a duplicate"),
         ("--seat-radius-mm", "a nominal tip farther from the seat's mean is in another seat"),
+        ("--max-poll-s", "serial: a longer poll of the six encoders is not still"),
+        ("--max-gap-s", "a longer gap between samples restarts the stillness window"),
     ):
         default = getattr(defaults, option[2:].replace("-", "_"))
         parser.add_argument(option, type=float, default=default, help=f"{text} ({default:g})")
@@ -103,6 +105,8 @@ def capture_settings(args: argparse.Namespace) -> CaptureSettings:
         min_separation_deg=args.min_separation_deg,
         auto_seat=seat_change == "auto",
         seat_radius_mm=args.seat_radius_mm,
+        max_poll_s=args.max_poll_s,
+        max_gap_s=args.max_gap_s,
     )
 
 
