@@ -99,7 +99,7 @@ async def test_keys_move_between_screens(tmp_path, profile):
 
 
 async def test_capture_screen_captures_the_simulated_operators_poses(tmp_path, profile):
-    settings = CaptureSettings(seats=("A",), poses_per_seat=3, hold_s=0.1, auto_seat=True)
+    settings = CaptureSettings(seats=("A",), poses_per_seat=3, hold_s=0.1)  # manual seat
     motion, _ = multi_seat_motion(
         ("A",), profile=profile, keyframes=5, move_s=0.1, hold_s=0.25, transit_s=0.3
     )
@@ -110,10 +110,13 @@ async def test_capture_screen_captures_the_simulated_operators_poses(tmp_path, p
             screen = await until(
                 pilot, lambda: isinstance(app.screen, CaptureScreen) and app.screen, "capture"
             )
+            prompt = screen.query_one(Prompt)
+            await until(pilot, lambda: "then confirm" in prompt.message, "seat prompt")
             counts = screen.query_one(CaptureProgress)
+            assert counts.state == "wait seat"
+            await pilot.press("enter")
             await until(pilot, lambda: counts.state == "done", "every pose captured")
             assert counts.counts == {"A": 3}
-            prompt = screen.query_one(Prompt)
             await until(pilot, lambda: "press i to calibrate" in prompt.message, "end prompt")
             log = "\n".join(str(line) for line in screen.query_one("#events").lines)
             assert "captured 3/3 in seat A" in log and "hold still" in log

@@ -283,7 +283,7 @@ class _CaptureFeed:
         total = sum(journal.fault_counts.values())
         new = total - (total if self.seen is None else self.seen)
         self.seen = total
-        faults = journal.faults[len(journal.faults) - new :] if new else []
+        faults = journal.faults[-new:] if new else []
         counts = dict(journal.fault_counts)
         self.screen.post_message(CaptureScreen.Update(progress, events, faults, counts))
 
