@@ -103,7 +103,7 @@ async def test_capture_screen_captures_the_simulated_operators_poses(tmp_path, p
     motion, _ = multi_seat_motion(
         ("A",), profile=profile, keyframes=5, move_s=0.1, hold_s=0.25, transit_s=0.3
     )
-    with encoders(motion) as (_, channel):
+    with encoders(motion) as (sim, channel):
         app = ArmcalApp(make_session(tmp_path, profile, channel, capture=settings))
         async with app.run_test() as pilot:
             await pilot.press("c")
@@ -114,6 +114,12 @@ async def test_capture_screen_captures_the_simulated_operators_poses(tmp_path, p
             await until(pilot, lambda: "then confirm" in prompt.message, "seat prompt")
             counts = screen.query_one(CaptureProgress)
             assert counts.state == "wait seat"
+            sim.silence(4)  # while the probe is being seated: shown, counted, and then gone
+            angles, faults = screen.query_one(JointAngles), screen.query_one(FaultPanel)
+            await until(pilot, lambda: angles.status[3] == "FAULT", "joint 4 flagged")
+            assert faults.counts.get("EncoderTimeoutError", 0) >= 1 and "joint 4" in faults.last
+            sim.silence(4, False)
+            await until(pilot, lambda: angles.status == ("OK",) * 6, "joint 4 back")
             await pilot.press("enter")
             await until(pilot, lambda: counts.state == "done", "every pose captured")
             assert counts.counts == {"A": 3}

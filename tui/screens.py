@@ -62,8 +62,12 @@ class ArmScreen(Screen[None]):
 
     def on_worker_state_changed(self, event: Worker.StateChanged) -> None:
         """A worker that raised is shown, never allowed to end the app."""
-        if event.state is WorkerState.ERROR:
-            self.worker_failed(f"{event.worker.name} failed: {event.worker.error}")
+        error = event.worker.error
+        if event.state is WorkerState.ERROR and error is not None:
+            why = (
+                str(error) if isinstance(error, ArmcalError) else f"{type(error).__name__}: {error}"
+            )
+            self.worker_failed(f"{event.worker.name} failed: {why}")
 
     def worker_failed(self, text: str) -> None:
         self.notify(text, severity="error")
