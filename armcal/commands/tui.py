@@ -12,6 +12,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+import numpy as np
+
 from armcal.commands.acquire import _encoders, add_acquire_options, capture_settings
 from armcal.commands.calibrate import default_journal
 from armcal.commands.common import lengths_dict, profile_from
@@ -46,7 +48,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=run)
 
 
-def display_parameters(args: argparse.Namespace, profile: ArmProfile):
+def display_parameters(args: argparse.Namespace, profile: ArmProfile) -> np.ndarray:
     """``--params`` (refused when it is another arm's), else the profile's nominal."""
     if not args.params:
         return profile.nominal
