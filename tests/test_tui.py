@@ -186,3 +186,14 @@ async def test_an_incomplete_capture_is_not_identified(tmp_path, profile):
         await until(pilot, lambda: "capture incomplete" in str(report.render()), "refusal")
         assert "A 5 of 10" in str(report.render())
     assert not session.out_path.exists() and settings.poses_per_seat == 5
+
+
+async def test_encoders_that_cannot_be_opened_are_a_fault_not_a_crash(tmp_path, profile):
+    async with ArmcalApp(make_session(tmp_path, profile, None)).run_test() as pilot:
+        for key in ("l", "c"):
+            await pilot.press(key)
+            faults = await until(
+                pilot, lambda: pilot.app.screen.query(FaultPanel).first(), "fault panel"
+            )
+            await until(pilot, lambda f=faults: "no encoders" in f.last, f"fault shown ({key})")
+            await until(pilot, lambda f=faults: f.counts.get("DriverInitError", 0) >= 2, "retried")

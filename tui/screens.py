@@ -219,9 +219,8 @@ class CaptureScreen(ArmScreen):
                 except DriverError as err:  # only the first open may fail: retry it
                     fault = FaultEvent.from_error(err)
                     runner.journal.add_fault(fault)
-                    self.post_message(
-                        self.Update(runner.machine.progress(), (), (fault,), {fault.kind: 1})
-                    )
+                    counts = dict(runner.journal.fault_counts)
+                    self.post_message(self.Update(runner.machine.progress(), (), (fault,), counts))
                     worker.cancelled_event.wait(runner.reopen_interval_s)
                     continue
                 self.post_message(self.Ended(result))
@@ -258,7 +257,7 @@ class CaptureScreen(ArmScreen):
         if result.complete:
             text, kind = "every seat has its poses: press i to calibrate", "done"
         else:
-            text, kind = "capture stopped; press c to continue it", "prompt"
+            text, kind = "capture stopped: the journal keeps its poses", "prompt"
         self.say(f"{text} ({result.poses} poses, {result.faults} faults)", kind)
 
     def say(self, text: str, kind: str) -> None:
