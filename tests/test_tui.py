@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 from encoder_helpers import fresh_channel, no_leaks  # noqa: F401 - autouse
+from textual.app import App
 from tui_helpers import until
 
 from acquisition.capture import CapturedPose, CaptureSettings, Stillness
@@ -22,7 +23,14 @@ from sim_fixtures.motion import multi_seat_motion
 from tui.app import ArmcalApp
 from tui.screens import CalibrateScreen, CaptureScreen, LiveScreen
 from tui.session import Session
-from tui.widgets import CaptureProgress, FaultPanel, IdentifyProgress, JointAngles, Prompt
+from tui.widgets import (
+    CaptureProgress,
+    FaultPanel,
+    IdentifyProgress,
+    JointAngles,
+    Prompt,
+    RecentEvents,
+)
 
 CPR = 1 << 19
 #: One count of the simulated encoders (deg).
@@ -124,7 +132,7 @@ async def test_capture_screen_captures_the_simulated_operators_poses(tmp_path, p
             await until(pilot, lambda: counts.state == "done", "every pose captured")
             assert counts.counts == {"A": 3}
             await until(pilot, lambda: "press i to calibrate" in prompt.message, "end prompt")
-            log = "\n".join(str(line) for line in screen.query_one("#events").lines)
+            log = "\n".join(screen.query_one(RecentEvents).lines)
             assert "captured 3/3 in seat A" in log and "hold still" in log
     journal = Journal.open(tmp_path / "session.json", settings, profile.name, "test")
     assert len(journal.poses) == 3
@@ -162,6 +170,7 @@ async def test_identification_runs_writes_the_file_and_can_be_cancelled(tmp_path
         progress = screen.query_one(IdentifyProgress)
         await until(pilot, lambda: progress.iteration > 0, "swarm iterations reported")
         assert progress.state == "running" and progress.best_f_mm is not None
+        assert screen.query_one("#history").data  # the best F so far, as a sparkline
         await pilot.press("x")
         await until(pilot, lambda: progress.state == "cancelled", "cancelled")
         assert not session.out_path.exists()
@@ -197,3 +206,18 @@ async def test_encoders_that_cannot_be_opened_are_a_fault_not_a_crash(tmp_path, 
             )
             await until(pilot, lambda f=faults: "no encoders" in f.last, f"fault shown ({key})")
             await until(pilot, lambda f=faults: f.counts.get("DriverInitError", 0) >= 2, "retried")
+
+
+async def test_driver_messages_show_as_they_are_not_as_markup():
+    class Panel(App[None]):
+        def compose(self):
+            yield FaultPanel()
+            yield RecentEvents()
+
+    async with Panel().run_test() as pilot:
+        panel, recent = pilot.app.query_one(FaultPanel), pilot.app.query_one(RecentEvents)
+        panel.last = "joint 2 (node 2): bad frame [crc]"
+        recent.add(["fault: answer after SYNC 7 [/late]"])
+        await pilot.pause()
+        assert str(panel.render()).endswith("last: joint 2 (node 2): bad frame [crc]")
+        assert str(recent.render()) == "fault: answer after SYNC 7 [/late]"

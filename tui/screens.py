@@ -7,6 +7,7 @@ stops it (the capture's journal is saved) and switching back resumes (the journa
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, ClassVar, cast
@@ -17,7 +18,7 @@ from textual.binding import Binding, BindingType
 from textual.containers import VerticalScroll
 from textual.message import Message
 from textual.screen import Screen
-from textual.widgets import Footer, Header, Log, Static
+from textual.widgets import Footer, Header, Sparkline, Static
 from textual.worker import Worker, WorkerState, get_current_worker
 
 from acquisition.capture import CaptureEvent, CaptureMachine, CaptureState, Progress
@@ -38,6 +39,7 @@ from tui.widgets import (
     IdentifyProgress,
     JointAngles,
     Prompt,
+    RecentEvents,
     SinglePointError,
     TipPosition,
 )
@@ -184,7 +186,7 @@ class CaptureScreen(ArmScreen):
         yield SinglePointError()
         yield JointAngles()
         yield FaultPanel()
-        yield Log(id="events", max_lines=500)
+        yield RecentEvents()
         yield Footer()
 
     def on_screen_resume(self) -> None:
@@ -228,9 +230,7 @@ class CaptureScreen(ArmScreen):
 
     def on_capture_screen_update(self, message: Update) -> None:
         progress = message.progress
-        log = self.query_one("#events", Log)
-        for event in message.events:
-            log.write_line(event.message)
+        self.query_one(RecentEvents).add([event.message for event in message.events])
         if message.events:
             last = message.events[-1]
             self.say(last.message, last.kind.value)
@@ -315,6 +315,8 @@ class CalibrateScreen(ArmScreen):
     def __init__(self) -> None:
         super().__init__()
         self.worker: Worker[None] | None = None
+        #: log10 of the best F (mm) at each progress message, for the sparkline.
+        self.history_log_f: list[float] = []
 
     def compose(self) -> ComposeResult:
         settings = self.session.identify
@@ -328,6 +330,7 @@ class CalibrateScreen(ArmScreen):
         )
         yield Static(id="journal")
         yield IdentifyProgress()
+        yield Sparkline(id="history")
         with VerticalScroll():
             yield Static(id="report")
         yield Footer()
@@ -343,6 +346,8 @@ class CalibrateScreen(ArmScreen):
             return
         progress = self.query_one(IdentifyProgress)
         progress.best_f_mm, progress.state = None, "running"
+        self.history_log_f = []
+        self.query_one("#history", Sparkline).data = self.history_log_f
         self.query_one("#report", Static).update("")
         self.worker = self.run_identify(data)
 
@@ -381,6 +386,8 @@ class CalibrateScreen(ArmScreen):
         progress = self.query_one(IdentifyProgress)
         progress.stage, progress.iteration = message.stage, message.iteration
         progress.best_f_mm = message.best_f_mm
+        self.history_log_f.append(math.log10(max(message.best_f_mm, 1e-9)))
+        self.query_one("#history", Sparkline).data = list(self.history_log_f)
 
     def on_calibrate_screen_finished(self, message: Finished) -> None:
         self.query_one(IdentifyProgress).state = message.state
