@@ -171,6 +171,8 @@ async def test_identification_runs_writes_the_file_and_can_be_cancelled(tmp_path
         await until(pilot, lambda: progress.iteration > 0, "swarm iterations reported")
         assert progress.state == "running" and progress.best_f_mm is not None
         assert screen.query_one("#history").data  # the best F so far, as a sparkline
+        await pilot.pause()
+        assert "█" in pilot.app.export_screenshot()  # drawn: the first (largest) F is a full bar
         await pilot.press("x")
         await until(pilot, lambda: progress.state == "cancelled", "cancelled")
         assert not session.out_path.exists()

@@ -347,7 +347,7 @@ class CalibrateScreen(ArmScreen):
         progress = self.query_one(IdentifyProgress)
         progress.best_f_mm, progress.state = None, "running"
         self.history_log_f = []
-        self.query_one("#history", Sparkline).data = self.history_log_f
+        self.query_one("#history", Sparkline).data = []  # a copy: data changes by replacement
         self.query_one("#report", Static).update("")
         self.worker = self.run_identify(data)
 
