@@ -106,8 +106,11 @@ class Identification:
     scale_held_by: str | None
     train_poses: int
     holdout_poses: int
+    #: Nominal and the fit on the training poses, evaluated on "train" and "holdout" poses.
     before: dict[str, Evaluation]
     after: dict[str, Evaluation]
+    #: Nominal ("before") and the written parameters ("after") on all poses.
+    written: dict[str, Evaluation]
     precision: Uncertainty
     history: np.ndarray
     time_s: float
@@ -124,12 +127,17 @@ class Identification:
             "train_poses": self.train_poses,
             "holdout_poses": self.holdout_poses,
             "objective_mm": {
-                f"{when}_{part}": ev[part].objective_mm
-                for when, ev in (("before", self.before), ("after", self.after))
-                for part in ev
+                **{
+                    f"{when}_{part}": ev[part].objective_mm
+                    for when, ev in (("before", self.before), ("after", self.after))
+                    for part in ev
+                },
+                "before_all": self.written["before"].objective_mm,
+                "written_all": self.written["after"].objective_mm,
             },
             "before": {k: v.to_dict() for k, v in self.before.items()},
             "after": {k: v.to_dict() for k, v in self.after.items()},
+            "written": {k: v.to_dict() for k, v in self.written.items()},
             "condition_number": self.precision.condition_number,
             "std": self.precision.std,
             "correlated": [list(p) for p in self.precision.correlated],
@@ -216,6 +224,10 @@ def identify(
             f"{len(data)} poses (the parameters written)"
         )
     x = model.full(z)[0]
+    written = {
+        "before": evaluation(profile.nominal, data, lengths),
+        "after": evaluation(x, data, lengths),
+    }
     precision = uncertainty(
         model.jacobian(z), model.residuals(z), list(free), 3 * len(model.data.cone_names)
     )
@@ -240,6 +252,7 @@ def identify(
         holdout_poses=len(hold_idx),
         before=before,
         after=after,
+        written=written,
         precision=precision,
         history=history,
         time_s=time.perf_counter() - start,
@@ -348,12 +361,16 @@ def _run_swarm(
 def _evaluate(
     x: np.ndarray, train: PoseData, holdout: PoseData | None, lengths: tuple[LengthReference, ...]
 ) -> dict[str, Evaluation]:
-    out = {}
-    for part, data in (("train", train), ("holdout", holdout)):
-        if data is None:
-            continue
-        model = ResidualModel(data, lengths, base=x, free=np.arange(27))
-        out[part] = Evaluation(
-            float(objective(x, data)[0]), seat_statistics(x, data), model.length_errors(x)
-        )
+    """Evaluations of x on the training poses and, when there are any, the held-out poses."""
+    out = {"train": evaluation(x, train, lengths)}
+    if holdout is not None:
+        out["holdout"] = evaluation(x, holdout, lengths)
     return out
+
+
+def evaluation(x: np.ndarray, data: PoseData, lengths: tuple[LengthReference, ...]) -> Evaluation:
+    """F, the per-seat statistics and the length errors of parameters x (27,) on ``data``."""
+    model = ResidualModel(data, lengths, base=x)
+    return Evaluation(
+        float(objective(x, data)[0]), seat_statistics(x, data), model.length_errors(x)
+    )

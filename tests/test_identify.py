@@ -172,10 +172,12 @@ def test_solve_writes_the_parameter_file_and_json(tmp_path, bar_poses, capsys, b
     assert set(report["parameters"]) == {"a_mm", "alpha_deg", "d_mm", "theta0_deg", "probe_mm"}
     f = report["objective_mm"]
     assert f["after_holdout"] < f["before_holdout"] / 100 and f["after_train"] < 0.03
+    assert f["written_all"] < f["before_all"] / 100
     assert "a0" in report["held_fixed"] and report["time_s"] > 0
     written = read_parameter_file(out)
     assert written.identification["algorithm"] == "lm"
     assert written.identification["pose_count"] == 160
+    assert written.identification["objective_after_mm"] == pytest.approx(f["written_all"])
     assert written.identification["data_sha256"] == read_poses(bar_poses).digest()
     assert np.allclose(written.parameters[6:12], report["parameters"]["alpha_deg"])
 
@@ -183,7 +185,8 @@ def test_solve_writes_the_parameter_file_and_json(tmp_path, bar_poses, capsys, b
 def test_solve_prints_a_readable_summary(bar_poses, capsys):
     assert main(["solve", str(bar_poses), "--algo", "lm", "--length", "A-B=300"]) == 0
     out = capsys.readouterr().out
-    assert "holdout: F" in out and "held at nominal: a0" in out and "length A-B" in out
+    assert "holdout (training fit): F" in out and "all (written): F" in out
+    assert "held at nominal: a0" in out and "length A-B" in out
 
 
 @pytest.mark.parametrize(

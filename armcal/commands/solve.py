@@ -77,13 +77,13 @@ def parameter_file(
     evaluation = result.after.get("holdout", result.after["train"])
     identification = {
         "algorithm": result.algorithm,
-        "objective_before_mm": result.before["train"].objective_mm,
-        "objective_after_mm": result.after["train"].objective_mm,
+        "objective_before_mm": result.written["before"].objective_mm,
+        "objective_after_mm": result.written["after"].objective_mm,
         "pose_count": result.train_poses + result.holdout_poses,
         "data_sha256": result.data_sha256,
         "held_fixed": result.held,
         "length_references_mm": {ref.label(): ref.length_mm for ref in lengths},
-        "validation_objective_mm": evaluation.objective_mm,
+        "validation_objective_mm": evaluation.objective_mm,  # the training fit, held-out poses
     }
     return ParameterFile(result.parameters, arm_name, identification)
 
@@ -104,22 +104,25 @@ def summary(result: Identification, out: str | None) -> str:
         f"algorithm {result.algorithm}: {result.train_poses} training poses, "
         f"{result.holdout_poses} held out; {result.time_s:.2f} s"
     ]
-    for part in result.after:
-        before, after = result.before[part], result.after[part]
+    parts = [
+        (f"{part} (training fit)", result.before[part], result.after[part]) for part in result.after
+    ]
+    parts.append(("all (written)", result.written["before"], result.written["after"]))
+    for label, before, after in parts:
         ratio = before.objective_mm / after.objective_mm
         lines.append(
-            f"{part:>8}: F {before.objective_mm:9.4f} mm -> {after.objective_mm:8.4f} mm"
-            f"  ({ratio:.1f} x better)"
+            f"{label}: F {before.objective_mm:.4f} mm -> {after.objective_mm:.4f} mm"
+            f" ({ratio:.1f} x better)"
         )
         for b, a in zip(before.seats, after.seats, strict=True):
             lines.append(
-                f"          seat {a.cone} ({a.poses} poses): mean E {b.error.mean:.4f} -> "
+                f"    seat {a.cone} ({a.poses} poses): mean E {b.error.mean:.4f} -> "
                 f"{a.error.mean:.4f}, max E {b.error.max:.4f} -> {a.error.max:.4f}, "
                 f"2 sigma {b.spat_2sigma_mm:.4f} -> {a.spat_2sigma_mm:.4f} mm"
             )
         for name, err in after.length_errors_mm.items():
             lines.append(
-                f"          length {name}: error {before.length_errors_mm[name]:+.4f} ->"
+                f"    length {name}: error {before.length_errors_mm[name] * 1000:+.1f} um ->"
                 f" {err * 1000:+.2f} um"
             )
     lines.append(f"held at nominal: {', '.join(result.held)}")
