@@ -1,1 +1,0 @@
-"""Acquisition: the capture state machine, session journal and headless runner."""

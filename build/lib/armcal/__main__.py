@@ -1,3 +1,0 @@
-from armcal.cli import main
-
-raise SystemExit(main())

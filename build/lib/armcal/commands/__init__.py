@@ -1,1 +1,0 @@
-"""Subcommands of the ``armcal`` command line, one module each."""

@@ -1,1 +1,0 @@
-"""Packaged arm profiles (TOML)."""

@@ -1,1 +1,0 @@
-"""Simulated arm, simulated encoder devices and recorded data sets."""
