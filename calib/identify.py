@@ -38,7 +38,7 @@ from calib.identifiability import (
 from calib.leastsq import fit_least_squares
 from calib.metrics import SeatStatistics, seat_statistics
 from calib.objective import objective, objective_and_means
-from calib.parameters import IS_ANGLE, NAMES, to_table
+from calib.parameters import IS_ANGLE, N_PARAMS, NAMES, to_table
 from calib.posedata import PoseData
 from calib.profile import ArmProfile
 from calib.residuals import LengthReference, ResidualModel
@@ -269,6 +269,11 @@ def _check_counts(train: PoseData) -> None:
                 f"too few poses in seat {seat}: {n} for training, at least {MIN_TRAIN_PER_SEAT} "
                 "needed (plus the held-out share); capture more poses in that seat"
             )
+    if len(train) < N_PARAMS:
+        raise IdentificationError(
+            f"too few poses: {len(train)} for training, at least {N_PARAMS} are needed to judge "
+            "which of the 27 parameters the data can see (plus the held-out share); capture more"
+        )
 
 
 def _check_redundancy(train: PoseData, free: np.ndarray) -> None:

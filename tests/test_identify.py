@@ -226,3 +226,9 @@ def test_a_fit_no_better_than_nominal_on_held_out_poses_is_refused(profile):
     sim = simulate_capture(profile, cones=["A"], n_per_cone=60, seed=8, truth=profile.nominal)
     with pytest.raises(IdentificationError, match="worse than nominal on held-out poses"):
         identify(sim.data, profile, settings=IdentifySettings(algorithm="lm"))
+
+
+def test_two_small_seats_are_refused_with_what_to_collect(profile):
+    sim = simulate_capture(profile, cones=["A", "B"], n_per_cone=16, seed=2)
+    with pytest.raises(IdentificationError, match="too few poses: 24 for training, at least 27"):
+        identify(sim.data, profile, settings=IdentifySettings(algorithm="lm"))
