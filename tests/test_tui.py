@@ -35,6 +35,8 @@ from tui.widgets import (
 CPR = 1 << 19
 #: One count of the simulated encoders (deg).
 RESOLUTION_DEG = 360.0 / CPR
+#: Driver options of a light load: Pilot's key presses wait for the process to go idle.
+LIGHT = {"sdo_timeout_s": 0.2, "sync_rate_hz": 50.0}
 POSE_DEG = np.array([10.0, -20.0, 30.0, -40.0, 50.0, -60.0])
 
 
@@ -47,9 +49,7 @@ def make_session(tmp_path: Path, profile, channel: str | None, **changes) -> Ses
     """A session on the simulated nodes at ``channel`` (None: no encoders connected)."""
 
     def on_channel() -> EncoderSource:
-        return open_source(
-            "can", interface="virtual", channel=channel, counts_per_rev=CPR, sdo_timeout_s=0.2
-        )
+        return open_source("can", interface="virtual", channel=channel, counts_per_rev=CPR, **LIGHT)
 
     fields = {
         "open_source": no_encoders if channel is None else on_channel,
@@ -223,3 +223,20 @@ async def test_driver_messages_show_as_they_are_not_as_markup():
         await pilot.pause()
         assert str(panel.render()).endswith("last: joint 2 (node 2): bad frame [crc]")
         assert str(recent.render()) == "fault: answer after SYNC 7 [/late]"
+
+
+async def test_a_digit_says_which_seat_the_probe_is_in(tmp_path, profile):
+    settings = CaptureSettings(seats=("A", "B"), poses_per_seat=2)
+    with encoders(lambda t_s: POSE_DEG) as (_, channel):
+        app = ArmcalApp(make_session(tmp_path, profile, channel, capture=settings))
+        async with app.run_test() as pilot:
+            await pilot.press("c")
+            screen = await until(
+                pilot, lambda: isinstance(app.screen, CaptureScreen) and app.screen, "capture"
+            )
+            prompt, counts = screen.query_one(Prompt), screen.query_one(CaptureProgress)
+            await until(pilot, lambda: "seat the probe in A" in prompt.message, "seat A prompt")
+            await pilot.press("2")
+            recent = screen.query_one(RecentEvents)
+            await until(pilot, lambda: any(e.startswith("seat B: ") for e in recent.lines), "B")
+            assert counts.seat == "B" and counts.state != "wait seat"

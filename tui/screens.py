@@ -21,7 +21,13 @@ from textual.screen import Screen
 from textual.widgets import Footer, Header, Sparkline, Static
 from textual.worker import Worker, WorkerState, get_current_worker
 
-from acquisition.capture import CaptureEvent, CaptureMachine, CaptureState, Progress
+from acquisition.capture import (
+    CaptureEvent,
+    CaptureMachine,
+    CaptureState,
+    EventKind,
+    Progress,
+)
 from acquisition.journal import Journal, read_journal
 from acquisition.runner import AcquisitionRunner, RunResult
 from armcal.commands.solve import parameter_file, summary
@@ -146,6 +152,7 @@ class CaptureScreen(ArmScreen):
     BINDINGS: ClassVar[list[BindingType]] = [
         Binding("enter", "confirm_seat", "Probe seated"),
         Binding("n", "next_seat", "Next seat"),
+        *(Binding(str(k), f"select_seat({k - 1})", f"Seat {k}", show=False) for k in range(1, 10)),
     ]
 
     class Update(Message):
@@ -178,7 +185,8 @@ class CaptureScreen(ArmScreen):
         yield Header()
         yield Static(
             f"journal {self.session.journal_path}   seats {','.join(capture.seats)}, "
-            f"{capture.poses_per_seat} poses each   encoders {self.session.source_name}",
+            f"{capture.poses_per_seat} poses each (keys 1-{len(capture.seats)} select a seat)   "
+            f"encoders {self.session.source_name}",
             id="settings",
         )
         yield Prompt()
@@ -211,6 +219,12 @@ class CaptureScreen(ArmScreen):
         if self.runner is not None:
             self.runner.next_seat()
 
+    def action_select_seat(self, index: int) -> None:
+        """Digit k: the probe is in the k-th seat of ``--seats`` (as a seat name on stdin)."""
+        seats = self.session.capture.seats
+        if self.runner is not None and index < len(seats):
+            self.runner.select_seat(seats[index])
+
     @work(thread=True, exclusive=True, exit_on_error=False, name="acquisition")
     def capture(self, runner: AcquisitionRunner) -> None:
         worker = get_current_worker()
@@ -231,9 +245,10 @@ class CaptureScreen(ArmScreen):
     def on_capture_screen_update(self, message: Update) -> None:
         progress = message.progress
         self.query_one(RecentEvents).add([event.message for event in message.events])
-        if message.events:
-            last = message.events[-1]
-            self.say(last.message, last.kind.value)
+        # the prompt keeps the operator's instruction; faults have their own panel
+        told = [e for e in message.events if e.kind is not EventKind.FAULT]
+        if told:
+            self.say(told[-1].message, told[-1].kind.value)
         counts = self.query_one(CaptureProgress)
         counts.seat, counts.counts = progress.seat, progress.counts
         counts.poses_per_seat, counts.duplicates = progress.poses_per_seat, progress.duplicates
