@@ -96,13 +96,13 @@ def solve_readings(
     random. Rows that did not converge are NaN.
     """
     start = rng.uniform(-1.0, 1.0, (len(targets_mm), 6)) * READING_SPAN_DEG
-    best = None
-    for joints in POSITION_JOINTS:
-        r = solve_arm_joints(params, targets_mm, start, joints)
-        if best is None or np.isnan(r).any(axis=1).sum() < np.isnan(best).any(axis=1).sum():
-            best = r
+    best = solve_arm_joints(params, targets_mm, start, POSITION_JOINTS[0])
+    for joints in POSITION_JOINTS[1:]:
         if np.isnan(best).any(axis=1).mean() < 0.5:
             break
+        r = solve_arm_joints(params, targets_mm, start, joints)
+        if np.isnan(r).any(axis=1).sum() < np.isnan(best).any(axis=1).sum():
+            best = r
     return best
 
 

@@ -36,7 +36,7 @@ class Serial(SerialBase):
     def open(self) -> None:
         if self._port is None:
             raise SerialException("Port must be configured before it can be used.")
-        if self.is_open:
+        if self.is_open:  # type: ignore[has-type]  # pyserial's SerialBase is untyped
             raise SerialException("Port is already open.")
         self._line = self._from_url(self._port)
         if self._line.port_lost:

@@ -92,8 +92,33 @@ def test_bad_options_are_one_line_errors(tmp_path, capsys):
     assert "give --config FILE or --transport can|serial" in capsys.readouterr().err
     argv = ["acquire", "--transport", "can", "--length", "A-B=300", "--journal", "j.json"]
     assert cli.main(argv) == 2
-    assert "it needs --simulate" in capsys.readouterr().err
+    assert "give the bar length to armcal solve or armcal calibrate" in capsys.readouterr().err
     assert not (tmp_path / "j.json").exists()
+
+
+def test_calibrate_takes_a_bar_length_for_real_encoders(profile):
+    """On a real arm --length is the bar the identification uses, not a simulator setting."""
+    from armcal.commands.acquire import encoder_source
+
+    args = cli.build_parser().parse_args(
+        [
+            "calibrate",
+            "--transport",
+            "can",
+            "--interface",
+            "virtual",
+            "--channel",
+            "bar",
+            "--seats",
+            "A,B",
+            "--length",
+            "A-B=300",
+            "--out",
+            "params.toml",
+        ]
+    )
+    with encoder_source(args, ("A", "B"), {("A", "B"): 300.0}, profile) as (backend, kwargs, truth):
+        assert backend == "can" and kwargs["channel"] == "bar" and truth is None
 
 
 def test_manual_seat_change_waits_for_enter(tmp_path, capsys, monkeypatch):

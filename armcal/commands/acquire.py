@@ -123,7 +123,7 @@ def acquire(args: argparse.Namespace, profile: ArmProfile, journal_path: str) ->
     """Run the capture the options describe, printing progress on stderr."""
     settings = capture_settings(args)
     lengths = lengths_dict(args.length)
-    with _encoders(args, settings.seats, lengths, profile) as (backend, kwargs, truth):
+    with encoder_source(args, settings.seats, lengths, profile) as (backend, kwargs, truth):
         description = f"{backend} {kwargs.get('channel') or kwargs.get('port') or ''}".strip()
         if args.config:
             description = f"{backend} from {args.config}"
@@ -147,6 +147,11 @@ def acquire(args: argparse.Namespace, profile: ArmProfile, journal_path: str) ->
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.length and not args.simulate:
+        raise ConfigError(
+            "armcal acquire uses --length only to place simulated seats (with --simulate); "
+            "give the bar length to armcal solve or armcal calibrate"
+        )
     profile = profile_from(args)
     done = acquire(args, profile, args.journal)
     if args.out and done.journal.poses:
@@ -189,16 +194,14 @@ def _listen_for_enter(runner: AcquisitionRunner) -> None:
 
 
 @contextlib.contextmanager
-def _encoders(
+def encoder_source(
     args: argparse.Namespace,
     seats: Sequence[str],
     lengths: dict[tuple[str, str], float],
     profile: ArmProfile,
 ) -> Iterator[tuple[str, dict[str, Any], np.ndarray | None]]:
     """``(backend, driver kwargs, truth)``: the options' source, or a running simulator."""
-    if not args.simulate:
-        if lengths:
-            raise ConfigError("--length places simulated seats; it needs --simulate")
+    if not args.simulate:  # real seats are where they are: lengths only matter to identify
         backend, kwargs = source_config(args)
         yield backend, kwargs, None
         return

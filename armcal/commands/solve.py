@@ -104,7 +104,7 @@ def parameter_file(
 
 def progress_printer() -> Callable[[str, int, float], None]:
     """Identification progress on stderr: each stage, then every 500 iterations."""
-    last = {"stage": None}
+    last: dict[str, str | None] = {"stage": None}
 
     def show(stage: str, iteration: int, best_f: float) -> None:
         if stage != last["stage"] or iteration % 500 == 0:

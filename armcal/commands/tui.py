@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from armcal.commands.acquire import _encoders, add_acquire_options, capture_settings
+from armcal.commands.acquire import add_acquire_options, capture_settings, encoder_source
 from armcal.commands.calibrate import default_journal
 from armcal.commands.common import lengths_dict, profile_from
 from armcal.commands.solve import add_identify_options, identify_options
@@ -64,8 +64,8 @@ def run(args: argparse.Namespace) -> int:
     settings = capture_settings(args)
     display = display_parameters(args, profile)
     # a bar length places the simulated seats; on a real arm it only enters the identification
-    placed = lengths_dict(args.length) if args.simulate else {}
-    with _encoders(args, settings.seats, placed, profile) as (backend, kwargs, _truth):
+    placed = lengths_dict(args.length)
+    with encoder_source(args, settings.seats, placed, profile) as (backend, kwargs, _truth):
         where = args.config or kwargs.get("channel") or kwargs.get("port")
         session = Session(
             open_source=lambda: open_source(backend, **kwargs),
