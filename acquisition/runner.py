@@ -23,9 +23,10 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from acquisition.capture import CaptureEvent, CaptureMachine, CaptureState, Progress
+from acquisition.giveup import GiveUpRule
 from acquisition.journal import Journal
 from drivers.base import EncoderSource, FaultEvent
-from drivers.errors import DriverError, DriverStateError
+from drivers.errors import DriverError
 
 #: ``progress(snapshot, events)``: called after every sample that produced events, and at most
 #: every ``progress_interval_s`` otherwise.
@@ -70,7 +71,7 @@ class AcquisitionRunner:
         self.journal = journal
         self._progress = progress
         self.read_timeout_s = read_timeout_s
-        self.reopen_after_s = reopen_after_s
+        self._give_up = GiveUpRule(reopen_after_s)
         self.reopen_interval_s = reopen_interval_s
         self.progress_interval_s = progress_interval_s
         self._stop = threading.Event()
@@ -80,8 +81,6 @@ class AcquisitionRunner:
         self._source: EncoderSource | None = None
         #: Faults raised by a read, by (kind, message), not yet seen again in a sample's events.
         self._raised: collections.Counter[tuple[str, str]] = collections.Counter()
-        self._failing_since_s: float | None = None
-        self._last_error: DriverError | None = None
         self._next_progress_s = 0.0
         self.reopened = 0
 
@@ -146,7 +145,7 @@ class AcquisitionRunner:
         except DriverError as err:
             self._read_failed(err)
             return
-        self._failing_since_s = self._last_error = None
+        self._give_up.reset()
         events: list[CaptureEvent] = []
         for fault in sample.events:
             key = (fault.kind, fault.message)
@@ -161,12 +160,7 @@ class AcquisitionRunner:
         fault = FaultEvent.from_error(err)
         self._raised[fault.kind, fault.message] += 1
         self._emit(self._record_fault(fault))
-        now_s = time.monotonic()
-        if self._failing_since_s is None:
-            self._failing_since_s = now_s
-        stuck = err is self._last_error or isinstance(err, DriverStateError)
-        self._last_error = err
-        if stuck or now_s - self._failing_since_s >= self.reopen_after_s:
+        if self._give_up.failed(err):
             assert self._source is not None
             self._source.close()
             self._source = None
@@ -179,7 +173,7 @@ class AcquisitionRunner:
             self._stop.wait(self.reopen_interval_s)
             return
         self.reopened += 1
-        self._failing_since_s = self._last_error = None
+        self._give_up.reset()
         self._raised.clear()
 
     def _record_fault(self, fault: FaultEvent) -> list[CaptureEvent]:

@@ -129,3 +129,19 @@ def test_stop_ends_the_run(tmp_path, profile, seats):
     runner.stop()
     result = runner.run()
     assert not result.complete and not result.interrupted and result.poses == 0
+
+
+def test_give_up_rule_reopens_on_a_repeated_error_a_closed_source_or_a_long_failure():
+    from acquisition.giveup import GiveUpRule
+    from drivers.errors import DriverStateError, EncoderTimeoutError
+
+    rule = GiveUpRule(reopen_after_s=3.0)
+    transient = EncoderTimeoutError("joint 2 (node 2) silent")
+    assert not rule.failed(transient, now_s=0.0)
+    assert rule.failed(transient, now_s=0.1)  # the same object again: retrying cannot help
+    rule.reset()
+    assert not rule.failed(EncoderTimeoutError("a"), now_s=10.0)
+    assert not rule.failed(EncoderTimeoutError("b"), now_s=12.9)
+    assert rule.failed(EncoderTimeoutError("c"), now_s=13.0)  # failing for 3 s
+    rule.reset()
+    assert rule.failed(DriverStateError("closed"), now_s=20.0)

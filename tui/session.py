@@ -19,13 +19,14 @@ from pathlib import Path
 import numpy as np
 
 from acquisition.capture import CaptureMachine, CaptureSettings
+from acquisition.giveup import GiveUpRule
 from acquisition.journal import Journal
 from acquisition.runner import AcquisitionRunner, ProgressCallback
 from calib.identify import IdentifySettings
 from calib.profile import ArmProfile
 from calib.residuals import LengthReference
 from drivers.base import EncoderSource, FaultEvent, Sample
-from drivers.errors import DriverError, DriverStateError
+from drivers.errors import DriverError
 
 
 @dataclass(frozen=True)
@@ -82,7 +83,7 @@ class LiveReader:
 
     A failed read is delivered with its fault and reading goes on; a source that stays failed
     (the same error object again, a closed source, or failures for ``reopen_after_s``) is closed
-    and reopened every ``reopen_interval_s``, the policy of :class:`AcquisitionRunner`. Fault
+    and reopened every ``reopen_interval_s`` (:class:`~acquisition.giveup.GiveUpRule`). Fault
     counts are the drivers' own (``EncoderSource.fault_counts``), kept across reopens.
     """
 
@@ -110,8 +111,7 @@ class LiveReader:
     def run(self) -> None:
         """Blocks until ``stop`` is set; always closes the source it opened."""
         source: EncoderSource | None = None
-        last_error: DriverError | None = None
-        failing_since_s: float | None = None
+        give_up = GiveUpRule(self.reopen_after_s)
         next_s = 0.0
         try:
             while not self._stop.is_set():
@@ -121,18 +121,15 @@ class LiveReader:
                 try:
                     sample = source.read(self.read_timeout_s)
                 except DriverError as err:
-                    now_s = time.monotonic()
-                    failing_since_s = failing_since_s or now_s
                     self._deliver(
                         LiveReading(None, FaultEvent.from_error(err), self._counts(source))
                     )
-                    stuck = err is last_error or isinstance(err, DriverStateError)
-                    last_error = err
-                    if stuck or now_s - failing_since_s >= self.reopen_after_s:
+                    if give_up.failed(err):
                         self._close(source)
                         source = None
+                        give_up.reset()
                     continue
-                last_error = failing_since_s = None
+                give_up.reset()
                 if sample.events or time.monotonic() >= next_s:
                     next_s = time.monotonic() + self.refresh_s
                     self._deliver(LiveReading(sample, None, self._counts(source)))
