@@ -34,7 +34,7 @@ from armcal.errors import ConfigError
 from calib.kinematics import tip_points
 from calib.metrics import seat_statistics
 from calib.posedata import PoseData
-from drivers.base import FaultEvent, Sample
+from drivers.base import FaultEvent, Sample, wrap_deg
 
 #: A fault of the same kind on the same joint within this many seconds is not shown again.
 FAULT_REPEAT_S = 2.0
@@ -184,8 +184,7 @@ class Progress:
 
 def joint_distance_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Joint-space distance (deg): norm of the wrapped differences; ``b`` may be (N, 6)."""
-    diff = (np.asarray(a) - np.asarray(b) + 180.0) % 360.0 - 180.0
-    return np.linalg.norm(diff, axis=-1)
+    return np.linalg.norm(wrap_deg(np.asarray(a) - np.asarray(b)), axis=-1)
 
 
 @dataclass

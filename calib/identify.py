@@ -335,14 +335,10 @@ def _run_swarm(
     cancel,
 ) -> SwarmResult:
     free = model.free
-    pairs = [
-        (model.data.cone_names.index(r.first), model.data.cone_names.index(r.second), r.length_mm)
-        for r in model.lengths
-    ]
 
     def swarm_objective(z: np.ndarray) -> np.ndarray:
         f, means = objective_and_means(model.full(z), model.data)
-        for i, j, length in pairs:
+        for i, j, length in model.seat_pairs:
             e = np.linalg.norm(means[:, i] - means[:, j], axis=1) - length
             f = f + np.sqrt(e * e + LENGTH_SMOOTHING_MM**2) - LENGTH_SMOOTHING_MM
         return f

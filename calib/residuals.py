@@ -47,7 +47,8 @@ class ResidualModel:
 
     def __post_init__(self) -> None:
         names = self.data.cone_names
-        self._pairs = []
+        #: Per length reference: (seat index, seat index, length in mm), seats as in cone_names.
+        self.seat_pairs: list[tuple[int, int, float]] = []
         for ref in self.lengths:
             for seat in (ref.first, ref.second):
                 if seat not in names:
@@ -55,7 +56,7 @@ class ResidualModel:
                         f"length {ref.label()} names seat {seat!r}, which is not in the data "
                         f"(seats: {', '.join(names)})"
                     )
-            self._pairs.append((names.index(ref.first), names.index(ref.second), ref.length_mm))
+            self.seat_pairs.append((names.index(ref.first), names.index(ref.second), ref.length_mm))
 
     def full(self, z: np.ndarray) -> np.ndarray:
         """(P, 27) parameter sets from (P, n_free) or (n_free,) free values."""
@@ -70,7 +71,7 @@ class ResidualModel:
         means = _seat_means(tips, self.data)  # (P, 3, C)
         dev = (tips - means[:, :, self.data.cone_index]).transpose(0, 2, 1)
         parts = [dev.reshape(x.shape[0], -1)]
-        for i, j, length in self._pairs:
+        for i, j, length in self.seat_pairs:
             dist = np.linalg.norm(means[:, :, i] - means[:, :, j], axis=1)
             parts.append((dist - length)[:, None])
         return np.concatenate(parts, axis=1)
@@ -105,5 +106,5 @@ class ResidualModel:
     def length_errors(self, x: np.ndarray) -> dict[str, float]:
         """Measured minus reference length (mm) of each length reference, for parameters x."""
         r = self.residuals_batch(np.atleast_2d(x))[0]
-        tail = r[len(r) - len(self._pairs) :] if self._pairs else []
+        tail = r[len(r) - len(self.seat_pairs) :] if self.seat_pairs else []
         return {ref.label(): float(v) for ref, v in zip(self.lengths, tail, strict=True)}

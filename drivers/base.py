@@ -85,6 +85,11 @@ class Sample:
     events: tuple[FaultEvent, ...] = field(default=())
 
 
+def wrap_deg(angles_deg: np.ndarray | float) -> np.ndarray:
+    """Angles (deg) wrapped to [-180, 180): how a single-turn encoder reports a joint."""
+    return (np.asarray(angles_deg) + 180.0) % 360.0 - 180.0
+
+
 @dataclass(frozen=True)
 class JointScaling:
     """Counts to degrees for the six joints: ``direction * counts * 360 / cpr + offset_deg``."""
@@ -96,8 +101,7 @@ class JointScaling:
     def to_degrees(self, counts: Sequence[int]) -> np.ndarray:
         raw = np.asarray(counts, dtype=np.int64) % np.asarray(self.counts_per_rev, dtype=np.int64)
         deg = np.asarray(self.direction) * raw * (360.0 / np.asarray(self.counts_per_rev))
-        deg = deg + np.asarray(self.offset_deg)
-        return (deg + 180.0) % 360.0 - 180.0
+        return wrap_deg(deg + np.asarray(self.offset_deg))
 
 
 class EncoderSource:

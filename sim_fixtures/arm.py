@@ -17,6 +17,7 @@ from calib.kinematics import tip_points
 from calib.parameters import IS_ANGLE
 from calib.posedata import PoseData
 from calib.profile import ArmProfile
+from drivers.base import wrap_deg
 
 #: Where the seats go, in the base frame (mm): mid-reach points that most wrist poses can reach.
 SEAT_POINTS_MM = {
@@ -182,4 +183,4 @@ def _as_encoders_report(readings: np.ndarray, noise: Noise, rng: np.random.Gener
     if noise.counts_per_rev:
         count_deg = 360.0 / noise.counts_per_rev
         out = np.round(out / count_deg) * count_deg
-    return (out + 180.0) % 360.0 - 180.0
+    return wrap_deg(out)
