@@ -15,8 +15,8 @@ vectorises. See ``bench/kinematics.py`` for the figures.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
+from calib.jitcache import njit
 from calib.parameters import N_PARAMS
 
 

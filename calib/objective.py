@@ -9,8 +9,8 @@ is batched over P parameter sets: one call evaluates a whole swarm.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
+from calib.jitcache import njit
 from calib.kinematics import _tips_one, as_param_batch, tip_points_by_axis
 from calib.posedata import PoseData
 

@@ -33,9 +33,9 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from armcal.errors import ConfigError
+from calib.jitcache import njit
 
 ALGORITHMS = ("cso", "mcso")
 COORDINATES = ("best", "centred", "raw")

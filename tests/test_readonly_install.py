@@ -1,0 +1,103 @@
+"""A read-only install: the package directory and HOME not writable, as on a read-only root
+filesystem or a system-wide install run by an unprivileged user. numba must not crash."""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from calib import jitcache
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGES = ("armcal", "calib", "drivers", "acquisition", "sim_fixtures", "tui")
+POSES = ROOT / "sim_fixtures" / "data" / "table1_A60.csv"
+NOBODY = 65534
+
+
+@pytest.fixture(scope="module")
+def readonly_install() -> Iterator[dict[str, Path]]:
+    """A copy of the package tree and a HOME, both read-only; a TMPDIR the runner may write.
+
+    Under /tmp with mode 755 (not pytest's tmp_path, which only root may enter), so that the
+    unprivileged user the commands run as can read it.
+    """
+    top = Path(tempfile.mkdtemp(prefix="armcal-readonly-"))
+    top.chmod(0o755)
+    paths = {"packages": top / "site", "home": top / "home", "tmp": top / "tmp"}
+    for name in PACKAGES:
+        shutil.copytree(ROOT / name, paths["packages"] / name, ignore=_no_bytecode)
+    paths["home"].mkdir()
+    paths["tmp"].mkdir(mode=0o777)
+    paths["tmp"].chmod(0o777)  # the unprivileged user's temporary directory
+    for path in [*paths["packages"].rglob("*"), paths["packages"], paths["home"]]:
+        path.chmod(path.stat().st_mode & ~0o222)
+    yield paths
+    for path in [paths["packages"], *paths["packages"].rglob("*")]:
+        if path.is_dir():
+            path.chmod(0o755)
+    shutil.rmtree(top)
+
+
+def _no_bytecode(directory: str, names: list[str]) -> list[str]:
+    return [n for n in names if n == "__pycache__"]
+
+
+def run_readonly(paths: dict[str, Path], *args: str) -> subprocess.CompletedProcess[str]:
+    """``python -m armcal ARGS`` from the read-only copy, as nobody when we are root."""
+    env = {
+        "PATH": os.environ.get("PATH", "/usr/bin:/bin"),
+        "HOME": str(paths["home"]),
+        "TMPDIR": str(paths["tmp"]),
+        "PYTHONPATH": str(paths["packages"]),
+    }
+    command = [sys.executable, "-m", "armcal", *args]
+    if os.geteuid() == 0:
+        setpriv = shutil.which("setpriv")
+        if setpriv is None:
+            pytest.skip("running as root without setpriv: cannot drop to an unprivileged user")
+        command = [setpriv, f"--reuid={NOBODY}", f"--regid={NOBODY}", "--clear-groups", *command]
+    return subprocess.run(
+        command, env=env, cwd=paths["tmp"], capture_output=True, text=True, timeout=300
+    )
+
+
+def test_solve_and_fk_run_from_a_readonly_install(readonly_install):
+    imported = run_readonly(readonly_install, "fk", "--help")
+    assert imported.returncode == 0, imported.stderr
+
+    solved = run_readonly(
+        readonly_install, "solve", str(POSES), "--iterations", "100", "--seed", "1", "--json"
+    )
+    assert solved.returncode == 0, solved.stderr
+    assert len(json.loads(solved.stdout)["parameters"]["a_mm"]) == 6
+    (warning,) = solved.stderr.strip().splitlines()  # one line, naming the fallback
+    assert "not writable" in warning and str(readonly_install["tmp"]) in warning
+
+    tips = run_readonly(readonly_install, "fk", "--poses", str(POSES))
+    assert tips.returncode == 0, tips.stderr
+    lines = tips.stdout.strip().splitlines()
+    assert lines[0] == "x_mm,y_mm,z_mm" and len(lines) == 61
+    assert len(tips.stderr.strip().splitlines()) == 1
+    assert not list(readonly_install["packages"].rglob("*.nbi"))  # nothing cached in the tree
+
+
+def test_no_writable_directory_at_all_compiles_in_memory(tmp_path, monkeypatch, caplog):
+    blocked = tmp_path / "a-file"
+    blocked.write_text("")  # a directory below a file cannot be made, even by root
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+    monkeypatch.setenv("HOME", str(blocked / "home"))
+    monkeypatch.setenv("XDG_CACHE_HOME", str(blocked / "cache"))
+    monkeypatch.setattr(tempfile, "tempdir", str(blocked / "tmp"))
+    with caplog.at_level(logging.WARNING, logger="calib.jitcache"):
+        assert jitcache._choose_cache(blocked / "__pycache__") is False
+    (record,) = caplog.records
+    assert "compiling the kernels in memory" in record.getMessage()
