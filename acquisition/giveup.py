@@ -10,25 +10,23 @@ from drivers.errors import DriverError, DriverStateError
 class GiveUpRule:
     """Decides, read by read, whether a failing source should be closed and reopened.
 
-    Reopen when the backend raises the same error object again (its way of saying a retry
-    cannot change the state), when the source is closed under us, or when reads have failed for
-    ``reopen_after_s`` seconds in a row. A good read resets the rule.
+    Reopen when the error is marked ``permanent`` (retrying cannot clear it), when the source
+    is closed under us, or when reads have failed for ``reopen_after_s`` seconds in a row. A
+    good read resets the rule.
     """
 
     def __init__(self, reopen_after_s: float = 3.0) -> None:
         self.reopen_after_s = reopen_after_s
         self._failing_since_s: float | None = None
-        self._last_error: DriverError | None = None
 
     def failed(self, err: DriverError, now_s: float | None = None) -> bool:
         """Record a failed read; True when the source should be closed and reopened."""
         now_s = time.monotonic() if now_s is None else now_s
         if self._failing_since_s is None:
             self._failing_since_s = now_s
-        stuck = err is self._last_error or isinstance(err, DriverStateError)
-        self._last_error = err
+        stuck = err.permanent or isinstance(err, DriverStateError)
         return stuck or now_s - self._failing_since_s >= self.reopen_after_s
 
     def reset(self) -> None:
         """A good read, or a fresh source: start counting again."""
-        self._failing_since_s = self._last_error = None
+        self._failing_since_s = None

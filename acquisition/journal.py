@@ -14,7 +14,7 @@ import collections
 import json
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -47,6 +47,8 @@ class Journal:
     duplicates: list[Rejection] = field(default_factory=list)
     faults: list[FaultEvent] = field(default_factory=list)
     fault_counts: collections.Counter[str] = field(default_factory=collections.Counter)
+    #: Incidents recorded by this process (numbers are unique only within one process).
+    _incidents: set[int] = field(default_factory=set, init=False, repr=False, compare=False)
 
     @classmethod
     def create(cls, path: str | Path, settings: CaptureSettings, profile_name: str) -> Journal:
@@ -94,10 +96,23 @@ class Journal:
     def add_duplicate(self, rejection: Rejection) -> None:
         self.duplicates.append(rejection)
 
-    def add_fault(self, event: FaultEvent) -> None:
+    def add_fault(self, event: FaultEvent) -> bool:
+        """Record a fault event; True when it is a new incident, counted now.
+
+        A later event of an incident already here (its end, say) replaces the entry and is
+        not counted again: ``fault_counts`` counts incidents.
+        """
+        if event.incident and event.incident in self._incidents:  # 0: no identity
+            for i in reversed(range(len(self.faults))):
+                if self.faults[i].incident == event.incident:
+                    self.faults[i] = replace(event, start_s=self.faults[i].start_s)
+                    break
+            return False
+        self._incidents.add(event.incident)
         self.fault_counts[event.kind] += 1
         self.faults.append(event)
         del self.faults[:-MAX_FAULTS]
+        return True
 
     def save(self) -> None:
         """Replace the file atomically (no ``.bak``: the journal only ever grows)."""

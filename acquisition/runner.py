@@ -7,15 +7,16 @@ request and return at once. The ``progress`` callback is called on the runner's 
 snapshot; other threads read the snapshots, never the machine itself.
 
 Hardware faults are expected: a read that raises a :class:`drivers.errors.DriverError` is
-reported and reading goes on; a fault that persists (the same error object again, a closed
-source, or failures for ``reopen_after_s``) closes the source and reopens it through the
-factory, retrying every ``reopen_interval_s``. The journal is saved after every capture and
-every rejection, and on the way out, Ctrl-C included.
+reported and reading goes on; a fault that persists (one marked ``permanent``, a closed source,
+or failures for ``reopen_after_s``) closes the source and reopens it through the factory,
+retrying every ``reopen_interval_s``. Faults are incidents (:class:`drivers.base.FaultEvent`):
+each is recorded, counted and shown once, by its incident number, however many reads raise it
+or samples carry it; failed reopens in a row are one incident. The journal is saved after every
+capture and every rejection, and on the way out, Ctrl-C included.
 """
 
 from __future__ import annotations
 
-import collections
 import queue
 import threading
 import time
@@ -79,8 +80,8 @@ class AcquisitionRunner:
             queue.SimpleQueue()
         )
         self._source: EncoderSource | None = None
-        #: Faults raised by a read, by (kind, message), not yet seen again in a sample's events.
-        self._raised: collections.Counter[tuple[str, str]] = collections.Counter()
+        #: The incident of the failed opens in a row, while they last.
+        self._open_failure: FaultEvent | None = None
         self._next_progress_s = 0.0
         self.reopened = 0
 
@@ -148,18 +149,13 @@ class AcquisitionRunner:
         self._give_up.reset()
         events: list[CaptureEvent] = []
         for fault in sample.events:
-            key = (fault.kind, fault.message)
-            if self._raised[key] > 0:  # raised by a read already, and recorded then
-                self._raised[key] -= 1
-                continue
             events += self._record_fault(fault)
         events += self.machine.feed(sample)
         self._emit(events)
 
     def _read_failed(self, err: DriverError) -> None:
-        fault = FaultEvent.from_error(err)
-        self._raised[fault.kind, fault.message] += 1
-        self._emit(self._record_fault(fault))
+        assert self._source is not None
+        self._emit(self._record_fault(self._source.record_fault(err)))  # its ongoing incident
         if self._give_up.failed(err):
             assert self._source is not None
             self._source.close()
@@ -169,15 +165,21 @@ class AcquisitionRunner:
         try:
             self._source = self._open_source()
         except DriverError as err:
-            self._emit(self._record_fault(FaultEvent.from_error(err)))
+            if self._open_failure is None:
+                self._open_failure = FaultEvent.from_error(err)
+                self._emit(self._record_fault(self._open_failure))
             self._stop.wait(self.reopen_interval_s)
             return
+        if self._open_failure is not None:
+            self.journal.add_fault(self._open_failure.ended(time.time()))
+            self._open_failure = None
         self.reopened += 1
         self._give_up.reset()
-        self._raised.clear()
 
     def _record_fault(self, fault: FaultEvent) -> list[CaptureEvent]:
-        self.journal.add_fault(fault)
+        """Journal every event; the machine hears of (and shows) each incident once."""
+        if not self.journal.add_fault(fault):
+            return []
         return self.machine.fault(fault)
 
     def _emit(self, events: list[CaptureEvent]) -> None:

@@ -46,3 +46,8 @@ class IdentificationError(ArmcalError):
 
 class DriverError(ArmcalError):
     """Encoder I/O failed; subclasses in ``drivers.errors`` say how."""
+
+    #: What kind of incident this is, as counted and shown ("silent", "alarm", ...).
+    kind = "driver"
+    #: True when retrying cannot clear it: the source must be closed and reopened.
+    permanent = False

@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import collections
 import enum
+import itertools
 import logging
+import math
 import threading
 import time
 from collections.abc import Iterator, Sequence
@@ -40,29 +42,69 @@ class EncoderStatus(enum.Flag):
     RECOVERED = enum.auto()
 
 
+#: Incident numbers, unique in this process (so across a source's reopens too).
+_incident_numbers = itertools.count(1)
+
+
 @dataclass(frozen=True)
 class FaultEvent:
-    """One fault seen by a source; kept even when a retry hid it from ``read``."""
+    """One fault incident seen by a source, or a later state of it; kept even when a retry hid
+    it from ``read``.
 
-    #: Wall-clock time of the fault (s since the epoch, the clock of python-can timestamps).
+    An incident is one fault condition (a kind, on one joint or none) from its first sighting
+    until a read begun after that delivers a sample: a silent encoder for 2 s is one incident
+    however many polls or reads see it. Every event of one incident carries the same
+    ``incident`` number; count incidents, not events. The event that ends it has ``end_s`` set.
+    """
+
+    #: Wall-clock time of this event (s since the epoch, the clock of python-can timestamps).
     timestamp_s: float
-    #: Name of the error class, e.g. ``"EncoderTimeoutError"``.
+    #: Incident kind: "silent", "late", "frame", "crc", "alarm", "bus", "port", "host-timing",
+    #: "open", "closed" (``DriverError.kind`` of the error).
     kind: str
     message: str
-    #: 1-based joint number, when the fault belongs to one encoder.
+    #: 1-based joint number when one encoder is to blame, None when none is (host-timing) or
+    #: several are.
     joint: int | None = None
     #: CANopen node ID or Modbus address of that joint.
     node: int | None = None
+    #: Identity of the incident: unique in the process.
+    incident: int = 0
+    #: When the incident began, and ended (None while it lasts); s since the epoch.
+    start_s: float = math.nan
+    end_s: float | None = None
+    #: Retrying cannot clear it (the source is closed and reopened).
+    permanent: bool = False
+    #: Name of the error class, e.g. ``"EncoderTimeoutError"``.
+    error: str = ""
+
+    def __post_init__(self) -> None:
+        if math.isnan(self.start_s):
+            object.__setattr__(self, "start_s", self.timestamp_s)
 
     @classmethod
     def from_error(cls, err: DriverError, timestamp_s: float | None = None) -> FaultEvent:
+        """A new incident for ``err``."""
+        timestamp_s = time.time() if timestamp_s is None else timestamp_s
         return cls(
-            timestamp_s=time.time() if timestamp_s is None else timestamp_s,
-            kind=type(err).__name__,
+            timestamp_s=timestamp_s,
+            kind=err.kind,
             message=str(err),
             joint=getattr(err, "joint", None),
             node=getattr(err, "node", None),
+            incident=next(_incident_numbers),
+            permanent=err.permanent,
+            error=type(err).__name__,
         )
+
+    @property
+    def key(self) -> tuple[str, int | None]:
+        """What makes two sightings one incident while it lasts: kind and joint."""
+        return self.kind, self.joint
+
+    def ended(self, end_s: float) -> FaultEvent:
+        """This incident, ended at ``end_s``."""
+        return replace(self, timestamp_s=end_s, end_s=end_s)
 
 
 @dataclass(frozen=True)
@@ -109,7 +151,8 @@ class EncoderSource:
 
     Subclasses call ``super().__init__`` first, store their settings, and implement the hooks.
     ``read`` keeps asking the backend until ``timeout_s`` runs out, records every fault it sees
-    as a :class:`FaultEvent`, and only then raises the last one.
+    as a :class:`FaultEvent` incident, and only then raises the last one; a fault marked
+    ``permanent`` is raised at once.
     """
 
     #: How many recent fault events ``events`` keeps.
@@ -121,7 +164,10 @@ class EncoderSource:
         self._lock = threading.Lock()
         self._events: collections.deque[FaultEvent] = collections.deque(maxlen=self.MAX_EVENTS)
         self._pending: list[FaultEvent] = []
-        #: Faults seen since open, by error class name.
+        #: Incidents not yet ended, by :attr:`FaultEvent.key`, with when (monotonic s) each
+        #: was seen first: host clock, since backends' sample timestamps need not be.
+        self._ongoing: dict[tuple[str, int | None], tuple[FaultEvent, float]] = {}
+        #: Fault incidents seen since this object was made, by kind (each counted once).
         self.fault_counts: collections.Counter[str] = collections.Counter()
         #: Samples delivered by ``read`` since open.
         self.samples_read = 0
@@ -163,26 +209,22 @@ class EncoderSource:
         :param timeout_s: seconds to wait in total.
         :raises DriverStateError: the source is not open.
         :raises EncoderTimeoutError: an encoder did not answer (names joint and node/address).
-        :raises FrameError, EncoderFaultError, BusError, PortLostError: the last fault seen when
-            no coherent sample arrived in time.
+        :raises FrameError, EncoderFaultError, BusError, PortLostError, HostTimingError: the
+            last fault seen when no coherent sample arrived in time, or a permanent one.
         """
         self._check_open()
-        deadline = time.monotonic() + timeout_s
-        last_error: DriverError | None = None
+        started_s = time.monotonic()
+        deadline = started_s + timeout_s
         while True:
             remaining_s = max(deadline - time.monotonic(), 0.0)
             try:
                 sample = self._read_internal(remaining_s)
             except DriverError as err:
-                if err is last_error:
-                    raise  # a backend raises the same object for a state retrying cannot change
                 self.record_fault(err)
-                if time.monotonic() >= deadline or not self._open:
+                if err.permanent or time.monotonic() >= deadline or not self._open:
                     raise
-                last_error = err
                 continue
-            with self._lock:
-                events, self._pending = tuple(self._pending), []
+            events = self._deliver_events(started_s)
             self.samples_read += 1
             return sample if not events else _with_events(sample, events)
 
@@ -195,14 +237,42 @@ class EncoderSource:
         while self._open:
             yield self.read(timeout_s)
 
-    def record_fault(self, err: DriverError, timestamp_s: float | None = None) -> None:
-        """Count and keep a fault; thread-safe, for backends' receive threads too."""
-        event = FaultEvent.from_error(err, timestamp_s)
-        log.debug("fault: %s", event.message)
+    def record_fault(self, err: DriverError, timestamp_s: float | None = None) -> FaultEvent:
+        """Record a fault; returns its incident, new or ongoing. Thread-safe (receive threads).
+
+        A fault of the same kind on the same joint as an ongoing incident is that incident: it
+        is neither counted nor delivered again.
+        """
         with self._lock:
+            ongoing = self._ongoing.get((err.kind, getattr(err, "joint", None)))
+            if ongoing is not None:
+                return ongoing[0]
+            event = FaultEvent.from_error(err, timestamp_s)
+            log.debug("fault incident %d: %s", event.incident, event.message)
+            self._ongoing[event.key] = event, time.monotonic()
             self._events.append(event)
             self._pending.append(event)
             self.fault_counts[event.kind] += 1
+        return event
+
+    def _deliver_events(self, read_started_s: float) -> tuple[FaultEvent, ...]:
+        """The events the sample of a read begun at ``read_started_s`` (monotonic) carries:
+        incidents begun since the last sample, and the end of every incident seen first before
+        that read began (this sample proves it over)."""
+        end_s = time.time()
+        with self._lock:
+            for key, (event, seen_s) in list(self._ongoing.items()):
+                if seen_s >= read_started_s:
+                    continue
+                del self._ongoing[key]
+                ended = event.ended(end_s)
+                self._events.append(ended)
+                if event in self._pending:  # begun and ended between two samples: one event
+                    self._pending[self._pending.index(event)] = ended
+                else:
+                    self._pending.append(ended)
+            events, self._pending = tuple(self._pending), []
+        return events
 
     def __enter__(self) -> Self:
         return self.open()
@@ -222,8 +292,8 @@ class EncoderSource:
     def _read_internal(self, timeout_s: float) -> Sample:
         """Return one coherent sample within ``timeout_s`` or raise a :class:`DriverError`.
 
-        ``read`` records the error and calls again until its deadline, unless the same error
-        object comes back: raise one object repeatedly for a fault that will not clear.
+        ``read`` records the error and calls again until its deadline, unless the error is
+        marked ``permanent`` (retrying cannot clear it): then it is raised at once.
         """
         raise NotImplementedError
 

@@ -31,6 +31,7 @@ from drivers.errors import (
     EncoderFaultError,
     EncoderTimeoutError,
     FrameError,
+    HostTimingError,
 )
 
 log = logging.getLogger(__name__)
@@ -123,6 +124,8 @@ class CanEncoderSource(EncoderSource):
         self._sdo_wait: dict[int, tuple[threading.Event, list[bytes]]] = {}
         self._last_bus_error: tuple[float, BusError] | None = None
         self._rx_error: DriverError | None = None
+        #: A window no encoder answered, judged with the next one (see _report_incoherent).
+        self._held_window: Window | None = None
         #: False until the first coherent window: start-up windows are not faults.
         self._settled = False
 
@@ -276,7 +279,8 @@ class CanEncoderSource(EncoderSource):
         except Exception as err:
             error = BusError(f"CAN receive thread stopped: {err!r}")
             error.__cause__ = err
-            self._rx_error = error  # raised, as this one object, by every read from now on
+            error.permanent = True  # raised by every read until the source is reopened
+            self._rx_error = error
 
     def _rx_once(self) -> None:
         assert self._bus is not None
@@ -349,6 +353,15 @@ class CanEncoderSource(EncoderSource):
                 self._silent.update(window.missing)
             return
         self._settled = True
+        if self._held_window is not None:
+            held, self._held_window = self._held_window, None
+            self.record_fault(
+                HostTimingError(
+                    f"no encoder answered SYNC {held.counter}, every one answered the next: "
+                    "that SYNC was lost or the host was late, not the encoders; pose dropped"
+                ),
+                held.timestamp_s,
+            )
         self.samples_coherent += 1
         for node in [n for n in self._silent if n in window.counts]:
             self._silent.discard(node)
@@ -380,18 +393,33 @@ class CanEncoderSource(EncoderSource):
         return status
 
     def _report_incoherent(self, window: Window) -> None:
-        """One event when nodes fall silent (not one per SYNC), one per window answered late."""
-        newly_silent = [n for n in window.missing if n not in self._silent]
-        self._silent.update(window.missing)
-        if newly_silent:
-            self.record_fault(
-                EncoderTimeoutError(
-                    f"no answer to SYNC {window.counter} from {self._names(newly_silent)}",
-                    **self._one(newly_silent),
-                ),
-                window.timestamp_s,
-            )
+        """One event when nodes fall silent (not one per SYNC), one per window answered late.
+
+        When no encoder answered a SYNC in its window and every one of them answered twice in
+        the next (the answers came after the next SYNC), the host was late, not six encoders
+        at once: that pair is one host-timing fault with no joint to blame. So a window with
+        no answer at all is judged only with the next one.
+        """
+        everyone = set(self.node_ids)
+        held, self._held_window = self._held_window, None
+        if held is not None:
+            if set(window.duplicated) | set(window.late) >= everyone:
+                self.record_fault(
+                    HostTimingError(
+                        f"every encoder's answer to SYNC {held.counter} came after SYNC "
+                        f"{window.counter}: the host was late (scheduling), not the encoders; "
+                        "2 poses dropped"
+                    ),
+                    held.timestamp_s,
+                )
+                return
+            self._report_silent(held)
+        if set(window.missing) == everyone and not self._silent and not window.skipped_syncs:
+            self._held_window = window
+            return
+        self._report_silent(window)
         doubled = sorted(window.duplicated | window.late)
+
         if doubled:
             self.record_fault(
                 FrameError(
@@ -404,7 +432,22 @@ class CanEncoderSource(EncoderSource):
             )
         if window.skipped_syncs:
             self.record_fault(
-                BusError(f"{window.skipped_syncs} SYNC(s) after counter {window.counter} not seen"),
+                HostTimingError(
+                    f"{window.skipped_syncs} of our own SYNC(s) after counter {window.counter} "
+                    "not seen back: the receiving side fell behind"
+                ),
+                window.timestamp_s,
+            )
+
+    def _report_silent(self, window: Window) -> None:
+        newly_silent = [n for n in window.missing if n not in self._silent]
+        self._silent.update(window.missing)
+        if newly_silent:
+            self.record_fault(
+                EncoderTimeoutError(
+                    f"no answer to SYNC {window.counter} from {self._names(newly_silent)}",
+                    **self._one(newly_silent),
+                ),
                 window.timestamp_s,
             )
 

@@ -11,8 +11,13 @@
      +-- BusError                        CAN error frame, error-passive or bus-off, send failure
      +-- PortLostError (ConnectionError) the serial port disappeared or failed
 
+     +-- HostTimingError                 the host, not an encoder, was late: answers to a SYNC
+                                         all came after the next one, or SYNCs went unseen
+
 Every fault is also recorded as a :class:`drivers.base.FaultEvent` on the source that saw it, so
-the caller can count and report faults that a later retry hid.
+the caller can count and report faults that a later retry hid. Each class's ``kind`` is the
+incident kind counted and shown; ``permanent`` (set on an instance) says that retrying cannot
+clear the fault and the source must be closed and reopened.
 """
 
 from __future__ import annotations
@@ -23,9 +28,13 @@ from armcal.errors import DriverError
 class DriverInitError(DriverError):
     """Opening the bus or port failed, or an encoder's identity or resolution is wrong."""
 
+    kind = "open"
+
 
 class DriverStateError(DriverError):
     """An I/O method was called on a source that is not open."""
+
+    kind = "closed"
 
     def __init__(self, message: str = "Attempting to use an encoder source that is not open"):
         super().__init__(message)
@@ -43,6 +52,8 @@ class _JointError(DriverError):
 class EncoderTimeoutError(_JointError, TimeoutError):
     """An encoder did not answer in time; the message names the joint(s) and node/address."""
 
+    kind = "silent"
+
 
 class FrameError(_JointError):
     """A frame was garbage, truncated, of the wrong length or failed its CRC (see ``code``)."""
@@ -55,11 +66,14 @@ class FrameError(_JointError):
         if code not in self.CODES:
             raise ValueError(f"unknown frame error code {code!r}")
         self.code = code
+        self.kind = code if code in ("crc", "late") else "frame"
         super().__init__(f"{message} [{code}]", joint=joint, node=node)
 
 
 class EncoderFaultError(_JointError):
     """The encoder reports an alarm or error bits; its position is not trusted until it clears."""
+
+    kind = "alarm"
 
     def __init__(
         self,
@@ -76,6 +90,8 @@ class EncoderFaultError(_JointError):
 class BusError(DriverError):
     """The CAN bus reported an error frame, error-passive or bus-off, or a send failed."""
 
+    kind = "bus"
+
     def __init__(self, message: str, *, bus_off: bool = False):
         self.bus_off = bus_off
         super().__init__(message)
@@ -83,3 +99,13 @@ class BusError(DriverError):
 
 class PortLostError(DriverError, ConnectionError):
     """The serial port disappeared or stopped working; the next read tries to reopen it."""
+
+    kind = "port"
+
+
+class HostTimingError(DriverError):
+    """The host was late, not an encoder: every answer to a SYNC came after the next SYNC (the
+    SYNC went out late, or the process answering or reading was not scheduled), or our own SYNC
+    echo went unseen. No joint is to blame."""
+
+    kind = "host-timing"

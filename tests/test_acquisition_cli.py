@@ -69,8 +69,8 @@ def test_a_resumed_acquisition_continues_from_its_journal(tmp_path, capsys):
 @pytest.mark.parametrize(
     ("transport", "fault", "kind"),
     [
-        ("can", 'action = "silence"\nnode = 4\nduration_s = 0.5', "EncoderTimeoutError"),
-        ("serial", 'action = "port_lost"\nduration_s = 0.8', "PortLostError"),
+        ("can", 'action = "silence"\nnode = 4\nduration_s = 0.5', "silent"),
+        ("serial", 'action = "port_lost"\nduration_s = 0.8', "port"),
     ],
     ids=["silenced-can-node", "unplugged-serial-port"],
 )

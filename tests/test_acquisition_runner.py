@@ -11,7 +11,7 @@ from acquisition.capture import CaptureMachine, CaptureSettings, CaptureState, E
 from acquisition.journal import Journal, read_journal
 from acquisition.runner import AcquisitionRunner
 from drivers.base import EncoderSource, JointScaling
-from drivers.errors import BusError, DriverInitError, EncoderTimeoutError
+from drivers.errors import BusError, DriverInitError, EncoderFaultError, EncoderTimeoutError
 
 
 class ScriptedSource(EncoderSource):
@@ -67,32 +67,56 @@ def events_of(shown):
 def test_read_faults_are_counted_once_shown_once_and_the_run_completes(tmp_path, profile, seats):
     samples = list(visits(seats["A"][:3]))
     timeouts = [EncoderTimeoutError("joint 4 (node 4) silent", joint=4, node=4) for _ in "12"]
-    script = [*samples[:40], *timeouts, *samples[40:]]  # mid-hold of the second pose
+    script = [*samples[:40], *timeouts, *samples[40:60], timeouts[0], *samples[60:]]
     runner, shown, _ = make_runner(tmp_path, profile, script)
     result = runner.run()
+    # two reads in a row raising it are one incident; after good samples it is a new one
     assert result.complete and result.poses == 3 and result.faults == 2
     faults = [e for e in events_of(shown) if e.kind is EventKind.FAULT]
-    assert [e.message for e in faults] == ["fault: joint 4 (node 4) silent"]
+    assert [e.message for e in faults] == ["fault: joint 4 (node 4) silent"]  # within 2 s
     saved = read_journal(tmp_path / "session.json")
-    assert len(saved.poses) == 3 and saved.fault_counts == {"EncoderTimeoutError": 2}
+    assert len(saved.poses) == 3 and saved.fault_counts == {"silent": 2}
+    assert len(saved.faults) == 2 and all(f.end_s is not None for f in saved.faults)
     assert shown[-1][0].state is CaptureState.DONE
+
+
+def test_an_incident_spanning_100_polls_counts_once_everywhere(tmp_path, profile, seats):
+    samples = list(visits(seats["A"][:3]))
+    alarm = [EncoderFaultError("joint 2 alarm bits 0x0001", joint=2, node=2) for _ in range(100)]
+    script = [*samples[:40], *alarm, *samples[40:]]
+    runner, shown, _ = make_runner(tmp_path, profile, script)
+    sources = []
+    opener = runner._open_source
+    runner._open_source = lambda: sources.append(opener()) or sources[-1]
+    result = runner.run()
+    assert result.complete and result.faults == 1  # runner
+    (source,) = sources
+    assert source.fault_counts == {"alarm": 1}  # source
+    assert len({e.incident for e in source.events}) == 1
+    saved = read_journal(tmp_path / "session.json")
+    assert saved.fault_counts == {"alarm": 1} and len(saved.faults) == 1  # journal
+    (incident,) = saved.faults
+    assert incident.joint == 2 and incident.end_s is not None and incident.end_s > incident.start_s
+    assert runner.machine.faults == 1  # the capture screen's count
+    assert sum(e.kind is EventKind.FAULT for e in events_of(shown)) == 1
 
 
 def test_a_stuck_fault_reopens_the_source(tmp_path, profile, seats):
     samples = list(visits(seats["A"][:3]))
     dead = BusError("CAN receive thread stopped")
-    failures = iter([DriverInitError("no such channel")])
+    dead.permanent = True
 
     def opener(n):
-        if n == 2:
-            raise next(failures)
+        if n in (2, 3):
+            raise DriverInitError("no such channel")
 
-    script = [*samples[:30], dead, dead, *samples[30:]]
+    script = [*samples[:30], dead, *samples[30:]]
     runner, shown, opens = make_runner(tmp_path, profile, script, opener=opener)
     result = runner.run()
-    assert result.complete and result.reopened == 1 and len(opens) == 3
+    assert result.complete and result.reopened == 1 and len(opens) == 4
     messages = [e.message for e in events_of(shown) if e.kind is EventKind.FAULT]
     assert messages == ["fault: CAN receive thread stopped", "fault: no such channel"]
+    assert read_journal(tmp_path / "session.json").fault_counts == {"bus": 1, "open": 1}
 
 
 def test_ctrl_c_keeps_the_journal_and_a_new_run_resumes(tmp_path, profile, seats):
@@ -131,14 +155,17 @@ def test_stop_ends_the_run(tmp_path, profile, seats):
     assert not result.complete and not result.interrupted and result.poses == 0
 
 
-def test_give_up_rule_reopens_on_a_repeated_error_a_closed_source_or_a_long_failure():
+def test_give_up_rule_reopens_on_a_permanent_fault_a_closed_source_or_a_long_failure():
     from acquisition.giveup import GiveUpRule
     from drivers.errors import DriverStateError, EncoderTimeoutError
 
     rule = GiveUpRule(reopen_after_s=3.0)
     transient = EncoderTimeoutError("joint 2 (node 2) silent")
     assert not rule.failed(transient, now_s=0.0)
-    assert rule.failed(transient, now_s=0.1)  # the same object again: retrying cannot help
+    assert not rule.failed(transient, now_s=0.1)  # the same object again is no longer a signal
+    permanent = BusError("CAN receive thread stopped")
+    permanent.permanent = True
+    assert rule.failed(permanent, now_s=0.2)  # the marker: retrying cannot help
     rule.reset()
     assert not rule.failed(EncoderTimeoutError("a"), now_s=10.0)
     assert not rule.failed(EncoderTimeoutError("b"), now_s=12.9)

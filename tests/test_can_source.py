@@ -78,7 +78,7 @@ def drain_until_raises(source, error_type):
 
 
 def kinds(sample):
-    return [e.kind for e in sample.events]
+    return [e.error for e in sample.events]
 
 
 def test_samples_hold_the_positions_latched_at_one_sync(rig):
@@ -173,7 +173,7 @@ def test_dropped_tpdo_loses_that_pose_and_reports_it(rig):
     for sample in seen:
         check(sample, sim)
     event = seen[-1].events[0]
-    assert (event.kind, event.joint, event.node) == ("EncoderTimeoutError", 3, 3)
+    assert (event.error, event.joint, event.node) == ("EncoderTimeoutError", 3, 3)
     assert seen[-1].status[2] & EncoderStatus.RECOVERED
     assert source.samples_lost >= 1
 
@@ -187,7 +187,7 @@ def test_late_tpdo_is_never_mixed_into_a_pose(rig):
     seen = read_until(source, lambda s: "FrameError" in kinds(s))
     for sample in seen:
         check(sample, sim)
-    late = [e for e in seen[-1].events if e.kind == "FrameError"]
+    late = [e for e in seen[-1].events if e.error == "FrameError"]
     assert late[0].joint == 2 and "[late]" in late[0].message
     assert source.samples_lost >= 2  # the window it missed and the one it answered twice
 
@@ -201,7 +201,7 @@ def test_truncated_tpdo_is_a_frame_error_not_an_angle(rig):
     seen = read_until(source, lambda s: "FrameError" in kinds(s))
     for sample in seen:
         check(sample, sim)
-    error = next(e for e in seen[-1].events if e.kind == "FrameError")
+    error = next(e for e in seen[-1].events if e.error == "FrameError")
     assert error.joint == 4 and "[length]" in error.message
 
 
@@ -218,7 +218,7 @@ def test_emcy_alarm_withholds_samples_until_reset(rig):
     sample = source.read(TIMEOUT_S)
     check(sample, sim)
     assert sample.status[1] & EncoderStatus.RECOVERED
-    assert source.fault_counts["EncoderFaultError"] >= 1
+    assert source.fault_counts["alarm"] >= 1
 
 
 def test_rebooted_node_is_started_again(rig):
@@ -255,8 +255,8 @@ def test_receive_thread_crash_is_raised_on_the_callers_thread(rig, monkeypatch):
     monkeypatch.setattr(source, "_dispatch", explode)
     with pytest.raises(BusError, match="receive thread stopped") as err:
         drain_until_raises(source, BusError)
-    assert isinstance(err.value.__cause__, RuntimeError)
-    assert source.fault_counts["BusError"] == 1  # raised at once, not retried to the deadline
+    assert isinstance(err.value.__cause__, RuntimeError) and err.value.permanent  # the marker
+    assert source.fault_counts["bus"] == 1  # raised at once, not retried to the deadline
     with pytest.raises(BusError, match="receive thread stopped"):
         source.read(TIMEOUT_S)
 
@@ -268,7 +268,7 @@ def test_error_frame_becomes_a_bus_error_event(rig):
     # The virtual bus filters in Python and drops error frames, so hand one to the dispatcher.
     frame = can.Message(arbitration_id=0x040, data=bytes(8), is_error_frame=True)
     source._dispatch(frame)
-    assert source.events[-1].kind == "BusError" and "bus-off" in source.events[-1].message
+    assert source.events[-1].error == "BusError" and "bus-off" in source.events[-1].message
 
 
 def test_no_sync_echo_is_explained(rig):

@@ -133,11 +133,13 @@ def test_transient_fault_is_reported_and_no_wrong_angle(armsim, connect, fault, 
     sample = source.read(TIMEOUT_S)
     assert sample.counts == expected_counts()
     (event,) = sample.events
-    assert (event.kind, event.joint, event.node) == (kind, 4, 4)
+    assert (event.error, event.joint, event.node) == (kind, 4, 4)
     if code:
         assert f"[{code}]" in event.message
     if fault == "exception":
         assert "0x04 (server device failure)" in event.message
+    (ended,) = source.read(TIMEOUT_S).events  # the next good read ends that incident
+    assert ended.incident == event.incident and ended.end_s is not None
     assert source.read(TIMEOUT_S).events == ()
 
 
@@ -150,7 +152,7 @@ def test_silent_encoder_times_out_naming_joint_and_address(armsim, connect):
     assert (err.value.joint, err.value.node) == (6, 17)
     line.silence(17, False)
     assert source.read(TIMEOUT_S).counts == expected_counts()
-    assert source.fault_counts["EncoderTimeoutError"] >= 1
+    assert source.fault_counts["silent"] >= 1
 
 
 def test_alarm_bits_raise_and_warning_bits_flag(armsim, connect):
@@ -176,7 +178,7 @@ def test_lost_port_is_reported_then_reopened(armsim, connect):
     sample = source.read(TIMEOUT_S)
     assert sample.counts == expected_counts()
     assert all(s & EncoderStatus.RECOVERED for s in sample.status)
-    assert "PortLostError" in [e.kind for e in sample.events]
+    assert "PortLostError" in [e.error for e in sample.events]
 
 
 def test_port_that_cannot_open_is_an_init_error(armsim):
@@ -198,7 +200,7 @@ def test_real_pty_end_to_end():
         line.bad_crc(6)
         sample = source.read(TIMEOUT_S)
         assert sample.counts == expected_counts()
-        assert [(e.kind, e.joint) for e in sample.events] == [("FrameError", 6)]
+        assert [(e.error, e.joint) for e in sample.events] == [("FrameError", 6)]
 
 
 def test_loop_url_echo_is_a_frame_error_not_a_position():

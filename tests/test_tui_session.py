@@ -12,8 +12,10 @@ from tui.session import LiveReader
 
 
 def test_faults_are_delivered_counted_and_a_stuck_source_reopened():
-    stuck = BusError("bus-off", bus_off=True)  # the same object again: it will not clear
-    script = iter([sample(1.0, [1.0] * 6), stuck, stuck, sample(2.0, [2.0] * 6)])
+    stuck = BusError("bus-off", bus_off=True)
+    stuck.permanent = True  # retrying will not clear it: reopen at once
+    after = BusError("error frame")  # on the reopened source: a new incident
+    script = iter([sample(1.0, [1.0] * 6), stuck, after, sample(2.0, [2.0] * 6)])
     opens, shown, stop = [], [], threading.Event()
 
     def opener():
@@ -32,6 +34,6 @@ def test_faults_are_delivered_counted_and_a_stuck_source_reopened():
     failed_open, first, *faults, last = shown
     assert failed_open.fault.message == "port busy" and failed_open.sample is None
     assert first.sample.timestamp_s == 1.0 and first.fault is None
-    assert [f.fault.kind for f in faults] == ["BusError", "BusError"]
+    assert [f.fault.kind for f in faults] == ["bus", "bus"] and faults[0].fault.permanent
     assert last.sample.timestamp_s == 2.0
-    assert last.fault_counts == {"DriverInitError": 1, "BusError": 2}  # kept across reopens
+    assert last.fault_counts == {"open": 1, "bus": 2}  # incidents, kept across reopens

@@ -81,8 +81,8 @@ def test_bus_off_error_frame_is_reported(sim):
         sim.error_frame(bus_off=True)
         for _ in range(1000):
             sample = source.read(TIMEOUT_S)
-            if any(e.kind == "BusError" for e in sample.events):
+            if any(e.error == "BusError" for e in sample.events):
                 break
-        event = next(e for e in sample.events if e.kind == "BusError")
+        event = next(e for e in sample.events if e.error == "BusError")
         assert "bus-off" in event.message
         assert_coherent_ramp(source.read(TIMEOUT_S).angles_deg)

@@ -82,7 +82,7 @@ class LiveReader:
     (at once when it carries faults), until ``stop`` is set.
 
     A failed read is delivered with its fault and reading goes on; a source that stays failed
-    (the same error object again, a closed source, or failures for ``reopen_after_s``) is closed
+    (a fault marked ``permanent``, a closed source, or failures for ``reopen_after_s``) is closed
     and reopened every ``reopen_interval_s`` (:class:`~acquisition.giveup.GiveUpRule`). Fault
     counts are the drivers' own (``EncoderSource.fault_counts``), kept across reopens.
     """
@@ -107,6 +107,7 @@ class LiveReader:
         self.refresh_s = refresh_s
         #: Faults of sources already closed, and failed opens.
         self._closed_counts: collections.Counter[str] = collections.Counter()
+        self._open_failing = False
 
     def run(self) -> None:
         """Blocks until ``stop`` is set; always closes the source it opened."""
@@ -121,9 +122,8 @@ class LiveReader:
                 try:
                     sample = source.read(self.read_timeout_s)
                 except DriverError as err:
-                    self._deliver(
-                        LiveReading(None, FaultEvent.from_error(err), self._counts(source))
-                    )
+                    fault = source.record_fault(err)  # the incident read recorded it as
+                    self._deliver(LiveReading(None, fault, self._counts(source)))
                     if give_up.failed(err):
                         self._close(source)
                         source = None
@@ -139,13 +139,17 @@ class LiveReader:
 
     def _open(self) -> EncoderSource | None:
         try:
-            return self._open_source()
+            source = self._open_source()
         except DriverError as err:
             fault = FaultEvent.from_error(err)
-            self._closed_counts[fault.kind] += 1
+            if not self._open_failing:  # failed opens in a row are one incident
+                self._closed_counts[fault.kind] += 1
+            self._open_failing = True
             self._deliver(LiveReading(None, fault, dict(self._closed_counts)))
             self._stop.wait(self.reopen_interval_s)
             return None
+        self._open_failing = False
+        return source
 
     def _close(self, source: EncoderSource) -> None:
         self._closed_counts += source.fault_counts
