@@ -86,7 +86,7 @@ async def test_live_screen_shows_the_angles_and_a_silenced_encoder(tmp_path, pro
             faults = app.screen.query_one(FaultPanel)
             sim.silence(4)
             await until(pilot, lambda: angles.status[3] == "FAULT", "joint 4 flagged")
-            assert faults.counts.get("EncoderTimeoutError", 0) >= 1
+            assert faults.counts.get("silent", 0) >= 1
             assert "joint 4" in faults.last and faults.has_class("-active")
             assert angles.has_class("-fault")
             sim.silence(4, False)
@@ -125,7 +125,7 @@ async def test_capture_screen_captures_the_simulated_operators_poses(tmp_path, p
             sim.silence(4)  # while the probe is being seated: shown, counted, and then gone
             angles, faults = screen.query_one(JointAngles), screen.query_one(FaultPanel)
             await until(pilot, lambda: angles.status[3] == "FAULT", "joint 4 flagged")
-            assert faults.counts.get("EncoderTimeoutError", 0) >= 1 and "joint 4" in faults.last
+            assert faults.counts.get("silent", 0) >= 1 and "joint 4" in faults.last
             sim.silence(4, False)
             await until(pilot, lambda: angles.status == ("OK",) * 6, "joint 4 back")
             await pilot.press("enter")
@@ -207,7 +207,7 @@ async def test_encoders_that_cannot_be_opened_are_a_fault_not_a_crash(tmp_path, 
                 pilot, lambda: pilot.app.screen.query(FaultPanel).first(), "fault panel"
             )
             await until(pilot, lambda f=faults: "no encoders" in f.last, f"fault shown ({key})")
-            await until(pilot, lambda f=faults: f.counts.get("DriverInitError", 0) >= 2, "retried")
+            await until(pilot, lambda f=faults: f.counts.get("open", 0) == 1, "one incident")
 
 
 async def test_driver_messages_show_as_they_are_not_as_markup():

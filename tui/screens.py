@@ -228,12 +228,13 @@ class CaptureScreen(ArmScreen):
     @work(thread=True, exclusive=True, exit_on_error=False, name="acquisition")
     def capture(self, runner: AcquisitionRunner) -> None:
         worker = get_current_worker()
+        fault: FaultEvent | None = None
         with self.armcal.encoders.hold(worker.cancelled_event) as held:
             while held and not worker.is_cancelled:
                 try:
                     result = runner.run()
                 except DriverError as err:  # only the first open may fail: retry it
-                    fault = FaultEvent.from_error(err)
+                    fault = fault or FaultEvent.from_error(err)  # failures in a row: 1 incident
                     runner.journal.add_fault(fault)
                     counts = dict(runner.journal.fault_counts)
                     self.post_message(self.Update(runner.machine.progress(), (), (fault,), counts))
