@@ -52,6 +52,9 @@ class SimCanEncoders:
 
     #: Seconds the node thread blocks in ``recv`` before checking timers.
     POLL_S = 0.02
+    #: A SYNC handled later than this fraction of the SYNC period after it went out (by its
+    #: bus timestamp) is not answered: the answer would arrive after the next SYNC.
+    LATE_FRACTION = 0.75
 
     def __init__(
         self,
@@ -91,7 +94,10 @@ class SimCanEncoders:
         #: SYNCs whose answers went out after the next SYNC was already on the bus (the
         #: simulation was too slow, as no real encoder is): those poses are lost, rightly.
         self.answered_late = 0
+        #: SYNCs not answered because this process handled them too late (see _on_sync).
+        self.skipped_late = 0
         self._last_answer_s = 0.0
+        self._last_sync_s = 0.0
 
     # --- life cycle -------------------------------------------------------------------------
 
@@ -232,6 +238,13 @@ class SimCanEncoders:
         late, self._late_queue = self._late_queue, []
         for frame in late:
             self._send(*frame)
+        period_s = timestamp_s - self._last_sync_s
+        self._last_sync_s = timestamp_s
+        if 0 < period_s < 1 and time.time() - timestamp_s > self.LATE_FRACTION * period_s:
+            # This process was not scheduled in time: answering now would land after the next
+            # SYNC (and shift every later pose by one). A real encoder is never this late.
+            self.skipped_late += 1
+            return
         angles = self.motion(time.monotonic() - self._t0)
         cprs = [n.counts_per_rev for n in self.nodes.values()]
         counts = degrees_to_counts(angles, cprs)

@@ -14,6 +14,7 @@ import contextlib
 import os
 import random
 import select
+import tempfile
 import threading
 import time
 import tty
@@ -237,15 +238,35 @@ class RequestFramer:
 
 
 class PtyModbusServer:
-    """Serves a :class:`SimModbusLine` on a pty; ``path`` is the tty the driver opens."""
+    """Serves a :class:`SimModbusLine` on a pty; ``path`` is the tty the driver opens.
+
+    ``path`` is a symlink to the pty (in a private temporary folder), so that the line's
+    ``port_lost`` fault can unplug it as a USB adapter would: the pty is closed (the driver's
+    reads fail) and the path vanishes (opening fails) until the fault ends and a fresh pty
+    appears at the same path.
+    """
 
     def __init__(self, line: SimModbusLine) -> None:
         self.line = line
-        self._master, self._slave = os.openpty()
-        tty.setraw(self._slave)
-        self.path = os.ttyname(self._slave)
+        self._folder = tempfile.mkdtemp(prefix="armcal-sim-tty-")
+        self.path = os.path.join(self._folder, "ttySIM0")
+        self._master = self._slave = -1
+        self._plug()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="armcal-sim-modbus", daemon=True)
+
+    def _plug(self) -> None:
+        self._master, self._slave = os.openpty()
+        tty.setraw(self._slave)
+        os.symlink(os.ttyname(self._slave), self.path)
+
+    def _unplug(self) -> None:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(self.path)
+        for fd in (self._master, self._slave):
+            with contextlib.suppress(OSError):
+                os.close(fd)
+        self._master = self._slave = -1
 
     def start(self) -> PtyModbusServer:
         self._thread.start()
@@ -256,10 +277,9 @@ class PtyModbusServer:
         self._stop.set()
         if self._thread.is_alive():
             self._thread.join()
-        for fd in (self._master, self._slave):
-            with contextlib.suppress(OSError):
-                os.close(fd)
-        self._master = self._slave = -1
+        self._unplug()
+        with contextlib.suppress(OSError):
+            os.rmdir(self._folder)
 
     def __enter__(self) -> PtyModbusServer:
         return self.start()
@@ -270,6 +290,13 @@ class PtyModbusServer:
     def _run(self) -> None:
         framer = RequestFramer(self.line)
         while not self._stop.is_set():
+            lost = self.line.port_lost
+            if lost != (self._master < 0):
+                (self._unplug if lost else self._plug)()
+                framer = RequestFramer(self.line)
+            if lost:
+                self._stop.wait(0.05)
+                continue
             ready, _, _ = select.select([self._master], [], [], 0.05)
             if not ready:
                 continue

@@ -192,6 +192,22 @@ def test_late_tpdo_is_never_mixed_into_a_pose(rig):
     assert source.samples_lost >= 2  # the window it missed and the one it answered twice
 
 
+def test_every_answer_after_the_next_sync_is_host_timing_not_six_silent_encoders(rig):
+    start_sim, connect = rig
+    sim = start_sim()
+    source = connect(counts_per_rev=CPR)
+    source.read(TIMEOUT_S)
+    for node in sim.nodes:
+        sim.late(node)  # all six answers to one SYNC go out after the next: a late host
+    seen = read_until(source, lambda s: any(e.kind == "host-timing" for e in s.events))
+    for sample in seen:
+        check(sample, sim)
+    events = [e for s in seen for e in s.events]
+    (timing,) = {e.incident: e for e in events if e.kind == "host-timing"}.values()
+    assert timing.joint is None and "host was late" in timing.message
+    assert not [e for e in events if e.kind in ("silent", "late")]
+
+
 def test_truncated_tpdo_is_a_frame_error_not_an_angle(rig):
     start_sim, connect = rig
     sim = start_sim()

@@ -1,16 +1,15 @@
 """``armcal acquire``: capture cone poses from the arm's encoders into a journal and a pose file.
 
-``--simulate`` starts simulated encoders in this process (six CAN nodes on a python-can
-``virtual`` bus, or a Modbus line as the pyserial URL ``armsim://NAME``), moved by a simulated
-operator who visits every seat, and points the driver at them: everything from the driver up is
-the code a real arm runs.
+``--simulate`` starts simulated encoders as a separate process, like a real device
+(:class:`sim_fixtures.device.SimulatedDevice`: six CAN nodes on vcan0 or a bus between
+processes, or a Modbus line on a pty), moved by a simulated operator who visits every seat, and
+points the driver at them: everything from the driver up is the code a real arm runs.
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
-import os
 import sys
 import threading
 import time
@@ -28,10 +27,6 @@ from armcal.commands.source_options import add_source_options, source_config
 from armcal.errors import ConfigError
 from calib.profile import ArmProfile
 from drivers import open_source
-from sim_fixtures.faults import load_schedule
-
-#: Encoder resolution of the simulated encoders (counts per revolution).
-SIM_COUNTS_PER_REV = 1 << 19
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -85,7 +80,7 @@ def add_acquire_options(parser: argparse.ArgumentParser, *, journal_required: bo
     sim.add_argument(
         "--simulate",
         action="store_true",
-        help="simulated encoders and operator in this process (--transport can or serial)",
+        help="simulated encoders and operator in a child process (--transport can or serial)",
     )
     sim.add_argument("--sim-seed", type=int, default=0, help="seed of the simulated arm")
     sim.add_argument("--sim-move-s", type=float, default=0.25, help="operator: move time")
@@ -207,39 +202,18 @@ def encoder_source(
         return
     if args.config:
         raise ConfigError("--simulate makes its own encoders; it takes no --config")
-    from sim_fixtures.motion import multi_seat_motion
+    from sim_fixtures.device import SimulatedDevice
 
-    motion, truth = multi_seat_motion(
-        seats,
-        seed=args.sim_seed,
-        profile=profile,
+    with SimulatedDevice(
+        args.transport or "can",
+        seats=seats,
+        poses_per_seat=args.poses_per_seat,
         lengths_mm=lengths,
-        keyframes=args.poses_per_seat + 2 + args.poses_per_seat // 10,
+        profile_path=args.profile,
+        seed=args.sim_seed,
         move_s=args.sim_move_s,
         hold_s=args.sim_hold_s,
         transit_s=args.sim_transit_s,
-    )
-    if (args.transport or "can") == "can":
-        from sim_fixtures.can_encoders import ACTIONS, SimCanEncoders
-
-        channel = f"armcal-sim-{os.getpid()}"
-        faults = load_schedule(args.sim_faults, ACTIONS) if args.sim_faults else []
-        with SimCanEncoders(
-            motion, channel=channel, counts_per_rev=SIM_COUNTS_PER_REV, faults=faults
-        ):
-            yield "can", {"interface": "virtual", "channel": channel}, truth
-        return
-    from sim_fixtures import protocol_armsim
-    from sim_fixtures.modbus_encoders import ACTIONS as SERIAL_ACTIONS
-    from sim_fixtures.modbus_encoders import SimModbusLine, register_line, unregister_line
-
-    faults = load_schedule(args.sim_faults, SERIAL_ACTIONS) if args.sim_faults else []
-    name = f"acquire-{os.getpid()}"
-    register_line(name, SimModbusLine(motion, counts_per_rev=SIM_COUNTS_PER_REV, faults=faults))
-    protocol_armsim.install()
-    try:
-        port = {"port": f"armsim://{name}", "counts_per_rev": SIM_COUNTS_PER_REV}
-        yield "serial", {**port, "status_offset": 2}, truth
-    finally:
-        protocol_armsim.uninstall()
-        unregister_line(name)
+        faults_path=args.sim_faults,
+    ) as device:
+        yield device.backend, device.driver_kwargs, device.truth

@@ -1,0 +1,410 @@
+"""The simulated encoders as a separate device: a child process on a real transport.
+
+Real encoders are separate devices; so are the simulated ones. :class:`SimulatedDevice` starts
+``armcal simulate-encoders --ready-json`` as a child process (the same program a user starts by
+hand) and the driver talks to it over a real transport: SocketCAN ``vcan0`` where the kernel has
+it, otherwise the cross-process bus of :mod:`sim_fixtures.simbus`, and a pty for Modbus. The
+appliance's scheduling, GIL and garbage collector can then no longer make encoders look late.
+
+The child prints one JSON line when it is ready (backend, driver kwargs, the simulated arm's
+true parameters), then reads operator instructions as JSON lines on its stdin and hands each to
+its motion's ``instruct(instruction)`` when the motion has one. It exits when its stdin closes:
+when the parent closes it, and when the parent dies however it dies (the kernel closes the
+pipe), so no simulator outlives the appliance. The parent, on every way out of the ``with``
+block (normal end, exception, Ctrl-C), closes that pipe, waits, and kills only if it must.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import os
+import select
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from collections.abc import Iterable, Iterator, Mapping, Sequence
+from pathlib import Path
+from types import FrameType
+from typing import Any
+
+import numpy as np
+
+from armcal.errors import DriverError
+from drivers.errors import DriverInitError
+
+#: Encoder resolution of the simulated encoders (counts per revolution).
+SIM_COUNTS_PER_REV = 1 << 19
+#: Seconds the child may take to import, build its arm and open its transport.
+START_TIMEOUT_S = 60.0
+#: Seconds the child is given to exit after its stdin closes, then after SIGTERM.
+STOP_TIMEOUT_S = 5.0
+
+
+def vcan_available(channel: str = "vcan0") -> bool:
+    """Whether this kernel has the SocketCAN interface ``channel`` up."""
+    try:
+        with socket.socket(socket.PF_CAN, socket.SOCK_RAW, socket.CAN_RAW) as sock:
+            sock.bind((channel,))
+    except (OSError, AttributeError):
+        return False
+    return True
+
+
+class SimulatedDevice:
+    """Context manager: the simulated encoders running in a child process.
+
+    :param transport: ``"can"`` or ``"serial"``.
+    :param seats, lengths_mm, profile_path, seed: the simulated arm and where its seats are
+        (``lengths_mm`` places seat pairs a bar apart).
+    :param poses_per_seat, move_s, hold_s, transit_s: the simulated operator's motion.
+    :param faults_path: a fault schedule for the simulator (``sim_fixtures/faults.py``).
+    :param interface, channel: CAN only: where the nodes sit (default: ``socketcan vcan0``
+        where it exists, else an ``armcal_sim`` bus on a fresh socket).
+
+    Inside the block: ``backend`` and ``driver_kwargs`` (for :func:`drivers.open_source`),
+    ``truth`` (the arm's true parameters, (27,)), ``pid``, and :meth:`tell_operator`.
+
+    :raises DriverInitError: the child did not start (its messages are on stderr).
+    """
+
+    def __init__(
+        self,
+        transport: str = "can",
+        *,
+        seats: Sequence[str] = ("A",),
+        poses_per_seat: int = 40,
+        lengths_mm: Mapping[tuple[str, str], float] | None = None,
+        profile_path: str | None = None,
+        seed: int = 0,
+        move_s: float = 0.25,
+        hold_s: float = 0.35,
+        transit_s: float = 1.0,
+        faults_path: str | None = None,
+        counts_per_rev: int = SIM_COUNTS_PER_REV,
+        interface: str | None = None,
+        channel: str | None = None,
+    ) -> None:
+        command = [sys.executable, "-m", "armcal", "simulate-encoders", "--transport", transport]
+        command += ["--seats", ",".join(seats), "--poses-per-seat", str(poses_per_seat)]
+        for (a, b), mm in (lengths_mm or {}).items():
+            command += ["--length", f"{a}-{b}={mm!r}"]
+        options = {
+            "--profile": profile_path,
+            "--seed": seed,
+            "--move-s": move_s,
+            "--hold-s": hold_s,
+            "--transit-s": transit_s,
+            "--faults": faults_path,
+            "--counts-per-rev": counts_per_rev,
+            "--interface": interface,
+            "--channel": channel,
+        }
+        for option, value in options.items():
+            if value is not None:
+                command += [option, str(value)]
+        self.command = [*command, "--ready-json"]
+        self.backend = ""
+        self.driver_kwargs: dict[str, Any] = {}
+        self.truth = np.zeros(0)
+        self._process: subprocess.Popen[str] | None = None
+        self._stdin_lock = threading.Lock()
+
+    @property
+    def pid(self) -> int | None:
+        return None if self._process is None else self._process.pid
+
+    def __enter__(self) -> SimulatedDevice:
+        # Its own session: a Ctrl-C in the terminal reaches the appliance, which then stops
+        # the child in order, instead of both at once.
+        self._process = subprocess.Popen(
+            self.command,
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            text=True,
+            start_new_session=True,
+        )
+        try:
+            ready = self._wait_ready()
+        except BaseException:
+            self.close()
+            raise
+        self.backend = str(ready["backend"])
+        self.driver_kwargs = dict(ready["driver_kwargs"])
+        self.truth = np.asarray(ready["truth"], dtype=float)
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.close()
+
+    def tell_operator(self, instruction: Mapping[str, object]) -> None:
+        """Send one instruction to the simulated operator (a JSON line on the child's stdin).
+
+        :raises DriverError: the simulator is not running.
+        """
+        line = json.dumps(dict(instruction)) + "\n"
+        process = self._process
+        if process is None or process.stdin is None or process.poll() is not None:
+            raise DriverError("the simulated encoders are not running")
+        try:
+            with self._stdin_lock:
+                process.stdin.write(line)
+                process.stdin.flush()
+        except (BrokenPipeError, ValueError) as err:
+            raise DriverError("the simulated encoders are not running") from err
+
+    def close(self) -> None:
+        """Stop and reap the child: close its stdin, wait, then SIGTERM, then SIGKILL."""
+        process, self._process = self._process, None
+        if process is None:
+            return
+        with contextlib.suppress(OSError, ValueError), self._stdin_lock:
+            assert process.stdin is not None
+            process.stdin.close()
+        try:
+            process.wait(STOP_TIMEOUT_S)
+        except subprocess.TimeoutExpired:
+            process.terminate()
+            try:
+                process.wait(STOP_TIMEOUT_S)
+            except subprocess.TimeoutExpired:
+                process.kill()
+                process.wait()
+        finally:
+            if process.stdout is not None:
+                process.stdout.close()
+
+    def _wait_ready(self) -> dict[str, Any]:
+        assert self._process is not None and self._process.stdout is not None
+        stdout = self._process.stdout
+        deadline = time.monotonic() + START_TIMEOUT_S
+        while time.monotonic() < deadline:
+            readable, _, _ = select.select([stdout], [], [], 0.2)
+            if readable:
+                line = stdout.readline()
+                if not line:
+                    break
+                return dict(json.loads(line))
+            if self._process.poll() is not None:
+                break
+        status = self._process.poll()
+        why = f"exited with status {status}" if status is not None else "did not get ready"
+        raise DriverInitError(
+            f"the simulated encoders ({' '.join(self.command[3:5])}) {why}; "
+            "their messages are above"
+        )
+
+
+# --- the child: armcal simulate-encoders --------------------------------------------------
+
+
+def add_simulator_options(parser: argparse.ArgumentParser) -> None:
+    """The options of ``armcal simulate-encoders`` (also what :class:`SimulatedDevice` passes)."""
+    parser.add_argument("--transport", choices=("can", "serial"), required=True)
+    parser.add_argument(
+        "--interface",
+        help="python-can interface the nodes sit on (CAN); default socketcan on vcan0 where it "
+        "exists, else armcal_sim (a bus between processes on this host)",
+    )
+    parser.add_argument(
+        "--channel", help="python-can channel (CAN); armcal_sim: the socket path (default: new)"
+    )
+    parser.add_argument(
+        "--counts-per-rev",
+        type=int,
+        default=SIM_COUNTS_PER_REV,
+        help=f"resolution of every encoder (default {SIM_COUNTS_PER_REV})",
+    )
+    parser.add_argument(
+        "--baudrate",
+        type=int,
+        default=0,
+        help="serial: hold answers back as a line of this speed would (0: answer at once)",
+    )
+    parser.add_argument("--seats", default="A", help="seats the operator visits in turn (A,B,..)")
+    parser.add_argument(
+        "--poses-per-seat", type=int, default=40, help="the operator's poses in each seat"
+    )
+    parser.add_argument("--move-s", type=float, default=0.25, help="operator: move time")
+    parser.add_argument("--hold-s", type=float, default=0.35, help="operator: hold time")
+    parser.add_argument("--transit-s", type=float, default=1.0, help="operator: seat-to-seat")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the simulated arm/motion")
+    parser.add_argument("--faults", metavar="FILE", help="TOML fault schedule ([[fault]] steps)")
+    parser.add_argument(
+        "--duration-s", type=float, help="stop after this many seconds (default: until Ctrl-C)"
+    )
+    parser.add_argument(
+        "--ready-json",
+        action="store_true",
+        help="print the connection as one JSON line, then take operator instructions as JSON "
+        "lines on stdin and exit when stdin closes (how armcal's --simulate runs it)",
+    )
+
+
+def serve(args: argparse.Namespace, lengths_mm: Mapping[tuple[str, str], float]) -> int:
+    """Run the simulated encoders until stopped (Ctrl-C, SIGTERM, ``--duration-s``, or the end
+    of stdin with ``--ready-json``)."""
+    from calib.profile import load_profile
+    from sim_fixtures.motion import multi_seat_motion
+
+    signal.signal(signal.SIGTERM, _exit_on_sigterm)
+    seats = [s.strip() for s in args.seats.split(",") if s.strip()]
+    motion, truth = multi_seat_motion(
+        seats,
+        seed=args.seed,
+        profile=load_profile(getattr(args, "profile", None)),
+        lengths_mm=lengths_mm,
+        keyframes=args.poses_per_seat + 2 + args.poses_per_seat // 10,
+        move_s=args.move_s,
+        hold_s=args.hold_s,
+        transit_s=args.transit_s,
+    )
+    realtime = _realtime_priority()  # before any thread starts: they inherit it
+    start = _serve_can if args.transport == "can" else _serve_serial
+    with start(args, motion) as (backend, kwargs, description):
+        if args.ready_json:
+            ready = {"backend": backend, "driver_kwargs": kwargs, "truth": truth.tolist()}
+            print(json.dumps(ready), flush=True)
+            if args.duration_s is not None:
+                threading.Timer(args.duration_s, os.kill, (os.getpid(), signal.SIGTERM)).start()
+            _follow_instructions(motion, sys.stdin)
+        else:
+            print(_connect_line(backend, kwargs), flush=True)
+            if not realtime:
+                description += " (normal priority: under load answers may come late)"
+            print(f"{description}; Ctrl-C stops", file=sys.stderr, flush=True)
+            _wait(args.duration_s)
+    return 0
+
+
+def _realtime_priority() -> bool:
+    """Run the simulated encoders at a real-time priority where allowed (root, CAP_SYS_NICE).
+
+    Real encoders answer a SYNC within microseconds whatever the host does; a simulator is a
+    process the host schedules. SCHED_FIFO (priority 10) lets it answer before the host's other
+    work, as hardware would. The simulator sleeps between frames, so it takes little CPU.
+    """
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
+    except (AttributeError, OSError):
+        return False
+    return True
+
+
+def _exit_on_sigterm(signum: int, frame: FrameType | None) -> None:
+    raise SystemExit(128 + signum)  # unwinds the with blocks: the transport is released
+
+
+@contextlib.contextmanager
+def _serve_can(
+    args: argparse.Namespace, motion: Any
+) -> Iterator[tuple[str, dict[str, Any], str]]:
+    from sim_fixtures.can_encoders import ACTIONS, SimCanEncoders
+    from sim_fixtures.faults import load_schedule
+    from sim_fixtures.simbus import SimBusHub
+
+    faults = load_schedule(args.faults, ACTIONS) if args.faults else []
+    interface = args.interface or ("socketcan" if vcan_available() else "armcal_sim")
+    with contextlib.ExitStack() as stack:
+        channel = args.channel
+        if interface == "armcal_sim" and channel is None:
+            folder = stack.enter_context(tempfile.TemporaryDirectory(prefix="armcal-sim-"))
+            channel = str(Path(folder) / "bus.sock")
+        channel = channel or "vcan0"
+        if interface == "armcal_sim" and not _hub_answers(channel):
+            stack.enter_context(SimBusHub(channel))
+        sim = SimCanEncoders(
+            motion,
+            interface=interface,
+            channel=channel,
+            counts_per_rev=args.counts_per_rev,
+            faults=faults,
+        )
+        stack.enter_context(sim)
+        description = (
+            f"simulating 6 CiA 406 encoders, nodes {list(sim.nodes)}, on {interface} {channel}"
+        )
+        yield "can", {"interface": interface, "channel": channel}, description
+
+
+def _hub_answers(path: str) -> bool:
+    """Whether an armcal_sim bus already runs at ``path`` (then the nodes join it)."""
+    with socket.socket(socket.AF_UNIX, socket.SOCK_SEQPACKET) as probe:
+        try:
+            probe.connect(path)
+        except OSError:
+            return False
+    return True
+
+
+@contextlib.contextmanager
+def _serve_serial(
+    args: argparse.Namespace, motion: Any
+) -> Iterator[tuple[str, dict[str, Any], str]]:
+    from sim_fixtures.faults import load_schedule
+    from sim_fixtures.modbus_encoders import ACTIONS, PtyModbusServer, SimModbusLine
+
+    faults = load_schedule(args.faults, ACTIONS) if args.faults else []
+    line = SimModbusLine(
+        motion,
+        counts_per_rev=args.counts_per_rev,
+        baudrate=args.baudrate or None,
+        faults=faults,
+    )
+    with PtyModbusServer(line) as server:
+        kwargs: dict[str, Any] = {
+            "port": server.path,
+            "parity": "N",  # a pty has no parity
+            "counts_per_rev": args.counts_per_rev,
+            "status_offset": line.status_offset,
+        }
+        if args.baudrate:
+            kwargs["baudrate"] = args.baudrate
+        description = (
+            f"simulating 6 Modbus RTU encoders, addresses {line.addresses}, position at "
+            f"register {line.register} (32 bit), status at {line.status_offset}, on {server.path}"
+        )
+        yield "serial", kwargs, description
+
+
+def _connect_line(backend: str, kwargs: Mapping[str, Any]) -> str:
+    """The ``armcal encoders`` command that reads these simulated encoders."""
+    if backend == "can":
+        return (
+            f"armcal encoders --transport can --interface {kwargs['interface']} "
+            f"--channel {kwargs['channel']}"
+        )
+    line = (
+        f"armcal encoders --transport serial --port {kwargs['port']} "
+        f"--counts-per-rev {kwargs['counts_per_rev']} --parity {kwargs['parity']}"
+    )
+    return line + (f" --baudrate {kwargs['baudrate']}" if "baudrate" in kwargs else "")
+
+
+def _follow_instructions(motion: Any, lines: Iterable[str]) -> None:
+    """Hand each JSON line to ``motion.instruct`` (when it has one); return at the end."""
+    instruct = getattr(motion, "instruct", None)
+    for line in lines:
+        if not line.strip():
+            continue
+        try:
+            instruction = json.loads(line)
+        except json.JSONDecodeError as err:
+            print(f"simulate-encoders: not a JSON instruction: {err}", file=sys.stderr)
+            continue
+        if instruct is not None and isinstance(instruction, dict):
+            instruct(instruction)
+
+
+def _wait(duration_s: float | None) -> None:
+    """Block until the duration ends or Ctrl-C."""
+    try:
+        threading.Event().wait(duration_s)
+    except KeyboardInterrupt:
+        print("stopped", file=sys.stderr)
+

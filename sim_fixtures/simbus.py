@@ -1,0 +1,191 @@
+"""A CAN bus between processes on one host, for the simulated encoders where there is no vcan.
+
+python-can's ``virtual`` bus lives inside one process, and ``udp_multicast`` cannot echo a
+sender's own frames (``receive_own_messages`` raises), needs msgpack, and sends on the
+default-route network interface (TTL 1: the whole LAN segment, with one fixed port for everyone).
+The driver needs the echo: its SYNC attribution reads its own SYNC back at its place among the
+encoders' answers. So this bus is a hub on a Unix socket (``SOCK_SEQPACKET``, one frame per
+packet, this host only): :class:`SimBusHub` relays every frame, in the order it arrived, to every
+connected :class:`SimBus`, the sender included (kept only with ``receive_own_messages``), with
+one timestamp, as a real bus would. python-can finds it as interface ``armcal_sim`` (entry point
+in ``pyproject.toml``); the channel is the socket's path.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import selectors
+import socket
+import struct
+import threading
+import time
+from typing import Any
+
+import can
+
+#: arbitration id, flags (extended, error frame, remote, own), dlc, 8 data bytes, timestamp.
+_FRAME = struct.Struct("<IBB8sd")
+_EXTENDED, _ERROR, _REMOTE, _OWN = 1, 2, 4, 8
+
+
+def _pack(msg: can.Message, timestamp_s: float = 0.0, flags: int = 0) -> bytes:
+    flags |= (
+        (_EXTENDED if msg.is_extended_id else 0)
+        | (_ERROR if msg.is_error_frame else 0)
+        | (_REMOTE if msg.is_remote_frame else 0)
+    )
+    return _FRAME.pack(msg.arbitration_id, flags, msg.dlc, bytes(msg.data), timestamp_s)
+
+
+class SimBusHub:
+    """The bus itself: accepts :class:`SimBus` connections on ``path`` and relays frames.
+
+    One thread, started by :meth:`start`; :meth:`stop` closes every connection (the clients'
+    next ``recv`` raises ``CanOperationError``) and removes the socket file.
+    """
+
+    def __init__(self, path: str) -> None:
+        self.path = path
+        self._listener: socket.socket | None = None
+        self._clients: list[socket.socket] = []
+        self._thread: threading.Thread | None = None
+        self._wake_r, self._wake_w = socket.socketpair()
+        #: Frames relayed since start.
+        self.frames = 0
+
+    def start(self) -> SimBusHub:
+        listener = socket.socket(socket.AF_UNIX, socket.SOCK_SEQPACKET)
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(self.path)
+        listener.bind(self.path)
+        listener.listen(8)
+        self._listener = listener
+        self._thread = threading.Thread(target=self._run, name="armcal-simbus", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        if self._thread is not None:
+            self._wake_w.send(b"x")
+            self._thread.join()
+            self._thread = None
+        for sock in [*self._clients, self._listener]:
+            if sock is not None:
+                sock.close()
+        self._clients, self._listener = [], None
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(self.path)
+
+    def __enter__(self) -> SimBusHub:
+        return self.start()
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.stop()
+
+    def _run(self) -> None:
+        assert self._listener is not None
+        with selectors.DefaultSelector() as selector:
+            selector.register(self._listener, selectors.EVENT_READ)
+            selector.register(self._wake_r, selectors.EVENT_READ)
+            while True:
+                for key, _ in selector.select():
+                    sock = key.fileobj
+                    if sock is self._wake_r:
+                        return
+                    if sock is self._listener:
+                        client, _ = self._listener.accept()
+                        self._clients.append(client)
+                        selector.register(client, selectors.EVENT_READ)
+                        continue
+                    assert isinstance(sock, socket.socket)
+                    packet = _recv_or_empty(sock)
+                    if not packet:
+                        selector.unregister(sock)
+                        self._clients.remove(sock)
+                        sock.close()
+                        continue
+                    self._relay(sock, packet)
+
+    def _relay(self, sender: socket.socket, packet: bytes) -> None:
+        """To every client in arrival order, stamped now; the sender's copy marked as its own."""
+        can_id, flags, dlc, data, _ = _FRAME.unpack(packet)
+        stamp_s = time.time()
+        for client in list(self._clients):
+            own = _OWN if client is sender else 0
+            with contextlib.suppress(OSError):  # a client gone: its own read notices
+                client.send(_FRAME.pack(can_id, flags | own, dlc, data, stamp_s))
+        self.frames += 1
+
+
+def _recv_or_empty(sock: socket.socket) -> bytes:
+    try:
+        return sock.recv(_FRAME.size)
+    except OSError:
+        return b""
+
+
+class SimBus(can.BusABC):
+    """One connection to a :class:`SimBusHub`: python-can interface ``armcal_sim``.
+
+    :param channel: path of the hub's socket.
+    :param receive_own_messages: also receive the frames this bus sent (the hub's echo).
+    """
+
+    def __init__(
+        self,
+        channel: str,
+        *,
+        receive_own_messages: bool = False,
+        can_filters: Any = None,
+        **kwargs: Any,
+    ) -> None:
+        self.channel_info = f"armcal-sim hub at {channel}"
+        self._receive_own = receive_own_messages
+        self._sock = socket.socket(socket.AF_UNIX, socket.SOCK_SEQPACKET)
+        try:
+            self._sock.connect(channel)
+        except OSError as err:
+            self._sock.close()
+            raise can.CanInitializationError(f"no simulated bus at {channel}: {err}") from err
+        self._channel = channel
+        super().__init__(channel, can_filters=can_filters, **kwargs)
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        try:
+            self._sock.send(_pack(msg))
+        except OSError as err:
+            raise can.CanOperationError(f"simulated bus at {self._channel}: {err}") from err
+
+    def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while True:
+            remaining = None if deadline is None else max(deadline - time.monotonic(), 0.0)
+            self._sock.settimeout(remaining)
+            try:
+                packet = self._sock.recv(_FRAME.size)
+            except (TimeoutError, BlockingIOError):
+                return None, False
+            except OSError as err:
+                raise can.CanOperationError(f"simulated bus at {self._channel}: {err}") from err
+            if not packet:
+                raise can.CanOperationError(f"the simulated bus at {self._channel} went away")
+            can_id, flags, dlc, data, stamp_s = _FRAME.unpack(packet)
+            if flags & _OWN and not self._receive_own:
+                continue
+            message = can.Message(
+                timestamp=stamp_s,
+                arbitration_id=can_id,
+                is_extended_id=bool(flags & _EXTENDED),
+                is_error_frame=bool(flags & _ERROR),
+                is_remote_frame=bool(flags & _REMOTE),
+                dlc=dlc,
+                data=data[:dlc],
+                channel=self._channel,
+                is_rx=not flags & _OWN,
+            )
+            return message, False
+
+    def shutdown(self) -> None:
+        super().shutdown()
+        self._sock.close()
