@@ -53,8 +53,9 @@ class SimCanEncoders:
     #: Seconds the node thread blocks in ``recv`` before checking timers.
     POLL_S = 0.02
     #: A SYNC handled later than this fraction of the SYNC period after it went out (by its
-    #: bus timestamp) is not answered: the answer would arrive after the next SYNC.
-    LATE_FRACTION = 0.75
+    #: bus timestamp) is not answered: the answer could arrive after the next SYNC, which the
+    #: driver may send as soon as half a period later.
+    LATE_FRACTION = 0.4
 
     def __init__(
         self,
@@ -98,8 +99,28 @@ class SimCanEncoders:
         self.skipped_late = 0
         self._last_answer_s = 0.0
         self._last_sync_s = 0.0
+        self._period_s = 0.0  # the SYNC period, averaged
+        self._answers_in_order = False
 
     # --- life cycle -------------------------------------------------------------------------
+
+    def start_on(self, port: Any) -> SimCanEncoders:
+        """Run on a bus someone else drives: ``port.send(message)`` puts a frame on it, and the
+        owner calls :meth:`feed` with every frame and at least every ``POLL_S``. No thread
+        (the cross-process bus of :mod:`sim_fixtures.simbus` hosts the nodes this way)."""
+        self._bus = port
+        self._answers_in_order = True  # the owner feeds one frame at a time: never late
+        self._t0 = time.monotonic()
+        for node in self.nodes.values():
+            self._boot(node)
+        return self
+
+    def feed(self, msg: can.Message | None, now_s: float) -> None:
+        """Handle one received frame (or none) and run the timers (heartbeats, fault steps)."""
+        with self._lock:
+            if msg is not None and not msg.is_error_frame:
+                self._handle(msg.arbitration_id, bytes(msg.data), msg.timestamp)
+            self._timers(now_s)
 
     def start(self) -> SimCanEncoders:
         filters = [{"can_id": co.NMT_COB_ID, "can_mask": 0x7FF, "extended": False}]
@@ -188,12 +209,7 @@ class SimCanEncoders:
     def _run(self) -> None:
         assert self._bus is not None
         while not self._stop.is_set():
-            msg = self._bus.recv(self.POLL_S)
-            now = time.monotonic()
-            with self._lock:
-                if msg is not None and not msg.is_error_frame:
-                    self._handle(msg.arbitration_id, bytes(msg.data), msg.timestamp)
-                self._timers(now)
+            self.feed(self._bus.recv(self.POLL_S), time.monotonic())
 
     def _handle(self, cob_id: int, data: bytes, timestamp_s: float) -> None:
         if cob_id == co.SYNC_COB_ID:
@@ -238,9 +254,11 @@ class SimCanEncoders:
         late, self._late_queue = self._late_queue, []
         for frame in late:
             self._send(*frame)
-        period_s = timestamp_s - self._last_sync_s
-        self._last_sync_s = timestamp_s
-        if 0 < period_s < 1 and time.time() - timestamp_s > self.LATE_FRACTION * period_s:
+        gap_s, self._last_sync_s = timestamp_s - self._last_sync_s, timestamp_s
+        if 0 < gap_s < 1:
+            self._period_s = gap_s if not self._period_s else 0.9 * self._period_s + 0.1 * gap_s
+        lag_s = time.time() - timestamp_s
+        if not self._answers_in_order and lag_s > self.LATE_FRACTION * self._period_s > 0:
             # This process was not scheduled in time: answering now would land after the next
             # SYNC (and shift every later pose by one). A real encoder is never this late.
             self.skipped_late += 1

@@ -316,8 +316,6 @@ def _serve_can(
             folder = stack.enter_context(tempfile.TemporaryDirectory(prefix="armcal-sim-"))
             channel = str(Path(folder) / "bus.sock")
         channel = channel or "vcan0"
-        if interface == "armcal_sim" and not _hub_answers(channel):
-            stack.enter_context(SimBusHub(channel))
         sim = SimCanEncoders(
             motion,
             interface=interface,
@@ -325,7 +323,10 @@ def _serve_can(
             counts_per_rev=args.counts_per_rev,
             faults=faults,
         )
-        stack.enter_context(sim)
+        if interface == "armcal_sim" and not _hub_answers(channel):
+            stack.enter_context(SimBusHub(channel, nodes=sim))  # the nodes live on the bus
+        else:
+            stack.enter_context(sim)
         description = (
             f"simulating 6 CiA 406 encoders, nodes {list(sim.nodes)}, on {interface} {channel}"
         )

@@ -43,10 +43,21 @@ class SimBusHub:
 
     One thread, started by :meth:`start`; :meth:`stop` closes every connection (the clients'
     next ``recv`` raises ``CanOperationError``) and removes the socket file.
+
+    :param nodes: simulated nodes hosted on the hub's own thread (anything with
+        ``start_on(port)`` and ``feed(message, now_s)``, such as
+        :class:`sim_fixtures.can_encoders.SimCanEncoders`): they see every frame the moment it
+        is relayed and answer in the same thread, with no hand-over between threads or
+        processes in between, as encoders on a wire would.
     """
 
-    def __init__(self, path: str) -> None:
+    #: Seconds between two ``feed`` calls to the hosted nodes when the bus is quiet.
+    POLL_S = 0.02
+
+    def __init__(self, path: str, nodes: Any = None) -> None:
         self.path = path
+        self._nodes = nodes
+        self._send_lock = threading.Lock()
         self._listener: socket.socket | None = None
         self._clients: list[socket.socket] = []
         self._thread: threading.Thread | None = None
@@ -61,6 +72,8 @@ class SimBusHub:
         listener.bind(self.path)
         listener.listen(8)
         self._listener = listener
+        if self._nodes is not None:
+            self._nodes.start_on(_HubPort(self))
         self._thread = threading.Thread(target=self._run, name="armcal-simbus", daemon=True)
         self._thread.start()
         return self
@@ -89,7 +102,10 @@ class SimBusHub:
             selector.register(self._listener, selectors.EVENT_READ)
             selector.register(self._wake_r, selectors.EVENT_READ)
             while True:
-                for key, _ in selector.select():
+                events = selector.select(self.POLL_S)
+                if self._nodes is not None and not events:
+                    self._nodes.feed(None, time.monotonic())
+                for key, _ in events:
                     sock = key.fileobj
                     if sock is self._wake_r:
                         return
@@ -107,15 +123,46 @@ class SimBusHub:
                         continue
                     self._relay(sock, packet)
 
-    def _relay(self, sender: socket.socket, packet: bytes) -> None:
-        """To every client in arrival order, stamped now; the sender's copy marked as its own."""
+    def _relay(self, sender: socket.socket | None, packet: bytes) -> None:
+        """To every client in arrival order, stamped now, the sender's copy marked as its own;
+        then to the hosted nodes (unless they sent it)."""
         can_id, flags, dlc, data, _ = _FRAME.unpack(packet)
         stamp_s = time.time()
-        for client in list(self._clients):
-            own = _OWN if client is sender else 0
-            with contextlib.suppress(OSError):  # a client gone: its own read notices
-                client.send(_FRAME.pack(can_id, flags | own, dlc, data, stamp_s))
-        self.frames += 1
+        with self._send_lock:
+            for client in list(self._clients):
+                own = _OWN if client is sender else 0
+                with contextlib.suppress(OSError):  # a client gone: its own read notices
+                    client.send(_FRAME.pack(can_id, flags | own, dlc, data, stamp_s))
+            self.frames += 1
+        if self._nodes is not None and sender is not None:
+            self._nodes.feed(_unpack(packet, stamp_s), time.monotonic())
+
+
+class _HubPort:
+    """What hosted nodes send through: straight onto the hub's connections."""
+
+    def __init__(self, hub: SimBusHub) -> None:
+        self._hub = hub
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        self._hub._relay(None, _pack(msg))
+
+    def shutdown(self) -> None:
+        """Nothing to release: the hub owns the connections."""
+
+
+def _unpack(packet: bytes, stamp_s: float) -> can.Message:
+    can_id, flags, dlc, data, _ = _FRAME.unpack(packet)
+    return can.Message(
+        timestamp=stamp_s,
+        arbitration_id=can_id,
+        is_extended_id=bool(flags & _EXTENDED),
+        is_error_frame=bool(flags & _ERROR),
+        is_remote_frame=bool(flags & _REMOTE),
+        dlc=dlc,
+        data=data[:dlc],
+        is_rx=not flags & _OWN,
+    )
 
 
 def _recv_or_empty(sock: socket.socket) -> bytes:
@@ -170,20 +217,10 @@ class SimBus(can.BusABC):
                 raise can.CanOperationError(f"simulated bus at {self._channel}: {err}") from err
             if not packet:
                 raise can.CanOperationError(f"the simulated bus at {self._channel} went away")
-            can_id, flags, dlc, data, stamp_s = _FRAME.unpack(packet)
-            if flags & _OWN and not self._receive_own:
+            message = _unpack(packet, _FRAME.unpack(packet)[4])
+            if not message.is_rx and not self._receive_own:
                 continue
-            message = can.Message(
-                timestamp=stamp_s,
-                arbitration_id=can_id,
-                is_extended_id=bool(flags & _EXTENDED),
-                is_error_frame=bool(flags & _ERROR),
-                is_remote_frame=bool(flags & _REMOTE),
-                dlc=dlc,
-                data=data[:dlc],
-                channel=self._channel,
-                is_rx=not flags & _OWN,
-            )
+            message.channel = self._channel
             return message, False
 
     def shutdown(self) -> None:

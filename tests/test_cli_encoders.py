@@ -1,13 +1,16 @@
 """``armcal encoders`` and ``armcal simulate-encoders`` run in-process."""
 
 import json
+import signal
+import subprocess
+import sys
 
 import numpy as np
 import pytest
 from encoder_helpers import fresh_channel, no_leaks, ramp_motion  # noqa: F401 - autouse
 
 from armcal import cli
-from armcal.commands import encoders, simulate_encoders
+from armcal.commands import encoders
 from sim_fixtures import protocol_armsim
 from sim_fixtures.can_encoders import SimCanEncoders
 from sim_fixtures.modbus_encoders import SimModbusLine, register_line, unregister_line
@@ -76,15 +79,29 @@ def test_errors_are_one_line_and_exit_2(capsys):
     assert err.startswith("armcal encoders: error: ") and "joint 1 (node 1)" in err
 
 
-def test_simulate_serial_prints_the_pty_path(monkeypatch, capsys):
-    monkeypatch.setattr(simulate_encoders, "_motion", lambda seed: ramp_motion)
-    argv = ["simulate-encoders", "--transport", "serial", "--duration-s", "0.05"]
-    assert cli.main(argv) == 0
-    assert capsys.readouterr().out.startswith("/dev/pts/")
+@pytest.mark.parametrize("transport", ["serial", "can"])
+def test_simulate_encoders_prints_the_encoders_line_that_reads_it(transport, capsys):
+    simulator = subprocess.Popen(
+        [sys.executable, "-m", "armcal", "simulate-encoders", "--transport", transport],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+    )
+    try:
+        assert simulator.stdout is not None
+        line = simulator.stdout.readline().split()
+        if transport == "serial":  # everything the driver needs: port, resolution, parity
+            assert line[:4] == ["armcal", "encoders", "--transport", "serial"]
+            assert "--counts-per-rev" in line and "--parity" in line
+        assert cli.main([*line[1:], "--once", "--json"]) == 0
+    finally:
+        simulator.send_signal(signal.SIGINT)  # Ctrl-C
+        assert simulator.wait(10) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert len(out["angles_deg"]) == 6 and out["fault_counts"] == {}
 
 
-def test_simulate_can_with_a_fault_schedule(monkeypatch, tmp_path, capsys):
-    monkeypatch.setattr(simulate_encoders, "_motion", lambda seed: ramp_motion)
+def test_simulate_can_with_a_fault_schedule(tmp_path, capsys):
     faults = tmp_path / "faults.toml"
     faults.write_text("format_version = 1\n[[fault]]\nat_s = 0\naction = 'silence'\nnode = 2\n")
     argv = ["simulate-encoders", "--transport", "can", "--interface", "virtual"]
