@@ -40,7 +40,7 @@ def test_simulate_starts_encoders_the_app_reads(tmp_path, monkeypatch):
     assert cli.main([*argv, "--out", str(tmp_path / "p.toml")]) == 0
     session = seen["session"]
     assert len(seen["angles"]) == 6
-    assert session.source_name.startswith("can armcal-sim-")
+    assert session.source_name.startswith("can /") and "armcal-sim-" in session.source_name
     assert session.journal_path == tmp_path / "p.journal.json"
     assert session.capture.seats == ("A", "B") and session.capture.auto_seat
     assert [(r.label(), r.length_mm) for r in session.lengths] == [("A-B", 300.0)]
