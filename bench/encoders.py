@@ -1,39 +1,41 @@
-"""Encoder throughput: CANopen SYNC at 1 kHz on the virtual bus, and Modbus RTU at 115200 baud.
+"""Encoder throughput: CANopen SYNC at 1 kHz, and Modbus RTU at 115200 baud, against the
+simulated encoders running in their own process (:class:`sim_fixtures.device.SimulatedDevice`),
+as real encoders are separate devices.
 
-CAN: six simulated CiA 406 nodes and the driver share python-can's ``virtual`` bus in this
-process; the driver produces SYNC at ``--sync-hz``. Prints coherent samples per second, poses
-lost (incoherent SYNC windows, SYNC counter gaps, reader overruns) and the CPU time of the
-reading side (the driver's receive and SYNC threads plus the thread calling ``read``) against
-one core. Target: no sample lost at 1 kHz, under half a core.
+CAN: six simulated CiA 406 nodes in the child process, on SocketCAN ``vcan0`` where it exists,
+else on the ``armcal_sim`` bus between processes; the driver produces SYNC at ``--sync-hz``.
+Prints coherent samples per second, poses lost (incoherent SYNC windows, SYNC counter gaps,
+reader overruns) with the fault incidents by kind, the CPU time of the reading side (the
+driver's receive and SYNC threads plus the thread calling ``read``) and of the simulator
+process, and the load average the figures were measured under (the machine is shared).
+``--busy-cores N`` keeps N cores busy with plain busy loops in other processes meanwhile.
 
 Modbus: six simulated encoders on a pty whose answers are held back as a real 115200-baud line
 would; prints samples per second against the line's theoretical limit (request and response
 characters of 11 bits plus two t3.5 silences per encoder, zero turnaround).
 
-    .venv/bin/python bench/encoders.py [--seconds 30] [--modbus-seconds 5]
+    .venv/bin/python bench/encoders.py [--seconds 30] [--modbus-seconds 5] [--busy-cores 1]
 """
 
 from __future__ import annotations
 
 import argparse
+import collections
+import contextlib
 import itertools
 import json
 import os
+import subprocess
+import sys
 import threading
 import time
+from collections.abc import Iterator
 from pathlib import Path
-
-import numpy as np
 
 from drivers import modbus_codec as mb
 from drivers.can_source import CanEncoderSource
 from drivers.serial_source import ModbusEncoderSource
-from sim_fixtures.can_encoders import SimCanEncoders
-from sim_fixtures.modbus_encoders import PtyModbusServer, SimModbusLine
-
-
-def smooth_motion(t_s: float) -> np.ndarray:
-    return 30.0 * np.sin(0.5 * t_s + np.arange(6))
+from sim_fixtures.device import SimulatedDevice
 
 
 def thread_cpu_s(*threads: threading.Thread) -> float:
@@ -45,83 +47,79 @@ def thread_cpu_s(*threads: threading.Thread) -> float:
     return total
 
 
-def stand_in_for_hardware(thread: threading.Thread) -> bool:
-    """Give the simulated nodes' thread real-time priority, where allowed (root, CAP_SYS_NICE).
+def process_cpu_s(pid: int) -> float:
+    """CPU seconds (user + system) used so far by process ``pid``, all its threads."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
-    Real encoders latch and answer within microseconds of a SYNC; the simulated ones are a
-    thread of this interpreter that the scheduler may leave waiting past the next SYNC at 1 kHz,
-    which then costs poses the driver did not lose. The driver's own threads keep the normal
-    priority. Returns whether the priority was granted.
-    """
+
+@contextlib.contextmanager
+def busy_cores(count: int) -> Iterator[None]:
+    """``count`` other processes each keeping one core busy with a plain loop."""
+    loops = [
+        subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(count)
+    ]
     try:
-        os.sched_setscheduler(thread.native_id, os.SCHED_FIFO, os.sched_param(10))
-    except (PermissionError, OSError, AttributeError):
-        return False
-    return True
+        yield
+    finally:
+        for loop in loops:
+            loop.kill()
+            loop.wait()
 
 
 def bench_can(seconds: float, sync_hz: float) -> dict:
-    channel = "bench-encoders"
     with (
-        SimCanEncoders(smooth_motion, channel=channel) as sim,
-        CanEncoderSource(interface="virtual", channel=channel, sync_rate_hz=sync_hz) as source,
+        SimulatedDevice("can") as device,
+        CanEncoderSource(**device.driver_kwargs, sync_rate_hz=sync_hz) as source,
     ):
-        source.read(1.0)
+        assert device.pid is not None
+        source.read(2.0)
         time.sleep(0.2)  # let the SYNC timer settle
         fresh_s = time.time()
         while source.read(1.0).timestamp_s < fresh_s:
             pass  # what queued up before the measurement
         reader = threading.current_thread()
         workers = [t for t in threading.enumerate() if t.name.startswith("armcal-can-")]
-        simulator = [t for t in threading.enumerate() if t.name == "armcal-sim-can"]
-        realtime = [stand_in_for_hardware(t) for t in simulator]
-        lost0, overrun0, syncs0 = source.samples_lost, source.samples_overrun, sim.syncs_seen
-        late0 = sim.answered_late
-        cpu0, sim_cpu0 = thread_cpu_s(reader, *workers), thread_cpu_s(*simulator)
+        lost0, overrun0 = source.samples_lost, source.samples_overrun
+        windows0 = source.samples_coherent + source.samples_lost
+        faults0 = collections.Counter(source.fault_counts)
+        cpu0, sim_cpu0 = thread_cpu_s(reader, *workers), process_cpu_s(device.pid)
         wall0 = time.monotonic()
         counters = []
         while time.monotonic() - wall0 < seconds:
             counters.append(source.read(1.0).sync_counter or 0)
         wall_s = time.monotonic() - wall0
         cpu_s = thread_cpu_s(reader, *workers) - cpu0
-        sim_cpu_s = thread_cpu_s(*simulator) - sim_cpu0
-        syncs = sim.syncs_seen - syncs0
-        late = sim.answered_late - late0
+        sim_cpu_s = process_cpu_s(device.pid) - sim_cpu0
+        windows = source.samples_coherent + source.samples_lost - windows0
         lost = source.samples_lost - lost0
         overrun = source.samples_overrun - overrun0
         gaps = sum((b - a - 1) % 240 for a, b in itertools.pairwise(counters))
-        faults = dict(source.fault_counts)
+        faults = dict(collections.Counter(source.fault_counts) - faults0)
+        transport = f"{device.driver_kwargs['interface']} {device.driver_kwargs['channel']}"
     return {
         "sync_hz": sync_hz,
+        "transport": transport,
         "seconds": round(wall_s, 2),
-        "syncs_seen_by_nodes": syncs,
-        "syncs_per_s": syncs / wall_s,
+        "sync_windows": windows,
+        "syncs_per_s": windows / wall_s,
         "coherent_samples": len(counters),
         "coherent_samples_per_s": len(counters) / wall_s,
         "samples_lost_incoherent": lost,
         "samples_lost_overrun": overrun,
-        "syncs_answered_late_by_simulation": late,
-        "load_average_1min": os.getloadavg()[0],
         "sync_counter_gaps_in_delivered": gaps,
+        "fault_incidents": faults,
+        "load_average_1min": os.getloadavg()[0],
         "reading_side_cpu_cores": cpu_s / wall_s,
-        "simulated_nodes_cpu_cores": sim_cpu_s / wall_s,
-        "simulated_nodes_realtime_priority": all(realtime),
-        "fault_counts": faults,
+        "simulator_process_cpu_cores": sim_cpu_s / wall_s,
     }
 
 
 def bench_modbus(seconds: float, baudrate: int = 115200) -> dict:
-    line = SimModbusLine(smooth_motion, baudrate=baudrate)
     with (
-        PtyModbusServer(line) as server,
-        ModbusEncoderSource(
-            port=server.path,
-            baudrate=baudrate,
-            parity="N",  # a pty carries no parity; the emulated timing counts 11 bits a char
-            counts_per_rev=1 << 17,
-            status_offset=2,
-        ) as source,
-    ):
+        SimulatedDevice("serial", counts_per_rev=1 << 17, baudrate=baudrate) as device,
+        ModbusEncoderSource(**device.driver_kwargs) as source,  # parity N: a pty has none;
+    ):  # the emulated timing counts 11 bits a character
         source.read(1.0)
         n, start = 0, time.monotonic()
         while time.monotonic() - start < seconds:
@@ -146,33 +144,32 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=30.0, help="CAN measurement time")
     parser.add_argument("--sync-hz", type=float, default=1000.0, help="SYNC rate")
     parser.add_argument("--modbus-seconds", type=float, default=5.0, help="Modbus time")
+    parser.add_argument(
+        "--busy-cores", type=int, default=0, help="cores kept busy by other processes meanwhile"
+    )
     args = parser.parse_args()
-    can_fig = bench_can(args.seconds, args.sync_hz)
-    print(
-        f"CAN, virtual bus, six CiA 406 nodes, SYNC {can_fig['sync_hz']:.0f} Hz, "
-        f"{can_fig['seconds']} s:"
-    )
-    print(f"  coherent samples/s      : {can_fig['coherent_samples_per_s']:9.1f}")
-    print(
-        f"  samples lost            : {can_fig['samples_lost_incoherent']} incoherent, "
-        f"{can_fig['samples_lost_overrun']} overrun, "
-        f"{can_fig['sync_counter_gaps_in_delivered']} SYNC counter gaps "
-        f"(of {can_fig['syncs_seen_by_nodes']} SYNCs, {can_fig['syncs_per_s']:.1f}/s)"
-    )
-    late = can_fig["syncs_answered_late_by_simulation"]
-    unexplained = max(0, can_fig["samples_lost_incoherent"] - 2 * late)
-    print(
-        f"  ... explained by        : {late} SYNCs the simulated nodes (same interpreter) "
-        f"answered after the next SYNC, 2 poses each; {unexplained} not explained by that"
-    )
-    print(f"  reading side CPU        : {can_fig['reading_side_cpu_cores']:9.2f} cores")
-    print(
-        f"  simulated nodes CPU     : {can_fig['simulated_nodes_cpu_cores']:9.2f} cores "
-        f"(real-time priority: {'yes' if can_fig['simulated_nodes_realtime_priority'] else 'no'})"
-    )
-    print(
-        f"  load average (1 min)    : {can_fig['load_average_1min']:9.2f} on {os.cpu_count()} CPUs"
-    )
+    with busy_cores(args.busy_cores):
+        can_fig = bench_can(args.seconds, args.sync_hz)
+        can_fig["busy_cores"] = args.busy_cores
+        print(
+            f"CAN, simulated nodes in their own process on {can_fig['transport']}, "
+            f"SYNC {can_fig['sync_hz']:.0f} Hz, {can_fig['seconds']} s, "
+            f"{args.busy_cores} core(s) kept busy:"
+        )
+        print(f"  coherent samples/s      : {can_fig['coherent_samples_per_s']:9.1f}")
+        print(
+            f"  poses lost              : {can_fig['samples_lost_incoherent']} incoherent, "
+            f"{can_fig['samples_lost_overrun']} overrun, "
+            f"{can_fig['sync_counter_gaps_in_delivered']} SYNC counter gaps "
+            f"(of {can_fig['sync_windows']} SYNC windows, {can_fig['syncs_per_s']:.1f}/s)"
+        )
+        print(f"  fault incidents         : {can_fig['fault_incidents'] or 'none'}")
+        print(f"  reading side CPU        : {can_fig['reading_side_cpu_cores']:9.2f} cores")
+        print(f"  simulator process CPU   : {can_fig['simulator_process_cpu_cores']:9.2f} cores")
+        print(
+            f"  load average (1 min)    : {can_fig['load_average_1min']:9.2f} "
+            f"on {os.cpu_count()} CPUs"
+        )
     mb_fig = bench_modbus(args.modbus_seconds)
     print(f"Modbus RTU, {mb_fig['baudrate']} baud (emulated on a pty), six encoders:")
     print(

@@ -66,6 +66,7 @@ class SimulatedDevice:
     :param faults_path: a fault schedule for the simulator (``sim_fixtures/faults.py``).
     :param interface, channel: CAN only: where the nodes sit (default: ``socketcan vcan0``
         where it exists, else an ``armcal_sim`` bus on a fresh socket).
+    :param baudrate: serial only: answers held back as a line of this speed would.
 
     Inside the block: ``backend`` and ``driver_kwargs`` (for :func:`drivers.open_source`),
     ``truth`` (the arm's true parameters, (27,)), ``pid``, and :meth:`tell_operator`.
@@ -89,6 +90,7 @@ class SimulatedDevice:
         counts_per_rev: int = SIM_COUNTS_PER_REV,
         interface: str | None = None,
         channel: str | None = None,
+        baudrate: int | None = None,
     ) -> None:
         command = [sys.executable, "-m", "armcal", "simulate-encoders", "--transport", transport]
         command += ["--seats", ",".join(seats), "--poses-per-seat", str(poses_per_seat)]
@@ -104,6 +106,7 @@ class SimulatedDevice:
             "--counts-per-rev": counts_per_rev,
             "--interface": interface,
             "--channel": channel,
+            "--baudrate": baudrate,
         }
         for option, value in options.items():
             if value is not None:

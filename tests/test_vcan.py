@@ -86,3 +86,13 @@ def test_bus_off_error_frame_is_reported(sim):
         event = next(e for e in sample.events if e.error == "BusError")
         assert "bus-off" in event.message
         assert_coherent_ramp(source.read(TIMEOUT_S).angles_deg)
+
+
+def test_the_simulated_device_uses_vcan_where_it_exists():
+    from sim_fixtures.device import SimulatedDevice
+
+    with SimulatedDevice("can", channel=CHANNEL) as device:
+        assert device.driver_kwargs == {"interface": "socketcan", "channel": CHANNEL}
+        with open_source(device.backend, **device.driver_kwargs, sync_rate_hz=50) as source:
+            samples = [source.read(TIMEOUT_S) for _ in range(20)]
+    assert len(samples) == 20 and source.scaling.counts_per_rev == (CPR,) * 6
