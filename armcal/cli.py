@@ -1,7 +1,10 @@
 """The ``armcal`` command: one parser, subcommands contributed by small modules.
 
 Each module in ``COMMAND_MODULES`` has ``register(subparsers)`` which adds its subcommand and
-sets ``func`` to a callable taking the parsed namespace and returning an exit status.
+sets ``func`` to a callable taking the parsed namespace and returning an exit status, and, when
+the command writes files, ``files`` to a callable returning its
+:class:`armcal.outputs.CommandFiles`: those are checked and locked
+(:func:`armcal.outputs.claim`) before ``func`` starts. Exit statuses: :mod:`armcal.exit_status`.
 """
 
 from __future__ import annotations
@@ -9,8 +12,11 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+from contextlib import nullcontext
 
+from armcal import exit_status, termination
 from armcal.errors import ArmcalError
+from armcal.outputs import claim
 
 COMMAND_MODULES = (
     "armcal.commands.fk",
@@ -36,14 +42,22 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    files = getattr(args, "files", None)
     try:
-        return int(args.func(args) or 0)
+        with termination.handling_sigterm(), claim(files(args)) if files else nullcontext():
+            status = int(args.func(args) or 0)
+        if termination.received():  # a run that caught it and saved its journal
+            raise termination.Terminated()
+        return status
     except ArmcalError as err:
         print(f"armcal {args.command}: error: {err}", file=sys.stderr)
-        return 2
+        return exit_status.BAD_INPUT
     except BrokenPipeError:  # output piped into head and the like: not an error of ours
         sys.stderr.close()
-        return 0
+        return exit_status.DONE
     except KeyboardInterrupt:
+        if termination.received():
+            print(f"armcal {args.command}: terminated (SIGTERM)", file=sys.stderr)
+            return exit_status.TERMINATED
         print(f"armcal {args.command}: interrupted", file=sys.stderr)
-        return 130
+        return exit_status.INTERRUPTED

@@ -3,6 +3,7 @@
     ArmcalError
      +-- ConfigError (ValueError)        bad option, profile, bounds, settings
      +-- DataFileError (ValueError)      a pose, parameter or profile file is malformed
+     +-- OutputError (OSError)           an output path is refused or cannot be written
      +-- IdentificationError             the data cannot support an identification
      +-- DriverError                     encoder I/O (see drivers.errors for the subtree)
 
@@ -38,6 +39,10 @@ class DataFileError(ArmcalError, ValueError):
         if column is not None:
             where += f", column {column!r}"
         super().__init__(f"{where}: {message}")
+
+
+class OutputError(ArmcalError, OSError):
+    """An output is refused (not a regular file, in use, also an input) or cannot be written."""
 
 
 class IdentificationError(ArmcalError):

@@ -1,12 +1,102 @@
-"""Crash-safe file replacement: a reader sees the old file or the new one, never a torn one."""
+"""Crash-safe file replacement, and the rules every output path obeys (``docs/formats.md``).
+
+A reader sees the old file or the new one, never a torn one: the new content goes to a
+temporary file in the same folder, is fsynced and renamed over the target. The rules:
+
+- an output is a regular file or does not exist yet; a folder, device, FIFO or socket is
+  refused before anything is opened (opening a FIFO hangs, reading ``/dev/zero`` never ends);
+- a symlink is written through: its resolved target is replaced and the link kept;
+- a file with more than one hard link is refused (renaming a new file over one name would leave
+  the other names holding the old content, silently);
+- backups are bounded: the previous file becomes ``<name>.bak``, the one before ``<name>.bak.2``
+  and so on up to :data:`BACKUP_GENERATIONS`;
+- temporary files are named ``.<name>.<pid>.<random>.tmp``; those of a writer that is no longer
+  running (a killed run) are removed on the next write of the same file.
+"""
 
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
+import re
 import stat
 import tempfile
 from pathlib import Path
+
+from armcal.errors import OutputError
+
+#: ``<name>.bak`` plus ``<name>.bak.2`` .. ``<name>.bak.N``: the previous N versions.
+BACKUP_GENERATIONS = 3
+
+_KINDS = (
+    (stat.S_ISDIR, "a folder"),
+    (stat.S_ISCHR, "a character device"),
+    (stat.S_ISBLK, "a block device"),
+    (stat.S_ISFIFO, "a FIFO"),
+    (stat.S_ISSOCK, "a socket"),
+)
+
+
+def file_kind(mode: int) -> str:
+    """``"a regular file"``, ``"a folder"``, ``"a FIFO"``, ... for an ``st_mode``."""
+    return next((name for test, name in _KINDS if test(mode)), "a regular file")
+
+
+def check_output(path: str | Path) -> Path:
+    """The file a write to ``path`` replaces (a symlink resolved), checked against the rules.
+
+    Nothing is opened: only ``stat`` is called on the path and its folder.
+
+    :raises OutputError: naming the path and what is wrong with it.
+    """
+    target = Path(os.path.realpath(path))
+    try:
+        st = os.stat(target)
+    except (FileNotFoundError, NotADirectoryError):
+        st = None
+    except OSError as err:
+        raise OutputError(f"{path}: cannot use as an output: {err.strerror}") from err
+    if st is not None and not stat.S_ISREG(st.st_mode):
+        raise OutputError(
+            f"{path} is {file_kind(st.st_mode)}; an output must be a regular file or not exist"
+        )
+    if st is not None and st.st_nlink > 1:
+        raise OutputError(
+            f"{path} has {st.st_nlink} hard links; replacing it would leave the other names "
+            "with the old content: remove the other links or write to another file"
+        )
+    folder = target.parent
+    if not folder.is_dir():
+        what = "does not exist" if not folder.exists() else "is not a folder"
+        raise OutputError(f"{path}: the folder {folder} {what}")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise OutputError(f"{path}: the folder {folder} is not writable")
+    return target
+
+
+def clean_stale_temporaries(target: Path) -> list[Path]:
+    """Remove ``.<name>[.bak].<pid>.*.tmp`` files next to ``target`` whose writer has ended."""
+    pattern = re.compile(rf"\.{re.escape(target.name)}(?:\.bak)?\.(\d+)\.\w+\.tmp")
+    removed = []
+    with contextlib.suppress(OSError):
+        for entry in os.scandir(target.parent):
+            match = pattern.fullmatch(entry.name)
+            if match and not _running(int(match.group(1))) and entry.is_file(follow_symlinks=False):
+                with contextlib.suppress(OSError):
+                    os.unlink(entry.path)
+                    removed.append(Path(entry.path))
+    return removed
+
+
+def _running(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OverflowError):
+        return pid != 0
+    return True
 
 
 def _fsync_dir(folder: Path) -> None:
@@ -25,46 +115,86 @@ def _default_mode() -> int:
 
 
 def _write_temp(folder: Path, name: str, data: bytes, mode: int) -> Path:
-    fd, tmp = tempfile.mkstemp(prefix=f".{name}.", suffix=".tmp", dir=folder)
+    fd, tmp = tempfile.mkstemp(prefix=f".{name}.{os.getpid()}.", suffix=".tmp", dir=folder)
     try:
         os.fchmod(fd, mode)
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
+        view = memoryview(data)
+        while view:
+            view = view[os.write(fd, view) :]
+        os.fsync(fd)
     except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
+        _discard(Path(tmp))
         raise
+    finally:
+        os.close(fd)
     return Path(tmp)
 
 
-def atomic_write_bytes(path: str | Path, data: bytes, *, backup: bool = True) -> Path | None:
-    """Replace ``path`` with ``data``: temporary file in the same folder, fsync, rename.
+def _read_regular(path: Path) -> bytes:
+    """The bytes of ``path``, refusing (without blocking) anything that is not a regular file."""
+    fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_NOFOLLOW)
+    with os.fdopen(fd, "rb") as f:
+        mode = os.fstat(fd).st_mode
+        if not stat.S_ISREG(mode):
+            raise OutputError(f"{path} changed into {file_kind(mode)} while armcal ran")
+        return f.read()
 
-    With ``backup`` the previous file is first copied (by the same temporary-and-rename route) to
-    ``<path>.bak``. Returns the backup's path, or None when there was no previous file.
-    A failure at any step leaves ``path`` holding either its old or its new content.
-    """
-    path = Path(path)
-    folder = path.parent if str(path.parent) else Path(".")
-    backup_path = None
-    mode = stat.S_IMODE(path.stat().st_mode) if path.exists() else _default_mode()
-    new = _write_temp(folder, path.name, data, mode)
+
+def _discard(tmp: Path) -> None:
+    with contextlib.suppress(OSError):
+        os.unlink(tmp)
+
+
+def backup_paths(target: Path) -> list[Path]:
+    """``<name>.bak``, ``<name>.bak.2``, ..: newest first."""
+    first = target.with_name(target.name + ".bak")
+    return [first] + [
+        target.with_name(f"{first.name}.{n}") for n in range(2, BACKUP_GENERATIONS + 1)
+    ]
+
+
+def _rotate_backups(target: Path, mode: int) -> Path:
+    backups = backup_paths(target)
+    old = _write_temp(target.parent, backups[0].name, _read_regular(target), mode)
     try:
-        if backup and path.exists():
-            backup_path = path.with_name(path.name + ".bak")
-            old = _write_temp(folder, backup_path.name, path.read_bytes(), mode)
-            try:
-                os.replace(old, backup_path)
-            except BaseException:
-                with contextlib.suppress(OSError):
-                    os.unlink(old)
-                raise
-        os.replace(new, path)
+        for newer, older in zip(backups[-2::-1], backups[:0:-1], strict=True):
+            if newer.is_file():
+                os.replace(newer, older)
+        os.replace(old, backups[0])
     except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(new)
+        _discard(old)
         raise
-    _fsync_dir(folder)
+    return backups[0]
+
+
+def atomic_write_bytes(path: str | Path, data: bytes, *, backup: bool = True) -> Path | None:
+    """Replace ``path`` (through a symlink) with ``data``: temporary file, fsync, rename.
+
+    With ``backup`` the previous file is kept as ``<path>.bak`` (older ones shift to
+    ``.bak.2`` ..). Returns the backup's path, or None when there was no previous file. A failure
+    at any step leaves ``path`` holding either its old or its new content.
+
+    :raises OutputError: the path breaks a rule of the module docstring, or the write failed
+        (missing or read-only folder, full disk); the message names the path and the reason.
+    """
+    target = check_output(path)
+    clean_stale_temporaries(target)
+    backup_path = None
+    try:
+        exists = target.exists()
+        mode = stat.S_IMODE(target.stat().st_mode) if exists else _default_mode()
+        new = _write_temp(target.parent, target.name, data, mode)
+        try:
+            if backup and exists:
+                backup_path = _rotate_backups(target, mode)
+            os.replace(new, target)
+        except BaseException:
+            _discard(new)
+            raise
+        _fsync_dir(target.parent)
+    except OutputError:
+        raise
+    except OSError as err:
+        reason = "the disk is full" if err.errno == errno.ENOSPC else err.strerror or str(err)
+        raise OutputError(f"cannot write {path}: {reason}") from err
     return backup_path

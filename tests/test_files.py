@@ -188,15 +188,8 @@ def test_parameter_file_survives_a_crash_at_any_step(
         return wrapper
 
     if step == "write":
-        real_fdopen = os.fdopen
-
-        def fdopen(fd, *a, **k):
-            f = real_fdopen(fd, *a, **k)
-            real_write = f.write
-            f.write = failing(real_write, torn=lambda data: real_write(data[: len(data) // 2]))
-            return f
-
-        monkeypatch.setattr(atomicfile.os, "fdopen", fdopen)
+        torn = lambda fd, data: os.write(fd, data[: len(data) // 2])  # noqa: E731
+        monkeypatch.setattr(atomicfile.os, "write", failing(os.write, torn=torn))
     elif step == "fsync":
         monkeypatch.setattr(atomicfile.os, "fsync", failing(os.fsync))
     elif step == "replace":

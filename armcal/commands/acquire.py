@@ -26,6 +26,7 @@ from acquisition.runner import AcquisitionRunner, RunResult
 from armcal.commands.common import add_length_option, add_profile_option, lengths_dict, profile_from
 from armcal.commands.source_options import add_source_options, source_config
 from armcal.errors import ConfigError
+from armcal.outputs import CommandFiles
 from calib.profile import ArmProfile
 from drivers import open_source
 from sim_fixtures.faults import load_schedule
@@ -44,7 +45,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_acquire_options(parser, journal_required=True)
     add_length_option(parser, "with --simulate: place seat B MM from seat A (a bar); repeatable")
     parser.add_argument("--out", metavar="poses.csv", help="pose file to write at the end")
-    parser.set_defaults(func=run)
+    parser.set_defaults(func=run, files=files)
+
+
+def files(args: argparse.Namespace) -> CommandFiles:
+    return CommandFiles({"--journal": args.journal, "--out": args.out}, acquire_inputs(args))
+
+
+def acquire_inputs(args: argparse.Namespace) -> dict[str, str | None]:
+    """The files an acquisition reads (besides the journal it resumes)."""
+    return {"--profile": args.profile, "--config": args.config, "--sim-faults": args.sim_faults}
 
 
 def add_acquire_options(parser: argparse.ArgumentParser, *, journal_required: bool) -> None:

@@ -11,7 +11,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from armcal.commands.acquire import acquire, add_acquire_options, stopped_status
+from armcal.commands.acquire import acquire, acquire_inputs, add_acquire_options, stopped_status
 from armcal.commands.common import profile_from
 from armcal.commands.solve import (
     add_identify_options,
@@ -20,6 +20,7 @@ from armcal.commands.solve import (
     progress_printer,
     summary,
 )
+from armcal.outputs import CommandFiles
 from calib.identify import identify
 from calib.objective import objective
 from calib.paramfile import write_parameter_file
@@ -36,7 +37,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_identify_options(parser)
     parser.add_argument("--out", required=True, metavar="params.toml", help="parameter file")
     parser.add_argument("--poses-out", metavar="poses.csv", help="also write the pose file")
-    parser.set_defaults(func=run)
+    parser.set_defaults(func=run, files=files)
+
+
+def files(args: argparse.Namespace) -> CommandFiles:
+    outputs = {"--journal": args.journal or default_journal(args.out), "--out": args.out}
+    return CommandFiles(outputs | {"--poses-out": args.poses_out}, acquire_inputs(args))
 
 
 def default_journal(out: str) -> str:

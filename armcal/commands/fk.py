@@ -6,6 +6,7 @@ import argparse
 import sys
 
 from armcal.commands.common import add_profile_option, profile_from
+from armcal.outputs import CommandFiles
 from calib.atomicfile import atomic_write_bytes
 from calib.kinematics import tip_points
 from calib.paramfile import read_parameter_file
@@ -21,7 +22,14 @@ def register(subparsers) -> None:
     group.add_argument("--params", metavar="FILE", help="parameter file to compute with")
     add_profile_option(group)
     parser.add_argument("--out", metavar="CSV", help="write here instead of standard output")
-    parser.set_defaults(func=run)
+    parser.set_defaults(func=run, files=files)
+
+
+def files(args: argparse.Namespace) -> CommandFiles:
+    return CommandFiles(
+        {"--out": args.out},
+        {"--poses": args.poses, "--params": args.params, "--profile": args.profile},
+    )
 
 
 def run(args: argparse.Namespace) -> int:

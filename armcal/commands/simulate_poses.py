@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from armcal.commands.common import add_length_option, add_profile_option, lengths_dict, profile_from
+from armcal.outputs import CommandFiles
 from calib.paramfile import ParameterFile, write_parameter_file
 from calib.posefile import write_poses
 from sim_fixtures.arm import Noise, simulate_capture
@@ -24,7 +25,11 @@ def register(subparsers) -> None:
     parser.add_argument("--encoder-noise-deg", type=float, default=Noise.encoder_deg)
     parser.add_argument("--seating-noise-mm", type=float, default=Noise.seating_mm)
     parser.add_argument("--counts-per-rev", type=int, default=Noise.counts_per_rev)
-    parser.set_defaults(func=run)
+    parser.set_defaults(func=run, files=files)
+
+
+def files(args: argparse.Namespace) -> CommandFiles:
+    return CommandFiles({"--out": args.out, "--truth": args.truth}, {"--profile": args.profile})
 
 
 def run(args: argparse.Namespace) -> int:

@@ -13,6 +13,7 @@ from armcal.commands.common import (
     print_json,
     profile_from,
 )
+from armcal.outputs import CommandFiles
 from calib.identify import ALGORITHMS, Identification, IdentifySettings, identify
 from calib.paramfile import ParameterFile, write_parameter_file
 from calib.posefile import read_poses
@@ -29,7 +30,11 @@ def register(subparsers) -> None:
     add_identify_options(parser)
     parser.add_argument("--out", metavar="params.toml", help="parameter file to write")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
-    parser.set_defaults(func=run)
+    parser.set_defaults(func=run, files=files)
+
+
+def files(args: argparse.Namespace) -> CommandFiles:
+    return CommandFiles({"--out": args.out}, {"POSES.csv": args.poses, "--profile": args.profile})
 
 
 def add_identify_options(parser: argparse.ArgumentParser) -> None:

@@ -14,11 +14,17 @@ from pathlib import Path
 
 import numpy as np
 
-from armcal.commands.acquire import add_acquire_options, capture_settings, encoder_source
+from armcal.commands.acquire import (
+    acquire_inputs,
+    add_acquire_options,
+    capture_settings,
+    encoder_source,
+)
 from armcal.commands.calibrate import default_journal
 from armcal.commands.common import lengths_dict, profile_from
 from armcal.commands.solve import add_identify_options, identify_options
 from armcal.errors import ConfigError
+from armcal.outputs import CommandFiles
 from calib.paramfile import read_parameter_file
 from calib.profile import ArmProfile
 from drivers import open_source
@@ -45,7 +51,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         metavar="params.toml",
         help="parameter file the identify screen writes (default params.toml)",
     )
-    parser.set_defaults(func=run)
+    parser.set_defaults(func=run, files=files)
+
+
+def files(args: argparse.Namespace) -> CommandFiles:
+    outputs = {"--journal": args.journal or default_journal(args.out), "--out": args.out}
+    return CommandFiles(outputs, acquire_inputs(args) | {"--params": args.params})
 
 
 def display_parameters(args: argparse.Namespace, profile: ArmProfile) -> np.ndarray:
