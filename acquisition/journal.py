@@ -22,6 +22,7 @@ import numpy as np
 
 from acquisition.capture import CapturedPose, CaptureSettings, Rejection, Stillness
 from armcal.errors import ArmcalError, ConfigError, DataFileError
+from armcal.inputfiles import read_input_text
 from calib.atomicfile import atomic_write_bytes
 from calib.paramfile import utc_now
 from calib.posedata import PoseData
@@ -141,14 +142,13 @@ def read_journal(path: str | Path) -> Journal:
         (the message names the file and the entry).
     """
     path = Path(path)
+    text = read_input_text(path)
     try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise DataFileError(path, "no such file") from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise DataFileError(path, f"cannot read: {err}") from err
+        doc = json.loads(text)
     except json.JSONDecodeError as err:
         raise DataFileError(path, f"not valid JSON: {err}", line=err.lineno) from err
+    except RecursionError:
+        raise DataFileError(path, "not valid JSON: nested too deeply") from None
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
         raise DataFileError(path, f'not an acquisition journal (no "format": "{FORMAT}")')
     if doc.get("format_version") != FORMAT_VERSION:
@@ -189,7 +189,10 @@ def _from_doc(path: Path, doc: Mapping[str, Any]) -> Journal:
             )
         )
     journal.faults = [FaultEvent(**entry) for entry in _get(doc, "faults", list)]
-    journal.fault_counts.update(_get(doc, "fault_counts", dict))
+    for kind, count in _get(doc, "fault_counts", dict).items():
+        if isinstance(count, bool) or not isinstance(count, int) or count < 0:
+            raise ConfigError(f"fault_counts {kind!r} must be a count (integer >= 0): {count!r}")
+        journal.fault_counts[kind] = count
     return journal
 
 

@@ -25,23 +25,10 @@ import tempfile
 from pathlib import Path
 
 from armcal.errors import OutputError
+from armcal.inputfiles import file_kind
 
 #: ``<name>.bak`` plus ``<name>.bak.2`` .. ``<name>.bak.N``: the previous N versions.
 BACKUP_GENERATIONS = 3
-
-_KINDS = (
-    (stat.S_ISDIR, "a folder"),
-    (stat.S_ISCHR, "a character device"),
-    (stat.S_ISBLK, "a block device"),
-    (stat.S_ISFIFO, "a FIFO"),
-    (stat.S_ISSOCK, "a socket"),
-)
-
-
-def file_kind(mode: int) -> str:
-    """``"a regular file"``, ``"a folder"``, ``"a FIFO"``, ... for an ``st_mode``."""
-    return next((name for test, name in _KINDS if test(mode)), "a regular file")
-
 
 def check_output(path: str | Path) -> Path:
     """The file a write to ``path`` replaces (a symlink resolved), checked against the rules.

@@ -13,6 +13,8 @@ import numpy as np
 from armcal.errors import ConfigError
 
 N_PARAMS = 27
+#: Largest magnitude of a length (mm) in any table: 100 m, beyond any arm.
+MAX_LENGTH_MM = 1e5
 
 #: The five keys of a profile or parameter table, each with its slice of the vector.
 TABLE_KEYS: dict[str, slice] = {
@@ -79,4 +81,6 @@ def from_table(table: Mapping[str, object], where: str) -> np.ndarray:
     angles = x[IS_ANGLE]
     if np.any(np.abs(angles) > 360.0):
         raise ConfigError(f"{where}: an angle exceeds 360 degrees; angles are in degrees")
+    if np.any(np.abs(x[~IS_ANGLE]) > MAX_LENGTH_MM):
+        raise ConfigError(f"{where}: a length exceeds {MAX_LENGTH_MM:g} mm; lengths are in mm")
     return x

@@ -30,9 +30,9 @@ import numpy as np
 import tomli_w
 
 from armcal.errors import ArmcalError, DataFileError
+from armcal.inputfiles import read_toml
 from calib.atomicfile import atomic_write_bytes
 from calib.parameters import from_table, to_table
-from calib.profile import read_toml
 
 
 @dataclass

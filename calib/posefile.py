@@ -2,8 +2,10 @@
 
 Format: a header row, then one pose per row. Columns ``theta1`` .. ``theta6`` (sensor readings,
 degrees) are required; ``cone`` (seat label, e.g. A, B) is optional, all poses belong to seat
-``A`` when it is absent; other columns are ignored. Blank lines are skipped. Anything else
-malformed is refused with the file, line and column named.
+``A`` when it is absent; other columns are ignored. Blank lines are skipped. A reading is a
+plain decimal number (``-12.5``, ``1e-3``): Python's extras (``1_0``, ``inf``, ``nan``, other
+scripts' digits) are refused. Anything else malformed is refused with the file, line and column
+named.
 """
 
 from __future__ import annotations
@@ -11,27 +13,31 @@ from __future__ import annotations
 import csv
 import io
 import math
+import re
 from pathlib import Path
 
 import numpy as np
 
 from armcal.errors import DataFileError
+from armcal.inputfiles import read_input_text
 from calib.atomicfile import atomic_write_bytes
 from calib.posedata import PoseData
 
 THETA_COLUMNS = tuple(f"theta{i}" for i in range(1, 7))
 CONE_COLUMN = "cone"
+_NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?", re.ASCII)
 
 
 def read_poses(path: str | Path) -> PoseData:
     """Read a pose file. Raises DataFileError naming the file, line and column of a fault."""
+    rows = csv.reader(io.StringIO(read_input_text(path)))
     try:
-        text = Path(path).read_text(encoding="utf-8-sig")
-    except FileNotFoundError:
-        raise DataFileError(path, "no such file") from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise DataFileError(path, f"cannot read: {err}") from err
-    rows = csv.reader(io.StringIO(text))
+        return _read_rows(path, rows)
+    except csv.Error as err:
+        raise DataFileError(path, f"not a readable CSV: {err}", line=rows.line_num) from None
+
+
+def _read_rows(path: str | Path, rows) -> PoseData:
     header = _read_header(path, rows)
     columns = {name: i for i, name in enumerate(header)}
     readings, cones = [], []
@@ -76,10 +82,10 @@ def _cell(path, line: int, name: str, row: list[str], index: int) -> str:
 
 def _number(path, line: int, name: str, row: list[str], index: int) -> float:
     cell = _cell(path, line, name, row, index)
-    try:
-        value = float(cell)
-    except ValueError:
-        raise DataFileError(path, f"{cell!r} is not a number", line=line, column=name) from None
+    value = float(cell) if _NUMBER.fullmatch(cell) else math.nan
+    if math.isnan(value) and cell.lower().lstrip("+-") not in ("nan", "inf", "infinity"):
+        shown = cell if len(cell) <= 40 else cell[:40] + "..."
+        raise DataFileError(path, f"{shown!r} is not a number", line=line, column=name)
     if not math.isfinite(value):
         raise DataFileError(path, f"{cell!r} is not a finite number", line=line, column=name)
     return value

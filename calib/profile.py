@@ -16,14 +16,14 @@ The Table 1 arm with the Table 2 bounds ships as the default profile.
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
-from armcal.errors import ConfigError, DataFileError
+from armcal.errors import ConfigError
+from armcal.inputfiles import read_toml
 from calib.parameters import NAMES, from_table
 
 DEFAULT_PROFILE = "table1"
@@ -42,17 +42,6 @@ class ArmProfile:
     @property
     def half_width(self) -> np.ndarray:
         return (self.upper - self.lower) / 2.0
-
-
-def read_toml(path: str | Path) -> dict:
-    """Parse a TOML file; a syntax error becomes a DataFileError naming the file and line."""
-    try:
-        with open(path, "rb") as f:
-            return tomllib.load(f)
-    except FileNotFoundError:
-        raise DataFileError(path, "no such file") from None
-    except tomllib.TOMLDecodeError as err:
-        raise DataFileError(path, f"not valid TOML: {err}") from err
 
 
 def load_profile(path: str | Path | None = None) -> ArmProfile:

@@ -27,12 +27,13 @@ The section (see ``docs/drivers.md`` and ``drivers/examples/*.toml``)::
 
 from __future__ import annotations
 
-import tomllib
-from collections.abc import Sequence
+import math
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 from armcal.errors import ConfigError, DataFileError
+from armcal.inputfiles import read_toml
 from drivers.base import N_JOINTS, JointScaling
 
 TRANSPORTS = ("can", "serial")
@@ -65,6 +66,10 @@ _SERIAL_KEYS = {
 }
 
 
+#: Most counts per revolution an encoder reports (32-bit positions).
+MAX_COUNTS_PER_REV = 1 << 32
+
+
 def _per_joint(name: str, value: Any, kind: type) -> tuple:
     values = list(value) if isinstance(value, Sequence) and not isinstance(value, str) else None
     if values is None:
@@ -72,8 +77,8 @@ def _per_joint(name: str, value: Any, kind: type) -> tuple:
     if len(values) != N_JOINTS:
         raise ConfigError(f"{name} needs one value or {N_JOINTS}, got {len(values)}")
     for v in values:
-        if isinstance(v, bool) or not isinstance(v, kind | int):
-            raise ConfigError(f"{name} values must be numbers, got {v!r}")
+        if isinstance(v, bool) or not isinstance(v, kind | int) or not math.isfinite(v):
+            raise ConfigError(f"{name} values must be finite numbers, got {v!r}")
     return tuple(kind(v) for v in values)
 
 
@@ -84,39 +89,134 @@ def joint_scaling(
 ) -> JointScaling:
     """Validate the counts-to-degrees settings (one value for all joints, or six)."""
     cpr = _per_joint("counts_per_rev", counts_per_rev, int)
-    if any(c < 2 for c in cpr):
-        raise ConfigError(f"counts_per_rev must be at least 2, got {cpr}")
+    if any(not 2 <= c <= MAX_COUNTS_PER_REV for c in cpr):
+        raise ConfigError(f"counts_per_rev must be in 2..2**32, got {cpr}")
     sign = _per_joint("direction", direction, int)
     if any(s not in (1, -1) for s in sign):
         raise ConfigError(f"direction must be +1 or -1 per joint, got {sign}")
-    return JointScaling(cpr, sign, _per_joint("offset_deg", offset_deg, float))
+    offset = _per_joint("offset_deg", offset_deg, float)
+    if any(abs(o) > 360.0 for o in offset):
+        raise ConfigError(f"offset_deg must be within -360..360 degrees, got {offset}")
+    return JointScaling(cpr, sign, offset)
 
 
 def joint_ids(name: str, ids: Sequence[int], low: int, high: int) -> tuple[int, ...]:
     """Six distinct node IDs or addresses in ``low..high``."""
+    if isinstance(ids, str) or not isinstance(ids, Sequence | range):
+        raise ConfigError(f"{name} needs {N_JOINTS} integers in {low}..{high}, got {ids!r}")
     ids = tuple(ids)
-    if len(ids) != N_JOINTS or len(set(ids)) != N_JOINTS:
-        raise ConfigError(f"{name} needs {N_JOINTS} distinct values, got {list(ids)}")
     if any(isinstance(i, bool) or not isinstance(i, int) or not low <= i <= high for i in ids):
         raise ConfigError(f"{name} must be integers in {low}..{high}, got {list(ids)}")
+    if len(ids) != N_JOINTS or len(set(ids)) != N_JOINTS:
+        raise ConfigError(f"{name} needs {N_JOINTS} distinct values, got {list(ids)}")
     return ids
 
 
 def positive(name: str, value: float) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not value > 0:
-        raise ConfigError(f"{name} must be a positive number, got {value!r}")
+    if isinstance(value, bool) or not isinstance(value, int | float) or not 0 < value < math.inf:
+        raise ConfigError(f"{name} must be a positive finite number, got {value!r}")
     return float(value)
 
 
+def _number_in(low: float, high: float, *, integer: bool = False) -> Callable[[str, Any], None]:
+    kind = "an integer" if integer else "a number"
+
+    def check(name: str, value: Any) -> None:
+        types = int if integer else int | float
+        if isinstance(value, bool) or not isinstance(value, types) or not low <= value <= high:
+            raise ConfigError(f"{name} must be {kind} in {low:g}..{high:g}, got {value!r}")
+
+    return check
+
+
+def _of_type(kind: type | tuple[type, ...], what: str) -> Callable[[str, Any], None]:
+    def check(name: str, value: Any) -> None:
+        if isinstance(value, bool) != (kind is bool) or not isinstance(value, kind):
+            raise ConfigError(f"{name} must be {what}, got {value!r}")
+        if isinstance(value, str) and not value:
+            raise ConfigError(f"{name} must not be empty")
+
+    return check
+
+
+def _seconds(high_s: float) -> Callable[[str, Any], None]:
+    def check(name: str, value: Any) -> None:
+        if value is not None and positive(name, value) > high_s:
+            raise ConfigError(f"{name} must be at most {high_s:g} s, got {value!r}")
+
+    return check
+
+
+def _status_offset(name: str, value: Any) -> None:
+    if value is not None:
+        _number_in(1, MODBUS_MAX_READ - 1, integer=True)(name, value)
+
+
+#: Most registers one Modbus "read holding registers" request returns.
+MODBUS_MAX_READ = 125
+
+#: The type and range of every key a source takes (ranges: what real encoders can use).
+_CHECKS: dict[str, Callable[[str, Any], object]] = {
+    "interface": _of_type(str, "a python-can interface name"),
+    "channel": _of_type((str, int), "a channel name or number"),
+    "node_ids": lambda name, v: joint_ids(name, v, 1, 127),
+    "sync_rate_hz": _number_in(0.1, 1000.0),
+    "sync_counter_overflow": _number_in(0, 240, integer=True),
+    "sync_window_s": _seconds(10.0),
+    "heartbeat_timeout_s": _seconds(60.0),
+    "sdo_timeout_s": _seconds(10.0),
+    "start_nodes": _of_type(bool, "true or false"),
+    "port": _of_type(str, "a device, pty or pyserial URL"),
+    "baudrate": _number_in(50, 10_000_000, integer=True),
+    "parity": _of_type(str, '"N", "E" or "O"'),
+    "stopbits": _number_in(1, 2, integer=True),
+    "addresses": lambda name, v: joint_ids(name, v, 1, 247),
+    "register": _number_in(0, 65535, integer=True),
+    "width_bits": _number_in(16, 32, integer=True),
+    "status_offset": _status_offset,
+    "alarm_mask": _number_in(0, 0xFFFF, integer=True),
+    "warning_mask": _number_in(0, 0xFFFF, integer=True),
+    "response_timeout_s": _seconds(10.0),
+}
+
+
+def check_options(transport: str, kwargs: Mapping[str, Any]) -> None:
+    """Type and range of every ``(backend, kwargs)`` option, before a source is built.
+
+    The constructors check what they interpret (parity, word order, width); this adds what
+    they would pass on or misread (``baudrate = 1.5`` became 1 baud, ``counts_per_rev = 0``
+    silently 2, ``status_offset = 200`` beyond one request).
+
+    :raises ConfigError: naming the key and the range.
+    """
+    if transport == "serial" and "port" not in kwargs:
+        raise ConfigError("serial needs a port (a device, pty or pyserial URL)")
+    if transport == "serial" and "counts_per_rev" not in kwargs:
+        raise ConfigError("serial needs counts_per_rev (it cannot be read from the encoder)")
+    joint_scaling(
+        kwargs.get("counts_per_rev", 2), kwargs.get("direction", 1), kwargs.get("offset_deg", 0.0)
+    )
+    for key, value in kwargs.items():
+        if key in _CHECKS:
+            _CHECKS[key](key, value)
+    if transport == "serial":
+        words = 2 if kwargs.get("width_bits", 32) == 32 else 1
+        last = max(words, (kwargs.get("status_offset") or 0) + 1)
+        if kwargs.get("register", 0) + last - 1 > 65535:
+            raise ConfigError("register + the registers read run past 65535")
+
+
 def parse_section(section: dict[str, Any]) -> tuple[str, dict[str, Any]]:
-    """``[encoders]`` as a dict -> ``(backend, kwargs)``; unknown keys are refused by name."""
+    """``[encoders]`` as a dict -> ``(backend, kwargs)``; unknown keys and bad values refused."""
+    if not isinstance(section, dict):
+        raise ConfigError(f"[encoders] must be a table, got {section!r}")
     unknown = set(section) - _COMMON_KEYS - set(TRANSPORTS)
     if unknown:
         raise ConfigError(f"unknown key(s) in [encoders]: {', '.join(sorted(unknown))}")
     transport = section.get("transport")
     if transport not in TRANSPORTS:
         raise ConfigError(f"[encoders] transport must be one of {TRANSPORTS}, got {transport!r}")
-    sub = dict(section.get(transport, {}))
+    sub = _table(section.get(transport, {}), f"[encoders.{transport}]")
     allowed = _CAN_KEYS if transport == "can" else _SERIAL_KEYS
     unknown = set(sub) - allowed
     if unknown:
@@ -124,10 +224,17 @@ def parse_section(section: dict[str, Any]) -> tuple[str, dict[str, Any]]:
     kwargs: dict[str, Any] = {
         k: section[k] for k in ("counts_per_rev", "direction", "offset_deg") if k in section
     }
-    bus_options = sub.pop("bus", {})
+    bus_options = _table(sub.pop("bus", {}), "[encoders.can.bus]")
     kwargs.update(sub)
+    check_options(transport, kwargs)
     kwargs.update(bus_options)
     return transport, kwargs
+
+
+def _table(value: Any, where: str) -> dict[str, Any]:
+    if not isinstance(value, dict):
+        raise ConfigError(f"{where} must be a table, got {value!r}")
+    return dict(value)
 
 
 def load_config(path: str | Path) -> tuple[str, dict[str, Any]]:
@@ -136,13 +243,7 @@ def load_config(path: str | Path) -> tuple[str, dict[str, Any]]:
     :raises DataFileError: the file is missing or not TOML, or has no ``[encoders]`` section.
     :raises ConfigError: a key is unknown or a value invalid.
     """
-    try:
-        with open(path, "rb") as f:
-            doc = tomllib.load(f)
-    except OSError as err:
-        raise DataFileError(path, f"cannot read: {err.strerror}") from err
-    except tomllib.TOMLDecodeError as err:
-        raise DataFileError(path, f"not valid TOML: {err}") from err
+    doc = read_toml(path)
     if "encoders" not in doc:
         raise DataFileError(path, "no [encoders] section")
     try:

@@ -29,7 +29,7 @@ def test_one_value_or_six():
         joint_scaling([1000, 1000])
     with pytest.raises(ConfigError, match=r"\+1 or -1"):
         joint_scaling(1000, direction=2)
-    with pytest.raises(ConfigError, match="at least 2"):
+    with pytest.raises(ConfigError, match=r"in 2\.\.2\*\*32"):
         joint_scaling(0)
     with pytest.raises(ConfigError, match="numbers"):
         joint_scaling(1000, offset_deg="90")
@@ -71,7 +71,7 @@ def test_section_errors_name_the_key(tmp_path):
     bad.write_text("[encoders\n")
     with pytest.raises(DataFileError, match="not valid TOML"):
         load_config(bad)
-    with pytest.raises(DataFileError, match="cannot read"):
+    with pytest.raises(DataFileError, match="no such file"):
         load_config(tmp_path / "missing.toml")
 
 

@@ -6,7 +6,7 @@ import argparse
 from typing import Any
 
 from armcal.errors import ConfigError
-from drivers.config import load_config
+from drivers.config import check_options, load_config
 
 
 def add_source_options(parser: argparse.ArgumentParser, *, required: bool = True) -> None:
@@ -29,7 +29,8 @@ def add_source_options(parser: argparse.ArgumentParser, *, required: bool = True
 def source_config(args: argparse.Namespace) -> tuple[str, dict[str, Any]]:
     """``(backend, kwargs)`` for :func:`drivers.open_source` from the parsed options.
 
-    :raises ConfigError: serial without ``--port`` and ``--counts-per-rev``, or no source.
+    :raises ConfigError: serial without ``--port`` and ``--counts-per-rev``, no source, or a
+        value out of its range (:func:`drivers.config.check_options`, as for a file).
     :raises DataFileError: the ``--config`` file cannot be read.
     """
     if args.config:
@@ -38,9 +39,12 @@ def source_config(args: argparse.Namespace) -> tuple[str, dict[str, Any]]:
     if args.counts_per_rev is not None:
         kwargs["counts_per_rev"] = args.counts_per_rev
     if args.transport == "can":
-        return "can", {"interface": args.interface, "channel": args.channel, **kwargs}
-    if args.transport != "serial":
+        kwargs |= {"interface": args.interface, "channel": args.channel}
+    elif args.transport != "serial":
         raise ConfigError("give --config FILE or --transport can|serial")
-    if not args.port or args.counts_per_rev is None:
+    elif not args.port or args.counts_per_rev is None:
         raise ConfigError("--transport serial needs --port and --counts-per-rev")
-    return "serial", {"port": args.port, "baudrate": args.baudrate, "parity": args.parity, **kwargs}
+    else:
+        kwargs |= {"port": args.port, "baudrate": args.baudrate, "parity": args.parity}
+    check_options(args.transport, kwargs)
+    return args.transport, kwargs

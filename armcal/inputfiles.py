@@ -1,0 +1,78 @@
+"""Reading the files armcal is given: regular files of sane size, UTF-8 text, TOML.
+
+Every reader (profiles, parameter files, pose files, journals, encoder configurations, fault
+schedules) goes through here, so a folder, FIFO or device named as an input, a huge file or
+bytes that are not UTF-8 become one :class:`~armcal.errors.DataFileError` naming the file,
+never a hang (a FIFO is not opened) or a traceback.
+"""
+
+from __future__ import annotations
+
+import os
+import stat
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from armcal.errors import DataFileError
+
+#: Largest input read (bytes): far above any journal or pose file armcal writes.
+MAX_INPUT_BYTES = 256 * 1024 * 1024
+
+_KINDS = (
+    (stat.S_ISDIR, "a folder"),
+    (stat.S_ISCHR, "a character device"),
+    (stat.S_ISBLK, "a block device"),
+    (stat.S_ISFIFO, "a FIFO"),
+    (stat.S_ISSOCK, "a socket"),
+)
+
+
+def file_kind(mode: int) -> str:
+    """``"a regular file"``, ``"a folder"``, ``"a FIFO"``, ... for an ``st_mode``."""
+    return next((name for test, name in _KINDS if test(mode)), "a regular file")
+
+
+def read_input_bytes(path: str | Path) -> bytes:
+    """The bytes of the regular file ``path``.
+
+    :raises DataFileError: missing, not a regular file, larger than :data:`MAX_INPUT_BYTES`,
+        or unreadable; the message names the file.
+    """
+    try:
+        st = os.stat(path)
+        if not stat.S_ISREG(st.st_mode):
+            raise DataFileError(path, f"is {file_kind(st.st_mode)}, not a file")
+        if st.st_size > MAX_INPUT_BYTES:
+            raise DataFileError(path, f"{st.st_size} bytes: larger than any armcal input")
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
+        with os.fdopen(fd, "rb") as f:
+            return f.read(MAX_INPUT_BYTES + 1)
+    except FileNotFoundError:
+        raise DataFileError(path, "no such file") from None
+    except OSError as err:
+        raise DataFileError(path, f"cannot read: {err.strerror or err}") from err
+
+
+def read_input_text(path: str | Path) -> str:
+    """The UTF-8 text of ``path`` (a leading byte-order mark dropped).
+
+    :raises DataFileError: as :func:`read_input_bytes`, or the bytes are not UTF-8.
+    """
+    data = read_input_bytes(path)
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as err:
+        line = data[: err.start].count(b"\n") + 1
+        raise DataFileError(path, f"not UTF-8 text (byte {err.start})", line=line) from None
+
+
+def read_toml(path: str | Path) -> dict[str, Any]:
+    """Parse a TOML file; a syntax error becomes a DataFileError naming the file and line."""
+    text = read_input_text(path)
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise DataFileError(path, f"not valid TOML: {err}") from err
+    except RecursionError:
+        raise DataFileError(path, "not valid TOML: nested too deeply") from None
