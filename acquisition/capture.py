@@ -39,6 +39,19 @@ from drivers.base import FaultEvent, Sample, wrap_deg
 #: A fault of the same kind on the same joint within this many seconds is not shown again.
 FAULT_REPEAT_S = 2.0
 
+#: Most poses a seat may ask for.
+MAX_POSES_PER_SEAT = 10_000
+#: ``(low, high]`` of each number setting: beyond, a capture never ends (``hold_s = inf``,
+#: ``min_separation_deg = 400``) or captures a moving arm (``still_tol_deg = 1e9``).
+SETTING_RANGES: dict[str, tuple[float, float]] = {
+    "still_tol_deg": (0.0, 0.5),
+    "hold_s": (0.0, 30.0),
+    "min_separation_deg": (0.0, 180.0),
+    "max_poll_s": (0.0, 5.0),
+    "max_gap_s": (0.0, 5.0),
+    "seat_radius_mm": (0.0, 2000.0),
+}
+
 
 @dataclass(frozen=True)
 class CaptureSettings:
@@ -67,13 +80,18 @@ class CaptureSettings:
         if any(not s or not s.replace("_", "").isalnum() for s in self.seats):
             raise ConfigError(f"seat names are letters, digits and _, got {list(self.seats)}")
         if isinstance(self.poses_per_seat, bool) or not (
-            isinstance(self.poses_per_seat, int) and self.poses_per_seat >= 1
+            isinstance(self.poses_per_seat, int) and 1 <= self.poses_per_seat <= MAX_POSES_PER_SEAT
         ):
-            raise ConfigError(f"poses_per_seat must be a positive integer: {self.poses_per_seat}")
+            raise ConfigError(
+                f"poses_per_seat must be an integer in 1..{MAX_POSES_PER_SEAT}: "
+                f"{self.poses_per_seat!r}"
+            )
         for f in fields(self):
             value = getattr(self, f.name)
-            if f.type == "float" and not (isinstance(value, int | float) and value > 0):
-                raise ConfigError(f"{f.name} must be a positive number, got {value!r}")
+            low, high = SETTING_RANGES.get(f.name, (0.0, math.inf))
+            number = isinstance(value, int | float) and not isinstance(value, bool)
+            if f.type == "float" and not (number and math.isfinite(value) and low < value <= high):
+                raise ConfigError(f"{f.name} must be a number in ({low:g}, {high:g}]: {value!r}")
 
     def to_dict(self) -> dict:
         return asdict(self) | {"seats": list(self.seats)}

@@ -30,6 +30,7 @@ from armcal.inputfiles import file_kind
 #: ``<name>.bak`` plus ``<name>.bak.2`` .. ``<name>.bak.N``: the previous N versions.
 BACKUP_GENERATIONS = 3
 
+
 def check_output(path: str | Path) -> Path:
     """The file a write to ``path`` replaces (a symlink resolved), checked against the rules.
 

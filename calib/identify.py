@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -48,6 +48,8 @@ ALGORITHMS = ("mcso+lm", "mcso", "cso", "lm")
 
 #: Fewest training poses per seat, and how many residuals per free parameter at least.
 MIN_TRAIN_PER_SEAT = 12
+#: Fewest held-out poses per seat when validating: the spread of one or two poses tests nothing.
+MIN_HOLDOUT_PER_SEAT = 3
 MIN_REDUNDANCY = 3
 #: The swarm's length term is |distance - length| with its corner rounded over this width (mm):
 #: a sharp |e| let mCSO stall on the ridge it makes (2 runs in 4 at 8x instead of 300x).
@@ -148,13 +150,50 @@ class Identification:
         }
 
 
+def held_out_count(poses: int, fraction: float) -> int:
+    """How many of a seat's ``poses`` the split holds out for validation."""
+    return round(fraction * poses)
+
+
+def check_pose_counts(counts: Mapping[str, int], holdout_fraction: float) -> None:
+    """Refuse seat pose counts the identification cannot use, given the held-out share.
+
+    The one rule for both times it matters: ``armcal calibrate`` asks it before the capture
+    starts (counts: the poses it will capture), :func:`identify` on the data it was given.
+
+    Raises:
+        IdentificationError: too few training poses in a seat or in all, or too few held out.
+    """
+    total = 0
+    for seat, n in counts.items():
+        held = held_out_count(n, holdout_fraction)
+        if n - held < MIN_TRAIN_PER_SEAT:
+            raise IdentificationError(
+                f"too few poses in seat {seat}: {n - held} for training, at least "
+                f"{MIN_TRAIN_PER_SEAT} needed (plus the held-out share, {held} of {n}); "
+                "capture more poses in that seat"
+            )
+        if holdout_fraction > 0 and held < MIN_HOLDOUT_PER_SEAT:
+            raise IdentificationError(
+                f"holdout {holdout_fraction:g} keeps {held} of seat {seat}'s {n} poses for "
+                f"validation, at least {MIN_HOLDOUT_PER_SEAT} are needed: capture more poses "
+                "or give holdout 0 (no validation)"
+            )
+        total += n - held
+    if total < N_PARAMS:
+        raise IdentificationError(
+            f"too few poses: {total} for training, at least {N_PARAMS} are needed to judge "
+            "which of the 27 parameters the data can see (plus the held-out share); capture more"
+        )
+
+
 def split_holdout(data: PoseData, fraction: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
     """Indices of training and held-out poses: ``fraction`` of every seat, drawn with ``seed``."""
     rng = np.random.default_rng(seed)
     train, hold = [], []
     for i in range(len(data.cone_names)):
         idx = rng.permutation(np.flatnonzero(data.cone_index == i))
-        k = round(fraction * len(idx))
+        k = held_out_count(len(idx), fraction)
         hold.append(idx[:k])
         train.append(idx[k:])
     return np.sort(np.concatenate(train)), np.sort(np.concatenate(hold))
@@ -180,9 +219,10 @@ def identify(
     """
     start = time.perf_counter()
     ResidualModel(data, lengths, profile.nominal)  # refuse a length naming an absent seat first
+    counts = {seat: int(np.sum(data.cone_index == i)) for i, seat in enumerate(data.cone_names)}
+    check_pose_counts(counts, settings.holdout_fraction)
     train_idx, hold_idx = split_holdout(data, settings.holdout_fraction, settings.seed)
     train = data.subset(train_idx)
-    _check_counts(train)
     holdout = data.subset(hold_idx) if len(hold_idx) else None
     held, scale_held_by = _choose_free(train, profile, lengths, settings.weak_std_mm)
     free = np.array([i for i in range(27) if i not in held])
@@ -259,21 +299,6 @@ def identify(
         data_sha256=data.digest(),
         notes=notes,
     )
-
-
-def _check_counts(train: PoseData) -> None:
-    for i, seat in enumerate(train.cone_names):
-        n = int(np.sum(train.cone_index == i))
-        if n < MIN_TRAIN_PER_SEAT:
-            raise IdentificationError(
-                f"too few poses in seat {seat}: {n} for training, at least {MIN_TRAIN_PER_SEAT} "
-                "needed (plus the held-out share); capture more poses in that seat"
-            )
-    if len(train) < N_PARAMS:
-        raise IdentificationError(
-            f"too few poses: {len(train)} for training, at least {N_PARAMS} are needed to judge "
-            "which of the 27 parameters the data can see (plus the held-out share); capture more"
-        )
 
 
 def _check_redundancy(train: PoseData, free: np.ndarray) -> None:

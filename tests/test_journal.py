@@ -98,7 +98,7 @@ def corrupt(path, change):
         (lambda d: d["poses"][1].update(seat="Q"), "pose 2: seat 'Q' is not one of"),
         (lambda d: d["poses"][0].update(timestamp_s="x"), "pose 1: timestamp_s must be a finite"),
         (lambda d: d["poses"][0].pop("stillness"), "pose 1: missing its stillness"),
-        (lambda d: d["settings"].update(hold_s=-1), "hold_s must be a positive number"),
+        (lambda d: d["settings"].update(hold_s=-1), r"hold_s must be a number in \(0, 30\]"),
         (lambda d: d.pop("profile"), "missing or malformed 'profile'"),
     ],
 )

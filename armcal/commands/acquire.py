@@ -20,10 +20,24 @@ from typing import Any
 
 import numpy as np
 
-from acquisition.capture import CaptureEvent, CaptureMachine, CaptureSettings, Progress
+from acquisition.capture import (
+    MAX_POSES_PER_SEAT,
+    CaptureEvent,
+    CaptureMachine,
+    CaptureSettings,
+    Progress,
+)
 from acquisition.journal import Journal
 from acquisition.runner import AcquisitionRunner, RunResult
-from armcal.commands.common import add_length_option, add_profile_option, lengths_dict, profile_from
+from armcal.commands.common import (
+    add_length_option,
+    add_profile_option,
+    integer_in,
+    lengths_dict,
+    number_in,
+    profile_from,
+    seed_type,
+)
 from armcal.commands.source_options import add_source_options, source_config
 from armcal.errors import ConfigError
 from armcal.outputs import CommandFiles
@@ -65,7 +79,7 @@ def add_acquire_options(parser: argparse.ArgumentParser, *, journal_required: bo
     parser.add_argument("--seats", default="A", help="seat labels in capture order (A,B,...)")
     parser.add_argument(
         "--poses-per-seat",
-        type=int,
+        type=integer_in(1, MAX_POSES_PER_SEAT),
         default=defaults.poses_per_seat,
         help=f"poses to capture in each seat (default {defaults.poses_per_seat})",
     )
@@ -91,16 +105,20 @@ def add_acquire_options(parser: argparse.ArgumentParser, *, journal_required: bo
     ):
         default = getattr(defaults, option[2:].replace("-", "_"))
         parser.add_argument(option, type=float, default=default, help=f"{text} ({default:g})")
+        # the range is CaptureSettings' (SETTING_RANGES), checked once the settings are built
     sim = parser.add_argument_group("simulation")
     sim.add_argument(
         "--simulate",
         action="store_true",
         help="simulated encoders and operator in this process (--transport can or serial)",
     )
-    sim.add_argument("--sim-seed", type=int, default=0, help="seed of the simulated arm")
-    sim.add_argument("--sim-move-s", type=float, default=0.25, help="operator: move time")
-    sim.add_argument("--sim-hold-s", type=float, default=0.35, help="operator: hold time")
-    sim.add_argument("--sim-transit-s", type=float, default=1.0, help="operator: seat-to-seat time")
+    sim.add_argument("--sim-seed", type=seed_type, default=0, help="seed of the simulated arm")
+    operator_s = number_in(0.0, 60.0)
+    sim.add_argument("--sim-move-s", type=operator_s, default=0.25, help="operator: move time")
+    sim.add_argument("--sim-hold-s", type=operator_s, default=0.35, help="operator: hold time")
+    sim.add_argument(
+        "--sim-transit-s", type=operator_s, default=1.0, help="operator: seat-to-seat time"
+    )
     sim.add_argument("--sim-faults", metavar="FILE", help="fault schedule of the simulator")
 
 

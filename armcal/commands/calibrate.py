@@ -11,7 +11,14 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from armcal.commands.acquire import acquire, acquire_inputs, add_acquire_options, stopped_status
+from acquisition.capture import CaptureSettings
+from armcal.commands.acquire import (
+    acquire,
+    acquire_inputs,
+    add_acquire_options,
+    capture_settings,
+    stopped_status,
+)
 from armcal.commands.common import profile_from
 from armcal.commands.solve import (
     add_identify_options,
@@ -20,8 +27,9 @@ from armcal.commands.solve import (
     progress_printer,
     summary,
 )
+from armcal.errors import ConfigError, IdentificationError
 from armcal.outputs import CommandFiles
-from calib.identify import identify
+from calib.identify import IdentifySettings, check_pose_counts, identify
 from calib.objective import objective
 from calib.paramfile import write_parameter_file
 
@@ -50,9 +58,19 @@ def default_journal(out: str) -> str:
     return str(Path(out).with_suffix(".journal.json"))
 
 
+def check_capture_plan(capture: CaptureSettings, identify: IdentifySettings) -> None:
+    """Refuse, before the capture, a plan whose poses the identification would refuse."""
+    plan = dict.fromkeys(capture.seats, capture.poses_per_seat)
+    try:
+        check_pose_counts(plan, identify.holdout_fraction)
+    except IdentificationError as err:
+        raise ConfigError(f"--seats/--poses-per-seat/--holdout: {err}") from None
+
+
 def run(args: argparse.Namespace) -> int:
     profile = profile_from(args)
     lengths, settings = identify_options(args)
+    check_capture_plan(capture_settings(args), settings)
     done = acquire(args, profile, args.journal or default_journal(args.out))
     if not done.result.complete:
         return stopped_status(done.result)

@@ -4,13 +4,54 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import re
 import sys
+from collections.abc import Callable
 
 from armcal.errors import ConfigError
+from calib.parameters import MAX_LENGTH_MM
 from calib.profile import ArmProfile, load_profile
 
+#: Seeds are what numpy's generators take from every platform: 0 .. 2**32 - 1.
+MAX_SEED = 2**32 - 1
+
 _LENGTH = re.compile(r"^\s*([A-Za-z0-9_]+)\s*-\s*([A-Za-z0-9_]+)\s*=\s*([0-9.eE+-]+)\s*$")
+
+
+def integer_in(low: int, high: int) -> Callable[[str], int]:
+    """An argparse ``type``: a decimal integer in ``low..high``."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text, 10)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"{value} is not in {low}..{high}")
+        return value
+
+    return parse
+
+
+def number_in(low: float, high: float, *, zero: bool = False) -> Callable[[str], float]:
+    """An argparse ``type``: a finite number in ``(low, high]`` (``[low, high]`` with ``zero``)."""
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+        above_low = low <= value if zero else low < value
+        if not (math.isfinite(value) and above_low and value <= high):
+            bounds = f"{'[' if zero else '('}{low:g}, {high:g}]"
+            raise argparse.ArgumentTypeError(f"{text} is not in {bounds}")
+        return value
+
+    return parse
+
+
+seed_type = integer_in(0, MAX_SEED)
 
 
 def add_profile_option(parser: argparse.ArgumentParser) -> None:
@@ -44,8 +85,10 @@ def parse_length(text: str) -> tuple[tuple[str, str], float]:
         length = float(value)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{value!r} is not a length in mm") from None
-    if first == second or not length > 0:
-        raise argparse.ArgumentTypeError(f"{text!r}: two different seats and a positive length")
+    if first == second or not 0 < length <= MAX_LENGTH_MM:
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: two different seats and a length in (0, {MAX_LENGTH_MM:g}] mm"
+        )
     return (first, second), length
 
 

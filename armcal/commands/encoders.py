@@ -8,6 +8,7 @@ import sys
 import time
 from typing import Any
 
+from armcal.commands.common import number_in
 from armcal.commands.source_options import add_source_options, source_config
 from drivers import EncoderSource, Sample, open_source
 from drivers.errors import DriverError
@@ -26,7 +27,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--once", action="store_true", help="print one sample and exit")
     parser.add_argument("--json", action="store_true", help="one JSON object per sample")
     parser.add_argument(
-        "--refresh-hz", type=float, default=10.0, help="display rate of the live view"
+        "--refresh-hz",
+        type=number_in(0.0, 1000.0),
+        default=10.0,
+        help="display rate of the live view, 0 to 1000 Hz",
     )
     parser.set_defaults(func=run)
 

@@ -9,6 +9,8 @@ from collections.abc import Callable
 
 import numpy as np
 
+from armcal.commands.common import integer_in, number_in, seed_type
+from drivers.config import MAX_COUNTS_PER_REV
 from sim_fixtures.faults import load_schedule
 
 
@@ -24,18 +26,25 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--interface", default="socketcan", help="python-can interface (CAN)")
     parser.add_argument("--channel", default="vcan0", help="python-can channel (CAN)")
     parser.add_argument(
-        "--counts-per-rev", type=int, default=1 << 19, help="resolution of every encoder"
+        "--counts-per-rev",
+        type=integer_in(2, MAX_COUNTS_PER_REV),
+        default=1 << 19,
+        help="resolution of every encoder",
     )
     parser.add_argument(
         "--baudrate",
-        type=int,
+        type=integer_in(0, 10_000_000),
         default=0,
         help="serial: hold answers back as a line of this speed would (0: answer at once)",
     )
-    parser.add_argument("--seed", type=int, default=0, help="seed of the simulated arm/motion")
+    parser.add_argument(
+        "--seed", type=seed_type, default=0, help="seed of the simulated arm/motion"
+    )
     parser.add_argument("--faults", metavar="FILE", help="TOML fault schedule ([[fault]] steps)")
     parser.add_argument(
-        "--duration-s", type=float, help="stop after this many seconds (default: until Ctrl-C)"
+        "--duration-s",
+        type=number_in(0.0, 1e7),
+        help="stop after this many seconds (default: until Ctrl-C)",
     )
     parser.set_defaults(func=run)
 

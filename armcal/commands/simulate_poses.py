@@ -4,10 +4,19 @@ from __future__ import annotations
 
 import argparse
 
-from armcal.commands.common import add_length_option, add_profile_option, lengths_dict, profile_from
+from armcal.commands.common import (
+    add_length_option,
+    add_profile_option,
+    integer_in,
+    lengths_dict,
+    number_in,
+    profile_from,
+    seed_type,
+)
 from armcal.outputs import CommandFiles
 from calib.paramfile import ParameterFile, write_parameter_file
 from calib.posefile import write_poses
+from drivers.config import MAX_COUNTS_PER_REV
 from sim_fixtures.arm import Noise, simulate_capture
 
 
@@ -17,14 +26,21 @@ def register(subparsers) -> None:
     )
     add_profile_option(parser)
     parser.add_argument("--cones", default="A", help="seat labels, comma separated (A,B,C,D)")
-    parser.add_argument("--n", type=int, default=100, help="poses per cone (default 100)")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the true arm and the poses")
+    parser.add_argument(
+        "--n", type=integer_in(1, 100_000), default=100, help="poses per cone (default 100)"
+    )
+    parser.add_argument(
+        "--seed", type=seed_type, default=0, help="seed of the true arm and the poses"
+    )
     parser.add_argument("--out", required=True, metavar="CSV", help="pose file to write")
     parser.add_argument("--truth", metavar="TOML", help="truth to write (parameter-file format)")
     add_length_option(parser, "place seat B exactly MM from seat A (a bar); repeatable")
-    parser.add_argument("--encoder-noise-deg", type=float, default=Noise.encoder_deg)
-    parser.add_argument("--seating-noise-mm", type=float, default=Noise.seating_mm)
-    parser.add_argument("--counts-per-rev", type=int, default=Noise.counts_per_rev)
+    noise = number_in(0.0, 10.0, zero=True)
+    parser.add_argument("--encoder-noise-deg", type=noise, default=Noise.encoder_deg)
+    parser.add_argument("--seating-noise-mm", type=noise, default=Noise.seating_mm)
+    parser.add_argument(
+        "--counts-per-rev", type=integer_in(2, MAX_COUNTS_PER_REV), default=Noise.counts_per_rev
+    )
     parser.set_defaults(func=run, files=files)
 
 

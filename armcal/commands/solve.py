@@ -9,9 +9,12 @@ from collections.abc import Callable
 from armcal.commands.common import (
     add_length_option,
     add_profile_option,
+    integer_in,
     lengths_dict,
+    number_in,
     print_json,
     profile_from,
+    seed_type,
 )
 from armcal.outputs import CommandFiles
 from calib.identify import ALGORITHMS, Identification, IdentifySettings, identify
@@ -46,18 +49,18 @@ def add_identify_options(parser: argparse.ArgumentParser) -> None:
         help="identification algorithm (default mcso+lm)",
     )
     add_length_option(parser, "seats A and B are MM apart (a bar); repeatable")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the split and the swarm")
+    parser.add_argument("--seed", type=seed_type, default=0, help="seed of the split and the swarm")
     parser.add_argument(
         "--iterations",
-        type=int,
+        type=integer_in(1, 10_000_000),
         default=SwarmSettings.iterations,
         help="swarm iterations (default 5000)",
     )
     parser.add_argument(
         "--holdout",
-        type=float,
+        type=number_in(0.0, 0.5, zero=True),
         default=0.25,
-        help="fraction of each seat's poses held out for validation",
+        help="fraction of each seat's poses held out for validation (0 to 0.5)",
     )
 
 

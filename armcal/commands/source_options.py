@@ -5,8 +5,9 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+from armcal.commands.common import integer_in
 from armcal.errors import ConfigError
-from drivers.config import check_options, load_config
+from drivers.config import MAX_COUNTS_PER_REV, check_options, load_config
 
 
 def add_source_options(parser: argparse.ArgumentParser, *, required: bool = True) -> None:
@@ -17,12 +18,16 @@ def add_source_options(parser: argparse.ArgumentParser, *, required: bool = True
     parser.add_argument("--interface", default="socketcan", help="python-can interface (CAN)")
     parser.add_argument("--channel", default="can0", help="python-can channel (CAN)")
     parser.add_argument("--port", help="serial device, pty or pyserial URL (serial)")
-    parser.add_argument("--baudrate", type=int, default=115200, help="serial line speed")
+    parser.add_argument(
+        "--baudrate", type=integer_in(50, 10_000_000), default=115200, help="serial line speed"
+    )
     parser.add_argument(
         "--parity", choices=("E", "N", "O"), default="E", help="serial parity (a pty needs N)"
     )
     parser.add_argument(
-        "--counts-per-rev", type=int, help="encoder resolution; CAN default: read 0x6001 by SDO"
+        "--counts-per-rev",
+        type=integer_in(2, MAX_COUNTS_PER_REV),
+        help="encoder resolution; CAN default: read 0x6001 by SDO",
     )
 
 

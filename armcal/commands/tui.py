@@ -20,7 +20,7 @@ from armcal.commands.acquire import (
     capture_settings,
     encoder_source,
 )
-from armcal.commands.calibrate import default_journal
+from armcal.commands.calibrate import check_capture_plan, default_journal
 from armcal.commands.common import lengths_dict, profile_from
 from armcal.commands.solve import add_identify_options, identify_options
 from armcal.errors import ConfigError
@@ -73,6 +73,7 @@ def run(args: argparse.Namespace) -> int:
     profile = profile_from(args)
     lengths, identify_settings = identify_options(args)
     settings = capture_settings(args)
+    check_capture_plan(settings, identify_settings)
     display = display_parameters(args, profile)
     # a bar length places the simulated seats; on a real arm it only enters the identification
     placed = lengths_dict(args.length)
