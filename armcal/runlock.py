@@ -59,7 +59,8 @@ class RunLock:
                     ) from None
                 with contextlib.suppress(FileNotFoundError):
                     if os.stat(path).st_ino == st.st_ino:
-                        _write_holder(fd)
+                        with contextlib.suppress(OSError):  # a full disk: the lock still holds
+                            _write_holder(fd)
                         return cls(target, fd)
             except BaseException:
                 os.close(fd)
