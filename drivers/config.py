@@ -77,8 +77,10 @@ def _per_joint(name: str, value: Any, kind: type) -> tuple:
     if len(values) != N_JOINTS:
         raise ConfigError(f"{name} needs one value or {N_JOINTS}, got {len(values)}")
     for v in values:
-        if isinstance(v, bool) or not isinstance(v, kind | int) or not math.isfinite(v):
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
             raise ConfigError(f"{name} values must be finite numbers, got {v!r}")
+        if not isinstance(v, kind | int):
+            raise ConfigError(f"{name} values must be integers, got {v!r}")
     return tuple(kind(v) for v in values)
 
 
