@@ -141,8 +141,10 @@ def _of_type(kind: type | tuple[type, ...], what: str) -> Callable[[str, Any], N
     return check
 
 
-def _seconds(high_s: float) -> Callable[[str, Any], None]:
+def _seconds(high_s: float, *, zero_disables: bool = False) -> Callable[[str, Any], None]:
     def check(name: str, value: Any) -> None:
+        if zero_disables and value == 0 and not isinstance(value, bool):
+            return
         if value is not None and positive(name, value) > high_s:
             raise ConfigError(f"{name} must be at most {high_s:g} s, got {value!r}")
 
@@ -165,7 +167,7 @@ _CHECKS: dict[str, Callable[[str, Any], object]] = {
     "sync_rate_hz": _number_in(0.1, 1000.0),
     "sync_counter_overflow": _number_in(0, 240, integer=True),
     "sync_window_s": _seconds(10.0),
-    "heartbeat_timeout_s": _seconds(60.0),
+    "heartbeat_timeout_s": _seconds(60.0, zero_disables=True),
     "sdo_timeout_s": _seconds(10.0),
     "start_nodes": _of_type(bool, "true or false"),
     "port": _of_type(str, "a device, pty or pyserial URL"),
