@@ -15,13 +15,12 @@ import shutil
 import signal
 import socket
 import subprocess
-import sys
-import time
 from collections.abc import Callable, Iterator
 from importlib import resources
 from pathlib import Path
 
 import pytest
+from child_helpers import start_armcal, wait_for_poses
 from encoder_helpers import no_leaks  # noqa: F401 - autouse
 
 from acquisition.journal import read_journal
@@ -608,15 +607,8 @@ def test_a_full_disk_on_solve_leaves_the_old_parameter_file(work, capsys, monkey
 def test_sigterm_saves_the_journal_says_so_and_exits_143(tmp_path):
     journal = tmp_path / "session.json"
     argv = ["acquire", "--simulate", *FAST, "--poses-per-seat", "40", "--journal", str(journal)]
-    child = subprocess.Popen(
-        [sys.executable, "-m", "armcal", *argv],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    deadline = time.monotonic() + 30
-    while time.monotonic() < deadline and not (journal.exists() and read_journal(journal).poses):
-        time.sleep(0.05)
+    child = start_armcal(argv)
+    wait_for_poses(journal)
     child.send_signal(signal.SIGTERM)
     _, err = child.communicate(timeout=30)
     assert child.returncode == exit_status.TERMINATED, err

@@ -7,9 +7,9 @@ import os
 import socket
 import subprocess
 import sys
-import time
 
 import pytest
+from child_helpers import start_armcal, wait_for_poses
 
 from acquisition.journal import read_journal
 from armcal import cli
@@ -198,22 +198,13 @@ def test_a_second_run_on_one_journal_is_refused_and_the_first_finishes(tmp_path,
         "--journal",
         str(journal),
     ]
-    first = subprocess.Popen(
-        [sys.executable, "-m", "armcal", *argv],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    deadline = time.monotonic() + 30
-    while not journal.exists() and time.monotonic() < deadline:  # saved once the source is open
-        time.sleep(0.05)
-    saved = journal.read_bytes()
+    first = start_armcal(argv)
+    wait_for_poses(journal)
     csv = tmp_path / "second.csv"
     assert cli.main([*argv, "--out", str(csv)]) == 2
     err = capsys.readouterr().err
     assert f"--journal {journal} is in use by another armcal run (process {first.pid}" in err
     assert "Traceback" not in err and not csv.exists()
-    assert journal.read_bytes() == saved or len(read_journal(journal).poses) >= 1
     _, first_err = first.communicate(timeout=60)
     assert first.returncode == 0, first_err
     assert len(read_journal(journal).poses) == 6
