@@ -77,7 +77,7 @@ class CaptureSettings:
     def __post_init__(self) -> None:
         if not self.seats or len(set(self.seats)) != len(self.seats):
             raise ConfigError(f"seats must be distinct names, got {list(self.seats)}")
-        if any(not s or not s.replace("_", "").isalnum() for s in self.seats):
+        if any(not isinstance(s, str) or not s.replace("_", "").isalnum() for s in self.seats):
             raise ConfigError(f"seat names are letters, digits and _, got {list(self.seats)}")
         if isinstance(self.poses_per_seat, bool) or not (
             isinstance(self.poses_per_seat, int) and 1 <= self.poses_per_seat <= MAX_POSES_PER_SEAT

@@ -179,13 +179,15 @@ def _from_doc(path: Path, doc: Mapping[str, Any]) -> Journal:
         journal.poses.append(_pose(entry, f"pose {i}", settings.seats))
     for i, entry in enumerate(_get(doc, "duplicates", list), start=1):
         where = f"duplicate {i}"
+        if not isinstance(entry, dict):
+            raise ConfigError(f"{where}: expected an object")
         journal.duplicates.append(
             Rejection(
                 seat=_seat(entry, where, settings.seats),
                 timestamp_s=_number(entry, "timestamp_s", where),
                 readings_deg=_readings(entry, where),
                 distance_deg=_number(entry, "distance_deg", where),
-                nearest=int(entry["nearest"]),
+                nearest=_count(entry, "nearest", where),
             )
         )
     journal.faults = [FaultEvent(**entry) for entry in _get(doc, "faults", list)]
@@ -212,9 +214,9 @@ def _pose(entry: Any, where: str, seats: Sequence[str]) -> CapturedPose:
         readings_deg=_readings(entry, where),
         stillness=Stillness(
             window_s=_number(stillness, "window_s", where),
-            samples=int(stillness["samples"]),
-            span_deg=tuple(float(v) for v in span),
-            max_poll_s=None if poll is None else float(poll),
+            samples=_count(stillness, "samples", where),
+            span_deg=tuple(_number({"v": v}, "v", f"{where} span_deg") for v in span),
+            max_poll_s=None if poll is None else _number(stillness, "max_poll_s", where),
         ),
     )
 
@@ -237,6 +239,13 @@ def _number(entry: Mapping[str, Any], key: str, where: str) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
         raise ConfigError(f"{where}: {key} must be a finite number, got {value!r}")
     return float(value)
+
+
+def _count(entry: Mapping[str, Any], key: str, where: str) -> int:
+    value = entry.get(key)
+    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+        raise ConfigError(f"{where}: {key} must be an integer >= 0, got {value!r}")
+    return value
 
 
 def _readings(entry: Mapping[str, Any], where: str) -> tuple[float, ...]:

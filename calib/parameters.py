@@ -6,6 +6,7 @@ Lengths are in mm and angles in degrees at every interface.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 
 import numpy as np
@@ -49,6 +50,15 @@ def index_of(name: str) -> int:
         raise ConfigError(f"unknown parameter {name!r}; known: {', '.join(NAMES)}") from None
 
 
+def _finite(value: object) -> bool:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return False
+    try:
+        return math.isfinite(value)
+    except OverflowError:  # an integer beyond any float
+        return False
+
+
 def to_table(x: np.ndarray) -> dict[str, list[float]]:
     """Split a (27,) vector into the five-key table written to files."""
     x = np.asarray(x, dtype=float)
@@ -75,7 +85,7 @@ def from_table(table: Mapping[str, object], where: str) -> np.ndarray:
         if not isinstance(values, list) or len(values) != size:
             raise ConfigError(f"{where}: {key} must be a list of {size} numbers")
         for i, v in enumerate(values):
-            if isinstance(v, bool) or not isinstance(v, int | float) or not np.isfinite(v):
+            if not _finite(v):
                 raise ConfigError(f"{where}: {key}[{i}] = {v!r} is not a finite number")
         x[sl] = values
     angles = x[IS_ANGLE]

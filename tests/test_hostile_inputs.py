@@ -9,12 +9,15 @@ as a child. A hang (a FIFO opened, a capture that can never end) fails by a 20 s
 from __future__ import annotations
 
 import contextlib
+import json
 import os
+import random
 import re
 import shutil
 import signal
 import socket
 import subprocess
+import tomllib
 from collections.abc import Callable, Iterator
 from importlib import resources
 from pathlib import Path
@@ -23,8 +26,12 @@ import pytest
 from child_helpers import start_armcal, wait_for_poses
 from encoder_helpers import no_leaks  # noqa: F401 - autouse
 
+import drivers
 from acquisition.journal import read_journal
 from armcal import cli, exit_status
+from armcal.errors import ConfigError, DataFileError
+from calib.profile import profile_from_dict
+from drivers.config import parse_section
 
 DATA = Path(__file__).parent.parent / "sim_fixtures" / "data"
 PROFILE = (resources.files("calib.profiles") / "table1.toml").read_text()
@@ -353,6 +360,105 @@ def test_a_bad_fault_schedule_is_refused(tmp_path, capsys, monkeypatch, case, tr
     argv = ["acquire", "--simulate", "--transport", transport, "--journal", "j.json"]
     err = refused([*argv, "--sim-faults", path], capsys, tmp_path)
     assert re.search(message, err), err
+
+
+# --- seeded mutations: every field of a good document replaced by a value of the wrong kind ----
+
+WRONG = [None, True, -1, 0, 2**70, 1.5, float("nan"), float("inf"), "", "x", [], [[1]] * 6, {}]
+GOOD_JOURNAL = {
+    "format": "armcal-acquisition-journal",
+    "format_version": 1,
+    "profile": "table1",
+    "started_utc": "x",
+    "settings": {"seats": ["A"], "poses_per_seat": 3},
+    "runs": [{}],
+    "poses": [
+        {
+            "seat": "A",
+            "timestamp_s": 1.0,
+            "readings_deg": [1, 2, 3, 4, 5, 6],
+            "stillness": {"window_s": 0.2, "samples": 3, "span_deg": [0] * 6, "max_poll_s": None},
+        }
+    ],
+    "duplicates": [
+        {"seat": "A", "timestamp_s": 1.0, "readings_deg": [1] * 6, "distance_deg": 1, "nearest": 0}
+    ],
+    "faults": [],
+    "fault_counts": {"crc": 1},
+}
+GOOD_SERIAL = {
+    "transport": "serial",
+    "counts_per_rev": 4096,
+    "offset_deg": 0.0,
+    "serial": {
+        "port": "x",
+        "baudrate": 9600,
+        "addresses": [1, 2, 3, 4, 5, 6],
+        "register": 0,
+        "status_offset": 2,
+        "alarm_mask": 1,
+        "response_timeout_s": 0.05,
+    },
+}
+GOOD_CAN = {
+    "transport": "can",
+    "direction": [1, -1, 1, 1, 1, 1],
+    "can": {
+        "channel": "x",
+        "node_ids": [1, 2, 3, 4, 5, 6],
+        "sync_rate_hz": 100.0,
+        "heartbeat_timeout_s": 3.0,
+        "sdo_timeout_s": 0.5,
+        "start_nodes": True,
+    },
+}
+
+
+def mutations(doc: object, rng: random.Random, n: int) -> Iterator[object]:
+    """``n`` copies of ``doc``, each with one field replaced by a wrong value or removed."""
+    places = list(_places(doc))
+    for _ in range(n):
+        copy = json.loads(json.dumps(doc))
+        *parents, key = rng.choice(places)
+        node = copy
+        for k in parents:
+            node = node[k]
+        if isinstance(node, dict) and rng.random() < 0.2:
+            del node[key]
+        else:
+            node[key] = rng.choice(WRONG)
+        yield copy
+
+
+def _places(doc: object, prefix: tuple = ()) -> Iterator[tuple]:
+    items = (
+        doc.items() if isinstance(doc, dict) else enumerate(doc) if isinstance(doc, list) else ()
+    )
+    for key, value in items:
+        yield (*prefix, key)
+        yield from _places(value, (*prefix, key))
+
+
+def test_mutated_journals_are_refused_as_malformed(tmp_path):
+    path = tmp_path / "j.json"
+    for doc in mutations(GOOD_JOURNAL, random.Random(11), 400):
+        path.write_text(json.dumps(doc))
+        with contextlib.suppress(DataFileError):  # anything else escapes and fails the test
+            read_journal(path)
+
+
+@pytest.mark.parametrize("good", [GOOD_SERIAL, GOOD_CAN], ids=["serial", "can"])
+def test_mutated_encoder_sections_are_refused_by_key(good):
+    for doc in mutations(good, random.Random(12), 400):
+        with contextlib.suppress(ConfigError):
+            backend, kwargs = parse_section(doc)
+            drivers.source_class(backend)(**kwargs)  # validates, does not open
+
+
+def test_mutated_profiles_are_refused_by_key():
+    for doc in mutations(tomllib.loads(PROFILE), random.Random(13), 400):
+        with contextlib.suppress(ConfigError):
+            profile_from_dict(doc, "mutated")
 
 
 # --- options -------------------------------------------------------------------------------------
