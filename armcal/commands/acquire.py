@@ -95,6 +95,7 @@ def add_acquire_options(parser: argparse.ArgumentParser, *, journal_required: bo
         help="recognise the seat from the tip (auto) or only on Enter (manual); "
         "default auto with --simulate, else manual",
     )
+    # ranges: CaptureSettings' (SETTING_RANGES), checked when the settings are built
     for option, text in (
         ("--still-tol-deg", "still: every joint within this, peak to peak"),
         ("--hold-s", "still for this long before a capture"),
@@ -105,7 +106,6 @@ def add_acquire_options(parser: argparse.ArgumentParser, *, journal_required: bo
     ):
         default = getattr(defaults, option[2:].replace("-", "_"))
         parser.add_argument(option, type=float, default=default, help=f"{text} ({default:g})")
-        # the range is CaptureSettings' (SETTING_RANGES), checked once the settings are built
     sim = parser.add_argument_group("simulation")
     sim.add_argument(
         "--simulate",
