@@ -38,7 +38,9 @@ from calib.identifiability import (
 from calib.leastsq import fit_least_squares
 from calib.metrics import SeatStatistics, seat_statistics
 from calib.objective import objective, objective_and_means
+from calib.outliers import Screening, screen_poses
 from calib.parameters import IS_ANGLE, N_PARAMS, NAMES, to_table
+from calib.plausibility import check_parameter_bounds
 from calib.posedata import PoseData
 from calib.profile import ArmProfile
 from calib.residuals import LengthReference, ResidualModel
@@ -54,6 +56,8 @@ MIN_REDUNDANCY = 3
 LENGTH_SMOOTHING_MM = 0.05
 #: Fewest parameter directions the data must see to be worth a calibration.
 MIN_SEEN = 10
+#: Fewest held-out poses per seat that can validate a fit (a seat's F needs a spread to judge).
+MIN_HOLDOUT_PER_SEAT = 4
 
 
 @dataclass(frozen=True)
@@ -115,6 +119,8 @@ class Identification:
     history: np.ndarray
     time_s: float
     data_sha256: str
+    #: Poses left out of the fit (:mod:`calib.outliers`); the counts above are of the rest.
+    screening: Screening
     notes: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict:
@@ -144,6 +150,7 @@ class Identification:
             "history_mm": [float(v) for v in self.history],
             "time_s": self.time_s,
             "data_sha256": self.data_sha256,
+            **self.screening.to_dict(),
             "notes": self.notes,
         }
 
@@ -180,9 +187,16 @@ def identify(
     """
     start = time.perf_counter()
     ResidualModel(data, lengths, profile.nominal)  # refuse a length naming an absent seat first
+    data_sha256 = data.digest()
+    _check_counts(data.subset(split_holdout(data, settings.holdout_fraction, settings.seed)[0]))
+    screening = screen_poses(
+        data, profile, lengths, lambda d: _free(d, profile, lengths, settings.weak_std_mm)
+    )
+    data = data.subset(screening.kept)
     train_idx, hold_idx = split_holdout(data, settings.holdout_fraction, settings.seed)
     train = data.subset(train_idx)
     _check_counts(train)
+    _check_holdout(data, hold_idx, settings.holdout_fraction)
     holdout = data.subset(hold_idx) if len(hold_idx) else None
     held, scale_held_by = _choose_free(train, profile, lengths, settings.weak_std_mm)
     free = np.array([i for i in range(27) if i not in held])
@@ -236,12 +250,10 @@ def identify(
             f"no length reference: the scale is held by fixing {scale_held_by} at nominal; "
             "give --length A-B=MM (a bar between two seats) to identify it"
         )
-    outside = [NAMES[i] for i in free if not profile.lower[i] <= x[i] <= profile.upper[i]]
+    notes += [f"excluded {p.describe()}" for p in screening.excluded]
+    outside = check_parameter_bounds(x, profile, free)
     if outside:
-        notes.append(
-            f"outside the profile bounds: {', '.join(outside)} (each absorbs a held parameter; "
-            "see the correlated pairs)"
-        )
+        notes.append(outside)
     return Identification(
         parameters=x,
         algorithm=algo,
@@ -256,7 +268,8 @@ def identify(
         precision=precision,
         history=history,
         time_s=time.perf_counter() - start,
-        data_sha256=data.digest(),
+        data_sha256=data_sha256,
+        screening=screening,
         notes=notes,
     )
 
@@ -273,6 +286,19 @@ def _check_counts(train: PoseData) -> None:
         raise IdentificationError(
             f"too few poses: {len(train)} for training, at least {N_PARAMS} are needed to judge "
             "which of the 27 parameters the data can see (plus the held-out share); capture more"
+        )
+
+
+def _check_holdout(data: PoseData, hold_idx: np.ndarray, fraction: float) -> None:
+    if fraction == 0:
+        return
+    counts = np.bincount(data.cone_index[hold_idx], minlength=len(data.cone_names))
+    if counts.min() < MIN_HOLDOUT_PER_SEAT:
+        seat = data.cone_names[int(np.argmin(counts))]
+        raise IdentificationError(
+            f"holdout {fraction:g} leaves {counts.min()} held-out poses in seat {seat}, too few "
+            f"to validate the fit (at least {MIN_HOLDOUT_PER_SEAT} per seat): hold out more, "
+            "or 0 to skip the validation"
         )
 
 
@@ -324,6 +350,13 @@ def _choose_free(
     # a direction's 1-sigma uncertainty is sigma / s: weak when it exceeds weak_std_mm
     held += choose_held(jac, free, sigma / (weak_std_mm * s_max))
     return held, scale_held_by
+
+
+def _free(
+    data: PoseData, profile: ArmProfile, lengths: tuple[LengthReference, ...], weak_std_mm: float
+) -> np.ndarray:
+    held = _choose_free(data, profile, lengths, weak_std_mm)[0]
+    return np.array([i for i in range(N_PARAMS) if i not in held])
 
 
 def _run_swarm(
