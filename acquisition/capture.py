@@ -11,8 +11,9 @@ apart to vouch for each other), and no gap between samples exceeded ``max_gap_s`
 restarts the window. The pose captured is the window's mean reading. It must be **distinct**: its
 joint-space distance (Euclidean norm of the six wrapped differences, degrees) to every pose
 already captured in that seat must exceed ``min_separation_deg``, or it is rejected as a
-duplicate. After a capture or a rejection the arm must move that far away before the next window
-can arm.
+duplicate. Once a seat has a few poses, a pose whose tip lies far outside the seat's spread is
+rejected as an outlier and the operator asked to re-seat (:mod:`acquisition.tip_spread`). After a
+capture or a rejection the arm must move that far away before the next window can arm.
 
 Seats: the operator says when the probe is in the next seat (:meth:`CaptureMachine.confirm_seat`,
 :meth:`CaptureMachine.select_seat`), and with ``auto_seat`` the machine recognises it too: the
@@ -30,6 +31,7 @@ from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 
+from acquisition.tip_spread import off_spread
 from armcal.errors import ConfigError
 from calib.kinematics import tip_points
 from calib.metrics import seat_statistics
@@ -113,6 +115,7 @@ class EventKind(enum.Enum):
     HOLD_STILL = "hold_still"
     CAPTURED = "captured"
     DUPLICATE = "duplicate"
+    OUTLIER = "outlier"
     OFF_SEAT = "off_seat"
     SEAT_FULL = "seat_full"
     SEAT_CHANGED = "seat_changed"
@@ -144,13 +147,16 @@ class CapturedPose:
 
 @dataclass(frozen=True)
 class Rejection:
-    """A still pose refused as a duplicate of pose ``nearest`` (an index into the poses)."""
+    """A still pose refused: ``kind`` "duplicate" of pose ``nearest`` (an index into the poses),
+    ``distance_deg`` away, or "outlier" (its tip outside the seat's spread; ``reason`` says)."""
 
     seat: str
     timestamp_s: float
     readings_deg: tuple[float, ...]
-    distance_deg: float
-    nearest: int
+    distance_deg: float | None
+    nearest: int | None
+    kind: str = "duplicate"
+    reason: str = ""
 
 
 @dataclass(frozen=True)
@@ -409,6 +415,15 @@ class CaptureMachine:
                 f"(need > {self.settings.min_separation_deg:g}); move the joints further"
             )
             return [*events, self._event(EventKind.DUPLICATE, text, t, rejection=rejection)]
+        why = off_spread(self.display_params, self._seat_readings(seat), reading)
+        if why is not None:
+            rejection = Rejection(seat, t, readings, None, None, "outlier", why)
+            text = f"re-seat the probe in {seat}, then move to the next pose"
+            return [
+                *events,
+                self._event(EventKind.OUTLIER, f"rejected: {why}", t, rejection=rejection),
+                self._event(EventKind.PROMPT, text, t),
+            ]
         span = tuple(float(v) for v in window.high - window.low)
         pose = CapturedPose(
             seat, t, readings, Stillness(window.duration_s, window.samples, span, window.max_poll_s)
@@ -472,11 +487,13 @@ class CaptureMachine:
             data = PoseData(np.array(seat_poses), np.array([pose.seat] * len(seat_poses)))
             self._seat_f[pose.seat] = seat_statistics(self.display_params, data)[0].objective_mm
 
+    def _seat_readings(self, seat: str) -> np.ndarray:
+        return np.array([p.readings_deg for p in self.poses if p.seat == seat]).reshape(-1, 6)
+
     def _mean_tip(self, seat: str, params: np.ndarray) -> np.ndarray:
         if params is self.nominal:
             return np.mean(self._tips[seat], axis=0)
-        readings = np.array([p.readings_deg for p in self.poses if p.seat == seat])
-        return tip_points(params, readings)[0].mean(axis=0)
+        return tip_points(params, self._seat_readings(seat))[0].mean(axis=0)
 
     def _tip_distance_mm(self, seat: str, tip: np.ndarray) -> float:
         if not self._tips[seat]:

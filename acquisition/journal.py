@@ -2,7 +2,7 @@
 
 A JSON document (format in ``docs/acquisition.md``) holding the settings, the profile, when the
 session started and each run that added to it, every captured pose with its stillness figures,
-the duplicates rejected and the fault events seen. It is replaced with
+the poses rejected (duplicates, outliers) and the fault events seen. It is replaced with
 :func:`calib.atomicfile.atomic_write_bytes` (temporary file, fsync, rename), so a crash at any
 moment leaves the previous or the new journal, never a torn one: nothing already captured is
 lost. A new run given an existing journal continues from it.
@@ -24,7 +24,7 @@ from acquisition.capture import CapturedPose, CaptureSettings, Rejection, Stilln
 from armcal.errors import ArmcalError, ConfigError, DataFileError
 from calib.atomicfile import atomic_write_bytes
 from calib.paramfile import utc_now
-from calib.posedata import PoseData
+from calib.posedata import READING_LIMIT_DEG, PoseData
 from calib.posefile import write_poses
 from drivers.base import FaultEvent
 
@@ -44,7 +44,7 @@ class Journal:
     started_utc: str
     runs: list[dict[str, Any]] = field(default_factory=list)
     poses: list[CapturedPose] = field(default_factory=list)
-    duplicates: list[Rejection] = field(default_factory=list)
+    rejections: list[Rejection] = field(default_factory=list)
     faults: list[FaultEvent] = field(default_factory=list)
     fault_counts: collections.Counter[str] = field(default_factory=collections.Counter)
 
@@ -91,8 +91,12 @@ class Journal:
     def add_pose(self, pose: CapturedPose) -> None:
         self.poses.append(pose)
 
-    def add_duplicate(self, rejection: Rejection) -> None:
-        self.duplicates.append(rejection)
+    @property
+    def duplicates(self) -> list[Rejection]:
+        return [r for r in self.rejections if r.kind == "duplicate"]
+
+    def add_rejection(self, rejection: Rejection) -> None:
+        self.rejections.append(rejection)
 
     def add_fault(self, event: FaultEvent) -> None:
         self.fault_counts[event.kind] += 1
@@ -114,7 +118,7 @@ class Journal:
             "settings": self.settings.to_dict(),
             "runs": self.runs,
             "poses": [asdict(p) for p in self.poses],
-            "duplicates": [asdict(r) for r in self.duplicates],
+            "rejections": [asdict(r) for r in self.rejections],
             "fault_counts": dict(self.fault_counts),
             "faults": [asdict(f) for f in self.faults],
         }
@@ -177,20 +181,31 @@ def _from_doc(path: Path, doc: Mapping[str, Any]) -> Journal:
     )
     for i, entry in enumerate(_get(doc, "poses", list), start=1):
         journal.poses.append(_pose(entry, f"pose {i}", settings.seats))
-    for i, entry in enumerate(_get(doc, "duplicates", list), start=1):
-        where = f"duplicate {i}"
-        journal.duplicates.append(
-            Rejection(
-                seat=_seat(entry, where, settings.seats),
-                timestamp_s=_number(entry, "timestamp_s", where),
-                readings_deg=_readings(entry, where),
-                distance_deg=_number(entry, "distance_deg", where),
-                nearest=int(entry["nearest"]),
-            )
-        )
+    # journals written before outliers were rejected list only duplicates, under "duplicates"
+    key = "duplicates" if "duplicates" in doc and "rejections" not in doc else "rejections"
+    for i, entry in enumerate(_get(doc, key, list), start=1):
+        journal.rejections.append(_rejection(entry, f"rejection {i}", settings.seats))
     journal.faults = [FaultEvent(**entry) for entry in _get(doc, "faults", list)]
     journal.fault_counts.update(_get(doc, "fault_counts", dict))
     return journal
+
+
+def _rejection(entry: Any, where: str, seats: Sequence[str]) -> Rejection:
+    if not isinstance(entry, dict):
+        raise ConfigError(f"{where}: expected an object")
+    kind = entry.get("kind", "duplicate")
+    if kind not in ("duplicate", "outlier"):
+        raise ConfigError(f"{where}: kind {kind!r} is not duplicate or outlier")
+    duplicate = kind == "duplicate"
+    return Rejection(
+        seat=_seat(entry, where, seats),
+        timestamp_s=_number(entry, "timestamp_s", where),
+        readings_deg=_readings(entry, where),
+        distance_deg=_number(entry, "distance_deg", where) if duplicate else None,
+        nearest=int(entry["nearest"]) if duplicate else None,
+        kind=kind,
+        reason=str(entry.get("reason", "")),
+    )
 
 
 def _pose(entry: Any, where: str, seats: Sequence[str]) -> CapturedPose:
@@ -240,4 +255,10 @@ def _readings(entry: Mapping[str, Any], where: str) -> tuple[float, ...]:
     values = entry.get("readings_deg")
     if not isinstance(values, list) or len(values) != 6:
         raise ConfigError(f"{where}: readings_deg must be 6 numbers (degrees)")
-    return tuple(_number({"v": v}, "v", f"{where} readings_deg") for v in values)
+    readings = tuple(_number({"v": v}, "v", f"{where} readings_deg") for v in values)
+    if max(map(abs, readings)) > READING_LIMIT_DEG:
+        raise ConfigError(
+            f"{where}: readings_deg {list(readings)} beyond +-{READING_LIMIT_DEG:g} degrees, "
+            "which no absolute encoder reports"
+        )
+    return readings

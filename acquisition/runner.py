@@ -187,7 +187,7 @@ class AcquisitionRunner:
                 self.journal.add_pose(event.pose)
                 changed = True
             if event.rejection is not None:
-                self.journal.add_duplicate(event.rejection)
+                self.journal.add_rejection(event.rejection)
                 changed = True
         if changed:
             self.journal.save()

@@ -10,6 +10,9 @@ import numpy as np
 from calib.kinematics import PoseSet
 
 DEFAULT_CONE = "A"
+#: An absolute encoder reports at most one turn either side of zero (degrees): a reading beyond
+#: is a unit mix-up or a corrupted value, refused where pose files and journals are read.
+READING_LIMIT_DEG = 360.0
 
 
 class PoseData:

@@ -17,7 +17,7 @@ import numpy as np
 
 from armcal.errors import DataFileError
 from calib.atomicfile import atomic_write_bytes
-from calib.posedata import PoseData
+from calib.posedata import READING_LIMIT_DEG, PoseData
 
 THETA_COLUMNS = tuple(f"theta{i}" for i in range(1, 7))
 CONE_COLUMN = "cone"
@@ -39,7 +39,7 @@ def read_poses(path: str | Path) -> PoseData:
         line = rows.line_num
         if not any(cell.strip() for cell in row):
             continue
-        readings.append([_number(path, line, name, row, columns[name]) for name in THETA_COLUMNS])
+        readings.append([_reading(path, line, name, row, columns[name]) for name in THETA_COLUMNS])
         if CONE_COLUMN in columns:
             cones.append(_cell(path, line, CONE_COLUMN, row, columns[CONE_COLUMN]))
     if not readings:
@@ -82,6 +82,19 @@ def _number(path, line: int, name: str, row: list[str], index: int) -> float:
         raise DataFileError(path, f"{cell!r} is not a number", line=line, column=name) from None
     if not math.isfinite(value):
         raise DataFileError(path, f"{cell!r} is not a finite number", line=line, column=name)
+    return value
+
+
+def _reading(path, line: int, name: str, row: list[str], index: int) -> float:
+    value = _number(path, line, name, row, index)
+    if abs(value) > READING_LIMIT_DEG:
+        raise DataFileError(
+            path,
+            f"{value:g} degrees is not a reading: an absolute encoder reports "
+            f"-{READING_LIMIT_DEG:g} to {READING_LIMIT_DEG:g}",
+            line=line,
+            column=name,
+        )
     return value
 
 

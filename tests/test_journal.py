@@ -27,7 +27,7 @@ def filled(path):
     journal = Journal.open(path, SETTINGS, "table1", "can virtual")
     journal.add_pose(pose("A", 1))
     journal.add_pose(pose("B", 2))
-    journal.add_duplicate(Rejection("A", 103.0, (1.0,) * 6, 2.5, 0))
+    journal.add_rejection(Rejection("A", 103.0, (1.0,) * 6, 2.5, 0))
     journal.add_fault(FaultEvent(104.0, "EncoderTimeoutError", "joint 4 silent", 4, 4))
     journal.save()
     return journal
