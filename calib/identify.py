@@ -20,6 +20,7 @@
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from collections.abc import Callable
@@ -294,11 +295,14 @@ def _check_holdout(data: PoseData, hold_idx: np.ndarray, fraction: float) -> Non
         return
     counts = np.bincount(data.cone_index[hold_idx], minlength=len(data.cone_names))
     if counts.min() < MIN_HOLDOUT_PER_SEAT:
-        seat = data.cone_names[int(np.argmin(counts))]
+        smallest = int(np.argmin(counts))
+        seat_poses = int(np.sum(data.cone_index == smallest))
+        needed = math.ceil(100 * MIN_HOLDOUT_PER_SEAT / seat_poses) / 100
         raise IdentificationError(
-            f"holdout {fraction:g} leaves {counts.min()} held-out poses in seat {seat}, too few "
-            f"to validate the fit (at least {MIN_HOLDOUT_PER_SEAT} per seat): hold out more, "
-            "or 0 to skip the validation"
+            f"holdout {fraction:g} leaves {counts.min()} held-out poses in seat "
+            f"{data.cone_names[smallest]}, too few to validate the fit (at least "
+            f"{MIN_HOLDOUT_PER_SEAT} per seat): hold out {needed:g} or more, or 0 to skip the "
+            "validation"
         )
 
 

@@ -13,11 +13,13 @@ from acquisition.capture import (
     EventKind,
     joint_distance_deg,
 )
+from acquisition.tip_spread import MIN_POSES, off_spread
 from armcal.errors import ConfigError
 from calib.kinematics import tip_points
 from calib.metrics import seat_statistics
 from calib.posedata import PoseData
 from drivers.base import EncoderStatus, FaultEvent
+from sim_fixtures.arm import NO_NOISE, simulate_capture, solve_readings
 
 
 class Operator:
@@ -219,3 +221,43 @@ def test_settings_are_validated_and_round_trip():
 
 def test_joint_distance_wraps_at_180():
     assert joint_distance_deg(np.full(6, 179.0), np.full(6, -179.0)) == pytest.approx(2 * 6**0.5)
+
+
+@pytest.fixture(scope="module")
+def slipped(profile):
+    """Nine noise-free poses in seat A, and one whose true tip sits 0.9 mm out of the cone."""
+    capture = simulate_capture(profile, cones=["A"], n_per_cone=9, seed=3, noise=NO_NOISE)
+    target = capture.seat_points_mm["A"] + np.array([[0.0, 0.9, 0.0]] * 8)
+    found = solve_readings(capture.truth, target, np.random.default_rng(1))
+    return capture, found[~np.isnan(found).any(axis=1)][0]
+
+
+def test_a_pose_far_outside_the_seats_spread_is_rejected_and_journaled(profile, slipped):
+    capture, bad = slipped
+    settings = CaptureSettings(seats=("A",), poses_per_seat=9, hold_s=0.2, auto_seat=True)
+    machine = CaptureMachine(settings, profile.nominal, display_params=capture.truth)
+    op = Operator(machine)
+    for reading in capture.data.readings_deg[:MIN_POSES]:
+        op.visit(reading)
+    op.events.clear()
+    op.visit(bad)
+    outlier, prompt = op.events[-2:]
+    assert outlier.kind is EventKind.OUTLIER and prompt.kind is EventKind.PROMPT
+    assert outlier.message.startswith("rejected: tip 0.90 mm from the seat's mean where the ")
+    assert outlier.message.endswith("others lie within 0.00 mm: is the probe seated?")
+    assert prompt.message == "re-seat the probe in A, then move to the next pose"
+    assert outlier.rejection.kind == "outlier" and outlier.rejection.nearest is None
+    assert machine.counts() == {"A": MIN_POSES} and machine.state is CaptureState.MOVE_AWAY
+    op.visit(capture.data.readings_deg[MIN_POSES])  # the next good pose is captured
+    assert machine.counts() == {"A": MIN_POSES + 1}
+
+
+def test_the_seats_spread_needs_enough_poses_and_nominal_tips_are_judged_loosely(
+    profile, slipped
+):
+    capture, bad = slipped
+    readings = capture.data.readings_deg
+    assert off_spread(capture.truth, readings[: MIN_POSES - 1], bad) is None  # too few yet
+    assert off_spread(capture.truth, readings[:MIN_POSES], readings[MIN_POSES]) is None
+    # nominal tips spread by the arm's systematic error (mm): 0.9 mm is inside that spread
+    assert off_spread(profile.nominal, readings[:MIN_POSES], bad) is None

@@ -44,6 +44,25 @@ def test_round_trip(tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["session.json"]  # no temporary left
 
 
+def as_before_outliers(doc):
+    """The journal as armcal wrote it before outliers: duplicates only, no kind or reason."""
+    old = doc.pop("rejections")[:1]
+    doc["duplicates"] = [{k: v for k, v in r.items() if k not in ("kind", "reason")} for r in old]
+
+
+def test_outliers_are_journaled_with_their_reason_and_old_journals_still_read(tmp_path):
+    path = tmp_path / "session.json"
+    journal = filled(path)
+    why = "tip 0.90 mm from the seat's mean where the others lie within 0.05 mm"
+    journal.add_rejection(Rejection("B", 105.0, (2.0,) * 6, None, None, "outlier", why))
+    journal.save()
+    back = read_journal(path)
+    assert back.rejections == journal.rejections and len(back.duplicates) == 1
+    assert json.loads(path.read_text())["rejections"][1]["reason"] == why
+    corrupt(path, as_before_outliers)
+    assert read_journal(path).rejections == journal.rejections[:1]
+
+
 def test_resume_continues_and_records_the_run(tmp_path):
     path = tmp_path / "session.json"
     filled(path)
@@ -100,6 +119,8 @@ def corrupt(path, change):
         (lambda d: d["poses"][0].pop("stillness"), "pose 1: missing its stillness"),
         (lambda d: d["settings"].update(hold_s=-1), "hold_s must be a positive number"),
         (lambda d: d.pop("profile"), "missing or malformed 'profile'"),
+        (lambda d: d["poses"][1]["readings_deg"].__setitem__(3, 1e12), "pose 2: readings_deg "),
+        (lambda d: d["rejections"][0].update(kind="odd"), "rejection 1: kind 'odd' is not"),
     ],
 )
 def test_a_malformed_journal_is_refused_naming_the_file(tmp_path, change, message):

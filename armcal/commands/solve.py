@@ -98,6 +98,7 @@ def parameter_file(
         "held_fixed": result.held,
         "length_references_mm": {ref.label(): ref.length_mm for ref in lengths},
         "validation_objective_mm": evaluation.objective_mm,  # the training fit, held-out poses
+        "excluded_poses": [p.row for p in result.screening.excluded],  # 1-based pose numbers
     }
     return ParameterFile(result.parameters, arm_name, identification)
 
