@@ -252,9 +252,7 @@ def test_a_pose_far_outside_the_seats_spread_is_rejected_and_journaled(profile, 
     assert machine.counts() == {"A": MIN_POSES + 1}
 
 
-def test_the_seats_spread_needs_enough_poses_and_nominal_tips_are_judged_loosely(
-    profile, slipped
-):
+def test_the_seats_spread_needs_enough_poses_and_nominal_tips_are_judged_loosely(profile, slipped):
     capture, bad = slipped
     readings = capture.data.readings_deg
     assert off_spread(capture.truth, readings[: MIN_POSES - 1], bad) is None  # too few yet
