@@ -415,13 +415,13 @@ class CaptureMachine:
                 f"(need > {self.settings.min_separation_deg:g}); move the joints further"
             )
             return [*events, self._event(EventKind.DUPLICATE, text, t, rejection=rejection)]
-        why = off_spread(self.display_params, self._seat_readings(seat), reading)
-        if why is not None:
-            rejection = Rejection(seat, t, readings, None, None, "outlier", why)
+        outlying = off_spread(self.display_params, self._seat_readings(seat), reading)
+        if outlying is not None:
+            rejection = Rejection(seat, t, readings, None, None, "outlier", outlying)
             text = f"re-seat the probe in {seat}, then move to the next pose"
             return [
                 *events,
-                self._event(EventKind.OUTLIER, f"rejected: {why}", t, rejection=rejection),
+                self._event(EventKind.OUTLIER, f"rejected: {outlying}", t, rejection=rejection),
                 self._event(EventKind.PROMPT, text, t),
             ]
         span = tuple(float(v) for v in window.high - window.low)
