@@ -1,5 +1,8 @@
 """Identification of an arm's parameters from cone data: the whole, trustworthy procedure.
 
+0. Screen the poses (:mod:`calib.outliers`): a pose filed under the wrong seat or lying far
+   from its seat's mean at a robust fit is excluded and named, an impossible length reference
+   refused (:mod:`calib.plausibility`); the rest of the procedure sees the kept poses only.
 1. Split the poses of every seat into training and held-out poses (seeded).
 2. Find, from the training data, what it cannot see (:mod:`calib.identifiability`):
    a. exact blind directions of the objective: the Jacobian of the distances E_k at a generic
@@ -15,7 +18,8 @@
    ``mcso+lm`` (mCSO, then least squares from its best: the default).
 4. Report F and the statistics before and after on training and held-out poses, the length
    errors, the condition number, each identified parameter's standard deviation and strongly
-   correlated pairs; refuse when the data cannot support the result.
+   correlated pairs; refuse when the data cannot support the result (a written parameter
+   far outside its profile bounds among them).
 """
 
 from __future__ import annotations
