@@ -12,7 +12,7 @@ from armcal.cli import main
 from armcal.errors import DataFileError, IdentificationError
 from calib.identify import MIN_HOLDOUT_PER_SEAT, IdentifySettings, identify
 from calib.objective import objective
-from calib.outliers import OUTLIER_SIGMAS
+from calib.outliers import OUTLIER_SIGMAS, seat_label_check
 from calib.paramfile import read_parameter_file
 from calib.plausibility import BOUND_MARGIN, check_parameter_bounds
 from calib.posedata import PoseData
@@ -145,3 +145,30 @@ def test_a_reading_no_encoder_reports_is_refused_naming_file_line_and_column(tmp
     path.write_text("theta1,theta2,theta3,theta4,theta5,theta6\n1,2,3,4,5,6\n1,2,3,1e12,5,6\n")
     with pytest.raises(DataFileError, match=r"line 3, column 'theta4': 1e\+12 degrees is not a"):
         read_poses(path)
+
+
+def test_solve_fails_and_writes_nothing_when_a_parameter_leaves_its_bounds_far(
+    tmp_path, bar_files, capsys
+):
+    """The simulated arm's a2 is 0.19 mm longer than nominal; a profile that allows it only
+    0.01 mm either side cannot be this arm, and the fit says so instead of writing it."""
+    from importlib import resources
+
+    text = (resources.files("calib.profiles") / "table1.toml").read_text()
+    narrow = text.replace("a_mm = [0.0, 0.0, 385.0,", "a_mm = [0.0, 0.0, 394.99,", 1)
+    narrow = narrow.replace("a_mm = [10.0, 10.0, 405.0,", "a_mm = [10.0, 10.0, 395.01,", 1)
+    profile_path = tmp_path / "narrow.toml"
+    profile_path.write_text(narrow)
+    out = tmp_path / "params.toml"
+    args = ["solve", str(bar_files / "poses.csv"), "--profile", str(profile_path), "--algo", "lm"]
+    assert main([*args, "--length", "A-B=300", "--out", str(out)]) == 2
+    assert "the fit put a2 = 395.2 mm (bounds 394.99 to 395.01)" in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_a_pose_far_from_every_seat_is_excluded_as_off_seat(profile, bar):
+    readings = bar[0].data.readings_deg.copy()
+    readings[5, 0] += 30.0  # joint 1 swung away: the tip is far from both seats
+    kept, excluded = seat_label_check(PoseData(readings, bar[0].data.cones), profile.nominal)
+    assert [(p.row, p.reason, p.lies_in) for p in excluded] == [(6, "off seat", None)]
+    assert not kept[5] and kept.sum() == 319
