@@ -255,7 +255,7 @@ def identify(
             f"no length reference: the scale is held by fixing {scale_held_by} at nominal; "
             "give --length A-B=MM (a bar between two seats) to identify it"
         )
-    notes += [f"excluded {p.describe()}" for p in screening.excluded]
+    notes += screening.notes()
     outside = check_parameter_bounds(x, profile, free)
     if outside:
         notes.append(outside)

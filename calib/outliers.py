@@ -98,6 +98,18 @@ class Screening:
     noise_mm: float
     threshold_mm: float
 
+    def notes(self) -> list[str]:
+        """What a report says: the rule's threshold and each excluded pose (none: nothing)."""
+        if not self.excluded:
+            return []
+        total = len(self.kept) + len(self.excluded)
+        rule = (
+            f"{len(self.excluded)} of {total} poses excluded from the fit (an outlier lies "
+            f"farther than {self.threshold_mm:.4f} mm from its seat's mean: {OUTLIER_SIGMAS:g} x "
+            f"the noise {self.noise_mm:.4f} mm, at least {OUTLIER_FLOOR_MM:g} mm)"
+        )
+        return [rule, *(f"excluded {p.describe()}" for p in self.excluded)]
+
     def to_dict(self) -> dict:
         return {
             "excluded_poses": [p.to_dict() for p in self.excluded],

@@ -66,6 +66,7 @@ def test_one_bad_reading_is_excluded_named_and_does_not_spoil_the_result(profile
     assert excluded.residual_mm > OUTLIER_SIGMAS * result.screening.noise_mm > 0.01
     assert workspace_error_mm(profile, sim.truth, result.parameters) < 2 * clean_error
     assert any(n.startswith(f"excluded pose {BAD_ROW} (seat A): outlier") for n in result.notes)
+    assert any(n.startswith("1 of 320 poses excluded from the fit") for n in result.notes)
     assert result.train_poses + result.holdout_poses == 319
     report = result.to_dict()
     assert report["excluded_poses"][0]["row"] == BAD_ROW
