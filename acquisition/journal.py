@@ -92,8 +92,9 @@ class Journal:
         self.poses.append(pose)
 
     @property
-    def duplicates(self) -> list[Rejection]:
-        return [r for r in self.rejections if r.kind == "duplicate"]
+    def duplicates(self) -> tuple[Rejection, ...]:
+        """The rejections of kind duplicate (read only: add with :meth:`add_rejection`)."""
+        return tuple(r for r in self.rejections if r.kind == "duplicate")
 
     def add_rejection(self, rejection: Rejection) -> None:
         self.rejections.append(rejection)
