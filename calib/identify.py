@@ -1,5 +1,8 @@
 """Identification of an arm's parameters from cone data: the whole, trustworthy procedure.
 
+0. Screen the poses (:mod:`calib.outliers`): a pose filed under the wrong seat or lying far
+   from its seat's mean at a robust fit is excluded and named, an impossible length reference
+   refused (:mod:`calib.plausibility`); the rest of the procedure sees the kept poses only.
 1. Split the poses of every seat into training and held-out poses (seeded).
 2. Find, from the training data, what it cannot see (:mod:`calib.identifiability`):
    a. exact blind directions of the objective: the Jacobian of the distances E_k at a generic
@@ -15,11 +18,13 @@
    ``mcso+lm`` (mCSO, then least squares from its best: the default).
 4. Report F and the statistics before and after on training and held-out poses, the length
    errors, the condition number, each identified parameter's standard deviation and strongly
-   correlated pairs; refuse when the data cannot support the result.
+   correlated pairs; refuse when the data cannot support the result (a written parameter
+   far outside its profile bounds among them).
 """
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from collections.abc import Callable, Mapping
@@ -38,7 +43,9 @@ from calib.identifiability import (
 from calib.leastsq import fit_least_squares
 from calib.metrics import SeatStatistics, seat_statistics
 from calib.objective import objective, objective_and_means
+from calib.outliers import Screening, screen_poses
 from calib.parameters import IS_ANGLE, N_PARAMS, NAMES, to_table
+from calib.plausibility import check_parameter_bounds
 from calib.posedata import PoseData
 from calib.profile import ArmProfile
 from calib.residuals import LengthReference, ResidualModel
@@ -48,14 +55,14 @@ ALGORITHMS = ("mcso+lm", "mcso", "cso", "lm")
 
 #: Fewest training poses per seat, and how many residuals per free parameter at least.
 MIN_TRAIN_PER_SEAT = 12
-#: Fewest held-out poses per seat when validating: the spread of one or two poses tests nothing.
-MIN_HOLDOUT_PER_SEAT = 3
 MIN_REDUNDANCY = 3
 #: The swarm's length term is |distance - length| with its corner rounded over this width (mm):
 #: a sharp |e| let mCSO stall on the ridge it makes (2 runs in 4 at 8x instead of 300x).
 LENGTH_SMOOTHING_MM = 0.05
 #: Fewest parameter directions the data must see to be worth a calibration.
 MIN_SEEN = 10
+#: Fewest held-out poses per seat that can validate a fit (a seat's F needs a spread to judge).
+MIN_HOLDOUT_PER_SEAT = 4
 
 
 @dataclass(frozen=True)
@@ -117,6 +124,8 @@ class Identification:
     history: np.ndarray
     time_s: float
     data_sha256: str
+    #: Poses left out of the fit (:mod:`calib.outliers`); the counts above are of the rest.
+    screening: Screening
     notes: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict:
@@ -146,6 +155,7 @@ class Identification:
             "history_mm": [float(v) for v in self.history],
             "time_s": self.time_s,
             "data_sha256": self.data_sha256,
+            **self.screening.to_dict(),
             "notes": self.notes,
         }
 
@@ -153,6 +163,11 @@ class Identification:
 def held_out_count(poses: int, fraction: float) -> int:
     """How many of a seat's ``poses`` the split holds out for validation."""
     return round(fraction * poses)
+
+
+def seat_counts(data: PoseData) -> dict[str, int]:
+    """How many poses each seat of ``data`` has."""
+    return {seat: int(np.sum(data.cone_index == i)) for i, seat in enumerate(data.cone_names)}
 
 
 def check_pose_counts(counts: Mapping[str, int], holdout_fraction: float) -> None:
@@ -174,10 +189,11 @@ def check_pose_counts(counts: Mapping[str, int], holdout_fraction: float) -> Non
                 "capture more poses in that seat"
             )
         if holdout_fraction > 0 and held < MIN_HOLDOUT_PER_SEAT:
+            needed = math.ceil(100 * MIN_HOLDOUT_PER_SEAT / n) / 100
             raise IdentificationError(
-                f"holdout {holdout_fraction:g} keeps {held} of seat {seat}'s {n} poses for "
-                f"validation, at least {MIN_HOLDOUT_PER_SEAT} are needed: capture more poses "
-                "or give holdout 0 (no validation)"
+                f"holdout {holdout_fraction:g} leaves {held} held-out poses in seat {seat}, too "
+                f"few to validate the fit (at least {MIN_HOLDOUT_PER_SEAT} per seat): hold out "
+                f"{needed:g} or more, or 0 to skip the validation"
             )
         total += n - held
     if total < N_PARAMS:
@@ -219,8 +235,13 @@ def identify(
     """
     start = time.perf_counter()
     ResidualModel(data, lengths, profile.nominal)  # refuse a length naming an absent seat first
-    counts = {seat: int(np.sum(data.cone_index == i)) for i, seat in enumerate(data.cone_names)}
-    check_pose_counts(counts, settings.holdout_fraction)
+    data_sha256 = data.digest()
+    check_pose_counts(seat_counts(data), settings.holdout_fraction)
+    screening = screen_poses(
+        data, profile, lengths, lambda d: _free(d, profile, lengths, settings.weak_std_mm)
+    )
+    data = data.subset(screening.kept)
+    check_pose_counts(seat_counts(data), settings.holdout_fraction)
     train_idx, hold_idx = split_holdout(data, settings.holdout_fraction, settings.seed)
     train = data.subset(train_idx)
     holdout = data.subset(hold_idx) if len(hold_idx) else None
@@ -276,12 +297,10 @@ def identify(
             f"no length reference: the scale is held by fixing {scale_held_by} at nominal; "
             "give --length A-B=MM (a bar between two seats) to identify it"
         )
-    outside = [NAMES[i] for i in free if not profile.lower[i] <= x[i] <= profile.upper[i]]
+    notes += screening.notes()
+    outside = check_parameter_bounds(x, profile, free)
     if outside:
-        notes.append(
-            f"outside the profile bounds: {', '.join(outside)} (each absorbs a held parameter; "
-            "see the correlated pairs)"
-        )
+        notes.append(outside)
     return Identification(
         parameters=x,
         algorithm=algo,
@@ -296,7 +315,8 @@ def identify(
         precision=precision,
         history=history,
         time_s=time.perf_counter() - start,
-        data_sha256=data.digest(),
+        data_sha256=data_sha256,
+        screening=screening,
         notes=notes,
     )
 
@@ -349,6 +369,13 @@ def _choose_free(
     # a direction's 1-sigma uncertainty is sigma / s: weak when it exceeds weak_std_mm
     held += choose_held(jac, free, sigma / (weak_std_mm * s_max))
     return held, scale_held_by
+
+
+def _free(
+    data: PoseData, profile: ArmProfile, lengths: tuple[LengthReference, ...], weak_std_mm: float
+) -> np.ndarray:
+    held = _choose_free(data, profile, lengths, weak_std_mm)[0]
+    return np.array([i for i in range(N_PARAMS) if i not in held])
 
 
 def _run_swarm(

@@ -21,7 +21,7 @@ import numpy as np
 from armcal.errors import DataFileError
 from armcal.inputfiles import read_input_text
 from calib.atomicfile import atomic_write_bytes
-from calib.posedata import PoseData
+from calib.posedata import READING_LIMIT_DEG, PoseData
 
 THETA_COLUMNS = tuple(f"theta{i}" for i in range(1, 7))
 CONE_COLUMN = "cone"
@@ -45,7 +45,7 @@ def _read_rows(path: str | Path, rows) -> PoseData:
         line = rows.line_num
         if not any(cell.strip() for cell in row):
             continue
-        readings.append([_number(path, line, name, row, columns[name]) for name in THETA_COLUMNS])
+        readings.append([_reading(path, line, name, row, columns[name]) for name in THETA_COLUMNS])
         if CONE_COLUMN in columns:
             cones.append(_cell(path, line, CONE_COLUMN, row, columns[CONE_COLUMN]))
     if not readings:
@@ -88,6 +88,19 @@ def _number(path, line: int, name: str, row: list[str], index: int) -> float:
         raise DataFileError(path, f"{shown!r} is not a number", line=line, column=name)
     if not math.isfinite(value):
         raise DataFileError(path, f"{cell!r} is not a finite number", line=line, column=name)
+    return value
+
+
+def _reading(path, line: int, name: str, row: list[str], index: int) -> float:
+    value = _number(path, line, name, row, index)
+    if abs(value) > READING_LIMIT_DEG:
+        raise DataFileError(
+            path,
+            f"{value:g} degrees is not a reading: an absolute encoder reports "
+            f"-{READING_LIMIT_DEG:g} to {READING_LIMIT_DEG:g}",
+            line=line,
+            column=name,
+        )
     return value
 
 

@@ -467,10 +467,10 @@ OPTION_CASES: dict[str, tuple[list[str], str]] = {
     "solve --seed -1": (["solve", "poses.csv", "--seed", "-1"], "argument --seed: -1 is not in"),
     "solve --seed 2**64": (["solve", "poses.csv", "--seed", str(2**64)], "argument --seed"),
     "solve --length 1e400": (["solve", "poses.csv", "--length", "A-B=1e400"], "A-B=1e400"),
-    "solve --length 3e6": (["solve", "poses.csv", "--length", "A-B=3000000"], "(0, 100000] mm"),
+    "solve --length 3e6": (["solve", "poses.csv", "--length", "A-B=3000000"], "is impossible"),
     "solve --length nan": (["solve", "poses.csv", "--length", "A-B=nan"], "A-B=nan"),
     "solve --iterations 0": (["solve", "poses.csv", "--iterations", "0"], "--iterations: 0"),
-    "solve --holdout 0.01": (["solve", "poses.csv", "--holdout", "0.01"], "at least 3 are needed"),
+    "solve --holdout 0.01": (["solve", "poses.csv", "--holdout", "0.01"], "at least 4 per seat"),
     "solve --holdout nan": (["solve", "poses.csv", "--holdout", "nan"], "--holdout: nan"),
     "acquire --sim-seed -1": (
         ["acquire", "--simulate", "--journal", "j.json", "--sim-seed", "-1"],

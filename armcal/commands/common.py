@@ -10,7 +10,6 @@ import sys
 from collections.abc import Callable
 
 from armcal.errors import ConfigError
-from calib.parameters import MAX_LENGTH_MM
 from calib.profile import ArmProfile, load_profile
 
 #: Seeds are what numpy's generators take from every platform: 0 .. 2**32 - 1.
@@ -85,10 +84,8 @@ def parse_length(text: str) -> tuple[tuple[str, str], float]:
         length = float(value)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{value!r} is not a length in mm") from None
-    if first == second or not 0 < length <= MAX_LENGTH_MM:
-        raise argparse.ArgumentTypeError(
-            f"{text!r}: two different seats and a length in (0, {MAX_LENGTH_MM:g}] mm"
-        )
+    if first == second or not 0 < length < math.inf:  # plausibility: calib.plausibility
+        raise argparse.ArgumentTypeError(f"{text!r}: two different seats and a positive length")
     return (first, second), length
 
 
