@@ -5,8 +5,9 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+from armcal.commands.common import integer_in
 from armcal.errors import ConfigError
-from drivers.config import load_config
+from drivers.config import MAX_COUNTS_PER_REV, check_options, load_config
 
 
 def add_source_options(parser: argparse.ArgumentParser, *, required: bool = True) -> None:
@@ -17,19 +18,24 @@ def add_source_options(parser: argparse.ArgumentParser, *, required: bool = True
     parser.add_argument("--interface", default="socketcan", help="python-can interface (CAN)")
     parser.add_argument("--channel", default="can0", help="python-can channel (CAN)")
     parser.add_argument("--port", help="serial device, pty or pyserial URL (serial)")
-    parser.add_argument("--baudrate", type=int, default=115200, help="serial line speed")
+    parser.add_argument(
+        "--baudrate", type=integer_in(50, 10_000_000), default=115200, help="serial line speed"
+    )
     parser.add_argument(
         "--parity", choices=("E", "N", "O"), default="E", help="serial parity (a pty needs N)"
     )
     parser.add_argument(
-        "--counts-per-rev", type=int, help="encoder resolution; CAN default: read 0x6001 by SDO"
+        "--counts-per-rev",
+        type=integer_in(2, MAX_COUNTS_PER_REV),
+        help="encoder resolution; CAN default: read 0x6001 by SDO",
     )
 
 
 def source_config(args: argparse.Namespace) -> tuple[str, dict[str, Any]]:
     """``(backend, kwargs)`` for :func:`drivers.open_source` from the parsed options.
 
-    :raises ConfigError: serial without ``--port`` and ``--counts-per-rev``, or no source.
+    :raises ConfigError: serial without ``--port`` and ``--counts-per-rev``, no source, or a
+        value out of its range (:func:`drivers.config.check_options`, as for a file).
     :raises DataFileError: the ``--config`` file cannot be read.
     """
     if args.config:
@@ -38,9 +44,12 @@ def source_config(args: argparse.Namespace) -> tuple[str, dict[str, Any]]:
     if args.counts_per_rev is not None:
         kwargs["counts_per_rev"] = args.counts_per_rev
     if args.transport == "can":
-        return "can", {"interface": args.interface, "channel": args.channel, **kwargs}
-    if args.transport != "serial":
+        kwargs |= {"interface": args.interface, "channel": args.channel}
+    elif args.transport != "serial":
         raise ConfigError("give --config FILE or --transport can|serial")
-    if not args.port or args.counts_per_rev is None:
+    elif not args.port or args.counts_per_rev is None:
         raise ConfigError("--transport serial needs --port and --counts-per-rev")
-    return "serial", {"port": args.port, "baudrate": args.baudrate, "parity": args.parity, **kwargs}
+    else:
+        kwargs |= {"port": args.port, "baudrate": args.baudrate, "parity": args.parity}
+    check_options(args.transport, kwargs)
+    return args.transport, kwargs
