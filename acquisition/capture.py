@@ -11,8 +11,9 @@ apart to vouch for each other), and no gap between samples exceeded ``max_gap_s`
 restarts the window. The pose captured is the window's mean reading. It must be **distinct**: its
 joint-space distance (Euclidean norm of the six wrapped differences, degrees) to every pose
 already captured in that seat must exceed ``min_separation_deg``, or it is rejected as a
-duplicate. After a capture or a rejection the arm must move that far away before the next window
-can arm.
+duplicate. Once a seat has a few poses, a pose whose tip lies far outside the seat's spread is
+rejected as an outlier and the operator asked to re-seat (:mod:`acquisition.tip_spread`). After a
+capture or a rejection the arm must move that far away before the next window can arm.
 
 Seats: the operator says when the probe is in the next seat (:meth:`CaptureMachine.confirm_seat`,
 :meth:`CaptureMachine.select_seat`), and with ``auto_seat`` the machine recognises it too: the
@@ -30,6 +31,7 @@ from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 
+from acquisition.tip_spread import off_spread
 from armcal.errors import ConfigError
 from calib.kinematics import tip_points
 from calib.metrics import seat_statistics
@@ -38,6 +40,19 @@ from drivers.base import FaultEvent, Sample, wrap_deg
 
 #: A fault of the same kind on the same joint within this many seconds is not shown again.
 FAULT_REPEAT_S = 2.0
+
+#: Most poses a seat may ask for.
+MAX_POSES_PER_SEAT = 10_000
+#: ``(low, high]`` of each number setting: beyond, a capture never ends (``hold_s = inf``,
+#: ``min_separation_deg = 400``) or captures a moving arm (``still_tol_deg = 1e9``).
+SETTING_RANGES: dict[str, tuple[float, float]] = {
+    "still_tol_deg": (0.0, 0.5),
+    "hold_s": (0.0, 30.0),
+    "min_separation_deg": (0.0, 180.0),
+    "max_poll_s": (0.0, 5.0),
+    "max_gap_s": (0.0, 5.0),
+    "seat_radius_mm": (0.0, 2000.0),
+}
 
 
 @dataclass(frozen=True)
@@ -64,16 +79,21 @@ class CaptureSettings:
     def __post_init__(self) -> None:
         if not self.seats or len(set(self.seats)) != len(self.seats):
             raise ConfigError(f"seats must be distinct names, got {list(self.seats)}")
-        if any(not s or not s.replace("_", "").isalnum() for s in self.seats):
+        if any(not isinstance(s, str) or not s.replace("_", "").isalnum() for s in self.seats):
             raise ConfigError(f"seat names are letters, digits and _, got {list(self.seats)}")
         if isinstance(self.poses_per_seat, bool) or not (
-            isinstance(self.poses_per_seat, int) and self.poses_per_seat >= 1
+            isinstance(self.poses_per_seat, int) and 1 <= self.poses_per_seat <= MAX_POSES_PER_SEAT
         ):
-            raise ConfigError(f"poses_per_seat must be a positive integer: {self.poses_per_seat}")
+            raise ConfigError(
+                f"poses_per_seat must be an integer in 1..{MAX_POSES_PER_SEAT}: "
+                f"{self.poses_per_seat!r}"
+            )
         for f in fields(self):
             value = getattr(self, f.name)
-            if f.type == "float" and not (isinstance(value, int | float) and value > 0):
-                raise ConfigError(f"{f.name} must be a positive number, got {value!r}")
+            low, high = SETTING_RANGES.get(f.name, (0.0, math.inf))
+            number = isinstance(value, int | float) and not isinstance(value, bool)
+            if f.type == "float" and not (number and math.isfinite(value) and low < value <= high):
+                raise ConfigError(f"{f.name} must be a number in ({low:g}, {high:g}]: {value!r}")
 
     def to_dict(self) -> dict:
         return asdict(self) | {"seats": list(self.seats)}
@@ -113,6 +133,7 @@ class EventKind(enum.Enum):
     HOLD_STILL = "hold_still"
     CAPTURED = "captured"
     DUPLICATE = "duplicate"
+    OUTLIER = "outlier"
     OFF_SEAT = "off_seat"
     SEAT_FULL = "seat_full"
     SEAT_CHANGED = "seat_changed"
@@ -144,13 +165,16 @@ class CapturedPose:
 
 @dataclass(frozen=True)
 class Rejection:
-    """A still pose refused as a duplicate of pose ``nearest`` (an index into the poses)."""
+    """A still pose refused: ``kind`` "duplicate" of pose ``nearest`` (an index into the poses),
+    ``distance_deg`` away, or "outlier" (its tip outside the seat's spread; ``reason`` says)."""
 
     seat: str
     timestamp_s: float
     readings_deg: tuple[float, ...]
-    distance_deg: float
-    nearest: int
+    distance_deg: float | None
+    nearest: int | None
+    kind: str = "duplicate"
+    reason: str = ""
 
 
 @dataclass(frozen=True)
@@ -409,6 +433,15 @@ class CaptureMachine:
                 f"(need > {self.settings.min_separation_deg:g}); move the joints further"
             )
             return [*events, self._event(EventKind.DUPLICATE, text, t, rejection=rejection)]
+        outlying = off_spread(self.display_params, self._seat_readings(seat), reading)
+        if outlying is not None:
+            rejection = Rejection(seat, t, readings, None, None, "outlier", outlying)
+            text = f"re-seat the probe in {seat}, then move to the next pose"
+            return [
+                *events,
+                self._event(EventKind.OUTLIER, f"rejected: {outlying}", t, rejection=rejection),
+                self._event(EventKind.PROMPT, text, t),
+            ]
         span = tuple(float(v) for v in window.high - window.low)
         pose = CapturedPose(
             seat, t, readings, Stillness(window.duration_s, window.samples, span, window.max_poll_s)
@@ -472,11 +505,13 @@ class CaptureMachine:
             data = PoseData(np.array(seat_poses), np.array([pose.seat] * len(seat_poses)))
             self._seat_f[pose.seat] = seat_statistics(self.display_params, data)[0].objective_mm
 
+    def _seat_readings(self, seat: str) -> np.ndarray:
+        return np.array([p.readings_deg for p in self.poses if p.seat == seat]).reshape(-1, 6)
+
     def _mean_tip(self, seat: str, params: np.ndarray) -> np.ndarray:
         if params is self.nominal:
             return np.mean(self._tips[seat], axis=0)
-        readings = np.array([p.readings_deg for p in self.poses if p.seat == seat])
-        return tip_points(params, readings)[0].mean(axis=0)
+        return tip_points(params, self._seat_readings(seat))[0].mean(axis=0)
 
     def _tip_distance_mm(self, seat: str, tip: np.ndarray) -> float:
         if not self._tips[seat]:

@@ -2,7 +2,7 @@
 
 A JSON document (format in ``docs/acquisition.md``) holding the settings, the profile, when the
 session started and each run that added to it, every captured pose with its stillness figures,
-the duplicates rejected and the fault events seen. It is replaced with
+the poses rejected (duplicates, outliers) and the fault events seen. It is replaced with
 :func:`calib.atomicfile.atomic_write_bytes` (temporary file, fsync, rename), so a crash at any
 moment leaves the previous or the new journal, never a torn one: nothing already captured is
 lost. A new run given an existing journal continues from it.
@@ -22,15 +22,16 @@ import numpy as np
 
 from acquisition.capture import CapturedPose, CaptureSettings, Rejection, Stillness
 from armcal.errors import ArmcalError, ConfigError, DataFileError
+from armcal.inputfiles import read_input_text
 from calib.atomicfile import atomic_write_bytes
 from calib.paramfile import utc_now
-from calib.posedata import PoseData
+from calib.posedata import READING_LIMIT_DEG, PoseData
 from calib.posefile import write_poses
 from drivers.base import FaultEvent
 
 FORMAT = "armcal-acquisition-journal"
 FORMAT_VERSION = 1
-#: Fault events kept in the journal (the most recent); ``fault_counts`` counts all of them.
+#: Fault incidents kept in the journal (the most recent); ``fault_counts`` counts all of them.
 MAX_FAULTS = 2000
 
 
@@ -44,7 +45,7 @@ class Journal:
     started_utc: str
     runs: list[dict[str, Any]] = field(default_factory=list)
     poses: list[CapturedPose] = field(default_factory=list)
-    duplicates: list[Rejection] = field(default_factory=list)
+    rejections: list[Rejection] = field(default_factory=list)
     faults: list[FaultEvent] = field(default_factory=list)
     fault_counts: collections.Counter[str] = field(default_factory=collections.Counter)
     #: Incidents recorded by this process (numbers are unique only within one process).
@@ -93,8 +94,13 @@ class Journal:
     def add_pose(self, pose: CapturedPose) -> None:
         self.poses.append(pose)
 
-    def add_duplicate(self, rejection: Rejection) -> None:
-        self.duplicates.append(rejection)
+    @property
+    def duplicates(self) -> tuple[Rejection, ...]:
+        """The rejections of kind duplicate (read only: add with :meth:`add_rejection`)."""
+        return tuple(r for r in self.rejections if r.kind == "duplicate")
+
+    def add_rejection(self, rejection: Rejection) -> None:
+        self.rejections.append(rejection)
 
     def add_fault(self, event: FaultEvent) -> bool:
         """Record a fault event; True when it is a new incident, counted now.
@@ -129,7 +135,7 @@ class Journal:
             "settings": self.settings.to_dict(),
             "runs": self.runs,
             "poses": [asdict(p) for p in self.poses],
-            "duplicates": [asdict(r) for r in self.duplicates],
+            "rejections": [asdict(r) for r in self.rejections],
             "fault_counts": dict(self.fault_counts),
             "faults": [asdict(f) for f in self.faults],
         }
@@ -156,14 +162,13 @@ def read_journal(path: str | Path) -> Journal:
         (the message names the file and the entry).
     """
     path = Path(path)
+    text = read_input_text(path)
     try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise DataFileError(path, "no such file") from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise DataFileError(path, f"cannot read: {err}") from err
+        doc = json.loads(text)
     except json.JSONDecodeError as err:
         raise DataFileError(path, f"not valid JSON: {err}", line=err.lineno) from err
+    except RecursionError:
+        raise DataFileError(path, "not valid JSON: nested too deeply") from None
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
         raise DataFileError(path, f'not an acquisition journal (no "format": "{FORMAT}")')
     if doc.get("format_version") != FORMAT_VERSION:
@@ -192,20 +197,34 @@ def _from_doc(path: Path, doc: Mapping[str, Any]) -> Journal:
     )
     for i, entry in enumerate(_get(doc, "poses", list), start=1):
         journal.poses.append(_pose(entry, f"pose {i}", settings.seats))
-    for i, entry in enumerate(_get(doc, "duplicates", list), start=1):
-        where = f"duplicate {i}"
-        journal.duplicates.append(
-            Rejection(
-                seat=_seat(entry, where, settings.seats),
-                timestamp_s=_number(entry, "timestamp_s", where),
-                readings_deg=_readings(entry, where),
-                distance_deg=_number(entry, "distance_deg", where),
-                nearest=int(entry["nearest"]),
-            )
-        )
+    # journals written before outliers were rejected list only duplicates, under "duplicates"
+    key = "duplicates" if "duplicates" in doc and "rejections" not in doc else "rejections"
+    for i, entry in enumerate(_get(doc, key, list), start=1):
+        journal.rejections.append(_rejection(entry, f"rejection {i}", settings.seats))
     journal.faults = [FaultEvent(**entry) for entry in _get(doc, "faults", list)]
-    journal.fault_counts.update(_get(doc, "fault_counts", dict))
+    for kind, count in _get(doc, "fault_counts", dict).items():
+        if isinstance(count, bool) or not isinstance(count, int) or count < 0:
+            raise ConfigError(f"fault_counts {kind!r} must be a count (integer >= 0): {count!r}")
+        journal.fault_counts[kind] = count
     return journal
+
+
+def _rejection(entry: Any, where: str, seats: Sequence[str]) -> Rejection:
+    if not isinstance(entry, dict):
+        raise ConfigError(f"{where}: expected an object")
+    kind = entry.get("kind", "duplicate")
+    if kind not in ("duplicate", "outlier"):
+        raise ConfigError(f"{where}: kind {kind!r} is not duplicate or outlier")
+    duplicate = kind == "duplicate"
+    return Rejection(
+        seat=_seat(entry, where, seats),
+        timestamp_s=_number(entry, "timestamp_s", where),
+        readings_deg=_readings(entry, where),
+        distance_deg=_number(entry, "distance_deg", where) if duplicate else None,
+        nearest=_count(entry, "nearest", where) if duplicate else None,
+        kind=kind,
+        reason=str(entry.get("reason", "")),
+    )
 
 
 def _pose(entry: Any, where: str, seats: Sequence[str]) -> CapturedPose:
@@ -224,9 +243,9 @@ def _pose(entry: Any, where: str, seats: Sequence[str]) -> CapturedPose:
         readings_deg=_readings(entry, where),
         stillness=Stillness(
             window_s=_number(stillness, "window_s", where),
-            samples=int(stillness["samples"]),
-            span_deg=tuple(float(v) for v in span),
-            max_poll_s=None if poll is None else float(poll),
+            samples=_count(stillness, "samples", where),
+            span_deg=tuple(_number({"v": v}, "v", f"{where} span_deg") for v in span),
+            max_poll_s=None if poll is None else _number(stillness, "max_poll_s", where),
         ),
     )
 
@@ -251,8 +270,21 @@ def _number(entry: Mapping[str, Any], key: str, where: str) -> float:
     return float(value)
 
 
+def _count(entry: Mapping[str, Any], key: str, where: str) -> int:
+    value = entry.get(key)
+    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+        raise ConfigError(f"{where}: {key} must be an integer >= 0, got {value!r}")
+    return value
+
+
 def _readings(entry: Mapping[str, Any], where: str) -> tuple[float, ...]:
     values = entry.get("readings_deg")
     if not isinstance(values, list) or len(values) != 6:
         raise ConfigError(f"{where}: readings_deg must be 6 numbers (degrees)")
-    return tuple(_number({"v": v}, "v", f"{where} readings_deg") for v in values)
+    readings = tuple(_number({"v": v}, "v", f"{where} readings_deg") for v in values)
+    if max(map(abs, readings)) > READING_LIMIT_DEG:
+        raise ConfigError(
+            f"{where}: readings_deg {list(readings)} beyond +-{READING_LIMIT_DEG:g} degrees, "
+            "which no absolute encoder reports"
+        )
+    return readings

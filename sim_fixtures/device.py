@@ -21,7 +21,6 @@ import contextlib
 import json
 import os
 import select
-import signal
 import socket
 import subprocess
 import sys
@@ -30,7 +29,6 @@ import threading
 import time
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
-from types import FrameType
 from typing import Any
 
 import numpy as np
@@ -38,8 +36,6 @@ import numpy as np
 from armcal.errors import DriverError
 from drivers.errors import DriverInitError
 
-#: Encoder resolution of the simulated encoders (counts per revolution).
-SIM_COUNTS_PER_REV = 1 << 19
 #: Seconds the child may take to import, build its arm and open its transport.
 START_TIMEOUT_S = 60.0
 #: Seconds the child is given to exit after its stdin closes, then after SIGTERM.
@@ -64,6 +60,7 @@ class SimulatedDevice:
         (``lengths_mm`` places seat pairs a bar apart).
     :param poses_per_seat, move_s, hold_s, transit_s: the simulated operator's motion.
     :param faults_path: a fault schedule for the simulator (``sim_fixtures/faults.py``).
+    :param counts_per_rev: resolution of every encoder (default: the command's, 2**19).
     :param interface, channel: CAN only: where the nodes sit (default: ``socketcan vcan0``
         where it exists, else an ``armcal_sim`` bus on a fresh socket).
     :param baudrate: serial only: answers held back as a line of this speed would.
@@ -87,11 +84,12 @@ class SimulatedDevice:
         hold_s: float = 0.35,
         transit_s: float = 1.0,
         faults_path: str | None = None,
-        counts_per_rev: int = SIM_COUNTS_PER_REV,
+        counts_per_rev: int | None = None,
         interface: str | None = None,
         channel: str | None = None,
         baudrate: int | None = None,
     ) -> None:
+        _check_schedule(transport, faults_path)  # a bad file is bad input, here, not a dead child
         command = [sys.executable, "-m", "armcal", "simulate-encoders", "--transport", transport]
         command += ["--seats", ",".join(seats), "--poses-per-seat", str(poses_per_seat)]
         for (a, b), mm in (lengths_mm or {}).items():
@@ -203,50 +201,23 @@ class SimulatedDevice:
         )
 
 
+def _check_schedule(transport: str, path: str | None) -> None:
+    """Read the fault schedule as the child will, so that its errors are the caller's.
+
+    :raises ConfigError, DataFileError: the schedule is malformed.
+    """
+    if path is None:
+        return
+    from sim_fixtures.faults import load_schedule
+
+    if transport == "can":
+        from sim_fixtures.can_encoders import ACTIONS
+    else:
+        from sim_fixtures.modbus_encoders import ACTIONS
+    load_schedule(path, ACTIONS)
+
+
 # --- the child: armcal simulate-encoders --------------------------------------------------
-
-
-def add_simulator_options(parser: argparse.ArgumentParser) -> None:
-    """The options of ``armcal simulate-encoders`` (also what :class:`SimulatedDevice` passes)."""
-    parser.add_argument("--transport", choices=("can", "serial"), required=True)
-    parser.add_argument(
-        "--interface",
-        help="python-can interface the nodes sit on (CAN); default socketcan on vcan0 where it "
-        "exists, else armcal_sim (a bus between processes on this host)",
-    )
-    parser.add_argument(
-        "--channel", help="python-can channel (CAN); armcal_sim: the socket path (default: new)"
-    )
-    parser.add_argument(
-        "--counts-per-rev",
-        type=int,
-        default=SIM_COUNTS_PER_REV,
-        help=f"resolution of every encoder (default {SIM_COUNTS_PER_REV})",
-    )
-    parser.add_argument(
-        "--baudrate",
-        type=int,
-        default=0,
-        help="serial: hold answers back as a line of this speed would (0: answer at once)",
-    )
-    parser.add_argument("--seats", default="A", help="seats the operator visits in turn (A,B,..)")
-    parser.add_argument(
-        "--poses-per-seat", type=int, default=40, help="the operator's poses in each seat"
-    )
-    parser.add_argument("--move-s", type=float, default=0.25, help="operator: move time")
-    parser.add_argument("--hold-s", type=float, default=0.35, help="operator: hold time")
-    parser.add_argument("--transit-s", type=float, default=1.0, help="operator: seat-to-seat")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the simulated arm/motion")
-    parser.add_argument("--faults", metavar="FILE", help="TOML fault schedule ([[fault]] steps)")
-    parser.add_argument(
-        "--duration-s", type=float, help="stop after this many seconds (default: until Ctrl-C)"
-    )
-    parser.add_argument(
-        "--ready-json",
-        action="store_true",
-        help="print the connection as one JSON line, then take operator instructions as JSON "
-        "lines on stdin and exit when stdin closes (how armcal's --simulate runs it)",
-    )
 
 
 def serve(args: argparse.Namespace, lengths_mm: Mapping[tuple[str, str], float]) -> int:
@@ -255,7 +226,6 @@ def serve(args: argparse.Namespace, lengths_mm: Mapping[tuple[str, str], float])
     from calib.profile import load_profile
     from sim_fixtures.motion import multi_seat_motion
 
-    signal.signal(signal.SIGTERM, _exit_on_sigterm)
     seats = [s.strip() for s in args.seats.split(",") if s.strip()]
     motion, truth = multi_seat_motion(
         seats,
@@ -273,9 +243,7 @@ def serve(args: argparse.Namespace, lengths_mm: Mapping[tuple[str, str], float])
         if args.ready_json:
             ready = {"backend": backend, "driver_kwargs": kwargs, "truth": truth.tolist()}
             print(json.dumps(ready), flush=True)
-            if args.duration_s is not None:
-                threading.Timer(args.duration_s, os.kill, (os.getpid(), signal.SIGTERM)).start()
-            _follow_instructions(motion, sys.stdin)
+            _follow_until_closed(motion, args.duration_s)
         else:
             print(_connect_line(backend, kwargs), flush=True)
             if not realtime:
@@ -283,6 +251,20 @@ def serve(args: argparse.Namespace, lengths_mm: Mapping[tuple[str, str], float])
             print(f"{description}; Ctrl-C stops", file=sys.stderr, flush=True)
             _wait(args.duration_s)
     return 0
+
+
+def _follow_until_closed(motion: Any, duration_s: float | None) -> None:
+    """Follow the instructions on stdin until it closes, ``duration_s`` ends, or Ctrl-C/SIGTERM
+    (the command line turns SIGTERM into ``KeyboardInterrupt``)."""
+    closed = threading.Event()
+
+    def follow() -> None:
+        _follow_instructions(motion, sys.stdin)
+        closed.set()
+
+    threading.Thread(target=follow, name="armcal-sim-stdin", daemon=True).start()
+    with contextlib.suppress(KeyboardInterrupt):
+        closed.wait(duration_s)
 
 
 def _realtime_priority() -> bool:
@@ -297,10 +279,6 @@ def _realtime_priority() -> bool:
     except (AttributeError, OSError):
         return False
     return True
-
-
-def _exit_on_sigterm(signum: int, frame: FrameType | None) -> None:
-    raise SystemExit(128 + signum)  # unwinds the with blocks: the transport is released
 
 
 @contextlib.contextmanager

@@ -8,12 +8,22 @@ from __future__ import annotations
 
 import argparse
 
-from armcal.commands.common import add_length_option, add_profile_option, lengths_dict
+from acquisition.capture import MAX_POSES_PER_SEAT
+from armcal.commands.common import (
+    add_length_option,
+    add_profile_option,
+    integer_in,
+    lengths_dict,
+    number_in,
+    seed_type,
+)
+from drivers.config import MAX_COUNTS_PER_REV
+
+#: Encoder resolution of the simulated encoders (counts per revolution).
+SIM_COUNTS_PER_REV = 1 << 19
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    from sim_fixtures.device import add_simulator_options
-
     parser = subparsers.add_parser(
         "simulate-encoders",
         help="simulate the arm's six encoders on a CAN bus or a Modbus pty",
@@ -21,7 +31,53 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "stopped (Ctrl-C). The angles are those of a probe held in a cone while an operator "
         "moves the arm from seat to seat. Prints the armcal encoders command that reads them.",
     )
-    add_simulator_options(parser)
+    parser.add_argument("--transport", choices=("can", "serial"), required=True)
+    parser.add_argument(
+        "--interface",
+        help="python-can interface the nodes sit on (CAN); default socketcan on vcan0 where it "
+        "exists, else armcal_sim (a bus between processes on this host)",
+    )
+    parser.add_argument(
+        "--channel", help="python-can channel (CAN); armcal_sim: the socket path (default: new)"
+    )
+    parser.add_argument(
+        "--counts-per-rev",
+        type=integer_in(2, MAX_COUNTS_PER_REV),
+        default=SIM_COUNTS_PER_REV,
+        help=f"resolution of every encoder (default {SIM_COUNTS_PER_REV})",
+    )
+    parser.add_argument(
+        "--baudrate",
+        type=integer_in(0, 10_000_000),
+        default=0,
+        help="serial: hold answers back as a line of this speed would (0: answer at once)",
+    )
+    parser.add_argument("--seats", default="A", help="seats the operator visits in turn (A,B,..)")
+    parser.add_argument(
+        "--poses-per-seat",
+        type=integer_in(1, MAX_POSES_PER_SEAT),
+        default=40,
+        help="the operator's poses in each seat (default 40)",
+    )
+    operator_s = number_in(0.0, 60.0)
+    parser.add_argument("--move-s", type=operator_s, default=0.25, help="operator: move time")
+    parser.add_argument("--hold-s", type=operator_s, default=0.35, help="operator: hold time")
+    parser.add_argument("--transit-s", type=operator_s, default=1.0, help="operator: seat-to-seat")
+    parser.add_argument(
+        "--seed", type=seed_type, default=0, help="seed of the simulated arm/motion"
+    )
+    parser.add_argument("--faults", metavar="FILE", help="TOML fault schedule ([[fault]] steps)")
+    parser.add_argument(
+        "--duration-s",
+        type=number_in(0.0, 1e7),
+        help="stop after this many seconds (default: until Ctrl-C)",
+    )
+    parser.add_argument(
+        "--ready-json",
+        action="store_true",
+        help="print the connection as one JSON line, then take operator instructions as JSON "
+        "lines on stdin and exit when stdin closes (how armcal's --simulate runs it)",
+    )
     add_profile_option(parser)
     add_length_option(parser, "place seat B MM from seat A (a bar); repeatable")
     parser.set_defaults(func=run)
