@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import signal
 import threading
 import time
 
@@ -18,6 +19,12 @@ SHORT_TIMEOUT_S = 0.3
 THREAD_GRACE_S = 2.0
 
 _channel_ids = itertools.count()
+
+
+def ctrl_c_as_in_a_terminal() -> None:
+    """``preexec_fn`` giving a child SIGINT's default action: a shell running the tests in the
+    background ignores SIGINT, and a Python started so never raises KeyboardInterrupt."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def fresh_channel() -> str:

@@ -7,7 +7,12 @@ import sys
 
 import numpy as np
 import pytest
-from encoder_helpers import fresh_channel, no_leaks, ramp_motion  # noqa: F401 - autouse
+from encoder_helpers import (  # noqa: F401 - autouse
+    ctrl_c_as_in_a_terminal,
+    fresh_channel,
+    no_leaks,
+    ramp_motion,
+)
 
 from armcal import cli
 from armcal.commands import encoders
@@ -86,6 +91,7 @@ def test_simulate_encoders_prints_the_encoders_line_that_reads_it(transport, cap
         stdout=subprocess.PIPE,
         stderr=subprocess.DEVNULL,
         text=True,
+        preexec_fn=ctrl_c_as_in_a_terminal,
     )
     try:
         assert simulator.stdout is not None

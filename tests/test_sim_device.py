@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from encoder_helpers import ctrl_c_as_in_a_terminal
 
 from armcal.errors import DriverError
 from drivers import open_source
@@ -97,7 +98,11 @@ PARENT = textwrap.dedent(
 @pytest.mark.parametrize("how", [signal.SIGINT, signal.SIGKILL], ids=["ctrl-c", "parent-killed"])
 def test_no_simulator_outlives_its_parent(how):
     parent = subprocess.Popen(
-        [sys.executable, "-c", PARENT], stdout=subprocess.PIPE, text=True, cwd=ROOT
+        [sys.executable, "-c", PARENT],
+        stdout=subprocess.PIPE,
+        text=True,
+        cwd=ROOT,
+        preexec_fn=ctrl_c_as_in_a_terminal,
     )
     try:
         assert parent.stdout is not None
