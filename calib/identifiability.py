@@ -16,7 +16,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from calib.parameters import NAMES
+from calib.parameters import IS_ANGLE, NAMES
+from calib.posedata import PoseData
+from calib.profile import ArmProfile
+from calib.residuals import LengthReference, ResidualModel
 
 #: Which parameter of a degenerate group is held first: base frame, then the joint 6 zero, then
 #: the offsets along parallel axes, then the rest from the tip backwards.
@@ -75,6 +78,34 @@ def choose_held(jac: np.ndarray, columns: list[int], tol: float) -> list[int]:
     return [columns[c] for c in held]
 
 
+def generic_point(profile: ArmProfile) -> np.ndarray:
+    """Nominal nudged by 2 % of each half width: breaks the accidental symmetries of the
+    nominal design (exact zeros and right angles) that a real arm does not have."""
+    rng = np.random.default_rng(20231)
+    x = profile.nominal + rng.uniform(-0.02, 0.02, 27) * profile.half_width
+    return np.clip(x, profile.lower, profile.upper)
+
+
+def exact_held(
+    data: PoseData, profile: ArmProfile, lengths: tuple[LengthReference, ...]
+) -> tuple[list[int], str | None]:
+    """Parameters no data of this kind can see, and the length that holds the scale.
+
+    The exact blind directions of the objective at :func:`generic_point` (rigid motions of the
+    base, ``d6 + lz``, parallel joint offsets), then, without a length reference, the longest
+    nominal length still free (lengths come out relative to it). With a reference the scale is
+    identified and the second value is None.
+    """
+    xg = generic_point(profile)
+    everything = ResidualModel(data, lengths, base=xg, free=np.arange(27))
+    held = choose_held(normalised(everything.distance_jacobian(xg))[0], list(range(27)), EXACT_TOL)
+    if lengths:
+        return held, None
+    lengths_idx = [i for i in range(27) if not IS_ANGLE[i] and i not in held]
+    longest = max(lengths_idx, key=lambda i: abs(profile.nominal[i]))
+    return [*held, longest], NAMES[longest]
+
+
 @dataclass(frozen=True)
 class Uncertainty:
     """Precision of a fit: 1-sigma std of each free parameter (mm or degrees), correlations."""
@@ -85,20 +116,33 @@ class Uncertainty:
     residual_rms_mm: float
 
 
+def covariance(
+    jac: np.ndarray, residuals: np.ndarray, dof_lost: int, noise_mm: float | None = None
+) -> tuple[np.ndarray, float, float]:
+    """Covariance ``s^2 (J^T J)^-1`` of the free parameters at a fit, with ``s^2`` the residual
+    variance (or ``noise_mm`` squared when given); returns it, s^2 and the condition number.
+
+    ``dof_lost`` counts residual components that are not independent (3 per seat: the mean).
+    Directions at most :data:`EXACT_TOL` of the largest (unit-norm columns) are exact
+    equivalences of the residuals: they get no variance (a pseudo-inverse) rather than infinity.
+    """
+    dof = max(len(residuals) - dof_lost - jac.shape[1], 1)
+    s2 = float(residuals @ residuals) / dof if noise_mm is None else float(noise_mm) ** 2
+    scaled, norms = normalised(jac)
+    _, s, vt = np.linalg.svd(scaled, full_matrices=False)
+    seen = s > EXACT_TOL * s[0]
+    cov_scaled = (vt[seen].T / s[seen] ** 2) @ vt[seen]
+    inv_norms = np.where(norms > 0, 1.0 / np.where(norms > 0, norms, 1.0), 0.0)
+    cov = cov_scaled * np.outer(inv_norms, inv_norms) * s2
+    return cov, s2, float(s[0] / s[-1])
+
+
 def uncertainty(
     jac: np.ndarray, residuals: np.ndarray, free: list[int], dof_lost: int, threshold: float = 0.9
 ) -> Uncertainty:
-    """Covariance ``s^2 (J^T J)^-1`` at a fit, with ``s^2`` from the residuals.
-
-    ``dof_lost`` counts residual components that are not independent (3 per seat: the mean).
-    Pairs with |correlation| above ``threshold`` are listed.
-    """
-    dof = max(len(residuals) - dof_lost - len(free), 1)
-    s2 = float(residuals @ residuals) / dof
-    scaled, norms = normalised(jac)
-    _, s, vt = np.linalg.svd(scaled, full_matrices=False)
-    cov_scaled = (vt.T / s**2) @ vt
-    cov = cov_scaled / np.outer(norms, norms) * s2
+    """Standard deviations and strongly correlated pairs (|correlation| above ``threshold``) of
+    the free parameters, from :func:`covariance`."""
+    cov, _, condition = covariance(jac, residuals, dof_lost)
     std = np.sqrt(np.diag(cov))
     corr = cov / np.outer(std, std)
     names = [NAMES[i] for i in free]
@@ -111,6 +155,6 @@ def uncertainty(
     return Uncertainty(
         std=dict(zip(names, map(float, std), strict=True)),
         correlated=sorted(pairs, key=lambda p: -abs(p[2])),
-        condition_number=float(s[0] / s[-1]),
+        condition_number=condition,
         residual_rms_mm=float(np.sqrt(np.mean(residuals**2))),
     )

@@ -28,13 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from armcal.errors import ConfigError, IdentificationError
-from calib.identifiability import (
-    EXACT_TOL,
-    Uncertainty,
-    choose_held,
-    normalised,
-    uncertainty,
-)
+from calib.identifiability import Uncertainty, choose_held, exact_held, uncertainty
 from calib.leastsq import fit_least_squares
 from calib.metrics import SeatStatistics, seat_statistics
 from calib.objective import objective, objective_and_means
@@ -43,6 +37,7 @@ from calib.posedata import PoseData
 from calib.profile import ArmProfile
 from calib.residuals import LengthReference, ResidualModel
 from calib.swarm import SwarmResult, SwarmSettings, minimize_swarm
+from calib.volumetric import AccuracyPrediction, predict_from_data
 
 ALGORITHMS = ("mcso+lm", "mcso", "cso", "lm")
 
@@ -112,6 +107,8 @@ class Identification:
     #: Nominal ("before") and the written parameters ("after") on all poses.
     written: dict[str, Evaluation]
     precision: Uncertainty
+    #: Predicted parameter-induced errors at the profile's test points (:mod:`calib.volumetric`).
+    accuracy: AccuracyPrediction
     history: np.ndarray
     time_s: float
     data_sha256: str
@@ -141,6 +138,7 @@ class Identification:
             "condition_number": self.precision.condition_number,
             "std": self.precision.std,
             "correlated": [list(p) for p in self.precision.correlated],
+            "accuracy": self.accuracy.to_dict(),
             "history_mm": [float(v) for v in self.history],
             "time_s": self.time_s,
             "data_sha256": self.data_sha256,
@@ -254,6 +252,7 @@ def identify(
         after=after,
         written=written,
         precision=precision,
+        accuracy=predict_from_data(profile, x, data, lengths=lengths, free=list(free)),
         history=history,
         time_s=time.perf_counter() - start,
         data_sha256=data.digest(),
@@ -291,27 +290,11 @@ def _check_redundancy(train: PoseData, free: np.ndarray) -> None:
         )
 
 
-def _generic_point(profile: ArmProfile) -> np.ndarray:
-    """Nominal nudged by 2 % of each half width: breaks the accidental symmetries of the
-    nominal design (exact zeros and right angles) that a real arm does not have."""
-    rng = np.random.default_rng(20231)
-    x = profile.nominal + rng.uniform(-0.02, 0.02, 27) * profile.half_width
-    return np.clip(x, profile.lower, profile.upper)
-
-
 def _choose_free(
     train: PoseData, profile: ArmProfile, lengths: tuple[LengthReference, ...], weak_std_mm: float
 ) -> tuple[list[int], str | None]:
     """Held parameter indices, and the length that holds the scale (None with a reference)."""
-    xg = _generic_point(profile)
-    everything = ResidualModel(train, lengths, base=xg, free=np.arange(27))
-    held = choose_held(normalised(everything.distance_jacobian(xg))[0], list(range(27)), EXACT_TOL)
-    scale_held_by = None
-    if not lengths:
-        lengths_idx = [i for i in range(27) if not IS_ANGLE[i] and i not in held]
-        longest = max(lengths_idx, key=lambda i: abs(profile.nominal[i]))
-        held.append(longest)
-        scale_held_by = NAMES[longest]
+    held, scale_held_by = exact_held(train, profile, lengths)
     free = [i for i in range(27) if i not in held]
     model = ResidualModel(train, lengths, base=profile.nominal.copy(), free=np.array(free))
     fit = fit_least_squares(model, profile.nominal[free])

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from armcal.errors import ConfigError
-from calib.kinematics import tip_points
+from calib.inverse import reach
 from calib.parameters import IS_ANGLE
 from calib.posedata import PoseData
 from calib.profile import ArmProfile
@@ -69,23 +69,82 @@ def true_parameters(
 
 
 def seat_points(cones: list[str], lengths_mm: dict[tuple[str, str], float]) -> dict:
-    """Seat positions: the standard points, except a bar's second seat, placed at its length."""
+    """Seat positions (mm): the standard points, except that each bar's second seat is moved to
+    satisfy its bars. A seat may end several bars (``A-B`` and ``C-B``: the bar moved to a
+    second placement) and a placed seat may anchor the next (``A-B``, ``B-C``).
+
+    A seat ending one bar moves along the bar toward its standard point; one ending several goes
+    to the point at all its lengths nearest its anchors' mean reach and height (where the anchors
+    are, the arm reaches with varied wrists).
+
+    Raises:
+        ConfigError: an unknown seat, bars that close a loop, or lengths no point satisfies.
+    """
     points = {}
     for name in cones:
         if name not in SEAT_POINTS_MM:
             raise ConfigError(f"no simulated seat {name!r}; available: {', '.join(SEAT_POINTS_MM)}")
         points[name] = np.array(SEAT_POINTS_MM[name])
-    for (first, second), length in lengths_mm.items():
+    for first, second in lengths_mm:
         if first not in points or second not in points:
             raise ConfigError(f"length {first}-{second} names a seat not simulated")
-        direction = points[second] - points[first]
-        points[second] = points[first] + direction / np.linalg.norm(direction) * length
+    bars_to: dict[str, list[tuple[str, float]]] = {}
+    for (first, second), length in lengths_mm.items():
+        bars_to.setdefault(second, []).append((first, length))
+    placed = set(points) - set(bars_to)
+    while bars_to:
+        ready = [s for s, bars in bars_to.items() if all(a in placed for a, _ in bars)]
+        if not ready:
+            raise ConfigError(
+                f"the bars close a loop through seat(s) {', '.join(sorted(bars_to))}: name each "
+                "seat as the second end (the one placed) of bars to seats already placed"
+            )
+        for seat in ready:
+            anchors = bars_to.pop(seat)
+            found = _place(
+                points[seat],
+                np.array([points[a] for a, _ in anchors]),
+                np.array([d for _, d in anchors]),
+            )
+            if found is None:
+                bars = ", ".join(f"{a}-{seat}={d:g} mm" for a, d in anchors)
+                raise ConfigError(f"cannot place seat {seat}: no point satisfies {bars}")
+            points[seat] = found
+            placed.add(seat)
     return points
 
 
-#: Joints that place the tip, tried in turn: shoulder and elbow are joints 2 and 3 on an arm
-#: with parallel joints (Table 1), joints 2 and 4 on a 2-2-2 arm whose joint 3 is a roll.
-POSITION_JOINTS = ((0, 1, 2), (0, 1, 3))
+def _place(
+    standard_mm: np.ndarray, anchors_mm: np.ndarray, lengths_mm: np.ndarray
+) -> np.ndarray | None:
+    """A point at ``lengths_mm`` from each of ``anchors_mm`` (see :func:`seat_points`)."""
+    if len(anchors_mm) == 1:
+        direction = standard_mm - anchors_mm[0]
+        return anchors_mm[0] + direction / np.linalg.norm(direction) * lengths_mm[0]
+    reach_mm = np.hypot(anchors_mm[:, 0], anchors_mm[:, 1]).mean()
+    height_mm = anchors_mm[:, 2].mean()
+    turn = np.linspace(0.0, 2 * np.pi, 72, endpoint=False)
+    starts = np.stack([reach_mm * np.cos(turn), reach_mm * np.sin(turn), np.full(72, height_mm)])
+    found = _at_distances(starts.T, anchors_mm, lengths_mm)
+    if not len(found):
+        return None
+    off = np.hypot(np.hypot(found[:, 0], found[:, 1]) - reach_mm, found[:, 2] - height_mm)
+    return found[np.argmin(off)]
+
+
+def _at_distances(
+    starts_mm: np.ndarray, anchors_mm: np.ndarray, lengths_mm: np.ndarray
+) -> np.ndarray:
+    """Points (from each start, by Gauss-Newton with minimum-norm steps) at ``lengths_mm`` from
+    each of ``anchors_mm``; the starts that do not converge are left out."""
+    p = np.array(starts_mm, dtype=float)  # (S, 3)
+    for _ in range(50):
+        diff = p[:, None, :] - anchors_mm[None]  # (S, k, 3)
+        dist = np.linalg.norm(diff, axis=2)
+        jac = diff / dist[:, :, None]
+        p = p - np.einsum("sdk,sk->sd", np.linalg.pinv(jac), dist - lengths_mm)
+    miss = np.abs(np.linalg.norm(p[:, None, :] - anchors_mm[None], axis=2) - lengths_mm)
+    return p[miss.max(axis=1) < 1e-9]
 
 
 def solve_readings(
@@ -93,47 +152,38 @@ def solve_readings(
 ) -> np.ndarray:
     """Sensor readings (degrees) that put the tip of arm ``params`` on each target (M, 3).
 
-    Three joints that position the tip are solved from random starts, the other three are
-    random. Rows that did not converge are NaN.
+    Three joints that position the tip are solved (:func:`calib.inverse.reach`) from random
+    starts, the other three are random. Rows that did not converge are NaN.
     """
     start = rng.uniform(-1.0, 1.0, (len(targets_mm), 6)) * READING_SPAN_DEG
-    best = solve_arm_joints(params, targets_mm, start, POSITION_JOINTS[0])
-    for joints in POSITION_JOINTS[1:]:
-        if np.isnan(best).any(axis=1).mean() < 0.5:
-            break
-        r = solve_arm_joints(params, targets_mm, start, joints)
-        if np.isnan(r).any(axis=1).sum() < np.isnan(best).any(axis=1).sum():
-            best = r
-    return best
+    return reach(params, targets_mm, start)
 
 
-def solve_arm_joints(
+def poses_at(
     params: np.ndarray,
-    targets_mm: np.ndarray,
-    start_deg: np.ndarray,
-    joints: tuple[int, int, int] = POSITION_JOINTS[0],
-    iterations: int = 60,
+    point_mm: np.ndarray,
+    count: int,
+    rng: np.random.Generator,
+    seating_mm: float = 0.0,
+    label: str = "",
 ) -> np.ndarray:
-    """Readings as ``start_deg`` (M, 6) but with ``joints`` solved, from there, by damped Newton
-    so that the tip reaches ``targets_mm`` (M, 3); rows that failed are NaN."""
-    m = len(targets_mm)
-    r = np.array(start_deg, dtype=float)
-    cols = list(joints)
-    step_deg = 1e-6
-    for _ in range(iterations):
-        probes = np.concatenate([r] + [r + step_deg * np.eye(6)[j] for j in cols])
-        tips = tip_points(params, probes)[0].reshape(4, m, 3)
-        residual = tips[0] - targets_mm
-        jac = np.stack([(tips[j + 1] - tips[0]) / step_deg for j in range(3)], axis=2)
-        ok = np.abs(np.linalg.det(jac)) > 1e-9
-        delta = np.zeros((m, 3))
-        delta[ok] = -np.linalg.solve(jac[ok], residual[ok][:, :, None])[:, :, 0]
-        longest = np.abs(delta).max(axis=1, keepdims=True)
-        delta *= np.minimum(1.0, 10.0 / np.maximum(longest, 1e-300))
-        r[:, cols] += delta
-    residual = tip_points(params, r)[0] - targets_mm
-    r[np.linalg.norm(residual, axis=1) > 1e-9] = np.nan
-    return r
+    """``count`` readings (deg) of arm ``params`` with the tip on ``point_mm`` (plus Gaussian
+    seating scatter, 1 sigma per axis), the wrist drawn at random.
+
+    Raises:
+        ConfigError: the point cannot be reached often enough (``label`` names it).
+    """
+    found = np.empty((0, 6))
+    for _ in range(20):
+        need = count - len(found)
+        if need <= 0:
+            break
+        targets = point_mm + rng.normal(0.0, seating_mm, (3 * need + 8, 3))
+        r = solve_readings(params, targets, rng)
+        found = np.concatenate([found, r[~np.isnan(r).any(axis=1)]])
+    if len(found) < count:
+        raise ConfigError(f"could not place {count} poses in seat {label or point_mm}")
+    return found[:count]
 
 
 def simulate_capture(
@@ -159,18 +209,7 @@ def simulate_capture(
     rng = np.random.default_rng(seed + 1)
     readings, labels = [], []
     for name in cones:
-        found = np.empty((0, 6))
-        for _ in range(20):
-            need = n_per_cone - len(found)
-            if need <= 0:
-                break
-            batch = 3 * need + 8
-            targets = points[name] + rng.normal(0.0, noise.seating_mm, (batch, 3))
-            r = solve_readings(x, targets, rng)
-            found = np.concatenate([found, r[~np.isnan(r).any(axis=1)]])
-        if len(found) < n_per_cone:
-            raise ConfigError(f"could not place {n_per_cone} poses in seat {name}")
-        readings.append(found[:n_per_cone])
+        readings.append(poses_at(x, points[name], n_per_cone, rng, noise.seating_mm, name))
         labels += [name] * n_per_cone
     sensor = _as_encoders_report(np.concatenate(readings), noise, rng)
     data = PoseData(sensor, np.array(labels))

@@ -14,14 +14,9 @@ from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 
+from calib.inverse import solve_arm_joints
 from calib.profile import ArmProfile, load_profile
-from sim_fixtures.arm import (
-    SEAT_POINTS_MM,
-    seat_points,
-    solve_arm_joints,
-    solve_readings,
-    true_parameters,
-)
+from sim_fixtures.arm import SEAT_POINTS_MM, seat_points, solve_readings, true_parameters
 
 
 class OperatorMotion:

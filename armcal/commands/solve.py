@@ -98,6 +98,7 @@ def parameter_file(
         "held_fixed": result.held,
         "length_references_mm": {ref.label(): ref.length_mm for ref in lengths},
         "validation_objective_mm": evaluation.objective_mm,  # the training fit, held-out poses
+        "predicted_accuracy": result.accuracy.file_table(),
     }
     return ParameterFile(result.parameters, arm_name, identification)
 
@@ -145,6 +146,7 @@ def summary(result: Identification, out: str | None) -> str:
         f"condition number {result.precision.condition_number:.0f}; "
         f"identified: " + ", ".join(f"{n} +/- {s:.2g}" for n, s in result.precision.std.items())
     )
+    lines.append(result.accuracy.headline())
     if result.precision.correlated:
         pairs = ", ".join(f"{a}~{b} ({r:+.2f})" for a, b, r in result.precision.correlated[:6])
         lines.append(f"strongly correlated: {pairs}")
