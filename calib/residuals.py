@@ -2,7 +2,12 @@
 
 The residuals are every pose's deviation from its seat's mean tip, ``p_k - mean(p)`` (3 per
 pose, mm), followed by one residual per length reference: the distance between two seats' mean
-tips minus the reference length (mm). All of it is batched: the finite-difference Jacobian is
+tips minus the reference length (mm), weighted by ``1 / sqrt(1/n_i + 1/n_j)`` (n the seats' pose
+counts). A mean of n tips is sqrt(n) times less noisy than one tip, so the weight gives every
+residual the same noise: least squares then trusts the bar as much as it deserves, and
+``s^2 (J^T J)^-1`` is the covariance of the fit (unweighted, it overstated the scale's variance
+by sqrt(n / 2), 5 to 30 times on the lengths predicted by :mod:`calib.volumetric`). All of it
+is batched: the finite-difference Jacobian is
 one kinematics call for 2 x (free parameters) parameter sets.
 """
 
@@ -57,6 +62,11 @@ class ResidualModel:
                         f"(seats: {', '.join(names)})"
                     )
             self.seat_pairs.append((names.index(ref.first), names.index(ref.second), ref.length_mm))
+        counts = np.bincount(self.data.cone_index, minlength=len(names))
+        #: Weight of each length residual (see the module docstring).
+        self.length_weights = np.array(
+            [1.0 / np.sqrt(1.0 / counts[i] + 1.0 / counts[j]) for i, j, _ in self.seat_pairs]
+        )
 
     def full(self, z: np.ndarray) -> np.ndarray:
         """(P, 27) parameter sets from (P, n_free) or (n_free,) free values."""
@@ -71,9 +81,9 @@ class ResidualModel:
         means = _seat_means(tips, self.data)  # (P, 3, C)
         dev = (tips - means[:, :, self.data.cone_index]).transpose(0, 2, 1)
         parts = [dev.reshape(x.shape[0], -1)]
-        for i, j, length in self.seat_pairs:
+        for (i, j, length), weight in zip(self.seat_pairs, self.length_weights, strict=True):
             dist = np.linalg.norm(means[:, :, i] - means[:, :, j], axis=1)
-            parts.append((dist - length)[:, None])
+            parts.append(weight * (dist - length)[:, None])
         return np.concatenate(parts, axis=1)
 
     def residuals(self, z: np.ndarray) -> np.ndarray:
@@ -106,5 +116,5 @@ class ResidualModel:
     def length_errors(self, x: np.ndarray) -> dict[str, float]:
         """Measured minus reference length (mm) of each length reference, for parameters x."""
         r = self.residuals_batch(np.atleast_2d(x))[0]
-        tail = r[len(r) - len(self.seat_pairs) :] if self.seat_pairs else []
+        tail = r[len(r) - len(self.seat_pairs) :] / self.length_weights if self.seat_pairs else []
         return {ref.label(): float(v) for ref, v in zip(self.lengths, tail, strict=True)}

@@ -9,8 +9,8 @@ a linearised propagation predicts it (notes, volumetric accuracy):
   (:func:`calib.identifiability.covariance`); exact equivalences (rigid base motion, ``d6 + lz``,
   parallel-joint offsets, the scale without a length reference) are held or get no variance and
   contribute nothing, as they change no spread and no distance;
-- the test points (:func:`test_poses`): a fixed set derived from the profile alone, the same for
-  every session of an arm: in a seeded cloud of nominal tips over the joint ranges, the 0.3 and
+- the test points (:func:`workspace_poses`): a fixed set derived from the profile alone, the
+  same for every session of an arm: in a seeded cloud of nominal tips over the joint ranges, the 0.3 and
   0.65 quantiles of horizontal reach and the 0.25, 0.5 and 0.75 quantiles of height, each at two
   azimuths (12 points, azimuth 135 degrees apart from one to the next), each reached with up to
   12 wrist orientations (joints 4 to 6 on a grid, joints 1 to 3 solved);
@@ -67,7 +67,7 @@ SCALE_HELD = "no length reference, the scale is held"
 
 
 @dataclass(frozen=True)
-class TestPoses:
+class WorkspacePoses:
     """The test points of a profile (M, 3) mm, and poses reaching them: readings (K, 6) deg
     of the nominal arm, each with the index of its point (K,), and the three joints solved for
     the tip position (those of :data:`calib.inverse.POSITION_JOINTS` that reached most)."""
@@ -83,19 +83,19 @@ class TestPoses:
         return np.array(list(itertools.combinations(range(len(self.points_mm)), 2)))
 
 
-_TEST_POSES: dict[bytes, TestPoses] = {}
+_WORKSPACE_POSES: dict[bytes, WorkspacePoses] = {}
 
 
-def test_poses(profile: ArmProfile) -> TestPoses:
+def workspace_poses(profile: ArmProfile) -> WorkspacePoses:
     """The profile's test points and the nominal arm's poses reaching them (cached per
     profile: a few hundred ms the first time)."""
     key = profile.nominal.tobytes()
-    if key not in _TEST_POSES:
-        _TEST_POSES[key] = _build_test_poses(profile.nominal)
-    return _TEST_POSES[key]
+    if key not in _WORKSPACE_POSES:
+        _WORKSPACE_POSES[key] = _build_workspace_poses(profile.nominal)
+    return _WORKSPACE_POSES[key]
 
 
-def _build_test_poses(nominal: np.ndarray) -> TestPoses:
+def _build_workspace_poses(nominal: np.ndarray) -> WorkspacePoses:
     rng = np.random.default_rng(TEST_SEED)
     cloud = tip_points_by_axis(nominal, rng.uniform(-1.0, 1.0, (CLOUD_POSES, 6)) * CLOUD_SPAN_DEG)
     radius = np.hypot(cloud[0, 0], cloud[0, 1])
@@ -125,7 +125,7 @@ def _build_test_poses(nominal: np.ndarray) -> TestPoses:
     found = ok.any(axis=2)
     pick = solved[np.arange(m)[:, None], np.arange(w)[None, :], first]  # (m, w, 6)
     index = np.repeat(np.arange(m)[:, None], w, axis=1)
-    return TestPoses(points, pick[found], index[found], POSITION_JOINTS[best])
+    return WorkspacePoses(points, pick[found], index[found], POSITION_JOINTS[best])
 
 
 @dataclass(frozen=True)
@@ -242,7 +242,7 @@ def propagate(
 ) -> AccuracyPrediction:
     """The covariance ``cov`` of the ``free`` parameters (indices) of ``params`` (27,) carried to
     the profile's test points: see the module docstring."""
-    tp = test_poses(profile)
+    tp = workspace_poses(profile)
     readings = poses_reaching(params, tp)
     n = len(free)
     steps = np.eye(n) * FD_STEP
@@ -287,7 +287,7 @@ def propagate(
     )
 
 
-def poses_reaching(params: np.ndarray, tp: TestPoses) -> np.ndarray:
+def poses_reaching(params: np.ndarray, tp: WorkspacePoses) -> np.ndarray:
     """Poses of arm ``params`` reaching the test points, from the nominal arm's (a few Newton
     steps); a pose that does not converge keeps the nominal readings (its Jacobian differs by
     a part in a thousand)."""

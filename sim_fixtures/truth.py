@@ -15,7 +15,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from calib.inverse import solve_arm_joints
 from calib.kinematics import tip_points_by_axis
+from calib.profile import ArmProfile
+from calib.volumetric import workspace_poses
 from sim_fixtures.arm import poses_at
 
 #: Eight points no simulated seat uses (mm, base frame).
@@ -104,6 +107,16 @@ def judge(
     judge points), from ``per_point`` noise-free poses of the true arm at each."""
     readings, index = true_poses(truth, points_mm, per_point, seed)
     return point_errors(params, readings, index, points_mm)
+
+
+def judge_at_test_points(profile: ArmProfile, truth: np.ndarray, params: np.ndarray) -> PointErrors:
+    """Errors of ``params`` at the profile's test points (:func:`calib.volumetric.workspace_poses`),
+    from noise-free poses of the true arm with the test poses' wrists (the few the true arm's
+    solve misses are left out): what the accuracy prediction predicts, measured."""
+    tp = workspace_poses(profile)
+    readings = solve_arm_joints(truth, tp.points_mm[tp.point_index], tp.readings_deg, tp.joints)
+    ok = ~np.isnan(readings).any(axis=1)
+    return point_errors(params, readings[ok], tp.point_index[ok], tp.points_mm)
 
 
 def _f(e: np.ndarray) -> float:

@@ -1,0 +1,88 @@
+"""The accuracy prediction at workspace test points, against refits and the simulated truth."""
+
+import numpy as np
+import pytest
+
+from calib.identify import IdentifySettings, identify
+from calib.posedata import PoseData
+from calib.residuals import LengthReference
+from calib.volumetric import predict_from_data, workspace_poses
+from sim_fixtures.arm import NO_NOISE, simulate_capture
+from sim_fixtures.truth import judge_at_test_points
+
+BAR = (LengthReference("A", "B", 300.0),)
+ENCODER_NOISE_DEG = 0.001
+
+
+@pytest.fixture(scope="module")
+def geometry(profile):
+    """Noise-free poses of one true arm in two seats with a bar: the geometry refitted below."""
+    return simulate_capture(
+        profile,
+        cones=["A", "B"],
+        n_per_cone=40,
+        seed=31,
+        lengths_mm={("A", "B"): 300.0},
+        noise=NO_NOISE,
+    )
+
+
+def with_noise(geometry, seed: int) -> PoseData:
+    """The geometry's poses with fresh encoder noise (seeded)."""
+    rng = np.random.default_rng(seed)
+    noisy = geometry.data.readings_deg + rng.normal(0.0, ENCODER_NOISE_DEG, (len(geometry.data), 6))
+    return PoseData(noisy, geometry.data.cones)
+
+
+def refit(profile, geometry, seed: int):
+    """Identification of the geometry's poses with fresh encoder noise (seeded)."""
+    data = with_noise(geometry, seed)
+    settings = IdentifySettings(algorithm="lm", holdout_fraction=0.0)
+    return identify(data, profile, lengths=BAR, settings=settings)
+
+
+def test_predicted_spread_matches_a_monte_carlo_of_refits(profile, geometry):
+    fits = [refit(profile, geometry, seed) for seed in range(20)]
+    assert len({tuple(f.free) for f in fits}) == 1  # one free set: one estimator
+    actual = np.array([judge_at_test_points(profile, geometry.truth, f.parameters) for f in fits])
+    mc_sigma_um = np.sqrt(np.mean([a.rms_um**2 for a in actual], axis=0))
+    mc_length_um = np.sqrt(np.mean([a.length_error_um**2 for a in actual], axis=0))
+    predicted = np.median([f.accuracy.point_sigma_um for f in fits], axis=0)
+    predicted_length = np.median([f.accuracy.length_sigma_um for f in fits], axis=0)
+    assert np.all(predicted / mc_sigma_um < 1.6) and np.all(mc_sigma_um / predicted < 1.6)
+    ratio = predicted_length / mc_length_um
+    assert 1 / 1.6 < np.median(ratio) < 1.6
+    # the worst regions are the same ones
+    assert np.argmax(predicted) in np.argsort(mc_sigma_um)[-3:]
+
+
+def test_without_a_length_reference_the_scale_is_held_and_lengths_get_no_figure(
+    profile, noisy_capture
+):
+    result = identify(noisy_capture.data, profile, settings=IdentifySettings(algorithm="lm"))
+    acc = result.accuracy
+    assert acc.scale_held and result.scale_held_by == "a2"
+    assert acc.worst_length_um is None and acc.median_length_um is None
+    assert acc.length_sigma_um is None
+    assert "lengths not calibrated" in acc.headline() and "scale is held" in acc.headline()
+    assert "not calibrated" in acc.file_table()["lengths"]
+    assert 0 < acc.median_point_um <= acc.worst_point_um < 100
+
+
+def test_test_points_are_fixed_per_profile_and_spread_over_the_workspace(profile):
+    tp = workspace_poses(profile)
+    again = workspace_poses(profile)
+    assert again is tp
+    radius = np.hypot(tp.points_mm[:, 0], tp.points_mm[:, 1])
+    assert len(tp.points_mm) == 12 and np.ptp(radius) > 100 and np.ptp(tp.points_mm[:, 2]) > 400
+    assert np.bincount(tp.point_index).min() >= 6  # several wrist orientations at every point
+    wrist_spread = [np.ptp(tp.readings_deg[tp.point_index == i, 3]) for i in range(12)]
+    assert min(wrist_spread) > 90
+
+
+def test_free_set_from_the_data_matches_the_identification(profile, geometry):
+    fit = refit(profile, geometry, 99)
+    found = predict_from_data(profile, fit.parameters, with_noise(geometry, 99), lengths=BAR)
+    # free None holds only the exact equivalences, which contribute nothing at test points
+    assert set(fit.free) <= set(found.free)
+    assert found.worst_point_um == pytest.approx(fit.accuracy.worst_point_um, rel=0.2)
