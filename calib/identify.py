@@ -36,6 +36,7 @@ from calib.parameters import IS_ANGLE, N_PARAMS, NAMES, to_table
 from calib.posedata import PoseData
 from calib.profile import ArmProfile
 from calib.residuals import LengthReference, ResidualModel
+from calib.subset import SWARM_POSES_PER_SEAT, representative
 from calib.swarm import SwarmResult, SwarmSettings, minimize_swarm
 from calib.volumetric import AccuracyPrediction, predict_from_data
 
@@ -189,9 +190,18 @@ def identify(
     algo = settings.algorithm
     history = np.array([objective(profile.nominal, train)[0]])
     z = profile.nominal[free]
+    notes = []
     if algo in ("mcso", "cso", "mcso+lm"):
+        few = representative(train, SWARM_POSES_PER_SEAT, settings.seed)
+        if len(few) < len(train):
+            notes.append(
+                f"the swarm ran on {len(few)} representative training poses (at most "
+                f"{SWARM_POSES_PER_SEAT} per seat, farthest apart in joint space); least squares "
+                "and every figure on all poses"
+            )
+        swarm_model = ResidualModel(train.subset(few), lengths, base=model.base, free=free)
         swarm = _run_swarm(
-            model, profile, "cso" if algo == "cso" else "mcso", settings, progress, cancel
+            swarm_model, profile, "cso" if algo == "cso" else "mcso", settings, progress, cancel
         )
         history = swarm.history
         z = swarm.x
@@ -203,7 +213,6 @@ def identify(
     x_train = model.full(z)[0]
     before = _evaluate(profile.nominal, train, holdout, lengths)
     after = _evaluate(x_train, train, holdout, lengths)
-    notes = []
     if holdout is None:
         notes.append("no poses held out: the result is not validated")
     elif after["holdout"].objective_mm >= before["holdout"].objective_mm:

@@ -10,10 +10,10 @@ a linearised propagation predicts it (notes, volumetric accuracy):
   parallel-joint offsets, the scale without a length reference) are held or get no variance and
   contribute nothing, as they change no spread and no distance;
 - the test points (:func:`workspace_poses`): a fixed set derived from the profile alone, the
-  same for every session of an arm: in a seeded cloud of nominal tips over the joint ranges, the 0.3 and
-  0.65 quantiles of horizontal reach and the 0.25, 0.5 and 0.75 quantiles of height, each at two
-  azimuths (12 points, azimuth 135 degrees apart from one to the next), each reached with up to
-  12 wrist orientations (joints 4 to 6 on a grid, joints 1 to 3 solved);
+  same for every session of an arm: in a seeded cloud of nominal tips over the joint ranges, the
+  0.3 and 0.65 quantiles of horizontal reach and the 0.25, 0.5 and 0.75 quantiles of height, each
+  at two azimuths (12 points, azimuth 135 degrees apart from one to the next), each reached with
+  up to 12 wrist orientations (joints 4 to 6 on a grid, joints 1 to 3 solved);
 - per test point, the tips' Jacobian minus its mean over the point's poses, D; per pose the 3x3
   block of ``D C D^T`` is the covariance of its deviation from the point's mean: the predicted
   parameter-induced spread (1 sigma rms over poses) and the F it implies (the median F of fixed

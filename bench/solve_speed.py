@@ -1,0 +1,57 @@
+"""How long ``armcal solve`` (default mcso+lm) takes as the poses grow: the swarm's subset rule.
+
+The swarm runs on at most 200 poses per seat (calib.subset: farthest-point sampling in joint
+space), least squares and every figure on all poses. The requirement (issue 7): 2 x 8000 poses
+take at most 3 times as long as 2 x 200. Also F on all poses, and the predicted accuracy.
+
+    nice .venv/bin/python bench/solve_speed.py
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+from calib.identify import identify
+from calib.profile import load_profile
+from calib.residuals import LengthReference
+from sim_fixtures.arm import simulate_capture
+
+COUNTS = (200, 1000, 8000)
+
+
+def main() -> None:
+    profile = load_profile()
+    rows = []
+    for n in COUNTS:
+        sim = simulate_capture(
+            profile, cones=["A", "B"], n_per_cone=n, seed=3, lengths_mm={("A", "B"): 300.0}
+        )
+        refs = (LengthReference("A", "B", sim.lengths_mm[("A", "B")]),)
+        t0 = time.perf_counter()
+        result = identify(sim.data, profile, lengths=refs)
+        wall = time.perf_counter() - t0
+        rows.append(
+            {
+                "poses": len(sim.data),
+                "time_s": wall,
+                "objective_after_mm": result.written["after"].objective_mm,
+                "predicted_worst_point_um": result.accuracy.worst_point_um,
+                "predicted_worst_length_um": result.accuracy.worst_length_um,
+            }
+        )
+        print(
+            f"2 x {n:5d} poses: {wall:6.2f} s, F {rows[-1]['objective_after_mm']:.4f} mm, "
+            f"predicted worst point {result.accuracy.worst_point_um:.1f} um (2 sigma)",
+            flush=True,
+        )
+    ratio = rows[-1]["time_s"] / rows[0]["time_s"]
+    print(f"2 x {COUNTS[-1]} over 2 x {COUNTS[0]}: {ratio:.2f} x (at most 3 x required)")
+    out = Path(__file__).parent / "results" / "solve_speed.json"
+    out.write_text(json.dumps({"rows": rows, "ratio": ratio}, indent=1) + "\n")
+    print(f"saved {out}")
+
+
+if __name__ == "__main__":
+    main()

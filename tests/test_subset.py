@@ -1,0 +1,32 @@
+"""The swarm's representative subset: per seat, seeded, spread to the extremes of every joint."""
+
+import numpy as np
+
+from calib.posedata import PoseData
+from calib.subset import representative
+
+
+def test_subset_keeps_every_seat_and_the_extremes_of_every_joint():
+    rng = np.random.default_rng(0)
+    readings = rng.normal(0.0, 40.0, (3000, 6))
+    data = PoseData(readings, np.array(["A"] * 2500 + ["B"] * 500))
+    idx = representative(data, 200, seed=1)
+    assert np.array_equal(idx, np.unique(idx))
+    assert np.bincount(data.cone_index[idx]).tolist() == [200, 200]
+    assert np.array_equal(idx, representative(data, 200, seed=1))
+    spread = np.ptp(readings[idx], axis=0) / np.ptp(readings, axis=0)
+    drawn = rng.choice(3000, 400, replace=False)
+    assert np.all(spread > np.ptp(readings[drawn], axis=0) / np.ptp(readings, axis=0))
+
+
+def test_a_seat_with_fewer_poses_is_kept_whole():
+    data = PoseData(np.zeros((30, 6)) + np.arange(30)[:, None], np.array(["A"] * 10 + ["B"] * 20))
+    idx = representative(data, 15, seed=0)
+    assert np.bincount(data.cone_index[idx]).tolist() == [10, 15]
+
+
+def test_angles_wrap_so_minus_179_and_179_degrees_are_neighbours():
+    readings = np.zeros((3, 6))
+    readings[:, 0] = [179.0, -179.0, 90.0]
+    idx = representative(PoseData(readings), 2, seed=1)  # seed 1 picks pose 1 (-179) first
+    assert idx.tolist() == [1, 2]  # 90 degrees is farther from -179 than 179 is
