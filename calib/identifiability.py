@@ -3,11 +3,13 @@
 A single cone cannot identify all 27 parameters: a rigid motion of the base, ``d6 + lz``, the
 parallel joints' ``d2 + d3 + d4``, ``theta0_6`` when the probe lies on the joint 6 axis, and the
 global scale leave the spread unchanged (notes, section 3). Rather than a fixed list, armcal takes
-the singular value decomposition of a Jacobian of the data (which one, and at which point, is
-:mod:`calib.identify`'s business), calls the directions below ``tol`` times the largest singular
-value unseen, and holds at nominal, in :data:`HOLD_PREFERENCE` order, parameters that lie in the
-unseen subspace until every unseen direction is pinned. Other arms and pose sets thus give fewer
-or more held parameters.
+the singular value decomposition of a Jacobian of the data, calls the directions below ``tol``
+times the largest singular value unseen, and holds at nominal, in :data:`HOLD_PREFERENCE` order,
+parameters that lie in the unseen subspace until every unseen direction is pinned. Other arms and
+pose sets thus give fewer or more held parameters. :func:`exact_held` finds the exact blind
+directions and the scale (shared by the identification and the accuracy prediction); the weak
+ones at a first fit are :mod:`calib.identify`'s business. :func:`covariance` is the fit's
+parameter covariance, for the reported precision and the accuracy prediction alike.
 """
 
 from __future__ import annotations

@@ -33,6 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from armcal.errors import IdentificationError
 from calib.identifiability import covariance, exact_held
 from calib.inverse import POSITION_JOINTS, solve_arm_joints
 from calib.kinematics import tip_points_by_axis
@@ -216,19 +217,34 @@ def predict_from_data(
     parameter but the exact equivalences and, without a length reference, the scale).
     ``noise_mm`` is the tip noise (1 sigma per coordinate, mm); None takes the residual variance
     of ``params`` on ``data``, right when ``params`` are a fit of it.
+
+    Raises:
+        IdentificationError: fewer independent residuals than free parameters (too few poses).
+        ConfigError: a length names a seat not in the data, or ``free`` an unknown parameter.
     """
     x = np.asarray(params, dtype=float)
     if free is None:
+        if len(data) + len(lengths) < 27:
+            raise _too_few(data)  # every direction cannot be judged
         held = exact_held(data, profile, lengths)[0]
         free_idx = np.array([i for i in range(27) if i not in held])
     else:
         free_idx = np.array([index_of(f) if isinstance(f, str) else int(f) for f in free])
+    if 3 * len(data) - 3 * len(data.cone_names) + len(lengths) <= len(free_idx):
+        raise _too_few(data)
     model = ResidualModel(data, lengths, base=x.copy(), free=free_idx)
     z = x[free_idx]
     cov, s2, _ = covariance(
         model.jacobian(z), model.residuals(z), 3 * len(data.cone_names), noise_mm
     )
     return propagate(profile, x, free_idx, cov, scale_held=not lengths, noise_mm=float(np.sqrt(s2)))
+
+
+def _too_few(data: PoseData) -> IdentificationError:
+    return IdentificationError(
+        f"too few poses to predict the accuracy: {len(data)} in {len(data.cone_names)} seat(s) "
+        "give fewer independent residuals than there are parameters to judge; capture more"
+    )
 
 
 def propagate(

@@ -1,10 +1,16 @@
 """The accuracy prediction at workspace test points, against refits and the simulated truth."""
 
+import json
+
 import numpy as np
 import pytest
 
+from armcal.cli import main
+from armcal.errors import IdentificationError
 from calib.identify import IdentifySettings, identify
+from calib.paramfile import read_parameter_file
 from calib.posedata import PoseData
+from calib.posefile import write_poses
 from calib.residuals import LengthReference
 from calib.volumetric import predict_from_data, workspace_poses
 from sim_fixtures.arm import NO_NOISE, simulate_capture
@@ -86,3 +92,34 @@ def test_free_set_from_the_data_matches_the_identification(profile, geometry):
     # free None holds only the exact equivalences, which contribute nothing at test points
     assert set(fit.free) <= set(found.free)
     assert found.worst_point_um == pytest.approx(fit.accuracy.worst_point_um, rel=0.2)
+
+
+def test_before_any_fit_a_prediction_at_nominal_with_the_noise_given(profile, geometry):
+    data = with_noise(geometry, 5)
+    at_nominal = predict_from_data(profile, profile.nominal, data, lengths=BAR, noise_mm=0.004)
+    assert at_nominal.noise_mm == 0.004 and not at_nominal.scale_held
+    assert 0 < at_nominal.worst_point_um < 100 and 0 < at_nominal.worst_length_um < 200
+
+
+def test_too_few_poses_to_predict_are_refused_with_a_message(profile, geometry):
+    few = with_noise(geometry, 6).subset(np.array([0, 1, 2, 40, 41, 42]))
+    with pytest.raises(IdentificationError, match="too few poses to predict"):
+        predict_from_data(profile, profile.nominal, few, lengths=BAR, noise_mm=0.004)
+
+
+def test_solve_reports_the_prediction_in_text_json_and_the_parameter_file(
+    tmp_path, capsys, geometry
+):
+    poses, out = tmp_path / "poses.csv", tmp_path / "params.toml"
+    write_poses(poses, with_noise(geometry, 7))
+    argv = ["solve", str(poses), "--algo", "lm", "--length", "A-B=300", "--out", str(out)]
+    assert main(argv) == 0
+    text = capsys.readouterr().out
+    assert "predicted at 12 workspace test points (2 sigma): point error worst" in text
+    table = read_parameter_file(out).identification["predicted_accuracy"]
+    assert table["worst_point_2sigma_um"] >= table["median_point_2sigma_um"] > 0
+    assert table["worst_length_2sigma_um"] > 0 and table["scale_held"] is False
+    assert main([*argv, "--json"]) == 0
+    accuracy = json.loads(capsys.readouterr().out)["accuracy"]
+    assert accuracy["worst_point_um"] == pytest.approx(table["worst_point_2sigma_um"])
+    assert len(accuracy["point_sigma_um"]) == 12 and len(accuracy["length_sigma_um"]) == 66
