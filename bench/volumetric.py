@@ -78,14 +78,14 @@ def run_session(profile_name: str, seats: str, bars, n: int, seed: int) -> dict:
         "actual_worst_point_um": float(2 * actual.rms_um.max()),
         "actual_median_f_um": actual.median_f_um,
         "predicted_median_f_um": float(np.median(pred.point_f_um)),
-        "point_ratios": ratio.tolist(),
+        "point_ratios": np.round(ratio, 4).tolist(),
     }
     if pred.length_sigma_um is not None:
         z = np.abs(actual.length_error_um) / pred.length_sigma_um
         row |= {
             "predicted_worst_length_um": pred.worst_length_um,
             "actual_worst_length_um": actual.worst_length_um,
-            "length_z": z.tolist(),
+            "length_z": np.round(z, 4).tolist(),
         }
     return row
 
@@ -168,7 +168,9 @@ def main() -> None:
     for t in timing:
         print(f"prediction update, {t['profile']}, {t['poses']} poses: {t['update_ms']:.1f} ms")
     out = Path(__file__).parent / "results" / "volumetric.json"
-    out.write_text(json.dumps({"summary": summary, "sessions": rows, "timing": timing}, indent=1))
+    sessions = ",\n  ".join(json.dumps(row) for row in rows)  # one line per session
+    head = json.dumps({"summary": summary, "timing": timing}, indent=1)[:-2]
+    out.write_text(f'{head},\n "sessions": [\n  {sessions}\n ]\n}}\n')
     print(f"saved {out}")
 
 
