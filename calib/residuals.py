@@ -4,11 +4,11 @@ The residuals are every pose's deviation from its seat's mean tip, ``p_k - mean(
 pose, mm), followed by one residual per length reference: the distance between two seats' mean
 tips minus the reference length (mm), weighted by ``1 / sqrt(1/n_i + 1/n_j)`` (n the seats' pose
 counts). A mean of n tips is sqrt(n) times less noisy than one tip, so the weight gives every
-residual the same noise: least squares then trusts the bar as much as it deserves, and
-``s^2 (J^T J)^-1`` is the covariance of the fit (unweighted, it overstated the scale's variance
-by sqrt(n / 2), 5 to 30 times on the lengths predicted by :mod:`calib.volumetric`). All of it
-is batched: the finite-difference Jacobian is
-one kinematics call for 2 x (free parameters) parameter sets.
+residual the same noise: ``s^2 (J^T J)^-1`` is then the covariance of the fit (unweighted, it
+overstated the scale's variance, and the lengths :mod:`calib.volumetric` predicted came out
+several to 30 times the actual errors), and several references are weighed against the spreads
+as their noise deserves. All of it is batched: the finite-difference Jacobian is one kinematics
+call for 2 x (free parameters) parameter sets.
 """
 
 from __future__ import annotations

@@ -2,8 +2,12 @@
 
 import numpy as np
 
+from calib.identify import IdentifySettings, identify
+from calib.objective import objective
 from calib.posedata import PoseData
 from calib.subset import representative
+from calib.swarm import SwarmSettings
+from sim_fixtures.arm import simulate_capture
 
 
 def test_subset_keeps_every_seat_and_the_extremes_of_every_joint():
@@ -30,3 +34,12 @@ def test_angles_wrap_so_minus_179_and_179_degrees_are_neighbours():
     readings[:, 0] = [179.0, -179.0, 90.0]
     idx = representative(PoseData(readings), 2, seed=1)  # seed 1 picks pose 1 (-179) first
     assert idx.tolist() == [1, 2]  # 90 degrees is farther from -179 than 179 is
+
+
+def test_identify_runs_the_swarm_on_the_subset_and_least_squares_on_every_pose(profile):
+    sim = simulate_capture(profile, cones=["A"], n_per_cone=300, seed=8)
+    settings = IdentifySettings(seed=2, swarm=SwarmSettings(iterations=30))
+    result = identify(sim.data, profile, settings=settings)
+    assert any("swarm ran on 200 representative training poses" in n for n in result.notes)
+    assert result.written["after"].seats[0].poses == 300
+    assert result.written["after"].objective_mm < 1.2 * objective(sim.truth, sim.data)[0]
