@@ -1,5 +1,8 @@
 """Identification of an arm's parameters from cone data: the whole, trustworthy procedure.
 
+0. Screen the poses (:mod:`calib.outliers`): a pose filed under the wrong seat or lying far
+   from its seat's mean at a robust fit is excluded and named, an impossible length reference
+   refused (:mod:`calib.plausibility`); the rest of the procedure sees the kept poses only.
 1. Split the poses of every seat into training and held-out poses (seeded).
 2. Find, from the training data, what it cannot see (:mod:`calib.identifiability`):
    a. exact blind directions of the objective: the Jacobian of the distances E_k at a generic
@@ -15,11 +18,13 @@
    ``mcso+lm`` (mCSO, then least squares from its best: the default).
 4. Report F and the statistics before and after on training and held-out poses, the length
    errors, the condition number, each identified parameter's standard deviation and strongly
-   correlated pairs; refuse when the data cannot support the result.
+   correlated pairs; refuse when the data cannot support the result (a written parameter
+   far outside its profile bounds among them).
 """
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from collections.abc import Callable
@@ -32,7 +37,9 @@ from calib.identifiability import Uncertainty, choose_held, exact_held, uncertai
 from calib.leastsq import fit_least_squares
 from calib.metrics import SeatStatistics, seat_statistics
 from calib.objective import objective, objective_and_means
+from calib.outliers import Screening, screen_poses
 from calib.parameters import IS_ANGLE, N_PARAMS, NAMES, to_table
+from calib.plausibility import check_parameter_bounds
 from calib.posedata import PoseData
 from calib.profile import ArmProfile
 from calib.residuals import LengthReference, ResidualModel
@@ -50,6 +57,8 @@ MIN_REDUNDANCY = 3
 LENGTH_SMOOTHING_MM = 0.05
 #: Fewest parameter directions the data must see to be worth a calibration.
 MIN_SEEN = 10
+#: Fewest held-out poses per seat that can validate a fit (a seat's F needs a spread to judge).
+MIN_HOLDOUT_PER_SEAT = 4
 
 
 @dataclass(frozen=True)
@@ -113,6 +122,8 @@ class Identification:
     history: np.ndarray
     time_s: float
     data_sha256: str
+    #: Poses left out of the fit (:mod:`calib.outliers`); the counts above are of the rest.
+    screening: Screening
     notes: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict:
@@ -143,6 +154,7 @@ class Identification:
             "history_mm": [float(v) for v in self.history],
             "time_s": self.time_s,
             "data_sha256": self.data_sha256,
+            **self.screening.to_dict(),
             "notes": self.notes,
         }
 
@@ -179,9 +191,16 @@ def identify(
     """
     start = time.perf_counter()
     ResidualModel(data, lengths, profile.nominal)  # refuse a length naming an absent seat first
+    data_sha256 = data.digest()
+    _check_counts(data.subset(split_holdout(data, settings.holdout_fraction, settings.seed)[0]))
+    screening = screen_poses(
+        data, profile, lengths, lambda d: _free(d, profile, lengths, settings.weak_std_mm)
+    )
+    data = data.subset(screening.kept)
     train_idx, hold_idx = split_holdout(data, settings.holdout_fraction, settings.seed)
     train = data.subset(train_idx)
     _check_counts(train)
+    _check_holdout(data, hold_idx, settings.holdout_fraction)
     holdout = data.subset(hold_idx) if len(hold_idx) else None
     held, scale_held_by = _choose_free(train, profile, lengths, settings.weak_std_mm)
     free = np.array([i for i in range(27) if i not in held])
@@ -243,12 +262,10 @@ def identify(
             f"no length reference: the scale is held by fixing {scale_held_by} at nominal; "
             "give --length A-B=MM (a bar between two seats) to identify it"
         )
-    outside = [NAMES[i] for i in free if not profile.lower[i] <= x[i] <= profile.upper[i]]
+    notes += screening.notes()
+    outside = check_parameter_bounds(x, profile, free)
     if outside:
-        notes.append(
-            f"outside the profile bounds: {', '.join(outside)} (each absorbs a held parameter; "
-            "see the correlated pairs)"
-        )
+        notes.append(outside)
     return Identification(
         parameters=x,
         algorithm=algo,
@@ -264,7 +281,8 @@ def identify(
         accuracy=predict_from_data(profile, x, data, lengths=lengths, free=list(free)),
         history=history,
         time_s=time.perf_counter() - start,
-        data_sha256=data.digest(),
+        data_sha256=data_sha256,
+        screening=screening,
         notes=notes,
     )
 
@@ -281,6 +299,22 @@ def _check_counts(train: PoseData) -> None:
         raise IdentificationError(
             f"too few poses: {len(train)} for training, at least {N_PARAMS} are needed to judge "
             "which of the 27 parameters the data can see (plus the held-out share); capture more"
+        )
+
+
+def _check_holdout(data: PoseData, hold_idx: np.ndarray, fraction: float) -> None:
+    if fraction == 0:
+        return
+    counts = np.bincount(data.cone_index[hold_idx], minlength=len(data.cone_names))
+    if counts.min() < MIN_HOLDOUT_PER_SEAT:
+        smallest = int(np.argmin(counts))
+        seat_poses = int(np.sum(data.cone_index == smallest))
+        needed = math.ceil(100 * MIN_HOLDOUT_PER_SEAT / seat_poses) / 100
+        raise IdentificationError(
+            f"holdout {fraction:g} leaves {counts.min()} held-out poses in seat "
+            f"{data.cone_names[smallest]}, too few to validate the fit (at least "
+            f"{MIN_HOLDOUT_PER_SEAT} per seat): hold out {needed:g} or more, or 0 to skip the "
+            "validation"
         )
 
 
@@ -316,6 +350,13 @@ def _choose_free(
     # a direction's 1-sigma uncertainty is sigma / s: weak when it exceeds weak_std_mm
     held += choose_held(jac, free, sigma / (weak_std_mm * s_max))
     return held, scale_held_by
+
+
+def _free(
+    data: PoseData, profile: ArmProfile, lengths: tuple[LengthReference, ...], weak_std_mm: float
+) -> np.ndarray:
+    held = _choose_free(data, profile, lengths, weak_std_mm)[0]
+    return np.array([i for i in range(N_PARAMS) if i not in held])
 
 
 def _run_swarm(
