@@ -29,27 +29,34 @@ def main() -> None:
             profile, cones=["A", "B"], n_per_cone=n, seed=3, lengths_mm={("A", "B"): 300.0}
         )
         refs = (LengthReference("A", "B", sim.lengths_mm[("A", "B")]),)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         result = identify(sim.data, profile, lengths=refs)
-        wall = time.perf_counter() - t0
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
         rows.append(
             {
                 "poses": len(sim.data),
                 "time_s": wall,
+                "cpu_s": cpu,
                 "objective_after_mm": result.written["after"].objective_mm,
                 "predicted_worst_point_um": result.accuracy.worst_point_um,
                 "predicted_worst_length_um": result.accuracy.worst_length_um,
             }
         )
         print(
-            f"2 x {n:5d} poses: {wall:6.2f} s, F {rows[-1]['objective_after_mm']:.4f} mm, "
+            f"2 x {n:5d} poses: {wall:6.2f} s ({cpu:5.2f} s CPU), "
+            f"F {rows[-1]['objective_after_mm']:.4f} mm, "
             f"predicted worst point {result.accuracy.worst_point_um:.1f} um (2 sigma)",
             flush=True,
         )
     ratio = rows[-1]["time_s"] / rows[0]["time_s"]
-    print(f"2 x {COUNTS[-1]} over 2 x {COUNTS[0]}: {ratio:.2f} x (at most 3 x required)")
+    cpu_ratio = rows[-1]["cpu_s"] / rows[0]["cpu_s"]
+    print(
+        f"2 x {COUNTS[-1]} over 2 x {COUNTS[0]}: {ratio:.2f} x wall, {cpu_ratio:.2f} x CPU "
+        "(at most 3 x required)"
+    )
     out = Path(__file__).parent / "results" / "solve_speed.json"
-    out.write_text(json.dumps({"rows": rows, "ratio": ratio}, indent=1) + "\n")
+    doc = {"rows": rows, "ratio": ratio, "cpu_ratio": cpu_ratio}
+    out.write_text(json.dumps(doc, indent=1) + "\n")
     print(f"saved {out}")
 
 

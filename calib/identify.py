@@ -11,7 +11,8 @@
       length (``a2`` on the Table 1 arm), so lengths come out relative to it; with one, the
       distance between two seats' mean tips is a residual and the scale is identified;
    c. weakly seen directions at a first least-squares fit: those whose 1-sigma uncertainty
-      exceeds ``weak_std_mm`` (lengths in mm, angles as mm at the arm's reach).
+      exceeds ``weak_std_mm`` (lengths in mm, angles as mm at the arm's reach); the fit runs on
+      the swarm's subset (:mod:`calib.subset`), the uncertainty is judged on every pose.
    Held parameters stay at nominal and are named in the result.
 3. Run the algorithm on the free parameters: ``lm`` (least squares from nominal), ``mcso`` or
    ``cso`` (the swarm on F, plus a smoothed |distance - length| per length reference), or
@@ -339,13 +340,17 @@ def _choose_free(
     """Held parameter indices, and the length that holds the scale (None with a reference)."""
     held, scale_held_by = exact_held(train, profile, lengths)
     free = [i for i in range(27) if i not in held]
+    # the first fit only has to get near the minimum: on the swarm's subset (all poses when a
+    # seat has at most 200), judged by the Jacobian and the residuals of every pose
+    few = train.subset(representative(train, SWARM_POSES_PER_SEAT, seed=0))
+    first = ResidualModel(few, lengths, base=profile.nominal.copy(), free=np.array(free))
+    z = fit_least_squares(first, profile.nominal[free]).x
     model = ResidualModel(train, lengths, base=profile.nominal.copy(), free=np.array(free))
-    fit = fit_least_squares(model, profile.nominal[free])
-    seat_points = objective_and_means(model.full(fit.x)[0], train)[1][0]
+    seat_points = objective_and_means(model.full(z)[0], train)[1][0]
     reach_mm = float(np.median(np.linalg.norm(seat_points, axis=1)))
     scale = np.where(IS_ANGLE[free], np.pi / 180.0 * reach_mm, 1.0)
-    jac = model.jacobian(fit.x) / scale  # per mm, or per mm-at-reach for angles
-    sigma = float(np.sqrt(np.mean(fit.fun**2)))
+    jac = model.jacobian(z) / scale  # per mm, or per mm-at-reach for angles
+    sigma = float(np.sqrt(np.mean(model.residuals(z) ** 2)))
     s_max = float(np.linalg.svd(jac, compute_uv=False)[0])
     # a direction's 1-sigma uncertainty is sigma / s: weak when it exceeds weak_std_mm
     held += choose_held(jac, free, sigma / (weak_std_mm * s_max))

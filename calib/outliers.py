@@ -39,6 +39,7 @@ from calib.plausibility import check_references
 from calib.posedata import PoseData
 from calib.profile import ArmProfile
 from calib.residuals import LengthReference, ResidualModel
+from calib.subset import SWARM_POSES_PER_SEAT, representative
 
 #: A pose whose nominal tip is farther than this from its seat's centre is not in that seat.
 SEAT_RADIUS_MM = 25.0
@@ -191,8 +192,14 @@ def _robust_fit(
     lengths: tuple[LengthReference, ...],
     free: np.ndarray,
 ) -> tuple[np.ndarray, float]:
-    """Step 3: least squares from nominal, then soft_l1 scaled by the noise it leaves."""
-    x = _fit(data.subset(kept), lengths, profile, free, profile.nominal)
+    """Step 3: least squares from nominal, then soft_l1 scaled by the noise it leaves. With
+    many poses the first fit starts from one on the swarm's subset (:mod:`calib.subset`): the
+    same minimum in a few iterations on all poses instead of a dozen."""
+    start = profile.nominal
+    few = representative(data.subset(kept), SWARM_POSES_PER_SEAT, seed=0)
+    if len(few) < kept.sum():
+        start = _fit(data.subset(kept).subset(few), lengths, profile, free, start)
+    x = _fit(data.subset(kept), lengths, profile, free, start)
     sigma = _noise_mm(seat_distances(x, data, kept)[kept])
     model = ResidualModel(data.subset(kept), lengths, base=profile.nominal.copy(), free=free)
     if sigma > 0:

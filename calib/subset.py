@@ -34,9 +34,14 @@ def representative(data: PoseData, per_seat: int, seed: int) -> np.ndarray:
             continue
         f = features[idx]
         pick = [int(rng.integers(len(idx)))]
-        nearest = np.linalg.norm(f - f[pick[0]], axis=1)
+        nearest = _squared_distances(f, f[pick[0]])
         for _ in range(per_seat - 1):
             pick.append(int(np.argmax(nearest)))
-            nearest = np.minimum(nearest, np.linalg.norm(f - f[pick[-1]], axis=1))
+            np.minimum(nearest, _squared_distances(f, f[pick[-1]]), out=nearest)
         chosen.append(idx[pick])
     return np.sort(np.concatenate(chosen))
+
+
+def _squared_distances(f: np.ndarray, point: np.ndarray) -> np.ndarray:
+    d = f - point
+    return np.einsum("ij,ij->i", d, d)
