@@ -16,11 +16,13 @@
    Held parameters stay at nominal and are named in the result.
 3. Run the algorithm on the free parameters: ``lm`` (least squares from nominal), ``mcso`` or
    ``cso`` (the swarm on F, plus a smoothed |distance - length| per length reference), or
-   ``mcso+lm`` (mCSO, then least squares from its best: the default).
+   ``mcso+lm`` (mCSO, then least squares from its best: the default). The swarm sees at most
+   200 poses per seat (:mod:`calib.subset`), least squares every training pose.
 4. Report F and the statistics before and after on training and held-out poses, the length
    errors, the condition number, each identified parameter's standard deviation and strongly
-   correlated pairs; refuse when the data cannot support the result (a written parameter
-   far outside its profile bounds among them).
+   correlated pairs, and the predicted accuracy at the profile's workspace test points
+   (:mod:`calib.volumetric`); refuse when the data cannot support the result (a written
+   parameter far outside its profile bounds among them).
 """
 
 from __future__ import annotations
