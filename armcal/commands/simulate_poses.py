@@ -34,7 +34,11 @@ def register(subparsers) -> None:
     )
     parser.add_argument("--out", required=True, metavar="CSV", help="pose file to write")
     parser.add_argument("--truth", metavar="TOML", help="truth to write (parameter-file format)")
-    add_length_option(parser, "place seat B exactly MM from seat A (a bar); repeatable")
+    add_length_option(
+        parser,
+        "a bar: seat B placed exactly MM from seat A; repeatable (with C-B=MM too, B is placed"
+        " at both lengths: the bar moved to a second placement)",
+    )
     noise = number_in(0.0, 10.0, zero=True)
     parser.add_argument("--encoder-noise-deg", type=noise, default=Noise.encoder_deg)
     parser.add_argument("--seating-noise-mm", type=noise, default=Noise.seating_mm)
