@@ -13,6 +13,9 @@ Format::
     pose_count = 120
     data_sha256 = "..."
     date = "2026-12-12T05:00:00Z"
+    [identification.predicted_accuracy]   # calib.volumetric: 2 sigma at workspace test points
+    worst_point_2sigma_um = 4.9
+    worst_length_2sigma_um = 28.5         # or lengths = "not calibrated: ..." (scale held)
 
 Further tables (a simulation's truth adds ``[simulation]``) are kept as they are. Writing goes
 through a temporary file in the same folder, fsync and rename, and keeps the previous file as
