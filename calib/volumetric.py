@@ -57,6 +57,9 @@ AZIMUTH_STEP_DEG = 135.0
 WRIST_GRID_DEG = ((-120.0, 0.0, 120.0), (-60.0, 60.0), (-90.0, 90.0))
 #: Random starts of joints 1 to 3 per wrist orientation; the first that reaches the point counts.
 STARTS_PER_WRIST = 4
+#: A test point reached with fewer wrist orientations than this is left out (another arm's
+#: profile may make a point awkward; both shipped profiles reach every point 7 to 12 times).
+MIN_POSES_PER_POINT = 4
 #: Normal draws of the parameter error from which the implied F is taken (fixed seed).
 F_DRAWS = 256
 #: Newton steps refining the cached nominal poses for the arm being judged (they start within
@@ -125,8 +128,11 @@ def _build_workspace_poses(nominal: np.ndarray) -> WorkspacePoses:
     first = np.argmax(ok, axis=2)  # the first start that reached, per (point, wrist)
     found = ok.any(axis=2)
     pick = solved[np.arange(m)[:, None], np.arange(w)[None, :], first]  # (m, w, 6)
-    index = np.repeat(np.arange(m)[:, None], w, axis=1)
-    return WorkspacePoses(points, pick[found], index[found], POSITION_JOINTS[best])
+    usable = found.sum(axis=1) >= MIN_POSES_PER_POINT  # a spread needs several wrists
+    renumber = np.cumsum(usable) - 1
+    index = np.repeat(renumber[:, None], w, axis=1)
+    keep = found & usable[:, None]
+    return WorkspacePoses(points[usable], pick[keep], index[keep], POSITION_JOINTS[best])
 
 
 @dataclass(frozen=True)
