@@ -308,6 +308,11 @@ def identify(
             "give --length A-B=MM (a bar between two seats) to identify it"
         )
     notes += screening.notes()
+    if not refines:
+        notes.append(
+            "the predicted accuracy is that of the least-squares minimum; the swarm alone stops "
+            "short of it, so the errors away from the seats are larger (use mcso+lm)"
+        )
     outside = check_parameter_bounds(x, profile, free)
     if outside:
         notes.append(outside)
