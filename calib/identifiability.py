@@ -131,12 +131,15 @@ def covariance(
     dof = max(len(residuals) - dof_lost - jac.shape[1], 1)
     s2 = float(residuals @ residuals) / dof if noise_mm is None else float(noise_mm) ** 2
     scaled, norms = normalised(jac)
-    _, s, vt = np.linalg.svd(scaled, full_matrices=False)
-    seen = s > EXACT_TOL * s[0]
-    cov_scaled = (vt[seen].T / s[seen] ** 2) @ vt[seen]
+    # the eigenvalues of the (n, n) normal matrix are the squared singular values of the tall
+    # Jacobian: an SVD of (3N, n) took 35 ms at 4000 poses, this a fraction of a millisecond
+    w, v = np.linalg.eigh(scaled.T @ scaled)
+    seen = w > EXACT_TOL**2 * w[-1]
+    cov_scaled = (v[:, seen] / w[seen]) @ v[:, seen].T
     inv_norms = np.where(norms > 0, 1.0 / np.where(norms > 0, norms, 1.0), 0.0)
     cov = cov_scaled * np.outer(inv_norms, inv_norms) * s2
-    return cov, s2, float(s[0] / s[-1])
+    condition = float(np.sqrt(w[-1] / w[0])) if w[0] > 0 else float("inf")
+    return cov, s2, condition
 
 
 def uncertainty(
