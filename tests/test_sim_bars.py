@@ -56,3 +56,9 @@ def test_judge_sees_the_error_of_wrong_parameters_and_none_of_the_truth(profile)
     longer = sim.truth.copy()
     longer[2] += 0.01  # a2 10 um long: lengths across the workspace are wrong by microns
     assert 1.0 < judge(sim.truth, longer).worst_length_um < 20.0
+
+
+def test_judge_points_are_far_from_every_simulated_seat():
+    seats = np.array(list(SEAT_POINTS_MM.values()))
+    gaps = np.linalg.norm(JUDGE_POINTS_MM[:, None] - seats[None], axis=2)
+    assert gaps.min() > 100.0
