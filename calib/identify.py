@@ -11,15 +11,18 @@
       length (``a2`` on the Table 1 arm), so lengths come out relative to it; with one, the
       distance between two seats' mean tips is a residual and the scale is identified;
    c. weakly seen directions at a first least-squares fit: those whose 1-sigma uncertainty
-      exceeds ``weak_std_mm`` (lengths in mm, angles as mm at the arm's reach).
+      exceeds ``weak_std_mm`` (lengths in mm, angles as mm at the arm's reach); the fit runs on
+      the swarm's subset (:mod:`calib.subset`), the uncertainty is judged on every pose.
    Held parameters stay at nominal and are named in the result.
 3. Run the algorithm on the free parameters: ``lm`` (least squares from nominal), ``mcso`` or
    ``cso`` (the swarm on F, plus a smoothed |distance - length| per length reference), or
-   ``mcso+lm`` (mCSO, then least squares from its best: the default).
+   ``mcso+lm`` (mCSO, then least squares from its best: the default). The swarm sees at most
+   200 poses per seat (:mod:`calib.subset`), least squares every training pose.
 4. Report F and the statistics before and after on training and held-out poses, the length
    errors, the condition number, each identified parameter's standard deviation and strongly
-   correlated pairs; refuse when the data cannot support the result (a written parameter
-   far outside its profile bounds among them).
+   correlated pairs, and the predicted accuracy at the profile's workspace test points
+   (:mod:`calib.volumetric`); refuse when the data cannot support the result (a written
+   parameter far outside its profile bounds among them).
 """
 
 from __future__ import annotations
@@ -33,13 +36,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from armcal.errors import ConfigError, IdentificationError
-from calib.identifiability import (
-    EXACT_TOL,
-    Uncertainty,
-    choose_held,
-    normalised,
-    uncertainty,
-)
+from calib.identifiability import Uncertainty, choose_held, exact_held, uncertainty
 from calib.leastsq import fit_least_squares
 from calib.metrics import SeatStatistics, seat_statistics
 from calib.objective import objective, objective_and_means
@@ -49,7 +46,9 @@ from calib.plausibility import check_parameter_bounds
 from calib.posedata import PoseData
 from calib.profile import ArmProfile
 from calib.residuals import LengthReference, ResidualModel
+from calib.subset import SWARM_POSES_PER_SEAT, representative
 from calib.swarm import SwarmResult, SwarmSettings, minimize_swarm
+from calib.volumetric import AccuracyPrediction, predict_from_data
 
 ALGORITHMS = ("mcso+lm", "mcso", "cso", "lm")
 
@@ -121,6 +120,8 @@ class Identification:
     #: Nominal ("before") and the written parameters ("after") on all poses.
     written: dict[str, Evaluation]
     precision: Uncertainty
+    #: Predicted parameter-induced errors at the profile's test points (:mod:`calib.volumetric`).
+    accuracy: AccuracyPrediction
     history: np.ndarray
     time_s: float
     data_sha256: str
@@ -152,6 +153,7 @@ class Identification:
             "condition_number": self.precision.condition_number,
             "std": self.precision.std,
             "correlated": [list(p) for p in self.precision.correlated],
+            "accuracy": self.accuracy.to_dict(),
             "history_mm": [float(v) for v in self.history],
             "time_s": self.time_s,
             "data_sha256": self.data_sha256,
@@ -252,9 +254,18 @@ def identify(
     algo = settings.algorithm
     history = np.array([objective(profile.nominal, train)[0]])
     z = profile.nominal[free]
+    notes = []
     if algo in ("mcso", "cso", "mcso+lm"):
+        few = representative(train, SWARM_POSES_PER_SEAT, settings.seed)
+        if len(few) < len(train):
+            notes.append(
+                f"the swarm ran on {len(few)} representative training poses (at most "
+                f"{SWARM_POSES_PER_SEAT} per seat, farthest apart in joint space); least squares "
+                "and every figure on all poses"
+            )
+        swarm_model = ResidualModel(train.subset(few), lengths, base=model.base, free=free)
         swarm = _run_swarm(
-            model, profile, "cso" if algo == "cso" else "mcso", settings, progress, cancel
+            swarm_model, profile, "cso" if algo == "cso" else "mcso", settings, progress, cancel
         )
         history = swarm.history
         z = swarm.x
@@ -266,7 +277,6 @@ def identify(
     x_train = model.full(z)[0]
     before = _evaluate(profile.nominal, train, holdout, lengths)
     after = _evaluate(x_train, train, holdout, lengths)
-    notes = []
     if holdout is None:
         notes.append("no poses held out: the result is not validated")
     elif after["holdout"].objective_mm >= before["holdout"].objective_mm:
@@ -298,6 +308,11 @@ def identify(
             "give --length A-B=MM (a bar between two seats) to identify it"
         )
     notes += screening.notes()
+    if not refines:
+        notes.append(
+            "the predicted accuracy is that of the least-squares minimum; the swarm alone stops "
+            "short of it, so the errors away from the seats are larger (use mcso+lm)"
+        )
     outside = check_parameter_bounds(x, profile, free)
     if outside:
         notes.append(outside)
@@ -313,6 +328,7 @@ def identify(
         after=after,
         written=written,
         precision=precision,
+        accuracy=predict_from_data(profile, x, data, lengths=lengths, free=list(free)),
         history=history,
         time_s=time.perf_counter() - start,
         data_sha256=data_sha256,
@@ -336,35 +352,23 @@ def _check_redundancy(train: PoseData, free: np.ndarray) -> None:
         )
 
 
-def _generic_point(profile: ArmProfile) -> np.ndarray:
-    """Nominal nudged by 2 % of each half width: breaks the accidental symmetries of the
-    nominal design (exact zeros and right angles) that a real arm does not have."""
-    rng = np.random.default_rng(20231)
-    x = profile.nominal + rng.uniform(-0.02, 0.02, 27) * profile.half_width
-    return np.clip(x, profile.lower, profile.upper)
-
-
 def _choose_free(
     train: PoseData, profile: ArmProfile, lengths: tuple[LengthReference, ...], weak_std_mm: float
 ) -> tuple[list[int], str | None]:
     """Held parameter indices, and the length that holds the scale (None with a reference)."""
-    xg = _generic_point(profile)
-    everything = ResidualModel(train, lengths, base=xg, free=np.arange(27))
-    held = choose_held(normalised(everything.distance_jacobian(xg))[0], list(range(27)), EXACT_TOL)
-    scale_held_by = None
-    if not lengths:
-        lengths_idx = [i for i in range(27) if not IS_ANGLE[i] and i not in held]
-        longest = max(lengths_idx, key=lambda i: abs(profile.nominal[i]))
-        held.append(longest)
-        scale_held_by = NAMES[longest]
+    held, scale_held_by = exact_held(train, profile, lengths)
     free = [i for i in range(27) if i not in held]
+    # the first fit only has to get near the minimum: on the swarm's subset (all poses when a
+    # seat has at most 200), judged by the Jacobian and the residuals of every pose
+    few = train.subset(representative(train, SWARM_POSES_PER_SEAT, seed=0))
+    first = ResidualModel(few, lengths, base=profile.nominal.copy(), free=np.array(free))
+    z = fit_least_squares(first, profile.nominal[free]).x
     model = ResidualModel(train, lengths, base=profile.nominal.copy(), free=np.array(free))
-    fit = fit_least_squares(model, profile.nominal[free])
-    seat_points = objective_and_means(model.full(fit.x)[0], train)[1][0]
+    seat_points = objective_and_means(model.full(z)[0], train)[1][0]
     reach_mm = float(np.median(np.linalg.norm(seat_points, axis=1)))
     scale = np.where(IS_ANGLE[free], np.pi / 180.0 * reach_mm, 1.0)
-    jac = model.jacobian(fit.x) / scale  # per mm, or per mm-at-reach for angles
-    sigma = float(np.sqrt(np.mean(fit.fun**2)))
+    jac = model.jacobian(z) / scale  # per mm, or per mm-at-reach for angles
+    sigma = float(np.sqrt(np.mean(model.residuals(z) ** 2)))
     s_max = float(np.linalg.svd(jac, compute_uv=False)[0])
     # a direction's 1-sigma uncertainty is sigma / s: weak when it exceeds weak_std_mm
     held += choose_held(jac, free, sigma / (weak_std_mm * s_max))
