@@ -89,7 +89,7 @@ class SimulatedDevice:
         channel: str | None = None,
         baudrate: int | None = None,
     ) -> None:
-        _check_schedule(transport, faults_path)  # a bad file is bad input, here, not a dead child
+        _schedule(transport, faults_path)  # a bad file is bad input, here, not a dead child
         command = [sys.executable, "-m", "armcal", "simulate-encoders", "--transport", transport]
         command += ["--seats", ",".join(seats), "--poses-per-seat", str(poses_per_seat)]
         for (a, b), mm in (lengths_mm or {}).items():
@@ -201,20 +201,20 @@ class SimulatedDevice:
         )
 
 
-def _check_schedule(transport: str, path: str | None) -> None:
-    """Read the fault schedule as the child will, so that its errors are the caller's.
+def _schedule(transport: str, path: str | None) -> list[Any]:
+    """The fault schedule at ``path`` for ``transport``'s simulator (none without a path).
 
     :raises ConfigError, DataFileError: the schedule is malformed.
     """
     if path is None:
-        return
+        return []
     from sim_fixtures.faults import load_schedule
 
     if transport == "can":
         from sim_fixtures.can_encoders import ACTIONS
     else:
         from sim_fixtures.modbus_encoders import ACTIONS
-    load_schedule(path, ACTIONS)
+    return load_schedule(path, ACTIONS)
 
 
 # --- the child: armcal simulate-encoders --------------------------------------------------
@@ -285,11 +285,9 @@ def _realtime_priority() -> bool:
 def _serve_can(
     args: argparse.Namespace, motion: Any
 ) -> Iterator[tuple[str, dict[str, Any], str]]:
-    from sim_fixtures.can_encoders import ACTIONS, SimCanEncoders
-    from sim_fixtures.faults import load_schedule
+    from sim_fixtures.can_encoders import SimCanEncoders
     from sim_fixtures.simbus import SimBusHub
 
-    faults = load_schedule(args.faults, ACTIONS) if args.faults else []
     interface = args.interface or ("socketcan" if vcan_available() else "armcal_sim")
     with contextlib.ExitStack() as stack:
         channel = args.channel
@@ -302,7 +300,7 @@ def _serve_can(
             interface=interface,
             channel=channel,
             counts_per_rev=args.counts_per_rev,
-            faults=faults,
+            faults=_schedule("can", args.faults),
         )
         if interface == "armcal_sim" and not _hub_answers(channel):
             stack.enter_context(SimBusHub(channel, nodes=sim))  # the nodes live on the bus
@@ -328,15 +326,13 @@ def _hub_answers(path: str) -> bool:
 def _serve_serial(
     args: argparse.Namespace, motion: Any
 ) -> Iterator[tuple[str, dict[str, Any], str]]:
-    from sim_fixtures.faults import load_schedule
-    from sim_fixtures.modbus_encoders import ACTIONS, PtyModbusServer, SimModbusLine
+    from sim_fixtures.modbus_encoders import PtyModbusServer, SimModbusLine
 
-    faults = load_schedule(args.faults, ACTIONS) if args.faults else []
     line = SimModbusLine(
         motion,
         counts_per_rev=args.counts_per_rev,
         baudrate=args.baudrate or None,
-        faults=faults,
+        faults=_schedule("serial", args.faults),
     )
     with PtyModbusServer(line) as server:
         kwargs: dict[str, Any] = {
