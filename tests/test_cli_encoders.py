@@ -40,6 +40,23 @@ def test_once_json_over_serial(armsim_url, capsys):
     assert out["status"] == ["OK"] * 6 and out["poll_end_s"] >= out["poll_start_s"]
 
 
+def test_a_fault_is_shown_as_its_incident(capsys):
+    line = SimModbusLine(lambda t: POSE_DEG, counts_per_rev=36000)
+    register_line("cli-crc", line)
+    protocol_armsim.install()
+    try:
+        line.bad_crc(4)
+        argv = ["encoders", "--transport", "serial", "--port", "armsim://cli-crc"]
+        assert cli.main([*argv, "--counts-per-rev", "36000", "--once", "--json"]) == 0
+    finally:
+        protocol_armsim.uninstall()
+        unregister_line("cli-crc")
+    out = json.loads(capsys.readouterr().out)
+    (event,) = out["events"]
+    assert (event["kind"], event["joint"], event["end_s"]) == ("crc", 4, None)
+    assert event["incident"] > 0 and out["fault_counts"] == {"crc": 1}
+
+
 def test_once_text_from_a_config_file(armsim_url, tmp_path, capsys):
     config = tmp_path / "arm.toml"
     config.write_text(

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 import time
@@ -50,10 +51,7 @@ def sample_dict(sample: Sample, source: EncoderSource) -> dict[str, Any]:
         "sync_counter": sample.sync_counter,
         "poll_start_s": sample.poll_start_s,
         "poll_end_s": sample.poll_end_s,
-        "events": [
-            {"kind": e.kind, "joint": e.joint, "node": e.node, "message": e.message}
-            for e in sample.events
-        ],
+        "events": [dataclasses.asdict(e) for e in sample.events],
         "fault_counts": dict(source.fault_counts),
     }
 
@@ -71,8 +69,9 @@ def _show(sample: Sample, source: EncoderSource, as_json: bool) -> None:
     if as_json:
         print(json.dumps(sample_dict(sample, source)), flush=True)
         return
-    for event in sample.events:
-        print(f"fault: {event.message}", flush=True)
+    for event in sample.events:  # an incident's start, and its end
+        over = "" if event.end_s is None else f" (over after {event.end_s - event.start_s:.2f} s)"
+        print(f"fault{over}: {event.message}", flush=True)
     print(sample_line(sample, source), flush=True)
 
 
