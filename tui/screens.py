@@ -128,7 +128,7 @@ class LiveScreen(ArmScreen):
             return
         sample = reading.sample
         assert sample is not None
-        faults.active = bool(sample.events)
+        faults.active = any(e.end_s is None for e in sample.events)  # an incident going on
         if sample.events:
             faults.last = sample.events[-1].message
         angles.angles_deg = tuple(float(a) for a in sample.angles_deg)
