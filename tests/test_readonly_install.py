@@ -75,7 +75,7 @@ def test_solve_and_fk_run_from_a_readonly_install(readonly_install):
     assert imported.returncode == 0, imported.stderr
 
     solved = run_readonly(
-        readonly_install, "solve", str(POSES), "--iterations", "100", "--seed", "1", "--json"
+        readonly_install, "solve", str(POSES), "--algo", "lm", "--seed", "1", "--json"
     )
     assert solved.returncode == 0, solved.stderr
     assert len(json.loads(solved.stdout)["parameters"]["a_mm"]) == 6
