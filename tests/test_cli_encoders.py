@@ -117,9 +117,12 @@ def test_simulate_encoders_prints_the_encoders_line_that_reads_it(transport, cap
             assert line[:4] == ["armcal", "encoders", "--transport", "serial"]
             assert "--counts-per-rev" in line and "--parity" in line
         assert cli.main([*line[1:], "--once", "--json"]) == 0
-    finally:
         simulator.send_signal(signal.SIGINT)  # Ctrl-C
         assert simulator.wait(10) == 0
+    finally:
+        if simulator.poll() is None:  # the test failed: leave no simulator behind
+            simulator.kill()
+            simulator.wait()
     out = json.loads(capsys.readouterr().out)
     assert len(out["angles_deg"]) == 6 and out["fault_counts"] == {}
 
