@@ -38,6 +38,8 @@ from drivers.base import FaultEvent, Sample, wrap_deg
 
 #: A fault of the same kind on the same joint within this many seconds is not shown again.
 FAULT_REPEAT_S = 2.0
+#: The capture pace (poses per minute, time left) is taken over the seat's latest poses.
+PACE_POSES = 10
 
 
 @dataclass(frozen=True)
@@ -116,6 +118,7 @@ class EventKind(enum.Enum):
     OFF_SEAT = "off_seat"
     SEAT_FULL = "seat_full"
     SEAT_CHANGED = "seat_changed"
+    UNDONE = "undone"
     FAULT = "fault"
     DONE = "done"
 
@@ -155,7 +158,8 @@ class Rejection:
 
 @dataclass(frozen=True)
 class CaptureEvent:
-    """Something the operator should see; ``pose``/``rejection`` ride along for the journal."""
+    """Something the operator should see; ``pose``/``rejection``/``undone`` (a pose taken back)
+    ride along for the journal."""
 
     kind: EventKind
     message: str
@@ -163,6 +167,7 @@ class CaptureEvent:
     seat: str | None = None
     pose: CapturedPose | None = None
     rejection: Rejection | None = None
+    undone: CapturedPose | None = None
 
 
 @dataclass(frozen=True)
@@ -180,6 +185,12 @@ class Progress:
     live_error_mm: float | None
     #: The seat's F = mean(E) + 3 std(E) over its captured poses (None: fewer than 2).
     seat_f_mm: float | None
+    #: Timestamp of the latest sample fed (s, the samples' clock; None: none yet).
+    sample_s: float | None = None
+    #: The current seat's capture pace over its recent poses (None: fewer than 2 poses).
+    poses_per_min: float | None = None
+    #: At that pace, how long the current seat's remaining poses take (s).
+    time_left_s: float | None = None
 
 
 def joint_distance_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -255,6 +266,7 @@ class CaptureMachine:
         self._window: _Window | None = None
         self._away_from: np.ndarray | None = None
         self._last_angles: np.ndarray | None = None
+        self._last_sample_s: float | None = None
         self._last_fault_s: dict[tuple[str, int | None], float] = {}
 
     # --- operator commands ------------------------------------------------------------------
@@ -273,27 +285,58 @@ class CaptureMachine:
         self._window = None
         return [self._event(EventKind.PROMPT, self._shake_text(), timestamp_s)]
 
-    def select_seat(self, seat: str, timestamp_s: float) -> list[CaptureEvent]:
-        """The operator says the probe is now in ``seat`` (seated: no confirmation needed)."""
+    def select_seat(
+        self, seat: str, timestamp_s: float, *, seated: bool = True
+    ) -> list[CaptureEvent]:
+        """The operator says the probe is now in ``seat``; with ``seated=False`` it is on its
+        way there: nothing is recorded until :meth:`confirm_seat` (a key pressed before the
+        probe moves must not store the old seat's poses under the new name)."""
         if seat not in self._tips:
             raise ConfigError(f"no seat {seat!r}; seats: {', '.join(self.settings.seats)}")
         if self.state is CaptureState.DONE:
             return []
         self.seat = seat
-        self.state = CaptureState.MOVING
         self._window = self._away_from = None
+        if not seated:
+            self.state = CaptureState.WAIT_SEAT
+            return [self._prompt(timestamp_s)]
+        self.state = CaptureState.MOVING
         return [
             self._event(EventKind.SEAT_CHANGED, f"seat {seat}: {self._shake_text()}", timestamp_s)
         ]
 
-    def next_seat(self, timestamp_s: float) -> list[CaptureEvent]:
+    def next_seat(self, timestamp_s: float, *, seated: bool = True) -> list[CaptureEvent]:
         """The operator moves on to the next seat that still needs poses."""
         order = self.settings.seats
         start = order.index(self.seat)
         for seat in order[start + 1 :] + order[: start + 1]:
             if not self._full(seat):
-                return self.select_seat(seat, timestamp_s)
+                return self.select_seat(seat, timestamp_s, seated=seated)
         return []
+
+    def undo_last(self, timestamp_s: float) -> list[CaptureEvent]:
+        """Take the latest captured pose back (the operator saw the probe lift, say).
+
+        The capture goes on in that pose's seat: if the probe may have left it (the pose
+        completed its seat, or another seat was chosen since), it waits for the operator's
+        word again without ``auto_seat``; else the arm must move away from the pose first.
+        """
+        if not self.poses:
+            return []
+        pose = self.poses.pop()
+        self._tips[pose.seat].pop()  # the seat's latest tip is this pose's
+        self._update_seat_f(pose.seat)
+        moved = self.seat != pose.seat or self.state in (CaptureState.DONE, CaptureState.WAIT_SEAT)
+        self.seat = pose.seat
+        self._window = None
+        if moved and not self.settings.auto_seat:
+            self.state, self._away_from = CaptureState.WAIT_SEAT, None
+        else:
+            self.state, self._away_from = CaptureState.MOVE_AWAY, np.array(pose.readings_deg)
+        n = len(self._tips[pose.seat])
+        text = f"pose undone: seat {pose.seat} back to {n}/{self.settings.poses_per_seat}"
+        event = CaptureEvent(EventKind.UNDONE, text, timestamp_s, pose.seat, undone=pose)
+        return [event, self._prompt(timestamp_s)] if moved else [event]
 
     # --- samples and faults -----------------------------------------------------------------
 
@@ -305,7 +348,7 @@ class CaptureMachine:
         """
         t = sample.timestamp_s
         angles = np.asarray(sample.angles_deg, dtype=float)
-        self._last_angles = angles
+        self._last_angles, self._last_sample_s = angles, t
         if self.state in (CaptureState.DONE, CaptureState.WAIT_SEAT):
             return []
         poll_s = None
@@ -343,6 +386,12 @@ class CaptureMachine:
         if self._last_angles is not None and tips:
             tip = tip_points(self.display_params, self._last_angles[None])[0, 0]
             live = float(np.linalg.norm(tip - self._mean_tip(self.seat, self.display_params)))
+        times_s = [p.timestamp_s for p in self.poses if p.seat == self.seat][-PACE_POSES:]
+        per_min = left_s = None
+        if len(times_s) >= 2 and times_s[-1] > times_s[0]:
+            per_s = (len(times_s) - 1) / (times_s[-1] - times_s[0])
+            per_min = 60.0 * per_s
+            left_s = max(self.settings.poses_per_seat - len(self._tips[self.seat]), 0) / per_s
         return Progress(
             state=self.state,
             seat=self.seat,
@@ -353,6 +402,9 @@ class CaptureMachine:
             angles_deg=None if self._last_angles is None else tuple(self._last_angles.tolist()),
             live_error_mm=live,
             seat_f_mm=self._seat_f[self.seat],
+            sample_s=self._last_sample_s,
+            poses_per_min=per_min,
+            time_left_s=left_s,
         )
 
     def counts(self) -> dict[str, int]:
@@ -465,12 +517,17 @@ class CaptureMachine:
 
     def _add(self, pose: CapturedPose) -> None:
         self.poses.append(pose)
-        reading = np.array(pose.readings_deg)
-        self._tips[pose.seat].append(tip_points(self.nominal, reading[None])[0, 0])
-        seat_poses = [p.readings_deg for p in self.poses if p.seat == pose.seat]
+        self._tips[pose.seat].append(
+            tip_points(self.nominal, np.array(pose.readings_deg)[None])[0, 0]
+        )
+        self._update_seat_f(pose.seat)
+
+    def _update_seat_f(self, seat: str) -> None:
+        seat_poses = [p.readings_deg for p in self.poses if p.seat == seat]
+        self._seat_f[seat] = None
         if len(seat_poses) >= 2:
-            data = PoseData(np.array(seat_poses), np.array([pose.seat] * len(seat_poses)))
-            self._seat_f[pose.seat] = seat_statistics(self.display_params, data)[0].objective_mm
+            data = PoseData(np.array(seat_poses), np.array([seat] * len(seat_poses)))
+            self._seat_f[seat] = seat_statistics(self.display_params, data)[0].objective_mm
 
     def _mean_tip(self, seat: str, params: np.ndarray) -> np.ndarray:
         if params is self.nominal:

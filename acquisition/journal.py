@@ -45,6 +45,8 @@ class Journal:
     runs: list[dict[str, Any]] = field(default_factory=list)
     poses: list[CapturedPose] = field(default_factory=list)
     duplicates: list[Rejection] = field(default_factory=list)
+    #: Poses the operator took back (undo), kept for the record; never identified.
+    undone: list[CapturedPose] = field(default_factory=list)
     faults: list[FaultEvent] = field(default_factory=list)
     fault_counts: collections.Counter[str] = field(default_factory=collections.Counter)
 
@@ -91,6 +93,17 @@ class Journal:
     def add_pose(self, pose: CapturedPose) -> None:
         self.poses.append(pose)
 
+    def undo_pose(self, pose: CapturedPose) -> None:
+        """Move ``pose`` (the latest of its seat) from the poses to the undone record.
+
+        :raises ConfigError: the journal does not hold it.
+        """
+        try:
+            index = len(self.poses) - 1 - self.poses[::-1].index(pose)
+        except ValueError:
+            raise ConfigError(f"{self.path}: no such pose to undo") from None
+        self.undone.append(self.poses.pop(index))
+
     def add_duplicate(self, rejection: Rejection) -> None:
         self.duplicates.append(rejection)
 
@@ -100,7 +113,8 @@ class Journal:
         del self.faults[:-MAX_FAULTS]
 
     def save(self) -> None:
-        """Replace the file atomically (no ``.bak``: the journal only ever grows)."""
+        """Replace the file atomically (no ``.bak``: the journal only grows; an undone pose
+        moves to ``undone``)."""
         text = json.dumps(self.to_dict(), indent=1) + "\n"
         atomic_write_bytes(self.path, text.encode(), backup=False)
 
@@ -115,6 +129,7 @@ class Journal:
             "runs": self.runs,
             "poses": [asdict(p) for p in self.poses],
             "duplicates": [asdict(r) for r in self.duplicates],
+            "undone": [asdict(p) for p in self.undone],
             "fault_counts": dict(self.fault_counts),
             "faults": [asdict(f) for f in self.faults],
         }
@@ -177,6 +192,8 @@ def _from_doc(path: Path, doc: Mapping[str, Any]) -> Journal:
     )
     for i, entry in enumerate(_get(doc, "poses", list), start=1):
         journal.poses.append(_pose(entry, f"pose {i}", settings.seats))
+    for i, entry in enumerate(doc.get("undone", []), start=1):  # absent before undo existed
+        journal.undone.append(_pose(entry, f"undone pose {i}", settings.seats))
     for i, entry in enumerate(_get(doc, "duplicates", list), start=1):
         where = f"duplicate {i}"
         journal.duplicates.append(

@@ -2,7 +2,8 @@
 
 :meth:`AcquisitionRunner.run` blocks (it reads the encoders); a UI runs it in a worker thread and
 talks to it only through the thread-safe :meth:`~AcquisitionRunner.stop`,
-:meth:`~AcquisitionRunner.confirm_seat` and :meth:`~AcquisitionRunner.select_seat`, which queue a
+:meth:`~AcquisitionRunner.confirm_seat`, :meth:`~AcquisitionRunner.select_seat`,
+:meth:`~AcquisitionRunner.next_seat` and :meth:`~AcquisitionRunner.undo_last`, which queue a
 request and return at once. The ``progress`` callback is called on the runner's thread with a
 snapshot; other threads read the snapshots, never the machine itself.
 
@@ -94,12 +95,17 @@ class AcquisitionRunner:
         """The operator says the probe is seated (returns at once)."""
         self._requests.put(self.machine.confirm_seat)
 
-    def select_seat(self, seat: str) -> None:
-        """The operator says the probe is now in ``seat`` (returns at once)."""
-        self._requests.put(lambda t: self.machine.select_seat(seat, t))
+    def select_seat(self, seat: str, *, seated: bool = True) -> None:
+        """The operator says the probe is now in ``seat``, or (``seated=False``) going there
+        and to be confirmed (returns at once)."""
+        self._requests.put(lambda t: self.machine.select_seat(seat, t, seated=seated))
 
-    def next_seat(self) -> None:
-        self._requests.put(self.machine.next_seat)
+    def next_seat(self, *, seated: bool = True) -> None:
+        self._requests.put(lambda t: self.machine.next_seat(t, seated=seated))
+
+    def undo_last(self) -> None:
+        """Take the latest pose back, in the machine and the journal (returns at once)."""
+        self._requests.put(self.machine.undo_last)
 
     # --- the loop ---------------------------------------------------------------------------
 
@@ -188,6 +194,9 @@ class AcquisitionRunner:
                 changed = True
             if event.rejection is not None:
                 self.journal.add_duplicate(event.rejection)
+                changed = True
+            if event.undone is not None:
+                self.journal.undo_pose(event.undone)
                 changed = True
         if changed:
             self.journal.save()

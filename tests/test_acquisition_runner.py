@@ -5,6 +5,7 @@ from __future__ import annotations
 import itertools
 import threading
 
+import numpy as np
 from capture_helpers import sample, seats_fixture, visits  # noqa: F401 - fixture
 
 from acquisition.capture import CaptureMachine, CaptureSettings, CaptureState, EventKind
@@ -34,7 +35,7 @@ class ScriptedSource(EncoderSource):
         pass
 
 
-def make_runner(tmp_path, profile, script, *, opener=None, auto=True, per_seat=3, **kw):
+def make_runner(tmp_path, profile, script, *, opener=None, auto=True, per_seat=3, watch=None, **kw):
     settings = CaptureSettings(seats=("A",), poses_per_seat=per_seat, hold_s=0.2, auto_seat=auto)
     journal = Journal.open(tmp_path / "session.json", settings, profile.name, "scripted")
     machine = CaptureMachine(settings, profile.nominal, poses=journal.poses)
@@ -48,11 +49,16 @@ def make_runner(tmp_path, profile, script, *, opener=None, auto=True, per_seat=3
             opener(len(opens))
         return ScriptedSource(script).open()
 
+    def progress(snapshot, events):
+        shown.append((snapshot, list(events)))
+        if watch is not None:
+            watch(runner, snapshot, events)
+
     runner = AcquisitionRunner(
         open_source,
         machine,
         journal,
-        progress=lambda progress, events: shown.append((progress, list(events))),
+        progress=progress,
         read_timeout_s=0.0,
         reopen_interval_s=0.0,
         **kw,
@@ -145,3 +151,25 @@ def test_give_up_rule_reopens_on_a_repeated_error_a_closed_source_or_a_long_fail
     assert rule.failed(EncoderTimeoutError("c"), now_s=13.0)  # failing for 3 s
     rule.reset()
     assert rule.failed(DriverStateError("closed"), now_s=20.0)
+
+
+def test_an_undone_pose_is_journaled_and_a_resumed_session_does_not_bring_it_back(
+    tmp_path, profile, seats
+):
+    samples = list(visits(seats["A"][:2]))
+    undo_after_two = itertools.chain(samples, itertools.repeat(sample(0.0, seats["A"][1])))
+
+    def undo_then_stop(runner, progress, events):
+        if any(e.kind is EventKind.CAPTURED for e in events) and progress.counts["A"] == 2:
+            runner.undo_last()
+        if any(e.kind is EventKind.UNDONE for e in events):
+            runner.stop()
+
+    runner, _, _ = make_runner(tmp_path, profile, undo_after_two, watch=undo_then_stop)
+    result = runner.run()
+    assert result.poses == 1 and not result.complete
+    saved = read_journal(tmp_path / "session.json")
+    assert len(saved.poses) == 1 and len(saved.undone) == 1
+    np.testing.assert_allclose(saved.undone[0].readings_deg, seats["A"][1], atol=1e-9)
+    resumed, _, _ = make_runner(tmp_path, profile, iter(()))
+    assert resumed.machine.counts() == {"A": 1}

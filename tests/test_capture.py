@@ -219,3 +219,61 @@ def test_settings_are_validated_and_round_trip():
 
 def test_joint_distance_wraps_at_180():
     assert joint_distance_deg(np.full(6, 179.0), np.full(6, -179.0)) == pytest.approx(2 * 6**0.5)
+
+
+def test_a_seat_chosen_before_the_probe_moves_waits_for_the_confirmation(profile, seats):
+    op = Operator(machine_for(profile, auto_seat=False, poses_per_seat=2))
+    op.events += op.machine.confirm_seat(op.t_s)
+    op.visit(seats["A"][0])
+    op.events += op.machine.next_seat(op.t_s, seated=False)  # the key, then the probe moves
+    assert op.machine.state is CaptureState.WAIT_SEAT and op.machine.seat == "B"
+    assert op.events[-1].message == "seat the probe in B, then confirm"
+    op.visit(seats["A"][1])  # still in A: recorded neither as A nor as B
+    assert op.machine.counts() == {"A": 1, "B": 0}
+    op.events += op.machine.select_seat("A", op.t_s, seated=False)
+    op.events += op.machine.confirm_seat(op.t_s)
+    op.visit(seats["A"][1])
+    assert op.machine.counts() == {"A": 2, "B": 0}
+
+
+def test_undo_takes_the_latest_pose_back_and_the_arm_must_move_away(profile, seats):
+    op = Operator(machine_for(profile, poses_per_seat=3))
+    for pose in seats["A"][:2]:
+        op.visit(pose)
+    latest = op.machine.poses[-1]
+    undo = op.machine.undo_last(op.t_s)
+    assert [e.kind for e in undo] == [EventKind.UNDONE] and undo[0].undone == latest
+    assert undo[0].message == "pose undone: seat A back to 1/3"
+    assert op.machine.counts() == {"A": 1, "B": 0}
+    assert op.machine.progress().seat_f_mm is None  # one pose left: no F yet
+    op.hold(seats["A"][1])  # still where the undone pose was: not captured again
+    assert op.machine.counts() == {"A": 1, "B": 0}
+    op.visit(seats["A"][2])
+    assert op.machine.counts() == {"A": 2, "B": 0}
+
+
+def test_undo_of_a_seat_completing_pose_goes_back_to_that_seat(profile, seats):
+    op = Operator(machine_for(profile, auto_seat=False, poses_per_seat=2))
+    op.events += op.machine.confirm_seat(op.t_s)
+    for pose in seats["A"][:2]:
+        op.visit(pose)
+    assert op.machine.seat == "B" and op.machine.state is CaptureState.WAIT_SEAT
+    undo = op.machine.undo_last(op.t_s)
+    assert op.machine.seat == "A" and op.machine.state is CaptureState.WAIT_SEAT
+    assert undo[-1].message == "seat the probe in A (1/2 captured), then confirm"
+    assert op.machine.undo_last(op.t_s)[0].undone.seat == "A"
+    assert op.machine.undo_last(op.t_s) == []  # nothing left to take back
+
+
+def test_progress_gives_the_seats_pace_and_time_left(profile, seats):
+    op = Operator(machine_for(profile, poses_per_seat=8))
+    op.visit(seats["A"][0])
+    assert op.machine.progress().poses_per_min is None
+    for pose in seats["A"][1:4]:
+        op.visit(pose)
+    times = [p.timestamp_s for p in op.machine.poses]
+    progress = op.machine.progress()
+    per_s = 3 / (times[-1] - times[0])
+    assert progress.poses_per_min == pytest.approx(60 * per_s)
+    assert progress.time_left_s == pytest.approx(4 / per_s)
+    assert progress.sample_s == pytest.approx(op.t_s - 1 / RATE_HZ)
