@@ -171,7 +171,11 @@ def identify(
 ) -> Identification:
     """Identify ``profile``'s arm from ``data``; see the module docstring for the procedure.
 
-    ``progress(stage, iteration, best_f_mm)`` reports progress; ``cancel`` stops a swarm early.
+    ``progress(stage, iteration, best_f_mm)`` reports progress: stage ``"identifiability"``,
+    the swarm's algorithm (``"mcso"``/``"cso"``, every iteration), ``"least squares"``,
+    ``"validation"`` and ``"refit"``, in that order, each when it starts (those the algorithm
+    and hold-out use); ``best_f_mm`` is the best training F so far. ``cancel`` stops a swarm
+    early.
 
     Raises:
         ConfigError: a length names a seat not in the data.
@@ -184,12 +188,14 @@ def identify(
     train = data.subset(train_idx)
     _check_counts(train)
     holdout = data.subset(hold_idx) if len(hold_idx) else None
+    history = np.array([objective(profile.nominal, train)[0]])
+    if progress:
+        progress("identifiability", 0, float(history[0]))
     held, scale_held_by = _choose_free(train, profile, lengths, settings.weak_std_mm)
     free = np.array([i for i in range(27) if i not in held])
     _check_redundancy(train, free)
     model = ResidualModel(train, lengths, base=profile.nominal.copy(), free=free)
     algo = settings.algorithm
-    history = np.array([objective(profile.nominal, train)[0]])
     z = profile.nominal[free]
     if algo in ("mcso", "cso", "mcso+lm"):
         swarm = _run_swarm(
@@ -203,6 +209,8 @@ def identify(
             progress("least squares", 0, float(history[-1]))
         z = fit_least_squares(model, z).x
     x_train = model.full(z)[0]
+    if progress:
+        progress("validation", 0, float(history[-1]))
     before = _evaluate(profile.nominal, train, holdout, lengths)
     after = _evaluate(x_train, train, holdout, lengths)
     notes = []
@@ -217,6 +225,8 @@ def identify(
         )
     if refines and holdout is not None:
         # validated: now let every captured pose count, starting from the validated solution
+        if progress:
+            progress("refit", 0, after["train"].objective_mm)
         model = ResidualModel(data, lengths, base=profile.nominal.copy(), free=free)
         z = fit_least_squares(model, z).x
         notes.append(

@@ -117,7 +117,20 @@ def test_progress_and_cancel(profile, one_seat):
 
     settings = IdentifySettings(algorithm="mcso", swarm=SwarmSettings(iterations=5000))
     result = identify(one_seat.data, profile, settings=settings, progress=progress, cancel=cancel)
-    assert seen[0][0] == "mcso" and len(result.history) < 100
+    assert len(result.history) < 100
+    assert list(dict.fromkeys(stage for stage, _ in seen)) == [
+        "identifiability",
+        "mcso",
+        "validation",
+    ]
+    seen.clear()
+    identify(one_seat.data, profile, settings=IdentifySettings(algorithm="lm"), progress=progress)
+    assert [stage for stage, _ in seen] == [
+        "identifiability",
+        "least squares",
+        "validation",
+        "refit",
+    ]
 
 
 def test_too_few_poses_is_refused_with_what_to_collect(profile):
