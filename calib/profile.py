@@ -4,6 +4,7 @@ Format (lengths mm, angles degrees)::
 
     [arm]
     name = "table1"
+    tol_point_mm = 0.05  # optional: the single-point 2 sigma a calibration must reach
     [nominal]          # also [lower] and [upper], each with the same five keys
     a_mm = [6 values]  # a0..a5
     alpha_deg = [6]    # alpha0..alpha5
@@ -38,6 +39,8 @@ class ArmProfile:
     lower: np.ndarray
     upper: np.ndarray
     source: str
+    #: The single-point 2 sigma (mm) a calibration of this arm must reach (None: not set).
+    tol_point_mm: float | None = None
 
     @property
     def half_width(self) -> np.ndarray:
@@ -85,7 +88,10 @@ def profile_from_dict(doc: dict, source: str) -> ArmProfile:
     outside = np.flatnonzero((nominal < lower) | (nominal > upper))
     if outside.size:
         raise ConfigError(f"{source}: nominal lies outside its own bounds for {_names(outside)}")
-    return ArmProfile(arm["name"], nominal, lower, upper, source)
+    tol = arm.get("tol_point_mm")
+    if tol is not None and (isinstance(tol, bool) or not isinstance(tol, int | float) or tol <= 0):
+        raise ConfigError(f"{source}: [arm] tol_point_mm must be a positive number (mm): {tol!r}")
+    return ArmProfile(arm["name"], nominal, lower, upper, source, tol)
 
 
 def _names(indices: np.ndarray) -> str:

@@ -1,12 +1,27 @@
-"""Waiting in Pilot tests for something the app's workers bring about."""
+"""Helpers of the Pilot and snapshot tests: sessions, captured journals, bounded waits."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
+
+from acquisition.capture import CapturedPose, CaptureSettings, Stillness
+from acquisition.journal import Journal
+from calib.identify import IdentifySettings
+from drivers import EncoderSource, open_source
+from drivers.errors import DriverInitError
+from sim_fixtures.arm import NO_NOISE, simulate_capture
+from tui.session import Session
 
 #: Pilot pauses before a wait gives up: a guard against a hang, not a timing assertion.
 MAX_PAUSES = 400
 PAUSE_S = 0.05
+CPR = 1 << 19
+#: Driver options of a light load: Pilot's key presses wait for the process to go idle.
+LIGHT = {"sdo_timeout_s": 0.2, "sync_rate_hz": 50.0}
+#: The terminal sizes every screen test runs at: the smallest supported, and a common one.
+SIZES = [(80, 24), (120, 36)]
 
 
 async def until(pilot, condition, what: str):
@@ -17,3 +32,42 @@ async def until(pilot, condition, what: str):
             return value
         await pilot.pause(PAUSE_S)
     pytest.fail(f"never happened: {what}")
+
+
+def no_encoders() -> EncoderSource:
+    """The source of the tests that only identify: nothing is connected."""
+    raise DriverInitError("no encoders in this test")
+
+
+def make_session(folder: Path, profile, channel: str | None, **changes) -> Session:
+    """A session on the simulated nodes at ``channel`` (None: no encoders connected)."""
+
+    def on_channel() -> EncoderSource:
+        return open_source("can", interface="virtual", channel=channel, counts_per_rev=CPR, **LIGHT)
+
+    fields = {
+        "open_source": no_encoders if channel is None else on_channel,
+        "source_name": f"can {channel}",
+        "profile": profile,
+        "display_params": profile.nominal,
+        "capture": CaptureSettings(),
+        "journal_path": folder / "session.json",
+        "lengths": (),
+        "identify": IdentifySettings(algorithm="lm"),
+        "out_path": folder / "params.toml",
+    }
+    return Session(**(fields | changes))
+
+
+def captured_journal(
+    path: Path, profile, per_seat: int, seats=("A",), noise=NO_NOISE
+) -> CaptureSettings:
+    """A complete journal of simulated poses (seed 4), as a capture would leave it."""
+    settings = CaptureSettings(seats=tuple(seats), poses_per_seat=per_seat)
+    data = simulate_capture(profile, cones=list(seats), n_per_cone=per_seat, seed=4, noise=noise)
+    journal = Journal.create(path, settings, profile.name)
+    for k, (reading, seat) in enumerate(zip(data.data.readings_deg, data.data.cones, strict=True)):
+        still = Stillness(0.25, 25, (0.0,) * 6, None)
+        journal.add_pose(CapturedPose(str(seat), 1000.0 + k, tuple(map(float, reading)), still))
+    journal.save()
+    return settings

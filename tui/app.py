@@ -7,7 +7,8 @@ from typing import ClassVar
 from textual.app import App
 from textual.binding import Binding, BindingType
 
-from tui.screens import CalibrateScreen, CaptureScreen, LiveScreen
+from tui.calibrate import CalibrateScreen
+from tui.screens import CaptureScreen, LiveScreen
 from tui.session import EncoderOwner, Session
 
 
@@ -16,6 +17,10 @@ class ArmcalApp(App[None]):
 
     CSS_PATH = "armcal.tcss"
     TITLE = "armcal"
+    #: The footer is for the keys of the job; there is no command palette.
+    ENABLE_COMMAND_PALETTE = False
+    #: ``-wide`` screens put the side panels next to each other (armcal.tcss).
+    HORIZONTAL_BREAKPOINTS = [(0, "-narrow"), (100, "-wide")]  # noqa: RUF012 - Textual's
     SCREENS: ClassVar = {"live": LiveScreen, "capture": CaptureScreen, "calibrate": CalibrateScreen}
     BINDINGS: ClassVar[list[BindingType]] = [
         Binding("l", "switch_screen('live')", "Live"),
@@ -32,3 +37,10 @@ class ArmcalApp(App[None]):
 
     def on_mount(self) -> None:
         self.push_screen("live")
+
+    def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
+        """The key of the screen already shown is not offered."""
+        if action == "switch_screen" and parameters:
+            shown = self.SCREENS.get(str(parameters[0]))
+            return not (isinstance(shown, type) and isinstance(self.screen, shown))
+        return True

@@ -13,6 +13,8 @@ from textual.widget import Widget
 
 N_JOINTS = 6
 NO_STATUS = ("-",) * N_JOINTS
+#: Statuses that mean the joint's angle is not being read (its row is red, its angle stale).
+FAULTED = ("FAULT",)
 
 
 class PlainText(Widget):
@@ -25,22 +27,54 @@ class PlainText(Widget):
         return Content(self.text())
 
 
-class JointAngles(PlainText):
-    """The six joint angles (deg) with each encoder's status; ``-fault`` when one is not OK."""
+class KindClass(Widget):
+    """A widget whose ``kind`` reactive is mirrored as the CSS class ``-<kind>``."""
+
+    kind: reactive[str] = reactive("")
+
+    def watch_kind(self, old: str, new: str) -> None:
+        if old:
+            self.remove_class(f"-{old}")
+        if new:
+            self.add_class(f"-{new}")
+
+
+class Banner(KindClass):
+    """The step and the next action, always; below it the latest word from the workflow.
+    ``kind`` (``step``, ``paused``, ``done``, ``fail``...) colours it."""
+
+    action: reactive[str] = reactive("")
+    detail: reactive[str] = reactive("")
+
+    def render(self) -> Content:
+        head = Content.styled(self.action, "bold")
+        return head if not self.detail else Content("\n").join([head, Content(self.detail)])
+
+
+class JointAngles(Widget):
+    """The six joint angles (deg) with each encoder's status. A joint whose status is
+    ``FAULT`` is red, and every angle is marked stale while ``stale`` (no sample is arriving:
+    the angles are the last ones read); ``-fault`` when any joint is not OK."""
 
     angles_deg: reactive[tuple[float, ...] | None] = reactive(None)
     status: reactive[tuple[str, ...]] = reactive(NO_STATUS)
+    stale: reactive[bool] = reactive(False)
 
-    def text(self) -> str:
+    def render(self) -> Content:
         angles = self.angles_deg or (None,) * N_JOINTS
         rows = []
         for j, (angle, status) in enumerate(zip(angles, self.status, strict=True), start=1):
-            text = "       ---" if angle is None else f"{angle:10.4f}"
-            rows.append(f"J{j} {text} deg  {status}")
-        return "\n".join(rows)
+            value = "       ---" if angle is None else f"{angle:10.4f}"
+            mark = " stale" if self.stale and angle is not None else ""
+            row = f"J{j} {value} deg  {status}{mark}"
+            rows.append(Content.styled(row, "bold $error") if status in FAULTED else Content(row))
+        return Content("\n").join(rows)
 
     def watch_status(self, status: tuple[str, ...]) -> None:
         self.set_class(any(s not in ("OK", "-") for s in status), "-fault")
+
+    def watch_stale(self, stale: bool) -> None:
+        self.set_class(stale, "-stale")
 
 
 class TipPosition(PlainText):
@@ -57,20 +91,21 @@ class TipPosition(PlainText):
 
 class SinglePointError(PlainText):
     """Live single-point error: the current tip's distance from the seat's mean captured tip,
-    and the seat's F = mean(E) + 3 std(E) so far (mm)."""
+    and the seat's F = mean(E) + 3 std(E) so far (um)."""
 
     seat: reactive[str] = reactive("")
     live_error_mm: reactive[float | None] = reactive(None)
     seat_f_mm: reactive[float | None] = reactive(None)
 
     def text(self) -> str:
-        live = "---" if self.live_error_mm is None else f"{self.live_error_mm:8.4f} mm"
-        f = "---" if self.seat_f_mm is None else f"{self.seat_f_mm:8.4f} mm"
-        return f"seat {self.seat}  live error {live}   seat F {f}"
+        live = "---" if self.live_error_mm is None else f"{1000 * self.live_error_mm:.0f} um"
+        f = "---" if self.seat_f_mm is None else f"{1000 * self.seat_f_mm:.1f} um"
+        return f"seat {self.seat}: tip from seat mean {live}, seat F {f}"
 
 
 class FaultPanel(PlainText):
-    """Fault counts by kind and the last fault's message; ``-active`` while reads fail."""
+    """Fault counts by kind and the last fault's whole message (it wraps); ``-active`` while
+    reads fail."""
 
     counts: reactive[dict[str, int]] = reactive(dict, always_update=True)
     last: reactive[str] = reactive("")
@@ -86,57 +121,42 @@ class FaultPanel(PlainText):
         self.set_class(active, "-active")
 
 
-class CaptureProgress(PlainText):
-    """Poses captured per seat, duplicates rejected, and the capture state."""
+def bar(done: int, total: int, width: int) -> str:
+    """A progress bar of ``width`` cells, full blocks for what is done."""
+    filled = 0 if total <= 0 else min(width, round(width * done / total))
+    return "█" * filled + "░" * (width - filled)
+
+
+class SeatBars(PlainText):
+    """A bar per seat (``>`` marks the current one), the duplicates rejected, and the pace of
+    the current seat (poses per minute, time left)."""
 
     seat: reactive[str] = reactive("")
     counts: reactive[dict[str, int]] = reactive(dict, always_update=True)
     poses_per_seat: reactive[int] = reactive(0)
     duplicates: reactive[int] = reactive(0)
-    state: reactive[str] = reactive("")
+    poses_per_min: reactive[float | None] = reactive(None)
+    time_left_s: reactive[float | None] = reactive(None)
+
+    #: Cells of each seat's bar.
+    BAR = 10
 
     def text(self) -> str:
         seats = "  ".join(
-            f"{'>' if seat == self.seat else ' '}{seat} {n}/{self.poses_per_seat}"
+            f"{'>' if seat == self.seat else ' '}{seat} {bar(n, self.poses_per_seat, self.BAR)}"
+            f" {n}/{self.poses_per_seat}"
             for seat, n in self.counts.items()
         )
-        return f"{seats}   duplicates rejected {self.duplicates}   {self.state}"
+        pace = ""
+        if self.poses_per_min is not None and self.time_left_s is not None:
+            pace = f"   {self.poses_per_min:.1f} poses/min, {_duration(self.time_left_s)} left"
+        return f"{seats}{pace}   duplicates {self.duplicates}"
 
 
-class Prompt(PlainText):
-    """What the operator should do now; its kind (``captured``, ``duplicate``...) is a class."""
-
-    message: reactive[str] = reactive("")
-    kind: reactive[str] = reactive("")
-
-    def text(self) -> str:
-        return self.message
-
-    def watch_kind(self, old: str, new: str) -> None:
-        if old:
-            self.remove_class(f"-{old}")
-        if new:
-            self.add_class(f"-{new}")
-
-
-class IdentifyProgress(PlainText):
-    """The identification: stage, iteration and best F so far, and how it ended."""
-
-    stage: reactive[str] = reactive("")
-    iteration: reactive[int] = reactive(0)
-    best_f_mm: reactive[float | None] = reactive(None)
-    state: reactive[str] = reactive("idle")
-
-    def text(self) -> str:
-        if self.best_f_mm is None:
-            return self.state
-        return (
-            f"{self.state}: {self.stage} iteration {self.iteration}  best F {self.best_f_mm:.5f} mm"
-        )
-
-    def watch_state(self, old: str, new: str) -> None:
-        self.remove_class(f"-{old}")
-        self.add_class(f"-{new}")
+def _duration(seconds: float) -> str:
+    if seconds < 90:
+        return f"about {seconds:.0f} s"
+    return f"about {seconds / 60:.0f} min"
 
 
 class RecentEvents(PlainText):
@@ -155,3 +175,36 @@ class RecentEvents(PlainText):
 
     def text(self) -> str:
         return "\n".join(self.lines[-max(self.size.height, 1) :])
+
+
+class IdentifyStages(PlainText):
+    """The identification's stages as a checklist: done, running (with the swarm's iteration,
+    share and time left), to come; and the one F figure with what it means."""
+
+    stages: reactive[tuple[str, ...]] = reactive(())
+    current: reactive[int] = reactive(-1)
+    iteration: reactive[int] = reactive(0)
+    iterations: reactive[int] = reactive(0)
+    time_left_s: reactive[float | None] = reactive(None)
+    best_f_mm: reactive[float | None] = reactive(None)
+    #: The stages all ran.
+    finished: reactive[bool] = reactive(False)
+
+    def text(self) -> str:
+        rows = []
+        for k, stage in enumerate(self.stages):
+            done = self.finished or k < self.current
+            mark = "[x]" if done else "[>]" if k == self.current else "[ ]"
+            row = f"{mark} {stage}"
+            if k == self.current and not done and stage.startswith("swarm") and self.iterations:
+                share = 100 * self.iteration // self.iterations
+                row += f"  {self.iteration}/{self.iterations} {share} %"
+                if self.time_left_s is not None:
+                    row += f"  {_duration(self.time_left_s)} left"
+            rows.append(row)
+        if self.best_f_mm is not None:
+            rows.append(
+                f"F {1000 * self.best_f_mm:.1f} um: mean + 3 std of each training pose's tip "
+                "distance from its seat's mean (lower is better)"
+            )
+        return "\n".join(rows)

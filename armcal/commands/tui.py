@@ -22,7 +22,7 @@ from armcal.errors import ConfigError
 from calib.paramfile import read_parameter_file
 from calib.profile import ArmProfile
 from drivers import open_source
-from tui.session import Session
+from tui.session import DEFAULT_TOL_POINT_MM, Session
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -38,6 +38,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--params",
         metavar="FILE",
         help="parameter file of the live tip and single-point error (default: nominal)",
+    )
+    parser.add_argument(
+        "--tol-point-mm",
+        type=float,
+        metavar="MM",
+        help="the result passes when the worst seat's single-point 2 sigma (held-out poses) "
+        f"is within this (default: the profile's tol_point_mm, else {DEFAULT_TOL_POINT_MM})",
     )
     parser.add_argument(
         "--out",
@@ -58,8 +65,21 @@ def display_parameters(args: argparse.Namespace, profile: ArmProfile) -> np.ndar
     return found.parameters
 
 
+def point_tolerance_mm(args: argparse.Namespace, profile: ArmProfile) -> float:
+    """``--tol-point-mm``, else the profile's, else the default.
+
+    :raises ConfigError: the option is not a positive number.
+    """
+    if args.tol_point_mm is not None:
+        if not args.tol_point_mm > 0:
+            raise ConfigError(f"--tol-point-mm must be positive (mm), got {args.tol_point_mm}")
+        return float(args.tol_point_mm)
+    return profile.tol_point_mm or DEFAULT_TOL_POINT_MM
+
+
 def run(args: argparse.Namespace) -> int:
     profile = profile_from(args)
+    tol_point_mm = point_tolerance_mm(args, profile)
     lengths, identify_settings = identify_options(args)
     settings = capture_settings(args)
     display = display_parameters(args, profile)
@@ -77,6 +97,7 @@ def run(args: argparse.Namespace) -> int:
             lengths=lengths,
             identify=identify_settings,
             out_path=Path(args.out),
+            tol_point_mm=tol_point_mm,
         )
         launch(session)
     return 0

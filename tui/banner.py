@@ -1,0 +1,50 @@
+"""What the banner says: the step and the next action for each state (no Textual).
+
+Each function returns ``(action, kind)``; ``kind`` is the banner's CSS class (``step``,
+``paused``, ``done``, ``fail``, ``running``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from acquisition.capture import CaptureState, Progress
+from drivers.base import FaultEvent
+
+
+def not_answering(fault: FaultEvent) -> str:
+    return f"joint {fault.joint} not answering" if fault.joint else "the encoders are not answering"
+
+
+def capture_banner(
+    progress: Progress, seats: Sequence[str], pause: FaultEvent | None
+) -> tuple[str, str]:
+    """The capture's banner; ``pause`` is the fault that stopped the samples, if any."""
+    if pause is not None:
+        if progress.sample_s is None:
+            return "PAUSED - no answer from the encoders yet; check cable and power", "paused"
+        return f"PAUSED - {not_answering(pause)}; hold still", "paused"
+    if progress.state is CaptureState.DONE:
+        return "DONE - every seat has its poses; press i to calibrate", "done"
+    step = f"Step {seats.index(progress.seat) + 1} of {len(seats)}"
+    cone = f"cone {progress.seat}"
+    actions = {
+        CaptureState.WAIT_SEAT: f"seat the probe in {cone}, then press Enter",
+        CaptureState.MOVING: f"{cone}: swing every joint, hold still now and then",
+        CaptureState.HOLDING: f"{cone}: hold still",
+        CaptureState.MOVE_AWAY: f"{cone}: move on to a new pose",
+    }
+    return f"{step} - {actions[progress.state]}", "step"
+
+
+def live_banner(status: Sequence[str], fault: FaultEvent | None) -> tuple[str, str]:
+    """The live view's banner; ``fault`` is the failed read's, None while samples arrive."""
+    if fault is not None:
+        stale = "its angle is stale" if fault.joint else "the angles are stale"
+        return f"FAULT - {not_answering(fault)}; {stale}", "paused"
+    faulted = [j for j, s in enumerate(status, start=1) if s not in ("OK", "-")]
+    if faulted:
+        return f"CHECK - joint {faulted[0]} reports {status[faulted[0] - 1]}", "paused"
+    if all(s == "-" for s in status):
+        return "Connecting to the encoders...", "step"
+    return "Live - move each joint and watch its angle; press c to capture poses", "step"

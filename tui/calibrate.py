@@ -1,0 +1,338 @@
+"""The calibrate screen: identify from the captured journal in a worker, with the stages as a
+checklist, then the result card (verdict, before/after, parameter changes, the file written),
+the pictures and the detail. Writing over an existing parameter file asks first."""
+
+from __future__ import annotations
+
+import time
+from typing import ClassVar
+
+from textual import work
+from textual.app import ComposeResult
+from textual.binding import Binding, BindingType
+from textual.containers import Vertical, VerticalScroll
+from textual.content import Content
+from textual.message import Message
+from textual.screen import ModalScreen
+from textual.widgets import Footer, Static
+from textual.worker import Worker, get_current_worker
+
+from acquisition.capture import CaptureMachine, CaptureState
+from acquisition.journal import Journal, read_journal
+from armcal.commands.solve import parameter_file
+from armcal.errors import ArmcalError
+from calib.identify import Identification, identify
+from calib.paramfile import write_parameter_file
+from calib.posedata import PoseData
+from tui.result import (
+    TipDeviations,
+    comparison_table,
+    detail,
+    histogram_lines,
+    parameter_changes,
+    scatter_lines,
+    verdict,
+    written_text,
+)
+from tui.screens import ArmScreen
+from tui.widgets import Banner, IdentifyStages
+
+#: Seconds between two identification progress messages (the swarm reports every iteration).
+IDENTIFY_REFRESH_S = 0.1
+
+
+def stage_names(algorithm: str, holdout_fraction: float) -> tuple[str, ...]:
+    """The checklist of an identification run with these settings."""
+    names = ["identifiability"]
+    if algorithm != "lm":
+        names.append(f"swarm ({algorithm.removesuffix('+lm')})")
+    refines = algorithm in ("lm", "mcso+lm")
+    if refines:
+        names.append("least squares")
+    names.append("validation")
+    if refines and holdout_fraction > 0:
+        names.append("refit on all poses")
+    return tuple(names)
+
+
+def stage_index(names: tuple[str, ...], stage: str) -> int:
+    """Where the stage ``calib.identify`` reports stands in the checklist."""
+    if stage in ("mcso", "cso"):
+        return next(k for k, n in enumerate(names) if n.startswith("swarm"))
+    prefix = {"refit": "refit"}.get(stage, stage)
+    return next((k for k, n in enumerate(names) if n.startswith(prefix)), 0)
+
+
+class OverwriteQuestion(ModalScreen[bool]):
+    """Asks before a parameter file is written over: y writes (the previous is kept as .bak),
+    n or Escape keeps it."""
+
+    BINDINGS: ClassVar[list[BindingType]] = [
+        Binding("y", "answer(True)", "Write over it"),
+        Binding("n", "answer(False)", "Keep it"),
+        Binding("escape", "answer(False)", "Keep it", show=False),
+    ]
+
+    def __init__(self, path: str) -> None:
+        super().__init__()
+        self.path = path
+
+    def compose(self) -> ComposeResult:
+        with Vertical(id="question"):
+            yield Static(
+                Content(
+                    f"{self.path} exists.\nWrite the new parameters over it? The previous "
+                    f"file is kept as {self.path}.bak.\n\n"
+                    "y: write over it    n: keep it (w writes later)"
+                )
+            )
+        yield Footer()
+
+    def action_answer(self, answer: bool) -> None:
+        self.dismiss(answer)
+
+
+class CalibrateScreen(ArmScreen):
+    """Identify the parameters from the captured journal in a worker, show the result card,
+    write the parameter file (``armcal calibrate``'s identification and file)."""
+
+    BINDINGS: ClassVar[list[BindingType]] = [
+        Binding("r", "identify", "Run identification"),
+        Binding("x", "cancel", "Cancel"),
+        Binding("w", "write", "Write parameters"),
+    ]
+
+    class Step(Message):
+        def __init__(
+            self, stage: str, iteration: int, best_f_mm: float, time_left_s: float | None
+        ) -> None:
+            super().__init__()
+            self.stage, self.iteration, self.best_f_mm = stage, iteration, best_f_mm
+            self.time_left_s = time_left_s
+
+    class Finished(Message):
+        def __init__(self, result: Identification | None, data: PoseData) -> None:
+            super().__init__()
+            self.result, self.data = result, data
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.worker: Worker[None] | None = None
+        #: The latest identification, until written (or declined).
+        self.result: Identification | None = None
+        self.written = False
+        self.ready = False
+
+    def compose(self) -> ComposeResult:
+        settings = self.session.identify
+        lengths = ", ".join(f"{r.label()} = {r.length_mm:g} mm" for r in self.session.lengths)
+        yield Banner()
+        yield Static(
+            f"algorithm {settings.algorithm}, {settings.swarm.iterations} swarm iterations, "
+            f"{settings.holdout_fraction:g} held out; bar {lengths or 'none'}; "
+            f"tolerance {1000 * self.session.tol_point_mm:g} um; writes {self.session.out_path}",
+            id="settings",
+        )
+        yield Static(id="journal")
+        yield IdentifyStages()
+        with VerticalScroll(id="result"):
+            yield Static(id="card")
+            yield Static(id="figures")
+            yield Static(id="detail")
+        yield Footer()
+
+    def on_screen_resume(self) -> None:
+        if self.worker is not None and self.worker.is_running:
+            return
+        self.query_one("#journal", Static).update(Content(self._journal_text()))
+        if self.result is None:
+            self._say_ready()
+        self.refresh_bindings()
+
+    def _say_ready(self) -> None:
+        data = self._complete_data()
+        if data is not None:
+            self.say(f"Calibrate - {len(data)} poses ready; press r to identify", "step", "")
+
+    # --- keys -------------------------------------------------------------------------------
+
+    def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
+        running = self.worker is not None and self.worker.is_running
+        if action == "identify":
+            return not running and self.ready
+        if action == "cancel":
+            return running
+        if action == "write":
+            return not running and self.result is not None and not self.written
+        return True
+
+    def action_identify(self) -> None:
+        if self.worker is not None and self.worker.is_running:
+            return
+        data = self._complete_data()
+        if data is None:
+            return
+        settings = self.session.identify
+        stages = self.query_one(IdentifyStages)
+        stages.stages = stage_names(settings.algorithm, settings.holdout_fraction)
+        stages.current, stages.finished, stages.best_f_mm = 0, False, None
+        stages.iterations = settings.swarm.iterations
+        self.result, self.written = None, False
+        for part in ("#card", "#figures", "#detail"):
+            self.query_one(part, Static).update("")
+        self.say("Identifying - x cancels", "running", "")
+        self.worker = self.run_identify(data)
+        self.refresh_bindings()
+
+    def action_cancel(self) -> None:
+        if self.worker is not None and self.worker.is_running:
+            self.worker.cancel()
+
+    def action_write(self) -> None:
+        """Write the result, asking first when it would replace a file."""
+        out = self.session.out_path
+        if not out.exists():
+            self._write()
+            return
+
+        def answered(yes: bool | None) -> None:
+            if yes:
+                self._write()
+            else:
+                self._show_written(f"{out} not written (kept as it was); w writes it")
+
+        self.app.push_screen(OverwriteQuestion(str(out)), answered)
+
+    # --- the worker and its messages --------------------------------------------------------
+
+    @work(thread=True, exclusive=True, exit_on_error=False, name="identification")
+    def run_identify(self, data: PoseData) -> None:
+        worker = get_current_worker()
+        session = self.session
+        next_s = 0.0
+        swarm_start_s: float | None = None
+
+        def step(stage: str, iteration: int, best_f_mm: float) -> None:
+            nonlocal next_s, swarm_start_s
+            now_s = time.monotonic()
+            left_s = None
+            if stage in ("mcso", "cso"):
+                swarm_start_s = now_s if swarm_start_s is None else swarm_start_s
+                if iteration > 0:
+                    per_s = (now_s - swarm_start_s) / iteration
+                    left_s = per_s * (session.identify.swarm.iterations - iteration)
+            if now_s >= next_s or iteration == 0:
+                next_s = now_s + IDENTIFY_REFRESH_S
+                self.post_message(self.Step(stage, iteration, best_f_mm, left_s))
+
+        result = identify(
+            data,
+            session.profile,
+            lengths=session.lengths,
+            settings=session.identify,
+            progress=step,
+            cancel=worker.cancelled_event,
+        )
+        self.post_message(self.Finished(None if worker.is_cancelled else result, data))
+
+    def on_calibrate_screen_step(self, message: Step) -> None:
+        self.show_step(message.stage, message.iteration, message.best_f_mm, message.time_left_s)
+
+    def show_step(
+        self, stage: str, iteration: int, best_f_mm: float, time_left_s: float | None
+    ) -> None:
+        stages = self.query_one(IdentifyStages)
+        stages.current = stage_index(stages.stages, stage)
+        stages.iteration, stages.time_left_s = iteration, time_left_s
+        stages.best_f_mm = best_f_mm
+        name = stages.stages[stages.current]
+        self.say(
+            f"Identifying - stage {stages.current + 1} of {len(stages.stages)}: {name}; x cancels",
+            "running",
+        )
+
+    def on_calibrate_screen_finished(self, message: Finished) -> None:
+        if message.result is None:
+            self.say("CANCELLED - nothing written; press r to identify again", "fail")
+            self.refresh_bindings()
+            return
+        self.show_result(message.result, message.data)
+        self.action_write()
+
+    def show_result(self, result: Identification, data: PoseData) -> None:
+        """The card first (verdict, before/after, changes), then the pictures and detail."""
+        self.result, self.written = result, False
+        stages = self.query_one(IdentifyStages)
+        stages.finished, stages.best_f_mm = True, result.after["train"].objective_mm
+        judged = verdict(result, self.session.tol_point_mm)
+        card = [
+            *(Content(line) for line in comparison_table(result)),
+            Content(""),
+            Content("parameter changes (identified - nominal, ±1 sigma):"),
+            *(Content(line) for line in parameter_changes(result, self.session.profile.nominal)),
+        ]
+        self.query_one("#card", Static).update(Content("\n").join(card))
+        deviations = TipDeviations.of(self.session.profile.nominal, result.parameters, data)
+        pictures = [*histogram_lines(deviations), "", *scatter_lines(deviations)]
+        self.query_one("#figures", Static).update(Content("\n".join(pictures)))
+        self.query_one("#detail", Static).update(Content("\n".join(detail(result))))
+        self.say(f"{judged.word} - {judged.reason}", "done" if judged.passed else "fail", "")
+        self.refresh_bindings()
+
+    def _write(self) -> None:
+        assert self.result is not None
+        session = self.session
+        file = parameter_file(self.result, session.profile.name, session.lengths)
+        backup = write_parameter_file(session.out_path, file)
+        self.written = True
+        self._show_written(written_text(session.out_path, backup))
+
+    def _show_written(self, text: str) -> None:
+        self.query_one(Banner).detail = text
+        self.refresh_bindings()
+
+    def worker_failed(self, text: str) -> None:
+        self.say("FAILED - the identification stopped", "fail", text)
+        self.refresh_bindings()
+
+    # --- the journal ------------------------------------------------------------------------
+
+    def _journal_text(self) -> str:
+        try:
+            journal, machine = self._captured()
+        except ArmcalError as err:
+            return f"{err}: capture the poses first (c)"
+        counts = ", ".join(f"{s} {n}" for s, n in machine.counts().items())
+        return f"journal {journal.path}: {len(journal.poses)} poses ({counts})"
+
+    def _captured(self) -> tuple[Journal, CaptureMachine]:
+        """The journal and a state machine holding its poses (to count and judge them).
+
+        :raises ArmcalError: no journal, a bad one, or one naming other seats.
+        """
+        journal = read_journal(self.session.journal_path)
+        machine = CaptureMachine(
+            self.session.capture, self.session.profile.nominal, poses=journal.poses
+        )
+        return journal, machine
+
+    def _complete_data(self) -> PoseData | None:
+        """The journal's poses when every seat is full (as ``armcal calibrate`` requires);
+        else None, and the banner says what to do."""
+        self.ready = False
+        try:
+            journal, machine = self._captured()
+        except ArmcalError as err:
+            self.say("NOTHING TO CALIBRATE - capture the poses first: press c", "step", str(err))
+            return None
+        if machine.state is not CaptureState.DONE:
+            need = self.session.capture.poses_per_seat
+            counts = ", ".join(f"{s} {n}/{need}" for s, n in machine.counts().items())
+            self.say(
+                "CAPTURE INCOMPLETE - finish it on the capture screen: press c",
+                "step",
+                f"capture incomplete ({counts} poses)",
+            )
+            return None
+        self.ready = True
+        return journal.pose_data()

@@ -1,0 +1,182 @@
+"""The result card: what a technician reads first after an identification, then the detail.
+
+Pure functions from a :class:`calib.identify.Identification` to text (no Textual): the verdict
+against the point tolerance, a before/after table in um, the parameter changes with units, the
+file written, and the pictures' data (each pose's tip deviation from its seat's mean).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from calib.identify import Evaluation, Identification
+from calib.objective import deviations
+from calib.parameters import IS_ANGLE, NAMES
+from calib.posedata import PoseData
+from tui.plots import block_histogram, braille_scatter, framed, nice_ceiling, side_by_side
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """Pass when the worst seat's single-point 2 sigma (um) is within the tolerance (um)."""
+
+    passed: bool
+    point_um: float
+    tol_um: float
+    #: Which poses the figure is on ("held-out poses" or "training poses (none held out)").
+    basis: str
+
+    @property
+    def word(self) -> str:
+        return "PASS" if self.passed else "FAIL"
+
+    @property
+    def reason(self) -> str:
+        sign = "<=" if self.passed else ">"
+        return (
+            f"point 2 sigma {um(self.point_um)} um {sign} {um(self.tol_um)} um tolerance "
+            f"({self.basis}, worst seat)"
+        )
+
+
+def verdict(result: Identification, tol_point_mm: float) -> Verdict:
+    """Judge the fit on the poses it did not use when there are any."""
+    held = "holdout" in result.after
+    after = result.after["holdout" if held else "train"]
+    point_um = 1000.0 * max(s.spat_2sigma_mm for s in after.seats)
+    basis = "held-out poses" if held else "training poses (none held out)"
+    tol_um = 1000.0 * tol_point_mm
+    return Verdict(point_um <= tol_um, point_um, tol_um, basis)
+
+
+def um(value_um: float) -> str:
+    """A figure in um with the digits that matter, never "-0.0"."""
+    digits = 0 if abs(value_um) >= 100 else 1 if abs(value_um) >= 10 else 2
+    text = f"{value_um:.{digits}f}"
+    return text[1:] if text.startswith("-") and float(text) == 0 else text
+
+
+def scale(value_um: float) -> str:
+    """A plot's scale, short: "20um", "10mm"."""
+    return f"{value_um / 1000:g}mm" if value_um >= 1000 else f"{value_um:g}um"
+
+
+def written_text(out_path: Path, backup: Path | None) -> str:
+    kept = f" (previous kept as {backup.name})" if backup is not None else ""
+    return f"wrote {out_path}{kept}"
+
+
+def _rows(ev: Evaluation) -> dict[str, float]:
+    rows = {
+        "F": ev.objective_mm,
+        "2 sigma": max(s.spat_2sigma_mm for s in ev.seats),
+        "max E": max(s.spat_max_mm for s in ev.seats),
+    }
+    rows |= {f"bar {name} error": err for name, err in ev.length_errors_mm.items()}
+    return {k: 1000.0 * v for k, v in rows.items()}
+
+
+def comparison_table(result: Identification) -> list[str]:
+    """Before/after in um on the training and (when any) held-out poses; worst seat for the
+    per-seat figures."""
+    parts = [p for p in ("train", "holdout") if p in result.after]
+    names = {"train": "training", "holdout": "held-out"}
+    head = "".join(f"{names[p] + ' poses':^20}" for p in parts)
+    lines = [f"{'um':<15}{head}", f"{'':<15}" + f"{'before':>10}{'after':>10}" * len(parts)]
+    before = {p: _rows(result.before[p]) for p in parts}
+    after = {p: _rows(result.after[p]) for p in parts}
+    for key in before[parts[0]]:
+        cells = "".join(f"{um(before[p][key]):>10}{um(after[p][key]):>10}" for p in parts)
+        lines.append(f"{key:<15}{cells}")
+    return lines
+
+
+def parameter_changes(result: Identification, nominal: np.ndarray, per_line: int = 3) -> list[str]:
+    """Identified minus nominal of each free parameter, with its 1-sigma and unit."""
+    cells = []
+    for name in result.free:
+        i = NAMES.index(name)
+        unit, digits = ("deg", 4) if IS_ANGLE[i] else ("mm", 3)
+        change = result.parameters[i] - nominal[i]
+        std = result.precision.std.get(name)
+        spread = f" ±{std:.{digits}f}" if std is not None else ""
+        cells.append(f"{name} {change:+.{digits}f}{spread} {unit}")
+    width = max((len(c) for c in cells), default=0) + 2
+    return [
+        "".join(f"{c:<{width}}" for c in cells[k : k + per_line]).rstrip()
+        for k in range(0, len(cells), per_line)
+    ]
+
+
+def detail(result: Identification) -> list[str]:
+    """Per seat, what was held, the precision and the notes."""
+    lines = [
+        f"{result.algorithm}: {result.train_poses} training poses, {result.holdout_poses} "
+        f"held out, {result.time_s:.1f} s",
+        f"{'per seat (um)':<14}{'poses':>6}{'F before':>10}{'F after':>9}"
+        f"{'2 sigma before':>16}{'after':>7}",
+    ]
+    for part in result.after:
+        for b, a in zip(result.before[part].seats, result.after[part].seats, strict=True):
+            lines.append(
+                f"{part + ' ' + a.cone:<14}{a.poses:>6}{um(1000 * b.objective_mm):>10}"
+                f"{um(1000 * a.objective_mm):>9}{um(1000 * b.spat_2sigma_mm):>16}"
+                f"{um(1000 * a.spat_2sigma_mm):>7}"
+            )
+    lines.append(f"held at nominal: {', '.join(result.held) or 'none'}")
+    lines.append(
+        f"condition number {result.precision.condition_number:.0f}; figures on the written "
+        f"parameters, all poses: F {um(1000 * result.written['after'].objective_mm)} um"
+    )
+    if result.precision.correlated:
+        pairs = ", ".join(f"{a}~{b} ({r:+.2f})" for a, b, r in result.precision.correlated[:6])
+        lines.append(f"strongly correlated: {pairs}")
+    lines += [f"note: {n}" for n in result.notes]
+    return lines
+
+
+@dataclass(frozen=True)
+class TipDeviations:
+    """Each pose's tip minus its seat's mean tip (um), with nominal and identified parameters."""
+
+    seats: tuple[str, ...]
+    seat_of_pose: np.ndarray
+    before_um: np.ndarray
+    after_um: np.ndarray
+
+    @classmethod
+    def of(cls, nominal: np.ndarray, parameters: np.ndarray, data: PoseData) -> TipDeviations:
+        both = deviations(np.stack([nominal, parameters]), data) * 1000.0
+        return cls(data.cone_names, data.cone_index, both[0], both[1])
+
+
+def scatter_lines(dev: TipDeviations, width: int = 16, height: int = 4) -> list[str]:
+    """Per seat: x-y and x-z of the tip deviations, before and after, each at its own scale."""
+    lines = []
+    for i, seat in enumerate(dev.seats):
+        blocks = []
+        for when, d in (("before", dev.before_um), ("after", dev.after_um)):
+            d = d[dev.seat_of_pose == i]
+            r = nice_ceiling(float(np.abs(d).max()) if len(d) else 0.0)
+            for a, b in ((0, 1), (0, 2)):
+                plot = braille_scatter(d[:, a], d[:, b], width, height, r)
+                title = f"{when} x-{'xyz'[b]} ±{scale(r)}"
+                blocks.append(framed(plot, title))
+        lines.append(f"seat {seat}: each pose's tip minus the seat's mean tip")
+        lines += side_by_side(blocks, gap=1)
+    return lines
+
+
+def histogram_lines(dev: TipDeviations, bins: int = 30, height: int = 4) -> list[str]:
+    """Distribution of E = |tip - seat mean| (um), before and after, each from 0 to its top."""
+    blocks = []
+    for when, d in (("before", dev.before_um), ("after", dev.after_um)):
+        e = np.linalg.norm(d, axis=1)
+        top = nice_ceiling(float(e.max()) if len(e) else 0.0)
+        bars = block_histogram(e, bins, height, top)
+        axis = f"0{scale(top):>{bins - 1}}"
+        blocks.append([f"E {when}, {len(e)} poses", *bars, axis])
+    return side_by_side(blocks, gap=4)
