@@ -1,68 +1,33 @@
-"""The TUI driven by Pilot against simulated CAN encoders on python-can's ``virtual`` bus."""
+"""The TUI driven by Pilot: a puppet encoder source the test moves (fast, no timing) for the
+workflow, simulated CAN nodes on python-can's ``virtual`` bus for the live screen; each screen
+test runs at 80x24 and 120x36."""
 
 from __future__ import annotations
 
 import contextlib
-from pathlib import Path
+import re
 
 import numpy as np
+import pytest
+from capture_helpers import seats_fixture  # noqa: F401 - fixture
 from encoder_helpers import fresh_channel, no_leaks  # noqa: F401 - autouse
 from textual.app import App
-from tui_helpers import until
+from tui_helpers import CPR, SIZES, PuppetSource, captured_journal, make_session, until
 
-from acquisition.capture import CapturedPose, CaptureSettings, Stillness
-from acquisition.journal import Journal
+from acquisition.capture import CaptureSettings
+from acquisition.journal import read_journal
 from calib.identify import IdentifySettings
 from calib.paramfile import read_parameter_file
 from calib.swarm import SwarmSettings
-from drivers import EncoderSource, open_source
-from drivers.errors import DriverInitError
-from sim_fixtures.arm import NO_NOISE, simulate_capture
 from sim_fixtures.can_encoders import SimCanEncoders
-from sim_fixtures.motion import multi_seat_motion
 from tui.app import ArmcalApp
-from tui.screens import CalibrateScreen, CaptureScreen, LiveScreen
-from tui.session import Session
-from tui.widgets import (
-    CaptureProgress,
-    FaultPanel,
-    IdentifyProgress,
-    JointAngles,
-    Prompt,
-    RecentEvents,
-)
+from tui.calibrate import CalibrateScreen, OverwriteQuestion
+from tui.screens import CaptureScreen, LiveScreen
+from tui.widgets import Banner, FaultPanel, IdentifyStages, JointAngles, RecentEvents, SeatBars
 
-CPR = 1 << 19
 #: One count of the simulated encoders (deg).
 RESOLUTION_DEG = 360.0 / CPR
-#: Driver options of a light load: Pilot's key presses wait for the process to go idle.
-LIGHT = {"sdo_timeout_s": 0.2, "sync_rate_hz": 50.0}
 POSE_DEG = np.array([10.0, -20.0, 30.0, -40.0, 50.0, -60.0])
-
-
-def no_encoders() -> EncoderSource:
-    """The source of the tests that only identify: nothing is connected."""
-    raise DriverInitError("no encoders in this test")
-
-
-def make_session(tmp_path: Path, profile, channel: str | None, **changes) -> Session:
-    """A session on the simulated nodes at ``channel`` (None: no encoders connected)."""
-
-    def on_channel() -> EncoderSource:
-        return open_source("can", interface="virtual", channel=channel, counts_per_rev=CPR, **LIGHT)
-
-    fields = {
-        "open_source": no_encoders if channel is None else on_channel,
-        "source_name": f"can {channel}",
-        "profile": profile,
-        "display_params": profile.nominal,
-        "capture": CaptureSettings(),
-        "journal_path": tmp_path / "session.json",
-        "lengths": (),
-        "identify": IdentifySettings(algorithm="lm"),
-        "out_path": tmp_path / "params.toml",
-    }
-    return Session(**(fields | changes))
 
 
 @contextlib.contextmanager
@@ -73,141 +38,204 @@ def encoders(motion, **options):
         yield sim, channel
 
 
-async def test_live_screen_shows_the_angles_and_a_silenced_encoder(tmp_path, profile):
+def footer_keys(app: App) -> set[str]:
+    """The keys the footer offers now (shown and enabled)."""
+    return {
+        b.binding.key for b in app.screen.active_bindings.values() if b.binding.show and b.enabled
+    }
+
+
+async def screen_of(pilot, kind):
+    return await until(
+        pilot, lambda: isinstance(pilot.app.screen, kind) and pilot.app.screen, kind.__name__
+    )
+
+
+async def test_live_screen_shows_the_angles_and_a_silenced_encoder_as_stale(tmp_path, profile):
     with encoders(lambda t_s: POSE_DEG) as (sim, channel):
         app = ArmcalApp(make_session(tmp_path, profile, channel))
-        async with app.run_test() as pilot:
-            assert isinstance(app.screen, LiveScreen)
-            angles = app.screen.query_one(JointAngles)
+        async with app.run_test(size=SIZES[0]) as pilot:
+            screen = await screen_of(pilot, LiveScreen)
+            angles, banner = screen.query_one(JointAngles), screen.query_one(Banner)
             shown = await until(pilot, lambda: angles.angles_deg, "angles shown")
             assert np.abs(np.array(shown) - POSE_DEG).max() <= RESOLUTION_DEG
             await until(pilot, lambda: angles.status == ("OK",) * 6, "all OK")
-            assert str(angles.render()).startswith("J1    10.000")
-            faults = app.screen.query_one(FaultPanel)
+            assert re.match(r"J1 +(9\.99|10\.00)\d\d deg  OK\n", str(angles.render()))
+            assert banner.action.startswith("Live - move each joint")
+            assert footer_keys(app) == {"c", "i", "q"}  # l is the screen shown
             sim.silence(4)
             await until(pilot, lambda: angles.status[3] == "FAULT", "joint 4 flagged")
-            assert faults.counts.get("EncoderTimeoutError", 0) >= 1
+            row = str(angles.render()).splitlines()[3]
+            assert angles.stale and re.fullmatch(r"J4 +-(39\.99|40\.00)\d\d deg  FAULT stale", row)
+            assert banner.action == "FAULT - joint 4 not answering; its angle is stale"
+            faults = screen.query_one(FaultPanel)
             assert "joint 4" in faults.last and faults.has_class("-active")
-            assert angles.has_class("-fault")
             sim.silence(4, False)
-            await until(pilot, lambda: angles.status[3] in ("OK", "RECOVERED"), "recovery")
+            await until(pilot, lambda: not angles.stale, "fresh angles")
             await until(pilot, lambda: not faults.active, "faults cleared")
-            assert sum(faults.counts.values()) >= 1  # still counted
 
 
-async def test_keys_move_between_screens(tmp_path, profile):
-    with encoders(lambda t_s: POSE_DEG) as (_, channel):
-        app = ArmcalApp(make_session(tmp_path, profile, channel))
-        async with app.run_test() as pilot:
-            for key, screen in (("c", CaptureScreen), ("i", CalibrateScreen), ("l", LiveScreen)):
-                await pilot.press(key)
-                await until(pilot, lambda s=screen: isinstance(app.screen, s), screen.__name__)
-            journal = app.get_screen("calibrate").query_one("#journal")
-            assert "session.json" in str(journal.render())
-
-
-async def test_capture_screen_captures_the_simulated_operators_poses(tmp_path, profile):
-    settings = CaptureSettings(seats=("A",), poses_per_seat=3, hold_s=0.1)  # manual seat
-    motion, _ = multi_seat_motion(
-        ("A",), profile=profile, keyframes=5, move_s=0.1, hold_s=0.25, transit_s=0.3
-    )
-    with encoders(motion) as (sim, channel):
-        app = ArmcalApp(make_session(tmp_path, profile, channel, capture=settings))
-        async with app.run_test() as pilot:
-            await pilot.press("c")
-            screen = await until(
-                pilot, lambda: isinstance(app.screen, CaptureScreen) and app.screen, "capture"
+@pytest.mark.parametrize("size", SIZES)
+async def test_manual_seat_change_waits_for_enter_and_undo_takes_a_pose_back(
+    tmp_path, profile, seats, size
+):
+    settings = CaptureSettings(seats=("A", "B"), poses_per_seat=2, hold_s=0.1)  # manual
+    puppet = PuppetSource()
+    puppet.angles = seats["A"][0]
+    app = ArmcalApp(make_session(tmp_path, profile, None, capture=settings, open_source=puppet))
+    async with app.run_test(size=size) as pilot:
+        await pilot.press("c")
+        screen = await screen_of(pilot, CaptureScreen)
+        banner, bars = screen.query_one(Banner), screen.query_one(SeatBars)
+        step_a = "Step 1 of 2 - seat the probe in cone A, then press Enter"
+        await until(pilot, lambda: banner.action == step_a, "seat A prompt")
+        assert footer_keys(app) == {"enter", "n", "l", "i", "q"}  # nothing to undo yet
+        await pilot.press("enter")
+        await until(pilot, lambda: banner.action.startswith("Step 1 of 2 - cone A: "), "moving")
+        for pose in seats["A"][:2]:
+            puppet.angles = pose
+            await until(
+                pilot,
+                lambda p=pose: any(
+                    np.allclose(c.readings_deg, p, atol=1e-6) for c in screen.runner.machine.poses
+                ),
+                "pose captured",
             )
-            prompt = screen.query_one(Prompt)
-            await until(pilot, lambda: "then confirm" in prompt.message, "seat prompt")
-            counts = screen.query_one(CaptureProgress)
-            assert counts.state == "wait seat"
-            sim.silence(4)  # while the probe is being seated: shown, counted, and then gone
-            angles, faults = screen.query_one(JointAngles), screen.query_one(FaultPanel)
-            await until(pilot, lambda: angles.status[3] == "FAULT", "joint 4 flagged")
-            assert faults.counts.get("EncoderTimeoutError", 0) >= 1 and "joint 4" in faults.last
-            sim.silence(4, False)
-            await until(pilot, lambda: angles.status == ("OK",) * 6, "joint 4 back")
-            await pilot.press("enter")
-            await until(pilot, lambda: counts.state == "done", "every pose captured")
-            assert counts.counts == {"A": 3}
-            await until(pilot, lambda: "press i to calibrate" in prompt.message, "end prompt")
-            log = "\n".join(screen.query_one(RecentEvents).lines)
-            assert "captured 3/3 in seat A" in log and "hold still" in log
-    journal = Journal.open(tmp_path / "session.json", settings, profile.name, "test")
-    assert len(journal.poses) == 3
+        step_b = "Step 2 of 2 - seat the probe in cone B, then press Enter"
+        await until(pilot, lambda: banner.action == step_b, "seat B prompt")
+        assert bars.counts == {"A": 2, "B": 0} and "u" in footer_keys(app)
+        await pilot.press("u")  # the last pose of A was bad: back to A, which waits for Enter
+        await until(pilot, lambda: banner.action == step_a, "back in seat A")
+        assert bars.counts == {"A": 1, "B": 0}
+        assert "pose undone: seat A back to 1/2" in screen.query_one(RecentEvents).lines
+        await pilot.press("2")  # seat B chosen: nothing recorded until Enter
+        await until(pilot, lambda: banner.action == step_b, "B chosen")
+        puppet.angles = seats["A"][3]  # still in A while the probe is on its way
+        await pilot.pause(0.3)
+        assert bars.counts == {"A": 1, "B": 0}
+        await pilot.press("enter")
+        await until(pilot, lambda: banner.action.startswith("Step 2 of 2 - cone B: "), "B")
+    journal = read_journal(tmp_path / "session.json")
+    assert len(journal.poses) == 1 and len(journal.undone) == 1
 
 
-def captured_journal(tmp_path: Path, profile, per_seat: int) -> CaptureSettings:
-    """A complete journal of simulated poses in seat A, as a capture would leave it."""
-    settings = CaptureSettings(seats=("A",), poses_per_seat=per_seat)
-    data = simulate_capture(profile, cones=["A"], n_per_cone=per_seat, seed=4, noise=NO_NOISE).data
-    journal = Journal.create(tmp_path / "session.json", settings, profile.name)
-    for k, reading in enumerate(data.readings_deg):
-        still = Stillness(0.25, 25, (0.0,) * 6, None)
-        journal.add_pose(CapturedPose("A", 1000.0 + k, tuple(map(float, reading)), still))
-    journal.save()
-    return settings
+@pytest.mark.parametrize("size", SIZES)
+async def test_a_silent_joint_pauses_the_capture_and_its_angle_shows_stale(
+    tmp_path, profile, seats, size
+):
+    settings = CaptureSettings(seats=("A",), poses_per_seat=2, hold_s=0.1, auto_seat=True)
+    puppet = PuppetSource()
+    puppet.angles = seats["A"][0]
+    app = ArmcalApp(make_session(tmp_path, profile, None, capture=settings, open_source=puppet))
+    async with app.run_test(size=size) as pilot:
+        await pilot.press("c")
+        screen = await screen_of(pilot, CaptureScreen)
+        banner, angles = screen.query_one(Banner), screen.query_one(JointAngles)
+        await until(pilot, lambda: banner.action.startswith("Step 1 of 1 - cone A"), "capturing")
+        assert "enter" not in footer_keys(app)  # auto seat change: Enter does nothing
+        puppet.silent = 4
+        paused = "PAUSED - joint 4 not answering; hold still"
+        await until(pilot, lambda: banner.action == paused, "paused")
+        assert angles.status[3] == "FAULT" and angles.stale
+        assert "J4" in str(angles.render()).splitlines()[3] and "stale" in str(angles.render())
+        puppet.silent = None
+        await until(pilot, lambda: banner.action.startswith("Step 1 of 1"), "going on")
+        assert not angles.stale
+        await until(pilot, lambda: angles.status == ("OK",) * 6, "joint 4 back")
+
+
+async def test_encoders_that_cannot_be_opened_pause_with_what_to_check(tmp_path, profile):
+    async with ArmcalApp(make_session(tmp_path, profile, None)).run_test(size=SIZES[0]) as pilot:
+        live = await screen_of(pilot, LiveScreen)
+        faults = live.query_one(FaultPanel)
+        await until(pilot, lambda: faults.counts.get("DriverInitError", 0) >= 2, "retried")
+        assert live.query_one(Banner).action == (
+            "FAULT - the encoders are not answering; the angles are stale"
+        )
+        await pilot.press("c")
+        capture = await screen_of(pilot, CaptureScreen)
+        banner = capture.query_one(Banner)
+        await until(pilot, lambda: banner.action.startswith("PAUSED - no answer"), "paused")
+        assert "no encoders in this test" in capture.query_one(FaultPanel).last
 
 
 async def run_identification(pilot) -> CalibrateScreen:
     """Go to the calibrate screen and press r there."""
     await pilot.press("i")
-    screen = await until(
-        pilot, lambda: isinstance(pilot.app.screen, CalibrateScreen) and pilot.app.screen, "screen"
-    )
+    screen = await screen_of(pilot, CalibrateScreen)
+    await until(pilot, lambda: "r" in footer_keys(pilot.app), "r offered")
     await pilot.press("r")
     return screen
 
 
-async def test_identification_runs_writes_the_file_and_can_be_cancelled(tmp_path, profile):
-    settings = captured_journal(tmp_path, profile, 60)
+@pytest.mark.parametrize("size", SIZES)
+async def test_result_card_verdict_and_the_overwrite_question(tmp_path, profile, size):
+    settings = captured_journal(tmp_path / "session.json", profile, 40, seats=("A", "B"))
+    session = make_session(tmp_path, profile, None, capture=settings)
+    async with ArmcalApp(session).run_test(size=size) as pilot:
+        screen = await run_identification(pilot)
+        banner = screen.query_one(Banner)
+        await until(pilot, lambda: banner.kind in ("done", "fail"), "identification ends")
+        assert banner.action.startswith("PASS - point 2 sigma ")
+        assert banner.action.endswith(" um <= 50 um tolerance (held-out poses, worst seat)")
+        assert banner.detail == f"wrote {session.out_path}"
+        card = str(screen.query_one("#card").render())
+        assert card.splitlines()[2].split()[0] == "F" and "bar" not in card
+        assert " mm" in card and " deg" in card  # parameter changes carry their units
+        stages = str(screen.query_one(IdentifyStages).render())
+        assert stages.startswith("[x] identifiability\n[x] least squares\n[x] validation\n")
+        first = session.out_path.read_bytes()
+        await pilot.press("r")  # again: the file exists now, so it asks
+        question = await screen_of(pilot, OverwriteQuestion)
+        assert f"{session.out_path} exists" in str(question.query_one("Static").render())
+        await pilot.press("n")
+        await until(pilot, lambda: "not written" in banner.detail, "kept")
+        assert session.out_path.read_bytes() == first and "w" in footer_keys(pilot.app)
+        await pilot.press("w")
+        await screen_of(pilot, OverwriteQuestion)
+        await pilot.press("y")
+        await until(pilot, lambda: "previous kept as params.toml.bak" in banner.detail, "y")
+    assert (tmp_path / "params.toml.bak").read_bytes() == first
+    assert read_parameter_file(session.out_path).identification["pose_count"] == 80
+
+
+async def test_a_result_outside_the_tolerance_fails(tmp_path, profile):
+    settings = captured_journal(tmp_path / "session.json", profile, 40)
+    session = make_session(tmp_path, profile, None, capture=settings, tol_point_mm=1e-6)
+    async with ArmcalApp(session).run_test(size=SIZES[0]) as pilot:
+        banner = (await run_identification(pilot)).query_one(Banner)
+        await until(pilot, lambda: banner.kind in ("done", "fail"), "identification ends")
+        assert banner.kind == "fail" and banner.action.startswith("FAIL - point 2 sigma ")
+        assert " um > 0.001 um tolerance" in banner.action
+
+
+async def test_identification_can_be_cancelled_and_writes_nothing(tmp_path, profile):
+    settings = captured_journal(tmp_path / "session.json", profile, 40)
     slow = IdentifySettings(algorithm="mcso", swarm=SwarmSettings(iterations=1_000_000))
     session = make_session(tmp_path, profile, None, capture=settings, identify=slow)
-    app = ArmcalApp(session)
-    async with app.run_test() as pilot:
+    async with ArmcalApp(session).run_test(size=SIZES[0]) as pilot:
         screen = await run_identification(pilot)
-        progress = screen.query_one(IdentifyProgress)
-        await until(pilot, lambda: progress.iteration > 0, "swarm iterations reported")
-        assert progress.state == "running" and progress.best_f_mm is not None
-        assert screen.query_one("#history").data  # the best F so far, as a sparkline
-        await pilot.pause()
-        assert "█" in pilot.app.export_screenshot()  # drawn: the first (largest) F is a full bar
+        stages = screen.query_one(IdentifyStages)
+        await until(pilot, lambda: stages.iteration > 0, "swarm iterations reported")
+        assert "/1000000 0 %" in str(stages.render()).splitlines()[1]
+        assert footer_keys(pilot.app) == {"x", "l", "c", "q"}
         await pilot.press("x")
-        await until(pilot, lambda: progress.state == "cancelled", "cancelled")
-        assert not session.out_path.exists()
-    quick = make_session(tmp_path, profile, None, capture=settings)
-    async with ArmcalApp(quick).run_test() as pilot:
-        screen = await run_identification(pilot)
-        progress = screen.query_one(IdentifyProgress)
-        await until(pilot, lambda: progress.state in ("done", "failed"), "identification ends")
-        report = str(screen.query_one("#report").render())
-        assert progress.state == "done", report
-        assert f"wrote {quick.out_path}" in report
-    written = read_parameter_file(quick.out_path)
-    assert written.identification["pose_count"] == 60
+        banner = screen.query_one(Banner)
+        await until(pilot, lambda: banner.action.startswith("CANCELLED"), "cancelled")
+    assert not session.out_path.exists()
 
 
 async def test_an_incomplete_capture_is_not_identified(tmp_path, profile):
-    settings = captured_journal(tmp_path, profile, 5)
+    captured_journal(tmp_path / "session.json", profile, 5)
     more = CaptureSettings(seats=("A",), poses_per_seat=10)
     session = make_session(tmp_path, profile, None, capture=more)
-    async with ArmcalApp(session).run_test() as pilot:
-        report = (await run_identification(pilot)).query_one("#report")
-        await until(pilot, lambda: "capture incomplete" in str(report.render()), "refusal")
-        assert "A 5 of 10" in str(report.render())
-    assert not session.out_path.exists() and settings.poses_per_seat == 5
-
-
-async def test_encoders_that_cannot_be_opened_are_a_fault_not_a_crash(tmp_path, profile):
-    async with ArmcalApp(make_session(tmp_path, profile, None)).run_test() as pilot:
-        for key in ("l", "c"):
-            await pilot.press(key)
-            faults = await until(
-                pilot, lambda: pilot.app.screen.query(FaultPanel).first(), "fault panel"
-            )
-            await until(pilot, lambda f=faults: "no encoders" in f.last, f"fault shown ({key})")
-            await until(pilot, lambda f=faults: f.counts.get("DriverInitError", 0) >= 2, "retried")
+    async with ArmcalApp(session).run_test(size=SIZES[0]) as pilot:
+        await pilot.press("i")
+        banner = (await screen_of(pilot, CalibrateScreen)).query_one(Banner)
+        await until(pilot, lambda: banner.action.startswith("CAPTURE INCOMPLETE"), "refusal")
+        assert banner.detail == "capture incomplete (A 5/10 poses)"
+        assert "r" not in footer_keys(pilot.app)
+    assert not session.out_path.exists()
 
 
 async def test_driver_messages_show_as_they_are_not_as_markup():
@@ -223,20 +251,3 @@ async def test_driver_messages_show_as_they_are_not_as_markup():
         await pilot.pause()
         assert str(panel.render()).endswith("last: joint 2 (node 2): bad frame [crc]")
         assert str(recent.render()) == "fault: answer after SYNC 7 [/late]"
-
-
-async def test_a_digit_says_which_seat_the_probe_is_in(tmp_path, profile):
-    settings = CaptureSettings(seats=("A", "B"), poses_per_seat=2)
-    with encoders(lambda t_s: POSE_DEG) as (_, channel):
-        app = ArmcalApp(make_session(tmp_path, profile, channel, capture=settings))
-        async with app.run_test() as pilot:
-            await pilot.press("c")
-            screen = await until(
-                pilot, lambda: isinstance(app.screen, CaptureScreen) and app.screen, "capture"
-            )
-            prompt, counts = screen.query_one(Prompt), screen.query_one(CaptureProgress)
-            await until(pilot, lambda: "seat the probe in A" in prompt.message, "seat A prompt")
-            await pilot.press("2")
-            recent = screen.query_one(RecentEvents)
-            await until(pilot, lambda: any(e.startswith("seat B: ") for e in recent.lines), "B")
-            assert counts.seat == "B" and counts.state != "wait seat"

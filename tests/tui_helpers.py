@@ -2,16 +2,19 @@
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from acquisition.capture import CapturedPose, CaptureSettings, Stillness
 from acquisition.journal import Journal
 from calib.identify import IdentifySettings
 from drivers import EncoderSource, open_source
-from drivers.errors import DriverInitError
-from sim_fixtures.arm import NO_NOISE, simulate_capture
+from drivers.base import EncoderStatus, JointScaling, Sample
+from drivers.errors import DriverInitError, EncoderTimeoutError
+from sim_fixtures.arm import Noise, simulate_capture
 from tui.session import Session
 
 #: Pilot pauses before a wait gives up: a guard against a hang, not a timing assertion.
@@ -22,6 +25,7 @@ CPR = 1 << 19
 LIGHT = {"sdo_timeout_s": 0.2, "sync_rate_hz": 50.0}
 #: The terminal sizes every screen test runs at: the smallest supported, and a common one.
 SIZES = [(80, 24), (120, 36)]
+NOISE = Noise()
 
 
 async def until(pilot, condition, what: str):
@@ -60,9 +64,10 @@ def make_session(folder: Path, profile, channel: str | None, **changes) -> Sessi
 
 
 def captured_journal(
-    path: Path, profile, per_seat: int, seats=("A",), noise=NO_NOISE
+    path: Path, profile, per_seat: int, seats=("A",), noise=NOISE
 ) -> CaptureSettings:
-    """A complete journal of simulated poses (seed 4), as a capture would leave it."""
+    """A complete journal of simulated poses (seed 4, the simulator's default noise), as a
+    capture would leave it."""
     settings = CaptureSettings(seats=tuple(seats), poses_per_seat=per_seat)
     data = simulate_capture(profile, cones=list(seats), n_per_cone=per_seat, seed=4, noise=noise)
     journal = Journal.create(path, settings, profile.name)
@@ -71,3 +76,36 @@ def captured_journal(
         journal.add_pose(CapturedPose(str(seat), 1000.0 + k, tuple(map(float, reading)), still))
     journal.save()
     return settings
+
+
+class PuppetSource(EncoderSource):
+    """An encoder source whose arm the test moves: every read returns ``angles`` (deg) after
+    ``PERIOD_S``, stamped with the wall clock, until ``silent`` names a joint that then does
+    not answer. One puppet serves every open (the screens reopen the source)."""
+
+    PERIOD_S = 0.01
+
+    def __init__(self) -> None:
+        super().__init__(JointScaling((CPR,) * 6))
+        self.angles = np.zeros(6)
+        self.silent: int | None = None
+
+    def __call__(self) -> PuppetSource:
+        """The session's source factory."""
+        return self.open()
+
+    def _open_internal(self) -> None:
+        pass
+
+    def _read_internal(self, timeout_s: float) -> Sample:
+        time.sleep(self.PERIOD_S)
+        joint = self.silent
+        if joint is not None:
+            time.sleep(min(timeout_s, 0.05))
+            message = f"joint {joint} (node {joint}) did not answer"
+            raise EncoderTimeoutError(message, joint=joint, node=joint)
+        ok = (EncoderStatus.OK,) * 6
+        return Sample(time.time(), np.array(self.angles, dtype=float), (0,) * 6, ok)
+
+    def _close_internal(self) -> None:
+        pass

@@ -37,7 +37,7 @@ class Verdict:
     def reason(self) -> str:
         sign = "<=" if self.passed else ">"
         return (
-            f"point 2 sigma {um(self.point_um)} um {sign} {um(self.tol_um)} um tolerance "
+            f"point 2 sigma {um(self.point_um)} um {sign} {self.tol_um:g} um tolerance "
             f"({self.basis}, worst seat)"
         )
 
