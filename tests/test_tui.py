@@ -183,7 +183,7 @@ async def test_result_card_verdict_and_the_overwrite_question(tmp_path, profile,
         assert card.splitlines()[2].split()[0] == "F" and "bar" not in card
         assert " mm" in card and " deg" in card  # parameter changes carry their units
         stages = str(screen.query_one(IdentifyStages).render())
-        assert stages.startswith("[x] identifiability\n[x] least squares\n[x] validation\n")
+        assert stages == "[x] identifiability, least squares, validation, refit on all poses"
         first = session.out_path.read_bytes()
         await pilot.press("r")  # again: the file exists now, so it asks
         question = await screen_of(pilot, OverwriteQuestion)

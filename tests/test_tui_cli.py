@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import asyncio
+from pathlib import Path
 
 from encoder_helpers import no_leaks  # noqa: F401 - autouse
 from tui_helpers import until
 
+import calib.profiles
 from armcal import cli
 from armcal.commands import tui as tui_command
 from calib.paramfile import ParameterFile, write_parameter_file
@@ -65,3 +67,19 @@ def test_display_parameters_of_another_arm_are_refused(tmp_path, monkeypatch, pr
     write_parameter_file(params, ParameterFile(profile.nominal + 0.01, profile.name))
     assert cli.main(["tui", "--transport", "can", "--params", str(params)]) == 0
     assert seen["session"].display_params[2] == profile.nominal[2] + 0.01
+
+
+def test_the_point_tolerance_comes_from_the_option_else_the_profile(tmp_path, monkeypatch, capsys):
+    seen = launched(monkeypatch)
+    base = ["tui", "--transport", "can", "--journal", str(tmp_path / "j.json")]
+    assert cli.main(base) == 0
+    assert seen["session"].tol_point_mm == 0.05  # neither: the default
+    profile = tmp_path / "arm.toml"
+    text = (Path(calib.profiles.__file__).parent / "table1.toml").read_text()
+    profile.write_text(text.replace('name = "table1"', 'name = "table1"\ntol_point_mm = 0.03'))
+    assert cli.main([*base, "--profile", str(profile)]) == 0
+    assert seen["session"].tol_point_mm == 0.03
+    assert cli.main([*base, "--profile", str(profile), "--tol-point-mm", "0.02"]) == 0
+    assert seen["session"].tol_point_mm == 0.02
+    assert cli.main([*base, "--tol-point-mm", "-1"]) == 2
+    assert "--tol-point-mm must be positive (mm), got -1.0" in capsys.readouterr().err

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import ClassVar
 
 from textual.app import App
@@ -15,7 +16,8 @@ from tui.session import EncoderOwner, Session
 class ArmcalApp(App[None]):
     """Live encoders (l), pose capture (c), calibration (i); q quits."""
 
-    CSS_PATH = "armcal.tcss"
+    #: Absolute, so that subclasses elsewhere (the snapshot tests') find it too.
+    CSS_PATH = Path(__file__).with_name("armcal.tcss")
     TITLE = "armcal"
     #: The footer is for the keys of the job; there is no command palette.
     ENABLE_COMMAND_PALETTE = False

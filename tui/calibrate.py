@@ -172,6 +172,12 @@ class CalibrateScreen(ArmScreen):
         data = self._complete_data()
         if data is None:
             return
+        self.show_start()
+        self.worker = self.run_identify(data)
+        self.refresh_bindings()
+
+    def show_start(self) -> None:
+        """The checklist of the stages to come; the previous result cleared."""
         settings = self.session.identify
         stages = self.query_one(IdentifyStages)
         stages.stages = stage_names(settings.algorithm, settings.holdout_fraction)
@@ -181,8 +187,6 @@ class CalibrateScreen(ArmScreen):
         for part in ("#card", "#figures", "#detail"):
             self.query_one(part, Static).update("")
         self.say("Identifying - x cancels", "running", "")
-        self.worker = self.run_identify(data)
-        self.refresh_bindings()
 
     def action_cancel(self) -> None:
         if self.worker is not None and self.worker.is_running:
@@ -199,7 +203,7 @@ class CalibrateScreen(ArmScreen):
             if yes:
                 self._write()
             else:
-                self._show_written(f"{out} not written (kept as it was); w writes it")
+                self.show_written(f"{out} not written (kept as it was); w writes it", written=False)
 
         self.app.push_screen(OverwriteQuestion(str(out)), answered)
 
@@ -269,7 +273,12 @@ class CalibrateScreen(ArmScreen):
             *(Content(line) for line in comparison_table(result)),
             Content(""),
             Content("parameter changes (identified - nominal, ±1 sigma):"),
-            *(Content(line) for line in parameter_changes(result, self.session.profile.nominal)),
+            *(
+                Content(line)
+                for line in parameter_changes(
+                    result, self.session.profile.nominal, self.size.width - 4
+                )
+            ),
         ]
         self.query_one("#card", Static).update(Content("\n").join(card))
         deviations = TipDeviations.of(self.session.profile.nominal, result.parameters, data)
@@ -284,10 +293,11 @@ class CalibrateScreen(ArmScreen):
         session = self.session
         file = parameter_file(self.result, session.profile.name, session.lengths)
         backup = write_parameter_file(session.out_path, file)
-        self.written = True
-        self._show_written(written_text(session.out_path, backup))
+        self.show_written(written_text(session.out_path, backup), written=True)
 
-    def _show_written(self, text: str) -> None:
+    def show_written(self, text: str, *, written: bool) -> None:
+        """Say whether the result was written (else ``w`` is offered)."""
+        self.written = written
         self.query_one(Banner).detail = text
         self.refresh_bindings()
 

@@ -17,6 +17,7 @@ from calib.objective import deviations
 from calib.parameters import IS_ANGLE, NAMES
 from calib.posedata import PoseData
 from tui.plots import block_histogram, braille_scatter, framed, nice_ceiling, side_by_side
+from tui.units import scale, um
 
 
 @dataclass(frozen=True)
@@ -52,18 +53,6 @@ def verdict(result: Identification, tol_point_mm: float) -> Verdict:
     return Verdict(point_um <= tol_um, point_um, tol_um, basis)
 
 
-def um(value_um: float) -> str:
-    """A figure in um with the digits that matter, never "-0.0"."""
-    digits = 0 if abs(value_um) >= 100 else 1 if abs(value_um) >= 10 else 2
-    text = f"{value_um:.{digits}f}"
-    return text[1:] if text.startswith("-") and float(text) == 0 else text
-
-
-def scale(value_um: float) -> str:
-    """A plot's scale, short: "20um", "10mm"."""
-    return f"{value_um / 1000:g}mm" if value_um >= 1000 else f"{value_um:g}um"
-
-
 def written_text(out_path: Path, backup: Path | None) -> str:
     kept = f" (previous kept as {backup.name})" if backup is not None else ""
     return f"wrote {out_path}{kept}"
@@ -84,8 +73,11 @@ def comparison_table(result: Identification) -> list[str]:
     per-seat figures."""
     parts = [p for p in ("train", "holdout") if p in result.after]
     names = {"train": "training", "holdout": "held-out"}
-    head = "".join(f"{names[p] + ' poses':^20}" for p in parts)
-    lines = [f"{'um':<15}{head}", f"{'':<15}" + f"{'before':>10}{'after':>10}" * len(parts)]
+    head = "".join(f"{names[p] + ' poses':>20}" for p in parts)
+    lines = [
+        f"{'um':<15}{head}",
+        f"{'(worst seat)':<15}" + f"{'before':>10}{'after':>10}" * len(parts),
+    ]
     before = {p: _rows(result.before[p]) for p in parts}
     after = {p: _rows(result.after[p]) for p in parts}
     for key in before[parts[0]]:
@@ -94,8 +86,9 @@ def comparison_table(result: Identification) -> list[str]:
     return lines
 
 
-def parameter_changes(result: Identification, nominal: np.ndarray, per_line: int = 3) -> list[str]:
-    """Identified minus nominal of each free parameter, with its 1-sigma and unit."""
+def parameter_changes(result: Identification, nominal: np.ndarray, width: int = 80) -> list[str]:
+    """Identified minus nominal of each free parameter, with its 1-sigma and unit, as many to
+    a line as fit in ``width`` columns."""
     cells = []
     for name in result.free:
         i = NAMES.index(name)
@@ -104,9 +97,10 @@ def parameter_changes(result: Identification, nominal: np.ndarray, per_line: int
         std = result.precision.std.get(name)
         spread = f" ±{std:.{digits}f}" if std is not None else ""
         cells.append(f"{name} {change:+.{digits}f}{spread} {unit}")
-    width = max((len(c) for c in cells), default=0) + 2
+    cell = max((len(c) for c in cells), default=0) + 2
+    per_line = max(1, width // cell)
     return [
-        "".join(f"{c:<{width}}" for c in cells[k : k + per_line]).rstrip()
+        "".join(f"{c:<{cell}}" for c in cells[k : k + per_line]).rstrip()
         for k in range(0, len(cells), per_line)
     ]
 

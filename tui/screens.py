@@ -86,16 +86,22 @@ class LiveScreen(ArmScreen):
         yield Banner()
         yield Static(f"encoders {self.session.source_name}", id="settings")
         with Horizontal(id="body"):
-            yield JointAngles()
             with Vertical(id="side"):
+                yield JointAngles()
                 yield TipPosition()
+            with Vertical(id="faults"):
                 yield FaultPanel()
+                yield RecentEvents()
         yield Footer()
 
     def on_mount(self) -> None:
         self.say(*live_banner(NO_STATUS, None))
 
     def on_screen_resume(self) -> None:
+        self.start()
+
+    def start(self) -> None:
+        """Start reading the encoders (a method, so a test can show fixed readings instead)."""
         self.read_encoders()
 
     def on_screen_suspend(self) -> None:
@@ -122,6 +128,7 @@ class LiveScreen(ArmScreen):
         angles = self.query_one(JointAngles)
         if reading.fault is not None:
             faults.last, faults.active = reading.fault.message, True
+            self.query_one(RecentEvents).add([reading.fault.message])
             angles.status = joint_status(angles.status, (reading.fault,))
             angles.stale = True
             self.say(*live_banner(angles.status, reading.fault))
@@ -131,6 +138,7 @@ class LiveScreen(ArmScreen):
         faults.active = bool(sample.events)
         if sample.events:
             faults.last = sample.events[-1].message
+            self.query_one(RecentEvents).add([e.message for e in sample.events])
         angles.angles_deg = tuple(float(a) for a in sample.angles_deg)
         angles.status = tuple(s.name or "OK" for s in sample.status)
         angles.stale = False
@@ -208,6 +216,11 @@ class CaptureScreen(ArmScreen):
 
     def on_screen_resume(self) -> None:
         self.say("Starting the capture...", "step", "")
+        self.last_fault = None
+        self.start()
+
+    def start(self) -> None:
+        """Start the runner (a method, so a test can show fixed progress instead)."""
         feed = _CaptureFeed(self)
         try:
             self.runner = feed.runner = new_runner(self.session, feed)

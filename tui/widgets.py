@@ -11,6 +11,8 @@ from textual.content import Content
 from textual.reactive import reactive
 from textual.widget import Widget
 
+from tui.units import um
+
 N_JOINTS = 6
 NO_STATUS = ("-",) * N_JOINTS
 #: Statuses that mean the joint's angle is not being read (its row is red, its angle stale).
@@ -43,8 +45,8 @@ class Banner(KindClass):
     """The step and the next action, always; below it the latest word from the workflow.
     ``kind`` (``step``, ``paused``, ``done``, ``fail``...) colours it."""
 
-    action: reactive[str] = reactive("")
-    detail: reactive[str] = reactive("")
+    action: reactive[str] = reactive("", layout=True)
+    detail: reactive[str] = reactive("", layout=True)
 
     def render(self) -> Content:
         head = Content.styled(self.action, "bold")
@@ -98,8 +100,8 @@ class SinglePointError(PlainText):
     seat_f_mm: reactive[float | None] = reactive(None)
 
     def text(self) -> str:
-        live = "---" if self.live_error_mm is None else f"{1000 * self.live_error_mm:.0f} um"
-        f = "---" if self.seat_f_mm is None else f"{1000 * self.seat_f_mm:.1f} um"
+        live = "---" if self.live_error_mm is None else f"{um(1000 * self.live_error_mm)} um"
+        f = "---" if self.seat_f_mm is None else f"{um(1000 * self.seat_f_mm)} um"
         return f"seat {self.seat}: tip from seat mean {live}, seat F {f}"
 
 
@@ -107,8 +109,8 @@ class FaultPanel(PlainText):
     """Fault counts by kind and the last fault's whole message (it wraps); ``-active`` while
     reads fail."""
 
-    counts: reactive[dict[str, int]] = reactive(dict, always_update=True)
-    last: reactive[str] = reactive("")
+    counts: reactive[dict[str, int]] = reactive(dict, always_update=True, layout=True)
+    last: reactive[str] = reactive("", layout=True)
     active: reactive[bool] = reactive(False)
 
     def text(self) -> str:
@@ -132,7 +134,7 @@ class SeatBars(PlainText):
     the current seat (poses per minute, time left)."""
 
     seat: reactive[str] = reactive("")
-    counts: reactive[dict[str, int]] = reactive(dict, always_update=True)
+    counts: reactive[dict[str, int]] = reactive(dict, always_update=True, layout=True)
     poses_per_seat: reactive[int] = reactive(0)
     duplicates: reactive[int] = reactive(0)
     poses_per_min: reactive[float | None] = reactive(None)
@@ -181,19 +183,21 @@ class IdentifyStages(PlainText):
     """The identification's stages as a checklist: done, running (with the swarm's iteration,
     share and time left), to come; and the one F figure with what it means."""
 
-    stages: reactive[tuple[str, ...]] = reactive(())
+    stages: reactive[tuple[str, ...]] = reactive((), layout=True)
     current: reactive[int] = reactive(-1)
     iteration: reactive[int] = reactive(0)
     iterations: reactive[int] = reactive(0)
     time_left_s: reactive[float | None] = reactive(None)
-    best_f_mm: reactive[float | None] = reactive(None)
+    best_f_mm: reactive[float | None] = reactive(None, layout=True)
     #: The stages all ran.
-    finished: reactive[bool] = reactive(False)
+    finished: reactive[bool] = reactive(False, layout=True)
 
     def text(self) -> str:
+        if self.finished:  # one line, so the result below has the room
+            return f"[x] {', '.join(self.stages)}"
         rows = []
         for k, stage in enumerate(self.stages):
-            done = self.finished or k < self.current
+            done = k < self.current
             mark = "[x]" if done else "[>]" if k == self.current else "[ ]"
             row = f"{mark} {stage}"
             if k == self.current and not done and stage.startswith("swarm") and self.iterations:
@@ -204,7 +208,7 @@ class IdentifyStages(PlainText):
             rows.append(row)
         if self.best_f_mm is not None:
             rows.append(
-                f"F {1000 * self.best_f_mm:.1f} um: mean + 3 std of each training pose's tip "
-                "distance from its seat's mean (lower is better)"
+                f"F {um(1000 * self.best_f_mm)} um = mean + 3 std of the training poses' tip "
+                "distances from their seat's mean tip (lower is better)"
             )
         return "\n".join(rows)

@@ -1,0 +1,143 @@
+"""SVG snapshots of the screens at 80x24 (and the capture and result at 120x36), compared with
+the committed ones in ``tests/__snapshots__``: the screens are shown fixed data (no encoder
+workers, no identification worker, no clock), so the pictures are the same on every run.
+Update them after a deliberate change with ``pytest tests/test_tui_snapshots.py
+--snapshot-update`` and look at the SVGs before committing."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import pytest
+from capture_helpers import OK6, sample, seats_fixture, visits  # noqa: F401 - fixture
+from tui_helpers import captured_journal, make_session
+
+from acquisition.capture import CaptureMachine, CaptureSettings
+from calib.identify import identify
+from drivers.base import FaultEvent
+from tui.app import ArmcalApp
+from tui.calibrate import CalibrateScreen
+from tui.screens import CaptureScreen, LiveScreen
+from tui.session import LiveReading, Session, new_runner
+
+POSE_DEG = (10.0, -20.0, 30.0, -40.0, 50.0, -60.0)
+#: The wall-clock instant of the fixed data (s since the epoch).
+T_S = 1_797_000_000.0
+
+
+class FrozenLive(LiveScreen):
+    """No encoder reader: the test shows fixed readings."""
+
+    def start(self) -> None:
+        pass
+
+
+class FrozenCapture(CaptureScreen):
+    """A runner to take the keys, never run: the test shows fixed progress."""
+
+    def start(self) -> None:
+        self.runner = new_runner(self.session, lambda progress, events: None)
+
+
+class FrozenApp(ArmcalApp):
+    SCREENS = {"live": FrozenLive, "capture": FrozenCapture, "calibrate": CalibrateScreen}  # noqa: RUF012
+
+
+@pytest.fixture(name="session")
+def session_fixture(tmp_path, monkeypatch, profile) -> Session:
+    """Two seats of 20 poses, files named relative to the test's folder (as shown)."""
+    monkeypatch.chdir(tmp_path)
+    settings = CaptureSettings(seats=("A", "B"), poses_per_seat=20)
+    return make_session(
+        Path(),
+        profile,
+        None,
+        capture=settings,
+        source_name="can vcan0",
+        journal_path=Path("session.json"),
+        out_path=Path("params.toml"),
+    )
+
+
+def fault(joint: int | None, message: str, t_s: float = T_S) -> FaultEvent:
+    return FaultEvent(t_s, "EncoderTimeoutError", message, joint, joint)
+
+
+def test_live_screen_with_a_silent_joint(snap_compare, session):
+    async def show(pilot):
+        screen = pilot.app.screen
+        reading = sample(T_S, POSE_DEG)
+        screen.show_reading(LiveReading(reading, None, {}))
+        silent = fault(4, "joint 4 (node 4) did not answer SYNC 812 within 20 ms")
+        screen.show_reading(LiveReading(None, silent, {"EncoderTimeoutError": 1}))
+
+    assert snap_compare(FrozenApp(session), run_before=show)
+
+
+def capturing(session: Session, seats, poses: int):
+    """A machine that has captured ``poses`` poses in seat A, and what it said."""
+    machine = CaptureMachine(session.capture, session.profile.nominal, poses=())
+    events = machine.confirm_seat(T_S)
+    for s in visits(seats["A"][:poses], t0_s=T_S):
+        events += machine.feed(s)
+    return machine, events
+
+
+@pytest.mark.parametrize("size", [(80, 24), (120, 36)])
+def test_capture_screen(snap_compare, session, seats, size):
+    async def show(pilot):
+        await pilot.press("c")
+        await pilot.pause()
+        machine, events = capturing(session, seats, 5)
+        late = fault(None, "host timing: SYNC 130 answered late; pose dropped", T_S + 1)
+        pilot.app.screen.show_update(machine.progress(), events, [late], {"late": 1})
+
+    assert snap_compare(FrozenApp(session), run_before=show, terminal_size=size)
+
+
+def test_capture_screen_paused_by_a_silent_joint(snap_compare, session, seats):
+    async def show(pilot):
+        await pilot.press("c")
+        await pilot.pause()
+        machine, events = capturing(session, seats, 3)
+        silent = fault(4, "joint 4 (node 4) did not answer SYNC 812 within 20 ms", T_S + 60)
+        pilot.app.screen.show_update(machine.progress(), events, [silent], {"silent": 1})
+
+    assert snap_compare(FrozenApp(session), run_before=show)
+
+
+def test_identification_screen(snap_compare, session):
+    captured_journal(Path("session.json"), session.profile, 20, seats=("A", "B"))
+
+    async def show(pilot):
+        await pilot.press("i")
+        await pilot.pause()
+        screen = pilot.app.screen
+        screen.show_start()
+        screen.show_step("mcso", 2427, 0.05382, 3.0)
+
+    identifying = dataclasses.replace(
+        session, identify=dataclasses.replace(session.identify, algorithm="mcso+lm")
+    )
+    assert snap_compare(FrozenApp(identifying), run_before=show)
+
+
+@pytest.mark.parametrize("size", [(80, 24), (120, 36)])
+def test_result_screen(snap_compare, session, size):
+    captured_journal(Path("session.json"), session.profile, 20, seats=("A", "B"))
+    from acquisition.journal import read_journal
+
+    data = read_journal(Path("session.json")).pose_data()
+    result = identify(data, session.profile, settings=session.identify)
+    result = dataclasses.replace(result, time_s=1.0)  # no clock in the picture
+
+    async def show(pilot):
+        await pilot.press("i")
+        await pilot.pause()
+        screen = pilot.app.screen
+        screen.show_start()
+        screen.show_result(result, data)
+        screen.show_written("wrote params.toml (previous kept as params.toml.bak)", written=True)
+
+    assert snap_compare(FrozenApp(session), run_before=show, terminal_size=size)

@@ -1,0 +1,15 @@
+"""How figures are written on screen: um with the digits that matter, short plot scales."""
+
+from __future__ import annotations
+
+
+def um(value_um: float) -> str:
+    """A figure in um with the digits that matter (3 or so), never "-0.0"."""
+    digits = 0 if abs(value_um) >= 100 else 1 if abs(value_um) >= 10 else 2
+    text = f"{value_um:.{digits}f}"
+    return text[1:] if text.startswith("-") and float(text) == 0 else text
+
+
+def scale(value_um: float) -> str:
+    """A plot's scale, short: "20um", "10mm"."""
+    return f"{value_um / 1000:g}mm" if value_um >= 1000 else f"{value_um:g}um"
