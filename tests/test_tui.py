@@ -217,7 +217,10 @@ async def test_identification_can_be_cancelled_and_writes_nothing(tmp_path, prof
         screen = await run_identification(pilot)
         stages = screen.query_one(IdentifyStages)
         await until(pilot, lambda: stages.iteration > 0, "swarm iterations reported")
-        assert "/1000000 0 %" in str(stages.render()).splitlines()[1]
+        swarm = str(stages.render()).splitlines()[1]
+        assert re.fullmatch(
+            r"\[>\] swarm \(mcso\)  \d+/1000000 \d+ %  about \d+ (s|min) left", swarm
+        )
         assert footer_keys(pilot.app) == {"x", "l", "c", "q"}
         await pilot.press("x")
         banner = screen.query_one(Banner)

@@ -302,7 +302,7 @@ class CalibrateScreen(ArmScreen):
         self.refresh_bindings()
 
     def worker_failed(self, text: str) -> None:
-        self.say("FAILED - the identification stopped", "fail", text)
+        self.say("CANNOT CALIBRATE - why below; c captures more poses, r tries again", "fail", text)
         self.refresh_bindings()
 
     # --- the journal ------------------------------------------------------------------------

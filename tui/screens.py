@@ -15,9 +15,10 @@ from typing import TYPE_CHECKING, ClassVar, cast
 from textual import work
 from textual.app import ComposeResult
 from textual.binding import Binding, BindingType
-from textual.containers import Horizontal, Vertical
+from textual.containers import Horizontal, Vertical, VerticalScroll
+from textual.content import Content
 from textual.message import Message
-from textual.screen import Screen
+from textual.screen import ModalScreen, Screen
 from textual.widgets import Footer, Static
 from textual.worker import Worker, WorkerState, get_current_worker
 
@@ -44,8 +45,48 @@ if TYPE_CHECKING:
     from tui.app import ArmcalApp
 
 
+class FaultLog(ModalScreen[None]):
+    """Every fault message kept by the screen that opened it, whole (they wrap), newest last;
+    Escape or f closes it."""
+
+    BINDINGS: ClassVar[list[BindingType]] = [
+        Binding("escape", "dismiss", "Close"),
+        Binding("f", "dismiss", "Close", show=False),
+    ]
+
+    def __init__(self, messages: Sequence[str]) -> None:
+        super().__init__()
+        self.messages = tuple(messages)
+
+    def compose(self) -> ComposeResult:
+        count = f"{len(self.messages)} fault messages, newest last"
+        with VerticalScroll(id="fault-log"):
+            yield Static(Content("\n".join([count, "", *self.messages])))
+        yield Footer()
+
+    def on_mount(self) -> None:
+        self.query_one("#fault-log").scroll_end(animate=False)
+
+
 class ArmScreen(Screen[None]):
     """A screen of the armcal app: the session and the encoders' owner come from the app."""
+
+    #: Fault messages kept for the fault log (the journal keeps them all).
+    FAULT_LOG = 500
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.fault_log: list[str] = []
+
+    def log_faults(self, messages: Sequence[str]) -> None:
+        if messages:
+            had = bool(self.fault_log)
+            self.fault_log = [*self.fault_log, *messages][-self.FAULT_LOG :]
+            if not had:
+                self.refresh_bindings()
+
+    def action_fault_log(self) -> None:
+        self.app.push_screen(FaultLog(self.fault_log))
 
     @property
     def armcal(self) -> ArmcalApp:
@@ -76,6 +117,11 @@ class ArmScreen(Screen[None]):
 
 class LiveScreen(ArmScreen):
     """Connect and watch: six angles, each encoder's status, the tip and the faults."""
+
+    BINDINGS: ClassVar[list[BindingType]] = [Binding("f", "fault_log", "Fault log")]
+
+    def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
+        return bool(self.fault_log) if action == "fault_log" else True
 
     class Reading(Message):
         def __init__(self, reading: LiveReading) -> None:
@@ -129,6 +175,7 @@ class LiveScreen(ArmScreen):
         if reading.fault is not None:
             faults.last, faults.active = reading.fault.message, True
             self.query_one(RecentEvents).add([reading.fault.message])
+            self.log_faults([reading.fault.message])
             angles.status = joint_status(angles.status, (reading.fault,))
             angles.stale = True
             self.say(*live_banner(angles.status, reading.fault))
@@ -139,6 +186,7 @@ class LiveScreen(ArmScreen):
         if sample.events:
             faults.last = sample.events[-1].message
             self.query_one(RecentEvents).add([e.message for e in sample.events])
+            self.log_faults([e.message for e in sample.events])
         angles.angles_deg = tuple(float(a) for a in sample.angles_deg)
         angles.status = tuple(s.name or "OK" for s in sample.status)
         angles.stale = False
@@ -162,6 +210,7 @@ class CaptureScreen(ArmScreen):
         Binding("enter", "confirm_seat", "Probe seated"),
         Binding("n", "next_seat", "Next seat"),
         Binding("u", "undo", "Undo last pose"),
+        Binding("f", "fault_log", "Fault log"),
         *(Binding(str(k), f"select_seat({k - 1})", f"Seat {k}", show=False) for k in range(1, 10)),
     ]
 
@@ -240,6 +289,8 @@ class CaptureScreen(ArmScreen):
     def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
         """Only the keys that do something now are enabled and shown."""
         progress = self.progress
+        if action == "fault_log":
+            return bool(self.fault_log)
         if action not in ("confirm_seat", "next_seat", "select_seat", "undo"):
             return True
         if self.runner is None or progress is None:
@@ -315,6 +366,7 @@ class CaptureScreen(ArmScreen):
         self.progress = progress
         if faults:
             self.last_fault = faults[-1]
+            self.log_faults([f.message for f in faults])
         pause = self.last_fault
         if pause is not None and progress.sample_s is not None:
             pause = pause if pause.timestamp_s > progress.sample_s else None
@@ -326,11 +378,12 @@ class CaptureScreen(ArmScreen):
         self.say(*capture_banner(progress, self.session.capture.seats, pause))
         bars = self.query_one(SeatBars)
         bars.seat, bars.counts = progress.seat, progress.counts
-        bars.poses_per_seat, bars.duplicates = progress.poses_per_seat, progress.duplicates
+        bars.poses_per_seat = progress.poses_per_seat
         bars.poses_per_min, bars.time_left_s = progress.poses_per_min, progress.time_left_s
         error = self.query_one(SinglePointError)
         error.seat = progress.seat
         error.live_error_mm, error.seat_f_mm = progress.live_error_mm, progress.seat_f_mm
+        error.duplicates = progress.duplicates
         angles = self.query_one(JointAngles)
         angles.angles_deg = progress.angles_deg
         fresh = ("OK",) * 6 if progress.angles_deg is not None else NO_STATUS
@@ -353,7 +406,8 @@ class CaptureScreen(ArmScreen):
         else:
             self.say("STOPPED - the journal keeps its poses; press l, then c to go on", "step")
         self.query_one(Banner).detail = f"{result.poses} poses, {result.faults} faults"
-        self.query_one(JointAngles).status = NO_STATUS
+        angles = self.query_one(JointAngles)
+        angles.angles_deg, angles.status, angles.stale = None, NO_STATUS, False  # closed
         self.refresh_bindings()
 
 

@@ -13,3 +13,8 @@ def um(value_um: float) -> str:
 def scale(value_um: float) -> str:
     """A plot's scale, short: "20um", "10mm"."""
     return f"{value_um / 1000:g}mm" if value_um >= 1000 else f"{value_um:g}um"
+
+
+def length(value_um: float) -> str:
+    """A distance with its unit: um below a millimetre, else mm ("420.6 mm")."""
+    return f"{um(value_um)} um" if abs(value_um) < 1000 else f"{value_um / 1000:.1f} mm"

@@ -11,7 +11,7 @@ from textual.content import Content
 from textual.reactive import reactive
 from textual.widget import Widget
 
-from tui.units import um
+from tui.units import length, um
 
 N_JOINTS = 6
 NO_STATUS = ("-",) * N_JOINTS
@@ -93,16 +93,20 @@ class TipPosition(PlainText):
 
 class SinglePointError(PlainText):
     """Live single-point error: the current tip's distance from the seat's mean captured tip,
-    and the seat's F = mean(E) + 3 std(E) so far (um)."""
+    the seat's F = mean(E) + 3 std(E) so far, and the duplicates rejected."""
 
     seat: reactive[str] = reactive("")
     live_error_mm: reactive[float | None] = reactive(None)
     seat_f_mm: reactive[float | None] = reactive(None)
+    duplicates: reactive[int] = reactive(0)
 
     def text(self) -> str:
-        live = "---" if self.live_error_mm is None else f"{um(1000 * self.live_error_mm)} um"
-        f = "---" if self.seat_f_mm is None else f"{um(1000 * self.seat_f_mm)} um"
-        return f"seat {self.seat}: tip from seat mean {live}, seat F {f}"
+        live = "---" if self.live_error_mm is None else length(1000 * self.live_error_mm)
+        f = "---" if self.seat_f_mm is None else length(1000 * self.seat_f_mm)
+        return (
+            f"seat {self.seat}: tip {live} from the seat's mean, seat F {f}; "
+            f"duplicates {self.duplicates}"
+        )
 
 
 class FaultPanel(PlainText):
@@ -130,13 +134,12 @@ def bar(done: int, total: int, width: int) -> str:
 
 
 class SeatBars(PlainText):
-    """A bar per seat (``>`` marks the current one), the duplicates rejected, and the pace of
-    the current seat (poses per minute, time left)."""
+    """A bar per seat (``>`` marks the current one) and the pace of the current seat (poses
+    per minute, time left) while it needs poses."""
 
     seat: reactive[str] = reactive("")
     counts: reactive[dict[str, int]] = reactive(dict, always_update=True, layout=True)
     poses_per_seat: reactive[int] = reactive(0)
-    duplicates: reactive[int] = reactive(0)
     poses_per_min: reactive[float | None] = reactive(None)
     time_left_s: reactive[float | None] = reactive(None)
 
@@ -150,9 +153,9 @@ class SeatBars(PlainText):
             for seat, n in self.counts.items()
         )
         pace = ""
-        if self.poses_per_min is not None and self.time_left_s is not None:
-            pace = f"   {self.poses_per_min:.1f} poses/min, {_duration(self.time_left_s)} left"
-        return f"{seats}{pace}   duplicates {self.duplicates}"
+        if self.poses_per_min is not None and self.time_left_s:
+            pace = f"   {self.poses_per_min:.0f} poses/min, {_duration(self.time_left_s)} left"
+        return f"{seats}{pace}"
 
 
 def _duration(seconds: float) -> str:
