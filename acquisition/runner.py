@@ -193,7 +193,7 @@ class AcquisitionRunner:
                 self.journal.add_pose(event.pose)
                 changed = True
             if event.rejection is not None:
-                self.journal.add_duplicate(event.rejection)
+                self.journal.add_rejection(event.rejection)
                 changed = True
             if event.undone is not None:
                 self.journal.undo_pose(event.undone)
