@@ -69,6 +69,7 @@ async def test_live_screen_shows_the_angles_and_a_silenced_encoder_as_stale(tmp_
             assert angles.stale and re.fullmatch(r"J4 +-(39\.99|40\.00)\d\d deg  FAULT stale", row)
             assert banner.action == "FAULT - joint 4 not answering; its angle is stale"
             faults = screen.query_one(FaultPanel)
+            assert faults.counts == {"silent": 1}  # one incident, however many SYNCs it spans
             assert "joint 4" in faults.last and faults.has_class("-active")
             sim.silence(4, False)
             await until(pilot, lambda: not angles.stale, "fresh angles")
@@ -148,7 +149,8 @@ async def test_encoders_that_cannot_be_opened_pause_with_what_to_check(tmp_path,
     async with ArmcalApp(make_session(tmp_path, profile, None)).run_test(size=SIZES[0]) as pilot:
         live = await screen_of(pilot, LiveScreen)
         faults = live.query_one(FaultPanel)
-        await until(pilot, lambda: faults.counts.get("DriverInitError", 0) >= 2, "retried")
+        await until(pilot, lambda: len(live.fault_log) >= 2, "retried")
+        assert faults.counts == {"open": 1}  # failed opens in a row: one incident
         assert live.query_one(Banner).action == (
             "FAULT - the encoders are not answering; the angles are stale"
         )

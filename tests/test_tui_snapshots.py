@@ -60,8 +60,8 @@ def session_fixture(tmp_path, monkeypatch, profile) -> Session:
     )
 
 
-def fault(joint: int | None, message: str, t_s: float = T_S) -> FaultEvent:
-    return FaultEvent(t_s, "EncoderTimeoutError", message, joint, joint)
+def fault(kind: str, joint: int | None, message: str, t_s: float = T_S) -> FaultEvent:
+    return FaultEvent(t_s, kind, message, joint, joint, incident=1)
 
 
 def test_live_screen_with_a_silent_joint(snap_compare, session):
@@ -69,8 +69,8 @@ def test_live_screen_with_a_silent_joint(snap_compare, session):
         screen = pilot.app.screen
         reading = sample(T_S, POSE_DEG)
         screen.show_reading(LiveReading(reading, None, {}))
-        silent = fault(4, "joint 4 (node 4) did not answer SYNC 812 within 20 ms")
-        screen.show_reading(LiveReading(None, silent, {"EncoderTimeoutError": 1}))
+        silent = fault("silent", 4, "joint 4 (node 4) did not answer SYNC 812 within 20 ms")
+        screen.show_reading(LiveReading(None, silent, {"silent": 1}))
 
     assert snap_compare(FrozenApp(session), run_before=show)
 
@@ -90,8 +90,8 @@ def test_capture_screen(snap_compare, session, seats, size):
         await pilot.press("c")
         await pilot.pause()
         machine, events = capturing(session, seats, 5)
-        late = fault(None, "host timing: SYNC 130 answered late; pose dropped", T_S + 1)
-        pilot.app.screen.show_update(machine.progress(), events, [late], {"late": 1})
+        late = fault("host-timing", None, "host timing: SYNC 130 answered late; pose dropped", T_S + 1)
+        pilot.app.screen.show_update(machine.progress(), events, [late], {"host-timing": 1})
 
     assert snap_compare(FrozenApp(session), run_before=show, terminal_size=size)
 
@@ -101,7 +101,7 @@ def test_capture_screen_paused_by_a_silent_joint(snap_compare, session, seats):
         await pilot.press("c")
         await pilot.pause()
         machine, events = capturing(session, seats, 3)
-        silent = fault(4, "joint 4 (node 4) did not answer SYNC 812 within 20 ms", T_S + 60)
+        silent = fault("silent", 4, "joint 4 (node 4) did not answer SYNC 812 within 20 ms", T_S + 60)
         pilot.app.screen.show_update(machine.progress(), events, [silent], {"silent": 1})
 
     assert snap_compare(FrozenApp(session), run_before=show)
