@@ -5,16 +5,26 @@ test runs at 80x24 and 120x36."""
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import re
 
 import numpy as np
 import pytest
-from capture_helpers import seats_fixture  # noqa: F401 - fixture
+from capture_helpers import seats_fixture, visits  # noqa: F401 - fixture
 from encoder_helpers import fresh_channel, no_leaks  # noqa: F401 - autouse
 from textual.app import App
-from tui_helpers import CPR, SIZES, PuppetSource, captured_journal, make_session, until
+from tui_helpers import (
+    CPR,
+    SIZES,
+    FrozenApp,
+    PuppetSource,
+    captured_journal,
+    fault,
+    make_session,
+    until,
+)
 
-from acquisition.capture import CaptureSettings
+from acquisition.capture import CaptureMachine, CaptureSettings
 from acquisition.journal import read_journal
 from calib.identify import IdentifySettings
 from calib.paramfile import read_parameter_file
@@ -28,6 +38,8 @@ from tui.widgets import Banner, FaultPanel, IdentifyStages, JointAngles, RecentE
 #: One count of the simulated encoders (deg).
 RESOLUTION_DEG = 360.0 / CPR
 POSE_DEG = np.array([10.0, -20.0, 30.0, -40.0, 50.0, -60.0])
+#: The wall-clock instant of the fixed data (s since the epoch).
+T_S = 1_797_000_000.0
 
 
 @contextlib.contextmanager
@@ -70,10 +82,13 @@ async def test_live_screen_shows_the_angles_and_a_silenced_encoder_as_stale(tmp_
             assert banner.action == "FAULT - joint 4 not answering; its angle is stale"
             faults = screen.query_one(FaultPanel)
             assert faults.counts == {"silent": 1}  # one incident, however many SYNCs it spans
-            assert "joint 4" in faults.last and faults.has_class("-active")
+            assert faults.lines == ("J4 silent, ongoing",) and faults.has_class("-active")
+            assert "joint 4" in screen.fault_log[-1]
             sim.silence(4, False)
             await until(pilot, lambda: not angles.stale, "fresh angles")
             await until(pilot, lambda: not faults.active, "faults cleared")
+            assert re.fullmatch(r"J4 silent \d+\.\d s, recovered", faults.lines[0])
+            assert faults.counts == {"silent": 1}
 
 
 @pytest.mark.parametrize("size", SIZES)
@@ -158,7 +173,8 @@ async def test_encoders_that_cannot_be_opened_pause_with_what_to_check(tmp_path,
         capture = await screen_of(pilot, CaptureScreen)
         banner = capture.query_one(Banner)
         await until(pilot, lambda: banner.action.startswith("PAUSED - no answer"), "paused")
-        assert "no encoders in this test" in capture.query_one(FaultPanel).last
+        assert capture.query_one(FaultPanel).lines == ("encoders not opening, ongoing",)
+        assert "no encoders in this test" in capture.fault_log[-1]
 
 
 async def run_identification(pilot) -> CalibrateScreen:
@@ -246,13 +262,51 @@ async def test_an_incomplete_capture_is_not_identified(tmp_path, profile):
 async def test_driver_messages_show_as_they_are_not_as_markup():
     class Panel(App[None]):
         def compose(self):
-            yield FaultPanel()
             yield RecentEvents()
 
     async with Panel().run_test() as pilot:
-        panel, recent = pilot.app.query_one(FaultPanel), pilot.app.query_one(RecentEvents)
-        panel.last = "joint 2 (node 2): bad frame [crc]"
-        recent.add(["fault: answer after SYNC 7 [/late]"])
+        recent = pilot.app.query_one(RecentEvents)
+        recent.add(["joint 2 (node 2): bad frame [crc]", "fault: answer after SYNC 7 [/late]"])
         await pilot.pause()
-        assert str(panel.render()).endswith("last: joint 2 (node 2): bad frame [crc]")
-        assert str(recent.render()) == "fault: answer after SYNC 7 [/late]"
+        assert str(recent.render()).splitlines() == [
+            "joint 2 (node 2): bad frame [crc]",
+            "fault: answer after SYNC 7 [/late]",
+        ]
+
+
+@pytest.mark.parametrize("size", SIZES)
+async def test_faults_are_told_by_incident_and_joint(tmp_path, profile, seats, size):
+    """A 6 s silence is one incident on its joint, red and stale while it lasts; a late SYNC
+    (host timing) blames no encoder."""
+    settings = CaptureSettings(seats=("A",), poses_per_seat=5, auto_seat=True)
+    session = make_session(tmp_path, profile, None, capture=settings)
+    machine = CaptureMachine(settings, profile.nominal)
+    for s in visits(seats["A"][:2], t0_s=T_S):
+        machine.feed(s)
+    before = machine.progress()  # the last sample before the silence
+    async with FrozenApp(session).run_test(size=size) as pilot:
+        await pilot.press("c")
+        screen = await screen_of(pilot, CaptureScreen)
+        banner, angles = screen.query_one(Banner), screen.query_one(JointAngles)
+        panel = screen.query_one(FaultPanel)
+        silent = fault("silent", 4, "joint 4 (node 4) did not answer", before.sample_s + 0.1)
+        for _ in range(5):  # the runner's updates while it lasts: the same incident each time
+            screen.show_update(before, (), [silent], {"silent": 1})
+        await pilot.pause()
+        assert banner.action == "PAUSED - joint 4 not answering; hold still"
+        assert panel.counts == {"silent": 1} and panel.lines == ("J4 silent, ongoing",)
+        assert angles.status == ("OK", "OK", "OK", "FAULT", "OK", "OK") and angles.stale
+        assert len(screen.fault_log) == 1
+        back = dataclasses.replace(before, sample_s=silent.start_s + 6.2)
+        screen.show_update(back, (), [silent.ended(silent.start_s + 6.1)], {"silent": 1})
+        await pilot.pause()
+        assert banner.action.startswith("Step 1 of 1 - cone A")
+        assert panel.lines == ("J4 silent 6.1 s, recovered",)
+        assert angles.status == ("OK",) * 6 and not angles.stale
+        late = fault("host-timing", None, "SYNC 130 answered late", back.sample_s + 1, incident=2)
+        later = dataclasses.replace(back, sample_s=late.start_s + 0.02)
+        screen.show_update(later, (), [late.ended(later.sample_s)], {"silent": 1, "host-timing": 1})
+        await pilot.pause()
+        assert panel.lines == ("J4 silent 6.1 s, recovered", "host timing: 1 pose dropped")
+        assert angles.status == ("OK",) * 6 and "not answering" not in banner.action
+        assert str(panel.render()).startswith("faults: 2 incidents (host-timing 1, silent 1)\n")

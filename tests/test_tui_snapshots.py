@@ -11,37 +11,17 @@ from pathlib import Path
 
 import pytest
 from capture_helpers import OK6, sample, seats_fixture, visits  # noqa: F401 - fixture
-from tui_helpers import captured_journal, make_session
+from tui_helpers import FrozenApp, captured_journal, fault, make_session
 
 from acquisition.capture import CaptureMachine, CaptureSettings
 from calib.identify import identify
-from drivers.base import FaultEvent
-from tui.app import ArmcalApp
-from tui.calibrate import CalibrateScreen
-from tui.screens import CaptureScreen, LiveScreen
-from tui.session import LiveReading, Session, new_runner
+from tui.session import LiveReading, Session
 
 POSE_DEG = (10.0, -20.0, 30.0, -40.0, 50.0, -60.0)
+SILENT = "joint 4 (node 4) did not answer SYNC 812 within 20 ms"
+LATE = "every encoder's answer to SYNC 130 came after SYNC 131: the host was late; 2 poses dropped"
 #: The wall-clock instant of the fixed data (s since the epoch).
 T_S = 1_797_000_000.0
-
-
-class FrozenLive(LiveScreen):
-    """No encoder reader: the test shows fixed readings."""
-
-    def start(self) -> None:
-        pass
-
-
-class FrozenCapture(CaptureScreen):
-    """A runner to take the keys, never run: the test shows fixed progress."""
-
-    def start(self) -> None:
-        self.runner = new_runner(self.session, lambda progress, events: None)
-
-
-class FrozenApp(ArmcalApp):
-    SCREENS = {"live": FrozenLive, "capture": FrozenCapture, "calibrate": CalibrateScreen}  # noqa: RUF012
 
 
 @pytest.fixture(name="session")
@@ -60,16 +40,12 @@ def session_fixture(tmp_path, monkeypatch, profile) -> Session:
     )
 
 
-def fault(kind: str, joint: int | None, message: str, t_s: float = T_S) -> FaultEvent:
-    return FaultEvent(t_s, kind, message, joint, joint, incident=1)
-
-
 def test_live_screen_with_a_silent_joint(snap_compare, session):
     async def show(pilot):
         screen = pilot.app.screen
         reading = sample(T_S, POSE_DEG)
         screen.show_reading(LiveReading(reading, None, {}))
-        silent = fault("silent", 4, "joint 4 (node 4) did not answer SYNC 812 within 20 ms")
+        silent = fault("silent", 4, SILENT, T_S)
         screen.show_reading(LiveReading(None, silent, {"silent": 1}))
 
     assert snap_compare(FrozenApp(session), run_before=show)
@@ -90,7 +66,7 @@ def test_capture_screen(snap_compare, session, seats, size):
         await pilot.press("c")
         await pilot.pause()
         machine, events = capturing(session, seats, 5)
-        late = fault("host-timing", None, "host timing: SYNC 130 answered late; pose dropped", T_S + 1)
+        late = fault("host-timing", None, LATE, T_S + 1, end_s=T_S + 1.02)
         pilot.app.screen.show_update(machine.progress(), events, [late], {"host-timing": 1})
 
     assert snap_compare(FrozenApp(session), run_before=show, terminal_size=size)
@@ -101,7 +77,7 @@ def test_capture_screen_paused_by_a_silent_joint(snap_compare, session, seats):
         await pilot.press("c")
         await pilot.pause()
         machine, events = capturing(session, seats, 3)
-        silent = fault("silent", 4, "joint 4 (node 4) did not answer SYNC 812 within 20 ms", T_S + 60)
+        silent = fault("silent", 4, SILENT, T_S + 60)
         pilot.app.screen.show_update(machine.progress(), events, [silent], {"silent": 1})
 
     assert snap_compare(FrozenApp(session), run_before=show)

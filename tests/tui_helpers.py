@@ -12,10 +12,13 @@ from acquisition.capture import CapturedPose, CaptureSettings, Stillness
 from acquisition.journal import Journal
 from calib.identify import IdentifySettings
 from drivers import EncoderSource, open_source
-from drivers.base import EncoderStatus, JointScaling, Sample
+from drivers.base import EncoderStatus, FaultEvent, JointScaling, Sample
 from drivers.errors import DriverInitError, EncoderTimeoutError
 from sim_fixtures.arm import Noise, simulate_capture
-from tui.session import Session
+from tui.app import ArmcalApp
+from tui.calibrate import CalibrateScreen
+from tui.screens import CaptureScreen, LiveScreen
+from tui.session import Session, new_runner
 
 #: Pilot pauses before a wait gives up: a guard against a hang, not a timing assertion.
 MAX_PAUSES = 400
@@ -109,3 +112,30 @@ class PuppetSource(EncoderSource):
 
     def _close_internal(self) -> None:
         pass
+
+
+class FrozenLive(LiveScreen):
+    """No encoder reader: the test shows fixed readings."""
+
+    def start(self) -> None:
+        pass
+
+
+class FrozenCapture(CaptureScreen):
+    """A runner to take the keys, never run: the test shows fixed progress."""
+
+    def start(self) -> None:
+        self.runner = new_runner(self.session, lambda progress, events: None)
+
+
+class FrozenApp(ArmcalApp):
+    """The app with screens that show what the test gives them, no workers."""
+
+    SCREENS = {"live": FrozenLive, "capture": FrozenCapture, "calibrate": CalibrateScreen}  # noqa: RUF012
+
+
+def fault(
+    kind: str, joint: int | None, message: str, t_s: float, *, incident: int = 1, end_s=None
+) -> FaultEvent:
+    """An incident's event at ``t_s`` that began then (ended at ``end_s`` if given)."""
+    return FaultEvent(t_s, kind, message, joint, joint, incident=incident, end_s=end_s)

@@ -9,6 +9,7 @@ that do something now (``check_action``).
 
 from __future__ import annotations
 
+import time
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, ClassVar, cast
 
@@ -29,6 +30,7 @@ from calib.kinematics import tip_points
 from drivers.base import FaultEvent
 from drivers.errors import DriverError
 from tui.banner import capture_banner, live_banner
+from tui.faults import Incidents, incident_lines
 from tui.session import LiveReader, LiveReading, Session, new_runner
 from tui.widgets import (
     NO_STATUS,
@@ -77,6 +79,7 @@ class ArmScreen(Screen[None]):
     def __init__(self) -> None:
         super().__init__()
         self.fault_log: list[str] = []
+        self.incidents = Incidents()
 
     def log_faults(self, messages: Sequence[str]) -> None:
         if messages:
@@ -169,24 +172,24 @@ class LiveScreen(ArmScreen):
         self.show_reading(message.reading)
 
     def show_reading(self, reading: LiveReading) -> None:
+        sample = reading.sample
+        events = (
+            [reading.fault] if reading.fault is not None else list(sample.events if sample else ())
+        )
+        new = self.incidents.update(events)
+        self.log_faults([e.message for e in new])
+        self.query_one(RecentEvents).add([e.message for e in new])
         faults = self.query_one(FaultPanel)
         faults.counts = reading.fault_counts
+        faults.lines = tuple(incident_lines(list(self.incidents.by_number.values())))
+        faults.active = reading.fault is not None or bool(new)
         angles = self.query_one(JointAngles)
         if reading.fault is not None:
-            faults.last, faults.active = reading.fault.message, True
-            self.query_one(RecentEvents).add([reading.fault.message])
-            self.log_faults([reading.fault.message])
             angles.status = joint_status(angles.status, (reading.fault,))
             angles.stale = True
             self.say(*live_banner(angles.status, reading.fault))
             return
-        sample = reading.sample
         assert sample is not None
-        faults.active = bool(sample.events)
-        if sample.events:
-            faults.last = sample.events[-1].message
-            self.query_one(RecentEvents).add([e.message for e in sample.events])
-            self.log_faults([e.message for e in sample.events])
         angles.angles_deg = tuple(float(a) for a in sample.angles_deg)
         angles.status = tuple(s.name or "OK" for s in sample.status)
         angles.stale = False
@@ -215,19 +218,19 @@ class CaptureScreen(ArmScreen):
     ]
 
     class Update(Message):
-        """The runner's progress, with the faults journaled since the previous update."""
+        """The runner's progress, with the latest state of the run's recent fault incidents."""
 
         def __init__(
             self,
             progress: Progress,
             events: Sequence[CaptureEvent],
-            faults: Sequence[FaultEvent],
+            incidents: Sequence[FaultEvent],
             fault_counts: dict[str, int],
         ) -> None:
             super().__init__()
             self.progress = progress
             self.events = tuple(events)
-            self.faults = tuple(faults)
+            self.incidents = tuple(incidents)
             self.fault_counts = fault_counts
 
     class Ended(Message):
@@ -240,8 +243,6 @@ class CaptureScreen(ArmScreen):
         self.runner: AcquisitionRunner | None = None
         #: The latest snapshot shown (None before the runner's first).
         self.progress: Progress | None = None
-        #: The latest fault; the capture is paused while it is newer than the latest sample.
-        self.last_fault: FaultEvent | None = None
 
     def compose(self) -> ComposeResult:
         capture = self.session.capture
@@ -265,7 +266,6 @@ class CaptureScreen(ArmScreen):
 
     def on_screen_resume(self) -> None:
         self.say("Starting the capture...", "step", "")
-        self.last_fault = None
         self.start()
 
     def start(self) -> None:
@@ -350,27 +350,27 @@ class CaptureScreen(ArmScreen):
                 return
 
     def on_capture_screen_update(self, message: Update) -> None:
-        self.show_update(message.progress, message.events, message.faults, message.fault_counts)
+        self.show_update(message.progress, message.events, message.incidents, message.fault_counts)
 
     def show_update(
         self,
         progress: Progress,
         events: Sequence[CaptureEvent],
-        faults: Sequence[FaultEvent],
+        incidents: Sequence[FaultEvent],
         fault_counts: dict[str, int],
     ) -> None:
-        """Show one snapshot of the runner with its events and the faults new since the last."""
+        """Show one snapshot of the runner with its events and recent fault incidents. The
+        capture is paused while an incident goes on with no sample since it began: its joint
+        is red and every angle stale."""
         keys_change = self.progress is None or (
             (self.progress.state, sum(self.progress.counts.values()))
             != (progress.state, sum(progress.counts.values()))
         )
         self.progress = progress
-        if faults:
-            self.last_fault = faults[-1]
-            self.log_faults([f.message for f in faults])
-        pause = self.last_fault
-        if pause is not None and progress.sample_s is not None:
-            pause = pause if pause.timestamp_s > progress.sample_s else None
+        new = self.incidents.update(incidents)
+        self.log_faults([f.message for f in new])
+        stalled = self.incidents.stalling(progress.sample_s)
+        pause = stalled[-1] if stalled else None
         self.query_one(RecentEvents).add([event.message for event in events])
         told = [e for e in events if e.kind is not EventKind.FAULT]
         banner = self.query_one(Banner)
@@ -388,14 +388,13 @@ class CaptureScreen(ArmScreen):
         angles = self.query_one(JointAngles)
         angles.angles_deg = progress.angles_deg
         fresh = ("OK",) * 6 if progress.angles_deg is not None else NO_STATUS
-        angles.status = joint_status(fresh, [*faults, *([pause] if pause else [])])
+        angles.status = joint_status(fresh, stalled)
         angles.stale = pause is not None
         panel = self.query_one(FaultPanel)
         if fault_counts:
             panel.counts = fault_counts
-        panel.active = pause is not None or bool(faults)
-        if faults:
-            panel.last = faults[-1].message
+        panel.lines = tuple(incident_lines(list(self.incidents.by_number.values())))
+        panel.active = pause is not None or bool(new)
         if keys_change:
             self.refresh_bindings()
 
@@ -416,10 +415,14 @@ class _CaptureFeed:
     """The runner's progress callback (on the runner's thread): posts an update carrying the
     faults journaled since the previous call, so the screen can flag their joints."""
 
+    #: Incidents sent with each update: the journal's latest (it keeps each one's latest state).
+    RECENT = 20
+
     def __init__(self, screen: CaptureScreen) -> None:
         self.screen = screen
         self.runner: AcquisitionRunner | None = None
-        self.seen: int | None = None
+        #: Incidents of earlier runs (in a resumed journal) are not this run's to show.
+        self.since_s = time.time()
 
     def __call__(self, progress: Progress, events: Sequence[CaptureEvent]) -> None:
         runner = self.runner
@@ -427,9 +430,6 @@ class _CaptureFeed:
         if get_current_worker().is_cancelled:  # the app is closing or the screen restarted
             runner.stop()
         journal = runner.journal
-        total = sum(journal.fault_counts.values())
-        new = total - (total if self.seen is None else self.seen)
-        self.seen = total
-        faults = journal.faults[-new:] if new else []
+        recent = [f for f in journal.faults[-self.RECENT :] if f.timestamp_s >= self.since_s]
         counts = dict(journal.fault_counts)
-        self.screen.post_message(CaptureScreen.Update(progress, events, faults, counts))
+        self.screen.post_message(CaptureScreen.Update(progress, events, recent, counts))

@@ -11,6 +11,7 @@ from textual.content import Content
 from textual.reactive import reactive
 from textual.widget import Widget
 
+from tui.faults import counts_text
 from tui.units import length, um
 
 N_JOINTS = 6
@@ -110,18 +111,15 @@ class SinglePointError(PlainText):
 
 
 class FaultPanel(PlainText):
-    """Fault counts by kind and the last fault's whole message (it wraps); ``-active`` while
-    reads fail."""
+    """Fault incidents counted by kind, and the latest told in a few words by joint
+    (:func:`tui.faults.incident_lines`); ``-active`` while one stops the data or is new."""
 
     counts: reactive[dict[str, int]] = reactive(dict, always_update=True, layout=True)
-    last: reactive[str] = reactive("", layout=True)
+    lines: reactive[tuple[str, ...]] = reactive((), layout=True)
     active: reactive[bool] = reactive(False)
 
     def text(self) -> str:
-        total = sum(self.counts.values())
-        kinds = ", ".join(f"{kind} {n}" for kind, n in sorted(self.counts.items()))
-        head = f"faults {total}" + (f" ({kinds})" if kinds else "")
-        return head + (f"\nlast: {self.last}" if self.last else "")
+        return "\n".join([counts_text(self.counts), *self.lines])
 
     def watch_active(self, active: bool) -> None:
         self.set_class(active, "-active")
