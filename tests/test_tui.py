@@ -32,7 +32,7 @@ from calib.swarm import SwarmSettings
 from sim_fixtures.can_encoders import SimCanEncoders
 from tui.app import ArmcalApp
 from tui.calibrate import CalibrateScreen, OverwriteQuestion
-from tui.screens import CaptureScreen, LiveScreen
+from tui.screens import CaptureScreen, FaultLog, LiveScreen
 from tui.widgets import Banner, FaultPanel, IdentifyStages, JointAngles, RecentEvents, SeatBars
 
 #: One count of the simulated encoders (deg).
@@ -154,6 +154,13 @@ async def test_a_silent_joint_pauses_the_capture_and_its_angle_shows_stale(
         await until(pilot, lambda: banner.action == paused, "paused")
         assert angles.status[3] == "FAULT" and angles.stale
         assert "J4" in str(angles.render()).splitlines()[3] and "stale" in str(angles.render())
+        runner = screen.runner
+        await pilot.press("f")  # the fault log over the capture: the capture goes on
+        log = await screen_of(pilot, FaultLog)
+        assert "joint 4 (node 4) did not answer" in str(log.query_one("Static").render())
+        await pilot.press("escape")
+        await screen_of(pilot, CaptureScreen)
+        assert screen.runner is runner
         puppet.silent = None
         await until(pilot, lambda: banner.action.startswith("Step 1 of 1"), "going on")
         assert not angles.stale

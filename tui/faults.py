@@ -24,6 +24,10 @@ KIND_WORDS = {
     "closed": "source closed",
 }
 HOST_TIMING = "host-timing"
+#: Kinds of the encoders' own: with no joint named, several encoders were at fault.
+ENCODER_KINDS = {"silent", "late", "frame", "crc", "alarm"}
+#: An incident shorter than this was a single sighting (one SYNC, one poll).
+ONCE_S = 0.05
 
 
 class Incidents:
@@ -57,11 +61,18 @@ class Incidents:
 
 def describe(event: FaultEvent) -> str:
     """One incident in a few words: who, what, how long, and whether it is over."""
-    who = f"J{event.joint} " if event.joint else ""
+    who = ""
+    if event.joint:
+        who = f"J{event.joint} "
+    elif event.kind in ENCODER_KINDS:
+        who = "several encoders "
     what = KIND_WORDS.get(event.kind, event.kind)
     if event.end_s is None:
         return f"{who}{what}, ongoing"
-    return f"{who}{what} {max(event.end_s - event.start_s, 0.0):.1f} s, recovered"
+    lasted_s = event.end_s - event.start_s
+    if lasted_s < ONCE_S:
+        return f"{who}{what} once, recovered"
+    return f"{who}{what} {lasted_s:.1f} s, recovered"
 
 
 def incident_lines(incidents: Sequence[FaultEvent], most: int = 3) -> list[str]:

@@ -111,6 +111,10 @@ class ArmScreen(Screen[None]):
     def worker_failed(self, text: str) -> None:
         self.say(text, "fail")
 
+    def covered(self) -> bool:
+        """A dialog (fault log, question) is over this screen: it stays the one at work."""
+        return isinstance(self.app.screen, ModalScreen)
+
     def say(self, action: str, kind: str, detail: str | None = None) -> None:
         banner = self.query_one(Banner)
         banner.action, banner.kind = action, kind
@@ -143,18 +147,24 @@ class LiveScreen(ArmScreen):
                 yield RecentEvents()
         yield Footer()
 
+    def __init__(self) -> None:
+        super().__init__()
+        self.reader: Worker[None] | None = None
+
     def on_mount(self) -> None:
         self.say(*live_banner(NO_STATUS, None))
 
     def on_screen_resume(self) -> None:
-        self.start()
+        if self.reader is None or not self.reader.is_running:  # not back from a dialog
+            self.start()
 
     def start(self) -> None:
         """Start reading the encoders (a method, so a test can show fixed readings instead)."""
-        self.read_encoders()
+        self.reader = self.read_encoders()
 
     def on_screen_suspend(self) -> None:
-        self.workers.cancel_node(self)
+        if not self.covered():
+            self.workers.cancel_node(self)
 
     @work(thread=True, exclusive=True, exit_on_error=False, name="encoder reader")
     def read_encoders(self) -> None:
@@ -265,6 +275,8 @@ class CaptureScreen(ArmScreen):
         yield Footer()
 
     def on_screen_resume(self) -> None:
+        if self.runner is not None:  # back from a dialog: the run went on
+            return
         self.say("Starting the capture...", "step", "")
         self.start()
 
@@ -279,6 +291,8 @@ class CaptureScreen(ArmScreen):
         self.capture(self.runner)
 
     def on_screen_suspend(self) -> None:
+        if self.covered():
+            return
         if self.runner is not None:
             self.runner.stop()
         self.runner = None
