@@ -269,7 +269,7 @@ async def test_an_incomplete_capture_is_not_identified(tmp_path, profile):
 async def test_driver_messages_show_as_they_are_not_as_markup():
     class Panel(App[None]):
         def compose(self):
-            yield RecentEvents()
+            yield RecentEvents("events")
 
     async with Panel().run_test() as pilot:
         recent = pilot.app.query_one(RecentEvents)

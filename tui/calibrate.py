@@ -205,6 +205,7 @@ class CalibrateScreen(ArmScreen):
             else:
                 self.show_written(f"{out} not written (kept as it was); w writes it", written=False)
 
+        self.show_written(f"{out} exists: write over it? (y/n)", written=False)
         self.app.push_screen(OverwriteQuestion(str(out)), answered)
 
     # --- the worker and its messages --------------------------------------------------------

@@ -14,7 +14,7 @@ from drivers.base import FaultEvent
 #: How each incident kind reads (the drivers' ``DriverError.kind``).
 KIND_WORDS = {
     "silent": "silent",
-    "late": "answered late",
+    "late": "late",
     "frame": "bad frame",
     "crc": "CRC error",
     "alarm": "alarm",
@@ -65,7 +65,7 @@ def describe(event: FaultEvent) -> str:
     if event.joint:
         who = f"J{event.joint} "
     elif event.kind in ENCODER_KINDS:
-        who = "several encoders "
+        who = "encoders "
     what = KIND_WORDS.get(event.kind, event.kind)
     if event.end_s is None:
         return f"{who}{what}, ongoing"
@@ -89,6 +89,8 @@ def incident_lines(incidents: Sequence[FaultEvent], most: int = 3) -> list[str]:
 def counts_text(counts: Mapping[str, int]) -> str:
     """ "3 incidents (silent 1, host-timing 2)"."""
     total = sum(counts.values())
+    if not total:
+        return "faults: none"
     kinds = ", ".join(f"{kind} {n}" for kind, n in sorted(counts.items()))
     noun = "incident" if total == 1 else "incidents"
     return f"faults: {total} {noun}" + (f" ({kinds})" if kinds else "")

@@ -144,7 +144,7 @@ class LiveScreen(ArmScreen):
                 yield TipPosition()
             with Vertical(id="faults"):
                 yield FaultPanel()
-                yield RecentEvents()
+                yield RecentEvents("fault messages (f: all)")
         yield Footer()
 
     def __init__(self) -> None:
@@ -271,7 +271,7 @@ class CaptureScreen(ArmScreen):
             with Vertical(id="side"):
                 yield JointAngles()
                 yield FaultPanel()
-            yield RecentEvents()
+            yield RecentEvents("latest events")
         yield Footer()
 
     def on_screen_resume(self) -> None:

@@ -172,6 +172,10 @@ class RecentEvents(PlainText):
 
     lines: reactive[tuple[str, ...]] = reactive(())
 
+    def __init__(self, title: str) -> None:
+        super().__init__()
+        self.border_title = title
+
     def add(self, messages: Sequence[str]) -> None:
         if messages:
             self.lines = (*self.lines, *messages)[-self.KEEP :]
