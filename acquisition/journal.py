@@ -47,6 +47,8 @@ class Journal:
     duplicates: list[Rejection] = field(default_factory=list)
     faults: list[FaultEvent] = field(default_factory=list)
     fault_counts: collections.Counter[str] = field(default_factory=collections.Counter)
+    #: Results of ``armcal verify`` runs on these poses (:mod:`acquisition.verification`).
+    verifications: list[dict[str, Any]] = field(default_factory=list)
 
     @classmethod
     def create(cls, path: str | Path, settings: CaptureSettings, profile_name: str) -> Journal:
@@ -117,6 +119,7 @@ class Journal:
             "duplicates": [asdict(r) for r in self.duplicates],
             "fault_counts": dict(self.fault_counts),
             "faults": [asdict(f) for f in self.faults],
+            "verifications": self.verifications,
         }
 
     def pose_data(self) -> PoseData:
@@ -190,6 +193,8 @@ def _from_doc(path: Path, doc: Mapping[str, Any]) -> Journal:
         )
     journal.faults = [FaultEvent(**entry) for entry in _get(doc, "faults", list)]
     journal.fault_counts.update(_get(doc, "fault_counts", dict))
+    if "verifications" in doc:  # journals written before armcal verify have none
+        journal.verifications = list(_get(doc, "verifications", list))
     return journal
 
 

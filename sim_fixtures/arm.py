@@ -27,6 +27,14 @@ SEAT_POINTS_MM = {
     "D": (420.0, 200.0, -100.0),
 }
 
+#: Verification seats (``armcal verify --simulate``): other heights and reaches, none of them a
+#: calibration seat's position, so a verification there is independent of the fit.
+VERIFICATION_POINTS_MM = {
+    "V1": (380.0, -230.0, 0.0),
+    "V2": (560.0, 150.0, 60.0),
+    "V3": (500.0, -250.0, 150.0),
+}
+
 #: Range each joint's reading is drawn from, degrees.
 READING_SPAN_DEG = np.array([180.0, 150.0, 150.0, 180.0, 120.0, 180.0])
 
@@ -70,11 +78,12 @@ def true_parameters(
 
 def seat_points(cones: list[str], lengths_mm: dict[tuple[str, str], float]) -> dict:
     """Seat positions: the standard points, except a bar's second seat, placed at its length."""
+    known = SEAT_POINTS_MM | VERIFICATION_POINTS_MM
     points = {}
     for name in cones:
-        if name not in SEAT_POINTS_MM:
-            raise ConfigError(f"no simulated seat {name!r}; available: {', '.join(SEAT_POINTS_MM)}")
-        points[name] = np.array(SEAT_POINTS_MM[name])
+        if name not in known:
+            raise ConfigError(f"no simulated seat {name!r}; available: {', '.join(known)}")
+        points[name] = np.array(known[name])
     for (first, second), length in lengths_mm.items():
         if first not in points or second not in points:
             raise ConfigError(f"length {first}-{second} names a seat not simulated")

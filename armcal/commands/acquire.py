@@ -119,8 +119,15 @@ class Acquisition:
     truth: np.ndarray | None
 
 
-def acquire(args: argparse.Namespace, profile: ArmProfile, journal_path: str) -> Acquisition:
-    """Run the capture the options describe, printing progress on stderr."""
+def acquire(
+    args: argparse.Namespace,
+    profile: ArmProfile,
+    journal_path: str,
+    *,
+    display_params: np.ndarray | None = None,
+) -> Acquisition:
+    """Run the capture the options describe, printing progress on stderr; the live seat F is
+    computed with ``display_params`` (default the profile's nominal)."""
     settings = capture_settings(args)
     lengths = lengths_dict(args.length)
     with encoder_source(args, settings.seats, lengths, profile) as (backend, kwargs, truth):
@@ -129,7 +136,11 @@ def acquire(args: argparse.Namespace, profile: ArmProfile, journal_path: str) ->
             description = f"{backend} from {args.config}"
         journal = Journal.open(journal_path, settings, profile.name, description)
         machine = CaptureMachine(
-            settings, profile.nominal, poses=journal.poses, duplicates=len(journal.duplicates)
+            settings,
+            profile.nominal,
+            display_params=display_params,
+            poses=journal.poses,
+            duplicates=len(journal.duplicates),
         )
         runner = AcquisitionRunner(
             lambda: open_source(backend, **kwargs), machine, journal, progress=_printer()
