@@ -26,7 +26,7 @@ from __future__ import annotations
 import enum
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, fields, replace
 
 import numpy as np
 
@@ -45,7 +45,10 @@ class CaptureSettings:
     """What makes a pose worth capturing, and how many; units in the names."""
 
     seats: tuple[str, ...] = ("A",)
+    #: Poses per seat; with ``max_poses`` the least, capture going on beyond it until
+    #: :meth:`CaptureMachine.finish` (a guide's target reached) or ``max_poses`` in all.
     poses_per_seat: int = 60
+    max_poses: int | None = None
     #: Peak-to-peak limit of every joint's readings over the stillness window.
     still_tol_deg: float = 0.002
     #: How long the arm must stay still before a pose is captured.
@@ -70,6 +73,16 @@ class CaptureSettings:
             isinstance(self.poses_per_seat, int) and self.poses_per_seat >= 1
         ):
             raise ConfigError(f"poses_per_seat must be a positive integer: {self.poses_per_seat}")
+        least = len(self.seats) * self.poses_per_seat
+        if self.max_poses is not None and (
+            isinstance(self.max_poses, bool)
+            or not isinstance(self.max_poses, int)
+            or self.max_poses < least
+        ):
+            raise ConfigError(
+                f"max_poses must be an integer of at least {len(self.seats)} seats x "
+                f"{self.poses_per_seat} poses = {least}, got {self.max_poses!r}"
+            )
         for f in fields(self):
             value = getattr(self, f.name)
             if f.type == "float" and not (isinstance(value, int | float) and value > 0):
@@ -117,6 +130,8 @@ class EventKind(enum.Enum):
     SEAT_FULL = "seat_full"
     SEAT_CHANGED = "seat_changed"
     FAULT = "fault"
+    #: The predicted accuracy of the poses so far (a guided capture, ``acquisition.guidance``).
+    PREDICTION = "prediction"
     DONE = "done"
 
 
@@ -163,6 +178,9 @@ class CaptureEvent:
     seat: str | None = None
     pose: CapturedPose | None = None
     rejection: Rejection | None = None
+    #: What the operator is asked to do, for an operator that reads it (the simulated one):
+    #: ``{"op": "seat", "seat": "B"}``, ``{"op": "swing", "joint": 4, "range_deg": 180}``.
+    instruction: Mapping[str, object] | None = None
 
 
 @dataclass(frozen=True)
@@ -295,6 +313,13 @@ class CaptureMachine:
                 return self.select_seat(seat, timestamp_s)
         return []
 
+    def finish(self, message: str, timestamp_s: float) -> list[CaptureEvent]:
+        """End the capture now (a guide's target is reached): the state becomes DONE."""
+        if self.state is CaptureState.DONE:
+            return []
+        self.state = CaptureState.DONE
+        return [self._event(EventKind.DONE, message, timestamp_s)]
+
     # --- samples and faults -----------------------------------------------------------------
 
     def feed(self, sample: Sample) -> list[CaptureEvent]:
@@ -416,17 +441,25 @@ class CaptureMachine:
         self._add(pose)
         n, total = len(self._tips[seat]), self.settings.poses_per_seat
         text = f"captured {n}/{total} in seat {seat}"
+        if self.settings.max_poses is not None:
+            text += f" ({len(self.poses)}/{self.settings.max_poses} at most in all)"
         if self._seat_f[seat] is not None:
             text += f"; seat F {self._seat_f[seat]:.3f} mm"
         events.append(self._event(EventKind.CAPTURED, text, t, pose=pose))
         if self._full(seat):
             events += self._seat_done(t)
+        elif self._beyond_least() and len(self.poses) == self._least_poses():
+            text = f"every seat has its {total} poses; capturing on towards the target"
+            events.append(self._event(EventKind.PROMPT, text, t))
         return events
 
     def _seat_done(self, t: float) -> list[CaptureEvent]:
         if self._all_full():
             self.state = CaptureState.DONE
-            return [self._event(EventKind.DONE, "all seats have their poses", t)]
+            text = "all seats have their poses"
+            if self.settings.max_poses is not None:
+                text = f"{self.settings.max_poses} poses captured: the most allowed (max_poses)"
+            return [self._event(EventKind.DONE, text, t)]
         self.seat = next(s for s in self.settings.seats if not self._full(s))
         if not self.settings.auto_seat:
             self.state = CaptureState.WAIT_SEAT
@@ -484,7 +517,23 @@ class CaptureMachine:
         return float(np.linalg.norm(tip - self._mean_tip(seat, self.nominal)))
 
     def _full(self, seat: str) -> bool:
+        """A seat takes no more poses: it has its ``poses_per_seat`` (while any seat lacks its
+        own, with ``max_poses``), or ``max_poses`` are captured in all."""
+        ceiling = self.settings.max_poses
+        if ceiling is not None and len(self.poses) >= ceiling:
+            return True
+        if self._beyond_least():
+            return False
         return len(self._tips[seat]) >= self.settings.poses_per_seat
+
+    def _beyond_least(self) -> bool:
+        """With ``max_poses``, every seat has its ``poses_per_seat``: poses go anywhere."""
+        return self.settings.max_poses is not None and all(
+            len(tips) >= self.settings.poses_per_seat for tips in self._tips.values()
+        )
+
+    def _least_poses(self) -> int:
+        return len(self.settings.seats) * self.settings.poses_per_seat
 
     def _all_full(self) -> bool:
         return all(self._full(s) for s in self.settings.seats)
@@ -506,7 +555,8 @@ class CaptureMachine:
             text = f"seat the probe in {self.seat}{have}, then confirm"
         else:
             text = f"seat the probe in {self.seat}{have} and {self._shake_text()}"
-        return self._event(EventKind.PROMPT, text, t)
+        event = self._event(EventKind.PROMPT, text, t)
+        return replace(event, instruction={"op": "seat", "seat": self.seat})
 
     def _event(
         self,

@@ -31,6 +31,10 @@ from drivers.errors import DriverError
 #: ``progress(snapshot, events)``: called after every sample that produced events, and at most
 #: every ``progress_interval_s`` otherwise.
 ProgressCallback = Callable[[Progress, Sequence[CaptureEvent]], None]
+#: ``guide(machine, events) -> more events``: called on the runner's thread after every read
+#: with what the machine said (often nothing); it may prompt, or end the capture with
+#: ``machine.finish`` (:class:`acquisition.guidance.Guide`).
+GuideCallback = Callable[[CaptureMachine, Sequence[CaptureEvent]], list[CaptureEvent]]
 
 
 @dataclass(frozen=True)
@@ -61,6 +65,7 @@ class AcquisitionRunner:
         journal: Journal,
         *,
         progress: ProgressCallback | None = None,
+        guide: GuideCallback | None = None,
         read_timeout_s: float = 0.5,
         reopen_after_s: float = 3.0,
         reopen_interval_s: float = 1.0,
@@ -70,6 +75,7 @@ class AcquisitionRunner:
         self.machine = machine
         self.journal = journal
         self._progress = progress
+        self._guide = guide
         self.read_timeout_s = read_timeout_s
         self._give_up = GiveUpRule(reopen_after_s)
         self.reopen_interval_s = reopen_interval_s
@@ -181,6 +187,8 @@ class AcquisitionRunner:
         return self.machine.fault(fault)
 
     def _emit(self, events: list[CaptureEvent]) -> None:
+        if self._guide is not None:
+            events = [*events, *self._guide(self.machine, events)]
         changed = False
         for event in events:
             if event.pose is not None:

@@ -1,0 +1,379 @@
+"""Guided capture: per-joint coverage, specific prompts, and a stop rule on the predicted accuracy.
+
+A :class:`Guide` sits on the acquisition runner (its ``guide`` callback) and watches what the
+capture machine captures:
+
+- **coverage**: per joint, the arc its readings cover in the current seat (wrap-aware). A joint
+  that swung less than its :attr:`GuidanceSettings.swing_deg` is named ("joint 4 has covered
+  40 deg in seat A; swing it through at least 180 deg"), the one furthest short first;
+- **forecast**: after every capture the poses go to a worker thread (never the reading loop),
+  which fits them and predicts the accuracy (:func:`accuracy_forecast`): the predicted worst
+  point error and worst length error at 2 sigma, and what ``what_if_poses`` more poses in each
+  seat would make of it;
+- **seats**: once every seat has its least poses, the guide says when the current seat pays off
+  less than another ("seat C would help most"), naming the far end of a bar when that is the one,
+  and when no seat of the plan pays off any more (a new seat at another height or reach would);
+- **stop**: with a target, the capture ends (:meth:`CaptureMachine.finish`) once the predicted
+  worst point error (and with a bar the worst length error) is below it; the guide says when the
+  target looks out of reach of ``max_poses``.
+
+Prompts carry an ``instruction`` for an operator that reads them (the simulated operator,
+``sim_fixtures.motion``); a person reads the message.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from acquisition.capture import CaptureEvent, CaptureMachine, CaptureState, EventKind
+from armcal.errors import ArmcalError, ConfigError
+from calib.posedata import PoseData
+from calib.residuals import LengthReference
+
+#: Least arc (deg) each joint should cover in a seat; None: the joint follows the others
+#: (on the Table 1 arm the shoulder and elbow keep the tip in the cone).
+DEFAULT_SWING_DEG: tuple[float | None, ...] = (None, None, None, 180.0, 120.0, 180.0)
+
+
+def joint_coverage_deg(readings_deg: np.ndarray) -> np.ndarray:
+    """(6,) arc (deg) covered by each joint's readings (N, 6): 360 minus the largest gap
+    between neighbouring readings on the circle, so a swing across +-180 counts as one arc."""
+    readings = np.asarray(readings_deg, dtype=float)
+    if len(readings) < 2:
+        return np.zeros(readings.shape[1] if readings.ndim == 2 else 6)
+    a = np.sort(np.mod(readings, 360.0), axis=0)
+    gaps = np.diff(np.concatenate([a, a[:1] + 360.0]), axis=0)
+    return 360.0 - gaps.max(axis=0)
+
+
+class Prediction(Protocol):
+    """What the guide reads of a prediction (``calib.volumetric.AccuracyPrediction``)."""
+
+    @property
+    def worst_point_um(self) -> float: ...
+
+    @property
+    def worst_length_um(self) -> float | None: ...
+
+
+@dataclass(frozen=True)
+class Forecast:
+    """A prediction from the poses so far, and the worst error (um, 2 sigma) ``what_if_poses``
+    more poses like the latest in each seat would leave."""
+
+    prediction: Prediction
+    what_if_um: Mapping[str, float]
+
+
+#: ``forecast(data) -> Forecast``; raises ArmcalError while the data cannot support a fit.
+ForecastFunction = Callable[[PoseData], Forecast]
+
+
+def worst_um(prediction: Prediction) -> float:
+    """The larger of the worst point and worst length errors (um): what a target must beat."""
+    return max(prediction.worst_point_um, prediction.worst_length_um or 0.0)
+
+
+@dataclass(frozen=True)
+class GuidanceSettings:
+    """What the guide asks for; units in the names."""
+
+    #: End the capture when the predicted worst error (2 sigma) is below this (None: no stop).
+    target_um: float | None = None
+    #: Least arc per joint in a seat (None: no prompt for that joint).
+    swing_deg: tuple[float | None, ...] = DEFAULT_SWING_DEG
+    #: Poses in a seat before its coverage is judged.
+    coverage_after: int = 6
+    #: Poses between two prompts about the same joint in the same seat.
+    repeat_after: int = 10
+    #: Poses in a seat, in the open-ended phase, before moving on is suggested.
+    stay_poses: int = 10
+    #: Another seat must beat the current one's forecast by this fraction to be suggested.
+    better_fraction: float = 0.03
+    #: Bar placements: their far ends are named, and their length errors judged.
+    lengths: tuple[LengthReference, ...] = ()
+
+    def __post_init__(self) -> None:
+        if self.target_um is not None and not self.target_um > 0:
+            raise ConfigError(f"target_um must be positive, got {self.target_um!r}")
+        if len(self.swing_deg) != 6:
+            raise ConfigError("swing_deg needs one value (or None) per joint")
+
+
+@dataclass(frozen=True)
+class Update:
+    """One forecast by the worker: for how many poses, how long it took, or why it failed."""
+
+    poses: int
+    seat_counts: Mapping[str, int]
+    forecast: Forecast | None
+    duration_s: float
+    error: str | None = None
+
+
+class ForecastWorker:
+    """Runs a forecast on a thread of its own on the newest poses submitted; submitting while
+    one runs replaces the pending poses, so the reading loop never waits."""
+
+    def __init__(self, forecast: ForecastFunction) -> None:
+        self._forecast = forecast
+        self._cond = threading.Condition()
+        self._pending: PoseData | None = None
+        self._done: Update | None = None
+        self._closed = False
+        self._busy = False
+        self._thread = threading.Thread(target=self._run, name="armcal-guidance", daemon=True)
+        self._thread.start()
+
+    def submit(self, data: PoseData) -> None:
+        with self._cond:
+            self._pending = data
+            self._cond.notify()
+
+    def take(self) -> Update | None:
+        """The newest finished update, once (None: nothing new)."""
+        with self._cond:
+            update, self._done = self._done, None
+            return update
+
+    def wait_idle(self, timeout_s: float) -> bool:
+        """Block until nothing is pending or running (for tests and the end of a run)."""
+        with self._cond:
+            return self._cond.wait_for(lambda: not self._busy and self._pending is None, timeout_s)
+
+    def close(self) -> None:
+        with self._cond:
+            self._closed = True
+            self._cond.notify()
+        self._thread.join()
+
+    def _run(self) -> None:
+        while True:
+            with self._cond:
+                self._cond.wait_for(lambda: self._closed or self._pending is not None)
+                if self._closed:
+                    return
+                data, self._pending, self._busy = self._pending, None, True
+            assert data is not None
+            counts = {s: int(np.sum(data.cones == s)) for s in data.cone_names}
+            start_s = time.perf_counter()
+            try:
+                update = Update(len(data), counts, self._forecast(data), 0.0)
+            except (ArmcalError, ValueError, np.linalg.LinAlgError) as err:
+                update = Update(len(data), counts, None, 0.0, str(err))
+            update = Update(
+                update.poses,
+                update.seat_counts,
+                update.forecast,
+                time.perf_counter() - start_s,
+                update.error,
+            )
+            with self._cond:
+                self._done, self._busy = update, False
+                self._cond.notify_all()
+
+
+@dataclass
+class _Said:
+    """What the guide last said, so it does not repeat itself every pose."""
+
+    joint: dict[tuple[str, int], int] = field(default_factory=dict)
+    move_from: tuple[str, int] | None = None
+    out_of_reach: bool = False
+    flat: bool = False
+
+
+class Guide:
+    """The runner's ``guide`` callback: coverage prompts, forecasts, seat advice, the stop rule.
+
+    :param settings: what to ask for.
+    :param forecast: run on the worker after every capture (see :func:`accuracy_forecast`).
+    """
+
+    def __init__(self, settings: GuidanceSettings, forecast: ForecastFunction) -> None:
+        self.settings = settings
+        self.worker = ForecastWorker(forecast)
+        #: Every finished update, in order.
+        self.updates: list[Update] = []
+        self._said = _Said()
+        #: Pose count of the current seat when the guide last saw the seat change.
+        self._seat_entry: tuple[str, int] | None = None
+
+    def close(self) -> None:
+        self.worker.close()
+
+    @property
+    def latest(self) -> Forecast | None:
+        return next((u.forecast for u in reversed(self.updates) if u.forecast), None)
+
+    def __call__(
+        self, machine: CaptureMachine, events: Sequence[CaptureEvent]
+    ) -> list[CaptureEvent]:
+        out: list[CaptureEvent] = []
+        captured = [e for e in events if e.kind is EventKind.CAPTURED and e.pose is not None]
+        if captured:
+            self.worker.submit(_pose_data(machine))
+            out += self.coverage_prompts(machine, captured[-1].timestamp_s)
+        update = self.worker.take()
+        if update is not None and machine.state is not CaptureState.DONE:
+            self.updates.append(update)
+            t = time.time() if not captured else captured[-1].timestamp_s
+            out += self.judge(machine, update, t)
+        return out
+
+    # --- coverage ---------------------------------------------------------------------------
+
+    def coverage_prompts(self, machine: CaptureMachine, t: float) -> list[CaptureEvent]:
+        """The joint furthest short of its swing in the current seat, unless said lately."""
+        seat = machine.seat
+        readings = np.array([p.readings_deg for p in machine.poses if p.seat == seat])
+        if len(readings) < self.settings.coverage_after:
+            return []
+        covered = joint_coverage_deg(readings)
+        short = [
+            ((swing - covered[j]) / swing, j, swing)
+            for j, swing in enumerate(self.settings.swing_deg)
+            if swing is not None and covered[j] < swing
+        ]
+        if not short:
+            return []
+        _, j, swing = max(short)
+        last = self._said.joint.get((seat, j))
+        if last is not None and len(readings) - last < self.settings.repeat_after:
+            return []
+        self._said.joint[seat, j] = len(readings)
+        text = (
+            f"joint {j + 1} has covered {covered[j]:.0f} deg in seat {seat}; "
+            f"swing it through at least {swing:.0f} deg"
+        )
+        instruction = {"op": "swing", "joint": j + 1, "range_deg": swing}
+        return [_prompt(text, t, seat, instruction)]
+
+    # --- forecasts --------------------------------------------------------------------------
+
+    def judge(self, machine: CaptureMachine, update: Update, t: float) -> list[CaptureEvent]:
+        """Say what the forecast says; end the capture when the target is reached."""
+        if update.forecast is None:
+            return []
+        prediction = update.forecast.prediction
+        target = self.settings.target_um
+        text = f"predicted worst point error {prediction.worst_point_um:.1f} um"
+        if prediction.worst_length_um is not None:
+            text += f", worst length error {prediction.worst_length_um:.1f} um"
+        text += f" (2 sigma, {update.poses} poses; update {update.duration_s * 1000:.0f} ms)"
+        if target is not None:
+            text += f"; target {target:g} um"
+        out = [CaptureEvent(EventKind.PREDICTION, text, t, machine.seat)]
+        open_ended = _open_ended(machine)
+        if target is not None and open_ended and self._reached(prediction, target):
+            return out + machine.finish(
+                f"target {target:g} um reached: predicted worst point error "
+                f"{prediction.worst_point_um:.1f} um"
+                + (
+                    f", worst length error {prediction.worst_length_um:.1f} um"
+                    if prediction.worst_length_um is not None
+                    else ""
+                )
+                + f" at 2 sigma after {update.poses} poses",
+                t,
+            )
+        if target is not None:
+            out += self._reach(machine, prediction, update.poses, target, t)
+        if open_ended:
+            out += self.seat_advice(machine, update, t)
+        return out
+
+    def _reached(self, prediction: Prediction, target: float) -> bool:
+        if prediction.worst_point_um >= target:
+            return False
+        if not self.settings.lengths:
+            return True
+        return prediction.worst_length_um is not None and prediction.worst_length_um < target
+
+    def _reach(
+        self, machine: CaptureMachine, prediction: Prediction, poses: int, target: float, t: float
+    ) -> list[CaptureEvent]:
+        """Once: the target looks out of reach of ``max_poses`` (error falls as 1/sqrt(N))."""
+        ceiling = machine.settings.max_poses
+        if self._said.out_of_reach or ceiling is None:
+            return []
+        needed = math.ceil(poses * (worst_um(prediction) / target) ** 2)
+        if needed <= ceiling:
+            return []
+        self._said.out_of_reach = True
+        text = (
+            f"target {target:g} um looks out of reach: predicted {worst_um(prediction):.1f} um "
+            f"with {poses} poses, about {needed} would be needed and at most {ceiling} are "
+            "allowed (max poses); more seats, wider swings or a bar help more than more poses"
+        )
+        return [_prompt(text, t, machine.seat, None)]
+
+    # --- seats ------------------------------------------------------------------------------
+
+    def seat_advice(self, machine: CaptureMachine, update: Update, t: float) -> list[CaptureEvent]:
+        """Suggest the seat whose poses would help most once the current one pays off less."""
+        assert update.forecast is not None
+        seat = machine.seat
+        here = update.seat_counts.get(seat, 0)
+        if self._seat_entry is None or self._seat_entry[0] != seat:
+            self._seat_entry = (seat, here)
+        if here - self._seat_entry[1] < self.settings.stay_poses:
+            return []
+        what_if = update.forecast.what_if_um
+        if seat not in what_if:
+            return []
+        now_um = worst_um(update.forecast.prediction)
+        best = min(what_if, key=lambda s: what_if[s])
+        if now_um - what_if[best] < self.settings.better_fraction * now_um:
+            if self._said.flat:
+                return []
+            self._said.flat = True
+            text = (
+                f"more poses in seats {', '.join(what_if)} no longer pay off (predicted "
+                f"{now_um:.1f} um; {self.settings.stay_poses} more anywhere: "
+                f"{what_if[best]:.1f} um): a new seat at another height or reach would help"
+            )
+            return [_prompt(text, t, seat, None)]
+        if best == seat or what_if[seat] - what_if[best] < self.settings.better_fraction * now_um:
+            return []
+        if self._said.move_from == (seat, here):
+            return []
+        self._said.move_from = (seat, here)
+        self._seat_entry = (seat, here)
+        bar = next(
+            (ref for ref in self.settings.lengths if {ref.first, ref.second} == {seat, best}),
+            None,
+        )
+        where = f"the far end of the bar {bar.label()}, seat {best}" if bar else f"seat {best}"
+        text = (
+            f"seat {seat} pays off less now: {self.settings.stay_poses} more poses there "
+            f"{what_if[seat]:.1f} um, in seat {best} {what_if[best]:.1f} um (now "
+            f"{now_um:.1f} um); move the probe to {where}"
+        )
+        return [_prompt(text, t, seat, {"op": "seat", "seat": best})]
+
+
+def _open_ended(machine: CaptureMachine) -> bool:
+    """Every seat has its least poses and the capture goes on (``max_poses`` set)."""
+    least = machine.settings.poses_per_seat
+    return machine.settings.max_poses is not None and all(
+        n >= least for n in machine.counts().values()
+    )
+
+
+def _pose_data(machine: CaptureMachine) -> PoseData:
+    readings = np.array([p.readings_deg for p in machine.poses])
+    return PoseData(readings, np.array([p.seat for p in machine.poses]))
+
+
+def _prompt(
+    text: str, t: float, seat: str, instruction: Mapping[str, object] | None
+) -> CaptureEvent:
+    return CaptureEvent(EventKind.PROMPT, text, t, seat, instruction=instruction)
