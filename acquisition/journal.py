@@ -51,6 +51,8 @@ class Journal:
     fault_counts: collections.Counter[str] = field(default_factory=collections.Counter)
     #: Incidents recorded by this process (numbers are unique only within one process).
     _incidents: set[int] = field(default_factory=set, init=False, repr=False, compare=False)
+    #: Results of ``armcal verify`` runs on these poses (:mod:`acquisition.verification`).
+    verifications: list[dict[str, Any]] = field(default_factory=list)
 
     @classmethod
     def create(cls, path: str | Path, settings: CaptureSettings, profile_name: str) -> Journal:
@@ -152,6 +154,7 @@ class Journal:
             "undone": [asdict(p) for p in self.undone],
             "fault_counts": dict(self.fault_counts),
             "faults": [asdict(f) for f in self.faults],
+            "verifications": self.verifications,
         }
 
     def pose_data(self) -> PoseData:
@@ -220,6 +223,8 @@ def _from_doc(path: Path, doc: Mapping[str, Any]) -> Journal:
         journal.rejections.append(_rejection(entry, f"rejection {i}", settings.seats))
     journal.faults = [FaultEvent(**entry) for entry in _get(doc, "faults", list)]
     journal.fault_counts.update(_get(doc, "fault_counts", dict))
+    if "verifications" in doc:  # journals written before armcal verify have none
+        journal.verifications = list(_get(doc, "verifications", list))
     return journal
 
 

@@ -33,6 +33,10 @@ from drivers.errors import DriverError
 #: ``progress(snapshot, events)``: called after every sample that produced events, and at most
 #: every ``progress_interval_s`` otherwise.
 ProgressCallback = Callable[[Progress, Sequence[CaptureEvent]], None]
+#: ``guide(machine, events) -> more events``: called on the runner's thread after every read
+#: with what the machine said (often nothing); it may prompt, or end the capture with
+#: ``machine.finish`` (:class:`acquisition.guidance.Guide`).
+GuideCallback = Callable[[CaptureMachine, Sequence[CaptureEvent]], list[CaptureEvent]]
 
 
 @dataclass(frozen=True)
@@ -63,6 +67,7 @@ class AcquisitionRunner:
         journal: Journal,
         *,
         progress: ProgressCallback | None = None,
+        guide: GuideCallback | None = None,
         read_timeout_s: float = 0.5,
         reopen_after_s: float = 3.0,
         reopen_interval_s: float = 1.0,
@@ -72,6 +77,7 @@ class AcquisitionRunner:
         self.machine = machine
         self.journal = journal
         self._progress = progress
+        self._guide = guide
         self.read_timeout_s = read_timeout_s
         self._give_up = GiveUpRule(reopen_after_s)
         self.reopen_interval_s = reopen_interval_s
@@ -189,6 +195,8 @@ class AcquisitionRunner:
         return self.machine.fault(fault)
 
     def _emit(self, events: list[CaptureEvent]) -> None:
+        if self._guide is not None:
+            events = [*events, *self._guide(self.machine, events)]
         changed = False
         for event in events:
             if event.pose is not None:
