@@ -33,7 +33,15 @@ from sim_fixtures.can_encoders import SimCanEncoders
 from tui.app import ArmcalApp
 from tui.calibrate import CalibrateScreen, OverwriteQuestion
 from tui.screens import CaptureScreen, FaultLog, LiveScreen
-from tui.widgets import Banner, FaultPanel, IdentifyStages, JointAngles, RecentEvents, SeatBars
+from tui.widgets import (
+    Banner,
+    Coverage,
+    FaultPanel,
+    IdentifyStages,
+    JointAngles,
+    RecentEvents,
+    SeatBars,
+)
 
 #: One count of the simulated encoders (deg).
 RESOLUTION_DEG = 360.0 / CPR
@@ -95,7 +103,7 @@ async def test_live_screen_shows_the_angles_and_a_silenced_encoder_as_stale(tmp_
 async def test_manual_seat_change_waits_for_enter_and_undo_takes_a_pose_back(
     tmp_path, profile, seats, size
 ):
-    settings = CaptureSettings(seats=("A", "B"), poses_per_seat=2, hold_s=0.1)  # manual
+    settings = CaptureSettings(seats=("A", "B"), poses_per_seat=3, hold_s=0.1)  # manual
     puppet = PuppetSource()
     puppet.angles = seats["A"][0]
     app = ArmcalApp(make_session(tmp_path, profile, None, capture=settings, open_source=puppet))
@@ -103,36 +111,36 @@ async def test_manual_seat_change_waits_for_enter_and_undo_takes_a_pose_back(
         await pilot.press("c")
         screen = await screen_of(pilot, CaptureScreen)
         banner, bars = screen.query_one(Banner), screen.query_one(SeatBars)
+        coverage = screen.query_one(Coverage)
         step_a = "Step 1 of 2 - seat the probe in cone A, then press Enter"
         await until(pilot, lambda: banner.action == step_a, "seat A prompt")
         assert footer_keys(app) == {"enter", "n", "l", "i", "q"}  # nothing to undo yet
         await pilot.press("enter")
         await until(pilot, lambda: banner.action.startswith("Step 1 of 2 - cone A: "), "moving")
-        for pose in seats["A"][:2]:
+        for k, pose in enumerate(seats["A"][:3]):
             puppet.angles = pose
-            await until(
-                pilot,
-                lambda p=pose: any(
-                    np.allclose(c.readings_deg, p, atol=1e-6) for c in screen.runner.machine.poses
-                ),
-                "pose captured",
-            )
+            await until(pilot, lambda k=k: bars.counts.get("A") == k + 1, "pose captured")
+            if k == 1:  # each joint's arc over seat A's two poses
+                await until(pilot, lambda: coverage.covered_deg is not None, "coverage")
+                span = np.abs(seats["A"][1] - seats["A"][0])
+                expected = np.minimum(span, 360 - span)
+                np.testing.assert_allclose(coverage.covered_deg, expected, atol=1e-6)
         step_b = "Step 2 of 2 - seat the probe in cone B, then press Enter"
         await until(pilot, lambda: banner.action == step_b, "seat B prompt")
-        assert bars.counts == {"A": 2, "B": 0} and "u" in footer_keys(app)
+        assert bars.counts == {"A": 3, "B": 0} and "u" in footer_keys(app)
         await pilot.press("u")  # the last pose of A was bad: back to A, which waits for Enter
         await until(pilot, lambda: banner.action == step_a, "back in seat A")
-        assert bars.counts == {"A": 1, "B": 0}
-        assert "pose undone: seat A back to 1/2" in screen.query_one(RecentEvents).lines
+        assert bars.counts == {"A": 2, "B": 0}
+        assert "pose undone: seat A back to 2/3" in screen.query_one(RecentEvents).lines
         await pilot.press("2")  # seat B chosen: nothing recorded until Enter
         await until(pilot, lambda: banner.action == step_b, "B chosen")
         puppet.angles = seats["A"][3]  # still in A while the probe is on its way
         await pilot.pause(0.3)
-        assert bars.counts == {"A": 1, "B": 0}
+        assert bars.counts == {"A": 2, "B": 0}
         await pilot.press("enter")
         await until(pilot, lambda: banner.action.startswith("Step 2 of 2 - cone B: "), "B")
     journal = read_journal(tmp_path / "session.json")
-    assert len(journal.poses) == 1 and len(journal.undone) == 1
+    assert len(journal.poses) == 2 and len(journal.undone) == 1
 
 
 @pytest.mark.parametrize("size", SIZES)

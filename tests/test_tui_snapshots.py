@@ -9,11 +9,13 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
+import numpy as np
 import pytest
 from capture_helpers import OK6, sample, seats_fixture, visits  # noqa: F401 - fixture
 from tui_helpers import FrozenApp, captured_journal, fault, make_session
 
 from acquisition.capture import CaptureMachine, CaptureSettings
+from acquisition.guidance import joint_coverage_deg
 from calib.identify import identify
 from tui.session import LiveReading, Session
 
@@ -67,7 +69,9 @@ def test_capture_screen(snap_compare, session, seats, size):
         await pilot.pause()
         machine, events = capturing(session, seats, 5)
         late = fault("host-timing", None, LATE, T_S + 1, end_s=T_S + 1.02)
-        pilot.app.screen.show_update(machine.progress(), events, [late], {"host-timing": 1})
+        screen = pilot.app.screen
+        covered = tuple(joint_coverage_deg(np.array([p.readings_deg for p in machine.poses])))
+        screen.show_update(machine.progress(), events, [late], {"host-timing": 1}, covered)
 
     assert snap_compare(FrozenApp(session), run_before=show, terminal_size=size)
 

@@ -13,6 +13,7 @@ import time
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, ClassVar, cast
 
+import numpy as np
 from textual import work
 from textual.app import ComposeResult
 from textual.binding import Binding, BindingType
@@ -24,6 +25,7 @@ from textual.widgets import Footer, Static
 from textual.worker import Worker, WorkerState, get_current_worker
 
 from acquisition.capture import CaptureEvent, CaptureState, EventKind, Progress
+from acquisition.guidance import DEFAULT_SWING_DEG, joint_coverage_deg
 from acquisition.runner import AcquisitionRunner, RunResult
 from armcal.errors import ArmcalError
 from calib.kinematics import tip_points
@@ -35,6 +37,7 @@ from tui.session import LiveReader, LiveReading, Session, new_runner
 from tui.widgets import (
     NO_STATUS,
     Banner,
+    Coverage,
     FaultPanel,
     JointAngles,
     RecentEvents,
@@ -228,7 +231,8 @@ class CaptureScreen(ArmScreen):
     ]
 
     class Update(Message):
-        """The runner's progress, with the latest state of the run's recent fault incidents."""
+        """The runner's progress, with the latest state of the run's recent fault incidents
+        and each joint's coverage (deg) in the current seat."""
 
         def __init__(
             self,
@@ -236,12 +240,14 @@ class CaptureScreen(ArmScreen):
             events: Sequence[CaptureEvent],
             incidents: Sequence[FaultEvent],
             fault_counts: dict[str, int],
+            coverage_deg: tuple[float, ...] | None = None,
         ) -> None:
             super().__init__()
             self.progress = progress
             self.events = tuple(events)
             self.incidents = tuple(incidents)
             self.fault_counts = fault_counts
+            self.coverage_deg = coverage_deg
 
     class Ended(Message):
         def __init__(self, result: RunResult) -> None:
@@ -266,6 +272,9 @@ class CaptureScreen(ArmScreen):
             id="settings",
         )
         yield SeatBars()
+        coverage = Coverage()
+        coverage.set_reactive(Coverage.swing_deg, DEFAULT_SWING_DEG)
+        yield coverage
         yield SinglePointError()
         with Horizontal(id="body"):
             with Vertical(id="side"):
@@ -364,7 +373,13 @@ class CaptureScreen(ArmScreen):
                 return
 
     def on_capture_screen_update(self, message: Update) -> None:
-        self.show_update(message.progress, message.events, message.incidents, message.fault_counts)
+        self.show_update(
+            message.progress,
+            message.events,
+            message.incidents,
+            message.fault_counts,
+            message.coverage_deg,
+        )
 
     def show_update(
         self,
@@ -372,8 +387,10 @@ class CaptureScreen(ArmScreen):
         events: Sequence[CaptureEvent],
         incidents: Sequence[FaultEvent],
         fault_counts: dict[str, int],
+        coverage_deg: tuple[float, ...] | None = None,
     ) -> None:
-        """Show one snapshot of the runner with its events and recent fault incidents. The
+        """Show one snapshot of the runner with its events, recent fault incidents and the
+        joints' coverage in the current seat (None: too few poses to tell). The
         capture is paused while an incident goes on with no sample since it began: its joint
         is red and every angle stale."""
         keys_change = self.progress is None or (
@@ -399,6 +416,8 @@ class CaptureScreen(ArmScreen):
         error.seat = progress.seat
         error.live_error_mm, error.seat_f_mm = progress.live_error_mm, progress.seat_f_mm
         error.duplicates = progress.duplicates
+        coverage = self.query_one(Coverage)
+        coverage.seat, coverage.covered_deg = progress.seat, coverage_deg
         angles = self.query_one(JointAngles)
         angles.angles_deg = progress.angles_deg
         fresh = ("OK",) * 6 if progress.angles_deg is not None else NO_STATUS
@@ -446,4 +465,6 @@ class _CaptureFeed:
         journal = runner.journal
         recent = [f for f in journal.faults[-self.RECENT :] if f.timestamp_s >= self.since_s]
         counts = dict(journal.fault_counts)
-        self.screen.post_message(CaptureScreen.Update(progress, events, recent, counts))
+        seat = [p.readings_deg for p in runner.machine.poses if p.seat == progress.seat]
+        coverage = tuple(joint_coverage_deg(np.array(seat))) if len(seat) >= 2 else None
+        self.screen.post_message(CaptureScreen.Update(progress, events, recent, counts, coverage))

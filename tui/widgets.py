@@ -156,6 +156,26 @@ class SeatBars(PlainText):
         return f"{seats}{pace}"
 
 
+class Coverage(Widget):
+    """Per joint, the arc (deg) its readings cover in the current seat
+    (:func:`acquisition.guidance.joint_coverage_deg`), against the least swing asked of it
+    where one is (a joint short of it is highlighted)."""
+
+    seat: reactive[str] = reactive("")
+    covered_deg: reactive[tuple[float, ...] | None] = reactive(None)
+    swing_deg: reactive[tuple[float | None, ...]] = reactive((None,) * N_JOINTS)
+
+    def render(self) -> Content:
+        if self.covered_deg is None:
+            return Content(f"coverage in {self.seat}: ---")
+        parts: list[Content] = [Content(f"coverage in {self.seat}:")]
+        for j, (covered, swing) in enumerate(zip(self.covered_deg, self.swing_deg, strict=True)):
+            text = f" J{j + 1} {covered:.0f}" + ("" if swing is None else f"/{swing:.0f}")
+            short = swing is not None and covered < swing
+            parts.append(Content.styled(text, "bold $warning") if short else Content(text))
+        return Content("").join([*parts, Content(" deg")])
+
+
 def _duration(seconds: float) -> str:
     if seconds < 90:
         return f"about {seconds:.0f} s"
