@@ -21,8 +21,8 @@ class ArmcalApp(App[None]):
     TITLE = "armcal"
     #: The footer is for the keys of the job; there is no command palette.
     ENABLE_COMMAND_PALETTE = False
-    #: ``-wide`` screens put the side panels next to each other (armcal.tcss).
-    HORIZONTAL_BREAKPOINTS = [(0, "-narrow"), (100, "-wide")]  # noqa: RUF012 - Textual's
+    #: A ``-huge`` screen puts the result card and its pictures side by side (armcal.tcss).
+    HORIZONTAL_BREAKPOINTS = [(0, "-normal"), (160, "-huge")]  # noqa: RUF012 - Textual's
     SCREENS: ClassVar = {"live": LiveScreen, "capture": CaptureScreen, "calibrate": CalibrateScreen}
     BINDINGS: ClassVar[list[BindingType]] = [
         Binding("l", "switch_screen('live')", "Live"),

@@ -10,7 +10,7 @@ from typing import ClassVar
 from textual import work
 from textual.app import ComposeResult
 from textual.binding import Binding, BindingType
-from textual.containers import Vertical, VerticalScroll
+from textual.containers import Container, Vertical, VerticalScroll
 from textual.content import Content
 from textual.message import Message
 from textual.screen import ModalScreen
@@ -37,6 +37,8 @@ from tui.result import (
 from tui.screens import ArmScreen
 from tui.widgets import Banner, IdentifyStages
 
+#: The result card's width beside its pictures on a -huge screen (armcal.tcss #card).
+CARD_COLUMNS = 82
 #: Seconds between two identification progress messages (the swarm reports every iteration).
 IDENTIFY_REFRESH_S = 0.1
 
@@ -136,8 +138,9 @@ class CalibrateScreen(ArmScreen):
         yield Static(id="journal")
         yield IdentifyStages()
         with VerticalScroll(id="result"):
-            yield Static(id="card")
-            yield Static(id="figures")
+            with Container(id="card-and-figures"):  # side by side on a very wide terminal
+                yield Static(id="card")
+                yield Static(id="figures")
             yield Static(id="detail")
         yield Footer()
 
@@ -273,11 +276,14 @@ class CalibrateScreen(ArmScreen):
         card = [
             *(Content(line) for line in comparison_table(result)),
             Content(""),
+            Content(result.accuracy.headline()),
+            *(Content(line) for line in result.screening.notes()[:1]),
+            Content(""),
             Content("parameter changes (identified - nominal, ±1 sigma):"),
             *(
                 Content(line)
                 for line in parameter_changes(
-                    result, self.session.profile.nominal, self.size.width - 4
+                    result, self.session.profile.nominal, min(self.size.width, CARD_COLUMNS) - 4
                 )
             ),
         ]
