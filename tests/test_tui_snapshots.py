@@ -62,7 +62,7 @@ def capturing(session: Session, seats, poses: int):
     return machine, events
 
 
-@pytest.mark.parametrize("size", [(80, 24), (120, 36)])
+@pytest.mark.parametrize("size", [(80, 24), (120, 36)], ids=["80x24", "120x36"])
 def test_capture_screen(snap_compare, session, seats, size):
     async def show(pilot):
         await pilot.press("c")
@@ -103,7 +103,7 @@ def test_identification_screen(snap_compare, session):
     assert snap_compare(FrozenApp(identifying), run_before=show)
 
 
-@pytest.mark.parametrize("size", [(80, 24), (120, 36)])
+@pytest.mark.parametrize("size", [(80, 24), (120, 36)], ids=["80x24", "120x36"])
 def test_result_screen(snap_compare, session, size):
     captured_journal(Path("session.json"), session.profile, 20, seats=("A", "B"))
     from acquisition.journal import read_journal
