@@ -22,6 +22,7 @@ import numpy as np
 
 from acquisition.capture import CapturedPose, CaptureSettings, Rejection, Stillness
 from armcal.errors import ArmcalError, ConfigError, DataFileError
+from armcal.inputfiles import read_input_text
 from calib.atomicfile import atomic_write_bytes
 from calib.paramfile import utc_now
 from calib.posedata import READING_LIMIT_DEG, PoseData
@@ -179,14 +180,13 @@ def read_journal(path: str | Path) -> Journal:
         (the message names the file and the entry).
     """
     path = Path(path)
+    text = read_input_text(path)
     try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise DataFileError(path, "no such file") from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise DataFileError(path, f"cannot read: {err}") from err
+        doc = json.loads(text)
     except json.JSONDecodeError as err:
         raise DataFileError(path, f"not valid JSON: {err}", line=err.lineno) from err
+    except RecursionError:
+        raise DataFileError(path, "not valid JSON: nested too deeply") from None
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
         raise DataFileError(path, f'not an acquisition journal (no "format": "{FORMAT}")')
     if doc.get("format_version") != FORMAT_VERSION:
@@ -222,7 +222,10 @@ def _from_doc(path: Path, doc: Mapping[str, Any]) -> Journal:
     for i, entry in enumerate(_get(doc, key, list), start=1):
         journal.rejections.append(_rejection(entry, f"rejection {i}", settings.seats))
     journal.faults = [FaultEvent(**entry) for entry in _get(doc, "faults", list)]
-    journal.fault_counts.update(_get(doc, "fault_counts", dict))
+    for kind, count in _get(doc, "fault_counts", dict).items():
+        if isinstance(count, bool) or not isinstance(count, int) or count < 0:
+            raise ConfigError(f"fault_counts {kind!r} must be a count (integer >= 0): {count!r}")
+        journal.fault_counts[kind] = count
     if "verifications" in doc:  # journals written before armcal verify have none
         journal.verifications = list(_get(doc, "verifications", list))
     return journal
@@ -240,7 +243,7 @@ def _rejection(entry: Any, where: str, seats: Sequence[str]) -> Rejection:
         timestamp_s=_number(entry, "timestamp_s", where),
         readings_deg=_readings(entry, where),
         distance_deg=_number(entry, "distance_deg", where) if duplicate else None,
-        nearest=int(entry["nearest"]) if duplicate else None,
+        nearest=_count(entry, "nearest", where) if duplicate else None,
         kind=kind,
         reason=str(entry.get("reason", "")),
     )
@@ -262,9 +265,9 @@ def _pose(entry: Any, where: str, seats: Sequence[str]) -> CapturedPose:
         readings_deg=_readings(entry, where),
         stillness=Stillness(
             window_s=_number(stillness, "window_s", where),
-            samples=int(stillness["samples"]),
-            span_deg=tuple(float(v) for v in span),
-            max_poll_s=None if poll is None else float(poll),
+            samples=_count(stillness, "samples", where),
+            span_deg=tuple(_number({"v": v}, "v", f"{where} span_deg") for v in span),
+            max_poll_s=None if poll is None else _number(stillness, "max_poll_s", where),
         ),
     )
 
@@ -287,6 +290,13 @@ def _number(entry: Mapping[str, Any], key: str, where: str) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
         raise ConfigError(f"{where}: {key} must be a finite number, got {value!r}")
     return float(value)
+
+
+def _count(entry: Mapping[str, Any], key: str, where: str) -> int:
+    value = entry.get(key)
+    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+        raise ConfigError(f"{where}: {key} must be an integer >= 0, got {value!r}")
+    return value
 
 
 def _readings(entry: Mapping[str, Any], where: str) -> tuple[float, ...]:

@@ -6,6 +6,7 @@ Lengths are in mm and angles in degrees at every interface.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 
 import numpy as np
@@ -13,6 +14,8 @@ import numpy as np
 from armcal.errors import ConfigError
 
 N_PARAMS = 27
+#: Largest magnitude of a length (mm) in any table: 100 m, beyond any arm.
+MAX_LENGTH_MM = 1e5
 
 #: The five keys of a profile or parameter table, each with its slice of the vector.
 TABLE_KEYS: dict[str, slice] = {
@@ -47,6 +50,15 @@ def index_of(name: str) -> int:
         raise ConfigError(f"unknown parameter {name!r}; known: {', '.join(NAMES)}") from None
 
 
+def _finite(value: object) -> bool:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return False
+    try:
+        return math.isfinite(value)
+    except OverflowError:  # an integer beyond any float
+        return False
+
+
 def to_table(x: np.ndarray) -> dict[str, list[float]]:
     """Split a (27,) vector into the five-key table written to files."""
     x = np.asarray(x, dtype=float)
@@ -73,10 +85,12 @@ def from_table(table: Mapping[str, object], where: str) -> np.ndarray:
         if not isinstance(values, list) or len(values) != size:
             raise ConfigError(f"{where}: {key} must be a list of {size} numbers")
         for i, v in enumerate(values):
-            if isinstance(v, bool) or not isinstance(v, int | float) or not np.isfinite(v):
+            if not _finite(v):
                 raise ConfigError(f"{where}: {key}[{i}] = {v!r} is not a finite number")
         x[sl] = values
     angles = x[IS_ANGLE]
     if np.any(np.abs(angles) > 360.0):
         raise ConfigError(f"{where}: an angle exceeds 360 degrees; angles are in degrees")
+    if np.any(np.abs(x[~IS_ANGLE]) > MAX_LENGTH_MM):
+        raise ConfigError(f"{where}: a length exceeds {MAX_LENGTH_MM:g} mm; lengths are in mm")
     return x

@@ -117,7 +117,7 @@ def corrupt(path, change):
         (lambda d: d["poses"][1].update(seat="Q"), "pose 2: seat 'Q' is not one of"),
         (lambda d: d["poses"][0].update(timestamp_s="x"), "pose 1: timestamp_s must be a finite"),
         (lambda d: d["poses"][0].pop("stillness"), "pose 1: missing its stillness"),
-        (lambda d: d["settings"].update(hold_s=-1), "hold_s must be a positive number"),
+        (lambda d: d["settings"].update(hold_s=-1), r"hold_s must be a number in \(0, 30\]"),
         (lambda d: d.pop("profile"), "missing or malformed 'profile'"),
         (lambda d: d["poses"][1]["readings_deg"].__setitem__(3, 1e12), "pose 2: readings_deg "),
         (lambda d: d["rejections"][0].update(kind="odd"), "rejection 1: kind 'odd' is not"),
