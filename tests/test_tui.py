@@ -32,7 +32,7 @@ from calib.swarm import SwarmSettings
 from sim_fixtures.can_encoders import SimCanEncoders
 from tui.app import ArmcalApp
 from tui.calibrate import CalibrateScreen, OverwriteQuestion
-from tui.screens import CaptureScreen, FaultLog, LiveScreen
+from tui.screens import CaptureScreen, CaptureView, FaultLog, LiveScreen
 from tui.widgets import (
     Banner,
     Coverage,
@@ -63,6 +63,18 @@ def footer_keys(app: App) -> set[str]:
     return {
         b.binding.key for b in app.screen.active_bindings.values() if b.binding.show and b.enabled
     }
+
+
+@contextlib.asynccontextmanager
+async def puppet_capture(tmp_path, profile, settings, seats, size):
+    """The app on a puppet source, its arm at seat A's first pose, on the capture screen:
+    yields (pilot, capture screen, puppet)."""
+    puppet = PuppetSource()
+    puppet.angles = seats["A"][0]
+    app = ArmcalApp(make_session(tmp_path, profile, None, capture=settings, open_source=puppet))
+    async with app.run_test(size=size) as pilot:
+        await pilot.press("c")
+        yield pilot, await screen_of(pilot, CaptureScreen), puppet
 
 
 async def screen_of(pilot, kind):
@@ -104,12 +116,8 @@ async def test_manual_seat_change_waits_for_enter_and_undo_takes_a_pose_back(
     tmp_path, profile, seats, size
 ):
     settings = CaptureSettings(seats=("A", "B"), poses_per_seat=3, hold_s=0.1)  # manual
-    puppet = PuppetSource()
-    puppet.angles = seats["A"][0]
-    app = ArmcalApp(make_session(tmp_path, profile, None, capture=settings, open_source=puppet))
-    async with app.run_test(size=size) as pilot:
-        await pilot.press("c")
-        screen = await screen_of(pilot, CaptureScreen)
+    async with puppet_capture(tmp_path, profile, settings, seats, size) as (pilot, screen, puppet):
+        app = pilot.app
         banner, bars = screen.query_one(Banner), screen.query_one(SeatBars)
         coverage = screen.query_one(Coverage)
         step_a = "Step 1 of 2 - seat the probe in cone A, then press Enter"
@@ -148,12 +156,8 @@ async def test_a_silent_joint_pauses_the_capture_and_its_angle_shows_stale(
     tmp_path, profile, seats, size
 ):
     settings = CaptureSettings(seats=("A",), poses_per_seat=2, hold_s=0.1, auto_seat=True)
-    puppet = PuppetSource()
-    puppet.angles = seats["A"][0]
-    app = ArmcalApp(make_session(tmp_path, profile, None, capture=settings, open_source=puppet))
-    async with app.run_test(size=size) as pilot:
-        await pilot.press("c")
-        screen = await screen_of(pilot, CaptureScreen)
+    async with puppet_capture(tmp_path, profile, settings, seats, size) as (pilot, screen, puppet):
+        app = pilot.app
         banner, angles = screen.query_one(Banner), screen.query_one(JointAngles)
         await until(pilot, lambda: banner.action.startswith("Step 1 of 1 - cone A"), "capturing")
         assert "enter" not in footer_keys(app)  # auto seat change: Enter does nothing
@@ -306,21 +310,25 @@ async def test_faults_are_told_by_incident_and_joint(tmp_path, profile, seats, s
         panel = screen.query_one(FaultPanel)
         silent = fault("silent", 4, "joint 4 (node 4) did not answer", before.sample_s + 0.1)
         for _ in range(5):  # the runner's updates while it lasts: the same incident each time
-            screen.show_update(before, (), [silent], {"silent": 1})
+            screen.show_update(CaptureView(before, (), [silent], {"silent": 1}))
         await pilot.pause()
         assert banner.action == "PAUSED - joint 4 not answering; hold still"
         assert panel.counts == {"silent": 1} and panel.lines == ("J4 silent, ongoing",)
         assert angles.status == ("OK", "OK", "OK", "FAULT", "OK", "OK") and angles.stale
         assert len(screen.fault_log) == 1
         back = dataclasses.replace(before, sample_s=silent.start_s + 6.2)
-        screen.show_update(back, (), [silent.ended(silent.start_s + 6.1)], {"silent": 1})
+        screen.show_update(
+            CaptureView(back, (), [silent.ended(silent.start_s + 6.1)], {"silent": 1})
+        )
         await pilot.pause()
         assert banner.action.startswith("Step 1 of 1 - cone A")
         assert panel.lines == ("J4 silent 6.1 s, recovered",)
         assert angles.status == ("OK",) * 6 and not angles.stale
         late = fault("host-timing", None, "SYNC 130 answered late", back.sample_s + 1, incident=2)
         later = dataclasses.replace(back, sample_s=late.start_s + 0.02)
-        screen.show_update(later, (), [late.ended(later.sample_s)], {"silent": 1, "host-timing": 1})
+        screen.show_update(
+            CaptureView(later, (), [late.ended(later.sample_s)], {"silent": 1, "host-timing": 1})
+        )
         await pilot.pause()
         assert panel.lines == ("J4 silent 6.1 s, recovered", "host timing: 1 pose dropped")
         assert angles.status == ("OK",) * 6 and "not answering" not in banner.action

@@ -17,6 +17,7 @@ from tui_helpers import FrozenApp, captured_journal, fault, make_session
 from acquisition.capture import CaptureMachine, CaptureSettings
 from acquisition.guidance import joint_coverage_deg
 from calib.identify import identify
+from tui.screens import CaptureView
 from tui.session import LiveReading, Session
 
 POSE_DEG = (10.0, -20.0, 30.0, -40.0, 50.0, -60.0)
@@ -71,7 +72,9 @@ def test_capture_screen(snap_compare, session, seats, size):
         late = fault("host-timing", None, LATE, T_S + 1, end_s=T_S + 1.02)
         screen = pilot.app.screen
         covered = tuple(joint_coverage_deg(np.array([p.readings_deg for p in machine.poses])))
-        screen.show_update(machine.progress(), events, [late], {"host-timing": 1}, covered)
+        screen.show_update(
+            CaptureView(machine.progress(), events, [late], {"host-timing": 1}, covered)
+        )
 
     assert snap_compare(FrozenApp(session), run_before=show, terminal_size=size)
 
@@ -82,7 +85,9 @@ def test_capture_screen_paused_by_a_silent_joint(snap_compare, session, seats):
         await pilot.pause()
         machine, events = capturing(session, seats, 3)
         silent = fault("silent", 4, SILENT, T_S + 60)
-        pilot.app.screen.show_update(machine.progress(), events, [silent], {"silent": 1})
+        pilot.app.screen.show_update(
+            CaptureView(machine.progress(), events, [silent], {"silent": 1})
+        )
 
     assert snap_compare(FrozenApp(session), run_before=show)
 

@@ -10,7 +10,8 @@ that do something now (``check_action``).
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, ClassVar, cast
 
 import numpy as np
@@ -217,6 +218,19 @@ def joint_status(previous: Sequence[str], faults: Sequence[FaultEvent]) -> tuple
     return tuple("FAULT" if j in named else s for j, s in enumerate(previous, start=1))
 
 
+@dataclass(frozen=True)
+class CaptureView:
+    """What the capture screen shows of one moment of the run: the runner's progress and
+    events, the latest state of the run's recent fault incidents, the incident counts, and
+    each joint's coverage (deg) in the current seat (None: fewer than 2 poses there)."""
+
+    progress: Progress
+    events: Sequence[CaptureEvent]
+    incidents: Sequence[FaultEvent]
+    fault_counts: Mapping[str, int]
+    coverage_deg: tuple[float, ...] | None = None
+
+
 class CaptureScreen(ArmScreen):
     """The acquisition: the step and next action, a bar per seat with the pace, the live
     single-point error, the angles, the faults and the latest events of an
@@ -231,23 +245,9 @@ class CaptureScreen(ArmScreen):
     ]
 
     class Update(Message):
-        """The runner's progress, with the latest state of the run's recent fault incidents
-        and each joint's coverage (deg) in the current seat."""
-
-        def __init__(
-            self,
-            progress: Progress,
-            events: Sequence[CaptureEvent],
-            incidents: Sequence[FaultEvent],
-            fault_counts: dict[str, int],
-            coverage_deg: tuple[float, ...] | None = None,
-        ) -> None:
+        def __init__(self, view: CaptureView) -> None:
             super().__init__()
-            self.progress = progress
-            self.events = tuple(events)
-            self.incidents = tuple(incidents)
-            self.fault_counts = fault_counts
-            self.coverage_deg = coverage_deg
+            self.view = view
 
     class Ended(Message):
         def __init__(self, result: RunResult) -> None:
@@ -366,44 +366,31 @@ class CaptureScreen(ArmScreen):
                     fault = fault or FaultEvent.from_error(err)  # failures in a row: 1 incident
                     runner.journal.add_fault(fault)
                     counts = dict(runner.journal.fault_counts)
-                    self.post_message(self.Update(runner.machine.progress(), (), (fault,), counts))
+                    view = CaptureView(runner.machine.progress(), (), (fault,), counts)
+                    self.post_message(self.Update(view))
                     worker.cancelled_event.wait(runner.reopen_interval_s)
                     continue
                 self.post_message(self.Ended(result))
                 return
 
     def on_capture_screen_update(self, message: Update) -> None:
-        self.show_update(
-            message.progress,
-            message.events,
-            message.incidents,
-            message.fault_counts,
-            message.coverage_deg,
-        )
+        self.show_update(message.view)
 
-    def show_update(
-        self,
-        progress: Progress,
-        events: Sequence[CaptureEvent],
-        incidents: Sequence[FaultEvent],
-        fault_counts: dict[str, int],
-        coverage_deg: tuple[float, ...] | None = None,
-    ) -> None:
-        """Show one snapshot of the runner with its events, recent fault incidents and the
-        joints' coverage in the current seat (None: too few poses to tell). The
-        capture is paused while an incident goes on with no sample since it began: its joint
-        is red and every angle stale."""
+    def show_update(self, view: CaptureView) -> None:
+        """Show one snapshot of the runner. The capture is paused while an incident goes on
+        with no sample since it began: its joint is red and every angle stale."""
+        progress = view.progress
         keys_change = self.progress is None or (
             (self.progress.state, sum(self.progress.counts.values()))
             != (progress.state, sum(progress.counts.values()))
         )
         self.progress = progress
-        new = self.incidents.update(incidents)
+        new = self.incidents.update(view.incidents)
         self.log_faults([f.message for f in new])
         stalled = self.incidents.stalling(progress.sample_s)
         pause = stalled[-1] if stalled else None
-        self.query_one(RecentEvents).add([event.message for event in events])
-        told = [e for e in events if e.kind is not EventKind.FAULT]
+        self.query_one(RecentEvents).add([event.message for event in view.events])
+        told = [e for e in view.events if e.kind is not EventKind.FAULT]
         banner = self.query_one(Banner)
         if told:
             banner.detail = told[-1].message
@@ -417,15 +404,15 @@ class CaptureScreen(ArmScreen):
         error.live_error_mm, error.seat_f_mm = progress.live_error_mm, progress.seat_f_mm
         error.duplicates = progress.duplicates
         coverage = self.query_one(Coverage)
-        coverage.seat, coverage.covered_deg = progress.seat, coverage_deg
+        coverage.seat, coverage.covered_deg = progress.seat, view.coverage_deg
         angles = self.query_one(JointAngles)
         angles.angles_deg = progress.angles_deg
         fresh = ("OK",) * 6 if progress.angles_deg is not None else NO_STATUS
         angles.status = joint_status(fresh, stalled)
         angles.stale = pause is not None
         panel = self.query_one(FaultPanel)
-        if fault_counts:
-            panel.counts = fault_counts
+        if view.fault_counts:
+            panel.counts = dict(view.fault_counts)
         panel.lines = tuple(incident_lines(list(self.incidents.by_number.values())))
         panel.active = pause is not None or bool(new)
         if keys_change:
@@ -467,4 +454,5 @@ class _CaptureFeed:
         counts = dict(journal.fault_counts)
         seat = [p.readings_deg for p in runner.machine.poses if p.seat == progress.seat]
         coverage = tuple(joint_coverage_deg(np.array(seat))) if len(seat) >= 2 else None
-        self.screen.post_message(CaptureScreen.Update(progress, events, recent, counts, coverage))
+        view = CaptureView(progress, tuple(events), tuple(recent), counts, coverage)
+        self.screen.post_message(CaptureScreen.Update(view))
