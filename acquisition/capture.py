@@ -507,7 +507,7 @@ class CaptureMachine:
             rejection = Rejection(seat, t, readings, distance, index)
             text = (
                 f"duplicate rejected: {distance:.1f} deg from pose {index + 1} "
-                f"(need > {self.settings.min_separation_deg:g}); move the joints further"
+                f"(need > {self.settings.min_separation_deg:g} deg); move the joints further"
             )
             return [*events, self._event(EventKind.DUPLICATE, text, t, rejection=rejection)]
         outlying = off_spread(self.display_params, self._seat_readings(seat), reading)

@@ -254,9 +254,14 @@ class CaptureScreen(ArmScreen):
             super().__init__()
             self.result = result
 
+    #: The actions whose offer follows the capture's state (the digits follow ``n``).
+    STATEFUL = ("confirm_seat", "next_seat", "undo", "fault_log")
+
     def __init__(self) -> None:
         super().__init__()
         self.runner: AcquisitionRunner | None = None
+        #: What check_action said of STATEFUL when the footer was last drawn.
+        self.offered: tuple[bool | None, ...] = ()
         #: The latest snapshot shown (None before the runner's first).
         self.progress: Progress | None = None
 
@@ -380,10 +385,6 @@ class CaptureScreen(ArmScreen):
         """Show one snapshot of the runner. The capture is paused while an incident goes on
         with no sample since it began: its joint is red and every angle stale."""
         progress = view.progress
-        keys_change = self.progress is None or (
-            (self.progress.state, sum(self.progress.counts.values()))
-            != (progress.state, sum(progress.counts.values()))
-        )
         self.progress = progress
         new = self.incidents.update(view.incidents)
         self.log_faults([f.message for f in new])
@@ -415,7 +416,14 @@ class CaptureScreen(ArmScreen):
             panel.counts = dict(view.fault_counts)
         panel.lines = tuple(incident_lines(list(self.incidents.by_number.values())))
         panel.active = pause is not None or bool(new)
-        if keys_change:
+        self.refresh_keys()
+
+    def refresh_keys(self) -> None:
+        """Redraw the footer when the keys on offer change (a redraw rebuilds it: not 10
+        times a second)."""
+        offered = tuple(self.check_action(action, ()) for action in self.STATEFUL)
+        if offered != self.offered:
+            self.offered = offered
             self.refresh_bindings()
 
     def on_capture_screen_ended(self, message: Ended) -> None:

@@ -46,12 +46,29 @@ class Banner(KindClass):
     """The step and the next action, always; below it the latest word from the workflow.
     ``kind`` (``step``, ``paused``, ``done``, ``fail``...) colours it."""
 
-    action: reactive[str] = reactive("", layout=True)
-    detail: reactive[str] = reactive("", layout=True)
+    action: reactive[str] = reactive("")
+    detail: reactive[str] = reactive("")
 
     def render(self) -> Content:
         head = Content.styled(self.action, "bold")
         return head if not self.detail else Content("\n").join([head, Content(self.detail)])
+
+    def watch_action(self) -> None:
+        self._fit()
+
+    def watch_detail(self) -> None:
+        self._fit()
+
+    def on_resize(self) -> None:
+        self._fit()
+
+    def _fit(self) -> None:
+        """As many lines as the wrapped text needs: a relayout only when that changes (the
+        texts change several times a second while capturing)."""
+        width = max(self.size.width - 2, 20)  # the padding
+        lines = sum(max(1, -(-len(t) // width)) for t in (self.action, self.detail) if t)
+        if self.styles.height is None or self.styles.height.value != max(lines, 1):
+            self.styles.height = max(lines, 1)
 
 
 class JointAngles(Widget):
@@ -114,7 +131,7 @@ class FaultPanel(PlainText):
     """Fault incidents counted by kind, and the latest told in a few words by joint
     (:func:`tui.faults.incident_lines`); ``-active`` while one stops the data or is new."""
 
-    counts: reactive[dict[str, int]] = reactive(dict, always_update=True, layout=True)
+    counts: reactive[dict[str, int]] = reactive(dict, layout=True)
     lines: reactive[tuple[str, ...]] = reactive((), layout=True)
     active: reactive[bool] = reactive(False)
 
@@ -136,7 +153,7 @@ class SeatBars(PlainText):
     per minute, time left) while it needs poses."""
 
     seat: reactive[str] = reactive("")
-    counts: reactive[dict[str, int]] = reactive(dict, always_update=True, layout=True)
+    counts: reactive[dict[str, int]] = reactive(dict, layout=True)
     poses_per_seat: reactive[int] = reactive(0)
     poses_per_min: reactive[float | None] = reactive(None)
     time_left_s: reactive[float | None] = reactive(None)
@@ -162,7 +179,7 @@ class Coverage(Widget):
     where one is (a joint short of it is highlighted)."""
 
     seat: reactive[str] = reactive("")
-    covered_deg: reactive[tuple[float, ...] | None] = reactive(None)
+    covered_deg: reactive[tuple[float, ...] | None] = reactive(None, layout=True)
     swing_deg: reactive[tuple[float | None, ...]] = reactive((None,) * N_JOINTS)
 
     def render(self) -> Content:
