@@ -1,0 +1,74 @@
+"""What the TUI draws and writes as text, without Textual: Braille and block pictures, units,
+incidents in words, the verdict."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from drivers.base import FaultEvent
+from tui.faults import Incidents, counts_text, describe, incident_lines
+from tui.plots import block_histogram, braille_scatter, nice_ceiling
+from tui.units import length, um
+
+
+def test_braille_scatter_puts_each_point_in_its_dot():
+    top_left, bottom_right, centre = (-1.0, 1.0), (0.999, -0.999), (0.0, 0.0)
+    x, y = np.array([top_left, bottom_right, centre]).T
+    blank = chr(0x2800)
+    # dot 1 (left column, top row) of the first cell; dots 8 and 1 of the last one
+    assert braille_scatter(x, y, width=2, height=2, half_range=1.0) == [
+        chr(0x2801) + blank,
+        blank + chr(0x2881),
+    ]
+    # a point beyond the range is clipped to the edge: right column, third row
+    assert braille_scatter(np.array([5.0]), np.array([0.0]), 2, 1, 1.0) == [blank + chr(0x2820)]
+
+
+def test_block_histogram_fills_the_height_with_its_fullest_bin():
+    lines = block_histogram(np.array([0.1, 0.1, 0.1, 0.9]), bins=2, height=2, top=1.0)
+    assert lines == ["█ ", "█▅"]  # 3 fill both rows (16 eighths); 1 fills 16/3, floored to 5
+
+
+def test_figures_read_with_their_unit_and_no_negative_zero():
+    assert [um(v) for v in (-0.001, 4.329, 16.84, 8775.2)] == ["0.00", "4.33", "16.8", "8775"]
+    assert length(420_608.0) == "420.6 mm" and length(358.0) == "358 um"
+    assert [nice_ceiling(v) for v in (0.7, 3.0, 8099.0)] == [1.0, 5.0, 10000.0]
+
+
+def event(kind, joint, start_s, end_s=None, incident=1):
+    return FaultEvent(start_s, kind, "msg", joint, joint, incident=incident, end_s=end_s)
+
+
+def test_incidents_in_words_one_per_incident():
+    incidents = Incidents()
+    silent = event("silent", 4, 100.0)
+    assert incidents.update([silent, silent]) == [silent]  # seen twice, one incident
+    assert incidents.stalling(sample_s=99.9) == [silent]
+    assert incidents.update([silent.ended(106.1)]) == []
+    assert incidents.stalling(sample_s=106.2) == []
+    late = event("host-timing", None, 107.0, 107.02, incident=2)
+    crc = event("crc", None, 108.0, 108.01, incident=3)
+    incidents.update([late, crc])
+    assert incident_lines(list(incidents.by_number.values())) == [
+        "J4 silent 6.1 s, recovered",
+        "encoders CRC error once, recovered",
+        "host timing: 1 pose dropped",
+    ]
+    assert describe(event("bus", None, 1.0)) == "bus error, ongoing"
+    assert counts_text({}) == "faults: none"
+    assert counts_text({"silent": 1}) == "faults: 1 incident (silent 1)"
+
+
+@pytest.mark.parametrize("tol_mm, word", [(0.05, "PASS"), (0.001, "FAIL")])
+def test_the_verdict_is_the_worst_held_out_seat_against_the_tolerance(tol_mm, word):
+    from types import SimpleNamespace
+
+    from tui.result import verdict
+
+    seats = [SimpleNamespace(spat_2sigma_mm=0.004), SimpleNamespace(spat_2sigma_mm=0.012)]
+    train = SimpleNamespace(seats=[SimpleNamespace(spat_2sigma_mm=0.1)])
+    result = SimpleNamespace(after={"train": train, "holdout": SimpleNamespace(seats=seats)})
+    judged = verdict(result, tol_mm)
+    assert judged.word == word and judged.point_um == pytest.approx(12.0)
+    assert judged.reason.endswith("tolerance (held-out poses, worst seat)")
