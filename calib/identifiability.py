@@ -3,11 +3,13 @@
 A single cone cannot identify all 27 parameters: a rigid motion of the base, ``d6 + lz``, the
 parallel joints' ``d2 + d3 + d4``, ``theta0_6`` when the probe lies on the joint 6 axis, and the
 global scale leave the spread unchanged (notes, section 3). Rather than a fixed list, armcal takes
-the singular value decomposition of a Jacobian of the data (which one, and at which point, is
-:mod:`calib.identify`'s business), calls the directions below ``tol`` times the largest singular
-value unseen, and holds at nominal, in :data:`HOLD_PREFERENCE` order, parameters that lie in the
-unseen subspace until every unseen direction is pinned. Other arms and pose sets thus give fewer
-or more held parameters.
+the singular value decomposition of a Jacobian of the data, calls the directions below ``tol``
+times the largest singular value unseen, and holds at nominal, in :data:`HOLD_PREFERENCE` order,
+parameters that lie in the unseen subspace until every unseen direction is pinned. Other arms and
+pose sets thus give fewer or more held parameters. :func:`exact_held` finds the exact blind
+directions and the scale (shared by the identification and the accuracy prediction); the weak
+ones at a first fit are :mod:`calib.identify`'s business. :func:`covariance` is the fit's
+parameter covariance, for the reported precision and the accuracy prediction alike.
 """
 
 from __future__ import annotations
@@ -129,12 +131,15 @@ def covariance(
     dof = max(len(residuals) - dof_lost - jac.shape[1], 1)
     s2 = float(residuals @ residuals) / dof if noise_mm is None else float(noise_mm) ** 2
     scaled, norms = normalised(jac)
-    _, s, vt = np.linalg.svd(scaled, full_matrices=False)
-    seen = s > EXACT_TOL * s[0]
-    cov_scaled = (vt[seen].T / s[seen] ** 2) @ vt[seen]
+    # the eigenvalues of the (n, n) normal matrix are the squared singular values of the tall
+    # Jacobian: an SVD of (3N, n) took 35 ms at 4000 poses, this a fraction of a millisecond
+    w, v = np.linalg.eigh(scaled.T @ scaled)
+    seen = w > EXACT_TOL**2 * w[-1]
+    cov_scaled = (v[:, seen] / w[seen]) @ v[:, seen].T
     inv_norms = np.where(norms > 0, 1.0 / np.where(norms > 0, norms, 1.0), 0.0)
     cov = cov_scaled * np.outer(inv_norms, inv_norms) * s2
-    return cov, s2, float(s[0] / s[-1])
+    condition = float(np.sqrt(w[-1] / w[0])) if w[0] > 0 else float("inf")
+    return cov, s2, condition
 
 
 def uncertainty(

@@ -11,15 +11,18 @@
       length (``a2`` on the Table 1 arm), so lengths come out relative to it; with one, the
       distance between two seats' mean tips is a residual and the scale is identified;
    c. weakly seen directions at a first least-squares fit: those whose 1-sigma uncertainty
-      exceeds ``weak_std_mm`` (lengths in mm, angles as mm at the arm's reach).
+      exceeds ``weak_std_mm`` (lengths in mm, angles as mm at the arm's reach); the fit runs on
+      the swarm's subset (:mod:`calib.subset`), the uncertainty is judged on every pose.
    Held parameters stay at nominal and are named in the result.
 3. Run the algorithm on the free parameters: ``lm`` (least squares from nominal), ``mcso`` or
    ``cso`` (the swarm on F, plus a smoothed |distance - length| per length reference), or
-   ``mcso+lm`` (mCSO, then least squares from its best: the default).
+   ``mcso+lm`` (mCSO, then least squares from its best: the default). The swarm sees at most
+   200 poses per seat (:mod:`calib.subset`), least squares every training pose.
 4. Report F and the statistics before and after on training and held-out poses, the length
    errors, the condition number, each identified parameter's standard deviation and strongly
-   correlated pairs; refuse when the data cannot support the result (a written parameter
-   far outside its profile bounds among them).
+   correlated pairs, and the predicted accuracy at the profile's workspace test points
+   (:mod:`calib.volumetric`); refuse when the data cannot support the result (a written
+   parameter far outside its profile bounds among them).
 """
 
 from __future__ import annotations
@@ -43,6 +46,7 @@ from calib.plausibility import check_parameter_bounds
 from calib.posedata import PoseData
 from calib.profile import ArmProfile
 from calib.residuals import LengthReference, ResidualModel
+from calib.subset import SWARM_POSES_PER_SEAT, representative
 from calib.swarm import SwarmResult, SwarmSettings, minimize_swarm
 from calib.volumetric import AccuracyPrediction, predict_from_data
 
@@ -256,9 +260,18 @@ def identify(
     model = ResidualModel(train, lengths, base=profile.nominal.copy(), free=free)
     algo = settings.algorithm
     z = profile.nominal[free]
+    notes = []
     if algo in ("mcso", "cso", "mcso+lm"):
+        few = representative(train, SWARM_POSES_PER_SEAT, settings.seed)
+        if len(few) < len(train):
+            notes.append(
+                f"the swarm ran on {len(few)} representative training poses (at most "
+                f"{SWARM_POSES_PER_SEAT} per seat, farthest apart in joint space); least squares "
+                "and every figure on all poses"
+            )
+        swarm_model = ResidualModel(train.subset(few), lengths, base=model.base, free=free)
         swarm = _run_swarm(
-            model, profile, "cso" if algo == "cso" else "mcso", settings, progress, cancel
+            swarm_model, profile, "cso" if algo == "cso" else "mcso", settings, progress, cancel
         )
         history = swarm.history
         z = swarm.x
@@ -272,7 +285,6 @@ def identify(
         progress("validation", 0, float(history[-1]))
     before = _evaluate(profile.nominal, train, holdout, lengths)
     after = _evaluate(x_train, train, holdout, lengths)
-    notes = []
     if holdout is None:
         notes.append("no poses held out: the result is not validated")
     elif after["holdout"].objective_mm >= before["holdout"].objective_mm:
@@ -306,6 +318,11 @@ def identify(
             "give --length A-B=MM (a bar between two seats) to identify it"
         )
     notes += screening.notes()
+    if not refines:
+        notes.append(
+            "the predicted accuracy is that of the least-squares minimum; the swarm alone stops "
+            "short of it, so the errors away from the seats are larger (use mcso+lm)"
+        )
     outside = check_parameter_bounds(x, profile, free)
     if outside:
         notes.append(outside)
@@ -351,13 +368,17 @@ def _choose_free(
     """Held parameter indices, and the length that holds the scale (None with a reference)."""
     held, scale_held_by = exact_held(train, profile, lengths)
     free = [i for i in range(27) if i not in held]
+    # the first fit only has to get near the minimum: on the swarm's subset (all poses when a
+    # seat has at most 200), judged by the Jacobian and the residuals of every pose
+    few = train.subset(representative(train, SWARM_POSES_PER_SEAT, seed=0))
+    first = ResidualModel(few, lengths, base=profile.nominal.copy(), free=np.array(free))
+    z = fit_least_squares(first, profile.nominal[free]).x
     model = ResidualModel(train, lengths, base=profile.nominal.copy(), free=np.array(free))
-    fit = fit_least_squares(model, profile.nominal[free])
-    seat_points = objective_and_means(model.full(fit.x)[0], train)[1][0]
+    seat_points = objective_and_means(model.full(z)[0], train)[1][0]
     reach_mm = float(np.median(np.linalg.norm(seat_points, axis=1)))
     scale = np.where(IS_ANGLE[free], np.pi / 180.0 * reach_mm, 1.0)
-    jac = model.jacobian(fit.x) / scale  # per mm, or per mm-at-reach for angles
-    sigma = float(np.sqrt(np.mean(fit.fun**2)))
+    jac = model.jacobian(z) / scale  # per mm, or per mm-at-reach for angles
+    sigma = float(np.sqrt(np.mean(model.residuals(z) ** 2)))
     s_max = float(np.linalg.svd(jac, compute_uv=False)[0])
     # a direction's 1-sigma uncertainty is sigma / s: weak when it exceeds weak_std_mm
     held += choose_held(jac, free, sigma / (weak_std_mm * s_max))

@@ -9,11 +9,11 @@ a linearised propagation predicts it (notes, volumetric accuracy):
   (:func:`calib.identifiability.covariance`); exact equivalences (rigid base motion, ``d6 + lz``,
   parallel-joint offsets, the scale without a length reference) are held or get no variance and
   contribute nothing, as they change no spread and no distance;
-- the test points (:func:`test_poses`): a fixed set derived from the profile alone, the same for
-  every session of an arm: in a seeded cloud of nominal tips over the joint ranges, the 0.3 and
-  0.65 quantiles of horizontal reach and the 0.25, 0.5 and 0.75 quantiles of height, each at two
-  azimuths (12 points, azimuth 135 degrees apart from one to the next), each reached with up to
-  12 wrist orientations (joints 4 to 6 on a grid, joints 1 to 3 solved);
+- the test points (:func:`workspace_poses`): a fixed set derived from the profile alone, the
+  same for every session of an arm: in a seeded cloud of nominal tips over the joint ranges, the
+  0.3 and 0.65 quantiles of horizontal reach and the 0.25, 0.5 and 0.75 quantiles of height, each
+  at two azimuths (12 points, azimuth 135 degrees apart from one to the next), each reached with
+  up to 12 wrist orientations (joints 4 to 6 on a grid, joints 1 to 3 solved);
 - per test point, the tips' Jacobian minus its mean over the point's poses, D; per pose the 3x3
   block of ``D C D^T`` is the covariance of its deviation from the point's mean: the predicted
   parameter-induced spread (1 sigma rms over poses) and the F it implies (the median F of fixed
@@ -33,6 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from armcal.errors import IdentificationError
 from calib.identifiability import covariance, exact_held
 from calib.inverse import POSITION_JOINTS, solve_arm_joints
 from calib.kinematics import tip_points_by_axis
@@ -56,6 +57,9 @@ AZIMUTH_STEP_DEG = 135.0
 WRIST_GRID_DEG = ((-120.0, 0.0, 120.0), (-60.0, 60.0), (-90.0, 90.0))
 #: Random starts of joints 1 to 3 per wrist orientation; the first that reaches the point counts.
 STARTS_PER_WRIST = 4
+#: A test point reached with fewer wrist orientations than this is left out (another arm's
+#: profile may make a point awkward; both shipped profiles reach every point 7 to 12 times).
+MIN_POSES_PER_POINT = 4
 #: Normal draws of the parameter error from which the implied F is taken (fixed seed).
 F_DRAWS = 256
 #: Newton steps refining the cached nominal poses for the arm being judged (they start within
@@ -67,7 +71,7 @@ SCALE_HELD = "no length reference, the scale is held"
 
 
 @dataclass(frozen=True)
-class TestPoses:
+class WorkspacePoses:
     """The test points of a profile (M, 3) mm, and poses reaching them: readings (K, 6) deg
     of the nominal arm, each with the index of its point (K,), and the three joints solved for
     the tip position (those of :data:`calib.inverse.POSITION_JOINTS` that reached most)."""
@@ -83,19 +87,19 @@ class TestPoses:
         return np.array(list(itertools.combinations(range(len(self.points_mm)), 2)))
 
 
-_TEST_POSES: dict[bytes, TestPoses] = {}
+_WORKSPACE_POSES: dict[bytes, WorkspacePoses] = {}
 
 
-def test_poses(profile: ArmProfile) -> TestPoses:
+def workspace_poses(profile: ArmProfile) -> WorkspacePoses:
     """The profile's test points and the nominal arm's poses reaching them (cached per
     profile: a few hundred ms the first time)."""
     key = profile.nominal.tobytes()
-    if key not in _TEST_POSES:
-        _TEST_POSES[key] = _build_test_poses(profile.nominal)
-    return _TEST_POSES[key]
+    if key not in _WORKSPACE_POSES:
+        _WORKSPACE_POSES[key] = _build_workspace_poses(profile.nominal)
+    return _WORKSPACE_POSES[key]
 
 
-def _build_test_poses(nominal: np.ndarray) -> TestPoses:
+def _build_workspace_poses(nominal: np.ndarray) -> WorkspacePoses:
     rng = np.random.default_rng(TEST_SEED)
     cloud = tip_points_by_axis(nominal, rng.uniform(-1.0, 1.0, (CLOUD_POSES, 6)) * CLOUD_SPAN_DEG)
     radius = np.hypot(cloud[0, 0], cloud[0, 1])
@@ -124,8 +128,11 @@ def _build_test_poses(nominal: np.ndarray) -> TestPoses:
     first = np.argmax(ok, axis=2)  # the first start that reached, per (point, wrist)
     found = ok.any(axis=2)
     pick = solved[np.arange(m)[:, None], np.arange(w)[None, :], first]  # (m, w, 6)
-    index = np.repeat(np.arange(m)[:, None], w, axis=1)
-    return TestPoses(points, pick[found], index[found], POSITION_JOINTS[best])
+    usable = found.sum(axis=1) >= MIN_POSES_PER_POINT  # a spread needs several wrists
+    renumber = np.cumsum(usable) - 1
+    index = np.repeat(renumber[:, None], w, axis=1)
+    keep = found & usable[:, None]
+    return WorkspacePoses(points[usable], pick[keep], index[keep], POSITION_JOINTS[best])
 
 
 @dataclass(frozen=True)
@@ -216,19 +223,34 @@ def predict_from_data(
     parameter but the exact equivalences and, without a length reference, the scale).
     ``noise_mm`` is the tip noise (1 sigma per coordinate, mm); None takes the residual variance
     of ``params`` on ``data``, right when ``params`` are a fit of it.
+
+    Raises:
+        IdentificationError: fewer independent residuals than free parameters (too few poses).
+        ConfigError: a length names a seat not in the data, or ``free`` an unknown parameter.
     """
     x = np.asarray(params, dtype=float)
     if free is None:
+        if len(data) + len(lengths) < 27:
+            raise _too_few(data)  # every direction cannot be judged
         held = exact_held(data, profile, lengths)[0]
         free_idx = np.array([i for i in range(27) if i not in held])
     else:
         free_idx = np.array([index_of(f) if isinstance(f, str) else int(f) for f in free])
+    if 3 * len(data) - 3 * len(data.cone_names) + len(lengths) <= len(free_idx):
+        raise _too_few(data)
     model = ResidualModel(data, lengths, base=x.copy(), free=free_idx)
     z = x[free_idx]
     cov, s2, _ = covariance(
         model.jacobian(z), model.residuals(z), 3 * len(data.cone_names), noise_mm
     )
     return propagate(profile, x, free_idx, cov, scale_held=not lengths, noise_mm=float(np.sqrt(s2)))
+
+
+def _too_few(data: PoseData) -> IdentificationError:
+    return IdentificationError(
+        f"too few poses to predict the accuracy: {len(data)} in {len(data.cone_names)} seat(s) "
+        "give fewer independent residuals than there are parameters to judge; capture more"
+    )
 
 
 def propagate(
@@ -242,7 +264,7 @@ def propagate(
 ) -> AccuracyPrediction:
     """The covariance ``cov`` of the ``free`` parameters (indices) of ``params`` (27,) carried to
     the profile's test points: see the module docstring."""
-    tp = test_poses(profile)
+    tp = workspace_poses(profile)
     readings = poses_reaching(params, tp)
     n = len(free)
     steps = np.eye(n) * FD_STEP
@@ -287,7 +309,7 @@ def propagate(
     )
 
 
-def poses_reaching(params: np.ndarray, tp: TestPoses) -> np.ndarray:
+def poses_reaching(params: np.ndarray, tp: WorkspacePoses) -> np.ndarray:
     """Poses of arm ``params`` reaching the test points, from the nominal arm's (a few Newton
     steps); a pose that does not converge keeps the nominal readings (its Jacobian differs by
     a part in a thousand)."""
