@@ -34,8 +34,11 @@ import numpy as np
 
 from acquisition.capture import CaptureEvent, CaptureMachine, CaptureState, EventKind
 from armcal.errors import ArmcalError, ConfigError
+from calib.identify import IdentifySettings, identify
 from calib.posedata import PoseData
+from calib.profile import ArmProfile
 from calib.residuals import LengthReference
+from calib.volumetric import predict_from_data
 
 #: Least arc (deg) each joint should cover in a seat; None: the joint follows the others
 #: (on the Table 1 arm the shoulder and elbow keep the tip in the cone).
@@ -75,6 +78,47 @@ class Forecast:
 #: ``forecast(data) -> Forecast``; raises ArmcalError while the data cannot support a fit.
 ForecastFunction = Callable[[PoseData], Forecast]
 
+#: More poses per seat the forecast's what-if adds (copies of the seat's latest).
+WHAT_IF_POSES = 10
+#: The live fit: least squares alone, every pose used (no hold-out): tens of ms.
+LIVE_FIT = IdentifySettings(algorithm="lm", holdout_fraction=0.0)
+
+
+def accuracy_forecast(
+    profile: ArmProfile,
+    lengths: tuple[LengthReference, ...] = (),
+    *,
+    what_if_poses: int = WHAT_IF_POSES,
+) -> ForecastFunction:
+    """The forecast of a capture of ``profile`` with bars ``lengths``: a least-squares fit of
+    the poses so far, its predicted accuracy (:func:`calib.volumetric.predict_from_data`, noise
+    from the fit's residuals), and per seat the prediction with ``what_if_poses`` more poses
+    like its latest (the same fit and noise). A bar counts once both its seats have poses."""
+
+    def forecast(data: PoseData) -> Forecast:
+        seats = set(data.cone_names)
+        refs = tuple(r for r in lengths if {r.first, r.second} <= seats)
+        result = identify(data, profile, lengths=refs, settings=LIVE_FIT)
+        what_if: dict[str, float] = {}
+        for seat in data.cone_names:
+            latest = np.flatnonzero(data.cones == seat)[-what_if_poses:]
+            more = PoseData(
+                np.concatenate([data.readings_deg, data.readings_deg[latest]]),
+                np.concatenate([data.cones, data.cones[latest]]),
+            )
+            prediction = predict_from_data(
+                profile,
+                result.parameters,
+                more,
+                lengths=refs,
+                free=result.free,
+                noise_mm=result.accuracy.noise_mm,
+            )
+            what_if[seat] = worst_um(prediction)
+        return Forecast(result.accuracy, what_if)
+
+    return forecast
+
 
 def worst_um(prediction: Prediction) -> float:
     """The larger of the worst point and worst length errors (um): what a target must beat."""
@@ -97,6 +141,8 @@ class GuidanceSettings:
     stay_poses: int = 10
     #: Another seat must beat the current one's forecast by this fraction to be suggested.
     better_fraction: float = 0.03
+    #: Duplicates in a row before the operator is asked for new poses.
+    duplicates_in_a_row: int = 2
     #: Bar placements: their far ends are named, and their length errors judged.
     lengths: tuple[LengthReference, ...] = ()
 
@@ -188,18 +234,20 @@ class _Said:
     move_from: tuple[str, int] | None = None
     out_of_reach: bool = False
     flat: bool = False
+    duplicates: int = 0
 
 
 class Guide:
     """The runner's ``guide`` callback: coverage prompts, forecasts, seat advice, the stop rule.
 
     :param settings: what to ask for.
-    :param forecast: run on the worker after every capture (see :func:`accuracy_forecast`).
+    :param forecast: run on the worker after every capture (see :func:`accuracy_forecast`);
+        None: coverage prompts only.
     """
 
-    def __init__(self, settings: GuidanceSettings, forecast: ForecastFunction) -> None:
+    def __init__(self, settings: GuidanceSettings, forecast: ForecastFunction | None) -> None:
         self.settings = settings
-        self.worker = ForecastWorker(forecast)
+        self.worker = None if forecast is None else ForecastWorker(forecast)
         #: Every finished update, in order.
         self.updates: list[Update] = []
         self._said = _Said()
@@ -207,26 +255,82 @@ class Guide:
         self._seat_entry: tuple[str, int] | None = None
 
     def close(self) -> None:
-        self.worker.close()
+        if self.worker is not None:
+            self.worker.close()
 
     @property
-    def latest(self) -> Forecast | None:
-        return next((u.forecast for u in reversed(self.updates) if u.forecast), None)
+    def latest(self) -> Update | None:
+        """The newest update with a forecast."""
+        return next((u for u in reversed(self.updates) if u.forecast), None)
+
+    def summary_lines(self) -> list[str]:
+        """How the guided capture ended: the last forecast against the target, update times."""
+        latest = self.latest
+        if latest is None or latest.forecast is None:
+            return []
+        prediction = latest.forecast.prediction
+        target = self.settings.target_um
+        line = f"predicted accuracy after {latest.poses} poses: {prediction_text(prediction)}"
+        if target is not None:
+            reached = self._reached(prediction, target)
+            line += f"; target {target:g} um {'reached' if reached else 'NOT reached'}"
+        times_ms = np.array([u.duration_s for u in self.updates if u.forecast]) * 1000.0
+        return [
+            line,
+            f"{len(times_ms)} forecast updates (fit + prediction, on a worker thread): "
+            f"median {np.median(times_ms):.0f} ms, longest {times_ms.max():.0f} ms",
+        ]
+
+    def to_dict(self) -> dict:
+        """For the journal: the target, the last forecast, the update times."""
+        latest = self.latest
+        prediction = (
+            None if latest is None or latest.forecast is None else latest.forecast.prediction
+        )
+        return {
+            "target_um": self.settings.target_um,
+            "reached": (
+                prediction is not None
+                and self.settings.target_um is not None
+                and self._reached(prediction, self.settings.target_um)
+            ),
+            "poses": None if latest is None else latest.poses,
+            "worst_point_um": None if prediction is None else prediction.worst_point_um,
+            "worst_length_um": None if prediction is None else prediction.worst_length_um,
+            "update_ms": [round(u.duration_s * 1000.0, 1) for u in self.updates if u.forecast],
+        }
 
     def __call__(
         self, machine: CaptureMachine, events: Sequence[CaptureEvent]
     ) -> list[CaptureEvent]:
         out: list[CaptureEvent] = []
         captured = [e for e in events if e.kind is EventKind.CAPTURED and e.pose is not None]
+        out += self._after_duplicates(machine, events)
         if captured:
-            self.worker.submit(_pose_data(machine))
+            if self.worker is not None:
+                self.worker.submit(_pose_data(machine))
             out += self.coverage_prompts(machine, captured[-1].timestamp_s)
-        update = self.worker.take()
+        update = None if self.worker is None else self.worker.take()
         if update is not None and machine.state is not CaptureState.DONE:
             self.updates.append(update)
             t = time.time() if not captured else captured[-1].timestamp_s
             out += self.judge(machine, update, t)
         return out
+
+    def _after_duplicates(
+        self, machine: CaptureMachine, events: Sequence[CaptureEvent]
+    ) -> list[CaptureEvent]:
+        """Ask for new poses after ``duplicates_in_a_row`` duplicates and no capture between."""
+        for event in events:
+            if event.kind is EventKind.CAPTURED:
+                self._said.duplicates = 0
+            elif event.kind is EventKind.DUPLICATE:
+                self._said.duplicates += 1
+                if self._said.duplicates >= self.settings.duplicates_in_a_row:
+                    self._said.duplicates = 0
+                    text = f"the last poses in seat {machine.seat} repeat earlier ones: new poses"
+                    return [_prompt(text, event.timestamp_s, machine.seat, {"op": "vary"})]
+        return []
 
     # --- coverage ---------------------------------------------------------------------------
 
@@ -264,26 +368,15 @@ class Guide:
             return []
         prediction = update.forecast.prediction
         target = self.settings.target_um
-        text = f"predicted worst point error {prediction.worst_point_um:.1f} um"
-        if prediction.worst_length_um is not None:
-            text += f", worst length error {prediction.worst_length_um:.1f} um"
-        text += f" (2 sigma, {update.poses} poses; update {update.duration_s * 1000:.0f} ms)"
+        text = f"predicted {prediction_text(prediction)}"
+        text += f" ({update.poses} poses; update {update.duration_s * 1000:.0f} ms)"
         if target is not None:
             text += f"; target {target:g} um"
         out = [CaptureEvent(EventKind.PREDICTION, text, t, machine.seat)]
         open_ended = _open_ended(machine)
         if target is not None and open_ended and self._reached(prediction, target):
-            return out + machine.finish(
-                f"target {target:g} um reached: predicted worst point error "
-                f"{prediction.worst_point_um:.1f} um"
-                + (
-                    f", worst length error {prediction.worst_length_um:.1f} um"
-                    if prediction.worst_length_um is not None
-                    else ""
-                )
-                + f" at 2 sigma after {update.poses} poses",
-                t,
-            )
+            text = f"target {target:g} um reached after {update.poses} poses: predicted "
+            return out + machine.finish(text + prediction_text(prediction), t)
         if target is not None:
             out += self._reach(machine, prediction, update.poses, target, t)
         if open_ended:
@@ -358,6 +451,14 @@ class Guide:
             f"{now_um:.1f} um); move the probe to {where}"
         )
         return [_prompt(text, t, seat, {"op": "seat", "seat": best})]
+
+
+def prediction_text(prediction: Prediction) -> str:
+    """``worst point error 3.1 um, worst length error 4.0 um (2 sigma)``."""
+    text = f"worst point error {prediction.worst_point_um:.1f} um"
+    if prediction.worst_length_um is not None:
+        text += f", worst length error {prediction.worst_length_um:.1f} um"
+    return text + " (2 sigma)"
 
 
 def _open_ended(machine: CaptureMachine) -> bool:

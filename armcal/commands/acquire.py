@@ -14,24 +14,29 @@ import os
 import sys
 import threading
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from acquisition.capture import CaptureEvent, CaptureMachine, CaptureSettings, Progress
+from acquisition.guidance import GuidanceSettings, Guide, accuracy_forecast
 from acquisition.journal import Journal
-from acquisition.runner import AcquisitionRunner, RunResult
+from acquisition.operator import InstructionListener
+from acquisition.runner import AcquisitionRunner, ProgressCallback, RunResult
 from armcal.commands.common import add_length_option, add_profile_option, lengths_dict, profile_from
 from armcal.commands.source_options import add_source_options, source_config
 from armcal.errors import ConfigError
 from calib.profile import ArmProfile
+from calib.residuals import LengthReference
 from drivers import open_source
 from sim_fixtures.faults import load_schedule
 
 #: Encoder resolution of the simulated encoders (counts per revolution).
 SIM_COUNTS_PER_REV = 1 << 19
+#: With a target and no --max-poses, the ceiling is this many times the least poses.
+DEFAULT_CEILING_FACTOR = 4
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -42,6 +47,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     add_acquire_options(parser, journal_required=True)
+    add_guidance_options(parser)
     add_length_option(parser, "with --simulate: place seat B MM from seat A (a bar); repeatable")
     parser.add_argument("--out", metavar="poses.csv", help="pose file to write at the end")
     parser.set_defaults(func=run)
@@ -92,14 +98,36 @@ def add_acquire_options(parser: argparse.ArgumentParser, *, journal_required: bo
     sim.add_argument("--sim-hold-s", type=float, default=0.35, help="operator: hold time")
     sim.add_argument("--sim-transit-s", type=float, default=1.0, help="operator: seat-to-seat time")
     sim.add_argument("--sim-faults", metavar="FILE", help="fault schedule of the simulator")
+    parser.set_defaults(target_um=None, max_poses=None)  # add_guidance_options offers them
+
+
+def add_guidance_options(parser: argparse.ArgumentParser) -> None:
+    """``--target-um`` and ``--max-poses``: capture on until the predicted accuracy is enough."""
+    guided = parser.add_argument_group("guided capture")
+    guided.add_argument(
+        "--target-um",
+        type=float,
+        help="capture until the predicted worst point error (and, with a bar, length error) "
+        "at 2 sigma is below this; --poses-per-seat becomes the least per seat",
+    )
+    guided.add_argument(
+        "--max-poses",
+        type=int,
+        help="most poses in all (default with --target-um: "
+        f"{DEFAULT_CEILING_FACTOR} x seats x poses per seat)",
+    )
 
 
 def capture_settings(args: argparse.Namespace) -> CaptureSettings:
     seats = tuple(s.strip() for s in args.seats.split(",") if s.strip())
     seat_change = args.seat_change or ("auto" if args.simulate else "manual")
+    max_poses = args.max_poses
+    if max_poses is None and args.target_um is not None:
+        max_poses = DEFAULT_CEILING_FACTOR * len(seats) * args.poses_per_seat
     return CaptureSettings(
         seats=seats,
         poses_per_seat=args.poses_per_seat,
+        max_poses=max_poses,
         still_tol_deg=args.still_tol_deg,
         hold_s=args.hold_s,
         min_separation_deg=args.min_separation_deg,
@@ -130,7 +158,14 @@ def acquire(
     computed with ``display_params`` (default the profile's nominal)."""
     settings = capture_settings(args)
     lengths = lengths_dict(args.length)
-    with encoder_source(args, settings.seats, lengths, profile) as (backend, kwargs, truth):
+    refs = tuple(LengthReference(a, b, mm) for (a, b), mm in lengths.items())
+    guidance = GuidanceSettings(target_um=args.target_um, lengths=refs)
+    operators: list[Callable[[Mapping[str, object]], None]] = []
+    with encoder_source(args, settings.seats, lengths, profile, operators) as (
+        backend,
+        kwargs,
+        truth,
+    ):
         description = f"{backend} {kwargs.get('channel') or kwargs.get('port') or ''}".strip()
         if args.config:
             description = f"{backend} from {args.config}"
@@ -142,12 +177,31 @@ def acquire(
             poses=journal.poses,
             duplicates=len(journal.duplicates),
         )
+        forecast = None
+        if settings.max_poses is not None:
+            forecast = accuracy_forecast(profile, refs)
+        guide = Guide(guidance, forecast)
+        listeners = [InstructionListener(tell) for tell in operators]
         runner = AcquisitionRunner(
-            lambda: open_source(backend, **kwargs), machine, journal, progress=_printer()
+            lambda: open_source(backend, **kwargs),
+            machine,
+            journal,
+            progress=_fan_out([_printer(), *listeners]),
+            guide=guide,
         )
         if not settings.auto_seat:
             _listen_for_enter(runner)
-        result = runner.run()
+        try:
+            result = runner.run()
+        finally:
+            guide.close()
+            for listener in listeners:
+                listener.close()
+    for line in guide.summary_lines():
+        print(line, file=sys.stderr)
+    if guide.updates:
+        journal.runs[-1]["guidance"] = guide.to_dict()
+        journal.save()
     counts = ", ".join(f"{seat} {n}" for seat, n in machine.counts().items())
     print(
         f"{result.poses} poses ({counts}); {result.duplicates} duplicates rejected; "
@@ -177,6 +231,14 @@ def stopped_status(result: RunResult) -> int:
         return 0
     print("stopped before every seat was full; run the same command to continue", file=sys.stderr)
     return 130 if result.interrupted else 1
+
+
+def _fan_out(listeners: Sequence[ProgressCallback]) -> ProgressCallback:
+    def each(progress: Progress, events: Sequence[CaptureEvent]) -> None:
+        for listener in listeners:
+            listener(progress, events)
+
+    return each
 
 
 def _printer():
@@ -210,8 +272,10 @@ def encoder_source(
     seats: Sequence[str],
     lengths: dict[tuple[str, str], float],
     profile: ArmProfile,
+    operators: list[Callable[[Mapping[str, object]], None]] | None = None,
 ) -> Iterator[tuple[str, dict[str, Any], np.ndarray | None]]:
-    """``(backend, driver kwargs, truth)``: the options' source, or a running simulator."""
+    """``(backend, driver kwargs, truth)``: the options' source, or a running simulator, whose
+    operator's ``instruct`` is appended to ``operators`` (it follows the prompts' instructions)."""
     if not args.simulate:  # real seats are where they are: lengths only matter to identify
         backend, kwargs = source_config(args)
         yield backend, kwargs, None
@@ -230,6 +294,8 @@ def encoder_source(
         hold_s=args.sim_hold_s,
         transit_s=args.sim_transit_s,
     )
+    if operators is not None:
+        operators.append(motion.instruct)
     if (args.transport or "can") == "can":
         from sim_fixtures.can_encoders import ACTIONS, SimCanEncoders
 

@@ -11,7 +11,12 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from armcal.commands.acquire import acquire, add_acquire_options, stopped_status
+from armcal.commands.acquire import (
+    acquire,
+    add_acquire_options,
+    add_guidance_options,
+    stopped_status,
+)
 from armcal.commands.common import profile_from
 from armcal.commands.solve import (
     add_identify_options,
@@ -33,6 +38,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     add_acquire_options(parser, journal_required=False)
+    add_guidance_options(parser)
     add_identify_options(parser)
     parser.add_argument("--out", required=True, metavar="params.toml", help="parameter file")
     parser.add_argument("--poses-out", metavar="poses.csv", help="also write the pose file")

@@ -1,0 +1,218 @@
+"""Guided capture: coverage prompts on synthetic captures, the target stop rule, seat advice,
+the forecast worker that never blocks the reading loop, and a guided simulated acquisition."""
+
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+from encoder_helpers import no_leaks  # noqa: F401 - autouse
+
+from acquisition.capture import (
+    CapturedPose,
+    CaptureEvent,
+    CaptureMachine,
+    CaptureSettings,
+    CaptureState,
+    EventKind,
+    Stillness,
+)
+from acquisition.guidance import Forecast, GuidanceSettings, Guide, joint_coverage_deg
+from acquisition.journal import read_journal
+from armcal import cli
+from calib.posedata import PoseData
+from calib.residuals import LengthReference
+from sim_fixtures.arm import simulate_capture
+
+STILL = Stillness(0.25, 50, (0.0,) * 6, None)
+
+
+@dataclass(frozen=True)
+class Predicted:
+    """A stand-in prediction: the two figures the guide reads."""
+
+    worst_point_um: float
+    worst_length_um: float | None = None
+
+
+def machine_with(data: PoseData, seats=None, poses_per_seat=10, max_poses=None) -> CaptureMachine:
+    seats = tuple(seats or data.cone_names)
+    settings = CaptureSettings(
+        seats=seats, poses_per_seat=poses_per_seat, max_poses=max_poses, auto_seat=True
+    )
+    poses = [
+        CapturedPose(str(seat), float(i), tuple(r.tolist()), STILL)
+        for i, (r, seat) in enumerate(zip(data.readings_deg, data.cones, strict=True))
+    ]
+    machine = CaptureMachine(settings, np.zeros(27), poses=poses)
+    machine.seat = str(data.cones[-1])
+    return machine
+
+
+def captured(machine: CaptureMachine) -> list[CaptureEvent]:
+    pose = machine.poses[-1]
+    return [CaptureEvent(EventKind.CAPTURED, "captured", pose.timestamp_s, pose.seat, pose)]
+
+
+@pytest.fixture(scope="module")
+def seat_a(profile) -> PoseData:
+    """Twenty poses in seat A spread over every joint's range."""
+    return simulate_capture(profile, cones=["A"], n_per_cone=20, seed=3).data
+
+
+def test_coverage_is_the_arc_the_readings_span_across_the_wrap():
+    readings = np.zeros((3, 6))
+    readings[:, 3] = [170.0, -170.0, 175.0]  # 20 deg through +-180, not 345
+    readings[:, 4] = [-60.0, 0.0, 60.0]
+    np.testing.assert_allclose(joint_coverage_deg(readings)[3:5], [20.0, 120.0])
+
+
+def test_a_seat_where_joint_4_never_moved_gets_the_joint_4_prompt(seat_a):
+    guide = Guide(GuidanceSettings(), None)
+    assert guide(machine_with(seat_a), captured(machine_with(seat_a))) == []  # all joints swung
+    frozen = seat_a.readings_deg.copy()
+    frozen[:, 3] = 12.0
+    machine = machine_with(PoseData(frozen, seat_a.cones))
+    (prompt,) = guide(machine, captured(machine))
+    assert prompt.kind is EventKind.PROMPT
+    assert prompt.message == (
+        "joint 4 has covered 0 deg in seat A; swing it through at least 180 deg"
+    )
+    assert prompt.instruction == {"op": "swing", "joint": 4, "range_deg": 180.0}
+    assert guide(machine, captured(machine)) == []  # not again at the next pose
+
+
+def test_the_joint_furthest_short_of_its_swing_is_named_first(seat_a):
+    readings = seat_a.readings_deg.copy()
+    readings[:, 4] = np.linspace(0.0, 100.0, len(readings))  # joint 5: 100 of 120 deg
+    readings[:, 5] = np.linspace(0.0, 30.0, len(readings))  # joint 6: 30 of 180 deg
+    machine = machine_with(PoseData(readings, seat_a.cones))
+    (prompt,) = Guide(GuidanceSettings(), None)(machine, captured(machine))
+    assert prompt.message.startswith("joint 6 has covered 30 deg in seat A")
+
+
+def run_forecast(guide: Guide, machine: CaptureMachine) -> list[CaptureEvent]:
+    """One capture's forecast: submitted, finished on the worker, then judged."""
+    events = guide(machine, captured(machine))
+    assert guide.worker is not None and guide.worker.wait_idle(10.0)
+    return events + guide(machine, [])
+
+
+def falling(data: PoseData) -> Forecast:
+    """A forecast that falls as 1/sqrt(N): 40 um at one pose."""
+    worst = 40.0 / np.sqrt(len(data))
+    return Forecast(Predicted(worst, 2.0 * worst), {s: worst for s in data.cone_names})
+
+
+def test_the_target_ends_the_capture_once_every_seat_has_its_least(seat_a):
+    guide = Guide(GuidanceSettings(target_um=10.0), falling)
+    try:
+        # 20 poses: 8.9 um < 10, but seat A has fewer than its 25: go on
+        early = machine_with(seat_a, poses_per_seat=25, max_poses=100)
+        assert all(e.kind is not EventKind.DONE for e in run_forecast(guide, early))
+        assert early.state is not CaptureState.DONE
+        machine = machine_with(seat_a, poses_per_seat=10, max_poses=100)
+        events = run_forecast(guide, machine)
+    finally:
+        guide.close()
+    assert events[-1].kind is EventKind.DONE and machine.state is CaptureState.DONE
+    assert events[-1].message.startswith("target 10 um reached after 20 poses")
+
+
+def test_with_a_bar_the_length_error_must_reach_the_target_too(seat_a):
+    bar = (LengthReference("A", "B", 300.0),)
+    guide = Guide(GuidanceSettings(target_um=10.0, lengths=bar), falling)
+    try:
+        machine = machine_with(seat_a, poses_per_seat=10, max_poses=100)
+        events = run_forecast(guide, machine)  # point 8.9 um, length 17.9 um
+    finally:
+        guide.close()
+    assert machine.state is not CaptureState.DONE
+    assert [e.kind for e in events] == [EventKind.PREDICTION]
+    assert "worst length error 17.9 um" in events[0].message
+
+
+def test_a_target_out_of_reach_of_the_ceiling_is_said_once(seat_a):
+    def flat(data: PoseData) -> Forecast:
+        return Forecast(Predicted(30.0), {"A": 30.0})
+
+    guide = Guide(GuidanceSettings(target_um=5.0), flat)
+    try:
+        machine = machine_with(seat_a, poses_per_seat=10, max_poses=60)
+        first = run_forecast(guide, machine)
+        again = run_forecast(guide, machine)
+    finally:
+        guide.close()
+    (reach,) = [e for e in first if "out of reach" in e.message]
+    assert "about 720 would be needed and at most 60 are allowed" in reach.message
+    assert not any("out of reach" in e.message for e in again)
+
+
+def test_a_seat_that_pays_off_less_sends_the_probe_to_the_far_end_of_the_bar(profile):
+    data = simulate_capture(profile, cones=["B", "A"], n_per_cone=12, seed=4).data
+
+    def b_helps(data: PoseData) -> Forecast:
+        return Forecast(Predicted(8.0, 9.0), {"A": 8.9, "B": 6.0})
+
+    bar = (LengthReference("A", "B", 300.0),)
+    guide = Guide(GuidanceSettings(stay_poses=2, lengths=bar), b_helps)
+    try:
+        before = machine_with(data.subset(np.arange(22)), poses_per_seat=10, max_poses=100)
+        assert not any(e.instruction for e in run_forecast(guide, before))  # just arrived
+        machine = machine_with(data, poses_per_seat=10, max_poses=100)
+        events = run_forecast(guide, machine)
+    finally:
+        guide.close()
+    (advice,) = [e for e in events if e.instruction]
+    assert advice.instruction == {"op": "seat", "seat": "B"}
+    assert "seat A pays off less now" in advice.message
+    assert "the far end of the bar A-B, seat B" in advice.message
+
+
+def test_duplicates_in_a_row_ask_for_new_poses(seat_a):
+    machine = machine_with(seat_a)
+    dup = CaptureEvent(EventKind.DUPLICATE, "duplicate rejected", 1.0, "A")
+    guide = Guide(GuidanceSettings(), None)
+    assert guide(machine, [dup]) == []
+    (prompt,) = guide(machine, [dup])
+    assert prompt.instruction == {"op": "vary"}
+
+
+def test_the_forecast_runs_on_a_worker_and_never_blocks_the_reading_loop(seat_a):
+    release = threading.Event()
+
+    def slow(data: PoseData) -> Forecast:
+        release.wait(10.0)
+        return Forecast(Predicted(5.0), {"A": 5.0})
+
+    guide = Guide(GuidanceSettings(), slow)
+    machine = machine_with(seat_a, poses_per_seat=25)
+    try:
+        guide(machine, captured(machine))  # returns while the forecast waits
+        assert guide(machine, []) == [] and guide.updates == []
+        release.set()
+        assert guide.worker is not None and guide.worker.wait_idle(10.0)
+        (prediction,) = guide(machine, [])
+    finally:
+        release.set()
+        guide.close()
+    assert prediction.kind is EventKind.PREDICTION
+    assert prediction.message.startswith("predicted worst point error 5.0 um (2 sigma)")
+
+
+FAST = ["--sim-move-s", "0.1", "--sim-hold-s", "0.2", "--sim-transit-s", "0.4", "--hold-s", "0.1"]
+
+
+def test_a_guided_simulated_capture_stops_at_its_target(tmp_path, capsys):
+    journal = tmp_path / "session.json"
+    argv = ["acquire", "--simulate", *FAST, "--seats", "A,B", "--poses-per-seat", "12"]
+    argv += ["--target-um", "500", "--max-poses", "60", "--journal", str(journal)]
+    assert cli.main(argv) == 0
+    err = capsys.readouterr().err
+    assert "target 500 um reached" in err and "forecast updates" in err
+    done = read_journal(journal)
+    assert 24 <= len(done.poses) < 60
+    guidance = done.runs[-1]["guidance"]
+    assert guidance["reached"] and guidance["worst_point_um"] < 500
