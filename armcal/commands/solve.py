@@ -9,10 +9,14 @@ from collections.abc import Callable
 from armcal.commands.common import (
     add_length_option,
     add_profile_option,
+    integer_in,
     lengths_dict,
+    number_in,
     print_json,
     profile_from,
+    seed_type,
 )
+from armcal.outputs import CommandFiles
 from calib.identify import ALGORITHMS, Identification, IdentifySettings, identify
 from calib.paramfile import ParameterFile, write_parameter_file
 from calib.posefile import read_poses
@@ -29,7 +33,11 @@ def register(subparsers) -> None:
     add_identify_options(parser)
     parser.add_argument("--out", metavar="params.toml", help="parameter file to write")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
-    parser.set_defaults(func=run)
+    parser.set_defaults(func=run, files=files)
+
+
+def files(args: argparse.Namespace) -> CommandFiles:
+    return CommandFiles({"--out": args.out}, {"POSES.csv": args.poses, "--profile": args.profile})
 
 
 def add_identify_options(parser: argparse.ArgumentParser) -> None:
@@ -41,18 +49,18 @@ def add_identify_options(parser: argparse.ArgumentParser) -> None:
         help="identification algorithm (default mcso+lm)",
     )
     add_length_option(parser, "seats A and B are MM apart (a bar); repeatable")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the split and the swarm")
+    parser.add_argument("--seed", type=seed_type, default=0, help="seed of the split and the swarm")
     parser.add_argument(
         "--iterations",
-        type=int,
+        type=integer_in(1, 10_000_000),
         default=SwarmSettings.iterations,
         help="swarm iterations (default 5000)",
     )
     parser.add_argument(
         "--holdout",
-        type=float,
+        type=number_in(0.0, 0.5, zero=True),
         default=0.25,
-        help="fraction of each seat's poses held out for validation",
+        help="fraction of each seat's poses held out for validation (0 to 0.5)",
     )
 
 
@@ -99,6 +107,7 @@ def parameter_file(
         "length_references_mm": {ref.label(): ref.length_mm for ref in lengths},
         "validation_objective_mm": evaluation.objective_mm,  # the training fit, held-out poses
         "predicted_accuracy": result.accuracy.file_table(),
+        "excluded_poses": [p.row for p in result.screening.excluded],  # 1-based pose numbers
     }
     return ParameterFile(result.parameters, arm_name, identification)
 
