@@ -475,7 +475,9 @@ class CaptureMachine:
         n, total = len(self._tips[seat]), self.settings.poses_per_seat
         text = f"captured {n}/{total} in seat {seat}"
         if self.settings.max_poses is not None:
-            text += f" ({len(self.poses)}/{self.settings.max_poses} at most in all)"
+            least = n if n > total else f"{n}/{total}"
+            text = f"captured {least} in seat {seat} ({len(self.poses)} of at most "
+            text += f"{self.settings.max_poses} in all)"
         if self._seat_f[seat] is not None:
             text += f"; seat F {self._seat_f[seat]:.3f} mm"
         events.append(self._event(EventKind.CAPTURED, text, t, pose=pose))

@@ -9,7 +9,9 @@ capture machine captures:
 - **forecast**: after every capture the poses go to a worker thread (never the reading loop),
   which fits them and predicts the accuracy (:func:`accuracy_forecast`): the predicted worst
   point error and worst length error at 2 sigma, and what ``what_if_poses`` more poses in each
-  seat would make of it;
+  seat would make of it. The fit becomes the machine's display parameters: the live error and
+  the live tip-spread check (:mod:`acquisition.tip_spread`) then judge by it, not by nominal,
+  whose mm-sized errors vary with the wrist and made a wider swing look like an unseated probe;
 - **seats**: once every seat has its least poses, the guide says when the current seat pays off
   less than another ("seat C would help most"), naming the far end of a bar when that is the one,
   and when no seat of the plan pays off any more (a new seat at another height or reach would);
@@ -73,6 +75,8 @@ class Forecast:
 
     prediction: Prediction
     what_if_um: Mapping[str, float]
+    #: The live fit's parameters (27,), if any: the capture's display parameters from then on.
+    parameters: np.ndarray | None = None
 
 
 #: ``forecast(data) -> Forecast``; raises ArmcalError while the data cannot support a fit.
@@ -115,7 +119,7 @@ def accuracy_forecast(
                 noise_mm=result.accuracy.noise_mm,
             )
             what_if[seat] = worst_um(prediction)
-        return Forecast(result.accuracy, what_if)
+        return Forecast(result.accuracy, what_if, result.parameters)
 
     return forecast
 
@@ -366,6 +370,9 @@ class Guide:
         """Say what the forecast says; end the capture when the target is reached."""
         if update.forecast is None:
             return []
+        if update.forecast.parameters is not None:
+            # the live error and the tip-spread check judge by the fit from now on: um, not mm
+            machine.display_params = update.forecast.parameters
         prediction = update.forecast.prediction
         target = self.settings.target_um
         text = f"predicted {prediction_text(prediction)}"

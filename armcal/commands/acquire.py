@@ -50,6 +50,8 @@ from sim_fixtures.faults import load_schedule
 
 #: Encoder resolution of the simulated encoders (counts per revolution).
 SIM_COUNTS_PER_REV = 1 << 19
+#: ``--target-um`` without a value (um, 2 sigma).
+DEFAULT_TARGET_UM = 10.0
 #: With a target and no --max-poses, the ceiling is this many times the least poses.
 DEFAULT_CEILING_FACTOR = 4
 
@@ -135,8 +137,12 @@ def add_guidance_options(parser: argparse.ArgumentParser) -> None:
     guided.add_argument(
         "--target-um",
         type=number_in(0.0, 1e6),
+        nargs="?",
+        const=DEFAULT_TARGET_UM,
+        metavar="UM",
         help="capture until the predicted worst point error (and, with a bar, length error) "
-        "at 2 sigma is below this; --poses-per-seat becomes the least per seat",
+        f"at 2 sigma is below this (alone: {DEFAULT_TARGET_UM:g} um); --poses-per-seat becomes "
+        "the least per seat",
     )
     guided.add_argument(
         "--max-poses",

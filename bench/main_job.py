@@ -1,0 +1,128 @@
+"""The README's guided main job, judged on the simulated arm's truth.
+
+Runs ``armcal calibrate --simulate`` with the README's options (guided, with a target) in a
+child process, timing it, then ``armcal verify --simulate`` at verification seats no calibration
+seat uses, and judges the written parameters against the simulated arm's true ones at the eight
+cone points of :mod:`sim_fixtures.truth` (noise-free poses of the true arm: only the parameter
+error shows). Prints, per seed: wall time, poses, the predicted accuracy at the end, the truth's
+median parameter-induced F and worst length error between the eight points, the verification's
+figures. Done when (issue 7): median F <= 3 um, worst length error <= 6 um, <= 120 s.
+
+    .venv/bin/python bench/main_job.py [--seeds 0,1] [--out bench/results/main_job.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from acquisition.journal import read_journal
+from calib.paramfile import read_parameter_file
+from calib.profile import load_profile
+from sim_fixtures.arm import true_parameters
+from sim_fixtures.truth import judge
+
+#: The README's main job after ``armcal calibrate``, and its verification.
+MAIN_JOB = [
+    "--simulate",
+    "--seats",
+    "A,B,C,D",
+    "--poses-per-seat",
+    "20",
+    "--length",
+    "A-B=300",
+    "--length",
+    "C-B=300",
+    "--target-um",
+    "--sim-move-s",
+    "0.15",
+    "--sim-hold-s",
+    "0.3",
+]
+VERIFY = ["--simulate", "--seats", "V1,V2", "--length", "V1-V2=300"]
+
+
+def run_seed(folder: Path, seed: int) -> dict:
+    armcal = [sys.executable, "-m", "armcal"]
+    params = folder / f"params-{seed}.toml"
+    start_s = time.monotonic()
+    calibrate = subprocess.run(
+        [*armcal, "calibrate", *MAIN_JOB, "--sim-seed", str(seed), "--out", str(params)],
+        capture_output=True,
+        text=True,
+    )
+    elapsed_s = time.monotonic() - start_s
+    if calibrate.returncode != 0:
+        raise SystemExit(f"calibrate failed ({calibrate.returncode}):\n{calibrate.stderr[-3000:]}")
+    verify = subprocess.run(
+        [*armcal, "verify", "--params", str(params), *VERIFY, "--sim-seed", str(seed), "--json"],
+        capture_output=True,
+        text=True,
+    )
+    if verify.returncode not in (0, 1):
+        raise SystemExit(f"verify failed ({verify.returncode}):\n{verify.stderr[-3000:]}")
+    written = read_parameter_file(params)
+    journal = read_journal(params.with_suffix(".journal.json"))
+    truth = judge(true_parameters(load_profile(), seed), written.parameters)
+    guidance = journal.runs[-1].get("guidance", {})
+    checked = json.loads(verify.stdout)
+    return {
+        "seed": seed,
+        "time_s": round(elapsed_s, 1),
+        "poses": len(journal.poses),
+        "seat_counts": {s: sum(p.seat == s for p in journal.poses) for s in "ABCD"},
+        "target_reached": guidance.get("reached"),
+        "predicted_worst_point_um": guidance.get("worst_point_um"),
+        "predicted_worst_length_um": guidance.get("worst_length_um"),
+        "median_update_ms": _median(guidance.get("update_ms", [])),
+        "truth_median_f_um": round(truth.median_f_um, 2),
+        "truth_worst_length_um": round(truth.worst_length_um, 2),
+        "verify_passed": checked["passed"],
+        "verify_max_deviation_um": round(
+            1000 * max(s["max_deviation_mm"] for s in checked["seats"]), 1
+        ),
+        "verify_length_error_um": round(1000 * checked["lengths"][0]["error_mm"], 1),
+    }
+
+
+def _median(values: list[float]) -> float | None:
+    if not values:
+        return None
+    ordered = sorted(values)
+    return ordered[len(ordered) // 2]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--seeds", default="0,1", help="simulated arms to run (comma separated)")
+    parser.add_argument("--out", help="also write the results as JSON here")
+    args = parser.parse_args()
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for seed in (int(s) for s in args.seeds.split(",")):
+            row = run_seed(Path(tmp), seed)
+            rows.append(row)
+            print(json.dumps(row), flush=True)
+    print(
+        "seed  time_s  poses  reached  pred_point_um  pred_length_um  truth_median_F_um  "
+        "truth_worst_length_um  verify"
+    )
+    for r in rows:
+        print(
+            f"{r['seed']:4d}  {r['time_s']:6.1f}  {r['poses']:5d}  {r['target_reached']!s:7}  "
+            f"{r['predicted_worst_point_um']:13.1f}  {r['predicted_worst_length_um'] or 0:14.1f}  "
+            f"{r['truth_median_f_um']:17.2f}  {r['truth_worst_length_um']:21.2f}  "
+            f"{'pass' if r['verify_passed'] else 'FAIL'} ({r['verify_max_deviation_um']} um, "
+            f"{r['verify_length_error_um']:+} um)"
+        )
+    if args.out:
+        Path(args.out).write_text(json.dumps(rows, indent=1) + "\n")
+
+
+if __name__ == "__main__":
+    main()
