@@ -12,9 +12,10 @@ capture machine captures:
   seat would make of it. The fit becomes the machine's display parameters: the live error and
   the live tip-spread check (:mod:`acquisition.tip_spread`) then judge by it, not by nominal,
   whose mm-sized errors vary with the wrist and made a wider swing look like an unseated probe;
-- **seats**: once every seat has its least poses, the guide says when the current seat pays off
-  less than another ("seat C would help most"), naming the far end of a bar when that is the one,
-  and when no seat of the plan pays off any more (a new seat at another height or reach would);
+- **seats**: once every seat has its least poses, after ``stay_poses`` in a seat the guide sends
+  the probe to the seat whose poses the forecast says would help most, naming the far end of a
+  bar when that is the one, and says when more poses pay off little anywhere (a new seat at
+  another height or reach would help more);
 - **stop**: with a target, the capture ends (:meth:`CaptureMachine.finish`) once the predicted
   worst point error (and with a bar the worst length error) is below it; the guide says when the
   target looks out of reach of ``max_poses``.
@@ -143,8 +144,9 @@ class GuidanceSettings:
     repeat_after: int = 10
     #: Poses in a seat, in the open-ended phase, before moving on is suggested.
     stay_poses: int = 10
-    #: Another seat must beat the current one's forecast by this fraction to be suggested.
-    better_fraction: float = 0.03
+    #: More poses no longer pay off when ``stay_poses`` more anywhere would cut the forecast
+    #: by less than this fraction.
+    flat_fraction: float = 0.03
     #: Duplicates in a row before the operator is asked for new poses.
     duplicates_in_a_row: int = 2
     #: Bar placements: their far ends are named, and their length errors judged.
@@ -431,20 +433,17 @@ class Guide:
             return []
         now_um = worst_um(update.forecast.prediction)
         best = min(what_if, key=lambda s: what_if[s])
-        if now_um - what_if[best] < self.settings.better_fraction * now_um:
-            if self._said.flat:
-                return []
+        out = []
+        if now_um - what_if[best] < self.settings.flat_fraction * now_um and not self._said.flat:
             self._said.flat = True
             text = (
-                f"more poses in seats {', '.join(what_if)} no longer pay off (predicted "
-                f"{now_um:.1f} um; {self.settings.stay_poses} more anywhere: "
-                f"{what_if[best]:.1f} um): a new seat at another height or reach would help"
+                f"more poses in seats {', '.join(what_if)} pay off little now (predicted "
+                f"{now_um:.1f} um; {self.settings.stay_poses} more in the best seat: "
+                f"{what_if[best]:.1f} um): a new seat at another height or reach would help more"
             )
-            return [_prompt(text, t, seat, None)]
-        if best == seat or what_if[seat] - what_if[best] < self.settings.better_fraction * now_um:
-            return []
-        if self._said.move_from == (seat, here):
-            return []
+            out.append(_prompt(text, t, seat, None))
+        if best == seat or what_if[best] >= what_if[seat] or self._said.move_from == (seat, here):
+            return out
         self._said.move_from = (seat, here)
         self._seat_entry = (seat, here)
         bar = next(
@@ -457,7 +456,7 @@ class Guide:
             f"{what_if[seat]:.1f} um, in seat {best} {what_if[best]:.1f} um (now "
             f"{now_um:.1f} um); move the probe to {where}"
         )
-        return [_prompt(text, t, seat, {"op": "seat", "seat": best})]
+        return [*out, _prompt(text, t, seat, {"op": "seat", "seat": best})]
 
 
 def prediction_text(prediction: Prediction) -> str:
