@@ -16,6 +16,7 @@ from armcal.commands.acquire import (
     acquire,
     acquire_inputs,
     add_acquire_options,
+    add_guidance_options,
     capture_settings,
     stopped_status,
 )
@@ -42,6 +43,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     add_acquire_options(parser, journal_required=False)
+    add_guidance_options(parser)
     add_identify_options(parser)
     parser.add_argument("--out", required=True, metavar="params.toml", help="parameter file")
     parser.add_argument("--poses-out", metavar="poses.csv", help="also write the pose file")

@@ -24,10 +24,16 @@ from acquisition.verification import (
     verify_parameters,
 )
 from armcal import exit_status
-from armcal.commands.acquire import acquire, add_acquire_options, stopped_status
+from armcal.commands.acquire import (
+    acquire,
+    acquire_inputs,
+    add_acquire_options,
+    stopped_status,
+)
 from armcal.commands.calibrate import default_journal
 from armcal.commands.common import add_length_option, lengths_dict, print_json, profile_from
 from armcal.errors import ConfigError
+from armcal.outputs import CommandFiles
 from calib.posefile import read_poses
 from calib.residuals import LengthReference
 
@@ -66,7 +72,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help=f"largest length error allowed per bar placement (default {TOL_LENGTH_MM})",
     )
     parser.add_argument("--json", action="store_true", help="print one JSON object")
-    parser.set_defaults(func=run)
+    parser.set_defaults(func=run, files=files)
+
+
+def files(args: argparse.Namespace) -> CommandFiles:
+    """Writes the verification journal (when capturing); reads the parameter file and more."""
+    journal = None if args.poses else args.journal or default_verify_journal(args.params)
+    inputs = {"--params": args.params, "--poses": args.poses, "--fit-journal": args.fit_journal}
+    return CommandFiles({"--journal": journal}, acquire_inputs(args) | inputs)
 
 
 def default_verify_journal(params: str) -> str:
