@@ -4,7 +4,7 @@ Format (lengths mm, angles degrees)::
 
     [arm]
     name = "table1"
-    tol_point_mm = 0.05  # optional: the single-point 2 sigma a calibration must reach
+    tol_point_mm = 0.025  # optional: the largest deviation per seat a calibration may leave
     [nominal]          # also [lower] and [upper], each with the same five keys
     a_mm = [6 values]  # a0..a5
     alpha_deg = [6]    # alpha0..alpha5
@@ -39,7 +39,7 @@ class ArmProfile:
     lower: np.ndarray
     upper: np.ndarray
     source: str
-    #: The single-point 2 sigma (mm) a calibration of this arm must reach (None: not set).
+    #: The largest deviation from a seat's mean (mm) a calibration may leave (None: not set).
     tol_point_mm: float | None = None
 
     @property

@@ -61,13 +61,13 @@ def test_incidents_in_words_one_per_incident():
 
 
 @pytest.mark.parametrize("tol_mm, word", [(0.05, "PASS"), (0.001, "FAIL")])
-def test_the_verdict_is_the_worst_held_out_seat_against_the_tolerance(tol_mm, word):
+def test_the_verdict_is_the_largest_held_out_deviation_against_the_tolerance(tol_mm, word):
     from types import SimpleNamespace
 
     from tui.result import verdict
 
-    seats = [SimpleNamespace(spat_2sigma_mm=0.004), SimpleNamespace(spat_2sigma_mm=0.012)]
-    train = SimpleNamespace(seats=[SimpleNamespace(spat_2sigma_mm=0.1)])
+    seats = [SimpleNamespace(spat_max_mm=0.004), SimpleNamespace(spat_max_mm=0.012)]
+    train = SimpleNamespace(seats=[SimpleNamespace(spat_max_mm=0.1)])
     result = SimpleNamespace(after={"train": train, "holdout": SimpleNamespace(seats=seats)})
     judged = verdict(result, tol_mm)
     assert judged.word == word and judged.point_um == pytest.approx(12.0)

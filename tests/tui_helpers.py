@@ -10,6 +10,7 @@ import pytest
 
 from acquisition.capture import CapturedPose, CaptureSettings, Stillness
 from acquisition.journal import Journal
+from armcal.commands.verify import TOL_POINT_MM
 from calib.identify import IdentifySettings
 from drivers import EncoderSource, open_source
 from drivers.base import EncoderStatus, FaultEvent, JointScaling, Sample
@@ -62,6 +63,7 @@ def make_session(folder: Path, profile, channel: str | None, **changes) -> Sessi
         "lengths": (),
         "identify": IdentifySettings(algorithm="lm"),
         "out_path": folder / "params.toml",
+        "tol_point_mm": TOL_POINT_MM,
     }
     return Session(**(fields | changes))
 

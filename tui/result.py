@@ -22,7 +22,8 @@ from tui.units import scale, um
 
 @dataclass(frozen=True)
 class Verdict:
-    """Pass when the worst seat's single-point 2 sigma (um) is within the tolerance (um)."""
+    """Pass when every seat's largest deviation from its mean (um) is within the point
+    tolerance (um): ``armcal verify``'s rule (ASME B89.4.22), on the poses the fit did not use."""
 
     passed: bool
     point_um: float
@@ -38,7 +39,7 @@ class Verdict:
     def reason(self) -> str:
         sign = "<=" if self.passed else ">"
         return (
-            f"point 2 sigma {um(self.point_um)} um {sign} {self.tol_um:g} um tolerance "
+            f"largest deviation {um(self.point_um)} um {sign} {self.tol_um:g} um tolerance "
             f"({self.basis}, worst seat)"
         )
 
@@ -47,7 +48,7 @@ def verdict(result: Identification, tol_point_mm: float) -> Verdict:
     """Judge the fit on the poses it did not use when there are any."""
     held = "holdout" in result.after
     after = result.after["holdout" if held else "train"]
-    point_um = 1000.0 * max(s.spat_2sigma_mm for s in after.seats)
+    point_um = 1000.0 * max(s.spat_max_mm for s in after.seats)
     basis = "held-out poses" if held else "training poses (none held out)"
     tol_um = 1000.0 * tol_point_mm
     return Verdict(point_um <= tol_um, point_um, tol_um, basis)

@@ -28,9 +28,6 @@ from calib.residuals import LengthReference
 from drivers.base import EncoderSource, FaultEvent, Sample
 from drivers.errors import DriverError
 
-#: Point tolerance when neither ``--tol-point-mm`` nor the profile sets one (mm).
-DEFAULT_TOL_POINT_MM = 0.05
-
 
 @dataclass(frozen=True)
 class Session:
@@ -49,8 +46,8 @@ class Session:
     identify: IdentifySettings
     #: Parameter file the calibrate screen writes.
     out_path: Path
-    #: The result passes when the worst seat's single-point 2 sigma is within this (mm).
-    tol_point_mm: float = DEFAULT_TOL_POINT_MM
+    #: The result passes when every seat's largest deviation from its mean is within this (mm).
+    tol_point_mm: float
 
 
 def new_runner(session: Session, progress: ProgressCallback) -> AcquisitionRunner:

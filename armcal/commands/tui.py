@@ -23,12 +23,13 @@ from armcal.commands.acquire import (
 from armcal.commands.calibrate import check_capture_plan, default_journal
 from armcal.commands.common import lengths_dict, profile_from
 from armcal.commands.solve import add_identify_options, identify_options
+from armcal.commands.verify import TOL_POINT_MM
 from armcal.errors import ConfigError
 from armcal.outputs import CommandFiles
 from calib.paramfile import read_parameter_file
 from calib.profile import ArmProfile
 from drivers import open_source
-from tui.session import DEFAULT_TOL_POINT_MM, Session
+from tui.session import Session
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -49,8 +50,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--tol-point-mm",
         type=float,
         metavar="MM",
-        help="the result passes when the worst seat's single-point 2 sigma (held-out poses) "
-        f"is within this (default: the profile's tol_point_mm, else {DEFAULT_TOL_POINT_MM})",
+        help="the result passes when every seat's largest deviation from its mean (held-out "
+        f"poses) is within this (default: the profile's tol_point_mm, else {TOL_POINT_MM})",
     )
     parser.add_argument(
         "--out",
@@ -85,7 +86,7 @@ def point_tolerance_mm(args: argparse.Namespace, profile: ArmProfile) -> float:
         if not args.tol_point_mm > 0:
             raise ConfigError(f"--tol-point-mm must be positive (mm), got {args.tol_point_mm}")
         return float(args.tol_point_mm)
-    return profile.tol_point_mm or DEFAULT_TOL_POINT_MM
+    return profile.tol_point_mm or TOL_POINT_MM
 
 
 def run(args: argparse.Namespace) -> int:
