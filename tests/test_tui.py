@@ -214,7 +214,7 @@ async def test_result_card_verdict_and_the_overwrite_question(tmp_path, profile,
         banner = screen.query_one(Banner)
         await until(pilot, lambda: banner.kind in ("done", "fail"), "identification ends")
         assert banner.action.startswith("PASS - largest deviation ")
-        assert banner.action.endswith(" um <= 25 um tolerance (held-out poses, worst seat)")
+        assert banner.action.endswith(" um <= tolerance 25 um (held-out, worst seat)")
         assert banner.detail == f"wrote {session.out_path}"
         card = str(screen.query_one("#card").render())
         assert card.splitlines()[2].split()[0] == "F" and "bar" not in card
@@ -243,7 +243,7 @@ async def test_a_result_outside_the_tolerance_fails(tmp_path, profile):
         banner = (await run_identification(pilot)).query_one(Banner)
         await until(pilot, lambda: banner.kind in ("done", "fail"), "identification ends")
         assert banner.kind == "fail" and banner.action.startswith("FAIL - largest deviation ")
-        assert " um > 0.001 um tolerance" in banner.action
+        assert " um > tolerance 0.001 um" in banner.action
 
 
 async def test_identification_can_be_cancelled_and_writes_nothing(tmp_path, profile):

@@ -60,8 +60,10 @@ def test_incidents_in_words_one_per_incident():
     assert counts_text({"silent": 1}) == "faults: 1 incident (silent 1)"
 
 
-@pytest.mark.parametrize("tol_mm, word", [(0.05, "PASS"), (0.001, "FAIL")])
-def test_the_verdict_is_the_largest_held_out_deviation_against_the_tolerance(tol_mm, word):
+@pytest.mark.parametrize(
+    "tol_mm, word, sign", [(0.05, "PASS", "<= tolerance 50"), (0.001, "FAIL", "> tolerance 1")]
+)
+def test_the_verdict_is_the_largest_held_out_deviation_against_the_tolerance(tol_mm, word, sign):
     from types import SimpleNamespace
 
     from tui.result import verdict
@@ -71,4 +73,4 @@ def test_the_verdict_is_the_largest_held_out_deviation_against_the_tolerance(tol
     result = SimpleNamespace(after={"train": train, "holdout": SimpleNamespace(seats=seats)})
     judged = verdict(result, tol_mm)
     assert judged.word == word and judged.point_um == pytest.approx(12.0)
-    assert judged.reason.endswith("tolerance (held-out poses, worst seat)")
+    assert judged.reason == f"largest deviation 12.0 um {sign} um (held-out, worst seat)"

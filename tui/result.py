@@ -28,7 +28,7 @@ class Verdict:
     passed: bool
     point_um: float
     tol_um: float
-    #: Which poses the figure is on ("held-out poses" or "training poses (none held out)").
+    #: Which poses the figure is on ("held-out" or "training, none held out").
     basis: str
 
     @property
@@ -39,7 +39,7 @@ class Verdict:
     def reason(self) -> str:
         sign = "<=" if self.passed else ">"
         return (
-            f"largest deviation {um(self.point_um)} um {sign} {self.tol_um:g} um tolerance "
+            f"largest deviation {um(self.point_um)} um {sign} tolerance {self.tol_um:g} um "
             f"({self.basis}, worst seat)"
         )
 
@@ -49,7 +49,7 @@ def verdict(result: Identification, tol_point_mm: float) -> Verdict:
     held = "holdout" in result.after
     after = result.after["holdout" if held else "train"]
     point_um = 1000.0 * max(s.spat_max_mm for s in after.seats)
-    basis = "held-out poses" if held else "training poses (none held out)"
+    basis = "held-out" if held else "training, none held out"
     tol_um = 1000.0 * tol_point_mm
     return Verdict(point_um <= tol_um, point_um, tol_um, basis)
 
