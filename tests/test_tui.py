@@ -333,3 +333,15 @@ async def test_faults_are_told_by_incident_and_joint(tmp_path, profile, seats, s
         assert panel.lines == ("J4 silent 6.1 s, recovered", "host timing: 1 pose dropped")
         assert angles.status == ("OK",) * 6 and "not answering" not in banner.action
         assert str(panel.render()).startswith("faults: 2 incidents (host-timing 1, silent 1)\n")
+
+
+async def test_the_guide_names_a_joint_that_has_not_swung_enough(tmp_path, profile, seats):
+    settings = CaptureSettings(seats=("A",), poses_per_seat=8, hold_s=0.1, auto_seat=True)
+    async with puppet_capture(tmp_path, profile, settings, seats, SIZES[0]) as (pilot, screen, p):
+        bars = screen.query_one(SeatBars)
+        for k, pose in enumerate(seats["A"][:6]):
+            p.angles = pose
+            await until(pilot, lambda k=k: bars.counts.get("A") == k + 1, "pose captured")
+        recent = screen.query_one(RecentEvents)
+        prompt = r"joint \d has covered \d+ deg in seat A; swing it through at least \d+ deg"
+        await until(pilot, lambda: any(re.fullmatch(prompt, e) for e in recent.lines), "prompt")

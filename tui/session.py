@@ -20,6 +20,7 @@ import numpy as np
 
 from acquisition.capture import CaptureMachine, CaptureSettings
 from acquisition.giveup import GiveUpRule
+from acquisition.guidance import GuidanceSettings, Guide
 from acquisition.journal import Journal
 from acquisition.runner import AcquisitionRunner, ProgressCallback
 from calib.identify import IdentifySettings
@@ -51,7 +52,8 @@ class Session:
 
 
 def new_runner(session: Session, progress: ProgressCallback) -> AcquisitionRunner:
-    """The acquisition runner of ``session``, resuming its journal when there is one.
+    """The acquisition runner of ``session``, resuming its journal when there is one, with
+    the guide's coverage prompts (no forecasts: they would share the encoders' GIL).
 
     :raises DataFileError: the journal exists but is not a valid journal.
     :raises ConfigError: it belongs to another arm or names other seats.
@@ -66,7 +68,8 @@ def new_runner(session: Session, progress: ProgressCallback) -> AcquisitionRunne
         poses=journal.poses,
         duplicates=len(journal.duplicates),
     )
-    return AcquisitionRunner(session.open_source, machine, journal, progress=progress)
+    guide = Guide(GuidanceSettings(lengths=session.lengths), None)  # coverage prompts only
+    return AcquisitionRunner(session.open_source, machine, journal, progress=progress, guide=guide)
 
 
 @dataclass(frozen=True)
