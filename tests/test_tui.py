@@ -170,6 +170,7 @@ async def test_a_silent_joint_pauses_the_capture_and_its_angle_shows_stale(
         await pilot.press("f")  # the fault log over the capture: the capture goes on
         log = await screen_of(pilot, FaultLog)
         assert "joint 4 (node 4) did not answer" in str(log.query_one("Static").render())
+        assert footer_keys(app) == {"escape"}  # no switching screens under a dialog
         await pilot.press("escape")
         await screen_of(pilot, CaptureScreen)
         assert screen.runner is runner
