@@ -27,7 +27,7 @@ from __future__ import annotations
 import enum
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, fields, replace
 
 import numpy as np
 
@@ -40,6 +40,8 @@ from drivers.base import FaultEvent, Sample, wrap_deg
 
 #: A fault of the same kind on the same joint within this many seconds is not shown again.
 FAULT_REPEAT_S = 2.0
+#: The capture pace (poses per minute, time left) is taken over the seat's latest poses.
+PACE_POSES = 10
 
 #: Most poses a seat may ask for.
 MAX_POSES_PER_SEAT = 10_000
@@ -60,7 +62,10 @@ class CaptureSettings:
     """What makes a pose worth capturing, and how many; units in the names."""
 
     seats: tuple[str, ...] = ("A",)
+    #: Poses per seat; with ``max_poses`` the least, capture going on beyond it until
+    #: :meth:`CaptureMachine.finish` (a guide's target reached) or ``max_poses`` in all.
     poses_per_seat: int = 60
+    max_poses: int | None = None
     #: Peak-to-peak limit of every joint's readings over the stillness window.
     still_tol_deg: float = 0.002
     #: How long the arm must stay still before a pose is captured.
@@ -87,6 +92,16 @@ class CaptureSettings:
             raise ConfigError(
                 f"poses_per_seat must be an integer in 1..{MAX_POSES_PER_SEAT}: "
                 f"{self.poses_per_seat!r}"
+            )
+        least = len(self.seats) * self.poses_per_seat
+        if self.max_poses is not None and (
+            isinstance(self.max_poses, bool)
+            or not isinstance(self.max_poses, int)
+            or self.max_poses < least
+        ):
+            raise ConfigError(
+                f"max_poses must be an integer of at least {len(self.seats)} seats x "
+                f"{self.poses_per_seat} poses = {least}, got {self.max_poses!r}"
             )
         for f in fields(self):
             value = getattr(self, f.name)
@@ -137,7 +152,10 @@ class EventKind(enum.Enum):
     OFF_SEAT = "off_seat"
     SEAT_FULL = "seat_full"
     SEAT_CHANGED = "seat_changed"
+    UNDONE = "undone"
     FAULT = "fault"
+    #: The predicted accuracy of the poses so far (a guided capture, ``acquisition.guidance``).
+    PREDICTION = "prediction"
     DONE = "done"
 
 
@@ -179,7 +197,8 @@ class Rejection:
 
 @dataclass(frozen=True)
 class CaptureEvent:
-    """Something the operator should see; ``pose``/``rejection`` ride along for the journal."""
+    """Something the operator should see; ``pose``/``rejection``/``undone`` (a pose taken back)
+    ride along for the journal."""
 
     kind: EventKind
     message: str
@@ -187,6 +206,10 @@ class CaptureEvent:
     seat: str | None = None
     pose: CapturedPose | None = None
     rejection: Rejection | None = None
+    undone: CapturedPose | None = None
+    #: What the operator is asked to do, for an operator that reads it (the simulated one):
+    #: ``{"op": "seat", "seat": "B"}``, ``{"op": "swing", "joint": 4, "range_deg": 180}``.
+    instruction: Mapping[str, object] | None = None
 
 
 @dataclass(frozen=True)
@@ -204,6 +227,12 @@ class Progress:
     live_error_mm: float | None
     #: The seat's F = mean(E) + 3 std(E) over its captured poses (None: fewer than 2).
     seat_f_mm: float | None
+    #: Timestamp of the latest sample fed (s, the samples' clock; None: none yet).
+    sample_s: float | None = None
+    #: The current seat's capture pace over its recent poses (None: fewer than 2 poses).
+    poses_per_min: float | None = None
+    #: At that pace, how long the current seat's remaining poses take (s).
+    time_left_s: float | None = None
 
 
 def joint_distance_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -279,6 +308,7 @@ class CaptureMachine:
         self._window: _Window | None = None
         self._away_from: np.ndarray | None = None
         self._last_angles: np.ndarray | None = None
+        self._last_sample_s: float | None = None
         self._last_fault_s: dict[tuple[str, int | None], float] = {}
 
     # --- operator commands ------------------------------------------------------------------
@@ -297,27 +327,65 @@ class CaptureMachine:
         self._window = None
         return [self._event(EventKind.PROMPT, self._shake_text(), timestamp_s)]
 
-    def select_seat(self, seat: str, timestamp_s: float) -> list[CaptureEvent]:
-        """The operator says the probe is now in ``seat`` (seated: no confirmation needed)."""
+    def select_seat(
+        self, seat: str, timestamp_s: float, *, seated: bool = True
+    ) -> list[CaptureEvent]:
+        """The operator says the probe is now in ``seat``; with ``seated=False`` it is on its
+        way there: nothing is recorded until :meth:`confirm_seat` (a key pressed before the
+        probe moves must not store the old seat's poses under the new name)."""
         if seat not in self._tips:
             raise ConfigError(f"no seat {seat!r}; seats: {', '.join(self.settings.seats)}")
         if self.state is CaptureState.DONE:
             return []
         self.seat = seat
-        self.state = CaptureState.MOVING
         self._window = self._away_from = None
+        if not seated:
+            self.state = CaptureState.WAIT_SEAT
+            return [self._prompt(timestamp_s)]
+        self.state = CaptureState.MOVING
         return [
             self._event(EventKind.SEAT_CHANGED, f"seat {seat}: {self._shake_text()}", timestamp_s)
         ]
 
-    def next_seat(self, timestamp_s: float) -> list[CaptureEvent]:
+    def next_seat(self, timestamp_s: float, *, seated: bool = True) -> list[CaptureEvent]:
         """The operator moves on to the next seat that still needs poses."""
         order = self.settings.seats
         start = order.index(self.seat)
         for seat in order[start + 1 :] + order[: start + 1]:
             if not self._full(seat):
-                return self.select_seat(seat, timestamp_s)
+                return self.select_seat(seat, timestamp_s, seated=seated)
         return []
+
+    def undo_last(self, timestamp_s: float) -> list[CaptureEvent]:
+        """Take the latest captured pose back (the operator saw the probe lift, say).
+
+        The capture goes on in that pose's seat: if the probe may have left it (the pose
+        completed its seat, or another seat was chosen since), it waits for the operator's
+        word again without ``auto_seat``; else the arm must move away from the pose first.
+        """
+        if not self.poses:
+            return []
+        pose = self.poses.pop()
+        self._tips[pose.seat].pop()  # the seat's latest tip is this pose's
+        self._update_seat_f(pose.seat)
+        moved = self.seat != pose.seat or self.state in (CaptureState.DONE, CaptureState.WAIT_SEAT)
+        self.seat = pose.seat
+        self._window = None
+        if moved and not self.settings.auto_seat:
+            self.state, self._away_from = CaptureState.WAIT_SEAT, None
+        else:
+            self.state, self._away_from = CaptureState.MOVE_AWAY, np.array(pose.readings_deg)
+        n = len(self._tips[pose.seat])
+        text = f"pose undone: seat {pose.seat} back to {n}/{self.settings.poses_per_seat}"
+        event = CaptureEvent(EventKind.UNDONE, text, timestamp_s, pose.seat, undone=pose)
+        return [event, self._prompt(timestamp_s)] if moved else [event]
+
+    def finish(self, message: str, timestamp_s: float) -> list[CaptureEvent]:
+        """End the capture now (a guide's target is reached): the state becomes DONE."""
+        if self.state is CaptureState.DONE:
+            return []
+        self.state = CaptureState.DONE
+        return [self._event(EventKind.DONE, message, timestamp_s)]
 
     # --- samples and faults -----------------------------------------------------------------
 
@@ -329,7 +397,7 @@ class CaptureMachine:
         """
         t = sample.timestamp_s
         angles = np.asarray(sample.angles_deg, dtype=float)
-        self._last_angles = angles
+        self._last_angles, self._last_sample_s = angles, t
         if self.state in (CaptureState.DONE, CaptureState.WAIT_SEAT):
             return []
         poll_s = None
@@ -367,6 +435,12 @@ class CaptureMachine:
         if self._last_angles is not None and tips:
             tip = tip_points(self.display_params, self._last_angles[None])[0, 0]
             live = float(np.linalg.norm(tip - self._mean_tip(self.seat, self.display_params)))
+        times_s = [p.timestamp_s for p in self.poses if p.seat == self.seat][-PACE_POSES:]
+        per_min = left_s = None
+        if len(times_s) >= 2 and times_s[-1] > times_s[0]:
+            per_s = (len(times_s) - 1) / (times_s[-1] - times_s[0])
+            per_min = 60.0 * per_s
+            left_s = max(self.settings.poses_per_seat - len(self._tips[self.seat]), 0) / per_s
         return Progress(
             state=self.state,
             seat=self.seat,
@@ -377,6 +451,9 @@ class CaptureMachine:
             angles_deg=None if self._last_angles is None else tuple(self._last_angles.tolist()),
             live_error_mm=live,
             seat_f_mm=self._seat_f[self.seat],
+            sample_s=self._last_sample_s,
+            poses_per_min=per_min,
+            time_left_s=left_s,
         )
 
     def counts(self) -> dict[str, int]:
@@ -430,7 +507,7 @@ class CaptureMachine:
             rejection = Rejection(seat, t, readings, distance, index)
             text = (
                 f"duplicate rejected: {distance:.1f} deg from pose {index + 1} "
-                f"(need > {self.settings.min_separation_deg:g}); move the joints further"
+                f"(need > {self.settings.min_separation_deg:g} deg); move the joints further"
             )
             return [*events, self._event(EventKind.DUPLICATE, text, t, rejection=rejection)]
         outlying = off_spread(self.display_params, self._seat_readings(seat), reading)
@@ -449,17 +526,27 @@ class CaptureMachine:
         self._add(pose)
         n, total = len(self._tips[seat]), self.settings.poses_per_seat
         text = f"captured {n}/{total} in seat {seat}"
+        if self.settings.max_poses is not None:
+            least = n if n > total else f"{n}/{total}"
+            text = f"captured {least} in seat {seat} ({len(self.poses)} of at most "
+            text += f"{self.settings.max_poses} in all)"
         if self._seat_f[seat] is not None:
             text += f"; seat F {self._seat_f[seat]:.3f} mm"
         events.append(self._event(EventKind.CAPTURED, text, t, pose=pose))
         if self._full(seat):
             events += self._seat_done(t)
+        elif self._beyond_least() and len(self.poses) == self._least_poses():
+            text = f"every seat has its {total} poses; capturing on towards the target"
+            events.append(self._event(EventKind.PROMPT, text, t))
         return events
 
     def _seat_done(self, t: float) -> list[CaptureEvent]:
         if self._all_full():
             self.state = CaptureState.DONE
-            return [self._event(EventKind.DONE, "all seats have their poses", t)]
+            text = "all seats have their poses"
+            if self.settings.max_poses is not None:
+                text = f"{self.settings.max_poses} poses captured: the most allowed (max_poses)"
+            return [self._event(EventKind.DONE, text, t)]
         self.seat = next(s for s in self.settings.seats if not self._full(s))
         if not self.settings.auto_seat:
             self.state = CaptureState.WAIT_SEAT
@@ -498,12 +585,17 @@ class CaptureMachine:
 
     def _add(self, pose: CapturedPose) -> None:
         self.poses.append(pose)
-        reading = np.array(pose.readings_deg)
-        self._tips[pose.seat].append(tip_points(self.nominal, reading[None])[0, 0])
-        seat_poses = [p.readings_deg for p in self.poses if p.seat == pose.seat]
+        self._tips[pose.seat].append(
+            tip_points(self.nominal, np.array(pose.readings_deg)[None])[0, 0]
+        )
+        self._update_seat_f(pose.seat)
+
+    def _update_seat_f(self, seat: str) -> None:
+        seat_poses = [p.readings_deg for p in self.poses if p.seat == seat]
+        self._seat_f[seat] = None
         if len(seat_poses) >= 2:
-            data = PoseData(np.array(seat_poses), np.array([pose.seat] * len(seat_poses)))
-            self._seat_f[pose.seat] = seat_statistics(self.display_params, data)[0].objective_mm
+            data = PoseData(np.array(seat_poses), np.array([seat] * len(seat_poses)))
+            self._seat_f[seat] = seat_statistics(self.display_params, data)[0].objective_mm
 
     def _seat_readings(self, seat: str) -> np.ndarray:
         return np.array([p.readings_deg for p in self.poses if p.seat == seat]).reshape(-1, 6)
@@ -519,7 +611,23 @@ class CaptureMachine:
         return float(np.linalg.norm(tip - self._mean_tip(seat, self.nominal)))
 
     def _full(self, seat: str) -> bool:
+        """A seat takes no more poses: it has its ``poses_per_seat`` (while any seat lacks its
+        own, with ``max_poses``), or ``max_poses`` are captured in all."""
+        ceiling = self.settings.max_poses
+        if ceiling is not None and len(self.poses) >= ceiling:
+            return True
+        if self._beyond_least():
+            return False
         return len(self._tips[seat]) >= self.settings.poses_per_seat
+
+    def _beyond_least(self) -> bool:
+        """With ``max_poses``, every seat has its ``poses_per_seat``: poses go anywhere."""
+        return self.settings.max_poses is not None and all(
+            len(tips) >= self.settings.poses_per_seat for tips in self._tips.values()
+        )
+
+    def _least_poses(self) -> int:
+        return len(self.settings.seats) * self.settings.poses_per_seat
 
     def _all_full(self) -> bool:
         return all(self._full(s) for s in self.settings.seats)
@@ -541,7 +649,8 @@ class CaptureMachine:
             text = f"seat the probe in {self.seat}{have}, then confirm"
         else:
             text = f"seat the probe in {self.seat}{have} and {self._shake_text()}"
-        return self._event(EventKind.PROMPT, text, t)
+        event = self._event(EventKind.PROMPT, text, t)
+        return replace(event, instruction={"op": "seat", "seat": self.seat})
 
     def _event(
         self,

@@ -23,6 +23,7 @@ from armcal.commands.acquire import (
 from armcal.commands.calibrate import check_capture_plan, default_journal
 from armcal.commands.common import lengths_dict, profile_from
 from armcal.commands.solve import add_identify_options, identify_options
+from armcal.commands.verify import TOL_POINT_MM
 from armcal.errors import ConfigError
 from armcal.outputs import CommandFiles
 from calib.paramfile import read_parameter_file
@@ -44,6 +45,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--params",
         metavar="FILE",
         help="parameter file of the live tip and single-point error (default: nominal)",
+    )
+    parser.add_argument(
+        "--tol-point-mm",
+        type=float,
+        metavar="MM",
+        help="the result passes when every seat's largest deviation from its mean (held-out "
+        f"poses) is within this (default: the profile's tol_point_mm, else {TOL_POINT_MM})",
     )
     parser.add_argument(
         "--out",
@@ -69,8 +77,21 @@ def display_parameters(args: argparse.Namespace, profile: ArmProfile) -> np.ndar
     return found.parameters
 
 
+def point_tolerance_mm(args: argparse.Namespace, profile: ArmProfile) -> float:
+    """``--tol-point-mm``, else the profile's, else the default.
+
+    :raises ConfigError: the option is not a positive number.
+    """
+    if args.tol_point_mm is not None:
+        if not args.tol_point_mm > 0:
+            raise ConfigError(f"--tol-point-mm must be positive (mm), got {args.tol_point_mm}")
+        return float(args.tol_point_mm)
+    return profile.tol_point_mm or TOL_POINT_MM
+
+
 def run(args: argparse.Namespace) -> int:
     profile = profile_from(args)
+    tol_point_mm = point_tolerance_mm(args, profile)
     lengths, identify_settings = identify_options(args)
     settings = capture_settings(args)
     check_capture_plan(settings, identify_settings)
@@ -89,6 +110,7 @@ def run(args: argparse.Namespace) -> int:
             lengths=lengths,
             identify=identify_settings,
             out_path=Path(args.out),
+            tol_point_mm=tol_point_mm,
         )
         launch(session)
     return 0
