@@ -1,12 +1,35 @@
-"""Waiting in Pilot tests for something the app's workers bring about."""
+"""Helpers of the Pilot and snapshot tests: sessions, captured journals, bounded waits."""
 
 from __future__ import annotations
 
+import time
+from pathlib import Path
+
+import numpy as np
 import pytest
+
+from acquisition.capture import CapturedPose, CaptureSettings, Stillness
+from acquisition.journal import Journal
+from armcal.commands.verify import TOL_POINT_MM
+from calib.identify import IdentifySettings
+from drivers import EncoderSource, open_source
+from drivers.base import EncoderStatus, FaultEvent, JointScaling, Sample
+from drivers.errors import DriverInitError, EncoderTimeoutError
+from sim_fixtures.arm import Noise, simulate_capture
+from tui.app import ArmcalApp
+from tui.calibrate import CalibrateScreen
+from tui.screens import CaptureScreen, LiveScreen
+from tui.session import Session, new_runner
 
 #: Pilot pauses before a wait gives up: a guard against a hang, not a timing assertion.
 MAX_PAUSES = 400
 PAUSE_S = 0.05
+CPR = 1 << 19
+#: Driver options of a light load: Pilot's key presses wait for the process to go idle.
+LIGHT = {"sdo_timeout_s": 0.2, "sync_rate_hz": 50.0}
+#: The terminal sizes every screen test runs at: the smallest supported, and a common one.
+SIZES = [(80, 24), (120, 36)]
+NOISE = Noise()
 
 
 async def until(pilot, condition, what: str):
@@ -17,3 +40,104 @@ async def until(pilot, condition, what: str):
             return value
         await pilot.pause(PAUSE_S)
     pytest.fail(f"never happened: {what}")
+
+
+def no_encoders() -> EncoderSource:
+    """The source of the tests that only identify: nothing is connected."""
+    raise DriverInitError("no encoders in this test")
+
+
+def make_session(folder: Path, profile, channel: str | None, **changes) -> Session:
+    """A session on the simulated nodes at ``channel`` (None: no encoders connected)."""
+
+    def on_channel() -> EncoderSource:
+        return open_source("can", interface="virtual", channel=channel, counts_per_rev=CPR, **LIGHT)
+
+    fields = {
+        "open_source": no_encoders if channel is None else on_channel,
+        "source_name": f"can {channel}",
+        "profile": profile,
+        "display_params": profile.nominal,
+        "capture": CaptureSettings(),
+        "journal_path": folder / "session.json",
+        "lengths": (),
+        "identify": IdentifySettings(algorithm="lm"),
+        "out_path": folder / "params.toml",
+        "tol_point_mm": TOL_POINT_MM,
+    }
+    return Session(**(fields | changes))
+
+
+def captured_journal(
+    path: Path, profile, per_seat: int, seats=("A",), noise=NOISE
+) -> CaptureSettings:
+    """A complete journal of simulated poses (seed 4, the simulator's default noise), as a
+    capture would leave it."""
+    settings = CaptureSettings(seats=tuple(seats), poses_per_seat=per_seat)
+    data = simulate_capture(profile, cones=list(seats), n_per_cone=per_seat, seed=4, noise=noise)
+    journal = Journal.create(path, settings, profile.name)
+    for k, (reading, seat) in enumerate(zip(data.data.readings_deg, data.data.cones, strict=True)):
+        still = Stillness(0.25, 25, (0.0,) * 6, None)
+        journal.add_pose(CapturedPose(str(seat), 1000.0 + k, tuple(map(float, reading)), still))
+    journal.save()
+    return settings
+
+
+class PuppetSource(EncoderSource):
+    """An encoder source whose arm the test moves: every read returns ``angles`` (deg) after
+    ``PERIOD_S``, stamped with the wall clock, until ``silent`` names a joint that then does
+    not answer. One puppet serves every open (the screens reopen the source)."""
+
+    PERIOD_S = 0.01
+
+    def __init__(self) -> None:
+        super().__init__(JointScaling((CPR,) * 6))
+        self.angles = np.zeros(6)
+        self.silent: int | None = None
+
+    def __call__(self) -> PuppetSource:
+        """The session's source factory."""
+        return self.open()
+
+    def _open_internal(self) -> None:
+        pass
+
+    def _read_internal(self, timeout_s: float) -> Sample:
+        time.sleep(self.PERIOD_S)
+        joint = self.silent
+        if joint is not None:
+            time.sleep(min(timeout_s, 0.05))
+            message = f"joint {joint} (node {joint}) did not answer"
+            raise EncoderTimeoutError(message, joint=joint, node=joint)
+        ok = (EncoderStatus.OK,) * 6
+        return Sample(time.time(), np.array(self.angles, dtype=float), (0,) * 6, ok)
+
+    def _close_internal(self) -> None:
+        pass
+
+
+class FrozenLive(LiveScreen):
+    """No encoder reader: the test shows fixed readings."""
+
+    def start(self) -> None:
+        pass
+
+
+class FrozenCapture(CaptureScreen):
+    """A runner to take the keys, never run: the test shows fixed progress."""
+
+    def start(self) -> None:
+        self.runner = new_runner(self.session, lambda progress, events: None)
+
+
+class FrozenApp(ArmcalApp):
+    """The app with screens that show what the test gives them, no workers."""
+
+    SCREENS = {"live": FrozenLive, "capture": FrozenCapture, "calibrate": CalibrateScreen}  # noqa: RUF012
+
+
+def fault(
+    kind: str, joint: int | None, message: str, t_s: float, *, incident: int = 1, end_s=None
+) -> FaultEvent:
+    """An incident's event at ``t_s`` that began then (ended at ``end_s`` if given)."""
+    return FaultEvent(t_s, kind, message, joint, joint, incident=incident, end_s=end_s)
