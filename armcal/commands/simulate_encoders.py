@@ -1,17 +1,26 @@
-"""``armcal simulate-encoders``: six simulated encoders driven by an operator moving the arm."""
+"""``armcal simulate-encoders``: six simulated encoders driven by an operator moving the arm.
+
+The same program ``--simulate`` starts as a child process (:mod:`sim_fixtures.device`); started
+by hand it prints the ``armcal encoders ...`` line that reads it.
+"""
 
 from __future__ import annotations
 
 import argparse
-import sys
-import threading
-from collections.abc import Callable
 
-import numpy as np
-
-from armcal.commands.common import integer_in, number_in, seed_type
+from acquisition.capture import MAX_POSES_PER_SEAT
+from armcal.commands.common import (
+    add_length_option,
+    add_profile_option,
+    integer_in,
+    lengths_dict,
+    number_in,
+    seed_type,
+)
 from drivers.config import MAX_COUNTS_PER_REV
-from sim_fixtures.faults import load_schedule
+
+#: Encoder resolution of the simulated encoders (counts per revolution).
+SIM_COUNTS_PER_REV = 1 << 19
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -20,16 +29,22 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="simulate the arm's six encoders on a CAN bus or a Modbus pty",
         description="Six CiA 406 CAN nodes or a Modbus RTU line on a pty, running until "
         "stopped (Ctrl-C). The angles are those of a probe held in a cone while an operator "
-        "moves the arm.",
+        "moves the arm from seat to seat. Prints the armcal encoders command that reads them.",
     )
     parser.add_argument("--transport", choices=("can", "serial"), required=True)
-    parser.add_argument("--interface", default="socketcan", help="python-can interface (CAN)")
-    parser.add_argument("--channel", default="vcan0", help="python-can channel (CAN)")
+    parser.add_argument(
+        "--interface",
+        help="python-can interface the nodes sit on (CAN); default socketcan on vcan0 where it "
+        "exists, else armcal_sim (a bus between processes on this host)",
+    )
+    parser.add_argument(
+        "--channel", help="python-can channel (CAN); armcal_sim: the socket path (default: new)"
+    )
     parser.add_argument(
         "--counts-per-rev",
         type=integer_in(2, MAX_COUNTS_PER_REV),
-        default=1 << 19,
-        help="resolution of every encoder",
+        default=SIM_COUNTS_PER_REV,
+        help=f"resolution of every encoder (default {SIM_COUNTS_PER_REV})",
     )
     parser.add_argument(
         "--baudrate",
@@ -37,6 +52,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=0,
         help="serial: hold answers back as a line of this speed would (0: answer at once)",
     )
+    parser.add_argument("--seats", default="A", help="seats the operator visits in turn (A,B,..)")
+    parser.add_argument(
+        "--poses-per-seat",
+        type=integer_in(1, MAX_POSES_PER_SEAT),
+        default=40,
+        help="the operator's poses in each seat (default 40)",
+    )
+    operator_s = number_in(0.0, 60.0)
+    parser.add_argument("--move-s", type=operator_s, default=0.25, help="operator: move time")
+    parser.add_argument("--hold-s", type=operator_s, default=0.35, help="operator: hold time")
+    parser.add_argument("--transit-s", type=operator_s, default=1.0, help="operator: seat-to-seat")
     parser.add_argument(
         "--seed", type=seed_type, default=0, help="seed of the simulated arm/motion"
     )
@@ -46,62 +72,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         type=number_in(0.0, 1e7),
         help="stop after this many seconds (default: until Ctrl-C)",
     )
+    parser.add_argument(
+        "--ready-json",
+        action="store_true",
+        help="print the connection as one JSON line, then take operator instructions as JSON "
+        "lines on stdin and exit when stdin closes (how armcal's --simulate runs it)",
+    )
+    add_profile_option(parser)
+    add_length_option(parser, "place seat B MM from seat A (a bar); repeatable")
     parser.set_defaults(func=run)
 
 
-def _motion(seed: int) -> Callable[[float], np.ndarray]:
-    """The operator motion, imported only when a simulator runs (it pulls in the arm model)."""
-    from sim_fixtures.motion import operator_motion
-
-    return operator_motion(seed)
-
-
-def _wait(duration_s: float | None) -> None:
-    """Block until the duration ends or Ctrl-C."""
-    try:
-        threading.Event().wait(duration_s)
-    except KeyboardInterrupt:
-        print("stopped", file=sys.stderr)
-
-
 def run(args: argparse.Namespace) -> int:
-    if args.transport == "can":
-        from sim_fixtures.can_encoders import ACTIONS, SimCanEncoders
+    from sim_fixtures.device import serve
 
-        faults = load_schedule(args.faults, ACTIONS) if args.faults else []
-        sim = SimCanEncoders(
-            _motion(args.seed),
-            interface=args.interface,
-            channel=args.channel,
-            counts_per_rev=args.counts_per_rev,
-            faults=faults,
-        )
-        with sim:
-            print(
-                f"simulating 6 CiA 406 encoders, nodes {list(sim.nodes)}, on "
-                f"{args.interface} {args.channel}; Ctrl-C stops",
-                file=sys.stderr,
-                flush=True,
-            )
-            _wait(args.duration_s)
-        return 0
-    from sim_fixtures.modbus_encoders import ACTIONS, PtyModbusServer, SimModbusLine
-
-    faults = load_schedule(args.faults, ACTIONS) if args.faults else []
-    line = SimModbusLine(
-        _motion(args.seed),
-        counts_per_rev=args.counts_per_rev,
-        baudrate=args.baudrate or None,
-        faults=faults,
-    )
-    with PtyModbusServer(line) as server:
-        print(server.path, flush=True)
-        print(
-            f"simulating 6 Modbus RTU encoders, addresses {line.addresses}, position at "
-            f"register {line.register} (32 bit), status at {line.status_offset}; "
-            "a pty has no parity: open it with parity N; Ctrl-C stops",
-            file=sys.stderr,
-            flush=True,
-        )
-        _wait(args.duration_s)
-    return 0
+    return serve(args, lengths_dict(args.length))
