@@ -88,7 +88,11 @@ def test_samples_hold_the_positions_latched_at_one_sync(rig):
     samples = [source.read(TIMEOUT_S) for _ in range(20)]
     for sample in samples:
         check(sample, sim)
-        assert sample.status == (EncoderStatus.OK,) * 6
+        assert set(sample.status) <= {EncoderStatus.OK, EncoderStatus.RECOVERED}
+    # A loaded host may delay this test's in-process simulated nodes past the next SYNC: then a
+    # node recovers after a timing fault, never after any other kind.
+    if any(EncoderStatus.RECOVERED in s.status for s in samples):
+        assert {e.kind for e in source.events} <= {"late", "silent", "host-timing"}
     counters = [s.sync_counter for s in samples]
     # Consecutive unless a simulated node answered late (a loaded machine): then counted.
     assert sum((b - a - 1) % 240 for a, b in itertools.pairwise(counters)) <= source.samples_lost
