@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import select
 import selectors
 import socket
 import struct
@@ -195,14 +196,32 @@ class SimBus(can.BusABC):
         except OSError as err:
             self._sock.close()
             raise can.CanInitializationError(f"no simulated bus at {channel}: {err}") from err
+        self._send_sock = self._sock.dup()
         self._channel = channel
         super().__init__(channel, can_filters=can_filters, **kwargs)
 
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
-        try:
-            self._sock.send(_pack(msg))
-        except OSError as err:
-            raise can.CanOperationError(f"simulated bus at {self._channel}: {err}") from err
+        """Waits up to ``timeout`` (None: as long as it takes) while the hub is behind.
+
+        Sent through a second handle of the connection, never blocking by itself: the socket
+        object's timeout is the receiving thread's (set per ``recv``, often a few ms), and a send
+        under it failed with "timed out" as soon as a loaded hub left the queue a quarter full.
+        """
+        packet = _pack(msg)
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while True:
+            try:
+                self._send_sock.send(packet, socket.MSG_DONTWAIT)
+                return
+            except BlockingIOError:
+                remaining = None if deadline is None else deadline - time.monotonic()
+                if remaining is not None and remaining <= 0:
+                    raise can.CanOperationError(
+                        f"simulated bus at {self._channel}: not taken within {timeout} s"
+                    ) from None
+                select.select([], [self._send_sock], [], remaining)
+            except OSError as err:
+                raise can.CanOperationError(f"simulated bus at {self._channel}: {err}") from err
 
     def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
         deadline = None if timeout is None else time.monotonic() + timeout
@@ -226,3 +245,4 @@ class SimBus(can.BusABC):
     def shutdown(self) -> None:
         super().shutdown()
         self._sock.close()
+        self._send_sock.close()
