@@ -23,6 +23,7 @@ else the next seat not yet started). Seats are hundreds of mm apart, nominal err
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 import math
 from collections.abc import Mapping, Sequence
@@ -155,7 +156,8 @@ class Rejection:
 
 @dataclass(frozen=True)
 class CaptureEvent:
-    """Something the operator should see; ``pose``/``rejection`` ride along for the journal."""
+    """Something the operator should see; ``pose``/``rejection`` ride along for the journal,
+    ``fault`` for a headless client (``armcal --events json``)."""
 
     kind: EventKind
     message: str
@@ -163,6 +165,7 @@ class CaptureEvent:
     seat: str | None = None
     pose: CapturedPose | None = None
     rejection: Rejection | None = None
+    fault: FaultEvent | None = None
 
 
 @dataclass(frozen=True)
@@ -332,7 +335,8 @@ class CaptureMachine:
         if last_s is not None and abs(event.timestamp_s - last_s) < FAULT_REPEAT_S:
             return []
         self._last_fault_s[key] = event.timestamp_s
-        return [self._event(EventKind.FAULT, f"fault: {event.message}", event.timestamp_s)]
+        shown = self._event(EventKind.FAULT, f"fault: {event.message}", event.timestamp_s)
+        return [dataclasses.replace(shown, fault=event)]
 
     # --- display ----------------------------------------------------------------------------
 

@@ -36,14 +36,22 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    status, error = _run(args)
+    emitter = getattr(args, "emitter", None)  # a job's event stream ends with its status
+    if emitter is not None:
+        emitter.emit("end", status=status, error=error)
+    return status
+
+
+def _run(args: argparse.Namespace) -> tuple[int, str | None]:
     try:
-        return int(args.func(args) or 0)
+        return int(args.func(args) or 0), None
     except ArmcalError as err:
         print(f"armcal {args.command}: error: {err}", file=sys.stderr)
-        return 2
+        return 2, str(err)
     except BrokenPipeError:  # output piped into head and the like: not an error of ours
         sys.stderr.close()
-        return 0
+        return 0, None
     except KeyboardInterrupt:
         print(f"armcal {args.command}: interrupted", file=sys.stderr)
-        return 130
+        return 130, "interrupted"

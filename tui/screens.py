@@ -30,7 +30,8 @@ from acquisition.capture import (
 )
 from acquisition.journal import Journal, read_journal
 from acquisition.runner import AcquisitionRunner, RunResult
-from armcal.commands.solve import parameter_file, summary
+from armcal.api import parameter_file
+from armcal.commands.solve import summary
 from armcal.errors import ArmcalError
 from calib.identify import identify
 from calib.kinematics import tip_points

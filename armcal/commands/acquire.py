@@ -13,21 +13,21 @@ import contextlib
 import os
 import sys
 import threading
-import time
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from acquisition.capture import CaptureEvent, CaptureMachine, CaptureSettings, Progress
-from acquisition.journal import Journal
+from acquisition.capture import CaptureSettings
 from acquisition.runner import AcquisitionRunner, RunResult
+from armcal import api
+from armcal.api import Acquired, Source
 from armcal.commands.common import add_length_option, add_profile_option, lengths_dict, profile_from
+from armcal.commands.output_options import add_events_option, job_emitter, report_stream
 from armcal.commands.source_options import add_source_options, source_config
 from armcal.errors import ConfigError
+from armcal.events import Emitter
 from calib.profile import ArmProfile
-from drivers import open_source
 from sim_fixtures.faults import load_schedule
 
 #: Encoder resolution of the simulated encoders (counts per revolution).
@@ -42,6 +42,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     add_acquire_options(parser, journal_required=True)
+    add_events_option(parser)
     add_length_option(parser, "with --simulate: place seat B MM from seat A (a bar); repeatable")
     parser.add_argument("--out", metavar="poses.csv", help="pose file to write at the end")
     parser.set_defaults(func=run)
@@ -110,40 +111,38 @@ def capture_settings(args: argparse.Namespace) -> CaptureSettings:
     )
 
 
-@dataclass
-class Acquisition:
-    """What an acquisition left: the journal, how the run ended, and a simulation's truth."""
-
-    journal: Journal
-    result: RunResult
-    truth: np.ndarray | None
-
-
-def acquire(args: argparse.Namespace, profile: ArmProfile, journal_path: str) -> Acquisition:
-    """Run the capture the options describe, printing progress on stderr."""
+def acquire(
+    args: argparse.Namespace,
+    profile: ArmProfile,
+    journal_path: str,
+    *,
+    emitter: Emitter,
+    display_params: np.ndarray | None = None,
+) -> Acquired:
+    """Run the capture the options describe (:func:`armcal.api.acquire`), events to
+    ``emitter``; the live seat F is computed with ``display_params`` (default nominal)."""
     settings = capture_settings(args)
     lengths = lengths_dict(args.length)
     with encoder_source(args, settings.seats, lengths, profile) as (backend, kwargs, truth):
         description = f"{backend} {kwargs.get('channel') or kwargs.get('port') or ''}".strip()
         if args.config:
             description = f"{backend} from {args.config}"
-        journal = Journal.open(journal_path, settings, profile.name, description)
-        machine = CaptureMachine(
-            settings, profile.nominal, poses=journal.poses, duplicates=len(journal.duplicates)
+        done = api.acquire(
+            Source(backend, kwargs, description, truth),
+            profile,
+            settings,
+            journal_path,
+            emitter=emitter,
+            display_params=display_params,
+            controls=None if settings.auto_seat else _listen_for_enter,
         )
-        runner = AcquisitionRunner(
-            lambda: open_source(backend, **kwargs), machine, journal, progress=_printer()
-        )
-        if not settings.auto_seat:
-            _listen_for_enter(runner)
-        result = runner.run()
-    counts = ", ".join(f"{seat} {n}" for seat, n in machine.counts().items())
+    counts = ", ".join(f"{seat} {n}" for seat, n in done.counts.items())
     print(
-        f"{result.poses} poses ({counts}); {result.duplicates} duplicates rejected; "
-        f"{result.faults} faults; journal {journal_path}",
+        f"{done.result.poses} poses ({counts}); {done.result.duplicates} duplicates rejected; "
+        f"{done.result.faults} faults; journal {journal_path}",
         file=sys.stderr,
     )
-    return Acquisition(journal, result, truth)
+    return done
 
 
 def run(args: argparse.Namespace) -> int:
@@ -153,10 +152,10 @@ def run(args: argparse.Namespace) -> int:
             "give the bar length to armcal solve or armcal calibrate"
         )
     profile = profile_from(args)
-    done = acquire(args, profile, args.journal)
+    done = acquire(args, profile, args.journal, emitter=job_emitter(args, "acquire"))
     if args.out and done.journal.poses:
         done.journal.export_poses(args.out)
-        print(f"wrote {len(done.journal.poses)} poses to {args.out}")
+        print(f"wrote {len(done.journal.poses)} poses to {args.out}", file=report_stream(args))
     return stopped_status(done.result)
 
 
@@ -166,16 +165,6 @@ def stopped_status(result: RunResult) -> int:
         return 0
     print("stopped before every seat was full; run the same command to continue", file=sys.stderr)
     return 130 if result.interrupted else 1
-
-
-def _printer():
-    start_s = time.monotonic()
-
-    def show(progress: Progress, events: Sequence[CaptureEvent]) -> None:
-        for event in events:
-            print(f"[{time.monotonic() - start_s:7.1f} s] {event.message}", file=sys.stderr)
-
-    return show
 
 
 def _listen_for_enter(runner: AcquisitionRunner) -> None:

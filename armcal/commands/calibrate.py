@@ -11,18 +11,18 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from armcal import api
 from armcal.commands.acquire import acquire, add_acquire_options, stopped_status
 from armcal.commands.common import profile_from
-from armcal.commands.solve import (
-    add_identify_options,
-    identify_options,
-    parameter_file,
-    progress_printer,
-    summary,
+from armcal.commands.output_options import (
+    add_events_option,
+    add_output_options,
+    job_emitter,
+    outputs_from,
+    report_stream,
 )
-from calib.identify import identify
+from armcal.commands.solve import add_identify_options, identify_options, summary
 from calib.objective import objective
-from calib.paramfile import write_parameter_file
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -36,6 +36,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_identify_options(parser)
     parser.add_argument("--out", required=True, metavar="params.toml", help="parameter file")
     parser.add_argument("--poses-out", metavar="poses.csv", help="also write the pose file")
+    add_output_options(parser)
+    add_events_option(parser)
     parser.set_defaults(func=run)
 
 
@@ -47,22 +49,33 @@ def default_journal(out: str) -> str:
 def run(args: argparse.Namespace) -> int:
     profile = profile_from(args)
     lengths, settings = identify_options(args)
-    done = acquire(args, profile, args.journal or default_journal(args.out))
+    emitter = job_emitter(args, "calibrate")
+    journal = args.journal or default_journal(args.out)
+    done = acquire(args, profile, journal, emitter=emitter)
     if not done.result.complete:
         return stopped_status(done.result)
-    data = done.journal.pose_data()
+    data = done.data
     if args.poses_out:
         done.journal.export_poses(args.poses_out)
-    result = identify(
-        data, profile, lengths=lengths, settings=settings, progress=progress_printer()
+    result = api.identify(data, profile, lengths=lengths, settings=settings, emitter=emitter)
+    finished = api.finish(
+        result,
+        data,
+        profile,
+        outputs_from(args, args.out),
+        lengths=lengths,
+        journal_path=journal,
+        encoder_serials=done.encoder_serials,
+        emitter=emitter,
     )
-    write_parameter_file(args.out, parameter_file(result, profile.name, lengths))
-    print(summary(result, args.out))
+    out = report_stream(args)
+    print(summary(result, args.out, finished), file=out)
     if done.truth is not None:
         floor_mm = float(objective(done.truth, data)[0])
         found_mm = float(objective(result.parameters, data)[0])
         print(
             f"simulation: F of the true parameters on these {len(data)} poses {floor_mm:.5f} mm "
-            f"(the floor); identified {found_mm:.5f} mm ({found_mm / floor_mm:.2f} x the floor)"
+            f"(the floor); identified {found_mm:.5f} mm ({found_mm / floor_mm:.2f} x the floor)",
+            file=out,
         )
     return 0

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import sys
-from collections.abc import Callable
 
+from armcal import api
+from armcal.api import Finished
 from armcal.commands.common import (
     add_length_option,
     add_profile_option,
@@ -13,8 +13,9 @@ from armcal.commands.common import (
     print_json,
     profile_from,
 )
-from calib.identify import ALGORITHMS, Identification, IdentifySettings, identify
-from calib.paramfile import ParameterFile, write_parameter_file
+from armcal.commands.output_options import add_output_options, job_emitter, outputs_from
+from armcal.events import Emitter
+from calib.identify import ALGORITHMS, Identification, IdentifySettings
 from calib.posefile import read_poses
 from calib.residuals import LengthReference
 from calib.swarm import SwarmSettings
@@ -28,6 +29,7 @@ def register(subparsers) -> None:
     add_profile_option(parser)
     add_identify_options(parser)
     parser.add_argument("--out", metavar="params.toml", help="parameter file to write")
+    add_output_options(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.set_defaults(func=run)
 
@@ -74,47 +76,24 @@ def run(args: argparse.Namespace) -> int:
     profile = profile_from(args)
     data = read_poses(args.poses)
     lengths, settings = identify_options(args)
-    progress = None if args.json else progress_printer()
-    result = identify(data, profile, lengths=lengths, settings=settings, progress=progress)
-    if args.out:
-        write_parameter_file(args.out, parameter_file(result, profile.name, lengths))
+    emitter = Emitter(None, "solve") if args.json else job_emitter(args, "solve")
+    result = api.identify(data, profile, lengths=lengths, settings=settings, emitter=emitter)
+    finished = None
+    if args.out or args.report:
+        outputs = outputs_from(args, args.out)
+        finished = api.finish(result, data, profile, outputs, lengths=lengths, emitter=emitter)
     if args.json:
-        print_json(result.to_dict() | {"out": args.out})
+        print_json(result.to_dict() | {"out": args.out} | _written(finished))
     else:
-        print(summary(result, args.out))
+        print(summary(result, args.out, finished))
     return 0
 
 
-def parameter_file(
-    result: Identification, arm_name: str, lengths: tuple[LengthReference, ...]
-) -> ParameterFile:
-    evaluation = result.after.get("holdout", result.after["train"])
-    identification = {
-        "algorithm": result.algorithm,
-        "objective_before_mm": result.written["before"].objective_mm,
-        "objective_after_mm": result.written["after"].objective_mm,
-        "pose_count": result.train_poses + result.holdout_poses,
-        "data_sha256": result.data_sha256,
-        "held_fixed": result.held,
-        "length_references_mm": {ref.label(): ref.length_mm for ref in lengths},
-        "validation_objective_mm": evaluation.objective_mm,  # the training fit, held-out poses
-    }
-    return ParameterFile(result.parameters, arm_name, identification)
+def _written(finished: Finished | None) -> dict:
+    return {} if finished is None else {"written": finished.to_dict()}
 
 
-def progress_printer() -> Callable[[str, int, float], None]:
-    """Identification progress on stderr: each stage, then every 500 iterations."""
-    last: dict[str, str | None] = {"stage": None}
-
-    def show(stage: str, iteration: int, best_f: float) -> None:
-        if stage != last["stage"] or iteration % 500 == 0:
-            print(f"  {stage:>13} iteration {iteration:5d}  F = {best_f:.5f} mm", file=sys.stderr)
-            last["stage"] = stage
-
-    return show
-
-
-def summary(result: Identification, out: str | None) -> str:
+def summary(result: Identification, out: str | None, finished: Finished | None = None) -> str:
     lines = [
         f"algorithm {result.algorithm}: {result.train_poses} training poses, "
         f"{result.holdout_poses} held out; {result.time_s:.2f} s"
@@ -151,4 +130,18 @@ def summary(result: Identification, out: str | None) -> str:
     lines += [f"note: {n}" for n in result.notes]
     if out:
         lines.append(f"wrote {out}")
+    if finished is not None:
+        lines += finished_lines(finished)
     return "\n".join(lines)
+
+
+def finished_lines(finished: Finished) -> list[str]:
+    """The report, the record and any change of the arm, for the summary."""
+    lines = []
+    if finished.report_files:
+        lines.append(f"report {finished.report_files[-1]}")
+    if finished.record_id is not None:
+        lines.append(f"recorded as calibration {finished.record_id}")
+    if finished.change is not None:
+        lines.append(finished.change.message())
+    return lines

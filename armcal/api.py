@@ -1,0 +1,409 @@
+"""The whole calibration job from Python: the layer the ``armcal`` commands stand on.
+
+Open a source (:class:`Source`, or :func:`simulated_source`), run the acquisition
+(:func:`acquire`) with an event callback, identify (:func:`identify`), then write the parameter
+file, the report and the record (:func:`finish`); a verification is reported and recorded by
+:func:`finish_verification`. Events are the dicts of :mod:`armcal.events` (``docs/events.md``).
+A runnable example is in ``docs/api.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import hashlib
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from acquisition.capture import CaptureMachine, CaptureSettings
+from acquisition.journal import Journal
+from acquisition.runner import AcquisitionRunner, RunResult
+from armcal import __version__
+from armcal.change import Comparison, compare
+from armcal.events import CaptureEvents, Emitter
+from armcal.records import Record, Records
+from calib.identify import Identification, IdentifySettings
+from calib.identify import identify as identify_parameters
+from calib.objective import objective
+from calib.paramfile import ParameterFile, write_parameter_file
+from calib.posedata import PoseData
+from calib.profile import ArmProfile, load_profile
+from calib.residuals import LengthReference
+from drivers import open_source
+from drivers.base import EncoderSource
+
+__all__ = [
+    "Acquired",
+    "CaptureSettings",
+    "Emitter",
+    "Finished",
+    "IdentifySettings",
+    "LengthReference",
+    "Outputs",
+    "Source",
+    "acquire",
+    "finish",
+    "finish_verification",
+    "identify",
+    "load_profile",
+    "parameter_file",
+    "simulated_source",
+]
+
+
+@dataclass(frozen=True)
+class Source:
+    """Where the encoders are: a :mod:`drivers` backend and its keyword arguments.
+
+    ``truth`` is a simulated arm's true parameter vector (27,), None for a real arm.
+    """
+
+    backend: str
+    kwargs: Mapping[str, Any]
+    description: str = ""
+    truth: np.ndarray | None = None
+
+    def open(self) -> EncoderSource:
+        return open_source(self.backend, **self.kwargs)
+
+
+@contextlib.contextmanager
+def simulated_source(
+    profile: ArmProfile,
+    seats: Sequence[str],
+    *,
+    poses_per_seat: int,
+    lengths_mm: Mapping[tuple[str, str], float] | None = None,
+    seed: int = 0,
+    transport: str = "can",
+    faults_file: str | None = None,
+) -> Iterator[Source]:
+    """Simulated encoders moved by a simulated operator, running until the block ends: the
+    same simulator as ``armcal acquire --simulate`` (its default timings)."""
+    from armcal.commands.acquire import encoder_source  # the simulator's one entry point
+
+    options = argparse.Namespace(
+        simulate=True,
+        config=None,
+        transport=transport,
+        sim_seed=seed,
+        poses_per_seat=poses_per_seat,
+        sim_move_s=0.25,
+        sim_hold_s=0.35,
+        sim_transit_s=1.0,
+        sim_faults=faults_file,
+    )
+    lengths = dict(lengths_mm or {})
+    with encoder_source(options, seats, lengths, profile) as (backend, kwargs, truth):
+        where = kwargs.get("channel") or kwargs.get("port")
+        yield Source(backend, kwargs, f"{backend} {where} (simulated)", truth)
+
+
+@dataclass
+class Acquired:
+    """What an acquisition left: the journal, how the run ended, the encoders' serials and,
+    for a simulated arm, its truth."""
+
+    journal: Journal
+    result: RunResult
+    #: Serial numbers the driver read at connect (None per joint that did not say), or None.
+    encoder_serials: tuple[int | None, ...] | None
+    truth: np.ndarray | None = None
+
+    @property
+    def data(self) -> PoseData:
+        return self.journal.pose_data()
+
+    @property
+    def counts(self) -> dict[str, int]:
+        """Poses captured in each seat, in the order of the settings' seats."""
+        seats = [p.seat for p in self.journal.poses]
+        return {seat: seats.count(seat) for seat in self.journal.settings.seats}
+
+
+def acquire(
+    source: Source,
+    profile: ArmProfile,
+    settings: CaptureSettings,
+    journal_path: str | Path,
+    *,
+    emitter: Emitter | None = None,
+    display_params: np.ndarray | None = None,
+    controls: Callable[[AcquisitionRunner], None] | None = None,
+) -> Acquired:
+    """Capture poses until every seat is full, the run is stopped, or Ctrl-C.
+
+    ``controls(runner)`` is called before the run starts, for a UI to attach the operator's
+    seat confirmations (:meth:`AcquisitionRunner.confirm_seat`) and stop button.
+
+    :raises DriverError: the source cannot be opened at the start.
+    :raises ConfigError, DataFileError: the journal belongs to another session or is malformed.
+    """
+    emitter = emitter or Emitter(None, "acquire")
+    journal = Journal.open(journal_path, settings, profile.name, source.description)
+    machine = CaptureMachine(
+        settings,
+        profile.nominal,
+        display_params=display_params,
+        poses=journal.poses,
+        duplicates=len(journal.duplicates),
+    )
+    serials: list[tuple[int | None, ...] | None] = [None]
+
+    def opened() -> EncoderSource:
+        encoders = source.open()
+        found = getattr(encoders, "serial_numbers", None)
+        serials[0] = None if found is None else tuple(found)
+        return encoders
+
+    runner = AcquisitionRunner(opened, machine, journal, progress=CaptureEvents(emitter))
+    if controls is not None:
+        controls(runner)
+    result = runner.run()
+    emitter.emit(
+        "acquisition_end",
+        complete=result.complete,
+        interrupted=result.interrupted,
+        poses=result.poses,
+        counts=machine.counts(),
+        duplicates=result.duplicates,
+        faults=result.faults,
+        reopened=result.reopened,
+        journal=str(journal_path),
+    )
+    return Acquired(journal, result, serials[0], source.truth)
+
+
+def identify(
+    data: PoseData,
+    profile: ArmProfile,
+    *,
+    lengths: tuple[LengthReference, ...] = (),
+    settings: IdentifySettings | None = None,
+    emitter: Emitter | None = None,
+) -> Identification:
+    """:func:`calib.identify.identify` with its stages as ``stage`` events."""
+    settings = settings or IdentifySettings()
+    emitter = emitter or Emitter(None, "identify")
+    seats = list(data.cone_names)
+    emitter.emit("identify", poses=len(data), seats=seats, algorithm=settings.algorithm)
+    return identify_parameters(
+        data, profile, lengths=lengths, settings=settings, progress=emitter.stage_printer()
+    )
+
+
+def parameter_file(
+    result: Identification, arm_name: str, lengths: tuple[LengthReference, ...]
+) -> ParameterFile:
+    """The controller's parameter file of an identification (``docs/formats.md``)."""
+    evaluation = result.after.get("holdout", result.after["train"])
+    identification = {
+        "algorithm": result.algorithm,
+        "objective_before_mm": result.written["before"].objective_mm,
+        "objective_after_mm": result.written["after"].objective_mm,
+        "pose_count": result.train_poses + result.holdout_poses,
+        "data_sha256": result.data_sha256,
+        "held_fixed": result.held,
+        "length_references_mm": {ref.label(): ref.length_mm for ref in lengths},
+        "validation_objective_mm": evaluation.objective_mm,  # the training fit, held-out poses
+    }
+    return ParameterFile(result.parameters, arm_name, identification)
+
+
+@dataclass(frozen=True)
+class Outputs:
+    """Where a job's results go. ``report_dir`` None: next to the parameter file
+    (``params.report/``); ``db`` None: :func:`armcal.records.default_path`."""
+
+    parameter_file: str | Path | None
+    report_dir: str | Path | None = None
+    db: str | Path | None = None
+    record: bool = True
+    operator: str | None = None
+
+    def report_folder(self) -> Path | None:
+        if self.report_dir is not None:
+            return Path(self.report_dir)
+        if self.parameter_file is None:
+            return None
+        return Path(self.parameter_file).with_suffix(".report")
+
+
+@dataclass
+class Finished:
+    """What :func:`finish` wrote and found."""
+
+    verdict: str
+    parameter_file: Path | None
+    report_files: list[Path] = field(default_factory=list)
+    record_id: int | None = None
+    #: Against the arm's previous calibration (None: none recorded).
+    change: Comparison | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "verdict": self.verdict,
+            "parameter_file": None if self.parameter_file is None else str(self.parameter_file),
+            "report": [str(p) for p in self.report_files],
+            "record": self.record_id,
+            "change": None if self.change is None else self.change.to_dict(),
+        }
+
+
+def _sha256(path: str | Path | None) -> str | None:
+    if path is None or not Path(path).exists():
+        return None
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def _header(profile: ArmProfile, serials: Sequence[int | None] | None, operator: str | None):
+    from armcal.report.content import Header
+
+    return Header(
+        profile.name,
+        profile.source,
+        None if serials is None else tuple(serials),
+        operator,
+    )
+
+
+def _write_and_record(
+    doc: dict[str, Any], record: Record, outputs: Outputs, records: Records | None
+) -> tuple[list[Path], int | None]:
+    from armcal.report.writer import write_report  # matplotlib: only when a report is written
+
+    folder = outputs.report_folder()
+    written = write_report(folder, doc) if folder is not None else []
+    if records is None:
+        return written, None
+    files = {**record.files, "report": None if folder is None else str(folder)}
+    return written, records.add(replace(record, files=files, verdict=doc["header"]["verdict"]))
+
+
+def finish(
+    result: Identification,
+    data: PoseData,
+    profile: ArmProfile,
+    outputs: Outputs,
+    *,
+    lengths: tuple[LengthReference, ...] = (),
+    journal_path: str | Path | None = None,
+    encoder_serials: Sequence[int | None] | None = None,
+    emitter: Emitter | None = None,
+) -> Finished:
+    """Write the parameter file, compare with the arm's previous calibration, write the report
+    and record the calibration; a ``result`` event says what was written and found."""
+    from armcal.report.content import calibration_report, calibration_verdict
+
+    emitter = emitter or Emitter(None, "finish")
+    out = None if outputs.parameter_file is None else Path(outputs.parameter_file)
+    if out is not None:
+        write_parameter_file(out, parameter_file(result, profile.name, lengths))
+    serials = None if encoder_serials is None else tuple(encoder_serials)
+    record = Record(
+        kind="calibration",
+        arm=profile.name,
+        parameters=result.parameters,
+        std=dict(result.precision.std),
+        held=list(result.held),
+        objective_mm=result.written["after"].objective_mm,
+        data_sha256=result.data_sha256,
+        verdict=calibration_verdict(result),
+        software_version=__version__,
+        encoder_serials=serials,
+        operator=outputs.operator,
+        journal_sha256=_sha256(journal_path),
+        figures={
+            **result.to_dict()["objective_mm"],
+            "condition_number": result.precision.condition_number,
+        },
+        files={
+            "parameter_file": None if out is None else str(out),
+            "journal": None if journal_path is None else str(journal_path),
+        },
+        poses=data,
+    )
+    with contextlib.ExitStack() as stack:
+        records = stack.enter_context(Records(outputs.db)) if outputs.record else None
+        previous = records.previous_calibration(profile.name, serials) if records else None
+        change = compare(previous, record) if previous is not None else None
+        doc = calibration_report(
+            result,
+            data,
+            profile,
+            _header(profile, serials, outputs.operator),
+            files=record.files,
+            change=None if change is None else change.to_dict(),
+        )
+        written, record_id = _write_and_record(doc, record, outputs, records)
+    done = Finished(doc["header"]["verdict"], out, written, record_id, change)
+    emitter.emit(
+        "result",
+        objective_before_mm=result.written["before"].objective_mm,
+        objective_after_mm=result.written["after"].objective_mm,
+        parameters=[float(v) for v in result.parameters],
+        held=list(result.held),
+        **done.to_dict(),
+    )
+    return done
+
+
+def finish_verification(
+    verification: Mapping[str, Any],
+    parameters: np.ndarray,
+    data: PoseData,
+    profile: ArmProfile,
+    outputs: Outputs,
+    *,
+    journal_path: str | Path | None = None,
+    encoder_serials: Sequence[int | None] | None = None,
+    emitter: Emitter | None = None,
+) -> Finished:
+    """Report and record a verification of ``parameters`` on ``data``.
+
+    ``verification`` is :meth:`calib.verification.Verification.to_dict` (``passed``, the
+    tolerances, per-seat and per-bar figures); ``outputs.report_dir`` None puts the report
+    next to the parameter file as ``params.verify-report/``.
+    """
+    from armcal.report.content import verification_report
+
+    emitter = emitter or Emitter(None, "verify")
+    serials = None if encoder_serials is None else tuple(encoder_serials)
+    if outputs.report_dir is None and outputs.parameter_file is not None:
+        folder = Path(outputs.parameter_file).with_suffix(".verify-report")
+        outputs = replace(outputs, report_dir=folder)
+    doc = verification_report(
+        verification, parameters, data, profile, _header(profile, serials, outputs.operator)
+    )
+    files = {
+        "parameter_file": None if outputs.parameter_file is None else str(outputs.parameter_file),
+        "journal": None if journal_path is None else str(journal_path),
+    }
+    doc["files"] = files
+    record = Record(
+        kind="verification",
+        arm=profile.name,
+        parameters=np.asarray(parameters, dtype=float),
+        std={},
+        held=[],
+        objective_mm=float(objective(parameters, data)[0]),
+        data_sha256=data.digest(),
+        verdict=doc["header"]["verdict"],
+        software_version=__version__,
+        encoder_serials=serials,
+        operator=outputs.operator,
+        journal_sha256=_sha256(journal_path),
+        figures={"passed": bool(verification["passed"])},
+        files=files,
+        poses=data,
+    )
+    with contextlib.ExitStack() as stack:
+        records = stack.enter_context(Records(outputs.db)) if outputs.record else None
+        written, record_id = _write_and_record(doc, record, outputs, records)
+    done = Finished(doc["header"]["verdict"], None, written, record_id)
+    emitter.emit("result", passed=bool(verification["passed"]), **done.to_dict())
+    return done

@@ -1,0 +1,118 @@
+"""Has the arm changed since a previous calibration? The rule, stated once.
+
+A parameter identified in both records has **moved** when
+
+    |new - old| > MOVE_SIGMAS * sqrt(sd_old^2 + sd_new^2)
+
+(3 combined standard deviations: two calibrations of an unchanged arm differ by that much for
+one parameter in 27 only about once in 14 comparisons if the deviations were independent; they
+are in fact correlated, which makes it rarer). Parameters held in either record are not judged.
+Independently, the previous parameters are scored on the new poses: F of the old parameters
+above ``F_RATIO`` times the new fit's F (the floor those poses allow) means the old parameters
+no longer describe the arm, even when no single parameter moved clearly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from armcal.records import Record
+from calib.objective import objective
+from calib.parameters import NAMES, UNITS
+
+MOVE_SIGMAS = 3.0
+F_RATIO = 2.0
+#: Moved parameters named in the message (the most significant first); the report has all.
+SHOWN = 3
+
+
+@dataclass(frozen=True)
+class Moved:
+    """One parameter that moved beyond its uncertainty."""
+
+    name: str
+    change: float
+    limit: float
+    unit: str
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """``new`` against ``old``: every parameter's change, those that moved, F across."""
+
+    old: Record
+    new: Record
+    changes: dict[str, float]
+    #: Each change's limit (None where a record holds the parameter).
+    limits: dict[str, float | None]
+    moved: list[Moved]
+    #: F of the old parameters on the new poses, and of the new ones (None: no poses kept).
+    f_previous_on_new_mm: float | None
+    floor_mm: float | None
+
+    @property
+    def changed(self) -> bool:
+        return bool(self.moved) or self.f_far_above_floor
+
+    @property
+    def f_far_above_floor(self) -> bool:
+        if self.f_previous_on_new_mm is None or self.floor_mm is None:
+            return False
+        return self.f_previous_on_new_mm > F_RATIO * self.floor_mm
+
+    @property
+    def since(self) -> str:
+        return self.old.recorded_utc[:10]
+
+    def message(self) -> str:
+        """``arm has changed since 2026-11-02: a3 +0.21 mm`` (or that it has not)."""
+        if not self.changed:
+            return f"no change beyond the uncertainties since {self.since}"
+        parts = [f"{m.name} {m.change:+.3g} {m.unit}" for m in self.moved[:SHOWN]]
+        if len(self.moved) > SHOWN:
+            parts[-1] += f" and {len(self.moved) - SHOWN} more parameters"
+        if self.f_far_above_floor:
+            assert self.f_previous_on_new_mm is not None and self.floor_mm is not None
+            parts.append(
+                f"F of the previous parameters on these poses {self.f_previous_on_new_mm:.4f} mm, "
+                f"{self.f_previous_on_new_mm / self.floor_mm:.1f} x the new {self.floor_mm:.4f} mm"
+            )
+        return f"arm has changed since {self.since}: " + "; ".join(parts)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "changed": self.changed,
+            "since_utc": self.old.recorded_utc,
+            "previous_record": self.old.id if self.old.id is not None else -1,
+            "moved": [m.__dict__ for m in self.moved],
+            "f_previous_on_new_mm": self.f_previous_on_new_mm,
+            "floor_mm": self.floor_mm,
+            "message": self.message(),
+        }
+
+
+def compare(old: Record, new: Record) -> Comparison:
+    """Judge ``new`` against ``old`` by the rule in the module docstring."""
+    delta = np.asarray(new.parameters) - np.asarray(old.parameters)
+    changes: dict[str, float] = {}
+    limits: dict[str, float | None] = {}
+    moved: list[Moved] = []
+    for i, name in enumerate(NAMES):
+        changes[name] = float(delta[i])
+        sd_old, sd_new = old.std.get(name), new.std.get(name)
+        if sd_old is None or sd_new is None or name in old.held or name in new.held:
+            limits[name] = None
+            continue
+        limit = MOVE_SIGMAS * float(np.hypot(sd_old, sd_new))
+        limits[name] = limit
+        if abs(delta[i]) > limit:
+            moved.append(Moved(name, float(delta[i]), limit, UNITS[i]))
+    moved.sort(key=lambda m: -abs(m.change) / m.limit)
+    f_old = floor = None
+    if new.poses is not None:
+        f_old = float(objective(old.parameters, new.poses)[0])
+        floor = float(objective(new.parameters, new.poses)[0])
+    return Comparison(old, new, changes, limits, moved, f_old, floor)

@@ -1,0 +1,62 @@
+"""The options of the commands that write results: report folder, operator, records database,
+and ``--events json``; and the job's event stream they choose."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from armcal.api import Outputs
+from armcal.events import Emitter, Event, EventCallback, human_text, json_lines
+
+
+def add_output_options(parser: argparse.ArgumentParser) -> None:
+    """``--report DIR``, ``--operator NAME``, ``--db PATH``."""
+    parser.add_argument(
+        "--report", metavar="DIR", help="report folder (default: params.report/ next to --out)"
+    )
+    parser.add_argument("--operator", metavar="NAME", help="who ran it, for the report header")
+    parser.add_argument(
+        "--db",
+        metavar="PATH",
+        help="records database (default $ARMCAL_DB, else $XDG_DATA_HOME/armcal/records.sqlite)",
+    )
+
+
+def add_events_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--events",
+        choices=("text", "json"),
+        default="text",
+        help="json: one JSON object per line on stdout for every event (docs/events.md); "
+        "the human text goes to stderr",
+    )
+
+
+def outputs_from(args: argparse.Namespace, parameter_file: str | None) -> Outputs:
+    return Outputs(parameter_file, args.report, args.db, operator=args.operator)
+
+
+def job_emitter(args: argparse.Namespace, command: str) -> Emitter:
+    """The job's events: human text on stderr, and JSON lines on stdout with ``--events json``.
+
+    The emitter is kept on ``args`` so that :func:`armcal.cli.main` can end the stream with an
+    ``error`` event when the job fails.
+    """
+    text = human_text(sys.stderr)
+    callback: EventCallback = text
+    if getattr(args, "events", "text") == "json":
+        lines = json_lines(sys.stdout)
+
+        def both(event: Event) -> None:
+            lines(event)
+            text(event)
+
+        callback = both
+    args.emitter = Emitter(callback, command)
+    return args.emitter
+
+
+def report_stream(args: argparse.Namespace):
+    """Where the human summary goes: stdout, or stderr when stdout carries JSON events."""
+    return sys.stderr if getattr(args, "events", "text") == "json" else sys.stdout

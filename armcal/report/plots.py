@@ -1,0 +1,194 @@
+"""The report's PNG plots, drawn with matplotlib's Agg backend (no display needed).
+
+Each function takes the report document (:mod:`armcal.report.content`), draws one figure and
+returns a :class:`Plot`: the PNG bytes and how many data points it drew, counted from the
+figure's own artists, so a test can check the plot shows every pose.
+"""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")  # before pyplot: no display is needed or wanted
+
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.collections import Collection
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+
+DPI = 90
+BEFORE, AFTER, HELD = "#c0504d", "#1f77b4", "#999999"
+
+
+@dataclass(frozen=True)
+class Plot:
+    """One drawn figure: file name, title, PNG bytes, and the number of data points drawn."""
+
+    name: str
+    title: str
+    png: bytes
+    points: int
+
+
+def _render(name: str, title: str, fig: Figure) -> Plot:
+    points = 0
+    for ax in fig.axes:
+        for artist in ax.get_children():
+            if isinstance(artist, Line2D) and artist.get_gid() == "data":
+                points += np.size(artist.get_xdata())
+            elif isinstance(artist, Collection) and artist.get_gid() == "data":
+                points += len(np.asarray(artist.get_offsets()))
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=DPI)
+    plt.close(fig)
+    return Plot(name, title, buffer.getvalue(), points)
+
+
+def _by_seat(doc: Mapping[str, Any]) -> list[tuple[str, np.ndarray]]:
+    seats = np.array(doc["poses"]["seat"])
+    return [(s["seat"], np.flatnonzero(seats == s["seat"])) for s in doc["seats"]]
+
+
+def error_per_pose(doc: Mapping[str, Any]) -> Plot:
+    """E of every pose before and after, one panel per seat (the paper's Figs 5 and 6)."""
+    before = np.array(doc["poses"]["error_before_mm"])
+    after = np.array(doc["poses"]["error_after_mm"])
+    seats = _by_seat(doc)
+    fig, axes = plt.subplots(len(seats), 2, figsize=(9, 2.4 * len(seats)), squeeze=False)
+    for row, (seat, idx) in enumerate(seats):
+        n = np.arange(1, len(idx) + 1)
+        for ax, values, colour, when in (
+            (axes[row, 0], before, BEFORE, "nominal"),
+            (axes[row, 1], after, AFTER, "identified"),
+        ):
+            ax.plot(n, values[idx], "o-", ms=2.5, lw=0.6, color=colour, gid="data")
+            ax.set_title(f"seat {seat}: E, {when} parameters", fontsize=9)
+            ax.set_xlabel("pose", fontsize=8)
+            ax.set_ylabel("E (mm)", fontsize=8)
+            ax.tick_params(labelsize=7)
+    fig.tight_layout()
+    return _render("error_per_pose.png", "E per pose before and after", fig)
+
+
+def error_distribution(doc: Mapping[str, Any]) -> Plot:
+    """Histograms of E before and after, all seats (different scales: two panels)."""
+    fig, axes = plt.subplots(1, 2, figsize=(9, 2.8))
+    for ax, key, colour, when in (
+        (axes[0], "error_before_mm", BEFORE, "nominal"),
+        (axes[1], "error_after_mm", AFTER, "identified"),
+    ):
+        values = np.array(doc["poses"][key])
+        ax.hist(values, bins=20, color=colour)
+        ax.plot(values, np.zeros_like(values), "|", color="k", ms=6, gid="data")
+        ax.set_title(f"distribution of E, {when} parameters", fontsize=9)
+        ax.set_xlabel("E (mm)", fontsize=8)
+        ax.set_ylabel("poses", fontsize=8)
+        ax.tick_params(labelsize=7)
+    fig.tight_layout()
+    return _render("error_distribution.png", "Distribution of E before and after", fig)
+
+
+def axis_deviations(doc: Mapping[str, Any]) -> Plot:
+    """x, y and z of ``p_k - mean(p)`` per pose, before and after (the paper's Tables 6-8)."""
+    fig, axes = plt.subplots(3, 2, figsize=(9, 6), sharex=True)
+    for col, (key, colour, when) in enumerate(
+        (("deviation_before_mm", BEFORE, "nominal"), ("deviation_after_mm", AFTER, "identified"))
+    ):
+        dev = np.array(doc["poses"][key]).reshape(-1, 3)
+        n = np.arange(1, len(dev) + 1)
+        for row, axis in enumerate("xyz"):
+            ax = axes[row, col]
+            ax.plot(n, dev[:, row], ".", ms=3, color=colour, gid="data")
+            ax.axhline(0.0, color="k", lw=0.5)
+            ax.set_ylabel(f"d{axis} (mm)", fontsize=8)
+            ax.tick_params(labelsize=7)
+        axes[0, col].set_title(f"deviation from the seat mean, {when}", fontsize=9)
+        axes[2, col].set_xlabel("pose (all seats)", fontsize=8)
+    fig.tight_layout()
+    return _render("axis_deviations.png", "Per-axis deviations before and after", fig)
+
+
+def parameter_changes(doc: Mapping[str, Any]) -> Plot:
+    """Identified minus nominal with 2-sigma bars; held parameters drawn grey, marked 'held'."""
+    rows = doc["parameters"]
+    fig, axes = plt.subplots(1, 2, figsize=(9, 5.5))
+    for ax, unit in zip(axes, ("mm", "deg"), strict=True):
+        mine = [r for r in rows if r["unit"] == unit]
+        y = np.arange(len(mine))[::-1]
+        change = np.array([r["change"] for r in mine])
+        sd = np.array([0.0 if r["std"] is None else r["std"] for r in mine])
+        colours = [HELD if r["held"] else AFTER for r in mine]
+        ax.barh(y, change, color=colours)
+        bars = ax.errorbar(change, y, xerr=2 * sd, fmt="o", ms=2.5, color="k", lw=0.8)
+        bars.lines[0].set_gid("data")
+        for yi, r in zip(y, mine, strict=True):
+            if r["held"]:
+                ax.text(0, yi, " held", va="center", fontsize=7, color=HELD)
+        ax.set_yticks(y, [r["name"] for r in mine], fontsize=7)
+        ax.axvline(0.0, color="k", lw=0.5)
+        ax.set_xlabel(f"identified - nominal ({unit}), bars 2 sigma", fontsize=8)
+        ax.tick_params(axis="x", labelsize=7)
+    fig.tight_layout()
+    return _render("parameter_changes.png", "Parameter changes with 2-sigma uncertainty", fig)
+
+
+def predicted_accuracy(doc: Mapping[str, Any]) -> Plot:
+    """The predicted 2-sigma point error over the workspace test points, sorted, and the
+    figures the prediction gives (``calib.volumetric``)."""
+    accuracy = doc["accuracy"]
+    values = np.sort(np.asarray(point_errors_um(accuracy), dtype=float))
+    fig, ax = plt.subplots(figsize=(9, 2.8))
+    ax.plot(np.arange(1, len(values) + 1), values, ".", ms=3, color=AFTER, gid="data")
+    for key, style in (("median_point_um", "--"), ("worst_point_um", ":")):
+        if accuracy.get(key) is not None:
+            ax.axhline(accuracy[key], ls=style, color="k", lw=0.8, label=key)
+    ax.set_xlabel("workspace test point (sorted)", fontsize=8)
+    ax.set_ylabel("predicted 2 sigma (um)", fontsize=8)
+    ax.legend(fontsize=7)
+    ax.tick_params(labelsize=7)
+    fig.tight_layout()
+    return _render("predicted_accuracy.png", "Predicted accuracy over the workspace", fig)
+
+
+def point_errors_um(accuracy: Mapping[str, Any]) -> list[float]:
+    """The per-point predicted errors of an accuracy prediction's ``to_dict()``: the first
+    list-valued entry whose name says point and um (``calib.volumetric`` names it)."""
+    for key, value in accuracy.items():
+        if "point" in key and key.endswith("_um") and isinstance(value, list):
+            return value
+    return []
+
+
+def verification_results(doc: Mapping[str, Any]) -> Plot:
+    """Each verification check's error against its limit."""
+    checks = doc["verification"]["checks"]
+    fig, ax = plt.subplots(figsize=(9, 0.5 + 0.3 * max(len(checks), 3)))
+    y = np.arange(len(checks))[::-1]
+    errors = np.array([c["error_um"] for c in checks])
+    limits = np.array([c["limit_um"] for c in checks])
+    ax.barh(y, errors, color=[AFTER if c["passed"] else BEFORE for c in checks])
+    ax.plot(limits, y, "|", ms=12, color="k", gid="data")
+    ax.set_yticks(y, [c["name"] for c in checks], fontsize=7)
+    ax.set_xlabel("error (um); | the limit", fontsize=8)
+    fig.tight_layout()
+    return _render("verification.png", "Verification", fig)
+
+
+def draw_all(doc: Mapping[str, Any]) -> list[Plot]:
+    """Every plot the document has data for, in the order the report shows them."""
+    plots = []
+    if doc.get("poses"):
+        plots += [error_per_pose(doc), error_distribution(doc), axis_deviations(doc)]
+    if doc.get("parameters"):
+        plots.append(parameter_changes(doc))
+    if doc.get("accuracy") and point_errors_um(doc["accuracy"]):
+        plots.append(predicted_accuracy(doc))
+    if (doc.get("verification") or {}).get("checks"):
+        plots.append(verification_results(doc))
+    return plots
