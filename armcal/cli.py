@@ -21,6 +21,7 @@ COMMAND_MODULES = (
     "armcal.commands.acquire",
     "armcal.commands.calibrate",
     "armcal.commands.tui",
+    "armcal.commands.history",
 )
 
 

@@ -44,10 +44,10 @@ class Emitter:
         self._start_s = time.monotonic()
         self.emit("start", format=FORMAT, format_version=FORMAT_VERSION, command=command)
 
-    def emit(self, kind: str, **fields: Any) -> None:
+    def emit(self, name: str, /, **fields: Any) -> None:
         if self._callback is not None:
             t_s = round(time.monotonic() - self._start_s, 3)
-            self._callback({"event": kind, "t_s": t_s, **fields})
+            self._callback({"event": name, "t_s": t_s, **fields})
 
     def stage_printer(self) -> Callable[[str, int, float], None]:
         """An identification progress callback: a ``stage`` event on each new stage and every

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 from calib.profile import ArmProfile, load_profile
@@ -23,3 +25,11 @@ def clean_capture(profile) -> SimulatedCapture:
 def noisy_capture(profile) -> SimulatedCapture:
     """One seat, 100 poses, default encoder and seating noise."""
     return simulate_capture(profile, cones=["A"], n_per_cone=100, seed=5)
+
+
+@pytest.fixture(autouse=True)
+def records_db(tmp_path_factory, monkeypatch) -> Path:
+    """Every test records calibrations in a database of its own, never the user's."""
+    path = tmp_path_factory.mktemp("records") / "records.sqlite"
+    monkeypatch.setenv("ARMCAL_DB", str(path))
+    return path

@@ -50,6 +50,14 @@ def _render(name: str, title: str, fig: Figure) -> Plot:
     return Plot(name, title, buffer.getvalue(), points)
 
 
+def _layout(fig: Figure, **margins: float) -> None:
+    """Fixed margins: ``tight_layout`` would draw every figure twice (a third of the time)."""
+    fig.subplots_adjust(**{**_MARGINS, **margins})
+
+
+_MARGINS = {"left": 0.09, "right": 0.98, "bottom": 0.12, "top": 0.92, "wspace": 0.25, "hspace": 0.5}
+
+
 def _by_seat(doc: Mapping[str, Any]) -> list[tuple[str, np.ndarray]]:
     seats = np.array(doc["poses"]["seat"])
     return [(s["seat"], np.flatnonzero(seats == s["seat"])) for s in doc["seats"]]
@@ -72,7 +80,7 @@ def error_per_pose(doc: Mapping[str, Any]) -> Plot:
             ax.set_xlabel("pose", fontsize=8)
             ax.set_ylabel("E (mm)", fontsize=8)
             ax.tick_params(labelsize=7)
-    fig.tight_layout()
+    _layout(fig, hspace=0.6)
     return _render("error_per_pose.png", "E per pose before and after", fig)
 
 
@@ -90,7 +98,7 @@ def error_distribution(doc: Mapping[str, Any]) -> Plot:
         ax.set_xlabel("E (mm)", fontsize=8)
         ax.set_ylabel("poses", fontsize=8)
         ax.tick_params(labelsize=7)
-    fig.tight_layout()
+    _layout(fig, bottom=0.16)
     return _render("error_distribution.png", "Distribution of E before and after", fig)
 
 
@@ -110,7 +118,7 @@ def axis_deviations(doc: Mapping[str, Any]) -> Plot:
             ax.tick_params(labelsize=7)
         axes[0, col].set_title(f"deviation from the seat mean, {when}", fontsize=9)
         axes[2, col].set_xlabel("pose (all seats)", fontsize=8)
-    fig.tight_layout()
+    _layout(fig, bottom=0.08, top=0.95, hspace=0.3)
     return _render("axis_deviations.png", "Per-axis deviations before and after", fig)
 
 
@@ -134,7 +142,7 @@ def parameter_changes(doc: Mapping[str, Any]) -> Plot:
         ax.axvline(0.0, color="k", lw=0.5)
         ax.set_xlabel(f"identified - nominal ({unit}), bars 2 sigma", fontsize=8)
         ax.tick_params(axis="x", labelsize=7)
-    fig.tight_layout()
+    _layout(fig, bottom=0.1, top=0.97, wspace=0.3)
     return _render("parameter_changes.png", "Parameter changes with 2-sigma uncertainty", fig)
 
 
@@ -152,7 +160,7 @@ def predicted_accuracy(doc: Mapping[str, Any]) -> Plot:
     ax.set_ylabel("predicted 2 sigma (um)", fontsize=8)
     ax.legend(fontsize=7)
     ax.tick_params(labelsize=7)
-    fig.tight_layout()
+    _layout(fig, bottom=0.16)
     return _render("predicted_accuracy.png", "Predicted accuracy over the workspace", fig)
 
 
@@ -176,7 +184,7 @@ def verification_results(doc: Mapping[str, Any]) -> Plot:
     ax.plot(limits, y, "|", ms=12, color="k", gid="data")
     ax.set_yticks(y, [c["name"] for c in checks], fontsize=7)
     ax.set_xlabel("error (um); | the limit", fontsize=8)
-    fig.tight_layout()
+    _layout(fig, left=0.25, bottom=0.2)
     return _render("verification.png", "Verification", fig)
 
 

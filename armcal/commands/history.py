@@ -1,0 +1,127 @@
+"""``armcal history``: the recorded calibrations and verifications, and what changed between two.
+
+Lists the records database (``--db``, else ``$ARMCAL_DB``, else the user's data directory),
+oldest first, optionally of one arm. ``--compare A B`` shows every parameter's change from
+record A to record B against its limit (3 combined standard deviations), F of each record's
+parameters on its own and on the other's poses, and whether the arm has changed.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from armcal.change import MOVE_SIGMAS, Comparison, compare
+from armcal.commands.common import print_json
+from armcal.records import Record, Records
+from calib.objective import objective
+from calib.parameters import NAMES, UNITS
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "history",
+        help="list recorded calibrations; --compare A B: what changed between two",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--arm", metavar="NAME", help="only this arm's records (profile name)")
+    parser.add_argument(
+        "--compare", nargs=2, type=int, metavar=("A", "B"), help="compare records A and B"
+    )
+    parser.add_argument("--db", metavar="PATH", help="records database")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    with Records(args.db) as records:
+        if args.compare:
+            first, second = (records.get(i) for i in args.compare)
+            comparison = compare(first, second)
+            if args.json:
+                print_json(comparison_dict(comparison))
+            else:
+                print("\n".join(comparison_lines(comparison)))
+            return 0
+        found = records.list(args.arm)
+    if args.json:
+        print_json([listing_dict(r) for r in found])
+    elif not found:
+        print(f"no records{f' of arm {args.arm}' if args.arm else ''} in {records.path}")
+    else:
+        print("\n".join(listing_lines(found)))
+    return 0
+
+
+def listing_dict(record: Record) -> dict:
+    return {
+        "id": record.id,
+        "kind": record.kind,
+        "recorded_utc": record.recorded_utc,
+        "arm": record.arm,
+        "encoder_serials": None if record.encoder_serials is None else list(record.encoder_serials),
+        "operator": record.operator,
+        "objective_mm": record.objective_mm,
+        "verdict": record.verdict,
+        "files": record.files,
+    }
+
+
+def listing_lines(found: list[Record]) -> list[str]:
+    lines = [f"{'id':>4}  {'recorded (UTC)':20}  {'kind':12}  {'arm':24}  {'F (mm)':>8}  verdict"]
+    for r in found:
+        lines.append(
+            f"{r.id:>4}  {r.recorded_utc:20}  {r.kind:12}  {r.identity():24}  "
+            f"{r.objective_mm:8.4f}  {_short(r.verdict)}"
+        )
+    return lines
+
+
+def _cross_f(comparison: Comparison) -> dict[str, float | None]:
+    """F of each record's parameters on its own and on the other's poses (mm)."""
+    out: dict[str, float | None] = {}
+    for params_of, first in (("A", comparison.old), ("B", comparison.new)):
+        for poses_of, second in (("A", comparison.old), ("B", comparison.new)):
+            poses = second.poses
+            f = None if poses is None else float(objective(first.parameters, poses)[0])
+            out[f"params_{params_of}_on_poses_{poses_of}_mm"] = f
+    return out
+
+
+def comparison_dict(comparison: Comparison) -> dict:
+    return {
+        "a": comparison.old.id,
+        "b": comparison.new.id,
+        "changes": comparison.changes,
+        "limits": comparison.limits,
+        "f_mm": _cross_f(comparison),
+        **comparison.to_dict(),
+    }
+
+
+def comparison_lines(comparison: Comparison) -> list[str]:
+    a, b = comparison.old, comparison.new
+    lines = [
+        f"A: record {a.id}, {a.kind} of {a.identity()} on {a.recorded_utc}",
+        f"B: record {b.id}, {b.kind} of {b.identity()} on {b.recorded_utc}",
+        f"{'parameter':>10} {'A':>12} {'B':>12} {'B - A':>10} {'limit':>9}",
+    ]
+    moved = {m.name for m in comparison.moved}
+    for i, name in enumerate(NAMES):
+        limit = comparison.limits[name]
+        shown = "held" if limit is None else f"{limit:9.4f}"
+        flag = "  moved" if name in moved else ""
+        lines.append(
+            f"{name:>10} {a.parameters[i]:12.4f} {b.parameters[i]:12.4f} "
+            f"{comparison.changes[name]:+10.4f} {shown:>9} {UNITS[i]}{flag}"
+        )
+    lines.append(f"limit: {MOVE_SIGMAS:g} sqrt(sd_A^2 + sd_B^2); held: not judged")
+    for key, f in _cross_f(comparison).items():
+        if f is not None:
+            lines.append(f"F {key.removesuffix('_mm').replace('_', ' ')}: {f:.4f} mm")
+    lines.append(comparison.message())
+    return lines
+
+
+def _short(text: str, width: int = 70) -> str:
+    return text if len(text) <= width else text[: width - 3] + "..."

@@ -1,0 +1,189 @@
+"""The report folder: report.json against its documented schema, the PNGs and the HTML."""
+
+from __future__ import annotations
+
+import copy
+import json
+import re
+from html.parser import HTMLParser
+from pathlib import Path
+
+import matplotlib.image
+import numpy as np
+import pytest
+
+from armcal import api, cli
+from armcal.report.schema import SCHEMA, problems
+from calib.residuals import LengthReference
+from sim_fixtures.arm import simulate_capture
+
+DOCS = Path(__file__).parent.parent / "docs"
+BAR = (LengthReference("A", "B", 300.0),)
+PER_SEAT = 30
+
+
+@pytest.fixture(scope="module")
+def calibration(profile):
+    sim = simulate_capture(
+        profile, cones=["A", "B"], n_per_cone=PER_SEAT, seed=8, lengths_mm={("A", "B"): 300.0}
+    )
+    settings = api.IdentifySettings(algorithm="lm")
+    return sim.data, api.identify(sim.data, profile, lengths=BAR, settings=settings)
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory, profile, calibration):
+    data, result = calibration
+    tmp_path = tmp_path_factory.mktemp("report")
+    outputs = api.Outputs(  # a database of its own: module fixtures come before ARMCAL_DB's
+        tmp_path / "params.toml", db=tmp_path / "records.sqlite", operator="Q. A. Engineer"
+    )
+    done = api.finish(result, data, profile, outputs, lengths=BAR, encoder_serials=(7,) * 6)
+    folder = tmp_path / "params.report"
+    return folder, json.loads((folder / "report.json").read_text()), done
+
+
+def test_report_json_matches_its_schema(report):
+    folder, doc, done = report
+    assert problems(doc) == []
+    assert doc["header"]["operator"] == "Q. A. Engineer"
+    assert doc["header"]["encoder_serials"] == [7] * 6
+    assert doc["header"]["verdict"] == done.verdict and doc["header"]["verdict"].startswith(
+        "calibrated"
+    )
+    assert len(doc["poses"]["error_after_mm"]) == 2 * PER_SEAT
+    held = {p["name"] for p in doc["parameters"] if p["held"]}
+    assert held and all(p["std"] is None for p in doc["parameters"] if p["held"])
+
+
+def test_the_schema_check_finds_what_is_wrong(report):
+    doc = copy.deepcopy(report[1])
+    doc["header"]["data_sha256"] = 5
+    del doc["parameters"][0]["held"]
+    doc["surprise"] = 1
+    found = problems(doc)
+    assert "report.header.data_sha256: int, expected string" in found
+    assert "report.parameters[0]: no 'held'" in found
+    assert "report: unexpected 'surprise'" in found
+
+
+def _keys(schema: dict) -> set[str]:
+    """Every property name at any depth of a schema."""
+    properties = schema.get("properties", {})
+    keys = set(properties)
+    for sub in [*properties.values(), schema.get("items")]:
+        if sub:
+            keys |= _keys(sub)
+    return keys
+
+
+def test_every_report_key_is_documented():
+    text = (DOCS / "formats.md").read_text()
+    missing = sorted(k for k in _keys(SCHEMA) if f"`{k}`" not in text)
+    assert missing == []
+
+
+def test_the_plots_exist_and_show_every_pose(report):
+    folder, doc, _ = report
+    n = 2 * PER_SEAT
+    expected = {
+        "error_per_pose.png": 2 * n,  # before and after, every pose
+        "error_distribution.png": 2 * n,
+        "axis_deviations.png": 6 * n,  # x, y, z before and after
+        "parameter_changes.png": 27,
+    }
+    assert {p["file"]: p["points"] for p in doc["plots"]} == expected
+    for name in expected:
+        image = matplotlib.image.imread(folder / name)
+        assert image.shape[0] > 200 and image.shape[1] > 400
+        assert np.ptp(image[..., :3]) > 0.5  # drawn, not blank
+
+
+class _Links(HTMLParser):
+    def __init__(self) -> None:
+        super().__init__()
+        self.links: list[str] = []
+
+    def handle_starttag(self, tag, attrs):
+        self.links += [v for k, v in attrs if k in ("src", "href") and v]
+
+
+def test_the_html_is_self_contained(report):
+    folder, doc, _ = report
+    html = (folder / "report.html").read_text()
+    parser = _Links()
+    parser.feed(html)
+    assert len(parser.links) == len(doc["plots"])
+    for link in parser.links:
+        assert link.startswith("data:image/png;base64,") or (folder / link).is_file()
+    assert not re.search(r"https?://", html)
+    assert "Q. A. Engineer" in html and doc["header"]["data_sha256"] in html
+
+
+class _Accuracy:
+    """What ``calib.volumetric`` attaches as ``Identification.accuracy`` (HELPERS.md)."""
+
+    def to_dict(self):
+        return {
+            "worst_point_um": 40.0,
+            "median_point_um": 20.0,
+            "worst_length_um": None,
+            "median_length_um": None,
+            "scale_held": False,
+            "point_um": [float(v) for v in np.linspace(10, 40, 50)],
+        }
+
+
+def test_the_predicted_accuracy_is_plotted_when_the_result_has_it(tmp_path, profile, calibration):
+    data, result = calibration
+    with_accuracy = copy.copy(result)
+    with_accuracy.accuracy = _Accuracy()  # type: ignore[attr-defined]
+    outputs = api.Outputs(tmp_path / "p.toml", record=False)
+    api.finish(with_accuracy, data, profile, outputs, lengths=BAR)
+    doc = json.loads((tmp_path / "p.report" / "report.json").read_text())
+    assert problems(doc) == []
+    assert doc["accuracy"]["worst_point_um"] == 40.0
+    assert {p["file"]: p["points"] for p in doc["plots"]}["predicted_accuracy.png"] == 50
+
+
+def test_a_verification_is_reported_and_recorded(tmp_path, profile, calibration, records_db):
+    data, result = calibration
+    verification = {  # calib.verification.Verification.to_dict()
+        "passed": False,
+        "tol_point_mm": 0.025,
+        "tol_length_mm": 0.025,
+        "seats": [
+            {"seat": "A", "poses": 30, "max_deviation_mm": 0.012, "two_sigma_mm": 0.01,
+             "passed": True},
+            {"seat": "B", "poses": 30, "max_deviation_mm": 0.031, "two_sigma_mm": 0.02,
+             "passed": False},
+        ],
+        "lengths": [{"placement": "A-B", "certified_mm": 300.0, "measured_mm": 300.004,
+                     "error_mm": 0.004, "passed": True}],
+    }  # fmt: skip
+    outputs = api.Outputs(tmp_path / "p.toml", operator="V")
+    done = api.finish_verification(verification, result.parameters, data, profile, outputs)
+    doc = json.loads((tmp_path / "p.verify-report" / "report.json").read_text())
+    assert problems(doc) == []
+    assert doc["kind"] == "verification"
+    assert doc["header"]["verdict"] == "verification FAILED: seat B largest deviation"
+    assert {p["file"]: p["points"] for p in doc["plots"]}["verification.png"] == 3
+    assert done.record_id is not None
+    assert cli.main(["history", "--json"]) == 0
+
+
+def test_solve_writes_the_report_next_to_the_parameter_file(tmp_path, calibration, capsys):
+    data, _ = calibration
+    poses = tmp_path / "poses.csv"
+    from calib.posefile import write_poses
+
+    write_poses(poses, data)
+    out = tmp_path / "cal" / "arm.toml"
+    out.parent.mkdir()
+    argv = ["solve", str(poses), "--algo", "lm", "--length", "A-B=300", "--out", str(out)]
+    assert cli.main([*argv, "--operator", "jo"]) == 0
+    printed = capsys.readouterr().out
+    assert f"report {out.with_suffix('.report') / 'report.html'}" in printed
+    assert "recorded as calibration 1" in printed
+    doc = json.loads((out.with_suffix(".report") / "report.json").read_text())
+    assert doc["files"]["parameter_file"] == str(out) and doc["header"]["operator"] == "jo"
