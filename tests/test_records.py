@@ -1,0 +1,170 @@
+"""The records database: history, comparison, a changed arm flagged, migrations, and writers
+that are killed or race each other."""
+
+from __future__ import annotations
+
+import signal
+import sqlite3
+import subprocess
+import sys
+import textwrap
+import time
+
+import numpy as np
+import pytest
+
+from armcal import api, cli
+from armcal.records import MIGRATIONS, SCHEMA_VERSION, Record, Records
+from calib.parameters import index_of
+from calib.residuals import LengthReference
+from sim_fixtures.arm import simulate_capture, true_parameters
+
+BAR = (LengthReference("A", "B", 300.0),)
+
+
+def _calibrate(profile, truth, seed, db):
+    sim = simulate_capture(
+        profile,
+        cones=["A", "B"],
+        n_per_cone=30,
+        seed=seed,
+        truth=truth,
+        lengths_mm={("A", "B"): 300.0},
+    )
+    result = api.identify(sim.data, profile, lengths=BAR, settings=api.IdentifySettings("lm"))
+    return api.finish(result, sim.data, profile, api.Outputs(None, db=db), lengths=BAR)
+
+
+@pytest.fixture(scope="module")
+def history(tmp_path_factory, profile):
+    """Arm 1 calibrated twice, then arm 2 (arm 1 with a3 0.2 mm longer) twice."""
+    db = tmp_path_factory.mktemp("history") / "records.sqlite"
+    arm1 = true_parameters(profile, 4)
+    arm2 = arm1.copy()
+    arm2[index_of("a3")] += 0.2
+    done = [_calibrate(profile, truth, seed, db) for truth, seed in
+            ((arm1, 1), (arm1, 2), (arm2, 3), (arm2, 4))]  # fmt: skip
+    return db, done
+
+
+def test_an_unchanged_arm_is_not_flagged(history):
+    _, done = history
+    assert done[0].change is None  # nothing to compare with
+    for unchanged in (done[1], done[3]):
+        assert unchanged.change is not None and not unchanged.change.changed
+        assert unchanged.change.message().startswith("no change beyond the uncertainties")
+
+
+def test_a_changed_arm_is_flagged_with_the_parameter_that_moved(history):
+    _, done = history
+    change = done[2].change
+    assert change is not None and change.changed
+    assert [m.name for m in change.moved] == ["a3"]
+    assert change.moved[0].change == pytest.approx(0.2, abs=0.02)
+    assert change.message().startswith(f"arm has changed since {change.since}: a3 +0.2")
+    assert change.message() in done[2].verdict
+
+
+def test_history_lists_and_compares(history, capsys):
+    db, _ = history
+    assert cli.main(["history", "--db", str(db), "--arm", "table1"]) == 0
+    listing = capsys.readouterr().out.splitlines()
+    assert len(listing) == 5 and [line.split()[0] for line in listing[1:]] == ["1", "2", "3", "4"]
+    assert cli.main(["history", "--db", str(db), "--arm", "another"]) == 0
+    assert "no records of arm another" in capsys.readouterr().out
+    assert cli.main(["history", "--db", str(db), "--compare", "2", "3"]) == 0
+    compared = capsys.readouterr().out
+    a3 = next(line for line in compared.splitlines() if line.split()[0] == "a3")
+    assert a3.endswith("moved") and "+0.2" in a3
+    assert sum(line.endswith("moved") for line in compared.splitlines()) == 1
+    assert "F params A on poses B" in compared and "arm has changed since" in compared
+    assert cli.main(["history", "--db", str(db), "--compare", "1", "99"]) == 2
+
+
+def _record(i: int = 0) -> Record:
+    return Record(
+        kind="calibration",
+        arm="table1",
+        parameters=np.full(27, float(i)),
+        std={"a1": 0.01},
+        held=["a0"],
+        objective_mm=0.01,
+        data_sha256="0" * 64,
+        verdict="calibrated",
+        software_version="test",
+    )
+
+
+def test_an_old_database_is_migrated_and_a_newer_one_refused(tmp_path):
+    path = tmp_path / "old.sqlite"
+    with sqlite3.connect(path) as db:
+        db.executescript(MIGRATIONS[0] + "PRAGMA user_version = 1;")
+        db.execute(
+            "INSERT INTO records (kind, recorded_utc, arm, software_version, data_sha256, "
+            "parameters, std, held, objective_mm, figures, files, verdict) VALUES "
+            "('calibration', '2026-11-02T10:00:00Z', 'table1', '0.0', 'x', ?, '{}', '[]', 0.02, "
+            "'{}', '{}', 'calibrated')",
+            (str([0.0] * 27),),
+        )
+    with Records(path) as records:
+        assert records.schema_version == SCHEMA_VERSION == 2
+        (old,) = records.list()
+        assert old.recorded_utc == "2026-11-02T10:00:00Z" and old.poses is None
+        records.add(_record())
+    with sqlite3.connect(path) as db:
+        db.execute(f"PRAGMA user_version = {SCHEMA_VERSION + 1}")
+    with pytest.raises(Exception, match="upgrade armcal"):
+        Records(path)
+
+
+WRITER = textwrap.dedent(
+    """
+    import sys
+    import numpy as np
+    from armcal.records import Record, Records
+    with Records(sys.argv[1]) as records:
+        for i in range(int(sys.argv[2])):
+            records.add(Record("calibration", sys.argv[3], np.full(27, float(i)), {"a1": 0.01},
+                               ["a0"], 0.01, "0" * 64, "calibrated", "test",
+                               figures={"pad": "x" * 20000}))
+            print(i, flush=True)
+    """
+)
+
+
+def _writer(path, count: int, arm: str) -> subprocess.Popen:
+    return subprocess.Popen(
+        [sys.executable, "-c", WRITER, str(path), str(count), arm],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+
+
+def test_a_writer_killed_mid_write_leaves_every_finished_record(tmp_path):
+    path = tmp_path / "records.sqlite"
+    writer = _writer(path, 100000, "killed")
+    assert writer.stdout is not None
+    done = [writer.stdout.readline() for _ in range(20)]  # 20 records committed, more under way
+    writer.send_signal(signal.SIGKILL)
+    writer.wait()
+    assert all(done)
+    with Records(path) as records:
+        found = records.list("killed")
+        assert len(found) >= 20
+        assert [r.parameters[0] for r in found] == [float(i) for i in range(len(found))]
+        records.add(_record())
+    with sqlite3.connect(path) as db:
+        assert db.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
+
+
+def test_two_processes_recording_at_once_both_land(tmp_path):
+    path = tmp_path / "records.sqlite"
+    Records(path).close()
+    start = time.monotonic()
+    writers = [_writer(path, 200, arm) for arm in ("left", "right")]
+    for writer in writers:
+        assert writer.wait(timeout=120) == 0, f"a writer failed after {time.monotonic() - start} s"
+    with Records(path) as records:
+        for arm in ("left", "right"):
+            assert [r.parameters[0] for r in records.list(arm)] == [float(i) for i in range(200)]
+        assert len({r.id for r in records.list()}) == 400
