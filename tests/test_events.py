@@ -1,0 +1,66 @@
+"""``--events json``: every line parses, names only documented keys, and a simulated calibration
+writes its events in the documented order."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+from encoder_helpers import no_leaks  # noqa: F401 - autouse
+
+from armcal import cli
+
+EVENTS_MD = Path(__file__).parent.parent / "docs" / "events.md"
+FAST = ["--sim-move-s", "0.1", "--sim-hold-s", "0.2", "--sim-transit-s", "0.4", "--hold-s", "0.1"]
+#: Fields of the driver's fault event with the incident identity (docs/events.md).
+FAULT_FIELDS = {"kind", "fault_message", "joint", "node", "incident", "start_s", "end_s",
+                "permanent"}  # fmt: skip
+
+
+def documented() -> dict[str, set[str]]:
+    """Each event's documented keys, from the table in docs/events.md."""
+    out = {}
+    for row in re.findall(r"^\| `(\w+)` \| [^|]+ \| (.+) \|$", EVENTS_MD.read_text(), re.M):
+        name, keys = row
+        out[name] = set(re.findall(r"`(\w+)`", keys)) | {"event", "t_s"}
+    return out
+
+
+def lines(text: str) -> list[dict]:
+    return [json.loads(line) for line in text.splitlines()]
+
+
+def test_a_simulated_calibration_writes_its_events_in_the_documented_order(tmp_path, capsys):
+    argv = ["calibrate", "--simulate", *FAST, "--seats", "A,B", "--poses-per-seat", "15"]
+    argv += ["--length", "A-B=300", "--algo", "lm", "--holdout", "0"]
+    assert cli.main([*argv, "--out", str(tmp_path / "p.toml"), "--events", "json"]) == 0
+    out, err = capsys.readouterr()
+    events = lines(out)
+    keys = documented()
+    for event in events:
+        allowed = keys[event["event"]] | (FAULT_FIELDS if event["event"] == "fault" else set())
+        assert set(event) <= allowed, event
+    names = [e["event"] for e in events]
+    times = [e["t_s"] for e in events]
+    assert times == sorted(times)
+    assert events[0] == {**events[0], "format": "armcal-events", "format_version": 1}
+    assert names[1] == "prompt" and names.count("captured") == 30
+    last_capture = len(names) - 1 - names[::-1].index("captured")
+    tail = [n for n in names[last_capture + 1 :] if n not in ("state", "progress")]
+    assert tail[:3] == ["done", "acquisition_end", "identify"]
+    assert set(tail[3:-2]) == {"stage"} and tail[-2:] == ["result", "end"]
+    assert events[-1]["status"] == 0 and events[-1]["error"] is None
+    result = events[-2]
+    assert result["parameter_file"] == str(tmp_path / "p.toml") and result["record"] == 1
+    counts = [e["count"] for e in events if e["event"] == "captured"]
+    assert counts == [*range(1, 16), *range(1, 16)]
+    assert "captured 15/15 in seat B" in err and "algorithm lm" in err  # human text on stderr
+
+
+def test_a_refused_job_ends_its_events_with_the_error(tmp_path, capsys):
+    argv = ["calibrate", "--simulate", "--seats", "A,A", "--out", str(tmp_path / "p.toml")]
+    assert cli.main([*argv, "--events", "json"]) == 2
+    events = lines(capsys.readouterr().out)
+    assert [e["event"] for e in events] == ["start", "end"]
+    assert events[-1]["status"] == 2 and "seats must be distinct" in events[-1]["error"]
