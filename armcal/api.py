@@ -81,9 +81,13 @@ def simulated_source(
     seed: int = 0,
     transport: str = "can",
     faults_file: str | None = None,
+    move_s: float = 0.25,
+    hold_s: float = 0.35,
+    transit_s: float = 1.0,
 ) -> Iterator[Source]:
     """Simulated encoders moved by a simulated operator, running until the block ends: the
-    same simulator as ``armcal acquire --simulate`` (its default timings)."""
+    simulator of ``armcal acquire --simulate`` (``move_s``, ``hold_s``, ``transit_s``: the
+    operator's move, hold and seat-to-seat times)."""
     from armcal.commands.acquire import encoder_source  # the simulator's one entry point
 
     options = argparse.Namespace(
@@ -92,9 +96,9 @@ def simulated_source(
         transport=transport,
         sim_seed=seed,
         poses_per_seat=poses_per_seat,
-        sim_move_s=0.25,
-        sim_hold_s=0.35,
-        sim_transit_s=1.0,
+        sim_move_s=move_s,
+        sim_hold_s=hold_s,
+        sim_transit_s=transit_s,
         sim_faults=faults_file,
     )
     lengths = dict(lengths_mm or {})

@@ -44,7 +44,7 @@ def report(tmp_path_factory, profile, calibration):
 
 
 def test_report_json_matches_its_schema(report):
-    folder, doc, done = report
+    _, doc, done = report
     assert problems(doc) == []
     assert doc["header"]["operator"] == "Q. A. Engineer"
     assert doc["header"]["encoder_serials"] == [7] * 6
