@@ -21,13 +21,34 @@ from calib.residuals import LengthReference
 from sim_fixtures.arm import simulate_capture
 
 
-def best_of(repeat: int, fn) -> tuple[float, object]:
+def best_of(repeat: int, fn, *args) -> tuple[float, object]:
+    """The shortest of ``repeat`` timed calls of ``fn(*args)``, and its value."""
     times, value = [], None
     for _ in range(repeat):
         start = time.perf_counter()
-        value = fn()
+        value = fn(*args)
         times.append(time.perf_counter() - start)
     return min(times), value
+
+
+def measure(n: int, repeat: int) -> str:
+    """One row: ``n`` poses per seat in two seats with a bar."""
+    from armcal.report import plots, writer
+    from armcal.report.content import Header, calibration_report
+
+    profile = load_profile()
+    bar = (LengthReference("A", "B", 300.0),)
+    sim = simulate_capture(
+        profile, cones=["A", "B"], n_per_cone=n, seed=1, lengths_mm={("A", "B"): 300.0}
+    )
+    result = identify(sim.data, profile, lengths=bar, settings=IdentifySettings("lm"))
+    header = Header(profile.name, profile.source)
+    t_doc, doc = best_of(repeat, calibration_report, result, sim.data, profile, header)
+    t_plots, _ = best_of(repeat, plots.draw_all, doc)
+    with tempfile.TemporaryDirectory() as folder:
+        t_all, written = best_of(repeat, writer.write_report, folder, doc)
+        size = sum(Path(p).stat().st_size for p in written)  # type: ignore[attr-defined]
+    return f"{2 * n:6d} {t_doc:14.3f} s {t_plots:6.2f} s {t_all:10.2f} s {size / 1e3:6.0f} kB"
 
 
 def main() -> None:
@@ -36,27 +57,12 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=3)
     args = parser.parse_args()
     start = time.perf_counter()
-    from armcal.report import plots, writer
-    from armcal.report.content import Header, calibration_report
+    import armcal.report.writer  # noqa: F401 - timed: matplotlib and the report modules
 
     print(f"import matplotlib and the report modules: {time.perf_counter() - start:.2f} s")
-    profile = load_profile()
-    bar = (LengthReference("A", "B", 300.0),)
     print(f"{'poses':>6} {'report.json dict':>16} {'4 plots':>8} {'whole folder':>12} {'size':>8}")
     for n in (int(v) for v in args.poses.split(",")):
-        sim = simulate_capture(
-            profile, cones=["A", "B"], n_per_cone=n, seed=1, lengths_mm={("A", "B"): 300.0}
-        )
-        result = identify(sim.data, profile, lengths=bar, settings=IdentifySettings("lm"))
-        header = Header(profile.name, profile.source)
-        t_doc, doc = best_of(
-            args.repeat, lambda: calibration_report(result, sim.data, profile, header)
-        )
-        t_plots, _ = best_of(args.repeat, lambda: plots.draw_all(doc))
-        with tempfile.TemporaryDirectory() as folder:
-            t_all, written = best_of(args.repeat, lambda: writer.write_report(folder, doc))
-            size = sum(Path(p).stat().st_size for p in written)
-        print(f"{2 * n:6d} {t_doc:14.3f} s {t_plots:6.2f} s {t_all:10.2f} s {size / 1e3:6.0f} kB")
+        print(measure(n, args.repeat))
 
 
 if __name__ == "__main__":

@@ -30,12 +30,11 @@ from acquisition.capture import (
 )
 from acquisition.journal import Journal, read_journal
 from acquisition.runner import AcquisitionRunner, RunResult
-from armcal.api import parameter_file
+from armcal import api
 from armcal.commands.solve import summary
 from armcal.errors import ArmcalError
 from calib.identify import identify
 from calib.kinematics import tip_points
-from calib.paramfile import write_parameter_file
 from calib.posedata import PoseData
 from drivers.base import FaultEvent
 from drivers.errors import DriverError
@@ -394,9 +393,16 @@ class CalibrateScreen(ArmScreen):
         if worker.is_cancelled:
             self.post_message(self.Finished("cancelled: no parameter file written", "cancelled"))
             return
-        file = parameter_file(result, session.profile.name, session.lengths)
-        write_parameter_file(session.out_path, file)
-        self.post_message(self.Finished(summary(result, str(session.out_path)), "done"))
+        finished = api.finish(  # the parameter file, the report and the record, as calibrate's
+            result,
+            data,
+            session.profile,
+            api.Outputs(session.out_path),
+            lengths=session.lengths,
+            journal_path=session.journal_path,
+        )
+        text = summary(result, str(session.out_path), finished)
+        self.post_message(self.Finished(text, "done"))
 
     def on_calibrate_screen_step(self, message: Step) -> None:
         progress = self.query_one(IdentifyProgress)

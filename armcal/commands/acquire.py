@@ -116,11 +116,13 @@ def acquire(
     profile: ArmProfile,
     journal_path: str,
     *,
-    emitter: Emitter,
+    emitter: Emitter | None = None,
     display_params: np.ndarray | None = None,
 ) -> Acquired:
     """Run the capture the options describe (:func:`armcal.api.acquire`), events to
-    ``emitter``; the live seat F is computed with ``display_params`` (default nominal)."""
+    ``emitter`` (default: the command's, :func:`job_emitter`); the live seat F is computed
+    with ``display_params`` (default nominal)."""
+    emitter = emitter or job_emitter(args, args.command)
     settings = capture_settings(args)
     lengths = lengths_dict(args.length)
     with encoder_source(args, settings.seats, lengths, profile) as (backend, kwargs, truth):
