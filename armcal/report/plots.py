@@ -18,6 +18,7 @@ matplotlib.use("Agg")  # before pyplot: no display is needed or wanted
 
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.axes import Axes
 from matplotlib.collections import Collection
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
@@ -58,6 +59,13 @@ def _layout(fig: Figure, **margins: float) -> None:
 _MARGINS = {"left": 0.09, "right": 0.98, "bottom": 0.12, "top": 0.92, "wspace": 0.25, "hspace": 0.5}
 
 
+def _label(ax: Axes, title: str, xlabel: str, ylabel: str) -> None:
+    ax.set_title(title, fontsize=9)
+    ax.set_xlabel(xlabel, fontsize=8)
+    ax.set_ylabel(ylabel, fontsize=8)
+    ax.tick_params(labelsize=7)
+
+
 def _by_seat(doc: Mapping[str, Any]) -> list[tuple[str, np.ndarray]]:
     seats = np.array(doc["poses"]["seat"])
     return [(s["seat"], np.flatnonzero(seats == s["seat"])) for s in doc["seats"]]
@@ -76,10 +84,7 @@ def error_per_pose(doc: Mapping[str, Any]) -> Plot:
             (axes[row, 1], after, AFTER, "identified"),
         ):
             ax.plot(n, values[idx], "o-", ms=2.5, lw=0.6, color=colour, gid="data")
-            ax.set_title(f"seat {seat}: E, {when} parameters", fontsize=9)
-            ax.set_xlabel("pose", fontsize=8)
-            ax.set_ylabel("E (mm)", fontsize=8)
-            ax.tick_params(labelsize=7)
+            _label(ax, f"seat {seat}: E, {when} parameters", "pose", "E (mm)")
     _layout(fig, hspace=0.6)
     return _render("error_per_pose.png", "E per pose before and after", fig)
 
@@ -94,10 +99,7 @@ def error_distribution(doc: Mapping[str, Any]) -> Plot:
         values = np.array(doc["poses"][key])
         ax.hist(values, bins=20, color=colour)
         ax.plot(values, np.zeros_like(values), "|", color="k", ms=6, gid="data")
-        ax.set_title(f"distribution of E, {when} parameters", fontsize=9)
-        ax.set_xlabel("E (mm)", fontsize=8)
-        ax.set_ylabel("poses", fontsize=8)
-        ax.tick_params(labelsize=7)
+        _label(ax, f"distribution of E, {when} parameters", "E (mm)", "poses")
     _layout(fig, bottom=0.16)
     return _render("error_distribution.png", "Distribution of E before and after", fig)
 
@@ -156,10 +158,8 @@ def predicted_accuracy(doc: Mapping[str, Any]) -> Plot:
     for key, style in (("median_point_um", "--"), ("worst_point_um", ":")):
         if accuracy.get(key) is not None:
             ax.axhline(accuracy[key], ls=style, color="k", lw=0.8, label=key)
-    ax.set_xlabel("workspace test point (sorted)", fontsize=8)
-    ax.set_ylabel("predicted 2 sigma (um)", fontsize=8)
+    _label(ax, "", "workspace test point (sorted)", "predicted 2 sigma (um)")
     ax.legend(fontsize=7)
-    ax.tick_params(labelsize=7)
     _layout(fig, bottom=0.16)
     return _render("predicted_accuracy.png", "Predicted accuracy over the workspace", fig)
 
