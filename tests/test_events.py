@@ -56,6 +56,9 @@ def test_a_simulated_calibration_writes_its_events_in_the_documented_order(tmp_p
     counts = [e["count"] for e in events if e["event"] == "captured"]
     assert counts == [*range(1, 16), *range(1, 16)]
     assert "captured 15/15 in seat B" in err and "algorithm lm" in err  # human text on stderr
+    report = json.loads((tmp_path / "p.report" / "report.json").read_text())
+    serials = [0x4E430000 + node for node in range(1, 7)]  # the simulated nodes' 0x650B
+    assert report["header"]["encoder_serials"] == serials
 
 
 def test_a_refused_job_ends_its_events_with_the_error(tmp_path, capsys):

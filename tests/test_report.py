@@ -121,16 +121,24 @@ def test_the_html_is_self_contained(report):
 
 
 class _Accuracy:
-    """What ``calib.volumetric`` attaches as ``Identification.accuracy`` (HELPERS.md)."""
+    """What ``calib.volumetric`` attaches as ``Identification.accuracy`` (HELPERS.md): its
+    ``to_dict()`` as on the volumetric branch."""
 
     def to_dict(self):
+        points = np.random.default_rng(0).uniform(-500, 500, (50, 3))
         return {
             "worst_point_um": 40.0,
             "median_point_um": 20.0,
-            "worst_length_um": None,
-            "median_length_um": None,
+            "worst_length_um": 30.0,
+            "median_length_um": 12.0,
             "scale_held": False,
-            "point_um": [float(v) for v in np.linspace(10, 40, 50)],
+            "noise_mm": 0.002,
+            "free": ["a1", "a2"],
+            "points_mm": points.tolist(),
+            "point_sigma_um": np.linspace(5, 20, 50).tolist(),
+            "point_f_um": np.linspace(10, 40, 50).tolist(),
+            "bars": [[0, 1], [2, 3]],
+            "length_sigma_um": [6.0, 15.0],
         }
 
 

@@ -149,28 +149,26 @@ def parameter_changes(doc: Mapping[str, Any]) -> Plot:
 
 
 def predicted_accuracy(doc: Mapping[str, Any]) -> Plot:
-    """The predicted 2-sigma point error over the workspace test points, sorted, and the
-    figures the prediction gives (``calib.volumetric``)."""
+    """The predicted 2-sigma point error at every workspace test point of ``calib.volumetric``
+    (top view, coloured), and the point and bar errors sorted against the headline figures."""
     accuracy = doc["accuracy"]
-    values = np.sort(np.asarray(point_errors_um(accuracy), dtype=float))
-    fig, ax = plt.subplots(figsize=(9, 2.8))
-    ax.plot(np.arange(1, len(values) + 1), values, ".", ms=3, color=AFTER, gid="data")
+    points = np.asarray(accuracy["points_mm"], dtype=float).reshape(-1, 3)
+    point_um = 2.0 * np.asarray(accuracy["point_sigma_um"], dtype=float)
+    fig, (top, ranked) = plt.subplots(1, 2, figsize=(9, 3.4))
+    shown = top.scatter(points[:, 0], points[:, 1], c=point_um, s=10, cmap="viridis", gid="data")
+    fig.colorbar(shown, ax=top, label="2 sigma (um)")
+    top.set_aspect("equal", adjustable="datalim")
+    _label(top, "predicted point error, top view", "x (mm)", "y (mm)")
+    ranked.plot(np.sort(point_um), ".", ms=3, color=AFTER, label="points")
+    if accuracy.get("length_sigma_um") is not None:
+        bars_um = 2.0 * np.sort(np.asarray(accuracy["length_sigma_um"], dtype=float))
+        ranked.plot(bars_um, ".", ms=3, color=BEFORE, label="bar lengths")
     for key, style in (("median_point_um", "--"), ("worst_point_um", ":")):
-        if accuracy.get(key) is not None:
-            ax.axhline(accuracy[key], ls=style, color="k", lw=0.8, label=key)
-    _label(ax, "", "workspace test point (sorted)", "predicted 2 sigma (um)")
-    ax.legend(fontsize=7)
-    _layout(fig, bottom=0.16)
+        ranked.axhline(accuracy[key], ls=style, color="k", lw=0.8, label=key)
+    _label(ranked, "sorted", "test point or bar (sorted)", "predicted 2 sigma (um)")
+    ranked.legend(fontsize=7)
+    _layout(fig, bottom=0.16, wspace=0.35)
     return _render("predicted_accuracy.png", "Predicted accuracy over the workspace", fig)
-
-
-def point_errors_um(accuracy: Mapping[str, Any]) -> list[float]:
-    """The per-point predicted errors of an accuracy prediction's ``to_dict()``: the first
-    list-valued entry whose name says point and um (``calib.volumetric`` names it)."""
-    for key, value in accuracy.items():
-        if "point" in key and key.endswith("_um") and isinstance(value, list):
-            return value
-    return []
 
 
 def verification_results(doc: Mapping[str, Any]) -> Plot:
@@ -195,7 +193,7 @@ def draw_all(doc: Mapping[str, Any]) -> list[Plot]:
         plots += [error_per_pose(doc), error_distribution(doc), axis_deviations(doc)]
     if doc.get("parameters"):
         plots.append(parameter_changes(doc))
-    if doc.get("accuracy") and point_errors_um(doc["accuracy"]):
+    if (doc.get("accuracy") or {}).get("points_mm"):
         plots.append(predicted_accuracy(doc))
     if (doc.get("verification") or {}).get("checks"):
         plots.append(verification_results(doc))
