@@ -90,9 +90,11 @@ def simulated_source(
     operator's move, hold and seat-to-seat times)."""
     from armcal.commands.acquire import encoder_source  # the simulator's one entry point
 
-    options = argparse.Namespace(
+    builtin = profile.source.startswith("builtin:")
+    options = argparse.Namespace(  # the options encoder_source reads, as --simulate sets them
         simulate=True,
         config=None,
+        profile=None if builtin else profile.source,
         transport=transport,
         sim_seed=seed,
         poses_per_seat=poses_per_seat,

@@ -37,22 +37,24 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    status, error = _run(args)
-    emitter = getattr(args, "emitter", None)  # a job's event stream ends with its status
+    status = _status(args)
+    emitter = getattr(args, "emitter", None)  # a job's event stream ends with its exit status
     if emitter is not None:
-        emitter.emit("end", status=status, error=error)
+        emitter.emit("end", status=status, error=getattr(args, "error", None))
     return status
 
 
-def _run(args: argparse.Namespace) -> tuple[int, str | None]:
+def _status(args: argparse.Namespace) -> int:
     try:
-        return int(args.func(args) or 0), None
+        return int(args.func(args) or 0)
     except ArmcalError as err:
+        args.error = str(err)
         print(f"armcal {args.command}: error: {err}", file=sys.stderr)
-        return 2, str(err)
+        return 2
     except BrokenPipeError:  # output piped into head and the like: not an error of ours
         sys.stderr.close()
-        return 0, None
+        return 0
     except KeyboardInterrupt:
+        args.error = "interrupted"
         print(f"armcal {args.command}: interrupted", file=sys.stderr)
-        return 130, "interrupted"
+        return 130
