@@ -216,6 +216,7 @@ def parameter_file(
         "held_fixed": result.held,
         "length_references_mm": {ref.label(): ref.length_mm for ref in lengths},
         "validation_objective_mm": evaluation.objective_mm,  # the training fit, held-out poses
+        "excluded_poses": [p.row for p in result.screening.excluded],  # 1-based pose numbers
     }
     return ParameterFile(result.parameters, arm_name, identification)
 
@@ -302,10 +303,15 @@ def finish(
     emitter: Emitter | None = None,
 ) -> Finished:
     """Write the parameter file, compare with the arm's previous calibration, write the report
-    and record the calibration; a ``result`` event says what was written and found."""
+    and record the calibration; a ``result`` event says what was written and found.
+
+    ``data`` is what was given to :func:`identify`; the report and the record keep the poses
+    the fit used (``result.screening``: outliers excluded, and named in the report).
+    """
     from armcal.report.content import calibration_report, calibration_verdict
 
     emitter = emitter or Emitter(None, "finish")
+    used = data.subset(result.screening.kept)  # the poses the fit kept (outliers excluded)
     out = None if outputs.parameter_file is None else Path(outputs.parameter_file)
     if out is not None:
         write_parameter_file(out, parameter_file(result, profile.name, lengths))
@@ -331,7 +337,7 @@ def finish(
             "parameter_file": None if out is None else str(out),
             "journal": None if journal_path is None else str(journal_path),
         },
-        poses=data,
+        poses=used,
     )
     with contextlib.ExitStack() as stack:
         records = stack.enter_context(Records(outputs.db)) if outputs.record else None
@@ -339,7 +345,7 @@ def finish(
         change = compare(previous, record) if previous is not None else None
         doc = calibration_report(
             result,
-            data,
+            used,
             profile,
             _header(profile, serials, outputs.operator),
             files=record.files,

@@ -14,6 +14,7 @@ import pytest
 
 from armcal import api, cli
 from armcal.report.schema import SCHEMA, problems
+from calib.posedata import PoseData
 from calib.residuals import LengthReference
 from sim_fixtures.arm import simulate_capture
 
@@ -195,3 +196,19 @@ def test_solve_writes_the_report_next_to_the_parameter_file(tmp_path, calibratio
     assert "recorded as calibration 1" in printed
     doc = json.loads((out.with_suffix(".report") / "report.json").read_text())
     assert doc["files"]["parameter_file"] == str(out) and doc["header"]["operator"] == "jo"
+
+
+def test_a_pose_the_fit_excluded_is_named_and_not_plotted(tmp_path, profile, calibration):
+    data, _ = calibration
+    readings = data.readings_deg.copy()
+    readings[3, 1] += 0.5  # one bad reading: its tip lands a few mm off the seat
+    bad = PoseData(readings, data.cones)
+    result = api.identify(bad, profile, lengths=BAR, settings=api.IdentifySettings("lm"))
+    api.finish(result, bad, profile, api.Outputs(tmp_path / "p.toml", record=False), lengths=BAR)
+    doc = json.loads((tmp_path / "p.report" / "report.json").read_text())
+    assert [p["row"] for p in doc["identification"]["screening"]["excluded_poses"]] == [4]
+    assert len(doc["poses"]["error_after_mm"]) == 2 * PER_SEAT - 1
+    assert {p["file"]: p["points"] for p in doc["plots"]}["error_per_pose.png"] == 2 * (
+        2 * PER_SEAT - 1
+    )
+    assert doc["header"]["data_sha256"] == bad.digest()  # names the data given, all of it

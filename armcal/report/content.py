@@ -97,7 +97,8 @@ def calibration_report(
     change: Mapping[str, Any] | None = None,
     verification: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
-    """The report document of one calibration (format in ``docs/formats.md``).
+    """The report document of one calibration (format in ``docs/formats.md``) on ``data``,
+    the poses the fit used.
 
     ``change`` is what :mod:`armcal.records` found against the arm's previous calibration,
     ``verification`` a verification's results; both None when there are none.
@@ -127,6 +128,7 @@ def calibration_report(
                 "after": result.written["after"].length_errors_mm,
             },
             "time_s": result.time_s,
+            "screening": result.screening.to_dict(),
             "notes": list(result.notes),
         },
         **pose_sections(profile.nominal, result.parameters, data),
