@@ -31,6 +31,7 @@ EventCallback = Callable[[Event], None]
 #: Capture event kinds that are rejections, and the reason each gives.
 REJECTIONS = {
     EventKind.DUPLICATE: "duplicate",
+    EventKind.OUTLIER: "outlier",
     EventKind.OFF_SEAT: "off_seat",
     EventKind.SEAT_FULL: "seat_full",
 }
@@ -72,6 +73,7 @@ def _capture_fields(event: CaptureEvent) -> dict[str, Any]:
             "readings_deg": list(event.rejection.readings_deg),
             "distance_deg": event.rejection.distance_deg,
             "nearest": event.rejection.nearest,
+            "detail": event.rejection.reason,
         }
     if event.fault is not None:
         fault = dataclasses.asdict(event.fault)

@@ -67,3 +67,40 @@ def test_a_refused_job_ends_its_events_with_the_error(tmp_path, capsys):
     events = lines(capsys.readouterr().out)
     assert [e["event"] for e in events] == ["start", "end"]
     assert events[-1]["status"] == 2 and "seats must be distinct" in events[-1]["error"]
+
+
+def test_every_rejection_and_fault_becomes_a_documented_event():
+    from acquisition.capture import CaptureEvent, CaptureState, EventKind, Progress, Rejection
+    from armcal.events import CaptureEvents, Emitter
+    from drivers.base import FaultEvent
+
+    events: list[dict] = []
+    translate = CaptureEvents(Emitter(events.append, "test"))
+    progress = Progress(CaptureState.MOVE_AWAY, "A", {"A": 3}, 10, 1, 1, None, None, None)
+    duplicate = Rejection("A", 1.0, (1.0,) * 6, 2.5, 0)
+    outlier = Rejection("A", 2.0, (2.0,) * 6, None, None, "outlier", "tip 0.3 mm out")
+    fault = FaultEvent(3.0, "EncoderTimeoutError", "no answer from joint 4", joint=4, node=4)
+    translate(
+        progress,
+        [
+            CaptureEvent(EventKind.DUPLICATE, "duplicate", 1.0, "A", rejection=duplicate),
+            CaptureEvent(EventKind.OUTLIER, "outlier", 2.0, "A", rejection=outlier),
+            CaptureEvent(EventKind.OFF_SEAT, "off seat", 2.5, "A"),
+            CaptureEvent(EventKind.SEAT_FULL, "full", 2.6, "A"),
+            CaptureEvent(EventKind.FAULT, "fault: no answer", 3.0, "A", fault=fault),
+        ],
+    )
+    keys = documented()
+    rejected = [e for e in events if e["event"] == "rejected"]
+    assert [e["reason"] for e in rejected] == ["duplicate", "outlier", "off_seat", "seat_full"]
+    assert rejected[0]["distance_deg"] == 2.5 and rejected[1]["detail"] == "tip 0.3 mm out"
+    (shown,) = [e for e in events if e["event"] == "fault"]
+    assert (shown["kind"], shown["joint"], shown["fault_message"]) == (
+        "EncoderTimeoutError",
+        4,
+        "no answer from joint 4",
+    )
+    for event in events:
+        allowed = keys[event["event"]] | (FAULT_FIELDS if event["event"] == "fault" else set())
+        assert set(event) <= allowed, event
+    assert [e["event"] for e in events][-2:] == ["state", "progress"]
