@@ -72,7 +72,7 @@ def _seats(doc: Mapping[str, Any]) -> str:
             )
         )
     head = ("seat", "poses", "mean E (mm)", "max E (mm)", "F (mm)", "2 sigma (mm)")
-    return "<p>before / after, all poses</p>" + _table(head, rows)
+    return "<p>before / after, every pose the fit used</p>" + _table(head, rows)
 
 
 def _parameters(doc: Mapping[str, Any]) -> str:
