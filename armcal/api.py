@@ -313,8 +313,6 @@ def finish(
     emitter = emitter or Emitter(None, "finish")
     used = data.subset(result.screening.kept)  # the poses the fit kept (outliers excluded)
     out = None if outputs.parameter_file is None else Path(outputs.parameter_file)
-    if out is not None:
-        write_parameter_file(out, parameter_file(result, profile.name, lengths))
     serials = None if encoder_serials is None else tuple(encoder_serials)
     record = Record(
         kind="calibration",
@@ -340,7 +338,10 @@ def finish(
         poses=used,
     )
     with contextlib.ExitStack() as stack:
+        # the records open first: a database that cannot be opened stops before any file
         records = stack.enter_context(Records(outputs.db)) if outputs.record else None
+        if out is not None:
+            write_parameter_file(out, parameter_file(result, profile.name, lengths))
         previous = records.previous_calibration(profile.name, serials) if records else None
         change = compare(previous, record) if previous is not None else None
         doc = calibration_report(

@@ -15,6 +15,7 @@ import pytest
 from armcal import api, cli
 from armcal.report.schema import SCHEMA, problems
 from calib.posedata import PoseData
+from calib.posefile import write_poses
 from calib.residuals import LengthReference
 from sim_fixtures.arm import simulate_capture
 
@@ -184,8 +185,6 @@ def test_a_verification_is_reported_and_recorded(tmp_path, profile, calibration,
 def test_solve_writes_the_report_next_to_the_parameter_file(tmp_path, calibration, capsys):
     data, _ = calibration
     poses = tmp_path / "poses.csv"
-    from calib.posefile import write_poses
-
     write_poses(poses, data)
     out = tmp_path / "cal" / "arm.toml"
     out.parent.mkdir()
@@ -212,3 +211,13 @@ def test_a_pose_the_fit_excluded_is_named_and_not_plotted(tmp_path, profile, cal
         2 * PER_SEAT - 1
     )
     assert doc["header"]["data_sha256"] == bad.digest()  # names the data given, all of it
+
+
+def test_a_records_database_that_cannot_be_opened_stops_before_any_file(tmp_path, calibration):
+    data, _ = calibration
+    poses = tmp_path / "poses.csv"
+    write_poses(poses, data)
+    out = tmp_path / "p.toml"
+    argv = ["solve", str(poses), "--algo", "lm", "--length", "A-B=300", "--out", str(out)]
+    assert cli.main([*argv, "--db", str(tmp_path)]) == 2  # a folder, not a database
+    assert not out.exists() and not out.with_suffix(".report").exists()
