@@ -27,7 +27,7 @@ from __future__ import annotations
 import math
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -160,13 +160,56 @@ class Identification:
         }
 
 
+def held_out_count(poses: int, fraction: float) -> int:
+    """How many of a seat's ``poses`` the split holds out for validation."""
+    return round(fraction * poses)
+
+
+def seat_counts(data: PoseData) -> dict[str, int]:
+    """How many poses each seat of ``data`` has."""
+    return {seat: int(np.sum(data.cone_index == i)) for i, seat in enumerate(data.cone_names)}
+
+
+def check_pose_counts(counts: Mapping[str, int], holdout_fraction: float) -> None:
+    """Refuse seat pose counts the identification cannot use, given the held-out share.
+
+    The one rule for both times it matters: ``armcal calibrate`` asks it before the capture
+    starts (counts: the poses it will capture), :func:`identify` on the data it was given.
+
+    Raises:
+        IdentificationError: too few training poses in a seat or in all, or too few held out.
+    """
+    total = 0
+    for seat, n in counts.items():
+        held = held_out_count(n, holdout_fraction)
+        if n - held < MIN_TRAIN_PER_SEAT:
+            raise IdentificationError(
+                f"too few poses in seat {seat}: {n - held} for training, at least "
+                f"{MIN_TRAIN_PER_SEAT} needed (plus the held-out share, {held} of {n}); "
+                "capture more poses in that seat"
+            )
+        if holdout_fraction > 0 and held < MIN_HOLDOUT_PER_SEAT:
+            needed = math.ceil(100 * MIN_HOLDOUT_PER_SEAT / n) / 100
+            raise IdentificationError(
+                f"holdout {holdout_fraction:g} leaves {held} held-out poses in seat {seat}, too "
+                f"few to validate the fit (at least {MIN_HOLDOUT_PER_SEAT} per seat): hold out "
+                f"{needed:g} or more, or 0 to skip the validation"
+            )
+        total += n - held
+    if total < N_PARAMS:
+        raise IdentificationError(
+            f"too few poses: {total} for training, at least {N_PARAMS} are needed to judge "
+            "which of the 27 parameters the data can see (plus the held-out share); capture more"
+        )
+
+
 def split_holdout(data: PoseData, fraction: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
     """Indices of training and held-out poses: ``fraction`` of every seat, drawn with ``seed``."""
     rng = np.random.default_rng(seed)
     train, hold = [], []
     for i in range(len(data.cone_names)):
         idx = rng.permutation(np.flatnonzero(data.cone_index == i))
-        k = round(fraction * len(idx))
+        k = held_out_count(len(idx), fraction)
         hold.append(idx[:k])
         train.append(idx[k:])
     return np.sort(np.concatenate(train)), np.sort(np.concatenate(hold))
@@ -193,15 +236,14 @@ def identify(
     start = time.perf_counter()
     ResidualModel(data, lengths, profile.nominal)  # refuse a length naming an absent seat first
     data_sha256 = data.digest()
-    _check_counts(data.subset(split_holdout(data, settings.holdout_fraction, settings.seed)[0]))
+    check_pose_counts(seat_counts(data), settings.holdout_fraction)
     screening = screen_poses(
         data, profile, lengths, lambda d: _free(d, profile, lengths, settings.weak_std_mm)
     )
     data = data.subset(screening.kept)
+    check_pose_counts(seat_counts(data), settings.holdout_fraction)
     train_idx, hold_idx = split_holdout(data, settings.holdout_fraction, settings.seed)
     train = data.subset(train_idx)
-    _check_counts(train)
-    _check_holdout(data, hold_idx, settings.holdout_fraction)
     holdout = data.subset(hold_idx) if len(hold_idx) else None
     held, scale_held_by = _choose_free(train, profile, lengths, settings.weak_std_mm)
     free = np.array([i for i in range(27) if i not in held])
@@ -277,37 +319,6 @@ def identify(
         screening=screening,
         notes=notes,
     )
-
-
-def _check_counts(train: PoseData) -> None:
-    for i, seat in enumerate(train.cone_names):
-        n = int(np.sum(train.cone_index == i))
-        if n < MIN_TRAIN_PER_SEAT:
-            raise IdentificationError(
-                f"too few poses in seat {seat}: {n} for training, at least {MIN_TRAIN_PER_SEAT} "
-                "needed (plus the held-out share); capture more poses in that seat"
-            )
-    if len(train) < N_PARAMS:
-        raise IdentificationError(
-            f"too few poses: {len(train)} for training, at least {N_PARAMS} are needed to judge "
-            "which of the 27 parameters the data can see (plus the held-out share); capture more"
-        )
-
-
-def _check_holdout(data: PoseData, hold_idx: np.ndarray, fraction: float) -> None:
-    if fraction == 0:
-        return
-    counts = np.bincount(data.cone_index[hold_idx], minlength=len(data.cone_names))
-    if counts.min() < MIN_HOLDOUT_PER_SEAT:
-        smallest = int(np.argmin(counts))
-        seat_poses = int(np.sum(data.cone_index == smallest))
-        needed = math.ceil(100 * MIN_HOLDOUT_PER_SEAT / seat_poses) / 100
-        raise IdentificationError(
-            f"holdout {fraction:g} leaves {counts.min()} held-out poses in seat "
-            f"{data.cone_names[smallest]}, too few to validate the fit (at least "
-            f"{MIN_HOLDOUT_PER_SEAT} per seat): hold out {needed:g} or more, or 0 to skip the "
-            "validation"
-        )
 
 
 def _check_redundancy(train: PoseData, free: np.ndarray) -> None:

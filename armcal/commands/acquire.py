@@ -18,15 +18,24 @@ from typing import Any
 
 import numpy as np
 
-from acquisition.capture import CaptureSettings
+from acquisition.capture import MAX_POSES_PER_SEAT, CaptureSettings
 from acquisition.runner import AcquisitionRunner, RunResult
 from armcal import api
 from armcal.api import Acquired, Source
-from armcal.commands.common import add_length_option, add_profile_option, lengths_dict, profile_from
+from armcal.commands.common import (
+    add_length_option,
+    add_profile_option,
+    integer_in,
+    lengths_dict,
+    number_in,
+    profile_from,
+    seed_type,
+)
 from armcal.commands.output_options import add_events_option, job_emitter, report_stream
 from armcal.commands.source_options import add_source_options, source_config
 from armcal.errors import ConfigError
 from armcal.events import Emitter
+from armcal.outputs import CommandFiles
 from calib.profile import ArmProfile
 from sim_fixtures.faults import load_schedule
 
@@ -45,7 +54,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_events_option(parser)
     add_length_option(parser, "with --simulate: place seat B MM from seat A (a bar); repeatable")
     parser.add_argument("--out", metavar="poses.csv", help="pose file to write at the end")
-    parser.set_defaults(func=run)
+    parser.set_defaults(func=run, files=files)
+
+
+def files(args: argparse.Namespace) -> CommandFiles:
+    return CommandFiles({"--journal": args.journal, "--out": args.out}, acquire_inputs(args))
+
+
+def acquire_inputs(args: argparse.Namespace) -> dict[str, str | None]:
+    """The files an acquisition reads (besides the journal it resumes)."""
+    return {"--profile": args.profile, "--config": args.config, "--sim-faults": args.sim_faults}
 
 
 def add_acquire_options(parser: argparse.ArgumentParser, *, journal_required: bool) -> None:
@@ -56,7 +74,7 @@ def add_acquire_options(parser: argparse.ArgumentParser, *, journal_required: bo
     parser.add_argument("--seats", default="A", help="seat labels in capture order (A,B,...)")
     parser.add_argument(
         "--poses-per-seat",
-        type=int,
+        type=integer_in(1, MAX_POSES_PER_SEAT),
         default=defaults.poses_per_seat,
         help=f"poses to capture in each seat (default {defaults.poses_per_seat})",
     )
@@ -72,6 +90,7 @@ def add_acquire_options(parser: argparse.ArgumentParser, *, journal_required: bo
         help="recognise the seat from the tip (auto) or only on Enter (manual); "
         "default auto with --simulate, else manual",
     )
+    # ranges: CaptureSettings' (SETTING_RANGES), checked when the settings are built
     for option, text in (
         ("--still-tol-deg", "still: every joint within this, peak to peak"),
         ("--hold-s", "still for this long before a capture"),
@@ -88,10 +107,13 @@ def add_acquire_options(parser: argparse.ArgumentParser, *, journal_required: bo
         action="store_true",
         help="simulated encoders and operator in this process (--transport can or serial)",
     )
-    sim.add_argument("--sim-seed", type=int, default=0, help="seed of the simulated arm")
-    sim.add_argument("--sim-move-s", type=float, default=0.25, help="operator: move time")
-    sim.add_argument("--sim-hold-s", type=float, default=0.35, help="operator: hold time")
-    sim.add_argument("--sim-transit-s", type=float, default=1.0, help="operator: seat-to-seat time")
+    sim.add_argument("--sim-seed", type=seed_type, default=0, help="seed of the simulated arm")
+    operator_s = number_in(0.0, 60.0)
+    sim.add_argument("--sim-move-s", type=operator_s, default=0.25, help="operator: move time")
+    sim.add_argument("--sim-hold-s", type=operator_s, default=0.35, help="operator: hold time")
+    sim.add_argument(
+        "--sim-transit-s", type=operator_s, default=1.0, help="operator: seat-to-seat time"
+    )
     sim.add_argument("--sim-faults", metavar="FILE", help="fault schedule of the simulator")
 
 

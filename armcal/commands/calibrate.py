@@ -11,8 +11,15 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from acquisition.capture import CaptureSettings
 from armcal import api
-from armcal.commands.acquire import acquire, add_acquire_options, stopped_status
+from armcal.commands.acquire import (
+    acquire,
+    acquire_inputs,
+    add_acquire_options,
+    capture_settings,
+    stopped_status,
+)
 from armcal.commands.common import profile_from
 from armcal.commands.output_options import (
     add_events_option,
@@ -22,6 +29,9 @@ from armcal.commands.output_options import (
     report_stream,
 )
 from armcal.commands.solve import add_identify_options, identify_options, summary
+from armcal.errors import ConfigError, IdentificationError
+from armcal.outputs import CommandFiles
+from calib.identify import IdentifySettings, check_pose_counts
 from calib.objective import objective
 
 
@@ -38,7 +48,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--poses-out", metavar="poses.csv", help="also write the pose file")
     add_output_options(parser)
     add_events_option(parser)
-    parser.set_defaults(func=run)
+    parser.set_defaults(func=run, files=files)
+
+
+def files(args: argparse.Namespace) -> CommandFiles:
+    outputs = {"--journal": args.journal or default_journal(args.out), "--out": args.out}
+    return CommandFiles(outputs | {"--poses-out": args.poses_out}, acquire_inputs(args))
 
 
 def default_journal(out: str) -> str:
@@ -46,10 +61,20 @@ def default_journal(out: str) -> str:
     return str(Path(out).with_suffix(".journal.json"))
 
 
+def check_capture_plan(capture: CaptureSettings, identify: IdentifySettings) -> None:
+    """Refuse, before the capture, a plan whose poses the identification would refuse."""
+    plan = dict.fromkeys(capture.seats, capture.poses_per_seat)
+    try:
+        check_pose_counts(plan, identify.holdout_fraction)
+    except IdentificationError as err:
+        raise ConfigError(f"--seats/--poses-per-seat/--holdout: {err}") from None
+
+
 def run(args: argparse.Namespace) -> int:
     profile = profile_from(args)
     lengths, settings = identify_options(args)
     emitter = job_emitter(args, "calibrate")
+    check_capture_plan(capture_settings(args), settings)
     journal = args.journal or default_journal(args.out)
     done = acquire(args, profile, journal, emitter=emitter)
     if not done.result.complete:
