@@ -213,7 +213,9 @@ def test_a_pose_the_fit_excluded_is_named_and_not_plotted(tmp_path, profile, cal
     assert doc["header"]["data_sha256"] == bad.digest()  # names the data given, all of it
 
 
-def test_a_records_database_that_cannot_be_opened_stops_before_any_file(tmp_path, calibration):
+def test_a_database_or_report_folder_that_cannot_be_made_stops_before_any_file(
+    tmp_path, calibration
+):
     data, _ = calibration
     poses = tmp_path / "poses.csv"
     write_poses(poses, data)
@@ -221,3 +223,6 @@ def test_a_records_database_that_cannot_be_opened_stops_before_any_file(tmp_path
     argv = ["solve", str(poses), "--algo", "lm", "--length", "A-B=300", "--out", str(out)]
     assert cli.main([*argv, "--db", str(tmp_path)]) == 2  # a folder, not a database
     assert not out.exists() and not out.with_suffix(".report").exists()
+    (tmp_path / "taken").write_text("a file where the report folder would go")
+    assert cli.main([*argv, "--report", str(tmp_path / "taken")]) == 2
+    assert not out.exists()

@@ -7,6 +7,7 @@ from collections.abc import MutableMapping
 from pathlib import Path
 from typing import Any
 
+from armcal.errors import OutputError
 from armcal.jsonvalues import finite
 from armcal.report.html import render
 from armcal.report.plots import draw_all
@@ -18,23 +19,37 @@ def default_folder(parameter_file: str | Path) -> Path:
     return Path(parameter_file).with_suffix(".report")
 
 
+def make_folder(folder: str | Path) -> Path:
+    """Create the report folder (and its parents) if needed.
+
+    :raises OutputError: it cannot be made (a file of that name, no permission).
+    """
+    folder = Path(folder)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise OutputError(f"report folder {folder}: cannot be made: {err}") from err
+    return folder
+
+
 def write_report(folder: str | Path, doc: MutableMapping[str, Any]) -> list[Path]:
     """Draw the plots ``doc`` has data for, list them in ``doc["plots"]``, write everything.
 
     Returns the files written, report.html last (a reader that finds it finds the rest).
+
+    :raises OutputError: the folder cannot be made or a file in it cannot be written.
     """
-    folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
+    folder = make_folder(folder)
     plots = draw_all(doc)
     doc["plots"] = [{"file": p.name, "title": p.title, "points": p.points} for p in plots]
-    written = []
-    for plot in plots:
-        written.append(folder / plot.name)
-        atomic_write_bytes(written[-1], plot.png, backup=False)
-    for name, text in (
-        ("report.json", json.dumps(finite(doc), indent=1, allow_nan=False) + "\n"),
-        ("report.html", render(doc, plots)),
-    ):
-        written.append(folder / name)
-        atomic_write_bytes(written[-1], text.encode(), backup=False)
-    return written
+    files = [(p.name, p.png) for p in plots]
+    files.append(
+        ("report.json", (json.dumps(finite(doc), indent=1, allow_nan=False) + "\n").encode())
+    )
+    files.append(("report.html", render(doc, plots).encode()))
+    for name, data in files:
+        try:
+            atomic_write_bytes(folder / name, data, backup=False)
+        except OSError as err:
+            raise OutputError(f"report {folder / name}: cannot be written: {err}") from err
+    return [folder / name for name, _ in files]
