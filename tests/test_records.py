@@ -3,6 +3,7 @@ that are killed or race each other."""
 
 from __future__ import annotations
 
+import json
 import signal
 import sqlite3
 import subprocess
@@ -79,6 +80,15 @@ def test_history_lists_and_compares(history, capsys):
     assert sum(line.endswith("moved") for line in compared.splitlines()) == 1
     assert "F params A on poses B" in compared and "arm has changed since" in compared
     assert cli.main(["history", "--db", str(db), "--compare", "1", "99"]) == 2
+    capsys.readouterr()
+    assert cli.main(["history", "--db", str(db), "--compare", "2", "3", "--json"]) == 0
+    compared_json = json.loads(capsys.readouterr().out)
+    assert [m["name"] for m in compared_json["moved"]] == ["a3"] and compared_json["changed"]
+    assert compared_json["limits"]["a0"] is None and compared_json["previous_record"] == 2
+    f_mm = compared_json["f_mm"]
+    assert f_mm["params_A_on_poses_B_mm"] > 2 * f_mm["params_B_on_poses_B_mm"]
+    assert cli.main(["history", "--db", str(db), "--json"]) == 0
+    assert [r["id"] for r in json.loads(capsys.readouterr().out)] == [1, 2, 3, 4]
 
 
 def _record(i: int = 0) -> Record:
