@@ -19,9 +19,9 @@ from typing import Any
 
 import numpy as np
 
-from acquisition.capture import CaptureMachine, CaptureSettings
+from acquisition.capture import CaptureEvent, CaptureMachine, CaptureSettings, Progress
 from acquisition.journal import Journal
-from acquisition.runner import AcquisitionRunner, RunResult
+from acquisition.runner import AcquisitionRunner, ProgressCallback, RunResult
 from armcal import __version__
 from armcal.change import Comparison, compare
 from armcal.events import CaptureEvents, Emitter
@@ -140,11 +140,14 @@ def acquire(
     emitter: Emitter | None = None,
     display_params: np.ndarray | None = None,
     controls: Callable[[AcquisitionRunner], None] | None = None,
+    listeners: Sequence[ProgressCallback] = (),
 ) -> Acquired:
     """Capture poses until every seat is full, the run is stopped, or Ctrl-C.
 
     ``controls(runner)`` is called before the run starts, for a UI to attach the operator's
-    seat confirmations (:meth:`AcquisitionRunner.confirm_seat`) and stop button.
+    seat confirmations (:meth:`AcquisitionRunner.confirm_seat`) and stop button;
+    ``listeners`` get the runner's progress callbacks (``(snapshot, capture events)``, on the
+    runner's thread) besides the events.
 
     :raises DriverError: the source cannot be opened at the start.
     :raises ConfigError, DataFileError: the journal belongs to another session or is malformed.
@@ -166,7 +169,13 @@ def acquire(
         serials[0] = None if found is None else tuple(found)
         return encoders
 
-    runner = AcquisitionRunner(opened, machine, journal, progress=CaptureEvents(emitter))
+    callbacks: list[ProgressCallback] = [CaptureEvents(emitter), *listeners]
+
+    def progress(snapshot: Progress, events: Sequence[CaptureEvent]) -> None:
+        for callback in callbacks:
+            callback(snapshot, events)
+
+    runner = AcquisitionRunner(opened, machine, journal, progress=progress)
     if controls is not None:
         controls(runner)
     result = runner.run()
