@@ -129,10 +129,13 @@ def test_an_old_database_is_migrated_and_a_newer_one_refused(tmp_path):
 
 WRITER = textwrap.dedent(
     """
-    import sys
+    import os, sys, time
     import numpy as np
     from armcal.records import Record, Records
     with Records(sys.argv[1]) as records:
+        print("ready", flush=True)
+        while len(sys.argv) > 4 and not os.path.exists(sys.argv[4]):  # wait for the start
+            time.sleep(0.001)
         for i in range(int(sys.argv[2])):
             records.add(Record("calibration", sys.argv[3], np.full(27, float(i)), {"a1": 0.01},
                                ["a0"], 0.01, "0" * 64, "calibrated", "test",
@@ -142,12 +145,15 @@ WRITER = textwrap.dedent(
 )
 
 
-def _writer(path, count: int, arm: str) -> subprocess.Popen:
-    return subprocess.Popen(
-        [sys.executable, "-c", WRITER, str(path), str(count), arm],
+def _writer(path, count: int, arm: str, *start: str) -> subprocess.Popen:
+    """A process recording ``count`` records of ``arm``, once the file ``start`` exists."""
+    writer = subprocess.Popen(
+        [sys.executable, "-c", WRITER, str(path), str(count), arm, *start],
         stdout=subprocess.PIPE,
         text=True,
     )
+    assert writer.stdout is not None and writer.stdout.readline() == "ready\n"
+    return writer
 
 
 def test_a_writer_killed_mid_write_leaves_every_finished_record(tmp_path):
@@ -170,8 +176,10 @@ def test_a_writer_killed_mid_write_leaves_every_finished_record(tmp_path):
 def test_two_processes_recording_at_once_both_land(tmp_path):
     path = tmp_path / "records.sqlite"
     Records(path).close()
+    go = tmp_path / "go"
+    writers = [_writer(path, 200, arm, str(go)) for arm in ("left", "right")]
+    go.touch()  # both are connected and waiting: they now contend for every transaction
     start = time.monotonic()
-    writers = [_writer(path, 200, arm) for arm in ("left", "right")]
     for writer in writers:
         assert writer.wait(timeout=120) == 0, f"a writer failed after {time.monotonic() - start} s"
     with Records(path) as records:
