@@ -270,6 +270,20 @@ class Finished:
         }
 
 
+def _figures(result: Identification) -> dict[str, Any]:
+    """What the record keeps of an identification's figures: F before and after on each set
+    of poses, the condition number, and the predicted accuracy's headline when there is one."""
+    figures = {
+        **result.to_dict()["objective_mm"],
+        "condition_number": result.precision.condition_number,
+    }
+    accuracy = getattr(result, "accuracy", None)  # calib.volumetric, when it is merged
+    if accuracy is not None:
+        headline = ("worst_point_um", "median_point_um", "worst_length_um", "median_length_um")
+        figures |= {key: accuracy.to_dict()[key] for key in headline}
+    return figures
+
+
 def _sha256(path: str | Path | None) -> str | None:
     if path is None or not Path(path).exists():
         return None
@@ -345,10 +359,7 @@ def finish(
         encoder_serials=serials,
         operator=outputs.operator,
         journal_sha256=_sha256(journal_path),
-        figures={
-            **result.to_dict()["objective_mm"],
-            "condition_number": result.precision.condition_number,
-        },
+        figures=_figures(result),
         files={
             "parameter_file": None if out is None else str(out),
             "journal": None if journal_path is None else str(journal_path),

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from armcal import api, cli
+from armcal.records import Records
 from armcal.report.schema import SCHEMA, problems
 from calib.posedata import PoseData
 from calib.posefile import write_poses
@@ -148,8 +149,10 @@ def test_the_predicted_accuracy_is_plotted_when_the_result_has_it(tmp_path, prof
     data, result = calibration
     with_accuracy = copy.copy(result)
     with_accuracy.accuracy = _Accuracy()  # type: ignore[attr-defined]
-    outputs = api.Outputs(tmp_path / "p.toml", record=False)
+    outputs = api.Outputs(tmp_path / "p.toml", db=tmp_path / "r.sqlite")
     api.finish(with_accuracy, data, profile, outputs, lengths=BAR)
+    with Records(tmp_path / "r.sqlite") as records:
+        assert records.list()[0].figures["worst_point_um"] == 40.0
     doc = json.loads((tmp_path / "p.report" / "report.json").read_text())
     assert problems(doc) == []
     assert doc["accuracy"]["worst_point_um"] == 40.0
