@@ -301,13 +301,13 @@ def _header(profile: ArmProfile, serials: Sequence[int | None] | None, operator:
     )
 
 
-def _make_report_folder(outputs: Outputs) -> None:
-    """Make the report folder now, so that one that cannot be made stops before any file."""
-    from armcal.report.writer import make_folder
+def _check_report_folder(outputs: Outputs) -> None:
+    """A report folder that cannot be made stops the job before any file is written."""
+    from armcal.report.writer import check_folder
 
     folder = outputs.report_folder()
     if folder is not None:
-        make_folder(folder)
+        check_folder(folder)
 
 
 def _write_and_record(
@@ -369,7 +369,7 @@ def finish(
     with contextlib.ExitStack() as stack:
         # the records open first: a database that cannot be opened stops before any file
         records = stack.enter_context(Records(outputs.db)) if outputs.record else None
-        _make_report_folder(outputs)
+        _check_report_folder(outputs)
         if out is not None:
             write_parameter_file(out, parameter_file(result, profile.name, lengths))
         previous = records.previous_calibration(profile.name, serials) if records else None

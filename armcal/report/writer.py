@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 from collections.abc import MutableMapping
 from pathlib import Path
 from typing import Any
@@ -19,7 +20,21 @@ def default_folder(parameter_file: str | Path) -> Path:
     return Path(parameter_file).with_suffix(".report")
 
 
-def make_folder(folder: str | Path) -> Path:
+def check_folder(folder: str | Path) -> None:
+    """Refuse, before anything is written, a report folder that cannot be made or written:
+    a file of that name, or a nearest existing folder that is not writable.
+
+    :raises OutputError: naming the folder.
+    """
+    folder = Path(folder).absolute()
+    if folder.exists() and not folder.is_dir():
+        raise OutputError(f"report folder {folder}: a file of that name is in the way")
+    existing = next(p for p in (folder, *folder.parents) if p.exists())
+    if not existing.is_dir() or not os.access(existing, os.W_OK | os.X_OK):
+        raise OutputError(f"report folder {folder}: {existing} is not a writable folder")
+
+
+def _make_folder(folder: str | Path) -> Path:
     """Create the report folder (and its parents) if needed.
 
     :raises OutputError: it cannot be made (a file of that name, no permission).
@@ -39,7 +54,7 @@ def write_report(folder: str | Path, doc: MutableMapping[str, Any]) -> list[Path
 
     :raises OutputError: the folder cannot be made or a file in it cannot be written.
     """
-    folder = make_folder(folder)
+    folder = _make_folder(folder)
     plots = draw_all(doc)
     doc["plots"] = [{"file": p.name, "title": p.title, "points": p.points} for p in plots]
     files = [(p.name, p.png) for p in plots]
