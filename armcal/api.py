@@ -226,6 +226,7 @@ def parameter_file(
         "length_references_mm": {ref.label(): ref.length_mm for ref in lengths},
         "validation_objective_mm": evaluation.objective_mm,  # the training fit, held-out poses
         "excluded_poses": [p.row for p in result.screening.excluded],  # 1-based pose numbers
+        "predicted_accuracy": result.accuracy.file_table(),
     }
     return ParameterFile(result.parameters, arm_name, identification)
 
@@ -272,16 +273,14 @@ class Finished:
 
 def _figures(result: Identification) -> dict[str, Any]:
     """What the record keeps of an identification's figures: F before and after on each set
-    of poses, the condition number, and the predicted accuracy's headline when there is one."""
+    of poses, the condition number, and the predicted accuracy's headline figures."""
     figures = {
         **result.to_dict()["objective_mm"],
         "condition_number": result.precision.condition_number,
     }
-    accuracy = getattr(result, "accuracy", None)  # calib.volumetric, when it is merged
-    if accuracy is not None:
-        headline = ("worst_point_um", "median_point_um", "worst_length_um", "median_length_um")
-        figures |= {key: accuracy.to_dict()[key] for key in headline}
-    return figures
+    accuracy = result.accuracy.to_dict()
+    headline = ("worst_point_um", "median_point_um", "worst_length_um", "median_length_um")
+    return figures | {key: accuracy[key] for key in headline}
 
 
 def _sha256(path: str | Path | None) -> str | None:

@@ -86,7 +86,7 @@ def test_every_report_key_is_documented():
     assert missing == []
 
 
-def test_the_plots_exist_and_show_every_pose(report):
+def test_the_plots_exist_and_show_every_pose(report, calibration):
     folder, doc, _ = report
     n = 2 * PER_SEAT
     expected = {
@@ -94,6 +94,7 @@ def test_the_plots_exist_and_show_every_pose(report):
         "error_distribution.png": 2 * n,
         "axis_deviations.png": 6 * n,  # x, y, z before and after
         "parameter_changes.png": 27,
+        "predicted_accuracy.png": len(calibration[1].accuracy.points_mm),  # every test point
     }
     assert {p["file"]: p["points"] for p in doc["plots"]} == expected
     for name in expected:
@@ -123,40 +124,13 @@ def test_the_html_is_self_contained(report):
     assert "Q. A. Engineer" in html and doc["header"]["data_sha256"] in html
 
 
-class _Accuracy:
-    """What ``calib.volumetric`` attaches as ``Identification.accuracy`` (HELPERS.md): its
-    ``to_dict()`` as on the volumetric branch."""
-
-    def to_dict(self):
-        points = np.random.default_rng(0).uniform(-500, 500, (50, 3))
-        return {
-            "worst_point_um": 40.0,
-            "median_point_um": 20.0,
-            "worst_length_um": 30.0,
-            "median_length_um": 12.0,
-            "scale_held": False,
-            "noise_mm": 0.002,
-            "free": ["a1", "a2"],
-            "points_mm": points.tolist(),
-            "point_sigma_um": np.linspace(5, 20, 50).tolist(),
-            "point_f_um": np.linspace(10, 40, 50).tolist(),
-            "bars": [[0, 1], [2, 3]],
-            "length_sigma_um": [6.0, 15.0],
-        }
-
-
-def test_the_predicted_accuracy_is_plotted_when_the_result_has_it(tmp_path, profile, calibration):
-    data, result = calibration
-    with_accuracy = copy.copy(result)
-    with_accuracy.accuracy = _Accuracy()  # type: ignore[attr-defined]
-    outputs = api.Outputs(tmp_path / "p.toml", db=tmp_path / "r.sqlite")
-    api.finish(with_accuracy, data, profile, outputs, lengths=BAR)
-    with Records(tmp_path / "r.sqlite") as records:
-        assert records.list()[0].figures["worst_point_um"] == 40.0
-    doc = json.loads((tmp_path / "p.report" / "report.json").read_text())
-    assert problems(doc) == []
-    assert doc["accuracy"]["worst_point_um"] == 40.0
-    assert {p["file"]: p["points"] for p in doc["plots"]}["predicted_accuracy.png"] == 50
+def test_the_predicted_accuracy_is_plotted_and_recorded(report, calibration):
+    folder, doc, done = report
+    accuracy = calibration[1].accuracy
+    assert doc["accuracy"]["worst_point_um"] == accuracy.worst_point_um
+    with Records(folder.parent / "records.sqlite") as records:
+        figures = records.get(done.record_id).figures
+    assert figures["median_point_um"] == accuracy.median_point_um
 
 
 def test_a_verification_is_reported_and_recorded(tmp_path, profile, calibration, records_db):

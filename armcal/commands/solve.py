@@ -132,6 +132,7 @@ def summary(result: Identification, out: str | None, finished: Finished | None =
         f"condition number {result.precision.condition_number:.0f}; "
         f"identified: " + ", ".join(f"{n} +/- {s:.2g}" for n, s in result.precision.std.items())
     )
+    lines.append(result.accuracy.headline())
     if result.precision.correlated:
         pairs = ", ".join(f"{a}~{b} ({r:+.2f})" for a, b, r in result.precision.correlated[:6])
         lines.append(f"strongly correlated: {pairs}")

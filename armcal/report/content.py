@@ -103,7 +103,6 @@ def calibration_report(
     ``change`` is what :mod:`armcal.records` found against the arm's previous calibration,
     ``verification`` a verification's results; both None when there are none.
     """
-    accuracy = getattr(result, "accuracy", None)
     verdict = calibration_verdict(result)
     if change and change.get("changed"):
         verdict += f"; {change['message']}"
@@ -133,7 +132,7 @@ def calibration_report(
         },
         **pose_sections(profile.nominal, result.parameters, data),
         "parameters": parameter_rows(result, profile.nominal),
-        "accuracy": None if accuracy is None else accuracy.to_dict(),
+        "accuracy": result.accuracy.to_dict(),
         "verification": None if verification is None else dict(verification),
         "change": None if change is None else dict(change),
         "files": dict(files or {}),

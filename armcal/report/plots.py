@@ -163,8 +163,11 @@ def predicted_accuracy(doc: Mapping[str, Any]) -> Plot:
     if accuracy.get("length_sigma_um") is not None:
         bars_um = 2.0 * np.sort(np.asarray(accuracy["length_sigma_um"], dtype=float))
         ranked.plot(bars_um, ".", ms=3, color=BEFORE, label="bar lengths")
-    for key, style in (("median_point_um", "--"), ("worst_point_um", ":")):
-        ranked.axhline(accuracy[key], ls=style, color="k", lw=0.8, label=key)
+    for what, colour in (("point", "k"), ("length", BEFORE)):
+        for which, style in (("median", "--"), ("worst", ":")):
+            value = accuracy.get(f"{which}_{what}_um")
+            if value is not None:  # lengths: None when the scale is held
+                ranked.axhline(value, ls=style, color=colour, lw=0.8, label=f"{which} {what}")
     _label(ranked, "sorted", "test point or bar (sorted)", "predicted 2 sigma (um)")
     ranked.legend(fontsize=7)
     _layout(fig, bottom=0.16, wspace=0.35)
