@@ -60,7 +60,7 @@ def main() -> None:
     import armcal.report.writer  # noqa: F401 - timed: matplotlib and the report modules
 
     print(f"import matplotlib and the report modules: {time.perf_counter() - start:.2f} s")
-    print(f"{'poses':>6} {'report.json dict':>16} {'4 plots':>8} {'whole folder':>12} {'size':>8}")
+    print(f"{'poses':>6} {'report.json dict':>16} {'plots':>8} {'whole folder':>12} {'size':>8}")
     for n in (int(v) for v in args.poses.split(",")):
         print(measure(n, args.repeat))
 
