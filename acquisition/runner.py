@@ -2,20 +2,22 @@
 
 :meth:`AcquisitionRunner.run` blocks (it reads the encoders); a UI runs it in a worker thread and
 talks to it only through the thread-safe :meth:`~AcquisitionRunner.stop`,
-:meth:`~AcquisitionRunner.confirm_seat` and :meth:`~AcquisitionRunner.select_seat`, which queue a
+:meth:`~AcquisitionRunner.confirm_seat`, :meth:`~AcquisitionRunner.select_seat`,
+:meth:`~AcquisitionRunner.next_seat` and :meth:`~AcquisitionRunner.undo_last`, which queue a
 request and return at once. The ``progress`` callback is called on the runner's thread with a
 snapshot; other threads read the snapshots, never the machine itself.
 
 Hardware faults are expected: a read that raises a :class:`drivers.errors.DriverError` is
-reported and reading goes on; a fault that persists (the same error object again, a closed
-source, or failures for ``reopen_after_s``) closes the source and reopens it through the
-factory, retrying every ``reopen_interval_s``. The journal is saved after every capture and
-every rejection, and on the way out, Ctrl-C included.
+reported and reading goes on; a fault that persists (one marked ``permanent``, a closed source,
+or failures for ``reopen_after_s``) closes the source and reopens it through the factory,
+retrying every ``reopen_interval_s``. Faults are incidents (:class:`drivers.base.FaultEvent`):
+each is recorded, counted and shown once, by its incident number, however many reads raise it
+or samples carry it; failed reopens in a row are one incident. The journal is saved after every
+capture and every rejection, and on the way out, Ctrl-C included.
 """
 
 from __future__ import annotations
 
-import collections
 import queue
 import threading
 import time
@@ -31,6 +33,10 @@ from drivers.errors import DriverError
 #: ``progress(snapshot, events)``: called after every sample that produced events, and at most
 #: every ``progress_interval_s`` otherwise.
 ProgressCallback = Callable[[Progress, Sequence[CaptureEvent]], None]
+#: ``guide(machine, events) -> more events``: called on the runner's thread after every read
+#: with what the machine said (often nothing); it may prompt, or end the capture with
+#: ``machine.finish`` (:class:`acquisition.guidance.Guide`).
+GuideCallback = Callable[[CaptureMachine, Sequence[CaptureEvent]], list[CaptureEvent]]
 
 
 @dataclass(frozen=True)
@@ -61,6 +67,7 @@ class AcquisitionRunner:
         journal: Journal,
         *,
         progress: ProgressCallback | None = None,
+        guide: GuideCallback | None = None,
         read_timeout_s: float = 0.5,
         reopen_after_s: float = 3.0,
         reopen_interval_s: float = 1.0,
@@ -70,6 +77,7 @@ class AcquisitionRunner:
         self.machine = machine
         self.journal = journal
         self._progress = progress
+        self._guide = guide
         self.read_timeout_s = read_timeout_s
         self._give_up = GiveUpRule(reopen_after_s)
         self.reopen_interval_s = reopen_interval_s
@@ -79,8 +87,8 @@ class AcquisitionRunner:
             queue.SimpleQueue()
         )
         self._source: EncoderSource | None = None
-        #: Faults raised by a read, by (kind, message), not yet seen again in a sample's events.
-        self._raised: collections.Counter[tuple[str, str]] = collections.Counter()
+        #: The incident of the failed opens in a row, while they last.
+        self._open_failure: FaultEvent | None = None
         self._next_progress_s = 0.0
         self.reopened = 0
 
@@ -94,12 +102,17 @@ class AcquisitionRunner:
         """The operator says the probe is seated (returns at once)."""
         self._requests.put(self.machine.confirm_seat)
 
-    def select_seat(self, seat: str) -> None:
-        """The operator says the probe is now in ``seat`` (returns at once)."""
-        self._requests.put(lambda t: self.machine.select_seat(seat, t))
+    def select_seat(self, seat: str, *, seated: bool = True) -> None:
+        """The operator says the probe is now in ``seat``, or (``seated=False``) going there
+        and to be confirmed (returns at once)."""
+        self._requests.put(lambda t: self.machine.select_seat(seat, t, seated=seated))
 
-    def next_seat(self) -> None:
-        self._requests.put(self.machine.next_seat)
+    def next_seat(self, *, seated: bool = True) -> None:
+        self._requests.put(lambda t: self.machine.next_seat(t, seated=seated))
+
+    def undo_last(self) -> None:
+        """Take the latest pose back, in the machine and the journal (returns at once)."""
+        self._requests.put(self.machine.undo_last)
 
     # --- the loop ---------------------------------------------------------------------------
 
@@ -148,18 +161,13 @@ class AcquisitionRunner:
         self._give_up.reset()
         events: list[CaptureEvent] = []
         for fault in sample.events:
-            key = (fault.kind, fault.message)
-            if self._raised[key] > 0:  # raised by a read already, and recorded then
-                self._raised[key] -= 1
-                continue
             events += self._record_fault(fault)
         events += self.machine.feed(sample)
         self._emit(events)
 
     def _read_failed(self, err: DriverError) -> None:
-        fault = FaultEvent.from_error(err)
-        self._raised[fault.kind, fault.message] += 1
-        self._emit(self._record_fault(fault))
+        assert self._source is not None
+        self._emit(self._record_fault(self._source.record_fault(err)))  # its ongoing incident
         if self._give_up.failed(err):
             assert self._source is not None
             self._source.close()
@@ -169,18 +177,26 @@ class AcquisitionRunner:
         try:
             self._source = self._open_source()
         except DriverError as err:
-            self._emit(self._record_fault(FaultEvent.from_error(err)))
+            if self._open_failure is None:
+                self._open_failure = FaultEvent.from_error(err)
+                self._emit(self._record_fault(self._open_failure))
             self._stop.wait(self.reopen_interval_s)
             return
+        if self._open_failure is not None:
+            self.journal.add_fault(self._open_failure.ended(time.time()))
+            self._open_failure = None
         self.reopened += 1
         self._give_up.reset()
-        self._raised.clear()
 
     def _record_fault(self, fault: FaultEvent) -> list[CaptureEvent]:
-        self.journal.add_fault(fault)
+        """Journal every event; the machine hears of (and shows) each incident once."""
+        if not self.journal.add_fault(fault):
+            return []
         return self.machine.fault(fault)
 
     def _emit(self, events: list[CaptureEvent]) -> None:
+        if self._guide is not None:
+            events = [*events, *self._guide(self.machine, events)]
         changed = False
         for event in events:
             if event.pose is not None:
@@ -188,6 +204,9 @@ class AcquisitionRunner:
                 changed = True
             if event.rejection is not None:
                 self.journal.add_rejection(event.rejection)
+                changed = True
+            if event.undone is not None:
+                self.journal.undo_pose(event.undone)
                 changed = True
         if changed:
             self.journal.save()

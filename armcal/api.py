@@ -20,7 +20,9 @@ from typing import Any
 import numpy as np
 
 from acquisition.capture import CaptureEvent, CaptureMachine, CaptureSettings, Progress
+from acquisition.guidance import GuidanceSettings, Guide, accuracy_forecast
 from acquisition.journal import Journal
+from acquisition.operator import InstructionListener
 from acquisition.runner import AcquisitionRunner, ProgressCallback, RunResult
 from armcal import __version__
 from armcal.change import Comparison, compare
@@ -59,13 +61,16 @@ __all__ = [
 class Source:
     """Where the encoders are: a :mod:`drivers` backend and its keyword arguments.
 
-    ``truth`` is a simulated arm's true parameter vector (27,), None for a real arm.
+    ``truth`` is a simulated arm's true parameter vector (27,), None for a real arm;
+    ``operators`` are told each prompt's instruction (``{"op": "seat", "seat": "B"}``): a
+    simulated operator follows them.
     """
 
     backend: str
     kwargs: Mapping[str, Any]
     description: str = ""
     truth: np.ndarray | None = None
+    operators: tuple[Callable[[Mapping[str, object]], None], ...] = ()
 
     def open(self) -> EncoderSource:
         return open_source(self.backend, **self.kwargs)
@@ -104,9 +109,11 @@ def simulated_source(
         sim_faults=faults_file,
     )
     lengths = dict(lengths_mm or {})
-    with encoder_source(options, seats, lengths, profile) as (backend, kwargs, truth):
+    operators: list[Callable[[Mapping[str, object]], None]] = []
+    with encoder_source(options, seats, lengths, profile, operators) as (backend, kwargs, truth):
         where = kwargs.get("channel") or kwargs.get("port")
-        yield Source(backend, kwargs, f"{backend} {where} (simulated)", truth)
+        description = f"{backend} {where} (simulated)"
+        yield Source(backend, kwargs, description, truth, tuple(operators))
 
 
 @dataclass
@@ -119,6 +126,8 @@ class Acquired:
     #: Serial numbers the driver read at connect (None per joint that did not say), or None.
     encoder_serials: tuple[int | None, ...] | None
     truth: np.ndarray | None = None
+    #: What the guide has to say at the end (the predicted accuracy reached, ...).
+    guidance_summary: list[str] = field(default_factory=list)
 
     @property
     def data(self) -> PoseData:
@@ -141,8 +150,11 @@ def acquire(
     display_params: np.ndarray | None = None,
     controls: Callable[[AcquisitionRunner], None] | None = None,
     listeners: Sequence[ProgressCallback] = (),
+    guidance: GuidanceSettings | None = None,
 ) -> Acquired:
-    """Capture poses until every seat is full, the run is stopped, or Ctrl-C.
+    """Capture poses until every seat is full, the run is stopped, or Ctrl-C, guided by
+    :class:`acquisition.guidance.Guide` (coverage prompts; with ``settings.max_poses``, the
+    accuracy forecast, seat advice and ``guidance.target_um``'s stop rule).
 
     ``controls(runner)`` is called before the run starts, for a UI to attach the operator's
     seat confirmations (:meth:`AcquisitionRunner.confirm_seat`) and stop button;
@@ -169,16 +181,30 @@ def acquire(
         serials[0] = None if found is None else tuple(found)
         return encoders
 
-    callbacks: list[ProgressCallback] = [CaptureEvents(emitter), *listeners]
+    guidance = guidance or GuidanceSettings()
+    forecast = None
+    if settings.max_poses is not None:
+        forecast = accuracy_forecast(profile, guidance.lengths)
+    guide = Guide(guidance, forecast)
+    instructed = [InstructionListener(tell) for tell in source.operators]
+    callbacks: list[ProgressCallback] = [CaptureEvents(emitter), *instructed, *listeners]
 
     def progress(snapshot: Progress, events: Sequence[CaptureEvent]) -> None:
         for callback in callbacks:
             callback(snapshot, events)
 
-    runner = AcquisitionRunner(opened, machine, journal, progress=progress)
+    runner = AcquisitionRunner(opened, machine, journal, progress=progress, guide=guide)
     if controls is not None:
         controls(runner)
-    result = runner.run()
+    try:
+        result = runner.run()
+    finally:
+        guide.close()
+        for listener in instructed:
+            listener.close()
+    if guide.updates:
+        journal.runs[-1]["guidance"] = guide.to_dict()
+        journal.save()
     emitter.emit(
         "acquisition_end",
         complete=result.complete,
@@ -190,7 +216,7 @@ def acquire(
         reopened=result.reopened,
         journal=str(journal_path),
     )
-    return Acquired(journal, result, serials[0], source.truth)
+    return Acquired(journal, result, serials[0], source.truth, guide.summary_lines())
 
 
 def identify(
@@ -260,6 +286,9 @@ class Finished:
     record_id: int | None = None
     #: Against the arm's previous calibration (None: none recorded).
     change: Comparison | None = None
+    #: The previous parameter file, kept as ``<name>.bak`` (None: there was none).
+    parameter_backup: Path | None = None
+    kind: str = "calibration"
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -369,8 +398,9 @@ def finish(
         # the records open first: a database that cannot be opened stops before any file
         records = stack.enter_context(Records(outputs.db)) if outputs.record else None
         _check_report_folder(outputs)
+        backup = None
         if out is not None:
-            write_parameter_file(out, parameter_file(result, profile.name, lengths))
+            backup = write_parameter_file(out, parameter_file(result, profile.name, lengths))
         previous = records.previous_calibration(profile.name, serials) if records else None
         change = compare(previous, record) if previous is not None else None
         doc = calibration_report(
@@ -382,7 +412,7 @@ def finish(
             change=None if change is None else change.to_dict(),
         )
         written, record_id = _write_and_record(doc, record, outputs, records)
-    done = Finished(doc["header"]["verdict"], out, written, record_id, change)
+    done = Finished(doc["header"]["verdict"], out, written, record_id, change, backup)
     emitter.emit(
         "result",
         objective_before_mm=result.written["before"].objective_mm,
@@ -446,6 +476,6 @@ def finish_verification(
     with contextlib.ExitStack() as stack:
         records = stack.enter_context(Records(outputs.db)) if outputs.record else None
         written, record_id = _write_and_record(doc, record, outputs, records)
-    done = Finished(doc["header"]["verdict"], None, written, record_id)
+    done = Finished(doc["header"]["verdict"], None, written, record_id, kind="verification")
     emitter.emit("result", passed=bool(verification["passed"]), **done.to_dict())
     return done

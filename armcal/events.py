@@ -68,6 +68,10 @@ def _capture_fields(event: CaptureEvent) -> dict[str, Any]:
     fields["timestamp_s"] = event.timestamp_s
     if event.pose is not None:
         fields["readings_deg"] = list(event.pose.readings_deg)
+    if event.undone is not None:
+        fields["readings_deg"] = list(event.undone.readings_deg)
+    if event.instruction is not None:
+        fields["instruction"] = dict(event.instruction)
     if event.rejection is not None:
         fields |= {
             "readings_deg": list(event.rejection.readings_deg),

@@ -203,3 +203,22 @@ def test_a_database_or_report_folder_that_cannot_be_made_stops_before_any_file(
     (tmp_path / "taken").write_text("a file where the report folder would go")
     assert cli.main([*argv, "--report", str(tmp_path / "taken")]) == 2
     assert not out.exists()
+
+
+def test_verify_writes_its_report_and_records_it(tmp_path, profile, calibration, capsys):
+    data, result = calibration
+    params = tmp_path / "p.toml"
+    api.finish(result, data, profile, api.Outputs(params), lengths=BAR)
+    poses = tmp_path / "poses.csv"
+    write_poses(poses, data)  # the fit's own seats: enough to exercise the files
+    argv = ["verify", "--params", str(params), "--poses", str(poses), "--operator", "V"]
+    assert cli.main(argv) in (0, 1)
+    printed = capsys.readouterr().out
+    folder = tmp_path / "p.verify-report"
+    doc = json.loads((folder / "report.json").read_text())
+    assert problems(doc) == [] and doc["kind"] == "verification"
+    assert doc["header"]["operator"] == "V" and doc["files"]["parameter_file"] == str(params)
+    assert f"report {folder / 'report.html'}" in printed and "recorded as verification 2" in printed
+    assert cli.main(["history", "--json"]) == 0
+    kinds = [r["kind"] for r in json.loads(capsys.readouterr().out)]
+    assert kinds == ["calibration", "verification"]

@@ -20,6 +20,7 @@ import numpy as np
 
 from acquisition.capture import CaptureMachine, CaptureSettings
 from acquisition.giveup import GiveUpRule
+from acquisition.guidance import GuidanceSettings, Guide
 from acquisition.journal import Journal
 from acquisition.runner import AcquisitionRunner, ProgressCallback
 from calib.identify import IdentifySettings
@@ -46,10 +47,13 @@ class Session:
     identify: IdentifySettings
     #: Parameter file the calibrate screen writes.
     out_path: Path
+    #: The result passes when every seat's largest deviation from its mean is within this (mm).
+    tol_point_mm: float
 
 
 def new_runner(session: Session, progress: ProgressCallback) -> AcquisitionRunner:
-    """The acquisition runner of ``session``, resuming its journal when there is one.
+    """The acquisition runner of ``session``, resuming its journal when there is one, with
+    the guide's coverage prompts (no forecasts: they would share the encoders' GIL).
 
     :raises DataFileError: the journal exists but is not a valid journal.
     :raises ConfigError: it belongs to another arm or names other seats.
@@ -64,7 +68,8 @@ def new_runner(session: Session, progress: ProgressCallback) -> AcquisitionRunne
         poses=journal.poses,
         duplicates=len(journal.duplicates),
     )
-    return AcquisitionRunner(session.open_source, machine, journal, progress=progress)
+    guide = Guide(GuidanceSettings(lengths=session.lengths), None)  # coverage prompts only
+    return AcquisitionRunner(session.open_source, machine, journal, progress=progress, guide=guide)
 
 
 @dataclass(frozen=True)
@@ -82,7 +87,7 @@ class LiveReader:
     (at once when it carries faults), until ``stop`` is set.
 
     A failed read is delivered with its fault and reading goes on; a source that stays failed
-    (the same error object again, a closed source, or failures for ``reopen_after_s``) is closed
+    (a fault marked ``permanent``, a closed source, or failures for ``reopen_after_s``) is closed
     and reopened every ``reopen_interval_s`` (:class:`~acquisition.giveup.GiveUpRule`). Fault
     counts are the drivers' own (``EncoderSource.fault_counts``), kept across reopens.
     """
@@ -107,6 +112,7 @@ class LiveReader:
         self.refresh_s = refresh_s
         #: Faults of sources already closed, and failed opens.
         self._closed_counts: collections.Counter[str] = collections.Counter()
+        self._open_failing = False
 
     def run(self) -> None:
         """Blocks until ``stop`` is set; always closes the source it opened."""
@@ -121,9 +127,8 @@ class LiveReader:
                 try:
                     sample = source.read(self.read_timeout_s)
                 except DriverError as err:
-                    self._deliver(
-                        LiveReading(None, FaultEvent.from_error(err), self._counts(source))
-                    )
+                    fault = source.record_fault(err)  # the incident read recorded it as
+                    self._deliver(LiveReading(None, fault, self._counts(source)))
                     if give_up.failed(err):
                         self._close(source)
                         source = None
@@ -139,13 +144,17 @@ class LiveReader:
 
     def _open(self) -> EncoderSource | None:
         try:
-            return self._open_source()
+            source = self._open_source()
         except DriverError as err:
             fault = FaultEvent.from_error(err)
-            self._closed_counts[fault.kind] += 1
+            if not self._open_failing:  # failed opens in a row are one incident
+                self._closed_counts[fault.kind] += 1
+            self._open_failing = True
             self._deliver(LiveReading(None, fault, dict(self._closed_counts)))
             self._stop.wait(self.reopen_interval_s)
             return None
+        self._open_failing = False
+        return source
 
     def _close(self, source: EncoderSource) -> None:
         self._closed_counts += source.fault_counts

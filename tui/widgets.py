@@ -11,8 +11,13 @@ from textual.content import Content
 from textual.reactive import reactive
 from textual.widget import Widget
 
+from tui.faults import counts_text
+from tui.units import length, um
+
 N_JOINTS = 6
 NO_STATUS = ("-",) * N_JOINTS
+#: Statuses that mean the joint's angle is not being read (its row is red, its angle stale).
+FAULTED = ("FAULT",)
 
 
 class PlainText(Widget):
@@ -25,22 +30,71 @@ class PlainText(Widget):
         return Content(self.text())
 
 
-class JointAngles(PlainText):
-    """The six joint angles (deg) with each encoder's status; ``-fault`` when one is not OK."""
+class KindClass(Widget):
+    """A widget whose ``kind`` reactive is mirrored as the CSS class ``-<kind>``."""
+
+    kind: reactive[str] = reactive("")
+
+    def watch_kind(self, old: str, new: str) -> None:
+        if old:
+            self.remove_class(f"-{old}")
+        if new:
+            self.add_class(f"-{new}")
+
+
+class Banner(KindClass):
+    """The step and the next action, always; below it the latest word from the workflow.
+    ``kind`` (``step``, ``paused``, ``done``, ``fail``...) colours it."""
+
+    action: reactive[str] = reactive("")
+    detail: reactive[str] = reactive("")
+
+    def render(self) -> Content:
+        head = Content.styled(self.action, "bold")
+        return head if not self.detail else Content("\n").join([head, Content(self.detail)])
+
+    def watch_action(self) -> None:
+        self._fit()
+
+    def watch_detail(self) -> None:
+        self._fit()
+
+    def on_resize(self) -> None:
+        self._fit()
+
+    def _fit(self) -> None:
+        """As many lines as the wrapped text needs: a relayout only when that changes (the
+        texts change several times a second while capturing)."""
+        width = max(self.size.width - 2, 20)  # the padding
+        lines = sum(max(1, -(-len(t) // width)) for t in (self.action, self.detail) if t)
+        if self.styles.height is None or self.styles.height.value != max(lines, 1):
+            self.styles.height = max(lines, 1)
+
+
+class JointAngles(Widget):
+    """The six joint angles (deg) with each encoder's status. A joint whose status is
+    ``FAULT`` is red, and every angle is marked stale while ``stale`` (no sample is arriving:
+    the angles are the last ones read); ``-fault`` when any joint is not OK."""
 
     angles_deg: reactive[tuple[float, ...] | None] = reactive(None)
     status: reactive[tuple[str, ...]] = reactive(NO_STATUS)
+    stale: reactive[bool] = reactive(False)
 
-    def text(self) -> str:
+    def render(self) -> Content:
         angles = self.angles_deg or (None,) * N_JOINTS
         rows = []
         for j, (angle, status) in enumerate(zip(angles, self.status, strict=True), start=1):
-            text = "       ---" if angle is None else f"{angle:10.4f}"
-            rows.append(f"J{j} {text} deg  {status}")
-        return "\n".join(rows)
+            value = "       ---" if angle is None else f"{angle:10.4f}"
+            mark = " stale" if self.stale and angle is not None else ""
+            row = f"J{j} {value} deg  {status}{mark}"
+            rows.append(Content.styled(row, "bold $error") if status in FAULTED else Content(row))
+        return Content("\n").join(rows)
 
     def watch_status(self, status: tuple[str, ...]) -> None:
         self.set_class(any(s not in ("OK", "-") for s in status), "-fault")
+
+    def watch_stale(self, stale: bool) -> None:
+        self.set_class(stale, "-stale")
 
 
 class TipPosition(PlainText):
@@ -57,86 +111,92 @@ class TipPosition(PlainText):
 
 class SinglePointError(PlainText):
     """Live single-point error: the current tip's distance from the seat's mean captured tip,
-    and the seat's F = mean(E) + 3 std(E) so far (mm)."""
+    the seat's F = mean(E) + 3 std(E) so far, and the duplicates rejected."""
 
     seat: reactive[str] = reactive("")
     live_error_mm: reactive[float | None] = reactive(None)
     seat_f_mm: reactive[float | None] = reactive(None)
+    duplicates: reactive[int] = reactive(0)
 
     def text(self) -> str:
-        live = "---" if self.live_error_mm is None else f"{self.live_error_mm:8.4f} mm"
-        f = "---" if self.seat_f_mm is None else f"{self.seat_f_mm:8.4f} mm"
-        return f"seat {self.seat}  live error {live}   seat F {f}"
+        live = "---" if self.live_error_mm is None else length(1000 * self.live_error_mm)
+        f = "---" if self.seat_f_mm is None else length(1000 * self.seat_f_mm)
+        return (
+            f"seat {self.seat}: tip {live} from the seat's mean, seat F {f}; "
+            f"duplicates {self.duplicates}"
+        )
 
 
 class FaultPanel(PlainText):
-    """Fault counts by kind and the last fault's message; ``-active`` while reads fail."""
+    """Fault incidents counted by kind, and the latest told in a few words by joint
+    (:func:`tui.faults.incident_lines`); ``-active`` while one stops the data or is new."""
 
-    counts: reactive[dict[str, int]] = reactive(dict, always_update=True)
-    last: reactive[str] = reactive("")
+    counts: reactive[dict[str, int]] = reactive(dict, layout=True)
+    lines: reactive[tuple[str, ...]] = reactive((), layout=True)
     active: reactive[bool] = reactive(False)
 
     def text(self) -> str:
-        total = sum(self.counts.values())
-        kinds = ", ".join(f"{kind} {n}" for kind, n in sorted(self.counts.items()))
-        head = f"faults {total}" + (f" ({kinds})" if kinds else "")
-        return head + (f"\nlast: {self.last}" if self.last else "")
+        return "\n".join([counts_text(self.counts), *self.lines])
 
     def watch_active(self, active: bool) -> None:
         self.set_class(active, "-active")
 
 
-class CaptureProgress(PlainText):
-    """Poses captured per seat, duplicates rejected, and the capture state."""
+def bar(done: int, total: int, width: int) -> str:
+    """A progress bar of ``width`` cells, full blocks for what is done."""
+    filled = 0 if total <= 0 else min(width, round(width * done / total))
+    return "█" * filled + "░" * (width - filled)
+
+
+class SeatBars(PlainText):
+    """A bar per seat (``>`` marks the current one) and the pace of the current seat (poses
+    per minute, time left) while it needs poses."""
 
     seat: reactive[str] = reactive("")
-    counts: reactive[dict[str, int]] = reactive(dict, always_update=True)
+    counts: reactive[dict[str, int]] = reactive(dict, layout=True)
     poses_per_seat: reactive[int] = reactive(0)
-    duplicates: reactive[int] = reactive(0)
-    state: reactive[str] = reactive("")
+    poses_per_min: reactive[float | None] = reactive(None)
+    time_left_s: reactive[float | None] = reactive(None)
+
+    #: Cells of each seat's bar.
+    BAR = 10
 
     def text(self) -> str:
         seats = "  ".join(
-            f"{'>' if seat == self.seat else ' '}{seat} {n}/{self.poses_per_seat}"
+            f"{'>' if seat == self.seat else ' '}{seat} {bar(n, self.poses_per_seat, self.BAR)}"
+            f" {n}/{self.poses_per_seat}"
             for seat, n in self.counts.items()
         )
-        return f"{seats}   duplicates rejected {self.duplicates}   {self.state}"
+        pace = ""
+        if self.poses_per_min is not None and self.time_left_s:
+            pace = f"   {self.poses_per_min:.0f} poses/min, {_duration(self.time_left_s)} left"
+        return f"{seats}{pace}"
 
 
-class Prompt(PlainText):
-    """What the operator should do now; its kind (``captured``, ``duplicate``...) is a class."""
+class Coverage(Widget):
+    """Per joint, the arc (deg) its readings cover in the current seat
+    (:func:`acquisition.guidance.joint_coverage_deg`), against the least swing asked of it
+    where one is (a joint short of it is highlighted)."""
 
-    message: reactive[str] = reactive("")
-    kind: reactive[str] = reactive("")
+    seat: reactive[str] = reactive("")
+    covered_deg: reactive[tuple[float, ...] | None] = reactive(None, layout=True)
+    swing_deg: reactive[tuple[float | None, ...]] = reactive((None,) * N_JOINTS)
 
-    def text(self) -> str:
-        return self.message
+    def render(self) -> Content:
+        if self.covered_deg is None:
+            return Content(f"coverage in {self.seat}: ---")
+        parts: list[Content] = [Content(f"coverage in {self.seat}:")]
+        for j, (covered, swing) in enumerate(zip(self.covered_deg, self.swing_deg, strict=True)):
+            text = f" J{j + 1} {covered:.0f}" + ("" if swing is None else f"/{swing:.0f}")
+            short = swing is not None and covered < swing
+            parts.append(Content.styled(text, "bold $warning") if short else Content(text))
+        return Content("").join([*parts, Content(" deg")])
 
-    def watch_kind(self, old: str, new: str) -> None:
-        if old:
-            self.remove_class(f"-{old}")
-        if new:
-            self.add_class(f"-{new}")
 
-
-class IdentifyProgress(PlainText):
-    """The identification: stage, iteration and best F so far, and how it ended."""
-
-    stage: reactive[str] = reactive("")
-    iteration: reactive[int] = reactive(0)
-    best_f_mm: reactive[float | None] = reactive(None)
-    state: reactive[str] = reactive("idle")
-
-    def text(self) -> str:
-        if self.best_f_mm is None:
-            return self.state
-        return (
-            f"{self.state}: {self.stage} iteration {self.iteration}  best F {self.best_f_mm:.5f} mm"
-        )
-
-    def watch_state(self, old: str, new: str) -> None:
-        self.remove_class(f"-{old}")
-        self.add_class(f"-{new}")
+def _duration(seconds: float) -> str:
+    if seconds < 90:
+        return f"about {seconds:.0f} s"
+    return f"about {seconds / 60:.0f} min"
 
 
 class RecentEvents(PlainText):
@@ -149,9 +209,48 @@ class RecentEvents(PlainText):
 
     lines: reactive[tuple[str, ...]] = reactive(())
 
+    def __init__(self, title: str) -> None:
+        super().__init__()
+        self.border_title = title
+
     def add(self, messages: Sequence[str]) -> None:
         if messages:
             self.lines = (*self.lines, *messages)[-self.KEEP :]
 
     def text(self) -> str:
         return "\n".join(self.lines[-max(self.size.height, 1) :])
+
+
+class IdentifyStages(PlainText):
+    """The identification's stages as a checklist: done, running (with the swarm's iteration,
+    share and time left), to come; and the one F figure with what it means."""
+
+    stages: reactive[tuple[str, ...]] = reactive((), layout=True)
+    current: reactive[int] = reactive(-1)
+    iteration: reactive[int] = reactive(0)
+    iterations: reactive[int] = reactive(0)
+    time_left_s: reactive[float | None] = reactive(None)
+    best_f_mm: reactive[float | None] = reactive(None, layout=True)
+    #: The stages all ran.
+    finished: reactive[bool] = reactive(False, layout=True)
+
+    def text(self) -> str:
+        if self.finished:  # one line, so the result below has the room
+            return f"[x] {', '.join(self.stages)}"
+        rows = []
+        for k, stage in enumerate(self.stages):
+            done = k < self.current
+            mark = "[x]" if done else "[>]" if k == self.current else "[ ]"
+            row = f"{mark} {stage}"
+            if k == self.current and not done and stage.startswith("swarm") and self.iterations:
+                share = 100 * self.iteration // self.iterations
+                row += f"  {self.iteration}/{self.iterations} {share} %"
+                if self.time_left_s is not None:
+                    row += f"  {_duration(self.time_left_s)} left"
+            rows.append(row)
+        if self.best_f_mm is not None:
+            rows.append(
+                f"F {um(1000 * self.best_f_mm)} um = mean + 3 std of the training poses' tip "
+                "distances from their seat's mean tip (lower is better)"
+            )
+        return "\n".join(rows)

@@ -13,12 +13,13 @@ import contextlib
 import os
 import sys
 import threading
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
 from acquisition.capture import MAX_POSES_PER_SEAT, CaptureSettings
+from acquisition.guidance import GuidanceSettings
 from acquisition.runner import AcquisitionRunner, RunResult
 from armcal import api
 from armcal.api import Acquired, Source
@@ -37,10 +38,15 @@ from armcal.errors import ConfigError
 from armcal.events import Emitter
 from armcal.outputs import CommandFiles
 from calib.profile import ArmProfile
+from calib.residuals import LengthReference
 from sim_fixtures.faults import load_schedule
 
 #: Encoder resolution of the simulated encoders (counts per revolution).
 SIM_COUNTS_PER_REV = 1 << 19
+#: ``--target-um`` without a value (um, 2 sigma).
+DEFAULT_TARGET_UM = 10.0
+#: With a target and no --max-poses, the ceiling is this many times the least poses.
+DEFAULT_CEILING_FACTOR = 4
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -51,6 +57,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     add_acquire_options(parser, journal_required=True)
+    add_guidance_options(parser)
     add_events_option(parser)
     add_length_option(parser, "with --simulate: place seat B MM from seat A (a bar); repeatable")
     parser.add_argument("--out", metavar="poses.csv", help="pose file to write at the end")
@@ -115,14 +122,40 @@ def add_acquire_options(parser: argparse.ArgumentParser, *, journal_required: bo
         "--sim-transit-s", type=operator_s, default=1.0, help="operator: seat-to-seat time"
     )
     sim.add_argument("--sim-faults", metavar="FILE", help="fault schedule of the simulator")
+    parser.set_defaults(target_um=None, max_poses=None)  # add_guidance_options offers them
+
+
+def add_guidance_options(parser: argparse.ArgumentParser) -> None:
+    """``--target-um`` and ``--max-poses``: capture on until the predicted accuracy is enough."""
+    guided = parser.add_argument_group("guided capture")
+    guided.add_argument(
+        "--target-um",
+        type=number_in(0.0, 1e6),
+        nargs="?",
+        const=DEFAULT_TARGET_UM,
+        metavar="UM",
+        help="capture until the predicted worst point error (and, with a bar, length error) "
+        f"at 2 sigma is below this (alone: {DEFAULT_TARGET_UM:g} um); --poses-per-seat becomes "
+        "the least per seat",
+    )
+    guided.add_argument(
+        "--max-poses",
+        type=integer_in(1, 100 * MAX_POSES_PER_SEAT),
+        help="most poses in all (default with --target-um: "
+        f"{DEFAULT_CEILING_FACTOR} x seats x poses per seat)",
+    )
 
 
 def capture_settings(args: argparse.Namespace) -> CaptureSettings:
     seats = tuple(s.strip() for s in args.seats.split(",") if s.strip())
     seat_change = args.seat_change or ("auto" if args.simulate else "manual")
+    max_poses = args.max_poses
+    if max_poses is None and args.target_um is not None:
+        max_poses = DEFAULT_CEILING_FACTOR * len(seats) * args.poses_per_seat
     return CaptureSettings(
         seats=seats,
         poses_per_seat=args.poses_per_seat,
+        max_poses=max_poses,
         still_tol_deg=args.still_tol_deg,
         hold_s=args.hold_s,
         min_separation_deg=args.min_separation_deg,
@@ -147,19 +180,29 @@ def acquire(
     emitter = emitter or job_emitter(args, args.command)
     settings = capture_settings(args)
     lengths = lengths_dict(args.length)
-    with encoder_source(args, settings.seats, lengths, profile) as (backend, kwargs, truth):
+    refs = tuple(LengthReference(a, b, mm) for (a, b), mm in lengths.items())
+    guidance = GuidanceSettings(target_um=args.target_um, lengths=refs)
+    operators: list[Callable[[Mapping[str, object]], None]] = []
+    with encoder_source(args, settings.seats, lengths, profile, operators) as (
+        backend,
+        kwargs,
+        truth,
+    ):
         description = f"{backend} {kwargs.get('channel') or kwargs.get('port') or ''}".strip()
         if args.config:
             description = f"{backend} from {args.config}"
         done = api.acquire(
-            Source(backend, kwargs, description, truth),
+            Source(backend, kwargs, description, truth, tuple(operators)),
             profile,
             settings,
             journal_path,
             emitter=emitter,
             display_params=display_params,
             controls=None if settings.auto_seat else _listen_for_enter,
+            guidance=guidance,
         )
+    for line in done.guidance_summary:
+        print(line, file=sys.stderr)
     counts = ", ".join(f"{seat} {n}" for seat, n in done.counts.items())
     print(
         f"{done.result.poses} poses ({counts}); {done.result.duplicates} duplicates rejected; "
@@ -212,8 +255,10 @@ def encoder_source(
     seats: Sequence[str],
     lengths: dict[tuple[str, str], float],
     profile: ArmProfile,
+    operators: list[Callable[[Mapping[str, object]], None]] | None = None,
 ) -> Iterator[tuple[str, dict[str, Any], np.ndarray | None]]:
-    """``(backend, driver kwargs, truth)``: the options' source, or a running simulator."""
+    """``(backend, driver kwargs, truth)``: the options' source, or a running simulator, whose
+    operator's ``instruct`` is appended to ``operators`` (it follows the prompts' instructions)."""
     if not args.simulate:  # real seats are where they are: lengths only matter to identify
         backend, kwargs = source_config(args)
         yield backend, kwargs, None
@@ -232,6 +277,8 @@ def encoder_source(
         hold_s=args.sim_hold_s,
         transit_s=args.sim_transit_s,
     )
+    if operators is not None:
+        operators.append(motion.instruct)
     if (args.transport or "can") == "can":
         from sim_fixtures.can_encoders import ACTIONS, SimCanEncoders
 

@@ -150,7 +150,7 @@ def finished_lines(finished: Finished) -> list[str]:
     if finished.report_files:
         lines.append(f"report {finished.report_files[-1]}")
     if finished.record_id is not None:
-        lines.append(f"recorded as calibration {finished.record_id}")
+        lines.append(f"recorded as {finished.kind} {finished.record_id}")
     if finished.change is not None:
         lines.append(finished.change.message())
     return lines
