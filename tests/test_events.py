@@ -14,8 +14,8 @@ from armcal import cli
 EVENTS_MD = Path(__file__).parent.parent / "docs" / "events.md"
 FAST = ["--sim-move-s", "0.1", "--sim-hold-s", "0.2", "--sim-transit-s", "0.4", "--hold-s", "0.1"]
 #: Fields of the driver's fault event with the incident identity (docs/events.md).
-FAULT_FIELDS = {"kind", "fault_message", "joint", "node", "incident", "start_s", "end_s",
-                "permanent"}  # fmt: skip
+FAULT_FIELDS = {"kind", "error", "fault_message", "joint", "node", "incident", "start_s",
+                "end_s", "permanent"}  # fmt: skip
 
 
 def documented() -> dict[str, set[str]]:
@@ -79,7 +79,10 @@ def test_every_rejection_and_fault_becomes_a_documented_event():
     progress = Progress(CaptureState.MOVE_AWAY, "A", {"A": 3}, 10, 1, 1, None, None, None)
     duplicate = Rejection("A", 1.0, (1.0,) * 6, 2.5, 0)
     outlier = Rejection("A", 2.0, (2.0,) * 6, None, None, "outlier", "tip 0.3 mm out")
-    fault = FaultEvent(3.0, "EncoderTimeoutError", "no answer from joint 4", joint=4, node=4)
+    fault = FaultEvent(
+        3.0, "silent", "no answer from joint 4", joint=4, node=4, incident=7,
+        error="EncoderTimeoutError",
+    )  # fmt: skip
     translate(
         progress,
         [
@@ -95,11 +98,10 @@ def test_every_rejection_and_fault_becomes_a_documented_event():
     assert [e["reason"] for e in rejected] == ["duplicate", "outlier", "off_seat", "seat_full"]
     assert rejected[0]["distance_deg"] == 2.5 and rejected[1]["detail"] == "tip 0.3 mm out"
     (shown,) = [e for e in events if e["event"] == "fault"]
-    assert (shown["kind"], shown["joint"], shown["fault_message"]) == (
-        "EncoderTimeoutError",
-        4,
-        "no answer from joint 4",
-    )
+    assert (shown["kind"], shown["error"], shown["joint"], shown["incident"]) == (
+        "silent", "EncoderTimeoutError", 4, 7
+    )  # fmt: skip
+    assert shown["fault_message"] == "no answer from joint 4"
     for event in events:
         allowed = keys[event["event"]] | (FAULT_FIELDS if event["event"] == "fault" else set())
         assert set(event) <= allowed, event

@@ -20,7 +20,6 @@ from textual.worker import Worker, get_current_worker
 from acquisition.capture import CaptureMachine, CaptureState
 from acquisition.journal import Journal, read_journal
 from armcal import api
-from armcal.commands.solve import finished_lines
 from armcal.errors import ArmcalError
 from calib.identify import Identification, identify
 from calib.posedata import PoseData
@@ -307,8 +306,7 @@ class CalibrateScreen(ArmScreen):
             lengths=session.lengths,
             journal_path=session.journal_path,
         )
-        text = written_text(session.out_path, finished.parameter_backup)
-        self.show_written("; ".join([text, *finished_lines(finished)]), written=True)
+        self.show_written(written_text(session.out_path, finished.parameter_backup), written=True)
 
     def show_written(self, text: str, *, written: bool) -> None:
         """Say whether the result was written (else ``w`` is offered)."""
