@@ -71,7 +71,7 @@ def listing_lines(found: list[Record]) -> list[str]:
     lines = [f"{'id':>4}  {'recorded (UTC)':20}  {'kind':12}  {'arm':24}  {'F (mm)':>8}  verdict"]
     for r in found:
         lines.append(
-            f"{r.id:>4}  {r.recorded_utc:20}  {r.kind:12}  {r.identity():24}  "
+            f"{r.id:>4}  {r.recorded_utc:20}  {r.kind:12}  {r.arm:24}  "
             f"{r.objective_mm:8.4f}  {_short(r.verdict)}"
         )
     return lines
