@@ -47,8 +47,10 @@ def test_a_simulated_calibration_writes_its_events_in_the_documented_order(tmp_p
     assert events[0] == {**events[0], "format": "armcal-events", "format_version": 1}
     assert names[1] == "prompt" and names.count("captured") == 30
     last_capture = len(names) - 1 - names[::-1].index("captured")
-    tail = [n for n in names[last_capture + 1 :] if n not in ("state", "progress")]
+    # the guide may add its coverage advice on the last pose right after done (docs/events.md)
+    tail = [n for n in names[last_capture + 1 :] if n not in ("state", "progress", "prompt")]
     assert tail[:3] == ["done", "acquisition_end", "identify"]
+    assert "prompt" not in names[names.index("acquisition_end") :]
     assert set(tail[3:-2]) == {"stage"} and tail[-2:] == ["result", "end"]
     assert events[-1]["status"] == 0 and events[-1]["error"] is None
     result = events[-2]
