@@ -266,7 +266,10 @@ def _readings(entry: Mapping[str, Any], where: str) -> tuple[float, ...]:
     values = entry.get("readings_deg")
     if not isinstance(values, list) or len(values) != 6:
         raise ConfigError(f"{where}: readings_deg must be 6 numbers (degrees)")
-    readings = tuple(_number({"v": v}, "v", f"{where} readings_deg") for v in values)
+    readings = tuple(
+        _number({f"readings_deg[{i}]": v}, f"readings_deg[{i}]", where)
+        for i, v in enumerate(values)
+    )
     if max(map(abs, readings)) > READING_LIMIT_DEG:
         raise ConfigError(
             f"{where}: readings_deg {list(readings)} beyond +-{READING_LIMIT_DEG:g} degrees, "

@@ -1,11 +1,11 @@
 """The exit statuses of every ``armcal`` command, in one place so scripts can rely on them.
 
-    0    done (a verification: passed)
-    1    a verification failed its tolerance
-    2    bad input: an option, file or setting was refused; nothing was written
-    3    hardware never answered: no good sample from the encoders in the allowed time
-    130  interrupted by Ctrl-C (SIGINT); the journal keeps what was captured
-    143  terminated by SIGTERM; the journal keeps what was captured
+0    done (a verification: passed)
+1    a verification failed its tolerance
+2    bad input: an option, file or setting was refused; nothing was written
+3    hardware never answered: no good sample from the encoders in the allowed time
+130  interrupted by Ctrl-C (SIGINT); the journal keeps what was captured
+143  terminated by SIGTERM; the journal keeps what was captured
 """
 
 from __future__ import annotations

@@ -30,6 +30,10 @@ from armcal.inputfiles import file_kind
 #: ``<name>.bak`` plus ``<name>.bak.2`` .. ``<name>.bak.N``: the previous N versions.
 BACKUP_GENERATIONS = 3
 
+#: Bytes the longest file made beside an output adds to its name: ``.<name>.bak.<pid>.<8>.tmp``
+#: (a pid of up to 7 digits, mkstemp's 8 random characters).
+_SIDECAR_CHARS = len("..bak...tmp") + 7 + 8
+
 
 def check_output(path: str | Path) -> Path:
     """The file a write to ``path`` replaces (a symlink resolved), checked against the rules.
@@ -38,6 +42,8 @@ def check_output(path: str | Path) -> Path:
 
     :raises OutputError: naming the path and what is wrong with it.
     """
+    if str(path).endswith(("/", os.sep)):  # realpath would drop the slash and write a file
+        raise OutputError(f"{path} ends with {os.sep}: it names a folder; an output is a file")
     target = Path(os.path.realpath(path))
     try:
         st = os.stat(target)
@@ -60,7 +66,22 @@ def check_output(path: str | Path) -> Path:
         raise OutputError(f"{path}: the folder {folder} {what}")
     if not os.access(folder, os.W_OK | os.X_OK):
         raise OutputError(f"{path}: the folder {folder} is not writable")
+    _check_name_length(path, target)
     return target
+
+
+def _check_name_length(path: str | Path, target: Path) -> None:
+    """Refuse a name too long for its temporary file, which would fail only after the work."""
+    try:
+        name_max = os.pathconf(target.parent, "PC_NAME_MAX")
+    except (OSError, ValueError):
+        return
+    longest = len(os.fsencode(target.name)) + _SIDECAR_CHARS
+    if longest > name_max:
+        raise OutputError(
+            f"{path}: the name is too long: its temporary file would need {longest} bytes, "
+            f"more than the {name_max} this folder allows; use a shorter name"
+        )
 
 
 def clean_stale_temporaries(target: Path) -> list[Path]:

@@ -447,6 +447,15 @@ def test_mutated_journals_are_refused_as_malformed(tmp_path):
             read_journal(path)
 
 
+def test_a_journal_reading_that_is_not_a_number_is_named_by_its_place(tmp_path):
+    doc = json.loads(json.dumps(GOOD_JOURNAL))
+    doc["poses"][0]["readings_deg"][4] = float("nan")
+    path = tmp_path / "j.json"
+    path.write_text(json.dumps(doc))
+    with pytest.raises(DataFileError, match=r"pose 1: readings_deg\[4\] must be a finite number"):
+        read_journal(path)
+
+
 @pytest.mark.parametrize("good", [GOOD_SERIAL, GOOD_CAN], ids=["serial", "can"])
 def test_mutated_encoder_sections_are_refused_by_key(good):
     for doc in mutations(good, random.Random(12), 400):
@@ -466,7 +475,10 @@ def test_mutated_profiles_are_refused_by_key():
 OPTION_CASES: dict[str, tuple[list[str], str]] = {
     "solve --seed -1": (["solve", "poses.csv", "--seed", "-1"], "argument --seed: -1 is not in"),
     "solve --seed 2**64": (["solve", "poses.csv", "--seed", str(2**64)], "argument --seed"),
-    "solve --length 1e400": (["solve", "poses.csv", "--length", "A-B=1e400"], "A-B=1e400"),
+    "solve --length 1e400": (
+        ["solve", "poses.csv", "--length", "A-B=1e400"],
+        "'A-B=1e400': the length must be finite and above 0 mm",
+    ),
     "solve --length 3e6": (["solve", "poses.csv", "--length", "A-B=3000000"], "is impossible"),
     "solve --length nan": (["solve", "poses.csv", "--length", "A-B=nan"], "A-B=nan"),
     "solve --iterations 0": (["solve", "poses.csv", "--iterations", "0"], "--iterations: 0"),
@@ -538,6 +550,15 @@ OPTION_CASES: dict[str, tuple[list[str], str]] = {
     "simulate-encoders --duration-s inf": (
         ["simulate-encoders", "--transport", "can", "--duration-s", "inf"],
         "--duration-s: inf",
+    ),
+    "fk --params empty": (["fk", "--poses", "poses.csv", "--params", ""], "--params: an empty"),
+    "acquire --journal empty": (
+        ["acquire", "--simulate", "--journal", ""],
+        "--journal: an empty path names no file",
+    ),
+    "simulate-encoders --faults empty": (
+        ["simulate-encoders", "--transport", "can", "--faults", ""],
+        "--faults: an empty path",
     ),
     "calibrate plan the fit would refuse": (
         ["calibrate", "--simulate", "--seats", "A,B", "--poses-per-seat", "15", "--out", "p.toml"],
@@ -641,6 +662,15 @@ OUTPUT_CASES: dict[str, tuple[Case, str]] = {
         lambda d: ["tui", "--simulate", "--params", "params.toml", "--out", "params.toml"],
         "is also the input --params",
     ),
+    "--out with a trailing slash": (
+        lambda d: ["solve", "poses.csv", "--out", "p.toml/"],
+        "p.toml/ ends with /: it names a folder",
+    ),
+    "--out too long a name for its temporary file": (
+        lambda d: ["solve", "poses.csv", "--out", "p" * 240],
+        "the name is too long: its temporary file would need 266 bytes",
+    ),
+    "--out empty": (lambda d: ["solve", "poses.csv", "--out", ""], "--out: an empty path"),
 }
 
 

@@ -32,6 +32,7 @@ from acquisition.runner import AcquisitionRunner, RunResult
 from armcal.commands.common import (
     add_length_option,
     add_profile_option,
+    file_path,
     integer_in,
     lengths_dict,
     number_in,
@@ -58,7 +59,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     add_acquire_options(parser, journal_required=True)
     add_length_option(parser, "with --simulate: place seat B MM from seat A (a bar); repeatable")
-    parser.add_argument("--out", metavar="poses.csv", help="pose file to write at the end")
+    parser.add_argument(
+        "--out", type=file_path, metavar="poses.csv", help="pose file to write at the end"
+    )
     parser.set_defaults(func=run, files=files)
 
 
@@ -85,6 +88,7 @@ def add_acquire_options(parser: argparse.ArgumentParser, *, journal_required: bo
     )
     parser.add_argument(
         "--journal",
+        type=file_path,
         metavar="session.json",
         required=journal_required,
         help="session journal: written after every capture, resumed when it exists",
@@ -119,7 +123,9 @@ def add_acquire_options(parser: argparse.ArgumentParser, *, journal_required: bo
     sim.add_argument(
         "--sim-transit-s", type=operator_s, default=1.0, help="operator: seat-to-seat time"
     )
-    sim.add_argument("--sim-faults", metavar="FILE", help="fault schedule of the simulator")
+    sim.add_argument(
+        "--sim-faults", type=file_path, metavar="FILE", help="fault schedule of the simulator"
+    )
 
 
 def capture_settings(args: argparse.Namespace) -> CaptureSettings:

@@ -19,7 +19,7 @@ from armcal.commands.acquire import (
     capture_settings,
     stopped_status,
 )
-from armcal.commands.common import profile_from
+from armcal.commands.common import file_path, profile_from
 from armcal.commands.solve import (
     add_identify_options,
     identify_options,
@@ -43,8 +43,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     add_acquire_options(parser, journal_required=False)
     add_identify_options(parser)
-    parser.add_argument("--out", required=True, metavar="params.toml", help="parameter file")
-    parser.add_argument("--poses-out", metavar="poses.csv", help="also write the pose file")
+    parser.add_argument(
+        "--out", required=True, type=file_path, metavar="params.toml", help="parameter file"
+    )
+    parser.add_argument(
+        "--poses-out", type=file_path, metavar="poses.csv", help="also write the pose file"
+    )
     parser.set_defaults(func=run, files=files)
 
 

@@ -53,9 +53,23 @@ def number_in(low: float, high: float, *, zero: bool = False) -> Callable[[str],
 seed_type = integer_in(0, MAX_SEED)
 
 
+def file_path(text: str) -> str:
+    """An argparse ``type`` for a file option: an empty value (``--out "$UNSET"``) names no file.
+
+    Left through, ``""`` read as "option not given" (``fk --params ""`` computed with the
+    nominal arm, ``solve --out ""`` wrote nothing, with exit 0) or as the current folder.
+    """
+    if not text:
+        raise argparse.ArgumentTypeError("an empty path names no file")
+    return text
+
+
 def add_profile_option(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "--profile", metavar="FILE", help="arm profile (TOML); default: the Table 1 arm"
+        "--profile",
+        type=file_path,
+        metavar="FILE",
+        help="arm profile (TOML); default: the Table 1 arm",
     )
 
 
@@ -84,8 +98,10 @@ def parse_length(text: str) -> tuple[tuple[str, str], float]:
         length = float(value)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{value!r} is not a length in mm") from None
-    if first == second or not 0 < length < math.inf:  # plausibility: calib.plausibility
-        raise argparse.ArgumentTypeError(f"{text!r}: two different seats and a positive length")
+    if first == second:
+        raise argparse.ArgumentTypeError(f"{text!r}: a length joins two different seats")
+    if not 0 < length < math.inf:  # its plausibility: calib.plausibility
+        raise argparse.ArgumentTypeError(f"{text!r}: the length must be finite and above 0 mm")
     return (first, second), length
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from armcal.commands.common import add_profile_option, profile_from
+from armcal.commands.common import add_profile_option, file_path, profile_from
 from armcal.outputs import CommandFiles
 from calib.atomicfile import atomic_write_bytes
 from calib.kinematics import tip_points
@@ -17,11 +17,15 @@ def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "fk", help="tip point of each pose (x_mm, y_mm, z_mm)", description=__doc__
     )
-    parser.add_argument("--poses", required=True, metavar="CSV", help="pose file")
+    parser.add_argument("--poses", required=True, type=file_path, metavar="CSV", help="pose file")
     group = parser.add_mutually_exclusive_group()
-    group.add_argument("--params", metavar="FILE", help="parameter file to compute with")
+    group.add_argument(
+        "--params", type=file_path, metavar="FILE", help="parameter file to compute with"
+    )
     add_profile_option(group)
-    parser.add_argument("--out", metavar="CSV", help="write here instead of standard output")
+    parser.add_argument(
+        "--out", type=file_path, metavar="CSV", help="write here instead of standard output"
+    )
     parser.set_defaults(func=run, files=files)
 
 

@@ -9,7 +9,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from armcal.commands.common import integer_in, number_in, seed_type
+from armcal.commands.common import file_path, integer_in, number_in, seed_type
 from drivers.config import MAX_COUNTS_PER_REV
 from sim_fixtures.faults import load_schedule
 
@@ -40,7 +40,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--seed", type=seed_type, default=0, help="seed of the simulated arm/motion"
     )
-    parser.add_argument("--faults", metavar="FILE", help="TOML fault schedule ([[fault]] steps)")
+    parser.add_argument(
+        "--faults", type=file_path, metavar="FILE", help="TOML fault schedule ([[fault]] steps)"
+    )
     parser.add_argument(
         "--duration-s",
         type=number_in(0.0, 1e7),

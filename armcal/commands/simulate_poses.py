@@ -7,6 +7,7 @@ import argparse
 from armcal.commands.common import (
     add_length_option,
     add_profile_option,
+    file_path,
     integer_in,
     lengths_dict,
     number_in,
@@ -32,8 +33,12 @@ def register(subparsers) -> None:
     parser.add_argument(
         "--seed", type=seed_type, default=0, help="seed of the true arm and the poses"
     )
-    parser.add_argument("--out", required=True, metavar="CSV", help="pose file to write")
-    parser.add_argument("--truth", metavar="TOML", help="truth to write (parameter-file format)")
+    parser.add_argument(
+        "--out", required=True, type=file_path, metavar="CSV", help="pose file to write"
+    )
+    parser.add_argument(
+        "--truth", type=file_path, metavar="TOML", help="truth to write (parameter-file format)"
+    )
     add_length_option(parser, "place seat B exactly MM from seat A (a bar); repeatable")
     noise = number_in(0.0, 10.0, zero=True)
     parser.add_argument("--encoder-noise-deg", type=noise, default=Noise.encoder_deg)

@@ -9,6 +9,7 @@ from collections.abc import Callable
 from armcal.commands.common import (
     add_length_option,
     add_profile_option,
+    file_path,
     integer_in,
     lengths_dict,
     number_in,
@@ -28,10 +29,12 @@ def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "solve", help="identify the parameters from a pose file", description=__doc__
     )
-    parser.add_argument("poses", metavar="POSES.csv", help="pose file")
+    parser.add_argument("poses", type=file_path, metavar="POSES.csv", help="pose file")
     add_profile_option(parser)
     add_identify_options(parser)
-    parser.add_argument("--out", metavar="params.toml", help="parameter file to write")
+    parser.add_argument(
+        "--out", type=file_path, metavar="params.toml", help="parameter file to write"
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.set_defaults(func=run, files=files)
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from armcal.commands.common import integer_in
+from armcal.commands.common import file_path, integer_in
 from armcal.errors import ConfigError
 from drivers.config import MAX_COUNTS_PER_REV, check_options, load_config
 
@@ -13,7 +13,9 @@ from drivers.config import MAX_COUNTS_PER_REV, check_options, load_config
 def add_source_options(parser: argparse.ArgumentParser, *, required: bool = True) -> None:
     """``--config FILE`` or ``--transport can|serial`` with its connection options."""
     source = parser.add_mutually_exclusive_group(required=required)
-    source.add_argument("--config", metavar="FILE", help="TOML file with an [encoders] section")
+    source.add_argument(
+        "--config", type=file_path, metavar="FILE", help="TOML file with an [encoders] section"
+    )
     source.add_argument("--transport", choices=("can", "serial"), help="connect without a file")
     parser.add_argument("--interface", default="socketcan", help="python-can interface (CAN)")
     parser.add_argument("--channel", default="can0", help="python-can channel (CAN)")

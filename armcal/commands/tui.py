@@ -21,7 +21,7 @@ from armcal.commands.acquire import (
     encoder_source,
 )
 from armcal.commands.calibrate import check_capture_plan, default_journal
-from armcal.commands.common import lengths_dict, profile_from
+from armcal.commands.common import file_path, lengths_dict, profile_from
 from armcal.commands.solve import add_identify_options, identify_options
 from armcal.errors import ConfigError
 from armcal.outputs import CommandFiles
@@ -42,12 +42,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_identify_options(parser)
     parser.add_argument(
         "--params",
+        type=file_path,
         metavar="FILE",
         help="parameter file of the live tip and single-point error (default: nominal)",
     )
     parser.add_argument(
         "--out",
         default="params.toml",
+        type=file_path,
         metavar="params.toml",
         help="parameter file the identify screen writes (default params.toml)",
     )
