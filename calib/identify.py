@@ -266,7 +266,7 @@ def identify(
     x_train = model.full(z)[0]
     before = _evaluate(profile.nominal, train, holdout, lengths)
     after = _evaluate(x_train, train, holdout, lengths)
-    notes = []
+    notes = screening.notes()  # first: what was left out is read before what was made of the rest
     if holdout is None:
         notes.append("no poses held out: the result is not validated")
     elif after["holdout"].objective_mm >= before["holdout"].objective_mm:
@@ -297,7 +297,6 @@ def identify(
             f"no length reference: the scale is held by fixing {scale_held_by} at nominal; "
             "give --length A-B=MM (a bar between two seats) to identify it"
         )
-    notes += screening.notes()
     outside = check_parameter_bounds(x, profile, free)
     if outside:
         notes.append(outside)

@@ -103,10 +103,21 @@ class Screening:
         if not self.excluded:
             return []
         total = len(self.kept) + len(self.excluded)
+        rules = []  # the rules that excluded something, so none is read as the reason for another
+        if any(p.reason != "outlier" for p in self.excluded):
+            rules.append(
+                f"with the nominal arm a tip more than {SEAT_RADIUS_MM:g} mm from its seat's "
+                "centre is not in that seat"
+            )
+        if any(p.reason == "outlier" for p in self.excluded):
+            rules.append(
+                f"an outlier lies farther than {self.threshold_mm:.4f} mm from its seat's mean: "
+                f"{OUTLIER_SIGMAS:g} x the noise sigma {self.noise_mm:.4f} mm, at least "
+                f"{OUTLIER_FLOOR_MM:g} mm"
+            )
         rule = (
-            f"{len(self.excluded)} of {total} poses excluded from the fit (an outlier lies "
-            f"farther than {self.threshold_mm:.4f} mm from its seat's mean: {OUTLIER_SIGMAS:g} x "
-            f"the noise {self.noise_mm:.4f} mm, at least {OUTLIER_FLOOR_MM:g} mm)"
+            f"{len(self.excluded)} of {total} poses excluded from the fit ({'; '.join(rules)}; "
+            "poses counted from 1 in the order of the pose file or journal, blank lines skipped)"
         )
         return [rule, *(f"excluded {p.describe()}" for p in self.excluded)]
 

@@ -194,7 +194,7 @@ def test_solve_prints_a_readable_summary(bar_poses, capsys):
     [
         (["--algo", "magic"], "invalid choice: 'magic'"),
         (["--length", "A-Q=300"], "names seat 'Q', which is not in the data"),
-        (["--length", "A-B=-3"], "positive length"),
+        (["--length", "A-B=-3"], "must be finite and above 0 mm"),
     ],
 )
 def test_solve_refuses_bad_input_and_writes_nothing(tmp_path, bar_poses, capsys, args, message):
