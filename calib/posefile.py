@@ -25,7 +25,8 @@ from calib.posedata import READING_LIMIT_DEG, PoseData
 
 THETA_COLUMNS = tuple(f"theta{i}" for i in range(1, 7))
 CONE_COLUMN = "cone"
-_NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?", re.ASCII)
+#: A plain decimal number, as a pose file and every numeric option take it.
+PLAIN_NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?", re.ASCII)
 
 
 def read_poses(path: str | Path) -> PoseData:
@@ -82,7 +83,7 @@ def _cell(path, line: int, name: str, row: list[str], index: int) -> str:
 
 def _number(path, line: int, name: str, row: list[str], index: int) -> float:
     cell = _cell(path, line, name, row, index)
-    value = float(cell) if _NUMBER.fullmatch(cell) else math.nan
+    value = float(cell) if PLAIN_NUMBER.fullmatch(cell) else math.nan
     if math.isnan(value) and cell.lower().lstrip("+-") not in ("nan", "inf", "infinity"):
         shown = cell if len(cell) <= 40 else cell[:40] + "..."
         raise DataFileError(path, f"{shown!r} is not a number", line=line, column=name)

@@ -551,6 +551,15 @@ OPTION_CASES: dict[str, tuple[list[str], str]] = {
         ["simulate-encoders", "--transport", "can", "--duration-s", "inf"],
         "--duration-s: inf",
     ),
+    "solve --seed in full-width digits": (["solve", "poses.csv", "--seed", "\uff15"], "--seed: "),
+    "acquire --poses-per-seat 1_0": (
+        ["acquire", "--simulate", "--journal", "j.json", "--poses-per-seat", "1_0"],
+        "--poses-per-seat: '1_0' is not an integer",
+    ),
+    "acquire --hold-s 1_0": (
+        ["acquire", "--simulate", "--journal", "j.json", "--hold-s", "1_0"],
+        "--hold-s: '1_0' is not a number",
+    ),
     "fk --params empty": (["fk", "--poses", "poses.csv", "--params", ""], "--params: an empty"),
     "acquire --journal empty": (
         ["acquire", "--simulate", "--journal", ""],

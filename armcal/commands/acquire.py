@@ -32,6 +32,7 @@ from acquisition.runner import AcquisitionRunner, RunResult
 from armcal.commands.common import (
     add_length_option,
     add_profile_option,
+    decimal,
     file_path,
     integer_in,
     lengths_dict,
@@ -109,7 +110,7 @@ def add_acquire_options(parser: argparse.ArgumentParser, *, journal_required: bo
         ("--max-gap-s", "a longer gap between samples restarts the stillness window"),
     ):
         default = getattr(defaults, option[2:].replace("-", "_"))
-        parser.add_argument(option, type=float, default=default, help=f"{text} ({default:g})")
+        parser.add_argument(option, type=decimal, default=default, help=f"{text} ({default:g})")
     sim = parser.add_argument_group("simulation")
     sim.add_argument(
         "--simulate",

@@ -10,11 +10,13 @@ import sys
 from collections.abc import Callable
 
 from armcal.errors import ConfigError
+from calib.posefile import PLAIN_NUMBER
 from calib.profile import ArmProfile, load_profile
 
 #: Seeds are what numpy's generators take from every platform: 0 .. 2**32 - 1.
 MAX_SEED = 2**32 - 1
 
+_INTEGER = re.compile(r"[+-]?[0-9]+", re.ASCII)
 _LENGTH = re.compile(r"^\s*([A-Za-z0-9_]+)\s*-\s*([A-Za-z0-9_]+)\s*=\s*([0-9.eE+-]+)\s*$")
 
 
@@ -22,10 +24,9 @@ def integer_in(low: int, high: int) -> Callable[[str], int]:
     """An argparse ``type``: a decimal integer in ``low..high``."""
 
     def parse(text: str) -> int:
-        try:
-            value = int(text, 10)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        if not _INTEGER.fullmatch(text.strip()):  # int() also takes 1_0 and other scripts' digits
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer")
+        value = int(text, 10)
         if not low <= value <= high:
             raise argparse.ArgumentTypeError(f"{value} is not in {low}..{high}")
         return value
@@ -37,10 +38,7 @@ def number_in(low: float, high: float, *, zero: bool = False) -> Callable[[str],
     """An argparse ``type``: a finite number in ``(low, high]`` (``[low, high]`` with ``zero``)."""
 
     def parse(text: str) -> float:
-        try:
-            value = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+        value = decimal(text)
         above_low = low <= value if zero else low < value
         if not (math.isfinite(value) and above_low and value <= high):
             bounds = f"{'[' if zero else '('}{low:g}, {high:g}]"
@@ -48,6 +46,15 @@ def number_in(low: float, high: float, *, zero: bool = False) -> Callable[[str],
         return value
 
     return parse
+
+
+def decimal(text: str) -> float:
+    """An argparse ``type``: a plain decimal number as a pose file takes it (``nan`` and ``inf``
+    pass, for the range check to name): ``float()`` alone also reads ``1_0`` as 10."""
+    word = text.strip().lower().lstrip("+-")
+    if not (PLAIN_NUMBER.fullmatch(text.strip()) or word in ("nan", "inf", "infinity")):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number")
+    return float(text)
 
 
 seed_type = integer_in(0, MAX_SEED)
