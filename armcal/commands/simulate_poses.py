@@ -14,6 +14,7 @@ from armcal.commands.common import (
     profile_from,
     seed_type,
 )
+from armcal.errors import ConfigError
 from armcal.outputs import CommandFiles
 from calib.paramfile import ParameterFile, write_parameter_file
 from calib.posefile import write_poses
@@ -56,6 +57,8 @@ def files(args: argparse.Namespace) -> CommandFiles:
 def run(args: argparse.Namespace) -> int:
     profile = profile_from(args)
     cones = [c.strip() for c in args.cones.split(",") if c.strip()]
+    if not cones or len(set(cones)) != len(cones):  # "" ended in a traceback, A,A doubled seat A
+        raise ConfigError(f"--cones: distinct seat names, comma separated, got {args.cones!r}")
     noise = Noise(args.encoder_noise_deg, args.counts_per_rev, args.seating_noise_mm)
     sim = simulate_capture(
         profile,
