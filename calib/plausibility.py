@@ -31,7 +31,11 @@ NONLINEAR_SAFETY = 1.5
 #: Added to the allowed change (mm): the seats' mean tips are averages of noisy poses.
 REFERENCE_NOISE_MM = 1.0
 #: A written parameter outside its bounds by more than this share of the bound width fails.
-BOUND_MARGIN = 0.5
+#: Clean simulated captures (both profiles, 20 and 60 poses per seat, with and without a bar)
+#: left every parameter within 0.01 of the width beyond its bounds; a bar given 3 % too long
+#: (``A-B=310`` for 300 mm: every length scaled, a2 = 408.5 mm for bounds 385 to 405, 24 mm of
+#: error at the reach) lies 0.17 beyond and must fail, so 0.5 was too lax.
+BOUND_MARGIN = 0.1
 #: Central-difference step of dD/dp (mm or degrees).
 STEP = 1e-4
 
@@ -101,6 +105,6 @@ def check_parameter_bounds(x: np.ndarray, profile: ArmProfile, free: np.ndarray)
     if not outside:
         return None
     return (
-        f"outside the profile bounds: {', '.join(outside)} (each absorbs a held parameter; "
-        "see the correlated pairs)"
+        f"outside the profile bounds: {', '.join(outside)} (each absorbs a held parameter, "
+        "see the correlated pairs; or a length reference is a little off)"
     )

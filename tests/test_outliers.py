@@ -167,6 +167,15 @@ def test_solve_fails_and_writes_nothing_when_a_parameter_leaves_its_bounds_far(
     assert not out.exists()
 
 
+def test_a_bar_three_percent_too_long_fails_instead_of_scaling_the_arm(tmp_path, bar_files, capsys):
+    """Inside the references' plausible range (the profile's whole bounds box), but absorbed as
+    a 3 % scale: every length beyond its bounds, 24 mm of error at the arm's reach."""
+    out = tmp_path / "params.toml"
+    args = ["solve", str(bar_files / "poses.csv"), "--algo", "lm", "--length", "A-B=310"]
+    assert main([*args, "--out", str(out)]) == 2
+    assert "the fit put a2 = 408" in capsys.readouterr().err and not out.exists()
+
+
 def test_a_pose_far_from_every_seat_is_excluded_as_off_seat(profile, bar):
     readings = bar[0].data.readings_deg.copy()
     readings[5, 0] += 30.0  # joint 1 swung away: the tip is far from both seats
