@@ -14,7 +14,7 @@ import collections
 import json
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -46,8 +46,14 @@ class Journal:
     runs: list[dict[str, Any]] = field(default_factory=list)
     poses: list[CapturedPose] = field(default_factory=list)
     rejections: list[Rejection] = field(default_factory=list)
+    #: Poses the operator took back (undo), kept for the record; never identified.
+    undone: list[CapturedPose] = field(default_factory=list)
     faults: list[FaultEvent] = field(default_factory=list)
     fault_counts: collections.Counter[str] = field(default_factory=collections.Counter)
+    #: Incidents recorded by this process (numbers are unique only within one process).
+    _incidents: set[int] = field(default_factory=set, init=False, repr=False, compare=False)
+    #: Results of ``armcal verify`` runs on these poses (:mod:`acquisition.verification`).
+    verifications: list[dict[str, Any]] = field(default_factory=list)
 
     @classmethod
     def create(cls, path: str | Path, settings: CaptureSettings, profile_name: str) -> Journal:
@@ -92,6 +98,17 @@ class Journal:
     def add_pose(self, pose: CapturedPose) -> None:
         self.poses.append(pose)
 
+    def undo_pose(self, pose: CapturedPose) -> None:
+        """Move ``pose`` (the latest of its seat) from the poses to the undone record.
+
+        :raises ConfigError: the journal does not hold it.
+        """
+        try:
+            index = len(self.poses) - 1 - self.poses[::-1].index(pose)
+        except ValueError:
+            raise ConfigError(f"{self.path}: no such pose to undo") from None
+        self.undone.append(self.poses.pop(index))
+
     @property
     def duplicates(self) -> tuple[Rejection, ...]:
         """The rejections of kind duplicate (read only: add with :meth:`add_rejection`)."""
@@ -100,13 +117,27 @@ class Journal:
     def add_rejection(self, rejection: Rejection) -> None:
         self.rejections.append(rejection)
 
-    def add_fault(self, event: FaultEvent) -> None:
+    def add_fault(self, event: FaultEvent) -> bool:
+        """Record a fault event; True when it is a new incident, counted now.
+
+        A later event of an incident already here (its end, say) replaces the entry and is
+        not counted again: ``fault_counts`` counts incidents.
+        """
+        if event.incident and event.incident in self._incidents:  # 0: no identity
+            for i in reversed(range(len(self.faults))):
+                if self.faults[i].incident == event.incident:
+                    self.faults[i] = replace(event, start_s=self.faults[i].start_s)
+                    break
+            return False
+        self._incidents.add(event.incident)
         self.fault_counts[event.kind] += 1
         self.faults.append(event)
         del self.faults[:-MAX_FAULTS]
+        return True
 
     def save(self) -> None:
-        """Replace the file atomically (no ``.bak``: the journal only ever grows)."""
+        """Replace the file atomically (no ``.bak``: the journal only grows; an undone pose
+        moves to ``undone``)."""
         text = json.dumps(self.to_dict(), indent=1) + "\n"
         atomic_write_bytes(self.path, text.encode(), backup=False)
 
@@ -121,8 +152,10 @@ class Journal:
             "runs": self.runs,
             "poses": [asdict(p) for p in self.poses],
             "rejections": [asdict(r) for r in self.rejections],
+            "undone": [asdict(p) for p in self.undone],
             "fault_counts": dict(self.fault_counts),
             "faults": [asdict(f) for f in self.faults],
+            "verifications": self.verifications,
         }
 
     def pose_data(self) -> PoseData:
@@ -182,6 +215,8 @@ def _from_doc(path: Path, doc: Mapping[str, Any]) -> Journal:
     )
     for i, entry in enumerate(_get(doc, "poses", list), start=1):
         journal.poses.append(_pose(entry, f"pose {i}", settings.seats))
+    for i, entry in enumerate(doc.get("undone", []), start=1):  # absent before undo existed
+        journal.undone.append(_pose(entry, f"undone pose {i}", settings.seats))
     # journals written before outliers were rejected list only duplicates, under "duplicates"
     key = "duplicates" if "duplicates" in doc and "rejections" not in doc else "rejections"
     for i, entry in enumerate(_get(doc, key, list), start=1):
@@ -191,6 +226,8 @@ def _from_doc(path: Path, doc: Mapping[str, Any]) -> Journal:
         if isinstance(count, bool) or not isinstance(count, int) or count < 0:
             raise ConfigError(f"fault_counts {kind!r} must be a count (integer >= 0): {count!r}")
         journal.fault_counts[kind] = count
+    if "verifications" in doc:  # journals written before armcal verify have none
+        journal.verifications = list(_get(doc, "verifications", list))
     return journal
 
 

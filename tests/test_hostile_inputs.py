@@ -568,6 +568,15 @@ OPTION_CASES: dict[str, tuple[list[str], str]] = {
         ["acquire", "--simulate", "--journal", "j.json", "--hold-s", "1_0"],
         "--hold-s: '1_0' is not a number",
     ),
+    "verify --tol-point-mm inf passed anything": (
+        ["verify", "--params", "params.toml", "--poses", "poses.csv", "--tol-point-mm", "inf"],
+        "--tol-point-mm: inf is not in (0, 100]",
+    ),
+    "verify --tol-length-mm 1e400": (
+        ["verify", "--params", "params.toml", "--poses", "poses.csv", "--tol-length-mm", "1e400"],
+        "--tol-length-mm: 1e400 is not in",
+    ),
+    "verify --params empty": (["verify", "--params", "", "--poses", "poses.csv"], "--params: an"),
     "fk --params empty": (["fk", "--poses", "poses.csv", "--params", ""], "--params: an empty"),
     "acquire --journal empty": (
         ["acquire", "--simulate", "--journal", ""],
