@@ -576,6 +576,10 @@ OPTION_CASES: dict[str, tuple[list[str], str]] = {
         ["verify", "--params", "params.toml", "--poses", "poses.csv", "--tol-length-mm", "1e400"],
         "--tol-length-mm: 1e400 is not in",
     ),
+    "verify with an impossible bar": (
+        ["verify", "--params", "params.toml", "--poses", "poses.csv", "--length", "A-B=1e-9"],
+        "length reference A-B = 1e-09 mm is impossible",
+    ),
     "verify --params empty": (["verify", "--params", "", "--poses", "poses.csv"], "--params: an"),
     "fk --params empty": (["fk", "--poses", "poses.csv", "--params", ""], "--params: an empty"),
     "acquire --journal empty": (

@@ -41,6 +41,7 @@ from armcal.commands.common import (
 )
 from armcal.errors import ConfigError
 from armcal.outputs import CommandFiles
+from calib.plausibility import check_references
 from calib.posefile import read_poses
 from calib.residuals import LengthReference
 
@@ -121,6 +122,7 @@ def run(args: argparse.Namespace) -> int:
         if not done.result.complete:
             return stopped_status(done.result)
         journal, data = done.journal, done.journal.pose_data()
+    check_references(data, profile, lengths)  # a wrong bar is bad input, not a failed arm
     outcome = verify_parameters(
         args.params,
         params,
