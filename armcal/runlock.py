@@ -57,6 +57,11 @@ class RunLock:
                         f"{shown_as} is in use by another armcal run ({_holder(fd)}); "
                         "wait for it to end or stop it"
                     ) from None
+                if not _is_ours(fd):  # a Gemfile.lock beside --out Gemfile: not ours to delete
+                    raise OutputError(
+                        f"{path} is not armcal's lock file, and armcal would lock {shown_as} "
+                        "with that name: rename that file, or write to another one"
+                    )
                 with contextlib.suppress(FileNotFoundError):
                     if os.stat(path).st_ino == st.st_ino:
                         with contextlib.suppress(OSError):  # a full disk: the lock still holds
@@ -74,6 +79,22 @@ class RunLock:
             os.unlink(self.path)
         os.close(self._fd)
         self._fd = None
+
+
+#: What a lock file holds, one JSON object: who has the lock, for the refusal message.
+HOLDER_KEYS = frozenset({"pid", "host", "started_utc", "command"})
+
+
+def _is_ours(fd: int) -> bool:
+    """Empty (just made, or its run was killed before writing) or a holder record of armcal's."""
+    data = os.pread(fd, 4097, 0)
+    if not data:
+        return True
+    try:
+        holder = json.loads(data)
+    except ValueError:
+        return False
+    return isinstance(holder, dict) and set(holder) == HOLDER_KEYS
 
 
 def _write_holder(fd: int) -> None:

@@ -692,6 +692,13 @@ OUTPUT_CASES: dict[str, tuple[Case, str]] = {
         lambda d: ["tui", "--simulate", "--params", "params.toml", "--out", "params.toml"],
         "is also the input --params",
     ),
+    "--out beside a user's file of its lock's name": (
+        lambda d: (
+            put(d, "Gemfile.lock", "GEM\n  specs:\n"),
+            ["fk", "--poses", "poses.csv", "--out", "Gemfile"],
+        )[1],
+        "Gemfile.lock is not armcal's lock file",
+    ),
     "--out with a trailing slash": (
         lambda d: ["solve", "poses.csv", "--out", "p.toml/"],
         "p.toml/ ends with /: it names a folder",
