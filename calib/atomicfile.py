@@ -170,6 +170,12 @@ def _rotate_backups(target: Path, mode: int) -> Path:
             if newer.is_file():
                 os.replace(newer, older)
         os.replace(old, backups[0])
+    except OSError as err:  # a folder named p.toml.bak: say so, not "cannot write p.toml"
+        _discard(old)
+        raise OutputError(
+            f"cannot keep the previous {target.name} as {backups[0].name} (or shift the older "
+            f"backups) in {target.parent}: {err.strerror or err}"
+        ) from err
     except BaseException:
         _discard(old)
         raise

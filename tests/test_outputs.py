@@ -98,6 +98,18 @@ def test_backups_are_bounded_and_shift_one_generation_per_write(tmp_path):
     assert len(list(tmp_path.iterdir())) == 1 + BACKUP_GENERATIONS
 
 
+def test_a_backup_that_cannot_be_kept_is_named_and_the_old_file_stays(tmp_path):
+    path = tmp_path / "params.toml"
+    path.write_text("old")
+    (tmp_path / "params.toml.bak").mkdir()
+    with pytest.raises(
+        OutputError, match=r"cannot keep the previous params.toml as params.toml.bak"
+    ):
+        atomic_write_bytes(path, b"new")
+    assert path.read_text() == "old"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["params.toml", "params.toml.bak"]
+
+
 def test_a_full_disk_is_a_message_and_the_old_file_stays(tmp_path, monkeypatch):
     path = tmp_path / "params.toml"
     path.write_text("old")
