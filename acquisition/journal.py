@@ -31,7 +31,7 @@ from drivers.base import FaultEvent
 
 FORMAT = "armcal-acquisition-journal"
 FORMAT_VERSION = 1
-#: Fault events kept in the journal (the most recent); ``fault_counts`` counts all of them.
+#: Fault incidents kept in the journal (the most recent); ``fault_counts`` counts all of them.
 MAX_FAULTS = 2000
 
 
