@@ -40,8 +40,12 @@ try:
         ValueError,
         termios.error,
     )
+    #: What a port that went away raises mid-transaction: flush (tcdrain) and reset (tcflush)
+    #: of a pty whose other end closed fail with termios.error (EIO), which is not OSError.
+    _LOST_ERRORS: tuple[type[Exception], ...] = (serial.SerialException, OSError, termios.error)
 except ImportError:  # Windows
     _OPEN_ERRORS = (serial.SerialException, OSError, ValueError)
+    _LOST_ERRORS = (serial.SerialException, OSError)
 
 
 class ModbusEncoderSource(EncoderSource):
@@ -214,7 +218,7 @@ class ModbusEncoderSource(EncoderSource):
                 node=address,
                 error_code=err.exception_code,
             ) from err
-        except (serial.SerialException, OSError) as err:
+        except _LOST_ERRORS as err:
             raise self._lost(err) from err
         position = mb.registers_to_counts(registers, self.width_bits, self.word_order)
         flags = EncoderStatus.OK
@@ -262,5 +266,5 @@ class ModbusEncoderSource(EncoderSource):
         try:
             time.sleep(max(self.silent_interval_s, 0.002))
             self._serial.reset_input_buffer()
-        except (serial.SerialException, OSError) as err:
+        except _LOST_ERRORS as err:
             raise self._lost(err) from err

@@ -181,6 +181,22 @@ def test_lost_port_is_reported_then_reopened(armsim, connect):
     assert "PortLostError" in [e.error for e in sample.events]
 
 
+def test_a_pty_gone_mid_flush_is_a_lost_port_not_a_traceback(armsim, connect, monkeypatch):
+    """tcdrain on a pty whose far end closed raises termios.error (EIO), not an OSError."""
+    termios = pytest.importorskip("termios")
+    _line, url = armsim()
+    source = connect(url, reconnect_interval_s=0.01)
+    source.read(TIMEOUT_S)
+
+    def gone() -> None:
+        raise termios.error(5, "Input/output error")
+
+    monkeypatch.setattr(source._serial, "flush", gone)
+    sample = source.read(TIMEOUT_S)  # the port is reopened (a new one, flushing again)
+    assert sample.counts == expected_counts()
+    assert "PortLostError" in [e.error for e in sample.events]
+
+
 def test_port_that_cannot_open_is_an_init_error(armsim):
     line, url = armsim()
     line.set_port_lost(True)
