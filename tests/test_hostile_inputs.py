@@ -504,6 +504,10 @@ OPTION_CASES: dict[str, tuple[list[str], str]] = {
         ["acquire", "--simulate", "--journal", "j.json", "--max-gap-s", "nan"],
         "max_gap_s must be a number",
     ),
+    "acquire --sim-hold-s shorter than --hold-s hung": (
+        ["acquire", "--simulate", "--journal", "j.json", "--sim-hold-s", "0.2"],
+        "holds still 0.2 s (--sim-hold-s), not longer than the 0.25 s",
+    ),
     "acquire --poses-per-seat 0": (
         ["acquire", "--simulate", "--journal", "j.json", "--poses-per-seat", "0"],
         "--poses-per-seat: 0 is not in",

@@ -320,6 +320,11 @@ def encoder_source(
         return
     if args.config:
         raise ConfigError("--simulate makes its own encoders; it takes no --config")
+    if not args.sim_hold_s > args.hold_s:  # else it never holds still long enough: a hang
+        raise ConfigError(
+            f"the simulated operator holds still {args.sim_hold_s:g} s (--sim-hold-s), not longer "
+            f"than the {args.hold_s:g} s a capture needs (--hold-s): no pose could be captured"
+        )
     from sim_fixtures.device import SimulatedDevice
 
     with SimulatedDevice(
