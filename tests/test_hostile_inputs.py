@@ -447,6 +447,15 @@ def test_mutated_journals_are_refused_as_malformed(tmp_path):
             read_journal(path)
 
 
+def test_a_journal_reading_that_is_not_a_number_is_named_by_its_place(tmp_path):
+    doc = json.loads(json.dumps(GOOD_JOURNAL))
+    doc["poses"][0]["readings_deg"][4] = float("nan")
+    path = tmp_path / "j.json"
+    path.write_text(json.dumps(doc))
+    with pytest.raises(DataFileError, match=r"pose 1: readings_deg\[4\] must be a finite number"):
+        read_journal(path)
+
+
 @pytest.mark.parametrize("good", [GOOD_SERIAL, GOOD_CAN], ids=["serial", "can"])
 def test_mutated_encoder_sections_are_refused_by_key(good):
     for doc in mutations(good, random.Random(12), 400):
@@ -466,7 +475,10 @@ def test_mutated_profiles_are_refused_by_key():
 OPTION_CASES: dict[str, tuple[list[str], str]] = {
     "solve --seed -1": (["solve", "poses.csv", "--seed", "-1"], "argument --seed: -1 is not in"),
     "solve --seed 2**64": (["solve", "poses.csv", "--seed", str(2**64)], "argument --seed"),
-    "solve --length 1e400": (["solve", "poses.csv", "--length", "A-B=1e400"], "A-B=1e400"),
+    "solve --length 1e400": (
+        ["solve", "poses.csv", "--length", "A-B=1e400"],
+        "'A-B=1e400': the length must be finite and above 0 mm",
+    ),
     "solve --length 3e6": (["solve", "poses.csv", "--length", "A-B=3000000"], "is impossible"),
     "solve --length nan": (["solve", "poses.csv", "--length", "A-B=nan"], "A-B=nan"),
     "solve --iterations 0": (["solve", "poses.csv", "--iterations", "0"], "--iterations: 0"),
@@ -491,6 +503,10 @@ OPTION_CASES: dict[str, tuple[list[str], str]] = {
     "acquire --max-gap-s nan": (
         ["acquire", "--simulate", "--journal", "j.json", "--max-gap-s", "nan"],
         "max_gap_s must be a number",
+    ),
+    "acquire --sim-hold-s shorter than --hold-s hung": (
+        ["acquire", "--simulate", "--journal", "j.json", "--sim-hold-s", "0.2"],
+        "holds still 0.2 s (--sim-hold-s), not longer than the 0.25 s",
     ),
     "acquire --poses-per-seat 0": (
         ["acquire", "--simulate", "--journal", "j.json", "--poses-per-seat", "0"],
@@ -531,6 +547,14 @@ OPTION_CASES: dict[str, tuple[list[str], str]] = {
         ["simulate-poses", "--out", "x.csv", "--encoder-noise-deg", "-1"],
         "--encoder-noise-deg",
     ),
+    "simulate-poses --cones empty": (
+        ["simulate-poses", "--out", "x.csv", "--cones", ","],
+        "--cones: distinct seat names",
+    ),
+    "simulate-poses --cones A,A": (
+        ["simulate-poses", "--out", "x.csv", "--cones", "A,A"],
+        "--cones: distinct seat names",
+    ),
     "simulate-encoders --seed -1": (
         ["simulate-encoders", "--transport", "can", "--seed", "-1"],
         "--seed: -1 is not in",
@@ -538,6 +562,37 @@ OPTION_CASES: dict[str, tuple[list[str], str]] = {
     "simulate-encoders --duration-s inf": (
         ["simulate-encoders", "--transport", "can", "--duration-s", "inf"],
         "--duration-s: inf",
+    ),
+    "solve --seed in full-width digits": (["solve", "poses.csv", "--seed", "\uff15"], "--seed: "),
+    "acquire --poses-per-seat 1_0": (
+        ["acquire", "--simulate", "--journal", "j.json", "--poses-per-seat", "1_0"],
+        "--poses-per-seat: '1_0' is not an integer",
+    ),
+    "acquire --hold-s 1_0": (
+        ["acquire", "--simulate", "--journal", "j.json", "--hold-s", "1_0"],
+        "--hold-s: '1_0' is not a number",
+    ),
+    "verify --tol-point-mm inf passed anything": (
+        ["verify", "--params", "params.toml", "--poses", "poses.csv", "--tol-point-mm", "inf"],
+        "--tol-point-mm: inf is not in (0, 100]",
+    ),
+    "verify --tol-length-mm 1e400": (
+        ["verify", "--params", "params.toml", "--poses", "poses.csv", "--tol-length-mm", "1e400"],
+        "--tol-length-mm: 1e400 is not in",
+    ),
+    "verify with an impossible bar": (
+        ["verify", "--params", "params.toml", "--poses", "poses.csv", "--length", "A-B=1e-9"],
+        "length reference A-B = 1e-09 mm is impossible",
+    ),
+    "verify --params empty": (["verify", "--params", "", "--poses", "poses.csv"], "--params: an"),
+    "fk --params empty": (["fk", "--poses", "poses.csv", "--params", ""], "--params: an empty"),
+    "acquire --journal empty": (
+        ["acquire", "--simulate", "--journal", ""],
+        "--journal: an empty path names no file",
+    ),
+    "simulate-encoders --faults empty": (
+        ["simulate-encoders", "--transport", "can", "--faults", ""],
+        "--faults: an empty path",
     ),
     "calibrate plan the fit would refuse": (
         ["calibrate", "--simulate", "--seats", "A,B", "--poses-per-seat", "15", "--out", "p.toml"],
@@ -641,6 +696,22 @@ OUTPUT_CASES: dict[str, tuple[Case, str]] = {
         lambda d: ["tui", "--simulate", "--params", "params.toml", "--out", "params.toml"],
         "is also the input --params",
     ),
+    "--out beside a user's file of its lock's name": (
+        lambda d: (
+            put(d, "Gemfile.lock", "GEM\n  specs:\n"),
+            ["fk", "--poses", "poses.csv", "--out", "Gemfile"],
+        )[1],
+        "Gemfile.lock is not armcal's lock file",
+    ),
+    "--out with a trailing slash": (
+        lambda d: ["solve", "poses.csv", "--out", "p.toml/"],
+        "p.toml/ ends with /: it names a folder",
+    ),
+    "--out too long a name for its temporary file": (
+        lambda d: ["solve", "poses.csv", "--out", "p" * 240],
+        "the name is too long: its temporary file would need 266 bytes",
+    ),
+    "--out empty": (lambda d: ["solve", "poses.csv", "--out", ""], "--out: an empty path"),
 }
 
 

@@ -31,15 +31,25 @@ from armcal.commands.acquire import (
     stopped_status,
 )
 from armcal.commands.calibrate import default_journal
-from armcal.commands.common import add_length_option, lengths_dict, print_json, profile_from
+from armcal.commands.common import (
+    add_length_option,
+    file_path,
+    lengths_dict,
+    number_in,
+    print_json,
+    profile_from,
+)
 from armcal.errors import ConfigError
 from armcal.outputs import CommandFiles
+from calib.plausibility import check_references
 from calib.posefile import read_poses
 from calib.residuals import LengthReference
 
 #: Default maximum permissible errors (mm): a few times the simulated arm's seat noise.
 TOL_POINT_MM = 0.025
 TOL_LENGTH_MM = 0.025
+#: A tolerance option: finite and positive (``inf`` or ``1e400`` passed any parameter file).
+TOLERANCE_MM = number_in(0.0, 100.0)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -49,25 +59,30 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument("--params", required=True, metavar="params.toml", help="file to verify")
-    parser.add_argument("--poses", metavar="poses.csv", help="verification poses (no capture)")
+    parser.add_argument(
+        "--params", required=True, type=file_path, metavar="params.toml", help="file to verify"
+    )
+    parser.add_argument(
+        "--poses", type=file_path, metavar="poses.csv", help="verification poses (no capture)"
+    )
     add_acquire_options(parser, journal_required=False)
     parser.set_defaults(seats="V1,V2", poses_per_seat=10)
     add_length_option(parser, "seats A and B are the ends of a bar MM long; repeatable")
     parser.add_argument(
         "--fit-journal",
+        type=file_path,
         metavar="FILE",
         help="the calibration's journal (default: the one next to --params, if there)",
     )
     parser.add_argument(
         "--tol-point-mm",
-        type=float,
+        type=TOLERANCE_MM,
         default=TOL_POINT_MM,
         help=f"largest deviation allowed per seat (default {TOL_POINT_MM})",
     )
     parser.add_argument(
         "--tol-length-mm",
-        type=float,
+        type=TOLERANCE_MM,
         default=TOL_LENGTH_MM,
         help=f"largest length error allowed per bar placement (default {TOL_LENGTH_MM})",
     )
@@ -107,6 +122,7 @@ def run(args: argparse.Namespace) -> int:
         if not done.result.complete:
             return stopped_status(done.result)
         journal, data = done.journal, done.journal.pose_data()
+    check_references(data, profile, lengths)  # a wrong bar is bad input, not a failed arm
     outcome = verify_parameters(
         args.params,
         params,
