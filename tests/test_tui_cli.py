@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 from pathlib import Path
 
+import pytest
 from encoder_helpers import no_leaks  # noqa: F401 - autouse
 from tui_helpers import until
 
@@ -81,5 +82,7 @@ def test_the_point_tolerance_comes_from_the_option_else_the_profile(tmp_path, mo
     assert seen["session"].tol_point_mm == 0.03
     assert cli.main([*base, "--profile", str(profile), "--tol-point-mm", "0.02"]) == 0
     assert seen["session"].tol_point_mm == 0.02
-    assert cli.main([*base, "--tol-point-mm", "-1"]) == 2
-    assert "--tol-point-mm must be positive (mm), got -1.0" in capsys.readouterr().err
+    for bad in ("-1", "inf"):  # inf passed every result
+        with pytest.raises(SystemExit, match="2"):
+            cli.main([*base, "--tol-point-mm", bad])
+        assert f"--tol-point-mm: {bad} is not in (0, 100]" in capsys.readouterr().err

@@ -25,6 +25,8 @@ from armcal.api import Acquired, Source
 from armcal.commands.common import (
     add_length_option,
     add_profile_option,
+    decimal,
+    file_path,
     integer_in,
     lengths_dict,
     number_in,
@@ -56,7 +58,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_guidance_options(parser)
     add_events_option(parser)
     add_length_option(parser, "with --simulate: place seat B MM from seat A (a bar); repeatable")
-    parser.add_argument("--out", metavar="poses.csv", help="pose file to write at the end")
+    parser.add_argument(
+        "--out", type=file_path, metavar="poses.csv", help="pose file to write at the end"
+    )
     parser.set_defaults(func=run, files=files)
 
 
@@ -83,6 +87,7 @@ def add_acquire_options(parser: argparse.ArgumentParser, *, journal_required: bo
     )
     parser.add_argument(
         "--journal",
+        type=file_path,
         metavar="session.json",
         required=journal_required,
         help="session journal: written after every capture, resumed when it exists",
@@ -103,7 +108,7 @@ def add_acquire_options(parser: argparse.ArgumentParser, *, journal_required: bo
         ("--max-gap-s", "a longer gap between samples restarts the stillness window"),
     ):
         default = getattr(defaults, option[2:].replace("-", "_"))
-        parser.add_argument(option, type=float, default=default, help=f"{text} ({default:g})")
+        parser.add_argument(option, type=decimal, default=default, help=f"{text} ({default:g})")
     sim = parser.add_argument_group("simulation")
     sim.add_argument(
         "--simulate",
@@ -117,7 +122,9 @@ def add_acquire_options(parser: argparse.ArgumentParser, *, journal_required: bo
     sim.add_argument(
         "--sim-transit-s", type=operator_s, default=1.0, help="operator: seat-to-seat time"
     )
-    sim.add_argument("--sim-faults", metavar="FILE", help="fault schedule of the simulator")
+    sim.add_argument(
+        "--sim-faults", type=file_path, metavar="FILE", help="fault schedule of the simulator"
+    )
     parser.set_defaults(target_um=None, max_poses=None)  # add_guidance_options offers them
 
 
@@ -262,6 +269,11 @@ def encoder_source(
         return
     if args.config:
         raise ConfigError("--simulate makes its own encoders; it takes no --config")
+    if not args.sim_hold_s > args.hold_s:  # else it never holds still long enough: a hang
+        raise ConfigError(
+            f"the simulated operator holds still {args.sim_hold_s:g} s (--sim-hold-s), not longer "
+            f"than the {args.hold_s:g} s a capture needs (--hold-s): no pose could be captured"
+        )
     from sim_fixtures.device import SimulatedDevice
 
     with SimulatedDevice(

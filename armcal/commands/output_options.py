@@ -7,17 +7,22 @@ import argparse
 import sys
 
 from armcal.api import Outputs
+from armcal.commands.common import file_path
 from armcal.events import Emitter, Event, EventCallback, human_text, json_lines
 
 
 def add_output_options(parser: argparse.ArgumentParser) -> None:
     """``--report DIR``, ``--operator NAME``, ``--db PATH``."""
     parser.add_argument(
-        "--report", metavar="DIR", help="report folder (default: params.report/ next to --out)"
+        "--report",
+        type=file_path,
+        metavar="DIR",
+        help="report folder (default: params.report/ next to --out)",
     )
     parser.add_argument("--operator", metavar="NAME", help="who ran it, for the report header")
     parser.add_argument(
         "--db",
+        type=file_path,
         metavar="PATH",
         help="records database (default $ARMCAL_DB, else $XDG_DATA_HOME/armcal/records.sqlite)",
     )
