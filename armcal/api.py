@@ -79,9 +79,8 @@ class Source:
 @contextlib.contextmanager
 def simulated_source(
     profile: ArmProfile,
-    seats: Sequence[str],
+    capture: CaptureSettings,
     *,
-    poses_per_seat: int,
     lengths_mm: Mapping[tuple[str, str], float] | None = None,
     seed: int = 0,
     transport: str = "can",
@@ -90,9 +89,13 @@ def simulated_source(
     hold_s: float = 0.35,
     transit_s: float = 1.0,
 ) -> Iterator[Source]:
-    """Simulated encoders moved by a simulated operator, running until the block ends: the
-    simulator of ``armcal acquire --simulate`` (``move_s``, ``hold_s``, ``transit_s``: the
-    operator's move, hold and seat-to-seat times)."""
+    """Simulated encoders moved by a simulated operator who serves ``capture`` (its seats, poses
+    per seat and hold), running until the block ends: the simulator of ``armcal acquire
+    --simulate`` (``move_s``, ``hold_s``, ``transit_s``: the operator's move, hold and
+    seat-to-seat times).
+
+    :raises ConfigError: the operator holds still no longer than the capture needs.
+    """
     from armcal.commands.acquire import encoder_source  # the simulator's one entry point
 
     builtin = profile.source.startswith("builtin:")
@@ -102,7 +105,8 @@ def simulated_source(
         profile=None if builtin else profile.source,
         transport=transport,
         sim_seed=seed,
-        poses_per_seat=poses_per_seat,
+        poses_per_seat=capture.poses_per_seat,
+        hold_s=capture.hold_s,
         sim_move_s=move_s,
         sim_hold_s=hold_s,
         sim_transit_s=transit_s,
@@ -110,6 +114,7 @@ def simulated_source(
     )
     lengths = dict(lengths_mm or {})
     operators: list[Callable[[Mapping[str, object]], None]] = []
+    seats = capture.seats
     with encoder_source(options, seats, lengths, profile, operators) as (backend, kwargs, truth):
         where = kwargs.get("channel") or kwargs.get("port")
         description = f"{backend} {where} (simulated)"
