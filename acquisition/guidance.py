@@ -216,17 +216,12 @@ class ForecastWorker:
             assert data is not None
             counts = {s: int(np.sum(data.cones == s)) for s in data.cone_names}
             start_s = time.perf_counter()
-            try:
-                update = Update(len(data), counts, self._forecast(data), 0.0)
+            forecast, error = None, None
+            try:  # too few poses for a fit yet, most often
+                forecast = self._forecast(data)
             except (ArmcalError, ValueError, np.linalg.LinAlgError) as err:
-                update = Update(len(data), counts, None, 0.0, str(err))
-            update = Update(
-                update.poses,
-                update.seat_counts,
-                update.forecast,
-                time.perf_counter() - start_s,
-                update.error,
-            )
+                error = str(err)
+            update = Update(len(data), counts, forecast, time.perf_counter() - start_s, error)
             with self._cond:
                 self._done, self._busy = update, False
                 self._cond.notify_all()

@@ -101,11 +101,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seeds", default="0,1", help="simulated arms to run (comma separated)")
     parser.add_argument("--out", help="also write the results as JSON here")
+    parser.add_argument("--keep", metavar="DIR", help="keep the parameter files and journals here")
     args = parser.parse_args()
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(args.keep or tmp)
+        folder.mkdir(parents=True, exist_ok=True)
         for seed in (int(s) for s in args.seeds.split(",")):
-            row = run_seed(Path(tmp), seed)
+            row = run_seed(folder, seed)
             rows.append(row)
             print(json.dumps(row), flush=True)
     print(

@@ -51,7 +51,7 @@ from sim_fixtures.faults import load_schedule
 #: Encoder resolution of the simulated encoders (counts per revolution).
 SIM_COUNTS_PER_REV = 1 << 19
 #: ``--target-um`` without a value (um, 2 sigma).
-DEFAULT_TARGET_UM = 10.0
+DEFAULT_TARGET_UM = 8.0
 #: With a target and no --max-poses, the ceiling is this many times the least poses.
 DEFAULT_CEILING_FACTOR = 4
 
