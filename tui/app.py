@@ -2,20 +2,27 @@
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import ClassVar
 
 from textual.app import App
 from textual.binding import Binding, BindingType
 
-from tui.screens import CalibrateScreen, CaptureScreen, LiveScreen
+from tui.calibrate import CalibrateScreen
+from tui.screens import CaptureScreen, LiveScreen
 from tui.session import EncoderOwner, Session
 
 
 class ArmcalApp(App[None]):
     """Live encoders (l), pose capture (c), calibration (i); q quits."""
 
-    CSS_PATH = "armcal.tcss"
+    #: Absolute, so that subclasses elsewhere (the snapshot tests') find it too.
+    CSS_PATH = Path(__file__).with_name("armcal.tcss")
     TITLE = "armcal"
+    #: The footer is for the keys of the job; there is no command palette.
+    ENABLE_COMMAND_PALETTE = False
+    #: A ``-huge`` screen puts the result card and its pictures side by side (armcal.tcss).
+    HORIZONTAL_BREAKPOINTS = [(0, "-normal"), (160, "-huge")]  # noqa: RUF012 - Textual's
     SCREENS: ClassVar = {"live": LiveScreen, "capture": CaptureScreen, "calibrate": CalibrateScreen}
     BINDINGS: ClassVar[list[BindingType]] = [
         Binding("l", "switch_screen('live')", "Live"),
@@ -32,3 +39,10 @@ class ArmcalApp(App[None]):
 
     def on_mount(self) -> None:
         self.push_screen("live")
+
+    def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
+        """The key of the screen already shown is not offered."""
+        if action == "switch_screen" and parameters:
+            shown = self.SCREENS.get(str(parameters[0]))
+            return not (isinstance(shown, type) and isinstance(self.screen, shown))
+        return True
