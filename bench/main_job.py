@@ -1,12 +1,13 @@
 """The README's guided main job, judged on the simulated arm's truth.
 
-Runs ``armcal calibrate --simulate`` with the README's options (guided, with a target) in a
-child process, timing it, then ``armcal verify --simulate`` at verification seats no calibration
-seat uses, and judges the written parameters against the simulated arm's true ones at the eight
-cone points of :mod:`sim_fixtures.truth` (noise-free poses of the true arm: only the parameter
-error shows). Prints, per seed: wall time, poses, the predicted accuracy at the end, the truth's
-median parameter-induced F and worst length error between the eight points, the verification's
-figures. Done when (issue 7): median F <= 3 um, worst length error <= 6 um, <= 120 s.
+Runs the README's ``armcal calibrate --simulate`` line (guided, with a target) in a child
+process, timing it, then its ``armcal verify --simulate`` line at verification seats no
+calibration seat uses, and judges the written parameters against the simulated arm's true ones
+at the eight cone points of :mod:`sim_fixtures.truth` (noise-free poses of the true arm: only
+the parameter error shows). Prints, per seed: wall time, poses, the predicted accuracy at the
+end, the truth's median parameter-induced F and worst length error between the eight points,
+the verification's figures. Done when (issue 7): median F <= 3 um, worst length error <= 6 um,
+<= 120 s.
 
     .venv/bin/python bench/main_job.py [--seeds 0,1] [--out bench/results/main_job.json]
 """
@@ -15,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shlex
 import subprocess
 import sys
 import tempfile
@@ -27,32 +29,30 @@ from calib.profile import load_profile
 from sim_fixtures.arm import true_parameters
 from sim_fixtures.truth import judge
 
-#: The README's main job after ``armcal calibrate``, and its verification.
-MAIN_JOB = [
-    "--simulate",
-    "--seats",
-    "A,B,C,D",
-    "--poses-per-seat",
-    "20",
-    "--length",
-    "A-B=300",
-    "--length",
-    "C-B=300",
-    "--target-um",
-    "--sim-move-s",
-    "0.15",
-    "--sim-hold-s",
-    "0.3",
-]
-VERIFY = ["--simulate", "--seats", "V1,V2", "--length", "V1-V2=300"]
+README = Path(__file__).resolve().parent.parent / "README.md"
+
+
+def readme_command(command: str) -> list[str]:
+    """The options of the README's ``armcal COMMAND --simulate`` line, without ``--out``."""
+    line = next(
+        text for text in README.read_text().splitlines() if f"armcal {command} --simulate" in text
+    )
+    words = shlex.split(line.split(f"armcal {command}", 1)[1])
+    if "--out" in words:
+        i = words.index("--out")
+        del words[i : i + 2]
+    return words
 
 
 def run_seed(folder: Path, seed: int) -> dict:
     armcal = [sys.executable, "-m", "armcal"]
+    main_job, verify_job = readme_command("calibrate"), readme_command("verify")
+    i = verify_job.index("--params")
+    del verify_job[i : i + 2]
     params = folder / f"params-{seed}.toml"
     start_s = time.monotonic()
     calibrate = subprocess.run(
-        [*armcal, "calibrate", *MAIN_JOB, "--sim-seed", str(seed), "--out", str(params)],
+        [*armcal, "calibrate", *main_job, "--sim-seed", str(seed), "--out", str(params)],
         capture_output=True,
         text=True,
     )
@@ -60,7 +60,16 @@ def run_seed(folder: Path, seed: int) -> dict:
     if calibrate.returncode != 0:
         raise SystemExit(f"calibrate failed ({calibrate.returncode}):\n{calibrate.stderr[-3000:]}")
     verify = subprocess.run(
-        [*armcal, "verify", "--params", str(params), *VERIFY, "--sim-seed", str(seed), "--json"],
+        [
+            *armcal,
+            "verify",
+            "--params",
+            str(params),
+            *verify_job,
+            "--sim-seed",
+            str(seed),
+            "--json",
+        ],
         capture_output=True,
         text=True,
     )
