@@ -38,6 +38,8 @@ import numpy as np
 from acquisition.capture import CaptureEvent, CaptureMachine, CaptureState, EventKind
 from armcal.errors import ArmcalError, ConfigError
 from calib.identify import IdentifySettings, identify
+from calib.inverse import reach
+from calib.kinematics import tip_points
 from calib.posedata import PoseData
 from calib.profile import ArmProfile
 from calib.residuals import LengthReference
@@ -78,6 +80,10 @@ class Forecast:
     what_if_um: Mapping[str, float]
     #: The live fit's parameters (27,), if any: the capture's display parameters from then on.
     parameters: np.ndarray | None = None
+    #: Per joint (1-based), the worst error with ``what_if_poses`` poses in seat ``seat`` (the
+    #: latest pose's) like its latest but with that joint swung further (the tip kept there).
+    joint_what_if_um: Mapping[int, float] = field(default_factory=dict)
+    seat: str | None = None
 
 
 #: ``forecast(data) -> Forecast``; raises ArmcalError while the data cannot support a fit.
@@ -94,33 +100,55 @@ def accuracy_forecast(
     lengths: tuple[LengthReference, ...] = (),
     *,
     what_if_poses: int = WHAT_IF_POSES,
+    swing_deg: tuple[float | None, ...] = DEFAULT_SWING_DEG,
 ) -> ForecastFunction:
     """The forecast of a capture of ``profile`` with bars ``lengths``: a least-squares fit of
     the poses so far, its predicted accuracy (:func:`calib.volumetric.predict_from_data`, noise
-    from the fit's residuals), and per seat the prediction with ``what_if_poses`` more poses
-    like its latest (the same fit and noise). A bar counts once both its seats have poses."""
+    from the fit's residuals), per seat the prediction with ``what_if_poses`` more poses like its
+    latest, and per wrist joint (those of ``swing_deg`` with a swing) the prediction with those
+    poses of the latest pose's seat turned by +-half that joint's swing, the tip kept on the
+    seat's mean by the fitted arm's inverse kinematics (:func:`calib.inverse.reach`): which pose
+    direction would help most. The same fit and noise for all; a bar counts once both its seats
+    have poses."""
 
     def forecast(data: PoseData) -> Forecast:
         seats = set(data.cone_names)
         refs = tuple(r for r in lengths if {r.first, r.second} <= seats)
         result = identify(data, profile, lengths=refs, settings=LIVE_FIT)
-        what_if: dict[str, float] = {}
-        for seat in data.cone_names:
-            latest = np.flatnonzero(data.cones == seat)[-what_if_poses:]
+        x = result.parameters
+
+        def with_more(readings_deg: np.ndarray, seat: str) -> float:
             more = PoseData(
-                np.concatenate([data.readings_deg, data.readings_deg[latest]]),
-                np.concatenate([data.cones, data.cones[latest]]),
+                np.concatenate([data.readings_deg, readings_deg]),
+                np.concatenate([data.cones, np.full(len(readings_deg), seat)]),
             )
             prediction = predict_from_data(
-                profile,
-                result.parameters,
-                more,
-                lengths=refs,
-                free=result.free,
-                noise_mm=result.accuracy.noise_mm,
+                profile, x, more, lengths=refs, free=result.free, noise_mm=result.accuracy.noise_mm
             )
-            what_if[seat] = worst_um(prediction)
-        return Forecast(result.accuracy, what_if, result.parameters)
+            return worst_um(prediction)
+
+        what_if = {
+            seat: with_more(
+                data.readings_deg[np.flatnonzero(data.cones == seat)[-what_if_poses:]], seat
+            )
+            for seat in data.cone_names
+        }
+        seat = str(data.cones[-1])
+        here = np.flatnonzero(data.cones == seat)
+        latest = data.readings_deg[here[-what_if_poses:]]
+        centre = tip_points(x, data.readings_deg[here])[0].mean(axis=0)
+        sign = np.where(np.arange(len(latest)) % 2 == 0, 1.0, -1.0)
+        joint_what_if: dict[int, float] = {}
+        for j, swing in enumerate(swing_deg):
+            if swing is None:
+                continue
+            start = latest.copy()
+            start[:, j] += sign * swing / 2.0
+            turned = reach(x, np.repeat(centre[None], len(start), axis=0), start)
+            turned = turned[~np.isnan(turned).any(axis=1)]
+            if len(turned):
+                joint_what_if[j + 1] = with_more(turned, seat)
+        return Forecast(result.accuracy, what_if, x, joint_what_if, seat)
 
     return forecast
 
@@ -350,6 +378,13 @@ class Guide:
         if not short:
             return []
         _, j, swing = max(short)
+        latest = self.latest
+        helps: Mapping[int, float] = {}
+        if latest is not None and latest.forecast is not None and latest.forecast.seat == seat:
+            helps = latest.forecast.joint_what_if_um
+        ranked = [(helps[k + 1], k, swing_k) for _, k, swing_k in short if k + 1 in helps]
+        if ranked:  # the forecast says which of the short joints would help most
+            _, j, swing = min(ranked)
         last = self._said.joint.get((seat, j))
         if last is not None and len(readings) - last < self.settings.repeat_after:
             return []
@@ -358,6 +393,8 @@ class Guide:
             f"joint {j + 1} has covered {covered[j]:.0f} deg in seat {seat}; "
             f"swing it through at least {swing:.0f} deg"
         )
+        if ranked:
+            text += f" (poses that way: predicted {helps[j + 1]:.1f} um)"
         instruction = {"op": "swing", "joint": j + 1, "range_deg": swing}
         return [_prompt(text, t, seat, instruction)]
 

@@ -93,6 +93,31 @@ def test_the_joint_furthest_short_of_its_swing_is_named_first(seat_a):
     assert prompt.message.startswith("joint 6 has covered 30 deg in seat A")
 
 
+def test_the_forecast_names_the_short_joint_whose_direction_helps_most(seat_a):
+    readings = seat_a.readings_deg.copy()
+    readings[:, 3] = 12.0  # joint 4 never moved: furthest short
+    readings[:, 5] = np.linspace(0.0, 90.0, len(readings))  # joint 6: 90 of 180 deg
+
+    def joint_6_helps(data: PoseData) -> Forecast:
+        return Forecast(Predicted(9.0), {"A": 8.5}, None, {4: 8.8, 5: 8.9, 6: 6.5}, "A")
+
+    guide = Guide(GuidanceSettings(repeat_after=0), joint_6_helps)
+    machine = machine_with(PoseData(readings, seat_a.cones), poses_per_seat=25)
+    try:
+        first = guide(machine, captured(machine))  # no forecast yet: by coverage alone
+        assert guide.worker is not None and guide.worker.wait_idle(10.0)
+        first += guide(machine, [])  # the forecast, taken (now or by the call before)
+        assert [e.kind for e in first] == [EventKind.PROMPT, EventKind.PREDICTION]
+        prompt = guide(machine, captured(machine))[0]
+    finally:
+        guide.close()
+    assert first[0].message.startswith("joint 4 has covered 0 deg")
+    assert prompt.message == (
+        "joint 6 has covered 90 deg in seat A; swing it through at least 180 deg "
+        "(poses that way: predicted 6.5 um)"
+    )
+
+
 def run_forecast(guide: Guide, machine: CaptureMachine) -> list[CaptureEvent]:
     """One capture's forecast: submitted, finished on the worker, then judged."""
     events = guide(machine, captured(machine))
