@@ -33,6 +33,8 @@ from acquisition.runner import AcquisitionRunner, ProgressCallback, RunResult
 from armcal.commands.common import (
     add_length_option,
     add_profile_option,
+    decimal,
+    file_path,
     integer_in,
     lengths_dict,
     number_in,
@@ -62,7 +64,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_acquire_options(parser, journal_required=True)
     add_guidance_options(parser)
     add_length_option(parser, "with --simulate: place seat B MM from seat A (a bar); repeatable")
-    parser.add_argument("--out", metavar="poses.csv", help="pose file to write at the end")
+    parser.add_argument(
+        "--out", type=file_path, metavar="poses.csv", help="pose file to write at the end"
+    )
     parser.set_defaults(func=run, files=files)
 
 
@@ -89,6 +93,7 @@ def add_acquire_options(parser: argparse.ArgumentParser, *, journal_required: bo
     )
     parser.add_argument(
         "--journal",
+        type=file_path,
         metavar="session.json",
         required=journal_required,
         help="session journal: written after every capture, resumed when it exists",
@@ -109,7 +114,7 @@ def add_acquire_options(parser: argparse.ArgumentParser, *, journal_required: bo
         ("--max-gap-s", "a longer gap between samples restarts the stillness window"),
     ):
         default = getattr(defaults, option[2:].replace("-", "_"))
-        parser.add_argument(option, type=float, default=default, help=f"{text} ({default:g})")
+        parser.add_argument(option, type=decimal, default=default, help=f"{text} ({default:g})")
     sim = parser.add_argument_group("simulation")
     sim.add_argument(
         "--simulate",
@@ -123,7 +128,9 @@ def add_acquire_options(parser: argparse.ArgumentParser, *, journal_required: bo
     sim.add_argument(
         "--sim-transit-s", type=operator_s, default=1.0, help="operator: seat-to-seat time"
     )
-    sim.add_argument("--sim-faults", metavar="FILE", help="fault schedule of the simulator")
+    sim.add_argument(
+        "--sim-faults", type=file_path, metavar="FILE", help="fault schedule of the simulator"
+    )
     parser.set_defaults(target_um=None, max_poses=None)  # add_guidance_options offers them
 
 
@@ -304,15 +311,20 @@ def encoder_source(
     profile: ArmProfile,
     operators: list[Callable[[Mapping[str, object]], None]] | None = None,
 ) -> Iterator[tuple[str, dict[str, Any], np.ndarray | None]]:
-    """``(backend, driver kwargs, truth)``: the options' source, or a running simulator (its own
-    process) whose ``tell_operator`` is appended to ``operators``: the simulated operator follows
-    the prompts' instructions."""
+    """``(backend, driver kwargs, truth)``: the options' source, or a running simulator (a child
+    process) whose ``tell_operator`` is appended to ``operators``: the simulated operator in it
+    follows the prompts' instructions."""
     if not args.simulate:  # real seats are where they are: lengths only matter to identify
         backend, kwargs = source_config(args)
         yield backend, kwargs, None
         return
     if args.config:
         raise ConfigError("--simulate makes its own encoders; it takes no --config")
+    if not args.sim_hold_s > args.hold_s:  # else it never holds still long enough: a hang
+        raise ConfigError(
+            f"the simulated operator holds still {args.sim_hold_s:g} s (--sim-hold-s), not longer "
+            f"than the {args.hold_s:g} s a capture needs (--hold-s): no pose could be captured"
+        )
     from sim_fixtures.device import SimulatedDevice
 
     with SimulatedDevice(

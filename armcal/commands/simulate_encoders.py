@@ -12,6 +12,7 @@ from acquisition.capture import MAX_POSES_PER_SEAT
 from armcal.commands.common import (
     add_length_option,
     add_profile_option,
+    file_path,
     integer_in,
     lengths_dict,
     number_in,
@@ -66,7 +67,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--seed", type=seed_type, default=0, help="seed of the simulated arm/motion"
     )
-    parser.add_argument("--faults", metavar="FILE", help="TOML fault schedule ([[fault]] steps)")
+    parser.add_argument(
+        "--faults", type=file_path, metavar="FILE", help="TOML fault schedule ([[fault]] steps)"
+    )
     parser.add_argument(
         "--duration-s",
         type=number_in(0.0, 1e7),

@@ -7,12 +7,14 @@ import argparse
 from armcal.commands.common import (
     add_length_option,
     add_profile_option,
+    file_path,
     integer_in,
     lengths_dict,
     number_in,
     profile_from,
     seed_type,
 )
+from armcal.errors import ConfigError
 from armcal.outputs import CommandFiles
 from calib.paramfile import ParameterFile, write_parameter_file
 from calib.posefile import write_poses
@@ -32,8 +34,12 @@ def register(subparsers) -> None:
     parser.add_argument(
         "--seed", type=seed_type, default=0, help="seed of the true arm and the poses"
     )
-    parser.add_argument("--out", required=True, metavar="CSV", help="pose file to write")
-    parser.add_argument("--truth", metavar="TOML", help="truth to write (parameter-file format)")
+    parser.add_argument(
+        "--out", required=True, type=file_path, metavar="CSV", help="pose file to write"
+    )
+    parser.add_argument(
+        "--truth", type=file_path, metavar="TOML", help="truth to write (parameter-file format)"
+    )
     add_length_option(
         parser,
         "a bar: seat B placed exactly MM from seat A; repeatable (with C-B=MM too, B is placed"
@@ -55,6 +61,8 @@ def files(args: argparse.Namespace) -> CommandFiles:
 def run(args: argparse.Namespace) -> int:
     profile = profile_from(args)
     cones = [c.strip() for c in args.cones.split(",") if c.strip()]
+    if not cones or len(set(cones)) != len(cones):  # "" ended in a traceback, A,A doubled seat A
+        raise ConfigError(f"--cones: distinct seat names, comma separated, got {args.cones!r}")
     noise = Noise(args.encoder_noise_deg, args.counts_per_rev, args.seating_noise_mm)
     sim = simulate_capture(
         profile,

@@ -21,9 +21,9 @@ from armcal.commands.acquire import (
     encoder_source,
 )
 from armcal.commands.calibrate import check_capture_plan, default_journal
-from armcal.commands.common import lengths_dict, profile_from
+from armcal.commands.common import file_path, lengths_dict, profile_from
 from armcal.commands.solve import add_identify_options, identify_options
-from armcal.commands.verify import TOL_POINT_MM
+from armcal.commands.verify import TOL_POINT_MM, TOLERANCE_MM
 from armcal.errors import ConfigError
 from armcal.outputs import CommandFiles
 from calib.paramfile import read_parameter_file
@@ -43,12 +43,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_identify_options(parser)
     parser.add_argument(
         "--params",
+        type=file_path,
         metavar="FILE",
         help="parameter file of the live tip and single-point error (default: nominal)",
     )
     parser.add_argument(
         "--tol-point-mm",
-        type=float,
+        type=TOLERANCE_MM,
         metavar="MM",
         help="the result passes when every seat's largest deviation from its mean (held-out "
         f"poses) is within this (default: the profile's tol_point_mm, else {TOL_POINT_MM})",
@@ -56,6 +57,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--out",
         default="params.toml",
+        type=file_path,
         metavar="params.toml",
         help="parameter file the identify screen writes (default params.toml)",
     )
@@ -78,13 +80,8 @@ def display_parameters(args: argparse.Namespace, profile: ArmProfile) -> np.ndar
 
 
 def point_tolerance_mm(args: argparse.Namespace, profile: ArmProfile) -> float:
-    """``--tol-point-mm``, else the profile's, else the default.
-
-    :raises ConfigError: the option is not a positive number.
-    """
+    """``--tol-point-mm`` (finite and positive: its type), else the profile's, else the default."""
     if args.tol_point_mm is not None:
-        if not args.tol_point_mm > 0:
-            raise ConfigError(f"--tol-point-mm must be positive (mm), got {args.tol_point_mm}")
         return float(args.tol_point_mm)
     return profile.tol_point_mm or TOL_POINT_MM
 
