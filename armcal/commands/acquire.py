@@ -49,7 +49,7 @@ from calib.residuals import LengthReference
 from drivers import open_source
 
 #: ``--target-um`` without a value (um, 2 sigma).
-DEFAULT_TARGET_UM = 10.0
+DEFAULT_TARGET_UM = 8.0
 #: With a target and no --max-poses, the ceiling is this many times the least poses.
 DEFAULT_CEILING_FACTOR = 4
 
