@@ -35,7 +35,10 @@ README = Path(__file__).resolve().parent.parent / "README.md"
 def readme_command(command: str) -> list[str]:
     """The options of the README's ``armcal COMMAND --simulate`` line, without ``--out``."""
     line = next(
-        text for text in README.read_text().splitlines() if f"armcal {command} --simulate" in text
+        part
+        for text in README.read_text().splitlines()
+        for part in text.split("&&")
+        if f"armcal {command} --simulate" in part
     )
     words = shlex.split(line.split(f"armcal {command}", 1)[1])
     if "--out" in words:

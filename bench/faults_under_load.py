@@ -1,6 +1,5 @@
-"""The README's main job, run several times while other processes keep cores busy.
-
-    armcal calibrate --simulate --seats A,B --poses-per-seat 40 --length A-B=300 --out params.toml
+"""The README's main job (its guided ``armcal calibrate --simulate`` line), run several times
+while other processes keep cores busy: a fault-free simulated arm must report 0 faults.
 
 The simulated encoders run in their own process (``sim_fixtures.device``), so a busy host can
 delay them only as it would delay any device's driver, not make healthy encoders look silent.
@@ -8,7 +7,7 @@ For each run: wall time, poses, fault incidents by kind (from the journal), and 
 parameters against the simulated noise floor. Also the load average before and after, since
 the machine is shared.
 
-    .venv/bin/python bench/mainjob.py [--runs 3] [--busy-cores 1]
+    .venv/bin/python bench/faults_under_load.py [--runs 3] [--busy-cores 1]
 """
 
 from __future__ import annotations
@@ -25,17 +24,9 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from encoders import busy_cores  # the one busy-loop helper of the benchmarks
+from main_job import readme_command  # the README's own line, so the two cannot drift
 
-MAIN_JOB = [
-    "calibrate",
-    "--simulate",
-    "--seats",
-    "A,B",
-    "--poses-per-seat",
-    "40",
-    "--length",
-    "A-B=300",
-]
+MAIN_JOB = ["calibrate", *readme_command("calibrate")]
 
 
 def run_once(folder: Path) -> dict:
@@ -72,7 +63,7 @@ def main() -> None:
     runs = []
     with busy_cores(args.busy_cores):
         for i in range(args.runs):
-            with tempfile.TemporaryDirectory(prefix="armcal-mainjob-") as folder:
+            with tempfile.TemporaryDirectory(prefix="armcal-faults-") as folder:
                 fig = run_once(Path(folder))
             runs.append(fig)
             print(
@@ -84,7 +75,7 @@ def main() -> None:
             )
             for message in fig["fault_messages"]:
                 print(f"    fault: {message}")
-    out = Path(__file__).parent / "results" / "mainjob.json"
+    out = Path(__file__).parent / "results" / "faults_under_load.json"
     out.write_text(json.dumps({"busy_cores": args.busy_cores, "runs": runs}, indent=2) + "\n")
     print(f"saved {out}")
 
