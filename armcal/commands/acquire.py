@@ -42,7 +42,7 @@ from calib.profile import ArmProfile
 from calib.residuals import LengthReference
 
 #: ``--target-um`` without a value (um, 2 sigma).
-DEFAULT_TARGET_UM = 10.0
+DEFAULT_TARGET_UM = 8.0
 #: With a target and no --max-poses, the ceiling is this many times the least poses.
 DEFAULT_CEILING_FACTOR = 4
 
