@@ -19,10 +19,9 @@ from textual.worker import Worker, get_current_worker
 
 from acquisition.capture import CaptureMachine, CaptureState
 from acquisition.journal import Journal, read_journal
-from armcal.commands.solve import parameter_file
+from armcal import api
 from armcal.errors import ArmcalError
 from calib.identify import Identification, identify
-from calib.paramfile import write_parameter_file
 from calib.posedata import PoseData
 from tui.result import (
     TipDeviations,
@@ -122,6 +121,7 @@ class CalibrateScreen(ArmScreen):
         self.worker: Worker[None] | None = None
         #: The latest identification, until written (or declined).
         self.result: Identification | None = None
+        self.data: PoseData | None = None
         self.written = False
         self.ready = False
 
@@ -269,7 +269,7 @@ class CalibrateScreen(ArmScreen):
 
     def show_result(self, result: Identification, data: PoseData) -> None:
         """The card first (verdict, before/after, changes), then the pictures and detail."""
-        self.result, self.written = result, False
+        self.result, self.data, self.written = result, data, False
         stages = self.query_one(IdentifyStages)
         stages.finished, stages.best_f_mm = True, result.after["train"].objective_mm
         judged = verdict(result, self.session.tol_point_mm)
@@ -296,11 +296,17 @@ class CalibrateScreen(ArmScreen):
         self.refresh_bindings()
 
     def _write(self) -> None:
-        assert self.result is not None
+        assert self.result is not None and self.data is not None
         session = self.session
-        file = parameter_file(self.result, session.profile.name, session.lengths)
-        backup = write_parameter_file(session.out_path, file)
-        self.show_written(written_text(session.out_path, backup), written=True)
+        finished = api.finish(  # the parameter file, the report and the record, as calibrate's
+            self.result,
+            self.data,
+            session.profile,
+            api.Outputs(session.out_path),
+            lengths=session.lengths,
+            journal_path=session.journal_path,
+        )
+        self.show_written(written_text(session.out_path, finished.parameter_backup), written=True)
 
     def show_written(self, text: str, *, written: bool) -> None:
         """Say whether the result was written (else ``w`` is offered)."""

@@ -23,7 +23,7 @@ from acquisition.verification import (
     record,
     verify_parameters,
 )
-from armcal import exit_status
+from armcal import api, exit_status
 from armcal.commands.acquire import (
     acquire,
     acquire_inputs,
@@ -39,7 +39,16 @@ from armcal.commands.common import (
     print_json,
     profile_from,
 )
+from armcal.commands.output_options import (
+    add_events_option,
+    add_output_options,
+    job_emitter,
+    outputs_from,
+    report_stream,
+)
+from armcal.commands.solve import finished_lines
 from armcal.errors import ConfigError
+from armcal.events import Emitter
 from armcal.outputs import CommandFiles
 from calib.plausibility import check_references
 from calib.posefile import read_poses
@@ -86,6 +95,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=TOL_LENGTH_MM,
         help=f"largest length error allowed per bar placement (default {TOL_LENGTH_MM})",
     )
+    add_output_options(parser)
+    add_events_option(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.set_defaults(func=run, files=files)
 
@@ -103,13 +114,16 @@ def default_verify_journal(params: str) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.json and args.events == "json":
+        raise ConfigError("--json and --events json both write to stdout: choose one")
+    emitter = Emitter(None, "verify") if args.json else job_emitter(args, "verify")
     profile = profile_from(args)
     params = parameters_for(args.params, profile)
     lengths = tuple(LengthReference(a, b, mm) for (a, b), mm in lengths_dict(args.length).items())
     fit_journal = args.fit_journal
     if fit_journal is None and Path(default_journal(args.params)).exists():
         fit_journal = default_journal(args.params)
-    journal = None
+    journal, serials = None, None
     if args.poses:
         if args.simulate or args.config or args.transport:
             raise ConfigError("--poses reads the verification poses from a file: no source")
@@ -118,10 +132,12 @@ def run(args: argparse.Namespace) -> int:
         seats = tuple(s.strip() for s in args.seats.split(",") if s.strip())
         check_plan(seats, args.poses_per_seat, lengths, args.tol_point_mm, args.tol_length_mm)
         journal_path = args.journal or default_verify_journal(args.params)
-        done = acquire(args, profile, journal_path, display_params=params.parameters)
+        done = acquire(
+            args, profile, journal_path, emitter=emitter, display_params=params.parameters
+        )
         if not done.result.complete:
             return stopped_status(done.result)
-        journal, data = done.journal, done.journal.pose_data()
+        journal, data, serials = done.journal, done.data, done.encoder_serials
     check_references(data, profile, lengths)  # a wrong bar is bad input, not a failed arm
     outcome = verify_parameters(
         args.params,
@@ -134,8 +150,19 @@ def run(args: argparse.Namespace) -> int:
     )
     if journal is not None:
         record(journal, outcome)
+    finished = api.finish_verification(
+        outcome.verification.to_dict(),
+        params.parameters,
+        data,
+        profile,
+        outputs_from(args, args.params),
+        journal_path=None if journal is None else journal.path,
+        encoder_serials=serials,
+        emitter=emitter,
+    )
     if args.json:
-        print_json(outcome.to_dict())
+        print_json(outcome.to_dict() | {"written": finished.to_dict()})
     else:
-        print("\n".join(outcome_lines(outcome)))
+        lines = [*outcome_lines(outcome), *finished_lines(finished)]
+        print("\n".join(lines), file=report_stream(args))
     return exit_status.DONE if outcome.verification.passed else exit_status.VERIFICATION_FAILED
