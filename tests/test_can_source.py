@@ -71,9 +71,13 @@ def read_until(source, predicate, limit_s=TIMEOUT_S):
     raise AssertionError("condition not met")
 
 
-def drain_until_raises(source, error_type):
+def drain_until_raises(source, error_type, passing=()):
+    """Read until ``error_type`` is raised; errors of the ``passing`` types are read past."""
     for _ in range(10000):
-        source.read(SHORT_TIMEOUT_S)
+        try:
+            source.read(SHORT_TIMEOUT_S)
+        except passing:
+            continue
     raise AssertionError(f"{error_type.__name__} not raised")
 
 
@@ -295,8 +299,10 @@ def test_no_sync_echo_is_explained(rig):
     start_sim, connect = rig
     start_sim()
     source = connect(counts_per_rev=CPR, sync_rate_hz=1.0)
+    # On a loaded host this test's in-process nodes may answer one slow SYNC late: a timeout
+    # naming them comes first then, and the missing SYNC must still be explained after it.
     with pytest.raises(BusError, match="SYNC is not coming back"):
-        drain_until_raises(source, BusError)
+        drain_until_raises(source, BusError, passing=(EncoderTimeoutError,))
 
 
 def test_life_cycle_checks_state_and_closes_twice(rig):
