@@ -22,6 +22,7 @@ from matplotlib.axes import Axes
 from matplotlib.collections import Collection
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
+from matplotlib.ticker import MaxNLocator
 
 DPI = 90
 BEFORE, AFTER, HELD = "#c0504d", "#1f77b4", "#999999"
@@ -85,6 +86,7 @@ def error_per_pose(doc: Mapping[str, Any]) -> Plot:
         ):
             ax.plot(n, values[idx], "o-", ms=2.5, lw=0.6, color=colour, gid="data")
             _label(ax, f"seat {seat}: E, {when} parameters", "pose", "E (mm)")
+            ax.xaxis.set_major_locator(MaxNLocator(integer=True))  # poses are counted
     _layout(fig, hspace=0.6)
     return _render("error_per_pose.png", "E per pose before and after", fig)
 
