@@ -24,6 +24,7 @@ else the next seat not yet started). Seats are hundreds of mm apart, nominal err
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 import math
 from collections.abc import Mapping, Sequence
@@ -198,7 +199,7 @@ class Rejection:
 @dataclass(frozen=True)
 class CaptureEvent:
     """Something the operator should see; ``pose``/``rejection``/``undone`` (a pose taken back)
-    ride along for the journal."""
+    ride along for the journal, ``fault`` for a headless client (``armcal --events json``)."""
 
     kind: EventKind
     message: str
@@ -210,6 +211,7 @@ class CaptureEvent:
     #: What the operator is asked to do, for an operator that reads it (the simulated one):
     #: ``{"op": "seat", "seat": "B"}``, ``{"op": "swing", "joint": 4, "range_deg": 180}``.
     instruction: Mapping[str, object] | None = None
+    fault: FaultEvent | None = None
 
 
 @dataclass(frozen=True)
@@ -424,7 +426,8 @@ class CaptureMachine:
         if last_s is not None and abs(event.timestamp_s - last_s) < FAULT_REPEAT_S:
             return []
         self._last_fault_s[key] = event.timestamp_s
-        return [self._event(EventKind.FAULT, f"fault: {event.message}", event.timestamp_s)]
+        shown = self._event(EventKind.FAULT, f"fault: {event.message}", event.timestamp_s)
+        return [dataclasses.replace(shown, fault=event)]
 
     # --- display ----------------------------------------------------------------------------
 

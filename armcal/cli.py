@@ -28,6 +28,7 @@ COMMAND_MODULES = (
     "armcal.commands.calibrate",
     "armcal.commands.tui",
     "armcal.commands.verify",
+    "armcal.commands.history",
 )
 
 
@@ -43,6 +44,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    status = _status(args)
+    emitter = getattr(args, "emitter", None)  # a job's event stream ends with its exit status
+    if emitter is not None:
+        emitter.emit("end", status=status, error=getattr(args, "error", None))
+    return status
+
+
+def _status(args: argparse.Namespace) -> int:
     files = getattr(args, "files", None)
     try:
         with termination.handling_sigterm(), claim(files(args)) if files else nullcontext():
@@ -51,6 +60,7 @@ def main(argv: list[str] | None = None) -> int:
             raise termination.Terminated()
         return status
     except ArmcalError as err:
+        args.error = str(err)
         print(f"armcal {args.command}: error: {err}", file=sys.stderr)
         return exit_status.BAD_INPUT
     except BrokenPipeError:  # output piped into head and the like: not an error of ours
@@ -58,7 +68,9 @@ def main(argv: list[str] | None = None) -> int:
         return exit_status.DONE
     except KeyboardInterrupt:
         if termination.received():
+            args.error = "terminated (SIGTERM)"
             print(f"armcal {args.command}: terminated (SIGTERM)", file=sys.stderr)
             return exit_status.TERMINATED
+        args.error = "interrupted"
         print(f"armcal {args.command}: interrupted", file=sys.stderr)
         return exit_status.INTERRUPTED

@@ -260,7 +260,7 @@ def identify(
     model = ResidualModel(train, lengths, base=profile.nominal.copy(), free=free)
     algo = settings.algorithm
     z = profile.nominal[free]
-    notes = []
+    notes = screening.notes()  # first: what was left out is read before what was made of the rest
     if algo in ("mcso", "cso", "mcso+lm"):
         few = representative(train, SWARM_POSES_PER_SEAT, settings.seed)
         if len(few) < len(train):
@@ -317,7 +317,6 @@ def identify(
             f"no length reference: the scale is held by fixing {scale_held_by} at nominal; "
             "give --length A-B=MM (a bar between two seats) to identify it"
         )
-    notes += screening.notes()
     if not refines:
         notes.append(
             "the predicted accuracy is that of the least-squares minimum; the swarm alone stops "

@@ -12,42 +12,37 @@ import argparse
 import contextlib
 import sys
 import threading
-import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from acquisition.capture import (
-    MAX_POSES_PER_SEAT,
-    CaptureEvent,
-    CaptureMachine,
-    CaptureSettings,
-    Progress,
-)
-from acquisition.guidance import GuidanceSettings, Guide, accuracy_forecast
-from acquisition.journal import Journal
-from acquisition.operator import InstructionListener
-from acquisition.runner import AcquisitionRunner, ProgressCallback, RunResult
+from acquisition.capture import MAX_POSES_PER_SEAT, CaptureSettings
+from acquisition.guidance import GuidanceSettings
+from acquisition.runner import AcquisitionRunner, RunResult
+from armcal import api
+from armcal.api import Acquired, Source
 from armcal.commands.common import (
     add_length_option,
     add_profile_option,
+    decimal,
+    file_path,
     integer_in,
     lengths_dict,
     number_in,
     profile_from,
     seed_type,
 )
+from armcal.commands.output_options import add_events_option, job_emitter, report_stream
 from armcal.commands.source_options import add_source_options, source_config
 from armcal.errors import ConfigError
+from armcal.events import Emitter
 from armcal.outputs import CommandFiles
 from calib.profile import ArmProfile
 from calib.residuals import LengthReference
-from drivers import open_source
 
 #: ``--target-um`` without a value (um, 2 sigma).
-DEFAULT_TARGET_UM = 10.0
+DEFAULT_TARGET_UM = 8.0
 #: With a target and no --max-poses, the ceiling is this many times the least poses.
 DEFAULT_CEILING_FACTOR = 4
 
@@ -61,8 +56,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     add_acquire_options(parser, journal_required=True)
     add_guidance_options(parser)
+    add_events_option(parser)
     add_length_option(parser, "with --simulate: place seat B MM from seat A (a bar); repeatable")
-    parser.add_argument("--out", metavar="poses.csv", help="pose file to write at the end")
+    parser.add_argument(
+        "--out", type=file_path, metavar="poses.csv", help="pose file to write at the end"
+    )
     parser.set_defaults(func=run, files=files)
 
 
@@ -89,6 +87,7 @@ def add_acquire_options(parser: argparse.ArgumentParser, *, journal_required: bo
     )
     parser.add_argument(
         "--journal",
+        type=file_path,
         metavar="session.json",
         required=journal_required,
         help="session journal: written after every capture, resumed when it exists",
@@ -109,7 +108,7 @@ def add_acquire_options(parser: argparse.ArgumentParser, *, journal_required: bo
         ("--max-gap-s", "a longer gap between samples restarts the stillness window"),
     ):
         default = getattr(defaults, option[2:].replace("-", "_"))
-        parser.add_argument(option, type=float, default=default, help=f"{text} ({default:g})")
+        parser.add_argument(option, type=decimal, default=default, help=f"{text} ({default:g})")
     sim = parser.add_argument_group("simulation")
     sim.add_argument(
         "--simulate",
@@ -123,7 +122,9 @@ def add_acquire_options(parser: argparse.ArgumentParser, *, journal_required: bo
     sim.add_argument(
         "--sim-transit-s", type=operator_s, default=1.0, help="operator: seat-to-seat time"
     )
-    sim.add_argument("--sim-faults", metavar="FILE", help="fault schedule of the simulator")
+    sim.add_argument(
+        "--sim-faults", type=file_path, metavar="FILE", help="fault schedule of the simulator"
+    )
     parser.set_defaults(target_um=None, max_poses=None)  # add_guidance_options offers them
 
 
@@ -168,24 +169,18 @@ def capture_settings(args: argparse.Namespace) -> CaptureSettings:
     )
 
 
-@dataclass
-class Acquisition:
-    """What an acquisition left: the journal, how the run ended, and a simulation's truth."""
-
-    journal: Journal
-    result: RunResult
-    truth: np.ndarray | None
-
-
 def acquire(
     args: argparse.Namespace,
     profile: ArmProfile,
     journal_path: str,
     *,
+    emitter: Emitter | None = None,
     display_params: np.ndarray | None = None,
-) -> Acquisition:
-    """Run the capture the options describe, printing progress on stderr; the live seat F is
-    computed with ``display_params`` (default the profile's nominal)."""
+) -> Acquired:
+    """Run the capture the options describe (:func:`armcal.api.acquire`), events to
+    ``emitter`` (default: the command's, :func:`job_emitter`); the live seat F is computed
+    with ``display_params`` (default nominal)."""
+    emitter = emitter or job_emitter(args, args.command)
     settings = capture_settings(args)
     lengths = lengths_dict(args.length)
     refs = tuple(LengthReference(a, b, mm) for (a, b), mm in lengths.items())
@@ -199,46 +194,25 @@ def acquire(
         description = f"{backend} {kwargs.get('channel') or kwargs.get('port') or ''}".strip()
         if args.config:
             description = f"{backend} from {args.config}"
-        journal = Journal.open(journal_path, settings, profile.name, description)
-        machine = CaptureMachine(
+        done = api.acquire(
+            Source(backend, kwargs, description, truth, tuple(operators)),
+            profile,
             settings,
-            profile.nominal,
+            journal_path,
+            emitter=emitter,
             display_params=display_params,
-            poses=journal.poses,
-            duplicates=len(journal.duplicates),
+            controls=None if settings.auto_seat else _listen_for_enter,
+            guidance=guidance,
         )
-        forecast = None
-        if settings.max_poses is not None:
-            forecast = accuracy_forecast(profile, refs)
-        guide = Guide(guidance, forecast)
-        listeners = [InstructionListener(tell) for tell in operators]
-        runner = AcquisitionRunner(
-            lambda: open_source(backend, **kwargs),
-            machine,
-            journal,
-            progress=_fan_out([_printer(), *listeners]),
-            guide=guide,
-        )
-        if not settings.auto_seat:
-            _listen_for_enter(runner)
-        try:
-            result = runner.run()
-        finally:
-            guide.close()
-            for listener in listeners:
-                listener.close()
-    for line in guide.summary_lines():
+    for line in done.guidance_summary:
         print(line, file=sys.stderr)
-    if guide.updates:
-        journal.runs[-1]["guidance"] = guide.to_dict()
-        journal.save()
-    counts = ", ".join(f"{seat} {n}" for seat, n in machine.counts().items())
+    counts = ", ".join(f"{seat} {n}" for seat, n in done.counts.items())
     print(
-        f"{result.poses} poses ({counts}); {result.duplicates} duplicates rejected; "
-        f"{result.faults} faults; journal {journal_path}",
+        f"{done.result.poses} poses ({counts}); {done.result.duplicates} duplicates rejected; "
+        f"{done.result.faults} faults; journal {journal_path}",
         file=sys.stderr,
     )
-    return Acquisition(journal, result, truth)
+    return done
 
 
 def run(args: argparse.Namespace) -> int:
@@ -248,10 +222,10 @@ def run(args: argparse.Namespace) -> int:
             "give the bar length to armcal solve or armcal calibrate"
         )
     profile = profile_from(args)
-    done = acquire(args, profile, args.journal)
+    done = acquire(args, profile, args.journal, emitter=job_emitter(args, "acquire"))
     if args.out and done.journal.poses:
         done.journal.export_poses(args.out)
-        print(f"wrote {len(done.journal.poses)} poses to {args.out}")
+        print(f"wrote {len(done.journal.poses)} poses to {args.out}", file=report_stream(args))
     return stopped_status(done.result)
 
 
@@ -261,24 +235,6 @@ def stopped_status(result: RunResult) -> int:
         return 0
     print("stopped before every seat was full; run the same command to continue", file=sys.stderr)
     return 130 if result.interrupted else 1
-
-
-def _fan_out(listeners: Sequence[ProgressCallback]) -> ProgressCallback:
-    def each(progress: Progress, events: Sequence[CaptureEvent]) -> None:
-        for listener in listeners:
-            listener(progress, events)
-
-    return each
-
-
-def _printer():
-    start_s = time.monotonic()
-
-    def show(progress: Progress, events: Sequence[CaptureEvent]) -> None:
-        for event in events:
-            print(f"[{time.monotonic() - start_s:7.1f} s] {event.message}", file=sys.stderr)
-
-    return show
 
 
 def _listen_for_enter(runner: AcquisitionRunner) -> None:
@@ -313,6 +269,11 @@ def encoder_source(
         return
     if args.config:
         raise ConfigError("--simulate makes its own encoders; it takes no --config")
+    if not args.sim_hold_s > args.hold_s:  # else it never holds still long enough: a hang
+        raise ConfigError(
+            f"the simulated operator holds still {args.sim_hold_s:g} s (--sim-hold-s), not longer "
+            f"than the {args.hold_s:g} s a capture needs (--hold-s): no pose could be captured"
+        )
     from sim_fixtures.device import SimulatedDevice
 
     with SimulatedDevice(
