@@ -129,7 +129,7 @@ class ArmScreen(Screen[None]):
 class LiveScreen(ArmScreen):
     """Connect and watch: six angles, each encoder's status, the tip and the faults."""
 
-    BINDINGS: ClassVar[list[BindingType]] = [Binding("f", "fault_log", "Fault log")]
+    BINDINGS: ClassVar[list[BindingType]] = [Binding("f", "fault_log", "Faults")]
 
     def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
         return bool(self.fault_log) if action == "fault_log" else True
@@ -237,10 +237,10 @@ class CaptureScreen(ArmScreen):
     :class:`AcquisitionRunner` (the runner ``armcal acquire`` uses), driven by keys."""
 
     BINDINGS: ClassVar[list[BindingType]] = [
-        Binding("enter", "confirm_seat", "Probe seated"),
-        Binding("n", "next_seat", "Next seat"),
-        Binding("u", "undo", "Undo last pose"),
-        Binding("f", "fault_log", "Fault log"),
+        Binding("enter", "confirm_seat", "Seated"),
+        Binding("n", "next_seat", "Next"),
+        Binding("u", "undo", "Undo"),
+        Binding("f", "fault_log", "Faults"),
         *(Binding(str(k), f"select_seat({k - 1})", f"Seat {k}", show=False) for k in range(1, 10)),
     ]
 
