@@ -533,6 +533,11 @@ class CanEncoderSource(EncoderSource):
         if self._last_bus_error and time.time() - self._last_bus_error[0] < max(timeout_s, 1):
             return self._last_bus_error[1]
         if self._last_sync_s is None or time.time() - self._last_sync_s > timeout_s:
+            if isinstance(self._sync_task, _SyncThread) and self._sync_task.starved(timeout_s):
+                return HostTimingError(
+                    f"our SYNC thread sent nothing for over {timeout_s:.3g} s: the host did not "
+                    "schedule it (overloaded); no encoder and no wiring is to blame"
+                )
             return BusError(
                 f"our SYNC is not coming back from {self.interface} {self.channel}: "
                 "is the interface up and the bus terminated?"
@@ -561,6 +566,8 @@ class _SyncThread:
     ) -> None:
         self._send, self._frames, self._period_s = send, frames, period_s
         self._on_error = on_error
+        #: Host clock of the last SYNC handed to the bus (None before the first).
+        self.last_sent_s: float | None = None
         self._stop = threading.Event()
         self.thread = threading.Thread(target=self._run, name="armcal-can-sync", daemon=True)
         self.thread.start()
@@ -568,11 +575,17 @@ class _SyncThread:
     def stop(self) -> None:
         self._stop.set()
 
+    def starved(self, timeout_s: float) -> bool:
+        """The next SYNC is overdue by half of ``timeout_s``: the host did not run this thread."""
+        last_s = self.last_sent_s
+        return last_s is None or time.time() - last_s > self._period_s + 0.5 * timeout_s
+
     def _run(self) -> None:
         due_s = time.perf_counter()
         for frame in itertools.cycle(self._frames):
             try:
                 self._send(*frame)
+                self.last_sent_s = time.time()
             except DriverError as err:
                 self._on_error(err)
             now_s = time.perf_counter()

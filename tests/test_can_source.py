@@ -1,6 +1,7 @@
 """The CAN driver against six simulated CiA 406 nodes on python-can's virtual bus."""
 
 import itertools
+import threading
 import time
 
 import can
@@ -22,6 +23,7 @@ from drivers.errors import (
     DriverStateError,
     EncoderFaultError,
     EncoderTimeoutError,
+    HostTimingError,
 )
 from sim_fixtures.can_encoders import SimCanEncoders
 
@@ -303,6 +305,20 @@ def test_no_sync_echo_is_explained(rig):
     # naming them comes first then, and the missing SYNC must still be explained after it.
     with pytest.raises(BusError, match="SYNC is not coming back"):
         drain_until_raises(source, BusError, passing=(EncoderTimeoutError,))
+
+
+def test_a_sync_thread_the_host_did_not_run_is_host_timing_not_wiring(rig):
+    start_sim, connect = rig
+    start_sim()
+    source = connect(counts_per_rev=CPR)
+    source.read(TIMEOUT_S)
+    stalled = threading.Event()
+    source._sync_task._send = lambda *frame: stalled.wait()  # as if never scheduled again
+    try:
+        with pytest.raises(HostTimingError, match="SYNC thread sent nothing"):
+            drain_until_raises(source, HostTimingError)
+    finally:
+        stalled.set()
 
 
 def test_life_cycle_checks_state_and_closes_twice(rig):
