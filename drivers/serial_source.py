@@ -209,7 +209,7 @@ class ModbusEncoderSource(EncoderSource):
                 node=address,
             ) from err
         except EncoderTimeoutError:
-            self._resync()  # a late answer must not be read as the next encoder's
+            self._resync(late_answer=True)  # a late answer must not be read as the next encoder's
             raise
         except mb.ModbusException as err:
             raise EncoderFaultError(
@@ -260,10 +260,17 @@ class ModbusEncoderSource(EncoderSource):
         self._last_activity_s = time.perf_counter()
         return mb.decode_response(frame, address, self.count)
 
-    def _resync(self) -> None:
-        """After a bad frame: wait out the line's silence, then drop whatever is left."""
+    def _resync(self, *, late_answer: bool = False) -> None:
+        """After a bad frame: wait out the line's silence, then drop whatever is left.
+
+        After a timeout the answer may still be on its way: wait one more response time for it
+        (a read of one whole frame returns as soon as it is in), so that it is dropped here and
+        not read as the next encoder's, which would blame a second, healthy encoder.
+        """
         assert self._serial is not None
         try:
+            if late_answer:
+                self._serial.read(mb.response_length(self.count))
             time.sleep(max(self.silent_interval_s, 0.002))
             self._serial.reset_input_buffer()
         except _LOST_ERRORS as err:

@@ -17,6 +17,7 @@ from drivers.errors import (
     FrameError,
     PortLostError,
 )
+from drivers.serial_source import ModbusEncoderSource
 from sim_fixtures import protocol_armsim
 from sim_fixtures.modbus_encoders import (
     WARNING_BIT,
@@ -224,3 +225,65 @@ def test_loop_url_echo_is_a_frame_error_not_a_position():
     source = open_source("serial", port="loop://", counts_per_rev=CPR, status_offset=2)
     with source, pytest.raises(FrameError, match=r"joint 1 \(address 1\).*\[length\]"):
         source.read(0.05)
+
+
+class _LateLine:
+    """A port in front of a simulated line whose encoder at ``late_address`` answers once,
+    ``delay_s`` after the request: after the driver's timeout, before its next request ends."""
+
+    def __init__(self, line, late_address, delay_s, timeout_s):
+        self.line, self.late_address, self.delay_s = line, late_address, delay_s
+        self.timeout = timeout_s
+        self._chunks: list[tuple[float, bytes]] = []
+
+    def write(self, data):
+        answer = self.line.handle(bytes(data))
+        ready_s = time.monotonic()
+        if answer and answer[0] == self.late_address:
+            ready_s += self.delay_s
+            self.late_address = None
+        self._chunks.append((ready_s, answer))
+        return len(data)
+
+    def read(self, size=1):
+        deadline = time.monotonic() + self.timeout
+        out = b""
+        while len(out) < size:
+            ready = [c for c in self._chunks if c[0] <= time.monotonic() and c[1]]
+            if ready:
+                chunk = ready[0]
+                take, rest = chunk[1][: size - len(out)], chunk[1][size - len(out) :]
+                out += take
+                self._chunks[self._chunks.index(chunk)] = (chunk[0], rest)
+                continue
+            if time.monotonic() >= deadline:
+                break
+            time.sleep(0.001)
+        return out
+
+    def reset_input_buffer(self):
+        now_s = time.monotonic()
+        self._chunks = [c for c in self._chunks if c[0] > now_s]
+
+    def flush(self):
+        pass
+
+    def close(self):
+        pass
+
+
+def test_a_late_answer_blames_only_the_late_encoder(monkeypatch):
+    """Joint 2 answers 15 ms after the 20 ms timeout: it is counted silent once, and its late
+    frame is not read as joint 3's answer (which would blame a healthy encoder too)."""
+    line = SimModbusLine(still, counts_per_rev=CPR)
+    port = _LateLine(line, late_address=2, delay_s=0.035, timeout_s=0.02)
+    monkeypatch.setattr(ModbusEncoderSource, "_connect", lambda self: port)
+    with ModbusEncoderSource(
+        port="fake", counts_per_rev=CPR, response_timeout_s=0.02, status_offset=2
+    ) as source:
+        sample = source.read(TIMEOUT_S)
+        later = source.read(TIMEOUT_S)
+    assert later.counts == expected_counts()
+    assert [e.kind for e in sample.events] == ["silent"]
+    assert sample.events[0].joint == 2
+    assert source.fault_counts == {"silent": 1}
