@@ -9,7 +9,6 @@ A runnable example is in ``docs/api.md``.
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import hashlib
 from collections.abc import Callable, Iterator, Mapping, Sequence
@@ -26,6 +25,7 @@ from acquisition.operator import InstructionListener
 from acquisition.runner import AcquisitionRunner, ProgressCallback, RunResult
 from armcal import __version__
 from armcal.change import Comparison, compare
+from armcal.errors import ConfigError
 from armcal.events import CaptureEvents, Emitter
 from armcal.records import Record, Records
 from calib.identify import Identification, IdentifySettings
@@ -37,6 +37,12 @@ from calib.profile import ArmProfile, load_profile
 from calib.residuals import LengthReference
 from drivers import open_source
 from drivers.base import EncoderSource
+from sim_fixtures.device import (
+    OPERATOR_HOLD_S,
+    OPERATOR_MOVE_S,
+    OPERATOR_TRANSIT_S,
+    SimulatedDevice,
+)
 
 __all__ = [
     "Acquired",
@@ -85,40 +91,39 @@ def simulated_source(
     seed: int = 0,
     transport: str = "can",
     faults_file: str | None = None,
-    move_s: float = 0.25,
-    hold_s: float = 0.35,
-    transit_s: float = 1.0,
+    move_s: float = OPERATOR_MOVE_S,
+    hold_s: float = OPERATOR_HOLD_S,
+    transit_s: float = OPERATOR_TRANSIT_S,
 ) -> Iterator[Source]:
-    """Simulated encoders moved by a simulated operator who serves ``capture`` (its seats, poses
-    per seat and hold), running until the block ends: the simulator of ``armcal acquire
-    --simulate`` (``move_s``, ``hold_s``, ``transit_s``: the operator's move, hold and
-    seat-to-seat times).
+    """Simulated encoders in a child process (:class:`sim_fixtures.device.SimulatedDevice`),
+    moved by a simulated operator who serves ``capture`` (its seats, poses per seat and hold)
+    and follows the prompts' instructions, running until the block ends (``move_s``,
+    ``hold_s``, ``transit_s``: the operator's move, hold and seat-to-seat times).
 
     :raises ConfigError: the operator holds still no longer than the capture needs.
     """
-    from armcal.commands.acquire import encoder_source  # the simulator's one entry point
-
+    if not hold_s > capture.hold_s:  # else it never holds still long enough: a hang
+        raise ConfigError(
+            f"the simulated operator holds still {hold_s:g} s (--sim-hold-s), not longer "
+            f"than the {capture.hold_s:g} s a capture needs (--hold-s): no pose could be captured"
+        )
     builtin = profile.source.startswith("builtin:")
-    options = argparse.Namespace(  # the options encoder_source reads, as --simulate sets them
-        simulate=True,
-        config=None,
-        profile=None if builtin else profile.source,
-        transport=transport,
-        sim_seed=seed,
+    with SimulatedDevice(
+        transport,
+        seats=capture.seats,
         poses_per_seat=capture.poses_per_seat,
-        hold_s=capture.hold_s,
-        sim_move_s=move_s,
-        sim_hold_s=hold_s,
-        sim_transit_s=transit_s,
-        sim_faults=faults_file,
-    )
-    lengths = dict(lengths_mm or {})
-    operators: list[Callable[[Mapping[str, object]], None]] = []
-    seats = capture.seats
-    with encoder_source(options, seats, lengths, profile, operators) as (backend, kwargs, truth):
+        lengths_mm=dict(lengths_mm or {}),
+        profile_path=None if builtin else profile.source,
+        seed=seed,
+        move_s=move_s,
+        hold_s=hold_s,
+        transit_s=transit_s,
+        faults_path=faults_file,
+    ) as device:
+        kwargs = device.driver_kwargs
         where = kwargs.get("channel") or kwargs.get("port")
-        description = f"{backend} {where} (simulated)"
-        yield Source(backend, kwargs, description, truth, tuple(operators))
+        description = f"{device.backend} {where} (simulated)"
+        yield Source(device.backend, kwargs, description, device.truth, (device.tell_operator,))
 
 
 @dataclass

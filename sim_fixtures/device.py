@@ -38,6 +38,11 @@ from drivers.errors import DriverInitError
 
 #: Seconds the child may take to import, build its arm and open its transport.
 START_TIMEOUT_S = 60.0
+#: The simulated operator's default move, hold and seat-to-seat times (s), for every way of
+#: starting the simulator (``acquire --simulate``, ``simulate-encoders``, ``armcal.api``).
+OPERATOR_MOVE_S = 0.25
+OPERATOR_HOLD_S = 0.35
+OPERATOR_TRANSIT_S = 1.0
 #: Seconds the child is given to exit after its stdin closes, then after SIGTERM.
 STOP_TIMEOUT_S = 5.0
 
@@ -80,9 +85,9 @@ class SimulatedDevice:
         lengths_mm: Mapping[tuple[str, str], float] | None = None,
         profile_path: str | None = None,
         seed: int = 0,
-        move_s: float = 0.25,
-        hold_s: float = 0.35,
-        transit_s: float = 1.0,
+        move_s: float = OPERATOR_MOVE_S,
+        hold_s: float = OPERATOR_HOLD_S,
+        transit_s: float = OPERATOR_TRANSIT_S,
         faults_path: str | None = None,
         counts_per_rev: int | None = None,
         interface: str | None = None,

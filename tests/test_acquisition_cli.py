@@ -98,7 +98,7 @@ def test_bad_options_are_one_line_errors(tmp_path, capsys):
 
 def test_calibrate_takes_a_bar_length_for_real_encoders(profile):
     """On a real arm --length is the bar the identification uses, not a simulator setting."""
-    from armcal.commands.acquire import encoder_source
+    from armcal.commands.acquire import capture_settings, encoder_source
 
     args = cli.build_parser().parse_args(
         [
@@ -117,8 +117,10 @@ def test_calibrate_takes_a_bar_length_for_real_encoders(profile):
             "params.toml",
         ]
     )
-    with encoder_source(args, ("A", "B"), {("A", "B"): 300.0}, profile) as (backend, kwargs, truth):
-        assert backend == "can" and kwargs["channel"] == "bar" and truth is None
+    settings = capture_settings(args)
+    with encoder_source(args, settings, {("A", "B"): 300.0}, profile) as source:
+        assert source.backend == "can" and source.kwargs["channel"] == "bar"
+        assert source.truth is None
 
 
 def test_manual_seat_change_waits_for_enter(tmp_path, capsys, monkeypatch):

@@ -12,8 +12,7 @@ import argparse
 import contextlib
 import sys
 import threading
-from collections.abc import Callable, Iterator, Mapping, Sequence
-from typing import Any
+from collections.abc import Iterator
 
 import numpy as np
 
@@ -40,6 +39,7 @@ from armcal.events import Emitter
 from armcal.outputs import CommandFiles
 from calib.profile import ArmProfile
 from calib.residuals import LengthReference
+from sim_fixtures.device import OPERATOR_HOLD_S, OPERATOR_MOVE_S, OPERATOR_TRANSIT_S
 
 #: ``--target-um`` without a value (um, 2 sigma).
 DEFAULT_TARGET_UM = 8.0
@@ -117,10 +117,17 @@ def add_acquire_options(parser: argparse.ArgumentParser, *, journal_required: bo
     )
     sim.add_argument("--sim-seed", type=seed_type, default=0, help="seed of the simulated arm")
     operator_s = number_in(0.0, 60.0)
-    sim.add_argument("--sim-move-s", type=operator_s, default=0.25, help="operator: move time")
-    sim.add_argument("--sim-hold-s", type=operator_s, default=0.35, help="operator: hold time")
     sim.add_argument(
-        "--sim-transit-s", type=operator_s, default=1.0, help="operator: seat-to-seat time"
+        "--sim-move-s", type=operator_s, default=OPERATOR_MOVE_S, help="operator: move time"
+    )
+    sim.add_argument(
+        "--sim-hold-s", type=operator_s, default=OPERATOR_HOLD_S, help="operator: hold time"
+    )
+    sim.add_argument(
+        "--sim-transit-s",
+        type=operator_s,
+        default=OPERATOR_TRANSIT_S,
+        help="operator: seat-to-seat time",
     )
     sim.add_argument(
         "--sim-faults", type=file_path, metavar="FILE", help="fault schedule of the simulator"
@@ -185,17 +192,9 @@ def acquire(
     lengths = lengths_dict(args.length)
     refs = tuple(LengthReference(a, b, mm) for (a, b), mm in lengths.items())
     guidance = GuidanceSettings(target_um=args.target_um, lengths=refs)
-    operators: list[Callable[[Mapping[str, object]], None]] = []
-    with encoder_source(args, settings.seats, lengths, profile, operators) as (
-        backend,
-        kwargs,
-        truth,
-    ):
-        description = f"{backend} {kwargs.get('channel') or kwargs.get('port') or ''}".strip()
-        if args.config:
-            description = f"{backend} from {args.config}"
+    with encoder_source(args, settings, lengths, profile) as source:
         done = api.acquire(
-            Source(backend, kwargs, description, truth, tuple(operators)),
+            source,
             profile,
             settings,
             journal_path,
@@ -255,39 +254,30 @@ def _listen_for_enter(runner: AcquisitionRunner) -> None:
 @contextlib.contextmanager
 def encoder_source(
     args: argparse.Namespace,
-    seats: Sequence[str],
+    settings: CaptureSettings,
     lengths: dict[tuple[str, str], float],
     profile: ArmProfile,
-    operators: list[Callable[[Mapping[str, object]], None]] | None = None,
-) -> Iterator[tuple[str, dict[str, Any], np.ndarray | None]]:
-    """``(backend, driver kwargs, truth)``: the options' source, or a running simulator (a child
-    process) whose ``tell_operator`` is appended to ``operators``: the simulated operator in it
-    follows the prompts' instructions."""
+) -> Iterator[Source]:
+    """The options' encoders, or with ``--simulate`` a running simulator
+    (:func:`armcal.api.simulated_source`) whose simulated operator follows the prompts."""
     if not args.simulate:  # real seats are where they are: lengths only matter to identify
         backend, kwargs = source_config(args)
-        yield backend, kwargs, None
+        where = kwargs.get("channel") or kwargs.get("port") or ""
+        if args.config:
+            where = f"from {args.config}"
+        yield Source(backend, kwargs, f"{backend} {where}".strip())
         return
     if args.config:
         raise ConfigError("--simulate makes its own encoders; it takes no --config")
-    if not args.sim_hold_s > args.hold_s:  # else it never holds still long enough: a hang
-        raise ConfigError(
-            f"the simulated operator holds still {args.sim_hold_s:g} s (--sim-hold-s), not longer "
-            f"than the {args.hold_s:g} s a capture needs (--hold-s): no pose could be captured"
-        )
-    from sim_fixtures.device import SimulatedDevice
-
-    with SimulatedDevice(
-        args.transport or "can",
-        seats=seats,
-        poses_per_seat=args.poses_per_seat,
+    with api.simulated_source(
+        profile,
+        settings,
         lengths_mm=lengths,
-        profile_path=args.profile,
         seed=args.sim_seed,
+        transport=args.transport or "can",
+        faults_file=args.sim_faults,
         move_s=args.sim_move_s,
         hold_s=args.sim_hold_s,
         transit_s=args.sim_transit_s,
-        faults_path=args.sim_faults,
-    ) as device:
-        if operators is not None:
-            operators.append(device.tell_operator)
-        yield device.backend, device.driver_kwargs, device.truth
+    ) as source:
+        yield source

@@ -19,6 +19,7 @@ from armcal.commands.common import (
     seed_type,
 )
 from drivers.config import MAX_COUNTS_PER_REV
+from sim_fixtures.device import OPERATOR_HOLD_S, OPERATOR_MOVE_S, OPERATOR_TRANSIT_S
 
 #: Encoder resolution of the simulated encoders (counts per revolution).
 SIM_COUNTS_PER_REV = 1 << 19
@@ -61,9 +62,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="the operator's poses in each seat (default 40)",
     )
     operator_s = number_in(0.0, 60.0)
-    parser.add_argument("--move-s", type=operator_s, default=0.25, help="operator: move time")
-    parser.add_argument("--hold-s", type=operator_s, default=0.35, help="operator: hold time")
-    parser.add_argument("--transit-s", type=operator_s, default=1.0, help="operator: seat-to-seat")
+    parser.add_argument(
+        "--move-s", type=operator_s, default=OPERATOR_MOVE_S, help="operator: move time"
+    )
+    parser.add_argument(
+        "--hold-s", type=operator_s, default=OPERATOR_HOLD_S, help="operator: hold time"
+    )
+    parser.add_argument(
+        "--transit-s", type=operator_s, default=OPERATOR_TRANSIT_S, help="operator: seat-to-seat"
+    )
     parser.add_argument(
         "--seed", type=seed_type, default=0, help="seed of the simulated arm/motion"
     )

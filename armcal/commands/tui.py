@@ -28,7 +28,6 @@ from armcal.errors import ConfigError
 from armcal.outputs import CommandFiles
 from calib.paramfile import read_parameter_file
 from calib.profile import ArmProfile
-from drivers import open_source
 from tui.session import Session
 
 
@@ -95,11 +94,10 @@ def run(args: argparse.Namespace) -> int:
     display = display_parameters(args, profile)
     # a bar length places the simulated seats; on a real arm it only enters the identification
     placed = lengths_dict(args.length)
-    with encoder_source(args, settings.seats, placed, profile) as (backend, kwargs, _truth):
-        where = args.config or kwargs.get("channel") or kwargs.get("port")
+    with encoder_source(args, settings, placed, profile) as source:
         session = Session(
-            open_source=lambda: open_source(backend, **kwargs),
-            source_name=f"{backend} {where}",
+            open_source=source.open,
+            source_name=source.description,
             profile=profile,
             display_params=display,
             capture=settings,
