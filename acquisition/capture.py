@@ -12,8 +12,8 @@ restarts the window. The pose captured is the window's mean reading. It must be 
 joint-space distance (Euclidean norm of the six wrapped differences, degrees) to every pose
 already captured in that seat must exceed ``min_separation_deg``, or it is rejected as a
 duplicate. Once a seat has a few poses, a pose whose tip lies far outside the seat's spread is
-rejected as an outlier and the operator asked to re-seat (:mod:`acquisition.tip_spread`). After a
-capture or a rejection the arm must move that far away before the next window can arm.
+rejected as an outlier and the operator asked to re-seat (:mod:`armcal.acquisition.tip_spread`).
+After a capture or a rejection the arm must move that far away before the next window can arm.
 
 Seats: the operator says when the probe is in the next seat (:meth:`CaptureMachine.confirm_seat`,
 :meth:`CaptureMachine.select_seat`), and with ``auto_seat`` the machine recognises it too: the
@@ -32,12 +32,12 @@ from dataclasses import asdict, dataclass, fields, replace
 
 import numpy as np
 
-from acquisition.tip_spread import off_spread
-from armcal.errors import ConfigError
-from calib.kinematics import tip_points
-from calib.metrics import seat_statistics
-from calib.posedata import PoseData
-from drivers.base import FaultEvent, Sample, wrap_deg
+from armcal.acquisition.tip_spread import off_spread
+from armcal.base.errors import ConfigError
+from armcal.calib.kinematics import tip_points
+from armcal.calib.metrics import seat_statistics
+from armcal.calib.posedata import PoseData
+from armcal.drivers.base import FaultEvent, Sample, wrap_deg
 
 #: A fault of the same kind on the same joint within this many seconds is not shown again.
 FAULT_REPEAT_S = 2.0
@@ -155,7 +155,8 @@ class EventKind(enum.Enum):
     SEAT_CHANGED = "seat_changed"
     UNDONE = "undone"
     FAULT = "fault"
-    #: The predicted accuracy of the poses so far (a guided capture, ``acquisition.guidance``).
+    #: The predicted accuracy of the poses so far (a guided capture,
+    #: ``armcal.acquisition.guidance``).
     PREDICTION = "prediction"
     DONE = "done"
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import time
 
-from drivers.errors import DriverError, DriverStateError
+from armcal.drivers.errors import DriverError, DriverStateError
 
 
 class GiveUpRule:

@@ -10,7 +10,7 @@ capture machine captures:
   which fits them and predicts the accuracy (:func:`accuracy_forecast`): the predicted worst
   point error and worst length error at 2 sigma, and what ``what_if_poses`` more poses in each
   seat would make of it. The fit becomes the machine's display parameters: the live error and
-  the live tip-spread check (:mod:`acquisition.tip_spread`) then judge by it, not by nominal,
+  the live tip-spread check (:mod:`armcal.acquisition.tip_spread`) then judge by it, not by nominal,
   whose mm-sized errors vary with the wrist and made a wider swing look like an unseated probe;
 - **seats**: once every seat has its least poses, after ``stay_poses`` in a seat the guide sends
   the probe to the seat whose poses the forecast says would help most, naming the far end of a
@@ -21,7 +21,7 @@ capture machine captures:
   target looks out of reach of ``max_poses``.
 
 Prompts carry an ``instruction`` for an operator that reads them (the simulated operator,
-``sim_fixtures.motion``); a person reads the message.
+``armcal.sim_fixtures.motion``); a person reads the message.
 """
 
 from __future__ import annotations
@@ -35,15 +35,15 @@ from typing import Protocol
 
 import numpy as np
 
-from acquisition.capture import CaptureEvent, CaptureMachine, CaptureState, EventKind
-from armcal.errors import ArmcalError, ConfigError
-from calib.identify import IdentifySettings, identify
-from calib.inverse import reach
-from calib.kinematics import tip_points
-from calib.posedata import PoseData
-from calib.profile import ArmProfile
-from calib.residuals import LengthReference
-from calib.volumetric import predict_from_data
+from armcal.acquisition.capture import CaptureEvent, CaptureMachine, CaptureState, EventKind
+from armcal.base.errors import ArmcalError, ConfigError
+from armcal.calib.identify import IdentifySettings, identify
+from armcal.calib.inverse import reach
+from armcal.calib.kinematics import tip_points
+from armcal.calib.posedata import PoseData
+from armcal.calib.profile import ArmProfile
+from armcal.calib.residuals import LengthReference
+from armcal.calib.volumetric import predict_from_data
 
 #: Least arc (deg) each joint should cover in a seat; None: the joint follows the others
 #: (on the Table 1 arm the shoulder and elbow keep the tip in the cone).
@@ -62,7 +62,7 @@ def joint_coverage_deg(readings_deg: np.ndarray) -> np.ndarray:
 
 
 class Prediction(Protocol):
-    """What the guide reads of a prediction (``calib.volumetric.AccuracyPrediction``)."""
+    """What the guide reads of a prediction (``armcal.calib.volumetric.AccuracyPrediction``)."""
 
     @property
     def worst_point_um(self) -> float: ...
@@ -103,12 +103,12 @@ def accuracy_forecast(
     swing_deg: tuple[float | None, ...] = DEFAULT_SWING_DEG,
 ) -> ForecastFunction:
     """The forecast of a capture of ``profile`` with bars ``lengths``: a least-squares fit of
-    the poses so far, its predicted accuracy (:func:`calib.volumetric.predict_from_data`, noise
-    from the fit's residuals), per seat the prediction with ``what_if_poses`` more poses like its
-    latest, and per wrist joint (those of ``swing_deg`` with a swing) the prediction with those
+    the poses so far, its predicted accuracy (:func:`armcal.calib.volumetric.predict_from_data`,
+    noise from the fit's residuals), per seat the prediction with ``what_if_poses`` more poses like
+    its latest, and per wrist joint (those of ``swing_deg`` with a swing) the prediction with those
     poses of the latest pose's seat turned by +-half that joint's swing, the tip kept on the
-    seat's mean by the fitted arm's inverse kinematics (:func:`calib.inverse.reach`): which pose
-    direction would help most. The same fit and noise for all; a bar counts once both its seats
+    seat's mean by the fitted arm's inverse kinematics (:func:`armcal.calib.inverse.reach`): which
+    pose direction would help most. The same fit and noise for all; a bar counts once both its seats
     have poses."""
 
     def forecast(data: PoseData) -> Forecast:

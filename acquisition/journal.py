@@ -3,7 +3,7 @@
 A JSON document (format in ``docs/acquisition.md``) holding the settings, the profile, when the
 session started and each run that added to it, every captured pose with its stillness figures,
 the poses rejected (duplicates, outliers) and the fault events seen. It is replaced with
-:func:`calib.atomicfile.atomic_write_bytes` (temporary file, fsync, rename), so a crash at any
+:func:`armcal.base.atomicfile.atomic_write_bytes` (temporary file, fsync, rename), so a crash at any
 moment leaves the previous or the new journal, never a torn one: nothing already captured is
 lost. A new run given an existing journal continues from it.
 """
@@ -20,14 +20,14 @@ from typing import Any
 
 import numpy as np
 
-from acquisition.capture import CapturedPose, CaptureSettings, Rejection, Stillness
-from armcal.errors import ArmcalError, ConfigError, DataFileError
-from armcal.inputfiles import read_input_text
-from calib.atomicfile import atomic_write_bytes
-from calib.paramfile import utc_now
-from calib.posedata import READING_LIMIT_DEG, PoseData
-from calib.posefile import write_poses
-from drivers.base import FaultEvent
+from armcal.acquisition.capture import CapturedPose, CaptureSettings, Rejection, Stillness
+from armcal.base.atomicfile import atomic_write_bytes
+from armcal.base.clock import utc_now
+from armcal.base.errors import ArmcalError, ConfigError, DataFileError
+from armcal.base.inputfiles import read_input_text
+from armcal.calib.posedata import READING_LIMIT_DEG, PoseData
+from armcal.calib.posefile import write_poses
+from armcal.drivers.base import FaultEvent
 
 FORMAT = "armcal-acquisition-journal"
 FORMAT_VERSION = 1
@@ -52,7 +52,7 @@ class Journal:
     fault_counts: collections.Counter[str] = field(default_factory=collections.Counter)
     #: Incidents recorded by this process (numbers are unique only within one process).
     _incidents: set[int] = field(default_factory=set, init=False, repr=False, compare=False)
-    #: Results of ``armcal verify`` runs on these poses (:mod:`acquisition.verification`).
+    #: Results of ``armcal verify`` runs on these poses (:mod:`armcal.acquisition.verification`).
     verifications: list[dict[str, Any]] = field(default_factory=list)
 
     @classmethod
@@ -169,7 +169,7 @@ class Journal:
         return PoseData(readings, np.array([p.seat for p in self.poses]))
 
     def export_poses(self, path: str | Path) -> None:
-        """Write the captured poses as a pose file (CSV, :mod:`calib.posefile`)."""
+        """Write the captured poses as a pose file (CSV, :mod:`armcal.calib.posefile`)."""
         write_poses(path, self.pose_data())
 
 

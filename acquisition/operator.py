@@ -2,7 +2,7 @@
 
 Every event that carries an ``instruction`` (a seat to go to, a joint to swing further) is handed
 to ``tell`` in order, on a thread of its own: the reading loop never waits for the operator. The
-simulated operator is one such (``sim_fixtures.motion.MultiSeatMotion.instruct``, or the
+simulated operator is one such (``armcal.sim_fixtures.motion.MultiSeatMotion.instruct``, or the
 simulated device's ``tell_operator``); a person reads the prompt's message instead, and then
 there is no listener at all.
 """
@@ -13,7 +13,7 @@ import queue
 import threading
 from collections.abc import Callable, Mapping, Sequence
 
-from acquisition.capture import CaptureEvent, Progress
+from armcal.acquisition.capture import CaptureEvent, Progress
 
 Instruction = Mapping[str, object]
 

@@ -7,13 +7,13 @@ talks to it only through the thread-safe :meth:`~AcquisitionRunner.stop`,
 request and return at once. The ``progress`` callback is called on the runner's thread with a
 snapshot; other threads read the snapshots, never the machine itself.
 
-Hardware faults are expected: a read that raises a :class:`drivers.errors.DriverError` is
+Hardware faults are expected: a read that raises a :class:`armcal.drivers.errors.DriverError` is
 reported and reading goes on; a fault that persists (one marked ``permanent``, a closed source,
 or failures for ``reopen_after_s``) closes the source and reopens it through the factory,
-retrying every ``reopen_interval_s``. Faults are incidents (:class:`drivers.base.FaultEvent`):
-each is recorded, counted and shown once, by its incident number, however many reads raise it
-or samples carry it; failed reopens in a row are one incident. The journal is saved after every
-capture and every rejection, and on the way out, Ctrl-C included.
+retrying every ``reopen_interval_s``. Faults are incidents
+(:class:`armcal.drivers.base.FaultEvent`): each is recorded, counted and shown once, by its incident
+number, however many reads raise it or samples carry it; failed reopens in a row are one incident.
+The journal is saved after every capture and every rejection, and on the way out, Ctrl-C included.
 """
 
 from __future__ import annotations
@@ -24,18 +24,18 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-from acquisition.capture import CaptureEvent, CaptureMachine, CaptureState, Progress
-from acquisition.giveup import GiveUpRule
-from acquisition.journal import Journal
-from drivers.base import EncoderSource, FaultEvent
-from drivers.errors import DriverError
+from armcal.acquisition.capture import CaptureEvent, CaptureMachine, CaptureState, Progress
+from armcal.acquisition.giveup import GiveUpRule
+from armcal.acquisition.journal import Journal
+from armcal.drivers.base import EncoderSource, FaultEvent
+from armcal.drivers.errors import DriverError
 
 #: ``progress(snapshot, events)``: called after every sample that produced events, and at most
 #: every ``progress_interval_s`` otherwise.
 ProgressCallback = Callable[[Progress, Sequence[CaptureEvent]], None]
 #: ``guide(machine, events) -> more events``: called on the runner's thread after every read
 #: with what the machine said (often nothing); it may prompt, or end the capture with
-#: ``machine.finish`` (:class:`acquisition.guidance.Guide`).
+#: ``machine.finish`` (:class:`armcal.acquisition.guidance.Guide`).
 GuideCallback = Callable[[CaptureMachine, Sequence[CaptureEvent]], list[CaptureEvent]]
 
 

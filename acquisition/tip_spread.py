@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from calib.kinematics import tip_points
+from armcal.calib.kinematics import tip_points
 
 #: Poses a seat needs before its spread is trusted.
 MIN_POSES = 8

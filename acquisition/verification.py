@@ -1,10 +1,10 @@
 """The verification workflow: a parameter file, poses in verification seats, the verdict, recorded.
 
 The poses come from a capture in verification seats (the acquisition runner and its journal,
-started by the command line) or from a pose file. The figures are :mod:`calib.verification`'s.
-A verification is only independent of the fit when its seats are not the fit's: with the fit's
-journal at hand, a verification seat lying on a fit seat is named in a warning. The outcome is
-appended to the verification journal's ``verifications`` list.
+started by the command line) or from a pose file. The figures are
+:mod:`armcal.calib.verification`'s. A verification is only independent of the fit when its seats are
+not the fit's: with the fit's journal at hand, a verification seat lying on a fit seat is named in a
+warning. The outcome is appended to the verification journal's ``verifications`` list.
 """
 
 from __future__ import annotations
@@ -13,13 +13,14 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from acquisition.journal import Journal, read_journal
-from armcal.errors import ConfigError
-from calib.paramfile import ParameterFile, read_parameter_file, utc_now
-from calib.posedata import PoseData
-from calib.profile import ArmProfile
-from calib.residuals import LengthReference
-from calib.verification import (
+from armcal.acquisition.journal import Journal, read_journal
+from armcal.base.clock import utc_now
+from armcal.base.errors import ConfigError
+from armcal.calib.paramfile import ParameterFile, read_parameter_file
+from armcal.calib.posedata import PoseData
+from armcal.calib.profile import ArmProfile
+from armcal.calib.residuals import LengthReference
+from armcal.calib.verification import (
     MIN_VERIFY_POSES,
     Coincidence,
     Verification,

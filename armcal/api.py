@@ -4,7 +4,8 @@ Open a source (:class:`Source`, or :func:`simulated_source`), run the acquisitio
 (:func:`acquire`) with an event callback, identify (:func:`identify`), then write the parameter
 file, the report and the record (:func:`finish`); a verification is reported and recorded by
 :func:`finish_verification`. Events are the dicts of :mod:`armcal.events` (``docs/events.md``).
-A runnable example is in ``docs/api.md``.
+A runnable example is in ``docs/api.md``. A script should call :func:`limit_blas_threads`
+first, as the commands do: armcal's matrices are small, and a multi-threaded BLAS only slows them.
 """
 
 from __future__ import annotations
@@ -18,26 +19,27 @@ from typing import Any
 
 import numpy as np
 
-from acquisition.capture import CaptureEvent, CaptureMachine, CaptureSettings, Progress
-from acquisition.guidance import GuidanceSettings, Guide, accuracy_forecast
-from acquisition.journal import Journal
-from acquisition.operator import InstructionListener
-from acquisition.runner import AcquisitionRunner, ProgressCallback, RunResult
 from armcal import __version__
+from armcal.acquisition.capture import CaptureEvent, CaptureMachine, CaptureSettings, Progress
+from armcal.acquisition.guidance import GuidanceSettings, Guide, accuracy_forecast
+from armcal.acquisition.journal import Journal
+from armcal.acquisition.operator import InstructionListener
+from armcal.acquisition.runner import AcquisitionRunner, ProgressCallback, RunResult
+from armcal.base.blas import limit_blas_threads
+from armcal.base.errors import ConfigError
+from armcal.calib.identify import Identification, IdentifySettings
+from armcal.calib.identify import identify as identify_parameters
+from armcal.calib.objective import objective
+from armcal.calib.paramfile import ParameterFile, write_parameter_file
+from armcal.calib.posedata import PoseData
+from armcal.calib.profile import ArmProfile, load_profile
+from armcal.calib.residuals import LengthReference
 from armcal.change import Comparison, compare
-from armcal.errors import ConfigError
+from armcal.drivers import open_source
+from armcal.drivers.base import EncoderSource
 from armcal.events import CaptureEvents, Emitter
 from armcal.records import Record, Records
-from calib.identify import Identification, IdentifySettings
-from calib.identify import identify as identify_parameters
-from calib.objective import objective
-from calib.paramfile import ParameterFile, write_parameter_file
-from calib.posedata import PoseData
-from calib.profile import ArmProfile, load_profile
-from calib.residuals import LengthReference
-from drivers import open_source
-from drivers.base import EncoderSource
-from sim_fixtures.device import (
+from armcal.sim_fixtures.device import (
     OPERATOR_HOLD_S,
     OPERATOR_MOVE_S,
     OPERATOR_TRANSIT_S,
@@ -57,6 +59,7 @@ __all__ = [
     "finish",
     "finish_verification",
     "identify",
+    "limit_blas_threads",
     "load_profile",
     "parameter_file",
     "simulated_source",
@@ -95,7 +98,7 @@ def simulated_source(
     hold_s: float = OPERATOR_HOLD_S,
     transit_s: float = OPERATOR_TRANSIT_S,
 ) -> Iterator[Source]:
-    """Simulated encoders in a child process (:class:`sim_fixtures.device.SimulatedDevice`),
+    """Simulated encoders in a child process (:class:`armcal.sim_fixtures.device.SimulatedDevice`),
     moved by a simulated operator who serves ``capture`` (its seats, poses per seat and hold)
     and follows the prompts' instructions, running until the block ends (``move_s``,
     ``hold_s``, ``transit_s``: the operator's move, hold and seat-to-seat times).
@@ -163,7 +166,7 @@ def acquire(
     guidance: GuidanceSettings | None = None,
 ) -> Acquired:
     """Capture poses until every seat is full, the run is stopped, or Ctrl-C, guided by
-    :class:`acquisition.guidance.Guide` (coverage prompts; with ``settings.max_poses``, the
+    :class:`armcal.acquisition.guidance.Guide` (coverage prompts; with ``settings.max_poses``, the
     accuracy forecast, seat advice and ``guidance.target_um``'s stop rule).
 
     ``controls(runner)`` is called before the run starts, for a UI to attach the operator's
@@ -237,7 +240,7 @@ def identify(
     settings: IdentifySettings | None = None,
     emitter: Emitter | None = None,
 ) -> Identification:
-    """:func:`calib.identify.identify` with its stages as ``stage`` events."""
+    """:func:`armcal.calib.identify.identify` with its stages as ``stage`` events."""
     settings = settings or IdentifySettings()
     emitter = emitter or Emitter(None, "identify")
     seats = list(data.cone_names)
@@ -447,7 +450,7 @@ def finish_verification(
 ) -> Finished:
     """Report and record a verification of ``parameters`` on ``data``.
 
-    ``verification`` is :meth:`calib.verification.Verification.to_dict` (``passed``, the
+    ``verification`` is :meth:`armcal.calib.verification.Verification.to_dict` (``passed``, the
     tolerances, per-seat and per-bar figures); ``outputs.report_dir`` None puts the report
     next to the parameter file as ``params.verify-report/``.
     """

@@ -19,9 +19,9 @@ from typing import Any
 
 import numpy as np
 
+from armcal.calib.objective import objective
+from armcal.calib.parameters import NAMES, UNITS
 from armcal.records import Record
-from calib.objective import objective
-from calib.parameters import NAMES, UNITS
 
 MOVE_SIGMAS = 3.0
 F_RATIO = 2.0

@@ -1,10 +1,13 @@
 """The ``armcal`` command: one parser, subcommands contributed by small modules.
 
-Each module in ``COMMAND_MODULES`` has ``register(subparsers)`` which adds its subcommand and
-sets ``func`` to a callable taking the parsed namespace and returning an exit status, and, when
-the command writes files, ``files`` to a callable returning its
-:class:`armcal.outputs.CommandFiles`: those are checked and locked
-(:func:`armcal.outputs.claim`) before ``func`` starts. Exit statuses: :mod:`armcal.exit_status`.
+:data:`COMMANDS` names each subcommand, its module and its one-line help. Only the module of the
+command being run is imported (``armcal --help`` imports none), so a quick command does not pay
+for scipy and numba. Each module has ``register(parser)``, which adds the subcommand's options
+and sets ``func`` to a callable taking the parsed namespace and returning an exit status, and,
+when the command writes files, ``files`` to a callable returning its
+:class:`armcal.base.outputs.CommandFiles`: those are checked and locked
+(:func:`armcal.base.outputs.claim`) before ``func`` starts. Exit statuses:
+:mod:`armcal.base.exit_status`.
 """
 
 from __future__ import annotations
@@ -12,38 +15,68 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+from collections.abc import Sequence
 from contextlib import nullcontext
 
-from armcal import exit_status, termination
-from armcal.errors import ArmcalError
-from armcal.outputs import claim
+from armcal.base import exit_status, termination
+from armcal.base.blas import limit_blas_threads
+from armcal.base.errors import ArmcalError
+from armcal.base.outputs import claim
 
-COMMAND_MODULES = (
-    "armcal.commands.fk",
-    "armcal.commands.simulate_poses",
-    "armcal.commands.solve",
-    "armcal.commands.encoders",
-    "armcal.commands.simulate_encoders",
-    "armcal.commands.acquire",
-    "armcal.commands.calibrate",
-    "armcal.commands.tui",
-    "armcal.commands.verify",
-    "armcal.commands.history",
-)
+#: Subcommand: (its module, its one-line help).
+COMMANDS = {
+    "fk": ("armcal.commands.fk", "tip point of each pose (x_mm, y_mm, z_mm)"),
+    "simulate-poses": (
+        "armcal.commands.simulate_poses",
+        "simulate a data set of seated poses and its truth",
+    ),
+    "solve": ("armcal.commands.solve", "identify the parameters from a pose file"),
+    "encoders": ("armcal.commands.encoders", "show live joint angles and encoder status"),
+    "simulate-encoders": (
+        "armcal.commands.simulate_encoders",
+        "simulate the arm's six encoders on a CAN bus or a Modbus pty",
+    ),
+    "acquire": (
+        "armcal.commands.acquire",
+        "capture still, distinct poses in each seat (journal + pose file)",
+    ),
+    "calibrate": (
+        "armcal.commands.calibrate",
+        "acquire poses, identify the parameters, write the parameter file",
+    ),
+    "tui": (
+        "armcal.commands.tui",
+        "the technician's screen: live encoders, capture, identification",
+    ),
+    "verify": (
+        "armcal.commands.verify",
+        "verify a parameter file at seats the fit did not use (pass/fail)",
+    ),
+    "history": (
+        "armcal.commands.history",
+        "list recorded calibrations; --compare A B: what changed between two",
+    ),
+}
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
+    """The parser for ``argv``: every subcommand listed, the options of the one ``argv`` runs."""
+    argv = sys.argv[1:] if argv is None else argv
+    chosen = next((arg for arg in argv if not arg.startswith("-")), None)
     parser = argparse.ArgumentParser(
         prog="armcal", description="Acquisition and calibration of 6-DOF measuring arms."
     )
     subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for name in COMMAND_MODULES:
-        importlib.import_module(name).register(subparsers)
+    for name, (module, summary) in COMMANDS.items():
+        command = subparsers.add_parser(name, help=summary, description=summary)
+        if name == chosen:
+            importlib.import_module(module).register(command)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    limit_blas_threads()
+    args = build_parser(argv).parse_args(argv)
     status = _status(args)
     emitter = getattr(args, "emitter", None)  # a job's event stream ends with its exit status
     if emitter is not None:

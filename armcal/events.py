@@ -17,8 +17,8 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any, TextIO
 
-from acquisition.capture import CaptureEvent, EventKind, Progress
-from armcal.jsonvalues import finite
+from armcal.acquisition.capture import CaptureEvent, EventKind, Progress
+from armcal.base.jsonvalues import finite
 
 FORMAT = "armcal-events"
 FORMAT_VERSION = 1

@@ -25,9 +25,9 @@ from typing import Any
 
 import numpy as np
 
-from armcal.errors import ConfigError
-from calib.paramfile import utc_now
-from calib.posedata import PoseData
+from armcal.base.clock import utc_now
+from armcal.base.errors import ConfigError
+from armcal.calib.posedata import PoseData
 
 ENV_VAR = "ARMCAL_DB"
 #: Seconds a writer waits for another process's transaction before giving up.

@@ -1,6 +1,6 @@
 """Encoder throughput: CANopen SYNC at 1 kHz, and Modbus RTU at 115200 baud, against the
-simulated encoders running in their own process (:class:`sim_fixtures.device.SimulatedDevice`),
-as real encoders are separate devices.
+simulated encoders running in their own process
+(:class:`armcal.sim_fixtures.device.SimulatedDevice`), as real encoders are separate devices.
 
 CAN: six simulated CiA 406 nodes in the child process, on SocketCAN ``vcan0`` where it exists,
 else on the ``armcal_sim`` bus between processes; the driver produces SYNC at ``--sync-hz``.
@@ -32,10 +32,11 @@ import time
 from collections.abc import Iterator
 from pathlib import Path
 
-from drivers import modbus_codec as mb
-from drivers.can_source import CanEncoderSource
-from drivers.serial_source import ModbusEncoderSource
-from sim_fixtures.device import SimulatedDevice
+from armcal.base.blas import limit_blas_threads
+from armcal.drivers import modbus_codec as mb
+from armcal.drivers.can_source import CanEncoderSource
+from armcal.drivers.serial_source import ModbusEncoderSource
+from armcal.sim_fixtures.device import SimulatedDevice
 
 
 def thread_cpu_s(*threads: threading.Thread) -> float:
@@ -184,4 +185,5 @@ def main() -> None:
 
 
 if __name__ == "__main__":
+    limit_blas_threads()
     main()

@@ -1,7 +1,7 @@
 """The README's main job (its guided ``armcal calibrate --simulate`` line), run several times
 while other processes keep cores busy: a fault-free simulated arm must report 0 faults.
 
-The simulated encoders run in their own process (``sim_fixtures.device``), so a busy host can
+The simulated encoders run in their own process (``armcal.sim_fixtures.device``), so a busy host can
 delay them only as it would delay any device's driver, not make healthy encoders look silent.
 For each run: wall time, poses, fault incidents by kind (from the journal), and F of the written
 parameters against the simulated noise floor. Also the load average before and after, since
@@ -25,6 +25,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from encoders import busy_cores  # the one busy-loop helper of the benchmarks
 from main_job import readme_command  # the README's own line, so the two cannot drift
+
+from armcal.base.blas import limit_blas_threads
 
 MAIN_JOB = ["calibrate", *readme_command("calibrate")]
 
@@ -81,4 +83,5 @@ def main() -> None:
 
 
 if __name__ == "__main__":
+    limit_blas_threads()
     main()

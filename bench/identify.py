@@ -28,14 +28,15 @@ from pathlib import Path
 
 import numpy as np
 
-from calib.identify import IdentifySettings, identify
-from calib.leastsq import fit_least_squares
-from calib.objective import objective, objective_and_means
-from calib.parameters import IS_ANGLE, NAMES
-from calib.profile import load_profile
-from calib.residuals import LengthReference, ResidualModel
-from calib.swarm import SwarmSettings, minimize_swarm
-from sim_fixtures.arm import NO_NOISE, simulate_capture
+from armcal.base.blas import limit_blas_threads
+from armcal.calib.identify import IdentifySettings, identify
+from armcal.calib.leastsq import fit_least_squares
+from armcal.calib.objective import objective, objective_and_means
+from armcal.calib.parameters import IS_ANGLE, NAMES
+from armcal.calib.profile import load_profile
+from armcal.calib.residuals import LengthReference, ResidualModel
+from armcal.calib.swarm import SwarmSettings, minimize_swarm
+from armcal.sim_fixtures.arm import NO_NOISE, simulate_capture
 
 PROFILES = Path(__file__).resolve().parents[1] / "calib" / "profiles"
 #: (profile, seats, bar A-B length mm or None, poses per seat, seed)
@@ -171,4 +172,5 @@ def main() -> None:
 
 
 if __name__ == "__main__":
+    limit_blas_threads()
     main()

@@ -16,10 +16,11 @@ from pathlib import Path
 
 import numpy as np
 
-from calib.kinematics import PoseSet, tip_points
-from calib.objective import objective
-from calib.profile import load_profile
-from sim_fixtures.arm import simulate_capture
+from armcal.base.blas import limit_blas_threads
+from armcal.calib.kinematics import PoseSet, tip_points
+from armcal.calib.objective import objective
+from armcal.calib.profile import load_profile
+from armcal.sim_fixtures.arm import simulate_capture
 
 
 def numpy_tips(params: np.ndarray, pose_set: PoseSet) -> np.ndarray:
@@ -93,4 +94,5 @@ def main() -> None:
 
 
 if __name__ == "__main__":
+    limit_blas_threads()
     main()

@@ -3,7 +3,7 @@
 Runs the README's ``armcal calibrate --simulate`` line (guided, with a target) in a child
 process, timing it, then its ``armcal verify --simulate`` line at verification seats no
 calibration seat uses, and judges the written parameters against the simulated arm's true ones
-at the eight cone points of :mod:`sim_fixtures.truth` (noise-free poses of the true arm: only
+at the eight cone points of :mod:`armcal.sim_fixtures.truth` (noise-free poses of the true arm: only
 the parameter error shows). Prints, per seed: wall time, poses, the predicted accuracy at the
 end, the truth's median parameter-induced F and worst length error between the eight points,
 the verification's figures. Done when (issue 7): median F <= 3 um, worst length error <= 6 um,
@@ -23,11 +23,12 @@ import tempfile
 import time
 from pathlib import Path
 
-from acquisition.journal import read_journal
-from calib.paramfile import read_parameter_file
-from calib.profile import load_profile
-from sim_fixtures.arm import true_parameters
-from sim_fixtures.truth import judge
+from armcal.acquisition.journal import read_journal
+from armcal.base.blas import limit_blas_threads
+from armcal.calib.paramfile import read_parameter_file
+from armcal.calib.profile import load_profile
+from armcal.sim_fixtures.arm import true_parameters
+from armcal.sim_fixtures.truth import judge
 
 README = Path(__file__).resolve().parent.parent / "README.md"
 
@@ -140,4 +141,5 @@ def main() -> None:
 
 
 if __name__ == "__main__":
+    limit_blas_threads()
     main()

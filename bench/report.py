@@ -15,10 +15,11 @@ import tempfile
 import time
 from pathlib import Path
 
-from calib.identify import IdentifySettings, identify
-from calib.profile import load_profile
-from calib.residuals import LengthReference
-from sim_fixtures.arm import simulate_capture
+from armcal.base.blas import limit_blas_threads
+from armcal.calib.identify import IdentifySettings, identify
+from armcal.calib.profile import load_profile
+from armcal.calib.residuals import LengthReference
+from armcal.sim_fixtures.arm import simulate_capture
 
 
 def best_of(repeat: int, fn, *args) -> tuple[float, object]:
@@ -66,4 +67,5 @@ def main() -> None:
 
 
 if __name__ == "__main__":
+    limit_blas_threads()
     main()

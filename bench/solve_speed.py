@@ -1,6 +1,6 @@
 """How long ``armcal solve`` (default mcso+lm) takes as the poses grow: the swarm's subset rule.
 
-The swarm runs on at most 200 poses per seat (calib.subset: farthest-point sampling in joint
+The swarm runs on at most 200 poses per seat (armcal.calib.subset: farthest-point sampling in joint
 space), least squares and every figure on all poses. The requirement (issue 7): 2 x 8000 poses
 take at most 3 times as long as 2 x 200. Also F on all poses, and the predicted accuracy.
 
@@ -13,10 +13,11 @@ import json
 import time
 from pathlib import Path
 
-from calib.identify import identify
-from calib.profile import load_profile
-from calib.residuals import LengthReference
-from sim_fixtures.arm import simulate_capture
+from armcal.base.blas import limit_blas_threads
+from armcal.calib.identify import identify
+from armcal.calib.profile import load_profile
+from armcal.calib.residuals import LengthReference
+from armcal.sim_fixtures.arm import simulate_capture
 
 COUNTS = (200, 1000, 8000)
 
@@ -61,4 +62,5 @@ def main() -> None:
 
 
 if __name__ == "__main__":
+    limit_blas_threads()
     main()

@@ -1,5 +1,5 @@
-"""Benchmark of calib.swarm: the optimiser's own cost per iteration, and CSO against mCSO with
-each of the paper's ambiguities switched, on standard functions in D = 27.
+"""Benchmark of armcal.calib.swarm: the optimiser's own cost per iteration, and CSO against mCSO
+with each of the paper's ambiguities switched, on standard functions in D = 27.
 
 Every problem is posed the way the arm's is: in caller units with a box [c - h, c + h] whose
 centre c (the "nominal", also x0) is far from 0 and whose half widths h differ (1 to 20 units,
@@ -26,7 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
-from calib.swarm import SwarmSettings, minimize_swarm
+from armcal.base.blas import limit_blas_threads
+from armcal.calib.swarm import SwarmSettings, minimize_swarm
 
 D = 27
 RESULTS = Path(__file__).parent / "results" / "swarm.json"
@@ -128,10 +129,11 @@ def synthetic_problems() -> dict[str, Problem]:
 
 
 def arm_problem(poses: str, profile: str | None) -> Problem:
-    """The real objective on a pose file (needs the lead's calib.objective, posefile, profile)."""
-    from calib.objective import objective
-    from calib.posefile import read_poses
-    from calib.profile import load_profile
+    """The real objective on a pose file (needs the lead's armcal.calib.objective, posefile,
+    profile)."""
+    from armcal.calib.objective import objective
+    from armcal.calib.posefile import read_poses
+    from armcal.calib.profile import load_profile
 
     data, prof = read_poses(poses), load_profile(profile)
     return (lambda x: objective(x, data)), prof.lower, prof.upper, prof.nominal
@@ -260,4 +262,5 @@ def main() -> None:
 
 
 if __name__ == "__main__":
+    limit_blas_threads()
     main()

@@ -1,4 +1,5 @@
-"""Does the predicted accuracy (calib.volumetric) match the truth? Simulated sessions, truth known.
+"""Does the predicted accuracy (armcal.calib.volumetric) match the truth? Simulated sessions, truth
+known.
 
 Each session simulates a capture of a seeded true arm (encoder noise 0.0005 deg, seating 2 um),
 identifies it by least squares (``lm``: the default ``mcso+lm`` ends in the same fit, the swarm
@@ -27,12 +28,13 @@ from pathlib import Path
 
 import numpy as np
 
-from calib.identify import IdentifySettings, identify
-from calib.profile import load_profile
-from calib.residuals import LengthReference
-from calib.volumetric import predict_from_data
-from sim_fixtures.arm import simulate_capture
-from sim_fixtures.truth import judge_at_test_points
+from armcal.base.blas import limit_blas_threads
+from armcal.calib.identify import IdentifySettings, identify
+from armcal.calib.profile import load_profile
+from armcal.calib.residuals import LengthReference
+from armcal.calib.volumetric import predict_from_data
+from armcal.sim_fixtures.arm import simulate_capture
+from armcal.sim_fixtures.truth import judge_at_test_points
 
 PROFILES = Path(__file__).resolve().parents[1] / "calib" / "profiles"
 BAR_MM = 300.0
@@ -175,4 +177,5 @@ def main() -> None:
 
 
 if __name__ == "__main__":
+    limit_blas_threads()
     main()

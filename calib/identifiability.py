@@ -8,7 +8,7 @@ times the largest singular value unseen, and holds at nominal, in :data:`HOLD_PR
 parameters that lie in the unseen subspace until every unseen direction is pinned. Other arms and
 pose sets thus give fewer or more held parameters. :func:`exact_held` finds the exact blind
 directions and the scale (shared by the identification and the accuracy prediction); the weak
-ones at a first fit are :mod:`calib.identify`'s business. :func:`covariance` is the fit's
+ones at a first fit are :mod:`armcal.calib.identify`'s business. :func:`covariance` is the fit's
 parameter covariance, for the reported precision and the accuracy prediction alike.
 """
 
@@ -18,10 +18,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from calib.parameters import IS_ANGLE, NAMES
-from calib.posedata import PoseData
-from calib.profile import ArmProfile
-from calib.residuals import LengthReference, ResidualModel
+from armcal.calib.parameters import IS_ANGLE, NAMES
+from armcal.calib.posedata import PoseData
+from armcal.calib.profile import ArmProfile
+from armcal.calib.residuals import LengthReference, ResidualModel
 
 #: Which parameter of a degenerate group is held first: base frame, then the joint 6 zero, then
 #: the offsets along parallel axes, then the rest from the tip backwards.

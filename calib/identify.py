@@ -1,10 +1,10 @@
 """Identification of an arm's parameters from cone data: the whole, trustworthy procedure.
 
-0. Screen the poses (:mod:`calib.outliers`): a pose filed under the wrong seat or lying far
+0. Screen the poses (:mod:`armcal.calib.outliers`): a pose filed under the wrong seat or lying far
    from its seat's mean at a robust fit is excluded and named, an impossible length reference
-   refused (:mod:`calib.plausibility`); the rest of the procedure sees the kept poses only.
+   refused (:mod:`armcal.calib.plausibility`); the rest of the procedure sees the kept poses only.
 1. Split the poses of every seat into training and held-out poses (seeded).
-2. Find, from the training data, what it cannot see (:mod:`calib.identifiability`):
+2. Find, from the training data, what it cannot see (:mod:`armcal.calib.identifiability`):
    a. exact blind directions of the objective: the Jacobian of the distances E_k at a generic
       point near nominal (rigid motions of the base, ``d6 + lz``, parallel joint offsets);
    b. the global scale: without a length reference it is held by fixing the longest nominal
@@ -12,16 +12,16 @@
       distance between two seats' mean tips is a residual and the scale is identified;
    c. weakly seen directions at a first least-squares fit: those whose 1-sigma uncertainty
       exceeds ``weak_std_mm`` (lengths in mm, angles as mm at the arm's reach); the fit runs on
-      the swarm's subset (:mod:`calib.subset`), the uncertainty is judged on every pose.
+      the swarm's subset (:mod:`armcal.calib.subset`), the uncertainty is judged on every pose.
    Held parameters stay at nominal and are named in the result.
 3. Run the algorithm on the free parameters: ``lm`` (least squares from nominal), ``mcso`` or
    ``cso`` (the swarm on F, plus a smoothed |distance - length| per length reference), or
    ``mcso+lm`` (mCSO, then least squares from its best: the default). The swarm sees at most
-   200 poses per seat (:mod:`calib.subset`), least squares every training pose.
+   200 poses per seat (:mod:`armcal.calib.subset`), least squares every training pose.
 4. Report F and the statistics before and after on training and held-out poses, the length
    errors, the condition number, each identified parameter's standard deviation and strongly
    correlated pairs, and the predicted accuracy at the profile's workspace test points
-   (:mod:`calib.volumetric`); refuse when the data cannot support the result (a written
+   (:mod:`armcal.calib.volumetric`); refuse when the data cannot support the result (a written
    parameter far outside its profile bounds among them).
 """
 
@@ -35,20 +35,20 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from armcal.errors import ConfigError, IdentificationError
-from calib.identifiability import Uncertainty, choose_held, exact_held, uncertainty
-from calib.leastsq import fit_least_squares
-from calib.metrics import SeatStatistics, seat_statistics
-from calib.objective import objective, objective_and_means
-from calib.outliers import Screening, screen_poses
-from calib.parameters import IS_ANGLE, N_PARAMS, NAMES, to_table
-from calib.plausibility import check_parameter_bounds
-from calib.posedata import PoseData
-from calib.profile import ArmProfile
-from calib.residuals import LengthReference, ResidualModel
-from calib.subset import SWARM_POSES_PER_SEAT, representative
-from calib.swarm import SwarmResult, SwarmSettings, minimize_swarm
-from calib.volumetric import AccuracyPrediction, predict_from_data
+from armcal.base.errors import ConfigError, IdentificationError
+from armcal.calib.identifiability import Uncertainty, choose_held, exact_held, uncertainty
+from armcal.calib.leastsq import fit_least_squares
+from armcal.calib.metrics import SeatStatistics, seat_statistics
+from armcal.calib.objective import objective, objective_and_means
+from armcal.calib.outliers import Screening, screen_poses
+from armcal.calib.parameters import IS_ANGLE, N_PARAMS, NAMES, to_table
+from armcal.calib.plausibility import check_parameter_bounds
+from armcal.calib.posedata import PoseData
+from armcal.calib.profile import ArmProfile
+from armcal.calib.residuals import LengthReference, ResidualModel
+from armcal.calib.subset import SWARM_POSES_PER_SEAT, representative
+from armcal.calib.swarm import SwarmResult, SwarmSettings, minimize_swarm
+from armcal.calib.volumetric import AccuracyPrediction, predict_from_data
 
 ALGORITHMS = ("mcso+lm", "mcso", "cso", "lm")
 
@@ -120,12 +120,13 @@ class Identification:
     #: Nominal ("before") and the written parameters ("after") on all poses.
     written: dict[str, Evaluation]
     precision: Uncertainty
-    #: Predicted parameter-induced errors at the profile's test points (:mod:`calib.volumetric`).
+    #: Predicted parameter-induced errors at the profile's test points
+    #: (:mod:`armcal.calib.volumetric`).
     accuracy: AccuracyPrediction
     history: np.ndarray
     time_s: float
     data_sha256: str
-    #: Poses left out of the fit (:mod:`calib.outliers`); the counts above are of the rest.
+    #: Poses left out of the fit (:mod:`armcal.calib.outliers`); the counts above are of the rest.
     screening: Screening
     notes: list[str] = field(default_factory=list)
 

@@ -3,14 +3,14 @@
 Only the tip position is constrained (3 equations), so three joints that position the tip are
 solved and the other three keep the values they start with: the start decides the wrist
 orientation. The simulator uses this to seat its probe; the accuracy prediction
-(:mod:`calib.volumetric`) to find poses of the identified arm reaching its test points.
+(:mod:`armcal.calib.volumetric`) to find poses of the identified arm reaching its test points.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from calib.kinematics import tip_points
+from armcal.calib.kinematics import tip_points
 
 #: Joints that place the tip, tried in turn: shoulder and elbow are joints 2 and 3 on an arm
 #: with parallel joints (Table 1), joints 2 and 4 on a 2-2-2 arm whose joint 3 is a roll.

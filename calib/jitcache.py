@@ -7,21 +7,24 @@ picks, in order: ``NUMBA_CACHE_DIR`` if the user set a writable one, the package
 ``__pycache__``, the user's cache, a private directory under the temporary directory (one warning
 line), or no cache at all: kernels are compiled in memory on every run (one warning line).
 :func:`njit` is numba's, with ``cache=True`` honoured only when a cache directory was found.
+
+numba itself (a third of a second to import) is imported when a kernel first runs, not when a
+module defining kernels is imported: ``armcal --help``, ``encoders`` and ``history`` never load
+it. A kernel calling another kernel gets the compiled one (numba cannot call a Python object).
 """
 
 from __future__ import annotations
 
+import functools
 import logging
 import os
 import stat
 import sys
 import tempfile
+import threading
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
-
-import numba
-from numba.core import config as numba_config
 
 log = logging.getLogger(__name__)
 
@@ -88,14 +91,54 @@ def _choose_cache(package_cache: Path = PACKAGE_CACHE) -> bool:
         return False
     log.warning("numba cache: %s not writable; caching the kernels in %s", unwritable, fallback)
     os.environ["NUMBA_CACHE_DIR"] = str(fallback)
+    from numba.core import config as numba_config
+
     numba_config.reload_config()  # numba read its environment at import
     return True
 
 
-#: Whether compiled kernels are cached on disk in this process.
-CACHE_ON_DISK = _choose_cache()
+@functools.cache
+def _cache_on_disk() -> bool:
+    """Whether compiled kernels are cached on disk in this process (chosen once)."""
+    return _choose_cache()
 
 
-def njit(*, cache: bool = False, **options: Any) -> Callable[[Callable[..., Any]], Any]:
-    """``numba.njit(**options)``; ``cache=True`` caches on disk when :data:`CACHE_ON_DISK`."""
-    return numba.njit(cache=cache and CACHE_ON_DISK, **options)
+class LazyKernel:
+    """A function compiled by ``numba.njit`` when first called (or when a kernel calling it is)."""
+
+    _lock = threading.RLock()
+
+    def __init__(self, func: Callable[..., Any], cache: bool, options: dict[str, Any]) -> None:
+        functools.update_wrapper(self, func)
+        self._func = func
+        self._cache = cache
+        self._options = options
+        self._dispatcher: Any = None
+
+    def compiled(self) -> Any:
+        """The numba dispatcher; kernels this one calls are compiled first and bound by name."""
+        with self._lock:
+            if self._dispatcher is None:
+                import numba
+
+                names = self._func.__globals__
+                for name in self._func.__code__.co_names:
+                    if isinstance(names.get(name), LazyKernel):
+                        names[name] = names[name].compiled()
+                cache = self._cache and _cache_on_disk()
+                self._dispatcher = numba.njit(cache=cache, **self._options)(self._func)
+            return self._dispatcher
+
+    def __call__(self, *args: Any) -> Any:
+        dispatcher = self._dispatcher if self._dispatcher is not None else self.compiled()
+        return dispatcher(*args)
+
+
+def njit(*, cache: bool = False, **options: Any) -> Callable[[Callable[..., Any]], LazyKernel]:
+    """``numba.njit(**options)`` at the first call; ``cache=True`` caches on disk when a cache
+    directory could be found."""
+
+    def wrap(func: Callable[..., Any]) -> LazyKernel:
+        return LazyKernel(func, cache, options)
+
+    return wrap

@@ -16,8 +16,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from calib.jitcache import njit
-from calib.parameters import N_PARAMS
+from armcal.calib.jitcache import njit
+from armcal.calib.parameters import N_PARAMS
 
 
 class PoseSet:

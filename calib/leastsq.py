@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import OptimizeResult, least_squares
 
-from calib.residuals import ResidualModel
+from armcal.calib.residuals import ResidualModel
 
 
 def fit_least_squares(

@@ -16,8 +16,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from calib.objective import deviations
-from calib.posedata import PoseData
+from armcal.calib.objective import deviations
+from armcal.calib.posedata import PoseData
 
 
 @dataclass(frozen=True)

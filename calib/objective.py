@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from calib.jitcache import njit
-from calib.kinematics import _tips_one, as_param_batch, tip_points_by_axis
-from calib.posedata import PoseData
+from armcal.calib.jitcache import njit
+from armcal.calib.kinematics import _tips_one, as_param_batch, tip_points_by_axis
+from armcal.calib.posedata import PoseData
 
 
 @njit(cache=True, fastmath=True)

@@ -10,7 +10,7 @@ error at new points from 5 um to 0.23 mm). The rule, applied before the identifi
    another seat's centre (named), else as off seat. Nominal errors are a few mm, seats hundreds
    of mm apart.
 2. **The length references** are checked against the remaining poses
-   (:func:`calib.plausibility.check_references`) before any fit uses them.
+   (:func:`armcal.calib.plausibility.check_references`) before any fit uses them.
 3. **Robust fit**: least squares from nominal, then again with scipy's ``soft_l1`` loss whose
    scale is :data:`ROBUST_SCALE` times the fit's own noise estimate, so that no single pose can
    pull the parameters far.
@@ -32,14 +32,14 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from scipy.optimize import least_squares
 
-from armcal.errors import IdentificationError
-from calib.kinematics import tip_points
-from calib.leastsq import fit_least_squares
-from calib.plausibility import check_references
-from calib.posedata import PoseData
-from calib.profile import ArmProfile
-from calib.residuals import LengthReference, ResidualModel
-from calib.subset import SWARM_POSES_PER_SEAT, representative
+from armcal.base.errors import IdentificationError
+from armcal.calib.kinematics import tip_points
+from armcal.calib.leastsq import fit_least_squares
+from armcal.calib.plausibility import check_references
+from armcal.calib.posedata import PoseData
+from armcal.calib.profile import ArmProfile
+from armcal.calib.residuals import LengthReference, ResidualModel
+from armcal.calib.subset import SWARM_POSES_PER_SEAT, representative
 
 #: A pose whose nominal tip is farther than this from its seat's centre is not in that seat.
 SEAT_RADIUS_MM = 25.0
@@ -204,7 +204,7 @@ def _robust_fit(
     free: np.ndarray,
 ) -> tuple[np.ndarray, float]:
     """Step 3: least squares from nominal, then soft_l1 scaled by the noise it leaves. With
-    many poses the first fit starts from one on the swarm's subset (:mod:`calib.subset`): the
+    many poses the first fit starts from one on the swarm's subset (:mod:`armcal.calib.subset`): the
     same minimum in a few iterations on all poses instead of a dozen."""
     start = profile.nominal
     few = representative(data.subset(kept), SWARM_POSES_PER_SEAT, seed=0)

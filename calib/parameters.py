@@ -11,7 +11,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from armcal.errors import ConfigError
+from armcal.base.errors import ConfigError
 
 N_PARAMS = 27
 #: Largest magnitude of a length (mm) in any table: 100 m, beyond any arm.

@@ -13,8 +13,8 @@ Format::
     pose_count = 120
     data_sha256 = "..."
     date = "2026-12-12T05:00:00Z"
-    [identification.predicted_accuracy]   # calib.volumetric: 2 sigma at workspace test points
-    worst_point_2sigma_um = 4.9
+    [identification.predicted_accuracy]   # armcal.calib.volumetric: 2 sigma at workspace test
+    points worst_point_2sigma_um = 4.9
     worst_length_2sigma_um = 28.5         # or lengths = "not calibrated: ..." (scale held)
 
 Further tables (a simulation's truth adds ``[simulation]``) are kept as they are. Writing goes
@@ -24,7 +24,6 @@ through a temporary file in the same folder, fsync and rename, and keeps the pre
 
 from __future__ import annotations
 
-import datetime as dt
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -32,10 +31,11 @@ from pathlib import Path
 import numpy as np
 import tomli_w
 
-from armcal.errors import ArmcalError, DataFileError
-from armcal.inputfiles import read_toml
-from calib.atomicfile import atomic_write_bytes
-from calib.parameters import from_table, to_table
+from armcal.base.atomicfile import atomic_write_bytes
+from armcal.base.clock import utc_now
+from armcal.base.errors import ArmcalError, DataFileError
+from armcal.base.inputfiles import read_toml
+from armcal.calib.parameters import from_table, to_table
 
 
 @dataclass
@@ -55,10 +55,6 @@ class ParameterFile:
             **self.extra,
         }
         return tomli_w.dumps(doc)
-
-
-def utc_now() -> str:
-    return dt.datetime.now(dt.UTC).replace(microsecond=0).isoformat().replace("+00:00", "Z")
 
 
 def write_parameter_file(path: str | Path, content: ParameterFile) -> Path | None:

@@ -17,12 +17,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from armcal.errors import IdentificationError
-from calib.objective import cone_means
-from calib.parameters import N_PARAMS, NAMES, UNITS
-from calib.posedata import PoseData
-from calib.profile import ArmProfile
-from calib.residuals import LengthReference
+from armcal.base.errors import IdentificationError
+from armcal.calib.objective import cone_means
+from armcal.calib.parameters import N_PARAMS, NAMES, UNITS
+from armcal.calib.posedata import PoseData
+from armcal.calib.profile import ArmProfile
+from armcal.calib.residuals import LengthReference
 
 #: The linearised change is multiplied by this (curvature over +-10 degree angle bounds is far
 #: below half the linear term: 2000 random arms within the Table 1 bounds changed a 300 mm

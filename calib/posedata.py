@@ -7,7 +7,7 @@ from functools import cached_property
 
 import numpy as np
 
-from calib.kinematics import PoseSet
+from armcal.calib.kinematics import PoseSet
 
 DEFAULT_CONE = "A"
 #: An absolute encoder reports at most one turn either side of zero (degrees): a reading beyond

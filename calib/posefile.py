@@ -18,10 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
-from armcal.errors import DataFileError
-from armcal.inputfiles import read_input_text
-from calib.atomicfile import atomic_write_bytes
-from calib.posedata import READING_LIMIT_DEG, PoseData
+from armcal.base.atomicfile import atomic_write_bytes
+from armcal.base.errors import DataFileError
+from armcal.base.inputfiles import read_input_text
+from armcal.calib.posedata import READING_LIMIT_DEG, PoseData
 
 THETA_COLUMNS = tuple(f"theta{i}" for i in range(1, 7))
 CONE_COLUMN = "cone"

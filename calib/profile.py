@@ -23,9 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
-from armcal.errors import ConfigError
-from armcal.inputfiles import read_toml
-from calib.parameters import NAMES, from_table
+from armcal.base.errors import ConfigError
+from armcal.base.inputfiles import read_toml
+from armcal.calib.parameters import NAMES, from_table
 
 DEFAULT_PROFILE = "table1"
 
@@ -55,7 +55,7 @@ def load_profile(path: str | Path | None = None) -> ArmProfile:
         ConfigError: a table or key is missing or malformed, or nominal lies outside the bounds.
     """
     if path is None:
-        ref = resources.files("calib.profiles") / f"{DEFAULT_PROFILE}.toml"
+        ref = resources.files("armcal.calib.profiles") / f"{DEFAULT_PROFILE}.toml"
         with resources.as_file(ref) as real:
             return profile_from_dict(read_toml(real), source=f"builtin:{DEFAULT_PROFILE}")
     return profile_from_dict(read_toml(path), source=str(path))

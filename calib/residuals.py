@@ -5,7 +5,7 @@ pose, mm), followed by one residual per length reference: the distance between t
 tips minus the reference length (mm), weighted by ``1 / sqrt(1/n_i + 1/n_j)`` (n the seats' pose
 counts). A mean of n tips is sqrt(n) times less noisy than one tip, so the weight gives every
 residual the same noise: ``s^2 (J^T J)^-1`` is then the covariance of the fit (unweighted, it
-overstated the scale's variance, and the lengths :mod:`calib.volumetric` predicted came out
+overstated the scale's variance, and the lengths :mod:`armcal.calib.volumetric` predicted came out
 several to 30 times the actual errors), and several references are weighed against the spreads
 as their noise deserves. All of it is batched: the finite-difference Jacobian is one kinematics
 call for 2 x (free parameters) parameter sets.
@@ -17,10 +17,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from armcal.errors import ConfigError
-from calib.kinematics import tip_points_by_axis
-from calib.objective import _seat_means
-from calib.posedata import PoseData
+from armcal.base.errors import ConfigError
+from armcal.calib.kinematics import tip_points_by_axis
+from armcal.calib.objective import _seat_means
+from armcal.calib.posedata import PoseData
 
 #: Central-difference steps: 1e-5 mm for lengths, 1e-5 degree for angles.
 FD_STEP = 1e-5

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from calib.posedata import PoseData
+from armcal.calib.posedata import PoseData
 
 #: Most poses per seat the swarm sees.
 SWARM_POSES_PER_SEAT = 200

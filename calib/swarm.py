@@ -34,8 +34,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from armcal.errors import ConfigError
-from calib.jitcache import njit
+from armcal.base.errors import ConfigError
+from armcal.calib.jitcache import njit
 
 ALGORITHMS = ("cso", "mcso")
 COORDINATES = ("best", "centred", "raw")

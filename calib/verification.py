@@ -2,8 +2,8 @@
 
 Per verification seat, the ASME B89.4.22 single-point articulation figures of the tips computed
 with the parameters under test: the largest deviation from the seat's mean point and
-``2 sigma = 2 sqrt(sum E^2 / (N - 1))`` (:mod:`calib.metrics`). Per bar placement (two seats a
-certified length apart), the length error: the distance between the two seats' mean tips minus
+``2 sigma = 2 sqrt(sum E^2 / (N - 1))`` (:mod:`armcal.calib.metrics`). Per bar placement (two seats
+a certified length apart), the length error: the distance between the two seats' mean tips minus
 the certified length. A verification passes when every seat's largest deviation is within the
 point tolerance and every length error within the length tolerance (the maximum permissible
 errors, MPE). Pure computation: the capture and the files are the caller's.
@@ -15,11 +15,11 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from armcal.errors import ConfigError
-from calib.metrics import seat_statistics
-from calib.objective import cone_means
-from calib.posedata import PoseData
-from calib.residuals import LengthReference, ResidualModel
+from armcal.base.errors import ConfigError
+from armcal.calib.metrics import seat_statistics
+from armcal.calib.objective import cone_means
+from armcal.calib.posedata import PoseData
+from armcal.calib.residuals import LengthReference, ResidualModel
 
 #: Fewest poses a verification seat needs: a largest deviation from a mean of fewer says little.
 MIN_VERIFY_POSES = 5

@@ -6,9 +6,9 @@ a linearised propagation predicts it (notes, volumetric accuracy):
 
 - the covariance of the free parameters ``C = s^2 (J^T J)^-1`` with J the Jacobian of the fit's
   residuals (tip minus seat mean, plus the length residuals) and ``s^2`` the residual variance
-  (:func:`calib.identifiability.covariance`); exact equivalences (rigid base motion, ``d6 + lz``,
-  parallel-joint offsets, the scale without a length reference) are held or get no variance and
-  contribute nothing, as they change no spread and no distance;
+  (:func:`armcal.calib.identifiability.covariance`); exact equivalences (rigid base motion, ``d6 +
+  lz``, parallel-joint offsets, the scale without a length reference) are held or get no variance
+  and contribute nothing, as they change no spread and no distance;
 - the test points (:func:`workspace_poses`): a fixed set derived from the profile alone, the
   same for every session of an arm: in a seeded cloud of nominal tips over the joint ranges, the
   0.3 and 0.65 quantiles of horizontal reach and the 0.25, 0.5 and 0.75 quantiles of height, each
@@ -33,14 +33,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from armcal.errors import IdentificationError
-from calib.identifiability import covariance, exact_held
-from calib.inverse import POSITION_JOINTS, solve_arm_joints
-from calib.kinematics import tip_points_by_axis
-from calib.parameters import NAMES, index_of
-from calib.posedata import PoseData
-from calib.profile import ArmProfile
-from calib.residuals import FD_STEP, LengthReference, ResidualModel
+from armcal.base.errors import IdentificationError
+from armcal.calib.identifiability import covariance, exact_held
+from armcal.calib.inverse import POSITION_JOINTS, solve_arm_joints
+from armcal.calib.kinematics import tip_points_by_axis
+from armcal.calib.parameters import NAMES, index_of
+from armcal.calib.posedata import PoseData
+from armcal.calib.profile import ArmProfile
+from armcal.calib.residuals import FD_STEP, LengthReference, ResidualModel
 
 #: Seed of the test-point construction: fixed, so every session of a profile gets the same.
 TEST_SEED = 7
@@ -74,7 +74,7 @@ SCALE_HELD = "no length reference, the scale is held"
 class WorkspacePoses:
     """The test points of a profile (M, 3) mm, and poses reaching them: readings (K, 6) deg
     of the nominal arm, each with the index of its point (K,), and the three joints solved for
-    the tip position (those of :data:`calib.inverse.POSITION_JOINTS` that reached most)."""
+    the tip position (those of :data:`armcal.calib.inverse.POSITION_JOINTS` that reached most)."""
 
     points_mm: np.ndarray
     readings_deg: np.ndarray

@@ -3,7 +3,7 @@
 Backends are found by name in :data:`BACKENDS` and imported only when used, so importing
 ``drivers`` does not import python-can or pyserial::
 
-    from drivers import open_source
+    from armcal.drivers import open_source
     with open_source("can", interface="socketcan", channel="can0") as source:
         sample = source.read(timeout_s=0.5)
 """
@@ -14,14 +14,14 @@ import importlib
 from pathlib import Path
 from typing import Any
 
-from drivers.base import EncoderSource, EncoderStatus, FaultEvent, Sample
-from drivers.config import load_config
-from drivers.errors import DriverInitError
+from armcal.drivers.base import EncoderSource, EncoderStatus, FaultEvent, Sample
+from armcal.drivers.config import load_config
+from armcal.drivers.errors import DriverInitError
 
 # backend name => (module, class name)
 BACKENDS: dict[str, tuple[str, str]] = {
-    "can": ("drivers.can_source", "CanEncoderSource"),
-    "serial": ("drivers.serial_source", "ModbusEncoderSource"),
+    "can": ("armcal.drivers.can_source", "CanEncoderSource"),
+    "serial": ("armcal.drivers.serial_source", "ModbusEncoderSource"),
 }
 
 __all__ = [

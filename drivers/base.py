@@ -21,7 +21,7 @@ from typing import Self
 
 import numpy as np
 
-from drivers.errors import DriverError, DriverStateError
+from armcal.drivers.errors import DriverError, DriverStateError
 
 log = logging.getLogger(__name__)
 

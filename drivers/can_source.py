@@ -3,8 +3,8 @@
 One receive thread owns the bus's receive side and dispatches by COB-ID (SYNC echo, TPDO1,
 EMCY, heartbeat, SDO answers, error frames); SYNC is produced by python-can's cyclic sender
 (the kernel's broadcast manager on SocketCAN) cycling through the counter values 1..overflow.
-Coherence is decided by :class:`drivers.coherence.SyncAssembler`. Errors of the receive thread
-are recorded as fault events and raised on the caller's thread by the next ``read``.
+Coherence is decided by :class:`armcal.drivers.coherence.SyncAssembler`. Errors of the receive
+thread are recorded as fault events and raised on the caller's thread by the next ``read``.
 """
 
 from __future__ import annotations
@@ -19,12 +19,12 @@ from typing import Any
 
 import can
 
-from armcal.errors import ConfigError
-from drivers import canopen_codec as co
-from drivers.base import EncoderSource, EncoderStatus, Sample
-from drivers.coherence import SyncAssembler, Window
-from drivers.config import joint_ids, joint_scaling, positive
-from drivers.errors import (
+from armcal.base.errors import ConfigError
+from armcal.drivers import canopen_codec as co
+from armcal.drivers.base import EncoderSource, EncoderStatus, Sample
+from armcal.drivers.coherence import SyncAssembler, Window
+from armcal.drivers.config import joint_ids, joint_scaling, positive
+from armcal.drivers.errors import (
     BusError,
     DriverError,
     DriverInitError,

@@ -2,7 +2,7 @@
 
 Constructors of the backends call :func:`joint_scaling` and :func:`joint_ids` on their keyword
 arguments, and :func:`load_config` turns a TOML file into ``(backend, kwargs)`` for
-:func:`drivers.open_source`, so a file and a Python call are checked by the same code.
+:func:`armcal.drivers.open_source`, so a file and a Python call are checked by the same code.
 
 The section (see ``docs/drivers.md`` and ``drivers/examples/*.toml``)::
 
@@ -32,9 +32,9 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from armcal.errors import ConfigError, DataFileError
-from armcal.inputfiles import read_toml
-from drivers.base import N_JOINTS, JointScaling
+from armcal.base.errors import ConfigError, DataFileError
+from armcal.base.inputfiles import read_toml
+from armcal.drivers.base import N_JOINTS, JointScaling
 
 TRANSPORTS = ("can", "serial")
 _COMMON_KEYS = {"transport", "counts_per_rev", "direction", "offset_deg"}

@@ -1,4 +1,4 @@
-"""Encoder I/O errors: a shallow subtree of :class:`armcal.errors.DriverError`.
+"""Encoder I/O errors: a shallow subtree of :class:`armcal.base.errors.DriverError`.
 
     DriverError
      +-- DriverInitError                 the bus or port cannot be opened, or an encoder
@@ -14,15 +14,15 @@
      +-- HostTimingError                 the host, not an encoder, was late: answers to a SYNC
                                          all came after the next one, or SYNCs went unseen
 
-Every fault is also recorded as a :class:`drivers.base.FaultEvent` on the source that saw it, so
-the caller can count and report faults that a later retry hid. Each class's ``kind`` is the
+Every fault is also recorded as a :class:`armcal.drivers.base.FaultEvent` on the source that saw it,
+so the caller can count and report faults that a later retry hid. Each class's ``kind`` is the
 incident kind counted and shown; ``permanent`` (set on an instance) says that retrying cannot
 clear the fault and the source must be closed and reopened.
 """
 
 from __future__ import annotations
 
-from armcal.errors import DriverError
+from armcal.base.errors import DriverError
 
 
 class DriverInitError(DriverError):

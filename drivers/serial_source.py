@@ -15,11 +15,11 @@ from typing import Any
 
 import serial
 
-from armcal.errors import ConfigError
-from drivers import modbus_codec as mb
-from drivers.base import EncoderSource, EncoderStatus, Sample
-from drivers.config import joint_ids, joint_scaling, positive
-from drivers.errors import (
+from armcal.base.errors import ConfigError
+from armcal.drivers import modbus_codec as mb
+from armcal.drivers.base import EncoderSource, EncoderStatus, Sample
+from armcal.drivers.config import joint_ids, joint_scaling, positive
+from armcal.drivers.errors import (
     DriverInitError,
     EncoderFaultError,
     EncoderTimeoutError,

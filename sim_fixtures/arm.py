@@ -12,12 +12,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from armcal.errors import ConfigError
-from calib.inverse import reach
-from calib.parameters import IS_ANGLE
-from calib.posedata import PoseData
-from calib.profile import ArmProfile
-from drivers.base import wrap_deg
+from armcal.base.errors import ConfigError
+from armcal.calib.inverse import reach
+from armcal.calib.parameters import IS_ANGLE
+from armcal.calib.posedata import PoseData
+from armcal.calib.profile import ArmProfile
+from armcal.drivers.base import wrap_deg
 
 #: Where the seats go, in the base frame (mm): mid-reach points that most wrist poses can reach.
 SEAT_POINTS_MM = {
@@ -161,7 +161,7 @@ def solve_readings(
 ) -> np.ndarray:
     """Sensor readings (degrees) that put the tip of arm ``params`` on each target (M, 3).
 
-    Three joints that position the tip are solved (:func:`calib.inverse.reach`) from random
+    Three joints that position the tip are solved (:func:`armcal.calib.inverse.reach`) from random
     starts, the other three are random. Rows that did not converge are NaN.
     """
     start = rng.uniform(-1.0, 1.0, (len(targets_mm), 6)) * READING_SPAN_DEG

@@ -18,10 +18,10 @@ from typing import Any
 import can
 import numpy as np
 
-from drivers import canopen_codec as co
-from drivers.errors import DriverInitError
-from sim_fixtures.faults import FaultStep
-from sim_fixtures.readings import degrees_to_counts
+from armcal.drivers import canopen_codec as co
+from armcal.drivers.errors import DriverInitError
+from armcal.sim_fixtures.faults import FaultStep
+from armcal.sim_fixtures.readings import degrees_to_counts
 
 Motion = Callable[[float], np.ndarray]
 
@@ -107,7 +107,7 @@ class SimCanEncoders:
     def start_on(self, port: Any) -> SimCanEncoders:
         """Run on a bus someone else drives: ``port.send(message)`` puts a frame on it, and the
         owner calls :meth:`feed` with every frame and at least every ``POLL_S``. No thread
-        (the cross-process bus of :mod:`sim_fixtures.simbus` hosts the nodes this way)."""
+        (the cross-process bus of :mod:`armcal.sim_fixtures.simbus` hosts the nodes this way)."""
         self._bus = port
         self._answers_in_order = True  # the owner feeds one frame at a time: never late
         self._t0 = time.monotonic()

@@ -1,12 +1,15 @@
 """The simulated encoders as a separate device: a child process on a real transport.
 
 Real encoders are separate devices; so are the simulated ones. :class:`SimulatedDevice` starts
-``armcal simulate-encoders --ready-json`` as a child process (the same program a user starts by
-hand) and the driver talks to it over a real transport: SocketCAN ``vcan0`` where the kernel has
-it, otherwise the cross-process bus of :mod:`sim_fixtures.simbus`, and a pty for Modbus. The
+:mod:`armcal.sim_fixtures.child` as a child process (``python -P``: the working directory is not
+searched, so a folder named ``armcal/`` there cannot shadow the package), hands it its
+:class:`SimulatorSettings` as the first JSON line on its stdin, and the driver talks to it over a
+real transport: SocketCAN ``vcan0`` where the kernel has
+it, otherwise the cross-process bus of :mod:`armcal.sim_fixtures.simbus`, and a pty for Modbus. The
 appliance's scheduling, GIL and garbage collector can then no longer make encoders look late.
 
-The child prints one JSON line when it is ready (backend, driver kwargs, the simulated arm's
+``armcal simulate-encoders`` runs the same :func:`serve` in the foreground. The child prints one
+JSON line when it is ready (backend, driver kwargs, the simulated arm's
 true parameters), then reads operator instructions as JSON lines on its stdin and hands each to
 its motion's ``instruct(instruction)`` when the motion has one. It exits when its stdin closes:
 when the parent closes it, and when the parent dies however it dies (the kernel closes the
@@ -16,7 +19,6 @@ block (normal end, exception, Ctrl-C), closes that pipe, waits, and kills only i
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import json
 import os
@@ -28,13 +30,14 @@ import tempfile
 import threading
 import time
 from collections.abc import Iterable, Iterator, Mapping, Sequence
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from armcal.errors import DriverError
-from drivers.errors import DriverInitError
+from armcal.base.errors import DriverError
+from armcal.drivers.errors import DriverInitError
 
 #: Seconds the child may take to import, build its arm and open its transport.
 START_TIMEOUT_S = 60.0
@@ -45,6 +48,59 @@ OPERATOR_HOLD_S = 0.35
 OPERATOR_TRANSIT_S = 1.0
 #: Seconds the child is given to exit after its stdin closes, then after SIGTERM.
 STOP_TIMEOUT_S = 5.0
+#: Encoder resolution of the simulated encoders (counts per revolution).
+SIM_COUNTS_PER_REV = 1 << 19
+
+
+@dataclass(frozen=True)
+class SimulatorSettings:
+    """Everything the simulated encoders need, as plain data (JSON to the child process).
+
+    :param transport: ``"can"`` or ``"serial"``.
+    :param seats, lengths_mm, profile_path, seed: the simulated arm and where its seats are
+        (``lengths_mm``: ``(seat, seat, mm)`` places seat pairs a bar apart).
+    :param poses_per_seat, move_s, hold_s, transit_s: the simulated operator's motion.
+    :param faults_path: a fault schedule for the simulator (``sim_fixtures/faults.py``).
+    :param counts_per_rev: resolution of every encoder.
+    :param interface, channel: CAN only: where the nodes sit (default: ``socketcan vcan0``
+        where it exists, else an ``armcal_sim`` bus on a fresh socket).
+    :param baudrate: serial only: answers held back as a line of this speed would (0: at once).
+    :param duration_s: stop after this many seconds (None: until stopped).
+    """
+
+    transport: str = "can"
+    seats: tuple[str, ...] = ("A",)
+    poses_per_seat: int = 40
+    lengths_mm: tuple[tuple[str, str, float], ...] = ()
+    profile_path: str | None = None
+    seed: int = 0
+    move_s: float = OPERATOR_MOVE_S
+    hold_s: float = OPERATOR_HOLD_S
+    transit_s: float = OPERATOR_TRANSIT_S
+    faults_path: str | None = None
+    counts_per_rev: int = SIM_COUNTS_PER_REV
+    interface: str | None = None
+    channel: str | None = None
+    baudrate: int = 0
+    duration_s: float | None = None
+
+    def to_json(self) -> str:
+        """One line of JSON, paths made absolute (the child may run elsewhere)."""
+        doc = asdict(self)
+        for key in ("profile_path", "faults_path"):
+            if doc[key] is not None:
+                doc[key] = os.path.abspath(doc[key])
+        return json.dumps(doc)
+
+    @classmethod
+    def from_json(cls, line: str) -> SimulatorSettings:
+        doc = json.loads(line)
+        doc["seats"] = tuple(doc["seats"])
+        doc["lengths_mm"] = tuple((str(a), str(b), float(mm)) for a, b, mm in doc["lengths_mm"])
+        return cls(**doc)
+
+    def bars(self) -> dict[tuple[str, str], float]:
+        return {(a, b): mm for a, b, mm in self.lengths_mm}
 
 
 def vcan_available(channel: str = "vcan0") -> bool:
@@ -60,17 +116,10 @@ def vcan_available(channel: str = "vcan0") -> bool:
 class SimulatedDevice:
     """Context manager: the simulated encoders running in a child process.
 
-    :param transport: ``"can"`` or ``"serial"``.
-    :param seats, lengths_mm, profile_path, seed: the simulated arm and where its seats are
-        (``lengths_mm`` places seat pairs a bar apart).
-    :param poses_per_seat, move_s, hold_s, transit_s: the simulated operator's motion.
-    :param faults_path: a fault schedule for the simulator (``sim_fixtures/faults.py``).
-    :param counts_per_rev: resolution of every encoder (default: the command's, 2**19).
-    :param interface, channel: CAN only: where the nodes sit (default: ``socketcan vcan0``
-        where it exists, else an ``armcal_sim`` bus on a fresh socket).
-    :param baudrate: serial only: answers held back as a line of this speed would.
+    The keyword arguments are those of :class:`SimulatorSettings` (``lengths_mm`` as a mapping
+    ``{(seat, seat): mm}``; ``counts_per_rev`` None: :data:`SIM_COUNTS_PER_REV`).
 
-    Inside the block: ``backend`` and ``driver_kwargs`` (for :func:`drivers.open_source`),
+    Inside the block: ``backend`` and ``driver_kwargs`` (for :func:`armcal.drivers.open_source`),
     ``truth`` (the arm's true parameters, (27,)), ``pid``, and :meth:`tell_operator`.
 
     :raises DriverInitError: the child did not start (its messages are on stderr).
@@ -95,26 +144,22 @@ class SimulatedDevice:
         baudrate: int | None = None,
     ) -> None:
         _schedule(transport, faults_path)  # a bad file is bad input, here, not a dead child
-        command = [sys.executable, "-m", "armcal", "simulate-encoders", "--transport", transport]
-        command += ["--seats", ",".join(seats), "--poses-per-seat", str(poses_per_seat)]
-        for (a, b), mm in (lengths_mm or {}).items():
-            command += ["--length", f"{a}-{b}={mm!r}"]
-        options = {
-            "--profile": profile_path,
-            "--seed": seed,
-            "--move-s": move_s,
-            "--hold-s": hold_s,
-            "--transit-s": transit_s,
-            "--faults": faults_path,
-            "--counts-per-rev": counts_per_rev,
-            "--interface": interface,
-            "--channel": channel,
-            "--baudrate": baudrate,
-        }
-        for option, value in options.items():
-            if value is not None:
-                command += [option, str(value)]
-        self.command = [*command, "--ready-json"]
+        self.settings = SimulatorSettings(
+            transport=transport,
+            seats=tuple(seats),
+            poses_per_seat=poses_per_seat,
+            lengths_mm=tuple((a, b, float(mm)) for (a, b), mm in (lengths_mm or {}).items()),
+            profile_path=profile_path,
+            seed=seed,
+            move_s=move_s,
+            hold_s=hold_s,
+            transit_s=transit_s,
+            faults_path=faults_path,
+            counts_per_rev=counts_per_rev or SIM_COUNTS_PER_REV,
+            interface=interface,
+            channel=channel,
+            baudrate=baudrate or 0,
+        )
         self.backend = ""
         self.driver_kwargs: dict[str, Any] = {}
         self.truth = np.zeros(0)
@@ -129,13 +174,14 @@ class SimulatedDevice:
         # Its own session: a Ctrl-C in the terminal reaches the appliance, which then stops
         # the child in order, instead of both at once.
         self._process = subprocess.Popen(
-            self.command,
+            [sys.executable, "-P", "-m", "armcal.sim_fixtures.child"],
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
             text=True,
             start_new_session=True,
         )
         try:
+            self.tell_operator_line(self.settings.to_json())
             ready = self._wait_ready()
         except BaseException:
             self.close()
@@ -153,13 +199,16 @@ class SimulatedDevice:
 
         :raises DriverError: the simulator is not running.
         """
-        line = json.dumps(dict(instruction)) + "\n"
+        self.tell_operator_line(json.dumps(dict(instruction)))
+
+    def tell_operator_line(self, line: str) -> None:
+        """Write one line to the child's stdin (the settings first, then instructions)."""
         process = self._process
         if process is None or process.stdin is None or process.poll() is not None:
             raise DriverError("the simulated encoders are not running")
         try:
             with self._stdin_lock:
-                process.stdin.write(line)
+                process.stdin.write(line + "\n")
                 process.stdin.flush()
         except (BrokenPipeError, ValueError) as err:
             raise DriverError("the simulated encoders are not running") from err
@@ -201,7 +250,7 @@ class SimulatedDevice:
         status = self._process.poll()
         why = f"exited with status {status}" if status is not None else "did not get ready"
         raise DriverInitError(
-            f"the simulated encoders ({' '.join(self.command[3:5])}) {why}; "
+            f"the simulated encoders (--transport {self.settings.transport}) {why}; "
             "their messages are above"
         )
 
@@ -213,48 +262,52 @@ def _schedule(transport: str, path: str | None) -> list[Any]:
     """
     if path is None:
         return []
-    from sim_fixtures.faults import load_schedule
+    from armcal.sim_fixtures.faults import load_schedule
 
     if transport == "can":
-        from sim_fixtures.can_encoders import ACTIONS
+        from armcal.sim_fixtures.can_encoders import ACTIONS
     else:
-        from sim_fixtures.modbus_encoders import ACTIONS
+        from armcal.sim_fixtures.modbus_encoders import ACTIONS
     return load_schedule(path, ACTIONS)
 
 
-# --- the child: armcal simulate-encoders --------------------------------------------------
+# --- running the simulated encoders (the child, and armcal simulate-encoders) -------------
 
 
-def serve(args: argparse.Namespace, lengths_mm: Mapping[tuple[str, str], float]) -> int:
-    """Run the simulated encoders until stopped (Ctrl-C, SIGTERM, ``--duration-s``, or the end
-    of stdin with ``--ready-json``)."""
-    from calib.profile import load_profile
-    from sim_fixtures.motion import multi_seat_motion
+def serve(settings: SimulatorSettings, *, ready_json: bool = False) -> int:
+    """Run the simulated encoders until stopped (Ctrl-C, SIGTERM, ``duration_s``, or, with
+    ``ready_json``, the end of stdin).
 
-    seats = [s.strip() for s in args.seats.split(",") if s.strip()]
+    With ``ready_json`` the connection is printed as one JSON line and operator instructions are
+    read as JSON lines on stdin (the child of :class:`SimulatedDevice`); without, the
+    ``armcal encoders ...`` line that reads them (a user's ``armcal simulate-encoders``).
+    """
+    from armcal.calib.profile import load_profile
+    from armcal.sim_fixtures.motion import multi_seat_motion
+
     motion, truth = multi_seat_motion(
-        seats,
-        seed=args.seed,
-        profile=load_profile(getattr(args, "profile", None)),
-        lengths_mm=lengths_mm,
-        keyframes=args.poses_per_seat + 2 + args.poses_per_seat // 10,
-        move_s=args.move_s,
-        hold_s=args.hold_s,
-        transit_s=args.transit_s,
+        list(settings.seats),
+        seed=settings.seed,
+        profile=load_profile(settings.profile_path),
+        lengths_mm=settings.bars(),
+        keyframes=settings.poses_per_seat + 2 + settings.poses_per_seat // 10,
+        move_s=settings.move_s,
+        hold_s=settings.hold_s,
+        transit_s=settings.transit_s,
     )
     realtime = _realtime_priority()  # before any thread starts: they inherit it
-    start = _serve_can if args.transport == "can" else _serve_serial
-    with start(args, motion) as (backend, kwargs, description):
-        if args.ready_json:
+    start = _serve_can if settings.transport == "can" else _serve_serial
+    with start(settings, motion) as (backend, kwargs, description):
+        if ready_json:
             ready = {"backend": backend, "driver_kwargs": kwargs, "truth": truth.tolist()}
             print(json.dumps(ready), flush=True)
-            _follow_until_closed(motion, args.duration_s)
+            _follow_until_closed(motion, settings.duration_s)
         else:
             print(_connect_line(backend, kwargs), flush=True)
             if not realtime:
                 description += " (normal priority: under load answers may come late)"
             print(f"{description}; Ctrl-C stops", file=sys.stderr, flush=True)
-            _wait(args.duration_s)
+            _wait(settings.duration_s)
     return 0
 
 
@@ -288,14 +341,14 @@ def _realtime_priority() -> bool:
 
 @contextlib.contextmanager
 def _serve_can(
-    args: argparse.Namespace, motion: Any
+    settings: SimulatorSettings, motion: Any
 ) -> Iterator[tuple[str, dict[str, Any], str]]:
-    from sim_fixtures.can_encoders import SimCanEncoders
-    from sim_fixtures.simbus import SimBusHub
+    from armcal.sim_fixtures.can_encoders import SimCanEncoders
+    from armcal.sim_fixtures.simbus import SimBusHub
 
-    interface = args.interface or ("socketcan" if vcan_available() else "armcal_sim")
+    interface = settings.interface or ("socketcan" if vcan_available() else "armcal_sim")
     with contextlib.ExitStack() as stack:
-        channel = args.channel
+        channel = settings.channel
         if interface == "armcal_sim" and channel is None:
             folder = stack.enter_context(tempfile.TemporaryDirectory(prefix="armcal-sim-"))
             channel = str(Path(folder) / "bus.sock")
@@ -304,8 +357,8 @@ def _serve_can(
             motion,
             interface=interface,
             channel=channel,
-            counts_per_rev=args.counts_per_rev,
-            faults=_schedule("can", args.faults),
+            counts_per_rev=settings.counts_per_rev,
+            faults=_schedule("can", settings.faults_path),
         )
         if interface == "armcal_sim" and not _hub_answers(channel):
             stack.enter_context(SimBusHub(channel, nodes=sim))  # the nodes live on the bus
@@ -329,25 +382,25 @@ def _hub_answers(path: str) -> bool:
 
 @contextlib.contextmanager
 def _serve_serial(
-    args: argparse.Namespace, motion: Any
+    settings: SimulatorSettings, motion: Any
 ) -> Iterator[tuple[str, dict[str, Any], str]]:
-    from sim_fixtures.modbus_encoders import PtyModbusServer, SimModbusLine
+    from armcal.sim_fixtures.modbus_encoders import PtyModbusServer, SimModbusLine
 
     line = SimModbusLine(
         motion,
-        counts_per_rev=args.counts_per_rev,
-        baudrate=args.baudrate or None,
-        faults=_schedule("serial", args.faults),
+        counts_per_rev=settings.counts_per_rev,
+        baudrate=settings.baudrate or None,
+        faults=_schedule("serial", settings.faults_path),
     )
     with PtyModbusServer(line) as server:
         kwargs: dict[str, Any] = {
             "port": server.path,
             "parity": "N",  # a pty has no parity
-            "counts_per_rev": args.counts_per_rev,
+            "counts_per_rev": settings.counts_per_rev,
             "status_offset": line.status_offset,
         }
-        if args.baudrate:
-            kwargs["baudrate"] = args.baudrate
+        if settings.baudrate:
+            kwargs["baudrate"] = settings.baudrate
         description = (
             f"simulating 6 Modbus RTU encoders, addresses {line.addresses}, position at "
             f"register {line.register} (32 bit), status at {line.status_offset}, on {server.path}"

@@ -21,8 +21,8 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
-from armcal.errors import ConfigError, DataFileError
-from armcal.inputfiles import read_toml
+from armcal.base.errors import ConfigError, DataFileError
+from armcal.base.inputfiles import read_toml
 
 FORMAT_VERSION = 1
 #: The simulators' default node IDs (CAN) and addresses (Modbus).

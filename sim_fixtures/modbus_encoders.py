@@ -2,7 +2,7 @@
 
 :class:`SimModbusLine` turns request bytes into response bytes (the byte protocol); two
 transports carry it: :class:`PtyModbusServer` on a pty (a real tty path for any program) and
-the pyserial URL handler ``armsim://NAME`` (``sim_fixtures.protocol_armsim``) for lines
+the pyserial URL handler ``armsim://NAME`` (``armcal.sim_fixtures.protocol_armsim``) for lines
 registered with :func:`register_line`. Holding registers of every server, from ``register``:
 the position (16 or 32 bit, word order configurable) then, at ``status_offset``, a status word
 whose bit 0 is the alarm bit and bit 1 a warning.
@@ -22,9 +22,9 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from drivers import modbus_codec as mb
-from sim_fixtures.faults import FaultStep
-from sim_fixtures.readings import degrees_to_counts
+from armcal.drivers import modbus_codec as mb
+from armcal.sim_fixtures.faults import FaultStep
+from armcal.sim_fixtures.readings import degrees_to_counts
 
 Motion = Callable[[float], np.ndarray]
 
@@ -39,7 +39,7 @@ _LINES: dict[str, SimModbusLine] = {}
 
 def register_line(name: str, line: SimModbusLine) -> None:
     """Make ``line`` reachable as ``armsim://name`` (add ``sim_fixtures`` to pyserial's
-    ``protocol_handler_packages`` too, see :func:`sim_fixtures.protocol_armsim.install`)."""
+    ``protocol_handler_packages`` too, see :func:`armcal.sim_fixtures.protocol_armsim.install`)."""
     _LINES[name] = line
 
 

@@ -17,9 +17,9 @@ from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 
-from calib.inverse import solve_arm_joints
-from calib.profile import ArmProfile, load_profile
-from sim_fixtures.arm import SEAT_POINTS_MM, seat_points, solve_readings, true_parameters
+from armcal.calib.inverse import solve_arm_joints
+from armcal.calib.profile import ArmProfile, load_profile
+from armcal.sim_fixtures.arm import SEAT_POINTS_MM, seat_points, solve_readings, true_parameters
 
 
 class OperatorMotion:
@@ -317,7 +317,8 @@ def multi_seat_motion(
     transit_s: float = 3.0,
 ) -> tuple[MultiSeatMotion, np.ndarray]:
     """The seeded true arm of ``profile`` visiting ``seats`` (placed by
-    :func:`sim_fixtures.arm.seat_points`, so a bar length given is true), and its parameters."""
+    :func:`armcal.sim_fixtures.arm.seat_points`, so a bar length given is true), and its
+    parameters."""
     profile = profile or load_profile()
     truth = true_parameters(profile, seed)
     points = seat_points(list(seats), dict(lengths_mm or {}))

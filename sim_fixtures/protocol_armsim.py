@@ -1,8 +1,8 @@
 """pyserial URL handler ``armsim://NAME``: a simulated Modbus encoder line as a serial port.
 
 The serial driver opens it with ``serial_for_url`` like any port. ``NAME`` is a line registered
-with :func:`sim_fixtures.modbus_encoders.register_line`. Call :func:`install` once so pyserial
-looks here for the ``armsim`` scheme; :func:`uninstall` undoes it. While the line's
+with :func:`armcal.sim_fixtures.modbus_encoders.register_line`. Call :func:`install` once so
+pyserial looks here for the ``armsim`` scheme; :func:`uninstall` undoes it. While the line's
 ``port_lost`` is set, opening, reading and writing fail as an unplugged adapter would.
 """
 
@@ -15,7 +15,7 @@ import urllib.parse
 import serial
 from serial.serialutil import PortNotOpenError, SerialBase, SerialException
 
-from sim_fixtures.modbus_encoders import RequestFramer, SimModbusLine, lookup_line
+from armcal.sim_fixtures.modbus_encoders import RequestFramer, SimModbusLine, lookup_line
 
 PACKAGE = "sim_fixtures"
 

@@ -47,8 +47,8 @@ class SimBusHub:
 
     :param nodes: simulated nodes hosted on the hub's own thread (anything with
         ``start_on(port)`` and ``feed(message, now_s)``, such as
-        :class:`sim_fixtures.can_encoders.SimCanEncoders`): they see every frame the moment it
-        is relayed and answer in the same thread, with no hand-over between threads or
+        :class:`armcal.sim_fixtures.can_encoders.SimCanEncoders`): they see every frame the moment
+        it is relayed and answer in the same thread, with no hand-over between threads or
         processes in between, as encoders on a wire would.
     """
 

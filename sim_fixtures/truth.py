@@ -4,8 +4,9 @@ The truth of a fit is how its parameters measure where it was not fitted: noise-
 the true arm with the probe at a point, computed with the identified parameters, spread about
 their mean by the parameter error alone (F, as a seat's is judged), and the distance between two
 such points' mean tips differs from the true distance. :data:`JUDGE_POINTS_MM` are eight cone
-points spread over reach, height and azimuth that none of :data:`sim_fixtures.arm.SEAT_POINTS_MM`
-is, reachable by both shipped profiles with varied wrists.
+points spread over reach, height and azimuth that none of
+:data:`armcal.sim_fixtures.arm.SEAT_POINTS_MM` is, reachable by both shipped profiles with varied
+wrists.
 """
 
 from __future__ import annotations
@@ -15,11 +16,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from calib.inverse import solve_arm_joints
-from calib.kinematics import tip_points_by_axis
-from calib.profile import ArmProfile
-from calib.volumetric import workspace_poses
-from sim_fixtures.arm import poses_at
+from armcal.calib.inverse import solve_arm_joints
+from armcal.calib.kinematics import tip_points_by_axis
+from armcal.calib.profile import ArmProfile
+from armcal.calib.volumetric import workspace_poses
+from armcal.sim_fixtures.arm import poses_at
 
 #: Eight points no simulated seat uses (mm, base frame).
 JUDGE_POINTS_MM = np.array(
@@ -110,9 +111,10 @@ def judge(
 
 
 def judge_at_test_points(profile: ArmProfile, truth: np.ndarray, params: np.ndarray) -> PointErrors:
-    """Errors of ``params`` at the profile's test points (:func:`calib.volumetric.workspace_poses`),
-    from noise-free poses of the true arm with the test poses' wrists (the few the true arm's
-    solve misses are left out): what the accuracy prediction predicts, measured."""
+    """Errors of ``params`` at the profile's test points
+    (:func:`armcal.calib.volumetric.workspace_poses`), from noise-free poses of the true arm with
+    the test poses' wrists (the few the true arm's solve misses are left out): what the accuracy
+    prediction predicts, measured."""
     tp = workspace_poses(profile)
     readings = solve_arm_joints(truth, tp.points_mm[tp.point_index], tp.readings_deg, tp.joints)
     ok = ~np.isnan(readings).any(axis=1)

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from calib.profile import load_profile
-from drivers.base import EncoderStatus, Sample
-from sim_fixtures.arm import NO_NOISE, simulate_capture
+from armcal.calib.profile import load_profile
+from armcal.drivers.base import EncoderStatus, Sample
+from armcal.sim_fixtures.arm import NO_NOISE, simulate_capture
 
 RATE_HZ = 100.0
 OK6 = (EncoderStatus.OK,) * 6

@@ -7,7 +7,7 @@ import sys
 import time
 from pathlib import Path
 
-from acquisition.journal import read_journal
+from armcal.acquisition.journal import read_journal
 
 
 def start_armcal(argv: list[str]) -> subprocess.Popen[str]:

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from calib.profile import ArmProfile, load_profile
-from sim_fixtures.arm import NO_NOISE, SimulatedCapture, simulate_capture
+from armcal.calib.profile import ArmProfile, load_profile
+from armcal.sim_fixtures.arm import NO_NOISE, SimulatedCapture, simulate_capture
 
 
 @pytest.fixture(scope="session")

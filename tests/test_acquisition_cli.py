@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 from encoder_helpers import no_leaks  # noqa: F401 - autouse
 
-from acquisition.journal import read_journal
 from armcal import cli
-from calib.kinematics import tip_points
-from calib.objective import objective
-from calib.paramfile import read_parameter_file
-from calib.posefile import read_poses
-from sim_fixtures.arm import true_parameters
+from armcal.acquisition.journal import read_journal
+from armcal.calib.kinematics import tip_points
+from armcal.calib.objective import objective
+from armcal.calib.paramfile import read_parameter_file
+from armcal.calib.posefile import read_poses
+from armcal.sim_fixtures.arm import true_parameters
 
 #: A quick operator and capture: 0.3 s per pose.
 FAST = ["--sim-move-s", "0.1", "--sim-hold-s", "0.2", "--sim-transit-s", "0.4", "--hold-s", "0.1"]
@@ -100,23 +100,9 @@ def test_calibrate_takes_a_bar_length_for_real_encoders(profile):
     """On a real arm --length is the bar the identification uses, not a simulator setting."""
     from armcal.commands.acquire import capture_settings, encoder_source
 
-    args = cli.build_parser().parse_args(
-        [
-            "calibrate",
-            "--transport",
-            "can",
-            "--interface",
-            "virtual",
-            "--channel",
-            "bar",
-            "--seats",
-            "A,B",
-            "--length",
-            "A-B=300",
-            "--out",
-            "params.toml",
-        ]
-    )
+    argv = ["calibrate", "--transport", "can", "--interface", "virtual", "--channel", "bar"]
+    argv += ["--seats", "A,B", "--length", "A-B=300", "--out", "params.toml"]
+    args = cli.build_parser(argv).parse_args(argv)
     settings = capture_settings(args)
     with encoder_source(args, settings, {("A", "B"): 300.0}, profile) as source:
         assert source.backend == "can" and source.kwargs["channel"] == "bar"

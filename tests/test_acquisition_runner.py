@@ -8,11 +8,11 @@ import threading
 import numpy as np
 from capture_helpers import sample, seats_fixture, visits  # noqa: F401 - fixture
 
-from acquisition.capture import CaptureMachine, CaptureSettings, CaptureState, EventKind
-from acquisition.journal import Journal, read_journal
-from acquisition.runner import AcquisitionRunner
-from drivers.base import EncoderSource, JointScaling
-from drivers.errors import BusError, DriverInitError, EncoderFaultError, EncoderTimeoutError
+from armcal.acquisition.capture import CaptureMachine, CaptureSettings, CaptureState, EventKind
+from armcal.acquisition.journal import Journal, read_journal
+from armcal.acquisition.runner import AcquisitionRunner
+from armcal.drivers.base import EncoderSource, JointScaling
+from armcal.drivers.errors import BusError, DriverInitError, EncoderFaultError, EncoderTimeoutError
 
 
 class ScriptedSource(EncoderSource):
@@ -162,8 +162,8 @@ def test_stop_ends_the_run(tmp_path, profile, seats):
 
 
 def test_give_up_rule_reopens_on_a_permanent_fault_a_closed_source_or_a_long_failure():
-    from acquisition.giveup import GiveUpRule
-    from drivers.errors import DriverStateError, EncoderTimeoutError
+    from armcal.acquisition.giveup import GiveUpRule
+    from armcal.drivers.errors import DriverStateError, EncoderTimeoutError
 
     rule = GiveUpRule(reopen_after_s=3.0)
     transient = EncoderTimeoutError("joint 2 (node 2) silent")

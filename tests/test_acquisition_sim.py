@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from calib.kinematics import tip_points
-from sim_fixtures.arm import seat_points
-from sim_fixtures.motion import multi_seat_motion, operator_motion
+from armcal.calib.kinematics import tip_points
+from armcal.sim_fixtures.arm import seat_points
+from armcal.sim_fixtures.motion import multi_seat_motion, operator_motion
 
 
 def test_the_operator_holds_in_each_seat_and_lifts_the_probe_between_them():

@@ -8,8 +8,8 @@ from pathlib import Path
 
 from encoder_helpers import no_leaks  # noqa: F401 - autouse
 
+from armcal.calib.paramfile import read_parameter_file
 from armcal.records import Records
-from calib.paramfile import read_parameter_file
 
 API_MD = Path(__file__).parent.parent / "docs" / "api.md"
 

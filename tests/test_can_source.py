@@ -15,9 +15,9 @@ from encoder_helpers import (
     ramp_motion,
 )
 
-from drivers import EncoderStatus, open_source
-from drivers.can_source import CanEncoderSource
-from drivers.errors import (
+from armcal.drivers import EncoderStatus, open_source
+from armcal.drivers.can_source import CanEncoderSource
+from armcal.drivers.errors import (
     BusError,
     DriverInitError,
     DriverStateError,
@@ -25,7 +25,7 @@ from drivers.errors import (
     EncoderTimeoutError,
     HostTimingError,
 )
-from sim_fixtures.can_encoders import SimCanEncoders
+from armcal.sim_fixtures.can_encoders import SimCanEncoders
 
 CPR = 1 << 19
 

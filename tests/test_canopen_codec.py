@@ -2,7 +2,7 @@
 
 import pytest
 
-from drivers import canopen_codec as co
+from armcal.drivers import canopen_codec as co
 
 
 def test_nmt_start_node_3():

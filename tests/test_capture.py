@@ -6,20 +6,20 @@ import numpy as np
 import pytest
 from capture_helpers import OK6, RATE_HZ, sample, seats_fixture  # noqa: F401 - fixture
 
-from acquisition.capture import (
+from armcal.acquisition.capture import (
     CaptureMachine,
     CaptureSettings,
     CaptureState,
     EventKind,
     joint_distance_deg,
 )
-from acquisition.tip_spread import MIN_POSES, off_spread
-from armcal.errors import ConfigError
-from calib.kinematics import tip_points
-from calib.metrics import seat_statistics
-from calib.posedata import PoseData
-from drivers.base import EncoderStatus, FaultEvent
-from sim_fixtures.arm import NO_NOISE, simulate_capture, solve_readings
+from armcal.acquisition.tip_spread import MIN_POSES, off_spread
+from armcal.base.errors import ConfigError
+from armcal.calib.kinematics import tip_points
+from armcal.calib.metrics import seat_statistics
+from armcal.calib.posedata import PoseData
+from armcal.drivers.base import EncoderStatus, FaultEvent
+from armcal.sim_fixtures.arm import NO_NOISE, simulate_capture, solve_readings
 
 
 class Operator:

@@ -16,9 +16,9 @@ from encoder_helpers import (  # noqa: F401 - autouse
 
 from armcal import cli
 from armcal.commands import encoders
-from sim_fixtures import protocol_armsim
-from sim_fixtures.can_encoders import SimCanEncoders
-from sim_fixtures.modbus_encoders import SimModbusLine, register_line, unregister_line
+from armcal.sim_fixtures import protocol_armsim
+from armcal.sim_fixtures.can_encoders import SimCanEncoders
+from armcal.sim_fixtures.modbus_encoders import SimModbusLine, register_line, unregister_line
 
 POSE_DEG = np.array([1.0, 2.0, 3.0, 4.0, 5.0, 6.0])
 

@@ -2,7 +2,7 @@
 
 import itertools
 
-from drivers.coherence import SyncAssembler
+from armcal.drivers.coherence import SyncAssembler
 
 NODES = (1, 2, 3, 4, 5, 6)
 

@@ -7,12 +7,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import drivers
-from armcal.errors import ConfigError, DataFileError
-from drivers.config import joint_ids, joint_scaling, load_config, parse_section
-from drivers.errors import DriverInitError
+import armcal.drivers
+from armcal.base.errors import ConfigError, DataFileError
+from armcal.drivers.config import joint_ids, joint_scaling, load_config, parse_section
+from armcal.drivers.errors import DriverInitError
 
-EXAMPLES = Path(drivers.__file__).parent / "examples"
+EXAMPLES = Path(armcal.drivers.__file__).parent / "examples"
 
 
 def test_counts_to_degrees_with_direction_offset_and_wrap():
@@ -46,7 +46,7 @@ def test_ids_distinct_and_in_range():
 @pytest.mark.parametrize("name", ["arm-can.toml", "arm-modbus.toml"])
 def test_example_files_load_and_construct(name):
     backend, kwargs = load_config(EXAMPLES / name)
-    source = drivers.source_class(backend)(**kwargs)  # validates, does not open
+    source = armcal.drivers.source_class(backend)(**kwargs)  # validates, does not open
     assert not source.is_open
     assert source.scaling.direction == (1, -1, -1, 1, -1, 1)
 
@@ -77,13 +77,13 @@ def test_section_errors_name_the_key(tmp_path):
 
 def test_unknown_backend_lists_the_valid_ones():
     with pytest.raises(DriverInitError, match="unknown encoder backend 'usb'; valid: can, serial"):
-        drivers.open_source("usb")
+        armcal.drivers.open_source("usb")
 
 
 def test_importing_drivers_does_not_import_can_or_serial():
     code = (
-        "import sys, drivers, drivers.config, drivers.canopen_codec, drivers.modbus_codec;"
-        "print('can' in sys.modules, 'serial' in sys.modules)"
+        "import sys, armcal.drivers, armcal.drivers.config, armcal.drivers.canopen_codec, "
+        "armcal.drivers.modbus_codec; print('can' in sys.modules, 'serial' in sys.modules)"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["False", "False"]

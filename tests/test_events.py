@@ -72,9 +72,15 @@ def test_a_refused_job_ends_its_events_with_the_error(tmp_path, capsys):
 
 
 def test_every_rejection_and_fault_becomes_a_documented_event():
-    from acquisition.capture import CaptureEvent, CaptureState, EventKind, Progress, Rejection
+    from armcal.acquisition.capture import (
+        CaptureEvent,
+        CaptureState,
+        EventKind,
+        Progress,
+        Rejection,
+    )
+    from armcal.drivers.base import FaultEvent
     from armcal.events import CaptureEvents, Emitter
-    from drivers.base import FaultEvent
 
     events: list[dict] = []
     translate = CaptureEvents(Emitter(events.append, "test"))

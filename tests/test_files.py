@@ -6,13 +6,13 @@ from importlib import resources
 import numpy as np
 import pytest
 
+from armcal.base import atomicfile
+from armcal.base.errors import ConfigError, DataFileError
+from armcal.calib.paramfile import ParameterFile, read_parameter_file, write_parameter_file
+from armcal.calib.posedata import PoseData
+from armcal.calib.posefile import read_poses, write_poses
+from armcal.calib.profile import load_profile
 from armcal.cli import main
-from armcal.errors import ConfigError, DataFileError
-from calib import atomicfile
-from calib.paramfile import ParameterFile, read_parameter_file, write_parameter_file
-from calib.posedata import PoseData
-from calib.posefile import read_poses, write_poses
-from calib.profile import load_profile
 
 HEADER = "theta1,theta2,theta3,theta4,theta5,theta6"
 
@@ -34,7 +34,7 @@ def test_default_profile_is_table1(profile):
 
 
 def profile_text(nominal_a2=395.0):
-    text = (resources.files("calib.profiles") / "table1.toml").read_text()
+    text = (resources.files("armcal.calib.profiles") / "table1.toml").read_text()
     return text.replace("a_mm = [0.0, 0.0, 395.0,", f"a_mm = [0.0, 0.0, {nominal_a2},", 1)
 
 

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 from encoder_helpers import no_leaks  # noqa: F401 - autouse
 
-from acquisition.capture import (
+from armcal import cli
+from armcal.acquisition.capture import (
     CapturedPose,
     CaptureEvent,
     CaptureMachine,
@@ -19,12 +20,11 @@ from acquisition.capture import (
     EventKind,
     Stillness,
 )
-from acquisition.guidance import Forecast, GuidanceSettings, Guide, joint_coverage_deg
-from acquisition.journal import read_journal
-from armcal import cli
-from calib.posedata import PoseData
-from calib.residuals import LengthReference
-from sim_fixtures.arm import simulate_capture
+from armcal.acquisition.guidance import Forecast, GuidanceSettings, Guide, joint_coverage_deg
+from armcal.acquisition.journal import read_journal
+from armcal.calib.posedata import PoseData
+from armcal.calib.residuals import LengthReference
+from armcal.sim_fixtures.arm import simulate_capture
 
 STILL = Stillness(0.25, 50, (0.0,) * 6, None)
 

@@ -26,15 +26,16 @@ import pytest
 from child_helpers import start_armcal, wait_for_poses
 from encoder_helpers import no_leaks  # noqa: F401 - autouse
 
-import drivers
-from acquisition.journal import read_journal
-from armcal import cli, exit_status
-from armcal.errors import ConfigError, DataFileError
-from calib.profile import profile_from_dict
-from drivers.config import parse_section
+import armcal.drivers
+from armcal import cli
+from armcal.acquisition.journal import read_journal
+from armcal.base import exit_status
+from armcal.base.errors import ConfigError, DataFileError
+from armcal.calib.profile import profile_from_dict
+from armcal.drivers.config import parse_section
 
 DATA = Path(__file__).parent.parent / "sim_fixtures" / "data"
-PROFILE = (resources.files("calib.profiles") / "table1.toml").read_text()
+PROFILE = (resources.files("armcal.calib.profiles") / "table1.toml").read_text()
 #: A quick simulated operator and capture (0.3 s a pose).
 FAST = ["--sim-move-s", "0.1", "--sim-hold-s", "0.2", "--sim-transit-s", "0.4", "--hold-s", "0.1"]
 CAN = '[encoders]\ntransport = "can"\n'
@@ -461,7 +462,7 @@ def test_mutated_encoder_sections_are_refused_by_key(good):
     for doc in mutations(good, random.Random(12), 400):
         with contextlib.suppress(ConfigError):
             backend, kwargs = parse_section(doc)
-            drivers.source_class(backend)(**kwargs)  # validates, does not open
+            armcal.drivers.source_class(backend)(**kwargs)  # validates, does not open
 
 
 def test_mutated_profiles_are_refused_by_key():

@@ -5,16 +5,16 @@ import json
 import numpy as np
 import pytest
 
+from armcal.base.errors import ConfigError, IdentificationError
+from armcal.calib.identify import IdentifySettings, identify, split_holdout
+from armcal.calib.objective import objective
+from armcal.calib.parameters import NAMES
+from armcal.calib.paramfile import read_parameter_file
+from armcal.calib.posefile import read_poses, write_poses
+from armcal.calib.residuals import LengthReference
+from armcal.calib.swarm import SwarmSettings
 from armcal.cli import main
-from armcal.errors import ConfigError, IdentificationError
-from calib.identify import IdentifySettings, identify, split_holdout
-from calib.objective import objective
-from calib.parameters import NAMES
-from calib.paramfile import read_parameter_file
-from calib.posefile import read_poses, write_poses
-from calib.residuals import LengthReference
-from calib.swarm import SwarmSettings
-from sim_fixtures.arm import simulate_capture
+from armcal.sim_fixtures.arm import simulate_capture
 
 BAR = (LengthReference("A", "B", 300.0),)
 
@@ -224,7 +224,7 @@ def test_solve_refuses_bad_input_and_writes_nothing(tmp_path, bar_poses, capsys,
 def test_solve_refuses_a_profile_whose_nominal_is_outside_its_bounds(tmp_path, bar_poses, capsys):
     from importlib import resources
 
-    text = (resources.files("calib.profiles") / "table1.toml").read_text()
+    text = (resources.files("armcal.calib.profiles") / "table1.toml").read_text()
     bad = tmp_path / "arm.toml"
     bad.write_text(text.replace("probe_mm = [0.0, 0.0, 47.0]", "probe_mm = [0.0, 0.0, 70.0]", 1))
     out = tmp_path / "params.toml"

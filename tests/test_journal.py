@@ -8,12 +8,12 @@ import os
 import numpy as np
 import pytest
 
-from acquisition import journal as journal_module
-from acquisition.capture import CapturedPose, CaptureSettings, Rejection, Stillness
-from acquisition.journal import Journal, read_journal
-from armcal.errors import ConfigError, DataFileError
-from calib.posefile import read_poses
-from drivers.base import FaultEvent
+from armcal.acquisition import journal as journal_module
+from armcal.acquisition.capture import CapturedPose, CaptureSettings, Rejection, Stillness
+from armcal.acquisition.journal import Journal, read_journal
+from armcal.base.errors import ConfigError, DataFileError
+from armcal.calib.posefile import read_poses
+from armcal.drivers.base import FaultEvent
 
 SETTINGS = CaptureSettings(seats=("A", "B"), poses_per_seat=2)
 

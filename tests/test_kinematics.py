@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from calib.kinematics import PoseSet, tip_points
+from armcal.calib.kinematics import PoseSet, tip_points
 
 
 def rot_x(deg):

@@ -2,7 +2,7 @@
 
 import pytest
 
-from drivers import modbus_codec as mb
+from armcal.drivers import modbus_codec as mb
 
 
 def test_crc16_modbus_check_value():

@@ -3,14 +3,14 @@
 import numpy as np
 import pytest
 
-from calib.metrics import seat_statistics
-from calib.objective import cone_means, deviations, objective
-from calib.parameters import IS_ANGLE, index_of
+from armcal.calib.metrics import seat_statistics
+from armcal.calib.objective import cone_means, deviations, objective
+from armcal.calib.parameters import IS_ANGLE, index_of
 
 
 def reference_objective(x, data):
     """Eqs 5 to 9 by hand, each seat about its own mean."""
-    from calib.kinematics import tip_points
+    from armcal.calib.kinematics import tip_points
 
     tips = tip_points(x, data.readings_deg)[0]
     e = np.empty(len(data))
@@ -94,7 +94,7 @@ def test_objective_needs_two_poses(profile, clean_capture):
 
 
 def test_objective_kernel_seat_means_match(profile, clean_capture):
-    from calib.objective import objective_and_means
+    from armcal.calib.objective import objective_and_means
 
     swarm = np.array([profile.nominal, clean_capture.truth])
     f, means = objective_and_means(swarm, clean_capture.data)

@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 from encoder_helpers import no_leaks  # noqa: F401 - autouse
 
-from acquisition.capture import CaptureEvent, EventKind
-from acquisition.guidance import joint_coverage_deg
-from acquisition.operator import InstructionListener
-from calib.kinematics import tip_points
-from sim_fixtures.arm import SEAT_POINTS_MM
-from sim_fixtures.motion import multi_seat_motion
+from armcal.acquisition.capture import CaptureEvent, EventKind
+from armcal.acquisition.guidance import joint_coverage_deg
+from armcal.acquisition.operator import InstructionListener
+from armcal.calib.kinematics import tip_points
+from armcal.sim_fixtures.arm import SEAT_POINTS_MM
+from armcal.sim_fixtures.motion import multi_seat_motion
 
 MOVE_S, HOLD_S, TRANSIT_S = 0.25, 0.35, 1.0
 

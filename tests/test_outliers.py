@@ -8,17 +8,17 @@ import json
 import numpy as np
 import pytest
 
+from armcal.base.errors import DataFileError, IdentificationError
+from armcal.calib.identify import MIN_HOLDOUT_PER_SEAT, IdentifySettings, identify
+from armcal.calib.objective import objective
+from armcal.calib.outliers import OUTLIER_SIGMAS, seat_label_check
+from armcal.calib.paramfile import read_parameter_file
+from armcal.calib.plausibility import BOUND_MARGIN, check_parameter_bounds
+from armcal.calib.posedata import PoseData
+from armcal.calib.posefile import read_poses, write_poses
+from armcal.calib.residuals import LengthReference
 from armcal.cli import main
-from armcal.errors import DataFileError, IdentificationError
-from calib.identify import MIN_HOLDOUT_PER_SEAT, IdentifySettings, identify
-from calib.objective import objective
-from calib.outliers import OUTLIER_SIGMAS, seat_label_check
-from calib.paramfile import read_parameter_file
-from calib.plausibility import BOUND_MARGIN, check_parameter_bounds
-from calib.posedata import PoseData
-from calib.posefile import read_poses, write_poses
-from calib.residuals import LengthReference
-from sim_fixtures.arm import NO_NOISE, simulate_capture
+from armcal.sim_fixtures.arm import NO_NOISE, simulate_capture
 
 LM = IdentifySettings(algorithm="lm")
 BAD_ROW = 38  # 1-based: the pose whose joint 4 reading is off by 1 degree
@@ -155,7 +155,7 @@ def test_solve_fails_and_writes_nothing_when_a_parameter_leaves_its_bounds_far(
     0.01 mm either side cannot be this arm, and the fit says so instead of writing it."""
     from importlib import resources
 
-    text = (resources.files("calib.profiles") / "table1.toml").read_text()
+    text = (resources.files("armcal.calib.profiles") / "table1.toml").read_text()
     narrow = text.replace("a_mm = [0.0, 0.0, 385.0,", "a_mm = [0.0, 0.0, 394.99,", 1)
     narrow = narrow.replace("a_mm = [10.0, 10.0, 405.0,", "a_mm = [10.0, 10.0, 395.01,", 1)
     profile_path = tmp_path / "narrow.toml"

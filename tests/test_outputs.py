@@ -1,5 +1,6 @@
-"""Output rules (calib.atomicfile), the run lock (armcal.runlock) and the claim of a command's
-files (armcal.outputs): what may be written, and that two runs cannot share a file."""
+"""Output rules (armcal.base.atomicfile), the run lock (armcal.base.runlock) and the claim of a
+command's files (armcal.base.outputs): what may be written, and that two runs cannot share a
+file."""
 
 from __future__ import annotations
 
@@ -11,18 +12,18 @@ import sys
 import pytest
 from child_helpers import start_armcal, wait_for_poses
 
-from acquisition.journal import read_journal
 from armcal import cli
-from armcal.errors import OutputError
-from armcal.outputs import CommandFiles, check_files, claim
-from armcal.runlock import RunLock, lock_path
-from calib.atomicfile import (
+from armcal.acquisition.journal import read_journal
+from armcal.base.atomicfile import (
     BACKUP_GENERATIONS,
     atomic_write_bytes,
     backup_paths,
     check_output,
     clean_stale_temporaries,
 )
+from armcal.base.errors import OutputError
+from armcal.base.outputs import CommandFiles, check_files, claim
+from armcal.base.runlock import RunLock, lock_path
 
 
 def test_a_symlink_is_written_through_and_kept(tmp_path):
@@ -161,7 +162,7 @@ def test_a_killed_holder_does_not_block(tmp_path):
         [
             sys.executable,
             "-c",
-            "import sys; from pathlib import Path; from armcal.runlock import "
+            "import sys; from pathlib import Path; from armcal.base.runlock import "
             "RunLock; RunLock.acquire(Path(sys.argv[1]), 'x'); print('held', flush=True); "
             "sys.stdin.read()",
             str(target),

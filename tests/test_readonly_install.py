@@ -15,36 +15,32 @@ from pathlib import Path
 
 import pytest
 
-from calib import jitcache
+from armcal.calib import jitcache
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ("armcal", "calib", "drivers", "acquisition", "sim_fixtures", "tui")
 POSES = ROOT / "sim_fixtures" / "data" / "table1_A60.csv"
-NOBODY = 65534
 
 
 @pytest.fixture(scope="module")
-def readonly_install() -> Iterator[dict[str, Path]]:
-    """A copy of the package tree and a HOME, both read-only; a TMPDIR the runner may write.
+def readonly_install(tmp_path_factory) -> Iterator[dict[str, Path]]:
+    """A copy of the installed package (the symlinked rooms copied as folders) and a HOME, both
+    read-only; a TMPDIR the runner may write.
 
-    Under /tmp with mode 755 (not pytest's tmp_path, which only root may enter), so that the
-    unprivileged user the commands run as can read it.
+    Read-only means a read-only mount as root (root writes through file modes), file modes
+    otherwise: either way the checkout's own folder and its mode do not matter.
     """
-    top = Path(tempfile.mkdtemp(prefix="armcal-readonly-"))
-    top.chmod(0o755)
+    top = tmp_path_factory.mktemp("readonly")
     paths = {"packages": top / "site", "home": top / "home", "tmp": top / "tmp"}
-    for name in PACKAGES:
-        shutil.copytree(ROOT / name, paths["packages"] / name, ignore=_no_bytecode)
+    shutil.copytree(ROOT / "armcal", paths["packages"] / "armcal", ignore=_no_bytecode)
     paths["home"].mkdir()
-    paths["tmp"].mkdir(mode=0o777)
-    paths["tmp"].chmod(0o777)  # the unprivileged user's temporary directory
-    for path in [*paths["packages"].rglob("*"), paths["packages"], paths["home"]]:
-        path.chmod(path.stat().st_mode & ~0o222)
+    paths["tmp"].mkdir()
+    if os.geteuid() != 0:
+        for path in [*paths["packages"].rglob("*"), paths["packages"], paths["home"]]:
+            path.chmod(path.stat().st_mode & ~0o222)
     yield paths
-    for path in [paths["packages"], *paths["packages"].rglob("*")]:
+    for path in [paths["packages"], *paths["packages"].rglob("*"), paths["home"]]:
         if path.is_dir():
             path.chmod(0o755)
-    shutil.rmtree(top)
 
 
 def _no_bytecode(directory: str, names: list[str]) -> list[str]:
@@ -52,19 +48,23 @@ def _no_bytecode(directory: str, names: list[str]) -> list[str]:
 
 
 def run_readonly(paths: dict[str, Path], *args: str) -> subprocess.CompletedProcess[str]:
-    """``python -m armcal ARGS`` from the read-only copy, as nobody when we are root."""
+    """``python -m armcal ARGS`` from the read-only copy (as root: in a mount namespace where the
+    copy and HOME are mounted read-only)."""
     env = {
         "PATH": os.environ.get("PATH", "/usr/bin:/bin"),
         "HOME": str(paths["home"]),
         "TMPDIR": str(paths["tmp"]),
         "PYTHONPATH": str(paths["packages"]),
     }
-    command = [sys.executable, "-m", "armcal", *args]
+    command = [sys.executable, "-P", "-m", "armcal", *args]
     if os.geteuid() == 0:
-        setpriv = shutil.which("setpriv")
-        if setpriv is None:
-            pytest.skip("running as root without setpriv: cannot drop to an unprivileged user")
-        command = [setpriv, f"--reuid={NOBODY}", f"--regid={NOBODY}", "--clear-groups", *command]
+        unshare = shutil.which("unshare")
+        if unshare is None:
+            pytest.fail("running as root without unshare (util-linux): cannot mount read-only")
+        mounts = " && ".join(
+            f"mount --bind -o ro {paths[name]} {paths[name]}" for name in ("packages", "home")
+        )
+        command = [unshare, "--mount", "sh", "-c", f'{mounts} && exec "$@"', "sh", *command]
     return subprocess.run(
         command, env=env, cwd=paths["tmp"], capture_output=True, text=True, timeout=300
     )
@@ -73,6 +73,9 @@ def run_readonly(paths: dict[str, Path], *args: str) -> subprocess.CompletedProc
 def test_solve_and_fk_run_from_a_readonly_install(readonly_install):
     imported = run_readonly(readonly_install, "fk", "--help")
     assert imported.returncode == 0, imported.stderr
+    probe = readonly_install["packages"] / "armcal" / "probe"
+    written = run_readonly(readonly_install, "fk", "--poses", str(POSES), "--out", str(probe))
+    assert written.returncode == 2 and not probe.exists()  # the copy really is read-only
 
     solved = run_readonly(
         readonly_install, "solve", str(POSES), "--algo", "lm", "--seed", "1", "--json"
@@ -97,7 +100,7 @@ def test_no_writable_directory_at_all_compiles_in_memory(tmp_path, monkeypatch, 
     monkeypatch.setenv("HOME", str(blocked / "home"))
     monkeypatch.setenv("XDG_CACHE_HOME", str(blocked / "cache"))
     monkeypatch.setattr(tempfile, "tempdir", str(blocked / "tmp"))
-    with caplog.at_level(logging.WARNING, logger="calib.jitcache"):
+    with caplog.at_level(logging.WARNING, logger="armcal.calib.jitcache"):
         assert jitcache._choose_cache(blocked / "__pycache__") is False
     (record,) = caplog.records
     assert "compiling the kernels in memory" in record.getMessage()

@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 
 from armcal import api, cli
+from armcal.calib.parameters import index_of
+from armcal.calib.residuals import LengthReference
 from armcal.records import MIGRATIONS, SCHEMA_VERSION, Record, Records
-from calib.parameters import index_of
-from calib.residuals import LengthReference
-from sim_fixtures.arm import simulate_capture, true_parameters
+from armcal.sim_fixtures.arm import simulate_capture, true_parameters
 
 BAR = (LengthReference("A", "B", 300.0),)
 

@@ -13,12 +13,12 @@ import numpy as np
 import pytest
 
 from armcal import api, cli
+from armcal.calib.posedata import PoseData
+from armcal.calib.posefile import write_poses
+from armcal.calib.residuals import LengthReference
 from armcal.records import Records
 from armcal.report.schema import SCHEMA, problems
-from calib.posedata import PoseData
-from calib.posefile import write_poses
-from calib.residuals import LengthReference
-from sim_fixtures.arm import simulate_capture
+from armcal.sim_fixtures.arm import simulate_capture
 
 DOCS = Path(__file__).parent.parent / "docs"
 BAR = (LengthReference("A", "B", 300.0),)
@@ -135,7 +135,7 @@ def test_the_predicted_accuracy_is_plotted_and_recorded(report, calibration):
 
 def test_a_verification_is_reported_and_recorded(tmp_path, profile, calibration, records_db):
     data, result = calibration
-    verification = {  # calib.verification.Verification.to_dict()
+    verification = {  # armcal.calib.verification.Verification.to_dict()
         "passed": False,
         "tol_point_mm": 0.025,
         "tol_length_mm": 0.025,

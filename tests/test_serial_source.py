@@ -8,18 +8,18 @@ import numpy as np
 import pytest
 from encoder_helpers import TIMEOUT_S, no_leaks  # noqa: F401 - autouse fixture
 
-from drivers import EncoderStatus, open_source
-from drivers import modbus_codec as mb
-from drivers.errors import (
+from armcal.drivers import EncoderStatus, open_source
+from armcal.drivers import modbus_codec as mb
+from armcal.drivers.errors import (
     DriverInitError,
     EncoderFaultError,
     EncoderTimeoutError,
     FrameError,
     PortLostError,
 )
-from drivers.serial_source import ModbusEncoderSource
-from sim_fixtures import protocol_armsim
-from sim_fixtures.modbus_encoders import (
+from armcal.drivers.serial_source import ModbusEncoderSource
+from armcal.sim_fixtures import protocol_armsim
+from armcal.sim_fixtures.modbus_encoders import (
     WARNING_BIT,
     PtyModbusServer,
     SimModbusLine,

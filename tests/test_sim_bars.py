@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
+from armcal.base.errors import ConfigError
+from armcal.calib.paramfile import read_parameter_file
 from armcal.cli import main
-from armcal.errors import ConfigError
-from calib.paramfile import read_parameter_file
-from sim_fixtures.arm import NO_NOISE, SEAT_POINTS_MM, seat_points, simulate_capture
-from sim_fixtures.truth import JUDGE_POINTS_MM, judge
+from armcal.sim_fixtures.arm import NO_NOISE, SEAT_POINTS_MM, seat_points, simulate_capture
+from armcal.sim_fixtures.truth import JUDGE_POINTS_MM, judge
 
 
 def test_a_seat_shared_by_two_bars_is_at_both_lengths():

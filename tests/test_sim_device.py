@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 from encoder_helpers import ctrl_c_as_in_a_terminal
 
-from armcal.errors import DriverError
-from drivers import open_source
-from sim_fixtures.device import SimulatedDevice, _follow_instructions
+from armcal.base.errors import DriverError
+from armcal.drivers import open_source
+from armcal.sim_fixtures.device import SimulatedDevice, _follow_instructions
 
 ROOT = Path(__file__).resolve().parents[1]
 #: Seconds a child gets to start (imports, building the arm) or to go away.
@@ -87,7 +87,7 @@ def test_the_child_is_reaped_when_the_block_raises():
 PARENT = textwrap.dedent(
     """
     import sys, time
-    from sim_fixtures.device import SimulatedDevice
+    from armcal.sim_fixtures.device import SimulatedDevice
     with SimulatedDevice("can") as device:
         print(device.pid, flush=True)
         time.sleep(600)

@@ -11,11 +11,11 @@ from encoder_helpers import (  # noqa: F401 - autouse fixture
     ramp_motion,
 )
 
-from armcal.errors import ConfigError, DataFileError
-from drivers import open_source
-from drivers.errors import EncoderTimeoutError, PortLostError
-from sim_fixtures import can_encoders, modbus_encoders, protocol_armsim
-from sim_fixtures.faults import FaultStep, load_schedule
+from armcal.base.errors import ConfigError, DataFileError
+from armcal.drivers import open_source
+from armcal.drivers.errors import EncoderTimeoutError, PortLostError
+from armcal.sim_fixtures import can_encoders, modbus_encoders, protocol_armsim
+from armcal.sim_fixtures.faults import FaultStep, load_schedule
 
 
 def test_schedule_file(tmp_path):

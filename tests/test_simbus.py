@@ -10,7 +10,7 @@ import time
 import can
 import pytest
 
-from sim_fixtures.simbus import SimBus, SimBusHub
+from armcal.sim_fixtures.simbus import SimBus, SimBusHub
 
 
 def test_every_frame_reaches_every_client_and_the_sender_only_its_own_echo(tmp_path):

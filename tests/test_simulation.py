@@ -3,14 +3,14 @@
 import numpy as np
 import pytest
 
+from armcal.base.errors import ConfigError
+from armcal.calib.kinematics import tip_points
+from armcal.calib.objective import objective
+from armcal.calib.paramfile import read_parameter_file
+from armcal.calib.posefile import read_poses
 from armcal.cli import main
-from armcal.errors import ConfigError
-from calib.kinematics import tip_points
-from calib.objective import objective
-from calib.paramfile import read_parameter_file
-from calib.posefile import read_poses
-from sim_fixtures.arm import NO_NOISE, Noise, simulate_capture, true_parameters
-from sim_fixtures.motion import operator_motion
+from armcal.sim_fixtures.arm import NO_NOISE, Noise, simulate_capture, true_parameters
+from armcal.sim_fixtures.motion import operator_motion
 
 
 def test_true_arm_deviates_by_tenths_within_bounds(profile):

@@ -2,12 +2,12 @@
 
 import numpy as np
 
-from calib.identify import IdentifySettings, identify
-from calib.objective import objective
-from calib.posedata import PoseData
-from calib.subset import representative
-from calib.swarm import SwarmSettings
-from sim_fixtures.arm import simulate_capture
+from armcal.calib.identify import IdentifySettings, identify
+from armcal.calib.objective import objective
+from armcal.calib.posedata import PoseData
+from armcal.calib.subset import representative
+from armcal.calib.swarm import SwarmSettings
+from armcal.sim_fixtures.arm import simulate_capture
 
 
 def test_subset_keeps_every_seat_and_the_extremes_of_every_joint():

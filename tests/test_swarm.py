@@ -1,4 +1,4 @@
-"""Behaviour of the swarm optimisers that callers rely on (calib.swarm)."""
+"""Behaviour of the swarm optimisers that callers rely on (armcal.calib.swarm)."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ import threading
 import numpy as np
 import pytest
 
-from armcal.errors import ConfigError
-from calib.swarm import SwarmSettings, minimize_swarm
+from armcal.base.errors import ConfigError
+from armcal.calib.swarm import SwarmSettings, minimize_swarm
 
 D = 27
 LOWER, UPPER = -np.ones(D), np.ones(D)

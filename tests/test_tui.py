@@ -24,16 +24,16 @@ from tui_helpers import (
     until,
 )
 
-from acquisition.capture import CaptureMachine, CaptureSettings
-from acquisition.journal import read_journal
-from calib.identify import IdentifySettings
-from calib.paramfile import read_parameter_file
-from calib.swarm import SwarmSettings
-from sim_fixtures.can_encoders import SimCanEncoders
-from tui.app import ArmcalApp
-from tui.calibrate import CalibrateScreen, OverwriteQuestion
-from tui.screens import CaptureScreen, CaptureView, FaultLog, LiveScreen
-from tui.widgets import (
+from armcal.acquisition.capture import CaptureMachine, CaptureSettings
+from armcal.acquisition.journal import read_journal
+from armcal.calib.identify import IdentifySettings
+from armcal.calib.paramfile import read_parameter_file
+from armcal.calib.swarm import SwarmSettings
+from armcal.sim_fixtures.can_encoders import SimCanEncoders
+from armcal.tui.app import ArmcalApp
+from armcal.tui.calibrate import CalibrateScreen, OverwriteQuestion
+from armcal.tui.screens import CaptureScreen, CaptureView, FaultLog, LiveScreen
+from armcal.tui.widgets import (
     Banner,
     Coverage,
     FaultPanel,

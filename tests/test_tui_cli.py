@@ -9,12 +9,12 @@ import pytest
 from encoder_helpers import no_leaks  # noqa: F401 - autouse
 from tui_helpers import until
 
-import calib.profiles
+import armcal.calib.profiles
 from armcal import cli
+from armcal.calib.paramfile import ParameterFile, write_parameter_file
 from armcal.commands import tui as tui_command
-from calib.paramfile import ParameterFile, write_parameter_file
-from tui.app import ArmcalApp
-from tui.widgets import JointAngles
+from armcal.tui.app import ArmcalApp
+from armcal.tui.widgets import JointAngles
 
 
 def launched(monkeypatch, drive=None):
@@ -76,7 +76,7 @@ def test_the_point_tolerance_comes_from_the_option_else_the_profile(tmp_path, mo
     assert cli.main(base) == 0
     assert seen["session"].tol_point_mm == 0.025  # neither: armcal verify's default
     profile = tmp_path / "arm.toml"
-    text = (Path(calib.profiles.__file__).parent / "table1.toml").read_text()
+    text = (Path(armcal.calib.profiles.__file__).parent / "table1.toml").read_text()
     profile.write_text(text.replace('name = "table1"', 'name = "table1"\ntol_point_mm = 0.03'))
     assert cli.main([*base, "--profile", str(profile)]) == 0
     assert seen["session"].tol_point_mm == 0.03

@@ -7,8 +7,8 @@ import threading
 from capture_helpers import sample
 from test_acquisition_runner import ScriptedSource
 
-from drivers.errors import BusError, DriverInitError
-from tui.session import LiveReader
+from armcal.drivers.errors import BusError, DriverInitError
+from armcal.tui.session import LiveReader
 
 
 def test_faults_are_delivered_counted_and_a_stuck_source_reopened():

@@ -14,11 +14,11 @@ import pytest
 from capture_helpers import OK6, sample, seats_fixture, visits  # noqa: F401 - fixture
 from tui_helpers import FrozenApp, captured_journal, fault, make_session
 
-from acquisition.capture import CaptureMachine, CaptureSettings
-from acquisition.guidance import joint_coverage_deg
-from calib.identify import identify
-from tui.screens import CaptureView
-from tui.session import LiveReading, Session
+from armcal.acquisition.capture import CaptureMachine, CaptureSettings
+from armcal.acquisition.guidance import joint_coverage_deg
+from armcal.calib.identify import identify
+from armcal.tui.screens import CaptureView
+from armcal.tui.session import LiveReading, Session
 
 POSE_DEG = (10.0, -20.0, 30.0, -40.0, 50.0, -60.0)
 SILENT = "joint 4 (node 4) did not answer SYNC 812 within 20 ms"
@@ -111,7 +111,7 @@ def test_identification_screen(snap_compare, session):
 @pytest.mark.parametrize("size", [(80, 24), (120, 36)], ids=["80x24", "120x36"])
 def test_result_screen(snap_compare, session, size):
     captured_journal(Path("session.json"), session.profile, 20, seats=("A", "B"))
-    from acquisition.journal import read_journal
+    from armcal.acquisition.journal import read_journal
 
     data = read_journal(Path("session.json")).pose_data()
     result = identify(data, session.profile, settings=session.identify)

@@ -6,10 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drivers.base import FaultEvent
-from tui.faults import Incidents, counts_text, describe, incident_lines
-from tui.plots import block_histogram, braille_scatter, nice_ceiling
-from tui.units import length, um
+from armcal.drivers.base import FaultEvent
+from armcal.tui.faults import Incidents, counts_text, describe, incident_lines
+from armcal.tui.plots import block_histogram, braille_scatter, nice_ceiling
+from armcal.tui.units import length, um
 
 
 def test_braille_scatter_puts_each_point_in_its_dot():
@@ -66,7 +66,7 @@ def test_incidents_in_words_one_per_incident():
 def test_the_verdict_is_the_largest_held_out_deviation_against_the_tolerance(tol_mm, word, sign):
     from types import SimpleNamespace
 
-    from tui.result import verdict
+    from armcal.tui.result import verdict
 
     seats = [SimpleNamespace(spat_max_mm=0.004), SimpleNamespace(spat_max_mm=0.012)]
     train = SimpleNamespace(seats=[SimpleNamespace(spat_max_mm=0.1)])

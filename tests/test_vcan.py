@@ -19,9 +19,9 @@ from encoder_helpers import (  # noqa: F401 - autouse fixture
     ramp_motion,
 )
 
-from drivers import open_source
-from drivers.can_source import CanEncoderSource
-from sim_fixtures.can_encoders import SimCanEncoders
+from armcal.drivers import open_source
+from armcal.drivers.can_source import CanEncoderSource
+from armcal.sim_fixtures.can_encoders import SimCanEncoders
 
 pytestmark = pytest.mark.vcan
 
@@ -89,7 +89,7 @@ def test_bus_off_error_frame_is_reported(sim):
 
 
 def test_the_simulated_device_uses_vcan_where_it_exists():
-    from sim_fixtures.device import SimulatedDevice
+    from armcal.sim_fixtures.device import SimulatedDevice
 
     with SimulatedDevice("can", channel=CHANNEL) as device:
         assert device.driver_kwargs == {"interface": "socketcan", "channel": CHANNEL}

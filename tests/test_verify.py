@@ -9,13 +9,14 @@ import numpy as np
 import pytest
 from encoder_helpers import no_leaks  # noqa: F401 - autouse
 
-from acquisition.capture import CapturedPose, CaptureSettings, Stillness
-from acquisition.journal import Journal, read_journal
-from armcal import cli, exit_status
-from calib.paramfile import ParameterFile, write_parameter_file
-from calib.posedata import PoseData
-from calib.posefile import write_poses
-from sim_fixtures.arm import simulate_capture, true_parameters
+from armcal import cli
+from armcal.acquisition.capture import CapturedPose, CaptureSettings, Stillness
+from armcal.acquisition.journal import Journal, read_journal
+from armcal.base import exit_status
+from armcal.calib.paramfile import ParameterFile, write_parameter_file
+from armcal.calib.posedata import PoseData
+from armcal.calib.posefile import write_poses
+from armcal.sim_fixtures.arm import simulate_capture, true_parameters
 
 FAST = ["--sim-move-s", "0.1", "--sim-hold-s", "0.2", "--sim-transit-s", "0.4", "--hold-s", "0.1"]
 

@@ -5,16 +5,16 @@ import json
 import numpy as np
 import pytest
 
+from armcal.base.errors import IdentificationError
+from armcal.calib.identify import IdentifySettings, identify
+from armcal.calib.paramfile import read_parameter_file
+from armcal.calib.posedata import PoseData
+from armcal.calib.posefile import write_poses
+from armcal.calib.residuals import LengthReference
+from armcal.calib.volumetric import predict_from_data, workspace_poses
 from armcal.cli import main
-from armcal.errors import IdentificationError
-from calib.identify import IdentifySettings, identify
-from calib.paramfile import read_parameter_file
-from calib.posedata import PoseData
-from calib.posefile import write_poses
-from calib.residuals import LengthReference
-from calib.volumetric import predict_from_data, workspace_poses
-from sim_fixtures.arm import NO_NOISE, simulate_capture
-from sim_fixtures.truth import judge_at_test_points
+from armcal.sim_fixtures.arm import NO_NOISE, simulate_capture
+from armcal.sim_fixtures.truth import judge_at_test_points
 
 BAR = (LengthReference("A", "B", 300.0),)
 ENCODER_NOISE_DEG = 0.001

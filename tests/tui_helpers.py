@@ -8,18 +8,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from acquisition.capture import CapturedPose, CaptureSettings, Stillness
-from acquisition.journal import Journal
+from armcal.acquisition.capture import CapturedPose, CaptureSettings, Stillness
+from armcal.acquisition.journal import Journal
+from armcal.calib.identify import IdentifySettings
 from armcal.commands.verify import TOL_POINT_MM
-from calib.identify import IdentifySettings
-from drivers import EncoderSource, open_source
-from drivers.base import EncoderStatus, FaultEvent, JointScaling, Sample
-from drivers.errors import DriverInitError, EncoderTimeoutError
-from sim_fixtures.arm import Noise, simulate_capture
-from tui.app import ArmcalApp
-from tui.calibrate import CalibrateScreen
-from tui.screens import CaptureScreen, LiveScreen
-from tui.session import Session, new_runner
+from armcal.drivers import EncoderSource, open_source
+from armcal.drivers.base import EncoderStatus, FaultEvent, JointScaling, Sample
+from armcal.drivers.errors import DriverInitError, EncoderTimeoutError
+from armcal.sim_fixtures.arm import Noise, simulate_capture
+from armcal.tui.app import ArmcalApp
+from armcal.tui.calibrate import CalibrateScreen
+from armcal.tui.screens import CaptureScreen, LiveScreen
+from armcal.tui.session import Session, new_runner
 
 #: Pilot pauses before a wait gives up: a guard against a hang, not a timing assertion.
 MAX_PAUSES = 400

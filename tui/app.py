@@ -8,9 +8,9 @@ from typing import ClassVar
 from textual.app import App
 from textual.binding import Binding, BindingType
 
-from tui.calibrate import CalibrateScreen
-from tui.screens import CaptureScreen, LiveScreen
-from tui.session import EncoderOwner, Session
+from armcal.tui.calibrate import CalibrateScreen
+from armcal.tui.screens import CaptureScreen, LiveScreen
+from armcal.tui.session import EncoderOwner, Session
 
 
 class ArmcalApp(App[None]):

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from acquisition.capture import CaptureState, Progress
-from drivers.base import FaultEvent
+from armcal.acquisition.capture import CaptureState, Progress
+from armcal.drivers.base import FaultEvent
 
 
 def not_answering(fault: FaultEvent) -> str:

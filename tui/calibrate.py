@@ -17,13 +17,13 @@ from textual.screen import ModalScreen
 from textual.widgets import Footer, Static
 from textual.worker import Worker, get_current_worker
 
-from acquisition.capture import CaptureMachine, CaptureState
-from acquisition.journal import Journal, read_journal
 from armcal import api
-from armcal.errors import ArmcalError
-from calib.identify import Identification, identify
-from calib.posedata import PoseData
-from tui.result import (
+from armcal.acquisition.capture import CaptureMachine, CaptureState
+from armcal.acquisition.journal import Journal, read_journal
+from armcal.base.errors import ArmcalError
+from armcal.calib.identify import Identification, identify
+from armcal.calib.posedata import PoseData
+from armcal.tui.result import (
     TipDeviations,
     comparison_table,
     detail,
@@ -33,8 +33,8 @@ from tui.result import (
     verdict,
     written_text,
 )
-from tui.screens import ArmScreen
-from tui.widgets import Banner, IdentifyStages
+from armcal.tui.screens import ArmScreen
+from armcal.tui.widgets import Banner, IdentifyStages
 
 #: The result card's width beside its pictures on a -huge screen (armcal.tcss #card).
 CARD_COLUMNS = 82
@@ -57,7 +57,7 @@ def stage_names(algorithm: str, holdout_fraction: float) -> tuple[str, ...]:
 
 
 def stage_index(names: tuple[str, ...], stage: str) -> int:
-    """Where the stage ``calib.identify`` reports stands in the checklist."""
+    """Where the stage ``armcal.calib.identify`` reports stands in the checklist."""
     if stage in ("mcso", "cso"):
         return next(k for k, n in enumerate(names) if n.startswith("swarm"))
     prefix = {"refit": "refit"}.get(stage, stage)

@@ -1,7 +1,7 @@
 """Faults as a technician reads them: by incident and by joint (no Textual).
 
-An incident (:class:`drivers.base.FaultEvent`, one ``incident`` number from its first sighting
-to its end) is told in a few words: "J4 silent 6.1 s, recovered", "J2 bad frame, ongoing";
+An incident (:class:`armcal.drivers.base.FaultEvent`, one ``incident`` number from its first
+sighting to its end) is told in a few words: "J4 silent 6.1 s, recovered", "J2 bad frame, ongoing";
 host-timing incidents blame no encoder and are summed: "host timing: 3 poses dropped".
 """
 
@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Mapping, Sequence
 
-from drivers.base import FaultEvent
+from armcal.drivers.base import FaultEvent
 
 #: How each incident kind reads (the drivers' ``DriverError.kind``).
 KIND_WORDS = {

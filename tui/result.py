@@ -1,8 +1,8 @@
 """The result card: what a technician reads first after an identification, then the detail.
 
-Pure functions from a :class:`calib.identify.Identification` to text (no Textual): the verdict
-against the point tolerance, a before/after table in um, the parameter changes with units, the
-file written, and the pictures' data (each pose's tip deviation from its seat's mean).
+Pure functions from a :class:`armcal.calib.identify.Identification` to text (no Textual): the
+verdict against the point tolerance, a before/after table in um, the parameter changes with units,
+the file written, and the pictures' data (each pose's tip deviation from its seat's mean).
 """
 
 from __future__ import annotations
@@ -12,12 +12,12 @@ from pathlib import Path
 
 import numpy as np
 
-from calib.identify import Evaluation, Identification
-from calib.objective import deviations
-from calib.parameters import IS_ANGLE, NAMES
-from calib.posedata import PoseData
-from tui.plots import block_histogram, braille_scatter, framed, nice_ceiling, side_by_side
-from tui.units import scale, um
+from armcal.calib.identify import Evaluation, Identification
+from armcal.calib.objective import deviations
+from armcal.calib.parameters import IS_ANGLE, NAMES
+from armcal.calib.posedata import PoseData
+from armcal.tui.plots import block_histogram, braille_scatter, framed, nice_ceiling, side_by_side
+from armcal.tui.units import scale, um
 
 
 @dataclass(frozen=True)

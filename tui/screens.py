@@ -25,17 +25,17 @@ from textual.screen import ModalScreen, Screen
 from textual.widgets import Footer, Static
 from textual.worker import Worker, WorkerState, get_current_worker
 
-from acquisition.capture import CaptureEvent, CaptureState, EventKind, Progress
-from acquisition.guidance import DEFAULT_SWING_DEG, joint_coverage_deg
-from acquisition.runner import AcquisitionRunner, RunResult
-from armcal.errors import ArmcalError
-from calib.kinematics import tip_points
-from drivers.base import FaultEvent
-from drivers.errors import DriverError
-from tui.banner import capture_banner, live_banner
-from tui.faults import Incidents, incident_lines
-from tui.session import LiveReader, LiveReading, Session, new_runner
-from tui.widgets import (
+from armcal.acquisition.capture import CaptureEvent, CaptureState, EventKind, Progress
+from armcal.acquisition.guidance import DEFAULT_SWING_DEG, joint_coverage_deg
+from armcal.acquisition.runner import AcquisitionRunner, RunResult
+from armcal.base.errors import ArmcalError
+from armcal.calib.kinematics import tip_points
+from armcal.drivers.base import FaultEvent
+from armcal.drivers.errors import DriverError
+from armcal.tui.banner import capture_banner, live_banner
+from armcal.tui.faults import Incidents, incident_lines
+from armcal.tui.session import LiveReader, LiveReading, Session, new_runner
+from armcal.tui.widgets import (
     NO_STATUS,
     Banner,
     Coverage,
@@ -48,7 +48,7 @@ from tui.widgets import (
 )
 
 if TYPE_CHECKING:
-    from tui.app import ArmcalApp
+    from armcal.tui.app import ArmcalApp
 
 
 class FaultLog(ModalScreen[None]):

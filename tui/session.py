@@ -18,16 +18,16 @@ from pathlib import Path
 
 import numpy as np
 
-from acquisition.capture import CaptureMachine, CaptureSettings
-from acquisition.giveup import GiveUpRule
-from acquisition.guidance import GuidanceSettings, Guide
-from acquisition.journal import Journal
-from acquisition.runner import AcquisitionRunner, ProgressCallback
-from calib.identify import IdentifySettings
-from calib.profile import ArmProfile
-from calib.residuals import LengthReference
-from drivers.base import EncoderSource, FaultEvent, Sample
-from drivers.errors import DriverError
+from armcal.acquisition.capture import CaptureMachine, CaptureSettings
+from armcal.acquisition.giveup import GiveUpRule
+from armcal.acquisition.guidance import GuidanceSettings, Guide
+from armcal.acquisition.journal import Journal
+from armcal.acquisition.runner import AcquisitionRunner, ProgressCallback
+from armcal.calib.identify import IdentifySettings
+from armcal.calib.profile import ArmProfile
+from armcal.calib.residuals import LengthReference
+from armcal.drivers.base import EncoderSource, FaultEvent, Sample
+from armcal.drivers.errors import DriverError
 
 
 @dataclass(frozen=True)
@@ -88,7 +88,7 @@ class LiveReader:
 
     A failed read is delivered with its fault and reading goes on; a source that stays failed
     (a fault marked ``permanent``, a closed source, or failures for ``reopen_after_s``) is closed
-    and reopened every ``reopen_interval_s`` (:class:`~acquisition.giveup.GiveUpRule`). Fault
+    and reopened every ``reopen_interval_s`` (:class:`~armcal.acquisition.giveup.GiveUpRule`). Fault
     counts are the drivers' own (``EncoderSource.fault_counts``), kept across reopens.
     """
 

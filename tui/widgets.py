@@ -11,8 +11,8 @@ from textual.content import Content
 from textual.reactive import reactive
 from textual.widget import Widget
 
-from tui.faults import counts_text
-from tui.units import length, um
+from armcal.tui.faults import counts_text
+from armcal.tui.units import length, um
 
 N_JOINTS = 6
 NO_STATUS = ("-",) * N_JOINTS
@@ -129,7 +129,7 @@ class SinglePointError(PlainText):
 
 class FaultPanel(PlainText):
     """Fault incidents counted by kind, and the latest told in a few words by joint
-    (:func:`tui.faults.incident_lines`); ``-active`` while one stops the data or is new."""
+    (:func:`armcal.tui.faults.incident_lines`); ``-active`` while one stops the data or is new."""
 
     counts: reactive[dict[str, int]] = reactive(dict, layout=True)
     lines: reactive[tuple[str, ...]] = reactive((), layout=True)
@@ -175,7 +175,7 @@ class SeatBars(PlainText):
 
 class Coverage(Widget):
     """Per joint, the arc (deg) its readings cover in the current seat
-    (:func:`acquisition.guidance.joint_coverage_deg`), against the least swing asked of it
+    (:func:`armcal.acquisition.guidance.joint_coverage_deg`), against the least swing asked of it
     where one is (a joint short of it is highlighted)."""
 
     seat: reactive[str] = reactive("")

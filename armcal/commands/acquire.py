@@ -1,7 +1,7 @@
 """``armcal acquire``: capture cone poses from the arm's encoders into a journal and a pose file.
 
 ``--simulate`` starts simulated encoders as a separate process, like a real device
-(:class:`sim_fixtures.device.SimulatedDevice`: six CAN nodes on vcan0 or a bus between
+(:class:`armcal.sim_fixtures.device.SimulatedDevice`: six CAN nodes on vcan0 or a bus between
 processes, or a Modbus line on a pty), moved by a simulated operator who visits every seat, and
 points the driver at them: everything from the driver up is the code a real arm runs.
 """
@@ -16,11 +16,15 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from acquisition.capture import MAX_POSES_PER_SEAT, CaptureSettings
-from acquisition.guidance import GuidanceSettings
-from acquisition.runner import AcquisitionRunner, RunResult
 from armcal import api
+from armcal.acquisition.capture import MAX_POSES_PER_SEAT, CaptureSettings
+from armcal.acquisition.guidance import GuidanceSettings
+from armcal.acquisition.runner import AcquisitionRunner, RunResult
 from armcal.api import Acquired, Source
+from armcal.base.errors import ConfigError
+from armcal.base.outputs import CommandFiles
+from armcal.calib.profile import ArmProfile
+from armcal.calib.residuals import LengthReference
 from armcal.commands.common import (
     add_length_option,
     add_profile_option,
@@ -34,12 +38,8 @@ from armcal.commands.common import (
 )
 from armcal.commands.output_options import add_events_option, job_emitter, report_stream
 from armcal.commands.source_options import add_source_options, source_config
-from armcal.errors import ConfigError
 from armcal.events import Emitter
-from armcal.outputs import CommandFiles
-from calib.profile import ArmProfile
-from calib.residuals import LengthReference
-from sim_fixtures.device import OPERATOR_HOLD_S, OPERATOR_MOVE_S, OPERATOR_TRANSIT_S
+from armcal.sim_fixtures.device import OPERATOR_HOLD_S, OPERATOR_MOVE_S, OPERATOR_TRANSIT_S
 
 #: ``--target-um`` without a value (um, 2 sigma).
 DEFAULT_TARGET_UM = 8.0
@@ -47,13 +47,8 @@ DEFAULT_TARGET_UM = 8.0
 DEFAULT_CEILING_FACTOR = 4
 
 
-def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser(
-        "acquire",
-        help="capture cone poses from the encoders (journal + pose file)",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
+def register(parser: argparse.ArgumentParser) -> None:
+    parser.description = __doc__
     add_acquire_options(parser, journal_required=True)
     add_guidance_options(parser)
     add_events_option(parser)

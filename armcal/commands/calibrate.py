@@ -11,8 +11,12 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from acquisition.capture import CaptureSettings
 from armcal import api
+from armcal.acquisition.capture import CaptureSettings
+from armcal.base.errors import ConfigError, IdentificationError
+from armcal.base.outputs import CommandFiles
+from armcal.calib.identify import IdentifySettings, check_pose_counts
+from armcal.calib.objective import objective
 from armcal.commands.acquire import (
     acquire,
     acquire_inputs,
@@ -30,19 +34,10 @@ from armcal.commands.output_options import (
     report_stream,
 )
 from armcal.commands.solve import add_identify_options, identify_options, summary
-from armcal.errors import ConfigError, IdentificationError
-from armcal.outputs import CommandFiles
-from calib.identify import IdentifySettings, check_pose_counts
-from calib.objective import objective
 
 
-def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser(
-        "calibrate",
-        help="acquire poses, identify the parameters, write the parameter file",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
+def register(parser: argparse.ArgumentParser) -> None:
+    parser.description = __doc__
     add_acquire_options(parser, journal_required=False)
     add_guidance_options(parser)
     add_identify_options(parser)

@@ -9,9 +9,9 @@ import re
 import sys
 from collections.abc import Callable
 
-from armcal.errors import ConfigError
-from calib.posefile import PLAIN_NUMBER
-from calib.profile import ArmProfile, load_profile
+from armcal.base.errors import ConfigError
+from armcal.calib.posefile import PLAIN_NUMBER
+from armcal.calib.profile import ArmProfile, load_profile
 
 #: Seeds are what numpy's generators take from every platform: 0 .. 2**32 - 1.
 MAX_SEED = 2**32 - 1
@@ -71,7 +71,7 @@ def file_path(text: str) -> str:
     return text
 
 
-def add_profile_option(parser: argparse.ArgumentParser) -> None:
+def add_profile_option(parser: argparse._ActionsContainer) -> None:
     parser.add_argument(
         "--profile",
         type=file_path,
@@ -107,7 +107,7 @@ def parse_length(text: str) -> tuple[tuple[str, str], float]:
         raise argparse.ArgumentTypeError(f"{value!r} is not a length in mm") from None
     if first == second:
         raise argparse.ArgumentTypeError(f"{text!r}: a length joins two different seats")
-    if not 0 < length < math.inf:  # its plausibility: calib.plausibility
+    if not 0 < length < math.inf:  # its plausibility: armcal.calib.plausibility
         raise argparse.ArgumentTypeError(f"{text!r}: the length must be finite and above 0 mm")
     return (first, second), length
 

@@ -11,19 +11,15 @@ from typing import Any
 
 from armcal.commands.common import number_in
 from armcal.commands.source_options import add_source_options, source_config
-from drivers import EncoderSource, Sample, open_source
-from drivers.errors import DriverError
+from armcal.drivers import EncoderSource, Sample, open_source
+from armcal.drivers.errors import DriverError
 
 #: Seconds a read may wait before the display reports the fault and tries again.
 READ_TIMEOUT_S = 1.0
 
 
-def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser(
-        "encoders",
-        help="show live joint angles and encoder status",
-        description="Connect to the arm's six encoders and show angles, status and faults.",
-    )
+def register(parser: argparse.ArgumentParser) -> None:
+    parser.description = "Connect to the arm's six encoders and show angles, status and faults."
     add_source_options(parser)
     parser.add_argument("--once", action="store_true", help="print one sample and exit")
     parser.add_argument("--json", action="store_true", help="one JSON object per sample")

@@ -5,18 +5,16 @@ from __future__ import annotations
 import argparse
 import sys
 
+from armcal.base.atomicfile import atomic_write_bytes
+from armcal.base.outputs import CommandFiles
+from armcal.calib.kinematics import tip_points
+from armcal.calib.paramfile import read_parameter_file
+from armcal.calib.posefile import read_poses
 from armcal.commands.common import add_profile_option, file_path, profile_from
-from armcal.outputs import CommandFiles
-from calib.atomicfile import atomic_write_bytes
-from calib.kinematics import tip_points
-from calib.paramfile import read_parameter_file
-from calib.posefile import read_poses
 
 
-def register(subparsers) -> None:
-    parser = subparsers.add_parser(
-        "fk", help="tip point of each pose (x_mm, y_mm, z_mm)", description=__doc__
-    )
+def register(parser: argparse.ArgumentParser) -> None:
+    parser.description = __doc__
     parser.add_argument("--poses", required=True, type=file_path, metavar="CSV", help="pose file")
     group = parser.add_mutually_exclusive_group()
     group.add_argument(

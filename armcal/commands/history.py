@@ -10,20 +10,15 @@ from __future__ import annotations
 
 import argparse
 
+from armcal.calib.objective import objective
+from armcal.calib.parameters import NAMES, UNITS
 from armcal.change import MOVE_SIGMAS, Comparison, compare
 from armcal.commands.common import print_json
 from armcal.records import Record, Records
-from calib.objective import objective
-from calib.parameters import NAMES, UNITS
 
 
-def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser(
-        "history",
-        help="list recorded calibrations; --compare A B: what changed between two",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
+def register(parser: argparse.ArgumentParser) -> None:
+    parser.description = __doc__
     parser.add_argument("--arm", metavar="NAME", help="only this arm's records (profile name)")
     parser.add_argument(
         "--compare", nargs=2, type=int, metavar=("A", "B"), help="compare records A and B"

@@ -1,14 +1,14 @@
 """``armcal simulate-encoders``: six simulated encoders driven by an operator moving the arm.
 
-The same program ``--simulate`` starts as a child process (:mod:`sim_fixtures.device`); started
-by hand it prints the ``armcal encoders ...`` line that reads it.
+The same program ``--simulate`` starts as a child process (:mod:`armcal.sim_fixtures.device`);
+started by hand it prints the ``armcal encoders ...`` line that reads it.
 """
 
 from __future__ import annotations
 
 import argparse
 
-from acquisition.capture import MAX_POSES_PER_SEAT
+from armcal.acquisition.capture import MAX_POSES_PER_SEAT
 from armcal.commands.common import (
     add_length_option,
     add_profile_option,
@@ -18,20 +18,20 @@ from armcal.commands.common import (
     number_in,
     seed_type,
 )
-from drivers.config import MAX_COUNTS_PER_REV
-from sim_fixtures.device import OPERATOR_HOLD_S, OPERATOR_MOVE_S, OPERATOR_TRANSIT_S
+from armcal.drivers.config import MAX_COUNTS_PER_REV
+from armcal.sim_fixtures.device import (
+    OPERATOR_HOLD_S,
+    OPERATOR_MOVE_S,
+    OPERATOR_TRANSIT_S,
+    SIM_COUNTS_PER_REV,
+)
 
-#: Encoder resolution of the simulated encoders (counts per revolution).
-SIM_COUNTS_PER_REV = 1 << 19
 
-
-def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser(
-        "simulate-encoders",
-        help="simulate the arm's six encoders on a CAN bus or a Modbus pty",
-        description="Six CiA 406 CAN nodes or a Modbus RTU line on a pty, running until "
-        "stopped (Ctrl-C). The angles are those of a probe held in a cone while an operator "
-        "moves the arm from seat to seat. Prints the armcal encoders command that reads them.",
+def register(parser: argparse.ArgumentParser) -> None:
+    parser.description = (
+        "Six CiA 406 CAN nodes or a Modbus RTU line on a pty, running until stopped (Ctrl-C). "
+        "The angles are those of a probe held in a seat while an operator moves the arm from "
+        "seat to seat. Prints the armcal encoders command that reads them."
     )
     parser.add_argument("--transport", choices=("can", "serial"), required=True)
     parser.add_argument(
@@ -82,18 +82,29 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         type=number_in(0.0, 1e7),
         help="stop after this many seconds (default: until Ctrl-C)",
     )
-    parser.add_argument(
-        "--ready-json",
-        action="store_true",
-        help="print the connection as one JSON line, then take operator instructions as JSON "
-        "lines on stdin and exit when stdin closes (how armcal's --simulate runs it)",
-    )
     add_profile_option(parser)
     add_length_option(parser, "place seat B MM from seat A (a bar); repeatable")
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    from sim_fixtures.device import serve
+    from armcal.sim_fixtures.device import SimulatorSettings, serve
 
-    return serve(args, lengths_dict(args.length))
+    settings = SimulatorSettings(
+        transport=args.transport,
+        seats=tuple(s.strip() for s in args.seats.split(",") if s.strip()),
+        poses_per_seat=args.poses_per_seat,
+        lengths_mm=tuple((a, b, mm) for (a, b), mm in lengths_dict(args.length).items()),
+        profile_path=args.profile,
+        seed=args.seed,
+        move_s=args.move_s,
+        hold_s=args.hold_s,
+        transit_s=args.transit_s,
+        faults_path=args.faults,
+        counts_per_rev=args.counts_per_rev,
+        interface=args.interface,
+        channel=args.channel,
+        baudrate=args.baudrate,
+        duration_s=args.duration_s,
+    )
+    return serve(settings)

@@ -4,6 +4,10 @@ from __future__ import annotations
 
 import argparse
 
+from armcal.base.errors import ConfigError
+from armcal.base.outputs import CommandFiles
+from armcal.calib.paramfile import ParameterFile, write_parameter_file
+from armcal.calib.posefile import write_poses
 from armcal.commands.common import (
     add_length_option,
     add_profile_option,
@@ -14,18 +18,12 @@ from armcal.commands.common import (
     profile_from,
     seed_type,
 )
-from armcal.errors import ConfigError
-from armcal.outputs import CommandFiles
-from calib.paramfile import ParameterFile, write_parameter_file
-from calib.posefile import write_poses
-from drivers.config import MAX_COUNTS_PER_REV
-from sim_fixtures.arm import Noise, simulate_capture
+from armcal.drivers.config import MAX_COUNTS_PER_REV
+from armcal.sim_fixtures.arm import Noise, simulate_capture
 
 
-def register(subparsers) -> None:
-    parser = subparsers.add_parser(
-        "simulate-poses", help="simulate a cone data set and its truth", description=__doc__
-    )
+def register(parser: argparse.ArgumentParser) -> None:
+    parser.description = __doc__
     add_profile_option(parser)
     parser.add_argument("--cones", default="A", help="seat labels, comma separated (A,B,C,D)")
     parser.add_argument(

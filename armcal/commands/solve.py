@@ -6,6 +6,11 @@ import argparse
 
 from armcal import api
 from armcal.api import Finished
+from armcal.base.outputs import CommandFiles
+from armcal.calib.identify import ALGORITHMS, Identification, IdentifySettings
+from armcal.calib.posefile import read_poses
+from armcal.calib.residuals import LengthReference
+from armcal.calib.swarm import SwarmSettings
 from armcal.commands.common import (
     add_length_option,
     add_profile_option,
@@ -19,17 +24,10 @@ from armcal.commands.common import (
 )
 from armcal.commands.output_options import add_output_options, job_emitter, outputs_from
 from armcal.events import Emitter
-from armcal.outputs import CommandFiles
-from calib.identify import ALGORITHMS, Identification, IdentifySettings
-from calib.posefile import read_poses
-from calib.residuals import LengthReference
-from calib.swarm import SwarmSettings
 
 
-def register(subparsers) -> None:
-    parser = subparsers.add_parser(
-        "solve", help="identify the parameters from a pose file", description=__doc__
-    )
+def register(parser: argparse.ArgumentParser) -> None:
+    parser.description = __doc__
     parser.add_argument("poses", type=file_path, metavar="POSES.csv", help="pose file")
     add_profile_option(parser)
     add_identify_options(parser)

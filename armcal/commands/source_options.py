@@ -5,9 +5,9 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+from armcal.base.errors import ConfigError
 from armcal.commands.common import file_path, integer_in
-from armcal.errors import ConfigError
-from drivers.config import MAX_COUNTS_PER_REV, check_options, load_config
+from armcal.drivers.config import MAX_COUNTS_PER_REV, check_options, load_config
 
 
 def add_source_options(parser: argparse.ArgumentParser, *, required: bool = True) -> None:
@@ -34,10 +34,10 @@ def add_source_options(parser: argparse.ArgumentParser, *, required: bool = True
 
 
 def source_config(args: argparse.Namespace) -> tuple[str, dict[str, Any]]:
-    """``(backend, kwargs)`` for :func:`drivers.open_source` from the parsed options.
+    """``(backend, kwargs)`` for :func:`armcal.drivers.open_source` from the parsed options.
 
     :raises ConfigError: serial without ``--port`` and ``--counts-per-rev``, no source, or a
-        value out of its range (:func:`drivers.config.check_options`, as for a file).
+        value out of its range (:func:`armcal.drivers.config.check_options`, as for a file).
     :raises DataFileError: the ``--config`` file cannot be read.
     """
     if args.config:

@@ -14,6 +14,10 @@ from pathlib import Path
 
 import numpy as np
 
+from armcal.base.errors import ConfigError
+from armcal.base.outputs import CommandFiles
+from armcal.calib.paramfile import read_parameter_file
+from armcal.calib.profile import ArmProfile
 from armcal.commands.acquire import (
     acquire_inputs,
     add_acquire_options,
@@ -24,20 +28,11 @@ from armcal.commands.calibrate import check_capture_plan, default_journal
 from armcal.commands.common import file_path, lengths_dict, profile_from
 from armcal.commands.solve import add_identify_options, identify_options
 from armcal.commands.verify import TOL_POINT_MM, TOLERANCE_MM
-from armcal.errors import ConfigError
-from armcal.outputs import CommandFiles
-from calib.paramfile import read_parameter_file
-from calib.profile import ArmProfile
-from tui.session import Session
+from armcal.tui.session import Session
 
 
-def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser(
-        "tui",
-        help="the technician's screen: live encoders, capture, identification",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
+def register(parser: argparse.ArgumentParser) -> None:
+    parser.description = __doc__
     add_acquire_options(parser, journal_required=False)
     add_identify_options(parser)
     parser.add_argument(
@@ -113,6 +108,6 @@ def run(args: argparse.Namespace) -> int:
 
 def launch(session: Session) -> None:
     """Run the app until the technician quits (tests replace this)."""
-    from tui.app import ArmcalApp
+    from armcal.tui.app import ArmcalApp
 
     ArmcalApp(session).run()

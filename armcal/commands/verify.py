@@ -16,14 +16,20 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from acquisition.verification import (
+from armcal import api
+from armcal.acquisition.verification import (
     check_plan,
     outcome_lines,
     parameters_for,
     record,
     verify_parameters,
 )
-from armcal import api, exit_status
+from armcal.base import exit_status
+from armcal.base.errors import ConfigError
+from armcal.base.outputs import CommandFiles
+from armcal.calib.plausibility import check_references
+from armcal.calib.posefile import read_poses
+from armcal.calib.residuals import LengthReference
 from armcal.commands.acquire import (
     acquire,
     acquire_inputs,
@@ -47,12 +53,7 @@ from armcal.commands.output_options import (
     report_stream,
 )
 from armcal.commands.solve import finished_lines
-from armcal.errors import ConfigError
 from armcal.events import Emitter
-from armcal.outputs import CommandFiles
-from calib.plausibility import check_references
-from calib.posefile import read_poses
-from calib.residuals import LengthReference
 
 #: Default maximum permissible errors (mm): a few times the simulated arm's seat noise.
 TOL_POINT_MM = 0.025
@@ -61,13 +62,8 @@ TOL_LENGTH_MM = 0.025
 TOLERANCE_MM = number_in(0.0, 100.0)
 
 
-def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser(
-        "verify",
-        help="verify a parameter file at seats the fit did not use (pass/fail)",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
+def register(parser: argparse.ArgumentParser) -> None:
+    parser.description = __doc__
     parser.add_argument(
         "--params", required=True, type=file_path, metavar="params.toml", help="file to verify"
     )

@@ -1,6 +1,6 @@
 """The report document: every figure of a calibration, as plain JSON-ready values.
 
-Built from an :class:`calib.identify.Identification`, the pose data and the profile; per-pose
+Built from an :class:`armcal.calib.identify.Identification`, the pose data and the profile; per-pose
 errors are recomputed here (the result keeps only their statistics) so that the plots and the
 JSON show the same numbers. No plotting and no I/O: :mod:`armcal.report.writer` does those.
 """
@@ -14,13 +14,13 @@ from typing import Any
 import numpy as np
 
 import armcal
-from calib.identify import Identification
-from calib.metrics import seat_statistics
-from calib.objective import deviations
-from calib.parameters import NAMES, UNITS
-from calib.paramfile import utc_now
-from calib.posedata import PoseData
-from calib.profile import ArmProfile
+from armcal.base.clock import utc_now
+from armcal.calib.identify import Identification
+from armcal.calib.metrics import seat_statistics
+from armcal.calib.objective import deviations
+from armcal.calib.parameters import NAMES, UNITS
+from armcal.calib.posedata import PoseData
+from armcal.calib.profile import ArmProfile
 
 FORMAT = "armcal-report"
 FORMAT_VERSION = 1
@@ -162,7 +162,7 @@ def pose_sections(before: np.ndarray, after: np.ndarray, data: PoseData) -> dict
 
 
 def verification_checks(verification: Mapping[str, Any]) -> list[dict[str, Any]]:
-    """One check per figure of a :meth:`calib.verification.Verification.to_dict`: each seat's
+    """One check per figure of a :meth:`armcal.calib.verification.Verification.to_dict`: each seat's
     largest deviation against the point tolerance, each bar's |error| against the length one."""
     point_um, length_um = verification["tol_point_mm"] * 1e3, verification["tol_length_mm"] * 1e3
     checks = [

@@ -151,8 +151,9 @@ def parameter_changes(doc: Mapping[str, Any]) -> Plot:
 
 
 def predicted_accuracy(doc: Mapping[str, Any]) -> Plot:
-    """The predicted 2-sigma point error at every workspace test point of ``calib.volumetric``
-    (top view, coloured), and the point and bar errors sorted against the headline figures."""
+    """The predicted 2-sigma point error at every workspace test point of
+    ``armcal.calib.volumetric`` (top view, coloured), and the point and bar errors sorted against
+    the headline figures."""
     accuracy = doc["accuracy"]
     points = np.asarray(accuracy["points_mm"], dtype=float).reshape(-1, 3)
     point_um = 2.0 * np.asarray(accuracy["point_sigma_um"], dtype=float)

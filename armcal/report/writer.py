@@ -8,11 +8,11 @@ from collections.abc import MutableMapping
 from pathlib import Path
 from typing import Any
 
-from armcal.errors import OutputError
-from armcal.jsonvalues import finite
+from armcal.base.atomicfile import atomic_write_bytes
+from armcal.base.errors import OutputError
+from armcal.base.jsonvalues import finite
 from armcal.report.html import render
 from armcal.report.plots import draw_all
-from calib.atomicfile import atomic_write_bytes
 
 
 def default_folder(parameter_file: str | Path) -> Path:

@@ -2,10 +2,10 @@
 
 Every writing command declares its outputs and inputs (:class:`CommandFiles`, by option name);
 :func:`claim` then refuses, before anything is read or captured, an output that breaks the rules
-of :mod:`calib.atomicfile` (not a regular file, several hard links, a missing or read-only
+of :mod:`armcal.base.atomicfile` (not a regular file, several hard links, a missing or read-only
 folder), two outputs naming one file, and an output that is also an input (the same resolved
 path or the same inode: ``fk --poses q.csv --out q.csv``, ``--journal j.json --poses-out j.json``),
-and locks every output for the run (:mod:`armcal.runlock`).
+and locks every output for the run (:mod:`armcal.base.runlock`).
 """
 
 from __future__ import annotations
@@ -16,9 +16,9 @@ from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from armcal.errors import OutputError
-from armcal.runlock import RunLock
-from calib.atomicfile import check_output
+from armcal.base.atomicfile import check_output
+from armcal.base.errors import OutputError
+from armcal.base.runlock import RunLock
 
 
 @dataclass(frozen=True)

@@ -24,8 +24,8 @@ import stat
 import tempfile
 from pathlib import Path
 
-from armcal.errors import OutputError
-from armcal.inputfiles import file_kind
+from armcal.base.errors import OutputError
+from armcal.base.inputfiles import file_kind
 
 #: ``<name>.bak`` plus ``<name>.bak.2`` .. ``<name>.bak.N``: the previous N versions.
 BACKUP_GENERATIONS = 3

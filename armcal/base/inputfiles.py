@@ -2,7 +2,7 @@
 
 Every reader (profiles, parameter files, pose files, journals, encoder configurations, fault
 schedules) goes through here, so a folder, FIFO or device named as an input, a huge file or
-bytes that are not UTF-8 become one :class:`~armcal.errors.DataFileError` naming the file,
+bytes that are not UTF-8 become one :class:`~armcal.base.errors.DataFileError` naming the file,
 never a hang (a FIFO is not opened) or a traceback.
 """
 
@@ -14,7 +14,7 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from armcal.errors import DataFileError
+from armcal.base.errors import DataFileError
 
 #: Largest input read (bytes): far above any journal or pose file armcal writes.
 MAX_INPUT_BYTES = 256 * 1024 * 1024

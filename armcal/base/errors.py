@@ -5,7 +5,7 @@
      +-- DataFileError (ValueError)      a pose, parameter or profile file is malformed
      +-- OutputError (OSError)           an output path is refused or cannot be written
      +-- IdentificationError             the data cannot support an identification
-     +-- DriverError                     encoder I/O (see drivers.errors for the subtree)
+     +-- DriverError                     encoder I/O (see armcal.drivers.errors for the subtree)
 
 Callers catch ``ArmcalError`` for "anything armcal refused or failed at"; the command line
 turns it into a one-line message and a non-zero exit.
@@ -50,7 +50,7 @@ class IdentificationError(ArmcalError):
 
 
 class DriverError(ArmcalError):
-    """Encoder I/O failed; subclasses in ``drivers.errors`` say how."""
+    """Encoder I/O failed; subclasses in ``armcal.drivers.errors`` say how."""
 
     #: What kind of incident this is, as counted and shown ("silent", "alarm", ...).
     kind = "driver"

@@ -19,8 +19,8 @@ import stat
 import sys
 from pathlib import Path
 
-from armcal.errors import OutputError
-from calib.paramfile import utc_now
+from armcal.base.clock import utc_now
+from armcal.base.errors import OutputError
 
 
 def lock_path(target: Path) -> Path:
