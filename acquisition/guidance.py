@@ -112,7 +112,7 @@ def accuracy_forecast(
     have poses."""
 
     def forecast(data: PoseData) -> Forecast:
-        seats = set(data.cone_names)
+        seats = set(data.seat_names)
         refs = tuple(r for r in lengths if {r.first, r.second} <= seats)
         result = identify(data, profile, lengths=refs, settings=LIVE_FIT)
         x = result.parameters
@@ -120,7 +120,7 @@ def accuracy_forecast(
         def with_more(readings_deg: np.ndarray, seat: str) -> float:
             more = PoseData(
                 np.concatenate([data.readings_deg, readings_deg]),
-                np.concatenate([data.cones, np.full(len(readings_deg), seat)]),
+                np.concatenate([data.seats, np.full(len(readings_deg), seat)]),
             )
             prediction = predict_from_data(
                 profile, x, more, lengths=refs, free=result.free, noise_mm=result.accuracy.noise_mm
@@ -129,12 +129,12 @@ def accuracy_forecast(
 
         what_if = {
             seat: with_more(
-                data.readings_deg[np.flatnonzero(data.cones == seat)[-what_if_poses:]], seat
+                data.readings_deg[np.flatnonzero(data.seats == seat)[-what_if_poses:]], seat
             )
-            for seat in data.cone_names
+            for seat in data.seat_names
         }
-        seat = str(data.cones[-1])
-        here = np.flatnonzero(data.cones == seat)
+        seat = str(data.seats[-1])
+        here = np.flatnonzero(data.seats == seat)
         latest = data.readings_deg[here[-what_if_poses:]]
         centre = tip_points(x, data.readings_deg[here])[0].mean(axis=0)
         sign = np.where(np.arange(len(latest)) % 2 == 0, 1.0, -1.0)
@@ -242,7 +242,7 @@ class ForecastWorker:
                     return
                 data, self._pending, self._busy = self._pending, None, True
             assert data is not None
-            counts = {s: int(np.sum(data.cones == s)) for s in data.cone_names}
+            counts = {s: int(np.sum(data.seats == s)) for s in data.seat_names}
             start_s = time.perf_counter()
             forecast, error = None, None
             try:  # too few poses for a fit yet, most often

@@ -243,7 +243,7 @@ def identify(
     """:func:`armcal.calib.identify.identify` with its stages as ``stage`` events."""
     settings = settings or IdentifySettings()
     emitter = emitter or Emitter(None, "identify")
-    seats = list(data.cone_names)
+    seats = list(data.seat_names)
     emitter.emit("identify", poses=len(data), seats=seats, algorithm=settings.algorithm)
     return identify_parameters(
         data, profile, lengths=lengths, settings=settings, progress=emitter.stage_printer()

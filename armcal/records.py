@@ -113,7 +113,7 @@ _COLUMNS = (
 def _row(record: Record, recorded_utc: str) -> tuple[Any, ...]:
     poses = None
     if record.poses is not None:
-        readings, seats = record.poses.readings_deg.tolist(), record.poses.cones.tolist()
+        readings, seats = record.poses.readings_deg.tolist(), record.poses.seats.tolist()
         poses = json.dumps({"readings_deg": readings, "seat": seats})
     return (
         record.kind,

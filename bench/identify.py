@@ -54,11 +54,11 @@ DATA_SETS = [
 def run_case(profile_name, seats, bar_mm, n, seed, algo, iterations):
     profile = load_profile(PROFILES / f"{profile_name}.toml")
     lengths_mm = {("A", "B"): bar_mm} if bar_mm else {}
-    sim = simulate_capture(profile, cones=seats, n_per_cone=n, seed=seed, lengths_mm=lengths_mm)
+    sim = simulate_capture(profile, seats=seats, n_per_seat=n, seed=seed, lengths_mm=lengths_mm)
     fresh = simulate_capture(
         profile,
-        cones=seats,
-        n_per_cone=200,
+        seats=seats,
+        n_per_seat=200,
         seed=seed + 1000,
         lengths_mm=lengths_mm,
         truth=sim.truth,
@@ -102,8 +102,8 @@ def expressible_truth(profile, truth, seats, lengths_mm, refs, free) -> np.ndarr
     """The truth as the free set can express it, the rest held at nominal (see docstring)."""
     clean = simulate_capture(
         profile,
-        cones=seats,
-        n_per_cone=300,
+        seats=seats,
+        n_per_seat=300,
         seed=4242,
         lengths_mm=lengths_mm,
         noise=NO_NOISE,
@@ -116,7 +116,7 @@ def expressible_truth(profile, truth, seats, lengths_mm, refs, free) -> np.ndarr
 def paper_scale_mcso() -> dict:
     """100 chickens x 5000 iterations on 100 poses of the Table 1 arm, the real objective."""
     profile = load_profile()
-    sim = simulate_capture(profile, cones=["A"], n_per_cone=100, seed=11)
+    sim = simulate_capture(profile, seats=["A"], n_per_seat=100, seed=11)
     t0 = time.perf_counter()
     res = minimize_swarm(
         lambda x: objective(x, sim.data),

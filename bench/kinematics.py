@@ -62,7 +62,7 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=2.0, help="time per measurement")
     args = parser.parse_args()
     profile = load_profile()
-    sim = simulate_capture(profile, cones=["A"], n_per_cone=100, seed=1)
+    sim = simulate_capture(profile, seats=["A"], n_per_seat=100, seed=1)
     rng = np.random.default_rng(0)
     swarm = profile.nominal + rng.uniform(-1, 1, (100, 27)) * profile.half_width
     poses = sim.data.pose_set

@@ -40,7 +40,7 @@ def measure(n: int, repeat: int) -> str:
     profile = load_profile()
     bar = (LengthReference("A", "B", 300.0),)
     sim = simulate_capture(
-        profile, cones=["A", "B"], n_per_cone=n, seed=1, lengths_mm={("A", "B"): 300.0}
+        profile, seats=["A", "B"], n_per_seat=n, seed=1, lengths_mm={("A", "B"): 300.0}
     )
     result = identify(sim.data, profile, lengths=bar, settings=IdentifySettings("lm"))
     header = Header(profile.name, profile.source)

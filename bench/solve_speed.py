@@ -27,7 +27,7 @@ def main() -> None:
     rows = []
     for n in COUNTS:
         sim = simulate_capture(
-            profile, cones=["A", "B"], n_per_cone=n, seed=3, lengths_mm={("A", "B"): 300.0}
+            profile, seats=["A", "B"], n_per_seat=n, seed=3, lengths_mm={("A", "B"): 300.0}
         )
         refs = (LengthReference("A", "B", sim.lengths_mm[("A", "B")]),)
         t0, c0 = time.perf_counter(), time.process_time()

@@ -58,7 +58,7 @@ def run_session(profile_name: str, seats: str, bars, n: int, seed: int) -> dict:
     profile = load_profile(PROFILES / f"{profile_name}.toml")
     lengths_mm = {bar: BAR_MM for bar in bars}
     sim = simulate_capture(
-        profile, cones=list(seats), n_per_cone=n, seed=seed, lengths_mm=lengths_mm
+        profile, seats=list(seats), n_per_seat=n, seed=seed, lengths_mm=lengths_mm
     )
     refs = tuple(LengthReference(a, b, sim.lengths_mm[(a, b)]) for a, b in bars)
     result = identify(
@@ -98,7 +98,7 @@ def time_updates(profile_name: str) -> list[dict]:
     rows = []
     for seats, n in TIMED:
         sim = simulate_capture(
-            profile, cones=list(seats), n_per_cone=n, seed=5, lengths_mm={("A", "B"): BAR_MM}
+            profile, seats=list(seats), n_per_seat=n, seed=5, lengths_mm={("A", "B"): BAR_MM}
         )
         refs = (LengthReference("A", "B", sim.lengths_mm[("A", "B")]),)
         result = identify(sim.data, profile, lengths=refs, settings=IdentifySettings("lm"))

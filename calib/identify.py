@@ -170,7 +170,7 @@ def held_out_count(poses: int, fraction: float) -> int:
 
 def seat_counts(data: PoseData) -> dict[str, int]:
     """How many poses each seat of ``data`` has."""
-    return {seat: int(np.sum(data.cone_index == i)) for i, seat in enumerate(data.cone_names)}
+    return {seat: int(np.sum(data.seat_index == i)) for i, seat in enumerate(data.seat_names)}
 
 
 def check_pose_counts(counts: Mapping[str, int], holdout_fraction: float) -> None:
@@ -210,8 +210,8 @@ def split_holdout(data: PoseData, fraction: float, seed: int) -> tuple[np.ndarra
     """Indices of training and held-out poses: ``fraction`` of every seat, drawn with ``seed``."""
     rng = np.random.default_rng(seed)
     train, hold = [], []
-    for i in range(len(data.cone_names)):
-        idx = rng.permutation(np.flatnonzero(data.cone_index == i))
+    for i in range(len(data.seat_names)):
+        idx = rng.permutation(np.flatnonzero(data.seat_index == i))
         k = held_out_count(len(idx), fraction)
         hold.append(idx[:k])
         train.append(idx[k:])
@@ -311,7 +311,7 @@ def identify(
         "after": evaluation(x, data, lengths),
     }
     precision = uncertainty(
-        model.jacobian(z), model.residuals(z), list(free), 3 * len(model.data.cone_names)
+        model.jacobian(z), model.residuals(z), list(free), 3 * len(model.data.seat_names)
     )
     if scale_held_by:
         notes.append(
@@ -353,9 +353,9 @@ def _check_redundancy(train: PoseData, free: np.ndarray) -> None:
             f"the poses show only {len(free)} parameter directions (at least {MIN_SEEN} needed): "
             "they are too alike; move every joint through a wide range while the probe is seated"
         )
-    dof = 3 * len(train) - 3 * len(train.cone_names)
+    dof = 3 * len(train) - 3 * len(train.seat_names)
     if dof < MIN_REDUNDANCY * len(free):
-        need = (MIN_REDUNDANCY * len(free)) // 3 + len(train.cone_names)
+        need = (MIN_REDUNDANCY * len(free)) // 3 + len(train.seat_names)
         raise IdentificationError(
             f"too few poses: {len(train)} training poses for {len(free)} parameters; "
             f"capture at least {need} (more is better)"

@@ -1,6 +1,6 @@
 """Single-point repeatability statistics a user compares with the paper and the standards.
 
-Per cone seat, from the deviations ``p_k - mean(p)`` of the computed tips:
+Per seat, from the deviations ``p_k - mean(p)`` of the computed tips:
 
 - E = |p_k - mean(p)|: max, min, mean, std (the paper's Table 5), and ``F = mean + 3 std``;
 - the x, y, z components as absolute deviations |dx|, |dy|, |dz|: max, min, mean, std (the
@@ -37,9 +37,9 @@ class Spread:
 
 @dataclass(frozen=True)
 class SeatStatistics:
-    """Repeatability of one cone seat (all lengths in mm)."""
+    """Repeatability of one seat (all lengths in mm)."""
 
-    cone: str
+    seat: str
     poses: int
     objective_mm: float
     error: Spread
@@ -58,15 +58,15 @@ def seat_statistics(params: np.ndarray, data: PoseData) -> list[SeatStatistics]:
     """Statistics of each seat in ``data.cone_names`` order for one parameter vector (27,)."""
     dev = deviations(params, data)[0]
     out = []
-    for i, cone in enumerate(data.cone_names):
-        d = dev[data.cone_index == i]
+    for i, seat in enumerate(data.seat_names):
+        d = dev[data.seat_index == i]
         e = np.linalg.norm(d, axis=1)
         n = len(e)
         error = Spread.of(e)
         half_range = (d.max(axis=0) - d.min(axis=0)) / 2.0
         out.append(
             SeatStatistics(
-                cone=cone,
+                seat=seat,
                 poses=n,
                 objective_mm=error.mean + 3.0 * error.std,
                 error=error,

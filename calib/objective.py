@@ -68,7 +68,7 @@ def objective_and_means(params: np.ndarray, data: PoseData) -> tuple[np.ndarray,
         raise ValueError("the objective needs at least two poses")
     x = as_param_batch(params)
     out = np.empty(x.shape[0])
-    means = np.empty((x.shape[0], len(data.cone_names), 3))
+    means = np.empty((x.shape[0], len(data.seat_names), 3))
     pose_set, offsets = data.grouped
     _objective_batch(x, pose_set.cos, pose_set.sin, offsets, out, means)
     return out, means
@@ -78,15 +78,15 @@ def deviations(params: np.ndarray, data: PoseData) -> np.ndarray:
     """Tip minus its seat's mean tip, ``p_k - mean(p)`` in mm, shape (P, N, 3)."""
     tips = tip_points_by_axis(params, data.pose_set)  # (P, 3, N)
     means = _seat_means(tips, data)
-    return (tips - means[:, :, data.cone_index]).transpose(0, 2, 1)
+    return (tips - means[:, :, data.seat_index]).transpose(0, 2, 1)
 
 
-def cone_means(params: np.ndarray, data: PoseData) -> np.ndarray:
+def seat_means(params: np.ndarray, data: PoseData) -> np.ndarray:
     """Mean tip point of each seat in mm, shape (P, n_cones, 3), in order of ``cone_names``."""
     return _seat_means(tip_points_by_axis(params, data.pose_set), data).transpose(0, 2, 1)
 
 
 def _seat_means(tips: np.ndarray, data: PoseData) -> np.ndarray:
     """(P, 3, n_cones) means of axis-major tips (P, 3, N) over each seat's poses."""
-    onehot = data.cone_index[:, None] == np.arange(len(data.cone_names))  # (N, C)
+    onehot = data.seat_index[:, None] == np.arange(len(data.seat_names))  # (N, C)
     return (tips @ onehot) / onehot.sum(axis=0)

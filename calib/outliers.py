@@ -154,7 +154,7 @@ def screen_poses(
         threshold = max(OUTLIER_SIGMAS * sigma, OUTLIER_FLOOR_MM)
         trial = ~labelled & (e <= threshold)
         outliers = [
-            ExcludedPose(int(k) + 1, str(data.cones[k]), float(e[k]), "outlier")
+            ExcludedPose(int(k) + 1, str(data.seats[k]), float(e[k]), "outlier")
             for k in np.flatnonzero(~trial & ~labelled)
         ]
         _check_share(data, excluded + outliers)
@@ -170,19 +170,19 @@ def seat_label_check(data: PoseData, nominal: np.ndarray) -> tuple[np.ndarray, l
     """Step 1 of the rule: (N,) kept mask and the poses whose nominal tip is not in their seat."""
     tips = tip_points(nominal, data.pose_set)[0]
     centres = np.array(
-        [np.median(tips[data.cone_index == c], axis=0) for c in range(len(data.cone_names))]
+        [np.median(tips[data.seat_index == c], axis=0) for c in range(len(data.seat_names))]
     )
     to_centres = np.linalg.norm(tips[:, None, :] - centres[None], axis=2)  # (N, C)
-    own = to_centres[np.arange(len(data)), data.cone_index]
+    own = to_centres[np.arange(len(data)), data.seat_index]
     excluded = []
     for k in np.flatnonzero(own > SEAT_RADIUS_MM):
         others = to_centres[k].copy()
-        others[data.cone_index[k]] = np.inf
+        others[data.seat_index[k]] = np.inf
         near = int(np.argmin(others))
-        lies_in = data.cone_names[near] if others[near] <= SEAT_RADIUS_MM else None
+        lies_in = data.seat_names[near] if others[near] <= SEAT_RADIUS_MM else None
         reason = "off seat" if lies_in is None else "seat label"
         excluded.append(
-            ExcludedPose(int(k) + 1, str(data.cones[k]), float(own[k]), reason, lies_in)
+            ExcludedPose(int(k) + 1, str(data.seats[k]), float(own[k]), reason, lies_in)
         )
     return own <= SEAT_RADIUS_MM, excluded
 
@@ -191,9 +191,9 @@ def seat_distances(x: np.ndarray, data: PoseData, kept: np.ndarray) -> np.ndarra
     """(N,) distance (mm) of every pose's tip from the mean tip of its seat's kept poses."""
     tips = tip_points(x, data.pose_set)[0]
     means = np.array(
-        [tips[kept & (data.cone_index == c)].mean(axis=0) for c in range(len(data.cone_names))]
+        [tips[kept & (data.seat_index == c)].mean(axis=0) for c in range(len(data.seat_names))]
     )
-    return np.linalg.norm(tips - means[data.cone_index], axis=1)
+    return np.linalg.norm(tips - means[data.seat_index], axis=1)
 
 
 def _robust_fit(
@@ -245,9 +245,9 @@ def _noise_mm(e: np.ndarray) -> float:
 
 
 def _check_share(data: PoseData, excluded: list[ExcludedPose]) -> None:
-    for seat in data.cone_names:
+    for seat in data.seat_names:
         mine = [p for p in excluded if p.seat == seat]
-        n = int(np.sum(data.cones == seat))
+        n = int(np.sum(data.seats == seat))
         if len(mine) > MAX_EXCLUDED_SHARE * n:
             rows = ", ".join(str(p.row) for p in mine[:10]) + (", ..." if len(mine) > 10 else "")
             raise IdentificationError(

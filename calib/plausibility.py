@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from armcal.base.errors import IdentificationError
-from armcal.calib.objective import cone_means
+from armcal.calib.objective import seat_means
 from armcal.calib.parameters import N_PARAMS, NAMES, UNITS
 from armcal.calib.posedata import PoseData
 from armcal.calib.profile import ArmProfile
@@ -44,10 +44,10 @@ def reference_range_mm(
     data: PoseData, profile: ArmProfile, ref: LengthReference
 ) -> tuple[float, float, float]:
     """The nominal distance between ``ref``'s seats, and the least and most plausible lengths."""
-    i, j = data.cone_names.index(ref.first), data.cone_names.index(ref.second)
+    i, j = data.seat_names.index(ref.first), data.seat_names.index(ref.second)
     steps = np.eye(N_PARAMS) * STEP
     x = profile.nominal[None] + np.concatenate([np.zeros((1, N_PARAMS)), steps, -steps])
-    means = cone_means(x, data)
+    means = seat_means(x, data)
     dist = np.linalg.norm(means[:, i] - means[:, j], axis=1)
     grad = (dist[1 : N_PARAMS + 1] - dist[N_PARAMS + 1 :]) / (2 * STEP)
     ends = np.stack(

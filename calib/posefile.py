@@ -1,8 +1,9 @@
 """Pose files (CSV): the sensor readings of each captured pose and the seat it was taken in.
 
 Format: a header row, then one pose per row. Columns ``theta1`` .. ``theta6`` (sensor readings,
-degrees) are required; ``cone`` (seat label, e.g. A, B) is optional, all poses belong to seat
-``A`` when it is absent; other columns are ignored. Blank lines are skipped. A reading is a
+degrees) are required; ``seat`` (seat label, e.g. A, B) is optional, all poses belong to seat
+``A`` when it is absent (``cone``, its name in files of armcal 0.1, is still read); other
+columns are ignored. Blank lines are skipped. A reading is a
 plain decimal number (``-12.5``, ``1e-3``): Python's extras (``1_0``, ``inf``, ``nan``, other
 scripts' digits) are refused. Anything else malformed is refused with the file, line and column
 named.
@@ -24,7 +25,9 @@ from armcal.base.inputfiles import read_input_text
 from armcal.calib.posedata import READING_LIMIT_DEG, PoseData
 
 THETA_COLUMNS = tuple(f"theta{i}" for i in range(1, 7))
-CONE_COLUMN = "cone"
+SEAT_COLUMN = "seat"
+#: The seat column's name in pose files written before it was called seat.
+OLD_SEAT_COLUMN = "cone"
 #: A plain decimal number, as a pose file and every numeric option take it.
 PLAIN_NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?", re.ASCII)
 
@@ -41,17 +44,18 @@ def read_poses(path: str | Path) -> PoseData:
 def _read_rows(path: str | Path, rows) -> PoseData:
     header = _read_header(path, rows)
     columns = {name: i for i, name in enumerate(header)}
-    readings, cones = [], []
+    seat_column = OLD_SEAT_COLUMN if SEAT_COLUMN not in columns else SEAT_COLUMN
+    readings, seats = [], []
     for row in rows:
         line = rows.line_num
         if not any(cell.strip() for cell in row):
             continue
         readings.append([_reading(path, line, name, row, columns[name]) for name in THETA_COLUMNS])
-        if CONE_COLUMN in columns:
-            cones.append(_cell(path, line, CONE_COLUMN, row, columns[CONE_COLUMN]))
+        if seat_column in columns:
+            seats.append(_cell(path, line, seat_column, row, columns[seat_column]))
     if not readings:
         raise DataFileError(path, "no poses after the header row", line=rows.line_num or 1)
-    return PoseData(np.array(readings), np.array(cones) if cones else None)
+    return PoseData(np.array(readings), np.array(seats) if seats else None)
 
 
 def _read_header(path: str | Path, rows) -> list[str]:
@@ -109,9 +113,9 @@ def format_poses(data: PoseData) -> str:
     """The pose file text of ``data`` (readings written with 9 decimals: below a micro-degree)."""
     out = io.StringIO()
     writer = csv.writer(out, lineterminator="\n")
-    writer.writerow([*THETA_COLUMNS, CONE_COLUMN])
-    for reading, cone in zip(data.readings_deg, data.cones, strict=True):
-        writer.writerow([f"{v:.9f}" for v in reading] + [cone])
+    writer.writerow([*THETA_COLUMNS, SEAT_COLUMN])
+    for reading, seat in zip(data.readings_deg, data.seats, strict=True):
+        writer.writerow([f"{v:.9f}" for v in reading] + [seat])
     return out.getvalue()
 
 

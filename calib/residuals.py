@@ -51,7 +51,7 @@ class ResidualModel:
     free: np.ndarray = field(default_factory=lambda: np.arange(27))
 
     def __post_init__(self) -> None:
-        names = self.data.cone_names
+        names = self.data.seat_names
         #: Per length reference: (seat index, seat index, length in mm), seats as in cone_names.
         self.seat_pairs: list[tuple[int, int, float]] = []
         for ref in self.lengths:
@@ -62,7 +62,7 @@ class ResidualModel:
                         f"(seats: {', '.join(names)})"
                     )
             self.seat_pairs.append((names.index(ref.first), names.index(ref.second), ref.length_mm))
-        counts = np.bincount(self.data.cone_index, minlength=len(names))
+        counts = np.bincount(self.data.seat_index, minlength=len(names))
         #: Weight of each length residual (see the module docstring).
         self.length_weights = np.array(
             [1.0 / np.sqrt(1.0 / counts[i] + 1.0 / counts[j]) for i, j, _ in self.seat_pairs]
@@ -79,7 +79,7 @@ class ResidualModel:
         """(P, m) residuals of full parameter sets (P, 27)."""
         tips = tip_points_by_axis(x, self.data.pose_set)  # (P, 3, N)
         means = _seat_means(tips, self.data)  # (P, 3, C)
-        dev = (tips - means[:, :, self.data.cone_index]).transpose(0, 2, 1)
+        dev = (tips - means[:, :, self.data.seat_index]).transpose(0, 2, 1)
         parts = [dev.reshape(x.shape[0], -1)]
         for (i, j, length), weight in zip(self.seat_pairs, self.length_weights, strict=True):
             dist = np.linalg.norm(means[:, :, i] - means[:, :, j], axis=1)

@@ -27,8 +27,8 @@ def representative(data: PoseData, per_seat: int, seed: int) -> np.ndarray:
     rad = np.deg2rad(data.readings_deg)
     features = np.concatenate([np.cos(rad), np.sin(rad)], axis=1)
     chosen = []
-    for seat in range(len(data.cone_names)):
-        idx = np.flatnonzero(data.cone_index == seat)
+    for seat in range(len(data.seat_names)):
+        idx = np.flatnonzero(data.seat_index == seat)
         if len(idx) <= per_seat:
             chosen.append(idx)
             continue

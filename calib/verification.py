@@ -17,7 +17,7 @@ import numpy as np
 
 from armcal.base.errors import ConfigError
 from armcal.calib.metrics import seat_statistics
-from armcal.calib.objective import cone_means
+from armcal.calib.objective import seat_means
 from armcal.calib.posedata import PoseData
 from armcal.calib.residuals import LengthReference, ResidualModel
 
@@ -86,9 +86,9 @@ def check_verification_data(data: PoseData, min_poses: int = MIN_VERIFY_POSES) -
 
     :raises ConfigError: naming each such seat and its count.
     """
-    counts = np.bincount(data.cone_index, minlength=len(data.cone_names))
+    counts = np.bincount(data.seat_index, minlength=len(data.seat_names))
     short = [
-        f"{seat} ({n})" for seat, n in zip(data.cone_names, counts, strict=True) if n < min_poses
+        f"{seat} ({n})" for seat, n in zip(data.seat_names, counts, strict=True) if n < min_poses
     ]
     if short:
         raise ConfigError(
@@ -122,7 +122,7 @@ def verify(
     x = np.asarray(params, dtype=float)
     seats = tuple(
         SeatVerification(
-            seat=s.cone,
+            seat=s.seat,
             poses=s.poses,
             max_deviation_mm=s.spat_max_mm,
             two_sigma_mm=s.spat_2sigma_mm,
@@ -149,12 +149,12 @@ def coincident_seats(
 ) -> list[Coincidence]:
     """Verification seats of ``data`` whose mean tip is within ``radius_mm`` of a seat of the
     fit's data ``fit_data`` (both computed with ``params``): not independent of the fit."""
-    here = cone_means(params, data)[0]
-    there = cone_means(params, fit_data)[0]
+    here = seat_means(params, data)[0]
+    there = seat_means(params, fit_data)[0]
     distance = np.linalg.norm(here[:, None, :] - there[None, :, :], axis=2)  # (V, F)
     out = []
-    for i, seat in enumerate(data.cone_names):
+    for i, seat in enumerate(data.seat_names):
         j = int(np.argmin(distance[i]))
         if distance[i, j] <= radius_mm:
-            out.append(Coincidence(seat, fit_data.cone_names[j], float(distance[i, j])))
+            out.append(Coincidence(seat, fit_data.seat_names[j], float(distance[i, j])))
     return out

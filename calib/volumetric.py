@@ -236,19 +236,19 @@ def predict_from_data(
         free_idx = np.array([i for i in range(27) if i not in held])
     else:
         free_idx = np.array([index_of(f) if isinstance(f, str) else int(f) for f in free])
-    if 3 * len(data) - 3 * len(data.cone_names) + len(lengths) <= len(free_idx):
+    if 3 * len(data) - 3 * len(data.seat_names) + len(lengths) <= len(free_idx):
         raise _too_few(data)
     model = ResidualModel(data, lengths, base=x.copy(), free=free_idx)
     z = x[free_idx]
     cov, s2, _ = covariance(
-        model.jacobian(z), model.residuals(z), 3 * len(data.cone_names), noise_mm
+        model.jacobian(z), model.residuals(z), 3 * len(data.seat_names), noise_mm
     )
     return propagate(profile, x, free_idx, cov, scale_held=not lengths, noise_mm=float(np.sqrt(s2)))
 
 
 def _too_few(data: PoseData) -> IdentificationError:
     return IdentificationError(
-        f"too few poses to predict the accuracy: {len(data)} in {len(data.cone_names)} seat(s) "
+        f"too few poses to predict the accuracy: {len(data)} in {len(data.seat_names)} seat(s) "
         "give fewer independent residuals than there are parameters to judge; capture more"
     )
 

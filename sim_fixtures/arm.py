@@ -76,7 +76,7 @@ def true_parameters(
     return np.clip(x, profile.lower, profile.upper)
 
 
-def seat_points(cones: list[str], lengths_mm: dict[tuple[str, str], float]) -> dict:
+def seat_points(seats: list[str], lengths_mm: dict[tuple[str, str], float]) -> dict:
     """Seat positions (mm): the standard points, except that each bar's second seat is moved to
     satisfy its bars. A seat may end several bars (``A-B`` and ``C-B``: the bar moved to a
     second placement) and a placed seat may anchor the next (``A-B``, ``B-C``).
@@ -90,7 +90,7 @@ def seat_points(cones: list[str], lengths_mm: dict[tuple[str, str], float]) -> d
     """
     known = SEAT_POINTS_MM | VERIFICATION_POINTS_MM
     points = {}
-    for name in cones:
+    for name in seats:
         if name not in known:
             raise ConfigError(f"no simulated seat {name!r}; available: {', '.join(known)}")
         points[name] = np.array(known[name])
@@ -198,8 +198,8 @@ def poses_at(
 def simulate_capture(
     profile: ArmProfile,
     *,
-    cones: list[str],
-    n_per_cone: int,
+    seats: list[str],
+    n_per_seat: int,
     seed: int,
     lengths_mm: dict[tuple[str, str], float] | None = None,
     noise: Noise = Noise(),
@@ -210,16 +210,16 @@ def simulate_capture(
     Raises:
         ConfigError: unknown seat, bad count, or poses that cannot be solved.
     """
-    if n_per_cone < 2:
-        raise ConfigError("need at least 2 poses per cone")
+    if n_per_seat < 2:
+        raise ConfigError("need at least 2 poses per seat")
     lengths_mm = dict(lengths_mm or {})
     x = true_parameters(profile, seed) if truth is None else np.asarray(truth, dtype=float)
-    points = seat_points(cones, lengths_mm)
+    points = seat_points(seats, lengths_mm)
     rng = np.random.default_rng(seed + 1)
     readings, labels = [], []
-    for name in cones:
-        readings.append(poses_at(x, points[name], n_per_cone, rng, noise.seating_mm, name))
-        labels += [name] * n_per_cone
+    for name in seats:
+        readings.append(poses_at(x, points[name], n_per_seat, rng, noise.seating_mm, name))
+        labels += [name] * n_per_seat
     sensor = _as_encoders_report(np.concatenate(readings), noise, rng)
     data = PoseData(sensor, np.array(labels))
     lengths = {(a, b): float(np.linalg.norm(points[b] - points[a])) for a, b in lengths_mm}

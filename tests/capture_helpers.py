@@ -37,7 +37,7 @@ def visits(poses, *, t0_s=1000.0, hold_s=0.3, move_steps=20):
 def seats_fixture():
     """Readings of poses in seats A and B of a slightly wrong (true) arm, 8 per seat."""
     capture = simulate_capture(
-        load_profile(), cones=["A", "B"], n_per_cone=8, seed=3, noise=NO_NOISE
+        load_profile(), seats=["A", "B"], n_per_seat=8, seed=3, noise=NO_NOISE
     )
     data = capture.data
-    return {c: data.readings_deg[data.cones == c] for c in ("A", "B")}
+    return {c: data.readings_deg[data.seats == c] for c in ("A", "B")}

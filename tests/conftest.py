@@ -18,13 +18,13 @@ def profile() -> ArmProfile:
 @pytest.fixture(scope="session")
 def clean_capture(profile) -> SimulatedCapture:
     """Noise-free poses in two seats, 40 each."""
-    return simulate_capture(profile, cones=["A", "B"], n_per_cone=40, seed=11, noise=NO_NOISE)
+    return simulate_capture(profile, seats=["A", "B"], n_per_seat=40, seed=11, noise=NO_NOISE)
 
 
 @pytest.fixture(scope="session")
 def noisy_capture(profile) -> SimulatedCapture:
     """One seat, 100 poses, default encoder and seating noise."""
-    return simulate_capture(profile, cones=["A"], n_per_cone=100, seed=5)
+    return simulate_capture(profile, seats=["A"], n_per_seat=100, seed=5)
 
 
 @pytest.fixture(autouse=True)

@@ -42,7 +42,7 @@ def test_calibrate_writes_parameters_near_the_truth(tmp_path, profile, capsys):
     found_mm = objective(identified.parameters, data)[0]
     nominal_mm = objective(profile.nominal, data)[0]
     assert found_mm < 1.5 * floor_mm and nominal_mm / found_mm > 50
-    a, b = (data.readings_deg[data.cones == seat] for seat in "AB")
+    a, b = (data.readings_deg[data.seats == seat] for seat in "AB")
     bar_mm = np.linalg.norm(
         tip_points(identified.parameters, a)[0].mean(0)
         - tip_points(identified.parameters, b)[0].mean(0)

@@ -284,7 +284,7 @@ def test_progress_gives_the_seats_pace_and_time_left(profile, seats):
 @pytest.fixture(scope="module")
 def slipped(profile):
     """Nine noise-free poses in seat A, and one whose true tip sits 0.9 mm out of the cone."""
-    capture = simulate_capture(profile, cones=["A"], n_per_cone=9, seed=3, noise=NO_NOISE)
+    capture = simulate_capture(profile, seats=["A"], n_per_seat=9, seed=3, noise=NO_NOISE)
     target = capture.seat_points_mm["A"] + np.array([[0.0, 0.9, 0.0]] * 8)
     found = solve_readings(capture.truth, target, np.random.default_rng(1))
     return capture, found[~np.isnan(found).any(axis=1)][0]

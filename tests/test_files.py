@@ -79,13 +79,21 @@ def test_pose_file_round_trip(tmp_path, clean_capture):
     write_poses(path, clean_capture.data)
     back = read_poses(path)
     assert np.abs(back.readings_deg - clean_capture.data.readings_deg).max() < 1e-8
-    assert back.cone_names == ("A", "B") and back.digest() != ""
+    assert back.seat_names == ("A", "B") and back.digest() != ""
 
 
-def test_pose_file_without_cone_column_is_one_seat_and_extra_columns_are_ignored(tmp_path):
+def test_a_pose_file_of_armcal_0_1_with_a_cone_column_reads_as_seats(tmp_path):
+    path = write(tmp_path, "p.csv", f"{HEADER},cone\n1,2,3,4,5,6,B\n1,2,3,4,5,7,C\n")
+    assert read_poses(path).seat_names == ("B", "C")
+    written = tmp_path / "new.csv"
+    write_poses(written, read_poses(path))
+    assert written.read_text().splitlines()[0] == f"{HEADER},seat"
+
+
+def test_pose_file_without_seat_column_is_one_seat_and_extra_columns_are_ignored(tmp_path):
     path = write(tmp_path, "p.csv", f"time,{HEADER},note\n0,1,2,3,4,5,6,x\n1,1,2,3,4,5,7,y\n")
     data = read_poses(path)
-    assert data.cone_names == ("A",)
+    assert data.seat_names == ("A",)
     assert data.readings_deg[1].tolist() == [1, 2, 3, 4, 5, 7]
 
 
@@ -99,7 +107,7 @@ def test_pose_file_without_cone_column_is_one_seat_and_extra_columns_are_ignored
         (f"{HEADER}\n1,2,3,4,5,6\n\n1,2,3,4,nan,6\n", 4, "theta5", "not a finite number"),
         (f"{HEADER}\n1,2,3,4,5,inf\n", 2, "theta6", "not a finite number"),
         (f"{HEADER}\n1,2,3,4,5\n", 2, "theta6", "missing value"),
-        (f"{HEADER},cone\n1,2,3,4,5,6,\n", 2, "cone", "missing value"),
+        (f"{HEADER},seat\n1,2,3,4,5,6,\n", 2, "seat", "missing value"),
         (f"{HEADER}\n", 1, None, "no poses"),
     ],
 )
@@ -226,8 +234,8 @@ def test_fk_command_writes_the_tips(tmp_path, clean_capture):
     lines = out.read_text().splitlines()
     assert lines[0] == "x_mm,y_mm,z_mm" and len(lines) == 81
     tips = np.array([[float(v) for v in line.split(",")] for line in lines[1:]])
-    for cone, point in clean_capture.seat_points_mm.items():
-        sel = clean_capture.data.cones == cone
+    for seat, point in clean_capture.seat_points_mm.items():
+        sel = clean_capture.data.seats == seat
         assert np.abs(tips[sel] - point).max() < 1e-5
 
 

@@ -38,16 +38,16 @@ class Predicted:
 
 
 def machine_with(data: PoseData, seats=None, poses_per_seat=10, max_poses=None) -> CaptureMachine:
-    seats = tuple(seats or data.cone_names)
+    seats = tuple(seats or data.seat_names)
     settings = CaptureSettings(
         seats=seats, poses_per_seat=poses_per_seat, max_poses=max_poses, auto_seat=True
     )
     poses = [
         CapturedPose(str(seat), float(i), tuple(r.tolist()), STILL)
-        for i, (r, seat) in enumerate(zip(data.readings_deg, data.cones, strict=True))
+        for i, (r, seat) in enumerate(zip(data.readings_deg, data.seats, strict=True))
     ]
     machine = CaptureMachine(settings, np.zeros(27), poses=poses)
-    machine.seat = str(data.cones[-1])
+    machine.seat = str(data.seats[-1])
     return machine
 
 
@@ -59,7 +59,7 @@ def captured(machine: CaptureMachine) -> list[CaptureEvent]:
 @pytest.fixture(scope="module")
 def seat_a(profile) -> PoseData:
     """Twenty poses in seat A spread over every joint's range."""
-    return simulate_capture(profile, cones=["A"], n_per_cone=20, seed=3).data
+    return simulate_capture(profile, seats=["A"], n_per_seat=20, seed=3).data
 
 
 def test_coverage_is_the_arc_the_readings_span_across_the_wrap():
@@ -74,7 +74,7 @@ def test_a_seat_where_joint_4_never_moved_gets_the_joint_4_prompt(seat_a):
     assert guide(machine_with(seat_a), captured(machine_with(seat_a))) == []  # all joints swung
     frozen = seat_a.readings_deg.copy()
     frozen[:, 3] = 12.0
-    machine = machine_with(PoseData(frozen, seat_a.cones))
+    machine = machine_with(PoseData(frozen, seat_a.seats))
     (prompt,) = guide(machine, captured(machine))
     assert prompt.kind is EventKind.PROMPT
     assert prompt.message == (
@@ -88,7 +88,7 @@ def test_the_joint_furthest_short_of_its_swing_is_named_first(seat_a):
     readings = seat_a.readings_deg.copy()
     readings[:, 4] = np.linspace(0.0, 100.0, len(readings))  # joint 5: 100 of 120 deg
     readings[:, 5] = np.linspace(0.0, 30.0, len(readings))  # joint 6: 30 of 180 deg
-    machine = machine_with(PoseData(readings, seat_a.cones))
+    machine = machine_with(PoseData(readings, seat_a.seats))
     (prompt,) = Guide(GuidanceSettings(), None)(machine, captured(machine))
     assert prompt.message.startswith("joint 6 has covered 30 deg in seat A")
 
@@ -102,7 +102,7 @@ def test_the_forecast_names_the_short_joint_whose_direction_helps_most(seat_a):
         return Forecast(Predicted(9.0), {"A": 8.5}, None, {4: 8.8, 5: 8.9, 6: 6.5}, "A")
 
     guide = Guide(GuidanceSettings(repeat_after=0), joint_6_helps)
-    machine = machine_with(PoseData(readings, seat_a.cones), poses_per_seat=25)
+    machine = machine_with(PoseData(readings, seat_a.seats), poses_per_seat=25)
     try:
         first = guide(machine, captured(machine))  # no forecast yet: by coverage alone
         assert guide.worker is not None and guide.worker.wait_idle(10.0)
@@ -128,7 +128,7 @@ def run_forecast(guide: Guide, machine: CaptureMachine) -> list[CaptureEvent]:
 def falling(data: PoseData) -> Forecast:
     """A forecast that falls as 1/sqrt(N): 40 um at one pose."""
     worst = 40.0 / np.sqrt(len(data))
-    return Forecast(Predicted(worst, 2.0 * worst), {s: worst for s in data.cone_names})
+    return Forecast(Predicted(worst, 2.0 * worst), {s: worst for s in data.seat_names})
 
 
 def test_the_target_ends_the_capture_once_every_seat_has_its_least(seat_a):
@@ -176,7 +176,7 @@ def test_a_target_out_of_reach_of_the_ceiling_is_said_once(seat_a):
 
 
 def test_a_seat_that_pays_off_less_sends_the_probe_to_the_far_end_of_the_bar(profile):
-    data = simulate_capture(profile, cones=["B", "A"], n_per_cone=12, seed=4).data
+    data = simulate_capture(profile, seats=["B", "A"], n_per_seat=12, seed=4).data
 
     def b_helps(data: PoseData) -> Forecast:
         return Forecast(Predicted(8.0, 9.0), {"A": 8.9, "B": 6.0})

@@ -548,13 +548,13 @@ OPTION_CASES: dict[str, tuple[list[str], str]] = {
         ["simulate-poses", "--out", "x.csv", "--encoder-noise-deg", "-1"],
         "--encoder-noise-deg",
     ),
-    "simulate-poses --cones empty": (
-        ["simulate-poses", "--out", "x.csv", "--cones", ","],
-        "--cones: distinct seat names",
+    "simulate-poses --seats empty": (
+        ["simulate-poses", "--out", "x.csv", "--seats", ","],
+        "--seats: distinct seat names",
     ),
-    "simulate-poses --cones A,A": (
-        ["simulate-poses", "--out", "x.csv", "--cones", "A,A"],
-        "--cones: distinct seat names",
+    "simulate-poses --seats A,A": (
+        ["simulate-poses", "--out", "x.csv", "--seats", "A,A"],
+        "--seats: distinct seat names",
     ),
     "simulate-encoders --seed -1": (
         ["simulate-encoders", "--transport", "can", "--seed", "-1"],

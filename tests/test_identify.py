@@ -21,20 +21,20 @@ BAR = (LengthReference("A", "B", 300.0),)
 
 @pytest.fixture(scope="module")
 def one_seat(profile):
-    return simulate_capture(profile, cones=["A"], n_per_cone=100, seed=21)
+    return simulate_capture(profile, seats=["A"], n_per_seat=100, seed=21)
 
 
 @pytest.fixture(scope="module")
 def bar_capture(profile):
     return simulate_capture(
-        profile, cones=["A", "B"], n_per_cone=80, seed=22, lengths_mm={("A", "B"): 300.0}
+        profile, seats=["A", "B"], n_per_seat=80, seed=22, lengths_mm={("A", "B"): 300.0}
     )
 
 
 def ratio_to_floor(profile, sim, x):
     """F of x over F of the truth on a fresh capture of the same arm: 1 is the noise floor."""
     fresh = simulate_capture(
-        profile, cones=list(sim.seat_points_mm), n_per_cone=300, seed=99, truth=sim.truth
+        profile, seats=list(sim.seat_points_mm), n_per_seat=300, seed=99, truth=sim.truth
     )
     return objective(x, fresh.data)[0] / objective(sim.truth, fresh.data)[0]
 
@@ -42,7 +42,7 @@ def ratio_to_floor(profile, sim, x):
 def test_split_is_stratified_and_repeatable(bar_capture):
     train, hold = split_holdout(bar_capture.data, 0.25, seed=3)
     assert len(hold) == 40 and len(np.intersect1d(train, hold)) == 0
-    assert np.sum(bar_capture.data.cones[hold] == "A") == 20
+    assert np.sum(bar_capture.data.seats[hold] == "A") == 20
     assert np.array_equal(hold, split_holdout(bar_capture.data, 0.25, seed=3)[1])
 
 
@@ -134,7 +134,7 @@ def test_progress_and_cancel(profile, one_seat):
 
 
 def test_too_few_poses_is_refused_with_what_to_collect(profile):
-    sim = simulate_capture(profile, cones=["A"], n_per_cone=12, seed=1)
+    sim = simulate_capture(profile, seats=["A"], n_per_seat=12, seed=1)
     with pytest.raises(IdentificationError, match=r"too few poses in seat A.*capture more"):
         identify(sim.data, profile, settings=IdentifySettings(algorithm="lm"))
 
@@ -236,12 +236,12 @@ def test_solve_refuses_a_profile_whose_nominal_is_outside_its_bounds(tmp_path, b
 def test_a_fit_no_better_than_nominal_on_held_out_poses_is_refused(profile):
     """An arm that is exactly nominal: fitting only chases the noise, and the held-out poses
     show it; armcal says so instead of writing a worse file."""
-    sim = simulate_capture(profile, cones=["A"], n_per_cone=60, seed=8, truth=profile.nominal)
+    sim = simulate_capture(profile, seats=["A"], n_per_seat=60, seed=8, truth=profile.nominal)
     with pytest.raises(IdentificationError, match="worse than nominal on held-out poses"):
         identify(sim.data, profile, settings=IdentifySettings(algorithm="lm"))
 
 
 def test_two_small_seats_are_refused_with_what_to_collect(profile):
-    sim = simulate_capture(profile, cones=["A", "B"], n_per_cone=16, seed=2)
+    sim = simulate_capture(profile, seats=["A", "B"], n_per_seat=16, seed=2)
     with pytest.raises(IdentificationError, match="too few poses: 24 for training, at least 27"):
         identify(sim.data, profile, settings=IdentifySettings(algorithm="lm"))

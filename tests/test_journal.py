@@ -97,7 +97,7 @@ def test_export_to_the_pose_file(tmp_path):
     journal.export_poses(tmp_path / "poses.csv")
     data = read_poses(tmp_path / "poses.csv")
     np.testing.assert_allclose(data.readings_deg, [p.readings_deg for p in journal.poses])
-    assert list(data.cones) == ["A", "B"]
+    assert list(data.seats) == ["A", "B"]
     with pytest.raises(ConfigError, match="no poses captured yet"):
         Journal.create(tmp_path / "empty.json", SETTINGS, "table1").pose_data()
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from armcal.calib.metrics import seat_statistics
-from armcal.calib.objective import cone_means, deviations, objective
+from armcal.calib.objective import deviations, objective, seat_means
 from armcal.calib.parameters import IS_ANGLE, index_of
 
 
@@ -14,8 +14,8 @@ def reference_objective(x, data):
 
     tips = tip_points(x, data.readings_deg)[0]
     e = np.empty(len(data))
-    for cone in data.cone_names:
-        sel = data.cones == cone
+    for seat in data.seat_names:
+        sel = data.seats == seat
         e[sel] = np.linalg.norm(tips[sel] - tips[sel].mean(axis=0), axis=1)
     return e.mean() + 3 * e.std(ddof=1)
 
@@ -52,7 +52,7 @@ def test_rigid_motion_of_the_base_leaves_the_spread_unchanged(profile, clean_cap
     data = clean_capture.data
     assert objective(moved, data)[0] == pytest.approx(objective(x, data)[0], rel=1e-9)
     # ... while the seat points really moved
-    assert np.abs(cone_means(moved, data) - cone_means(x, data)).max() > 0.1
+    assert np.abs(seat_means(moved, data) - seat_means(x, data)).max() > 0.1
 
 
 def test_uniform_scale_of_all_lengths_scales_the_spread(profile, clean_capture):
@@ -66,17 +66,17 @@ def test_uniform_scale_of_all_lengths_scales_the_spread(profile, clean_capture):
 def test_deviations_sum_to_zero_per_seat(profile, clean_capture):
     data = clean_capture.data
     dev = deviations(profile.nominal, data)[0]
-    for i in range(len(data.cone_names)):
-        assert np.abs(dev[data.cone_index == i].sum(axis=0)).max() < 1e-8
+    for i in range(len(data.seat_names)):
+        assert np.abs(dev[data.seat_index == i].sum(axis=0)).max() < 1e-8
 
 
 def test_seat_statistics(profile, clean_capture):
     data = clean_capture.data
     stats = seat_statistics(profile.nominal, data)
-    assert [s.cone for s in stats] == ["A", "B"]
+    assert [s.seat for s in stats] == ["A", "B"]
     dev = deviations(profile.nominal, data)[0]
     for i, s in enumerate(stats):
-        d = dev[data.cone_index == i]
+        d = dev[data.seat_index == i]
         e = np.linalg.norm(d, axis=1)
         assert s.poses == 40
         assert s.error.max == pytest.approx(e.max()) and s.spat_max_mm == s.error.max
@@ -98,6 +98,6 @@ def test_objective_kernel_seat_means_match(profile, clean_capture):
 
     swarm = np.array([profile.nominal, clean_capture.truth])
     f, means = objective_and_means(swarm, clean_capture.data)
-    assert np.allclose(means, cone_means(swarm, clean_capture.data), atol=1e-9)
+    assert np.allclose(means, seat_means(swarm, clean_capture.data), atol=1e-9)
     assert np.allclose(means[1], list(clean_capture.seat_points_mm.values()), atol=1e-8)
     assert np.array_equal(f, objective(swarm, clean_capture.data))

@@ -29,7 +29,7 @@ def workspace_error_mm(profile, truth, x) -> float:
     """F of parameters x on noise-free poses of the true arm at seats C and D, which the fit
     never saw: 0 for the truth, the parameters' own error elsewhere in the workspace."""
     fresh = simulate_capture(
-        profile, cones=["C", "D"], n_per_cone=60, seed=77, noise=NO_NOISE, truth=truth
+        profile, seats=["C", "D"], n_per_seat=60, seed=77, noise=NO_NOISE, truth=truth
     )
     return float(objective(x, fresh.data)[0])
 
@@ -38,7 +38,7 @@ def workspace_error_mm(profile, truth, x) -> float:
 def bar(profile):
     """320 poses in seats A and B joined by a 300 mm bar, and the clean fit's workspace error."""
     sim = simulate_capture(
-        profile, cones=["A", "B"], n_per_cone=160, seed=0, lengths_mm={("A", "B"): 300.0}
+        profile, seats=["A", "B"], n_per_seat=160, seed=0, lengths_mm={("A", "B"): 300.0}
     )
     refs = (LengthReference("A", "B", 300.0),)
     clean = identify(sim.data, profile, lengths=refs, settings=LM)
@@ -49,13 +49,13 @@ def bar(profile):
 def with_bad_reading(data: PoseData) -> PoseData:
     readings = data.readings_deg.copy()
     readings[BAD_ROW - 1, 3] += 1.0
-    return PoseData(readings, data.cones)
+    return PoseData(readings, data.seats)
 
 
 def with_wrong_label(data: PoseData) -> PoseData:
-    cones = data.cones.copy()
-    cones[WRONG_ROW - 1] = "A"
-    return PoseData(data.readings_deg, cones)
+    seats = data.seats.copy()
+    seats[WRONG_ROW - 1] = "A"
+    return PoseData(data.readings_deg, seats)
 
 
 def test_one_bad_reading_is_excluded_named_and_does_not_spoil_the_result(profile, bar):
@@ -83,11 +83,11 @@ def test_a_pose_labelled_with_the_wrong_seat_is_named_and_does_not_spoil_the_res
 
 
 def test_a_seat_with_too_many_outliers_is_refused_for_recapture(profile):
-    sim = simulate_capture(profile, cones=["A", "B"], n_per_cone=40, seed=4)
+    sim = simulate_capture(profile, seats=["A", "B"], n_per_seat=40, seed=4)
     readings = sim.data.readings_deg.copy()
     readings[[41, 45, 50], 4] -= 0.5  # 3 of seat B's 40 poses: 7.5 %
     with pytest.raises(IdentificationError, match=r"seat B: 3 of its 40 poses .*recapture seat B"):
-        identify(PoseData(readings, sim.data.cones), profile, settings=LM)
+        identify(PoseData(readings, sim.data.seats), profile, settings=LM)
 
 
 @pytest.fixture(scope="module")
@@ -179,6 +179,6 @@ def test_a_bar_three_percent_too_long_fails_instead_of_scaling_the_arm(tmp_path,
 def test_a_pose_far_from_every_seat_is_excluded_as_off_seat(profile, bar):
     readings = bar[0].data.readings_deg.copy()
     readings[5, 0] += 30.0  # joint 1 swung away: the tip is far from both seats
-    kept, excluded = seat_label_check(PoseData(readings, bar[0].data.cones), profile.nominal)
+    kept, excluded = seat_label_check(PoseData(readings, bar[0].data.seats), profile.nominal)
     assert [(p.row, p.reason, p.lies_in) for p in excluded] == [(6, "off seat", None)]
     assert not kept[5] and kept.sum() == 319

@@ -26,8 +26,8 @@ BAR = (LengthReference("A", "B", 300.0),)
 def _calibrate(profile, truth, seed, db):
     sim = simulate_capture(
         profile,
-        cones=["A", "B"],
-        n_per_cone=30,
+        seats=["A", "B"],
+        n_per_seat=30,
         seed=seed,
         truth=truth,
         lengths_mm={("A", "B"): 300.0},

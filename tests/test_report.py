@@ -28,7 +28,7 @@ PER_SEAT = 30
 @pytest.fixture(scope="module")
 def calibration(profile):
     sim = simulate_capture(
-        profile, cones=["A", "B"], n_per_cone=PER_SEAT, seed=8, lengths_mm={("A", "B"): 300.0}
+        profile, seats=["A", "B"], n_per_seat=PER_SEAT, seed=8, lengths_mm={("A", "B"): 300.0}
     )
     settings = api.IdentifySettings(algorithm="lm")
     return sim.data, api.identify(sim.data, profile, lengths=BAR, settings=settings)
@@ -178,7 +178,7 @@ def test_a_pose_the_fit_excluded_is_named_and_not_plotted(tmp_path, profile, cal
     data, _ = calibration
     readings = data.readings_deg.copy()
     readings[3, 1] += 0.5  # one bad reading: its tip lands a few mm off the seat
-    bad = PoseData(readings, data.cones)
+    bad = PoseData(readings, data.seats)
     result = api.identify(bad, profile, lengths=BAR, settings=api.IdentifySettings("lm"))
     api.finish(result, bad, profile, api.Outputs(tmp_path / "p.toml", record=False), lengths=BAR)
     doc = json.loads((tmp_path / "p.report" / "report.json").read_text())

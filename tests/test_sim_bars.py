@@ -37,17 +37,17 @@ def test_impossible_bars_are_refused(lengths, message):
 
 def test_simulate_poses_places_the_bar_twice(tmp_path, capsys):
     out, truth = tmp_path / "p.csv", tmp_path / "t.toml"
-    argv = ["simulate-poses", "--cones", "A,B,C,D", "--n", "15", "--out", str(out)]
+    argv = ["simulate-poses", "--seats", "A,B,C,D", "--poses-per-seat", "15", "--out", str(out)]
     assert main([*argv, "--truth", str(truth), "--length", "A-B=300", "--length", "C-B=300"]) == 0
     assert "bar C-B: 300.000000 mm" in capsys.readouterr().out
-    cones = read_parameter_file(truth).extra["simulation"]["cones_mm"]
-    b = np.array(cones["B"])
-    assert np.linalg.norm(b - cones["A"]) == pytest.approx(300.0, abs=1e-6)
-    assert np.linalg.norm(b - cones["C"]) == pytest.approx(300.0, abs=1e-6)
+    seats = read_parameter_file(truth).extra["simulation"]["cones_mm"]
+    b = np.array(seats["B"])
+    assert np.linalg.norm(b - seats["A"]) == pytest.approx(300.0, abs=1e-6)
+    assert np.linalg.norm(b - seats["C"]) == pytest.approx(300.0, abs=1e-6)
 
 
 def test_judge_sees_the_error_of_wrong_parameters_and_none_of_the_truth(profile):
-    sim = simulate_capture(profile, cones=["A"], n_per_cone=2, seed=3, noise=NO_NOISE)
+    sim = simulate_capture(profile, seats=["A"], n_per_seat=2, seed=3, noise=NO_NOISE)
     exact = judge(sim.truth, sim.truth)
     assert exact.median_f_um < 1e-3 and exact.worst_length_um < 1e-3
     assert len(exact.f_um) == len(JUDGE_POINTS_MM) and len(exact.length_error_um) == 28

@@ -23,8 +23,8 @@ def test_true_arm_deviates_by_tenths_within_bounds(profile):
 
 def test_noise_free_poses_put_the_true_tip_on_the_seat(clean_capture):
     tips = tip_points(clean_capture.truth, clean_capture.data.readings_deg)[0]
-    for cone, point in clean_capture.seat_points_mm.items():
-        sel = clean_capture.data.cones == cone
+    for seat, point in clean_capture.seat_points_mm.items():
+        sel = clean_capture.data.seats == seat
         assert sel.sum() == 40
         assert np.abs(tips[sel] - point).max() < 1e-8
 
@@ -37,8 +37,8 @@ def test_poses_spread_over_the_joint_space(clean_capture):
 def test_bar_length_is_exact(profile):
     sim = simulate_capture(
         profile,
-        cones=["A", "B"],
-        n_per_cone=5,
+        seats=["A", "B"],
+        n_per_seat=5,
         seed=1,
         lengths_mm={("A", "B"): 300.0},
         noise=NO_NOISE,
@@ -51,8 +51,8 @@ def test_bar_length_is_exact(profile):
 def test_readings_are_quantised_to_the_encoder_counts(profile):
     sim = simulate_capture(
         profile,
-        cones=["A"],
-        n_per_cone=10,
+        seats=["A"],
+        n_per_seat=10,
         seed=2,
         noise=Noise(encoder_deg=0.001, counts_per_rev=2**16, seating_mm=0.0),
     )
@@ -61,16 +61,16 @@ def test_readings_are_quantised_to_the_encoder_counts(profile):
 
 
 def test_same_seed_same_data_other_seed_other_data(profile):
-    a = simulate_capture(profile, cones=["A"], n_per_cone=6, seed=9)
-    b = simulate_capture(profile, cones=["A"], n_per_cone=6, seed=9)
-    c = simulate_capture(profile, cones=["A"], n_per_cone=6, seed=10)
+    a = simulate_capture(profile, seats=["A"], n_per_seat=6, seed=9)
+    b = simulate_capture(profile, seats=["A"], n_per_seat=6, seed=9)
+    c = simulate_capture(profile, seats=["A"], n_per_seat=6, seed=10)
     assert np.array_equal(a.data.readings_deg, b.data.readings_deg)
     assert not np.array_equal(a.data.readings_deg, c.data.readings_deg)
 
 
 def test_unknown_seat_is_refused(profile):
     with pytest.raises(ConfigError, match="no simulated seat 'Q'"):
-        simulate_capture(profile, cones=["Q"], n_per_cone=5, seed=0)
+        simulate_capture(profile, seats=["Q"], n_per_seat=5, seed=0)
 
 
 def test_simulate_poses_command_writes_poses_and_truth(tmp_path, capsys):
@@ -93,12 +93,16 @@ def test_simulate_poses_command_writes_poses_and_truth(tmp_path, capsys):
         ]
     )
     assert code == 0
-    assert "bar A-B: 250.000000 mm" in capsys.readouterr().out
+    printed = capsys.readouterr()
+    assert "bar A-B: 250.000000 mm" in printed.out
     data = read_poses(out)
     t = read_parameter_file(truth)
-    assert len(data) == 40 and data.cone_names == ("A", "B")
+    assert len(data) == 40 and data.seat_names == ("A", "B")
     assert t.extra["simulation"]["lengths_mm"]["A-B"] == pytest.approx(250.0)
     assert objective(t.parameters, data)[0] < 0.05
+    # the old spellings of --seats and --poses-per-seat still work, and say they are old
+    assert "--cones is deprecated; use --seats" in printed.err
+    assert "--n is deprecated; use --poses-per-seat" in printed.err
 
 
 def test_operator_motion_keeps_the_tip_in_the_seat_and_holds_still():
@@ -126,5 +130,5 @@ def test_recorded_data_sets_load_with_their_truth(profile, name):
     floor = objective(truth.parameters, data)[0]
     assert 0.005 < floor < 0.04
     assert objective(profile.nominal, data)[0] > 50 * floor
-    cones = truth.extra["simulation"]["cones_mm"]
-    assert list(cones) == list(data.cone_names)
+    seats = truth.extra["simulation"]["cones_mm"]
+    assert list(seats) == list(data.seat_names)

@@ -16,7 +16,7 @@ def test_subset_keeps_every_seat_and_the_extremes_of_every_joint():
     data = PoseData(readings, np.array(["A"] * 2500 + ["B"] * 500))
     idx = representative(data, 200, seed=1)
     assert np.array_equal(idx, np.unique(idx))
-    assert np.bincount(data.cone_index[idx]).tolist() == [200, 200]
+    assert np.bincount(data.seat_index[idx]).tolist() == [200, 200]
     assert np.array_equal(idx, representative(data, 200, seed=1))
     spread = np.ptp(readings[idx], axis=0) / np.ptp(readings, axis=0)
     drawn = rng.choice(3000, 400, replace=False)
@@ -26,7 +26,7 @@ def test_subset_keeps_every_seat_and_the_extremes_of_every_joint():
 def test_a_seat_with_fewer_poses_is_kept_whole():
     data = PoseData(np.zeros((30, 6)) + np.arange(30)[:, None], np.array(["A"] * 10 + ["B"] * 20))
     idx = representative(data, 15, seed=0)
-    assert np.bincount(data.cone_index[idx]).tolist() == [10, 15]
+    assert np.bincount(data.seat_index[idx]).tolist() == [10, 15]
 
 
 def test_angles_wrap_so_minus_179_and_179_degrees_are_neighbours():
@@ -37,7 +37,7 @@ def test_angles_wrap_so_minus_179_and_179_degrees_are_neighbours():
 
 
 def test_identify_runs_the_swarm_on_the_subset_and_least_squares_on_every_pose(profile):
-    sim = simulate_capture(profile, cones=["A"], n_per_cone=300, seed=8)
+    sim = simulate_capture(profile, seats=["A"], n_per_seat=300, seed=8)
     settings = IdentifySettings(seed=2, swarm=SwarmSettings(iterations=30))
     result = identify(sim.data, profile, settings=settings)
     assert any("swarm ran on 200 representative training poses" in n for n in result.notes)

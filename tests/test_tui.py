@@ -120,11 +120,11 @@ async def test_manual_seat_change_waits_for_enter_and_undo_takes_a_pose_back(
         app = pilot.app
         banner, bars = screen.query_one(Banner), screen.query_one(SeatBars)
         coverage = screen.query_one(Coverage)
-        step_a = "Step 1 of 2 - seat the probe in cone A, then press Enter"
+        step_a = "Step 1 of 2 - put the probe in seat A, then press Enter"
         await until(pilot, lambda: banner.action == step_a, "seat A prompt")
         assert footer_keys(app) == {"enter", "n", "l", "i", "q"}  # nothing to undo yet
         await pilot.press("enter")
-        await until(pilot, lambda: banner.action.startswith("Step 1 of 2 - cone A: "), "moving")
+        await until(pilot, lambda: banner.action.startswith("Step 1 of 2 - seat A: "), "moving")
         for k, pose in enumerate(seats["A"][:3]):
             puppet.angles = pose
             await until(pilot, lambda k=k: bars.counts.get("A") == k + 1, "pose captured")
@@ -133,7 +133,7 @@ async def test_manual_seat_change_waits_for_enter_and_undo_takes_a_pose_back(
                 span = np.abs(seats["A"][1] - seats["A"][0])
                 expected = np.minimum(span, 360 - span)
                 np.testing.assert_allclose(coverage.covered_deg, expected, atol=1e-6)
-        step_b = "Step 2 of 2 - seat the probe in cone B, then press Enter"
+        step_b = "Step 2 of 2 - put the probe in seat B, then press Enter"
         await until(pilot, lambda: banner.action == step_b, "seat B prompt")
         assert bars.counts == {"A": 3, "B": 0} and "u" in footer_keys(app)
         await pilot.press("u")  # the last pose of A was bad: back to A, which waits for Enter
@@ -146,7 +146,7 @@ async def test_manual_seat_change_waits_for_enter_and_undo_takes_a_pose_back(
         await pilot.pause(0.3)
         assert bars.counts == {"A": 2, "B": 0}
         await pilot.press("enter")
-        await until(pilot, lambda: banner.action.startswith("Step 2 of 2 - cone B: "), "B")
+        await until(pilot, lambda: banner.action.startswith("Step 2 of 2 - seat B: "), "B")
     journal = read_journal(tmp_path / "session.json")
     assert len(journal.poses) == 2 and len(journal.undone) == 1
 
@@ -159,7 +159,7 @@ async def test_a_silent_joint_pauses_the_capture_and_its_angle_shows_stale(
     async with puppet_capture(tmp_path, profile, settings, seats, size) as (pilot, screen, puppet):
         app = pilot.app
         banner, angles = screen.query_one(Banner), screen.query_one(JointAngles)
-        await until(pilot, lambda: banner.action.startswith("Step 1 of 1 - cone A"), "capturing")
+        await until(pilot, lambda: banner.action.startswith("Step 1 of 1 - seat A"), "capturing")
         assert "enter" not in footer_keys(app)  # auto seat change: Enter does nothing
         puppet.silent = 4
         paused = "PAUSED - joint 4 not answering; hold still"
@@ -322,7 +322,7 @@ async def test_faults_are_told_by_incident_and_joint(tmp_path, profile, seats, s
             CaptureView(back, (), [silent.ended(silent.start_s + 6.1)], {"silent": 1})
         )
         await pilot.pause()
-        assert banner.action.startswith("Step 1 of 1 - cone A")
+        assert banner.action.startswith("Step 1 of 1 - seat A")
         assert panel.lines == ("J4 silent 6.1 s, recovered",)
         assert angles.status == ("OK",) * 6 and not angles.stale
         late = fault("host-timing", None, "SYNC 130 answered late", back.sample_s + 1, incident=2)

@@ -25,7 +25,7 @@ FAST = ["--sim-move-s", "0.1", "--sim-hold-s", "0.2", "--sim-transit-s", "0.4", 
 def verification_capture(profile):
     """The seed-0 simulated arm in verification seats V1 and V2, a 300 mm bar between them."""
     return simulate_capture(
-        profile, cones=["V1", "V2"], n_per_cone=10, seed=0, lengths_mm={("V1", "V2"): 300.0}
+        profile, seats=["V1", "V2"], n_per_seat=10, seed=0, lengths_mm={("V1", "V2"): 300.0}
     )
 
 
@@ -80,7 +80,7 @@ def test_a_pose_file_with_too_few_poses_in_a_seat_is_refused(
     tmp_path, capsys, verification_capture
 ):
     data = verification_capture.data
-    keep = (data.cones == "V1") | (np.cumsum(data.cones == "V2") <= 3)
+    keep = (data.seats == "V1") | (np.cumsum(data.seats == "V2") <= 3)
     poses = poses_file(tmp_path / "v.csv", data.subset(keep))
     truth = params_file(tmp_path / "truth.toml", verification_capture.truth)
     assert verify("--params", truth, "--poses", poses) == exit_status.BAD_INPUT
@@ -88,17 +88,17 @@ def test_a_pose_file_with_too_few_poses_in_a_seat_is_refused(
 
 
 def fit_journal(path, profile, data: PoseData) -> str:
-    journal = Journal.create(path, CaptureSettings(seats=data.cone_names), profile.name)
+    journal = Journal.create(path, CaptureSettings(seats=data.seat_names), profile.name)
     still = Stillness(0.25, 50, (0.0,) * 6, None)
-    for reading, seat in zip(data.readings_deg, data.cones, strict=True):
+    for reading, seat in zip(data.readings_deg, data.seats, strict=True):
         journal.add_pose(CapturedPose(str(seat), 0.0, tuple(reading.tolist()), still))
     journal.save()
     return str(path)
 
 
 def test_a_verification_seat_the_fit_used_is_named_in_a_warning(tmp_path, profile, capsys):
-    fit = simulate_capture(profile, cones=["A", "B"], n_per_cone=10, seed=0)
-    check = simulate_capture(profile, cones=["A", "V1"], n_per_cone=6, seed=0)
+    fit = simulate_capture(profile, seats=["A", "B"], n_per_seat=10, seed=0)
+    check = simulate_capture(profile, seats=["A", "V1"], n_per_seat=6, seed=0)
     truth = params_file(tmp_path / "params.toml", fit.truth, data_sha256=fit.data.digest())
     poses = poses_file(tmp_path / "v.csv", check.data)
     journal = fit_journal(tmp_path / "fit.json", profile, fit.data)

@@ -25,8 +25,8 @@ def geometry(profile):
     """Noise-free poses of one true arm in two seats with a bar: the geometry refitted below."""
     return simulate_capture(
         profile,
-        cones=["A", "B"],
-        n_per_cone=40,
+        seats=["A", "B"],
+        n_per_seat=40,
         seed=31,
         lengths_mm={("A", "B"): 300.0},
         noise=NO_NOISE,
@@ -37,7 +37,7 @@ def with_noise(geometry, seed: int) -> PoseData:
     """The geometry's poses with fresh encoder noise (seeded)."""
     rng = np.random.default_rng(seed)
     noisy = geometry.data.readings_deg + rng.normal(0.0, ENCODER_NOISE_DEG, (len(geometry.data), 6))
-    return PoseData(noisy, geometry.data.cones)
+    return PoseData(noisy, geometry.data.seats)
 
 
 def refit(profile, geometry, seed: int):

@@ -74,9 +74,9 @@ def captured_journal(
     """A complete journal of simulated poses (seed 4, the simulator's default noise), as a
     capture would leave it."""
     settings = CaptureSettings(seats=tuple(seats), poses_per_seat=per_seat)
-    data = simulate_capture(profile, cones=list(seats), n_per_cone=per_seat, seed=4, noise=noise)
+    data = simulate_capture(profile, seats=list(seats), n_per_seat=per_seat, seed=4, noise=noise)
     journal = Journal.create(path, settings, profile.name)
-    for k, (reading, seat) in enumerate(zip(data.data.readings_deg, data.data.cones, strict=True)):
+    for k, (reading, seat) in enumerate(zip(data.data.readings_deg, data.data.seats, strict=True)):
         still = Stillness(0.25, 25, (0.0,) * 6, None)
         journal.add_pose(CapturedPose(str(seat), 1000.0 + k, tuple(map(float, reading)), still))
     journal.save()

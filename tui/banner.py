@@ -27,12 +27,12 @@ def capture_banner(
     if progress.state is CaptureState.DONE:
         return "DONE - every seat has its poses; press i to calibrate", "done"
     step = f"Step {seats.index(progress.seat) + 1} of {len(seats)}"
-    cone = f"cone {progress.seat}"
+    seat = f"seat {progress.seat}"
     actions = {
-        CaptureState.WAIT_SEAT: f"seat the probe in {cone}, then press Enter",
-        CaptureState.MOVING: f"{cone}: swing every joint, hold still now and then",
-        CaptureState.HOLDING: f"{cone}: hold still",
-        CaptureState.MOVE_AWAY: f"{cone}: move on to a new pose",
+        CaptureState.WAIT_SEAT: f"put the probe in {seat}, then press Enter",
+        CaptureState.MOVING: f"{seat}: swing every joint, hold still now and then",
+        CaptureState.HOLDING: f"{seat}: hold still",
+        CaptureState.MOVE_AWAY: f"{seat}: move on to a new pose",
     }
     return f"{step} - {actions[progress.state]}", "step"
 

@@ -117,7 +117,7 @@ def detail(result: Identification) -> list[str]:
     for part in result.after:
         for b, a in zip(result.before[part].seats, result.after[part].seats, strict=True):
             lines.append(
-                f"{part + ' ' + a.cone:<14}{a.poses:>6}{um(1000 * b.objective_mm):>10}"
+                f"{part + ' ' + a.seat:<14}{a.poses:>6}{um(1000 * b.objective_mm):>10}"
                 f"{um(1000 * a.objective_mm):>9}{um(1000 * b.spat_2sigma_mm):>16}"
                 f"{um(1000 * a.spat_2sigma_mm):>7}"
             )
@@ -145,7 +145,7 @@ class TipDeviations:
     @classmethod
     def of(cls, nominal: np.ndarray, parameters: np.ndarray, data: PoseData) -> TipDeviations:
         both = deviations(np.stack([nominal, parameters]), data) * 1000.0
-        return cls(data.cone_names, data.cone_index, both[0], both[1])
+        return cls(data.seat_names, data.seat_index, both[0], both[1])
 
 
 def scatter_lines(dev: TipDeviations, width: int = 16, height: int = 4) -> list[str]:

@@ -1,4 +1,4 @@
-"""``armcal acquire``: capture cone poses from the arm's encoders into a journal and a pose file.
+"""``armcal acquire``: capture poses in each seat from the encoders into a journal and a pose file.
 
 ``--simulate`` starts simulated encoders as a separate process, like a real device
 (:class:`armcal.sim_fixtures.device.SimulatedDevice`: six CAN nodes on vcan0 or a bus between

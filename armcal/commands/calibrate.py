@@ -1,4 +1,4 @@
-"""``armcal calibrate``: acquire cone poses, identify the parameters, write the parameter file.
+"""``armcal calibrate``: acquire poses in each seat, identify the parameters, write the parameters.
 
 The acquisition is ``armcal acquire``'s (same options, same journal: a run stopped halfway
 continues when given the same journal; the default journal sits next to ``--out``), the

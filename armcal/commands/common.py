@@ -8,6 +8,7 @@ import math
 import re
 import sys
 from collections.abc import Callable
+from typing import Any
 
 from armcal.base.errors import ConfigError
 from armcal.calib.posefile import PLAIN_NUMBER
@@ -124,3 +125,20 @@ def lengths_dict(items: list[tuple[tuple[str, str], float]]) -> dict[tuple[str, 
 def print_json(obj: object) -> None:
     json.dump(obj, sys.stdout, indent=2)
     sys.stdout.write("\n")
+
+
+class Renamed(argparse.Action):
+    """An option with an old spelling still read: its first option string is the name; any other
+    one used stores the same value and prints a deprecation note on stderr."""
+
+    def __call__(
+        self,
+        parser: argparse.ArgumentParser,
+        namespace: argparse.Namespace,
+        values: Any,
+        option_string: str | None = None,
+    ) -> None:
+        name = self.option_strings[0]
+        if option_string is not None and option_string != name:
+            print(f"armcal: {option_string} is deprecated; use {name}", file=sys.stderr)
+        setattr(namespace, self.dest, values)

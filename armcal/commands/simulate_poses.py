@@ -9,6 +9,7 @@ from armcal.base.outputs import CommandFiles
 from armcal.calib.paramfile import ParameterFile, write_parameter_file
 from armcal.calib.posefile import write_poses
 from armcal.commands.common import (
+    Renamed,
     add_length_option,
     add_profile_option,
     file_path,
@@ -25,9 +26,20 @@ from armcal.sim_fixtures.arm import Noise, simulate_capture
 def register(parser: argparse.ArgumentParser) -> None:
     parser.description = __doc__
     add_profile_option(parser)
-    parser.add_argument("--cones", default="A", help="seat labels, comma separated (A,B,C,D)")
     parser.add_argument(
-        "--n", type=integer_in(1, 100_000), default=100, help="poses per cone (default 100)"
+        "--seats",
+        "--cones",
+        action=Renamed,
+        default="A",
+        help="seat labels, comma separated (A,B,C,D)",
+    )
+    parser.add_argument(
+        "--poses-per-seat",
+        "--n",
+        action=Renamed,
+        type=integer_in(1, 100_000),
+        default=100,
+        help="poses per seat (default 100)",
     )
     parser.add_argument(
         "--seed", type=seed_type, default=0, help="seed of the true arm and the poses"
@@ -58,14 +70,14 @@ def files(args: argparse.Namespace) -> CommandFiles:
 
 def run(args: argparse.Namespace) -> int:
     profile = profile_from(args)
-    cones = [c.strip() for c in args.cones.split(",") if c.strip()]
-    if not cones or len(set(cones)) != len(cones):  # "" ended in a traceback, A,A doubled seat A
-        raise ConfigError(f"--cones: distinct seat names, comma separated, got {args.cones!r}")
+    seats = [c.strip() for c in args.seats.split(",") if c.strip()]
+    if not seats or len(set(seats)) != len(seats):  # "" ended in a traceback, A,A doubled seat A
+        raise ConfigError(f"--seats: distinct seat names, comma separated, got {args.seats!r}")
     noise = Noise(args.encoder_noise_deg, args.counts_per_rev, args.seating_noise_mm)
     sim = simulate_capture(
         profile,
-        cones=cones,
-        n_per_cone=args.n,
+        seats=seats,
+        n_per_seat=args.poses_per_seat,
         seed=args.seed,
         lengths_mm=lengths_dict(args.length),
         noise=noise,
@@ -85,7 +97,7 @@ def run(args: argparse.Namespace) -> int:
             sim.truth, profile.name, {"algorithm": "truth (simulated)"}, {"simulation": simulation}
         )
         write_parameter_file(args.truth, truth)
-    print(f"wrote {len(sim.data)} poses in seat(s) {', '.join(cones)} to {args.out}")
+    print(f"wrote {len(sim.data)} poses in seat(s) {', '.join(seats)} to {args.out}")
     for (a, b), length in sim.lengths_mm.items():
         print(f"bar {a}-{b}: {length:.6f} mm")
     return 0

@@ -119,7 +119,7 @@ def summary(result: Identification, out: str | None, finished: Finished | None =
         )
         for b, a in zip(before.seats, after.seats, strict=True):
             lines.append(
-                f"    seat {a.cone} ({a.poses} poses): mean E {b.error.mean:.4f} -> "
+                f"    seat {a.seat} ({a.poses} poses): mean E {b.error.mean:.4f} -> "
                 f"{a.error.mean:.4f}, max E {b.error.max:.4f} -> {a.error.max:.4f}, "
                 f"2 sigma {b.spat_2sigma_mm:.4f} -> {a.spat_2sigma_mm:.4f} mm"
             )

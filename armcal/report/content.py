@@ -148,11 +148,11 @@ def pose_sections(before: np.ndarray, after: np.ndarray, data: PoseData) -> dict
     stats = zip(seat_statistics(before, data), seat_statistics(after, data), strict=True)
     return {
         "seats": [
-            {"seat": b.cone, "poses": b.poses, "before": b.to_dict(), "after": a.to_dict()}
+            {"seat": b.seat, "poses": b.poses, "before": b.to_dict(), "after": a.to_dict()}
             for b, a in stats
         ],
         "poses": {
-            "seat": [str(s) for s in data.cones],
+            "seat": [str(s) for s in data.seats],
             "error_before_mm": _floats(e_before),
             "error_after_mm": _floats(e_after),
             "deviation_before_mm": [_floats(d) for d in dev_before],
