@@ -38,7 +38,7 @@ from armcal.change import Comparison, compare
 from armcal.drivers import open_source
 from armcal.drivers.base import EncoderSource
 from armcal.events import CaptureEvents, Emitter
-from armcal.records import Record, Records
+from armcal.records import Record, Records, locate
 from armcal.sim_fixtures.device import (
     OPERATOR_HOLD_S,
     OPERATOR_MOVE_S,
@@ -311,6 +311,28 @@ class Finished:
             "record": self.record_id,
             "change": None if self.change is None else self.change.to_dict(),
         }
+
+
+def check_outputs(outputs: Outputs) -> tuple[Outputs, str | None]:
+    """Before the work: can the job be recorded? Returns the outputs to use and a warning.
+
+    The default records database that cannot be written is a warning (``not recorded: ...;
+    pass --db``) and the job goes on unrecorded; a database the user named (``--db``,
+    ``$ARMCAL_DB``) that cannot be written is refused.
+
+    :raises ConfigError: the named database is refused (unknown scheme, no such folder, ...).
+    """
+    if not outputs.record:
+        return outputs, None
+    location = locate(outputs.db)
+    try:
+        with Records(location) as records:
+            records.check_writable()
+    except ConfigError as err:
+        if location.explicit:
+            raise
+        return replace(outputs, record=False), f"not recorded: {err}; pass --db"
+    return outputs, None
 
 
 def _figures(result: Identification) -> dict[str, Any]:

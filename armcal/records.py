@@ -1,74 +1,210 @@
-"""The calibration records: every completed calibration and verification in a local SQLite file.
+"""The calibration records: every completed calibration and verification, in SQLite or PostgreSQL.
 
-One row per job: the arm's identity (profile name and, where the drivers read them, the six
-encoder serial numbers), the parameter vector and its standard deviations, the figures, the pose
-data (so two records can be compared on each other's poses), the files written and the
-journal's hash. The schema's version is ``PRAGMA user_version``; :data:`MIGRATIONS` brings an
-older file up to date, inside a transaction. Writes are single transactions in WAL mode with
-``synchronous=FULL``, so a process killed mid-write leaves the file as it was before that
-write; a busy timeout lets two processes record at once.
+One row of ``records`` per job: the arm's identity (profile name and, where the drivers read
+them, the six encoder serial numbers), the verdict, the tolerances and the headline figures as
+columns, the rest of the figures, the pose data (so two records can be compared on each other's
+poses), the files written with the parameter file's hash and the journal's hash. The parameters
+are rows of ``parameters`` (record, name, unit, value, sigma, held); the view
+``parameter_history`` joins the two for BI tools (``docs/formats.md``).
 
-Where: ``--db PATH``, else ``$ARMCAL_DB``, else ``$XDG_DATA_HOME/armcal/records.sqlite``
-(``~/.local/share/armcal/records.sqlite``).
+Where: ``--db`` (a path, or ``postgresql://user@host:port/db``), else ``$ARMCAL_DB``, else
+``$XDG_DATA_HOME/armcal/records.sqlite`` (``~/.local/share/armcal/records.sqlite``). SQLite is
+the embedded default; a PostgreSQL server (psycopg 3) is a fleet's shared database. Both hold
+one schema, brought up to date by :data:`MIGRATIONS` inside one transaction when opened (the
+version is ``PRAGMA user_version`` in SQLite, the table ``armcal_schema`` in PostgreSQL). Writes
+are single transactions (SQLite: WAL mode, ``synchronous=FULL``, a busy timeout), so a process
+killed mid-write leaves the database as it was before that write, and several processes record
+at once.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import os
+import re
 import sqlite3
-from collections.abc import Iterator, Mapping, Sequence
-from contextlib import closing, contextmanager
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
+from urllib.parse import urlsplit, urlunsplit
 
 import numpy as np
 
 from armcal.base.clock import utc_now
 from armcal.base.errors import ConfigError
+from armcal.calib.parameters import NAMES, UNITS
 from armcal.calib.posedata import PoseData
 
 ENV_VAR = "ARMCAL_DB"
 #: Seconds a writer waits for another process's transaction before giving up.
 BUSY_TIMEOUT_S = 30.0
+#: URL schemes of a PostgreSQL server; any other ``scheme://`` is refused.
+POSTGRES_SCHEMES = ("postgresql", "postgres")
+_URL = re.compile(r"^[A-Za-z][A-Za-z0-9+.-]*://")
 
-#: Schema migrations: entry i brings ``user_version`` i to i + 1.
-MIGRATIONS: tuple[str, ...] = (
-    """
-    CREATE TABLE records (
-        id INTEGER PRIMARY KEY AUTOINCREMENT,
-        kind TEXT NOT NULL CHECK (kind IN ('calibration', 'verification')),
-        recorded_utc TEXT NOT NULL,
-        arm TEXT NOT NULL,
-        encoder_serials TEXT,
-        operator TEXT,
-        software_version TEXT NOT NULL,
-        data_sha256 TEXT NOT NULL,
-        journal_sha256 TEXT,
-        parameters TEXT NOT NULL,
-        std TEXT NOT NULL,
-        held TEXT NOT NULL,
-        objective_mm REAL NOT NULL,
-        figures TEXT NOT NULL,
-        files TEXT NOT NULL,
-        verdict TEXT NOT NULL
-    );
-    """,
-    """
-    ALTER TABLE records ADD COLUMN poses TEXT;
-    CREATE INDEX records_by_arm ON records (arm, id);
-    """,
+#: Headline figures kept as columns of ``records`` (taken from :attr:`Record.figures`).
+HEADLINE = (
+    "objective_before_mm",
+    "validation_objective_mm",
+    "condition_number",
+    "worst_point_um",
+    "median_point_um",
+    "worst_length_um",
+    "median_length_um",
+    "max_deviation_mm",
+    "max_length_error_mm",
+)
+
+
+class _Database(Protocol):
+    """What a migration step written in Python is given."""
+
+    def execute(self, sql: str, args: Sequence[Any] = ()) -> Any: ...
+
+
+def _parameters_to_rows(db: _Database) -> None:
+    """Version 2 -> 3: the JSON parameter list, std and held of each record become rows, and
+    the headline figures and a verification's outcome and tolerances columns."""
+    rows = db.execute("SELECT id, parameters, std, held, figures FROM records").fetchall()
+    for row in rows:
+        values, std, held = (json.loads(row[k]) for k in ("parameters", "std", "held"))
+        figures = json.loads(row["figures"])
+        for i, name in enumerate(NAMES):
+            db.execute(
+                "INSERT INTO parameters (record, name, unit, value, sigma, held) "
+                "VALUES (?, ?, ?, ?, ?, ?)",
+                (row["id"], name, UNITS[i], float(values[i]), std.get(name), name in held),
+            )
+        columns = {k: figures.get(k) for k in (*HEADLINE, "passed", "tol_point_mm")}
+        columns["tol_length_mm"] = figures.get("tol_length_mm")
+        db.execute(
+            f"UPDATE records SET {', '.join(f'{k} = ?' for k in columns)} WHERE id = ?",
+            (*columns.values(), row["id"]),
+        )
+
+
+#: Schema migrations: entry i brings version i to i + 1; each is SQL statements (SQLite's
+#: spelling; :class:`_Postgres` translates the few differences) and Python steps, in order.
+MIGRATIONS: tuple[tuple[str | Callable[[_Database], None], ...], ...] = (
+    (
+        """
+        CREATE TABLE records (
+            id INTEGER PRIMARY KEY AUTOINCREMENT,
+            kind TEXT NOT NULL CHECK (kind IN ('calibration', 'verification')),
+            recorded_utc TEXT NOT NULL,
+            arm TEXT NOT NULL,
+            encoder_serials TEXT,
+            operator TEXT,
+            software_version TEXT NOT NULL,
+            data_sha256 TEXT NOT NULL,
+            journal_sha256 TEXT,
+            parameters TEXT NOT NULL,
+            std TEXT NOT NULL,
+            held TEXT NOT NULL,
+            objective_mm REAL NOT NULL,
+            figures TEXT NOT NULL,
+            files TEXT NOT NULL,
+            verdict TEXT NOT NULL
+        );
+        """,
+    ),
+    (
+        """
+        ALTER TABLE records ADD COLUMN poses TEXT;
+        CREATE INDEX records_by_arm ON records (arm, id);
+        """,
+    ),
+    (
+        """
+        CREATE TABLE parameters (
+            record INTEGER NOT NULL REFERENCES records (id),
+            name TEXT NOT NULL,
+            unit TEXT NOT NULL,
+            value REAL NOT NULL,
+            sigma REAL,
+            held BOOLEAN NOT NULL,
+            PRIMARY KEY (record, name)
+        );
+        ALTER TABLE records ADD COLUMN certificate TEXT;
+        ALTER TABLE records ADD COLUMN parameter_file_sha256 TEXT;
+        ALTER TABLE records ADD COLUMN verified_record INTEGER;
+        ALTER TABLE records ADD COLUMN passed BOOLEAN;
+        ALTER TABLE records ADD COLUMN tol_point_mm REAL;
+        ALTER TABLE records ADD COLUMN tol_length_mm REAL;
+        ALTER TABLE records ADD COLUMN session TEXT;
+        ALTER TABLE records ADD COLUMN simulated BOOLEAN;
+        ALTER TABLE records ADD COLUMN objective_before_mm REAL;
+        ALTER TABLE records ADD COLUMN validation_objective_mm REAL;
+        ALTER TABLE records ADD COLUMN condition_number REAL;
+        ALTER TABLE records ADD COLUMN worst_point_um REAL;
+        ALTER TABLE records ADD COLUMN median_point_um REAL;
+        ALTER TABLE records ADD COLUMN worst_length_um REAL;
+        ALTER TABLE records ADD COLUMN median_length_um REAL;
+        ALTER TABLE records ADD COLUMN max_deviation_mm REAL;
+        ALTER TABLE records ADD COLUMN max_length_error_mm REAL;
+        CREATE INDEX records_by_parameter_file ON records (parameter_file_sha256);
+        """,
+        _parameters_to_rows,
+        """
+        ALTER TABLE records DROP COLUMN parameters;
+        ALTER TABLE records DROP COLUMN std;
+        ALTER TABLE records DROP COLUMN held;
+        CREATE VIEW parameter_history AS
+            SELECT r.id AS record, r.kind, r.recorded_utc, r.arm, r.encoder_serials, r.operator,
+                   r.certificate, r.verdict, r.passed, r.objective_mm, r.data_sha256,
+                   r.parameter_file_sha256, p.name, p.unit, p.value, p.sigma, p.held
+            FROM records r JOIN parameters p ON p.record = r.id;
+        """,
+    ),
 )
 SCHEMA_VERSION = len(MIGRATIONS)
 
 
+@dataclass(frozen=True)
+class Location:
+    """Where the records are: a SQLite file (``path``) or a PostgreSQL URL (``url``);
+    ``explicit`` when the user named it (``--db`` or ``$ARMCAL_DB``)."""
+
+    path: Path | None = None
+    url: str | None = None
+    explicit: bool = True
+
+    def __str__(self) -> str:
+        if self.url is None:
+            return str(self.path)
+        parts = urlsplit(self.url)  # never print a password
+        netloc = parts.netloc.rpartition("@")
+        user = netloc[0].partition(":")[0]
+        shown = f"{user}@{netloc[2]}" if netloc[1] else netloc[2]
+        return urlunsplit(parts._replace(netloc=shown))
+
+
 def default_path(environ: Mapping[str, str] = os.environ) -> Path:
-    """``$ARMCAL_DB``, else the user's data directory."""
-    if environ.get(ENV_VAR):
-        return Path(environ[ENV_VAR])
+    """The user's data directory's records file."""
     data_home = environ.get("XDG_DATA_HOME") or str(Path.home() / ".local" / "share")
     return Path(data_home) / "armcal" / "records.sqlite"
+
+
+def locate(db: str | Path | None, environ: Mapping[str, str] = os.environ) -> Location:
+    """``db``, else ``$ARMCAL_DB``, else the default file.
+
+    :raises ConfigError: a URL of another scheme than ``postgresql://``.
+    """
+    text = str(db) if db is not None else environ.get(ENV_VAR)
+    if not text:
+        return Location(path=default_path(environ), explicit=False)
+    if _URL.match(text):
+        scheme = text.split(":", 1)[0].lower()
+        if scheme not in POSTGRES_SCHEMES:
+            raise ConfigError(
+                f"records database {text.split('://', 1)[0]}://...: unknown scheme {scheme!r} "
+                "(a file path, or postgresql://user@host:port/db)"
+            )
+        return Location(url=text)
+    return Location(path=Path(text))
 
 
 @dataclass(frozen=True)
@@ -89,12 +225,27 @@ class Record:
     encoder_serials: tuple[int | None, ...] | None = None
     operator: str | None = None
     journal_sha256: str | None = None
+    #: Every figure (the :data:`HEADLINE` ones are also columns).
     figures: dict[str, Any] = field(default_factory=dict)
+    #: Absolute paths: ``parameter_file``, ``journal``, ``report`` (the record's own folder).
     files: dict[str, Any] = field(default_factory=dict)
     #: The pose data, so records can be compared on each other's poses (None: not kept).
     poses: PoseData | None = None
     id: int | None = None
     recorded_utc: str = ""
+    #: The certificate number of the record's report.
+    certificate: str | None = None
+    #: SHA-256 of the parameter file written (a calibration) or verified (a verification).
+    parameter_file_sha256: str | None = None
+    #: A verification: the id of the calibration that wrote the verified parameter file.
+    verified_record: int | None = None
+    #: A verification: every figure within its tolerance.
+    passed: bool | None = None
+    tol_point_mm: float | None = None
+    tol_length_mm: float | None = None
+    #: How the poses came: ``new``, ``resumed`` or ``reidentified`` (None: a pose file).
+    session: str | None = None
+    simulated: bool = False
 
     def identity(self) -> str:
         """The arm's name and, when known, its serial numbers: ``table1 [11, 12, ...]``."""
@@ -102,52 +253,80 @@ class Record:
             return self.arm
         return f"{self.arm} {list(self.encoder_serials)}"
 
+    def parameter_rows(self) -> list[dict[str, Any]]:
+        """The parameters as the ``parameters`` table holds them."""
+        return [
+            {
+                "name": name,
+                "unit": UNITS[i],
+                "value": float(self.parameters[i]),
+                "sigma": self.std.get(name),
+                "held": name in self.held,
+            }
+            for i, name in enumerate(NAMES)
+        ]
+
+    def to_dict(self) -> dict[str, Any]:
+        """Everything recorded but the poses, as JSON values (``armcal history --json``)."""
+        columns = {k: getattr(self, k) for k in _COLUMNS if k not in ("figures", "poses")}
+        columns["encoder_serials"] = (
+            None if self.encoder_serials is None else list(self.encoder_serials)
+        )
+        return {
+            "id": self.id,
+            **columns,
+            **{k: self.figures.get(k) for k in HEADLINE},
+            "figures": self.figures,
+            "parameters": self.parameter_rows(),
+            "poses": None if self.poses is None else len(self.poses),
+        }
+
 
 _COLUMNS = (
     "kind", "recorded_utc", "arm", "encoder_serials", "operator", "software_version",
-    "data_sha256", "journal_sha256", "parameters", "std", "held", "objective_mm", "figures",
-    "files", "verdict", "poses",
+    "data_sha256", "journal_sha256", "objective_mm", "figures", "files", "verdict", "poses",
+    "certificate", "parameter_file_sha256", "verified_record", "passed", "tol_point_mm",
+    "tol_length_mm", "session", "simulated",
 )  # fmt: skip
+_JSON = ("figures", "files")
 
 
-def _row(record: Record, recorded_utc: str) -> tuple[Any, ...]:
-    poses = None
+def _number(value: Any) -> float | None:
+    """A figure for a REAL column: None for what is not a finite number."""
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        return None
+    return float(value)
+
+
+def _row(record: Record, recorded_utc: str) -> dict[str, Any]:
+    values: dict[str, Any] = {k: getattr(record, k) for k in _COLUMNS}
+    values["recorded_utc"] = recorded_utc
+    if record.encoder_serials is not None:
+        values["encoder_serials"] = json.dumps(list(record.encoder_serials))
     if record.poses is not None:
         readings, seats = record.poses.readings_deg.tolist(), record.poses.seats.tolist()
-        poses = json.dumps({"readings_deg": readings, "seat": seats})
-    return (
-        record.kind,
-        recorded_utc,
-        record.arm,
-        None if record.encoder_serials is None else json.dumps(list(record.encoder_serials)),
-        record.operator,
-        record.software_version,
-        record.data_sha256,
-        record.journal_sha256,
-        json.dumps([float(v) for v in record.parameters]),
-        json.dumps(record.std),
-        json.dumps(record.held),
-        float(record.objective_mm),
-        json.dumps(record.figures),
-        json.dumps(record.files),
-        record.verdict,
-        poses,
-    )
+        values["poses"] = json.dumps({"readings_deg": readings, "seat": seats})
+    for key in _JSON:
+        values[key] = json.dumps(values[key])
+    values["objective_mm"] = float(record.objective_mm)
+    values |= {k: _number(record.figures.get(k)) for k in HEADLINE}
+    return values
 
 
-def _record(row: sqlite3.Row) -> Record:
-    serials = row["encoder_serials"]
-    poses = row["poses"]
+def _record(row: Mapping[str, Any], parameters: Sequence[Mapping[str, Any]]) -> Record:
+    serials, poses = row["encoder_serials"], row["poses"]
     pose_data = None
     if poses is not None:
         doc = json.loads(poses)
         pose_data = PoseData(np.array(doc["readings_deg"]), np.array(doc["seat"]))
+    by_name = {p["name"]: p for p in parameters}
+    passed = row["passed"]
     return Record(
         kind=row["kind"],
         arm=row["arm"],
-        parameters=np.array(json.loads(row["parameters"]), dtype=float),
-        std=json.loads(row["std"]),
-        held=json.loads(row["held"]),
+        parameters=np.array([by_name[n]["value"] for n in NAMES], dtype=float),
+        std={n: p["sigma"] for n, p in by_name.items() if p["sigma"] is not None},
+        held=[n for n in NAMES if by_name[n]["held"]],
         objective_mm=row["objective_mm"],
         data_sha256=row["data_sha256"],
         verdict=row["verdict"],
@@ -158,29 +337,165 @@ def _record(row: sqlite3.Row) -> Record:
         figures=json.loads(row["figures"]),
         files=json.loads(row["files"]),
         poses=pose_data,
-        id=row["id"],
+        id=int(row["id"]),
         recorded_utc=row["recorded_utc"],
+        certificate=row["certificate"],
+        parameter_file_sha256=row["parameter_file_sha256"],
+        verified_record=row["verified_record"],
+        passed=None if passed is None else bool(passed),
+        tol_point_mm=row["tol_point_mm"],
+        tol_length_mm=row["tol_length_mm"],
+        session=row["session"],
+        simulated=bool(row["simulated"]),
     )
 
 
-class Records:
-    """The records file; use as a context manager, or call :meth:`close`."""
+class _SQLite:
+    """A SQLite file: WAL, ``synchronous=FULL``, a busy timeout, ``BEGIN IMMEDIATE``."""
 
-    def __init__(self, path: str | Path | None = None) -> None:
-        self.path = Path(path) if path is not None else default_path()
+    errors: tuple[type[Exception], ...] = (sqlite3.DatabaseError,)
+
+    def __init__(self, path: Path, create: bool, explicit: bool) -> None:
+        self.path = path
+        if path.is_dir():
+            raise ConfigError(f"records database {path}: a folder, not a database file")
+        if not path.parent.is_dir():
+            if explicit:  # a typo is refused, not created
+                raise ConfigError(
+                    f"records database {path}: no folder {path.parent} (make it first)"
+                )
+            if create:
+                try:
+                    path.parent.mkdir(parents=True, exist_ok=True)
+                except OSError as err:
+                    raise ConfigError(f"records database {path}: cannot open: {err}") from err
+        where = str(path) if create or path.exists() else ":memory:"  # reading: nothing yet
         try:
-            self.path.parent.mkdir(parents=True, exist_ok=True)
-            self._db = sqlite3.connect(self.path, timeout=BUSY_TIMEOUT_S, isolation_level=None)
-        except (OSError, sqlite3.Error) as err:
-            raise ConfigError(f"records database {self.path}: cannot open: {err}") from err
-        self._db.row_factory = sqlite3.Row
+            self.db = sqlite3.connect(where, timeout=BUSY_TIMEOUT_S, isolation_level=None)
+        except sqlite3.Error as err:
+            raise ConfigError(f"records database {path}: cannot open: {err}") from err
+        self.db.row_factory = sqlite3.Row
         try:
-            self._db.execute("PRAGMA journal_mode=WAL")
-            self._db.execute("PRAGMA synchronous=FULL")
-            self._migrate()
+            self.db.execute("PRAGMA journal_mode=WAL")
+            self.db.execute("PRAGMA synchronous=FULL")
         except sqlite3.DatabaseError as err:
+            self.db.close()
+            raise ConfigError(f"records database {path}: {err}") from err
+
+    def execute(self, sql: str, args: Sequence[Any] = ()) -> Any:
+        return self.db.execute(sql, tuple(args))
+
+    @contextmanager
+    def transaction(self) -> Iterator[None]:
+        self.db.execute("BEGIN IMMEDIATE")
+        try:
+            yield
+        except BaseException:
+            self.db.execute("ROLLBACK")
+            raise
+        self.db.execute("COMMIT")
+
+    def version(self) -> int:
+        return int(self.db.execute("PRAGMA user_version").fetchone()[0])
+
+    def set_version(self, version: int) -> None:
+        self.db.execute(f"PRAGMA user_version = {int(version)}")
+
+    def lock_schema(self) -> None:
+        """``BEGIN IMMEDIATE`` already holds the write lock."""
+
+    def close(self) -> None:
+        self.db.close()
+
+
+class _Postgres:
+    """A PostgreSQL server through psycopg 3 (autocommit; transactions are explicit)."""
+
+    #: SQLite spellings the migrations use, and PostgreSQL's.
+    _SPELLING = (
+        (re.compile(r"INTEGER PRIMARY KEY AUTOINCREMENT"), "BIGSERIAL PRIMARY KEY"),
+        (re.compile(r"\bREAL\b"), "DOUBLE PRECISION"),
+        (re.compile(r"\?"), "%s"),
+    )
+
+    def __init__(self, location: Location) -> None:
+        import psycopg
+        from psycopg.rows import dict_row
+
+        self.path = location
+        self.errors: tuple[type[Exception], ...] = (psycopg.Error,)
+        try:
+            self.db = psycopg.connect(
+                str(location.url), autocommit=True, row_factory=dict_row, connect_timeout=10
+            )
+        except psycopg.Error as err:
+            raise ConfigError(f"records database {location}: cannot connect: {err}") from err
+
+    def execute(self, sql: str, args: Sequence[Any] = ()) -> Any:
+        for pattern, spelling in self._SPELLING:
+            sql = pattern.sub(spelling, sql)
+        return self.db.execute(sql, tuple(args))  # type: ignore[call-overload]
+
+    @contextmanager
+    def transaction(self) -> Iterator[None]:
+        with self.db.transaction():
+            yield
+
+    def version(self) -> int:
+        found = self.execute("SELECT to_regclass('armcal_schema') AS t").fetchone()
+        if found["t"] is None:
+            return 0
+        row = self.execute("SELECT version FROM armcal_schema").fetchone()
+        return 0 if row is None else int(row["version"])
+
+    def set_version(self, version: int) -> None:
+        self.execute("DELETE FROM armcal_schema")
+        self.execute("INSERT INTO armcal_schema (version) VALUES (?)", (version,))
+
+    def lock_schema(self) -> None:
+        """One migrating process at a time (a lock held until the transaction ends)."""
+        self.execute("SELECT pg_advisory_xact_lock(?)", (0x61726D63,))  # "armc"
+        self.execute("CREATE TABLE IF NOT EXISTS armcal_schema (version INTEGER NOT NULL)")
+
+    def close(self) -> None:
+        self.db.close()
+
+
+class Records:
+    """The records database; use as a context manager, or call :meth:`close`.
+
+    ``create`` False opens for reading: a SQLite file that does not exist yet is not made (it
+    holds no records). ``upto`` migrates only that far (for the migrations' tests).
+
+    :raises ConfigError: an unknown URL scheme, a path whose folder does not exist (when named
+        explicitly), a server that cannot be reached, a database that is not armcal's or is of
+        a newer schema.
+    """
+
+    def __init__(
+        self,
+        db: str | Path | Location | None = None,
+        *,
+        create: bool = True,
+        upto: int = SCHEMA_VERSION,
+    ) -> None:
+        self.location = db if isinstance(db, Location) else locate(db)
+        self._db: _SQLite | _Postgres
+        if self.location.url is not None:
+            self._db = _Postgres(self.location)
+        else:
+            assert self.location.path is not None
+            self._db = _SQLite(self.location.path, create, self.location.explicit)
+        try:
+            self._migrate(upto)
+        except self._db.errors as err:
             self._db.close()
-            raise ConfigError(f"records database {self.path}: {err}") from err
+            raise ConfigError(f"records database {self.location}: {err}") from err
+
+    @property
+    def path(self) -> Location | Path:
+        """The file, or the server's location (password left out), for messages."""
+        return self.location.path or self.location
 
     def __enter__(self) -> Records:
         return self
@@ -191,65 +506,83 @@ class Records:
     def close(self) -> None:
         self._db.close()
 
-    @contextmanager
-    def _transaction(self) -> Iterator[sqlite3.Connection]:
-        self._db.execute("BEGIN IMMEDIATE")
-        try:
-            yield self._db
-        except BaseException:
-            self._db.execute("ROLLBACK")
-            raise
-        self._db.execute("COMMIT")
-
-    def _version(self) -> int:
-        return int(self._db.execute("PRAGMA user_version").fetchone()[0])
-
-    def _migrate(self) -> None:
-        if self._version() == SCHEMA_VERSION:
+    def _migrate(self, upto: int) -> None:
+        if self._db.version() == upto:
             return
-        with self._transaction() as db:
-            version = self._version()  # another process may have migrated meanwhile
+        with self._db.transaction():
+            self._db.lock_schema()
+            version = self._db.version()  # another process may have migrated meanwhile
             if version > SCHEMA_VERSION:
                 raise ConfigError(
-                    f"records database {self.path} has schema {version}; this armcal knows "
-                    f"{SCHEMA_VERSION}: upgrade armcal"
+                    f"records database {self.location} has schema {version}; this armcal "
+                    f"knows {SCHEMA_VERSION}: upgrade armcal"
                 )
-            for step in range(version, SCHEMA_VERSION):
-                for statement in MIGRATIONS[step].split(";"):
-                    if statement.strip():
-                        db.execute(statement)
-            db.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
+            for step in range(version, upto):
+                for part in MIGRATIONS[step]:
+                    if callable(part):
+                        part(self._db)
+                        continue
+                    for statement in part.split(";"):
+                        if statement.strip():
+                            self._db.execute(statement)
+            self._db.set_version(max(version, upto))
 
     @property
     def schema_version(self) -> int:
-        return self._version()
+        return self._db.version()
+
+    def execute(self, sql: str, args: Sequence[Any] = ()) -> Any:
+        """One SQL statement in SQLite's spelling (``?`` placeholders), for tests and tools."""
+        return self._db.execute(sql, args)
 
     def add(self, record: Record) -> int:
-        """Record one job in a single transaction; returns its id."""
-        placeholders = ", ".join("?" * len(_COLUMNS))
-        with self._transaction() as db:
-            cursor = db.execute(
-                f"INSERT INTO records ({', '.join(_COLUMNS)}) VALUES ({placeholders})",
-                _row(record, record.recorded_utc or utc_now()),
+        """Record one job, its parameters included, in a single transaction; returns its id."""
+        values = _row(record, record.recorded_utc or utc_now())
+        placeholders = ", ".join("?" * len(values))
+        with self._db.transaction():
+            cursor = self._db.execute(
+                f"INSERT INTO records ({', '.join(values)}) VALUES ({placeholders}) RETURNING id",
+                list(values.values()),
             )
-        return int(cursor.lastrowid or 0)
+            record_id = int(cursor.fetchone()["id"])
+            for row in record.parameter_rows():
+                self._db.execute(
+                    "INSERT INTO parameters (record, name, unit, value, sigma, held) "
+                    "VALUES (?, ?, ?, ?, ?, ?)",
+                    (record_id, *row.values()),
+                )
+        return record_id
+
+    def _select(self, where: str, args: Sequence[Any]) -> list[Record]:
+        rows = self._db.execute(f"SELECT * FROM records WHERE {where} ORDER BY id", args)
+        rows = rows.fetchall()
+        if not rows:
+            return []
+        ids = [row["id"] for row in rows]
+        first, last = min(ids), max(ids)
+        parameters: dict[int, list[Mapping[str, Any]]] = {}
+        found = self._db.execute(
+            "SELECT * FROM parameters WHERE record BETWEEN ? AND ?", (first, last)
+        )
+        for p in found.fetchall():
+            parameters.setdefault(int(p["record"]), []).append(p)
+        return [_record(row, parameters[int(row["id"])]) for row in rows]
 
     def get(self, record_id: int) -> Record:
         """:raises ConfigError: no such record."""
-        row = self._db.execute("SELECT * FROM records WHERE id = ?", (record_id,)).fetchone()
-        if row is None:
-            raise ConfigError(f"no record {record_id} in {self.path}")
-        return _record(row)
+        found = self._select("id = ?", (record_id,))
+        if not found:
+            raise ConfigError(f"no record {record_id} in {self.location}")
+        return found[0]
 
     def list(self, arm: str | None = None, kind: str | None = None) -> list[Record]:
         """Records, oldest first; only ``arm``'s and only of ``kind`` when given."""
-        query, args = "SELECT * FROM records WHERE 1", list[str]()
+        where, args = "1 = 1", list[str]()
         if arm is not None:
-            query, args = query + " AND arm = ?", [*args, arm]
+            where, args = where + " AND arm = ?", [*args, arm]
         if kind is not None:
-            query, args = query + " AND kind = ?", [*args, kind]
-        with closing(self._db.execute(query + " ORDER BY id", args)) as cursor:
-            return [_record(row) for row in cursor]
+            where, args = where + " AND kind = ?", [*args, kind]
+        return self._select(where, args)
 
     def previous_calibration(
         self, arm: str, encoder_serials: Sequence[int | None] | None
@@ -260,6 +593,27 @@ class Records:
             if same_encoders(record.encoder_serials, encoder_serials):
                 return record
         return None
+
+    def check_writable(self) -> None:
+        """:raises ConfigError: a record could not be written here (checked before the work)."""
+        if isinstance(self._db, _Postgres):
+            found = self._db.execute(
+                "SELECT has_table_privilege('records', 'INSERT') AS r, "
+                "has_table_privilege('parameters', 'INSERT') AS p"
+            ).fetchone()
+            if not (found["r"] and found["p"]):
+                raise ConfigError(f"records database {self.location}: no permission to insert")
+            return
+        path = self._db.path
+        if not (os.access(path, os.W_OK) and os.access(path.parent, os.W_OK | os.X_OK)):
+            raise ConfigError(f"records database {path}: not writable")
+
+    def calibration_of(self, parameter_file_sha256: str) -> Record | None:
+        """The latest calibration that wrote a parameter file of this hash (None: none)."""
+        found = self._select(
+            "kind = 'calibration' AND parameter_file_sha256 = ?", (parameter_file_sha256,)
+        )
+        return found[-1] if found else None
 
 
 def same_encoders(a: Sequence[int | None] | None, b: Sequence[int | None] | None) -> bool:

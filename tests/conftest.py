@@ -2,6 +2,13 @@
 
 from __future__ import annotations
 
+import itertools
+import os
+import pwd
+import shutil
+import subprocess
+import tempfile
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
@@ -33,3 +40,66 @@ def records_db(tmp_path_factory, monkeypatch) -> Path:
     path = tmp_path_factory.mktemp("records") / "records.sqlite"
     monkeypatch.setenv("ARMCAL_DB", str(path))
     return path
+
+
+def _postgres_bin() -> Path | None:
+    """The folder of initdb and pg_ctl: on PATH, else Debian's /usr/lib/postgresql/N/bin."""
+    found = shutil.which("pg_ctl")
+    if found and shutil.which("initdb"):
+        return Path(found).parent
+    versions = sorted(Path("/usr/lib/postgresql").glob("*/bin/pg_ctl"), key=lambda p: p.parts)
+    return versions[-1].parent if versions else None
+
+
+@pytest.fixture(scope="session")
+def postgres_server() -> Iterator[Callable[[], str]]:
+    """A throwaway PostgreSQL cluster (initdb, pg_ctl) on a Unix socket in a temporary folder,
+    run as an unprivileged user (root drops to ``postgres`` or ``nobody``); yields a function
+    that makes a new database and returns its ``postgresql://`` URL. Skipped, saying why, only
+    where no server binaries can be had (scripts/setup installs Debian's postgresql)."""
+    binaries = _postgres_bin()
+    if binaries is None:
+        pytest.skip("no PostgreSQL server binaries (initdb, pg_ctl): scripts/setup installs them")
+    psycopg = pytest.importorskip("psycopg")
+    top = Path(tempfile.mkdtemp(prefix="armcal-pg-"))  # not under pytest's 0700 folders
+    as_user: list[str] = []
+    if os.geteuid() == 0:
+        user = next(u for u in ("postgres", "nobody") if _has_user(u))
+        entry = pwd.getpwnam(user)
+        os.chown(top, entry.pw_uid, entry.pw_gid)
+        as_user = [
+            "setpriv",
+            f"--reuid={entry.pw_uid}",
+            f"--regid={entry.pw_gid}",
+            "--clear-groups",
+        ]
+    data, log, port = top / "data", top / "log", 5432
+
+    def run(*command: str) -> None:
+        subprocess.run([*as_user, *command], check=True, cwd=top, capture_output=True)
+
+    run(str(binaries / "initdb"), "-D", str(data), "-U", "armcal", "--auth=trust", "-E", "UTF8")
+    options = f"-c listen_addresses='' -k {top} -p {port} -c fsync=off"
+    run(str(binaries / "pg_ctl"), "-D", str(data), "-l", str(log), "-o", options, "-w", "start")
+    host = str(top).replace("/", "%2F")
+    made = itertools.count(1)
+
+    def new_database() -> str:
+        name = f"armcal_{next(made)}"
+        with psycopg.connect(f"postgresql://armcal@{host}:{port}/postgres", autocommit=True) as db:
+            db.execute(f"CREATE DATABASE {name}")
+        return f"postgresql://armcal@{host}:{port}/{name}"
+
+    try:
+        yield new_database
+    finally:
+        run(str(binaries / "pg_ctl"), "-D", str(data), "-m", "immediate", "-w", "stop")
+        shutil.rmtree(top, ignore_errors=True)
+
+
+def _has_user(name: str) -> bool:
+    try:
+        pwd.getpwnam(name)
+    except KeyError:
+        return False
+    return True

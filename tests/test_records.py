@@ -8,16 +8,21 @@ import signal
 import sqlite3
 import subprocess
 import sys
+import tempfile
 import textwrap
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from armcal import api, cli
+from armcal.base.errors import ConfigError
 from armcal.calib.parameters import index_of
+from armcal.calib.posefile import write_poses
+from armcal.calib.profile import load_profile
 from armcal.calib.residuals import LengthReference
-from armcal.records import MIGRATIONS, SCHEMA_VERSION, Record, Records
+from armcal.records import SCHEMA_VERSION, Record, Records
 from armcal.sim_fixtures.arm import simulate_capture, true_parameters
 
 BAR = (LengthReference("A", "B", 300.0),)
@@ -105,26 +110,129 @@ def _record(i: int = 0) -> Record:
     )
 
 
-def test_an_old_database_is_migrated_and_a_newer_one_refused(tmp_path):
-    path = tmp_path / "old.sqlite"
-    with sqlite3.connect(path) as db:
-        db.executescript(MIGRATIONS[0] + "PRAGMA user_version = 1;")
-        db.execute(
-            "INSERT INTO records (kind, recorded_utc, arm, software_version, data_sha256, "
-            "parameters, std, held, objective_mm, figures, files, verdict) VALUES "
-            "('calibration', '2026-11-02T10:00:00Z', 'table1', '0.0', 'x', ?, '{}', '[]', 0.02, "
-            "'{}', '{}', 'calibrated')",
-            (str([0.0] * 27),),
-        )
-    with Records(path) as records:
-        assert records.schema_version == SCHEMA_VERSION == 2
-        (old,) = records.list()
-        assert old.recorded_utc == "2026-11-02T10:00:00Z" and old.poses is None
-        records.add(_record())
+@pytest.fixture(params=["sqlite", "postgresql"])
+def location(request, tmp_path) -> str:
+    """An empty records database of each kind: a SQLite file, a PostgreSQL server's database."""
+    if request.param == "sqlite":
+        return str(tmp_path / "records.sqlite")
+    return request.getfixturevalue("postgres_server")()
+
+
+#: A record as versions 1 and 2 wrote it: the parameters a JSON list, std and held JSON.
+OLD_ROW = (
+    "INSERT INTO records (kind, recorded_utc, arm, software_version, data_sha256, parameters, "
+    "std, held, objective_mm, figures, files, verdict) VALUES ('verification', "
+    "'2026-11-02T10:00:00Z', 'table1', '0.0', 'x', ?, '{\"a1\": 0.5}', '[\"a0\"]', 0.02, "
+    "'{\"passed\": true, \"worst_point_um\": 4.5}', '{}', 'verification passed')"
+)
+
+
+@pytest.mark.parametrize("version", range(SCHEMA_VERSION))
+def test_a_database_of_every_earlier_version_is_migrated(location, version):
+    with Records(location, upto=version) as old:
+        assert old.schema_version == version
+        if version >= 1:
+            old.execute(OLD_ROW, (json.dumps([float(i) for i in range(27)]),))
+    with Records(location) as records:
+        assert records.schema_version == SCHEMA_VERSION == 3
+        found = records.list()
+        if version >= 1:
+            (migrated,) = found
+            assert migrated.recorded_utc == "2026-11-02T10:00:00Z" and migrated.poses is None
+            assert list(migrated.parameters) == [float(i) for i in range(27)]
+            assert migrated.std == {"a1": 0.5} and migrated.held == ["a0"]
+            assert migrated.passed is True and migrated.to_dict()["worst_point_um"] == 4.5
+            row = records.execute(
+                "SELECT unit, value, sigma, held FROM parameter_history "
+                "WHERE record = ? AND name = 'a1'",
+                (migrated.id,),
+            ).fetchone()
+            assert (row["unit"], row["value"], row["sigma"], bool(row["held"])) == (
+                "mm",
+                1.0,
+                0.5,
+                False,
+            )
+        new_id = records.add(_record(7))
+        assert records.get(new_id).parameters[5] == 7.0
+
+
+def test_parameters_verdict_and_figures_are_columns(location):
+    record = _record(2)
+    record = type(record)(
+        **{
+            **record.__dict__,
+            "figures": {"worst_point_um": 3.25},
+            "passed": False,
+            "tol_point_mm": 0.02,
+            "parameter_file_sha256": "f" * 64,
+        }
+    )
+    with Records(location) as records:
+        record_id = records.add(record)
+        rows = records.execute(
+            "SELECT name, unit, value, sigma, held FROM parameters WHERE record = ? ORDER BY name",
+            (record_id,),
+        ).fetchall()
+        assert len(rows) == 27
+        a1 = next(r for r in rows if r["name"] == "a1")
+        assert (a1["unit"], a1["value"], a1["sigma"], bool(a1["held"])) == ("mm", 2.0, 0.01, False)
+        assert bool(next(r for r in rows if r["name"] == "a0")["held"])
+        columns = records.execute(
+            "SELECT verdict, passed, tol_point_mm, worst_point_um FROM records WHERE id = ?",
+            (record_id,),
+        ).fetchone()
+        assert (columns["verdict"], bool(columns["passed"])) == ("calibrated", False)
+        assert (columns["tol_point_mm"], columns["worst_point_um"]) == (0.02, 3.25)
+        assert records.calibration_of("f" * 64).id == record_id
+
+
+def test_a_newer_database_is_refused(tmp_path):
+    path = tmp_path / "new.sqlite"
+    Records(path).close()
     with sqlite3.connect(path) as db:
         db.execute(f"PRAGMA user_version = {SCHEMA_VERSION + 1}")
-    with pytest.raises(Exception, match="upgrade armcal"):
+    with pytest.raises(ConfigError, match="upgrade armcal"):
         Records(path)
+
+
+def test_an_unknown_scheme_or_a_missing_folder_is_refused_not_created(tmp_path, capsys):
+    for db in ("mysql://me@host/db", str(tmp_path / "typo" / "r.sqlite"), str(tmp_path)):
+        assert cli.main(["history", "--db", db]) == 2
+        assert "records database" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []  # no folder, no file, no "mysql:" file
+    assert cli.main(["history", "--db", str(tmp_path / "none.sqlite")]) == 0
+    assert "no records in" in capsys.readouterr().out and list(tmp_path.iterdir()) == []
+
+
+def _solve(tmp_path, *extra: str) -> list[str]:
+    sim = simulate_capture(load_profile(), seats=["A", "B"], n_per_seat=20, seed=3,
+                           lengths_mm={("A", "B"): 300.0})  # fmt: skip
+    poses = tmp_path / "poses.csv"
+    write_poses(poses, sim.data)
+    out = tmp_path / "p.toml"
+    return ["solve", str(poses), "--algo", "lm", "--length", "A-B=300", "--out", str(out), *extra]
+
+
+def test_a_named_database_that_cannot_be_written_is_refused_before_the_work(tmp_path, capsys):
+    argv = _solve(tmp_path, "--db", str(tmp_path / "typo" / "r.sqlite"))
+    assert cli.main(argv) == 2
+    assert "no folder" in capsys.readouterr().err
+    assert not (tmp_path / "p.toml").exists() and not (tmp_path / "typo").exists()
+    assert cli.main(_solve(tmp_path, "--db", "sqlite://r")) == 2
+    assert "unknown scheme 'sqlite'" in capsys.readouterr().err
+
+
+def test_the_default_database_unwritable_is_a_warning(tmp_path, monkeypatch, capsys):
+    blocked = tmp_path / "a-file"
+    blocked.write_text("")  # no folder can be made below a file, even by root
+    monkeypatch.delenv("ARMCAL_DB")
+    monkeypatch.setenv("XDG_DATA_HOME", str(blocked / "data"))
+    assert cli.main(_solve(tmp_path)) == 0
+    captured = capsys.readouterr()
+    (warning,) = [line for line in captured.err.splitlines() if "not recorded" in line]
+    assert str(blocked / "data") in warning and warning.endswith("pass --db")
+    assert (tmp_path / "p.toml").exists() and "recorded as" not in captured.out
 
 
 WRITER = textwrap.dedent(
@@ -186,3 +294,19 @@ def test_two_processes_recording_at_once_both_land(tmp_path):
         for arm in ("left", "right"):
             assert [r.parameters[0] for r in records.list(arm)] == [float(i) for i in range(200)]
         assert len({r.id for r in records.list()}) == 400
+
+
+def test_two_processes_record_into_one_postgresql_server_at_once(postgres_server, capsys):
+    url = postgres_server()
+    Records(url).close()
+    go = Path(tempfile.mkdtemp()) / "go"
+    writers = [_writer(url, 50, arm, str(go)) for arm in ("left", "right")]
+    go.touch()
+    for writer in writers:
+        assert writer.wait(timeout=120) == 0
+    assert cli.main(["history", "--db", url]) == 0
+    listing = capsys.readouterr().out.splitlines()[1:]
+    assert sorted(line.split()[3] for line in listing) == ["left"] * 50 + ["right"] * 50
+    assert cli.main(["history", "--db", url, "--arm", "left", "--json"]) == 0
+    shown = json.loads(capsys.readouterr().out)
+    assert [r["parameters"][0]["value"] for r in shown] == [float(i) for i in range(50)]

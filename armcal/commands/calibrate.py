@@ -76,6 +76,7 @@ def run(args: argparse.Namespace) -> int:
     lengths, settings = identify_options(args)
     emitter = job_emitter(args, "calibrate")
     check_capture_plan(capture_settings(args), settings)
+    outputs = outputs_from(args, args.out)
     journal = args.journal or default_journal(args.out)
     done = acquire(args, profile, journal, emitter=emitter)
     if not done.result.complete:
@@ -88,7 +89,7 @@ def run(args: argparse.Namespace) -> int:
         result,
         data,
         profile,
-        outputs_from(args, args.out),
+        outputs,
         lengths=lengths,
         journal_path=journal,
         encoder_serials=done.encoder_serials,

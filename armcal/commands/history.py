@@ -1,20 +1,22 @@
 """``armcal history``: the recorded calibrations and verifications, and what changed between two.
 
-Lists the records database (``--db``, else ``$ARMCAL_DB``, else the user's data directory),
-oldest first, optionally of one arm. ``--compare A B`` shows every parameter's change from
-record A to record B against its limit (3 combined standard deviations), F of each record's
-parameters on its own and on the other's poses, and whether the arm has changed.
+Lists the records database (``--db``: a file or ``postgresql://...``, else ``$ARMCAL_DB``, else
+the user's data directory), oldest first, optionally of one arm. ``--compare A B`` shows every
+parameter's change from record A to record B against its limit (3 combined standard
+deviations), F of each record's parameters on its own and on the other's poses, and whether the
+arm has changed; it compares two records of one kind and one arm only.
 """
 
 from __future__ import annotations
 
 import argparse
 
+from armcal.base.errors import ConfigError
 from armcal.calib.objective import objective
 from armcal.calib.parameters import NAMES, UNITS
 from armcal.change import MOVE_SIGMAS, Comparison, compare
 from armcal.commands.common import print_json
-from armcal.records import Record, Records
+from armcal.records import Record, Records, same_encoders
 
 
 def register(parser: argparse.ArgumentParser) -> None:
@@ -23,15 +25,18 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--compare", nargs=2, type=int, metavar=("A", "B"), help="compare records A and B"
     )
-    parser.add_argument("--db", metavar="PATH", help="records database")
+    parser.add_argument(
+        "--db", metavar="PATH|URL", help="records database: a file, or postgresql://..."
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    with Records(args.db) as records:
+    with Records(args.db, create=False) as records:
         if args.compare:
             first, second = (records.get(i) for i in args.compare)
+            check_comparable(first, second)
             comparison = compare(first, second)
             if args.json:
                 print_json(comparison_dict(comparison))
@@ -48,18 +53,27 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def check_comparable(a: Record, b: Record) -> None:
+    """Two records compare when they are of one kind and of one arm (same profile name, no
+    serial number that disagrees).
+
+    :raises ConfigError: saying which differs.
+    """
+    if a.kind != b.kind:
+        raise ConfigError(
+            f"record {a.id} is a {a.kind}, record {b.id} a {b.kind}: compare two calibrations "
+            "or two verifications"
+        )
+    if a.arm != b.arm or not same_encoders(a.encoder_serials, b.encoder_serials):
+        raise ConfigError(
+            f"record {a.id} is of {a.identity()}, record {b.id} of {b.identity()}: "
+            "another arm, nothing to compare"
+        )
+
+
 def listing_dict(record: Record) -> dict:
-    return {
-        "id": record.id,
-        "kind": record.kind,
-        "recorded_utc": record.recorded_utc,
-        "arm": record.arm,
-        "encoder_serials": None if record.encoder_serials is None else list(record.encoder_serials),
-        "operator": record.operator,
-        "objective_mm": record.objective_mm,
-        "verdict": record.verdict,
-        "files": record.files,
-    }
+    """Everything the record holds (:meth:`armcal.records.Record.to_dict`)."""
+    return record.to_dict()
 
 
 def listing_lines(found: list[Record]) -> list[str]:

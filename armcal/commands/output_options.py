@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from armcal.api import Outputs
+from armcal.api import Outputs, check_outputs
 from armcal.commands.common import file_path
 from armcal.events import Emitter, Event, EventCallback, human_text, json_lines
 
@@ -23,8 +23,9 @@ def add_output_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--db",
         type=file_path,
-        metavar="PATH",
-        help="records database (default $ARMCAL_DB, else $XDG_DATA_HOME/armcal/records.sqlite)",
+        metavar="PATH|URL",
+        help="records database: a file, or postgresql://user@host:port/db (default $ARMCAL_DB, "
+        "else $XDG_DATA_HOME/armcal/records.sqlite)",
     )
 
 
@@ -39,7 +40,14 @@ def add_events_option(parser: argparse.ArgumentParser) -> None:
 
 
 def outputs_from(args: argparse.Namespace, parameter_file: str | None) -> Outputs:
-    return Outputs(parameter_file, args.report, args.db, operator=args.operator)
+    """The job's outputs, checked before the work (:func:`armcal.api.check_outputs`); a
+    default records database that cannot be written is a warning on stderr."""
+    outputs, warning = check_outputs(
+        Outputs(parameter_file, args.report, args.db, operator=args.operator)
+    )
+    if warning:
+        print(f"armcal: {warning}", file=sys.stderr)
+    return outputs
 
 
 def job_emitter(args: argparse.Namespace, command: str) -> Emitter:

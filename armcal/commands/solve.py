@@ -86,10 +86,10 @@ def run(args: argparse.Namespace) -> int:
     data = read_poses(args.poses)
     lengths, settings = identify_options(args)
     emitter = Emitter(None, "solve") if args.json else job_emitter(args, "solve")
+    outputs = outputs_from(args, args.out) if args.out or args.report else None
     result = api.identify(data, profile, lengths=lengths, settings=settings, emitter=emitter)
     finished = None
-    if args.out or args.report:
-        outputs = outputs_from(args, args.out)
+    if outputs is not None:
         finished = api.finish(result, data, profile, outputs, lengths=lengths, emitter=emitter)
     if args.json:
         print_json(result.to_dict() | {"out": args.out} | _written(finished))

@@ -119,6 +119,7 @@ def run(args: argparse.Namespace) -> int:
     fit_journal = args.fit_journal
     if fit_journal is None and Path(default_journal(args.params)).exists():
         fit_journal = default_journal(args.params)
+    outputs = outputs_from(args, args.params)
     journal, serials = None, None
     if args.poses:
         if args.simulate or args.config or args.transport:
@@ -151,7 +152,7 @@ def run(args: argparse.Namespace) -> int:
         params.parameters,
         data,
         profile,
-        outputs_from(args, args.params),
+        outputs,
         journal_path=None if journal is None else journal.path,
         encoder_serials=serials,
         emitter=emitter,
