@@ -26,6 +26,7 @@ from armcal.acquisition.journal import Journal
 from armcal.acquisition.operator import InstructionListener
 from armcal.acquisition.runner import AcquisitionRunner, ProgressCallback, RunResult
 from armcal.base.blas import limit_blas_threads
+from armcal.base.clock import utc_now
 from armcal.base.errors import ConfigError
 from armcal.calib.identify import Identification, IdentifySettings
 from armcal.calib.identify import identify as identify_parameters
@@ -272,21 +273,31 @@ def parameter_file(
 
 @dataclass(frozen=True)
 class Outputs:
-    """Where a job's results go. ``report_dir`` None: next to the parameter file
-    (``params.report/``); ``db`` None: :func:`armcal.records.default_path`."""
+    """Where a job's results go, and what its report says besides the figures.
+
+    ``report_dir`` None: a folder of its own in ``params.reports/`` next to the parameter file,
+    ``params.report`` linking to the latest (:mod:`armcal.report.writer`); ``db`` None:
+    ``$ARMCAL_DB`` or :func:`armcal.records.default_path`. ``references`` names each length
+    standard (``{"A-B": {"identity": ..., "certificate": ..., "uncertainty_um": ...}}``);
+    ``simulated``: the poses came from the simulator (the certificate says so on every page).
+    """
 
     parameter_file: str | Path | None
     report_dir: str | Path | None = None
     db: str | Path | None = None
     record: bool = True
     operator: str | None = None
+    temperature_c: float | None = None
+    references: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    simulated: bool = False
 
-    def report_folder(self) -> Path | None:
-        if self.report_dir is not None:
-            return Path(self.report_dir)
-        if self.parameter_file is None:
+    def report_link(self, kind: str) -> Path | None:
+        """The link to the latest report (None: ``report_dir`` given, or no parameter file)."""
+        from armcal.report.writer import default_link
+
+        if self.report_dir is not None or self.parameter_file is None:
             return None
-        return Path(self.parameter_file).with_suffix(".report")
+        return default_link(self.parameter_file, kind)
 
 
 @dataclass
@@ -314,14 +325,18 @@ class Finished:
 
 
 def check_outputs(outputs: Outputs) -> tuple[Outputs, str | None]:
-    """Before the work: can the job be recorded? Returns the outputs to use and a warning.
+    """Before the work: can the report be written and the job recorded? Returns the outputs to
+    use and a warning.
 
     The default records database that cannot be written is a warning (``not recorded: ...;
     pass --db``) and the job goes on unrecorded; a database the user named (``--db``,
     ``$ARMCAL_DB``) that cannot be written is refused.
 
     :raises ConfigError: the named database is refused (unknown scheme, no such folder, ...).
+    :raises OutputError: the report folder cannot be made, or already holds a report.
     """
+    for kind in ("calibration", "verification"):
+        _check_report_place(outputs, kind)
     if not outputs.record:
         return outputs, None
     location = locate(outputs.db)
@@ -337,10 +352,14 @@ def check_outputs(outputs: Outputs) -> tuple[Outputs, str | None]:
 
 def _figures(result: Identification) -> dict[str, Any]:
     """What the record keeps of an identification's figures: F before and after on each set
-    of poses, the condition number, and the predicted accuracy's headline figures."""
+    of poses, F of the training fit on the held-out poses, the condition number, the bar
+    errors, and the predicted accuracy's headline figures."""
     figures = {
         **result.to_dict()["objective_mm"],
+        "objective_before_mm": result.written["before"].objective_mm,
+        "validation_objective_mm": result.after.get("holdout", result.after["train"]).objective_mm,
         "condition_number": result.precision.condition_number,
+        "length_errors_mm": result.written["after"].length_errors_mm,
     }
     accuracy = result.accuracy.to_dict()
     headline = ("worst_point_um", "median_point_um", "worst_length_um", "median_length_um")
@@ -353,37 +372,67 @@ def _sha256(path: str | Path | None) -> str | None:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
-def _header(profile: ArmProfile, serials: Sequence[int | None] | None, operator: str | None):
+def _absolute(path: str | Path | None) -> str | None:
+    return None if path is None else str(Path(path).absolute())
+
+
+def _header(
+    profile: ArmProfile,
+    serials: Sequence[int | None] | None,
+    outputs: Outputs,
+    date_utc: str,
+):
     from armcal.report.content import Header
 
     return Header(
         profile.name,
         profile.source,
         None if serials is None else tuple(serials),
-        operator,
+        outputs.operator,
+        date_utc,
+        simulated=outputs.simulated,
+        temperature_c=outputs.temperature_c,
     )
 
 
-def _check_report_folder(outputs: Outputs) -> None:
-    """A report folder that cannot be made stops the job before any file is written."""
-    from armcal.report.writer import check_folder
+def _check_report_place(outputs: Outputs, kind: str) -> None:
+    """A report folder that cannot be made, or a named one that already holds a report, stops
+    the job before any file is written."""
+    from armcal.report.writer import check_folder, check_link
 
-    folder = outputs.report_folder()
-    if folder is not None:
-        check_folder(folder)
+    link = outputs.report_link(kind)
+    if link is not None:
+        check_link(link)
+    elif outputs.report_dir is not None:
+        check_folder(outputs.report_dir)
 
 
 def _write_and_record(
     doc: dict[str, Any], record: Record, outputs: Outputs, records: Records | None
 ) -> tuple[list[Path], int | None]:
-    from armcal.report.writer import write_report  # matplotlib: only when a report is written
+    """Write the report into a folder of its own (then point the link at it) and record the
+    job with the report's absolute path and certificate number."""
+    from armcal.report import writer  # matplotlib: only when a report is written
 
-    folder = outputs.report_folder()
-    written = write_report(folder, doc) if folder is not None else []
+    link = outputs.report_link(record.kind)
+    stamp = record.recorded_utc.replace("-", "").replace(":", "")
+    name, folder = f"{stamp}-{record.kind}", None
+    if link is not None:
+        folder = writer.new_folder(writer.reports_folder(link), name)
+        name = folder.name  # "-2" when another report of this second took the name
+    elif outputs.report_dir is not None:
+        folder = Path(outputs.report_dir).absolute()
+    certificate = f"{record.arm}-{name}"
+    doc["header"]["certificate"] = certificate
+    files = {**record.files, "report": None if folder is None else str(folder.resolve())}
+    doc["files"] = {**doc["files"], **files}
+    written = writer.write_report(folder, doc) if folder is not None else []
+    if link is not None and folder is not None:
+        writer.point_link(link, folder)
     if records is None:
         return written, None
-    files = {**record.files, "report": None if folder is None else str(folder)}
-    return written, records.add(replace(record, files=files, verdict=doc["header"]["verdict"]))
+    done = replace(record, files=files, verdict=doc["header"]["verdict"], certificate=certificate)
+    return written, records.add(done)
 
 
 def finish(
@@ -396,19 +445,22 @@ def finish(
     journal_path: str | Path | None = None,
     encoder_serials: Sequence[int | None] | None = None,
     emitter: Emitter | None = None,
+    session: str | None = None,
 ) -> Finished:
     """Write the parameter file, compare with the arm's previous calibration, write the report
     and record the calibration; a ``result`` event says what was written and found.
 
     ``data`` is what was given to :func:`identify`; the report and the record keep the poses
     the fit used (``result.screening``: outliers excluded, and named in the report).
+    ``session`` says how the poses came (``new``, ``resumed``, ``reidentified``; None: a file).
     """
     from armcal.report.content import calibration_report, calibration_verdict
 
     emitter = emitter or Emitter(None, "finish")
     used = data.subset(result.screening.kept)  # the poses the fit kept (outliers excluded)
-    out = None if outputs.parameter_file is None else Path(outputs.parameter_file)
+    out = None if outputs.parameter_file is None else Path(outputs.parameter_file).absolute()
     serials = None if encoder_serials is None else tuple(encoder_serials)
+    now = utc_now()
     record = Record(
         kind="calibration",
         arm=profile.name,
@@ -423,29 +475,31 @@ def finish(
         operator=outputs.operator,
         journal_sha256=_sha256(journal_path),
         figures=_figures(result),
-        files={
-            "parameter_file": None if out is None else str(out),
-            "journal": None if journal_path is None else str(journal_path),
-        },
+        files={"parameter_file": _absolute(out), "journal": _absolute(journal_path)},
         poses=used,
+        recorded_utc=now,
+        session=session,
+        simulated=outputs.simulated,
     )
     with contextlib.ExitStack() as stack:
         # the records open first: a database that cannot be opened stops before any file
         records = stack.enter_context(Records(outputs.db)) if outputs.record else None
-        _check_report_folder(outputs)
+        _check_report_place(outputs, "calibration")
         backup = None
         if out is not None:
             backup = write_parameter_file(out, parameter_file(result, profile.name, lengths))
+            record = replace(record, parameter_file_sha256=_sha256(out))
         previous = records.previous_calibration(profile.name, serials) if records else None
         change = compare(previous, record) if previous is not None else None
         doc = calibration_report(
             result,
             used,
             profile,
-            _header(profile, serials, outputs.operator),
+            _header(profile, serials, outputs, now),
             files=record.files,
             change=None if change is None else change.to_dict(),
         )
+        doc["files"]["parameter_file_sha256"] = record.parameter_file_sha256
         written, record_id = _write_and_record(doc, record, outputs, records)
     done = Finished(doc["header"]["verdict"], out, written, record_id, change, backup)
     emitter.emit(
@@ -473,24 +527,33 @@ def finish_verification(
     """Report and record a verification of ``parameters`` on ``data``.
 
     ``verification`` is :meth:`armcal.calib.verification.Verification.to_dict` (``passed``, the
-    tolerances, per-seat and per-bar figures); ``outputs.report_dir`` None puts the report
-    next to the parameter file as ``params.verify-report/``.
+    tolerances, per-seat and per-bar figures), all of which the record keeps, with the
+    calibration that wrote the verified parameter file (found by its hash).
+    ``outputs.report_dir`` None puts the report next to the parameter file, linked as
+    ``params.verify-report``.
     """
     from armcal.report.content import verification_report
 
     emitter = emitter or Emitter(None, "verify")
     serials = None if encoder_serials is None else tuple(encoder_serials)
-    if outputs.report_dir is None and outputs.parameter_file is not None:
-        folder = Path(outputs.parameter_file).with_suffix(".verify-report")
-        outputs = replace(outputs, report_dir=folder)
+    now = utc_now()
     doc = verification_report(
-        verification, parameters, data, profile, _header(profile, serials, outputs.operator)
+        verification, parameters, data, profile, _header(profile, serials, outputs, now)
     )
+    sha = _sha256(outputs.parameter_file)
     files = {
-        "parameter_file": None if outputs.parameter_file is None else str(outputs.parameter_file),
-        "journal": None if journal_path is None else str(journal_path),
+        "parameter_file": _absolute(outputs.parameter_file),
+        "journal": _absolute(journal_path),
     }
-    doc["files"] = files
+    figures = {
+        **verification,
+        "max_deviation_mm": max(
+            (s["max_deviation_mm"] for s in verification["seats"]), default=None
+        ),
+        "max_length_error_mm": max(
+            (abs(b["error_mm"]) for b in verification["lengths"]), default=None
+        ),
+    }
     record = Record(
         kind="verification",
         arm=profile.name,
@@ -504,13 +567,26 @@ def finish_verification(
         encoder_serials=serials,
         operator=outputs.operator,
         journal_sha256=_sha256(journal_path),
-        figures={"passed": bool(verification["passed"])},
+        figures=figures,
         files=files,
         poses=data,
+        recorded_utc=now,
+        parameter_file_sha256=sha,
+        passed=bool(verification["passed"]),
+        tol_point_mm=verification["tol_point_mm"],
+        tol_length_mm=verification["tol_length_mm"],
+        simulated=outputs.simulated,
     )
     with contextlib.ExitStack() as stack:
         records = stack.enter_context(Records(outputs.db)) if outputs.record else None
+        _check_report_place(outputs, "verification")
+        verified = records.calibration_of(sha) if records is not None and sha else None
+        if verified is not None:
+            record = replace(record, verified_record=verified.id)
+        doc["verification"]["calibration_record"] = record.verified_record
+        doc["verification"]["parameter_file_sha256"] = sha
         written, record_id = _write_and_record(doc, record, outputs, records)
-    done = Finished(doc["header"]["verdict"], None, written, record_id, kind="verification")
+    out = None if outputs.parameter_file is None else Path(outputs.parameter_file).absolute()
+    done = Finished(doc["header"]["verdict"], out, written, record_id, kind="verification")
     emitter.emit("result", passed=bool(verification["passed"]), **done.to_dict())
     return done

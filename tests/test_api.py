@@ -20,11 +20,15 @@ def test_the_documented_example_runs(tmp_path, monkeypatch, capsys, records_db):
     exec(compile(example, str(API_MD), "exec"), {})
     printed = capsys.readouterr().out.splitlines()
     assert printed[0].startswith("calibrated: F ")
-    assert printed[1] == "30 poses; params.report/report.html"
+    folder = (tmp_path / "params.report").resolve()  # the link to the latest report
+    assert re.fullmatch(r"\d{8}T\d{6}Z-calibration", folder.name)
+    assert printed[1] == f"30 poses; {folder / 'report.html'}"
     assert read_parameter_file(tmp_path / "params.toml").identification["pose_count"] == 30
     report = json.loads((tmp_path / "params.report" / "report.json").read_text())
     assert report["header"]["operator"] == "example script"
-    assert report["files"]["journal"] == "session.json"
+    assert report["files"]["journal"] == str(tmp_path / "session.json")
     with Records(records_db) as records:
         (record,) = records.list()
-    assert record.journal_sha256 is not None and record.files["parameter_file"] == "params.toml"
+    assert record.journal_sha256 is not None
+    assert record.files["parameter_file"] == str(tmp_path / "params.toml")
+    assert record.files["report"] == str(folder)

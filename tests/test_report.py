@@ -168,7 +168,7 @@ def test_solve_writes_the_report_next_to_the_parameter_file(tmp_path, calibratio
     argv = ["solve", str(poses), "--algo", "lm", "--length", "A-B=300", "--out", str(out)]
     assert cli.main([*argv, "--operator", "jo"]) == 0
     printed = capsys.readouterr().out
-    assert f"report {out.with_suffix('.report') / 'report.html'}" in printed
+    assert f"report {out.with_suffix('.report').resolve() / 'report.html'}" in printed
     assert "recorded as calibration 1" in printed
     doc = json.loads((out.with_suffix(".report") / "report.json").read_text())
     assert doc["files"]["parameter_file"] == str(out) and doc["header"]["operator"] == "jo"
@@ -218,7 +218,8 @@ def test_verify_writes_its_report_and_records_it(tmp_path, profile, calibration,
     doc = json.loads((folder / "report.json").read_text())
     assert problems(doc) == [] and doc["kind"] == "verification"
     assert doc["header"]["operator"] == "V" and doc["files"]["parameter_file"] == str(params)
-    assert f"report {folder / 'report.html'}" in printed and "recorded as verification 2" in printed
+    assert f"report {folder.resolve() / 'report.html'}" in printed
+    assert "recorded as verification 2" in printed
     assert cli.main(["history", "--json"]) == 0
     kinds = [r["kind"] for r in json.loads(capsys.readouterr().out)]
     assert kinds == ["calibration", "verification"]

@@ -17,7 +17,8 @@ def add_output_options(parser: argparse.ArgumentParser) -> None:
         "--report",
         type=file_path,
         metavar="DIR",
-        help="report folder (default: params.report/ next to --out)",
+        help="report folder, new or empty (default: a folder of its own in params.reports/ "
+        "next to --out, params.report linking to the latest)",
     )
     parser.add_argument("--operator", metavar="NAME", help="who ran it, for the report header")
     parser.add_argument(
@@ -43,7 +44,13 @@ def outputs_from(args: argparse.Namespace, parameter_file: str | None) -> Output
     """The job's outputs, checked before the work (:func:`armcal.api.check_outputs`); a
     default records database that cannot be written is a warning on stderr."""
     outputs, warning = check_outputs(
-        Outputs(parameter_file, args.report, args.db, operator=args.operator)
+        Outputs(
+            parameter_file,
+            args.report,
+            args.db,
+            operator=args.operator,
+            simulated=bool(getattr(args, "simulate", False)),
+        )
     )
     if warning:
         print(f"armcal: {warning}", file=sys.stderr)

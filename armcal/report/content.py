@@ -36,6 +36,10 @@ class Header:
     encoder_serials: tuple[int | None, ...] | None = None
     operator: str | None = None
     date_utc: str = ""
+    #: The poses came from the simulator: the report says SIMULATED on every page.
+    simulated: bool = False
+    #: The temperature entered (degrees Celsius), or None: not recorded.
+    temperature_c: float | None = None
 
     def to_dict(self, data_sha256: str, verdict: str) -> dict[str, Any]:
         return {
@@ -47,6 +51,9 @@ class Header:
             "software_version": armcal.__version__,
             "data_sha256": data_sha256,
             "verdict": verdict,
+            "certificate": None,  # the record's certificate number, set when it is written
+            "simulated": self.simulated,
+            "temperature_c": self.temperature_c,
         }
 
 

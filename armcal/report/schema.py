@@ -41,6 +41,9 @@ HEADER = _object(
         "software_version": _STR,
         "data_sha256": _STR,
         "verdict": _STR,
+        "certificate": {"type": ["string", "null"]},
+        "simulated": _BOOL,
+        "temperature_c": _NUM_OR_NULL,
     }
 )
 
