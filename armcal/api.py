@@ -395,6 +395,23 @@ def _header(
     )
 
 
+def _length_standards(
+    certified_mm: Mapping[str, float], references: Mapping[str, Mapping[str, Any]]
+) -> list[dict[str, Any]]:
+    """Each bar's name and certified length, with its identity, certificate and uncertainty
+    where ``references`` names them (the report's ``length_standards``)."""
+    return [
+        {
+            "name": name,
+            "certified_mm": float(mm),
+            "identity": references.get(name, {}).get("identity"),
+            "certificate": references.get(name, {}).get("certificate"),
+            "uncertainty_um": references.get(name, {}).get("uncertainty_um"),
+        }
+        for name, mm in certified_mm.items()
+    ]
+
+
 def _check_report_place(outputs: Outputs, kind: str) -> None:
     """A report folder that cannot be made, or a named one that already holds a report, stops
     the job before any file is written."""
@@ -500,6 +517,8 @@ def finish(
             change=None if change is None else change.to_dict(),
         )
         doc["files"]["parameter_file_sha256"] = record.parameter_file_sha256
+        certified = {ref.label(): ref.length_mm for ref in lengths}
+        doc["length_standards"] = _length_standards(certified, outputs.references)
         written, record_id = _write_and_record(doc, record, outputs, records)
     done = Finished(doc["header"]["verdict"], out, written, record_id, change, backup)
     emitter.emit(
@@ -585,6 +604,8 @@ def finish_verification(
             record = replace(record, verified_record=verified.id)
         doc["verification"]["calibration_record"] = record.verified_record
         doc["verification"]["parameter_file_sha256"] = sha
+        certified = {b["placement"]: b["certified_mm"] for b in verification["lengths"]}
+        doc["length_standards"] = _length_standards(certified, outputs.references)
         written, record_id = _write_and_record(doc, record, outputs, records)
     out = None if outputs.parameter_file is None else Path(outputs.parameter_file).absolute()
     done = Finished(doc["header"]["verdict"], out, written, record_id, kind="verification")

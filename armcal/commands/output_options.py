@@ -5,9 +5,12 @@ from __future__ import annotations
 
 import argparse
 import sys
+from typing import Any
 
 from armcal.api import Outputs, check_outputs
-from armcal.commands.common import file_path
+from armcal.base.errors import ConfigError
+from armcal.base.inputfiles import read_toml
+from armcal.commands.common import file_path, number_in
 from armcal.events import Emitter, Event, EventCallback, human_text, json_lines
 
 
@@ -21,6 +24,12 @@ def add_output_options(parser: argparse.ArgumentParser) -> None:
         "next to --out, params.report linking to the latest)",
     )
     parser.add_argument("--operator", metavar="NAME", help="who ran it, for the report header")
+    parser.add_argument(
+        "--temperature",
+        type=number_in(-40.0, 60.0),
+        metavar="C",
+        help="the temperature at the arm during the job (deg C), for the certificate",
+    )
     parser.add_argument(
         "--db",
         type=file_path,
@@ -49,12 +58,47 @@ def outputs_from(args: argparse.Namespace, parameter_file: str | None) -> Output
             args.report,
             args.db,
             operator=args.operator,
+            temperature_c=args.temperature,
+            references=references_from(getattr(args, "config", None)),
             simulated=bool(getattr(args, "simulate", False)),
         )
     )
     if warning:
         print(f"armcal: {warning}", file=sys.stderr)
     return outputs
+
+
+#: What a ``[references."A-B"]`` table of the configuration may say of a length standard.
+_REFERENCE_KEYS = {"identity": str, "certificate": str, "uncertainty_um": float}
+
+
+def references_from(config: str | None) -> dict[str, dict[str, Any]]:
+    """The ``[references]`` table of the ``--config`` file: per bar (``"A-B"``) the length
+    standard's ``identity``, ``certificate`` and ``uncertainty_um`` (expanded, k = 2).
+
+    :raises ConfigError: an unknown key or a value of the wrong kind, naming it.
+    """
+    if config is None:
+        return {}
+    table = read_toml(config).get("references", {})
+    if not isinstance(table, dict):
+        raise ConfigError(f"{config}: [references] must be a table of bars")
+    found: dict[str, dict[str, Any]] = {}
+    for bar, entry in table.items():
+        where = f"{config}: [references.{bar}]"
+        if not isinstance(entry, dict):
+            raise ConfigError(f"{where} must be a table")
+        unknown = sorted(set(entry) - set(_REFERENCE_KEYS))
+        if unknown:
+            raise ConfigError(f"{where}: unknown key(s) {', '.join(unknown)}")
+        u = entry.get("uncertainty_um")
+        if u is not None and (isinstance(u, bool) or not isinstance(u, int | float) or not u > 0):
+            raise ConfigError(f"{where}: uncertainty_um must be a number above 0, got {u!r}")
+        for key in ("identity", "certificate"):
+            if key in entry and not isinstance(entry[key], str):
+                raise ConfigError(f"{where}: {key} must be text, got {entry[key]!r}")
+        found[bar.replace(" ", "")] = dict(entry)
+    return found
 
 
 def job_emitter(args: argparse.Namespace, command: str) -> Emitter:

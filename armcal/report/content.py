@@ -143,6 +143,7 @@ def calibration_report(
         "verification": None if verification is None else dict(verification),
         "change": None if change is None else dict(change),
         "files": dict(files or {}),
+        "length_standards": [],
         "plots": [],
     }
 
@@ -218,6 +219,7 @@ def verification_report(
         "verification": {**verification, "checks": checks},
         "change": None,
         "files": {},
+        "length_standards": [],
         "plots": [],
     }
 

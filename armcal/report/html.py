@@ -1,5 +1,11 @@
-"""report.html: one self-contained page (plots embedded as base64 data URIs, no outside links),
-so it opens offline and survives being mailed on its own."""
+"""report.html: the calibration certificate as one self-contained page (plots embedded as base64
+data URIs, no outside links), so it opens offline and survives being mailed on its own; its print
+CSS (A4, the arm, serials, date and certificate number on every page, "page N of M", SIMULATED
+on every page of a simulated run) is what :mod:`armcal.report.pdf` renders to report.pdf.
+
+Every number is shown with its unit and a sensible number of digits, every figure by its name
+in words: no raw keys.
+"""
 
 from __future__ import annotations
 
@@ -10,13 +16,69 @@ from typing import Any
 
 from armcal.report.plots import Plot
 
+#: The coverage factor of every expanded uncertainty the certificate states.
+COVERAGE_K = 2
+
+DECISION_RULE = (
+    "Simple acceptance (ISO 14253-5 / ASME B89.7.3.1, guard band zero): a figure conforms when "
+    "its measured value does not exceed its maximum permissible error; the measurement "
+    "uncertainty is stated, not subtracted from or added to the tolerance."
+)
+CALIBRATION_RULE = (
+    "A calibration states the identified parameters and the figures below; it is accepted when "
+    "the parameters, fitted without them, also fit the held-out poses. Conformity with "
+    "tolerances is declared by a verification (armcal verify) at seats the fit did not use, "
+    "by this rule: " + DECISION_RULE
+)
+
 _STYLE = """
-body { font-family: sans-serif; margin: 2em; max-width: 60em; color: #222; }
-table { border-collapse: collapse; margin: 0.5em 0 1.5em; }
-td, th { border: 1px solid #bbb; padding: 0.2em 0.6em; text-align: right; }
+body { font-family: 'DejaVu Sans', sans-serif; margin: 2em; max-width: 60em; color: #222;
+       font-size: 10.5pt; }
+h1 { font-size: 1.6em; margin-bottom: 0.2em; } h2 { font-size: 1.2em; margin-top: 1.2em; }
+table { border-collapse: collapse; margin: 0.4em 0 1em; }
+td, th { border: 1px solid #bbb; padding: 0.15em 0.5em; text-align: right; }
 th { background: #eee; } td.l, th.l { text-align: left; }
-.verdict { font-size: 1.2em; font-weight: bold; } .warn { color: #b00; font-weight: bold; }
-img { max-width: 100%; }
+.verdict { font-size: 1.15em; font-weight: bold; } .warn { color: #b00; font-weight: bold; }
+.fail { color: #b00; font-weight: bold; } .pass { color: #060; }
+.simulated { color: #b00; font-weight: bold; font-size: 1.3em; border: 2px solid #b00;
+             padding: 0.2em 0.5em; display: inline-block; }
+.signatures td { border: none; border-bottom: 1px solid #444; height: 2.2em; min-width: 11em;
+                 text-align: left; }
+.signatures th { background: none; border: none; text-align: left; }
+.hash { font-family: 'DejaVu Sans Mono', monospace; font-size: 0.8em; word-break: break-all; }
+figure { margin: 0.5em 0; } img { max-width: 100%; }
+@media print {
+  body { margin: 0; max-width: none; font-size: 9.5pt; }
+  h1, h2, h3 { break-after: avoid; }
+  table, figure, .keep { break-inside: avoid; }
+  .page-break { break-before: page; }
+}
+"""
+
+
+def _css_string(text: str) -> str:
+    """``text`` as a CSS string literal (a newline as CSS's line break, ``\\A``)."""
+    return '"' + text.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\A ") + '"'
+
+
+def _page_css(doc: Mapping[str, Any]) -> str:
+    """@page: A4, the running head (arm, serials, date, certificate number), page N of M and,
+    for a simulated run, SIMULATED in every page's top margin."""
+    h = doc["header"]
+    head = f"{h['arm']}\nencoders {_serials(h['encoder_serials'])}"
+    right = f"certificate {h.get('certificate') or '-'}\n{h['date_utc']}"
+    simulated = "SIMULATED" if h.get("simulated") else ""
+    box = "font-family: 'DejaVu Sans', sans-serif; font-size: 7.5pt; color: #444;"
+    return f"""
+@page {{
+  size: A4; margin: 22mm 16mm 20mm 16mm;
+  @top-left {{ content: {_css_string(head)}; {box} width: 45%; white-space: pre-wrap; }}
+  @top-center {{ content: {_css_string(simulated)}; {box} font-size: 12pt; font-weight: bold;
+                 color: #b00; }}
+  @top-right {{ content: {_css_string(right)}; {box} width: 35%; white-space: pre; }}
+  @bottom-left {{ content: {_css_string(f"armcal {h['software_version']}")}; {box} }}
+  @bottom-right {{ content: "page " counter(page) " of " counter(pages); {box} }}
+}}
 """
 
 
@@ -24,37 +86,100 @@ def _e(value: object) -> str:
     return html.escape(str(value))
 
 
-def _table(head: Sequence[str], rows: Sequence[Sequence[object]]) -> str:
-    out = ["<table><tr>", *(f"<th>{_e(h)}</th>" for h in head), "</tr>"]
+def _table(
+    head: Sequence[str], rows: Sequence[Sequence[object]], left: int = 1, cls: str = ""
+) -> str:
+    """A table; the first ``left`` columns are left-aligned (names), the rest numbers."""
+
+    def cell(tag: str, i: int, v: object) -> str:
+        return f"<{tag}{' class=l' if i < left else ''}>{_e(v)}</{tag}>"
+
+    out = [f"<table{f' class={cls}' if cls else ''}><tr>"]
+    out += [cell("th", i, h) for i, h in enumerate(head)]
+    out.append("</tr>")
     for row in rows:
-        out.append("<tr>" + "".join(f"<td>{_e(v)}</td>" for v in row) + "</tr>")
+        out.append("<tr>" + "".join(cell("td", i, v) for i, v in enumerate(row)) + "</tr>")
     out.append("</table>")
     return "".join(out)
 
 
-def _num(value: float | None, digits: int = 4) -> str:
-    return "-" if value is None else f"{value:.{digits}f}"
-
-
-def _header(doc: Mapping[str, Any]) -> str:
-    h = doc["header"]
-    serials = h["encoder_serials"]
-    known = "not read"
-    if serials is not None:
-        known = ", ".join("?" if s is None else str(s) for s in serials)
-    rows = [
-        ("arm", h["arm"]),
-        ("profile", h["profile"]),
-        ("encoder serial numbers", known),
-        ("date (UTC)", h["date_utc"]),
-        ("operator", h["operator"] or "-"),
-        ("armcal", h["software_version"]),
-        ("pose data sha256", h["data_sha256"]),
-    ]
+def _pairs(rows: Sequence[tuple[str, object]], cls: str = "") -> str:
     body = "".join(
-        f'<tr><th class="l">{_e(k)}</th><td class="l">{_e(v)}</td></tr>' for k, v in rows
+        f'<tr><th class="l">{_e(k)}</th><td class="l{" " + cls if cls else ""}">{_e(v)}</td></tr>'
+        for k, v in rows
     )
     return f"<table>{body}</table>"
+
+
+def _num(value: float | None, unit: str, digits: int = 4) -> str:
+    """``0.0123 mm``; ``-`` for a missing figure."""
+    return "-" if value is None else f"{value:.{digits}f} {unit}"
+
+
+def _um(value_mm: float | None, digits: int = 1) -> str:
+    """``12.3 µm`` from mm (a rounded -0 shown as 0)."""
+    return "-" if value_mm is None else f"{round(value_mm * 1000, digits) + 0.0:.{digits}f} \u00b5m"
+
+
+def _serials(serials: Sequence[int | None] | None) -> str:
+    if serials is None:
+        return "serials not read"
+    return ", ".join("?" if s is None else str(s) for s in serials)
+
+
+def _identity(doc: Mapping[str, Any]) -> str:
+    h, files = doc["header"], doc.get("files") or {}
+    temperature = h.get("temperature_c")
+    rows: list[tuple[str, object]] = [
+        ("certificate number", h.get("certificate") or "-"),
+        ("arm (profile)", f"{h['arm']} ({h['profile']})"),
+        ("encoder serial numbers", _serials(h["encoder_serials"])),
+        ("date (UTC)", h["date_utc"]),
+        ("operator", h["operator"] or "not named"),
+        ("temperature", "not recorded" if temperature is None else f"{temperature:.1f} \u00b0C"),
+        ("software", f"armcal {h['software_version']}"),
+        ("pose data", "SIMULATED (armcal's simulator)" if h.get("simulated") else "captured"),
+    ]
+    if files.get("parameter_file"):
+        verb = "verified" if doc["kind"] == "verification" else "written"
+        rows.append((f"parameter file {verb}", files["parameter_file"]))
+    table = _pairs(rows)
+    hashes = [("pose data sha256", h["data_sha256"])]
+    sha = files.get("parameter_file_sha256") or (doc.get("verification") or {}).get(
+        "parameter_file_sha256"
+    )
+    if sha:
+        hashes.append(("parameter file sha256", sha))
+    return table + _pairs(hashes, cls="hash")
+
+
+def _standards(doc: Mapping[str, Any]) -> str:
+    standards = doc.get("length_standards") or []
+    if not standards:
+        return (
+            "<h2>Length standard</h2><p>None: no bar of certified length was measured; the "
+            "scale is held at nominal and no length is calibrated.</p>"
+        )
+    errors = (doc.get("identification") or {}).get("length_errors_mm") or {}
+    rows = []
+    for s in standards:
+        u = s.get("uncertainty_um")
+        row = [
+            s["name"],
+            s.get("identity") or "not stated",
+            s.get("certificate") or "not stated",
+            _num(s["certified_mm"], "mm", 4),
+            "not stated" if u is None else f"{u:.1f} \u00b5m",
+        ]
+        if errors:
+            before = errors.get("before", {}).get(s["name"])
+            after = errors.get("after", {}).get(s["name"])
+            row += [_um(before), _um(after, 2)]
+        rows.append(row)
+    head = ["bar (seats)", "identity", "certificate", "certified length", f"U (k = {COVERAGE_K})"]
+    if errors:
+        head += ["error, nominal", "error, calibrated"]
+    return "<h2>Length standard</h2>" + _table(head, rows, left=3)
 
 
 def _seats(doc: Mapping[str, Any]) -> str:
@@ -65,67 +190,187 @@ def _seats(doc: Mapping[str, Any]) -> str:
             (
                 s["seat"],
                 s["poses"],
-                f"{_num(b['error']['mean'])} / {_num(a['error']['mean'])}",
-                f"{_num(b['error']['max'])} / {_num(a['error']['max'])}",
-                f"{_num(b['objective_mm'])} / {_num(a['objective_mm'])}",
-                f"{_num(b['spat_2sigma_mm'])} / {_num(a['spat_2sigma_mm'])}",
+                f"{_um(b['error']['mean'])} / {_um(a['error']['mean'])}",
+                f"{_um(b['error']['max'])} / {_um(a['error']['max'])}",
+                f"{_um(b['spat_2sigma_mm'])} / {_um(a['spat_2sigma_mm'])}",
             )
         )
-    head = ("seat", "poses", "mean E (mm)", "max E (mm)", "F (mm)", "2 sigma (mm)")
-    return "<p>before / after, every pose the fit used</p>" + _table(head, rows)
+    head = ("seat", "poses", "mean E", "largest E", "2 sigma")
+    if doc["kind"] == "verification":
+        note = "nominal / verified parameters, every verification pose"
+    else:
+        note = "nominal / identified parameters, every pose the fit used"
+    return f"<h2>Single-point repeatability</h2><p>{note}</p>" + _table(head, rows)
 
 
 def _parameters(doc: Mapping[str, Any]) -> str:
+    rows = []
+    for p in doc["parameters"]:
+        unit, digits = p["unit"], 4 if p["unit"] == "mm" else 5
+        rows.append(
+            (
+                p["name"],
+                _num(p["nominal"], unit, digits),
+                _num(p["identified"], unit, digits),
+                f"{p['change']:+.{digits}f} {unit}",
+                "held at nominal" if p["held"] else _num(p["std"], unit, digits + 1),
+            )
+        )
+    head = ("parameter", "nominal", "identified", "change", "1 sigma")
+    return "<h2>Parameters</h2>" + _table(head, rows)
+
+
+def _accuracy(doc: Mapping[str, Any]) -> str:
+    a = doc["accuracy"]
+    n = len(a.get("points_mm") or [])
+    rows: list[tuple[str, object]] = [
+        (f"point error, worst of {n} test points", _num(a["worst_point_um"], "\u00b5m", 1)),
+        ("point error, median", _num(a["median_point_um"], "\u00b5m", 1)),
+    ]
+    if a.get("worst_length_um") is None:
+        rows.append(("length error", "not calibrated: no length standard, the scale is held"))
+    else:
+        rows += [
+            ("length error, worst bar", _num(a["worst_length_um"], "\u00b5m", 1)),
+            ("length error, median", _num(a["median_length_um"], "\u00b5m", 1)),
+        ]
+    return f"<h2>Predicted accuracy (2 sigma, k = {COVERAGE_K})</h2>" + _pairs(rows)
+
+
+def _identification(doc: Mapping[str, Any]) -> str:
+    ident = doc["identification"]
+    f = ident["objective_mm"]
+    rows: list[tuple[str, object]] = [
+        ("algorithm", ident["algorithm"]),
+        ("poses", f"{ident['train_poses']} to fit, {ident['holdout_poses']} held out"),
+        ("F, nominal parameters", _num(f.get("before_all"), "mm")),
+        ("F, identified parameters", _num(f.get("written_all"), "mm")),
+    ]
+    holdout = f.get("after_holdout")
+    if holdout is not None:
+        rows.append(("F on the held-out poses", _num(holdout, "mm")))
+    rows += [
+        ("condition number", f"{ident['condition_number']:.0f}"),
+        ("held at nominal", ", ".join(ident["held_fixed"]) or "none"),
+        ("poses excluded", len(ident["screening"].get("excluded_poses", []))),
+    ]
+    return "<h2>Identification</h2>" + _pairs(rows)
+
+
+def _verification(doc: Mapping[str, Any]) -> str:
+    v = doc["verification"]
     rows = [
         (
-            p["name"],
-            p["unit"],
-            _num(p["nominal"]),
-            _num(p["identified"]),
-            f"{p['change']:+.4f}",
-            "held" if p["held"] else _num(p["std"], 5),
+            c["name"],
+            f"{c['error_um']:.1f} \u00b5m",
+            f"{c['limit_um']:.1f} \u00b5m",
+            "pass" if c["passed"] else "FAIL",
         )
-        for p in doc["parameters"]
+        for c in v["checks"]
     ]
-    return _table(("parameter", "unit", "nominal", "identified", "change", "1 sigma"), rows)
+    table = _table(("check", "measured", "maximum permissible error", "result"), rows)
+    calibration = v.get("calibration_record")
+    made_by = (
+        f"<p>The verified parameter file was written by calibration record {calibration}.</p>"
+        if calibration is not None
+        else "<p>No recorded calibration wrote the verified parameter file.</p>"
+    )
+    return "<h2>Verification</h2>" + table + made_by
 
 
-def _mapping(title: str, values: Mapping[str, Any]) -> str:
-    rows = [(k, v) for k, v in values.items() if not isinstance(v, list | dict)]
-    return f"<h2>{_e(title)}</h2>" + _table(("figure", "value"), rows)
+def _uncertainty(doc: Mapping[str, Any]) -> str:
+    """The uncertainty statement, from the predicted accuracy, with its coverage factor."""
+    k = COVERAGE_K
+    standards = [s for s in doc.get("length_standards") or [] if s.get("uncertainty_um")]
+    bar = "".join(
+        f" The length standard {s['name']} is certified with U = {s['uncertainty_um']:.1f} \u00b5m"
+        f" (k = {k})."
+        for s in standards
+    )
+    a = doc.get("accuracy")
+    if a:
+        n = len(a.get("points_mm") or [])
+        text = (
+            f"The expanded uncertainty of a point measured with these parameters, from the "
+            f"parameters' uncertainty alone, is U = {a['worst_point_um']:.1f} \u00b5m at the worst "
+            f"of {n} workspace test points (median {a['median_point_um']:.1f} \u00b5m)"
+        )
+        if a.get("worst_length_um") is not None:
+            text += (
+                f", and U = {a['worst_length_um']:.1f} \u00b5m for a length between two test "
+                f"points (median {a['median_length_um']:.1f} \u00b5m)"
+            )
+        text += (
+            f". U = k u with coverage factor k = {k}, about 95 % coverage for a normal "
+            "distribution. It does not include the probing repeatability, the length "
+            "standard's own uncertainty or thermal effects." + bar
+        )
+    else:
+        text = (
+            "The verification figures are measured values: the largest deviation of each seat "
+            f"from its mean point, the spread as 2 sigma (k = {k}), and each bar's measured "
+            "minus certified length." + bar
+        )
+    return f'<h2>Uncertainty statement</h2><p class="keep">{_e(text)}</p>'
+
+
+def _signatures() -> str:
+    rows = "".join(
+        f"<tr><th>{role}</th><td>name</td><td>signature</td><td>date</td></tr>"
+        for role in ("Operator", "Approved by")
+    )
+    return f'<h2>Signatures</h2><table class="signatures keep">{rows}</table>'
 
 
 def _plot(plot: Plot) -> str:
     data = base64.b64encode(plot.png).decode("ascii")
+    title = _e(plot.title)
     return (
-        f'<h3>{_e(plot.title)}</h3><img alt="{_e(plot.title)}" src="data:image/png;base64,{data}">'
+        f'<figure><h3>{title}</h3><img alt="{title}" src="data:image/png;base64,{data}"></figure>'
     )
 
 
 def render(doc: Mapping[str, Any], plots: Sequence[Plot]) -> str:
-    """The page: header and verdict, change warning, figures, parameters, notes, plots."""
+    """The certificate: identity, verdict and decision rule, length standard, figures,
+    uncertainty statement, signature lines, then the plots."""
+    kind = doc["kind"]
+    h = doc["header"]
+    rule = DECISION_RULE if kind == "verification" else CALIBRATION_RULE
     parts = [
         "<!DOCTYPE html><html><head><meta charset='utf-8'>",
-        f"<title>armcal {_e(doc['kind'])} report: {_e(doc['header']['arm'])}</title>",
-        f"<style>{_STYLE}</style></head><body>",
-        f"<h1>armcal {_e(doc['kind'])} report</h1>",
-        _header(doc),
-        f'<p class="verdict">{_e(doc["header"]["verdict"])}</p>',
+        f"<title>armcal {_e(kind)} certificate {_e(h.get('certificate') or '')}: {_e(h['arm'])}"
+        "</title>",
+        f"<style>{_STYLE}{_page_css(doc)}</style></head><body>",
+    ]
+    if h.get("simulated"):
+        parts.append('<p class="simulated">SIMULATED: not a measurement of a real arm</p>')
+    parts += [
+        f"<h1>{_e(kind.capitalize())} certificate</h1>",
+        _identity(doc),
+        f'<p class="verdict">{_e(h["verdict"])}</p>',
+        f"<p><b>Decision rule.</b> {_e(rule)}</p>",
     ]
     change = doc.get("change")
     if change and change.get("changed"):
         parts.append(f'<p class="warn">{_e(change["message"])}</p>')
-    if doc.get("seats"):
-        parts += ["<h2>Single-point repeatability</h2>", _seats(doc)]
-    if doc.get("parameters"):
-        parts += ["<h2>Parameters</h2>", _parameters(doc)]
-    if doc.get("accuracy"):
-        parts.append(_mapping("Predicted accuracy", doc["accuracy"]))
+    parts.append(_standards(doc))
     if doc.get("verification"):
-        parts.append(_mapping("Verification", doc["verification"]))
+        parts.append(_verification(doc))
+    if doc.get("identification"):
+        parts.append(_identification(doc))
+    if doc.get("accuracy"):
+        parts.append(_accuracy(doc))
+    parts.append(_uncertainty(doc))
+    if doc.get("seats"):
+        parts.append(_seats(doc))
     notes = (doc.get("identification") or {}).get("notes", [])
     if notes:
         parts.append("<h2>Notes</h2><ul>" + "".join(f"<li>{_e(n)}</li>" for n in notes) + "</ul>")
+    parts.append(_signatures())
+    if doc.get("parameters"):
+        parts += ['<div class="page-break"></div>', _parameters(doc)]
+    if plots:
+        parts.append("<h2>Plots</h2>")
     parts += [_plot(p) for p in plots]
     parts.append("</body></html>\n")
     return "\n".join(parts)

@@ -116,6 +116,18 @@ SCHEMA = _object(
         "verification": {**VERIFICATION, "type": ["object", "null"]},
         "change": {**CHANGE, "type": ["object", "null"]},
         "files": {"type": "object", "additionalProperties": True},
+        "length_standards": {
+            "type": "array",
+            "items": _object(
+                {
+                    "name": _STR,
+                    "certified_mm": _NUM,
+                    "identity": {"type": ["string", "null"]},
+                    "certificate": {"type": ["string", "null"]},
+                    "uncertainty_um": _NUM_OR_NULL,
+                }
+            ),
+        },
         "plots": {
             "type": "array",
             "items": _object({"file": _STR, "title": _STR, "points": {"type": "integer"}}),

@@ -1,4 +1,4 @@
-"""Writes a report folder: the PNGs, report.json and report.html, each atomically.
+"""Writes a report folder: the PNGs, report.json, report.pdf and report.html, each atomically.
 
 Each report is a folder of its own, never written over by a later run: next to the parameter
 file ``params.toml``, the reports are ``params.reports/<UTC time>-<kind>/`` and
@@ -19,6 +19,7 @@ from armcal.base.atomicfile import atomic_write_bytes
 from armcal.base.errors import OutputError
 from armcal.base.jsonvalues import finite
 from armcal.report.html import render
+from armcal.report.pdf import pdf_bytes
 from armcal.report.plots import draw_all
 
 LINK_SUFFIX = {"calibration": ".report", "verification": ".verify-report"}
@@ -119,6 +120,8 @@ def write_report(folder: str | Path, doc: MutableMapping[str, Any]) -> list[Path
     """Draw the plots ``doc`` has data for, list them in ``doc["plots"]``, write everything.
 
     Returns the files written, report.html last (a reader that finds it finds the rest).
+    Everything is made before the first file is written: a PDF that cannot be made leaves
+    the folder empty, not half written.
 
     :raises OutputError: the folder cannot be made or a file in it cannot be written.
     """
@@ -129,7 +132,9 @@ def write_report(folder: str | Path, doc: MutableMapping[str, Any]) -> list[Path
     files.append(
         ("report.json", (json.dumps(finite(doc), indent=1, allow_nan=False) + "\n").encode())
     )
-    files.append(("report.html", render(doc, plots).encode()))
+    page = render(doc, plots)
+    files.append(("report.pdf", pdf_bytes(page)))
+    files.append(("report.html", page.encode()))
     for name, data in files:
         try:
             atomic_write_bytes(folder / name, data, backup=False)
