@@ -93,6 +93,21 @@ def test_solve_and_fk_run_from_a_readonly_install(readonly_install):
     assert not list(readonly_install["packages"].rglob("*.nbi"))  # nothing cached in the tree
 
 
+def test_solve_with_a_readonly_home_writes_its_files_and_warns_it_is_not_recorded(
+    readonly_install,
+):
+    out = readonly_install["tmp"] / "p.toml"
+    solved = run_readonly(
+        readonly_install, "solve", str(POSES), "--algo", "lm", "--seed", "1", "--out", str(out)
+    )
+    assert solved.returncode == 0, solved.stderr
+    (warning,) = [line for line in solved.stderr.splitlines() if "not recorded" in line]
+    assert str(readonly_install["home"]) in warning and warning.endswith("; pass --db")
+    assert out.exists() and (out.with_suffix(".report") / "report.pdf").exists()
+    assert "recorded as" not in solved.stdout
+    assert not list(readonly_install["home"].rglob("*"))  # nothing made in the home
+
+
 def test_no_writable_directory_at_all_compiles_in_memory(tmp_path, monkeypatch, caplog):
     blocked = tmp_path / "a-file"
     blocked.write_text("")  # a directory below a file cannot be made, even by root
