@@ -213,6 +213,8 @@ class CaptureEvent:
     #: ``{"op": "seat", "seat": "B"}``, ``{"op": "swing", "joint": 4, "range_deg": 180}``.
     instruction: Mapping[str, object] | None = None
     fault: FaultEvent | None = None
+    #: The figures the message states, by name (a prediction's: ``worst_point_um``, ...).
+    figures: Mapping[str, object] | None = None
 
 
 @dataclass(frozen=True)

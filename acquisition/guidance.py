@@ -413,7 +413,14 @@ class Guide:
         text += f" ({update.poses} poses; update {update.duration_s * 1000:.0f} ms)"
         if target is not None:
             text += f"; target {target:g} um"
-        out = [CaptureEvent(EventKind.PREDICTION, text, t, machine.seat)]
+        figures = {
+            "worst_point_um": prediction.worst_point_um,
+            "worst_length_um": prediction.worst_length_um,
+            "poses": update.poses,
+            "update_ms": round(update.duration_s * 1000),
+            "target_um": target,
+        }
+        out = [CaptureEvent(EventKind.PREDICTION, text, t, machine.seat, figures=figures)]
         open_ended = _open_ended(machine)
         if target is not None and open_ended and self._reached(prediction, target):
             text = f"target {target:g} um reached after {update.poses} poses: predicted "

@@ -79,6 +79,8 @@ def _capture_fields(event: CaptureEvent) -> dict[str, Any]:
             "nearest": event.rejection.nearest,
             "detail": event.rejection.reason,
         }
+    if event.figures is not None:
+        fields |= dict(event.figures)
     if event.fault is not None:
         fault = dataclasses.asdict(event.fault)
         fields |= {"fault_" + k if k == "message" else k: v for k, v in fault.items()}

@@ -3,6 +3,7 @@ the forecast worker that never blocks the reading loop, and a guided simulated a
 
 from __future__ import annotations
 
+import json
 import threading
 from dataclasses import dataclass
 
@@ -225,6 +226,9 @@ def test_the_forecast_runs_on_a_worker_and_never_blocks_the_reading_loop(seat_a)
         guide.close()
     assert prediction.kind is EventKind.PREDICTION
     assert prediction.message.startswith("predicted worst point error 5.0 um (2 sigma)")
+    assert prediction.figures is not None
+    assert prediction.figures["worst_point_um"] == 5.0 and prediction.figures["target_um"] is None
+    assert f"({prediction.figures['poses']} poses;" in prediction.message
 
 
 FAST = ["--sim-move-s", "0.1", "--sim-hold-s", "0.2", "--sim-transit-s", "0.4", "--hold-s", "0.1"]
@@ -234,9 +238,15 @@ def test_a_guided_simulated_capture_stops_at_its_target(tmp_path, capsys):
     journal = tmp_path / "session.json"
     argv = ["acquire", "--simulate", *FAST, "--seats", "A,B", "--poses-per-seat", "12"]
     argv += ["--target-um", "500", "--max-poses", "60", "--journal", str(journal)]
-    assert cli.main(argv) == 0
-    err = capsys.readouterr().err
+    assert cli.main([*argv, "--events", "json"]) == 0
+    out, err = capsys.readouterr()
     assert "target 500 um reached" in err and "forecast updates" in err
+    predictions = [e for e in map(json.loads, out.splitlines()) if e["event"] == "prediction"]
+    assert predictions  # each carries the figures its message states
+    for event in predictions:
+        assert event["target_um"] == 500
+        assert f"worst point error {event['worst_point_um']:.1f} um" in event["message"]
+        assert f"({event['poses']} poses; update {event['update_ms']} ms)" in event["message"]
     done = read_journal(journal)
     assert 24 <= len(done.poses) < 60
     guidance = done.runs[-1]["guidance"]
