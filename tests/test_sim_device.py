@@ -115,3 +115,22 @@ def test_no_simulator_outlives_its_parent(how):
         if parent.poll() is None:
             parent.kill()
             parent.wait()
+
+
+def test_a_run_from_a_folder_holding_junk_armcal_and_calib_folders_works(tmp_path):
+    """The child is started with ``python -P``: the working directory cannot shadow the package."""
+    for name in ("armcal", "calib", "sim_fixtures"):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "__init__.py").write_text("raise ImportError('junk, not armcal')\n")
+    armcal = Path(sys.executable).parent / "armcal"  # the console script a user runs
+    argv = [str(armcal), "acquire", "--simulate", "--seats", "A", "--poses-per-seat", "3"]
+    argv += ["--sim-move-s", "0.1", "--sim-hold-s", "0.2", "--hold-s", "0.1"]
+    done = subprocess.run(
+        [*argv, "--journal", "j.json", "--out", "p.csv"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stderr
+    assert len((tmp_path / "p.csv").read_text().splitlines()) == 4  # header and 3 poses
