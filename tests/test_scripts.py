@@ -55,3 +55,13 @@ def test_without_vcan_fails_when_ci_requires_it(no_vcan_path):
     done = run_test_vcan(no_vcan_path, require="1")
     assert done.returncode == 1
     assert "FAILED: the vcan tests did not run" in done.stderr
+
+
+def test_a_linux_uml_hidden_by_a_non_executable_file_counts_as_missing(no_vcan_path):
+    """As when a bind mount hides the binary: found on PATH, but not something to run."""
+    hidden = Path(no_vcan_path) / "linux.uml"
+    hidden.write_text("")
+    hidden.chmod(0o644)
+    done = run_test_vcan(no_vcan_path, require=None)
+    assert done.returncode == 0, done.stderr
+    assert "user-mode-linux (linux.uml) is not installed" in done.stderr
