@@ -5,7 +5,11 @@ session started and each run that added to it, every captured pose with its stil
 the poses rejected (duplicates, outliers) and the fault events seen. It is replaced with
 :func:`armcal.base.atomicfile.atomic_write_bytes` (temporary file, fsync, rename), so a crash at any
 moment leaves the previous or the new journal, never a torn one: nothing already captured is
-lost. A new run given an existing journal continues from it.
+lost. A new run given an unfinished journal continues from it and says so; a finished one
+(its capture completed) is never reused silently: :meth:`Journal.open` refuses it unless a new
+session is asked for (the old journal is archived beside it, never deleted), and
+:func:`reidentify` reads it to identify the same poses again. A resume whose encoders' serial
+numbers differ from the journal's is refused: another arm.
 """
 
 from __future__ import annotations
@@ -13,6 +17,7 @@ from __future__ import annotations
 import collections
 import json
 import math
+import os
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -27,7 +32,7 @@ from armcal.base.errors import ArmcalError, ConfigError, DataFileError
 from armcal.base.inputfiles import read_input_text
 from armcal.calib.posedata import READING_LIMIT_DEG, PoseData
 from armcal.calib.posefile import write_poses
-from armcal.drivers.base import FaultEvent
+from armcal.drivers.base import FaultEvent, same_encoders
 
 FORMAT = "armcal-acquisition-journal"
 FORMAT_VERSION = 1
@@ -54,6 +59,10 @@ class Journal:
     _incidents: set[int] = field(default_factory=set, init=False, repr=False, compare=False)
     #: Results of ``armcal verify`` runs on these poses (:mod:`armcal.acquisition.verification`).
     verifications: list[dict[str, Any]] = field(default_factory=list)
+    #: When the capture completed (every seat full, or the guide's target reached); None: not.
+    completed_utc: str | None = None
+    #: The encoders' serial numbers the session's first connect read (None: not read).
+    encoder_serials: list[int | None] | None = None
 
     @classmethod
     def create(cls, path: str | Path, settings: CaptureSettings, profile_name: str) -> Journal:
@@ -61,26 +70,95 @@ class Journal:
 
     @classmethod
     def open(
-        cls, path: str | Path, settings: CaptureSettings, profile_name: str, source: str
+        cls,
+        path: str | Path,
+        settings: CaptureSettings,
+        profile_name: str,
+        source: str,
+        *,
+        new_session: bool = False,
     ) -> Journal:
-        """Resume the journal at ``path`` if there is one, else start one; record this run.
+        """Resume the unfinished journal at ``path`` if there is one, else start one; record
+        this run. ``new_session``: archive an existing journal (:func:`archive`) and start anew.
 
-        Nothing is written until :meth:`save` (the runner saves once the source is open).
+        Nothing is written until :meth:`save` (the runner saves once the source is open), but
+        the archived journal, which is moved at once.
 
         :raises DataFileError: the existing file is not a valid journal.
-        :raises ConfigError: it belongs to another arm, or holds seats this run does not name.
+        :raises ConfigError: it is finished (naming ``--new-session`` and ``--reidentify``),
+            belongs to another arm, or holds seats this run does not name.
         """
         path = Path(path)
+        if path.exists():
+            journal = read_journal(path)
+            if new_session:
+                archive(journal)
+            elif journal.finished_for(settings):
+                raise ConfigError(
+                    f"{path}: the session of {journal.started_utc} is finished "
+                    f"({journal.summary()}): pass --new-session to capture a new one (this "
+                    "journal is archived beside it, with its date) or --reidentify to identify "
+                    "the same poses again"
+                )
         if not path.exists():
             journal = cls.create(path, settings, profile_name)
         else:
-            journal = read_journal(path)
             journal.check_resumable(settings, profile_name)
             journal.settings = settings
         journal.runs.append(
             {"started_utc": utc_now(), "source": source, "poses_before": len(journal.poses)}
         )
         return journal
+
+    @property
+    def resumed(self) -> bool:
+        """This run continues a session that already had poses."""
+        return bool(self.runs) and self.runs[-1].get("poses_before", 0) > 0
+
+    def finished_for(self, settings: CaptureSettings) -> bool:
+        """The capture completed, and a run with ``settings`` would add nothing to it (no new
+        seat, no more poses per seat, no higher ``max_poses``): resuming it would silently
+        identify the old poses again. Journals written before completion was recorded count
+        as completed when every seat has its poses (with ``max_poses``: that many in all)."""
+        counts = collections.Counter(p.seat for p in self.poses)
+        completed = self.completed_utc is not None or (
+            len(self.poses) >= self.settings.max_poses
+            if self.settings.max_poses is not None
+            else all(counts[seat] >= self.settings.poses_per_seat for seat in self.settings.seats)
+        )
+        more_poses = any(counts[seat] < settings.poses_per_seat for seat in settings.seats)
+        more_in_all = settings.max_poses is not None and (
+            self.settings.max_poses is None or settings.max_poses > self.settings.max_poses
+        )
+        return completed and not (more_poses or more_in_all)
+
+    def summary(self) -> str:
+        """``47 poses in A, B``."""
+        seats = [seat for seat in self.settings.seats if any(p.seat == seat for p in self.poses)]
+        return f"{len(self.poses)} poses in {', '.join(seats) or 'no seat'}"
+
+    def session_message(self) -> str:
+        """What this run does with the journal: resume it, or start a session."""
+        if self.resumed:
+            return f"resuming session of {self.started_utc}: {self.summary()}"
+        return f"new session {self.started_utc}: journal {self.path}"
+
+    def check_encoders(self, serials: Sequence[int | None] | None) -> None:
+        """Record the encoders' serial numbers at the session's first connect; refuse others.
+
+        :raises ConfigError: a joint's serial number differs from the journal's: another arm.
+        """
+        if serials is None:
+            return
+        if self.encoder_serials is None:
+            self.encoder_serials = list(serials)
+            return
+        if not same_encoders(self.encoder_serials, serials):
+            raise ConfigError(
+                f"{self.path}: the session's encoders have serial numbers "
+                f"{self.encoder_serials}, these {list(serials)}: another arm; pass "
+                "--new-session to start its own session (this journal is archived, kept)"
+            )
 
     def check_resumable(self, settings: CaptureSettings, profile_name: str) -> None:
         if profile_name != self.profile_name:
@@ -156,6 +234,8 @@ class Journal:
             "fault_counts": dict(self.fault_counts),
             "faults": [asdict(f) for f in self.faults],
             "verifications": self.verifications,
+            "completed_utc": self.completed_utc,
+            "encoder_serials": self.encoder_serials,
         }
 
     def pose_data(self) -> PoseData:
@@ -228,6 +308,63 @@ def _from_doc(path: Path, doc: Mapping[str, Any]) -> Journal:
         journal.fault_counts[kind] = count
     if "verifications" in doc:  # journals written before armcal verify have none
         journal.verifications = list(_get(doc, "verifications", list))
+    completed = doc.get("completed_utc")  # absent before completion was recorded
+    if completed is not None and not isinstance(completed, str):
+        raise ConfigError(f"completed_utc must be a timestamp, got {completed!r}")
+    journal.completed_utc = completed
+    serials = doc.get("encoder_serials")
+    if serials is not None and not (
+        isinstance(serials, list)
+        and len(serials) == 6
+        and all(s is None or (isinstance(s, int) and not isinstance(s, bool)) for s in serials)
+    ):
+        raise ConfigError(f"encoder_serials must be 6 serial numbers or null, got {serials!r}")
+    journal.encoder_serials = serials
+    return journal
+
+
+def archive(journal: Journal) -> Path:
+    """Move the journal aside, next to it, named by its session's start:
+    ``params.journal.json`` -> ``params.journal.20261217T081112Z.json`` (``-2`` ... if taken).
+    Never deleted, never written over.
+
+    :raises ConfigError: it cannot be moved.
+    """
+    stamp = journal.started_utc.replace("-", "").replace(":", "")
+    stem, suffix = journal.path.stem, journal.path.suffix
+    for n in range(1, 1000):
+        name = f"{stem}.{stamp}{'' if n == 1 else f'-{n}'}{suffix}"
+        target = journal.path.with_name(name)
+        if target.exists():
+            continue
+        try:
+            os.link(journal.path, target)  # fails rather than replace one made meanwhile
+            journal.path.unlink()
+        except FileExistsError:
+            continue
+        except OSError as err:
+            raise ConfigError(f"{journal.path}: cannot be archived as {target}: {err}") from err
+        return target
+    raise ConfigError(f"{journal.path}: 999 archived journals of that session exist")
+
+
+def reidentify(path: str | Path, profile_name: str) -> Journal:
+    """The finished session at ``path``, to identify its poses again (nothing is captured).
+
+    :raises DataFileError: no journal there, or not a valid one.
+    :raises ConfigError: another arm's, or unfinished (resume it instead).
+    """
+    journal = read_journal(path)
+    if journal.profile_name != profile_name:
+        raise ConfigError(
+            f"{journal.path}: a journal of arm {journal.profile_name!r}, "
+            f"this run is for {profile_name!r}"
+        )
+    if not journal.finished_for(journal.settings):
+        raise ConfigError(
+            f"{journal.path}: the session of {journal.started_utc} is not finished "
+            f"({journal.summary()}): resume it without --reidentify"
+        )
     return journal
 
 

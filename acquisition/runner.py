@@ -27,6 +27,7 @@ from dataclasses import dataclass
 from armcal.acquisition.capture import CaptureEvent, CaptureMachine, CaptureState, Progress
 from armcal.acquisition.giveup import GiveUpRule
 from armcal.acquisition.journal import Journal
+from armcal.base.clock import utc_now
 from armcal.drivers.base import EncoderSource, FaultEvent
 from armcal.drivers.errors import DriverError
 
@@ -134,6 +135,8 @@ class AcquisitionRunner:
             if self._source is not None:
                 self._source.close()
                 self._source = None
+            if self._done():
+                self.journal.completed_utc = utc_now()  # finished: never resumed silently
             self.journal.save()
         return RunResult(
             complete=self._done(),

@@ -37,6 +37,7 @@ from armcal.base.clock import utc_now
 from armcal.base.errors import ConfigError
 from armcal.calib.parameters import NAMES, UNITS
 from armcal.calib.posedata import PoseData
+from armcal.drivers.base import same_encoders
 
 ENV_VAR = "ARMCAL_DB"
 #: Seconds a writer waits for another process's transaction before giving up.
@@ -615,9 +616,3 @@ class Records:
         )
         return found[-1] if found else None
 
-
-def same_encoders(a: Sequence[int | None] | None, b: Sequence[int | None] | None) -> bool:
-    """False only when both name a serial number for some joint and they differ."""
-    if a is None or b is None:
-        return True
-    return all(x is None or y is None or x == y for x, y in zip(a, b, strict=True))

@@ -308,3 +308,11 @@ class EncoderSource:
 
 def _with_events(sample: Sample, events: tuple[FaultEvent, ...]) -> Sample:
     return replace(sample, events=events)
+
+
+def same_encoders(a: Sequence[int | None] | None, b: Sequence[int | None] | None) -> bool:
+    """Two sets of six serial numbers are of the same arm: False only when both name a
+    serial number for some joint and they differ."""
+    if a is None or b is None:
+        return True
+    return all(x is None or y is None or x == y for x, y in zip(a, b, strict=True))

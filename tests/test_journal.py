@@ -148,3 +148,73 @@ def test_fault_list_is_bounded_but_counted(tmp_path, monkeypatch):
         journal.add_fault(FaultEvent(float(i), "FrameError", f"crc {i}"))
     assert [f.message for f in journal.faults] == ["crc 2", "crc 3", "crc 4"]
     assert journal.fault_counts["FrameError"] == 5
+
+
+def finished(path):
+    """A journal whose capture completed: two poses in each of A and B."""
+    journal = Journal.open(path, SETTINGS, "table1", "can virtual")
+    for k, seat in enumerate("AABB"):
+        journal.add_pose(pose(seat, k))
+    journal.completed_utc = "2026-12-17T08:00:00Z"
+    journal.save()
+    return journal
+
+
+def test_an_unfinished_journal_resumes_and_says_so(tmp_path):
+    path = tmp_path / "session.json"
+    first = Journal.open(path, SETTINGS, "table1", "can virtual")
+    assert first.session_message().startswith("new session ")
+    first.add_pose(pose("A", 1))
+    first.save()
+    again = Journal.open(path, SETTINGS, "table1", "can virtual")
+    assert again.session_message() == f"resuming session of {first.started_utc}: 1 poses in A"
+
+
+def test_a_finished_journal_is_refused_naming_both_choices(tmp_path):
+    path = tmp_path / "session.json"
+    finished(path)
+    before = path.read_bytes()
+    with pytest.raises(ConfigError, match="is finished") as refused:
+        Journal.open(path, SETTINGS, "table1", "can virtual")
+    assert "--new-session" in str(refused.value) and "--reidentify" in str(refused.value)
+    assert "4 poses in A, B" in str(refused.value) and path.read_bytes() == before
+    more = CaptureSettings(seats=("A", "B"), poses_per_seat=3)  # asks for more: a resume
+    assert len(Journal.open(path, more, "table1", "can virtual").poses) == 4
+
+
+def test_a_new_session_archives_the_old_journal_beside_it(tmp_path):
+    path = tmp_path / "session.json"
+    old = finished(path)
+    before = path.read_bytes()
+    for _ in range(2):  # twice in one second: two archives, neither written over
+        fresh = Journal.open(path, SETTINGS, "table1", "can virtual", new_session=True)
+        assert fresh.poses == [] and not fresh.resumed
+        fresh.save()
+    stamp = old.started_utc.replace("-", "").replace(":", "")
+    archived = {p.name for p in tmp_path.iterdir() if p.name != "session.json"}
+    assert archived == {f"session.{stamp}.json", f"session.{stamp}-2.json"}
+    assert (tmp_path / f"session.{stamp}.json").read_bytes() == before
+
+
+def test_reidentify_reads_a_finished_session_only(tmp_path):
+    path = tmp_path / "session.json"
+    old = finished(path)
+    again = journal_module.reidentify(path, "table1")
+    assert again.poses == old.poses and again.pose_data().digest() == old.pose_data().digest()
+    with pytest.raises(ConfigError, match="a journal of arm 'table1'"):
+        journal_module.reidentify(path, "table2")
+    filled(tmp_path / "part.json")
+    with pytest.raises(ConfigError, match="not finished"):
+        journal_module.reidentify(tmp_path / "part.json", "table1")
+
+
+def test_a_resume_with_other_encoder_serials_is_refused(tmp_path):
+    path = tmp_path / "session.json"
+    journal = Journal.open(path, SETTINGS, "table1", "can virtual")
+    journal.check_encoders((11, 12, 13, 14, 15, 16))
+    journal.save()
+    again = Journal.open(path, SETTINGS, "table1", "can virtual")
+    assert again.encoder_serials == [11, 12, 13, 14, 15, 16]
+    again.check_encoders((11, 12, 13, 14, 15, None))  # a node that did not say: not another arm
+    with pytest.raises(ConfigError, match="another arm"):
+        again.check_encoders((11, 12, 13, 99, 15, 16))
