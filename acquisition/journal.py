@@ -82,6 +82,15 @@ class Journal:
         )
         return journal
 
+    def encoder_serials(self) -> tuple[int | None, ...] | None:
+        """The encoder serials of the latest run that read them (None: no run did): the
+        record of a calibration from this journal names the encoders."""
+        for run in reversed(self.runs):
+            found = run.get("encoder_serials")
+            if found is not None:
+                return tuple(found)
+        return None
+
     def check_resumable(self, settings: CaptureSettings, profile_name: str) -> None:
         if profile_name != self.profile_name:
             raise ConfigError(

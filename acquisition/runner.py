@@ -58,6 +58,7 @@ class AcquisitionRunner:
     :param machine: the capture state machine, already holding the journal's poses.
     :param journal: where everything is recorded.
     :param read_timeout_s: longest a read blocks (bounds the reaction to :meth:`stop`).
+    :param stop: the event that ends the run when set (a caller's cancel); :meth:`stop` sets it.
     """
 
     def __init__(
@@ -72,17 +73,19 @@ class AcquisitionRunner:
         reopen_after_s: float = 3.0,
         reopen_interval_s: float = 1.0,
         progress_interval_s: float = 0.1,
+        stop: threading.Event | None = None,
     ) -> None:
         self._open_source = open_source
         self.machine = machine
         self.journal = journal
         self._progress = progress
-        self._guide = guide
+        #: Called after every read (:data:`GuideCallback`); may be set until :meth:`run`.
+        self.guide = guide
         self.read_timeout_s = read_timeout_s
         self._give_up = GiveUpRule(reopen_after_s)
         self.reopen_interval_s = reopen_interval_s
         self.progress_interval_s = progress_interval_s
-        self._stop = threading.Event()
+        self._stop = stop if stop is not None else threading.Event()
         self._requests: queue.SimpleQueue[Callable[[float], list[CaptureEvent]]] = (
             queue.SimpleQueue()
         )
@@ -195,8 +198,8 @@ class AcquisitionRunner:
         return self.machine.fault(fault)
 
     def _emit(self, events: list[CaptureEvent]) -> None:
-        if self._guide is not None:
-            events = [*events, *self._guide(self.machine, events)]
+        if self.guide is not None:
+            events = [*events, *self.guide(self.machine, events)]
         changed = False
         for event in events:
             if event.pose is not None:

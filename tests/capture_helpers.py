@@ -6,11 +6,31 @@ import numpy as np
 import pytest
 
 from armcal.calib.profile import load_profile
-from armcal.drivers.base import EncoderStatus, Sample
+from armcal.drivers.base import EncoderSource, EncoderStatus, JointScaling, Sample
 from armcal.sim_fixtures.arm import NO_NOISE, simulate_capture
 
 RATE_HZ = 100.0
 OK6 = (EncoderStatus.OK,) * 6
+
+
+class ScriptedSource(EncoderSource):
+    """Delivers the script's samples and raises its exceptions, in order, shared across reopens."""
+
+    def __init__(self, script) -> None:
+        super().__init__(JointScaling((1 << 19,) * 6))
+        self.script = script
+
+    def _open_internal(self) -> None:
+        pass
+
+    def _read_internal(self, timeout_s: float):
+        item = next(self.script)
+        if isinstance(item, BaseException):
+            raise item
+        return item
+
+    def _close_internal(self) -> None:
+        pass
 
 
 def sample(t_s, angles, *, status=OK6, events=(), poll_s=None):

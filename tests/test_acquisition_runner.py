@@ -6,33 +6,12 @@ import itertools
 import threading
 
 import numpy as np
-from capture_helpers import sample, seats_fixture, visits  # noqa: F401 - fixture
+from capture_helpers import ScriptedSource, sample, seats_fixture, visits  # noqa: F401 - fixture
 
 from armcal.acquisition.capture import CaptureMachine, CaptureSettings, CaptureState, EventKind
 from armcal.acquisition.journal import Journal, read_journal
 from armcal.acquisition.runner import AcquisitionRunner
-from armcal.drivers.base import EncoderSource, JointScaling
 from armcal.drivers.errors import BusError, DriverInitError, EncoderFaultError, EncoderTimeoutError
-
-
-class ScriptedSource(EncoderSource):
-    """Delivers the script's samples and raises its exceptions, in order, shared across reopens."""
-
-    def __init__(self, script) -> None:
-        super().__init__(JointScaling((1 << 19,) * 6))
-        self.script = script
-
-    def _open_internal(self) -> None:
-        pass
-
-    def _read_internal(self, timeout_s: float):
-        item = next(self.script)
-        if isinstance(item, BaseException):
-            raise item
-        return item
-
-    def _close_internal(self) -> None:
-        pass
 
 
 def make_runner(tmp_path, profile, script, *, opener=None, auto=True, per_seat=3, watch=None, **kw):

@@ -15,16 +15,24 @@ API_MD = Path(__file__).parent.parent / "docs" / "api.md"
 
 
 def test_the_documented_example_runs(tmp_path, monkeypatch, capsys, records_db):
+    """Calibrate, verify, solve, list and compare through armcal.api alone, as documented."""
     (example,) = re.findall(r"```python\n(.*?)```", API_MD.read_text(), re.S)
+    assert "import armcal." not in example and "from armcal." not in example
     monkeypatch.chdir(tmp_path)
     exec(compile(example, str(API_MD), "exec"), {})
     printed = capsys.readouterr().out.splitlines()
     assert printed[0].startswith("calibrated: F ")
     assert printed[1] == "30 poses; params.report/report.html"
+    assert re.fullmatch(r"predicted worst point error \d+\.\d um", printed[2])
+    assert printed[3] == "verification passed"
+    assert printed[4] == "['calibration', 'verification', 'calibration']"
+    assert printed[5].startswith("no change beyond the uncertainties since "), printed[5]
     assert read_parameter_file(tmp_path / "params.toml").identification["pose_count"] == 30
     report = json.loads((tmp_path / "params.report" / "report.json").read_text())
     assert report["header"]["operator"] == "example script"
-    assert report["files"]["journal"] == "session.json"
+    assert report["files"]["journal"] == "params.journal.json"
     with Records(records_db) as records:
-        (record,) = records.list()
-    assert record.journal_sha256 is not None and record.files["parameter_file"] == "params.toml"
+        first, verification, second = records.list()
+    assert first.journal_sha256 is not None and first.files["parameter_file"] == "params.toml"
+    assert first.encoder_serials is not None and verification.kind == "verification"
+    assert second.files["parameter_file"] == "again.toml"

@@ -71,7 +71,7 @@ async def puppet_capture(tmp_path, profile, settings, seats, size):
     yields (pilot, capture screen, puppet)."""
     puppet = PuppetSource()
     puppet.angles = seats["A"][0]
-    app = ArmcalApp(make_session(tmp_path, profile, None, capture=settings, open_source=puppet))
+    app = ArmcalApp(make_session(tmp_path, profile, None, capture=settings, opener=puppet))
     async with app.run_test(size=size) as pilot:
         await pilot.press("c")
         yield pilot, await screen_of(pilot, CaptureScreen), puppet

@@ -16,6 +16,7 @@ from tui_helpers import FrozenApp, captured_journal, fault, make_session
 
 from armcal.acquisition.capture import CaptureMachine, CaptureSettings
 from armcal.acquisition.guidance import joint_coverage_deg
+from armcal.api import Stage
 from armcal.calib.identify import identify
 from armcal.tui.screens import CaptureView
 from armcal.tui.session import LiveReading, Session
@@ -100,7 +101,7 @@ def test_identification_screen(snap_compare, session):
         await pilot.pause()
         screen = pilot.app.screen
         screen.show_start()
-        screen.show_step("mcso", 2427, 0.05382, 3.0)
+        screen.show_step(Stage.SWARM, 2427, 0.05382, 3.0)
 
     identifying = dataclasses.replace(
         session, identify=dataclasses.replace(session.identify, algorithm="mcso+lm")

@@ -10,8 +10,8 @@ import pytest
 
 from armcal.acquisition.capture import CapturedPose, CaptureSettings, Stillness
 from armcal.acquisition.journal import Journal
+from armcal.api import TOL_POINT_MM, Source
 from armcal.calib.identify import IdentifySettings
-from armcal.commands.verify import TOL_POINT_MM
 from armcal.drivers import EncoderSource, open_source
 from armcal.drivers.base import EncoderStatus, FaultEvent, JointScaling, Sample
 from armcal.drivers.errors import DriverInitError, EncoderTimeoutError
@@ -19,7 +19,7 @@ from armcal.sim_fixtures.arm import Noise, simulate_capture
 from armcal.tui.app import ArmcalApp
 from armcal.tui.calibrate import CalibrateScreen
 from armcal.tui.screens import CaptureScreen, LiveScreen
-from armcal.tui.session import Session, new_runner
+from armcal.tui.session import Session, new_acquisition
 
 #: Pilot pauses before a wait gives up: a guard against a hang, not a timing assertion.
 MAX_PAUSES = 400
@@ -47,15 +47,18 @@ def no_encoders() -> EncoderSource:
     raise DriverInitError("no encoders in this test")
 
 
-def make_session(folder: Path, profile, channel: str | None, **changes) -> Session:
-    """A session on the simulated nodes at ``channel`` (None: no encoders connected)."""
+def make_session(
+    folder: Path, profile, channel: str | None, *, opener=None, source_name=None, **changes
+) -> Session:
+    """A session on the simulated nodes at ``channel`` (None: no encoders connected), or on
+    ``opener``'s encoders."""
 
     def on_channel() -> EncoderSource:
         return open_source("can", interface="virtual", channel=channel, counts_per_rev=CPR, **LIGHT)
 
+    opener = opener or (no_encoders if channel is None else on_channel)
     fields = {
-        "open_source": no_encoders if channel is None else on_channel,
-        "source_name": f"can {channel}",
+        "source": Source("can", {}, source_name or f"can {channel}", opener=opener),
         "profile": profile,
         "display_params": profile.nominal,
         "capture": CaptureSettings(),
@@ -127,7 +130,7 @@ class FrozenCapture(CaptureScreen):
     """A runner to take the keys, never run: the test shows fixed progress."""
 
     def start(self) -> None:
-        self.runner = new_runner(self.session, lambda progress, events: None)
+        self.runner = new_acquisition(self.session, lambda progress, events: None).runner
 
 
 class FrozenApp(ArmcalApp):

@@ -20,8 +20,8 @@ from textual.worker import Worker, get_current_worker
 from armcal import api
 from armcal.acquisition.capture import CaptureMachine, CaptureState
 from armcal.acquisition.journal import Journal, read_journal
-from armcal.base.errors import ArmcalError
-from armcal.calib.identify import Identification, identify
+from armcal.base.errors import ArmcalError, Cancelled
+from armcal.calib.identify import Identification
 from armcal.calib.posedata import PoseData
 from armcal.tui.result import (
     TipDeviations,
@@ -40,28 +40,6 @@ from armcal.tui.widgets import Banner, IdentifyStages
 CARD_COLUMNS = 82
 #: Seconds between two identification progress messages (the swarm reports every iteration).
 IDENTIFY_REFRESH_S = 0.1
-
-
-def stage_names(algorithm: str, holdout_fraction: float) -> tuple[str, ...]:
-    """The checklist of an identification run with these settings."""
-    names = ["identifiability"]
-    if algorithm != "lm":
-        names.append(f"swarm ({algorithm.removesuffix('+lm')})")
-    refines = algorithm in ("lm", "mcso+lm")
-    if refines:
-        names.append("least squares")
-    names.append("validation")
-    if refines and holdout_fraction > 0:
-        names.append("refit on all poses")
-    return tuple(names)
-
-
-def stage_index(names: tuple[str, ...], stage: str) -> int:
-    """Where the stage ``armcal.calib.identify`` reports stands in the checklist."""
-    if stage in ("mcso", "cso"):
-        return next(k for k, n in enumerate(names) if n.startswith("swarm"))
-    prefix = {"refit": "refit"}.get(stage, stage)
-    return next((k for k, n in enumerate(names) if n.startswith(prefix)), 0)
 
 
 class OverwriteQuestion(ModalScreen[bool]):
@@ -105,7 +83,7 @@ class CalibrateScreen(ArmScreen):
 
     class Step(Message):
         def __init__(
-            self, stage: str, iteration: int, best_f_mm: float, time_left_s: float | None
+            self, stage: api.Stage, iteration: int, best_f_mm: float, time_left_s: float | None
         ) -> None:
             super().__init__()
             self.stage, self.iteration, self.best_f_mm = stage, iteration, best_f_mm
@@ -119,6 +97,8 @@ class CalibrateScreen(ArmScreen):
     def __init__(self) -> None:
         super().__init__()
         self.worker: Worker[None] | None = None
+        #: The stages of the identification under way, in order.
+        self.stages: tuple[api.Stage, ...] = ()
         #: The latest identification, until written (or declined).
         self.result: Identification | None = None
         self.data: PoseData | None = None
@@ -183,7 +163,8 @@ class CalibrateScreen(ArmScreen):
         """The checklist of the stages to come; the previous result cleared."""
         settings = self.session.identify
         stages = self.query_one(IdentifyStages)
-        stages.stages = stage_names(settings.algorithm, settings.holdout_fraction)
+        self.stages = api.stages(settings)
+        stages.stages = tuple(stage.label(settings.algorithm) for stage in self.stages)
         stages.current, stages.finished, stages.best_f_mm = 0, False, None
         stages.iterations = settings.swarm.iterations
         self.result, self.written = None, False
@@ -220,11 +201,11 @@ class CalibrateScreen(ArmScreen):
         next_s = 0.0
         swarm_start_s: float | None = None
 
-        def step(stage: str, iteration: int, best_f_mm: float) -> None:
+        def step(stage: api.Stage, iteration: int, best_f_mm: float) -> None:
             nonlocal next_s, swarm_start_s
             now_s = time.monotonic()
             left_s = None
-            if stage in ("mcso", "cso"):
+            if stage is api.Stage.SWARM:
                 swarm_start_s = now_s if swarm_start_s is None else swarm_start_s
                 if iteration > 0:
                     per_s = (now_s - swarm_start_s) / iteration
@@ -233,24 +214,27 @@ class CalibrateScreen(ArmScreen):
                 next_s = now_s + IDENTIFY_REFRESH_S
                 self.post_message(self.Step(stage, iteration, best_f_mm, left_s))
 
-        result = identify(
-            data,
-            session.profile,
-            lengths=session.lengths,
-            settings=session.identify,
-            progress=step,
-            cancel=worker.cancelled_event,
-        )
-        self.post_message(self.Finished(None if worker.is_cancelled else result, data))
+        try:
+            result = api.identify(
+                data,
+                session.profile,
+                lengths=session.lengths,
+                settings=session.identify,
+                progress=step,
+                cancel=worker.cancelled_event,
+            )
+        except Cancelled:
+            result = None
+        self.post_message(self.Finished(result, data))
 
     def on_calibrate_screen_step(self, message: Step) -> None:
         self.show_step(message.stage, message.iteration, message.best_f_mm, message.time_left_s)
 
     def show_step(
-        self, stage: str, iteration: int, best_f_mm: float, time_left_s: float | None
+        self, stage: api.Stage, iteration: int, best_f_mm: float, time_left_s: float | None
     ) -> None:
         stages = self.query_one(IdentifyStages)
-        stages.current = stage_index(stages.stages, stage)
+        stages.current = self.stages.index(stage)
         stages.iteration, stages.time_left_s = iteration, time_left_s
         stages.best_f_mm = best_f_mm
         name = stages.stages[stages.current]
@@ -305,6 +289,7 @@ class CalibrateScreen(ArmScreen):
             api.Outputs(session.out_path),
             lengths=session.lengths,
             journal_path=session.journal_path,
+            encoder_serials=read_journal(session.journal_path).encoder_serials(),
         )
         self.show_written(written_text(session.out_path, finished.parameter_backup), written=True)
 

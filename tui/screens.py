@@ -28,13 +28,14 @@ from textual.worker import Worker, WorkerState, get_current_worker
 from armcal.acquisition.capture import CaptureEvent, CaptureState, EventKind, Progress
 from armcal.acquisition.guidance import DEFAULT_SWING_DEG, joint_coverage_deg
 from armcal.acquisition.runner import AcquisitionRunner, RunResult
+from armcal.api import Acquisition
 from armcal.base.errors import ArmcalError
 from armcal.calib.kinematics import tip_points
 from armcal.drivers.base import FaultEvent
 from armcal.drivers.errors import DriverError
 from armcal.tui.banner import capture_banner, live_banner
 from armcal.tui.faults import Incidents, incident_lines
-from armcal.tui.session import LiveReader, LiveReading, Session, new_runner
+from armcal.tui.session import LiveReader, LiveReading, Session, new_acquisition
 from armcal.tui.widgets import (
     NO_STATUS,
     Banner,
@@ -298,11 +299,12 @@ class CaptureScreen(ArmScreen):
         """Start the runner (a method, so a test can show fixed progress instead)."""
         feed = _CaptureFeed(self)
         try:
-            self.runner = feed.runner = new_runner(self.session, feed)
+            acquisition = new_acquisition(self.session, feed)
         except ArmcalError as err:
             self.say("CANNOT CAPTURE - fix the journal or the options", "fail", str(err))
             return
-        self.capture(self.runner)
+        self.runner = feed.runner = acquisition.runner
+        self.capture(acquisition)
 
     def on_screen_suspend(self) -> None:
         if self.covered():
@@ -360,13 +362,14 @@ class CaptureScreen(ArmScreen):
     # --- the worker and its messages --------------------------------------------------------
 
     @work(thread=True, exclusive=True, exit_on_error=False, name="acquisition")
-    def capture(self, runner: AcquisitionRunner) -> None:
+    def capture(self, acquisition: Acquisition) -> None:
         worker = get_current_worker()
+        runner = acquisition.runner
         fault: FaultEvent | None = None
         with self.armcal.encoders.hold(worker.cancelled_event) as held:
             while held and not worker.is_cancelled:
                 try:
-                    result = runner.run()
+                    result = acquisition.run().result
                 except DriverError as err:  # only the first open may fail: retry it
                     fault = fault or FaultEvent.from_error(err)  # failures in a row: 1 incident
                     runner.journal.add_fault(fault)

@@ -3,7 +3,7 @@
 The command line builds a :class:`Session` (a source factory, the profile, the capture and
 identification settings, the files) and hands it to the app; the app never knows whether the
 encoders are real or simulated. :class:`LiveReader` is the live view's encoder loop;
-:func:`new_runner` wires the acquisition package's runner exactly as ``armcal acquire`` does.
+:func:`new_acquisition` is ``armcal acquire``'s capture (:class:`armcal.api.Acquisition`).
 """
 
 from __future__ import annotations
@@ -18,26 +18,25 @@ from pathlib import Path
 
 import numpy as np
 
-from armcal.acquisition.capture import CaptureMachine, CaptureSettings
+from armcal.acquisition.capture import CaptureSettings
 from armcal.acquisition.giveup import GiveUpRule
-from armcal.acquisition.guidance import GuidanceSettings, Guide
-from armcal.acquisition.journal import Journal
-from armcal.acquisition.runner import AcquisitionRunner, ProgressCallback
+from armcal.acquisition.guidance import GuidanceSettings
+from armcal.acquisition.runner import ProgressCallback
+from armcal.api import Acquisition, Source
 from armcal.calib.identify import IdentifySettings
 from armcal.calib.profile import ArmProfile
 from armcal.calib.residuals import LengthReference
 from armcal.drivers.base import EncoderSource, FaultEvent, Sample
 from armcal.drivers.errors import DriverError
+from armcal.events import Emitter
 
 
 @dataclass(frozen=True)
 class Session:
     """Everything the screens need; built by ``armcal tui`` from its options."""
 
-    #: Opens (and reopens) the encoder source; raises ``DriverError``.
-    open_source: Callable[[], EncoderSource]
-    #: How the source is described in the journal and on screen (``"can vcan0"``).
-    source_name: str
+    #: The encoders (:class:`armcal.api.Source`: opened and reopened by the screens' workers).
+    source: Source
     profile: ArmProfile
     #: Parameters (27,) of the live tip and single-point error (nominal or ``--params``).
     display_params: np.ndarray
@@ -50,26 +49,40 @@ class Session:
     #: The result passes when every seat's largest deviation from its mean is within this (mm).
     tol_point_mm: float
 
+    @property
+    def source_name(self) -> str:
+        """How the source is described in the journal and on screen (``"can vcan0"``)."""
+        return self.source.description
 
-def new_runner(session: Session, progress: ProgressCallback) -> AcquisitionRunner:
-    """The acquisition runner of ``session``, resuming its journal when there is one, with
-    the guide's coverage prompts (no forecasts: they would share the encoders' GIL).
+    def open_source(self) -> EncoderSource:
+        """Open the encoders; raises ``DriverError``."""
+        return self.source.open()
+
+
+def new_acquisition(
+    session: Session,
+    progress: ProgressCallback,
+    cancel: threading.Event | None = None,
+    emitter: Emitter | None = None,
+) -> Acquisition:
+    """The capture of ``session`` (:class:`armcal.api.Acquisition`, as ``armcal acquire`` runs
+    it: the operators' instructions, the events, the guidance and the encoder serials), resuming
+    its journal when there is one; ``progress`` gets the runner's snapshots.
 
     :raises DataFileError: the journal exists but is not a valid journal.
     :raises ConfigError: it belongs to another arm or names other seats.
     """
-    journal = Journal.open(
-        session.journal_path, session.capture, session.profile.name, session.source_name
-    )
-    machine = CaptureMachine(
+    return Acquisition(
+        session.source,
+        session.profile,
         session.capture,
-        session.profile.nominal,
+        session.journal_path,
+        emitter=emitter,
         display_params=session.display_params,
-        poses=journal.poses,
-        duplicates=len(journal.duplicates),
+        listeners=(progress,),
+        guidance=GuidanceSettings(lengths=session.lengths),
+        cancel=cancel,
     )
-    guide = Guide(GuidanceSettings(lengths=session.lengths), None)  # coverage prompts only
-    return AcquisitionRunner(session.open_source, machine, journal, progress=progress, guide=guide)
 
 
 @dataclass(frozen=True)

@@ -6,6 +6,7 @@
      +-- OutputError (OSError)           an output path is refused or cannot be written
      +-- IdentificationError             the data cannot support an identification
      +-- DriverError                     encoder I/O (see armcal.drivers.errors for the subtree)
+     +-- Cancelled                       the caller cancelled a job: no result
 
 Callers catch ``ArmcalError`` for "anything armcal refused or failed at"; the command line
 turns it into a one-line message and a non-zero exit.
@@ -56,3 +57,7 @@ class DriverError(ArmcalError):
     kind = "driver"
     #: True when retrying cannot clear it: the source must be closed and reopened.
     permanent = False
+
+
+class Cancelled(ArmcalError):
+    """The caller cancelled the job (an API call's ``cancel`` event): there is no result."""

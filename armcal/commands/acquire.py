@@ -13,14 +13,13 @@ import contextlib
 import sys
 import threading
 from collections.abc import Iterator
-
-import numpy as np
+from pathlib import Path
 
 from armcal import api
 from armcal.acquisition.capture import MAX_POSES_PER_SEAT, CaptureSettings
 from armcal.acquisition.guidance import GuidanceSettings
 from armcal.acquisition.runner import AcquisitionRunner, RunResult
-from armcal.api import Acquired, Source
+from armcal.api import Acquired
 from armcal.base.errors import ConfigError
 from armcal.base.outputs import CommandFiles
 from armcal.calib.profile import ArmProfile
@@ -40,11 +39,6 @@ from armcal.commands.output_options import add_events_option, job_emitter, repor
 from armcal.commands.source_options import add_source_options, source_config
 from armcal.events import Emitter
 from armcal.sim_fixtures.device import OPERATOR_HOLD_S, OPERATOR_MOVE_S, OPERATOR_TRANSIT_S
-
-#: ``--target-um`` without a value (um, 2 sigma).
-DEFAULT_TARGET_UM = 8.0
-#: With a target and no --max-poses, the ceiling is this many times the least poses.
-DEFAULT_CEILING_FACTOR = 4
 
 
 def register(parser: argparse.ArgumentParser) -> None:
@@ -137,67 +131,63 @@ def add_guidance_options(parser: argparse.ArgumentParser) -> None:
         "--target-um",
         type=number_in(0.0, 1e6),
         nargs="?",
-        const=DEFAULT_TARGET_UM,
+        const=api.DEFAULT_TARGET_UM,
         metavar="UM",
         help="capture until the predicted worst point error (and, with a bar, length error) "
-        f"at 2 sigma is below this (alone: {DEFAULT_TARGET_UM:g} um); --poses-per-seat becomes "
+        f"at 2 sigma is below this (alone: {api.DEFAULT_TARGET_UM:g} um); --poses-per-seat becomes "
         "the least per seat",
     )
     guided.add_argument(
         "--max-poses",
         type=integer_in(1, 100 * MAX_POSES_PER_SEAT),
         help="most poses in all (default with --target-um: "
-        f"{DEFAULT_CEILING_FACTOR} x seats x poses per seat)",
+        f"{api.DEFAULT_CEILING_FACTOR} x seats x poses per seat)",
     )
 
 
 def capture_settings(args: argparse.Namespace) -> CaptureSettings:
-    seats = tuple(s.strip() for s in args.seats.split(",") if s.strip())
-    seat_change = args.seat_change or ("auto" if args.simulate else "manual")
-    max_poses = args.max_poses
-    if max_poses is None and args.target_um is not None:
-        max_poses = DEFAULT_CEILING_FACTOR * len(seats) * args.poses_per_seat
-    return CaptureSettings(
-        seats=seats,
-        poses_per_seat=args.poses_per_seat,
-        max_poses=max_poses,
+    """The capture the options ask for (:func:`armcal.api.capture_settings`: its policy)."""
+    return api.capture_settings(
+        [s.strip() for s in args.seats.split(",") if s.strip()],
+        args.poses_per_seat,
+        target_um=args.target_um,
+        max_poses=args.max_poses,
+        simulated=args.simulate,
+        seat_change=args.seat_change,
         still_tol_deg=args.still_tol_deg,
         hold_s=args.hold_s,
         min_separation_deg=args.min_separation_deg,
-        auto_seat=seat_change == "auto",
         seat_radius_mm=args.seat_radius_mm,
         max_poll_s=args.max_poll_s,
         max_gap_s=args.max_gap_s,
     )
 
 
-def acquire(
-    args: argparse.Namespace,
-    profile: ArmProfile,
-    journal_path: str,
-    *,
-    emitter: Emitter | None = None,
-    display_params: np.ndarray | None = None,
-) -> Acquired:
-    """Run the capture the options describe (:func:`armcal.api.acquire`), events to
-    ``emitter`` (default: the command's, :func:`job_emitter`); the live seat F is computed
-    with ``display_params`` (default nominal)."""
-    emitter = emitter or job_emitter(args, args.command)
+def acquire(args: argparse.Namespace, profile: ArmProfile, emitter: Emitter) -> Acquired:
+    """Run the capture the options describe (:func:`armcal.api.acquire`)."""
     settings = capture_settings(args)
     lengths = lengths_dict(args.length)
     refs = tuple(LengthReference(a, b, mm) for (a, b), mm in lengths.items())
     guidance = GuidanceSettings(target_um=args.target_um, lengths=refs)
-    with encoder_source(args, settings, lengths, profile) as source:
+    with (
+        encoder_source(args, settings, lengths, profile) as source,
+        telling_interrupt(args.journal),
+    ):
         done = api.acquire(
             source,
             profile,
             settings,
-            journal_path,
+            args.journal,
             emitter=emitter,
-            display_params=display_params,
-            controls=None if settings.auto_seat else _listen_for_enter,
+            controls=None if settings.auto_seat else listen_for_enter,
             guidance=guidance,
         )
+    print_acquired(done, args.journal)
+    return done
+
+
+def print_acquired(done: Acquired, journal_path: str | Path) -> None:
+    """The guide's last word and the counts, on stderr."""
     for line in done.guidance_summary:
         print(line, file=sys.stderr)
     counts = ", ".join(f"{seat} {n}" for seat, n in done.counts.items())
@@ -206,7 +196,6 @@ def acquire(
         f"{done.result.faults} faults; journal {journal_path}",
         file=sys.stderr,
     )
-    return done
 
 
 def run(args: argparse.Namespace) -> int:
@@ -216,7 +205,7 @@ def run(args: argparse.Namespace) -> int:
             "give the bar length to armcal solve or armcal calibrate"
         )
     profile = profile_from(args)
-    done = acquire(args, profile, args.journal, emitter=job_emitter(args, "acquire"))
+    done = acquire(args, profile, job_emitter(args, "acquire"))
     if args.out and done.journal.poses:
         done.journal.export_poses(args.out)
         print(f"wrote {len(done.journal.poses)} poses to {args.out}", file=report_stream(args))
@@ -224,14 +213,27 @@ def run(args: argparse.Namespace) -> int:
 
 
 def stopped_status(result: RunResult) -> int:
-    """0 when every seat is full; 130 after Ctrl-C (the journal keeps what was captured)."""
+    """0 when every seat is full, else 1 (the journal keeps what was captured)."""
     if result.complete:
         return 0
     print("stopped before every seat was full; run the same command to continue", file=sys.stderr)
-    return 130 if result.interrupted else 1
+    return 1
 
 
-def _listen_for_enter(runner: AcquisitionRunner) -> None:
+@contextlib.contextmanager
+def telling_interrupt(journal_path: str | Path) -> Iterator[None]:
+    """Ctrl-C (re-raised by the API once the journal is saved) says how to continue."""
+    try:
+        yield
+    except KeyboardInterrupt:
+        print(
+            f"stopped; {journal_path} keeps the poses: run the same command to continue",
+            file=sys.stderr,
+        )
+        raise
+
+
+def listen_for_enter(runner: AcquisitionRunner) -> None:
     """Manual seat change: Enter confirms the seat, a seat name switches to it."""
 
     def listen() -> None:
@@ -252,15 +254,14 @@ def encoder_source(
     settings: CaptureSettings,
     lengths: dict[tuple[str, str], float],
     profile: ArmProfile,
-) -> Iterator[Source]:
+) -> Iterator[api.Source]:
     """The options' encoders, or with ``--simulate`` a running simulator
     (:func:`armcal.api.simulated_source`) whose simulated operator follows the prompts."""
     if not args.simulate:  # real seats are where they are: lengths only matter to identify
         backend, kwargs = source_config(args)
-        where = kwargs.get("channel") or kwargs.get("port") or ""
-        if args.config:
-            where = f"from {args.config}"
-        yield Source(backend, kwargs, f"{backend} {where}".strip())
+        described = f"{backend} from {args.config}" if args.config else None
+        with api.hardware_source(backend, kwargs, described) as source:
+            yield source
         return
     if args.config:
         raise ConfigError("--simulate makes its own encoders; it takes no --config")

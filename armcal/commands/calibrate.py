@@ -9,23 +9,20 @@ simulated arm's truth: F of the true parameters on the captured poses, the noise
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 from armcal import api
-from armcal.acquisition.capture import CaptureSettings
-from armcal.base.errors import ConfigError, IdentificationError
 from armcal.base.outputs import CommandFiles
-from armcal.calib.identify import IdentifySettings, check_pose_counts
-from armcal.calib.objective import objective
 from armcal.commands.acquire import (
-    acquire,
     acquire_inputs,
     add_acquire_options,
     add_guidance_options,
     capture_settings,
-    stopped_status,
+    encoder_source,
+    listen_for_enter,
+    print_acquired,
+    telling_interrupt,
 )
-from armcal.commands.common import file_path, profile_from
+from armcal.commands.common import file_path, lengths_dict, profile_from
 from armcal.commands.output_options import (
     add_events_option,
     add_output_options,
@@ -53,54 +50,43 @@ def register(parser: argparse.ArgumentParser) -> None:
 
 
 def files(args: argparse.Namespace) -> CommandFiles:
-    outputs = {"--journal": args.journal or default_journal(args.out), "--out": args.out}
+    outputs = {"--journal": args.journal or api.default_journal(args.out), "--out": args.out}
     return CommandFiles(outputs | {"--poses-out": args.poses_out}, acquire_inputs(args))
-
-
-def default_journal(out: str) -> str:
-    """``params.toml`` -> ``params.journal.json``, next to it."""
-    return str(Path(out).with_suffix(".journal.json"))
-
-
-def check_capture_plan(capture: CaptureSettings, identify: IdentifySettings) -> None:
-    """Refuse, before the capture, a plan whose poses the identification would refuse."""
-    plan = dict.fromkeys(capture.seats, capture.poses_per_seat)
-    try:
-        check_pose_counts(plan, identify.holdout_fraction)
-    except IdentificationError as err:
-        raise ConfigError(f"--seats/--poses-per-seat/--holdout: {err}") from None
 
 
 def run(args: argparse.Namespace) -> int:
     profile = profile_from(args)
     lengths, settings = identify_options(args)
     emitter = job_emitter(args, "calibrate")
-    check_capture_plan(capture_settings(args), settings)
-    journal = args.journal or default_journal(args.out)
-    done = acquire(args, profile, journal, emitter=emitter)
-    if not done.result.complete:
-        return stopped_status(done.result)
-    data = done.data
-    if args.poses_out:
-        done.journal.export_poses(args.poses_out)
-    result = api.identify(data, profile, lengths=lengths, settings=settings, emitter=emitter)
-    finished = api.finish(
-        result,
-        data,
-        profile,
-        outputs_from(args, args.out),
-        lengths=lengths,
-        journal_path=journal,
-        encoder_serials=done.encoder_serials,
-        emitter=emitter,
-    )
+    capture = capture_settings(args)
+    api.check_capture_plan(capture, settings)  # before a simulator starts
+    journal = args.journal or api.default_journal(args.out)
+    with (
+        encoder_source(args, capture, lengths_dict(args.length), profile) as source,
+        telling_interrupt(journal),
+    ):
+        done = api.calibrate(
+            source,
+            profile,
+            capture,
+            outputs_from(args, args.out),
+            journal_path=journal,
+            lengths=lengths,
+            settings=settings,
+            target_um=args.target_um,
+            poses_out=args.poses_out,
+            emitter=emitter,
+            controls=None if capture.auto_seat else listen_for_enter,
+        )
+    print_acquired(done.acquired, journal)
     out = report_stream(args)
-    print(summary(result, args.out, finished), file=out)
-    if done.truth is not None:
-        floor_mm = float(objective(done.truth, data)[0])
-        found_mm = float(objective(result.parameters, data)[0])
+    print(summary(done.identification, args.out, done.finished), file=out)
+    floor_mm = done.truth_f_mm
+    if floor_mm is not None:
+        found_mm = done.identified_f_mm
         print(
-            f"simulation: F of the true parameters on these {len(data)} poses {floor_mm:.5f} mm "
+            f"simulation: F of the true parameters on these {len(done.data)} poses "
+            f"{floor_mm:.5f} mm "
             f"(the floor); identified {found_mm:.5f} mm ({found_mm / floor_mm:.2f} x the floor)",
             file=out,
         )

@@ -10,11 +10,12 @@ from __future__ import annotations
 
 import argparse
 
-from armcal.calib.objective import objective
+from armcal import api
 from armcal.calib.parameters import NAMES, UNITS
-from armcal.change import MOVE_SIGMAS, Comparison, compare
+from armcal.change import MOVE_SIGMAS
 from armcal.commands.common import print_json
-from armcal.records import Record, Records
+from armcal.records import Record
+from armcal.records import default_path as records_path
 
 
 def register(parser: argparse.ArgumentParser) -> None:
@@ -29,20 +30,20 @@ def register(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    with Records(args.db) as records:
-        if args.compare:
-            first, second = (records.get(i) for i in args.compare)
-            comparison = compare(first, second)
-            if args.json:
-                print_json(comparison_dict(comparison))
-            else:
-                print("\n".join(comparison_lines(comparison)))
-            return 0
-        found = records.list(args.arm)
+    if args.compare:
+        first, second = args.compare
+        compared = api.compare(first, second, db=args.db)
+        if args.json:
+            print_json(compared.to_dict())
+        else:
+            print("\n".join(comparison_lines(compared)))
+        return 0
+    found = api.history(args.arm, args.db)
     if args.json:
         print_json([listing_dict(r) for r in found])
     elif not found:
-        print(f"no records{f' of arm {args.arm}' if args.arm else ''} in {records.path}")
+        where = args.db or records_path()
+        print(f"no records{f' of arm {args.arm}' if args.arm else ''} in {where}")
     else:
         print("\n".join(listing_lines(found)))
     return 0
@@ -72,29 +73,8 @@ def listing_lines(found: list[Record]) -> list[str]:
     return lines
 
 
-def _cross_f(comparison: Comparison) -> dict[str, float | None]:
-    """F of each record's parameters on its own and on the other's poses (mm)."""
-    out: dict[str, float | None] = {}
-    for params_of, first in (("A", comparison.old), ("B", comparison.new)):
-        for poses_of, second in (("A", comparison.old), ("B", comparison.new)):
-            poses = second.poses
-            f = None if poses is None else float(objective(first.parameters, poses)[0])
-            out[f"params_{params_of}_on_poses_{poses_of}_mm"] = f
-    return out
-
-
-def comparison_dict(comparison: Comparison) -> dict:
-    return {
-        "a": comparison.old.id,
-        "b": comparison.new.id,
-        "changes": comparison.changes,
-        "limits": comparison.limits,
-        "f_mm": _cross_f(comparison),
-        **comparison.to_dict(),
-    }
-
-
-def comparison_lines(comparison: Comparison) -> list[str]:
+def comparison_lines(compared: api.Compared) -> list[str]:
+    comparison = compared.comparison
     a, b = comparison.old, comparison.new
     lines = [
         f"A: record {a.id}, {a.kind} of {a.identity()} on {a.recorded_utc}",
@@ -111,7 +91,7 @@ def comparison_lines(comparison: Comparison) -> list[str]:
             f"{comparison.changes[name]:+10.4f} {shown:>9} {UNITS[i]}{flag}"
         )
     lines.append(f"limit: {MOVE_SIGMAS:g} sqrt(sd_A^2 + sd_B^2); held: not judged")
-    for key, f in _cross_f(comparison).items():
+    for key, f in compared.f_mm.items():
         if f is not None:
             lines.append(f"F {key.removesuffix('_mm').replace('_', ' ')}: {f:.4f} mm")
     lines.append(comparison.message())

@@ -8,7 +8,6 @@ from armcal import api
 from armcal.api import Finished
 from armcal.base.outputs import CommandFiles
 from armcal.calib.identify import ALGORITHMS, Identification, IdentifySettings
-from armcal.calib.posefile import read_poses
 from armcal.calib.residuals import LengthReference
 from armcal.calib.swarm import SwarmSettings
 from armcal.commands.common import (
@@ -83,14 +82,13 @@ def identify_options(
 
 def run(args: argparse.Namespace) -> int:
     profile = profile_from(args)
-    data = read_poses(args.poses)
     lengths, settings = identify_options(args)
     emitter = Emitter(None, "solve") if args.json else job_emitter(args, "solve")
-    result = api.identify(data, profile, lengths=lengths, settings=settings, emitter=emitter)
-    finished = None
-    if args.out or args.report:
-        outputs = outputs_from(args, args.out)
-        finished = api.finish(result, data, profile, outputs, lengths=lengths, emitter=emitter)
+    outputs = outputs_from(args, args.out) if args.out or args.report else None
+    done = api.solve(
+        args.poses, profile, lengths=lengths, settings=settings, outputs=outputs, emitter=emitter
+    )
+    result, finished = done.identification, done.finished
     if args.json:
         print_json(result.to_dict() | {"out": args.out} | _written(finished))
     else:

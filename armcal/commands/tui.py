@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from armcal import api
 from armcal.base.errors import ConfigError
 from armcal.base.outputs import CommandFiles
 from armcal.calib.paramfile import read_parameter_file
@@ -24,7 +25,6 @@ from armcal.commands.acquire import (
     capture_settings,
     encoder_source,
 )
-from armcal.commands.calibrate import check_capture_plan, default_journal
 from armcal.commands.common import file_path, lengths_dict, profile_from
 from armcal.commands.solve import add_identify_options, identify_options
 from armcal.commands.verify import TOL_POINT_MM, TOLERANCE_MM
@@ -59,7 +59,7 @@ def register(parser: argparse.ArgumentParser) -> None:
 
 
 def files(args: argparse.Namespace) -> CommandFiles:
-    outputs = {"--journal": args.journal or default_journal(args.out), "--out": args.out}
+    outputs = {"--journal": args.journal or api.default_journal(args.out), "--out": args.out}
     return CommandFiles(outputs, acquire_inputs(args) | {"--params": args.params})
 
 
@@ -85,18 +85,17 @@ def run(args: argparse.Namespace) -> int:
     tol_point_mm = point_tolerance_mm(args, profile)
     lengths, identify_settings = identify_options(args)
     settings = capture_settings(args)
-    check_capture_plan(settings, identify_settings)
+    api.check_capture_plan(settings, identify_settings)
     display = display_parameters(args, profile)
     # a bar length places the simulated seats; on a real arm it only enters the identification
     placed = lengths_dict(args.length)
     with encoder_source(args, settings, placed, profile) as source:
         session = Session(
-            open_source=source.open,
-            source_name=source.description,
+            source=source,
             profile=profile,
             display_params=display,
             capture=settings,
-            journal_path=Path(args.journal or default_journal(args.out)),
+            journal_path=Path(args.journal or api.default_journal(args.out)),
             lengths=lengths,
             identify=identify_settings,
             out_path=Path(args.out),

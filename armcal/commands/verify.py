@@ -14,29 +14,22 @@ warning.
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 from armcal import api
-from armcal.acquisition.verification import (
-    check_plan,
-    outcome_lines,
-    parameters_for,
-    record,
-    verify_parameters,
-)
+from armcal.acquisition.verification import outcome_lines
 from armcal.base import exit_status
 from armcal.base.errors import ConfigError
 from armcal.base.outputs import CommandFiles
-from armcal.calib.plausibility import check_references
-from armcal.calib.posefile import read_poses
 from armcal.calib.residuals import LengthReference
 from armcal.commands.acquire import (
-    acquire,
     acquire_inputs,
     add_acquire_options,
-    stopped_status,
+    capture_settings,
+    encoder_source,
+    listen_for_enter,
+    print_acquired,
+    telling_interrupt,
 )
-from armcal.commands.calibrate import default_journal
 from armcal.commands.common import (
     add_length_option,
     file_path,
@@ -55,9 +48,9 @@ from armcal.commands.output_options import (
 from armcal.commands.solve import finished_lines
 from armcal.events import Emitter
 
-#: Default maximum permissible errors (mm): a few times the simulated arm's seat noise.
-TOL_POINT_MM = 0.025
-TOL_LENGTH_MM = 0.025
+#: Default maximum permissible errors (mm): :data:`armcal.api.TOL_POINT_MM`, ...
+TOL_POINT_MM = api.TOL_POINT_MM
+TOL_LENGTH_MM = api.TOL_LENGTH_MM
 #: A tolerance option: finite and positive (``inf`` or ``1e400`` passed any parameter file).
 TOLERANCE_MM = number_in(0.0, 100.0)
 
@@ -99,14 +92,9 @@ def register(parser: argparse.ArgumentParser) -> None:
 
 def files(args: argparse.Namespace) -> CommandFiles:
     """Writes the verification journal (when capturing); reads the parameter file and more."""
-    journal = None if args.poses else args.journal or default_verify_journal(args.params)
+    journal = None if args.poses else args.journal or api.default_verify_journal(args.params)
     inputs = {"--params": args.params, "--poses": args.poses, "--fit-journal": args.fit_journal}
     return CommandFiles({"--journal": journal}, acquire_inputs(args) | inputs)
-
-
-def default_verify_journal(params: str) -> str:
-    """``params.toml`` -> ``params.verify.json``, next to it."""
-    return str(Path(params).with_suffix(".verify.json"))
 
 
 def run(args: argparse.Namespace) -> int:
@@ -114,51 +102,41 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError("--json and --events json both write to stdout: choose one")
     emitter = Emitter(None, "verify") if args.json else job_emitter(args, "verify")
     profile = profile_from(args)
-    params = parameters_for(args.params, profile)
     lengths = tuple(LengthReference(a, b, mm) for (a, b), mm in lengths_dict(args.length).items())
-    fit_journal = args.fit_journal
-    if fit_journal is None and Path(default_journal(args.params)).exists():
-        fit_journal = default_journal(args.params)
-    journal, serials = None, None
+    judged = {
+        "lengths": lengths,
+        "tol_point_mm": args.tol_point_mm,
+        "tol_length_mm": args.tol_length_mm,
+        "fit_journal": args.fit_journal,
+        "outputs": outputs_from(args, args.params),
+        "emitter": emitter,
+    }
     if args.poses:
         if args.simulate or args.config or args.transport:
             raise ConfigError("--poses reads the verification poses from a file: no source")
-        data = read_poses(args.poses)
+        done = api.verify(args.params, profile, poses=args.poses, **judged)
     else:
-        seats = tuple(s.strip() for s in args.seats.split(",") if s.strip())
-        check_plan(seats, args.poses_per_seat, lengths, args.tol_point_mm, args.tol_length_mm)
-        journal_path = args.journal or default_verify_journal(args.params)
-        done = acquire(
-            args, profile, journal_path, emitter=emitter, display_params=params.parameters
-        )
-        if not done.result.complete:
-            return stopped_status(done.result)
-        journal, data, serials = done.journal, done.data, done.encoder_serials
-    check_references(data, profile, lengths)  # a wrong bar is bad input, not a failed arm
-    outcome = verify_parameters(
-        args.params,
-        params,
-        data,
-        lengths,
-        tol_point_mm=args.tol_point_mm,
-        tol_length_mm=args.tol_length_mm,
-        fit_journal=fit_journal,
-    )
-    if journal is not None:
-        record(journal, outcome)
-    finished = api.finish_verification(
-        outcome.verification.to_dict(),
-        params.parameters,
-        data,
-        profile,
-        outputs_from(args, args.params),
-        journal_path=None if journal is None else journal.path,
-        encoder_serials=serials,
-        emitter=emitter,
-    )
+        capture = capture_settings(args)
+        api.check_verification_plan(capture, lengths, args.tol_point_mm, args.tol_length_mm)
+        journal = args.journal or api.default_verify_journal(args.params)
+        with (
+            encoder_source(args, capture, lengths_dict(args.length), profile) as source,
+            telling_interrupt(journal),
+        ):
+            done = api.verify(
+                args.params,
+                profile,
+                source=source,
+                capture=capture,
+                journal_path=journal,
+                controls=None if capture.auto_seat else listen_for_enter,
+                **judged,
+            )
+        assert done.acquired is not None
+        print_acquired(done.acquired, journal)
     if args.json:
-        print_json(outcome.to_dict() | {"written": finished.to_dict()})
+        print_json(done.outcome.to_dict() | {"written": done.finished.to_dict()})
     else:
-        lines = [*outcome_lines(outcome), *finished_lines(finished)]
+        lines = [*outcome_lines(done.outcome), *finished_lines(done.finished)]
         print("\n".join(lines), file=report_stream(args))
-    return exit_status.DONE if outcome.verification.passed else exit_status.VERIFICATION_FAILED
+    return exit_status.DONE if done.passed else exit_status.VERIFICATION_FAILED

@@ -1,18 +1,14 @@
-"""The whole calibration job from Python: the layer the ``armcal`` commands stand on.
+"""Writing a job's results: the parameter file, the report, the record, and the ``result`` event.
 
-Open a source (:class:`Source`, or :func:`simulated_source`), run the acquisition
-(:func:`acquire`) with an event callback, identify (:func:`identify`), then write the parameter
-file, the report and the record (:func:`finish`); a verification is reported and recorded by
-:func:`finish_verification`. Events are the dicts of :mod:`armcal.events` (``docs/events.md``).
-A runnable example is in ``docs/api.md``. A script should call :func:`limit_blas_threads`
-first, as the commands do: armcal's matrices are small, and a multi-threaded BLAS only slows them.
+:func:`finish` writes and records a calibration, :func:`finish_verification` a verification;
+:class:`Outputs` says where, :class:`Finished` what was written.
 """
 
 from __future__ import annotations
 
 import contextlib
 import hashlib
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -20,234 +16,15 @@ from typing import Any
 import numpy as np
 
 from armcal import __version__
-from armcal.acquisition.capture import CaptureEvent, CaptureMachine, CaptureSettings, Progress
-from armcal.acquisition.guidance import GuidanceSettings, Guide, accuracy_forecast
-from armcal.acquisition.journal import Journal
-from armcal.acquisition.operator import InstructionListener
-from armcal.acquisition.runner import AcquisitionRunner, ProgressCallback, RunResult
-from armcal.base.blas import limit_blas_threads
-from armcal.base.errors import ConfigError
-from armcal.calib.identify import Identification, IdentifySettings
-from armcal.calib.identify import identify as identify_parameters
+from armcal.calib.identify import Identification
 from armcal.calib.objective import objective
 from armcal.calib.paramfile import ParameterFile, write_parameter_file
 from armcal.calib.posedata import PoseData
-from armcal.calib.profile import ArmProfile, load_profile
+from armcal.calib.profile import ArmProfile
 from armcal.calib.residuals import LengthReference
 from armcal.change import Comparison, compare
-from armcal.drivers import open_source
-from armcal.drivers.base import EncoderSource
-from armcal.events import CaptureEvents, Emitter
+from armcal.events import Emitter
 from armcal.records import Record, Records
-from armcal.sim_fixtures.device import (
-    OPERATOR_HOLD_S,
-    OPERATOR_MOVE_S,
-    OPERATOR_TRANSIT_S,
-    SimulatedDevice,
-)
-
-__all__ = [
-    "Acquired",
-    "CaptureSettings",
-    "Emitter",
-    "Finished",
-    "IdentifySettings",
-    "LengthReference",
-    "Outputs",
-    "Source",
-    "acquire",
-    "finish",
-    "finish_verification",
-    "identify",
-    "limit_blas_threads",
-    "load_profile",
-    "parameter_file",
-    "simulated_source",
-]
-
-
-@dataclass(frozen=True)
-class Source:
-    """Where the encoders are: a :mod:`drivers` backend and its keyword arguments.
-
-    ``truth`` is a simulated arm's true parameter vector (27,), None for a real arm;
-    ``operators`` are told each prompt's instruction (``{"op": "seat", "seat": "B"}``): a
-    simulated operator follows them.
-    """
-
-    backend: str
-    kwargs: Mapping[str, Any]
-    description: str = ""
-    truth: np.ndarray | None = None
-    operators: tuple[Callable[[Mapping[str, object]], None], ...] = ()
-
-    def open(self) -> EncoderSource:
-        return open_source(self.backend, **self.kwargs)
-
-
-@contextlib.contextmanager
-def simulated_source(
-    profile: ArmProfile,
-    capture: CaptureSettings,
-    *,
-    lengths_mm: Mapping[tuple[str, str], float] | None = None,
-    seed: int = 0,
-    transport: str = "can",
-    faults_file: str | None = None,
-    move_s: float = OPERATOR_MOVE_S,
-    hold_s: float = OPERATOR_HOLD_S,
-    transit_s: float = OPERATOR_TRANSIT_S,
-) -> Iterator[Source]:
-    """Simulated encoders in a child process (:class:`armcal.sim_fixtures.device.SimulatedDevice`),
-    moved by a simulated operator who serves ``capture`` (its seats, poses per seat and hold)
-    and follows the prompts' instructions, running until the block ends (``move_s``,
-    ``hold_s``, ``transit_s``: the operator's move, hold and seat-to-seat times).
-
-    :raises ConfigError: the operator holds still no longer than the capture needs.
-    """
-    if not hold_s > capture.hold_s:  # else it never holds still long enough: a hang
-        raise ConfigError(
-            f"the simulated operator holds still {hold_s:g} s (--sim-hold-s), not longer "
-            f"than the {capture.hold_s:g} s a capture needs (--hold-s): no pose could be captured"
-        )
-    builtin = profile.source.startswith("builtin:")
-    with SimulatedDevice(
-        transport,
-        seats=capture.seats,
-        poses_per_seat=capture.poses_per_seat,
-        lengths_mm=dict(lengths_mm or {}),
-        profile_path=None if builtin else profile.source,
-        seed=seed,
-        move_s=move_s,
-        hold_s=hold_s,
-        transit_s=transit_s,
-        faults_path=faults_file,
-    ) as device:
-        kwargs = device.driver_kwargs
-        where = kwargs.get("channel") or kwargs.get("port")
-        description = f"{device.backend} {where} (simulated)"
-        yield Source(device.backend, kwargs, description, device.truth, (device.tell_operator,))
-
-
-@dataclass
-class Acquired:
-    """What an acquisition left: the journal, how the run ended, the encoders' serials and,
-    for a simulated arm, its truth."""
-
-    journal: Journal
-    result: RunResult
-    #: Serial numbers the driver read at connect (None per joint that did not say), or None.
-    encoder_serials: tuple[int | None, ...] | None
-    truth: np.ndarray | None = None
-    #: What the guide has to say at the end (the predicted accuracy reached, ...).
-    guidance_summary: list[str] = field(default_factory=list)
-
-    @property
-    def data(self) -> PoseData:
-        return self.journal.pose_data()
-
-    @property
-    def counts(self) -> dict[str, int]:
-        """Poses captured in each seat, in the order of the settings' seats."""
-        seats = [p.seat for p in self.journal.poses]
-        return {seat: seats.count(seat) for seat in self.journal.settings.seats}
-
-
-def acquire(
-    source: Source,
-    profile: ArmProfile,
-    settings: CaptureSettings,
-    journal_path: str | Path,
-    *,
-    emitter: Emitter | None = None,
-    display_params: np.ndarray | None = None,
-    controls: Callable[[AcquisitionRunner], None] | None = None,
-    listeners: Sequence[ProgressCallback] = (),
-    guidance: GuidanceSettings | None = None,
-) -> Acquired:
-    """Capture poses until every seat is full, the run is stopped, or Ctrl-C, guided by
-    :class:`armcal.acquisition.guidance.Guide` (coverage prompts; with ``settings.max_poses``, the
-    accuracy forecast, seat advice and ``guidance.target_um``'s stop rule).
-
-    ``controls(runner)`` is called before the run starts, for a UI to attach the operator's
-    seat confirmations (:meth:`AcquisitionRunner.confirm_seat`) and stop button;
-    ``listeners`` get the runner's progress callbacks (``(snapshot, capture events)``, on the
-    runner's thread) besides the events.
-
-    :raises DriverError: the source cannot be opened at the start.
-    :raises ConfigError, DataFileError: the journal belongs to another session or is malformed.
-    """
-    emitter = emitter or Emitter(None, "acquire")
-    journal = Journal.open(journal_path, settings, profile.name, source.description)
-    machine = CaptureMachine(
-        settings,
-        profile.nominal,
-        display_params=display_params,
-        poses=journal.poses,
-        duplicates=len(journal.duplicates),
-    )
-    serials: list[tuple[int | None, ...] | None] = [None]
-
-    def opened() -> EncoderSource:
-        encoders = source.open()
-        found = getattr(encoders, "serial_numbers", None)
-        serials[0] = None if found is None else tuple(found)
-        return encoders
-
-    guidance = guidance or GuidanceSettings()
-    forecast = None
-    if settings.max_poses is not None:
-        forecast = accuracy_forecast(profile, guidance.lengths)
-    guide = Guide(guidance, forecast)
-    instructed = [InstructionListener(tell) for tell in source.operators]
-    callbacks: list[ProgressCallback] = [CaptureEvents(emitter), *instructed, *listeners]
-
-    def progress(snapshot: Progress, events: Sequence[CaptureEvent]) -> None:
-        for callback in callbacks:
-            callback(snapshot, events)
-
-    runner = AcquisitionRunner(opened, machine, journal, progress=progress, guide=guide)
-    if controls is not None:
-        controls(runner)
-    try:
-        result = runner.run()
-    finally:
-        guide.close()
-        for listener in instructed:
-            listener.close()
-    if guide.updates:
-        journal.runs[-1]["guidance"] = guide.to_dict()
-        journal.save()
-    emitter.emit(
-        "acquisition_end",
-        complete=result.complete,
-        interrupted=result.interrupted,
-        poses=result.poses,
-        counts=machine.counts(),
-        duplicates=result.duplicates,
-        faults=result.faults,
-        reopened=result.reopened,
-        journal=str(journal_path),
-    )
-    return Acquired(journal, result, serials[0], source.truth, guide.summary_lines())
-
-
-def identify(
-    data: PoseData,
-    profile: ArmProfile,
-    *,
-    lengths: tuple[LengthReference, ...] = (),
-    settings: IdentifySettings | None = None,
-    emitter: Emitter | None = None,
-) -> Identification:
-    """:func:`armcal.calib.identify.identify` with its stages as ``stage`` events."""
-    settings = settings or IdentifySettings()
-    emitter = emitter or Emitter(None, "identify")
-    seats = list(data.seat_names)
-    emitter.emit("identify", poses=len(data), seats=seats, algorithm=settings.algorithm)
-    return identify_parameters(
-        data, profile, lengths=lengths, settings=settings, progress=emitter.stage_printer()
-    )
 
 
 def parameter_file(

@@ -1,0 +1,245 @@
+"""The capture: its policy (the plan check, the pose ceiling, the seat change, the default
+journal) and the acquisition itself, guided, cancellable, and saved on Ctrl-C."""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from armcal.acquisition.capture import CaptureEvent, CaptureMachine, CaptureSettings, Progress
+from armcal.acquisition.guidance import GuidanceSettings, Guide, accuracy_forecast
+from armcal.acquisition.journal import Journal
+from armcal.acquisition.operator import InstructionListener
+from armcal.acquisition.runner import AcquisitionRunner, ProgressCallback, RunResult
+from armcal.api.sources import Source
+from armcal.base.errors import ConfigError, IdentificationError
+from armcal.calib.identify import IdentifySettings, check_pose_counts
+from armcal.calib.posedata import PoseData
+from armcal.calib.profile import ArmProfile
+from armcal.drivers.base import EncoderSource
+from armcal.events import CaptureEvents, Emitter
+
+#: A target asked for without a value (um, 2 sigma).
+DEFAULT_TARGET_UM = 8.0
+#: With a target and no ``max_poses``, the ceiling is this many times the least poses.
+DEFAULT_CEILING_FACTOR = 4
+
+
+def capture_settings(
+    seats: Sequence[str],
+    poses_per_seat: int = CaptureSettings.poses_per_seat,
+    *,
+    target_um: float | None = None,
+    max_poses: int | None = None,
+    simulated: bool = False,
+    seat_change: str | None = None,
+    **tuning: Any,
+) -> CaptureSettings:
+    """The capture of ``seats``: with a target and no ``max_poses``, a ceiling of
+    :data:`DEFAULT_CEILING_FACTOR` times the least poses (a target out of reach must end);
+    ``seat_change`` ``"auto"`` or ``"manual"``, default auto for a simulated arm (its operator
+    seats the probe where the tip says) and manual for a real one (a person presses Enter).
+    ``tuning``: the other :class:`CaptureSettings` fields (``hold_s``, ``still_tol_deg``, ...).
+
+    :raises ConfigError: a setting out of its range.
+    """
+    seats = tuple(seats)
+    if seat_change not in (None, "auto", "manual"):
+        raise ConfigError(f"seat_change is 'auto' or 'manual', not {seat_change!r}")
+    if max_poses is None and target_um is not None:
+        max_poses = DEFAULT_CEILING_FACTOR * len(seats) * poses_per_seat
+    return CaptureSettings(
+        seats=seats,
+        poses_per_seat=poses_per_seat,
+        max_poses=max_poses,
+        auto_seat=(seat_change or ("auto" if simulated else "manual")) == "auto",
+        **tuning,
+    )
+
+
+def check_capture_plan(capture: CaptureSettings, identify: IdentifySettings) -> None:
+    """Refuse, before the capture, a plan whose poses the identification would refuse.
+
+    :raises ConfigError: too few poses per seat for the hold-out and the fit.
+    """
+    plan = dict.fromkeys(capture.seats, capture.poses_per_seat)
+    try:
+        check_pose_counts(plan, identify.holdout_fraction)
+    except IdentificationError as err:
+        raise ConfigError(f"--seats/--poses-per-seat/--holdout: {err}") from None
+
+
+def default_journal(parameter_file: str | Path) -> str:
+    """``params.toml`` -> ``params.journal.json``, next to it: the calibration's journal."""
+    return str(Path(parameter_file).with_suffix(".journal.json"))
+
+
+@dataclass
+class Acquired:
+    """What an acquisition left: the journal, how the run ended, the encoders' serials and,
+    for a simulated arm, its truth."""
+
+    journal: Journal
+    result: RunResult
+    #: Serial numbers the driver read at connect (None per joint that did not say), or None.
+    encoder_serials: tuple[int | None, ...] | None
+    truth: np.ndarray | None = None
+    #: What the guide has to say at the end (the predicted accuracy reached, ...).
+    guidance_summary: list[str] = field(default_factory=list)
+
+    @property
+    def data(self) -> PoseData:
+        return self.journal.pose_data()
+
+    @property
+    def counts(self) -> dict[str, int]:
+        """Poses captured in each seat, in the order of the settings' seats."""
+        seats = [p.seat for p in self.journal.poses]
+        return {seat: seats.count(seat) for seat in self.journal.settings.seats}
+
+
+class Acquisition:
+    """One capture set up: the journal opened (resumed when it exists), the machine holding its
+    poses, the runner ready for a UI's requests (:attr:`runner`: ``confirm_seat``, ``undo_last``,
+    ...); :meth:`run` captures. What runs threads (the guide's forecasts, the operators'
+    listeners) lives only inside :meth:`run`.
+
+    ``cancel`` ends the capture when set (the runner's ``stop`` sets it too); ``listeners`` get
+    the runner's progress callbacks (``(snapshot, capture events)``, on the runner's thread)
+    besides the events; ``guidance`` with ``settings.max_poses`` adds the accuracy forecast, the
+    seat advice and ``guidance.target_um``'s stop rule to the coverage prompts.
+
+    :raises ConfigError, DataFileError: the journal belongs to another session or is malformed.
+    """
+
+    def __init__(
+        self,
+        source: Source,
+        profile: ArmProfile,
+        settings: CaptureSettings,
+        journal_path: str | Path,
+        *,
+        emitter: Emitter | None = None,
+        display_params: np.ndarray | None = None,
+        listeners: Sequence[ProgressCallback] = (),
+        guidance: GuidanceSettings | None = None,
+        cancel: threading.Event | None = None,
+    ) -> None:
+        self.source = source
+        self.profile = profile
+        self.settings = settings
+        self.journal_path = journal_path
+        self.emitter = emitter or Emitter(None, "acquire")
+        self.guidance = guidance or GuidanceSettings()
+        self.listeners = tuple(listeners)
+        self.journal = Journal.open(journal_path, settings, profile.name, source.description)
+        self.machine = CaptureMachine(
+            settings,
+            profile.nominal,
+            display_params=display_params,
+            poses=self.journal.poses,
+            duplicates=len(self.journal.duplicates),
+        )
+        #: Serial numbers the driver read at the latest open (None: it did not say).
+        self.encoder_serials: tuple[int | None, ...] | None = None
+        self._callbacks: list[ProgressCallback] = []
+        self.runner = AcquisitionRunner(
+            self._open, self.machine, self.journal, progress=self._progress, stop=cancel
+        )
+
+    def _open(self) -> EncoderSource:
+        encoders = self.source.open()
+        found = getattr(encoders, "serial_numbers", None)
+        self.encoder_serials = None if found is None else tuple(found)
+        if found is not None:  # kept with the run: a calibration from the journal names them
+            self.journal.runs[-1]["encoder_serials"] = list(found)
+        return encoders
+
+    def _progress(self, snapshot: Progress, events: Sequence[CaptureEvent]) -> None:
+        for callback in self._callbacks:
+            callback(snapshot, events)
+
+    def run(self) -> Acquired:
+        """Capture until every seat is full (or the guide's target is reached), or cancelled.
+
+        :raises DriverError: the source cannot be opened at the start (nothing changed: a
+            caller may run again).
+        :raises KeyboardInterrupt: Ctrl-C, again, once the journal is saved and
+            ``acquisition_end`` told.
+        """
+        forecast = None
+        if self.settings.max_poses is not None:
+            forecast = accuracy_forecast(self.profile, self.guidance.lengths)
+        guide = Guide(self.guidance, forecast)
+        instructed = [InstructionListener(tell) for tell in self.source.operators]
+        self._callbacks = [CaptureEvents(self.emitter), *instructed, *self.listeners]
+        self.runner.guide = guide
+        try:
+            result = self.runner.run()
+        finally:
+            guide.close()
+            for listener in instructed:
+                listener.close()
+            self._callbacks = []
+        if guide.updates:
+            self.journal.runs[-1]["guidance"] = guide.to_dict()
+            self.journal.save()
+        self.emitter.emit(
+            "acquisition_end",
+            complete=result.complete,
+            interrupted=result.interrupted,
+            poses=result.poses,
+            counts=self.machine.counts(),
+            duplicates=result.duplicates,
+            faults=result.faults,
+            reopened=result.reopened,
+            journal=str(self.journal_path),
+        )
+        if result.interrupted:
+            raise KeyboardInterrupt
+        return Acquired(
+            self.journal, result, self.encoder_serials, self.source.truth, guide.summary_lines()
+        )
+
+
+def acquire(
+    source: Source,
+    profile: ArmProfile,
+    settings: CaptureSettings,
+    journal_path: str | Path,
+    *,
+    emitter: Emitter | None = None,
+    display_params: np.ndarray | None = None,
+    controls: Callable[[AcquisitionRunner], None] | None = None,
+    listeners: Sequence[ProgressCallback] = (),
+    guidance: GuidanceSettings | None = None,
+    cancel: threading.Event | None = None,
+) -> Acquired:
+    """Capture poses until every seat is full, the target is reached, ``cancel`` is set or
+    Ctrl-C (:class:`Acquisition`; ``controls(runner)`` is called before the run starts, for a UI
+    to attach the operator's seat confirmations and stop button).
+
+    :raises DriverError: the source cannot be opened at the start.
+    :raises ConfigError, DataFileError: the journal belongs to another session or is malformed.
+    :raises KeyboardInterrupt: Ctrl-C, once the journal is saved: nothing may go on from
+        partial data.
+    """
+    acquisition = Acquisition(
+        source,
+        profile,
+        settings,
+        journal_path,
+        emitter=emitter,
+        display_params=display_params,
+        listeners=listeners,
+        guidance=guidance,
+        cancel=cancel,
+    )
+    if controls is not None:
+        controls(acquisition.runner)
+    return acquisition.run()

@@ -1,0 +1,343 @@
+"""The jobs as single calls: calibrate, solve, verify, and the records' history and comparison.
+
+Each returns an object with the figures (no text to parse) and raises the project's exceptions;
+the commands of the same names parse their options, call these and print what they return.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from armcal.acquisition.capture import CaptureSettings
+from armcal.acquisition.guidance import GuidanceSettings
+from armcal.acquisition.runner import AcquisitionRunner, ProgressCallback
+from armcal.acquisition.verification import (
+    VerificationOutcome,
+    check_plan,
+    parameters_for,
+    record,
+    verify_parameters,
+)
+from armcal.api.capture import Acquired, acquire, check_capture_plan, default_journal
+from armcal.api.finish import Finished, Outputs, finish, finish_verification
+from armcal.api.identification import StageCallback, identify
+from armcal.api.sources import Source
+from armcal.base.errors import Cancelled, ConfigError
+from armcal.calib.identify import Identification, IdentifySettings
+from armcal.calib.objective import objective
+from armcal.calib.plausibility import check_references
+from armcal.calib.posedata import PoseData
+from armcal.calib.posefile import read_poses
+from armcal.calib.profile import ArmProfile
+from armcal.calib.residuals import LengthReference
+from armcal.change import Comparison
+from armcal.change import compare as compare_records
+from armcal.events import Emitter
+from armcal.records import Record, Records
+
+#: Default maximum permissible errors (mm): a few times the simulated arm's seat noise.
+TOL_POINT_MM = 0.025
+TOL_LENGTH_MM = 0.025
+
+
+@dataclass(frozen=True)
+class Solved:
+    """An identification from poses at hand, and what was written of it (None: nothing)."""
+
+    data: PoseData
+    identification: Identification
+    finished: Finished | None
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """A calibration: the capture, its poses, the identification, what was written."""
+
+    acquired: Acquired
+    data: PoseData
+    identification: Identification
+    finished: Finished
+
+    @property
+    def truth_f_mm(self) -> float | None:
+        """F of a simulated arm's true parameters on the poses (the noise floor), else None."""
+        truth = self.acquired.truth
+        return None if truth is None else _f(truth, self.data)
+
+    @property
+    def identified_f_mm(self) -> float:
+        """F of the identified parameters on every captured pose."""
+        return _f(self.identification.parameters, self.data)
+
+
+def solve(
+    poses: PoseData | str | Path,
+    profile: ArmProfile,
+    *,
+    lengths: tuple[LengthReference, ...] = (),
+    settings: IdentifySettings | None = None,
+    outputs: Outputs | None = None,
+    emitter: Emitter | None = None,
+    progress: StageCallback | None = None,
+    cancel: threading.Event | None = None,
+) -> Solved:
+    """Identify from a pose file (or poses); with ``outputs``, write, report and record.
+
+    :raises DataFileError: the pose file is malformed.
+    :raises IdentificationError, ConfigError, Cancelled: as :func:`identify`.
+    """
+    data = read_poses(poses) if isinstance(poses, str | Path) else poses
+    emitter = emitter or Emitter(None, "solve")
+    result = identify(
+        data,
+        profile,
+        lengths=lengths,
+        settings=settings,
+        emitter=emitter,
+        progress=progress,
+        cancel=cancel,
+    )
+    finished = None
+    if outputs is not None:
+        finished = finish(result, data, profile, outputs, lengths=lengths, emitter=emitter)
+    return Solved(data, result, finished)
+
+
+def calibrate(
+    source: Source,
+    profile: ArmProfile,
+    capture: CaptureSettings,
+    outputs: Outputs,
+    *,
+    journal_path: str | Path | None = None,
+    lengths: tuple[LengthReference, ...] = (),
+    settings: IdentifySettings | None = None,
+    target_um: float | None = None,
+    poses_out: str | Path | None = None,
+    emitter: Emitter | None = None,
+    controls: Callable[[AcquisitionRunner], None] | None = None,
+    listeners: Sequence[ProgressCallback] = (),
+    progress: StageCallback | None = None,
+    cancel: threading.Event | None = None,
+) -> Calibration:
+    """The whole job: check the plan, capture (guided to ``target_um`` when given, else until
+    every seat is full), identify, write the parameter file and the report, record it.
+
+    ``journal_path`` None: next to the parameter file (:func:`default_journal`); a journal of
+    an interrupted run is continued. ``poses_out``: also the pose file of the capture.
+
+    :raises ConfigError: a plan the identification would refuse, before any capture.
+    :raises Cancelled: ``cancel`` was set: the journal keeps the poses, nothing is identified.
+    :raises KeyboardInterrupt: Ctrl-C, once the journal is saved.
+    :raises DriverError, IdentificationError, OutputError: as the steps raise them.
+    """
+    settings = settings or IdentifySettings()
+    emitter = emitter or Emitter(None, "calibrate")
+    check_capture_plan(capture, settings)
+    if journal_path is None:
+        if outputs.parameter_file is None:
+            raise ConfigError("a calibration needs a parameter file or a journal to write")
+        journal_path = default_journal(outputs.parameter_file)
+    acquired = acquire(
+        source,
+        profile,
+        capture,
+        journal_path,
+        emitter=emitter,
+        controls=controls,
+        listeners=listeners,
+        guidance=GuidanceSettings(target_um=target_um, lengths=lengths),
+        cancel=cancel,
+    )
+    if not acquired.result.complete:
+        raise Cancelled(f"capture cancelled: {journal_path} keeps its poses; nothing identified")
+    data = acquired.data
+    if poses_out is not None:
+        acquired.journal.export_poses(poses_out)
+    result = solve(
+        data,
+        profile,
+        lengths=lengths,
+        settings=settings,
+        emitter=emitter,
+        progress=progress,
+        cancel=cancel,
+    ).identification
+    finished = finish(
+        result,
+        data,
+        profile,
+        outputs,
+        lengths=lengths,
+        journal_path=journal_path,
+        encoder_serials=acquired.encoder_serials,
+        emitter=emitter,
+    )
+    return Calibration(acquired, data, result, finished)
+
+
+@dataclass(frozen=True)
+class Verified:
+    """A verification: the verdict and figures, what was written and recorded, the capture."""
+
+    outcome: VerificationOutcome
+    finished: Finished
+    acquired: Acquired | None = None
+
+    @property
+    def passed(self) -> bool:
+        return self.outcome.verification.passed
+
+
+def default_verify_journal(params: str | Path) -> str:
+    """``params.toml`` -> ``params.verify.json``, next to it."""
+    return str(Path(params).with_suffix(".verify.json"))
+
+
+def check_verification_plan(
+    capture: CaptureSettings,
+    lengths: tuple[LengthReference, ...] = (),
+    tol_point_mm: float = TOL_POINT_MM,
+    tol_length_mm: float = TOL_LENGTH_MM,
+) -> None:
+    """Refuse, before any capture (before a simulator starts), a verification plan whose
+    figures could not be computed: too few poses per seat, a bar naming a seat not captured.
+
+    :raises ConfigError: naming what is wrong.
+    """
+    check_plan(capture.seats, capture.poses_per_seat, lengths, tol_point_mm, tol_length_mm)
+
+
+def verify(
+    params: str | Path,
+    profile: ArmProfile,
+    *,
+    poses: PoseData | str | Path | None = None,
+    source: Source | None = None,
+    capture: CaptureSettings | None = None,
+    journal_path: str | Path | None = None,
+    lengths: tuple[LengthReference, ...] = (),
+    tol_point_mm: float = TOL_POINT_MM,
+    tol_length_mm: float = TOL_LENGTH_MM,
+    fit_journal: str | Path | None = None,
+    outputs: Outputs | None = None,
+    emitter: Emitter | None = None,
+    controls: Callable[[AcquisitionRunner], None] | None = None,
+    cancel: threading.Event | None = None,
+) -> Verified:
+    """Judge the parameter file ``params`` on poses in verification seats the fit did not use:
+    ``poses`` (a pose file or poses), or a capture of ``capture``'s seats from ``source`` into
+    ``journal_path`` (default ``params.verify.json``). With the fit's journal (``fit_journal``,
+    default the calibration journal next to ``params`` when there) a verification seat on a fit
+    seat is warned of. The outcome is reported and recorded (``outputs``, default: the report
+    next to ``params``).
+
+    :raises ConfigError: another arm's parameter file, a plan that cannot be judged, a source
+        and poses both or neither.
+    :raises IdentificationError: a length reference no arm could show (bad input).
+    :raises Cancelled: ``cancel`` was set during the capture.
+    """
+    emitter = emitter or Emitter(None, "verify")
+    parameter_file = parameters_for(params, profile)
+    if fit_journal is None and Path(default_journal(params)).exists():
+        fit_journal = default_journal(params)
+    acquired = None
+    if (poses is None) == (source is None):
+        raise ConfigError("a verification reads its poses from a file or captures them: one")
+    if poses is not None:
+        data = read_poses(poses) if isinstance(poses, str | Path) else poses
+    else:
+        assert source is not None
+        capture = capture or CaptureSettings(seats=("V1", "V2"), poses_per_seat=10)
+        check_verification_plan(capture, lengths, tol_point_mm, tol_length_mm)
+        journal_path = journal_path or default_verify_journal(params)
+        acquired = acquire(
+            source,
+            profile,
+            capture,
+            journal_path,
+            emitter=emitter,
+            display_params=parameter_file.parameters,
+            controls=controls,
+            cancel=cancel,
+        )
+        if not acquired.result.complete:
+            raise Cancelled(f"capture cancelled: {journal_path} keeps its poses; nothing judged")
+        data = acquired.data
+    check_references(data, profile, lengths)  # a wrong bar is bad input, not a failed arm
+    outcome = verify_parameters(
+        params,
+        parameter_file,
+        data,
+        lengths,
+        tol_point_mm=tol_point_mm,
+        tol_length_mm=tol_length_mm,
+        fit_journal=fit_journal,
+    )
+    if acquired is not None:
+        record(acquired.journal, outcome)
+    finished = finish_verification(
+        outcome.verification.to_dict(),
+        parameter_file.parameters,
+        data,
+        profile,
+        outputs or Outputs(params),
+        journal_path=None if acquired is None else acquired.journal.path,
+        encoder_serials=None if acquired is None else acquired.encoder_serials,
+        emitter=emitter,
+    )
+    return Verified(outcome, finished, acquired)
+
+
+def history(arm: str | None = None, db: str | Path | None = None) -> list[Record]:
+    """The recorded calibrations and verifications, oldest first (of ``arm`` only, if given);
+    ``db`` None: ``$ARMCAL_DB``, else the user's data directory."""
+    with Records(db) as records:
+        return records.list(arm)
+
+
+@dataclass(frozen=True)
+class Compared:
+    """Two records compared: every parameter's change against its limit, whether the arm
+    changed (:class:`armcal.change.Comparison`), and F of each record's parameters on its own
+    and on the other's poses (mm; None where a record keeps no poses)."""
+
+    comparison: Comparison
+    f_mm: dict[str, float | None]
+
+    def to_dict(self) -> dict[str, Any]:
+        c = self.comparison
+        return {
+            "a": c.old.id,
+            "b": c.new.id,
+            "changes": c.changes,
+            "limits": c.limits,
+            "f_mm": self.f_mm,
+            **c.to_dict(),
+        }
+
+
+def compare(a: int, b: int, db: str | Path | None = None) -> Compared:
+    """Record ``a`` against record ``b`` (ids of :func:`history`).
+
+    :raises ConfigError: no such record.
+    """
+    with Records(db) as records:
+        old, new = records.get(a), records.get(b)
+    comparison = compare_records(old, new)
+    f_mm: dict[str, float | None] = {}
+    for params_of, first in (("A", old), ("B", new)):
+        for poses_of, second in (("A", old), ("B", new)):
+            f = None if second.poses is None else _f(first.parameters, second.poses)
+            f_mm[f"params_{params_of}_on_poses_{poses_of}_mm"] = f
+    return Compared(comparison, f_mm)
+
+
+def _f(parameters: np.ndarray, poses: PoseData) -> float:
+    return float(objective(parameters, poses)[0])

@@ -1,0 +1,107 @@
+"""Where the encoders are: real ones (:func:`hardware_source`), simulated ones
+(:func:`simulated_source`), or any opener of an :class:`~armcal.drivers.base.EncoderSource`
+(:class:`Source` itself). Both functions are context managers: what a source started ends with
+its block."""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Callable, Iterator, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from armcal.acquisition.capture import CaptureSettings
+from armcal.base.errors import ConfigError
+from armcal.calib.profile import ArmProfile
+from armcal.drivers import open_source
+from armcal.drivers.base import EncoderSource
+from armcal.sim_fixtures.device import (
+    OPERATOR_HOLD_S,
+    OPERATOR_MOVE_S,
+    OPERATOR_TRANSIT_S,
+    SimulatedDevice,
+)
+
+
+@dataclass(frozen=True)
+class Source:
+    """Where the encoders are: a :mod:`drivers` backend and its keyword arguments.
+
+    ``truth`` is a simulated arm's true parameter vector (27,), None for a real arm;
+    ``operators`` are told each prompt's instruction (``{"op": "seat", "seat": "B"}``): a
+    simulated operator follows them. ``opener``, when given, opens the encoders instead of the
+    backend (an encoder source of one's own, a test's puppet).
+    """
+
+    backend: str
+    kwargs: Mapping[str, Any]
+    description: str = ""
+    truth: np.ndarray | None = None
+    operators: tuple[Callable[[Mapping[str, object]], None], ...] = ()
+    opener: Callable[[], EncoderSource] | None = None
+
+    def open(self) -> EncoderSource:
+        """Open the encoders (each call a new connection: the runner reopens after a fault).
+
+        :raises DriverError: they cannot be opened.
+        """
+        if self.opener is not None:
+            return self.opener()
+        return open_source(self.backend, **self.kwargs)
+
+
+@contextlib.contextmanager
+def hardware_source(
+    backend: str, kwargs: Mapping[str, Any], description: str | None = None
+) -> Iterator[Source]:
+    """Real encoders (``"can"`` or ``"serial"`` and the driver's options, as a config file's
+    ``[encoders]`` gives them): the same shape as :func:`simulated_source`, so a script swaps one
+    for the other."""
+    where = kwargs.get("channel") or kwargs.get("port") or ""
+    yield Source(backend, dict(kwargs), description or f"{backend} {where}".strip())
+
+
+@contextlib.contextmanager
+def simulated_source(
+    profile: ArmProfile,
+    capture: CaptureSettings,
+    *,
+    lengths_mm: Mapping[tuple[str, str], float] | None = None,
+    seed: int = 0,
+    transport: str = "can",
+    faults_file: str | None = None,
+    move_s: float = OPERATOR_MOVE_S,
+    hold_s: float = OPERATOR_HOLD_S,
+    transit_s: float = OPERATOR_TRANSIT_S,
+) -> Iterator[Source]:
+    """Simulated encoders in a child process (:class:`armcal.sim_fixtures.device.SimulatedDevice`),
+    moved by a simulated operator who serves ``capture`` (its seats, poses per seat and hold)
+    and follows the prompts' instructions, running until the block ends (``move_s``,
+    ``hold_s``, ``transit_s``: the operator's move, hold and seat-to-seat times).
+
+    :raises ConfigError: the operator holds still no longer than the capture needs.
+    """
+    if not hold_s > capture.hold_s:  # else it never holds still long enough: a hang
+        raise ConfigError(
+            f"the simulated operator holds still {hold_s:g} s (--sim-hold-s), not longer "
+            f"than the {capture.hold_s:g} s a capture needs (--hold-s): no pose could be captured"
+        )
+    builtin = profile.source.startswith("builtin:")
+    with SimulatedDevice(
+        transport,
+        seats=capture.seats,
+        poses_per_seat=capture.poses_per_seat,
+        lengths_mm=dict(lengths_mm or {}),
+        profile_path=None if builtin else profile.source,
+        seed=seed,
+        move_s=move_s,
+        hold_s=hold_s,
+        transit_s=transit_s,
+        faults_path=faults_file,
+    ) as device:
+        kwargs = device.driver_kwargs
+        where = kwargs.get("channel") or kwargs.get("port")
+        description = f"{device.backend} {where} (simulated)"
+        yield Source(device.backend, kwargs, description, device.truth, (device.tell_operator,))
