@@ -61,8 +61,6 @@ class Journal:
     verifications: list[dict[str, Any]] = field(default_factory=list)
     #: When the capture completed (every seat full, or the guide's target reached); None: not.
     completed_utc: str | None = None
-    #: The encoders' serial numbers the session's first connect read (None: not read).
-    encoder_serials: list[int | None] | None = None
 
     @classmethod
     def create(cls, path: str | Path, settings: CaptureSettings, profile_name: str) -> Journal:
@@ -143,22 +141,27 @@ class Journal:
             return f"resuming session of {self.started_utc}: {self.summary()}"
         return f"new session {self.started_utc}: journal {self.path}"
 
-    def check_encoders(self, serials: Sequence[int | None] | None) -> None:
-        """Record the encoders' serial numbers at the session's first connect; refuse others.
+    def check_encoders(self, serials: Sequence[int | None]) -> None:
+        """Refuse encoders whose serial numbers differ from those an earlier run of this
+        session read (:meth:`encoder_serials`): another arm's.
 
-        :raises ConfigError: a joint's serial number differs from the journal's: another arm.
+        :raises ConfigError: naming both, and ``--new-session``.
         """
-        if serials is None:
-            return
-        if self.encoder_serials is None:
-            self.encoder_serials = list(serials)
-            return
-        if not same_encoders(self.encoder_serials, serials):
+        known = self.encoder_serials()
+        if known is not None and not same_encoders(known, serials):
             raise ConfigError(
-                f"{self.path}: the session's encoders have serial numbers "
-                f"{self.encoder_serials}, these {list(serials)}: another arm; pass "
-                "--new-session to start its own session (this journal is archived, kept)"
+                f"{self.path}: the session's encoders have serial numbers {list(known)}, "
+                f"these {list(serials)}: another arm; pass --new-session to start its own "
+                "session (this journal is archived, kept)"
             )
+    def encoder_serials(self) -> tuple[int | None, ...] | None:
+        """The encoder serials of the latest run that read them (None: no run did): the
+        record of a calibration from this journal names the encoders."""
+        for run in reversed(self.runs):
+            found = run.get("encoder_serials")
+            if found is not None:
+                return tuple(found)
+        return None
 
     def check_resumable(self, settings: CaptureSettings, profile_name: str) -> None:
         if profile_name != self.profile_name:
@@ -235,7 +238,6 @@ class Journal:
             "faults": [asdict(f) for f in self.faults],
             "verifications": self.verifications,
             "completed_utc": self.completed_utc,
-            "encoder_serials": self.encoder_serials,
         }
 
     def pose_data(self) -> PoseData:
@@ -312,14 +314,6 @@ def _from_doc(path: Path, doc: Mapping[str, Any]) -> Journal:
     if completed is not None and not isinstance(completed, str):
         raise ConfigError(f"completed_utc must be a timestamp, got {completed!r}")
     journal.completed_utc = completed
-    serials = doc.get("encoder_serials")
-    if serials is not None and not (
-        isinstance(serials, list)
-        and len(serials) == 6
-        and all(s is None or (isinstance(s, int) and not isinstance(s, bool)) for s in serials)
-    ):
-        raise ConfigError(f"encoder_serials must be 6 serial numbers or null, got {serials!r}")
-    journal.encoder_serials = serials
     return journal
 
 

@@ -19,9 +19,10 @@ from typing import Any
 
 import numpy as np
 
+from armcal.base.errors import ConfigError
 from armcal.calib.objective import objective
 from armcal.calib.parameters import NAMES, UNITS
-from armcal.records import Record
+from armcal.records import Record, same_encoders
 
 MOVE_SIGMAS = 3.0
 F_RATIO = 2.0
@@ -92,6 +93,24 @@ class Comparison:
             "floor_mm": self.floor_mm,
             "message": self.message(),
         }
+
+
+def check_comparable(a: Record, b: Record) -> None:
+    """Two records compare when they are of one kind and of one arm (same profile name, no
+    serial number that disagrees).
+
+    :raises ConfigError: saying which differs.
+    """
+    if a.kind != b.kind:
+        raise ConfigError(
+            f"record {a.id} is a {a.kind}, record {b.id} a {b.kind}: compare two calibrations "
+            "or two verifications"
+        )
+    if a.arm != b.arm or not same_encoders(a.encoder_serials, b.encoder_serials):
+        raise ConfigError(
+            f"record {a.id} is of {a.identity()}, record {b.id} of {b.identity()}: "
+            "another arm, nothing to compare"
+        )
 
 
 def compare(old: Record, new: Record) -> Comparison:

@@ -615,4 +615,3 @@ class Records:
             "kind = 'calibration' AND parameter_file_sha256 = ?", (parameter_file_sha256,)
         )
         return found[-1] if found else None
-

@@ -211,10 +211,10 @@ def test_reidentify_reads_a_finished_session_only(tmp_path):
 def test_a_resume_with_other_encoder_serials_is_refused(tmp_path):
     path = tmp_path / "session.json"
     journal = Journal.open(path, SETTINGS, "table1", "can virtual")
-    journal.check_encoders((11, 12, 13, 14, 15, 16))
+    journal.check_encoders((11, 12, 13, 14, 15, 16))  # the first run: nothing to differ from
+    journal.runs[-1]["encoder_serials"] = [11, 12, 13, 14, 15, 16]  # as the capture keeps them
     journal.save()
     again = Journal.open(path, SETTINGS, "table1", "can virtual")
-    assert again.encoder_serials == [11, 12, 13, 14, 15, 16]
     again.check_encoders((11, 12, 13, 14, 15, None))  # a node that did not say: not another arm
     with pytest.raises(ConfigError, match="another arm"):
         again.check_encoders((11, 12, 13, 99, 15, 16))
