@@ -87,20 +87,11 @@ class Journal:
             belongs to another arm, or holds seats this run does not name.
         """
         path = Path(path)
-        if path.exists():
-            journal = read_journal(path)
-            if new_session:
-                archive(journal)
-            elif journal.finished_for(settings):
-                raise ConfigError(
-                    f"{path}: the session of {journal.started_utc} is finished "
-                    f"({journal.summary()}): pass --new-session to capture a new one (this "
-                    "journal is archived beside it, with its date) or --reidentify to identify "
-                    "the same poses again"
-                )
-        if not path.exists():
+        resumed = session_to_resume(path, settings, new_session=new_session)
+        if resumed is None:
             journal = cls.create(path, settings, profile_name)
         else:
+            journal = resumed
             journal.check_resumable(settings, profile_name)
             journal.settings = settings
         journal.runs.append(
@@ -314,6 +305,31 @@ def _from_doc(path: Path, doc: Mapping[str, Any]) -> Journal:
     if completed is not None and not isinstance(completed, str):
         raise ConfigError(f"completed_utc must be a timestamp, got {completed!r}")
     journal.completed_utc = completed
+    return journal
+
+
+def session_to_resume(
+    path: str | Path, settings: CaptureSettings, *, new_session: bool = False
+) -> Journal | None:
+    """The unfinished journal at ``path`` a run with ``settings`` continues, or None: a new
+    session starts (no journal there, or ``new_session``: the old one archived first).
+
+    :raises DataFileError: the file is not a valid journal.
+    :raises ConfigError: it is finished: naming ``--new-session`` and ``--reidentify``.
+    """
+    path = Path(path)
+    if not path.exists():
+        return None
+    journal = read_journal(path)
+    if new_session:
+        archive(journal)
+        return None
+    if journal.finished_for(settings):
+        raise ConfigError(
+            f"{path}: the session of {journal.started_utc} is finished ({journal.summary()}): "
+            "pass --new-session to capture a new one (this journal is archived beside it, with "
+            "its date) or, to calibrate, --reidentify to identify the same poses again"
+        )
     return journal
 
 

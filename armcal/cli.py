@@ -14,9 +14,11 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import itertools
 import sys
 from collections.abc import Sequence
 from contextlib import nullcontext
+from typing import NoReturn
 
 from armcal.base import exit_status, termination
 from armcal.base.blas import limit_blas_threads
@@ -59,11 +61,21 @@ COMMANDS = {
 }
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, keeping an option error's message for the event stream's ``end``."""
+
+    refused: str | None = None
+
+    def error(self, message: str) -> NoReturn:
+        _Parser.refused = f"{self.prog}: {message}"
+        super().error(message)
+
+
 def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
     """The parser for ``argv``: every subcommand listed, the options of the one ``argv`` runs."""
     argv = sys.argv[1:] if argv is None else argv
     chosen = next((arg for arg in argv if not arg.startswith("-")), None)
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="armcal", description="Acquisition and calibration of 6-DOF measuring arms."
     )
     subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -76,12 +88,37 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     limit_blas_threads()
-    args = build_parser(argv).parse_args(argv)
+    argv = sys.argv[1:] if argv is None else argv
+    try:
+        args = build_parser(argv).parse_args(argv)
+    except SystemExit as refused:  # an option error: the events still end, with status 2
+        if refused.code == exit_status.BAD_INPUT and _wants_json_events(argv):
+            command = next((arg for arg in argv if not arg.startswith("-")), "armcal")
+            _refused_before_the_job(command, _Parser.refused or "the options were refused")
+        raise
     status = _status(args)
     emitter = getattr(args, "emitter", None)  # a job's event stream ends with its exit status
     if emitter is not None:
         emitter.emit("end", status=status, error=getattr(args, "error", None))
+    elif getattr(args, "events", None) == "json":  # refused before the job's events began
+        _refused_before_the_job(args.command, getattr(args, "error", None), status)
     return status
+
+
+def _wants_json_events(argv: Sequence[str]) -> bool:
+    return "--events=json" in argv or any(
+        a == "--events" and b == "json" for a, b in itertools.pairwise(argv)
+    )
+
+
+def _refused_before_the_job(
+    command: str, error: str | None, status: int = exit_status.BAD_INPUT
+) -> None:
+    """``start`` and ``end`` on stdout for a job refused before its events began
+    (``docs/events.md``: every stream ends with ``end``)."""
+    from armcal.events import Emitter, json_lines
+
+    Emitter(json_lines(sys.stdout), command).emit("end", status=status, error=error)
 
 
 def _status(args: argparse.Namespace) -> int:

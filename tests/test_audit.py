@@ -75,10 +75,20 @@ def test_a_verification_record_names_its_figures_and_its_calibration(tmp_path, p
     out = tmp_path / "p.toml"
     solve = ["solve", str(poses), "--algo", "lm", "--length", "A-B=300", "--out", str(out)]
     assert cli.main(solve) == 0
+    capsys.readouterr()
     verify = ["verify", "--params", str(out), "--poses", str(poses), "--length", "A-B=300"]
-    status = cli.main([*verify, "--tol-point-mm", "0.03", "--tol-length-mm", "0.02"])
-    printed = capsys.readouterr().out
+    status = cli.main(
+        [*verify, "--tol-point-mm", "0.03", "--tol-length-mm", "0.02", "--events", "json"]
+    )
+    events, printed = capsys.readouterr()  # with --events json the summary goes to stderr
+    (result,) = [e for e in map(json.loads, events.splitlines()) if e["event"] == "result"]
     calibration, verification = _history(capsys)
+    for key in ("tol_point_mm", "tol_length_mm", "max_deviation_mm", "max_length_error_mm"):
+        assert result[key] == verification[key]  # the event carries what verify prints
+    assert result["seats"] == verification["figures"]["seats"]
+    assert result["lengths"] == verification["figures"]["lengths"]
+    assert result["parameter_file"] == str(out)
+    assert result["verified_record"] == calibration["id"]
     assert verification["kind"] == "verification"
     assert verification["verified_record"] == calibration["id"]
     assert verification["parameter_file_sha256"] == calibration["parameter_file_sha256"]

@@ -7,6 +7,7 @@ import json
 import re
 from pathlib import Path
 
+import pytest
 from encoder_helpers import no_leaks  # noqa: F401 - autouse
 
 from armcal import cli
@@ -45,7 +46,8 @@ def test_a_simulated_calibration_writes_its_events_in_the_documented_order(tmp_p
     times = [e["t_s"] for e in events]
     assert times == sorted(times)
     assert events[0] == {**events[0], "format": "armcal-events", "format_version": 1}
-    assert names[1] == "prompt" and names.count("captured") == 30
+    assert names[1:3] == ["session", "prompt"] and names.count("captured") == 30
+    assert events[1]["state"] == "new" and events[1]["poses"] == 0
     last_capture = len(names) - 1 - names[::-1].index("captured")
     # the guide may add its coverage advice on the last pose right after done (docs/events.md)
     tail = [n for n in names[last_capture + 1 :] if n not in ("state", "progress", "prompt")]
@@ -55,12 +57,40 @@ def test_a_simulated_calibration_writes_its_events_in_the_documented_order(tmp_p
     assert events[-1]["status"] == 0 and events[-1]["error"] is None
     result = events[-2]
     assert result["parameter_file"] == str(tmp_path / "p.toml") and result["record"] == 1
+    summary = err  # the summary goes to stderr with --events json
+    for seat in result["seats"]:  # every figure the summary prints is a field
+        assert (
+            f"seat {seat['seat']} ({seat['poses']} poses): mean E {seat['mean_e_before_mm']:.4f}"
+            f" -> {seat['mean_e_after_mm']:.4f}, max E {seat['max_e_before_mm']:.4f} -> "
+            f"{seat['max_e_after_mm']:.4f}, 2 sigma {seat['two_sigma_before_mm']:.4f} -> "
+            f"{seat['two_sigma_after_mm']:.4f} mm"
+        ) in summary
+    after = result["length_errors_mm"]["after"]["A-B"] * 1000
+    assert "length A-B: error " in summary and f"-> {after:+.2f} um" in summary
+    accuracy = result["predicted_accuracy"]
+    assert f"point error worst {accuracy['worst_point_um']:.1f} um" in summary
+    assert f"condition number {result['condition_number']:.0f}" in summary
+    assert result["validation_objective_mm"] == result["objective_mm"]["after_train"]  # no hold-out
     counts = [e["count"] for e in events if e["event"] == "captured"]
     assert counts == [*range(1, 16), *range(1, 16)]
     assert "captured 15/15 in seat B" in err and "algorithm lm" in err  # human text on stderr
     report = json.loads((tmp_path / "p.report" / "report.json").read_text())
     serials = [0x4E430000 + node for node in range(1, 7)]  # the simulated nodes' 0x650B
     assert report["header"]["encoder_serials"] == serials
+
+
+def test_a_refused_option_still_ends_its_events(tmp_path, capsys):
+    argv = ["calibrate", "--simulate", "--poses-per-seat", "many", "--events", "json"]
+    with pytest.raises(SystemExit, match="2"):
+        cli.main([*argv, "--out", str(tmp_path / "p.toml")])
+    events = lines(capsys.readouterr().out)
+    assert [e["event"] for e in events] == ["start", "end"]
+    assert events[-1]["status"] == 2 and "--poses-per-seat" in events[-1]["error"]
+    missing = str(tmp_path / "missing.toml")
+    argv = ["calibrate", "--simulate", "--profile", missing, "--events", "json"]
+    assert cli.main([*argv, "--out", str(tmp_path / "p.toml")]) == 2  # before the job's events
+    events = lines(capsys.readouterr().out)
+    assert [e["event"] for e in events] == ["start", "end"] and missing in events[-1]["error"]
 
 
 def test_a_refused_job_ends_its_events_with_the_error(tmp_path, capsys):

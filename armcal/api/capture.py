@@ -13,7 +13,7 @@ import numpy as np
 
 from armcal.acquisition.capture import CaptureEvent, CaptureMachine, CaptureSettings, Progress
 from armcal.acquisition.guidance import GuidanceSettings, Guide, accuracy_forecast
-from armcal.acquisition.journal import Journal
+from armcal.acquisition.journal import Journal, reidentify
 from armcal.acquisition.operator import InstructionListener
 from armcal.acquisition.runner import AcquisitionRunner, ProgressCallback, RunResult
 from armcal.api.sources import Source
@@ -129,6 +129,7 @@ class Acquisition:
         listeners: Sequence[ProgressCallback] = (),
         guidance: GuidanceSettings | None = None,
         cancel: threading.Event | None = None,
+        new_session: bool = False,
     ) -> None:
         self.source = source
         self.profile = profile
@@ -137,7 +138,10 @@ class Acquisition:
         self.emitter = emitter or Emitter(None, "acquire")
         self.guidance = guidance or GuidanceSettings()
         self.listeners = tuple(listeners)
-        self.journal = Journal.open(journal_path, settings, profile.name, source.description)
+        self.journal = Journal.open(
+            journal_path, settings, profile.name, source.description, new_session=new_session
+        )
+        tell_session(self.emitter, self.journal, "resumed" if self.journal.resumed else "new")
         self.machine = CaptureMachine(
             settings,
             profile.nominal,
@@ -157,7 +161,11 @@ class Acquisition:
         found = getattr(encoders, "serial_numbers", None)
         self.encoder_serials = None if found is None else tuple(found)
         if found is not None:  # kept with the run: a calibration from the journal names them
-            self.journal.check_encoders(found)  # a resume on another arm's encoders: refused
+            try:
+                self.journal.check_encoders(found)  # a resume on another arm's encoders
+            except ConfigError:
+                encoders.close()
+                raise
             self.journal.runs[-1]["encoder_serials"] = list(found)
         return encoders
 
@@ -208,6 +216,41 @@ class Acquisition:
         )
 
 
+def tell_session(emitter: Emitter, journal: Journal, state: str) -> None:
+    """The ``session`` event: a ``new`` session, one ``resumed`` or ``reidentified``."""
+    message = journal.session_message()
+    if state == "reidentified":
+        message = f"identifying again the session of {journal.started_utc}: {journal.summary()}"
+    emitter.emit(
+        "session",
+        state=state,
+        started_utc=journal.started_utc,
+        poses=len(journal.poses),
+        journal=str(journal.path),
+        message=message,
+    )
+
+
+def reacquired(
+    journal_path: str | Path, profile: ArmProfile, emitter: Emitter, truth: np.ndarray | None
+) -> Acquired:
+    """A finished session's poses as they were captured, to identify them again.
+
+    :raises DataFileError, ConfigError: no such journal, another arm's, or unfinished.
+    """
+    journal = reidentify(journal_path, profile.name)
+    tell_session(emitter, journal, "reidentified")
+    result = RunResult(
+        complete=True,
+        interrupted=False,
+        poses=len(journal.poses),
+        duplicates=len(journal.duplicates),
+        faults=sum(journal.fault_counts.values()),
+        reopened=0,
+    )
+    return Acquired(journal, result, journal.encoder_serials(), truth)
+
+
 def acquire(
     source: Source,
     profile: ArmProfile,
@@ -220,6 +263,7 @@ def acquire(
     listeners: Sequence[ProgressCallback] = (),
     guidance: GuidanceSettings | None = None,
     cancel: threading.Event | None = None,
+    new_session: bool = False,
 ) -> Acquired:
     """Capture poses until every seat is full, the target is reached, ``cancel`` is set or
     Ctrl-C (:class:`Acquisition`; ``controls(runner)`` is called before the run starts, for a UI
@@ -240,6 +284,7 @@ def acquire(
         listeners=listeners,
         guidance=guidance,
         cancel=cancel,
+        new_session=new_session,
     )
     if controls is not None:
         controls(acquisition.runner)

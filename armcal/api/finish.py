@@ -306,9 +306,46 @@ def finish(
         objective_after_mm=result.written["after"].objective_mm,
         parameters=[float(v) for v in result.parameters],
         held=list(result.held),
+        **_result_figures(result),
         **done.to_dict(),
     )
     return done
+
+
+def _result_figures(result: Identification) -> dict[str, Any]:
+    """Every figure the calibration's summary prints, by name, for its ``result`` event."""
+    before, after = result.written["before"], result.written["after"]
+    accuracy = result.accuracy.to_dict()
+    return {
+        "algorithm": result.algorithm,
+        "train_poses": result.train_poses,
+        "holdout_poses": result.holdout_poses,
+        "time_s": result.time_s,
+        "objective_mm": result.to_dict()["objective_mm"],
+        "validation_objective_mm": result.after.get("holdout", result.after["train"]).objective_mm,
+        "seats": [
+            {
+                "seat": a.seat,
+                "poses": a.poses,
+                "mean_e_before_mm": b.error.mean,
+                "mean_e_after_mm": a.error.mean,
+                "max_e_before_mm": b.error.max,
+                "max_e_after_mm": a.error.max,
+                "two_sigma_before_mm": b.spat_2sigma_mm,
+                "two_sigma_after_mm": a.spat_2sigma_mm,
+            }
+            for b, a in zip(before.seats, after.seats, strict=True)
+        ],
+        "length_errors_mm": {"before": before.length_errors_mm, "after": after.length_errors_mm},
+        "condition_number": result.precision.condition_number,
+        "std": dict(result.precision.std),
+        "correlated": [list(c) for c in result.precision.correlated],
+        "predicted_accuracy": {
+            key: accuracy[key]
+            for key in ("worst_point_um", "median_point_um", "worst_length_um", "median_length_um")
+        },
+        "notes": list(result.notes),
+    }
 
 
 def finish_verification(
@@ -388,5 +425,13 @@ def finish_verification(
         written, record_id = _write_and_record(doc, record, outputs, records)
     out = None if outputs.parameter_file is None else Path(outputs.parameter_file).absolute()
     done = Finished(doc["header"]["verdict"], out, written, record_id, kind="verification")
-    emitter.emit("result", passed=bool(verification["passed"]), **done.to_dict())
+    emitter.emit(
+        "result",
+        **{k: figures[k] for k in ("passed", "tol_point_mm", "tol_length_mm", "seats", "lengths")},
+        max_deviation_mm=figures["max_deviation_mm"],
+        max_length_error_mm=figures["max_length_error_mm"],
+        parameter_file_sha256=sha,
+        verified_record=record.verified_record,
+        **done.to_dict(),
+    )
     return done

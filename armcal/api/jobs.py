@@ -24,7 +24,13 @@ from armcal.acquisition.verification import (
     record,
     verify_parameters,
 )
-from armcal.api.capture import Acquired, acquire, check_capture_plan, default_journal
+from armcal.api.capture import (
+    Acquired,
+    acquire,
+    check_capture_plan,
+    default_journal,
+    reacquired,
+)
 from armcal.api.finish import Finished, Outputs, finish, finish_verification
 from armcal.api.identification import StageCallback, identify
 from armcal.api.sources import Source
@@ -110,7 +116,7 @@ def solve(
 
 
 def calibrate(
-    source: Source,
+    source: Source | None,
     profile: ArmProfile,
     capture: CaptureSettings,
     outputs: Outputs,
@@ -125,12 +131,17 @@ def calibrate(
     listeners: Sequence[ProgressCallback] = (),
     progress: StageCallback | None = None,
     cancel: threading.Event | None = None,
+    new_session: bool = False,
+    reidentify: bool = False,
 ) -> Calibration:
     """The whole job: check the plan, capture (guided to ``target_um`` when given, else until
     every seat is full), identify, write the parameter file and the report, record it.
 
     ``journal_path`` None: next to the parameter file (:func:`default_journal`); a journal of
-    an interrupted run is continued. ``poses_out``: also the pose file of the capture.
+    an interrupted run is continued, a finished one refused unless ``new_session`` (it is
+    archived, and a new session captured) or ``reidentify`` (its poses identified again,
+    nothing captured, ``source`` not used: the record says ``reidentified``). ``poses_out``:
+    also the pose file of the capture.
 
     :raises ConfigError: a plan the identification would refuse, before any capture.
     :raises Cancelled: ``cancel`` was set: the journal keeps the poses, nothing is identified.
@@ -144,20 +155,30 @@ def calibrate(
         if outputs.parameter_file is None:
             raise ConfigError("a calibration needs a parameter file or a journal to write")
         journal_path = default_journal(outputs.parameter_file)
-    acquired = acquire(
-        source,
-        profile,
-        capture,
-        journal_path,
-        emitter=emitter,
-        controls=controls,
-        listeners=listeners,
-        guidance=GuidanceSettings(target_um=target_um, lengths=lengths),
-        cancel=cancel,
-    )
+    if reidentify:
+        if new_session:
+            raise ConfigError("--reidentify identifies the session's poses again: no new session")
+        truth = None if source is None else source.truth
+        acquired = reacquired(journal_path, profile, emitter, truth)
+    else:
+        if source is None:
+            raise ConfigError("a capture needs a source of encoders")
+        acquired = acquire(
+            source,
+            profile,
+            capture,
+            journal_path,
+            emitter=emitter,
+            controls=controls,
+            listeners=listeners,
+            guidance=GuidanceSettings(target_um=target_um, lengths=lengths),
+            cancel=cancel,
+            new_session=new_session,
+        )
     if not acquired.result.complete:
         raise Cancelled(f"capture cancelled: {journal_path} keeps its poses; nothing identified")
     data = acquired.data
+    session = "reidentified" if reidentify else "resumed" if acquired.journal.resumed else "new"
     if poses_out is not None:
         acquired.journal.export_poses(poses_out)
     result = solve(
@@ -178,6 +199,7 @@ def calibrate(
         journal_path=journal_path,
         encoder_serials=acquired.encoder_serials,
         emitter=emitter,
+        session=session,
     )
     return Calibration(acquired, data, result, finished)
 
@@ -230,13 +252,14 @@ def verify(
     emitter: Emitter | None = None,
     controls: Callable[[AcquisitionRunner], None] | None = None,
     cancel: threading.Event | None = None,
+    new_session: bool = False,
 ) -> Verified:
     """Judge the parameter file ``params`` on poses in verification seats the fit did not use:
     ``poses`` (a pose file or poses), or a capture of ``capture``'s seats from ``source`` into
     ``journal_path`` (default ``params.verify.json``). With the fit's journal (``fit_journal``,
     default the calibration journal next to ``params`` when there) a verification seat on a fit
     seat is warned of. The outcome is reported and recorded (``outputs``, default: the report
-    next to ``params``).
+    next to ``params``). A finished verification journal is refused unless ``new_session``.
 
     :raises ConfigError: another arm's parameter file, a plan that cannot be judged, a source
         and poses both or neither.
@@ -266,6 +289,7 @@ def verify(
             display_params=parameter_file.parameters,
             controls=controls,
             cancel=cancel,
+            new_session=new_session,
         )
         if not acquired.result.complete:
             raise Cancelled(f"capture cancelled: {journal_path} keeps its poses; nothing judged")

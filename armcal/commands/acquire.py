@@ -82,6 +82,12 @@ def add_acquire_options(parser: argparse.ArgumentParser, *, journal_required: bo
         help="session journal: written after every capture, resumed when it exists",
     )
     parser.add_argument(
+        "--new-session",
+        action="store_true",
+        help="start a new session: an existing journal is archived beside it with its date "
+        "(never deleted); a finished one is refused without this",
+    )
+    parser.add_argument(
         "--seat-change",
         choices=("auto", "manual"),
         help="recognise the seat from the tip (auto) or only on Enter (manual); "
@@ -181,6 +187,7 @@ def acquire(args: argparse.Namespace, profile: ArmProfile, emitter: Emitter) -> 
             emitter=emitter,
             controls=None if settings.auto_seat else listen_for_enter,
             guidance=guidance,
+            new_session=args.new_session,
         )
     print_acquired(done, args.journal)
     return done

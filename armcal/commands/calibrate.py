@@ -1,7 +1,9 @@
 """``armcal calibrate``: acquire poses in each seat, identify the parameters, write the parameters.
 
 The acquisition is ``armcal acquire``'s (same options, same journal: a run stopped halfway
-continues when given the same journal; the default journal sits next to ``--out``), the
+continues when given the same journal; the default journal sits next to ``--out``; a finished
+session is refused unless ``--new-session`` archives it and captures anew or ``--reidentify``
+identifies its poses again), the
 identification and report ``armcal solve``'s. With ``--simulate`` the report ends with the
 simulated arm's truth: F of the true parameters on the captured poses, the noise floor.
 """
@@ -9,6 +11,7 @@ simulated arm's truth: F of the true parameters on the captured poses, the noise
 from __future__ import annotations
 
 import argparse
+import contextlib
 
 from armcal import api
 from armcal.base.outputs import CommandFiles
@@ -44,6 +47,11 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--poses-out", type=file_path, metavar="poses.csv", help="also write the pose file"
     )
+    parser.add_argument(
+        "--reidentify",
+        action="store_true",
+        help="identify a finished session's poses again (nothing captured; recorded as such)",
+    )
     add_output_options(parser)
     add_events_option(parser)
     parser.set_defaults(func=run, files=files)
@@ -62,10 +70,12 @@ def run(args: argparse.Namespace) -> int:
     api.check_capture_plan(capture, settings)  # before a simulator starts
     outputs = outputs_from(args, args.out)  # before the work: can it be reported, recorded?
     journal = args.journal or api.default_journal(args.out)
-    with (
-        encoder_source(args, capture, lengths_dict(args.length), profile) as source,
-        telling_interrupt(journal),
-    ):
+    with contextlib.ExitStack() as stack:
+        source = None  # --reidentify: nothing captured, no encoders opened
+        if not args.reidentify:
+            lengths_mm = lengths_dict(args.length)
+            source = stack.enter_context(encoder_source(args, capture, lengths_mm, profile))
+            stack.enter_context(telling_interrupt(journal))
         done = api.calibrate(
             source,
             profile,
@@ -78,6 +88,8 @@ def run(args: argparse.Namespace) -> int:
             poses_out=args.poses_out,
             emitter=emitter,
             controls=None if capture.auto_seat else listen_for_enter,
+            new_session=args.new_session,
+            reidentify=args.reidentify,
         )
     print_acquired(done.acquired, journal)
     out = report_stream(args)

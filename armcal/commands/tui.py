@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from armcal import api
+from armcal.acquisition.journal import session_to_resume
 from armcal.base.errors import ConfigError
 from armcal.base.outputs import CommandFiles
 from armcal.calib.paramfile import read_parameter_file
@@ -87,6 +88,9 @@ def run(args: argparse.Namespace) -> int:
     settings = capture_settings(args)
     api.check_capture_plan(settings, identify_settings)
     display = display_parameters(args, profile)
+    journal_path = Path(args.journal or api.default_journal(args.out))
+    # a finished session is refused (exit 2, naming the choices) before the screen opens
+    session_to_resume(journal_path, settings, new_session=args.new_session)
     # a bar length places the simulated seats; on a real arm it only enters the identification
     placed = lengths_dict(args.length)
     with encoder_source(args, settings, placed, profile) as source:
@@ -95,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
             profile=profile,
             display_params=display,
             capture=settings,
-            journal_path=Path(args.journal or api.default_journal(args.out)),
+            journal_path=journal_path,
             lengths=lengths,
             identify=identify_settings,
             out_path=Path(args.out),

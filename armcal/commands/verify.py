@@ -130,6 +130,7 @@ def run(args: argparse.Namespace) -> int:
                 capture=capture,
                 journal_path=journal,
                 controls=None if capture.auto_seat else listen_for_enter,
+                new_session=args.new_session,
                 **judged,
             )
         assert done.acquired is not None
