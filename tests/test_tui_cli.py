@@ -11,6 +11,8 @@ from tui_helpers import until
 
 import armcal.calib.profiles
 from armcal import cli
+from armcal.acquisition.capture import CapturedPose, CaptureSettings, Stillness
+from armcal.acquisition.journal import Journal
 from armcal.calib.paramfile import ParameterFile, write_parameter_file
 from armcal.commands import tui as tui_command
 from armcal.tui.app import ArmcalApp
@@ -86,3 +88,25 @@ def test_the_point_tolerance_comes_from_the_option_else_the_profile(tmp_path, mo
         with pytest.raises(SystemExit, match="2"):
             cli.main([*base, "--tol-point-mm", bad])
         assert f"--tol-point-mm: {bad} is not in (0, 100]" in capsys.readouterr().err
+
+
+def test_a_finished_session_is_refused_before_the_screen_opens(tmp_path, monkeypatch, capsys):
+    seen = launched(monkeypatch)
+    journal = tmp_path / "j.json"
+    finished = Journal.create(
+        journal, CaptureSettings(seats=("A", "B"), poses_per_seat=15), "table1"
+    )
+    still = Stillness(0.3, 31, (0.001,) * 6, None)
+    for k in range(30):
+        finished.add_pose(CapturedPose("AB"[k % 2], float(k), (float(k),) * 6, still))
+    finished.completed_utc = "2026-12-17T08:00:00Z"
+    finished.save()
+    argv = ["tui", "--transport", "can", "--interface", "virtual", "--channel", "bench"]
+    argv += ["--seats", "A,B", "--poses-per-seat", "15", "--holdout", "0"]
+    assert cli.main([*argv, "--journal", str(journal)]) == 2 and "session" not in seen
+    err = capsys.readouterr().err
+    assert "is finished (30 poses in A, B)" in err
+    assert "--new-session" in err and "--reidentify" in err
+    assert cli.main([*argv, "--journal", str(journal), "--new-session"]) == 0
+    assert "session" in seen and not journal.exists()
+    assert len(list(tmp_path.glob("j.*Z.json"))) == 1  # the finished session, archived

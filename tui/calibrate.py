@@ -286,7 +286,7 @@ class CalibrateScreen(ArmScreen):
             self.result,
             self.data,
             session.profile,
-            api.Outputs(session.out_path),
+            api.Outputs(session.out_path, simulated=session.source.truth is not None),
             lengths=session.lengths,
             journal_path=session.journal_path,
             encoder_serials=read_journal(session.journal_path).encoder_serials(),

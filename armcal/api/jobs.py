@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import threading
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -177,6 +177,8 @@ def calibrate(
         )
     if not acquired.result.complete:
         raise Cancelled(f"capture cancelled: {journal_path} keeps its poses; nothing identified")
+    if acquired.truth is not None:  # the certificate of a simulated arm says so on every page
+        outputs = replace(outputs, simulated=True)
     data = acquired.data
     session = "reidentified" if reidentify else "resumed" if acquired.journal.resumed else "new"
     if poses_out is not None:
@@ -295,6 +297,9 @@ def verify(
             raise Cancelled(f"capture cancelled: {journal_path} keeps its poses; nothing judged")
         data = acquired.data
     check_references(data, profile, lengths)  # a wrong bar is bad input, not a failed arm
+    simulated = (outputs is not None and outputs.simulated) or (
+        acquired is not None and acquired.truth is not None
+    )
     outcome = verify_parameters(
         params,
         parameter_file,
@@ -311,7 +316,7 @@ def verify(
         parameter_file.parameters,
         data,
         profile,
-        outputs or Outputs(params),
+        replace(outputs or Outputs(params), simulated=simulated),
         journal_path=None if acquired is None else acquired.journal.path,
         encoder_serials=None if acquired is None else acquired.encoder_serials,
         emitter=emitter,
