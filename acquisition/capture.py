@@ -430,6 +430,12 @@ class CaptureMachine:
         shown = self._event(EventKind.FAULT, f"fault: {event.message}", event.timestamp_s)
         return [dataclasses.replace(shown, fault=event)]
 
+    def bus_back(self, event: FaultEvent) -> list[CaptureEvent]:
+        """The end of a "bus lost" incident: shown (not counted again); the window restarts."""
+        self._restart(None)
+        shown = self._event(EventKind.FAULT, event.message, event.timestamp_s)
+        return [dataclasses.replace(shown, fault=event)]
+
     # --- display ----------------------------------------------------------------------------
 
     def progress(self) -> Progress:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import time
 
-from armcal.drivers.errors import DriverError, DriverStateError
+from armcal.drivers.errors import DriverError, DriverStateError, LinkLostError
 
 
 class GiveUpRule:
@@ -12,7 +12,8 @@ class GiveUpRule:
 
     Reopen when the error is marked ``permanent`` (retrying cannot clear it), when the source
     is closed under us, or when reads have failed for ``reopen_after_s`` seconds in a row. A
-    good read resets the rule.
+    good read resets the rule. A lost bus or port (:class:`LinkLostError`) is never given up
+    on: the source reopens it itself, and closing it would only add "cannot open" incidents.
     """
 
     def __init__(self, reopen_after_s: float = 3.0) -> None:
@@ -21,6 +22,8 @@ class GiveUpRule:
 
     def failed(self, err: DriverError, now_s: float | None = None) -> bool:
         """Record a failed read; True when the source should be closed and reopened."""
+        if isinstance(err, LinkLostError) and not err.permanent:
+            return False
         now_s = time.monotonic() if now_s is None else now_s
         if self._failing_since_s is None:
             self._failing_since_s = now_s

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 from armcal.acquisition.capture import CaptureEvent, CaptureMachine, CaptureState, Progress
 from armcal.acquisition.giveup import GiveUpRule
 from armcal.acquisition.journal import Journal
-from armcal.drivers.base import EncoderSource, FaultEvent
+from armcal.drivers.base import LOST, EncoderSource, FaultEvent
 from armcal.drivers.errors import DriverError
 
 #: ``progress(snapshot, events)``: called after every sample that produced events, and at most
@@ -189,10 +189,13 @@ class AcquisitionRunner:
         self._give_up.reset()
 
     def _record_fault(self, fault: FaultEvent) -> list[CaptureEvent]:
-        """Journal every event; the machine hears of (and shows) each incident once."""
-        if not self.journal.add_fault(fault):
-            return []
-        return self.machine.fault(fault)
+        """Journal every event; the machine hears of (and shows) each incident once, and of
+        the end of a lost bus ("bus back")."""
+        if self.journal.add_fault(fault):
+            return self.machine.fault(fault)
+        if fault.kind == LOST and fault.end_s is not None:
+            return self.machine.bus_back(fault)
+        return []
 
     def _emit(self, events: list[CaptureEvent]) -> None:
         if self._guide is not None:

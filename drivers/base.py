@@ -42,6 +42,12 @@ class EncoderStatus(enum.Flag):
     RECOVERED = enum.auto()
 
 
+#: Incident kind of a bus or port that went away (:class:`~armcal.drivers.errors.LinkLostError`),
+#: how its message begins, and how the message of its end begins.
+LOST = "lost"
+LOST_PREFIX = "bus lost: "
+BACK_PREFIX = "bus back "
+
 #: Incident numbers, unique in this process (so across a source's reopens too).
 _incident_numbers = itertools.count(1)
 
@@ -59,8 +65,8 @@ class FaultEvent:
 
     #: Wall-clock time of this event (s since the epoch, the clock of python-can timestamps).
     timestamp_s: float
-    #: Incident kind: "silent", "late", "frame", "crc", "alarm", "bus", "port", "host-timing",
-    #: "open", "closed" (``DriverError.kind`` of the error).
+    #: Incident kind: "silent", "late", "frame", "crc", "alarm", "bus", "lost" (the bus or port
+    #: itself went), "host-timing", "open", "closed" (``DriverError.kind`` of the error).
     kind: str
     message: str
     #: 1-based joint number when one encoder is to blame, None when none is (host-timing) or
@@ -103,8 +109,12 @@ class FaultEvent:
         return self.kind, self.joint
 
     def ended(self, end_s: float) -> FaultEvent:
-        """This incident, ended at ``end_s``."""
-        return replace(self, timestamp_s=end_s, end_s=end_s)
+        """This incident, ended at ``end_s``; a lost bus says it is back."""
+        message = self.message
+        if self.kind == LOST:
+            lost = message.removeprefix(LOST_PREFIX)
+            message = f"{BACK_PREFIX}after {end_s - self.start_s:.1f} s (it was {lost})"
+        return replace(self, timestamp_s=end_s, end_s=end_s, message=message)
 
 
 @dataclass(frozen=True)
@@ -304,6 +314,25 @@ class EncoderSource:
         """Raises :exc:`DriverStateError` if not open; call it in every I/O method."""
         if not self._open:
             raise DriverStateError()
+
+
+class Backoff:
+    """Waits between attempts to reopen a lost bus or port: ``first_s``, doubling up to
+    ``most_s``, so a pulled adapter costs little and a replugged one is found soon."""
+
+    def __init__(self, first_s: float, most_s: float = 2.0) -> None:
+        self.first_s = first_s
+        self.most_s = max(most_s, first_s)
+        self._next_s = first_s
+
+    def next_s(self) -> float:
+        """The wait before the next attempt (each call doubles the one after)."""
+        wait_s, self._next_s = self._next_s, min(2 * self._next_s, self.most_s)
+        return wait_s
+
+    def reset(self) -> None:
+        """The bus is back: the next loss starts with ``first_s`` again."""
+        self._next_s = self.first_s
 
 
 def _with_events(sample: Sample, events: tuple[FaultEvent, ...]) -> Sample:

@@ -5,13 +5,21 @@ EMCY, heartbeat, SDO answers, error frames); SYNC is produced by python-can's cy
 (the kernel's broadcast manager on SocketCAN) cycling through the counter values 1..overflow.
 Coherence is decided by :class:`armcal.drivers.coherence.SyncAssembler`. Errors of the receive
 thread are recorded as fault events and raised on the caller's thread by the next ``read``.
+
+When the bus itself goes (the interface deleted as when a USB adapter is pulled, taken down, or
+bus-off) the receive thread records one "bus lost" incident, stops SYNC, closes the bus and
+reopens it with a backoff; once open it starts the nodes and SYNC again, and the incident ends
+("bus back") with the first coherent sample.
 """
 
 from __future__ import annotations
 
+import errno
 import itertools
 import logging
+import os
 import queue
+import socket
 import threading
 import time
 from collections.abc import Callable, Sequence
@@ -21,7 +29,7 @@ import can
 
 from armcal.base.errors import ConfigError
 from armcal.drivers import canopen_codec as co
-from armcal.drivers.base import EncoderSource, EncoderStatus, Sample
+from armcal.drivers.base import LOST_PREFIX, Backoff, EncoderSource, EncoderStatus, Sample
 from armcal.drivers.coherence import SyncAssembler, Window
 from armcal.drivers.config import joint_ids, joint_scaling, positive
 from armcal.drivers.errors import (
@@ -32,6 +40,7 @@ from armcal.drivers.errors import (
     EncoderTimeoutError,
     FrameError,
     HostTimingError,
+    LinkLostError,
 )
 
 log = logging.getLogger(__name__)
@@ -40,6 +49,28 @@ log = logging.getLogger(__name__)
 RX_POLL_S = 0.05
 #: Coherent samples kept for a slow reader before the oldest are dropped (and counted).
 SAMPLE_QUEUE_LEN = 4096
+#: What a socket on an interface that went away says: deleted (a pulled USB adapter: ENODEV on
+#: receive, ENXIO on send) or down (ENETDOWN; a deleted interface goes down first).
+LOST_ERRNOS = {errno.ENODEV: "gone", errno.ENXIO: "gone", errno.ENETDOWN: "down or gone"}
+#: What to check, by how the bus went.
+LOST_HINTS = {
+    "gone": "check the adapter's USB plug and `ip link show {channel}`",
+    "down or gone": "check the adapter's USB plug and that `ip link show {channel}` says UP",
+    "bus-off": "check wiring, termination and bit rate",
+}
+#: First wait before reopening a lost bus (doubling up to RELINK_MOST_S).
+RELINK_FIRST_S = 0.1
+RELINK_MOST_S = 2.0
+
+
+def open_bus(interface: str, channel: str, **options: Any) -> can.BusABC:
+    """A python-can bus, or :exc:`DriverInitError` saying which one would not open and why."""
+    try:
+        return can.Bus(interface=interface, channel=channel, **options)
+    except (can.CanError, OSError, ValueError, ImportError) as err:
+        raise DriverInitError(
+            f"cannot open CAN interface {interface!r} channel {channel!r}: {err}"
+        ) from err
 
 
 class CanEncoderSource(EncoderSource):
@@ -105,6 +136,9 @@ class CanEncoderSource(EncoderSource):
         self._rx_thread: threading.Thread | None = None
         self._stop = threading.Event()
         self._send_lock = threading.Lock()
+        self._backoff = Backoff(RELINK_FIRST_S, RELINK_MOST_S)
+        #: The receive thread is to close and reopen the bus (it went away).
+        self._relink = False
         self._reset_link_state()
 
     def _reset_link_state(self) -> None:
@@ -124,6 +158,8 @@ class CanEncoderSource(EncoderSource):
         self._sdo_wait: dict[int, tuple[threading.Event, list[bytes]]] = {}
         self._last_bus_error: tuple[float, BusError] | None = None
         self._rx_error: DriverError | None = None
+        #: The bus went away and no coherent sample came since: the "bus lost" incident.
+        self._lost: LinkLostError | None = None
         #: A window no encoder answered, judged with the next one (see _report_incoherent).
         self._held_window: Window | None = None
         #: False until the first coherent window: start-up windows are not faults.
@@ -134,18 +170,8 @@ class CanEncoderSource(EncoderSource):
     def _open_internal(self) -> None:
         self._reset_link_state()
         self._stop.clear()
-        try:
-            self._bus = can.Bus(
-                interface=self.interface,
-                channel=self.channel,
-                can_filters=self._kernel_filters(),
-                receive_own_messages=True,
-                **self.bus_options,
-            )
-        except (can.CanError, OSError, ValueError, ImportError) as err:
-            raise DriverInitError(
-                f"cannot open CAN interface {self.interface!r} channel {self.channel!r}: {err}"
-            ) from err
+        self._relink = False
+        self._bus = self._make_bus()
         # A node that never sends a heartbeat is flagged one timeout after connect.
         self._last_heartbeat = dict.fromkeys(self.node_ids, time.time())
         try:
@@ -172,21 +198,55 @@ class CanEncoderSource(EncoderSource):
         raise self._why_no_sample(timeout_s)
 
     def _close_internal(self) -> None:
-        if self._sync_task is not None:
-            self._sync_task.stop()
-            thread = getattr(self._sync_task, "thread", None)  # ours; the kernel's has none
-            if thread is not None:
-                thread.join()
-            self._sync_task = None
-        self._stop.set()
+        self._stop.set()  # first: the receive thread may be reopening the bus and SYNC
         if self._rx_thread is not None:
             self._rx_thread.join()
             self._rx_thread = None
-        if self._bus is not None:
-            self._bus.shutdown()
-            self._bus = None
+        self._stop_sync()
+        self._shutdown_bus()
 
     # --- connect ------------------------------------------------------------------------------
+
+    def _make_bus(self) -> can.BusABC:
+        return open_bus(
+            self.interface,
+            self.channel,
+            can_filters=self._kernel_filters(),
+            receive_own_messages=True,
+            **self.bus_options,
+        )
+
+    def _interface_exists(self) -> bool:
+        """False when a SocketCAN interface is known to be absent (no attempt, no log line
+        from python-can); True for other interfaces, whose opening will tell."""
+        if self.interface != "socketcan":
+            return True
+        try:
+            socket.if_nametoindex(str(self.channel))
+        except OSError:
+            return False
+        return True
+
+    def _stop_sync(self) -> None:
+        if self._sync_task is None:
+            return
+        try:
+            self._sync_task.stop()
+        except (can.CanError, OSError) as err:  # the kernel dropped it with the interface
+            log.debug("stopping SYNC: %s", err)
+        thread = getattr(self._sync_task, "thread", None)  # ours; the kernel's has none
+        if thread is not None:
+            thread.join()
+        self._sync_task = None
+
+    def _shutdown_bus(self) -> None:
+        if self._bus is None:
+            return
+        bus, self._bus = self._bus, None
+        try:
+            bus.shutdown()
+        except (can.CanError, OSError) as err:
+            log.debug("closing the CAN bus: %s", err)
 
     def _kernel_filters(self) -> list[dict[str, Any]]:
         """One exact-match filter per COB-ID we listen to: the kernel drops everything else."""
@@ -261,13 +321,81 @@ class CanEncoderSource(EncoderSource):
         self._sync_task = _SyncThread(self._send, frames, period_s, self._fault)
 
     def _send(self, cob_id: int, data: bytes) -> None:
-        assert self._bus is not None
         message = can.Message(arbitration_id=cob_id, data=data, is_extended_id=False)
         try:
             with self._send_lock:
-                self._bus.send(message, timeout=0.1)
-        except can.CanError as err:
-            raise BusError(f"sending 0x{cob_id:03X} failed: {err}") from err
+                bus = self._bus
+                if bus is None:
+                    raise self._lost or LinkLostError(f"{LOST_PREFIX}{self.channel} closed")
+                bus.send(message, timeout=0.1)
+        except (can.CanError, OSError) as err:
+            lost = self._as_lost(err)
+            if lost is None:
+                raise BusError(f"sending 0x{cob_id:03X} failed: {err}") from err
+            self._lose(lost)
+            raise lost from err
+
+    # --- a bus that went away -----------------------------------------------------------------
+
+    def _as_lost(self, err: Exception) -> LinkLostError | None:
+        """``err`` as a "bus lost" fault when it says the interface went or went down."""
+        code = err.error_code if isinstance(err, can.CanError) else getattr(err, "errno", None)
+        if code not in LOST_ERRNOS:
+            return None
+        lost = self._lost_error(LOST_ERRNOS[code], os.strerror(code))
+        lost.__cause__ = err
+        return lost
+
+    def _lost_error(self, how: str, detail: str) -> LinkLostError:
+        hint = LOST_HINTS[how].format(channel=self.channel)
+        return LinkLostError(f"{LOST_PREFIX}{self.channel} {how} ({detail}); {hint}")
+
+    def _lose(self, err: LinkLostError) -> None:
+        """The bus went: one incident until samples flow again; the receive thread reopens."""
+        if self._lost is None:
+            self._lost = err
+            log.warning("%s; reopening", err)
+        self._relink = True
+        self.record_fault(self._lost)
+        while True:  # poses queued before the loss are not read as after it
+            try:
+                self._samples.get_nowait()
+            except queue.Empty:
+                break
+
+    def _reopen_bus(self) -> None:
+        """One attempt, after the backoff's wait: close, reopen, start the nodes and SYNC."""
+        self._stop_sync()
+        with self._send_lock:
+            self._shutdown_bus()
+        if self._stop.wait(self._backoff.next_s()) or not self._interface_exists():
+            return
+        try:
+            bus = self._make_bus()
+        except DriverInitError as err:
+            log.debug("reopening: %s", err)
+            return
+        with self._send_lock:
+            self._bus = bus
+        self._relink = False
+        # A fresh start on the bus: SYNC counts from 1 again and start-up windows are no faults.
+        self._assembler = SyncAssembler(
+            self.node_ids,
+            counter_overflow=self.sync_counter_overflow or None,
+            sync_window_s=self.sync_window_s,
+        )
+        self._settled, self._held_window, self._last_sync_s = False, None, None
+        self._silent.clear()
+        self._last_heartbeat = dict.fromkeys(self.node_ids, time.time())
+        self._late_heartbeat.clear()
+        try:
+            if self.start_nodes:
+                for node in self.node_ids:
+                    self._send(*co.nmt(co.NMT_START, node))
+            self._start_sync()
+        except LinkLostError:
+            return  # gone again: _send asked for another attempt
+        log.info("CAN bus %s reopened", self.channel)
 
     # --- receive thread ---------------------------------------------------------------------
 
@@ -275,7 +403,10 @@ class CanEncoderSource(EncoderSource):
         """Receive and dispatch until stopped; a crash is kept and raised by every ``read``."""
         try:
             while not self._stop.is_set():
-                self._rx_once()
+                if self._relink:
+                    self._reopen_bus()
+                else:
+                    self._rx_once()
         except Exception as err:
             error = BusError(f"CAN receive thread stopped: {err!r}")
             error.__cause__ = err
@@ -287,9 +418,14 @@ class CanEncoderSource(EncoderSource):
         try:
             msg = self._bus.recv(RX_POLL_S)
         except (can.CanError, OSError) as err:
-            if not self._stop.is_set():
-                self._fault(BusError(f"receiving failed: {err}"))
-                self._stop.wait(RX_POLL_S)
+            if self._stop.is_set():
+                return
+            lost = self._as_lost(err)
+            if lost is not None:
+                self._lose(lost)
+                return
+            self._fault(BusError(f"receiving failed: {err}"))
+            self._stop.wait(RX_POLL_S)
             return
         try:
             if msg is not None:
@@ -307,7 +443,10 @@ class CanEncoderSource(EncoderSource):
     def _dispatch(self, msg: can.Message) -> None:
         if msg.is_error_frame:
             text, bus_off = co.describe_error_frame(msg.arbitration_id, bytes(msg.data))
-            self._fault(BusError(text, bus_off=bus_off))
+            if bus_off:
+                self._lose(self._lost_error("bus-off", text))
+            else:
+                self._fault(BusError(text))
             return
         cob_id, data, ts = msg.arbitration_id, bytes(msg.data), msg.timestamp
         function, node = cob_id & 0x780, cob_id & 0x7F
@@ -353,6 +492,10 @@ class CanEncoderSource(EncoderSource):
                 self._silent.update(window.missing)
             return
         self._settled = True
+        if self._lost is not None:  # samples flow again: the next delivered one ends it
+            self._lost = None
+            self._backoff.reset()
+            log.info("CAN bus %s back", self.channel)
         if self._held_window is not None:
             held, self._held_window = self._held_window, None
             self.record_fault(
@@ -521,6 +664,8 @@ class CanEncoderSource(EncoderSource):
         """The most specific reason no coherent sample came: alarm, silent node, no SYNC."""
         if self._rx_error is not None:
             return self._rx_error
+        if self._lost is not None:
+            return self._lost
         if self._alarms:
             node, emcy = next(iter(self._alarms.items()))
             return self._alarm_error(node, emcy)

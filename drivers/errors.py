@@ -8,8 +8,10 @@
      +-- FrameError                      a frame failed a check: ``code`` is "crc", "late",
      |                                   "garbage", "truncated", "length" or "exception"
      +-- EncoderFaultError               the encoder itself reports an alarm (EMCY, alarm bits)
-     +-- BusError                        CAN error frame, error-passive or bus-off, send failure
-     +-- PortLostError (ConnectionError) the serial port disappeared or failed
+     +-- BusError                        CAN error frame, error-passive, send failure
+     +-- LinkLostError (ConnectionError) the bus itself went: CAN interface gone or down,
+     |    |                              bus-off; the source reopens it by itself
+     |    +-- PortLostError              the serial port disappeared or failed
 
      +-- HostTimingError                 the host, not an encoder, was late: answers to a SYNC
                                          all came after the next one, or SYNCs went unseen
@@ -88,19 +90,22 @@ class EncoderFaultError(_JointError):
 
 
 class BusError(DriverError):
-    """The CAN bus reported an error frame, error-passive or bus-off, or a send failed."""
+    """The CAN bus reported an error frame or error-passive, or a send failed."""
 
     kind = "bus"
 
-    def __init__(self, message: str, *, bus_off: bool = False):
-        self.bus_off = bus_off
-        super().__init__(message)
+
+class LinkLostError(DriverError, ConnectionError):
+    """The bus itself went (a CAN interface deleted or down, bus-off, a serial port gone): one
+    "bus lost" incident, which the source clears itself by reopening the bus with a backoff.
+    Readers must not close and reopen such a source (the acquisition's ``GiveUpRule`` does not).
+    """
+
+    kind = "lost"
 
 
-class PortLostError(DriverError, ConnectionError):
-    """The serial port disappeared or stopped working; the next read tries to reopen it."""
-
-    kind = "port"
+class PortLostError(LinkLostError):
+    """The serial port disappeared or stopped working; the next reads reopen it."""
 
 
 class HostTimingError(DriverError):

@@ -3,7 +3,9 @@
 One sample polls the six addresses in turn, keeping the Modbus serial line's silent interval
 (t3.5) before every request, and records when the poll started and ended. The port is opened
 with ``serial_for_url``, so a device path, a pty or any pyserial URL (``loop://``,
-``rfc2217://``, ``armsim://``) works. A port that fails is closed and reopened by later reads.
+``rfc2217://``, ``armsim://``) works. A port that fails (a USB adapter pulled) is one "bus lost"
+incident: it is closed and reopened by later reads with a backoff, and the incident ends ("bus
+back") with the next sample.
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ import serial
 
 from armcal.base.errors import ConfigError
 from armcal.drivers import modbus_codec as mb
-from armcal.drivers.base import EncoderSource, EncoderStatus, Sample
+from armcal.drivers.base import LOST_PREFIX, Backoff, EncoderSource, EncoderStatus, Sample
 from armcal.drivers.config import joint_ids, joint_scaling, positive
 from armcal.drivers.errors import (
     DriverInitError,
@@ -64,7 +66,8 @@ class ModbusEncoderSource(EncoderSource):
     :param alarm_mask: status bits that mean the position is invalid (an alarm).
     :param warning_mask: status bits that flag a warning on a valid position.
     :param response_timeout_s: wait for an encoder's answer before calling it silent.
-    :param reconnect_interval_s: least time between attempts to reopen a lost port.
+    :param reconnect_interval_s: least time between attempts to reopen a lost port (doubling
+        up to 2 s while it stays away).
     :param serial_options: further ``serial_for_url`` arguments, passed through.
     """
 
@@ -117,6 +120,7 @@ class ModbusEncoderSource(EncoderSource):
         self._serial: serial.SerialBase | None = None
         self._last_activity_s = 0.0
         self._next_reconnect_s = 0.0
+        self._backoff = Backoff(reconnect_interval_s)
         self._recovering = False
 
     # --- hooks ------------------------------------------------------------------------------
@@ -140,6 +144,7 @@ class ModbusEncoderSource(EncoderSource):
         if self._recovering:
             status = [s | EncoderStatus.RECOVERED for s in status]
             self._recovering = False
+            self._backoff.reset()
         return Sample(
             timestamp_s=(poll_start_s + poll_end_s) / 2,
             angles_deg=self.scaling.to_degrees(counts),
@@ -168,7 +173,10 @@ class ModbusEncoderSource(EncoderSource):
                 **self.serial_options,
             )
         except _OPEN_ERRORS as err:
-            raise PortLostError(f"cannot open serial port {self.port!r}: {err}") from err
+            raise PortLostError(
+                f"{LOST_PREFIX}cannot open serial port {self.port!r}: {err}; check the adapter's "
+                "USB plug and cable"
+            ) from err
 
     def _reconnect(self, timeout_s: float) -> None:
         """Reopen a lost port, at most every ``reconnect_interval_s``."""
@@ -176,8 +184,8 @@ class ModbusEncoderSource(EncoderSource):
         if wait_s > 0:
             time.sleep(min(wait_s, timeout_s))
             if wait_s > timeout_s:
-                raise PortLostError(f"serial port {self.port!r} lost; reopening soon")
-        self._next_reconnect_s = time.monotonic() + self.reconnect_interval_s
+                raise PortLostError(f"{LOST_PREFIX}serial port {self.port!r}; reopening soon")
+        self._next_reconnect_s = time.monotonic() + self._backoff.next_s()
         self._serial = self._connect()
         self._recovering = True
         log.info("serial port %s reopened", self.port)
@@ -189,37 +197,33 @@ class ModbusEncoderSource(EncoderSource):
             except (serial.SerialException, OSError):
                 log.debug("closing the lost port failed too", exc_info=True)
         self._serial = None
-        self._next_reconnect_s = time.monotonic() + self.reconnect_interval_s
-        lost = PortLostError(f"serial port {self.port!r} failed: {err}")
+        self._next_reconnect_s = time.monotonic() + self._backoff.next_s()
+        lost = PortLostError(
+            f"{LOST_PREFIX}serial port {self.port!r} gone ({err}); check the adapter's USB plug "
+            "and cable"
+        )
         lost.__cause__ = err
         return lost
 
     # --- one transaction --------------------------------------------------------------------
 
+    def probe(self, address: int) -> tuple[int, int | None]:
+        """Ask any address for the configured registers (``armcal encoders --scan``): its
+        position in counts and its status word (None without ``status_offset``), unjudged.
+
+        :raises EncoderTimeoutError, FrameError, EncoderFaultError (an exception answer),
+            PortLostError: as a read would.
+        """
+        self._check_open()
+        if self._serial is None:
+            self._reconnect(self.response_timeout_s)
+        registers = self._registers(0, address)
+        position = mb.registers_to_counts(registers, self.width_bits, self.word_order)
+        return position, None if self.status_offset is None else registers[self.status_offset]
+
     def _poll(self, joint: int, address: int) -> tuple[int, EncoderStatus]:
         """One request/response with one encoder; position in counts and status flags."""
-        try:
-            registers = self._transact(joint, address)
-        except mb.CodecError as err:
-            self._resync()
-            raise FrameError(
-                f"joint {joint} (address {address}): {err}",
-                code=err.code,
-                joint=joint,
-                node=address,
-            ) from err
-        except EncoderTimeoutError:
-            self._resync(late_answer=True)  # a late answer must not be read as the next encoder's
-            raise
-        except mb.ModbusException as err:
-            raise EncoderFaultError(
-                f"joint {joint} (address {address}): {err}",
-                joint=joint,
-                node=address,
-                error_code=err.exception_code,
-            ) from err
-        except _LOST_ERRORS as err:
-            raise self._lost(err) from err
+        registers = self._registers(joint, address)
         position = mb.registers_to_counts(registers, self.width_bits, self.word_order)
         flags = EncoderStatus.OK
         if self.status_offset is not None:
@@ -235,7 +239,24 @@ class ModbusEncoderSource(EncoderSource):
                 flags |= EncoderStatus.WARNING
         return position, flags
 
-    def _transact(self, joint: int, address: int) -> list[int]:
+    def _registers(self, joint: int, address: int) -> list[int]:
+        """One request/response: the registers read, or the fault (joint 0: none named)."""
+        who = f"joint {joint} (address {address})" if joint else f"address {address}"
+        ids = {"joint": joint or None, "node": address}
+        try:
+            return self._transact(who, ids, address)
+        except mb.CodecError as err:
+            self._resync()
+            raise FrameError(f"{who}: {err}", code=err.code, **ids) from err
+        except EncoderTimeoutError:
+            self._resync(late_answer=True)  # a late answer must not be read as the next encoder's
+            raise
+        except mb.ModbusException as err:
+            raise EncoderFaultError(f"{who}: {err}", **ids, error_code=err.exception_code) from err
+        except _LOST_ERRORS as err:
+            raise self._lost(err) from err
+
+    def _transact(self, who: str, ids: dict[str, Any], address: int) -> list[int]:
         assert self._serial is not None
         port = self._serial
         gap_s = self.silent_interval_s - (time.perf_counter() - self._last_activity_s)
@@ -247,10 +268,7 @@ class ModbusEncoderSource(EncoderSource):
         self._last_activity_s = time.perf_counter()
         if not head:
             raise EncoderTimeoutError(
-                f"joint {joint} (address {address}) did not answer within "
-                f"{self.response_timeout_s} s",
-                joint=joint,
-                node=address,
+                f"{who} did not answer within {self.response_timeout_s} s", **ids
             )
         if len(head) == 2 and head[1] & mb.EXCEPTION_FLAG:
             rest = mb.EXCEPTION_LENGTH - 2

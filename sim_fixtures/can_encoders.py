@@ -4,11 +4,15 @@ Each node starts pre-operational and sends its boot-up heartbeat, answers NMT, e
 uploads of 0x6001 (resolution) and 0x650B (serial number), sends its heartbeat, and once
 operational answers every SYNC with TPDO1 carrying 0x6004, the position latched from
 ``motion(t_s)`` at that SYNC. Faults are switched on by methods or a :class:`FaultStep` schedule.
+Run on their own thread (:meth:`SimCanEncoders.start`), the nodes outlive their bus: when the
+interface goes away (deleted or down) they keep their state and reopen it, as encoders on a
+wire keep running when the appliance's adapter is pulled.
 """
 
 from __future__ import annotations
 
 import collections
+import contextlib
 import random
 import threading
 import time
@@ -52,6 +56,8 @@ class SimCanEncoders:
 
     #: Seconds the node thread blocks in ``recv`` before checking timers.
     POLL_S = 0.02
+    #: Seconds between attempts to reopen a bus that went away.
+    REOPEN_S = 0.2
     #: A SYNC handled later than this fraction of the SYNC period after it went out (by its
     #: bus timestamp) is not answered: the answer could arrive after the next SYNC, which the
     #: driver may send as soon as half a period later.
@@ -123,13 +129,8 @@ class SimCanEncoders:
             self._timers(now_s)
 
     def start(self) -> SimCanEncoders:
-        filters = [{"can_id": co.NMT_COB_ID, "can_mask": 0x7FF, "extended": False}]
-        filters.append({"can_id": co.SYNC_COB_ID, "can_mask": 0x7FF, "extended": False})
-        filters += [
-            {"can_id": co.SDO_RX_BASE + n, "can_mask": 0x7FF, "extended": False} for n in self.nodes
-        ]
         try:
-            self._bus = can.Bus(can_filters=filters, **self._bus_args)
+            self._bus = self._open_bus()
         except (can.CanError, OSError, ValueError) as err:
             raise DriverInitError(f"cannot open the simulated nodes' bus: {err}") from err
         self._t0 = time.monotonic()
@@ -206,10 +207,38 @@ class SimCanEncoders:
         node.state = co.STATE_PRE_OPERATIONAL
         node.next_heartbeat_s = time.monotonic() + self.heartbeat_period_s
 
+    def _open_bus(self) -> can.BusABC:
+        ids = [co.NMT_COB_ID, co.SYNC_COB_ID, *(co.SDO_RX_BASE + n for n in self.nodes)]
+        filters = [{"can_id": i, "can_mask": 0x7FF, "extended": False} for i in ids]
+        return can.Bus(can_filters=filters, **self._bus_args)
+
     def _run(self) -> None:
-        assert self._bus is not None
         while not self._stop.is_set():
-            self.feed(self._bus.recv(self.POLL_S), time.monotonic())
+            bus = self._bus
+            if bus is None:
+                self._reopen()
+                continue
+            try:
+                msg = bus.recv(self.POLL_S)
+            except (can.CanError, OSError):
+                self._drop_bus()
+                continue
+            self.feed(msg, time.monotonic())
+
+    def _drop_bus(self) -> None:
+        """The interface went away: close our end; the nodes keep running."""
+        bus, self._bus = self._bus, None
+        if bus is not None:
+            with contextlib.suppress(can.CanError, OSError):
+                bus.shutdown()
+
+    def _reopen(self) -> None:
+        if self._stop.wait(self.REOPEN_S):
+            return
+        try:
+            self._bus = self._open_bus()
+        except (can.CanError, OSError):
+            return
 
     def _handle(self, cob_id: int, data: bytes, timestamp_s: float) -> None:
         if cob_id == co.SYNC_COB_ID:
@@ -323,6 +352,14 @@ class SimCanEncoders:
             self._undo.append((now_s + step.duration_s, step.action, step.node))
 
     def _send(self, cob_id: int, data: bytes) -> None:
-        if self._bus is None:
+        bus = self._bus
+        if bus is None:
             return
-        self._bus.send(can.Message(arbitration_id=cob_id, data=data, is_extended_id=False))
+        message = can.Message(arbitration_id=cob_id, data=data, is_extended_id=False)
+        if self._thread is None:  # on a bus someone else drives: its errors are its own
+            bus.send(message)
+            return
+        try:
+            bus.send(message)
+        except (can.CanError, OSError):
+            self._drop_bus()

@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+import errno
 import itertools
+import os
 import signal
 import threading
 import time
+from typing import ClassVar
 
+import can
 import numpy as np
 import pytest
 from can.interfaces import virtual
@@ -56,3 +60,50 @@ def no_leaks():
     assert not leaked, f"threads left running: {leaked}"
     with virtual.channels_lock:
         assert not virtual.channels, f"virtual channels left open: {list(virtual.channels)}"
+
+
+class PullableBus(virtual.VirtualBus):
+    """python-can's virtual bus with an adapter that can be pulled, as SocketCAN behaves when
+    the interface is deleted (``errno.ENODEV``) or taken down (``errno.ENETDOWN``): while
+    ``PULLED[channel]`` holds an errno, opening fails with it, a receive fails with it once and
+    then hears nothing, and a send fails (ENXIO for a deleted interface)."""
+
+    #: channel -> the errno its adapter fails with, while pulled.
+    PULLED: ClassVar[dict[str, int]] = {}
+
+    def __init__(self, channel: str, **kwargs: object) -> None:
+        code = self.PULLED.get(channel)
+        if code is not None:
+            raise OSError(code, os.strerror(code))
+        super().__init__(channel=channel, **kwargs)
+        self._pullable_channel = channel
+        self._told = False
+
+    def _pulled(self) -> int | None:
+        return self.PULLED.get(self._pullable_channel)
+
+    def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
+        code = self._pulled()
+        if code is None:
+            return super()._recv_internal(timeout)
+        if not self._told:
+            self._told = True
+            raise can.CanOperationError(f"Failed to receive: {os.strerror(code)}", code)
+        super()._recv_internal(timeout)  # what the nodes send is lost
+        return None, False
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        code = self._pulled()
+        if code is not None:
+            code = errno.ENXIO if code == errno.ENODEV else code
+            raise can.CanOperationError(f"Failed to transmit: {os.strerror(code)}", code)
+        super().send(msg, timeout)
+
+
+@pytest.fixture
+def pullable_interface(monkeypatch):
+    """``interface="pullable"`` opens a :class:`PullableBus`."""
+    monkeypatch.setitem(can.interfaces.BACKENDS, "pullable", (__name__, "PullableBus"))
+    monkeypatch.setattr(can.util, "VALID_INTERFACES", can.util.VALID_INTERFACES | {"pullable"})
+    yield "pullable"
+    PullableBus.PULLED.clear()

@@ -70,7 +70,7 @@ def test_a_resumed_acquisition_continues_from_its_journal(tmp_path, capsys):
     ("transport", "fault", "kind"),
     [
         ("can", 'action = "silence"\nnode = 4\nduration_s = 0.5', "silent"),
-        ("serial", 'action = "port_lost"\nduration_s = 0.8', "port"),
+        ("serial", 'action = "port_lost"\nduration_s = 0.8', "lost"),
     ],
     ids=["silenced-can-node", "unplugged-serial-port"],
 )
@@ -85,6 +85,9 @@ def test_a_fault_mid_run_is_reported_and_nothing_is_lost(tmp_path, capsys, trans
     assert len(journal.poses) == 5 and journal.fault_counts[kind] >= 1
     fault_s = min(f.timestamp_s for f in journal.faults if f.kind == kind)
     assert any(p.timestamp_s < fault_s for p in journal.poses), "poses before the fault kept"
+    if kind == "lost":  # one incident, told when it begins and when the line is back
+        assert journal.fault_counts[kind] == 1
+        assert "fault: bus lost: serial port" in err and "bus back after" in err
 
 
 def test_bad_options_are_one_line_errors(tmp_path, capsys):

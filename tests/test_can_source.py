@@ -1,5 +1,6 @@
 """The CAN driver against six simulated CiA 406 nodes on python-can's virtual bus."""
 
+import errno
 import itertools
 import threading
 import time
@@ -9,9 +10,11 @@ import pytest
 from encoder_helpers import (
     SHORT_TIMEOUT_S,
     TIMEOUT_S,
+    PullableBus,
     assert_coherent_ramp,
     fresh_channel,
     no_leaks,  # noqa: F401 - autouse fixture
+    pullable_interface,  # noqa: F401 - fixture
     ramp_motion,
 )
 
@@ -24,6 +27,7 @@ from armcal.drivers.errors import (
     EncoderFaultError,
     EncoderTimeoutError,
     HostTimingError,
+    LinkLostError,
 )
 from armcal.sim_fixtures.can_encoders import SimCanEncoders
 
@@ -292,9 +296,10 @@ def test_error_frame_becomes_a_bus_error_event(rig):
     start_sim()
     source = connect(counts_per_rev=CPR)
     # The virtual bus filters in Python and drops error frames, so hand one to the dispatcher.
-    frame = can.Message(arbitration_id=0x040, data=bytes(8), is_error_frame=True)
+    frame = can.Message(arbitration_id=0x004, data=bytes([0, 0x20, 0, 0, 0, 0, 0, 0]))
+    frame.is_error_frame = True
     source._dispatch(frame)
-    assert source.events[-1].error == "BusError" and "bus-off" in source.events[-1].message
+    assert source.events[-1].error == "BusError" and "error passive" in source.events[-1].message
 
 
 def test_no_sync_echo_is_explained(rig):
@@ -337,3 +342,52 @@ def test_life_cycle_checks_state_and_closes_twice(rig):
 def test_unavailable_interface_is_an_init_error():
     with pytest.raises(DriverInitError, match="no-such-interface"):
         open_source("can", interface="no-such-interface", channel="x", counts_per_rev=CPR)
+
+
+@pytest.mark.parametrize("code", [errno.ENODEV, errno.ENETDOWN], ids=["deleted", "down"])
+@pytest.mark.usefixtures("pullable_interface")
+def test_a_pulled_adapter_is_one_incident_and_the_bus_comes_back(channel, code):
+    # The nodes sit on their own connection and keep running, as encoders on a wire do.
+    with SimCanEncoders(ramp_motion, channel=channel) as sim:
+        source = CanEncoderSource(
+            interface="pullable", channel=channel, sync_rate_hz=100, counts_per_rev=CPR
+        ).open()
+        try:
+            check(source.read(TIMEOUT_S), sim)
+            PullableBus.PULLED[channel] = code
+            pulled_s = time.monotonic()
+            raised = []
+            while time.monotonic() - pulled_s < 1.5:  # reads fail, each the same incident
+                with pytest.raises(LinkLostError) as err:
+                    source.read(SHORT_TIMEOUT_S)
+                raised.append(err.value)
+            word = "gone" if code == errno.ENODEV else "down or gone"
+            assert str(raised[0]).startswith(f"bus lost: {channel} {word}")
+            del PullableBus.PULLED[channel]
+            seen = read_until(source, lambda s: any(e.end_s for e in s.events), 3 * TIMEOUT_S)
+            back = [e for e in seen[-1].events if e.kind == "lost"]
+            assert len(back) == 1 and back[0].message.startswith("bus back after")
+            assert back[0].end_s - back[0].start_s >= 1.5
+            check(seen[-1], sim)  # exact angles again, from one SYNC
+            assert all(not s.events for s in seen[:-1])
+            assert source.fault_counts["lost"] == 1  # one incident, however many reads failed
+            assert not {"bus", "open", "silent", "late"} & set(source.fault_counts)
+            for _ in range(20):
+                check(source.read(TIMEOUT_S), sim)
+        finally:
+            source.close()
+
+
+def test_bus_off_is_a_lost_bus_that_comes_back(rig):
+    start_sim, connect = rig
+    sim = start_sim()
+    source = connect(counts_per_rev=CPR)
+    check(source.read(TIMEOUT_S), sim)
+    # The virtual bus filters in Python and drops error frames, so hand one to the dispatcher.
+    source._dispatch(can.Message(arbitration_id=0x040, data=bytes(8), is_error_frame=True))
+    lost = source.events[-1]
+    assert lost.error == "LinkLostError" and lost.message.startswith("bus lost: ")
+    assert "bus-off" in lost.message
+    seen = read_until(source, lambda s: any(e.kind == "lost" for e in s.events))
+    assert seen[-1].events[-1].message.startswith("bus back after")
+    check(seen[-1], sim)

@@ -12,7 +12,7 @@ from armcal.tui.session import LiveReader
 
 
 def test_faults_are_delivered_counted_and_a_stuck_source_reopened():
-    stuck = BusError("bus-off", bus_off=True)
+    stuck = BusError("receive thread stopped")
     stuck.permanent = True  # retrying will not clear it: reopen at once
     after = BusError("error frame")  # on the reopened source: a new incident
     script = iter([sample(1.0, [1.0] * 6), stuck, after, sample(2.0, [2.0] * 6)])

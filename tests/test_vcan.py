@@ -7,8 +7,14 @@ the kernel's broadcast manager, kernel filters really filtering, and an error fr
 """
 
 import itertools
+import json
 import os
+import queue
 import socket
+import subprocess
+import sys
+import threading
+import time
 
 import can
 import pytest
@@ -75,16 +81,19 @@ def test_kernel_filters_drop_other_frames_before_python():
         assert rx._recv_internal(0.05)[0] is None
 
 
-def test_bus_off_error_frame_is_reported(sim):
+def test_bus_off_is_a_lost_bus_that_comes_back(sim):
     with open_source("can", interface="socketcan", channel=CHANNEL, counts_per_rev=CPR) as source:
         source.read(TIMEOUT_S)
         sim.error_frame(bus_off=True)
         for _ in range(1000):
             sample = source.read(TIMEOUT_S)
-            if any(e.error == "BusError" for e in sample.events):
+            if any(e.kind == "lost" and e.end_s for e in sample.events):
                 break
-        event = next(e for e in sample.events if e.error == "BusError")
-        assert "bus-off" in event.message
+        lost = [e for e in source.events if e.kind == "lost"]
+        assert lost[0].error == "LinkLostError" and "bus-off" in lost[0].message
+        (back,) = [e for e in sample.events if e.kind == "lost"]
+        assert back.incident == lost[0].incident and back.message.startswith("bus back after")
+        assert_coherent_ramp(sample.angles_deg)
         assert_coherent_ramp(source.read(TIMEOUT_S).angles_deg)
 
 
@@ -96,3 +105,78 @@ def test_the_simulated_device_uses_vcan_where_it_exists():
         with open_source(device.backend, **device.driver_kwargs, sync_rate_hz=50) as source:
             samples = [source.read(TIMEOUT_S) for _ in range(20)]
     assert len(samples) == 20 and source.scaling.counts_per_rev == (CPR,) * 6
+
+
+def _ip(*args: str) -> None:
+    subprocess.run(["ip", "link", *args], check=True, capture_output=True)
+
+
+@pytest.fixture
+def pull_vcan():
+    """``pull(how)``: delete vcan0 for 3 s and create it again (a USB adapter pulled and put
+    back), or take it down for 3 s; vcan0 is up again whatever the test does."""
+    if CHANNEL != "vcan0":
+        pytest.skip("pulls only the virtual vcan0")
+
+    def pull(how: str) -> None:
+        if how == "deleted":
+            _ip("del", CHANNEL)
+            time.sleep(3)
+            _ip("add", "dev", CHANNEL, "type", "vcan")
+        else:
+            _ip("set", CHANNEL, "down")
+            time.sleep(3)
+        _ip("set", CHANNEL, "up")
+
+    yield pull
+    if subprocess.run(["ip", "link", "show", CHANNEL], capture_output=True).returncode:
+        _ip("add", "dev", CHANNEL, "type", "vcan")
+    _ip("set", CHANNEL, "up")
+
+
+def _lines(stream, into: queue.Queue) -> None:
+    for line in stream:
+        into.put(line)
+    into.put(None)
+
+
+def _next_line(lines: queue.Queue, deadline_s: float) -> str:
+    line = lines.get(timeout=max(deadline_s - time.monotonic(), 0.01))
+    assert line is not None, "the command ended"
+    return line
+
+
+@pytest.mark.parametrize("how", ["deleted", "down"])
+def test_encoders_streams_again_after_the_adapter_is_pulled(sim, pull_vcan, tmp_path, how):
+    config = tmp_path / "arm.toml"
+    config.write_text(
+        f'[encoders]\ntransport = "can"\n[encoders.can]\ninterface = "socketcan"\n'
+        f'channel = "{CHANNEL}"\nsync_rate_hz = 50.0\n'
+    )
+    argv = [sys.executable, "-m", "armcal", "encoders", "--config", str(config), "--json"]
+    with subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) as proc:
+        lines: queue.Queue = queue.Queue()
+        threading.Thread(target=_lines, args=(proc.stdout, lines), daemon=True).start()
+        try:
+            deadline_s = time.monotonic() + 60
+            for _ in range(5):
+                assert_coherent_ramp(json.loads(_next_line(lines, deadline_s))["angles_deg"])
+            pull_vcan(how)  # the nodes, on their own socket, keep running and reopen it
+            while True:
+                sample = json.loads(_next_line(lines, deadline_s))
+                back = [e for e in sample["events"] if e["kind"] == "lost" and e["end_s"]]
+                if back:
+                    break
+            assert back[0]["message"].startswith("bus back after")
+            assert back[0]["end_s"] - back[0]["start_s"] >= 3
+            assert sample["fault_counts"]["lost"] == 1
+            for _ in range(20):  # exact angles again, each pose from one SYNC
+                sample = json.loads(_next_line(lines, deadline_s))
+                assert_coherent_ramp(sample["angles_deg"])
+            assert sample["fault_counts"]["lost"] == 1 and "open" not in sample["fault_counts"]
+        finally:
+            proc.terminate()
+        err = proc.communicate(timeout=30)[1]
+    # A deleted interface goes down first: its first sign may be ENETDOWN ("down or gone").
+    assert err.count(f"fault: bus lost: {CHANNEL} ") == 1, err
+    assert "Could not access" not in err  # no line per attempt to reopen

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Mapping, Sequence
 
-from armcal.drivers.base import FaultEvent
+from armcal.drivers.base import LOST, FaultEvent
 
 #: How each incident kind reads (the drivers' ``DriverError.kind``).
 KIND_WORDS = {
@@ -19,7 +19,7 @@ KIND_WORDS = {
     "crc": "CRC error",
     "alarm": "alarm",
     "bus": "bus error",
-    "port": "port lost",
+    "lost": "bus lost",
     "open": "encoders not opening",
     "closed": "source closed",
 }
@@ -70,6 +70,8 @@ def describe(event: FaultEvent) -> str:
     if event.end_s is None:
         return f"{who}{what}, ongoing"
     lasted_s = event.end_s - event.start_s
+    if event.kind == LOST:
+        return f"bus back after {lasted_s:.1f} s"
     if lasted_s < ONCE_S:
         return f"{who}{what} once, recovered"
     return f"{who}{what} {lasted_s:.1f} s, recovered"

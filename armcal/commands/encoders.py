@@ -12,6 +12,7 @@ from typing import Any
 from armcal.commands.common import number_in
 from armcal.commands.source_options import add_source_options, source_config
 from armcal.drivers import EncoderSource, Sample, open_source
+from armcal.drivers.base import LOST
 from armcal.drivers.errors import DriverError
 
 #: Seconds a read may wait before the display reports the fault and tries again.
@@ -66,6 +67,9 @@ def _show(sample: Sample, source: EncoderSource, as_json: bool) -> None:
         print(json.dumps(sample_dict(sample, source)), flush=True)
         return
     for event in sample.events:  # an incident's start, and its end
+        if event.kind == LOST and event.end_s is not None:
+            print(event.message, flush=True)  # "bus back after ..."
+            continue
         over = "" if event.end_s is None else f" (over after {event.end_s - event.start_s:.2f} s)"
         print(f"fault{over}: {event.message}", flush=True)
     print(sample_line(sample, source), flush=True)
@@ -78,13 +82,18 @@ def run(args: argparse.Namespace) -> int:
             return 0
         period_s = 1.0 / args.refresh_hz
         next_s = 0.0
+        failing = 0  # the incident of the failing reads, printed once
         try:
             while True:
                 try:
                     sample = source.read(READ_TIMEOUT_S)
                 except DriverError as err:
-                    print(f"fault: {err}", file=sys.stderr, flush=True)
+                    incident = source.record_fault(err).incident  # the one read recorded
+                    if incident != failing:
+                        failing = incident
+                        print(f"fault: {err}", file=sys.stderr, flush=True)
                     continue
+                failing = 0
                 if time.monotonic() >= next_s or sample.events:
                     next_s = time.monotonic() + period_s
                     _show(sample, source, args.json)
