@@ -1,8 +1,10 @@
 """CANopen (CiA 301) and encoder profile (CiA 406) frames as plain bytes: no python-can here.
 
 Only the frames an encoder arm needs: NMT, SYNC with counter, TPDO1 carrying position 0x6004,
-heartbeat, EMCY and expedited SDO upload. Functions take and return ``(cob_id, data)`` so the
-simulator and the driver share one codec and tests can compare with byte vectors from the spec.
+heartbeat, EMCY, expedited SDO upload and download, and the TPDO1 and store objects that
+``armcal encoders --scan`` and ``--commission`` read and write. Functions take and return
+``(cob_id, data)`` so the simulator and the driver share one codec and tests can compare with
+byte vectors from the spec.
 """
 
 from __future__ import annotations
@@ -18,6 +20,22 @@ TPDO1_BASE = 0x180
 SDO_TX_BASE = 0x580  # server -> client (the encoder answers)
 SDO_RX_BASE = 0x600  # client -> server (the appliance asks)
 HEARTBEAT_BASE = 0x700
+
+# CiA 301 objects.
+OD_DEVICE_TYPE = 0x1000  # UNSIGNED32: profile number in the low 16 bits
+OD_STORE = 0x1010  # :1 = "save" stores all parameters
+OD_HEARTBEAT_TIME = 0x1017  # UNSIGNED16, ms
+OD_IDENTITY = 0x1018  # :1 vendor, :2 product, :3 revision, :4 serial number
+OD_TPDO1_COMM = 0x1800  # :1 COB-ID (bit 31: invalid), :2 transmission type, :5 event timer
+OD_TPDO1_MAPPING = 0x1A00  # :0 count, :1.. entries (index << 16 | sub << 8 | bits)
+#: 0x1800:1 bit 31: the PDO does not exist (is invalid).
+PDO_INVALID = 1 << 31
+#: 0x1010:1 = "save" (ASCII, little endian): store all parameters.
+STORE_SIGNATURE = 0x65766173
+#: The CiA 406 position as TPDO1 maps it: 0x6004:00, 32 bits.
+POSITION_MAPPING = 0x60040020
+#: Device profile number of encoders (0x1000 low 16 bits).
+PROFILE_ENCODER = 406
 
 # CiA 406 objects.
 OD_POSITION = 0x6004
@@ -64,14 +82,40 @@ EMCY_CODES = {
     0x8210: "PDO not processed due to length error",
 }
 
+#: SDO abort codes and their meaning (CiA 301 v4.2, table 22).
 SDO_ABORT_CODES = {
+    0x05030000: "toggle bit not alternated",
     0x05040000: "SDO protocol timed out",
     0x05040001: "client/server command specifier not valid or unknown",
+    0x05040002: "invalid block size",
+    0x05040003: "invalid sequence number",
+    0x05040004: "CRC error",
+    0x05040005: "out of memory",
     0x06010000: "unsupported access to an object",
     0x06010001: "attempt to read a write only object",
+    0x06010002: "attempt to write a read only object",
     0x06020000: "object does not exist in the object dictionary",
+    0x06040041: "object cannot be mapped to the PDO",
+    0x06040042: "the number and length of the objects to be mapped would exceed the PDO length",
+    0x06040043: "general parameter incompatibility",
+    0x06040047: "general internal incompatibility in the device",
+    0x06060000: "access failed due to a hardware error",
+    0x06070010: "data type does not match, length of service parameter does not match",
+    0x06070012: "data type does not match, length of service parameter too high",
+    0x06070013: "data type does not match, length of service parameter too low",
     0x06090011: "sub-index does not exist",
+    0x06090030: "invalid value for parameter (download only)",
+    0x06090031: "value of parameter written too high (download only)",
+    0x06090032: "value of parameter written too low (download only)",
+    0x06090036: "maximum value is less than minimum value",
+    0x060A0023: "resource not available: SDO connection",
     0x08000000: "general error",
+    0x08000020: "data cannot be transferred or stored to the application",
+    0x08000021: "data cannot be transferred or stored to the application because of local control",
+    0x08000022: "data cannot be transferred or stored to the application because of the present "
+    "device state",
+    0x08000023: "object dictionary dynamic generation fails or no object dictionary is present",
+    0x08000024: "no data available",
 }
 
 
@@ -184,6 +228,38 @@ def sdo_upload_response(node: int, index: int, subindex: int, value: bytes) -> t
     return SDO_TX_BASE + node, struct.pack("<BHB", command, index, subindex) + value.ljust(4, b"\0")
 
 
+def sdo_download_request(node: int, index: int, subindex: int, value: bytes) -> tuple[int, bytes]:
+    """Expedited download (write) of 1 to 4 bytes, size indicated: command 0x2F, 0x2B, 0x27 or
+    0x23; e.g. 0x1017 = 1000 ms on node 3 -> 0x603 ``2B 17 10 00 E8 03 00 00``."""
+    if not 1 <= len(value) <= 4:
+        raise ValueError("an expedited SDO carries 1 to 4 bytes")
+    command = 0x23 | (4 - len(value)) << 2
+    return SDO_RX_BASE + node, struct.pack("<BHB", command, index, subindex) + value.ljust(4, b"\0")
+
+
+def decode_sdo_download_response(data: bytes, index: int, subindex: int) -> None:
+    """Check an answer to a download of (index, subindex): 0x60 is success.
+
+    :raises SdoAbort: the node refused the write.
+    :raises CodecError: not an answer to this download.
+    """
+    command = _sdo_answer(data, index, subindex)
+    if command != 0x60:
+        raise CodecError(f"SDO command 0x{command:02X} is not a download response")
+
+
+def _sdo_answer(data: bytes, index: int, subindex: int) -> int:
+    """The command byte of an SDO answer to (index, subindex); raises its abort."""
+    if len(data) != 8:
+        raise CodecError(f"SDO frame needs 8 bytes, got {len(data)}")
+    command, got_index, got_sub = struct.unpack_from("<BHB", data)
+    if (got_index, got_sub) != (index, subindex):
+        raise CodecError(f"SDO answer for 0x{got_index:04X}:{got_sub:02X}, not ours")
+    if command == 0x80:
+        raise SdoAbort(struct.unpack_from("<I", data, 4)[0])
+    return command
+
+
 def sdo_abort(node: int, index: int, subindex: int, abort_code: int) -> tuple[int, bytes]:
     return SDO_TX_BASE + node, struct.pack("<BHBI", 0x80, index, subindex, abort_code)
 
@@ -203,13 +279,7 @@ def decode_sdo_upload_response(data: bytes, index: int, subindex: int) -> bytes:
     :raises SdoAbort: the node aborted the transfer.
     :raises CodecError: not an expedited answer to this object.
     """
-    if len(data) != 8:
-        raise CodecError(f"SDO frame needs 8 bytes, got {len(data)}")
-    command, got_index, got_sub = struct.unpack_from("<BHB", data)
-    if (got_index, got_sub) != (index, subindex):
-        raise CodecError(f"SDO answer for 0x{got_index:04X}:{got_sub:02X}, not ours")
-    if command == 0x80:
-        raise SdoAbort(struct.unpack_from("<I", data, 4)[0])
+    command = _sdo_answer(data, index, subindex)
     if command & 0xE3 != 0x43:
         raise CodecError(f"SDO command 0x{command:02X} is not an expedited upload response")
     size = 4 - (command >> 2 & 0x3)

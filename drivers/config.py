@@ -66,6 +66,15 @@ _SERIAL_KEYS = {
 }
 
 
+#: The serial keys that describe the line and the registers (what a Modbus scan needs).
+MODBUS_LINE_KEYS = _SERIAL_KEYS - {"addresses", "alarm_mask", "warning_mask"}
+
+
+def bus_options(kwargs: Mapping[str, Any]) -> dict[str, Any]:
+    """The python-can ``Bus()`` arguments among a CAN source's keyword arguments."""
+    return {k: v for k, v in kwargs.items() if k not in _CAN_KEYS | _COMMON_KEYS}
+
+
 #: Most counts per revolution an encoder reports (32-bit positions).
 MAX_COUNTS_PER_REV = 1 << 32
 
@@ -233,6 +242,35 @@ def parse_section(section: dict[str, Any]) -> tuple[str, dict[str, Any]]:
     check_options(transport, kwargs)
     kwargs.update(bus_options)
     return transport, kwargs
+
+
+def section_of(transport: str, kwargs: Mapping[str, Any]) -> dict[str, Any]:
+    """The ``[encoders]`` section that :func:`parse_section` reads back as ``(transport,
+    kwargs)``: what ``armcal encoders --scan --write-config`` writes.
+
+    :raises ConfigError: a value :func:`parse_section` would refuse.
+    """
+    allowed = _CAN_KEYS if transport == "can" else _SERIAL_KEYS
+    section: dict[str, Any] = {"transport": transport}
+    sub: dict[str, Any] = {}
+    bus: dict[str, Any] = {}
+    for key, value in kwargs.items():
+        if key in _COMMON_KEYS:
+            section[key] = _plain(value)
+        else:
+            (sub if key in allowed else bus)[key] = _plain(value)
+    if bus and transport != "can":
+        raise ConfigError(f"unknown key(s) for serial: {', '.join(sorted(bus))}")
+    if bus:
+        sub["bus"] = bus
+    section[transport] = sub
+    if parse_section(section) != (transport, {k: _plain(v) for k, v in kwargs.items()}):
+        raise ConfigError(f"these settings do not survive a round trip: {dict(kwargs)}")
+    return section
+
+
+def _plain(value: Any) -> Any:
+    return list(value) if isinstance(value, tuple) else value
 
 
 def _table(value: Any, where: str) -> dict[str, Any]:
