@@ -29,7 +29,19 @@ from armcal.sim_fixtures.readings import degrees_to_counts
 
 Motion = Callable[[float], np.ndarray]
 
-ACTIONS = ("silence", "drop", "late", "truncate", "alarm", "reboot", "error_frame", "shuffle")
+ACTIONS: tuple[str, ...] = (
+    "silence",
+    "drop",
+    "late",
+    "truncate",
+    "alarm",
+    "reboot",
+    "error_frame",
+    "shuffle",
+    "adapter_lost",
+)
+#: How long a pulled adapter stays away when the step gives no ``duration_s``.
+ADAPTER_LOST_S = 3.0
 
 
 class _Node:
@@ -129,6 +141,11 @@ class SimCanEncoders:
             self._timers(now_s)
 
     def start(self) -> SimCanEncoders:
+        if any(step.action == "adapter_lost" for step in self.faults):
+            raise DriverInitError(
+                "adapter_lost needs the armcal_sim bus (the nodes host it); on a real interface "
+                "pull it yourself (ip link del vcan0)"
+            )
         try:
             self._bus = self._open_bus()
         except (can.CanError, OSError, ValueError) as err:
@@ -182,6 +199,14 @@ class SimCanEncoders:
     def clear_alarm(self, node: int) -> None:
         """EMCY 0x0000: the node's errors are gone."""
         self._send(*co.emcy(node, 0, 0))
+
+    def adapter_lost(self, duration_s: float = ADAPTER_LOST_S) -> None:
+        """The appliance's adapter is pulled for ``duration_s`` (on the armcal_sim bus that
+        hosts these nodes: every connection closed, none accepted); the nodes keep running."""
+        pull = getattr(self._bus, "pull", None)
+        if pull is None:
+            raise DriverInitError("adapter_lost needs the armcal_sim bus")
+        pull(duration_s)
 
     def reboot(self, node: int) -> None:
         """The node resets: boot-up heartbeat, pre-operational until NMT start."""
@@ -344,6 +369,8 @@ class SimCanEncoders:
             self.error_frame(bus_off=bool(step.node))
         elif step.action == "shuffle":
             self.shuffle = True
+        elif step.action == "adapter_lost":
+            self.adapter_lost(step.duration_s or ADAPTER_LOST_S)
         elif step.action == "reboot":
             self._boot(self.nodes[step.node])
         else:

@@ -443,4 +443,3 @@ def _wait(duration_s: float | None) -> None:
         threading.Event().wait(duration_s)
     except KeyboardInterrupt:
         print("stopped", file=sys.stderr)
-

@@ -1,9 +1,11 @@
 """A fault schedule for the simulated encoders: what goes wrong, to which node, and when.
 
 Steps name a method of the simulated device (``silence``, ``drop``, ``late``, ``truncate``,
-``alarm``, ``reboot``, ``error_frame`` on CAN; ``silence``, ``drop``, ``corrupt``, ``bad_crc``,
-``truncate``, ``alarm``, ``exception``, ``port_lost`` on Modbus). ``duration_s`` undoes a
-``silence``, ``alarm`` or ``port_lost`` after that long. A TOML file holds ``[[fault]]`` tables::
+``alarm``, ``reboot``, ``error_frame``, ``adapter_lost`` (the appliance's adapter pulled for
+``duration_s``, default 3 s; armcal_sim bus only) on CAN; ``silence``, ``drop``, ``corrupt``,
+``bad_crc``, ``truncate``, ``alarm``, ``exception``, ``port_lost`` on Modbus). ``duration_s``
+undoes a ``silence``, ``alarm`` or ``port_lost`` after that long. A TOML file holds
+``[[fault]]`` tables::
 
     format_version = 1
     [[fault]]
@@ -28,7 +30,7 @@ FORMAT_VERSION = 1
 #: The simulators' default node IDs (CAN) and addresses (Modbus).
 DEFAULT_NODES = (1, 2, 3, 4, 5, 6)
 #: Actions about the bus or the line, not one node: ``node`` is 0 (``error_frame``: 1 = bus-off).
-NODELESS = {"error_frame": (0, 1), "shuffle": (0,), "port_lost": (0,)}
+NODELESS = {"error_frame": (0, 1), "shuffle": (0,), "port_lost": (0,), "adapter_lost": (0,)}
 #: Latest step and longest duration a schedule may name (s), most frames a step may affect.
 MAX_TIME_S = 1e6
 MAX_COUNT = 1_000_000

@@ -9,11 +9,16 @@ packet, this host only): :class:`SimBusHub` relays every frame, in the order it 
 connected :class:`SimBus`, the sender included (kept only with ``receive_own_messages``), with
 one timestamp, as a real bus would. python-can finds it as interface ``armcal_sim`` (entry point
 in ``pyproject.toml``); the channel is the socket's path.
+
+:meth:`SimBusHub.pull` plays a pulled USB adapter: every connection is closed and nobody can
+connect for a while, and a connection's next receive fails with ENODEV and its sends with ENXIO,
+as SocketCAN's do when the interface is deleted; the hosted nodes keep running.
 """
 
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import select
 import selectors
@@ -28,6 +33,10 @@ import can
 #: arbitration id, flags (extended, error frame, remote, own), dlc, 8 data bytes, timestamp.
 _FRAME = struct.Struct("<IBB8sd")
 _EXTENDED, _ERROR, _REMOTE, _OWN = 1, 2, 4, 8
+
+
+#: A connection whose hub closed it fails so: reported as SocketCAN's deleted interface (ENXIO).
+_GONE = {errno.EPIPE, errno.ECONNRESET, errno.ENOTCONN, errno.ECONNREFUSED}
 
 
 def _pack(msg: can.Message, timestamp_s: float = 0.0, flags: int = 0) -> bytes:
@@ -65,14 +74,25 @@ class SimBusHub:
         self._wake_r, self._wake_w = socket.socketpair()
         #: Frames relayed since start.
         self.frames = 0
+        #: A pull asked for, for this many seconds; when connecting is possible again.
+        self._pull_s: float | None = None
+        self._pulled_until_s = 0.0
 
-    def start(self) -> SimBusHub:
+    def pull(self, duration_s: float) -> None:
+        """The adapters are pulled for ``duration_s``: connections closed, none accepted.
+        Called on the hub's thread (a hosted node's fault step)."""
+        self._pull_s = duration_s
+
+    def _listen(self) -> socket.socket:
         listener = socket.socket(socket.AF_UNIX, socket.SOCK_SEQPACKET)
         with contextlib.suppress(FileNotFoundError):
             os.unlink(self.path)
         listener.bind(self.path)
         listener.listen(8)
-        self._listener = listener
+        return listener
+
+    def start(self) -> SimBusHub:
+        self._listener = self._listen()
         if self._nodes is not None:
             self._nodes.start_on(_HubPort(self))
         self._thread = threading.Thread(target=self._run, name="armcal-simbus", daemon=True)
@@ -103,6 +123,7 @@ class SimBusHub:
             selector.register(self._listener, selectors.EVENT_READ)
             selector.register(self._wake_r, selectors.EVENT_READ)
             while True:
+                self._pull_or_plug(selector)
                 events = selector.select(self.POLL_S)
                 if self._nodes is not None and not events:
                     self._nodes.feed(None, time.monotonic())
@@ -124,6 +145,19 @@ class SimBusHub:
                         continue
                     self._relay(sock, packet)
 
+    def _pull_or_plug(self, selector: selectors.BaseSelector) -> None:
+        if self._pull_s is not None:
+            self._pulled_until_s = time.monotonic() + self._pull_s
+            self._pull_s = None
+            for sock in [*self._clients, self._listener]:
+                if sock is not None:
+                    selector.unregister(sock)
+                    sock.close()
+            self._clients, self._listener = [], None
+        elif self._listener is None and time.monotonic() >= self._pulled_until_s:
+            self._listener = self._listen()
+            selector.register(self._listener, selectors.EVENT_READ)
+
     def _relay(self, sender: socket.socket | None, packet: bytes) -> None:
         """To every client in arrival order, stamped now, the sender's copy marked as its own;
         then to the hosted nodes (unless they sent it)."""
@@ -144,6 +178,7 @@ class _HubPort:
 
     def __init__(self, hub: SimBusHub) -> None:
         self._hub = hub
+        self.pull = hub.pull
 
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
         self._hub._relay(None, _pack(msg))
@@ -221,7 +256,10 @@ class SimBus(can.BusABC):
                     ) from None
                 select.select([], [self._send_sock], [], remaining)
             except OSError as err:
-                raise can.CanOperationError(f"simulated bus at {self._channel}: {err}") from err
+                code = errno.ENXIO if err.errno in _GONE else err.errno
+                raise can.CanOperationError(
+                    f"simulated bus at {self._channel}: {err}", code
+                ) from err
 
     def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
         deadline = None if timeout is None else time.monotonic() + timeout
@@ -235,7 +273,9 @@ class SimBus(can.BusABC):
             except OSError as err:
                 raise can.CanOperationError(f"simulated bus at {self._channel}: {err}") from err
             if not packet:
-                raise can.CanOperationError(f"the simulated bus at {self._channel} went away")
+                raise can.CanOperationError(
+                    f"the simulated bus at {self._channel} went away", errno.ENODEV
+                )
             message = _unpack(packet, _FRAME.unpack(packet)[4])
             if not message.is_rx and not self._receive_own:
                 continue

@@ -71,8 +71,9 @@ def test_a_resumed_acquisition_continues_from_its_journal(tmp_path, capsys):
     [
         ("can", 'action = "silence"\nnode = 4\nduration_s = 0.5', "silent"),
         ("serial", 'action = "port_lost"\nduration_s = 0.8', "lost"),
+        ("can", 'action = "adapter_lost"\nduration_s = 1.5', "lost"),
     ],
-    ids=["silenced-can-node", "unplugged-serial-port"],
+    ids=["silenced-can-node", "unplugged-serial-port", "pulled-can-adapter"],
 )
 def test_a_fault_mid_run_is_reported_and_nothing_is_lost(tmp_path, capsys, transport, fault, kind):
     schedule = tmp_path / "faults.toml"
@@ -87,7 +88,12 @@ def test_a_fault_mid_run_is_reported_and_nothing_is_lost(tmp_path, capsys, trans
     assert any(p.timestamp_s < fault_s for p in journal.poses), "poses before the fault kept"
     if kind == "lost":  # one incident, told when it begins and when the line is back
         assert journal.fault_counts[kind] == 1
-        assert "fault: bus lost: serial port" in err and "bus back after" in err
+        assert "fault: bus lost: " in err and "bus back after" in err
+        (lost,) = [f for f in journal.faults if f.kind == kind]
+        assert lost.end_s - lost.start_s >= 1.0
+        for pose in journal.poses:  # no pose from samples on both sides, nor from the loss
+            window_start_s = pose.timestamp_s - pose.stillness.window_s
+            assert pose.timestamp_s <= lost.start_s or window_start_s >= lost.end_s - 0.05
 
 
 def test_bad_options_are_one_line_errors(tmp_path, capsys):
