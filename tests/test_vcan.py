@@ -15,16 +15,23 @@ import subprocess
 import sys
 import threading
 import time
+import tomllib
 
 import can
 import pytest
+import tomli_w
+from cia_nodes import CPR as CIA_CPR
+from cia_nodes import six_encoders
 from encoder_helpers import (  # noqa: F401 - autouse fixture
     TIMEOUT_S,
     assert_coherent_ramp,
     no_leaks,
     ramp_motion,
 )
+from test_scan_commission import IDS, assert_exact
 
+from armcal import cli
+from armcal.acquisition.journal import read_journal
 from armcal.drivers import open_source
 from armcal.drivers.can_source import CanEncoderSource
 from armcal.sim_fixtures.can_encoders import SimCanEncoders
@@ -180,3 +187,78 @@ def test_encoders_streams_again_after_the_adapter_is_pulled(sim, pull_vcan, tmp_
     # A deleted interface goes down first: its first sign may be ENETDOWN ("down or gone").
     assert err.count(f"fault: bus lost: {CHANNEL} ") == 1, err
     assert "Could not access" not in err  # no line per attempt to reopen
+
+
+def test_acquire_pauses_while_the_adapter_is_pulled_and_loses_no_pose(pull_vcan, tmp_path):
+    journal_path = tmp_path / "session.json"
+    argv = [sys.executable, "-m", "armcal", "acquire", "--events", "json", "--simulate"]
+    argv += ["--transport", "can", "--poses-per-seat", "4", "--journal", str(journal_path)]
+    argv += ["--sim-move-s", "0.1", "--sim-hold-s", "0.3", "--sim-transit-s", "0.4"]
+    argv += ["--hold-s", "0.15"]
+    stderr = (tmp_path / "stderr.txt").open("w+")  # a pipe nobody reads would fill and block
+    with stderr, subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=stderr, text=True) as proc:
+        lines: queue.Queue = queue.Queue()
+        threading.Thread(target=_lines, args=(proc.stdout, lines), daemon=True).start()
+        events = []
+        deadline_s = time.monotonic() + 450
+        while not any(e["event"] == "captured" for e in events):
+            line = lines.get(timeout=max(deadline_s - time.monotonic(), 0.01))
+            assert line is not None, (tmp_path / "stderr.txt").read_text()
+            events.append(json.loads(line))
+        pulled_s = time.time()
+        pull_vcan("deleted")
+        back_s = time.time()
+        while (line := lines.get(timeout=max(deadline_s - time.monotonic(), 0.01))) is not None:
+            events.append(json.loads(line))
+        status, err = proc.wait(timeout=30), (tmp_path / "stderr.txt").read_text()
+    told = [line for line in err.splitlines() if "bus" in line]
+    assert status == 0, err[-3000:]
+    messages = [e["fault_message"] for e in events if e["event"] == "fault"]
+    assert any(m.startswith(f"bus lost: {CHANNEL} ") for m in messages), told
+    assert any(m.startswith("bus back after") for m in messages), told
+    journal = read_journal(journal_path)
+    lost = [(f.incident, f.message, f.start_s, f.end_s) for f in journal.faults if f.kind == "lost"]
+    assert len(journal.poses) == 4 and journal.fault_counts["lost"] == 1, (lost, pulled_s, back_s)
+    # No pose from samples on both sides of the loss, nor from its time.
+    for pose in journal.poses:
+        window_start_s = pose.timestamp_s - pose.stillness.window_s
+        assert pose.timestamp_s <= pulled_s or window_start_s >= back_s, (pose, pulled_s)
+
+
+def _slow_sync(config) -> None:
+    """SYNC at 20 Hz: the test nodes are Python on the guest's one slow CPU; at the default
+    200 Hz they answer a SYNC after the next one, which no coherence rule can tell from a pose
+    one SYNC later (docs/drivers.md, "what this cannot see")."""
+    doc = tomllib.loads(config.read_text())
+    doc["encoders"]["can"]["sync_rate_hz"] = 20.0
+    config.write_text(tomli_w.dumps(doc))
+
+
+def test_scan_finds_unconfigured_nodes_and_its_config_reads_exact_angles(tmp_path, capsys):
+    config = tmp_path / "arm.toml"
+    can_argv = ["encoders", "--transport", "can", "--interface", "socketcan", "--channel", CHANNEL]
+    with six_encoders("socketcan", CHANNEL, IDS):
+        assert cli.main([*can_argv, "--scan", "--write-config", str(config)]) == 0
+        out = capsys.readouterr().out
+        for node in IDS:
+            assert f"serial number 0x650B {1000 + node}" in out
+        assert f"resolution {CIA_CPR} counts/rev" in out and "six suitable: 3, 7, 12" in out
+        _slow_sync(config)
+        assert cli.main(["encoders", "--config", str(config), "--once", "--json"]) == 0
+        assert_exact(json.loads(capsys.readouterr().out), IDS)
+
+
+def test_commission_event_driven_nodes_then_read_exact_angles(tmp_path, capsys):
+    can_argv = ["encoders", "--transport", "can", "--interface", "socketcan", "--channel", CHANNEL]
+    with six_encoders("socketcan", CHANNEL, IDS, tpdo_type=254) as nodes:
+        assert cli.main([*can_argv, "--commission", "--yes"]) == 0
+        assert capsys.readouterr().out.count("commissioned and stored") == 6
+        for encoder in nodes.encoders.values():
+            encoder.boot()  # power cycled: the stored configuration comes back
+            assert (encoder.raw(0x1800, 2), encoder.raw(0x1A00, 1)) == (1, 0x60040020)
+        config = tmp_path / "arm.toml"
+        assert cli.main([*can_argv, "--scan", "--write-config", str(config)]) == 0
+        capsys.readouterr()
+        _slow_sync(config)
+        assert cli.main(["encoders", "--config", str(config), "--once", "--json"]) == 0
+        assert_exact(json.loads(capsys.readouterr().out), IDS)
