@@ -75,6 +75,51 @@ def bus_options(kwargs: Mapping[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in kwargs.items() if k not in _CAN_KEYS | _COMMON_KEYS}
 
 
+#: armcal's CAN interface and channel when neither the command line nor python-can's own
+#: configuration names one.
+DEFAULT_CAN = {"interface": "socketcan", "channel": "can0"}
+
+
+def python_can_settings(
+    interface: str | None = None, channel: str | None = None
+) -> tuple[dict[str, Any], str]:
+    """Interface and channel (and a bit rate) for a command line that gave none or one of them:
+    python-can's own conventions, in python-can's order (``can.rc``, the environment
+    ``CAN_INTERFACE`` / ``CAN_CHANNEL`` / ``CAN_BITRATE`` / ``CAN_CONFIG``, the first of its
+    configuration files such as ``~/.canrc``), then armcal's ``socketcan can0``. Returns the
+    settings and where each came from, for the command to say.
+    """
+    import can
+
+    sources: list[tuple[str, Mapping[str, Any]]] = [
+        ("the command line", {"interface": interface, "channel": channel}),
+        ("can.rc", can.rc),
+        (
+            "the environment (CAN_INTERFACE ...)",
+            can.util.load_environment_config(),
+        ),
+    ]
+    for name in can.util.CONFIG_FILES:
+        path = Path(name).expanduser()
+        if path.is_file():
+            sources.append((str(path), can.util.load_file_config(path)))
+    sources.append(("armcal's default", DEFAULT_CAN))
+    settings: dict[str, Any] = {}
+    origins: dict[str, list[str]] = {}
+    for origin, config in sources:
+        for key in ("interface", "channel", "bitrate"):
+            if key not in settings and config.get(key) not in (None, ""):
+                settings[key] = config[key]
+                origins.setdefault(origin, []).append(key)
+    if "bitrate" in settings:
+        try:
+            settings["bitrate"] = int(settings["bitrate"])
+        except ValueError:
+            raise ConfigError(f"bitrate must be an integer, got {settings['bitrate']!r}") from None
+    told = "; ".join(f"{', '.join(keys)} from {origin}" for origin, keys in origins.items())
+    return settings, told
+
+
 #: Most counts per revolution an encoder reports (32-bit positions).
 MAX_COUNTS_PER_REV = 1 << 32
 

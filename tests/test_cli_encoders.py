@@ -97,8 +97,9 @@ def test_errors_are_one_line_and_exit_2(capsys):
     channel = fresh_channel()
     argv = ["encoders", "--transport", "can", "--interface", "virtual", "--channel", channel]
     assert cli.main([*argv, "--once"]) == 2
-    err = capsys.readouterr().err
-    assert err.startswith("armcal encoders: error: ") and "joint 1 (node 1)" in err
+    told, error = capsys.readouterr().err.splitlines()  # which bus, then the error: one line
+    assert told == f"CAN: virtual {channel} (interface, channel from the command line)"
+    assert error.startswith("armcal encoders: error: ") and "joint 1 (node 1)" in error
 
 
 @pytest.mark.parametrize("transport", ["serial", "can"])
@@ -134,3 +135,41 @@ def test_simulate_can_with_a_fault_schedule(tmp_path, capsys):
     argv += ["--channel", fresh_channel(), "--duration-s", "0.05", "--faults", str(faults)]
     assert cli.main(argv) == 0
     assert "simulating 6 CiA 406 encoders" in capsys.readouterr().err
+
+
+def _read_with(argv, capsys):
+    channel_used = argv  # for the message
+    assert cli.main(["encoders", "--transport", "can", *argv, "--once", "--json"]) == 0, (
+        channel_used
+    )
+    captured = capsys.readouterr()
+    assert json.loads(captured.out)["sync_counter"] is not None
+    return captured.err
+
+
+@pytest.mark.parametrize("where", ["environment", "canrc", "can.rc"])
+def test_python_can_configuration_is_honoured_and_told(where, tmp_path, monkeypatch, capsys):
+    import can
+
+    channel = fresh_channel()
+    monkeypatch.setenv("HOME", str(tmp_path))  # no ~/.canrc of the machine's
+    for name in ("CAN_INTERFACE", "CAN_CHANNEL", "CAN_BITRATE", "CAN_CONFIG"):
+        monkeypatch.delenv(name, raising=False)
+    monkeypatch.setattr(can, "rc", {})
+    if where == "environment":
+        monkeypatch.setenv("CAN_INTERFACE", "virtual")
+        monkeypatch.setenv("CAN_CHANNEL", channel)
+        told = "interface, channel from the environment (CAN_INTERFACE ...)"
+    elif where == "canrc":
+        (tmp_path / ".canrc").write_text(f"[default]\ninterface = virtual\nchannel = {channel}\n")
+        told = f"interface, channel from {tmp_path / '.canrc'}"
+    else:
+        monkeypatch.setattr(can, "rc", {"interface": "virtual", "channel": channel})
+        told = "interface, channel from can.rc"
+    with SimCanEncoders(ramp_motion, channel=channel):
+        err = _read_with([], capsys)
+        assert f"CAN: virtual {channel} ({told})" in err
+        # The command line wins over all of them, and says so.
+        monkeypatch.setenv("CAN_CHANNEL", "elsewhere")
+        err = _read_with(["--channel", channel], capsys)
+        assert f"CAN: virtual {channel} (channel from the command line; interface from" in err

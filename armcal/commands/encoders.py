@@ -83,6 +83,13 @@ def id_list(text: str) -> list[int]:
     return ids
 
 
+def _say_bus(backend: str, kwargs: dict[str, Any], args: argparse.Namespace) -> None:
+    """Which CAN interface and channel are used, and where they came from (stderr)."""
+    if backend == "can":
+        where = f"{kwargs['interface']} {kwargs['channel']}"
+        print(f"CAN: {where} ({args.source_origin})", file=sys.stderr, flush=True)
+
+
 # --- scan -----------------------------------------------------------------------------------
 
 
@@ -90,6 +97,7 @@ def _scan(args: argparse.Namespace) -> int:
     from armcal.drivers.scan import scan_can, scan_modbus
 
     backend, kwargs = source_config(args)
+    _say_bus(backend, kwargs, args)
     if args.write_config:
         check_output(args.write_config)  # refused before the bus is touched
     scan: CanScan | ModbusScan
@@ -220,6 +228,7 @@ def _commission(args: argparse.Namespace) -> int:
     from armcal.drivers.scan import scan_can
 
     backend, kwargs = source_config(args)
+    _say_bus(backend, kwargs, args)
     if backend != "can":
         raise ConfigError("--commission is for CANopen encoders (--transport can)")
     scan = scan_can(kwargs["interface"], kwargs["channel"], **bus_options(kwargs))
@@ -288,6 +297,7 @@ def _confirmed(question: str) -> bool:
 
 def _open(args: argparse.Namespace) -> EncoderSource:
     backend, kwargs = source_config(args)
+    _say_bus(backend, kwargs, args)
     return open_source(backend, **kwargs)
 
 
@@ -331,6 +341,8 @@ def _show(sample: Sample, source: EncoderSource, as_json: bool) -> None:
 def run(args: argparse.Namespace) -> int:
     if args.write_config and not args.scan:
         raise ConfigError("--write-config goes with --scan")
+    if args.joints and not (args.scan or args.commission):
+        raise ConfigError("--joints goes with --scan or --commission")
     if args.scan:
         return _scan(args)
     if args.commission:

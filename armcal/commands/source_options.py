@@ -7,7 +7,12 @@ from typing import Any
 
 from armcal.base.errors import ConfigError
 from armcal.commands.common import file_path, integer_in
-from armcal.drivers.config import MAX_COUNTS_PER_REV, check_options, load_config
+from armcal.drivers.config import (
+    MAX_COUNTS_PER_REV,
+    check_options,
+    load_config,
+    python_can_settings,
+)
 
 
 def add_source_options(parser: argparse.ArgumentParser, *, required: bool = True) -> None:
@@ -17,8 +22,14 @@ def add_source_options(parser: argparse.ArgumentParser, *, required: bool = True
         "--config", type=file_path, metavar="FILE", help="TOML file with an [encoders] section"
     )
     source.add_argument("--transport", choices=("can", "serial"), help="connect without a file")
-    parser.add_argument("--interface", default="socketcan", help="python-can interface (CAN)")
-    parser.add_argument("--channel", default="can0", help="python-can channel (CAN)")
+    parser.add_argument(
+        "--interface",
+        help="python-can interface (CAN); default: python-can's configuration (can.rc, "
+        "CAN_INTERFACE, ~/.canrc ...), else socketcan",
+    )
+    parser.add_argument(
+        "--channel", help="python-can channel (CAN); default as for --interface, else can0"
+    )
     parser.add_argument("--port", help="serial device, pty or pyserial URL (serial)")
     parser.add_argument(
         "--baudrate", type=integer_in(50, 10_000_000), default=115200, help="serial line speed"
@@ -34,19 +45,22 @@ def add_source_options(parser: argparse.ArgumentParser, *, required: bool = True
 
 
 def source_config(args: argparse.Namespace) -> tuple[str, dict[str, Any]]:
-    """``(backend, kwargs)`` for :func:`armcal.drivers.open_source` from the parsed options.
+    """``(backend, kwargs)`` for :func:`armcal.drivers.open_source` from the parsed options;
+    ``args.source_origin`` says where the CAN settings came from.
 
     :raises ConfigError: serial without ``--port`` and ``--counts-per-rev``, no source, or a
         value out of its range (:func:`armcal.drivers.config.check_options`, as for a file).
     :raises DataFileError: the ``--config`` file cannot be read.
     """
     if args.config:
+        args.source_origin = f"from {args.config}"
         return load_config(args.config)
     kwargs: dict[str, Any] = {}
     if args.counts_per_rev is not None:
         kwargs["counts_per_rev"] = args.counts_per_rev
     if args.transport == "can":
-        kwargs |= {"interface": args.interface, "channel": args.channel}
+        can_settings, args.source_origin = python_can_settings(args.interface, args.channel)
+        kwargs |= can_settings
     elif args.transport != "serial":
         raise ConfigError("give --config FILE or --transport can|serial")
     elif not args.port or args.counts_per_rev is None:
