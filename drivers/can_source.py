@@ -144,11 +144,7 @@ class CanEncoderSource(EncoderSource):
     def _reset_link_state(self) -> None:
         """Forget everything learned on the bus: a reopened source starts afresh."""
         self._samples: queue.Queue[Sample] = queue.Queue(SAMPLE_QUEUE_LEN)
-        self._assembler = SyncAssembler(
-            self.node_ids,
-            counter_overflow=self.sync_counter_overflow or None,
-            sync_window_s=self.sync_window_s,
-        )
+        self._assembler = self._new_assembler()
         self._alarms: dict[int, co.Emcy] = {}
         self._silent: set[int] = set()
         self._recovered: set[int] = set()
@@ -164,6 +160,13 @@ class CanEncoderSource(EncoderSource):
         self._held_window: Window | None = None
         #: False until the first coherent window: start-up windows are not faults.
         self._settled = False
+
+    def _new_assembler(self) -> SyncAssembler:
+        return SyncAssembler(
+            self.node_ids,
+            counter_overflow=self.sync_counter_overflow or None,
+            sync_window_s=self.sync_window_s,
+        )
 
     # --- hooks ------------------------------------------------------------------------------
 
@@ -379,11 +382,7 @@ class CanEncoderSource(EncoderSource):
             self._bus = bus
         self._relink = False
         # A fresh start on the bus: SYNC counts from 1 again and start-up windows are no faults.
-        self._assembler = SyncAssembler(
-            self.node_ids,
-            counter_overflow=self.sync_counter_overflow or None,
-            sync_window_s=self.sync_window_s,
-        )
+        self._assembler = self._new_assembler()
         self._settled, self._held_window, self._last_sync_s = False, None, None
         self._silent.clear()
         self._last_heartbeat = dict.fromkeys(self.node_ids, time.time())

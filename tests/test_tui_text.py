@@ -56,6 +56,11 @@ def test_incidents_in_words_one_per_incident():
         "host timing: 1 pose dropped",
     ]
     assert describe(event("bus", None, 1.0)) == "bus error, ongoing"
+    lost = FaultEvent(10.0, "lost", "bus lost: can0 gone (No such device); check ...")
+    assert describe(lost) == "bus lost, ongoing"
+    back = lost.ended(13.1)
+    assert describe(back) == "bus back after 3.1 s"
+    assert back.message == "bus back after 3.1 s (it was can0 gone (No such device); check ...)"
     assert counts_text({}) == "faults: none"
     assert counts_text({"silent": 1}) == "faults: 1 incident (silent 1)"
 
