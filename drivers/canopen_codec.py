@@ -286,6 +286,38 @@ def decode_sdo_upload_response(data: bytes, index: int, subindex: int) -> bytes:
     return bytes(data[4 : 4 + size])
 
 
+# LSS (CiA 305): the master asks on 0x7E5, slaves answer on 0x7E4; 8 bytes, command first.
+LSS_MASTER_COB_ID = 0x7E5
+LSS_SLAVE_COB_ID = 0x7E4
+LSS_SWITCH_STATE_GLOBAL = 0x04  # data[1]: 0 waiting, 1 configuration (no answer)
+LSS_CONFIGURE_NODE_ID = 0x11  # data[1]: the new node-ID; answer data[1]: error code
+LSS_STORE_CONFIGURATION = 0x17  # answer data[1]: error code
+LSS_INQUIRE_NODE_ID = 0x5E  # answer data[1]: the node-ID (0xFF: none)
+#: Error codes of the LSS answers, by command (CiA 305).
+LSS_ERRORS = {
+    LSS_CONFIGURE_NODE_ID: {1: "node-ID out of range"},
+    LSS_STORE_CONFIGURATION: {
+        1: "store configuration not supported",
+        2: "storage media access error",
+    },
+}
+
+
+def lss(command: int, value: int = 0) -> tuple[int, bytes]:
+    """An LSS master request, e.g. configure node-ID 9: 0x7E5 ``11 09 00 00 00 00 00 00``."""
+    return LSS_MASTER_COB_ID, bytes((command, value)).ljust(8, b"\0")
+
+
+def decode_lss_answer(data: bytes, command: int) -> int:
+    """The second byte of an LSS slave answer to ``command`` (error code, or node-ID).
+
+    :raises CodecError: not an answer to that command.
+    """
+    if len(data) != 8 or data[0] != command:
+        raise CodecError(f"not an LSS answer to 0x{command:02X}: {data.hex(' ')}")
+    return data[1]
+
+
 # SocketCAN error frame classes (linux/can/error.h), carried in the error frame's CAN ID.
 CAN_ERR_CLASSES = {
     0x001: "TX timeout",

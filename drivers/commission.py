@@ -18,6 +18,7 @@ stops there and is named with that step and the abort's CiA 301 meaning; the oth
 
 from __future__ import annotations
 
+import contextlib
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -25,6 +26,7 @@ from dataclasses import dataclass, field
 import can
 
 from armcal.drivers import canopen_codec as co
+from armcal.drivers.errors import DriverInitError
 from armcal.drivers.scan import SdoRounds
 
 #: Seconds the nodes get to go pre-operational after the NMT command.
@@ -147,3 +149,62 @@ def commission(
             if results[node].failed is None and value != expected(node, heartbeat_ms)[index, sub]:
                 results[node].mismatched.append(name)
     return [results[n] for n in node_ids]
+
+
+#: Seconds an LSS answer, and the boot-up after the new ID is taken, may take.
+LSS_TIMEOUT_S = 0.5
+BOOT_TIMEOUT_S = 2.0
+
+
+def set_node_id(bus: can.BusABC, new_id: int) -> int:
+    """Give the one device on the bus node-ID ``new_id`` by LSS (CiA 305), store it, and reset
+    its communication so it takes it; returns its old node-ID (0xFF: it had none).
+
+    :raises DriverInitError: no answer, two answers (LSS global services need one device alone on
+        the bus), a refusal, or no boot-up as ``new_id`` afterwards.
+    """
+    _send(bus, *co.lss(co.LSS_SWITCH_STATE_GLOBAL, 1))
+    try:
+        old_id = _lss_ask(bus, co.LSS_INQUIRE_NODE_ID, 0, "inquire node-ID")
+        for command, value, what in (
+            (co.LSS_CONFIGURE_NODE_ID, new_id, f"configure node-ID {new_id}"),
+            (co.LSS_STORE_CONFIGURATION, 0, "store configuration"),
+        ):
+            error = _lss_ask(bus, command, value, what)
+            if error:
+                meaning = co.LSS_ERRORS[command].get(error, "manufacturer specific")
+                raise DriverInitError(f"the encoder refused {what}: error {error} ({meaning})")
+    finally:
+        _send(bus, *co.lss(co.LSS_SWITCH_STATE_GLOBAL, 0))
+    if 1 <= old_id <= 127:
+        _send(bus, *co.nmt(co.NMT_RESET_COMMUNICATION, old_id))
+    deadline_s = time.monotonic() + BOOT_TIMEOUT_S
+    while (left_s := deadline_s - time.monotonic()) > 0:
+        msg = bus.recv(left_s)
+        if msg is not None and msg.arbitration_id == co.HEARTBEAT_BASE + new_id:
+            return old_id
+    raise DriverInitError(f"node-ID {new_id} stored, but no boot-up as node {new_id} followed")
+
+
+def _send(bus: can.BusABC, cob_id: int, data: bytes) -> None:
+    bus.send(can.Message(arbitration_id=cob_id, data=data, is_extended_id=False))
+
+
+def _lss_ask(bus: can.BusABC, command: int, value: int, what: str) -> int:
+    """Send an LSS request; the one answer's second byte. Waits the whole timeout, so that a
+    second device answering is seen."""
+    _send(bus, *co.lss(command, value))
+    answers = []
+    deadline_s = time.monotonic() + LSS_TIMEOUT_S
+    while (left_s := deadline_s - time.monotonic()) > 0:
+        msg = bus.recv(left_s)
+        if msg is not None and msg.arbitration_id == co.LSS_SLAVE_COB_ID:
+            with contextlib.suppress(co.CodecError):
+                answers.append(co.decode_lss_answer(bytes(msg.data), command))
+    if not answers:
+        raise DriverInitError(f"no LSS answer to {what}: is an LSS encoder on the bus?")
+    if len(answers) > 1:
+        raise DriverInitError(
+            f"{len(answers)} devices answered {what}: leave one encoder alone on the bus"
+        )
+    return answers[0]

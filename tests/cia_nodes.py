@@ -16,6 +16,8 @@ PDOs, 7.5.2.13 for store) and CiA 406:
   (0x6004) fit, at most 64 bits; abort 0x06090030 (value range), 0x08000022 (device state),
   0x06040041 (cannot be mapped), 0x06040042 (exceeds the PDO length).
 - Store 0x1010:1: only the signature "save" (0x65766173) stores; anything else aborts 0x08000020.
+- LSS (CiA 305) slave: switch state global, inquire node-ID, configure node-ID (1..127, else
+  error 1), store configuration; the stored ID is taken at the next reset (communication).
 
 The position 0x6004 latched at a SYNC is a function of that SYNC's counter and the node
 (:func:`position`), so a test can tell exactly which SYNC every angle comes from.
@@ -233,6 +235,11 @@ class CiaBus:
             self.network.add_node(encoder.node)
         self.network.subscribe(0x000, self._on_nmt)
         self.network.subscribe(0x080, self._on_sync)
+        self.network.subscribe(0x7E5, self._on_lss)
+        self._lss_configuring = False
+        #: node-ID each encoder was given by LSS and not yet taken, by its current ID.
+        self._pending_ids: dict[int, int] = {}
+        self._stored_ids: dict[int, int] = {}
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="cia-nodes", daemon=True)
         for encoder in self.encoders.values():
@@ -243,8 +250,45 @@ class CiaBus:
         self.network.send_message(cob_id, data)
 
     def _on_nmt(self, can_id: int, data: bytearray, timestamp: float) -> None:
-        for encoder in self.encoders.values():
-            encoder.on_nmt(data[0], data[1])
+        for node_id, encoder in list(self.encoders.items()):
+            resets = data[0] in (0x81, 0x82) and data[1] in (0, node_id)
+            stored = self._stored_ids.pop(node_id, None) if resets else None
+            if stored is not None and stored != node_id:
+                self._renumber(encoder, stored)
+            else:
+                encoder.on_nmt(data[0], data[1])
+
+    def _renumber(self, encoder: CiaEncoder, new_id: int) -> None:
+        """The encoder takes its stored node-ID at a reset: a fresh node on the new ID."""
+        del self.network[encoder.node_id]
+        encoder.node.nmt.stop_heartbeat()
+        del self.encoders[encoder.node_id]
+        renumbered = CiaEncoder(self, new_id, Shipped(serial=encoder.raw(0x650B)))
+        self.encoders[new_id] = renumbered
+        self.network.add_node(renumbered.node)
+        renumbered.boot()
+
+    def _on_lss(self, can_id: int, data: bytearray, timestamp: float) -> None:
+        command, value = data[0], data[1]
+        if command == 0x04:
+            self._lss_configuring = value == 1
+            return
+        if not self._lss_configuring:
+            return
+        for node_id in self.encoders:  # every device answers a global service
+            if command == 0x5E:
+                answer = node_id
+            elif command == 0x11:
+                answer = 0 if 1 <= value <= 127 else 1
+                if not answer:
+                    self._pending_ids[node_id] = value
+            elif command == 0x17:
+                answer = 0
+                if node_id in self._pending_ids:
+                    self._stored_ids[node_id] = self._pending_ids.pop(node_id)
+            else:
+                continue
+            self.send(0x7E4, bytes((command, answer)).ljust(8, b"\0"))
 
     def _on_sync(self, can_id: int, data: bytearray, timestamp: float) -> None:
         counter = data[0] if data else None

@@ -91,3 +91,28 @@ def test_error_frames():
     assert bus_off and "bus-off" in text
     text, bus_off = co.describe_error_frame(0x004, bytes([0, 0x20, 0, 0, 0, 0, 0, 0]))
     assert not bus_off and "controller problem" in text and "TX error passive" in text
+
+
+def test_sdo_download_heartbeat_of_node_3_and_its_answers():
+    # CiA 301 expedited download, 2 bytes indicated: 0x2B; 1000 ms = E8 03.
+    assert co.sdo_download_request(3, 0x1017, 0, (1000).to_bytes(2, "little")) == (
+        0x603,
+        bytes.fromhex("2b 17 10 00 e8 03 00 00"),
+    )
+    assert co.sdo_download_request(3, 0x1800, 2, b"\x01")[1][0] == 0x2F  # 1 byte
+    assert co.sdo_download_request(3, 0x1010, 1, (0x65766173).to_bytes(4, "little"))[1] == (
+        bytes.fromhex("23 10 10 01 73 61 76 65")  # "save"
+    )
+    co.decode_sdo_download_response(bytes.fromhex("60 17 10 00 00 00 00 00"), 0x1017, 0)
+    with pytest.raises(co.SdoAbort, match=r"0x08000022 .*present device state"):
+        co.decode_sdo_download_response(bytes.fromhex("80 00 1a 00 22 00 00 08"), 0x1A00, 0)
+    with pytest.raises(co.CodecError, match="not a download response"):
+        co.decode_sdo_download_response(bytes.fromhex("43 17 10 00 e8 03 00 00"), 0x1017, 0)
+
+
+def test_lss_configure_node_id_and_its_answer():
+    assert co.lss(co.LSS_CONFIGURE_NODE_ID, 9) == (0x7E5, bytes.fromhex("11 09 00 00 00 00 00 00"))
+    assert co.decode_lss_answer(bytes.fromhex("11 00 00 00 00 00 00 00"), 0x11) == 0
+    assert co.decode_lss_answer(bytes.fromhex("5e 05 00 00 00 00 00 00"), 0x5E) == 5
+    with pytest.raises(co.CodecError):
+        co.decode_lss_answer(bytes.fromhex("17 00 00 00 00 00 00 00"), 0x11)

@@ -190,3 +190,21 @@ def test_modbus_scan_finds_the_addresses_and_writes_a_config(modbus_line, tmp_pa
         11,
         30,
     ]
+
+
+def test_set_node_id_by_lss_then_the_scan_finds_it_there(channel, capsys):
+    with CiaBus("virtual", channel, {5: Shipped(serial=4242)}) as nodes:
+        assert cli.main([*can_args(channel), "--set-node-id", "9", "--yes"]) == 0
+        assert "node-ID 5 -> 9: stored; the encoder booted as node 9" in capsys.readouterr().out
+        assert list(nodes.encoders) == [9]
+        assert cli.main([*can_args(channel), "--scan", "--json"]) == 0
+    (node,) = json.loads(capsys.readouterr().out)["nodes"]
+    assert (node["node"], node["serial_number"]) == (9, 4242)
+
+
+def test_set_node_id_refuses_with_two_encoders_on_the_bus(channel, capsys):
+    with CiaBus("virtual", channel, {5: Shipped(serial=1), 6: Shipped(serial=2)}) as nodes:
+        assert cli.main([*can_args(channel), "--set-node-id", "9", "--yes"]) == 3
+        assert sorted(nodes.encoders) == [5, 6]  # nobody renumbered
+    err = capsys.readouterr().err
+    assert "2 devices answered inquire node-ID: leave one encoder alone on the bus" in err

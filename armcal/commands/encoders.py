@@ -50,6 +50,12 @@ def register(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="CAN: write TPDO1 (position on every SYNC) and the heartbeat, store, read back",
     )
+    task.add_argument(
+        "--set-node-id",
+        type=integer_in(1, 127),
+        metavar="ID",
+        help="CAN: give the one encoder alone on the bus this node-ID by LSS (CiA 305), stored",
+    )
     parser.add_argument(
         "--write-config",
         metavar="FILE",
@@ -68,7 +74,9 @@ def register(parser: argparse.ArgumentParser) -> None:
         default=1000,
         help="--commission: heartbeat producer time 0x1017 (ms)",
     )
-    parser.add_argument("--yes", action="store_true", help="--commission: do not ask")
+    parser.add_argument(
+        "--yes", action="store_true", help="--commission, --set-node-id: do not ask"
+    )
     parser.set_defaults(func=run)
 
 
@@ -276,6 +284,31 @@ def _commission(args: argparse.Namespace) -> int:
     return exit_status.DONE if all(r.ok for r in results) else exit_status.NO_HARDWARE
 
 
+def _set_node_id(args: argparse.Namespace) -> int:
+    from armcal.drivers.can_source import open_bus
+    from armcal.drivers.commission import set_node_id
+
+    backend, kwargs = source_config(args)
+    _say_bus(backend, kwargs, args)
+    if backend != "can":
+        raise ConfigError("--set-node-id is for CANopen encoders (--transport can)")
+    question = f"give the one encoder on the bus node-ID {args.set_node_id} (stored)?"
+    if not args.yes and not _confirmed(question):
+        print("not confirmed: nothing written", file=sys.stderr)
+        return exit_status.BAD_INPUT
+    bus = open_bus(kwargs["interface"], kwargs["channel"], **bus_options(kwargs))
+    try:
+        old_id = set_node_id(bus, args.set_node_id)
+    except DriverError as err:
+        print(f"node-ID not set: {err}", file=sys.stderr)
+        return exit_status.NO_HARDWARE
+    finally:
+        bus.shutdown()
+    was, new = "none" if old_id == 0xFF else str(old_id), args.set_node_id
+    print(f"node-ID {was} -> {new}: stored; the encoder booted as node {new}")
+    return exit_status.DONE
+
+
 def commission_plan(nodes: list[CanNode], heartbeat_ms: int) -> str:
     """What ``--commission`` will change, node by node."""
     lines = []
@@ -347,6 +380,8 @@ def run(args: argparse.Namespace) -> int:
         return _scan(args)
     if args.commission:
         return _commission(args)
+    if args.set_node_id is not None:
+        return _set_node_id(args)
     with _open(args) as source:
         if args.once:
             _show(source.read(READ_TIMEOUT_S), source, args.json)
