@@ -66,6 +66,60 @@ _SERIAL_KEYS = {
 }
 
 
+#: The serial keys that describe the line and the registers (what a Modbus scan needs).
+MODBUS_LINE_KEYS = _SERIAL_KEYS - {"addresses", "alarm_mask", "warning_mask"}
+
+
+def bus_options(kwargs: Mapping[str, Any]) -> dict[str, Any]:
+    """The python-can ``Bus()`` arguments among a CAN source's keyword arguments."""
+    return {k: v for k, v in kwargs.items() if k not in _CAN_KEYS | _COMMON_KEYS}
+
+
+#: armcal's CAN interface and channel when neither the command line nor python-can's own
+#: configuration names one.
+DEFAULT_CAN = {"interface": "socketcan", "channel": "can0"}
+
+
+def python_can_settings(
+    interface: str | None = None, channel: str | None = None
+) -> tuple[dict[str, Any], str]:
+    """Interface and channel (and a bit rate) for a command line that gave none or one of them:
+    python-can's own conventions, in python-can's order (``can.rc``, the environment
+    ``CAN_INTERFACE`` / ``CAN_CHANNEL`` / ``CAN_BITRATE`` / ``CAN_CONFIG``, the first of its
+    configuration files such as ``~/.canrc``), then armcal's ``socketcan can0``. Returns the
+    settings and where each came from, for the command to say.
+    """
+    import can
+
+    sources: list[tuple[str, Mapping[str, Any]]] = [
+        ("the command line", {"interface": interface, "channel": channel}),
+        ("can.rc", can.rc),
+        (
+            "the environment (CAN_INTERFACE ...)",
+            can.util.load_environment_config(),
+        ),
+    ]
+    for name in can.util.CONFIG_FILES:
+        path = Path(name).expanduser()
+        if path.is_file():
+            sources.append((str(path), can.util.load_file_config(path)))
+    sources.append(("armcal's default", DEFAULT_CAN))
+    settings: dict[str, Any] = {}
+    origins: dict[str, list[str]] = {}
+    for origin, config in sources:
+        for key in ("interface", "channel", "bitrate"):
+            if key not in settings and config.get(key) not in (None, ""):
+                settings[key] = config[key]
+                origins.setdefault(origin, []).append(key)
+    if "bitrate" in settings:
+        try:
+            settings["bitrate"] = int(settings["bitrate"])
+        except ValueError:
+            raise ConfigError(f"bitrate must be an integer, got {settings['bitrate']!r}") from None
+    told = "; ".join(f"{', '.join(keys)} from {origin}" for origin, keys in origins.items())
+    return settings, told
+
+
 #: Most counts per revolution an encoder reports (32-bit positions).
 MAX_COUNTS_PER_REV = 1 << 32
 
@@ -233,6 +287,35 @@ def parse_section(section: dict[str, Any]) -> tuple[str, dict[str, Any]]:
     check_options(transport, kwargs)
     kwargs.update(bus_options)
     return transport, kwargs
+
+
+def section_of(transport: str, kwargs: Mapping[str, Any]) -> dict[str, Any]:
+    """The ``[encoders]`` section that :func:`parse_section` reads back as ``(transport,
+    kwargs)``: what ``armcal encoders --scan --write-config`` writes.
+
+    :raises ConfigError: a value :func:`parse_section` would refuse.
+    """
+    allowed = _CAN_KEYS if transport == "can" else _SERIAL_KEYS
+    section: dict[str, Any] = {"transport": transport}
+    sub: dict[str, Any] = {}
+    bus: dict[str, Any] = {}
+    for key, value in kwargs.items():
+        if key in _COMMON_KEYS:
+            section[key] = _plain(value)
+        else:
+            (sub if key in allowed else bus)[key] = _plain(value)
+    if bus and transport != "can":
+        raise ConfigError(f"unknown key(s) for serial: {', '.join(sorted(bus))}")
+    if bus:
+        sub["bus"] = bus
+    section[transport] = sub
+    if parse_section(section) != (transport, {k: _plain(v) for k, v in kwargs.items()}):
+        raise ConfigError(f"these settings do not survive a round trip: {dict(kwargs)}")
+    return section
+
+
+def _plain(value: Any) -> Any:
+    return list(value) if isinstance(value, tuple) else value
 
 
 def _table(value: Any, where: str) -> dict[str, Any]:
