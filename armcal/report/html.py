@@ -65,7 +65,7 @@ def _page_css(doc: Mapping[str, Any]) -> str:
     """@page: A4, the running head (arm, serials, date, certificate number), page N of M and,
     for a simulated run, SIMULATED in every page's top margin."""
     h = doc["header"]
-    head = f"{h['arm']}\nencoders {_serials(h['encoder_serials'])}"
+    head = f"{h['arm']}\nencoders: {_serials(h['encoder_serials'])}"
     right = f"certificate {h.get('certificate') or '-'}\n{h['date_utc']}"
     simulated = "SIMULATED" if h.get("simulated") else ""
     box = "font-family: 'DejaVu Sans', sans-serif; font-size: 7.5pt; color: #444;"
