@@ -137,8 +137,10 @@ class CanEncoderSource(EncoderSource):
         self._stop = threading.Event()
         self._send_lock = threading.Lock()
         self._backoff = Backoff(RELINK_FIRST_S, RELINK_MOST_S)
-        #: The receive thread is to close and reopen the bus (it went away).
+        #: The receive thread is to close and reopen the bus (it went away); with the "bus lost"
+        #: incident, set and cleared under ``_link_lock`` against the judging of windows.
         self._relink = False
+        self._link_lock = threading.Lock()
         self._reset_link_state()
 
     def _reset_link_state(self) -> None:
@@ -354,17 +356,20 @@ class CanEncoderSource(EncoderSource):
         return LinkLostError(f"{LOST_PREFIX}{self.channel} {how} ({detail}); {hint}")
 
     def _lose(self, err: LinkLostError) -> None:
-        """The bus went: one incident until samples flow again; the receive thread reopens."""
-        if self._lost is None:
-            self._lost = err
-            log.warning("%s; reopening", err)
-        self._relink = True
-        self.record_fault(self._lost)
-        while True:  # poses queued before the loss are not read as after it
-            try:
-                self._samples.get_nowait()
-            except queue.Empty:
-                break
+        """The bus went: one incident until samples flow again; the receive thread reopens.
+        Called by any thread that sees it (receive, SYNC, a caller's send)."""
+        with self._link_lock:
+            self._relink = True
+            lost = self._lost
+            if lost is None:
+                lost = self._lost = err
+                log.warning("%s; reopening", err)
+            while True:  # poses queued before the loss are not read as after it
+                try:
+                    self._samples.get_nowait()
+                except queue.Empty:
+                    break
+        self.record_fault(lost)
 
     def _reopen_bus(self) -> None:
         """One attempt, after the backoff's wait: close, reopen, start the nodes and SYNC."""
@@ -380,11 +385,12 @@ class CanEncoderSource(EncoderSource):
             return
         with self._send_lock:
             self._bus = bus
-        self._relink = False
-        # A fresh start on the bus: SYNC counts from 1 again and start-up windows are no faults.
-        self._assembler = self._new_assembler()
-        self._settled, self._held_window, self._last_sync_s = False, None, None
-        self._silent.clear()
+        with self._link_lock:
+            # A fresh start: SYNC counts from 1 again and start-up windows are no faults.
+            self._assembler = self._new_assembler()
+            self._settled, self._held_window, self._last_sync_s = False, None, None
+            self._silent.clear()
+            self._relink = False
         self._last_heartbeat = dict.fromkeys(self.node_ids, time.time())
         self._late_heartbeat.clear()
         try:
@@ -483,6 +489,12 @@ class CanEncoderSource(EncoderSource):
             ) from err
 
     def _judge(self, window: Window) -> None:
+        with self._link_lock:
+            if self._relink:
+                return  # the bus went: a window of the old one is not read as after the loss
+            self._judge_window(window)
+
+    def _judge_window(self, window: Window) -> None:
         if not window.coherent:
             if self._settled:
                 self.samples_lost += 1

@@ -12,8 +12,9 @@ stored, read back. The steps are CiA 301's (v4.2, 7.5.2.35/36) PDO reconfigurati
 9. store all parameters: 0x1010:1 = "save" (0x65766173);
 10. read back 0x1800:1, 0x1800:2, 0x1A00:0, 0x1A00:1 and 0x1017.
 
-All nodes go through the steps together, one SDO per node per step. A node that aborts a step
-stops there and is named with that step and the abort's CiA 301 meaning; the others go on.
+All nodes go through the steps together, one SDO per node per step; a node that does not answer
+a step is asked once more. A node that aborts a step (or stays silent) stops there and is named
+with that step and the abort's CiA 301 meaning; the others go on.
 """
 
 from __future__ import annotations
@@ -131,6 +132,9 @@ def commission(
         storing = plans[going[0]][k].index == co.OD_STORE
         rounds.timeout_s = STORE_TIMEOUT_S if storing else sdo_timeout_s
         outcomes = rounds.round({n: plans[n][k].request() for n in going})
+        silent = [n for n in going if not outcomes[n]]
+        if silent:  # a busy node may miss one request: writing the same value again is safe
+            outcomes |= rounds.round({n: plans[n][k].request() for n in silent})
         for node in going:
             step, got = plans[node][k], outcomes[node]
             if not got:

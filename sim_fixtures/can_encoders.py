@@ -309,7 +309,9 @@ class SimCanEncoders:
         for frame in late:
             self._send(*frame)
         gap_s, self._last_sync_s = timestamp_s - self._last_sync_s, timestamp_s
-        if 0 < gap_s < 1:
+        if 0 < gap_s < 1 and not (self._period_s and gap_s > 2 * self._period_s):
+            # A gap of more than two periods is a pause (the appliance's adapter was away),
+            # not a period: counting it would let late answers through after the return.
             self._period_s = gap_s if not self._period_s else 0.9 * self._period_s + 0.1 * gap_s
         lag_s = time.time() - timestamp_s
         if not self._answers_in_order and lag_s > self.LATE_FRACTION * self._period_s > 0:

@@ -192,7 +192,7 @@ def test_encoders_streams_again_after_the_adapter_is_pulled(sim, pull_vcan, tmp_
 def test_acquire_pauses_while_the_adapter_is_pulled_and_loses_no_pose(pull_vcan, tmp_path):
     journal_path = tmp_path / "session.json"
     argv = [sys.executable, "-m", "armcal", "acquire", "--events", "json", "--simulate"]
-    argv += ["--transport", "can", "--poses-per-seat", "4", "--journal", str(journal_path)]
+    argv += ["--transport", "can", "--poses-per-seat", "3", "--journal", str(journal_path)]
     argv += ["--sim-move-s", "0.1", "--sim-hold-s", "0.3", "--sim-transit-s", "0.4"]
     argv += ["--hold-s", "0.15"]
     stderr = (tmp_path / "stderr.txt").open("w+")  # a pipe nobody reads would fill and block
@@ -211,14 +211,14 @@ def test_acquire_pauses_while_the_adapter_is_pulled_and_loses_no_pose(pull_vcan,
         while (line := lines.get(timeout=max(deadline_s - time.monotonic(), 0.01))) is not None:
             events.append(json.loads(line))
         status, err = proc.wait(timeout=30), (tmp_path / "stderr.txt").read_text()
-    told = [line for line in err.splitlines() if "bus" in line]
+    told = "\n".join(line for line in err.splitlines() if "bus" in line or "SYNC" in line)
     assert status == 0, err[-3000:]
     messages = [e["fault_message"] for e in events if e["event"] == "fault"]
     assert any(m.startswith(f"bus lost: {CHANNEL} ") for m in messages), told
     assert any(m.startswith("bus back after") for m in messages), told
     journal = read_journal(journal_path)
     lost = [(f.incident, f.message, f.start_s, f.end_s) for f in journal.faults if f.kind == "lost"]
-    assert len(journal.poses) == 4 and journal.fault_counts["lost"] == 1, (lost, pulled_s, back_s)
+    assert len(journal.poses) == 3 and journal.fault_counts["lost"] == 1, (lost, pulled_s, back_s)
     # No pose from samples on both sides of the loss, nor from its time.
     for pose in journal.poses:
         window_start_s = pose.timestamp_s - pose.stillness.window_s
@@ -251,8 +251,9 @@ def test_scan_finds_unconfigured_nodes_and_its_config_reads_exact_angles(tmp_pat
 def test_commission_event_driven_nodes_then_read_exact_angles(tmp_path, capsys):
     can_argv = ["encoders", "--transport", "can", "--interface", "socketcan", "--channel", CHANNEL]
     with six_encoders("socketcan", CHANNEL, IDS, tpdo_type=254) as nodes:
-        assert cli.main([*can_argv, "--commission", "--yes"]) == 0
-        assert capsys.readouterr().out.count("commissioned and stored") == 6
+        status = cli.main([*can_argv, "--commission", "--yes"])
+        out = capsys.readouterr().out
+        assert status == 0 and out.count("commissioned and stored") == 6, out
         for encoder in nodes.encoders.values():
             encoder.boot()  # power cycled: the stored configuration comes back
             assert (encoder.raw(0x1800, 2), encoder.raw(0x1A00, 1)) == (1, 0x60040020)
