@@ -24,7 +24,6 @@ from armcal.calib.verification import (
     MIN_VERIFY_POSES,
     Coincidence,
     Verification,
-    check_tolerances,
     coincident_seats,
     verify,
 )
@@ -68,18 +67,12 @@ def parameters_for(path: str | Path, profile: ArmProfile) -> ParameterFile:
 
 
 def check_plan(
-    seats: Sequence[str],
-    poses_per_seat: int,
-    lengths: tuple[LengthReference, ...],
-    tol_point_mm: float,
-    tol_length_mm: float,
+    seats: Sequence[str], poses_per_seat: int, lengths: tuple[LengthReference, ...]
 ) -> None:
     """Refuse, before any capture, a verification plan whose figures could not be computed.
 
-    :raises ConfigError: too few poses per seat, a length naming a seat not captured, a bad
-        tolerance.
+    :raises ConfigError: too few poses per seat, a length naming a seat not captured.
     """
-    check_tolerances(tol_point_mm, tol_length_mm)
     if poses_per_seat < MIN_VERIFY_POSES:
         raise ConfigError(
             f"a verification needs at least {MIN_VERIFY_POSES} poses per seat "

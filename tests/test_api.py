@@ -21,7 +21,7 @@ def test_the_documented_example_runs(tmp_path, monkeypatch, capsys, records_db):
     monkeypatch.chdir(tmp_path)
     exec(compile(example, str(API_MD), "exec"), {})
     printed = capsys.readouterr().out.splitlines()
-    assert printed[0].startswith("calibrated: F ")
+    assert printed[0].startswith(("PASS - held-out largest deviation ", "FAIL - "))
     assert printed[1] == "30 poses; params.report/report.html"
     assert re.fullmatch(r"predicted worst point error \d+\.\d um", printed[2])
     assert printed[3] == "verification passed"

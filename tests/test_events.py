@@ -33,7 +33,8 @@ def lines(text: str) -> list[dict]:
 
 def test_a_simulated_calibration_writes_its_events_in_the_documented_order(tmp_path, capsys):
     argv = ["calibrate", "--simulate", *FAST, "--seats", "A,B", "--poses-per-seat", "15"]
-    argv += ["--length", "A-B=300", "--algo", "lm", "--holdout", "0"]
+    argv += ["--length", "A-B=300", "--algo", "lm", "--holdout", "0", "--tol-point-mm", "1"]
+    argv += ["--tol-length-mm", "1"]  # 30 poses: a calibration this small fails the defaults
     assert cli.main([*argv, "--out", str(tmp_path / "p.toml"), "--events", "json"]) == 0
     out, err = capsys.readouterr()
     events = lines(out)

@@ -52,7 +52,7 @@ def test_report_json_matches_its_schema(report):
     assert doc["header"]["operator"] == "Q. A. Engineer"
     assert doc["header"]["encoder_serials"] == [7] * 6
     assert doc["header"]["verdict"] == done.verdict and doc["header"]["verdict"].startswith(
-        "calibrated"
+        f"{done.judged.line()}; calibrated"
     )
     assert len(doc["poses"]["error_after_mm"]) == 2 * PER_SEAT
     held = {p["name"] for p in doc["parameters"] if p["held"]}
@@ -166,6 +166,7 @@ def test_solve_writes_the_report_next_to_the_parameter_file(tmp_path, calibratio
     out = tmp_path / "cal" / "arm.toml"
     out.parent.mkdir()
     argv = ["solve", str(poses), "--algo", "lm", "--length", "A-B=300", "--out", str(out)]
+    argv += ["--tol-point-mm", "1", "--tol-length-mm", "1"]  # judged elsewhere: test_verdict
     assert cli.main([*argv, "--operator", "jo"]) == 0
     printed = capsys.readouterr().out
     assert f"report {out.with_suffix('.report') / 'report.html'}" in printed

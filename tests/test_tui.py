@@ -26,6 +26,7 @@ from tui_helpers import (
 
 from armcal.acquisition.capture import CaptureMachine, CaptureSettings
 from armcal.acquisition.journal import read_journal
+from armcal.api import Tolerances
 from armcal.calib.identify import IdentifySettings
 from armcal.calib.paramfile import read_parameter_file
 from armcal.calib.swarm import SwarmSettings
@@ -214,11 +215,13 @@ async def test_result_card_verdict_and_the_overwrite_question(tmp_path, profile,
         screen = await run_identification(pilot)
         banner = screen.query_one(Banner)
         await until(pilot, lambda: banner.kind in ("done", "fail"), "identification ends")
-        assert banner.action.startswith("PASS - largest deviation ")
-        assert banner.action.endswith(" um <= tolerance 25 um (held-out, worst seat)")
+        assert banner.action.startswith("PASS - held-out largest deviation ")
+        assert banner.action.endswith(" <= 25 um")
+        assert "predicted worst point (2 sigma) " in banner.action
         assert banner.detail == f"wrote {session.out_path}"
         card = str(screen.query_one("#card").render())
-        assert card.splitlines()[2].split()[0] == "F" and "bar" not in card
+        assert card.splitlines()[0] == "PASS against the tolerances:" and "bar" not in card
+        assert card.splitlines()[4 + len(screen.judged.figures)].split()[0] == "F"
         assert " mm" in card and " deg" in card  # parameter changes carry their units
         stages = str(screen.query_one(IdentifyStages).render())
         assert stages == "[x] identifiability, least squares, validation, refit on all poses"
@@ -239,12 +242,13 @@ async def test_result_card_verdict_and_the_overwrite_question(tmp_path, profile,
 
 async def test_a_result_outside_the_tolerance_fails(tmp_path, profile):
     settings = captured_journal(tmp_path / "session.json", profile, 40)
-    session = make_session(tmp_path, profile, None, capture=settings, tol_point_mm=1e-6)
+    tight = Tolerances(1e-6, 1e-6)
+    session = make_session(tmp_path, profile, None, capture=settings, tolerances=tight)
     async with ArmcalApp(session).run_test(size=SIZES[0]) as pilot:
         banner = (await run_identification(pilot)).query_one(Banner)
         await until(pilot, lambda: banner.kind in ("done", "fail"), "identification ends")
-        assert banner.kind == "fail" and banner.action.startswith("FAIL - largest deviation ")
-        assert " um > tolerance 0.001 um" in banner.action
+        assert banner.kind == "fail" and banner.action.startswith("FAIL - held-out largest ")
+        assert banner.action.endswith(" > 0.001 um")
 
 
 async def test_identification_can_be_cancelled_and_writes_nothing(tmp_path, profile):

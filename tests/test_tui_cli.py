@@ -74,14 +74,14 @@ def test_the_point_tolerance_comes_from_the_option_else_the_profile(tmp_path, mo
     seen = launched(monkeypatch)
     base = ["tui", "--transport", "can", "--journal", str(tmp_path / "j.json")]
     assert cli.main(base) == 0
-    assert seen["session"].tol_point_mm == 0.025  # neither: armcal verify's default
+    assert seen["session"].tolerances.point_mm == 0.025  # neither: armcal verify's default
     profile = tmp_path / "arm.toml"
     text = (Path(armcal.calib.profiles.__file__).parent / "table1.toml").read_text()
     profile.write_text(text.replace('name = "table1"', 'name = "table1"\ntol_point_mm = 0.03'))
     assert cli.main([*base, "--profile", str(profile)]) == 0
-    assert seen["session"].tol_point_mm == 0.03
+    assert seen["session"].tolerances.point_mm == 0.03
     assert cli.main([*base, "--profile", str(profile), "--tol-point-mm", "0.02"]) == 0
-    assert seen["session"].tol_point_mm == 0.02
+    assert seen["session"].tolerances.point_mm == 0.02
     for bad in ("-1", "inf"):  # inf passed every result
         with pytest.raises(SystemExit, match="2"):
             cli.main([*base, "--tol-point-mm", bad])

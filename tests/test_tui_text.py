@@ -4,7 +4,6 @@ incidents in words, the verdict."""
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 from armcal.drivers.base import FaultEvent
 from armcal.tui.faults import Incidents, counts_text, describe, incident_lines
@@ -58,19 +57,3 @@ def test_incidents_in_words_one_per_incident():
     assert describe(event("bus", None, 1.0)) == "bus error, ongoing"
     assert counts_text({}) == "faults: none"
     assert counts_text({"silent": 1}) == "faults: 1 incident (silent 1)"
-
-
-@pytest.mark.parametrize(
-    "tol_mm, word, sign", [(0.05, "PASS", "<= tolerance 50"), (0.001, "FAIL", "> tolerance 1")]
-)
-def test_the_verdict_is_the_largest_held_out_deviation_against_the_tolerance(tol_mm, word, sign):
-    from types import SimpleNamespace
-
-    from armcal.tui.result import verdict
-
-    seats = [SimpleNamespace(spat_max_mm=0.004), SimpleNamespace(spat_max_mm=0.012)]
-    train = SimpleNamespace(seats=[SimpleNamespace(spat_max_mm=0.1)])
-    result = SimpleNamespace(after={"train": train, "holdout": SimpleNamespace(seats=seats)})
-    judged = verdict(result, tol_mm)
-    assert judged.word == word and judged.point_um == pytest.approx(12.0)
-    assert judged.reason == f"largest deviation 12.0 um {sign} um (held-out, worst seat)"

@@ -10,7 +10,7 @@ import pytest
 
 from armcal.acquisition.capture import CapturedPose, CaptureSettings, Stillness
 from armcal.acquisition.journal import Journal
-from armcal.api import TOL_POINT_MM, Source
+from armcal.api import Source
 from armcal.calib.identify import IdentifySettings
 from armcal.drivers import EncoderSource, open_source
 from armcal.drivers.base import EncoderStatus, FaultEvent, JointScaling, Sample
@@ -66,7 +66,6 @@ def make_session(
         "lengths": (),
         "identify": IdentifySettings(algorithm="lm"),
         "out_path": folder / "params.toml",
-        "tol_point_mm": TOL_POINT_MM,
     }
     return Session(**(fields | changes))
 

@@ -30,7 +30,6 @@ from armcal.tui.result import (
     histogram_lines,
     parameter_changes,
     scatter_lines,
-    verdict,
     written_text,
 )
 from armcal.tui.screens import ArmScreen
@@ -99,6 +98,8 @@ class CalibrateScreen(ArmScreen):
         self.worker: Worker[None] | None = None
         #: The stages of the identification under way, in order.
         self.stages: tuple[api.Stage, ...] = ()
+        #: The verdict on the latest identification (None before one).
+        self.judged: api.Verdict | None = None
         #: The latest identification, until written (or declined).
         self.result: Identification | None = None
         self.data: PoseData | None = None
@@ -106,13 +107,14 @@ class CalibrateScreen(ArmScreen):
         self.ready = False
 
     def compose(self) -> ComposeResult:
-        settings = self.session.identify
+        settings, tolerances = self.session.identify, self.session.tolerances
         lengths = ", ".join(f"{r.label()} = {r.length_mm:g} mm" for r in self.session.lengths)
         yield Banner()
         yield Static(
             f"algorithm {settings.algorithm}, {settings.swarm.iterations} swarm iterations, "
             f"{settings.holdout_fraction:g} held out; bar {lengths or 'none'}; "
-            f"tolerance {1000 * self.session.tol_point_mm:g} um; writes {self.session.out_path}",
+            f"tolerances {1000 * tolerances.point_mm:g}/{1000 * tolerances.length_mm:g} um "
+            f"(point/length); writes {self.session.out_path}",
             id="settings",
         )
         yield Static(id="journal")
@@ -256,8 +258,11 @@ class CalibrateScreen(ArmScreen):
         self.result, self.data, self.written = result, data, False
         stages = self.query_one(IdentifyStages)
         stages.finished, stages.best_f_mm = True, result.after["train"].objective_mm
-        judged = verdict(result, self.session.tol_point_mm)
+        judged = self.judged = api.judge(result, self.session.tolerances)
         card = [
+            Content(f"{judged.word} against the tolerances:"),
+            *(Content(f"  {'ok' if f.passed else 'FAILED'} {f.text()}") for f in judged.figures),
+            Content(""),
             *(Content(line) for line in comparison_table(result)),
             Content(""),
             Content(result.accuracy.headline()),
@@ -276,7 +281,7 @@ class CalibrateScreen(ArmScreen):
         pictures = [*histogram_lines(deviations), "", *scatter_lines(deviations)]
         self.query_one("#figures", Static).update(Content("\n".join(pictures)))
         self.query_one("#detail", Static).update(Content("\n".join(detail(result))))
-        self.say(f"{judged.word} - {judged.reason}", "done" if judged.passed else "fail", "")
+        self.say(judged.line(), "done" if judged.passed else "fail", "")
         self.refresh_bindings()
 
     def _write(self) -> None:
@@ -286,10 +291,11 @@ class CalibrateScreen(ArmScreen):
             self.result,
             self.data,
             session.profile,
-            api.Outputs(session.out_path),
+            api.Outputs(session.out_path, db=session.db),
             lengths=session.lengths,
             journal_path=session.journal_path,
             encoder_serials=read_journal(session.journal_path).encoder_serials(),
+            verdict=self.judged,
         )
         self.show_written(written_text(session.out_path, finished.parameter_backup), written=True)
 

@@ -1,8 +1,9 @@
 """The result card: what a technician reads first after an identification, then the detail.
 
-Pure functions from a :class:`armcal.calib.identify.Identification` to text (no Textual): the
-verdict against the point tolerance, a before/after table in um, the parameter changes with units,
-the file written, and the pictures' data (each pose's tip deviation from its seat's mean).
+Pure functions from a :class:`armcal.calib.identify.Identification` to text (no Textual): a
+before/after table in um, the parameter changes with units, the file written, and the pictures'
+data (each pose's tip deviation from its seat's mean). The verdict is the API's
+(:func:`armcal.api.judge`).
 """
 
 from __future__ import annotations
@@ -18,40 +19,6 @@ from armcal.calib.parameters import IS_ANGLE, NAMES
 from armcal.calib.posedata import PoseData
 from armcal.tui.plots import block_histogram, braille_scatter, framed, nice_ceiling, side_by_side
 from armcal.tui.units import scale, um
-
-
-@dataclass(frozen=True)
-class Verdict:
-    """Pass when every seat's largest deviation from its mean (um) is within the point
-    tolerance (um): ``armcal verify``'s rule (ASME B89.4.22), on the poses the fit did not use."""
-
-    passed: bool
-    point_um: float
-    tol_um: float
-    #: Which poses the figure is on ("held-out" or "training, none held out").
-    basis: str
-
-    @property
-    def word(self) -> str:
-        return "PASS" if self.passed else "FAIL"
-
-    @property
-    def reason(self) -> str:
-        sign = "<=" if self.passed else ">"
-        return (
-            f"largest deviation {um(self.point_um)} um {sign} tolerance {self.tol_um:g} um "
-            f"({self.basis}, worst seat)"
-        )
-
-
-def verdict(result: Identification, tol_point_mm: float) -> Verdict:
-    """Judge the fit on the poses it did not use when there are any."""
-    held = "holdout" in result.after
-    after = result.after["holdout" if held else "train"]
-    point_um = 1000.0 * max(s.spat_max_mm for s in after.seats)
-    basis = "held-out" if held else "training, none held out"
-    tol_um = 1000.0 * tol_point_mm
-    return Verdict(point_um <= tol_um, point_um, tol_um, basis)
 
 
 def written_text(out_path: Path, backup: Path | None) -> str:

@@ -13,7 +13,7 @@ import contextlib
 import threading
 import time
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -22,7 +22,7 @@ from armcal.acquisition.capture import CaptureSettings
 from armcal.acquisition.giveup import GiveUpRule
 from armcal.acquisition.guidance import GuidanceSettings
 from armcal.acquisition.runner import ProgressCallback
-from armcal.api import Acquisition, Source
+from armcal.api import Acquisition, Source, Tolerances
 from armcal.calib.identify import IdentifySettings
 from armcal.calib.profile import ArmProfile
 from armcal.calib.residuals import LengthReference
@@ -46,8 +46,12 @@ class Session:
     identify: IdentifySettings
     #: Parameter file the calibrate screen writes.
     out_path: Path
-    #: The result passes when every seat's largest deviation from its mean is within this (mm).
-    tol_point_mm: float
+    #: What the result is judged against (:func:`armcal.api.judge`).
+    tolerances: Tolerances = field(default_factory=Tolerances)
+    #: The guided capture's target (um, 2 sigma; None: capture to the pose counts).
+    target_um: float | None = None
+    #: The records database (None: ``$ARMCAL_DB``, else the user's data directory).
+    db: Path | str | None = None
 
     @property
     def source_name(self) -> str:
@@ -80,7 +84,7 @@ def new_acquisition(
         emitter=emitter,
         display_params=session.display_params,
         listeners=(progress,),
-        guidance=GuidanceSettings(lengths=session.lengths),
+        guidance=GuidanceSettings(target_um=session.target_um, lengths=session.lengths),
         cancel=cancel,
     )
 

@@ -27,8 +27,6 @@ from armcal.api.capture import (
 from armcal.api.finish import Finished, Outputs, finish, finish_verification, parameter_file
 from armcal.api.identification import Stage, identify, stages
 from armcal.api.jobs import (
-    TOL_LENGTH_MM,
-    TOL_POINT_MM,
     Calibration,
     Compared,
     Solved,
@@ -42,6 +40,7 @@ from armcal.api.jobs import (
     verify,
 )
 from armcal.api.sources import Source, hardware_source, simulated_source
+from armcal.api.verdict import TOL_LENGTH_MM, TOL_POINT_MM, Tolerances, Verdict, judge
 from armcal.base.blas import limit_blas_threads
 from armcal.base.errors import Cancelled
 from armcal.calib.identify import IdentifySettings
@@ -69,6 +68,8 @@ __all__ = [
     "Solved",
     "Source",
     "Stage",
+    "Tolerances",
+    "Verdict",
     "Verified",
     "acquire",
     "calibrate",
@@ -83,6 +84,7 @@ __all__ = [
     "hardware_source",
     "history",
     "identify",
+    "judge",
     "limit_blas_threads",
     "load_profile",
     "parameter_file",

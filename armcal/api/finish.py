@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from armcal import __version__
+from armcal.api.verdict import Tolerances, Verdict, judge
 from armcal.calib.identify import Identification
 from armcal.calib.objective import objective
 from armcal.calib.paramfile import ParameterFile, write_parameter_file
@@ -79,9 +80,12 @@ class Finished:
     #: The previous parameter file, kept as ``<name>.bak`` (None: there was none).
     parameter_backup: Path | None = None
     kind: str = "calibration"
+    #: A calibration's pass or fail (:func:`armcal.api.verdict.judge`); None for a verification.
+    judged: Verdict | None = None
 
     def to_dict(self) -> dict[str, Any]:
-        return {
+        judged = {} if self.judged is None else self.judged.to_dict()
+        return judged | {
             "verdict": self.verdict,
             "parameter_file": None if self.parameter_file is None else str(self.parameter_file),
             "report": [str(p) for p in self.report_files],
@@ -151,13 +155,18 @@ def finish(
     journal_path: str | Path | None = None,
     encoder_serials: Sequence[int | None] | None = None,
     emitter: Emitter | None = None,
+    verdict: Verdict | None = None,
 ) -> Finished:
     """Write the parameter file, compare with the arm's previous calibration, write the report
-    and record the calibration; a ``result`` event says what was written and found.
+    and record the calibration; a ``result`` event says what was written and found, and the
+    verdict (``verdict``, default judged against the profile's or the default tolerances).
 
     ``data`` is what was given to :func:`identify`; the report and the record keep the poses
-    the fit used (``result.screening``: outliers excluded, and named in the report).
+    the fit used (``result.screening``: outliers excluded, and named in the report). The
+    parameter file is written whether the verdict is a pass or a fail: the report, the record
+    and the exit status say which.
     """
+    verdict = verdict or judge(result, Tolerances.of(profile))
     from armcal.report.content import calibration_report, calibration_verdict
 
     emitter = emitter or Emitter(None, "finish")
@@ -177,7 +186,7 @@ def finish(
         encoder_serials=serials,
         operator=outputs.operator,
         journal_sha256=_sha256(journal_path),
-        figures=_figures(result),
+        figures=_figures(result) | verdict.to_dict(),
         files={
             "parameter_file": None if out is None else str(out),
             "journal": None if journal_path is None else str(journal_path),
@@ -200,9 +209,12 @@ def finish(
             _header(profile, serials, outputs.operator),
             files=record.files,
             change=None if change is None else change.to_dict(),
+            judgement=verdict.line(),
         )
         written, record_id = _write_and_record(doc, record, outputs, records)
-    done = Finished(doc["header"]["verdict"], out, written, record_id, change, backup)
+    done = Finished(
+        doc["header"]["verdict"], out, written, record_id, change, backup, judged=verdict
+    )
     emitter.emit(
         "result",
         objective_before_mm=result.written["before"].objective_mm,

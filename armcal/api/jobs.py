@@ -28,6 +28,7 @@ from armcal.api.capture import Acquired, acquire, check_capture_plan, default_jo
 from armcal.api.finish import Finished, Outputs, finish, finish_verification
 from armcal.api.identification import StageCallback, identify
 from armcal.api.sources import Source
+from armcal.api.verdict import Tolerances, Verdict, judge
 from armcal.base.errors import Cancelled, ConfigError
 from armcal.calib.identify import Identification, IdentifySettings
 from armcal.calib.objective import objective
@@ -41,10 +42,6 @@ from armcal.change import compare as compare_records
 from armcal.events import Emitter
 from armcal.records import Record, Records
 
-#: Default maximum permissible errors (mm): a few times the simulated arm's seat noise.
-TOL_POINT_MM = 0.025
-TOL_LENGTH_MM = 0.025
-
 
 @dataclass(frozen=True)
 class Solved:
@@ -53,6 +50,8 @@ class Solved:
     data: PoseData
     identification: Identification
     finished: Finished | None
+    #: Pass or fail against the tolerances (the same in the report and the record).
+    verdict: Verdict
 
 
 @dataclass(frozen=True)
@@ -63,6 +62,12 @@ class Calibration:
     data: PoseData
     identification: Identification
     finished: Finished
+
+    @property
+    def verdict(self) -> Verdict:
+        """Pass or fail against the tolerances (as the report and the record say)."""
+        assert self.finished.judged is not None
+        return self.finished.judged
 
     @property
     def truth_f_mm(self) -> float | None:
@@ -83,11 +88,13 @@ def solve(
     lengths: tuple[LengthReference, ...] = (),
     settings: IdentifySettings | None = None,
     outputs: Outputs | None = None,
+    tolerances: Tolerances | None = None,
     emitter: Emitter | None = None,
     progress: StageCallback | None = None,
     cancel: threading.Event | None = None,
 ) -> Solved:
-    """Identify from a pose file (or poses); with ``outputs``, write, report and record.
+    """Identify from a pose file (or poses) and judge the result (``tolerances``, default
+    :meth:`Tolerances.of` the profile); with ``outputs``, write, report and record.
 
     :raises DataFileError: the pose file is malformed.
     :raises IdentificationError, ConfigError, Cancelled: as :func:`identify`.
@@ -103,10 +110,13 @@ def solve(
         progress=progress,
         cancel=cancel,
     )
+    verdict = judge(result, tolerances or Tolerances.of(profile))
     finished = None
     if outputs is not None:
-        finished = finish(result, data, profile, outputs, lengths=lengths, emitter=emitter)
-    return Solved(data, result, finished)
+        finished = finish(
+            result, data, profile, outputs, lengths=lengths, emitter=emitter, verdict=verdict
+        )
+    return Solved(data, result, finished, verdict)
 
 
 def calibrate(
@@ -119,6 +129,7 @@ def calibrate(
     lengths: tuple[LengthReference, ...] = (),
     settings: IdentifySettings | None = None,
     target_um: float | None = None,
+    tolerances: Tolerances | None = None,
     poses_out: str | Path | None = None,
     emitter: Emitter | None = None,
     controls: Callable[[AcquisitionRunner], None] | None = None,
@@ -127,7 +138,8 @@ def calibrate(
     cancel: threading.Event | None = None,
 ) -> Calibration:
     """The whole job: check the plan, capture (guided to ``target_um`` when given, else until
-    every seat is full), identify, write the parameter file and the report, record it.
+    every seat is full), identify, judge (``tolerances``: :func:`armcal.api.verdict.judge`),
+    write the parameter file and the report, record it.
 
     ``journal_path`` None: next to the parameter file (:func:`default_journal`); a journal of
     an interrupted run is continued. ``poses_out``: also the pose file of the capture.
@@ -160,15 +172,17 @@ def calibrate(
     data = acquired.data
     if poses_out is not None:
         acquired.journal.export_poses(poses_out)
-    result = solve(
+    solved = solve(
         data,
         profile,
         lengths=lengths,
         settings=settings,
+        tolerances=tolerances,
         emitter=emitter,
         progress=progress,
         cancel=cancel,
-    ).identification
+    )
+    result = solved.identification
     finished = finish(
         result,
         data,
@@ -178,6 +192,7 @@ def calibrate(
         journal_path=journal_path,
         encoder_serials=acquired.encoder_serials,
         emitter=emitter,
+        verdict=solved.verdict,
     )
     return Calibration(acquired, data, result, finished)
 
@@ -201,17 +216,14 @@ def default_verify_journal(params: str | Path) -> str:
 
 
 def check_verification_plan(
-    capture: CaptureSettings,
-    lengths: tuple[LengthReference, ...] = (),
-    tol_point_mm: float = TOL_POINT_MM,
-    tol_length_mm: float = TOL_LENGTH_MM,
+    capture: CaptureSettings, lengths: tuple[LengthReference, ...] = ()
 ) -> None:
     """Refuse, before any capture (before a simulator starts), a verification plan whose
     figures could not be computed: too few poses per seat, a bar naming a seat not captured.
 
     :raises ConfigError: naming what is wrong.
     """
-    check_plan(capture.seats, capture.poses_per_seat, lengths, tol_point_mm, tol_length_mm)
+    check_plan(capture.seats, capture.poses_per_seat, lengths)
 
 
 def verify(
@@ -223,8 +235,7 @@ def verify(
     capture: CaptureSettings | None = None,
     journal_path: str | Path | None = None,
     lengths: tuple[LengthReference, ...] = (),
-    tol_point_mm: float = TOL_POINT_MM,
-    tol_length_mm: float = TOL_LENGTH_MM,
+    tolerances: Tolerances | None = None,
     fit_journal: str | Path | None = None,
     outputs: Outputs | None = None,
     emitter: Emitter | None = None,
@@ -235,8 +246,9 @@ def verify(
     ``poses`` (a pose file or poses), or a capture of ``capture``'s seats from ``source`` into
     ``journal_path`` (default ``params.verify.json``). With the fit's journal (``fit_journal``,
     default the calibration journal next to ``params`` when there) a verification seat on a fit
-    seat is warned of. The outcome is reported and recorded (``outputs``, default: the report
-    next to ``params``).
+    seat is warned of. Judged against ``tolerances`` (default :meth:`Tolerances.of` the
+    profile); the outcome is reported and recorded (``outputs``, default: the report next to
+    ``params``).
 
     :raises ConfigError: another arm's parameter file, a plan that cannot be judged, a source
         and poses both or neither.
@@ -255,7 +267,7 @@ def verify(
     else:
         assert source is not None
         capture = capture or CaptureSettings(seats=("V1", "V2"), poses_per_seat=10)
-        check_verification_plan(capture, lengths, tol_point_mm, tol_length_mm)
+        check_verification_plan(capture, lengths)
         journal_path = journal_path or default_verify_journal(params)
         acquired = acquire(
             source,
@@ -271,13 +283,14 @@ def verify(
             raise Cancelled(f"capture cancelled: {journal_path} keeps its poses; nothing judged")
         data = acquired.data
     check_references(data, profile, lengths)  # a wrong bar is bad input, not a failed arm
+    tolerances = tolerances or Tolerances.of(profile)
     outcome = verify_parameters(
         params,
         parameter_file,
         data,
         lengths,
-        tol_point_mm=tol_point_mm,
-        tol_length_mm=tol_length_mm,
+        tol_point_mm=tolerances.point_mm,
+        tol_length_mm=tolerances.length_mm,
         fit_journal=fit_journal,
     )
     if acquired is not None:

@@ -1,7 +1,7 @@
 """The exit statuses of every ``armcal`` command, in one place so scripts can rely on them.
 
 0    done (a verification: passed)
-1    a verification failed its tolerance
+1    a verification, or a calibration (solve, calibrate), failed its tolerances
 2    bad input: an option, file or setting was refused; nothing was written
 3    hardware never answered: no good sample from the encoders in the allowed time
 130  interrupted by Ctrl-C (SIGINT); the journal keeps what was captured
@@ -12,6 +12,7 @@ from __future__ import annotations
 
 DONE = 0
 VERIFICATION_FAILED = 1
+CALIBRATION_FAILED = 1
 BAD_INPUT = 2
 NO_HARDWARE = 3
 INTERRUPTED = 130

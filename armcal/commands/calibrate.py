@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 
 from armcal import api
+from armcal.base import exit_status
 from armcal.base.outputs import CommandFiles
 from armcal.commands.acquire import (
     acquire_inputs,
@@ -22,7 +23,13 @@ from armcal.commands.acquire import (
     print_acquired,
     telling_interrupt,
 )
-from armcal.commands.common import file_path, lengths_dict, profile_from
+from armcal.commands.common import (
+    add_tolerance_options,
+    file_path,
+    lengths_dict,
+    profile_from,
+    tolerances_from,
+)
 from armcal.commands.output_options import (
     add_events_option,
     add_output_options,
@@ -38,6 +45,7 @@ def register(parser: argparse.ArgumentParser) -> None:
     add_acquire_options(parser, journal_required=False)
     add_guidance_options(parser)
     add_identify_options(parser)
+    add_tolerance_options(parser)
     parser.add_argument(
         "--out", required=True, type=file_path, metavar="params.toml", help="parameter file"
     )
@@ -74,13 +82,14 @@ def run(args: argparse.Namespace) -> int:
             lengths=lengths,
             settings=settings,
             target_um=args.target_um,
+            tolerances=tolerances_from(args, profile),
             poses_out=args.poses_out,
             emitter=emitter,
             controls=None if capture.auto_seat else listen_for_enter,
         )
     print_acquired(done.acquired, journal)
     out = report_stream(args)
-    print(summary(done.identification, args.out, done.finished), file=out)
+    print(summary(done.identification, args.out, done.finished, done.verdict), file=out)
     floor_mm = done.truth_f_mm
     if floor_mm is not None:
         found_mm = done.identified_f_mm
@@ -90,4 +99,4 @@ def run(args: argparse.Namespace) -> int:
             f"(the floor); identified {found_mm:.5f} mm ({found_mm / floor_mm:.2f} x the floor)",
             file=out,
         )
-    return 0
+    return exit_status.DONE if done.verdict.passed else exit_status.CALIBRATION_FAILED

@@ -10,6 +10,7 @@ import sys
 from collections.abc import Callable
 from typing import Any
 
+from armcal import api
 from armcal.base.errors import ConfigError
 from armcal.calib.posefile import PLAIN_NUMBER
 from armcal.calib.profile import ArmProfile, load_profile
@@ -83,6 +84,33 @@ def add_profile_option(parser: argparse._ActionsContainer) -> None:
 
 def profile_from(args: argparse.Namespace) -> ArmProfile:
     return load_profile(args.profile)
+
+
+#: A tolerance option: finite and positive (``inf`` or ``1e400`` passed any parameter file).
+TOLERANCE_MM = number_in(0.0, 100.0)
+
+
+def add_tolerance_options(parser: argparse.ArgumentParser) -> None:
+    """``--tol-point-mm`` and ``--tol-length-mm``: the maximum permissible errors a result is
+    judged against (:class:`armcal.api.Tolerances`)."""
+    parser.add_argument(
+        "--tol-point-mm",
+        type=TOLERANCE_MM,
+        metavar="MM",
+        help="largest deviation per seat from its mean, and predicted worst point error (2 "
+        f"sigma), allowed (default: the profile's tol_point_mm, else {api.TOL_POINT_MM})",
+    )
+    parser.add_argument(
+        "--tol-length-mm",
+        type=TOLERANCE_MM,
+        metavar="MM",
+        help="largest length error per bar placement, and predicted worst length error (2 "
+        f"sigma), allowed (default {api.TOL_LENGTH_MM})",
+    )
+
+
+def tolerances_from(args: argparse.Namespace, profile: ArmProfile) -> api.Tolerances:
+    return api.Tolerances.of(profile, args.tol_point_mm, args.tol_length_mm)
 
 
 def add_length_option(parser: argparse.ArgumentParser, help_text: str) -> None:

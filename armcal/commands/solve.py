@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 
 from armcal import api
-from armcal.api import Finished
+from armcal.api import Finished, Verdict
+from armcal.base import exit_status
 from armcal.base.outputs import CommandFiles
 from armcal.calib.identify import ALGORITHMS, Identification, IdentifySettings
 from armcal.calib.residuals import LengthReference
@@ -13,6 +14,7 @@ from armcal.calib.swarm import SwarmSettings
 from armcal.commands.common import (
     add_length_option,
     add_profile_option,
+    add_tolerance_options,
     file_path,
     integer_in,
     lengths_dict,
@@ -20,6 +22,7 @@ from armcal.commands.common import (
     print_json,
     profile_from,
     seed_type,
+    tolerances_from,
 )
 from armcal.commands.output_options import add_output_options, job_emitter, outputs_from
 from armcal.events import Emitter
@@ -30,6 +33,7 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("poses", type=file_path, metavar="POSES.csv", help="pose file")
     add_profile_option(parser)
     add_identify_options(parser)
+    add_tolerance_options(parser)
     parser.add_argument(
         "--out", type=file_path, metavar="params.toml", help="parameter file to write"
     )
@@ -86,21 +90,30 @@ def run(args: argparse.Namespace) -> int:
     emitter = Emitter(None, "solve") if args.json else job_emitter(args, "solve")
     outputs = outputs_from(args, args.out) if args.out or args.report else None
     done = api.solve(
-        args.poses, profile, lengths=lengths, settings=settings, outputs=outputs, emitter=emitter
+        args.poses,
+        profile,
+        lengths=lengths,
+        settings=settings,
+        outputs=outputs,
+        tolerances=tolerances_from(args, profile),
+        emitter=emitter,
     )
     result, finished = done.identification, done.finished
     if args.json:
-        print_json(result.to_dict() | {"out": args.out} | _written(finished))
+        verdict = done.verdict.to_dict()
+        print_json(result.to_dict() | verdict | {"out": args.out} | _written(finished))
     else:
-        print(summary(result, args.out, finished))
-    return 0
+        print(summary(result, args.out, finished, done.verdict))
+    return exit_status.DONE if done.verdict.passed else exit_status.CALIBRATION_FAILED
 
 
 def _written(finished: Finished | None) -> dict:
     return {} if finished is None else {"written": finished.to_dict()}
 
 
-def summary(result: Identification, out: str | None, finished: Finished | None = None) -> str:
+def summary(
+    result: Identification, out: str | None, finished: Finished | None, verdict: Verdict
+) -> str:
     lines = [
         f"algorithm {result.algorithm}: {result.train_poses} training poses, "
         f"{result.holdout_poses} held out; {result.time_s:.2f} s"
@@ -140,6 +153,15 @@ def summary(result: Identification, out: str | None, finished: Finished | None =
         lines.append(f"wrote {out}")
     if finished is not None:
         lines += finished_lines(finished)
+    lines.append(verdict.line())
+    if not verdict.passed and out:
+        kept = ""
+        if finished is not None and finished.parameter_backup is not None:
+            kept = f"; the previous file is {finished.parameter_backup}"
+        lines.append(
+            f"{out} is written but failed its tolerances: do not load it into the controller "
+            f"(capture more poses, more seats or a bar, and calibrate again{kept})"
+        )
     return "\n".join(lines)
 
 

@@ -22,18 +22,25 @@ from armcal.calib.profile import ArmProfile
 from armcal.commands.acquire import (
     acquire_inputs,
     add_acquire_options,
+    add_guidance_options,
     capture_settings,
     encoder_source,
 )
-from armcal.commands.common import file_path, lengths_dict, profile_from
+from armcal.commands.common import (
+    add_tolerance_options,
+    file_path,
+    lengths_dict,
+    profile_from,
+    tolerances_from,
+)
 from armcal.commands.solve import add_identify_options, identify_options
-from armcal.commands.verify import TOL_POINT_MM, TOLERANCE_MM
 from armcal.tui.session import Session
 
 
 def register(parser: argparse.ArgumentParser) -> None:
     parser.description = __doc__
     add_acquire_options(parser, journal_required=False)
+    add_guidance_options(parser)
     add_identify_options(parser)
     parser.add_argument(
         "--params",
@@ -41,12 +48,12 @@ def register(parser: argparse.ArgumentParser) -> None:
         metavar="FILE",
         help="parameter file of the live tip and single-point error (default: nominal)",
     )
+    add_tolerance_options(parser)
     parser.add_argument(
-        "--tol-point-mm",
-        type=TOLERANCE_MM,
-        metavar="MM",
-        help="the result passes when every seat's largest deviation from its mean (held-out "
-        f"poses) is within this (default: the profile's tol_point_mm, else {TOL_POINT_MM})",
+        "--db",
+        type=file_path,
+        metavar="PATH",
+        help="records database (default $ARMCAL_DB, else $XDG_DATA_HOME/armcal/records.sqlite)",
     )
     parser.add_argument(
         "--out",
@@ -73,16 +80,8 @@ def display_parameters(args: argparse.Namespace, profile: ArmProfile) -> np.ndar
     return found.parameters
 
 
-def point_tolerance_mm(args: argparse.Namespace, profile: ArmProfile) -> float:
-    """``--tol-point-mm`` (finite and positive: its type), else the profile's, else the default."""
-    if args.tol_point_mm is not None:
-        return float(args.tol_point_mm)
-    return profile.tol_point_mm or TOL_POINT_MM
-
-
 def run(args: argparse.Namespace) -> int:
     profile = profile_from(args)
-    tol_point_mm = point_tolerance_mm(args, profile)
     lengths, identify_settings = identify_options(args)
     settings = capture_settings(args)
     api.check_capture_plan(settings, identify_settings)
@@ -99,7 +98,9 @@ def run(args: argparse.Namespace) -> int:
             lengths=lengths,
             identify=identify_settings,
             out_path=Path(args.out),
-            tol_point_mm=tol_point_mm,
+            tolerances=tolerances_from(args, profile),
+            target_um=args.target_um,
+            db=args.db,
         )
         launch(session)
     return 0

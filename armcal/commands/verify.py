@@ -32,11 +32,12 @@ from armcal.commands.acquire import (
 )
 from armcal.commands.common import (
     add_length_option,
+    add_tolerance_options,
     file_path,
     lengths_dict,
-    number_in,
     print_json,
     profile_from,
+    tolerances_from,
 )
 from armcal.commands.output_options import (
     add_events_option,
@@ -47,12 +48,6 @@ from armcal.commands.output_options import (
 )
 from armcal.commands.solve import finished_lines
 from armcal.events import Emitter
-
-#: Default maximum permissible errors (mm): :data:`armcal.api.TOL_POINT_MM`, ...
-TOL_POINT_MM = api.TOL_POINT_MM
-TOL_LENGTH_MM = api.TOL_LENGTH_MM
-#: A tolerance option: finite and positive (``inf`` or ``1e400`` passed any parameter file).
-TOLERANCE_MM = number_in(0.0, 100.0)
 
 
 def register(parser: argparse.ArgumentParser) -> None:
@@ -72,18 +67,7 @@ def register(parser: argparse.ArgumentParser) -> None:
         metavar="FILE",
         help="the calibration's journal (default: the one next to --params, if there)",
     )
-    parser.add_argument(
-        "--tol-point-mm",
-        type=TOLERANCE_MM,
-        default=TOL_POINT_MM,
-        help=f"largest deviation allowed per seat (default {TOL_POINT_MM})",
-    )
-    parser.add_argument(
-        "--tol-length-mm",
-        type=TOLERANCE_MM,
-        default=TOL_LENGTH_MM,
-        help=f"largest length error allowed per bar placement (default {TOL_LENGTH_MM})",
-    )
+    add_tolerance_options(parser)
     add_output_options(parser)
     add_events_option(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object")
@@ -103,10 +87,10 @@ def run(args: argparse.Namespace) -> int:
     emitter = Emitter(None, "verify") if args.json else job_emitter(args, "verify")
     profile = profile_from(args)
     lengths = tuple(LengthReference(a, b, mm) for (a, b), mm in lengths_dict(args.length).items())
+    tolerances = tolerances_from(args, profile)
     judged = {
         "lengths": lengths,
-        "tol_point_mm": args.tol_point_mm,
-        "tol_length_mm": args.tol_length_mm,
+        "tolerances": tolerances,
         "fit_journal": args.fit_journal,
         "outputs": outputs_from(args, args.params),
         "emitter": emitter,
@@ -117,7 +101,7 @@ def run(args: argparse.Namespace) -> int:
         done = api.verify(args.params, profile, poses=args.poses, **judged)
     else:
         capture = capture_settings(args)
-        api.check_verification_plan(capture, lengths, args.tol_point_mm, args.tol_length_mm)
+        api.check_verification_plan(capture, lengths)
         journal = args.journal or api.default_verify_journal(args.params)
         with (
             encoder_source(args, capture, lengths_dict(args.length), profile) as source,

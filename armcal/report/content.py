@@ -96,14 +96,18 @@ def calibration_report(
     files: Mapping[str, str | None] | None = None,
     change: Mapping[str, Any] | None = None,
     verification: Mapping[str, Any] | None = None,
+    judgement: str | None = None,
 ) -> dict[str, Any]:
     """The report document of one calibration (format in ``docs/formats.md``) on ``data``,
     the poses the fit used.
 
     ``change`` is what :mod:`armcal.records` found against the arm's previous calibration,
-    ``verification`` a verification's results; both None when there are none.
+    ``verification`` a verification's results; both None when there are none. ``judgement``
+    (``PASS - ...``, the API's verdict) leads the header's verdict.
     """
     verdict = calibration_verdict(result)
+    if judgement is not None:
+        verdict = f"{judgement}; {verdict}"
     if change and change.get("changed"):
         verdict += f"; {change['message']}"
     if verification is not None:
