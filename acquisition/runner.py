@@ -7,7 +7,10 @@ talks to it only through the thread-safe :meth:`~AcquisitionRunner.stop`,
 request and return at once. The ``progress`` callback is called on the runner's thread with a
 snapshot; other threads read the snapshots, never the machine itself.
 
-Hardware faults are expected: a read that raises a :class:`armcal.drivers.errors.DriverError` is
+Hardware that never answers is not: with ``answer_timeout_s``, a run whose source gave no good
+sample within that time from the start (opens failing, or reads that all fail) ends with
+:class:`armcal.base.errors.NoAnswerError`, naming the last error. Hardware faults after the first
+good sample are expected: a read that raises a :class:`armcal.drivers.errors.DriverError` is
 reported and reading goes on; a fault that persists (one marked ``permanent``, a closed source,
 or failures for ``reopen_after_s``) closes the source and reopens it through the factory,
 retrying every ``reopen_interval_s``. Faults are incidents
@@ -27,6 +30,7 @@ from dataclasses import dataclass
 from armcal.acquisition.capture import CaptureEvent, CaptureMachine, CaptureState, Progress
 from armcal.acquisition.giveup import GiveUpRule
 from armcal.acquisition.journal import Journal
+from armcal.base.errors import NoAnswerError
 from armcal.drivers.base import EncoderSource, FaultEvent
 from armcal.drivers.errors import DriverError
 
@@ -59,6 +63,9 @@ class AcquisitionRunner:
     :param journal: where everything is recorded.
     :param read_timeout_s: longest a read blocks (bounds the reaction to :meth:`stop`).
     :param stop: the event that ends the run when set (a caller's cancel); :meth:`stop` sets it.
+    :param answer_timeout_s: a source with no good sample this long after the start raises
+        ``NoAnswerError``; the first open is then retried like a reopen. None: wait for ever,
+        and a first open that fails raises its error at once (the caller retries).
     """
 
     def __init__(
@@ -74,6 +81,7 @@ class AcquisitionRunner:
         reopen_interval_s: float = 1.0,
         progress_interval_s: float = 0.1,
         stop: threading.Event | None = None,
+        answer_timeout_s: float | None = None,
     ) -> None:
         self._open_source = open_source
         self.machine = machine
@@ -94,6 +102,12 @@ class AcquisitionRunner:
         self._open_failure: FaultEvent | None = None
         self._next_progress_s = 0.0
         self.reopened = 0
+        self.answer_timeout_s = answer_timeout_s
+        #: When the run started (monotonic), and whether a good sample has come since.
+        self._started_s = 0.0
+        self._answered = False
+        #: The latest error while no sample has come: what a NoAnswerError names.
+        self._last_error: DriverError | None = None
 
     # --- thread-safe requests ---------------------------------------------------------------
 
@@ -122,22 +136,31 @@ class AcquisitionRunner:
     def run(self) -> RunResult:
         """Read, judge and record until every seat is full, :meth:`stop` or Ctrl-C.
 
-        :raises DriverError: the source cannot be opened at the start (later failures are
-            reported and retried).
+        :raises DriverError: without ``answer_timeout_s``, the source cannot be opened at the
+            start (later failures are reported and retried).
+        :raises NoAnswerError: with ``answer_timeout_s``, no good sample in that time.
         """
-        self._source = self._open_source()
+        self._started_s, self._answered, self._last_error = time.monotonic(), False, None
+        try:
+            self._source = self._open_source()
+        except DriverError as err:
+            if self.answer_timeout_s is None:
+                raise
+            self._emit(self._record_fault(self._first_open_failed(err)))
         interrupted = False
         try:
             self._emit(self.machine.begin(time.time()))
             while not self._stop.is_set() and not self._done():
                 self._step()
+                self._check_answered()
         except KeyboardInterrupt:
             interrupted = True
         finally:
             if self._source is not None:
                 self._source.close()
                 self._source = None
-            self.journal.save()
+            if self._answered or self.journal.path.exists():  # else nothing to keep
+                self.journal.save()
         return RunResult(
             complete=self._done(),
             interrupted=interrupted,
@@ -146,6 +169,23 @@ class AcquisitionRunner:
             faults=sum(self.journal.fault_counts.values()),
             reopened=self.reopened,
         )
+
+    def _first_open_failed(self, err: DriverError) -> FaultEvent:
+        """The first open's failure: the incident of the failed opens in a row, retried."""
+        self._last_error = err
+        self._open_failure = FaultEvent.from_error(err)
+        return self._open_failure
+
+    def _check_answered(self) -> None:
+        if self._answered or self.answer_timeout_s is None:
+            return
+        waited_s = time.monotonic() - self._started_s
+        if waited_s >= self.answer_timeout_s:
+            last = f": {self._last_error}" if self._last_error is not None else ""
+            raise NoAnswerError(
+                f"the encoders gave no good sample within {self.answer_timeout_s:g} s of "
+                f"opening{last}"
+            )
 
     def _done(self) -> bool:
         return self.machine.state is CaptureState.DONE
@@ -162,6 +202,7 @@ class AcquisitionRunner:
             self._read_failed(err)
             return
         self._give_up.reset()
+        self._answered = True
         events: list[CaptureEvent] = []
         for fault in sample.events:
             events += self._record_fault(fault)
@@ -170,6 +211,7 @@ class AcquisitionRunner:
 
     def _read_failed(self, err: DriverError) -> None:
         assert self._source is not None
+        self._last_error = err
         self._emit(self._record_fault(self._source.record_fault(err)))  # its ongoing incident
         if self._give_up.failed(err):
             assert self._source is not None
@@ -180,6 +222,7 @@ class AcquisitionRunner:
         try:
             self._source = self._open_source()
         except DriverError as err:
+            self._last_error = err
             if self._open_failure is None:
                 self._open_failure = FaultEvent.from_error(err)
                 self._emit(self._record_fault(self._open_failure))

@@ -11,6 +11,7 @@ from encoder_helpers import no_leaks  # noqa: F401 - autouse
 
 from armcal import cli
 from armcal.acquisition.journal import read_journal
+from armcal.base import exit_status
 from armcal.calib.kinematics import tip_points
 from armcal.calib.objective import objective
 from armcal.calib.paramfile import read_parameter_file
@@ -30,9 +31,11 @@ def test_calibrate_writes_parameters_near_the_truth(tmp_path, profile, capsys):
     out = tmp_path / "params.toml"
     argv = ["calibrate", "--simulate", *FAST, "--seats", "A,B", "--poses-per-seat", "15"]
     argv += ["--length", "A-B=300", "--algo", "lm", "--holdout", "0", "--out", str(out)]
-    assert cli.main(argv) == 0
+    # 30 poses predict a worse accuracy than the default tolerances: FAIL, exit 1, file written
+    assert cli.main(argv) == exit_status.CALIBRATION_FAILED
     report = capsys.readouterr().out
     assert "simulation: F of the true parameters" in report and f"wrote {out}" in report
+    assert "\nFAIL - predicted worst " in report
     identified = read_parameter_file(out)
     journal = read_journal(tmp_path / "params.journal.json")
     assert len(journal.poses) == 30

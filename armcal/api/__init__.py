@@ -39,16 +39,17 @@ from armcal.api.jobs import (
     solve,
     verify,
 )
-from armcal.api.sources import Source, hardware_source, simulated_source
+from armcal.api.sources import DEFAULT_ANSWER_TIMEOUT_S, Source, hardware_source, simulated_source
 from armcal.api.verdict import TOL_LENGTH_MM, TOL_POINT_MM, Tolerances, Verdict, judge
 from armcal.base.blas import limit_blas_threads
-from armcal.base.errors import Cancelled
+from armcal.base.errors import Cancelled, NoAnswerError
 from armcal.calib.identify import IdentifySettings
 from armcal.calib.profile import load_profile
 from armcal.calib.residuals import LengthReference
 from armcal.events import Emitter
 
 __all__ = [
+    "DEFAULT_ANSWER_TIMEOUT_S",
     "DEFAULT_CEILING_FACTOR",
     "DEFAULT_TARGET_UM",
     "TOL_LENGTH_MM",
@@ -64,6 +65,7 @@ __all__ = [
     "GuidanceSettings",
     "IdentifySettings",
     "LengthReference",
+    "NoAnswerError",
     "Outputs",
     "Solved",
     "Source",

@@ -17,7 +17,7 @@ from armcal.acquisition.journal import Journal
 from armcal.acquisition.operator import InstructionListener
 from armcal.acquisition.runner import AcquisitionRunner, ProgressCallback, RunResult
 from armcal.api.sources import Source
-from armcal.base.errors import ConfigError, IdentificationError
+from armcal.base.errors import ConfigError, IdentificationError, NoAnswerError
 from armcal.calib.identify import IdentifySettings, check_pose_counts
 from armcal.calib.posedata import PoseData
 from armcal.calib.profile import ArmProfile
@@ -149,7 +149,12 @@ class Acquisition:
         self.encoder_serials: tuple[int | None, ...] | None = None
         self._callbacks: list[ProgressCallback] = []
         self.runner = AcquisitionRunner(
-            self._open, self.machine, self.journal, progress=self._progress, stop=cancel
+            self._open,
+            self.machine,
+            self.journal,
+            progress=self._progress,
+            stop=cancel,
+            answer_timeout_s=source.answer_timeout_s,
         )
 
     def _open(self) -> EncoderSource:
@@ -167,8 +172,10 @@ class Acquisition:
     def run(self) -> Acquired:
         """Capture until every seat is full (or the guide's target is reached), or cancelled.
 
-        :raises DriverError: the source cannot be opened at the start (nothing changed: a
-            caller may run again).
+        :raises NoAnswerError: the encoders gave no good sample within the source's
+            ``answer_timeout_s`` of the open: the message names them and what to check.
+        :raises DriverError: a source without ``answer_timeout_s`` cannot be opened at the
+            start (nothing changed: a caller may run again).
         :raises KeyboardInterrupt: Ctrl-C, again, once the journal is saved and
             ``acquisition_end`` told.
         """
@@ -181,6 +188,10 @@ class Acquisition:
         self.runner.guide = guide
         try:
             result = self.runner.run()
+        except NoAnswerError as err:
+            raise NoAnswerError(
+                f"{self.source.description}: {err}; {self.source.checklist()}"
+            ) from err
         finally:
             guide.close()
             for listener in instructed:
@@ -224,7 +235,7 @@ def acquire(
     Ctrl-C (:class:`Acquisition`; ``controls(runner)`` is called before the run starts, for a UI
     to attach the operator's seat confirmations and stop button).
 
-    :raises DriverError: the source cannot be opened at the start.
+    :raises NoAnswerError: the encoders never answered (the source's ``answer_timeout_s``).
     :raises ConfigError, DataFileError: the journal belongs to another session or is malformed.
     :raises KeyboardInterrupt: Ctrl-C, once the journal is saved: nothing may go on from
         partial data.

@@ -24,6 +24,9 @@ from armcal.sim_fixtures.device import (
     SimulatedDevice,
 )
 
+#: Encoders with no good sample this long after the open never answered (s).
+DEFAULT_ANSWER_TIMEOUT_S = 10.0
+
 
 @dataclass(frozen=True)
 class Source:
@@ -32,7 +35,9 @@ class Source:
     ``truth`` is a simulated arm's true parameter vector (27,), None for a real arm;
     ``operators`` are told each prompt's instruction (``{"op": "seat", "seat": "B"}``): a
     simulated operator follows them. ``opener``, when given, opens the encoders instead of the
-    backend (an encoder source of one's own, a test's puppet).
+    backend (an encoder source of one's own, a test's puppet). ``answer_timeout_s``: encoders
+    with no good sample this long after the open never answered (``NoAnswerError``; None: wait
+    for ever).
     """
 
     backend: str
@@ -41,6 +46,28 @@ class Source:
     truth: np.ndarray | None = None
     operators: tuple[Callable[[Mapping[str, object]], None], ...] = ()
     opener: Callable[[], EncoderSource] | None = None
+    answer_timeout_s: float | None = DEFAULT_ANSWER_TIMEOUT_S
+
+    def checklist(self) -> str:
+        """What to check when these encoders never answer."""
+        if self.backend == "can":
+            channel = self.kwargs.get("channel", "?")
+            interface = self.kwargs.get("interface", "socketcan")
+            return (
+                f"check that the six nodes are powered and on CAN channel {channel} (python-can "
+                f"interface {interface}) with node IDs 1 to 6 (or the configured ones), at the "
+                "bus's bit rate, on a terminated bus"
+            )
+        if self.backend == "serial":
+            port = self.kwargs.get("port", "?")
+            baud = self.kwargs.get("baudrate", 115200)
+            parity = self.kwargs.get("parity", "E")
+            return (
+                f"check port {port}: the encoders' baud rate ({baud} here) and parity ({parity} "
+                "here) must be theirs, their Modbus addresses 1 to 6 (or the configured ones), "
+                "the wiring and the power"
+            )
+        return f"check {self.description}: the connection and the power"
 
     def open(self) -> EncoderSource:
         """Open the encoders (each call a new connection: the runner reopens after a fault).
@@ -54,13 +81,21 @@ class Source:
 
 @contextlib.contextmanager
 def hardware_source(
-    backend: str, kwargs: Mapping[str, Any], description: str | None = None
+    backend: str,
+    kwargs: Mapping[str, Any],
+    description: str | None = None,
+    *,
+    answer_timeout_s: float | None = DEFAULT_ANSWER_TIMEOUT_S,
 ) -> Iterator[Source]:
     """Real encoders (``"can"`` or ``"serial"`` and the driver's options, as a config file's
     ``[encoders]`` gives them): the same shape as :func:`simulated_source`, so a script swaps one
-    for the other."""
+    for the other. Encoders that give no good sample within ``answer_timeout_s`` of the open
+    never answered: the capture raises ``NoAnswerError``, naming them and what to check."""
+    if answer_timeout_s is not None and not answer_timeout_s > 0:
+        raise ConfigError(f"answer_timeout_s must be positive, got {answer_timeout_s!r}")
     where = kwargs.get("channel") or kwargs.get("port") or ""
-    yield Source(backend, dict(kwargs), description or f"{backend} {where}".strip())
+    described = description or f"{backend} {where}".strip()
+    yield Source(backend, dict(kwargs), described, answer_timeout_s=answer_timeout_s)
 
 
 @contextlib.contextmanager

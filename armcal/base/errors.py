@@ -6,6 +6,7 @@
      +-- OutputError (OSError)           an output path is refused or cannot be written
      +-- IdentificationError             the data cannot support an identification
      +-- DriverError                     encoder I/O (see armcal.drivers.errors for the subtree)
+     |    +-- NoAnswerError              the encoders never answered: exit status 3
      +-- Cancelled                       the caller cancelled a job: no result
 
 Callers catch ``ArmcalError`` for "anything armcal refused or failed at"; the command line
@@ -57,6 +58,15 @@ class DriverError(ArmcalError):
     kind = "driver"
     #: True when retrying cannot clear it: the source must be closed and reopened.
     permanent = False
+
+
+class NoAnswerError(DriverError):
+    """The encoders never gave a good sample in the allowed time from the open: nothing is
+    connected, powered or configured as the options say. The message names what did not
+    answer and what to check. (An encoder falling silent after answering is an incident.)"""
+
+    kind = "silent"
+    permanent = True
 
 
 class Cancelled(ArmcalError):

@@ -65,6 +65,14 @@ def acquire_inputs(args: argparse.Namespace) -> dict[str, str | None]:
 def add_acquire_options(parser: argparse.ArgumentParser, *, journal_required: bool) -> None:
     """Source, profile, capture and simulation options (``--length`` is the caller's)."""
     add_source_options(parser, required=False)
+    parser.add_argument(
+        "--answer-timeout-s",
+        type=number_in(0.0, 3600.0),
+        default=api.DEFAULT_ANSWER_TIMEOUT_S,
+        metavar="S",
+        help="encoders with no good sample this long after opening never answered: exit 3 "
+        f"(default {api.DEFAULT_ANSWER_TIMEOUT_S:g})",
+    )
     add_profile_option(parser)
     defaults = CaptureSettings()
     parser.add_argument("--seats", default="A", help="seat labels in capture order (A,B,...)")
@@ -260,7 +268,9 @@ def encoder_source(
     if not args.simulate:  # real seats are where they are: lengths only matter to identify
         backend, kwargs = source_config(args)
         described = f"{backend} from {args.config}" if args.config else None
-        with api.hardware_source(backend, kwargs, described) as source:
+        with api.hardware_source(
+            backend, kwargs, described, answer_timeout_s=args.answer_timeout_s
+        ) as source:
             yield source
         return
     if args.config:

@@ -1,0 +1,103 @@
+"""Hardware that never answers ends in bounded time with exit status 3, naming what did not
+answer and what to check; an encoder falling silent after answering stays an incident."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+
+import pytest
+from capture_helpers import ScriptedSource, seats_fixture, visits  # noqa: F401 - fixture
+from encoder_helpers import fresh_channel, no_leaks  # noqa: F401 - autouse
+
+from armcal import api
+from armcal.acquisition.capture import CaptureMachine, CaptureSettings
+from armcal.acquisition.journal import Journal
+from armcal.acquisition.runner import AcquisitionRunner
+from armcal.base import exit_status
+from armcal.drivers.errors import EncoderTimeoutError
+
+#: The issue's bound on the whole command (start-up included) on a loaded machine.
+BOUND_S = 30.0
+
+
+def armcal(*argv: str) -> tuple[subprocess.CompletedProcess[str], float]:
+    start = time.monotonic()
+    done = subprocess.run(
+        [sys.executable, "-m", "armcal", *argv],
+        capture_output=True,
+        text=True,
+        timeout=2 * BOUND_S,
+    )
+    return done, time.monotonic() - start
+
+
+def test_a_can_channel_with_no_node_exits_3_naming_the_node(tmp_path):
+    journal = tmp_path / "session.json"
+    argv = ["--interface", "virtual", "--channel", fresh_channel(), "--journal", str(journal)]
+    done, took_s = armcal("acquire", "--transport", "can", *argv)
+    assert done.returncode == exit_status.NO_HARDWARE, done.stderr
+    assert took_s < BOUND_S
+    last = done.stderr.strip().splitlines()[-1]
+    assert last.startswith("armcal acquire: the hardware never answered: can armcal-test-")
+    assert "within 10 s of opening" in last and "(node 1) did not answer" in last
+    assert "check that the six nodes are powered and on CAN channel armcal-test-" in last
+    assert not journal.exists()  # nothing was captured: nothing to keep
+
+
+def test_a_serial_line_nobody_answers_exits_3_naming_port_baud_rate_and_parity(tmp_path):
+    controller, device = os.openpty()  # a line with nothing at the other end
+    try:
+        port = os.ttyname(device)
+        options = ["--port", port, "--parity", "N", "--baudrate", "57600", "--counts-per-rev"]
+        argv = [*options, "524288", "--answer-timeout-s", "3", "--journal", str(tmp_path / "j")]
+        done, took_s = armcal("calibrate", "--transport", "serial", *argv, "--out", "p.toml")
+    finally:
+        os.close(controller)
+        os.close(device)
+    assert done.returncode == exit_status.NO_HARDWARE, done.stderr
+    assert took_s < BOUND_S
+    last = done.stderr.strip().splitlines()[-1]
+    assert "the hardware never answered" in last and "within 3 s of opening" in last
+    assert "joint 1 (address 1) did not answer" in last
+    assert f"check port {port}: the encoders' baud rate (57600 here) and parity (N here)" in last
+
+
+def test_the_api_raises_no_answer_error(tmp_path, profile):
+    capture = api.capture_settings(("A",), 40)
+    options = {"interface": "virtual", "channel": fresh_channel(), "counts_per_rev": 1 << 19}
+    start = time.monotonic()
+    with (
+        api.hardware_source("can", options, answer_timeout_s=1.0) as source,
+        pytest.raises(api.NoAnswerError, match=r"no answer within .* from joint 1 \(node 1\)"),
+    ):
+        api.acquire(source, profile, capture, tmp_path / "session.json")
+    assert time.monotonic() - start < BOUND_S
+
+
+class SlowSource(ScriptedSource):
+    """Each read takes a millisecond: silences in the script last."""
+
+    def _read_internal(self, timeout_s: float):
+        time.sleep(0.001)
+        return super()._read_internal(timeout_s)
+
+
+def test_an_encoder_silent_after_answering_stays_an_incident(tmp_path, profile, seats):
+    samples = list(visits(seats["A"][:3]))
+    silence = [EncoderTimeoutError("joint 3 (node 3) did not answer", joint=3, node=3)] * 300
+    script = iter([*samples[:40], *silence, *samples[40:]])
+    settings = CaptureSettings(seats=("A",), poses_per_seat=3, hold_s=0.2, auto_seat=True)
+    journal = Journal.open(tmp_path / "session.json", settings, profile.name, "scripted")
+    machine = CaptureMachine(settings, profile.nominal, poses=journal.poses)
+    runner = AcquisitionRunner(
+        lambda: SlowSource(script).open(),
+        machine,
+        journal,
+        read_timeout_s=0.0,
+        answer_timeout_s=0.05,  # the silence lasts longer: still an incident, not an ending
+    )
+    result = runner.run()
+    assert result.complete and journal.fault_counts == {"silent": 1}
