@@ -7,7 +7,8 @@ capture machine captures:
   that swung less than its :attr:`GuidanceSettings.swing_deg` is named ("joint 4 has covered
   40 deg in seat A; swing it through at least 180 deg"), the one furthest short first;
 - **forecast**: after every capture the poses go to a worker thread (never the reading loop),
-  which fits them and predicts the accuracy (:func:`accuracy_forecast`): the predicted worst
+  which fits them and predicts the accuracy (:func:`forecast_poses`; in a worker process of its
+  own with :class:`ProcessForecast`, off the reading process's GIL): the predicted worst
   point error and worst length error at 2 sigma, and what ``what_if_poses`` more poses in each
   seat would make of it. The fit becomes the machine's display parameters: the live error and
   the live tip-spread check (:mod:`armcal.acquisition.tip_spread`) then judge by it, not by nominal,
@@ -27,15 +28,18 @@ Prompts carry an ``instruction`` for an operator that reads them (the simulated 
 from __future__ import annotations
 
 import math
+import multiprocessing
 import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
 
 from armcal.acquisition.capture import CaptureEvent, CaptureMachine, CaptureState, EventKind
+from armcal.base.blas import limit_blas_threads
 from armcal.base.errors import ArmcalError, ConfigError
 from armcal.calib.identify import IdentifySettings, identify
 from armcal.calib.inverse import reach
@@ -95,62 +99,80 @@ WHAT_IF_POSES = 10
 LIVE_FIT = IdentifySettings(algorithm="lm", holdout_fraction=0.0)
 
 
-def accuracy_forecast(
+def forecast_poses(
     profile: ArmProfile,
-    lengths: tuple[LengthReference, ...] = (),
+    lengths: tuple[LengthReference, ...],
+    data: PoseData,
     *,
     what_if_poses: int = WHAT_IF_POSES,
     swing_deg: tuple[float | None, ...] = DEFAULT_SWING_DEG,
-) -> ForecastFunction:
-    """The forecast of a capture of ``profile`` with bars ``lengths``: a least-squares fit of
-    the poses so far, its predicted accuracy (:func:`armcal.calib.volumetric.predict_from_data`,
-    noise from the fit's residuals), per seat the prediction with ``what_if_poses`` more poses like
-    its latest, and per wrist joint (those of ``swing_deg`` with a swing) the prediction with those
-    poses of the latest pose's seat turned by +-half that joint's swing, the tip kept on the
-    seat's mean by the fitted arm's inverse kinematics (:func:`armcal.calib.inverse.reach`): which
-    pose direction would help most. The same fit and noise for all; a bar counts once both its seats
-    have poses."""
+) -> Forecast:
+    """A least-squares fit of the poses so far, its predicted accuracy
+    (:func:`armcal.calib.volumetric.predict_from_data`, noise from the fit's residuals), per seat
+    the prediction with ``what_if_poses`` more poses like its latest, and per wrist joint (those
+    of ``swing_deg`` with a swing) the prediction with those poses of the latest pose's seat
+    turned by +-half that joint's swing, the tip kept on the seat's mean by the fitted arm's
+    inverse kinematics (:func:`armcal.calib.inverse.reach`): which pose direction would help
+    most. The same fit and noise for all; a bar counts once both its seats have poses."""
+    seats = set(data.seat_names)
+    refs = tuple(r for r in lengths if {r.first, r.second} <= seats)
+    result = identify(data, profile, lengths=refs, settings=LIVE_FIT)
+    x = result.parameters
 
-    def forecast(data: PoseData) -> Forecast:
-        seats = set(data.seat_names)
-        refs = tuple(r for r in lengths if {r.first, r.second} <= seats)
-        result = identify(data, profile, lengths=refs, settings=LIVE_FIT)
-        x = result.parameters
+    def with_more(readings_deg: np.ndarray, seat: str) -> float:
+        more = PoseData(
+            np.concatenate([data.readings_deg, readings_deg]),
+            np.concatenate([data.seats, np.full(len(readings_deg), seat)]),
+        )
+        prediction = predict_from_data(
+            profile, x, more, lengths=refs, free=result.free, noise_mm=result.accuracy.noise_mm
+        )
+        return worst_um(prediction)
 
-        def with_more(readings_deg: np.ndarray, seat: str) -> float:
-            more = PoseData(
-                np.concatenate([data.readings_deg, readings_deg]),
-                np.concatenate([data.seats, np.full(len(readings_deg), seat)]),
-            )
-            prediction = predict_from_data(
-                profile, x, more, lengths=refs, free=result.free, noise_mm=result.accuracy.noise_mm
-            )
-            return worst_um(prediction)
+    what_if = {
+        seat: with_more(
+            data.readings_deg[np.flatnonzero(data.seats == seat)[-what_if_poses:]], seat
+        )
+        for seat in data.seat_names
+    }
+    seat = str(data.seats[-1])
+    here = np.flatnonzero(data.seats == seat)
+    latest = data.readings_deg[here[-what_if_poses:]]
+    centre = tip_points(x, data.readings_deg[here])[0].mean(axis=0)
+    sign = np.where(np.arange(len(latest)) % 2 == 0, 1.0, -1.0)
+    joint_what_if: dict[int, float] = {}
+    for j, swing in enumerate(swing_deg):
+        if swing is None:
+            continue
+        start = latest.copy()
+        start[:, j] += sign * swing / 2.0
+        turned = reach(x, np.repeat(centre[None], len(start), axis=0), start)
+        turned = turned[~np.isnan(turned).any(axis=1)]
+        if len(turned):
+            joint_what_if[j + 1] = with_more(turned, seat)
+    return Forecast(result.accuracy, what_if, x, joint_what_if, seat)
 
-        what_if = {
-            seat: with_more(
-                data.readings_deg[np.flatnonzero(data.seats == seat)[-what_if_poses:]], seat
-            )
-            for seat in data.seat_names
-        }
-        seat = str(data.seats[-1])
-        here = np.flatnonzero(data.seats == seat)
-        latest = data.readings_deg[here[-what_if_poses:]]
-        centre = tip_points(x, data.readings_deg[here])[0].mean(axis=0)
-        sign = np.where(np.arange(len(latest)) % 2 == 0, 1.0, -1.0)
-        joint_what_if: dict[int, float] = {}
-        for j, swing in enumerate(swing_deg):
-            if swing is None:
-                continue
-            start = latest.copy()
-            start[:, j] += sign * swing / 2.0
-            turned = reach(x, np.repeat(centre[None], len(start), axis=0), start)
-            turned = turned[~np.isnan(turned).any(axis=1)]
-            if len(turned):
-                joint_what_if[j + 1] = with_more(turned, seat)
-        return Forecast(result.accuracy, what_if, x, joint_what_if, seat)
 
-    return forecast
+class ProcessForecast:
+    """:func:`forecast_poses` in a worker process of its own (spawned: a fresh interpreter), so
+    the fits never hold the reading process's GIL: the encoder readers and the screen keep
+    their pace however long a forecast takes. Call it like a :data:`ForecastFunction` (it
+    blocks the calling thread, the :class:`ForecastWorker`'s, not the GIL); :meth:`close` ends
+    the process."""
+
+    def __init__(self, profile: ArmProfile, lengths: tuple[LengthReference, ...] = ()) -> None:
+        self._profile, self._lengths = profile, lengths
+        self._pool = ProcessPoolExecutor(
+            max_workers=1,
+            mp_context=multiprocessing.get_context("spawn"),
+            initializer=limit_blas_threads,
+        )
+
+    def __call__(self, data: PoseData) -> Forecast:
+        return self._pool.submit(forecast_poses, self._profile, self._lengths, data).result()
+
+    def close(self) -> None:
+        self._pool.shutdown(wait=True, cancel_futures=True)
 
 
 def worst_um(prediction: Prediction) -> float:
@@ -270,8 +292,8 @@ class Guide:
     """The runner's ``guide`` callback: coverage prompts, forecasts, seat advice, the stop rule.
 
     :param settings: what to ask for.
-    :param forecast: run on the worker after every capture (see :func:`accuracy_forecast`);
-        None: coverage prompts only.
+    :param forecast: run on the worker after every capture (a :class:`ProcessForecast`, or
+        :func:`forecast_poses` bound to a profile); None: coverage prompts only.
     """
 
     def __init__(self, settings: GuidanceSettings, forecast: ForecastFunction | None) -> None:
@@ -280,6 +302,8 @@ class Guide:
         #: Every finished update, in order.
         self.updates: list[Update] = []
         self._said = _Said()
+        #: The out-of-reach notice while the latest forecast is out of reach (else None).
+        self.notice: str | None = None
         #: Pose count of the current seat when the guide last saw the seat change.
         self._seat_entry: tuple[str, int] | None = None
 
@@ -306,7 +330,7 @@ class Guide:
         times_ms = np.array([u.duration_s for u in self.updates if u.forecast]) * 1000.0
         return [
             line,
-            f"{len(times_ms)} forecast updates (fit + prediction, on a worker thread): "
+            f"{len(times_ms)} forecast updates (fit + prediction, off the reading loop): "
             f"median {np.median(times_ms):.0f} ms, longest {times_ms.max():.0f} ms",
         ]
 
@@ -424,6 +448,13 @@ class Guide:
             out += self.seat_advice(machine, update, t)
         return out
 
+    def reached(self) -> bool:
+        """The latest forecast beats the target (False without one)."""
+        latest, target = self.latest, self.settings.target_um
+        if latest is None or latest.forecast is None or target is None:
+            return False
+        return self._reached(latest.forecast.prediction, target)
+
     def _reached(self, prediction: Prediction, target: float) -> bool:
         if prediction.worst_point_um >= target:
             return False
@@ -434,20 +465,24 @@ class Guide:
     def _reach(
         self, machine: CaptureMachine, prediction: Prediction, poses: int, target: float, t: float
     ) -> list[CaptureEvent]:
-        """Once: the target looks out of reach of ``max_poses`` (error falls as 1/sqrt(N))."""
+        """Once: the target looks out of reach of ``max_poses`` (error falls as 1/sqrt(N));
+        :attr:`notice` says so while the latest forecast still does."""
         ceiling = machine.settings.max_poses
-        if self._said.out_of_reach or ceiling is None:
+        if ceiling is None:
             return []
         needed = math.ceil(poses * (worst_um(prediction) / target) ** 2)
         if needed <= ceiling:
+            self.notice = None
             return []
-        self._said.out_of_reach = True
-        text = (
+        self.notice = (
             f"target {target:g} um looks out of reach: predicted {worst_um(prediction):.1f} um "
             f"with {poses} poses, about {needed} would be needed and at most {ceiling} are "
             "allowed (max poses); more seats, wider swings or a bar help more than more poses"
         )
-        return [_prompt(text, t, machine.seat, None)]
+        if self._said.out_of_reach:
+            return []
+        self._said.out_of_reach = True
+        return [_prompt(self.notice, t, machine.seat, None)]
 
     # --- seats ------------------------------------------------------------------------------
 

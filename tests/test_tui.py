@@ -26,6 +26,7 @@ from tui_helpers import (
 
 from armcal.acquisition.capture import CaptureMachine, CaptureSettings
 from armcal.acquisition.journal import read_journal
+from armcal.acquisition.runner import RunResult
 from armcal.api import Tolerances
 from armcal.calib.identify import IdentifySettings
 from armcal.calib.paramfile import read_parameter_file
@@ -38,6 +39,7 @@ from armcal.tui.widgets import (
     Banner,
     Coverage,
     FaultPanel,
+    GuidedForecast,
     IdentifyStages,
     JointAngles,
     RecentEvents,
@@ -350,3 +352,27 @@ async def test_the_guide_names_a_joint_that_has_not_swung_enough(tmp_path, profi
         recent = screen.query_one(RecentEvents)
         prompt = r"joint \d has covered \d+ deg in seat A; swing it through at least \d+ deg"
         await until(pilot, lambda: any(re.fullmatch(prompt, e) for e in recent.lines), "prompt")
+
+
+async def test_a_guided_capture_shows_the_forecast_against_the_target(tmp_path, profile, seats):
+    from test_tui_snapshots import capturing, guided_view
+
+    settings = CaptureSettings(seats=("A", "B"), poses_per_seat=20, max_poses=160)
+    session = make_session(tmp_path, profile, None, capture=settings, target_um=8.0)
+    async with FrozenApp(session).run_test(size=SIZES[0]) as pilot:
+        await pilot.press("c")
+        screen = await screen_of(pilot, CaptureScreen)
+        machine, events = capturing(session, seats, 5)
+        forecast = screen.query_one(GuidedForecast)
+        assert str(forecast.render()).startswith("target 8 um (2 sigma): forecast after")
+        screen.show_update(guided_view(machine, events, reached=False, notice="out of reach"))
+        text = str(forecast.render())
+        assert text == (
+            "predicted worst point 5.1, length 9.8 um (2 sigma, 96 poses); target 8 um\n"
+            "out of reach"
+        )
+        screen.show_update(guided_view(machine, [], reached=True))  # back within reach
+        assert str(forecast.render()).endswith("(2 sigma, 96 poses); REACHED")
+        screen.on_capture_screen_ended(CaptureScreen.Ended(RunResult(True, False, 96, 0, 0, 0)))
+        banner = screen.query_one(Banner)
+        assert banner.action == "TARGET 8 um REACHED - the capture is done; press i to calibrate"

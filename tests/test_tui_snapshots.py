@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -15,7 +16,7 @@ from capture_helpers import OK6, sample, seats_fixture, visits  # noqa: F401 - f
 from tui_helpers import FrozenApp, captured_journal, fault, make_session
 
 from armcal.acquisition.capture import CaptureMachine, CaptureSettings
-from armcal.acquisition.guidance import joint_coverage_deg
+from armcal.acquisition.guidance import Forecast, Update, joint_coverage_deg
 from armcal.api import Stage
 from armcal.calib.identify import identify
 from armcal.tui.screens import CaptureView
@@ -78,6 +79,26 @@ def test_capture_screen(snap_compare, session, seats, size):
         )
 
     assert snap_compare(FrozenApp(session), run_before=show, terminal_size=size)
+
+
+def guided_view(machine, events, *, reached: bool, notice: str | None = None) -> CaptureView:
+    """A guided capture's view: a forecast of 5.1 um point and 9.8 um length error."""
+    prediction = SimpleNamespace(worst_point_um=5.1, worst_length_um=9.8)
+    update = Update(96, {"A": 48, "B": 48}, Forecast(prediction, {"A": 5.0}), 0.04)
+    return CaptureView(machine.progress(), events, [], {}, None, update, reached, notice)
+
+
+def test_guided_capture_screen(snap_compare, session, seats):
+    notice = "target 4 um looks out of reach: predicted 9.8 um with 96 poses, about 576 would be"
+    guided = dataclasses.replace(session, target_um=4.0)
+
+    async def show(pilot):
+        await pilot.press("c")
+        await pilot.pause()
+        machine, events = capturing(guided, seats, 5)
+        pilot.app.screen.show_update(guided_view(machine, events, reached=False, notice=notice))
+
+    assert snap_compare(FrozenApp(guided), run_before=show)
 
 
 def test_capture_screen_paused_by_a_silent_joint(snap_compare, session, seats):

@@ -18,7 +18,7 @@ from textual.widgets import Footer, Static
 from textual.worker import Worker, get_current_worker
 
 from armcal import api
-from armcal.acquisition.capture import CaptureMachine, CaptureState
+from armcal.acquisition.capture import CaptureMachine
 from armcal.acquisition.journal import Journal, read_journal
 from armcal.base.errors import ArmcalError, Cancelled
 from armcal.calib.identify import Identification
@@ -331,7 +331,7 @@ class CalibrateScreen(ArmScreen):
         return journal, machine
 
     def _complete_data(self) -> PoseData | None:
-        """The journal's poses when every seat is full (as ``armcal calibrate`` requires);
+        """The journal's poses when every seat has its least (as ``armcal calibrate`` requires);
         else None, and the banner says what to do."""
         self.ready = False
         try:
@@ -339,8 +339,8 @@ class CalibrateScreen(ArmScreen):
         except ArmcalError as err:
             self.say("NOTHING TO CALIBRATE - capture the poses first: press c", "step", str(err))
             return None
-        if machine.state is not CaptureState.DONE:
-            need = self.session.capture.poses_per_seat
+        need = self.session.capture.poses_per_seat
+        if any(n < need for n in machine.counts().values()):  # a guided capture goes beyond
             counts = ", ".join(f"{s} {n}/{need}" for s, n in machine.counts().items())
             self.say(
                 "CAPTURE INCOMPLETE - finish it on the capture screen: press c",

@@ -9,6 +9,7 @@ that do something now (``check_action``).
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -26,7 +27,7 @@ from textual.widgets import Footer, Static
 from textual.worker import Worker, WorkerState, get_current_worker
 
 from armcal.acquisition.capture import CaptureEvent, CaptureState, EventKind, Progress
-from armcal.acquisition.guidance import DEFAULT_SWING_DEG, joint_coverage_deg
+from armcal.acquisition.guidance import DEFAULT_SWING_DEG, Update, joint_coverage_deg
 from armcal.acquisition.runner import AcquisitionRunner, RunResult
 from armcal.api import Acquisition
 from armcal.base.errors import ArmcalError
@@ -41,6 +42,7 @@ from armcal.tui.widgets import (
     Banner,
     Coverage,
     FaultPanel,
+    GuidedForecast,
     JointAngles,
     RecentEvents,
     SeatBars,
@@ -219,17 +221,38 @@ def joint_status(previous: Sequence[str], faults: Sequence[FaultEvent]) -> tuple
     return tuple("FAULT" if j in named else s for j, s in enumerate(previous, start=1))
 
 
+#: The events the banner's detail tells, each staying until the next: the prompts and what the
+#: operator must react to (the rest, "hold still", "captured", is in the latest events).
+TOLD = frozenset(
+    {
+        EventKind.PROMPT,
+        EventKind.DUPLICATE,
+        EventKind.OUTLIER,
+        EventKind.OFF_SEAT,
+        EventKind.SEAT_FULL,
+        EventKind.SEAT_CHANGED,
+        EventKind.UNDONE,
+        EventKind.DONE,
+    }
+)
+
+
 @dataclass(frozen=True)
 class CaptureView:
     """What the capture screen shows of one moment of the run: the runner's progress and
     events, the latest state of the run's recent fault incidents, the incident counts, and
-    each joint's coverage (deg) in the current seat (None: fewer than 2 poses there)."""
+    each joint's coverage (deg) in the current seat (None: fewer than 2 poses there), and what
+    the guide forecasts."""
 
     progress: Progress
     events: Sequence[CaptureEvent]
     incidents: Sequence[FaultEvent]
     fault_counts: Mapping[str, int]
     coverage_deg: tuple[float, ...] | None = None
+    #: A guided capture's latest forecast, whether it beats the target, the out-of-reach notice.
+    forecast: Update | None = None
+    reached: bool = False
+    notice: str | None = None
 
 
 class CaptureScreen(ArmScreen):
@@ -281,6 +304,9 @@ class CaptureScreen(ArmScreen):
         coverage = Coverage()
         coverage.set_reactive(Coverage.swing_deg, DEFAULT_SWING_DEG)
         yield coverage
+        forecast = GuidedForecast()
+        forecast.set_reactive(GuidedForecast.target_um, self.session.target_um)
+        yield forecast
         yield SinglePointError()
         with Horizontal(id="body"):
             with Vertical(id="side"):
@@ -304,6 +330,7 @@ class CaptureScreen(ArmScreen):
             self.say("CANNOT CAPTURE - fix the journal or the options", "fail", str(err))
             return
         self.runner = feed.runner = acquisition.runner
+        feed.acquisition = acquisition
         self.capture(acquisition)
 
     def on_screen_suspend(self) -> None:
@@ -394,7 +421,7 @@ class CaptureScreen(ArmScreen):
         stalled = self.incidents.stalling(progress.sample_s)
         pause = stalled[-1] if stalled else None
         self.query_one(RecentEvents).add([event.message for event in view.events])
-        told = [e for e in view.events if e.kind is not EventKind.FAULT]
+        told = [e for e in view.events if e.kind in TOLD]
         banner = self.query_one(Banner)
         if told:
             banner.detail = told[-1].message
@@ -409,6 +436,7 @@ class CaptureScreen(ArmScreen):
         error.duplicates = progress.duplicates
         coverage = self.query_one(Coverage)
         coverage.seat, coverage.covered_deg = progress.seat, view.coverage_deg
+        self.show_forecast(view)
         angles = self.query_one(JointAngles)
         angles.angles_deg = progress.angles_deg
         fresh = ("OK",) * 6 if progress.angles_deg is not None else NO_STATUS
@@ -421,6 +449,16 @@ class CaptureScreen(ArmScreen):
         panel.active = pause is not None or bool(new)
         self.refresh_keys()
 
+    def show_forecast(self, view: CaptureView) -> None:
+        """The guided capture's latest forecast against the target, and its notice."""
+        shown = self.query_one(GuidedForecast)
+        update = view.forecast
+        if update is not None and update.forecast is not None:
+            prediction = update.forecast.prediction
+            shown.poses, shown.point_um = update.poses, prediction.worst_point_um
+            shown.length_um, shown.reached = prediction.worst_length_um, view.reached
+        shown.notice = view.notice or ""
+
     def refresh_keys(self) -> None:
         """Redraw the footer when the keys on offer change (a redraw rebuilds it: not 10
         times a second)."""
@@ -432,7 +470,12 @@ class CaptureScreen(ArmScreen):
     def on_capture_screen_ended(self, message: Ended) -> None:
         result = message.result
         self.runner = None
-        if result.complete:
+        if result.complete and self.query_one(GuidedForecast).reached:
+            target = self.session.target_um
+            self.say(
+                f"TARGET {target:g} um REACHED - the capture is done; press i to calibrate", "done"
+            )
+        elif result.complete:
             self.say("DONE - every seat has its poses; press i to calibrate", "done")
         else:
             self.say("STOPPED - the journal keeps its poses; press l, then c to go on", "step")
@@ -452,6 +495,7 @@ class _CaptureFeed:
     def __init__(self, screen: CaptureScreen) -> None:
         self.screen = screen
         self.runner: AcquisitionRunner | None = None
+        self.acquisition: Acquisition | None = None
         #: Incidents of earlier runs (in a resumed journal) are not this run's to show.
         self.since_s = time.time()
 
@@ -465,5 +509,10 @@ class _CaptureFeed:
         counts = dict(journal.fault_counts)
         seat = [p.readings_deg for p in runner.machine.poses if p.seat == progress.seat]
         coverage = tuple(joint_coverage_deg(np.array(seat))) if len(seat) >= 2 else None
+        guide = None if self.acquisition is None else self.acquisition.guide
         view = CaptureView(progress, tuple(events), tuple(recent), counts, coverage)
+        if guide is not None:
+            view = dataclasses.replace(
+                view, forecast=guide.latest, reached=guide.reached(), notice=guide.notice
+            )
         self.screen.post_message(CaptureScreen.Update(view))

@@ -127,6 +127,35 @@ class SinglePointError(PlainText):
         )
 
 
+class GuidedForecast(PlainText):
+    """A guided capture's forecast (``--target-um``): the predicted worst point and length
+    errors (2 sigma) of the poses so far against the target, and the guide's out-of-reach
+    notice, which stays once said. Hidden (``-off``) without a target."""
+
+    target_um: reactive[float | None] = reactive(None)
+    poses: reactive[int] = reactive(0)
+    point_um: reactive[float | None] = reactive(None)
+    length_um: reactive[float | None] = reactive(None)
+    reached: reactive[bool] = reactive(False)
+    notice: reactive[str] = reactive("", layout=True)
+
+    def text(self) -> str:
+        if self.target_um is None:
+            return ""
+        if self.point_um is None:
+            line = f"target {self.target_um:g} um (2 sigma): forecast after the first poses"
+        else:
+            figures = f"point {self.point_um:.1f}"
+            if self.length_um is not None:
+                figures += f", length {self.length_um:.1f}"
+            state = "REACHED" if self.reached else f"target {self.target_um:g} um"
+            line = f"predicted worst {figures} um (2 sigma, {self.poses} poses); {state}"
+        return "\n".join([line, self.notice] if self.notice else [line])
+
+    def watch_target_um(self, target_um: float | None) -> None:
+        self.set_class(target_um is None, "-off")
+
+
 class FaultPanel(PlainText):
     """Fault incidents counted by kind, and the latest told in a few words by joint
     (:func:`armcal.tui.faults.incident_lines`); ``-active`` while one stops the data or is new."""

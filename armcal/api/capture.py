@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from armcal.acquisition.capture import CaptureEvent, CaptureMachine, CaptureSettings, Progress
-from armcal.acquisition.guidance import GuidanceSettings, Guide, accuracy_forecast
+from armcal.acquisition.guidance import GuidanceSettings, Guide, ProcessForecast
 from armcal.acquisition.journal import Journal
 from armcal.acquisition.operator import InstructionListener
 from armcal.acquisition.runner import AcquisitionRunner, ProgressCallback, RunResult
@@ -145,6 +145,8 @@ class Acquisition:
             poses=self.journal.poses,
             duplicates=len(self.journal.duplicates),
         )
+        #: The guide while :meth:`run` runs (its latest forecast, its notice), else None.
+        self.guide: Guide | None = None
         #: Serial numbers the driver read at the latest open (None: it did not say).
         self.encoder_serials: tuple[int | None, ...] | None = None
         self._callbacks: list[ProgressCallback] = []
@@ -180,9 +182,9 @@ class Acquisition:
             ``acquisition_end`` told.
         """
         forecast = None
-        if self.settings.max_poses is not None:
-            forecast = accuracy_forecast(self.profile, self.guidance.lengths)
-        guide = Guide(self.guidance, forecast)
+        if self.settings.max_poses is not None:  # open-ended: forecasts, off the readers' GIL
+            forecast = ProcessForecast(self.profile, self.guidance.lengths)
+        guide = self.guide = Guide(self.guidance, forecast)
         instructed = [InstructionListener(tell) for tell in self.source.operators]
         self._callbacks = [CaptureEvents(self.emitter), *instructed, *self.listeners]
         self.runner.guide = guide
@@ -194,6 +196,8 @@ class Acquisition:
             ) from err
         finally:
             guide.close()
+            if forecast is not None:
+                forecast.close()
             for listener in instructed:
                 listener.close()
             self._callbacks = []

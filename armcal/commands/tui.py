@@ -108,6 +108,11 @@ def run(args: argparse.Namespace) -> int:
 
 def launch(session: Session) -> None:
     """Run the app until the technician quits (tests replace this)."""
+    from multiprocessing import resource_tracker
+
     from armcal.tui.app import ArmcalApp
 
+    # the guided capture's forecast process is spawned from inside the app, whose stderr has no
+    # file descriptor; multiprocessing's resource tracker needs one when it first starts
+    resource_tracker.ensure_running()
     ArmcalApp(session).run()
