@@ -221,9 +221,19 @@ async def test_result_card_verdict_and_the_overwrite_question(tmp_path, profile,
         assert banner.action.endswith(" <= 25 um")
         assert "predicted worst point (2 sigma) " in banner.action
         assert banner.detail == f"wrote {session.out_path}"
-        card = str(screen.query_one("#card").render())
-        assert card.splitlines()[0] == "PASS against the tolerances:" and "bar" not in card
-        assert card.splitlines()[4 + len(screen.judged.figures)].split()[0] == "F"
+        card = str(screen.query_one("#card").render()).splitlines()
+        assert card[:3] == [
+            f"parameter file {session.out_path}",
+            f"report {tmp_path / 'params.report'}/",
+            "recorded as calibration 1",
+        ]
+        assert card[3] == "next: armcal verify (the same source options) --params " + (
+            f"{session.out_path} --seats V1,V2"
+        )
+        top = card.index("PASS against the tolerances:")
+        assert card[top + 4 + len(screen.judged.figures)].split()[0] == "F"
+        card = "\n".join(card)
+        assert "bar" not in card
         assert " mm" in card and " deg" in card  # parameter changes carry their units
         stages = str(screen.query_one(IdentifyStages).render())
         assert stages == "[x] identifiability, least squares, validation, refit on all poses"

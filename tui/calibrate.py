@@ -30,6 +30,7 @@ from armcal.tui.result import (
     histogram_lines,
     parameter_changes,
     scatter_lines,
+    where_it_went,
     written_text,
 )
 from armcal.tui.screens import ArmScreen
@@ -98,6 +99,8 @@ class CalibrateScreen(ArmScreen):
         self.worker: Worker[None] | None = None
         #: The stages of the identification under way, in order.
         self.stages: tuple[api.Stage, ...] = ()
+        #: The result card's lines below what was written.
+        self.card: list[Content] = []
         #: The verdict on the latest identification (None before one).
         self.judged: api.Verdict | None = None
         #: The latest identification, until written (or declined).
@@ -276,6 +279,7 @@ class CalibrateScreen(ArmScreen):
                 )
             ),
         ]
+        self.card = card
         self.query_one("#card", Static).update(Content("\n").join(card))
         deviations = TipDeviations.of(self.session.profile.nominal, result.parameters, data)
         pictures = [*histogram_lines(deviations), "", *scatter_lines(deviations)]
@@ -298,6 +302,14 @@ class CalibrateScreen(ArmScreen):
             verdict=self.judged,
         )
         self.show_written(written_text(session.out_path, finished.parameter_backup), written=True)
+        went = [Content(line) for line in where_it_went(finished, self.next_command())]
+        self.query_one("#card", Static).update(Content("\n").join([*went, Content(""), *self.card]))
+
+    def next_command(self) -> str:
+        """What to run next: the verification at seats the fit did not use."""
+        session = self.session
+        source = "--simulate" if session.source.truth is not None else "(the same source options)"
+        return f"armcal verify {source} --params {session.out_path} --seats V1,V2"
 
     def show_written(self, text: str, *, written: bool) -> None:
         """Say whether the result was written (else ``w`` is offered)."""

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from armcal.api import Finished
 from armcal.calib.identify import Evaluation, Identification
 from armcal.calib.objective import deviations
 from armcal.calib.parameters import IS_ANGLE, NAMES
@@ -24,6 +25,21 @@ from armcal.tui.units import scale, um
 def written_text(out_path: Path, backup: Path | None) -> str:
     kept = f" (previous kept as {backup.name})" if backup is not None else ""
     return f"wrote {out_path}{kept}"
+
+
+def where_it_went(finished: Finished, next_command: str) -> list[str]:
+    """The result card's first lines once written: the parameter file and its backup, the
+    report folder, the record, and what to run next."""
+    lines = [f"parameter file {finished.parameter_file}"]
+    if finished.parameter_backup is not None:
+        lines.append(f"  previous kept as {finished.parameter_backup}")
+    if finished.report_files:
+        lines.append(f"report {finished.report_files[-1].parent}/")
+    if finished.record_id is not None:
+        lines.append(f"recorded as {finished.kind} {finished.record_id}")
+    if finished.change is not None:
+        lines.append(finished.change.message())
+    return [*lines, f"next: {next_command}"]
 
 
 def _rows(ev: Evaluation) -> dict[str, float]:
