@@ -224,7 +224,7 @@ async def test_result_card_verdict_and_the_overwrite_question(tmp_path, profile,
         card = str(screen.query_one("#card").render()).splitlines()
         assert card[:3] == [
             f"parameter file {session.out_path}",
-            f"report {tmp_path / 'params.report'}/",
+            f"report {tmp_path / 'params.report' / 'report.html'}",
             "recorded as calibration 1",
         ]
         assert card[3] == "next: armcal verify (the same source options) --params " + (

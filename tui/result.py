@@ -33,13 +33,7 @@ def where_it_went(finished: Finished, next_command: str) -> list[str]:
     lines = [f"parameter file {finished.parameter_file}"]
     if finished.parameter_backup is not None:
         lines.append(f"  previous kept as {finished.parameter_backup}")
-    if finished.report_files:
-        lines.append(f"report {finished.report_files[-1].parent}/")
-    if finished.record_id is not None:
-        lines.append(f"recorded as {finished.kind} {finished.record_id}")
-    if finished.change is not None:
-        lines.append(finished.change.message())
-    return [*lines, f"next: {next_command}"]
+    return [*lines, *finished.lines(), f"next: {next_command}"]
 
 
 def _rows(ev: Evaluation) -> dict[str, float]:

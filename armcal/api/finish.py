@@ -83,6 +83,17 @@ class Finished:
     #: A calibration's pass or fail (:func:`armcal.api.verdict.judge`); None for a verification.
     judged: Verdict | None = None
 
+    def lines(self) -> list[str]:
+        """The report, the record and any change of the arm, for a summary."""
+        lines = []
+        if self.report_files:
+            lines.append(f"report {self.report_files[-1]}")
+        if self.record_id is not None:
+            lines.append(f"recorded as {self.kind} {self.record_id}")
+        if self.change is not None:
+            lines.append(self.change.message())
+        return lines
+
     def to_dict(self) -> dict[str, Any]:
         judged = {} if self.judged is None else self.judged.to_dict()
         return judged | {

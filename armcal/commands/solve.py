@@ -152,7 +152,7 @@ def summary(
     if out:
         lines.append(f"wrote {out}")
     if finished is not None:
-        lines += finished_lines(finished)
+        lines += finished.lines()
     lines.append(verdict.line())
     if not verdict.passed and out:
         kept = ""
@@ -163,15 +163,3 @@ def summary(
             f"(capture more poses, more seats or a bar, and calibrate again{kept})"
         )
     return "\n".join(lines)
-
-
-def finished_lines(finished: Finished) -> list[str]:
-    """The report, the record and any change of the arm, for the summary."""
-    lines = []
-    if finished.report_files:
-        lines.append(f"report {finished.report_files[-1]}")
-    if finished.record_id is not None:
-        lines.append(f"recorded as {finished.kind} {finished.record_id}")
-    if finished.change is not None:
-        lines.append(finished.change.message())
-    return lines

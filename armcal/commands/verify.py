@@ -46,7 +46,6 @@ from armcal.commands.output_options import (
     outputs_from,
     report_stream,
 )
-from armcal.commands.solve import finished_lines
 from armcal.events import Emitter
 
 
@@ -121,6 +120,6 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print_json(done.outcome.to_dict() | {"written": done.finished.to_dict()})
     else:
-        lines = [*outcome_lines(done.outcome), *finished_lines(done.finished)]
+        lines = [*outcome_lines(done.outcome), *done.finished.lines()]
         print("\n".join(lines), file=report_stream(args))
     return exit_status.DONE if done.passed else exit_status.VERIFICATION_FAILED
