@@ -113,6 +113,7 @@ def test_solve_reports_the_prediction_in_text_json_and_the_parameter_file(
     poses, out = tmp_path / "poses.csv", tmp_path / "params.toml"
     write_poses(poses, with_noise(geometry, 7))
     argv = ["solve", str(poses), "--algo", "lm", "--length", "A-B=300", "--out", str(out)]
+    argv += ["--tol-point-mm", "1", "--tol-length-mm", "1"]  # the verdict: tests/test_verdict.py
     assert main(argv) == 0
     text = capsys.readouterr().out
     assert "predicted at 12 workspace test points (2 sigma): point error worst" in text
