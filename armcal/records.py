@@ -240,7 +240,7 @@ class Record:
     parameter_file_sha256: str | None = None
     #: A verification: the id of the calibration that wrote the verified parameter file.
     verified_record: int | None = None
-    #: A verification: every figure within its tolerance.
+    #: The verdict: every judged figure within its tolerance (a calibration or a verification).
     passed: bool | None = None
     tol_point_mm: float | None = None
     tol_length_mm: float | None = None

@@ -21,7 +21,7 @@ def test_the_documented_example_runs(tmp_path, monkeypatch, capsys, records_db):
     monkeypatch.chdir(tmp_path)
     exec(compile(example, str(API_MD), "exec"), {})
     printed = capsys.readouterr().out.splitlines()
-    assert printed[0].startswith("calibrated: F ")
+    assert printed[0].startswith(("PASS - held-out largest deviation ", "FAIL - "))
     first_folder = (tmp_path / "params.reports").glob("*-calibration")
     (folder,) = first_folder  # one calibration of params.toml: its report folder
     assert printed[1] == f"30 poses; {folder / 'report.html'}"

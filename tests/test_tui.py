@@ -26,6 +26,8 @@ from tui_helpers import (
 
 from armcal.acquisition.capture import CaptureMachine, CaptureSettings
 from armcal.acquisition.journal import read_journal
+from armcal.acquisition.runner import RunResult
+from armcal.api import Tolerances
 from armcal.calib.identify import IdentifySettings
 from armcal.calib.paramfile import read_parameter_file
 from armcal.calib.swarm import SwarmSettings
@@ -37,6 +39,7 @@ from armcal.tui.widgets import (
     Banner,
     Coverage,
     FaultPanel,
+    GuidedForecast,
     IdentifyStages,
     JointAngles,
     RecentEvents,
@@ -214,11 +217,23 @@ async def test_result_card_verdict_and_the_overwrite_question(tmp_path, profile,
         screen = await run_identification(pilot)
         banner = screen.query_one(Banner)
         await until(pilot, lambda: banner.kind in ("done", "fail"), "identification ends")
-        assert banner.action.startswith("PASS - largest deviation ")
-        assert banner.action.endswith(" um <= tolerance 25 um (held-out, worst seat)")
+        assert banner.action.startswith("PASS - held-out largest deviation ")
+        assert banner.action.endswith(" <= 25 um")
+        assert "predicted worst point (2 sigma) " in banner.action
         assert banner.detail == f"wrote {session.out_path}"
-        card = str(screen.query_one("#card").render())
-        assert card.splitlines()[2].split()[0] == "F" and "bar" not in card
+        card = str(screen.query_one("#card").render()).splitlines()
+        assert card[:3] == [
+            f"parameter file {session.out_path}",
+            f"report {tmp_path / 'params.report' / 'report.html'}",
+            "recorded as calibration 1",
+        ]
+        assert card[3] == "next: armcal verify (the same source options) --params " + (
+            f"{session.out_path} --seats V1,V2"
+        )
+        top = card.index("PASS against the tolerances:")
+        assert card[top + 4 + len(screen.judged.figures)].split()[0] == "F"
+        card = "\n".join(card)
+        assert "bar" not in card
         assert " mm" in card and " deg" in card  # parameter changes carry their units
         stages = str(screen.query_one(IdentifyStages).render())
         assert stages == "[x] identifiability, least squares, validation, refit on all poses"
@@ -239,12 +254,13 @@ async def test_result_card_verdict_and_the_overwrite_question(tmp_path, profile,
 
 async def test_a_result_outside_the_tolerance_fails(tmp_path, profile):
     settings = captured_journal(tmp_path / "session.json", profile, 40)
-    session = make_session(tmp_path, profile, None, capture=settings, tol_point_mm=1e-6)
+    tight = Tolerances(1e-6, 1e-6)
+    session = make_session(tmp_path, profile, None, capture=settings, tolerances=tight)
     async with ArmcalApp(session).run_test(size=SIZES[0]) as pilot:
         banner = (await run_identification(pilot)).query_one(Banner)
         await until(pilot, lambda: banner.kind in ("done", "fail"), "identification ends")
-        assert banner.kind == "fail" and banner.action.startswith("FAIL - largest deviation ")
-        assert " um > tolerance 0.001 um" in banner.action
+        assert banner.kind == "fail" and banner.action.startswith("FAIL - held-out largest ")
+        assert banner.action.endswith(" > 0.001 um")
 
 
 async def test_identification_can_be_cancelled_and_writes_nothing(tmp_path, profile):
@@ -346,3 +362,27 @@ async def test_the_guide_names_a_joint_that_has_not_swung_enough(tmp_path, profi
         recent = screen.query_one(RecentEvents)
         prompt = r"joint \d has covered \d+ deg in seat A; swing it through at least \d+ deg"
         await until(pilot, lambda: any(re.fullmatch(prompt, e) for e in recent.lines), "prompt")
+
+
+async def test_a_guided_capture_shows_the_forecast_against_the_target(tmp_path, profile, seats):
+    from test_tui_snapshots import capturing, guided_view
+
+    settings = CaptureSettings(seats=("A", "B"), poses_per_seat=20, max_poses=160)
+    session = make_session(tmp_path, profile, None, capture=settings, target_um=8.0)
+    async with FrozenApp(session).run_test(size=SIZES[0]) as pilot:
+        await pilot.press("c")
+        screen = await screen_of(pilot, CaptureScreen)
+        machine, events = capturing(session, seats, 5)
+        forecast = screen.query_one(GuidedForecast)
+        assert str(forecast.render()).startswith("target 8 um (2 sigma): forecast after")
+        screen.show_update(guided_view(machine, events, reached=False, notice="out of reach"))
+        text = str(forecast.render())
+        assert text == (
+            "predicted worst point 5.1, length 9.8 um (2 sigma, 96 poses); target 8 um\n"
+            "out of reach"
+        )
+        screen.show_update(guided_view(machine, [], reached=True))  # back within reach
+        assert str(forecast.render()).endswith("(2 sigma, 96 poses); REACHED")
+        screen.on_capture_screen_ended(CaptureScreen.Ended(RunResult(True, False, 96, 0, 0, 0)))
+        banner = screen.query_one(Banner)
+        assert banner.action == "TARGET 8 um REACHED - the capture is done; press i to calibrate"

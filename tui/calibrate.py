@@ -18,7 +18,7 @@ from textual.widgets import Footer, Static
 from textual.worker import Worker, get_current_worker
 
 from armcal import api
-from armcal.acquisition.capture import CaptureMachine, CaptureState
+from armcal.acquisition.capture import CaptureMachine
 from armcal.acquisition.journal import Journal, read_journal
 from armcal.base.errors import ArmcalError, Cancelled
 from armcal.calib.identify import Identification
@@ -30,7 +30,7 @@ from armcal.tui.result import (
     histogram_lines,
     parameter_changes,
     scatter_lines,
-    verdict,
+    where_it_went,
     written_text,
 )
 from armcal.tui.screens import ArmScreen
@@ -99,6 +99,10 @@ class CalibrateScreen(ArmScreen):
         self.worker: Worker[None] | None = None
         #: The stages of the identification under way, in order.
         self.stages: tuple[api.Stage, ...] = ()
+        #: The result card's lines below what was written.
+        self.card: list[Content] = []
+        #: The verdict on the latest identification (None before one).
+        self.judged: api.Verdict | None = None
         #: The latest identification, until written (or declined).
         self.result: Identification | None = None
         self.data: PoseData | None = None
@@ -106,13 +110,14 @@ class CalibrateScreen(ArmScreen):
         self.ready = False
 
     def compose(self) -> ComposeResult:
-        settings = self.session.identify
+        settings, tolerances = self.session.identify, self.session.tolerances
         lengths = ", ".join(f"{r.label()} = {r.length_mm:g} mm" for r in self.session.lengths)
         yield Banner()
         yield Static(
             f"algorithm {settings.algorithm}, {settings.swarm.iterations} swarm iterations, "
             f"{settings.holdout_fraction:g} held out; bar {lengths or 'none'}; "
-            f"tolerance {1000 * self.session.tol_point_mm:g} um; writes {self.session.out_path}",
+            f"tolerances {1000 * tolerances.point_mm:g}/{1000 * tolerances.length_mm:g} um "
+            f"(point/length); writes {self.session.out_path}",
             id="settings",
         )
         yield Static(id="journal")
@@ -256,8 +261,11 @@ class CalibrateScreen(ArmScreen):
         self.result, self.data, self.written = result, data, False
         stages = self.query_one(IdentifyStages)
         stages.finished, stages.best_f_mm = True, result.after["train"].objective_mm
-        judged = verdict(result, self.session.tol_point_mm)
+        judged = self.judged = api.judge(result, self.session.tolerances)
         card = [
+            Content(f"{judged.word} against the tolerances:"),
+            *(Content(f"  {'ok' if f.passed else 'FAILED'} {f.text()}") for f in judged.figures),
+            Content(""),
             *(Content(line) for line in comparison_table(result)),
             Content(""),
             Content(result.accuracy.headline()),
@@ -271,12 +279,13 @@ class CalibrateScreen(ArmScreen):
                 )
             ),
         ]
+        self.card = card
         self.query_one("#card", Static).update(Content("\n").join(card))
         deviations = TipDeviations.of(self.session.profile.nominal, result.parameters, data)
         pictures = [*histogram_lines(deviations), "", *scatter_lines(deviations)]
         self.query_one("#figures", Static).update(Content("\n".join(pictures)))
         self.query_one("#detail", Static).update(Content("\n".join(detail(result))))
-        self.say(f"{judged.word} - {judged.reason}", "done" if judged.passed else "fail", "")
+        self.say(judged.line(), "done" if judged.passed else "fail", "")
         self.refresh_bindings()
 
     def _write(self) -> None:
@@ -286,12 +295,23 @@ class CalibrateScreen(ArmScreen):
             self.result,
             self.data,
             session.profile,
-            api.Outputs(session.out_path, simulated=session.source.truth is not None),
+            api.Outputs(
+                session.out_path, db=session.db, simulated=session.source.truth is not None
+            ),
             lengths=session.lengths,
             journal_path=session.journal_path,
             encoder_serials=read_journal(session.journal_path).encoder_serials(),
+            verdict=self.judged,
         )
         self.show_written(written_text(session.out_path, finished.parameter_backup), written=True)
+        went = [Content(line) for line in where_it_went(finished, self.next_command())]
+        self.query_one("#card", Static).update(Content("\n").join([*went, Content(""), *self.card]))
+
+    def next_command(self) -> str:
+        """What to run next: the verification at seats the fit did not use."""
+        session = self.session
+        source = "--simulate" if session.source.truth is not None else "(the same source options)"
+        return f"armcal verify {source} --params {session.out_path} --seats V1,V2"
 
     def show_written(self, text: str, *, written: bool) -> None:
         """Say whether the result was written (else ``w`` is offered)."""
@@ -325,7 +345,7 @@ class CalibrateScreen(ArmScreen):
         return journal, machine
 
     def _complete_data(self) -> PoseData | None:
-        """The journal's poses when every seat is full (as ``armcal calibrate`` requires);
+        """The journal's poses when every seat has its least (as ``armcal calibrate`` requires);
         else None, and the banner says what to do."""
         self.ready = False
         try:
@@ -333,8 +353,8 @@ class CalibrateScreen(ArmScreen):
         except ArmcalError as err:
             self.say("NOTHING TO CALIBRATE - capture the poses first: press c", "step", str(err))
             return None
-        if machine.state is not CaptureState.DONE:
-            need = self.session.capture.poses_per_seat
+        need = self.session.capture.poses_per_seat
+        if any(n < need for n in machine.counts().values()):  # a guided capture goes beyond
             counts = ", ".join(f"{s} {n}/{need}" for s, n in machine.counts().items())
             self.say(
                 "CAPTURE INCOMPLETE - finish it on the capture screen: press c",

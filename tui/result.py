@@ -1,8 +1,9 @@
 """The result card: what a technician reads first after an identification, then the detail.
 
-Pure functions from a :class:`armcal.calib.identify.Identification` to text (no Textual): the
-verdict against the point tolerance, a before/after table in um, the parameter changes with units,
-the file written, and the pictures' data (each pose's tip deviation from its seat's mean).
+Pure functions from a :class:`armcal.calib.identify.Identification` to text (no Textual): a
+before/after table in um, the parameter changes with units, the file written, and the pictures'
+data (each pose's tip deviation from its seat's mean). The verdict is the API's
+(:func:`armcal.api.judge`).
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from armcal.api import Finished
 from armcal.calib.identify import Evaluation, Identification
 from armcal.calib.objective import deviations
 from armcal.calib.parameters import IS_ANGLE, NAMES
@@ -20,43 +22,18 @@ from armcal.tui.plots import block_histogram, braille_scatter, framed, nice_ceil
 from armcal.tui.units import scale, um
 
 
-@dataclass(frozen=True)
-class Verdict:
-    """Pass when every seat's largest deviation from its mean (um) is within the point
-    tolerance (um): ``armcal verify``'s rule (ASME B89.4.22), on the poses the fit did not use."""
-
-    passed: bool
-    point_um: float
-    tol_um: float
-    #: Which poses the figure is on ("held-out" or "training, none held out").
-    basis: str
-
-    @property
-    def word(self) -> str:
-        return "PASS" if self.passed else "FAIL"
-
-    @property
-    def reason(self) -> str:
-        sign = "<=" if self.passed else ">"
-        return (
-            f"largest deviation {um(self.point_um)} um {sign} tolerance {self.tol_um:g} um "
-            f"({self.basis}, worst seat)"
-        )
-
-
-def verdict(result: Identification, tol_point_mm: float) -> Verdict:
-    """Judge the fit on the poses it did not use when there are any."""
-    held = "holdout" in result.after
-    after = result.after["holdout" if held else "train"]
-    point_um = 1000.0 * max(s.spat_max_mm for s in after.seats)
-    basis = "held-out" if held else "training, none held out"
-    tol_um = 1000.0 * tol_point_mm
-    return Verdict(point_um <= tol_um, point_um, tol_um, basis)
-
-
 def written_text(out_path: Path, backup: Path | None) -> str:
     kept = f" (previous kept as {backup.name})" if backup is not None else ""
     return f"wrote {out_path}{kept}"
+
+
+def where_it_went(finished: Finished, next_command: str) -> list[str]:
+    """The result card's first lines once written: the parameter file and its backup, the
+    report folder, the record, and what to run next."""
+    lines = [f"parameter file {finished.parameter_file}"]
+    if finished.parameter_backup is not None:
+        lines.append(f"  previous kept as {finished.parameter_backup}")
+    return [*lines, *finished.lines(), f"next: {next_command}"]
 
 
 def _rows(ev: Evaluation) -> dict[str, float]:

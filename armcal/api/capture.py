@@ -12,12 +12,12 @@ from typing import Any
 import numpy as np
 
 from armcal.acquisition.capture import CaptureEvent, CaptureMachine, CaptureSettings, Progress
-from armcal.acquisition.guidance import GuidanceSettings, Guide, accuracy_forecast
+from armcal.acquisition.guidance import GuidanceSettings, Guide, ProcessForecast
 from armcal.acquisition.journal import Journal, reidentify
 from armcal.acquisition.operator import InstructionListener
 from armcal.acquisition.runner import AcquisitionRunner, ProgressCallback, RunResult
 from armcal.api.sources import Source
-from armcal.base.errors import ConfigError, IdentificationError
+from armcal.base.errors import ConfigError, IdentificationError, NoAnswerError
 from armcal.calib.identify import IdentifySettings, check_pose_counts
 from armcal.calib.posedata import PoseData
 from armcal.calib.profile import ArmProfile
@@ -149,11 +149,18 @@ class Acquisition:
             poses=self.journal.poses,
             duplicates=len(self.journal.duplicates),
         )
+        #: The guide while :meth:`run` runs (its latest forecast, its notice), else None.
+        self.guide: Guide | None = None
         #: Serial numbers the driver read at the latest open (None: it did not say).
         self.encoder_serials: tuple[int | None, ...] | None = None
         self._callbacks: list[ProgressCallback] = []
         self.runner = AcquisitionRunner(
-            self._open, self.machine, self.journal, progress=self._progress, stop=cancel
+            self._open,
+            self.machine,
+            self.journal,
+            progress=self._progress,
+            stop=cancel,
+            answer_timeout_s=source.answer_timeout_s,
         )
 
     def _open(self) -> EncoderSource:
@@ -176,22 +183,30 @@ class Acquisition:
     def run(self) -> Acquired:
         """Capture until every seat is full (or the guide's target is reached), or cancelled.
 
-        :raises DriverError: the source cannot be opened at the start (nothing changed: a
-            caller may run again).
+        :raises NoAnswerError: the encoders gave no good sample within the source's
+            ``answer_timeout_s`` of the open: the message names them and what to check.
+        :raises DriverError: a source without ``answer_timeout_s`` cannot be opened at the
+            start (nothing changed: a caller may run again).
         :raises KeyboardInterrupt: Ctrl-C, again, once the journal is saved and
             ``acquisition_end`` told.
         """
         forecast = None
-        if self.settings.max_poses is not None:
-            forecast = accuracy_forecast(self.profile, self.guidance.lengths)
-        guide = Guide(self.guidance, forecast)
+        if self.settings.max_poses is not None:  # open-ended: forecasts, off the readers' GIL
+            forecast = ProcessForecast(self.profile, self.guidance.lengths)
+        guide = self.guide = Guide(self.guidance, forecast)
         instructed = [InstructionListener(tell) for tell in self.source.operators]
         self._callbacks = [CaptureEvents(self.emitter), *instructed, *self.listeners]
         self.runner.guide = guide
         try:
             result = self.runner.run()
+        except NoAnswerError as err:
+            raise NoAnswerError(
+                f"{self.source.description}: {err}; {self.source.checklist()}"
+            ) from err
         finally:
             guide.close()
+            if forecast is not None:
+                forecast.close()
             for listener in instructed:
                 listener.close()
             self._callbacks = []
@@ -269,7 +284,7 @@ def acquire(
     Ctrl-C (:class:`Acquisition`; ``controls(runner)`` is called before the run starts, for a UI
     to attach the operator's seat confirmations and stop button).
 
-    :raises DriverError: the source cannot be opened at the start.
+    :raises NoAnswerError: the encoders never answered (the source's ``answer_timeout_s``).
     :raises ConfigError, DataFileError: the journal belongs to another session or is malformed.
     :raises KeyboardInterrupt: Ctrl-C, once the journal is saved: nothing may go on from
         partial data.

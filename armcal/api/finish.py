@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from armcal import __version__
+from armcal.api.verdict import Tolerances, Verdict, judge
 from armcal.base.clock import utc_now
 from armcal.base.errors import ConfigError
 from armcal.calib.identify import Identification
@@ -92,9 +93,23 @@ class Finished:
     #: The previous parameter file, kept as ``<name>.bak`` (None: there was none).
     parameter_backup: Path | None = None
     kind: str = "calibration"
+    #: A calibration's pass or fail (:func:`armcal.api.verdict.judge`); None for a verification.
+    judged: Verdict | None = None
+
+    def lines(self) -> list[str]:
+        """The report, the record and any change of the arm, for a summary."""
+        lines = []
+        if self.report_files:
+            lines.append(f"report {self.report_files[-1]}")
+        if self.record_id is not None:
+            lines.append(f"recorded as {self.kind} {self.record_id}")
+        if self.change is not None:
+            lines.append(self.change.message())
+        return lines
 
     def to_dict(self) -> dict[str, Any]:
-        return {
+        judged = {} if self.judged is None else self.judged.to_dict()
+        return judged | {
             "verdict": self.verdict,
             "parameter_file": None if self.parameter_file is None else str(self.parameter_file),
             "report": [str(p) for p in self.report_files],
@@ -242,14 +257,19 @@ def finish(
     encoder_serials: Sequence[int | None] | None = None,
     emitter: Emitter | None = None,
     session: str | None = None,
+    verdict: Verdict | None = None,
 ) -> Finished:
     """Write the parameter file, compare with the arm's previous calibration, write the report
-    and record the calibration; a ``result`` event says what was written and found.
+    and record the calibration; a ``result`` event says what was written and found, and the
+    verdict (``verdict``, default judged against the profile's or the default tolerances).
 
     ``data`` is what was given to :func:`identify`; the report and the record keep the poses
     the fit used (``result.screening``: outliers excluded, and named in the report).
     ``session`` says how the poses came (``new``, ``resumed``, ``reidentified``; None: a file).
+    The parameter file is written whether the verdict is a pass or a fail: the report, the
+    record and the exit status say which.
     """
+    verdict = verdict or judge(result, Tolerances.of(profile))
     from armcal.report.content import calibration_report, calibration_verdict
 
     emitter = emitter or Emitter(None, "finish")
@@ -270,8 +290,11 @@ def finish(
         encoder_serials=serials,
         operator=outputs.operator,
         journal_sha256=_sha256(journal_path),
-        figures=_figures(result),
+        figures=_figures(result) | verdict.to_dict(),
         files={"parameter_file": _absolute(out), "journal": _absolute(journal_path)},
+        passed=verdict.passed,
+        tol_point_mm=verdict.tolerances.point_mm,
+        tol_length_mm=verdict.tolerances.length_mm,
         poses=used,
         recorded_utc=now,
         session=session,
@@ -294,12 +317,15 @@ def finish(
             _header(profile, serials, outputs, now),
             files=record.files,
             change=None if change is None else change.to_dict(),
+            judgement=verdict.line(),
         )
         doc["files"]["parameter_file_sha256"] = record.parameter_file_sha256
         certified = {ref.label(): ref.length_mm for ref in lengths}
         doc["length_standards"] = _length_standards(certified, outputs.references)
         written, record_id = _write_and_record(doc, record, outputs, records)
-    done = Finished(doc["header"]["verdict"], out, written, record_id, change, backup)
+    done = Finished(
+        doc["header"]["verdict"], out, written, record_id, change, backup, judged=verdict
+    )
     emitter.emit(
         "result",
         objective_before_mm=result.written["before"].objective_mm,
