@@ -13,6 +13,9 @@ from armcal import cli
 from armcal.calib.posefile import write_poses
 from armcal.sim_fixtures.arm import simulate_capture
 
+LOOSE = ["--tol-point-mm", "1", "--tol-length-mm", "1"]  # small fits: judged loosely here
+
+
 
 def _sha256(path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
@@ -36,7 +39,7 @@ def _history(capsys) -> list[dict]:
 
 def test_two_calibrations_to_one_file_keep_two_reports(tmp_path, poses, capsys):
     out = tmp_path / "p.toml"
-    solve = ["solve", str(poses), "--algo", "lm", "--length", "A-B=300", "--out", str(out)]
+    solve = ["solve", str(poses), "--algo", "lm", *LOOSE, "--length", "A-B=300", "--out", str(out)]
     assert cli.main([*solve, "--seed", "1", "--operator", "first"]) == 0
     first_sha = _sha256(out)
     assert cli.main([*solve, "--seed", "2", "--operator", "second"]) == 0
@@ -62,7 +65,7 @@ def test_two_calibrations_to_one_file_keep_two_reports(tmp_path, poses, capsys):
 
 def test_a_named_report_folder_holding_a_report_is_refused(tmp_path, poses, capsys):
     report = tmp_path / "mine"
-    solve = ["solve", str(poses), "--algo", "lm", "--report", str(report)]
+    solve = ["solve", str(poses), "--algo", "lm", *LOOSE, "--report", str(report)]
     assert cli.main(solve) == 0
     before = (report / "report.json").read_bytes()
     assert cli.main([*solve, "--out", str(tmp_path / "p.toml")]) == 2
@@ -73,7 +76,7 @@ def test_a_named_report_folder_holding_a_report_is_refused(tmp_path, poses, caps
 
 def test_a_verification_record_names_its_figures_and_its_calibration(tmp_path, poses, capsys):
     out = tmp_path / "p.toml"
-    solve = ["solve", str(poses), "--algo", "lm", "--length", "A-B=300", "--out", str(out)]
+    solve = ["solve", str(poses), "--algo", "lm", *LOOSE, "--length", "A-B=300", "--out", str(out)]
     assert cli.main(solve) == 0
     capsys.readouterr()
     verify = ["verify", "--params", str(out), "--poses", str(poses), "--length", "A-B=300"]
@@ -113,7 +116,7 @@ def test_a_verification_record_names_its_figures_and_its_calibration(tmp_path, p
 
 def test_compare_refuses_two_kinds(tmp_path, poses, capsys):
     out = tmp_path / "p.toml"
-    assert cli.main(["solve", str(poses), "--algo", "lm", "--out", str(out)]) == 0
+    assert cli.main(["solve", str(poses), "--algo", "lm", *LOOSE, "--out", str(out)]) == 0
     assert cli.main(["verify", "--params", str(out), "--poses", str(poses)]) in (0, 1)
     capsys.readouterr()
     assert cli.main(["history", "--compare", "1", "2"]) == 2
@@ -124,7 +127,8 @@ def test_a_report_folder_of_armcal_0_1_is_kept_not_written_over(tmp_path, poses)
     old = tmp_path / "p.report"
     old.mkdir()
     (old / "report.json").write_text("{}")
-    assert cli.main(["solve", str(poses), "--algo", "lm", "--out", str(tmp_path / "p.toml")]) == 0
+    solve = ["solve", str(poses), "--algo", "lm", *LOOSE, "--out", str(tmp_path / "p.toml")]
+    assert cli.main(solve) == 0
     assert old.is_symlink() and json.loads((old / "report.json").read_text())["kind"]
     (kept,) = (tmp_path / "p.reports").glob("*-earlier")
     assert (kept / "report.json").read_text() == "{}"

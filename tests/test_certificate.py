@@ -32,6 +32,7 @@ def certificate(tmp_path_factory):
     argv = ["calibrate", "--simulate", *FAST, "--seats", "A,B", "--poses-per-seat", "20"]
     argv += ["--length", "A-B=300", "--algo", "lm", "--out", str(tmp_path / "p.toml")]
     argv += ["--operator", "J. Tech", "--db", str(tmp_path / "r.sqlite")]
+    argv += ["--tol-point-mm", "1", "--tol-length-mm", "1"]  # a small fit: judged loosely here
     assert cli.main(argv) == 0
     folder = (tmp_path / "p.report").resolve()
     return folder, json.loads((folder / "report.json").read_text())

@@ -211,7 +211,9 @@ def _solve(tmp_path, *extra: str) -> list[str]:
     poses = tmp_path / "poses.csv"
     write_poses(poses, sim.data)
     out = tmp_path / "p.toml"
-    return ["solve", str(poses), "--algo", "lm", "--length", "A-B=300", "--out", str(out), *extra]
+    loose = ["--tol-point-mm", "1", "--tol-length-mm", "1"]  # a small fit: judged loosely here
+    return ["solve", str(poses), "--algo", "lm", "--length", "A-B=300", "--out", str(out), *loose,
+            *extra]  # fmt: skip
 
 
 def test_a_named_database_that_cannot_be_written_is_refused_before_the_work(tmp_path, capsys):

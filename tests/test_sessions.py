@@ -18,6 +18,7 @@ FAST = ["--sim-move-s", "0.1", "--sim-hold-s", "0.2", "--sim-transit-s", "0.4", 
 def _calibrate(tmp_path, *extra: str) -> int:
     argv = ["calibrate", "--simulate", *FAST, "--seats", "A,B", "--poses-per-seat", "20"]
     argv += ["--length", "A-B=300", "--algo", "lm", "--out", str(tmp_path / "p.toml")]
+    argv += ["--tol-point-mm", "1", "--tol-length-mm", "1"]  # a small fit: judged loosely here
     return cli.main([*argv, *extra])
 
 

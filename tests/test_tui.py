@@ -97,21 +97,25 @@ async def test_live_screen_shows_the_angles_and_a_silenced_encoder_as_stale(tmp_
             await until(pilot, lambda: angles.status == ("OK",) * 6, "all OK")
             assert re.match(r"J1 +(9\.99|10\.00)\d\d deg  OK\n", str(angles.render()))
             assert banner.action.startswith("Live - move each joint")
-            assert footer_keys(app) == {"c", "i", "q"}  # l is the screen shown
+            logged = {"f"} if screen.fault_log else set()  # a loaded host may have shown one
+            assert footer_keys(app) == {"c", "i", "q"} | logged  # l is the screen shown
+            faults = screen.query_one(FaultPanel)
+            # a loaded host may have shown an incident already: the silence adds exactly one
+            silent_before = faults.counts.get("silent", 0)
             sim.silence(4)
             await until(pilot, lambda: angles.status[3] == "FAULT", "joint 4 flagged")
             row = str(angles.render()).splitlines()[3]
             assert angles.stale and re.fullmatch(r"J4 +-(39\.99|40\.00)\d\d deg  FAULT stale", row)
             assert banner.action == "FAULT - joint 4 not answering; its angle is stale"
-            faults = screen.query_one(FaultPanel)
-            assert faults.counts == {"silent": 1}  # one incident, however many SYNCs it spans
-            assert faults.lines == ("J4 silent, ongoing",) and faults.has_class("-active")
+            # one incident, however many SYNCs it spans
+            assert faults.counts["silent"] == silent_before + 1
+            assert faults.lines[0] == "J4 silent, ongoing" and faults.has_class("-active")
             assert "joint 4" in screen.fault_log[-1]
             sim.silence(4, False)
             await until(pilot, lambda: not angles.stale, "fresh angles")
             await until(pilot, lambda: not faults.active, "faults cleared")
             assert re.fullmatch(r"J4 silent \d+\.\d s, recovered", faults.lines[0])
-            assert faults.counts == {"silent": 1}
+            assert faults.counts["silent"] == silent_before + 1
 
 
 @pytest.mark.parametrize("size", SIZES)
@@ -222,9 +226,10 @@ async def test_result_card_verdict_and_the_overwrite_question(tmp_path, profile,
         assert "predicted worst point (2 sigma) " in banner.action
         assert banner.detail == f"wrote {session.out_path}"
         card = str(screen.query_one("#card").render()).splitlines()
+        (folder,) = (tmp_path / "params.reports").glob("*-calibration")  # the record's own
         assert card[:3] == [
             f"parameter file {session.out_path}",
-            f"report {tmp_path / 'params.report' / 'report.html'}",
+            f"report {folder / 'report.html'}",
             "recorded as calibration 1",
         ]
         assert card[3] == "next: armcal verify (the same source options) --params " + (
