@@ -24,6 +24,7 @@ else the next seat not yet started). Seats are hundreds of mm apart, nominal err
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import enum
 import math
@@ -43,6 +44,16 @@ from armcal.drivers.base import FaultEvent, Sample, wrap_deg
 FAULT_REPEAT_S = 2.0
 #: The capture pace (poses per minute, time left) is taken over the seat's latest poses.
 PACE_POSES = 10
+#: A seat's live spread check is turned off (and the operator told why) once it has rejected
+#: more than ``OUTLIER_SLACK + OUTLIER_SHARE * poses captured in the seat``: a check that rejects
+#: good poses over and over would stall the capture; the identification screens every pose.
+OUTLIER_SLACK = 2
+OUTLIER_SHARE = 0.1
+#: No pose captured for this long (s, the samples' clock) while the arm should be giving poses
+#: is said, with what stood in the way, and again after as long.
+STALL_S = 60.0
+#: Gaps between samples seen before their rate is compared with ``max_gap_s``.
+RATE_SAMPLES = 20
 
 #: Most poses a seat may ask for.
 MAX_POSES_PER_SEAT = 10_000
@@ -158,6 +169,8 @@ class EventKind(enum.Enum):
     #: The predicted accuracy of the poses so far (a guided capture,
     #: ``armcal.acquisition.guidance``).
     PREDICTION = "prediction"
+    #: No pose for :data:`STALL_S`: what stood in the way, and what to do.
+    STALLED = "stalled"
     DONE = "done"
 
 
@@ -313,6 +326,15 @@ class CaptureMachine:
         self._last_angles: np.ndarray | None = None
         self._last_sample_s: float | None = None
         self._last_fault_s: dict[tuple[str, int | None], float] = {}
+        #: Outlier rejections of this run in each seat, and the seats whose check is off.
+        self._outliers: dict[str, int] = dict.fromkeys(settings.seats, 0)
+        self._spread_off: set[str] = set()
+        #: Since the latest capture (or the start): when, and what was seen instead.
+        self._progress_s: float | None = None
+        self._hindrances: collections.Counter[str] = collections.Counter()
+        self._gaps_s: collections.deque[float] = collections.deque(maxlen=50)
+        self._rate_warned = False
+        self._resumed = len(self.poses)
 
     # --- operator commands ------------------------------------------------------------------
 
@@ -320,7 +342,12 @@ class CaptureMachine:
         """The first prompt of a run (a resumed run says what it continues)."""
         if self.state is CaptureState.DONE:
             return [self._event(EventKind.DONE, "all seats have their poses", timestamp_s)]
-        return [self._prompt(timestamp_s)]
+        prompt = self._prompt(timestamp_s)
+        if self._resumed and prompt.instruction is not None:
+            # a resumed session: an operator who follows instructions (the simulated one) must
+            # not repeat the poses of the runs before
+            prompt = replace(prompt, instruction={**prompt.instruction, "resumed": self._resumed})
+        return [prompt]
 
     def confirm_seat(self, timestamp_s: float) -> list[CaptureEvent]:
         """The operator says the probe is seated in the current seat."""
@@ -400,9 +427,17 @@ class CaptureMachine:
         """
         t = sample.timestamp_s
         angles = np.asarray(sample.angles_deg, dtype=float)
+        if self._last_sample_s is not None and t > self._last_sample_s:
+            self._gaps_s.append(t - self._last_sample_s)
         self._last_angles, self._last_sample_s = angles, t
         if self.state in (CaptureState.DONE, CaptureState.WAIT_SEAT):
+            self._progress_s = None  # waiting for the operator's word is not a stall
             return []
+        if self._progress_s is None:
+            self._progress_s = t
+        return self._rate_warning(t) + self._stalled(t) + self._judge_sample(sample, t, angles)
+
+    def _judge_sample(self, sample: Sample, t: float, angles: np.ndarray) -> list[CaptureEvent]:
         poll_s = None
         if sample.poll_start_s is not None and sample.poll_end_s is not None:
             poll_s = sample.poll_end_s - sample.poll_start_s
@@ -421,6 +456,7 @@ class CaptureMachine:
         """A fault (raised by a read or delivered in a sample): the window restarts; shown
         unless the same kind on the same joint was shown within :data:`FAULT_REPEAT_S`."""
         self.faults += 1
+        self._hindrances["fault"] += 1
         self._restart(None)
         key = (event.kind, event.joint)
         last_s = self._last_fault_s.get(key)
@@ -494,8 +530,10 @@ class CaptureMachine:
         events: list[CaptureEvent] = []
         seat, why = self._seat_of(tip)
         if seat is None:
+            self._hindrances["off_seat"] += 1
             return [self._event(EventKind.OFF_SEAT, f"off seat: {why}; pose ignored", t)]
         if self._full(seat):
+            self._hindrances["seat_full"] += 1
             text = f"the probe is in seat {seat}, which is full: {self._next_text()}"
             return [self._event(EventKind.SEAT_FULL, text, t)]
         if seat != self.seat:
@@ -508,14 +546,24 @@ class CaptureMachine:
         if duplicate is not None:
             index, distance = duplicate
             self.duplicates += 1
+            self._hindrances["duplicate"] += 1
             rejection = Rejection(seat, t, readings, distance, index)
             text = (
                 f"duplicate rejected: {distance:.1f} deg from pose {index + 1} "
                 f"(need > {self.settings.min_separation_deg:g} deg); move the joints further"
             )
             return [*events, self._event(EventKind.DUPLICATE, text, t, rejection=rejection)]
-        outlying = off_spread(self.display_params, self._seat_readings(seat), reading)
-        if outlying is not None:
+        outlying = None
+        if seat not in self._spread_off:
+            calibrated = self.display_params is not self.nominal
+            outlying = off_spread(
+                self.display_params, self._seat_readings(seat), reading, calibrated=calibrated
+            )
+        if outlying is not None and self._outliers[seat] + 1 > self._outlier_budget(seat):
+            events.append(self._spread_check_off(seat, outlying, t))
+        elif outlying is not None:
+            self._outliers[seat] += 1
+            self._hindrances["outlier"] += 1
             rejection = Rejection(seat, t, readings, None, None, "outlier", outlying)
             text = f"re-seat the probe in {seat}, then move to the next pose"
             return [
@@ -528,6 +576,7 @@ class CaptureMachine:
             seat, t, readings, Stillness(window.duration_s, window.samples, span, window.max_poll_s)
         )
         self._add(pose)
+        self._progress_s, self._hindrances = t, collections.Counter()
         n, total = len(self._tips[seat]), self.settings.poses_per_seat
         text = f"captured {n}/{total} in seat {seat}"
         if self.settings.max_poses is not None:
@@ -543,6 +592,82 @@ class CaptureMachine:
             text = f"every seat has its {total} poses; capturing on towards the target"
             events.append(self._event(EventKind.PROMPT, text, t))
         return events
+
+    def _outlier_budget(self, seat: str) -> float:
+        return OUTLIER_SLACK + OUTLIER_SHARE * len(self._tips[seat])
+
+    def _spread_check_off(self, seat: str, why: str, t: float) -> CaptureEvent:
+        """The seat has rejected more poses than a seated probe would give: the check, not the
+        poses, is likely wrong (the nominal arm far off in these configurations)."""
+        self._spread_off.add(seat)
+        text = (
+            f"{self._outliers[seat] + 1} poses in seat {seat} lay outside its spread "
+            f"(the latest: {why}); that many means the nominal arm is off in these "
+            f"configurations rather than the probe: the spread check is off for seat {seat} "
+            "and the fit screens its poses. If the probe is loose in the cone, re-seat it and "
+            "undo the poses taken since"
+        )
+        return self._event(EventKind.PROMPT, text, t)
+
+    def _stalled(self, t: float) -> list[CaptureEvent]:
+        """A STALLED event once no pose has come for :data:`STALL_S`, saying what was seen."""
+        assert self._progress_s is not None
+        waited_s = t - self._progress_s
+        if waited_s < STALL_S:
+            return []
+        seen = self._hindrances
+        self._progress_s, self._hindrances = t, collections.Counter()
+        names = {"off_seat": "off-seat pose", "seat_full": "full-seat pose"}
+        what = ", ".join(
+            f"{n} {names.get(kind, kind)}{'' if n == 1 else 's'}"
+            for kind, n in seen.most_common()
+        )
+        advice = {
+            "duplicate": "move the joints further between poses (--min-separation-deg "
+            f"{self.settings.min_separation_deg:g})",
+            "off_seat": f"seat the probe in {self.seat} (a tip farther than --seat-radius-mm "
+            f"{self.settings.seat_radius_mm:g} from a seat's mean is off seat)",
+            "seat_full": f"{self._next_text()}",
+            "outlier": f"re-seat the probe in {self.seat}",
+            "fault": "see the faults above: the encoders are not giving clean samples",
+        }
+        if not seen and self.state is CaptureState.MOVE_AWAY:
+            what = (
+                f"the arm stayed within {self.settings.min_separation_deg:g} deg of the latest pose"
+            )
+            todo = "move on to the next pose"
+        elif seen:
+            todo = advice[seen.most_common(1)[0][0]]
+        else:
+            what, todo = "no still window", self._no_still_window_advice()
+        text = f"no pose captured for {waited_s:.0f} s in seat {self.seat} ({what}): {todo}"
+        return [self._event(EventKind.STALLED, text, t)]
+
+    def _rate_warning(self, t: float) -> list[CaptureEvent]:
+        """Once, as soon as the samples' rate is known: a ``max_gap_s`` they cannot meet."""
+        if self._rate_warned or len(self._gaps_s) < RATE_SAMPLES:
+            return []
+        self._rate_warned = True
+        gap_s = float(np.median(self._gaps_s))
+        if gap_s <= self.settings.max_gap_s:
+            return []
+        return [self._event(EventKind.STALLED, self._no_still_window_advice(), t)]
+
+    def _no_still_window_advice(self) -> str:
+        """Why no window was still long enough: the sample rate against the settings, or the
+        arm."""
+        settings = self.settings
+        if self._gaps_s:
+            gap_s = float(np.median(self._gaps_s))
+            if gap_s > settings.max_gap_s:
+                return (
+                    f"samples come every {gap_s:.3g} s, more than --max-gap-s "
+                    f"{settings.max_gap_s:g}: no window can be still; raise --max-gap-s"
+                )
+        return (
+            f"hold the arm still for {settings.hold_s:g} s (--hold-s), every joint within "
+            f"{settings.still_tol_deg:g} deg (--still-tol-deg)"
+        )
 
     def _seat_done(self, t: float) -> list[CaptureEvent]:
         if self._all_full():
@@ -573,7 +698,7 @@ class CaptureMachine:
             fresh = next((s for s in self.settings.seats if not self._tips[s]), None)
             if fresh is not None:
                 return fresh, ""
-        return None, f"the tip is {far:.0f} mm from seat {self.seat}'s mean"
+        return None, f"the tip is {far:.1f} mm from seat {self.seat}'s mean"
 
     def _nearest(self, seat: str, reading: np.ndarray) -> tuple[int, float] | None:
         """(index, distance) of the closest pose in ``seat`` if it is a duplicate's."""

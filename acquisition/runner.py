@@ -10,7 +10,9 @@ snapshot; other threads read the snapshots, never the machine itself.
 Hardware faults are expected: a read that raises a :class:`armcal.drivers.errors.DriverError` is
 reported and reading goes on; a fault that persists (one marked ``permanent``, a closed source,
 or failures for ``reopen_after_s``) closes the source and reopens it through the factory,
-retrying every ``reopen_interval_s``. Faults are incidents
+retrying every ``reopen_interval_s``. When no good sample (no fault event, every status OK) has
+come for ``give_up_s``, the run ends with :class:`armcal.base.errors.NoHardwareError` naming the
+latest fault: an encoder silent for good is not waited for for ever. Faults are incidents
 (:class:`armcal.drivers.base.FaultEvent`): each is recorded, counted and shown once, by its incident
 number, however many reads raise it or samples carry it; failed reopens in a row are one incident.
 The journal is saved after every capture and every rejection, and on the way out, Ctrl-C included.
@@ -27,12 +29,15 @@ from dataclasses import dataclass
 from armcal.acquisition.capture import CaptureEvent, CaptureMachine, CaptureState, Progress
 from armcal.acquisition.giveup import GiveUpRule
 from armcal.acquisition.journal import Journal
+from armcal.base.errors import NoHardwareError
 from armcal.drivers.base import EncoderSource, FaultEvent
 from armcal.drivers.errors import DriverError
 
 #: ``progress(snapshot, events)``: called after every sample that produced events, and at most
 #: every ``progress_interval_s`` otherwise.
 ProgressCallback = Callable[[Progress, Sequence[CaptureEvent]], None]
+#: Seconds without a good sample after which a run gives the encoders up (exit 3).
+GIVE_UP_S = 20.0
 #: ``guide(machine, events) -> more events``: called on the runner's thread after every read
 #: with what the machine said (often nothing); it may prompt, or end the capture with
 #: ``machine.finish`` (:class:`armcal.acquisition.guidance.Guide`).
@@ -72,6 +77,7 @@ class AcquisitionRunner:
         reopen_after_s: float = 3.0,
         reopen_interval_s: float = 1.0,
         progress_interval_s: float = 0.1,
+        give_up_s: float = GIVE_UP_S,
     ) -> None:
         self._open_source = open_source
         self.machine = machine
@@ -91,6 +97,11 @@ class AcquisitionRunner:
         self._open_failure: FaultEvent | None = None
         self._next_progress_s = 0.0
         self.reopened = 0
+        self.give_up_s = give_up_s
+        #: When the latest good sample came (monotonic s), and the latest fault's message.
+        self._good_s = time.monotonic()
+        self._last_fault = ""
+        self._confirmations_ended = False
 
     # --- thread-safe requests ---------------------------------------------------------------
 
@@ -110,6 +121,15 @@ class AcquisitionRunner:
     def next_seat(self, *, seated: bool = True) -> None:
         self._requests.put(lambda t: self.machine.next_seat(t, seated=seated))
 
+    def confirmations_ended(self) -> None:
+        """No seat confirmation can come any more (the operator's stdin ended): the run stops
+        as soon as a seat waits for one, instead of waiting for ever (returns at once)."""
+        self._requests.put(self._no_more_confirmations)
+
+    def _no_more_confirmations(self, timestamp_s: float) -> list[CaptureEvent]:
+        self._confirmations_ended = True
+        return []
+
     def undo_last(self) -> None:
         """Take the latest pose back, in the machine and the journal (returns at once)."""
         self._requests.put(self.machine.undo_last)
@@ -121,8 +141,10 @@ class AcquisitionRunner:
 
         :raises DriverError: the source cannot be opened at the start (later failures are
             reported and retried).
+        :raises NoHardwareError: no good sample for ``give_up_s`` (the journal is saved).
         """
         self._source = self._open_source()
+        self._good_s = time.monotonic()
         interrupted = False
         try:
             self._emit(self.machine.begin(time.time()))
@@ -150,6 +172,16 @@ class AcquisitionRunner:
     def _step(self) -> None:
         while not self._requests.empty():
             self._emit(self._requests.get()(time.time()))
+        if self._confirmations_ended and self.machine.state is CaptureState.WAIT_SEAT:
+            self._stop.set()
+            return
+        silent_s = time.monotonic() - self._good_s
+        if silent_s >= self.give_up_s:
+            raise NoHardwareError(
+                f"no good sample from the encoders for {silent_s:.0f} s (latest fault: "
+                f"{self._last_fault or 'none reported'}); check the encoders' power, wiring "
+                "and bus, then run the same command to continue from the journal"
+            )
         if self._source is None:
             self._reopen()
             return
@@ -159,6 +191,8 @@ class AcquisitionRunner:
             self._read_failed(err)
             return
         self._give_up.reset()
+        if not sample.events and not any(sample.status):
+            self._good_s = time.monotonic()
         events: list[CaptureEvent] = []
         for fault in sample.events:
             events += self._record_fault(fault)
@@ -190,6 +224,7 @@ class AcquisitionRunner:
 
     def _record_fault(self, fault: FaultEvent) -> list[CaptureEvent]:
         """Journal every event; the machine hears of (and shows) each incident once."""
+        self._last_fault = fault.message
         if not self.journal.add_fault(fault):
             return []
         return self.machine.fault(fault)

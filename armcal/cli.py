@@ -20,7 +20,7 @@ from contextlib import nullcontext
 
 from armcal.base import exit_status, termination
 from armcal.base.blas import limit_blas_threads
-from armcal.base.errors import ArmcalError
+from armcal.base.errors import ArmcalError, NoHardwareError
 from armcal.base.outputs import claim
 
 #: Subcommand: (its module, its one-line help).
@@ -92,6 +92,10 @@ def _status(args: argparse.Namespace) -> int:
         if termination.received():  # a run that caught it and saved its journal
             raise termination.Terminated()
         return status
+    except NoHardwareError as err:
+        args.error = str(err)
+        print(f"armcal {args.command}: error: {err}", file=sys.stderr)
+        return exit_status.NO_HARDWARE
     except ArmcalError as err:
         args.error = str(err)
         print(f"armcal {args.command}: error: {err}", file=sys.stderr)

@@ -115,6 +115,9 @@ class OperatorMotion:
         return path[i] * (1.0 - frac) + path[i + 1] * frac
 
 
+#: How far a resumed session moves the operator's seeds per pose already captured.
+RESUME_SEED_STRIDE = 7919
+
 #: A swept joint's path through its range, in halves of the range from where it starts.
 ZIGZAG = (0.0, 0.5, 1.0, 0.5, 0.0, -0.5, -1.0, -0.5)
 
@@ -230,7 +233,10 @@ class MultiSeatMotion:
           on its way) and shake the arm there with fresh keyframes;
         - ``{"op": "swing", "joint": 4, "range_deg": 180}``: in the current seat, swing joint 4
           (1-based) through 180 deg about where it is, the rest of the wrist still wandering;
-        - ``{"op": "vary"}``: new poses in the current seat (the last ones were duplicates).
+        - ``{"op": "vary"}``: new poses in the current seat (the last ones were duplicates);
+        - ``"resumed": n`` in any of them: the capture continues a session of ``n`` poses, so
+          the keyframes from now on are fresh ones (a seat instruction then shakes the arm
+          with new keyframes even in the seat it is in).
 
         Other instructions, and seats this operator does not know, are ignored: a person would
         not know what to do with them either. Planning takes a few tenths of a second, on the
@@ -238,9 +244,14 @@ class MultiSeatMotion:
         """
         op = instruction.get("op")
         seat = self.seat
+        resumed = instruction.get("resumed")
+        if isinstance(resumed, int) and not isinstance(resumed, bool) and resumed > 0:
+            # a session resumed with that many poses: new keyframes from here on, not the
+            # ones this seed gave the runs before (they would all be duplicates)
+            self._seed += RESUME_SEED_STRIDE * resumed
         if op == "seat":
             target = str(instruction.get("seat"))
-            if target == seat or target not in self.seats_mm:
+            if target not in self.seats_mm or (target == seat and resumed is None):
                 return
             operator = self._operator(self.seats_mm[target], self._next_seed())
             self._switch(operator, target, self._transit_s, self._lift_deg)

@@ -60,10 +60,13 @@ def test_a_resumed_acquisition_continues_from_its_journal(tmp_path, capsys):
     journal = read_journal(tmp_path / "session.json")
     assert journal.poses[:2] == first and len(journal.poses) == 4
     assert [run["poses_before"] for run in journal.runs] == [0, 2]
-    assert len(journal.duplicates) >= 1  # the operator replays the keyframes already captured
     assert len(read_poses(csv)) == 4
     err = capsys.readouterr().err
-    assert "seat the probe in A (2/4 captured)" in err and "duplicate rejected" in err
+    assert "seat the probe in A (2/4 captured)" in err
+    # the resumed operator shook the arm with fresh poses, not the first run's again
+    new = np.array([p.readings_deg for p in journal.poses[2:]])
+    old = np.array([p.readings_deg for p in first])
+    assert np.abs(new[:, None] - old[None]).max(axis=2).min() > 5.0
 
 
 @pytest.mark.parametrize(

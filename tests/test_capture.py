@@ -19,7 +19,14 @@ from armcal.calib.kinematics import tip_points
 from armcal.calib.metrics import seat_statistics
 from armcal.calib.posedata import PoseData
 from armcal.drivers.base import EncoderStatus, FaultEvent
-from armcal.sim_fixtures.arm import NO_NOISE, simulate_capture, solve_readings
+from armcal.sim_fixtures.arm import (
+    NO_NOISE,
+    seat_points,
+    simulate_capture,
+    solve_readings,
+    true_parameters,
+)
+from armcal.sim_fixtures.motion import OperatorMotion
 
 
 class Operator:
@@ -301,8 +308,10 @@ def test_a_pose_far_outside_the_seats_spread_is_rejected_and_journaled(profile, 
     op.visit(bad)
     outlier, prompt = op.events[-2:]
     assert outlier.kind is EventKind.OUTLIER and prompt.kind is EventKind.PROMPT
-    assert outlier.message.startswith("rejected: tip 0.90 mm from the seat's mean where the ")
-    assert outlier.message.endswith("others lie within 0.00 mm: is the probe seated?")
+    assert outlier.message == (
+        "rejected: tip 0.90 mm from the mean of the seat's 8 poses in a similar configuration, "
+        "beyond the 0.05 mm they allow: is the probe seated?"
+    )
     assert prompt.message == "re-seat the probe in A, then move to the next pose"
     assert outlier.rejection.kind == "outlier" and outlier.rejection.nearest is None
     assert machine.counts() == {"A": MIN_POSES} and machine.state is CaptureState.MOVE_AWAY
@@ -313,7 +322,90 @@ def test_a_pose_far_outside_the_seats_spread_is_rejected_and_journaled(profile, 
 def test_the_seats_spread_needs_enough_poses_and_nominal_tips_are_judged_loosely(profile, slipped):
     capture, bad = slipped
     readings = capture.data.readings_deg
-    assert off_spread(capture.truth, readings[: MIN_POSES - 1], bad) is None  # too few yet
-    assert off_spread(capture.truth, readings[:MIN_POSES], readings[MIN_POSES]) is None
+    assert off_spread(capture.truth, readings[: MIN_POSES - 1], bad, calibrated=True) is None
+    following = readings[MIN_POSES]
+    assert off_spread(capture.truth, readings[:MIN_POSES], following, calibrated=True) is None
     # nominal tips spread by the arm's systematic error (mm): 0.9 mm is inside that spread
     assert off_spread(profile.nominal, readings[:MIN_POSES], bad) is None
+
+
+@pytest.fixture(scope="module")
+def two_reaches(profile):
+    """Seat B of a 300 mm bar reached by two operators of the true arm: seed 0 holds the arm in
+    one configuration (joint 2 near +157 deg), seed 40 in another (near -48 deg), where the
+    nominal tips lie about 3.9 mm away (the stall of issue 18)."""
+    truth = true_parameters(profile, 0)
+    seat_b = seat_points(["A", "B"], {("A", "B"): 300.0})["B"]
+    first = OperatorMotion(truth, seat_b, seed=0, keyframes=25)._keys
+    second = OperatorMotion(truth, seat_b, seed=40, keyframes=25)._keys
+    return first, second
+
+
+def test_good_poses_of_a_configuration_not_seen_are_not_judged_by_the_nominal_spread(
+    profile, two_reaches
+):
+    first, second = two_reaches
+    assert abs(first[0, 1] - second[0, 1]) > 90  # truly another configuration
+    assert [off_spread(profile.nominal, first, r) for r in second] == [None] * len(second)
+    # against comparable poses a slip of the probe is still caught
+    slipped = first[-1].copy()
+    slipped[3] += 3.0  # the wrist turned 3 deg with the shoulder and elbow where they were
+    assert off_spread(profile.nominal, first[:-1], slipped) is not None
+
+
+def test_a_check_that_rejects_pose_after_pose_is_turned_off_and_says_why(profile):
+    capture = simulate_capture(profile, seats=["A"], n_per_seat=12, seed=3, noise=NO_NOISE)
+    target = capture.seat_points_mm["A"] + np.array([[0.0, 0.9, 0.0]] * 40)
+    found = solve_readings(capture.truth, target, np.random.default_rng(5))
+    slipped = found[~np.isnan(found).any(axis=1)][:8]
+    settings = CaptureSettings(seats=("A",), poses_per_seat=40, hold_s=0.2, auto_seat=True)
+    op = Operator(CaptureMachine(settings, profile.nominal, display_params=capture.truth))
+    for reading in capture.data.readings_deg:
+        op.visit(reading)
+    op.events.clear()
+    for reading in slipped:
+        op.visit(reading)
+    outliers = [e for e in op.events if e.kind is EventKind.OUTLIER]
+    # 12 poses: 2 + 10 % of 12 rejections at most, then the check is off and the operator told
+    assert len(outliers) == 3
+    (told,) = [e for e in op.events if "spread check is off for seat A" in e.message]
+    assert told.message.startswith("4 poses in seat A lay outside its spread (the latest: tip ")
+    assert "re-seat it and undo the poses taken since" in told.message
+    assert op.machine.counts()["A"] == 12 + len(slipped) - 3
+
+
+def test_no_pose_for_a_minute_is_said_with_what_stood_in_the_way(profile, seats):
+    op = Operator(machine_for(profile, seats=("A",), poses_per_seat=5))
+    op.visit(seats["A"][0])
+    op.visit(seats["A"][1])
+    op.events.clear()
+    for i in range(250):  # the same two poses again and again: duplicates, for over 60 s
+        op.visit(seats["A"][i % 2])
+    (stalled, *more) = [e for e in op.events if e.kind is EventKind.STALLED]
+    assert stalled.message.startswith("no pose captured for 60 s in seat A (")
+    assert " duplicates)" in stalled.message and "--min-separation-deg 5" in stalled.message
+    assert len(more) <= 2  # said once a minute, not at every sample
+    op.events.clear()
+    for _ in range(450):  # held where it is: not moved away from the latest pose
+        op.hold(seats["A"][1])
+    stalled = [e for e in op.events if e.kind is EventKind.STALLED][-1]
+    stayed = "(the arm stayed within 5 deg of the latest pose): move on to the next"
+    assert stayed in stalled.message
+
+
+def test_samples_too_far_apart_for_max_gap_are_said_at_once(profile, seats):
+    op = Operator(machine_for(profile, seats=("A",), max_gap_s=0.001))
+    op.hold(seats["A"][0], duration_s=1.0)
+    (warning,) = [e for e in op.events if e.kind is EventKind.STALLED]
+    assert warning.message.startswith("samples come every 0.01 s, more than --max-gap-s 0.001")
+    assert op.machine.counts()["A"] == 0
+
+
+def test_a_resumed_session_tells_the_operator_so(profile, seats):
+    first = machine_for(profile)
+    op = Operator(first)
+    op.visit(seats["A"][0])
+    resumed = CaptureMachine(first.settings, profile.nominal, poses=first.poses)
+    (prompt,) = resumed.begin(2000.0)
+    assert prompt.instruction == {"op": "seat", "seat": "A", "resumed": 1}
+    assert machine_for(profile).begin(0.0)[0].instruction == {"op": "seat", "seat": "A"}

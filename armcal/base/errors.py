@@ -6,6 +6,7 @@
      +-- OutputError (OSError)           an output path is refused or cannot be written
      +-- IdentificationError             the data cannot support an identification
      +-- DriverError                     encoder I/O (see armcal.drivers.errors for the subtree)
+          +-- NoHardwareError            no good sample from the encoders in the allowed time
 
 Callers catch ``ArmcalError`` for "anything armcal refused or failed at"; the command line
 turns it into a one-line message and a non-zero exit.
@@ -56,3 +57,10 @@ class DriverError(ArmcalError):
     kind = "driver"
     #: True when retrying cannot clear it: the source must be closed and reopened.
     permanent = False
+
+
+class NoHardwareError(DriverError):
+    """No good sample came from the encoders in the allowed time: the command exits 3."""
+
+    kind = "no_hardware"
+    permanent = True

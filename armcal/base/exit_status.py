@@ -2,8 +2,10 @@
 
 0    done (a verification: passed)
 1    a verification failed its tolerance
-2    bad input: an option, file or setting was refused; nothing was written
-3    hardware never answered: no good sample from the encoders in the allowed time
+2    bad input: an option, file or setting was refused; nothing was written (also: stdin
+     ended while a manual seat change waited for Enter; the journal keeps the poses)
+3    hardware never answered: no good sample from the encoders in the allowed time (also
+     mid-run: 20 s without one; the journal keeps the poses)
 130  interrupted by Ctrl-C (SIGINT); the journal keeps what was captured
 143  terminated by SIGTERM; the journal keeps what was captured
 """

@@ -21,6 +21,7 @@ from armcal.acquisition.capture import MAX_POSES_PER_SEAT, CaptureSettings
 from armcal.acquisition.guidance import GuidanceSettings
 from armcal.acquisition.runner import AcquisitionRunner, RunResult
 from armcal.api import Acquired, Source
+from armcal.base import exit_status
 from armcal.base.errors import ConfigError
 from armcal.base.outputs import CommandFiles
 from armcal.calib.profile import ArmProfile
@@ -184,6 +185,11 @@ def acquire(
     with ``display_params`` (default nominal)."""
     emitter = emitter or job_emitter(args, args.command)
     settings = capture_settings(args)
+    if not settings.auto_seat and sys.stdin is None:  # started with stdin closed (<&-)
+        raise ConfigError(
+            "--seat-change manual waits for Enter on stdin, which is closed: run it from a "
+            "terminal, or with --seat-change auto"
+        )
     lengths = lengths_dict(args.length)
     refs = tuple(LengthReference(a, b, mm) for (a, b), mm in lengths.items())
     guidance = GuidanceSettings(target_um=args.target_um, lengths=refs)
@@ -224,24 +230,36 @@ def run(args: argparse.Namespace) -> int:
 
 
 def stopped_status(result: RunResult) -> int:
-    """0 when every seat is full; 130 after Ctrl-C (the journal keeps what was captured)."""
+    """0 when every seat is full; 130 after Ctrl-C, 2 when stdin ended while a seat waited
+    for Enter (the journal keeps what was captured)."""
     if result.complete:
         return 0
     print("stopped before every seat was full; run the same command to continue", file=sys.stderr)
-    return 130 if result.interrupted else 1
+    if result.interrupted:
+        return exit_status.INTERRUPTED
+    print(
+        "stdin ended (EOF) while a seat waited for Enter: run it from a terminal, or with "
+        "--seat-change auto",
+        file=sys.stderr,
+    )
+    return exit_status.BAD_INPUT
 
 
 def _listen_for_enter(runner: AcquisitionRunner) -> None:
     """Manual seat change: Enter confirms the seat, a seat name switches to it."""
 
+    stdin = sys.stdin
+
     def listen() -> None:
         print("manual seat change: press Enter once the probe is seated", file=sys.stderr)
-        for line in sys.stdin:
-            name = line.strip()
-            if name:
-                runner.select_seat(name)
-            else:
-                runner.confirm_seat()
+        with contextlib.suppress(OSError, ValueError):  # a stdin closed under us ends it too
+            for line in stdin:
+                name = line.strip()
+                if name:
+                    runner.select_seat(name)
+                else:
+                    runner.confirm_seat()
+        runner.confirmations_ended()  # no Enter can come any more: do not wait for one
 
     threading.Thread(target=listen, name="armcal-acquire-stdin", daemon=True).start()
 
