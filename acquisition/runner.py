@@ -26,7 +26,13 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-from armcal.acquisition.capture import CaptureEvent, CaptureMachine, CaptureState, Progress
+from armcal.acquisition.capture import (
+    CaptureEvent,
+    CaptureMachine,
+    CaptureState,
+    EventKind,
+    Progress,
+)
 from armcal.acquisition.giveup import GiveUpRule
 from armcal.acquisition.journal import Journal
 from armcal.base.errors import NoHardwareError
@@ -63,6 +69,7 @@ class AcquisitionRunner:
     :param machine: the capture state machine, already holding the journal's poses.
     :param journal: where everything is recorded.
     :param read_timeout_s: longest a read blocks (bounds the reaction to :meth:`stop`).
+    :param stop: the event that ends the run when set (a caller's cancel); :meth:`stop` sets it.
     """
 
     def __init__(
@@ -78,17 +85,19 @@ class AcquisitionRunner:
         reopen_interval_s: float = 1.0,
         progress_interval_s: float = 0.1,
         give_up_s: float = GIVE_UP_S,
+        stop: threading.Event | None = None,
     ) -> None:
         self._open_source = open_source
         self.machine = machine
         self.journal = journal
         self._progress = progress
-        self._guide = guide
+        #: Called after every read (:data:`GuideCallback`); may be set until :meth:`run`.
+        self.guide = guide
         self.read_timeout_s = read_timeout_s
         self._give_up = GiveUpRule(reopen_after_s)
         self.reopen_interval_s = reopen_interval_s
         self.progress_interval_s = progress_interval_s
-        self._stop = threading.Event()
+        self._stop = stop if stop is not None else threading.Event()
         self._requests: queue.SimpleQueue[Callable[[float], list[CaptureEvent]]] = (
             queue.SimpleQueue()
         )
@@ -173,12 +182,18 @@ class AcquisitionRunner:
         while not self._requests.empty():
             self._emit(self._requests.get()(time.time()))
         if self._confirmations_ended and self.machine.state is CaptureState.WAIT_SEAT:
+            seat = self.machine.seat
+            text = (
+                f"stdin ended (EOF) while seat {seat} waits for Enter: stopping; run it from "
+                "a terminal, or with --seat-change auto"
+            )
+            self._emit([CaptureEvent(EventKind.STALLED, text, time.time(), seat)])
             self._stop.set()
             return
         silent_s = time.monotonic() - self._good_s
         if silent_s >= self.give_up_s:
             raise NoHardwareError(
-                f"no good sample from the encoders for {silent_s:.0f} s (latest fault: "
+                f"no good sample from the encoders for {self.give_up_s:g} s (latest fault: "
                 f"{self._last_fault or 'none reported'}); check the encoders' power, wiring "
                 "and bus, then run the same command to continue from the journal"
             )
@@ -230,8 +245,8 @@ class AcquisitionRunner:
         return self.machine.fault(fault)
 
     def _emit(self, events: list[CaptureEvent]) -> None:
-        if self._guide is not None:
-            events = [*events, *self._guide(self.machine, events)]
+        if self.guide is not None:
+            events = [*events, *self.guide(self.machine, events)]
         changed = False
         for event in events:
             if event.pose is not None:

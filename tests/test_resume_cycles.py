@@ -80,4 +80,4 @@ def test_manual_seat_change_without_stdin_is_refused_or_ends(tmp_path):
         command, stdin=subprocess.DEVNULL, capture_output=True, text=True, timeout=60
     )
     assert at_eof.returncode == 2, at_eof.stderr[-2000:]
-    assert "stdin ended (EOF) while a seat waited for Enter" in at_eof.stderr
+    assert "stdin ended (EOF) while seat A waits for Enter: stopping" in at_eof.stderr

@@ -7,6 +7,7 @@
      +-- IdentificationError             the data cannot support an identification
      +-- DriverError                     encoder I/O (see armcal.drivers.errors for the subtree)
           +-- NoHardwareError            no good sample from the encoders in the allowed time
+     +-- Cancelled                       the caller cancelled a job: no result
 
 Callers catch ``ArmcalError`` for "anything armcal refused or failed at"; the command line
 turns it into a one-line message and a non-zero exit.
@@ -64,3 +65,7 @@ class NoHardwareError(DriverError):
 
     kind = "no_hardware"
     permanent = True
+
+
+class Cancelled(ArmcalError):
+    """The caller cancelled the job (an API call's ``cancel`` event): there is no result."""
