@@ -42,7 +42,7 @@ from armcal.calib.metrics import SeatStatistics, seat_statistics
 from armcal.calib.objective import objective, objective_and_means
 from armcal.calib.outliers import Screening, screen_poses
 from armcal.calib.parameters import IS_ANGLE, N_PARAMS, NAMES, to_table
-from armcal.calib.plausibility import check_parameter_bounds
+from armcal.calib.plausibility import check_consistency, check_parameter_bounds
 from armcal.calib.posedata import PoseData
 from armcal.calib.profile import ArmProfile
 from armcal.calib.residuals import LengthReference, ResidualModel
@@ -310,9 +310,9 @@ def identify(
         "before": evaluation(profile.nominal, data, lengths),
         "after": evaluation(x, data, lengths),
     }
-    precision = uncertainty(
-        model.jacobian(z), model.residuals(z), list(free), 3 * len(model.data.seat_names)
-    )
+    jac, residuals = model.jacobian(z), model.residuals(z)
+    check_consistency(model, z, jac, residuals)
+    precision = uncertainty(jac, residuals, list(free), 3 * len(model.data.seat_names))
     if scale_held_by:
         notes.append(
             f"no length reference: the scale is held by fixing {scale_held_by} at nominal; "

@@ -239,7 +239,7 @@ def verify(
     next to ``params``).
 
     :raises ConfigError: another arm's parameter file, a plan that cannot be judged, a source
-        and poses both or neither.
+        and poses both or neither, the very poses the parameters were fitted from.
     :raises IdentificationError: a length reference no arm could show (bad input).
     :raises Cancelled: ``cancel`` was set during the capture.
     """
@@ -270,6 +270,12 @@ def verify(
         if not acquired.result.complete:
             raise Cancelled(f"capture cancelled: {journal_path} keeps its poses; nothing judged")
         data = acquired.data
+    if data.digest() == parameter_file.identification.get("data_sha256"):
+        raise ConfigError(
+            f"not independent: these are the very poses {params} was fitted from (the same "
+            "data sha256), so they cannot verify it; verify with poses captured apart from the "
+            "calibration, in other seats"
+        )
     check_references(data, profile, lengths)  # a wrong bar is bad input, not a failed arm
     outcome = verify_parameters(
         params,
