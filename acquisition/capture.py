@@ -103,7 +103,7 @@ class CaptureSettings:
         ):
             raise ConfigError(
                 f"poses_per_seat must be an integer in 1..{MAX_POSES_PER_SEAT}: "
-                f"{self.poses_per_seat!r}"
+                f"{repr(self.poses_per_seat)[:40]}"
             )
         least = len(self.seats) * self.poses_per_seat
         if self.max_poses is not None and (
@@ -119,8 +119,10 @@ class CaptureSettings:
             value = getattr(self, f.name)
             low, high = SETTING_RANGES.get(f.name, (0.0, math.inf))
             number = isinstance(value, int | float) and not isinstance(value, bool)
-            if f.type == "float" and not (number and math.isfinite(value) and low < value <= high):
-                raise ConfigError(f"{f.name} must be a number in ({low:g}, {high:g}]: {value!r}")
+            # compared as they are: math.isfinite of a 401-digit integer raises OverflowError
+            if f.type == "float" and not (number and low < value <= high and value == value):
+                shown = repr(value) if len(repr(value)) <= 40 else f"{repr(value)[:20]}..."
+                raise ConfigError(f"{f.name} must be a number in ({low:g}, {high:g}]: {shown}")
 
     def to_dict(self) -> dict:
         return asdict(self) | {"seats": list(self.seats)}

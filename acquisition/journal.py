@@ -191,14 +191,17 @@ def read_journal(path: str | Path) -> Journal:
     path = Path(path)
     text = read_input_text(path)
     try:
-        doc = json.loads(text)
+        doc = json.loads(text, object_pairs_hook=_unique_keys)
+    except _DuplicateKey as err:
+        raise DataFileError(path, f"key {err} given twice in one object (a hand edit?)") from None
     except json.JSONDecodeError as err:
         raise DataFileError(path, f"not valid JSON: {err}", line=err.lineno) from err
     except RecursionError:
         raise DataFileError(path, "not valid JSON: nested too deeply") from None
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
         raise DataFileError(path, f'not an acquisition journal (no "format": "{FORMAT}")')
-    if doc.get("format_version") != FORMAT_VERSION:
+    version = doc.get("format_version")
+    if isinstance(version, bool) or not isinstance(version, int) or version != FORMAT_VERSION:
         raise DataFileError(
             path,
             f"format_version {doc.get('format_version')!r}; this armcal reads {FORMAT_VERSION}",
@@ -213,6 +216,21 @@ def read_journal(path: str | Path) -> Journal:
         raise DataFileError(path, f"malformed journal: {err!r}") from err
 
 
+class _DuplicateKey(ValueError):
+    pass
+
+
+def _unique_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    """A JSON object, refused when a key repeats (``json`` keeps the last silently: a second
+    ``"poses"`` list dropped the first)."""
+    out: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in out:
+            raise _DuplicateKey(repr(key))
+        out[key] = value
+    return out
+
+
 def _from_doc(path: Path, doc: Mapping[str, Any]) -> Journal:
     settings = CaptureSettings.from_dict(_get(doc, "settings", dict))
     journal = Journal(
@@ -222,6 +240,8 @@ def _from_doc(path: Path, doc: Mapping[str, Any]) -> Journal:
         _get(doc, "started_utc", str),
         runs=list(_get(doc, "runs", list)),
     )
+    if not all(isinstance(run, dict) for run in journal.runs):
+        raise ConfigError("runs: each run must be an object")
     for i, entry in enumerate(_get(doc, "poses", list), start=1):
         journal.poses.append(_pose(entry, f"pose {i}", settings.seats))
     for i, entry in enumerate(doc.get("undone", []), start=1):  # absent before undo existed
@@ -294,17 +314,24 @@ def _seat(entry: Mapping[str, Any], where: str, seats: Sequence[str]) -> str:
     return str(seat)
 
 
+#: Largest magnitude of a journal number: far beyond any reading, time or duration, and a float.
+NUMBER_LIMIT = 1e15
+
+
 def _number(entry: Mapping[str, Any], key: str, where: str) -> float:
-    value = entry.get(key)
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise ConfigError(f"{where}: {key} must be a finite number, got {value!r}")
+    value: Any = entry.get(key)
+    number = isinstance(value, int | float) and not isinstance(value, bool)
+    if not number or abs(value) > NUMBER_LIMIT or not math.isfinite(value):
+        shown = repr(value) if len(repr(value)) <= 40 else f"{repr(value)[:20]}... (too large)"
+        raise ConfigError(f"{where}: {key} must be a finite number, got {shown}")
     return float(value)
 
 
 def _count(entry: Mapping[str, Any], key: str, where: str) -> int:
     value = entry.get(key)
-    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-        raise ConfigError(f"{where}: {key} must be an integer >= 0, got {value!r}")
+    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= NUMBER_LIMIT:
+        shown = repr(value) if len(repr(value)) <= 40 else f"{repr(value)[:20]}... (too large)"
+        raise ConfigError(f"{where}: {key} must be an integer >= 0, got {shown}")
     return value
 
 

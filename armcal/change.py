@@ -76,9 +76,14 @@ class Comparison:
             parts[-1] += f" and {len(self.moved) - SHOWN} more parameters"
         if self.f_far_above_floor:
             assert self.f_previous_on_new_mm is not None and self.floor_mm is not None
+            ratio = (
+                f"{self.f_previous_on_new_mm / self.floor_mm:.1f} x"
+                if self.floor_mm > 0
+                else "above"
+            )
             parts.append(
                 f"F of the previous parameters on these poses {self.f_previous_on_new_mm:.4f} mm, "
-                f"{self.f_previous_on_new_mm / self.floor_mm:.1f} x the new {self.floor_mm:.4f} mm"
+                f"{ratio} the new {self.floor_mm:.4f} mm"
             )
         return f"arm has changed since {self.since}: " + "; ".join(parts)
 

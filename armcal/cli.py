@@ -20,7 +20,7 @@ from contextlib import nullcontext
 
 from armcal.base import exit_status, termination
 from armcal.base.blas import limit_blas_threads
-from armcal.base.errors import ArmcalError, NoHardwareError
+from armcal.base.errors import ArmcalError, NoHardwareError, SecondaryOutputError
 from armcal.base.outputs import claim
 
 #: Subcommand: (its module, its one-line help).
@@ -96,6 +96,10 @@ def _status(args: argparse.Namespace) -> int:
         args.error = str(err)
         print(f"armcal {args.command}: error: {err}", file=sys.stderr)
         return exit_status.NO_HARDWARE
+    except SecondaryOutputError as err:
+        args.error = str(err)
+        print(f"armcal {args.command}: error: {err}", file=sys.stderr)
+        return exit_status.SECONDARY_OUTPUT_FAILED
     except ArmcalError as err:
         args.error = str(err)
         print(f"armcal {args.command}: error: {err}", file=sys.stderr)

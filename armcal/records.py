@@ -168,6 +168,12 @@ class Records:
 
     def __init__(self, path: str | Path | None = None) -> None:
         self.path = Path(path) if path is not None else default_path()
+        if (path is not None or "ARMCAL_DB" in os.environ) and not self.path.parent.is_dir():
+            # as for --out: a folder the user named and that is not there is a typo, not a
+            # folder to make (only the default one, under the user's data folder, is made)
+            raise ConfigError(
+                f"records database {self.path}: the folder {self.path.parent} does not exist"
+            )
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self._db = sqlite3.connect(self.path, timeout=BUSY_TIMEOUT_S, isolation_level=None)
@@ -175,10 +181,11 @@ class Records:
             raise ConfigError(f"records database {self.path}: cannot open: {err}") from err
         self._db.row_factory = sqlite3.Row
         try:
+            self._check_ours()  # before WAL mode, which rewrites the file's header
             self._db.execute("PRAGMA journal_mode=WAL")
             self._db.execute("PRAGMA synchronous=FULL")
             self._migrate()
-        except sqlite3.DatabaseError as err:
+        except sqlite3.Error as err:
             self._db.close()
             raise ConfigError(f"records database {self.path}: {err}") from err
 
@@ -200,6 +207,28 @@ class Records:
             self._db.execute("ROLLBACK")
             raise
         self._db.execute("COMMIT")
+
+    def _check_ours(self) -> None:
+        """Refuse a database of another tool (tables, no schema version of ours), or one whose
+        records table lacks the columns of its version: nothing is changed in it."""
+        version = self._version()
+        tables = {
+            row[0] for row in self._db.execute("SELECT name FROM sqlite_master WHERE type='table'")
+        }
+        if version == 0 and tables:
+            raise ConfigError(
+                f"records database {self.path}: holds tables of another tool "
+                f"({', '.join(sorted(tables))}), not armcal records; give --db another file"
+            )
+        if version == SCHEMA_VERSION:
+            columns = {row[1] for row in self._db.execute("PRAGMA table_info(records)")}
+            missing = [c for c in _COLUMNS if c not in columns]
+            if missing:
+                raise ConfigError(
+                    f"records database {self.path}: its records table lacks column(s) "
+                    f"{', '.join(missing)}: damaged, or not written by armcal; give --db "
+                    "another file"
+                )
 
     def _version(self) -> int:
         return int(self._db.execute("PRAGMA user_version").fetchone()[0])
@@ -224,8 +253,26 @@ class Records:
     def schema_version(self) -> int:
         return self._version()
 
+    @contextmanager
+    def _said(self, doing: str) -> Iterator[None]:
+        """sqlite's errors (a corrupt file, a missing column, a read-only or full disk) and
+        rows of another tool as one message naming the database and what to do."""
+        try:
+            yield
+        except (sqlite3.Error, KeyError, IndexError, TypeError, ValueError) as err:
+            if isinstance(err, ConfigError):
+                raise
+            raise ConfigError(
+                f"records database {self.path}: cannot {doing}: {err}; is it an armcal records "
+                "database, on a writable disk with room? (--db names another)"
+            ) from err
+
     def add(self, record: Record) -> int:
         """Record one job in a single transaction; returns its id."""
+        with self._said("record the job"):
+            return self._add(record)
+
+    def _add(self, record: Record) -> int:
         placeholders = ", ".join("?" * len(_COLUMNS))
         with self._transaction() as db:
             cursor = db.execute(
@@ -236,10 +283,11 @@ class Records:
 
     def get(self, record_id: int) -> Record:
         """:raises ConfigError: no such record."""
-        row = self._db.execute("SELECT * FROM records WHERE id = ?", (record_id,)).fetchone()
-        if row is None:
-            raise ConfigError(f"no record {record_id} in {self.path}")
-        return _record(row)
+        with self._said("read the records"):
+            row = self._db.execute("SELECT * FROM records WHERE id = ?", (record_id,)).fetchone()
+            if row is None:
+                raise ConfigError(f"no record {record_id} in {self.path}")
+            return _record(row)
 
     def list(self, arm: str | None = None, kind: str | None = None) -> list[Record]:
         """Records, oldest first; only ``arm``'s and only of ``kind`` when given."""
@@ -248,7 +296,9 @@ class Records:
             query, args = query + " AND arm = ?", [*args, arm]
         if kind is not None:
             query, args = query + " AND kind = ?", [*args, kind]
-        with closing(self._db.execute(query + " ORDER BY id", args)) as cursor:
+        with self._said("read the records"), closing(
+            self._db.execute(query + " ORDER BY id", args)
+        ) as cursor:
             return [_record(row) for row in cursor]
 
     def previous_calibration(

@@ -89,6 +89,32 @@ def _from_doc(doc: dict, where: str) -> ParameterFile:
         raise
     except ArmcalError as err:
         raise DataFileError(where, str(err)) from err
+    if not printable_name(arm["name"]):
+        name = arm["name"]
+        raise DataFileError(where, f"[arm] name {name!r}: empty, or holds control characters")
     identification = doc.get("identification", {})
+    if not isinstance(identification, dict):
+        raise DataFileError(
+            where, f"[identification] must be a table, got {type(identification).__name__}"
+        )
+    for key, kind in IDENTIFICATION_TYPES.items():
+        if key in identification and not isinstance(identification[key], kind):
+            raise DataFileError(where, f"[identification] {key} must be a {kind.__name__}")
     extra = {k: v for k, v in doc.items() if k not in ("arm", "parameters", "identification")}
     return ParameterFile(np.asarray(x), arm["name"], dict(identification), extra)
+
+
+#: The types of the ``[identification]`` keys armcal reads back.
+IDENTIFICATION_TYPES: dict[str, type] = {
+    "data_sha256": str,
+    "algorithm": str,
+    "length_references_mm": dict,
+    "held_fixed": list,
+    "excluded_poses": list,
+}
+
+
+def printable_name(name: str) -> bool:
+    """A name for a table or a header: not blank, and no control characters (a newline in an
+    arm name broke the history table)."""
+    return bool(name.strip()) and all(ch.isprintable() for ch in name)

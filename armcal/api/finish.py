@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
-from collections.abc import Mapping, Sequence
+import os
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -16,6 +17,8 @@ from typing import Any
 import numpy as np
 
 from armcal import __version__
+from armcal.base import termination
+from armcal.base.errors import ArmcalError, OutputError, SecondaryOutputError
 from armcal.calib.identify import Identification
 from armcal.calib.objective import objective
 from armcal.calib.paramfile import ParameterFile, write_parameter_file
@@ -24,7 +27,7 @@ from armcal.calib.profile import ArmProfile
 from armcal.calib.residuals import LengthReference
 from armcal.change import Comparison, compare
 from armcal.events import Emitter
-from armcal.records import Record, Records
+from armcal.records import Record, Records, default_path
 
 
 def parameter_file(
@@ -120,25 +123,68 @@ def _header(profile: ArmProfile, serials: Sequence[int | None] | None, operator:
 
 
 def _check_report_folder(outputs: Outputs) -> None:
-    """A report folder that cannot be made stops the job before any file is written."""
+    """A report folder that cannot be made, or that is the parameter file, holds it or the
+    records database, stops the job before any file is written."""
     from armcal.report.writer import check_folder
 
+    db = (outputs.db or default_path()) if outputs.record else None
+    paper = outputs.parameter_file
+    if db is not None and paper is not None and os.path.realpath(paper) == os.path.realpath(db):
+        raise OutputError(
+            f"{paper} is both the parameter file and the records database (--db): give them "
+            "different names"
+        )
     folder = outputs.report_folder()
-    if folder is not None:
-        check_folder(folder)
+    if folder is None:
+        return
+    check_folder(folder)
+    where = Path(os.path.realpath(folder))
+    others = {"the parameter file": outputs.parameter_file, "the records database": db}
+    for what, path in others.items():
+        if path is None:
+            continue
+        other = Path(os.path.realpath(path))
+        if other == where or where in other.parents or other in where.parents:
+            raise OutputError(
+                f"report folder {folder}: it would hold or replace {what} {path}; "
+                "give --report another folder"
+            )
 
 
 def _write_and_record(
-    doc: dict[str, Any], record: Record, outputs: Outputs, records: Records | None
-) -> tuple[list[Path], int | None]:
-    from armcal.report.writer import write_report  # matplotlib: only when a report is written
+    doc: dict[str, Any],
+    record: Record,
+    outputs: Outputs,
+    records: Records | None,
+    primary: Callable[[], Path | None] | None = None,
+) -> tuple[list[Path], int | None, Path | None]:
+    """Render the report in memory, then commit: ``primary()`` (the parameter file), the
+    report's files, the record, with Ctrl-C and SIGTERM held back meanwhile. A failure before
+    the commit leaves every old file; one after the primary output is a
+    :class:`SecondaryOutputError` (exit 4) saying what was and was not written."""
+    from armcal.report.writer import render_report, write_files  # matplotlib: only if needed
 
     folder = outputs.report_folder()
-    written = write_report(folder, doc) if folder is not None else []
-    if records is None:
-        return written, None
-    files = {**record.files, "report": None if folder is None else str(folder)}
-    return written, records.add(replace(record, files=files, verdict=doc["header"]["verdict"]))
+    files = render_report(doc) if folder is not None else []
+    written: list[Path] = []
+    record_id = None
+    with termination.signals_held():
+        backup = primary() if primary is not None else None
+        try:
+            if folder is not None:
+                written = write_files(folder, files)
+            if records is not None:
+                paths = {**record.files, "report": None if folder is None else str(folder)}
+                verdict = doc["header"]["verdict"]
+                record_id = records.add(replace(record, files=paths, verdict=verdict))
+        except (ArmcalError, OSError) as err:
+            if primary is None or outputs.parameter_file is None:
+                raise
+            kept = f" (the previous one is {backup})" if backup is not None else ""
+            raise SecondaryOutputError(
+                f"{outputs.parameter_file} is written{kept}, but not everything else: {err}"
+            ) from err
+    return written, record_id, backup
 
 
 def finish(
@@ -186,11 +232,9 @@ def finish(
     )
     with contextlib.ExitStack() as stack:
         # the records open first: a database that cannot be opened stops before any file
+        _check_report_folder(outputs)  # before the records open: they create the database
         records = stack.enter_context(Records(outputs.db)) if outputs.record else None
-        _check_report_folder(outputs)
-        backup = None
-        if out is not None:
-            backup = write_parameter_file(out, parameter_file(result, profile.name, lengths))
+        content = parameter_file(result, profile.name, lengths)
         previous = records.previous_calibration(profile.name, serials) if records else None
         change = compare(previous, record) if previous is not None else None
         doc = calibration_report(
@@ -201,7 +245,13 @@ def finish(
             files=record.files,
             change=None if change is None else change.to_dict(),
         )
-        written, record_id = _write_and_record(doc, record, outputs, records)
+        written, record_id, backup = _write_and_record(
+            doc,
+            record,
+            outputs,
+            records,
+            None if out is None else lambda: write_parameter_file(out, content),
+        )
     done = Finished(doc["header"]["verdict"], out, written, record_id, change, backup)
     emitter.emit(
         "result",
@@ -264,8 +314,9 @@ def finish_verification(
         poses=data,
     )
     with contextlib.ExitStack() as stack:
+        _check_report_folder(outputs)  # before the records open: they create the database
         records = stack.enter_context(Records(outputs.db)) if outputs.record else None
-        written, record_id = _write_and_record(doc, record, outputs, records)
+        written, record_id, _ = _write_and_record(doc, record, outputs, records)
     done = Finished(doc["header"]["verdict"], None, written, record_id, kind="verification")
     emitter.emit("result", passed=bool(verification["passed"]), **done.to_dict())
     return done

@@ -4,6 +4,7 @@
      +-- ConfigError (ValueError)        bad option, profile, bounds, settings
      +-- DataFileError (ValueError)      a pose, parameter or profile file is malformed
      +-- OutputError (OSError)           an output path is refused or cannot be written
+          +-- SecondaryOutputError       the parameter file is written, a report or record not
      +-- IdentificationError             the data cannot support an identification
      +-- DriverError                     encoder I/O (see armcal.drivers.errors for the subtree)
           +-- NoHardwareError            no good sample from the encoders in the allowed time
@@ -45,6 +46,11 @@ class DataFileError(ArmcalError, ValueError):
 
 class OutputError(ArmcalError, OSError):
     """An output is refused (not a regular file, in use, also an input) or cannot be written."""
+
+
+class SecondaryOutputError(OutputError):
+    """The primary output (the parameter file) is written, a secondary one (the report, the
+    record) failed after it: the command exits 4 and says which is which."""
 
 
 class IdentificationError(ArmcalError):

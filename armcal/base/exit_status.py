@@ -6,6 +6,8 @@
      ended while a manual seat change waited for Enter; the journal keeps the poses)
 3    hardware never answered: no good sample from the encoders in the allowed time (also
      mid-run: 20 s without one; the journal keeps the poses)
+4    the parameter file is written, but a secondary output (the report, the record) failed
+     after it; the message says which (docs/robustness.md, "Outputs")
 130  interrupted by Ctrl-C (SIGINT); the journal keeps what was captured
 143  terminated by SIGTERM; the journal keeps what was captured
 """
@@ -16,5 +18,6 @@ DONE = 0
 VERIFICATION_FAILED = 1
 BAD_INPUT = 2
 NO_HARDWARE = 3
+SECONDARY_OUTPUT_FAILED = 4
 INTERRUPTED = 130
 TERMINATED = 143

@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 
 from armcal import api
+from armcal.base.errors import ConfigError
 from armcal.base.outputs import CommandFiles
 from armcal.commands.acquire import (
     acquire_inputs,
@@ -60,6 +61,13 @@ def run(args: argparse.Namespace) -> int:
     emitter = job_emitter(args, "calibrate")
     capture = capture_settings(args)
     api.check_capture_plan(capture, settings)  # before a simulator starts
+    for ref in lengths:
+        missing = [s for s in (ref.first, ref.second) if s not in capture.seats]
+        if missing:
+            raise ConfigError(
+                f"--length {ref.label()} names seat {missing[0]}, which --seats "
+                f"{','.join(capture.seats)} does not capture"
+            )
     journal = args.journal or api.default_journal(args.out)
     with (
         encoder_source(args, capture, lengths_dict(args.length), profile) as source,

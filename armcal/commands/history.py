@@ -13,7 +13,7 @@ import argparse
 from armcal import api
 from armcal.calib.parameters import NAMES, UNITS
 from armcal.change import MOVE_SIGMAS
-from armcal.commands.common import print_json
+from armcal.commands.common import integer_in, print_json
 from armcal.records import Record
 from armcal.records import default_path as records_path
 
@@ -22,7 +22,11 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.description = __doc__
     parser.add_argument("--arm", metavar="NAME", help="only this arm's records (profile name)")
     parser.add_argument(
-        "--compare", nargs=2, type=int, metavar=("A", "B"), help="compare records A and B"
+        "--compare",
+        nargs=2,
+        type=integer_in(1, 2**63 - 1),  # a record id is an SQLite integer
+        metavar=("A", "B"),
+        help="compare records A and B",
     )
     parser.add_argument("--db", metavar="PATH", help="records database")
     parser.add_argument("--json", action="store_true", help="print one JSON object")

@@ -1,0 +1,176 @@
+"""Issue 18's hostile inputs, second round, through the real command line: each ends with a
+message and its documented exit status, no traceback, and the folder's files as they were when
+the status is not 0 (the helpers of ``test_hostile_inputs``)."""
+
+from __future__ import annotations
+
+import json
+import os
+import sqlite3
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from test_hostile_inputs import GOOD_JOURNAL, refused
+from test_hostile_inputs import work as hostile_work
+
+from armcal import cli
+from armcal.base import exit_status
+from armcal.records import SCHEMA_VERSION
+
+SOLVE = ["--algo", "lm", "--holdout", "0"]
+
+
+@pytest.fixture()
+def work(tmp_path: Path) -> Path:
+    """The folder of ``test_hostile_inputs``: a good pose file, parameter file and profile."""
+    return hostile_work.__wrapped__(tmp_path)
+
+
+def verify_argv(work: Path, *extra: str) -> list[str]:
+    params, poses, db = (str(work / name) for name in ("params.toml", "poses.csv", "r.sqlite"))
+    return ["verify", "--params", params, "--poses", poses, "--db", db, *extra]
+
+
+def solve(work: Path, *extra: str) -> list[str]:
+    return ["solve", str(work / "poses.csv"), *SOLVE, "--length", "A-B=300", *extra]
+
+
+@pytest.mark.parametrize("value", ["5", '"fitted"', "[1, 2]"])
+@pytest.mark.parametrize("command", ["fk", "verify"])
+def test_an_identification_that_is_not_a_table_is_refused(work, capsys, value, command):
+    text = (work / "params.toml").read_text().replace("[identification]", "[identification_old]")
+    (work / "params.toml").write_text(f"identification = {value}\n" + text)
+    argv = {
+        "fk": ["fk", "--params", str(work / "params.toml"), "--poses", str(work / "poses.csv")],
+        "verify": verify_argv(work),
+    }[command]
+    err = refused(argv, capsys, work)
+    assert "[identification] must be a table" in err
+
+
+@pytest.mark.parametrize("name", ["", "   ", "arm\\nB", "arm\\u0007"])
+def test_an_arm_name_empty_or_with_control_characters_is_refused(work, capsys, name):
+    text = (work / "params.toml").read_text()
+    start = text.index("[arm]")
+    end = text.index("\n", text.index("name", start))
+    (work / "params.toml").write_text(text[:start] + f'[arm]\nname = "{name}"' + text[end:])
+    argv = ["fk", "--params", str(work / "params.toml"), "--poses", str(work / "poses.csv")]
+    assert "empty, or holds control characters" in refused(argv, capsys, work)
+
+
+@pytest.mark.parametrize(
+    "place",
+    [
+        ("poses", 0, "readings_deg", 2),
+        ("poses", 0, "timestamp_s"),
+        ("settings", "hold_s"),
+        ("poses", 0, "stillness", "samples"),
+        ("settings", "poses_per_seat"),
+    ],
+)
+def test_a_401_digit_number_in_a_journal_is_refused(work, capsys, place):
+    doc = json.loads(json.dumps(GOOD_JOURNAL))
+    node = doc
+    for key in place[:-1]:
+        node = node[key]
+    node[place[-1]] = 10**400
+    (work / "j.json").write_text(json.dumps(doc))
+    argv = verify_argv(work, "--fit-journal", str(work / "j.json"))
+    err = refused(argv, capsys, work)
+    key = place[-1] if isinstance(place[-1], str) else f"[{place[-1]}]"
+    assert f"{key} must be" in err and len(err) < 600
+
+
+def test_a_duplicate_key_or_a_format_version_not_an_integer_in_a_journal_is_refused(work, capsys):
+    text = json.dumps(GOOD_JOURNAL)
+    argv = verify_argv(work, "--fit-journal", str(work / "j.json"))
+    (work / "j.json").write_text(text[:-1] + ', "poses": []}')
+    assert "key 'poses' given twice" in refused(argv, capsys, work)
+    for version in ("true", "1.0"):
+        bad = text.replace('"format_version": 1', f'"format_version": {version}')
+        (work / "j.json").write_text(bad)
+        assert "format_version" in refused(argv, capsys, work)
+
+
+def test_history_compare_of_an_id_beyond_sqlite_is_refused(work, capsys):
+    argv = ["history", "--db", str(work / "r.sqlite"), "--compare", "1", "9" * 23]
+    assert "is not in 1.." in refused(argv, capsys, work)
+
+
+@pytest.mark.parametrize("damage", ["corrupt", "no column", "another tool"])
+def test_a_records_database_that_is_not_ours_is_named_and_nothing_is_written(work, capsys, damage):
+    db = work / "r.sqlite"
+    if damage == "corrupt":
+        db.write_bytes(b"SQLite format 3\x00" + os.urandom(3000))
+    else:
+        with sqlite3.connect(db) as con:
+            if damage == "no column":
+                con.execute("CREATE TABLE records (id INTEGER PRIMARY KEY, kind TEXT)")
+                con.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
+            else:
+                con.execute("CREATE TABLE other (x)")
+        con.close()
+    err = refused(solve(work, "--out", str(work / "new.toml"), "--db", str(db)), capsys, work)
+    assert f"records database {db}" in err
+    assert refused(["history", "--db", str(db)], capsys, work)
+
+
+def test_a_records_folder_that_does_not_exist_is_refused(work, capsys, monkeypatch):
+    missing = work / "nope" / "deeper" / "r.sqlite"
+    argv = solve(work, "--out", str(work / "new.toml"), "--db", str(missing))
+    assert "does not exist" in refused(argv, capsys, work)
+    monkeypatch.setenv("ARMCAL_DB", str(missing))
+    assert "does not exist" in refused(solve(work, "--out", str(work / "new.toml")), capsys, work)
+    assert not (work / "nope").exists()
+
+
+def test_the_parameter_file_as_the_records_database_is_refused(work, capsys):
+    db = work / "rec.sqlite"
+    assert cli.main(solve(work, "--out", str(work / "first.toml"), "--db", str(db))) == 0
+    capsys.readouterr()
+    err = refused(solve(work, "--out", str(db), "--db", str(db)), capsys, work)
+    assert "both the parameter file and the records database" in err
+    assert cli.main(["history", "--db", str(db)]) == 0
+
+
+@pytest.mark.parametrize("report", ["same", "under", "dangling", "loop", "name_max", "path_max"])
+def test_a_report_folder_that_cannot_be_is_refused_before_any_file(work, capsys, report):
+    out = work / "params.toml"
+    folder = {
+        "same": out,
+        "under": work / "params.toml" / "r",
+        "dangling": work / "gone",
+        "loop": work / "loop",
+        "name_max": work / ("r" * 300),
+        "path_max": work / ("r/" * 2100),
+    }[report]
+    if report == "dangling":
+        os.symlink(work / "nowhere", folder)
+    if report == "loop":
+        os.symlink(folder, folder)
+    argv = solve(work, "--out", str(out), "--db", str(work / "r.sqlite"), "--report", str(folder))
+    err = refused(argv, capsys, work)
+    assert "report folder" in err and len(err) < 800
+
+
+def test_a_report_that_fails_after_the_parameter_file_exits_4_saying_so(work, capsys):
+    out = work / "new.toml"
+    folder = work / "rep"
+    folder.mkdir()
+    (folder / "report.html").mkdir()  # the last file of the report cannot be written
+    argv = solve(work, "--out", str(out), "--db", str(work / "r.sqlite"), "--report", str(folder))
+    assert cli.main(argv) == exit_status.SECONDARY_OUTPUT_FAILED
+    err = capsys.readouterr().err
+    assert f"{out} is written, but not everything else: report" in err
+    assert "Traceback" not in err and out.exists()
+
+
+def test_a_bar_naming_a_seat_not_captured_is_refused_before_the_capture(tmp_path):
+    argv = ["calibrate", "--simulate", "--seats", "A,B", "--length", "A-C=300"]
+    command = [sys.executable, "-m", "armcal", *argv, "--out", str(tmp_path / "p.toml")]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2 and "Traceback" not in done.stderr, done.stderr[-2000:]
+    assert "names seat C" in done.stderr
+    assert list(tmp_path.iterdir()) == []
