@@ -18,7 +18,7 @@ import signal
 import socket
 import subprocess
 import tomllib
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Collection, Iterator
 from importlib import resources
 from pathlib import Path
 
@@ -415,20 +415,32 @@ GOOD_CAN = {
 }
 
 
-def mutations(doc: object, rng: random.Random, n: int) -> Iterator[object]:
-    """``n`` copies of ``doc``, each with one field replaced by a wrong value or removed."""
-    places = list(_places(doc))
+def _kind(value: object) -> str:
+    if isinstance(value, bool):
+        return "bool"
+    return "number" if isinstance(value, int | float) else type(value).__name__
+
+
+def mutations(
+    doc: object, rng: random.Random, n: int, valid: Collection[tuple] = ()
+) -> Iterator[tuple[object, tuple]]:
+    """``n`` copies of ``doc``, each with one field replaced by a value of another type (or,
+    for a number, ``nan``/``inf``/``2**70``), and the place changed. Each copy must be
+    refused, except at the places in ``valid`` (a key that takes several types, named with
+    the reason by the caller)."""
+    places = [p for p in _places(doc) if p not in valid]
     for _ in range(n):
         copy = json.loads(json.dumps(doc))
         *parents, key = rng.choice(places)
         node = copy
         for k in parents:
             node = node[k]
-        if isinstance(node, dict) and rng.random() < 0.2:
-            del node[key]
-        else:
-            node[key] = rng.choice(WRONG)
-        yield copy
+        kind = _kind(node[key])
+        wrong = [w for w in WRONG if _kind(w) != kind and not (kind == "number" and w is True)]
+        if kind == "number":
+            wrong += [float("nan"), float("inf")]
+        node[key] = rng.choice(wrong)
+        yield copy, (*parents, key)
 
 
 def _places(doc: object, prefix: tuple = ()) -> Iterator[tuple]:
@@ -442,10 +454,13 @@ def _places(doc: object, prefix: tuple = ()) -> Iterator[tuple]:
 
 def test_mutated_journals_are_refused_as_malformed(tmp_path):
     path = tmp_path / "j.json"
-    for doc in mutations(GOOD_JOURNAL, random.Random(11), 400):
+    # max_poll_s is null for CAN samples, a number for serial ones
+    valid = {("poses", 0, "stillness", "max_poll_s")}
+    for doc, place in mutations(GOOD_JOURNAL, random.Random(11), 400, valid):
         path.write_text(json.dumps(doc))
-        with contextlib.suppress(DataFileError):  # anything else escapes and fails the test
+        with pytest.raises(DataFileError):  # accepted, or anything else, fails
             read_journal(path)
+            print("accepted:", place)
 
 
 def test_a_journal_reading_that_is_not_a_number_is_named_by_its_place(tmp_path):
@@ -459,16 +474,22 @@ def test_a_journal_reading_that_is_not_a_number_is_named_by_its_place(tmp_path):
 
 @pytest.mark.parametrize("good", [GOOD_SERIAL, GOOD_CAN], ids=["serial", "can"])
 def test_mutated_encoder_sections_are_refused_by_key(good):
-    for doc in mutations(good, random.Random(12), 400):
-        with contextlib.suppress(ConfigError):
+    # python-can takes integer channels (kvaser 0, pcan); direction may be one sign for all;
+    # a heartbeat timeout may be absent (null: not watched)
+    valid = {("can", "channel"), ("direction",), ("can", "heartbeat_timeout_s")}
+    for doc, place in mutations(good, random.Random(12), 400, valid):
+        with pytest.raises(ConfigError):
             backend, kwargs = parse_section(doc)
             armcal.drivers.source_class(backend)(**kwargs)  # validates, does not open
+            print("accepted:", place)
 
 
 def test_mutated_profiles_are_refused_by_key():
-    for doc in mutations(tomllib.loads(PROFILE), random.Random(13), 400):
-        with contextlib.suppress(ConfigError):
+    valid = {("arm", "description")}  # free text armcal does not read
+    for doc, place in mutations(tomllib.loads(PROFILE), random.Random(13), 400, valid):
+        with pytest.raises(ConfigError):
             profile_from_dict(doc, "mutated")
+            print("accepted:", place)
 
 
 # --- options -------------------------------------------------------------------------------------
