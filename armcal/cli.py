@@ -13,10 +13,13 @@ when the command writes files, ``files`` to a callable returning its
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
+import os
+import signal
 import sys
+import threading
 from collections.abc import Sequence
-from contextlib import nullcontext
 
 from armcal.base import exit_status, termination
 from armcal.base.blas import limit_blas_threads
@@ -78,16 +81,34 @@ def main(argv: list[str] | None = None) -> int:
     limit_blas_threads()
     args = build_parser(argv).parse_args(argv)
     status = _status(args)
+    if argv is None and threading.current_thread() is threading.main_thread():
+        # the program's status is decided and every output written: a signal from now on (in
+        # the interpreter's exit) must not turn it into 130 or 143
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
     emitter = getattr(args, "emitter", None)  # a job's event stream ends with its exit status
     if emitter is not None:
-        emitter.emit("end", status=status, error=getattr(args, "error", None))
+        try:
+            emitter.emit("end", status=status, error=getattr(args, "error", None))
+        except BrokenPipeError:
+            _drop_stdout()
     return status
+
+
+def _drop_stdout() -> None:
+    """stdout's reader has gone (``| head -1``): what is left for it goes to /dev/null, so the
+    interpreter's exit does not print a BrokenPipeError as it flushes."""
+    with contextlib.suppress(OSError, ValueError):
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
 
 
 def _status(args: argparse.Namespace) -> int:
     files = getattr(args, "files", None)
     try:
-        with termination.handling_sigterm(), claim(files(args)) if files else nullcontext():
+        claimed = claim(files(args)) if files else contextlib.nullcontext()
+        with termination.handling_sigterm(), claimed:
             status = int(args.func(args) or 0)
         if termination.received():  # a run that caught it and saved its journal
             raise termination.Terminated()
@@ -104,9 +125,10 @@ def _status(args: argparse.Namespace) -> int:
         args.error = str(err)
         print(f"armcal {args.command}: error: {err}", file=sys.stderr)
         return exit_status.BAD_INPUT
-    except BrokenPipeError:  # output piped into head and the like: not an error of ours
-        sys.stderr.close()
-        return exit_status.DONE
+    except BrokenPipeError:  # stdout piped into head and the like, which has ended
+        _drop_stdout()
+        args.error = "stdout closed"
+        return exit_status.STDOUT_CLOSED
     except KeyboardInterrupt:
         if termination.received():
             args.error = "terminated (SIGTERM)"

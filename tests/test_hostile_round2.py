@@ -6,12 +6,14 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import sqlite3
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+from child_helpers import start_armcal
 from test_hostile_inputs import GOOD_JOURNAL, refused
 from test_hostile_inputs import work as hostile_work
 
@@ -174,3 +176,31 @@ def test_a_bar_naming_a_seat_not_captured_is_refused_before_the_capture(tmp_path
     assert done.returncode == 2 and "Traceback" not in done.stderr, done.stderr[-2000:]
     assert "names seat C" in done.stderr
     assert list(tmp_path.iterdir()) == []
+
+
+FAST = ["--sim-move-s", "0.1", "--sim-hold-s", "0.2", "--sim-transit-s", "0.4", "--hold-s", "0.1"]
+
+
+def test_events_into_a_pipe_closed_early_end_quietly_with_status_141(tmp_path):
+    argv = ["acquire", "--simulate", *FAST, "--poses-per-seat", "3", "--events", "json"]
+    line = " ".join([sys.executable, "-m", "armcal", *argv, "--journal", str(tmp_path / "j.json")])
+    done = subprocess.run(
+        ["bash", "-c", f"{line} | head -1 >/dev/null; exit ${{PIPESTATUS[0]}}"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == exit_status.STDOUT_CLOSED, done.stderr[-2000:]
+    assert "Error" not in done.stderr and "Traceback" not in done.stderr, done.stderr[-2000:]
+
+
+def test_sigterm_after_the_end_event_keeps_the_status_decided(tmp_path):
+    argv = ["acquire", "--simulate", *FAST, "--poses-per-seat", "2", "--events", "json"]
+    child = start_armcal([*argv, "--journal", str(tmp_path / "j.json")])
+    assert child.stdout is not None
+    for line in child.stdout:
+        if json.loads(line)["event"] == "end":
+            child.send_signal(signal.SIGTERM)
+            break
+    child.communicate(timeout=60)
+    assert child.returncode == exit_status.DONE

@@ -8,6 +8,8 @@
      mid-run: 20 s without one; the journal keeps the poses)
 4    the parameter file is written, but a secondary output (the report, the record) failed
      after it; the message says which (docs/robustness.md, "Outputs")
+141  stdout closed by its reader (``--events json | head -1``): the job stopped quietly, as a
+     SIGPIPE would stop it; the journal keeps what was captured
 130  interrupted by Ctrl-C (SIGINT); the journal keeps what was captured
 143  terminated by SIGTERM; the journal keeps what was captured
 """
@@ -20,4 +22,5 @@ BAD_INPUT = 2
 NO_HARDWARE = 3
 SECONDARY_OUTPUT_FAILED = 4
 INTERRUPTED = 130
+STDOUT_CLOSED = 141
 TERMINATED = 143
