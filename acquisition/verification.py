@@ -16,6 +16,7 @@ from pathlib import Path
 from armcal.acquisition.journal import Journal, read_journal
 from armcal.base.clock import utc_now
 from armcal.base.errors import ConfigError
+from armcal.base.figures import figure
 from armcal.calib.paramfile import ParameterFile, read_parameter_file
 from armcal.calib.posedata import PoseData
 from armcal.calib.profile import ArmProfile
@@ -150,7 +151,8 @@ def outcome_lines(outcome: VerificationOutcome) -> list[str]:
     for b in v.lengths:
         lines.append(
             f"  length {b.placement}: {b.measured_mm:.4f} mm, certified {b.certified_mm:.4f} mm,"
-            f" error {b.error_mm * 1000:+.1f} um (tolerance {v.tol_length_mm * 1000:.1f} um)"
+            f" error {figure(b.error_mm * 1000, '+.1f')} um"
+            f" (tolerance {v.tol_length_mm * 1000:.1f} um)"
             f" {'pass' if b.passed else 'FAIL'}"
         )
     lines += [f"warning: {w}" for w in outcome.warnings]

@@ -289,10 +289,13 @@ def identify(
     if holdout is None:
         notes.append("no poses held out: the result is not validated")
     elif after["holdout"].objective_mm >= before["holdout"].objective_mm:
+        shown_after = f"{after['holdout'].objective_mm:.4f}"
+        shown_before = f"{before['holdout'].objective_mm:.4f}"
+        # compared as printed: "worse than (2.6216 vs 2.6216)" read as a contradiction
+        worse = "worse than" if float(shown_after) > float(shown_before) else "no better than"
         raise IdentificationError(
-            "the fit is worse than nominal on held-out poses "
-            f"(F {after['holdout'].objective_mm:.4f} mm after vs "
-            f"{before['holdout'].objective_mm:.4f} mm before): collect more poses, "
+            f"the fit is {worse} nominal on held-out poses "
+            f"(F {shown_after} mm after vs {shown_before} mm before): collect more poses, "
             "spread over the whole joint range, in more than one seat"
         )
     if refines and holdout is not None:

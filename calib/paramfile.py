@@ -34,7 +34,7 @@ import tomli_w
 from armcal.base.atomicfile import atomic_write_bytes
 from armcal.base.clock import utc_now
 from armcal.base.errors import ArmcalError, DataFileError
-from armcal.base.inputfiles import read_toml
+from armcal.base.inputfiles import printable_name, read_toml
 from armcal.calib.parameters import from_table, to_table
 
 
@@ -113,8 +113,3 @@ IDENTIFICATION_TYPES: dict[str, type] = {
     "excluded_poses": list,
 }
 
-
-def printable_name(name: str) -> bool:
-    """A name for a table or a header: not blank, and no control characters (a newline in an
-    arm name broke the history table)."""
-    return bool(name.strip()) and all(ch.isprintable() for ch in name)

@@ -21,7 +21,7 @@ import numpy as np
 
 from armcal.base.atomicfile import atomic_write_bytes
 from armcal.base.errors import DataFileError
-from armcal.base.inputfiles import read_input_text
+from armcal.base.inputfiles import printable_name, read_input_text
 from armcal.calib.posedata import READING_LIMIT_DEG, PoseData
 
 THETA_COLUMNS = tuple(f"theta{i}" for i in range(1, 7))
@@ -52,7 +52,11 @@ def _read_rows(path: str | Path, rows) -> PoseData:
             continue
         readings.append([_reading(path, line, name, row, columns[name]) for name in THETA_COLUMNS])
         if seat_column in columns:
-            seats.append(_cell(path, line, seat_column, row, columns[seat_column]))
+            seat = _cell(path, line, seat_column, row, columns[seat_column])
+            if not printable_name(seat):  # a quoted newline broke the history table
+                why = f"seat label {seat!r} holds control characters"
+                raise DataFileError(path, why, line=line, column=seat_column)
+            seats.append(seat)
     if not readings:
         raise DataFileError(path, "no poses after the header row", line=rows.line_num or 1)
     return PoseData(np.array(readings), np.array(seats) if seats else None)

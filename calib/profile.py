@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from armcal.base.errors import ConfigError
-from armcal.base.inputfiles import read_toml
+from armcal.base.inputfiles import printable_name, read_toml
 from armcal.calib.parameters import NAMES, from_table
 
 DEFAULT_PROFILE = "table1"
@@ -78,9 +78,15 @@ def profile_from_dict(doc: dict, source: str) -> ArmProfile:
     if outside.size:
         raise ConfigError(f"{source}: nominal lies outside its own bounds for {_names(outside)}")
     tol = arm.get("tol_point_mm")
-    if tol is not None and (isinstance(tol, bool) or not isinstance(tol, int | float) or tol <= 0):
-        raise ConfigError(f"{source}: [arm] tol_point_mm must be a positive number (mm): {tol!r}")
-    return ArmProfile(arm["name"], nominal, lower, upper, source, tol)
+    number = isinstance(tol, int | float) and not isinstance(tol, bool)
+    if tol is not None and not (number and 0 < tol <= 100.0):  # nan and inf fail too
+        raise ConfigError(
+            f"{source}: [arm] tol_point_mm must be a positive number up to 100 (mm): {tol!r}"
+        )
+    name = arm["name"]
+    if not printable_name(name):
+        raise ConfigError(f"{source}: [arm] name {name!r}: empty, or holds control characters")
+    return ArmProfile(name, nominal, lower, upper, source, tol)
 
 
 def _names(indices: np.ndarray) -> str:

@@ -204,3 +204,27 @@ def test_sigterm_after_the_end_event_keeps_the_status_decided(tmp_path):
             break
     child.communicate(timeout=60)
     assert child.returncode == exit_status.DONE
+
+
+@pytest.mark.parametrize("tol", ["nan", "inf", "-inf", "1e9"])
+def test_a_profile_tolerance_that_is_not_finite_is_refused(work, capsys, tol):
+    text = (work / "arm.toml").read_text().replace("[arm]\n", f"[arm]\ntol_point_mm = {tol}\n", 1)
+    (work / "arm.toml").write_text(text)
+    argv = ["fk", "--profile", str(work / "arm.toml"), "--poses", str(work / "poses.csv")]
+    assert "tol_point_mm must be a positive number" in refused(argv, capsys, work)
+
+
+def test_a_seat_label_with_a_newline_is_refused(work, capsys):
+    text = (work / "poses.csv").read_text().splitlines()
+    text[1] = text[1].rsplit(",", 1)[0] + ',"A\nB"'
+    (work / "poses.csv").write_text("\n".join(text) + "\n")
+    err = refused(["solve", str(work / "poses.csv"), "--out", str(work / "n.toml")], capsys, work)
+    assert "holds control characters" in err
+
+
+def test_no_negative_zero_is_printed_as_a_figure(work, capsys):
+    argv = solve(work, "--out", str(work / "n.toml"), "--db", str(work / "r.sqlite"))
+    assert cli.main(argv) == 0
+    out = capsys.readouterr().out
+    assert "-0.00" not in out and "nan" not in out and " inf" not in out
+    assert "length A-B: error" in out

@@ -76,3 +76,9 @@ def read_toml(path: str | Path) -> dict[str, Any]:
         raise DataFileError(path, f"not valid TOML: {err}") from err
     except RecursionError:
         raise DataFileError(path, "not valid TOML: nested too deeply") from None
+
+
+def printable_name(name: str) -> bool:
+    """A name for a table or a header (an arm's, a seat's): not blank, and no control
+    characters (a newline in an arm name broke the history table)."""
+    return bool(name.strip()) and name.isprintable()

@@ -6,6 +6,7 @@ import argparse
 
 from armcal import api
 from armcal.api import Finished
+from armcal.base.figures import figure
 from armcal.base.outputs import CommandFiles
 from armcal.calib.identify import ALGORITHMS, Identification, IdentifySettings
 from armcal.calib.residuals import LengthReference
@@ -123,8 +124,8 @@ def summary(result: Identification, out: str | None, finished: Finished | None =
             )
         for name, err in after.length_errors_mm.items():
             lines.append(
-                f"    length {name}: error {before.length_errors_mm[name] * 1000:+.1f} um ->"
-                f" {err * 1000:+.2f} um"
+                f"    length {name}: error {figure(before.length_errors_mm[name] * 1000, '+.1f')}"
+                f" um -> {figure(err * 1000, '+.2f')} um"
             )
     lines.append(f"held at nominal: {', '.join(result.held)}")
     lines.append(
