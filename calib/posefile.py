@@ -105,7 +105,7 @@ def _reading(path, line: int, name: str, row: list[str], index: int) -> float:
     if abs(value) > READING_LIMIT_DEG:
         raise DataFileError(
             path,
-            f"{value:g} degrees is not a reading: an absolute encoder reports "
+            f"{value:.12g} degrees is not a reading: an absolute encoder reports "
             f"-{READING_LIMIT_DEG:g} to {READING_LIMIT_DEG:g}",
             line=line,
             column=name,

@@ -8,6 +8,7 @@ then what the encoders report: quantised to counts per revolution, plus Gaussian
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -204,8 +205,10 @@ def simulate_capture(
     lengths_mm: dict[tuple[str, str], float] | None = None,
     noise: Noise = Noise(),
     truth: np.ndarray | None = None,
+    progress: Callable[[str], None] | None = None,
 ) -> SimulatedCapture:
-    """Simulate ``n_per_cone`` poses in each seat of the true arm (``truth``, or seeded).
+    """Simulate ``n_per_cone`` poses in each seat of the true arm (``truth``, or seeded);
+    ``progress(seat)`` is called as each seat's poses are done (a long job shows it goes on).
 
     Raises:
         ConfigError: unknown seat, bad count, or poses that cannot be solved.
@@ -220,6 +223,8 @@ def simulate_capture(
     for name in seats:
         readings.append(poses_at(x, points[name], n_per_seat, rng, noise.seating_mm, name))
         labels += [name] * n_per_seat
+        if progress is not None:
+            progress(name)
     sensor = _as_encoders_report(np.concatenate(readings), noise, rng)
     data = PoseData(sensor, np.array(labels))
     lengths = {(a, b): float(np.linalg.norm(points[b] - points[a])) for a, b in lengths_mm}

@@ -228,3 +228,28 @@ def test_no_negative_zero_is_printed_as_a_figure(work, capsys):
     out = capsys.readouterr().out
     assert "-0.00" not in out and "nan" not in out and " inf" not in out
     assert "length A-B: error" in out
+
+
+def test_a_pose_file_with_cr_line_ends_is_read(work, capsys):
+    text = (work / "poses.csv").read_text()
+    (work / "poses.csv").write_bytes(text.replace("\n", "\r").encode())
+    argv = ["fk", "--poses", str(work / "poses.csv")]
+    assert cli.main(argv) == 0
+    assert len(capsys.readouterr().out.splitlines()) == len(text.splitlines())
+
+
+def test_a_reading_just_beyond_360_is_named_at_its_precision(work, capsys):
+    lines = (work / "poses.csv").read_text().splitlines()
+    lines[1] = "360.0000001," + lines[1].split(",", 1)[1]
+    (work / "poses.csv").write_text("\n".join(lines) + "\n")
+    argv = ["fk", "--poses", str(work / "poses.csv")]
+    assert "360.0000001 degrees is not a reading" in refused(argv, capsys, work)
+
+
+def test_a_long_simulate_poses_says_its_progress(tmp_path):
+    argv = ["simulate-poses", "--seats", "A,B", "--poses-per-seat", "1000"]
+    command = [sys.executable, "-m", "armcal", *argv, "--out", str(tmp_path / "p.csv")]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "seat A: 1000 poses (1 of 2 seats, " in done.stderr
+    assert "seat B: 1000 poses (2 of 2 seats, " in done.stderr

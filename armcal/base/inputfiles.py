@@ -55,13 +55,15 @@ def read_input_bytes(path: str | Path) -> bytes:
 
 
 def read_input_text(path: str | Path) -> str:
-    """The UTF-8 text of ``path`` (a leading byte-order mark dropped).
+    """The UTF-8 text of ``path`` (a leading byte-order mark dropped), lines ending in LF
+    whether the file ends them in CRLF, LF or CR alone (old Mac editors: the CSV reader took
+    such a file for one line and gave Python's "universal-newline mode" hint).
 
     :raises DataFileError: as :func:`read_input_bytes`, or the bytes are not UTF-8.
     """
     data = read_input_bytes(path)
     try:
-        return data.decode("utf-8-sig")
+        return data.decode("utf-8-sig").replace("\r\n", "\n").replace("\r", "\n")
     except UnicodeDecodeError as err:
         line = data[: err.start].count(b"\n") + 1
         raise DataFileError(path, f"not UTF-8 text (byte {err.start})", line=line) from None

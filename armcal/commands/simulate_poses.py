@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import sys
+import time
 
 from armcal.base.errors import ConfigError
 from armcal.base.outputs import CommandFiles
@@ -21,6 +23,9 @@ from armcal.commands.common import (
 )
 from armcal.drivers.config import MAX_COUNTS_PER_REV
 from armcal.sim_fixtures.arm import Noise, simulate_capture
+
+#: A simulation of this many poses or more says its progress on stderr.
+PROGRESS_POSES = 2_000
 
 
 def register(parser: argparse.ArgumentParser) -> None:
@@ -74,6 +79,16 @@ def run(args: argparse.Namespace) -> int:
     if not seats or len(set(seats)) != len(seats):  # "" ended in a traceback, A,A doubled seat A
         raise ConfigError(f"--seats: distinct seat names, comma separated, got {args.seats!r}")
     noise = Noise(args.encoder_noise_deg, args.counts_per_rev, args.seating_noise_mm)
+    start_s = time.monotonic()
+
+    def progress(seat: str) -> None:  # 4 x 100000 poses take minutes: say it goes on
+        done = seats.index(seat) + 1
+        print(
+            f"seat {seat}: {args.poses_per_seat} poses ({done} of {len(seats)} seats, "
+            f"{time.monotonic() - start_s:.0f} s)",
+            file=sys.stderr,
+        )
+
     sim = simulate_capture(
         profile,
         seats=seats,
@@ -81,6 +96,7 @@ def run(args: argparse.Namespace) -> int:
         seed=args.seed,
         lengths_mm=lengths_dict(args.length),
         noise=noise,
+        progress=progress if args.poses_per_seat * len(seats) >= PROGRESS_POSES else None,
     )
     write_poses(args.out, sim.data)
     if args.truth:
