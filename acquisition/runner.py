@@ -11,7 +11,8 @@ Hardware faults are expected: a read that raises a :class:`armcal.drivers.errors
 reported and reading goes on; a fault that persists (one marked ``permanent``, a closed source,
 or failures for ``reopen_after_s``) closes the source and reopens it through the factory,
 retrying every ``reopen_interval_s``. When no good sample (no fault event, every status OK) has
-come for ``give_up_s``, the run ends with :class:`armcal.base.errors.NoHardwareError` naming the
+come for ``give_up_s`` (and the bus is not lost: the source waits for it), the run ends with
+:class:`armcal.base.errors.NoHardwareError` naming the
 latest fault: an encoder silent for good is not waited for for ever. Faults are incidents
 (:class:`armcal.drivers.base.FaultEvent`): each is recorded, counted and shown once, by its incident
 number, however many reads raise it or samples carry it; failed reopens in a row are one incident.
@@ -36,7 +37,7 @@ from armcal.acquisition.capture import (
 from armcal.acquisition.giveup import GiveUpRule
 from armcal.acquisition.journal import Journal
 from armcal.base.errors import NoHardwareError
-from armcal.drivers.base import EncoderSource, FaultEvent
+from armcal.drivers.base import LOST, EncoderSource, FaultEvent
 from armcal.drivers.errors import DriverError
 
 #: ``progress(snapshot, events)``: called after every sample that produced events, and at most
@@ -109,7 +110,7 @@ class AcquisitionRunner:
         self.give_up_s = give_up_s
         #: When the latest good sample came (monotonic s), and the latest fault's message.
         self._good_s = time.monotonic()
-        self._last_fault = ""
+        self._last_fault: FaultEvent | None = None
         self._confirmations_ended = False
 
     # --- thread-safe requests ---------------------------------------------------------------
@@ -191,11 +192,13 @@ class AcquisitionRunner:
             self._stop.set()
             return
         silent_s = time.monotonic() - self._good_s
-        if silent_s >= self.give_up_s:
+        fault = self._last_fault
+        bus_lost = fault is not None and fault.kind == LOST and fault.end_s is None
+        if silent_s >= self.give_up_s and not bus_lost:  # a lost bus is waited for, said so
             raise NoHardwareError(
                 f"no good sample from the encoders for {self.give_up_s:g} s (latest fault: "
-                f"{self._last_fault or 'none reported'}); check the encoders' power, wiring "
-                "and bus, then run the same command to continue from the journal"
+                f"{fault.message if fault else 'none reported'}); check the encoders' power, "
+                "wiring and bus, then run the same command to continue from the journal"
             )
         if self._source is None:
             self._reopen()
@@ -238,11 +241,16 @@ class AcquisitionRunner:
         self._give_up.reset()
 
     def _record_fault(self, fault: FaultEvent) -> list[CaptureEvent]:
-        """Journal every event; the machine hears of (and shows) each incident once."""
-        self._last_fault = fault.message
-        if not self.journal.add_fault(fault):
-            return []
-        return self.machine.fault(fault)
+        """Journal every event; the machine hears of (and shows) each incident once, and of
+        the end of a lost bus ("bus back")."""
+        self._last_fault = fault
+        if fault.kind == LOST:  # waited for while lost; the encoders get their time again after
+            self._good_s = time.monotonic()
+        if self.journal.add_fault(fault):
+            return self.machine.fault(fault)
+        if fault.kind == LOST and fault.end_s is not None:
+            return self.machine.bus_back(fault)
+        return []
 
     def _emit(self, events: list[CaptureEvent]) -> None:
         if self.guide is not None:
