@@ -13,7 +13,10 @@ sample within that time from the start (opens failing, or reads that all fail) e
 good sample are expected: a read that raises a :class:`armcal.drivers.errors.DriverError` is
 reported and reading goes on; a fault that persists (one marked ``permanent``, a closed source,
 or failures for ``reopen_after_s``) closes the source and reopens it through the factory,
-retrying every ``reopen_interval_s``. Faults are incidents
+retrying every ``reopen_interval_s``. When no good sample (no fault event, every status OK) has
+come for ``give_up_s`` (and the bus is not lost: the source waits for it), the run ends with
+:class:`armcal.base.errors.NoAnswerError` too, naming the
+latest fault: an encoder silent for good is not waited for for ever. Faults are incidents
 (:class:`armcal.drivers.base.FaultEvent`): each is recorded, counted and shown once, by its incident
 number, however many reads raise it or samples carry it; failed reopens in a row are one incident.
 The journal is saved after every capture and every rejection, and on the way out, Ctrl-C included.
@@ -27,7 +30,13 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-from armcal.acquisition.capture import CaptureEvent, CaptureMachine, CaptureState, Progress
+from armcal.acquisition.capture import (
+    CaptureEvent,
+    CaptureMachine,
+    CaptureState,
+    EventKind,
+    Progress,
+)
 from armcal.acquisition.giveup import GiveUpRule
 from armcal.acquisition.journal import Journal
 from armcal.base.clock import utc_now
@@ -38,6 +47,8 @@ from armcal.drivers.errors import DriverError
 #: ``progress(snapshot, events)``: called after every sample that produced events, and at most
 #: every ``progress_interval_s`` otherwise.
 ProgressCallback = Callable[[Progress, Sequence[CaptureEvent]], None]
+#: Seconds without a good sample after which a run gives the encoders up (exit 3).
+GIVE_UP_S = 20.0
 #: ``guide(machine, events) -> more events``: called on the runner's thread after every read
 #: with what the machine said (often nothing); it may prompt, or end the capture with
 #: ``machine.finish`` (:class:`armcal.acquisition.guidance.Guide`).
@@ -81,6 +92,7 @@ class AcquisitionRunner:
         reopen_after_s: float = 3.0,
         reopen_interval_s: float = 1.0,
         progress_interval_s: float = 0.1,
+        give_up_s: float = GIVE_UP_S,
         stop: threading.Event | None = None,
         answer_timeout_s: float | None = None,
     ) -> None:
@@ -109,6 +121,11 @@ class AcquisitionRunner:
         self._answered = False
         #: The latest error while no sample has come: what a NoAnswerError names.
         self._last_error: DriverError | None = None
+        self.give_up_s = give_up_s
+        #: When the latest good sample came (monotonic s), and the latest fault's message.
+        self._good_s = time.monotonic()
+        self._last_fault: FaultEvent | None = None
+        self._confirmations_ended = False
 
     # --- thread-safe requests ---------------------------------------------------------------
 
@@ -128,6 +145,15 @@ class AcquisitionRunner:
     def next_seat(self, *, seated: bool = True) -> None:
         self._requests.put(lambda t: self.machine.next_seat(t, seated=seated))
 
+    def confirmations_ended(self) -> None:
+        """No seat confirmation can come any more (the operator's stdin ended): the run stops
+        as soon as a seat waits for one, instead of waiting for ever (returns at once)."""
+        self._requests.put(self._no_more_confirmations)
+
+    def _no_more_confirmations(self, timestamp_s: float) -> list[CaptureEvent]:
+        self._confirmations_ended = True
+        return []
+
     def undo_last(self) -> None:
         """Take the latest pose back, in the machine and the journal (returns at once)."""
         self._requests.put(self.machine.undo_last)
@@ -139,7 +165,8 @@ class AcquisitionRunner:
 
         :raises DriverError: without ``answer_timeout_s``, the source cannot be opened at the
             start (later failures are reported and retried).
-        :raises NoAnswerError: with ``answer_timeout_s``, no good sample in that time.
+        :raises NoAnswerError: with ``answer_timeout_s``, no good sample in that time; and no
+            good sample for ``give_up_s`` later on (the journal is saved).
         """
         self._started_s, self._answered, self._last_error = time.monotonic(), False, None
         try:
@@ -148,6 +175,7 @@ class AcquisitionRunner:
             if self.answer_timeout_s is None:
                 raise
             self._emit(self._record_fault(self._first_open_failed(err)))
+        self._good_s = time.monotonic()
         interrupted = False
         try:
             self._emit(self.machine.begin(time.time()))
@@ -196,6 +224,24 @@ class AcquisitionRunner:
     def _step(self) -> None:
         while not self._requests.empty():
             self._emit(self._requests.get()(time.time()))
+        if self._confirmations_ended and self.machine.state is CaptureState.WAIT_SEAT:
+            seat = self.machine.seat
+            text = (
+                f"stdin ended (EOF) while seat {seat} waits for Enter: stopping; run it from "
+                "a terminal, or with --seat-change auto"
+            )
+            self._emit([CaptureEvent(EventKind.STALLED, text, time.time(), seat)])
+            self._stop.set()
+            return
+        silent_s = time.monotonic() - self._good_s
+        fault = self._last_fault
+        bus_lost = fault is not None and fault.kind == LOST and fault.end_s is None
+        if silent_s >= self.give_up_s and not bus_lost:  # a lost bus is waited for, said so
+            raise NoAnswerError(
+                f"no good sample from the encoders for {self.give_up_s:g} s (latest fault: "
+                f"{fault.message if fault else 'none reported'}); check the encoders' power, "
+                "wiring and bus, then run the same command to continue from the journal"
+            )
         if self._source is None:
             self._reopen()
             return
@@ -206,6 +252,8 @@ class AcquisitionRunner:
             return
         self._give_up.reset()
         self._answered = True
+        if not sample.events and not any(sample.status):
+            self._good_s = time.monotonic()
         events: list[CaptureEvent] = []
         for fault in sample.events:
             events += self._record_fault(fault)
@@ -240,6 +288,9 @@ class AcquisitionRunner:
     def _record_fault(self, fault: FaultEvent) -> list[CaptureEvent]:
         """Journal every event; the machine hears of (and shows) each incident once, and of
         the end of a lost bus ("bus back")."""
+        self._last_fault = fault
+        if fault.kind == LOST:  # waited for while lost; the encoders get their time again after
+            self._good_s = time.monotonic()
         if self.journal.add_fault(fault):
             return self.machine.fault(fault)
         if fault.kind == LOST and fault.end_s is not None:

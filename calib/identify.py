@@ -42,7 +42,7 @@ from armcal.calib.metrics import SeatStatistics, seat_statistics
 from armcal.calib.objective import objective, objective_and_means
 from armcal.calib.outliers import Screening, screen_poses
 from armcal.calib.parameters import IS_ANGLE, N_PARAMS, NAMES, to_table
-from armcal.calib.plausibility import check_parameter_bounds
+from armcal.calib.plausibility import check_consistency, check_parameter_bounds
 from armcal.calib.posedata import PoseData
 from armcal.calib.profile import ArmProfile
 from armcal.calib.residuals import LengthReference, ResidualModel
@@ -289,10 +289,13 @@ def identify(
     if holdout is None:
         notes.append("no poses held out: the result is not validated")
     elif after["holdout"].objective_mm >= before["holdout"].objective_mm:
+        shown_after = f"{after['holdout'].objective_mm:.4f}"
+        shown_before = f"{before['holdout'].objective_mm:.4f}"
+        # compared as printed: "worse than (2.6216 vs 2.6216)" read as a contradiction
+        worse = "worse than" if float(shown_after) > float(shown_before) else "no better than"
         raise IdentificationError(
-            "the fit is worse than nominal on held-out poses "
-            f"(F {after['holdout'].objective_mm:.4f} mm after vs "
-            f"{before['holdout'].objective_mm:.4f} mm before): collect more poses, "
+            f"the fit is {worse} nominal on held-out poses "
+            f"(F {shown_after} mm after vs {shown_before} mm before): collect more poses, "
             "spread over the whole joint range, in more than one seat"
         )
     if refines and holdout is not None:
@@ -310,9 +313,9 @@ def identify(
         "before": evaluation(profile.nominal, data, lengths),
         "after": evaluation(x, data, lengths),
     }
-    precision = uncertainty(
-        model.jacobian(z), model.residuals(z), list(free), 3 * len(model.data.seat_names)
-    )
+    jac, residuals = model.jacobian(z), model.residuals(z)
+    check_consistency(model, z, jac, residuals)
+    precision = uncertainty(jac, residuals, list(free), 3 * len(model.data.seat_names))
     if scale_held_by:
         notes.append(
             f"no length reference: the scale is held by fixing {scale_held_by} at nominal; "

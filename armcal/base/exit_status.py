@@ -2,8 +2,12 @@
 
 0    done (a verification: passed)
 1    a verification, or a calibration (solve, calibrate), failed its tolerances
-2    bad input: an option, file or setting was refused; nothing was written
-3    hardware never answered: no good sample from the encoders in the allowed time
+2    bad input: an option, file or setting was refused; nothing was written (also: stdin
+     ended while a manual seat change waited for Enter; the journal keeps the poses)
+3    hardware never answered: no good sample from the encoders in the allowed time (also
+     mid-run: 20 s without one; the journal keeps the poses)
+141  stdout closed by its reader (``--events json | head -1``): the job stopped quietly, as a
+     SIGPIPE would stop it; the journal keeps what was captured
 130  interrupted by Ctrl-C (SIGINT); the journal keeps what was captured
 143  terminated by SIGTERM; the journal keeps what was captured
 """
@@ -16,4 +20,5 @@ CALIBRATION_FAILED = 1
 BAD_INPUT = 2
 NO_HARDWARE = 3
 INTERRUPTED = 130
+STDOUT_CLOSED = 141
 TERMINATED = 143

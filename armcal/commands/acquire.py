@@ -20,6 +20,7 @@ from armcal.acquisition.capture import MAX_POSES_PER_SEAT, CaptureSettings
 from armcal.acquisition.guidance import GuidanceSettings
 from armcal.acquisition.runner import AcquisitionRunner, RunResult
 from armcal.api import Acquired
+from armcal.base import exit_status
 from armcal.base.errors import ConfigError
 from armcal.base.outputs import CommandFiles
 from armcal.calib.profile import ArmProfile
@@ -228,11 +229,12 @@ def run(args: argparse.Namespace) -> int:
 
 
 def stopped_status(result: RunResult) -> int:
-    """0 when every seat is full, else 1 (the journal keeps what was captured)."""
+    """0 when every seat is full, else 2: the run was stopped (stdin ended while a seat
+    waited for Enter; the journal keeps what was captured)."""
     if result.complete:
         return 0
     print("stopped before every seat was full; run the same command to continue", file=sys.stderr)
-    return 1
+    return exit_status.BAD_INPUT
 
 
 @contextlib.contextmanager
@@ -249,16 +251,27 @@ def telling_interrupt(journal_path: str | Path) -> Iterator[None]:
 
 
 def listen_for_enter(runner: AcquisitionRunner) -> None:
-    """Manual seat change: Enter confirms the seat, a seat name switches to it."""
+    """Manual seat change: Enter confirms the seat, a seat name switches to it.
+
+    :raises ConfigError: stdin is closed (started with ``<&-``): no Enter could ever come.
+    """
+    stdin = sys.stdin
+    if stdin is None:
+        raise ConfigError(
+            "--seat-change manual waits for Enter on stdin, which is closed: run it from a "
+            "terminal, or with --seat-change auto"
+        )
 
     def listen() -> None:
         print("manual seat change: press Enter once the probe is seated", file=sys.stderr)
-        for line in sys.stdin:
-            name = line.strip()
-            if name:
-                runner.select_seat(name)
-            else:
-                runner.confirm_seat()
+        with contextlib.suppress(OSError, ValueError):  # a stdin closed under us ends it too
+            for line in stdin:
+                name = line.strip()
+                if name:
+                    runner.select_seat(name)
+                else:
+                    runner.confirm_seat()
+        runner.confirmations_ended()  # no Enter can come any more: do not wait for one
 
     threading.Thread(target=listen, name="armcal-acquire-stdin", daemon=True).start()
 

@@ -7,6 +7,7 @@ import argparse
 from armcal import api
 from armcal.api import Finished, Verdict
 from armcal.base import exit_status
+from armcal.base.figures import figure
 from armcal.base.outputs import CommandFiles
 from armcal.calib.identify import ALGORITHMS, Identification, IdentifySettings
 from armcal.calib.residuals import LengthReference
@@ -136,8 +137,8 @@ def summary(
             )
         for name, err in after.length_errors_mm.items():
             lines.append(
-                f"    length {name}: error {before.length_errors_mm[name] * 1000:+.1f} um ->"
-                f" {err * 1000:+.2f} um"
+                f"    length {name}: error {figure(before.length_errors_mm[name] * 1000, '+.1f')}"
+                f" um -> {figure(err * 1000, '+.2f')} um"
             )
     lines.append(f"held at nominal: {', '.join(result.held)}")
     lines.append(
