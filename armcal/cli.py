@@ -91,6 +91,7 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     limit_blas_threads()
+    the_program = argv is None  # not a call from Python (tests, scripts)
     argv = sys.argv[1:] if argv is None else argv
     try:
         args = build_parser(argv).parse_args(argv)
@@ -100,7 +101,7 @@ def main(argv: list[str] | None = None) -> int:
             _refused_before_the_job(command, _Parser.refused or "the options were refused")
         raise
     status = _status(args)
-    if argv is None and threading.current_thread() is threading.main_thread():
+    if the_program and threading.current_thread() is threading.main_thread():
         # the program's status is decided and every output written: a signal from now on (in
         # the interpreter's exit) must not turn it into 130 or 143
         signal.signal(signal.SIGTERM, signal.SIG_IGN)

@@ -16,7 +16,6 @@ from armcal.sim_fixtures.arm import simulate_capture
 LOOSE = ["--tol-point-mm", "1", "--tol-length-mm", "1"]  # small fits: judged loosely here
 
 
-
 def _sha256(path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
@@ -74,12 +73,18 @@ def test_a_named_report_folder_holding_a_report_is_refused(tmp_path, poses, caps
     assert not (tmp_path / "p.toml").exists()
 
 
-def test_a_verification_record_names_its_figures_and_its_calibration(tmp_path, poses, capsys):
+def test_a_verification_record_names_its_figures_and_its_calibration(
+    tmp_path, poses, capsys, profile
+):
     out = tmp_path / "p.toml"
     solve = ["solve", str(poses), "--algo", "lm", *LOOSE, "--length", "A-B=300", "--out", str(out)]
     assert cli.main(solve) == 0
     capsys.readouterr()
-    verify = ["verify", "--params", str(out), "--poses", str(poses), "--length", "A-B=300"]
+    other = simulate_capture(profile, seats=["A", "B"], n_per_seat=20, seed=6,
+                             lengths_mm={("A", "B"): 300.0})  # fmt: skip
+    fresh = tmp_path / "fresh.csv"  # not the fit's own poses: those are not a verification
+    write_poses(fresh, other.data)
+    verify = ["verify", "--params", str(out), "--poses", str(fresh), "--length", "A-B=300"]
     status = cli.main(
         [*verify, "--tol-point-mm", "0.03", "--tol-length-mm", "0.02", "--events", "json"]
     )
@@ -114,10 +119,12 @@ def test_a_verification_record_names_its_figures_and_its_calibration(tmp_path, p
     assert doc["verification"]["calibration_record"] == calibration["id"]
 
 
-def test_compare_refuses_two_kinds(tmp_path, poses, capsys):
+def test_compare_refuses_two_kinds(tmp_path, poses, capsys, profile):
     out = tmp_path / "p.toml"
     assert cli.main(["solve", str(poses), "--algo", "lm", *LOOSE, "--out", str(out)]) == 0
-    assert cli.main(["verify", "--params", str(out), "--poses", str(poses)]) in (0, 1)
+    fresh = tmp_path / "fresh.csv"  # not the fit's own poses: those are not a verification
+    write_poses(fresh, simulate_capture(profile, seats=["A", "B"], n_per_seat=20, seed=6).data)
+    assert cli.main(["verify", "--params", str(out), "--poses", str(fresh)]) in (0, 1)
     capsys.readouterr()
     assert cli.main(["history", "--compare", "1", "2"]) == 2
     assert "record 1 is a calibration, record 2 a verification" in capsys.readouterr().err

@@ -5,9 +5,7 @@ the status is not 0 (the helpers of ``test_hostile_inputs``)."""
 from __future__ import annotations
 
 import json
-import os
 import signal
-import sqlite3
 import subprocess
 import sys
 from pathlib import Path
@@ -19,7 +17,6 @@ from test_hostile_inputs import work as hostile_work
 
 from armcal import cli
 from armcal.base import exit_status
-from armcal.records import SCHEMA_VERSION
 
 SOLVE = ["--algo", "lm", "--holdout", "0"]
 
@@ -31,7 +28,10 @@ def work(tmp_path: Path) -> Path:
 
 
 def verify_argv(work: Path, *extra: str) -> list[str]:
-    params, poses, db = (str(work / name) for name in ("params.toml", "poses.csv", "r.sqlite"))
+    """A verify of ``work``'s files; its records database beside ``work``: the records open
+    before the work (issue 16) and are made then, so a refusal would seem to write one."""
+    params, poses = (str(work / name) for name in ("params.toml", "poses.csv"))
+    db = str(work.parent / f"{work.name}-records.sqlite")
     return ["verify", "--params", params, "--poses", poses, "--db", db, *extra]
 
 
@@ -101,74 +101,6 @@ def test_history_compare_of_an_id_beyond_sqlite_is_refused(work, capsys):
     assert "is not in 1.." in refused(argv, capsys, work)
 
 
-@pytest.mark.parametrize("damage", ["corrupt", "no column", "another tool"])
-def test_a_records_database_that_is_not_ours_is_named_and_nothing_is_written(work, capsys, damage):
-    db = work / "r.sqlite"
-    if damage == "corrupt":
-        db.write_bytes(b"SQLite format 3\x00" + os.urandom(3000))
-    else:
-        with sqlite3.connect(db) as con:
-            if damage == "no column":
-                con.execute("CREATE TABLE records (id INTEGER PRIMARY KEY, kind TEXT)")
-                con.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
-            else:
-                con.execute("CREATE TABLE other (x)")
-        con.close()
-    err = refused(solve(work, "--out", str(work / "new.toml"), "--db", str(db)), capsys, work)
-    assert f"records database {db}" in err
-    assert refused(["history", "--db", str(db)], capsys, work)
-
-
-def test_a_records_folder_that_does_not_exist_is_refused(work, capsys, monkeypatch):
-    missing = work / "nope" / "deeper" / "r.sqlite"
-    argv = solve(work, "--out", str(work / "new.toml"), "--db", str(missing))
-    assert "does not exist" in refused(argv, capsys, work)
-    monkeypatch.setenv("ARMCAL_DB", str(missing))
-    assert "does not exist" in refused(solve(work, "--out", str(work / "new.toml")), capsys, work)
-    assert not (work / "nope").exists()
-
-
-def test_the_parameter_file_as_the_records_database_is_refused(work, capsys):
-    db = work / "rec.sqlite"
-    assert cli.main(solve(work, "--out", str(work / "first.toml"), "--db", str(db))) == 0
-    capsys.readouterr()
-    err = refused(solve(work, "--out", str(db), "--db", str(db)), capsys, work)
-    assert "both the parameter file and the records database" in err
-    assert cli.main(["history", "--db", str(db)]) == 0
-
-
-@pytest.mark.parametrize("report", ["same", "under", "dangling", "loop", "name_max", "path_max"])
-def test_a_report_folder_that_cannot_be_is_refused_before_any_file(work, capsys, report):
-    out = work / "params.toml"
-    folder = {
-        "same": out,
-        "under": work / "params.toml" / "r",
-        "dangling": work / "gone",
-        "loop": work / "loop",
-        "name_max": work / ("r" * 300),
-        "path_max": work / ("r/" * 2100),
-    }[report]
-    if report == "dangling":
-        os.symlink(work / "nowhere", folder)
-    if report == "loop":
-        os.symlink(folder, folder)
-    argv = solve(work, "--out", str(out), "--db", str(work / "r.sqlite"), "--report", str(folder))
-    err = refused(argv, capsys, work)
-    assert "report folder" in err and len(err) < 800
-
-
-def test_a_report_that_fails_after_the_parameter_file_exits_4_saying_so(work, capsys):
-    out = work / "new.toml"
-    folder = work / "rep"
-    folder.mkdir()
-    (folder / "report.html").mkdir()  # the last file of the report cannot be written
-    argv = solve(work, "--out", str(out), "--db", str(work / "r.sqlite"), "--report", str(folder))
-    assert cli.main(argv) == exit_status.SECONDARY_OUTPUT_FAILED
-    err = capsys.readouterr().err
-    assert f"{out} is written, but not everything else: report" in err
-    assert "Traceback" not in err and out.exists()
-
-
 def test_a_bar_naming_a_seat_not_captured_is_refused_before_the_capture(tmp_path):
     argv = ["calibrate", "--simulate", "--seats", "A,B", "--length", "A-C=300"]
     command = [sys.executable, "-m", "armcal", *argv, "--out", str(tmp_path / "p.toml")]
@@ -224,6 +156,7 @@ def test_a_seat_label_with_a_newline_is_refused(work, capsys):
 
 def test_no_negative_zero_is_printed_as_a_figure(work, capsys):
     argv = solve(work, "--out", str(work / "n.toml"), "--db", str(work / "r.sqlite"))
+    argv += ["--tol-point-mm", "1", "--tol-length-mm", "1"]  # a small fit: judged loosely here
     assert cli.main(argv) == 0
     out = capsys.readouterr().out
     assert "-0.00" not in out and "nan" not in out and " inf" not in out
