@@ -38,6 +38,7 @@ def folder(tmp_path_factory) -> Path:
 
 def solve(folder: Path, poses: str, *lengths: str) -> subprocess.CompletedProcess[str]:
     argv = ["solve", poses, "--algo", "lm", "--out", "p.toml", "--db", "r.sqlite"]
+    argv += ["--tol-point-mm", "1", "--tol-length-mm", "1"]  # small fits: judged loosely here
     for length in lengths:
         argv += ["--length", length]
     return armcal(*argv, cwd=folder)

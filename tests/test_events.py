@@ -11,6 +11,7 @@ import pytest
 from encoder_helpers import no_leaks  # noqa: F401 - autouse
 
 from armcal import cli
+from armcal.base.figures import figure
 
 EVENTS_MD = Path(__file__).parent.parent / "docs" / "events.md"
 FAST = ["--sim-move-s", "0.1", "--sim-hold-s", "0.2", "--sim-transit-s", "0.4", "--hold-s", "0.1"]
@@ -67,7 +68,7 @@ def test_a_simulated_calibration_writes_its_events_in_the_documented_order(tmp_p
             f"{seat['two_sigma_after_mm']:.4f} mm"
         ) in summary
     after = result["length_errors_mm"]["after"]["A-B"] * 1000
-    assert "length A-B: error " in summary and f"-> {after:+.2f} um" in summary
+    assert "length A-B: error " in summary and f"-> {figure(after, '+.2f')} um" in summary
     accuracy = result["predicted_accuracy"]
     assert f"point error worst {accuracy['worst_point_um']:.1f} um" in summary
     assert f"condition number {result['condition_number']:.0f}" in summary

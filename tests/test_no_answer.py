@@ -37,6 +37,7 @@ def armcal(*argv: str) -> tuple[subprocess.CompletedProcess[str], float]:
 def test_a_can_channel_with_no_node_exits_3_naming_the_node(tmp_path):
     journal = tmp_path / "session.json"
     argv = ["--interface", "virtual", "--channel", fresh_channel(), "--journal", str(journal)]
+    argv += ["--seat-change", "auto"]  # stdin is not a terminal here
     done, took_s = armcal("acquire", "--transport", "can", *argv)
     assert done.returncode == exit_status.NO_HARDWARE, done.stderr
     assert took_s < BOUND_S
@@ -53,6 +54,7 @@ def test_a_serial_line_nobody_answers_exits_3_naming_port_baud_rate_and_parity(t
         port = os.ttyname(device)
         options = ["--port", port, "--parity", "N", "--baudrate", "57600", "--counts-per-rev"]
         argv = [*options, "524288", "--answer-timeout-s", "3", "--journal", str(tmp_path / "j")]
+        argv += ["--seat-change", "auto"]  # stdin is not a terminal here
         done, took_s = armcal("calibrate", "--transport", "serial", *argv, "--out", "p.toml")
     finally:
         os.close(controller)

@@ -62,7 +62,8 @@ def test_an_encoder_silent_for_good_ends_the_run_with_exit_3_naming_it(tmp_path)
     command = [sys.executable, "-m", "armcal", *argv, "--sim-faults", str(schedule)]
     done = subprocess.run(command, capture_output=True, text=True, timeout=120)
     assert done.returncode == 3, done.stderr[-2000:]
-    assert "error: no good sample from the encoders for 20 s" in done.stderr
+    # silent from the start: the hardware never answered (exit 3 within the answer timeout)
+    assert "the hardware never answered" in done.stderr
     assert "node 3" in done.stderr and "Traceback" not in done.stderr
     assert journal.exists()  # what was captured before is kept
 
