@@ -111,6 +111,8 @@ class AcquisitionRunner:
             queue.SimpleQueue()
         )
         self._source: EncoderSource | None = None
+        #: The source closed to be reopened: its ongoing incidents go on in the next one.
+        self._previous: EncoderSource | None = None
         #: The incident of the failed opens in a row, while they last.
         self._open_failure: FaultEvent | None = None
         self._next_progress_s = 0.0
@@ -267,7 +269,7 @@ class AcquisitionRunner:
         if self._give_up.failed(err):
             assert self._source is not None
             self._source.close()
-            self._source = None
+            self._previous, self._source = self._source, None
 
     def _reopen(self) -> None:
         try:
@@ -279,6 +281,9 @@ class AcquisitionRunner:
                 self._emit(self._record_fault(self._open_failure))
             self._stop.wait(self.reopen_interval_s)
             return
+        if self._previous is not None:
+            self._source.continue_incidents(self._previous)
+            self._previous = None
         if self._open_failure is not None:
             self.journal.add_fault(self._open_failure.ended(time.time()))
             self._open_failure = None

@@ -265,6 +265,19 @@ class EncoderSource:
             self.fault_counts[event.kind] += 1
         return event
 
+    def continue_incidents(self, previous: EncoderSource) -> None:
+        """Carry on ``previous``'s ongoing incidents: this source reopens the same encoders.
+
+        A fault that outlasts a reopen is one interruption: the same kind on the same joint is
+        that incident (not counted again here, since ``previous`` counted it), and this source's
+        first sample ends it. A permanent fault is not carried: the reopen was its remedy.
+        """
+        with previous._lock:
+            ongoing = [event for event, _ in previous._ongoing.values() if not event.permanent]
+        with self._lock:
+            for event in ongoing:
+                self._ongoing.setdefault(event.key, (event, -math.inf))  # before any read
+
     def _deliver_events(self, read_started_s: float) -> tuple[FaultEvent, ...]:
         """The events the sample of a read begun at ``read_started_s`` (monotonic) carries:
         incidents begun since the last sample, and the end of every incident seen first before

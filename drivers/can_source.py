@@ -61,6 +61,9 @@ LOST_HINTS = {
 #: First wait before reopening a lost bus (doubling up to RELINK_MOST_S).
 RELINK_FIRST_S = 0.1
 RELINK_MOST_S = 2.0
+#: Longest run of windows no encoder answered that is held as a late host (s between their
+#: SYNCs); longer, the encoders are silent.
+HOLD_MOST_S = 0.25
 
 
 def open_bus(interface: str, channel: str, **options: Any) -> can.BusABC:
@@ -158,8 +161,8 @@ class CanEncoderSource(EncoderSource):
         self._rx_error: DriverError | None = None
         #: The bus went away and no coherent sample came since: the "bus lost" incident.
         self._lost: LinkLostError | None = None
-        #: A window no encoder answered, judged with the next one (see _report_incoherent).
-        self._held_window: Window | None = None
+        #: Windows in a row no encoder answered, judged with the next (see _report_incoherent).
+        self._held: list[Window] = []
         #: False until the first coherent window: start-up windows are not faults.
         self._settled = False
 
@@ -388,7 +391,7 @@ class CanEncoderSource(EncoderSource):
         with self._link_lock:
             # A fresh start: SYNC counts from 1 again and start-up windows are no faults.
             self._assembler = self._new_assembler()
-            self._settled, self._held_window, self._last_sync_s = False, None, None
+            self._settled, self._held, self._last_sync_s = False, [], None
             self._silent.clear()
             self._relink = False
         self._last_heartbeat = dict.fromkeys(self.node_ids, time.time())
@@ -499,23 +502,17 @@ class CanEncoderSource(EncoderSource):
             if self._settled:
                 self.samples_lost += 1
                 self._report_incoherent(window)
-            else:
-                self._silent.update(window.missing)
+            elif not self._silent or set(window.missing) != set(self.node_ids):
+                self._silent = set(window.missing)  # the latest answers; none at all: a late host
             return
         self._settled = True
         if self._lost is not None:  # samples flow again: the next delivered one ends it
             self._lost = None
             self._backoff.reset()
             log.info("CAN bus %s back", self.channel)
-        if self._held_window is not None:
-            held, self._held_window = self._held_window, None
-            self.record_fault(
-                HostTimingError(
-                    f"no encoder answered SYNC {held.counter}, every one answered the next: "
-                    "that SYNC was lost or the host was late, not the encoders; pose dropped"
-                ),
-                held.timestamp_s,
-            )
+        if self._held:
+            held, self._held = self._held, []
+            self._host_was_late(held)
         self.samples_coherent += 1
         for node in [n for n in self._silent if n in window.counts]:
             self._silent.discard(node)
@@ -552,24 +549,35 @@ class CanEncoderSource(EncoderSource):
         When no encoder answered a SYNC in its window and every one of them answered twice in
         the next (the answers came after the next SYNC), the host was late, not six encoders
         at once: that pair is one host-timing fault with no joint to blame. So a window with
-        no answer at all is judged only with the next one.
+        no answer at all is judged only with the next answered one: windows in a row for up to
+        ``HOLD_MOST_S`` are a late host (or lost SYNCs), longer ones a silence. The encoders
+        already silent are not expected to answer: while one is, a window none of the others
+        answered is held too (a late host during a silence is no second silence).
         """
-        everyone = set(self.node_ids)
-        held, self._held_window = self._held_window, None
-        if held is not None:
-            if set(window.duplicated) | set(window.late) >= everyone:
+        held, self._held = self._held, []
+        answering = self._answering()
+        unanswered = bool(answering) and set(window.missing) >= answering
+        unanswered = unanswered and not window.skipped_syncs
+        if held:
+            if unanswered and window.timestamp_s - held[0].timestamp_s <= HOLD_MOST_S:
+                self._held = [*held, window]
+                return
+            if unanswered:
+                self._report_silent(held[0])  # too long for a late host: silent
+            elif set(window.duplicated) | set(window.late) >= answering:
                 self.record_fault(
                     HostTimingError(
-                        f"every encoder's answer to SYNC {held.counter} came after SYNC "
+                        f"every encoder's answer to {_syncs(held)} came after SYNC "
                         f"{window.counter}: the host was late (scheduling), not the encoders; "
-                        "2 poses dropped"
+                        f"{_dropped([*held, window])}"
                     ),
-                    held.timestamp_s,
+                    held[0].timestamp_s,
                 )
                 return
-            self._report_silent(held)
-        if set(window.missing) == everyone and not self._silent and not window.skipped_syncs:
-            self._held_window = window
+            else:
+                self._host_was_late(held)
+        elif unanswered:
+            self._held = [window]
             return
         self._report_silent(window)
         doubled = sorted(window.duplicated | window.late)
@@ -592,6 +600,21 @@ class CanEncoderSource(EncoderSource):
                 ),
                 window.timestamp_s,
             )
+
+    def _host_was_late(self, held: Sequence[Window]) -> None:
+        """Windows no encoder answered, for less than ``HOLD_MOST_S``, then answers again: the
+        encoders do not all stop at once and come back; the host was late or SYNCs were lost."""
+        self.record_fault(
+            HostTimingError(
+                f"no encoder answered {_syncs(held)}, then they answered again: "
+                f"{_were_lost(held)} or the host was late, not the encoders; {_dropped(held)}"
+            ),
+            held[0].timestamp_s,
+        )
+
+    def _answering(self) -> set[int]:
+        """The nodes expected to answer a SYNC: those not known to be silent."""
+        return set(self.node_ids) - self._silent
 
     def _report_silent(self, window: Window) -> None:
         newly_silent = [n for n in window.missing if n not in self._silent]
@@ -748,3 +771,18 @@ class _SyncThread:
             due_s = max(due_s + self._period_s, now_s + self._period_s * self.MIN_SPACING)
             if self._stop.wait(due_s - now_s):
                 return
+
+
+def _syncs(held: Sequence[Window]) -> str:
+    """ "SYNC 7", or "SYNCs 7 to 9" for a run of windows."""
+    if len(held) == 1:
+        return f"SYNC {held[0].counter}"
+    return f"SYNCs {held[0].counter} to {held[-1].counter}"
+
+
+def _dropped(windows: Sequence[Window]) -> str:
+    return "pose dropped" if len(windows) == 1 else f"{len(windows)} poses dropped"
+
+
+def _were_lost(held: Sequence[Window]) -> str:
+    return "that SYNC was lost" if len(held) == 1 else "those SYNCs were lost"

@@ -86,6 +86,21 @@ def test_an_incident_spanning_100_polls_counts_once_everywhere(tmp_path, profile
     assert sum(e.kind is EventKind.FAULT for e in events_of(shown)) == 1
 
 
+def test_a_silence_through_reopens_is_one_incident_everywhere(tmp_path, profile, seats):
+    samples = list(visits(seats["A"][:3]))
+    silent = [EncoderTimeoutError("joint 4 (node 4) silent", joint=4, node=4) for _ in "123"]
+    script = [*samples[:40], *silent, *samples[40:]]  # each failed read gives the source up
+    runner, shown, opens = make_runner(tmp_path, profile, script, reopen_after_s=0.0)
+    result = runner.run()
+    assert result.complete and result.reopened == 3 and len(opens) == 4
+    assert result.faults == 1 and runner.machine.faults == 1
+    assert sum(e.kind is EventKind.FAULT for e in events_of(shown)) == 1
+    saved = read_journal(tmp_path / "session.json")
+    assert saved.fault_counts == {"silent": 1}
+    (incident,) = saved.faults
+    assert incident.end_s is not None  # ended by the last reopened source's first sample
+
+
 def test_a_stuck_fault_reopens_the_source(tmp_path, profile, seats):
     samples = list(visits(seats["A"][:3]))
     dead = BusError("CAN receive thread stopped")

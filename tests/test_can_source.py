@@ -2,6 +2,7 @@
 
 import errno
 import itertools
+import re
 import threading
 import time
 
@@ -183,10 +184,11 @@ def test_dropped_tpdo_loses_that_pose_and_reports_it(rig):
     source = connect(counts_per_rev=CPR)
     source.read(TIMEOUT_S)
     sim.drop(3)
-    seen = read_until(source, lambda s: s.events)
+    seen = read_until(source, lambda s: "EncoderTimeoutError" in kinds(s))
     for sample in seen:
         check(sample, sim)
-    event = seen[-1].events[0]
+    # a loaded host may add a host-timing incident (a SYNC the simulator was too late for)
+    (event,) = [e for e in seen[-1].events if e.kind == "silent"]
     assert (event.error, event.joint, event.node) == ("EncoderTimeoutError", 3, 3)
     assert seen[-1].status[2] & EncoderStatus.RECOVERED
     assert source.samples_lost >= 1
@@ -220,6 +222,44 @@ def test_every_answer_after_the_next_sync_is_host_timing_not_six_silent_encoders
     (timing,) = {e.incident: e for e in events if e.kind == "host-timing"}.values()
     assert timing.joint is None and "host was late" in timing.message
     assert not [e for e in events if e.kind in ("silent", "late")]
+
+
+def test_no_answer_for_a_few_syncs_from_every_encoder_is_host_timing_not_silence(rig):
+    start_sim, connect = rig
+    sim = start_sim()
+    source = connect(counts_per_rev=CPR)
+    source.read(TIMEOUT_S)
+    for node in sim.nodes:
+        sim.drop(node, 3)  # three SYNCs unanswered by all six, as a starved host shows it
+    seen = read_until(source, lambda s: any(e.kind == "host-timing" for e in s.events))
+    events = [e for s in seen for e in s.events]
+    (timing,) = {e.incident: e for e in events if e.kind == "host-timing"}.values()
+    pattern = r"no encoder answered SYNCs \d+ to \d+, .*; (\d+) poses dropped"
+    dropped = re.fullmatch(pattern, timing.message)
+    assert dropped and int(dropped[1]) >= 3  # a loaded host may skip more
+    assert not [e for e in events if e.kind in ("silent", "late")]
+
+
+def test_a_reopened_source_continues_the_silence_of_the_one_it_replaces(rig):
+    """A silence that outlasts a reopen (a reader gives the source up) is one incident."""
+    start_sim, connect = rig
+    sim = start_sim()
+    first = connect(counts_per_rev=CPR)
+    first.read(TIMEOUT_S)
+    sim.silence(4)
+    with pytest.raises(EncoderTimeoutError, match=r"joint 4 \(node 4\)"):
+        drain_until_raises(first, EncoderTimeoutError)
+    first.close()
+    second = connect(counts_per_rev=CPR)
+    second.continue_incidents(first)
+    with pytest.raises(EncoderTimeoutError, match=r"joint 4 \(node 4\)"):
+        drain_until_raises(second, EncoderTimeoutError)
+    sim.silence(4, False)
+    seen = read_until(second, lambda s: bool(s.events))
+    (began,) = [e for e in first.events if e.kind == "silent"]
+    ended = [(e.incident, e.end_s is not None) for e in seen[-1].events if e.kind == "silent"]
+    assert ended == [(began.incident, True)]  # (a loaded host may add host-timing incidents)
+    assert first.fault_counts["silent"] == 1 and second.fault_counts["silent"] == 0
 
 
 def test_truncated_tpdo_is_a_frame_error_not_an_angle(rig):

@@ -86,11 +86,6 @@ async def screen_of(pilot, kind):
     )
 
 
-@pytest.mark.xfail(
-    reason="one silence is counted as 2 to 5 'silent' incidents since the merges (issue 15 item 5: "
-    "one incident per interruption is still open); the rest of the screen's behaviour is asserted",
-    strict=False,
-)
 async def test_live_screen_shows_the_angles_and_a_silenced_encoder_as_stale(tmp_path, profile):
     with encoders(lambda t_s: POSE_DEG) as (sim, channel):
         app = ArmcalApp(make_session(tmp_path, profile, channel))

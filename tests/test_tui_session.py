@@ -7,7 +7,7 @@ import threading
 from capture_helpers import sample
 from test_acquisition_runner import ScriptedSource
 
-from armcal.drivers.errors import BusError, DriverInitError
+from armcal.drivers.errors import BusError, DriverInitError, EncoderTimeoutError
 from armcal.tui.session import LiveReader
 
 
@@ -37,3 +37,27 @@ def test_faults_are_delivered_counted_and_a_stuck_source_reopened():
     assert [f.fault.kind for f in faults] == ["bus", "bus"] and faults[0].fault.permanent
     assert last.sample.timestamp_s == 2.0
     assert last.fault_counts == {"open": 1, "bus": 2}  # incidents, kept across reopens
+
+
+def test_a_silence_that_outlasts_a_reopen_is_one_incident():
+    """The reader gives the silent source up and opens a new one; the encoder is still silent
+    there: one incident (its number kept), counted once, ended by the new source's sample."""
+    silent = EncoderTimeoutError("joint 4 (node 4) did not answer", joint=4, node=4)
+    scripts = iter([[sample(1.0, [1.0] * 6), silent], [silent], [sample(2.0, [2.0] * 6)]])
+    shown, stop = [], threading.Event()
+
+    def deliver(reading):
+        shown.append(reading)
+        if reading.sample is not None and reading.sample.timestamp_s == 2.0:
+            stop.set()
+
+    def opener():
+        return ScriptedSource(iter(next(scripts))).open()
+
+    reader = LiveReader(opener, deliver, stop, read_timeout_s=0, reopen_after_s=0, refresh_s=0)
+    reader.run()
+    faults = [r.fault for r in shown if r.fault is not None]
+    assert len(faults) == 2 and len({f.incident for f in faults}) == 1
+    (ended,) = shown[-1].sample.events
+    assert ended.incident == faults[0].incident and ended.end_s is not None
+    assert shown[-1].fault_counts == {"silent": 1}

@@ -130,6 +130,8 @@ class LiveReader:
         #: Faults of sources already closed, and failed opens.
         self._closed_counts: collections.Counter[str] = collections.Counter()
         self._open_failing = False
+        #: The source closed to be reopened: its ongoing incidents go on in the next one.
+        self._previous: EncoderSource | None = None
 
     def run(self) -> None:
         """Blocks until ``stop`` is set; always closes the source it opened."""
@@ -171,11 +173,15 @@ class LiveReader:
             self._stop.wait(self.reopen_interval_s)
             return None
         self._open_failing = False
+        if self._previous is not None:
+            source.continue_incidents(self._previous)
+            self._previous = None
         return source
 
     def _close(self, source: EncoderSource) -> None:
         self._closed_counts += source.fault_counts
         source.close()
+        self._previous = source
 
     def _counts(self, source: EncoderSource) -> dict[str, int]:
         return dict(self._closed_counts + source.fault_counts)
