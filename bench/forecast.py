@@ -1,9 +1,11 @@
 """The guided capture's forecast: how long one update takes, and what it costs the readers.
 
-1. Timing: one forecast (live least-squares fit, predicted accuracy, the per-seat and per-joint
-   what-ifs) of the README's 4-seat, 2-bar simulated data at 50, 100 and 200 poses, in this
-   process (``forecast_poses``, the thread-based guide's cost) and through the worker process
-   (``ProcessForecast``: the same plus pickling both ways); median and longest of ``--repeat``.
+1. Timing: the forecast (live least-squares fit, predicted accuracy, the per-seat and per-joint
+   what-ifs) of the README's 4-seat, 2-bar simulated data following the capture pose by pose
+   (the seats in turn), the last ``--repeat`` updates up to 60, 100 and 200 poses: cold
+   (``forecast_poses``, a fresh fit each update, the cost before the warm start), warm
+   (``LiveForecast``) and warm through the worker process (``ProcessForecast``: pickling both
+   ways); median and longest.
 2. ``--tui``: the README's guided main job (4 seats, 2 bars, ``--target-um``) in the TUI,
    headless (Textual's ``run_test``), with ``--busy-cores`` cores kept busy; prints the poses, the
    fault incidents by kind (from the journal: SYNCs missed by a starved reader show as
@@ -16,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import functools
 import json
 import os
 import statistics
@@ -24,11 +27,14 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from encoders import busy_cores  # the one busy-loop helper of the benchmarks
+from timing import times_ms  # the benchmarks' one timing loop
 
 from armcal import api
-from armcal.acquisition.guidance import ProcessForecast, forecast_poses
+from armcal.acquisition.guidance import LiveForecast, ProcessForecast, forecast_poses
 from armcal.base.blas import limit_blas_threads
 from armcal.calib.posedata import PoseData
 from armcal.sim_fixtures.arm import simulate_capture
@@ -39,33 +45,36 @@ BARS = tuple(api.LengthReference(a, b, mm) for (a, b), mm in LENGTHS.items())
 
 
 def timing(repeat: int) -> list[dict]:
+    """At each size, ``repeat`` updates following the capture pose by pose (the last at that
+    size): cold (a fresh forecast each update, as before the warm start), warm in this process
+    (:class:`LiveForecast`), and warm through the worker process (pickling both ways)."""
     profile = api.load_profile()
     sim = simulate_capture(profile, seats=SEATS, n_per_seat=50, seed=0, lengths_mm=LENGTHS)
     rows = []
     worker = ProcessForecast(profile, BARS)
     try:
-        for poses in (50, 100, 200):
-            per_seat = poses // len(SEATS)
-            keep = [i for s in SEATS for i in (sim.data.seats == s).nonzero()[0][:per_seat]]
-            data = PoseData(sim.data.readings_deg[keep], sim.data.seats[keep])
-            worker(data)  # the worker process's first call imports and compiles
+        # the seats in turn, so that every prefix has poses enough in each seat to fit
+        keep = np.stack([(sim.data.seats == s).nonzero()[0] for s in SEATS], axis=1).ravel()
+        for poses in (60, 100, 200):
+            steps = [
+                PoseData(sim.data.readings_deg[keep[:n]], sim.data.seats[keep[:n]])
+                for n in range(poses - repeat, poses + 1)
+            ]
+            live = LiveForecast(profile, BARS)
+            live(steps[0])  # the warm start's cold first call
+            worker(steps[0])  # the same in the worker (its first call also imports, compiles)
             row: dict = {"poses": poses}
-            for name, run in (
-                ("in_process", lambda d=data: forecast_poses(profile, BARS, d)),
-                ("worker_process", lambda d=data: worker(d)),
-            ):
-                times = []
-                for _ in range(repeat):
-                    start = time.perf_counter()
-                    run()
-                    times.append(1000.0 * (time.perf_counter() - start))
-                row[name] = {"median_ms": statistics.median(times), "max_ms": max(times)}
+            row["cold"] = times_ms(functools.partial(forecast_poses, profile, BARS), steps[1:])
+            row["warm"] = times_ms(live, steps[1:])
+            row["warm_worker_process"] = times_ms(worker, steps[1:])
             rows.append(row)
+            cold, warm, far = row["cold"], row["warm"], row["warm_worker_process"]
             print(
-                f"{poses:4d} poses: in this process median {row['in_process']['median_ms']:.0f} ms "
-                f"(longest {row['in_process']['max_ms']:.0f}); through the worker process "
-                f"median {row['worker_process']['median_ms']:.0f} ms "
-                f"(longest {row['worker_process']['max_ms']:.0f})"
+                f"{poses:4d} poses, median (longest) of {repeat} updates, wall [CPU]: cold "
+                f"{cold['median_ms']:.0f} ms ({cold['max_ms']:.0f}) [{cold['cpu_median_ms']:.0f}]"
+                f", warm {warm['median_ms']:.0f} ms ({warm['max_ms']:.0f}) "
+                f"[{warm['cpu_median_ms']:.0f}], warm through the worker process "
+                f"{far['median_ms']:.0f} ms ({far['max_ms']:.0f})"
             )
     finally:
         worker.close()

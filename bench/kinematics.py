@@ -11,10 +11,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
+import sys
 from pathlib import Path
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from timing import rate  # the benchmarks' one timing loop
 
 from armcal.base.blas import limit_blas_threads
 from armcal.calib.kinematics import PoseSet, tip_points
@@ -46,15 +49,6 @@ def numpy_tips(params: np.ndarray, pose_set: PoseSet) -> np.ndarray:
         qy = s * x + c * y
         x, y, z = qx, ca * qy - sa * z, sa * qy + ca * z
     return np.stack([x, y, z], axis=2)
-
-
-def rate(fn, seconds: float) -> float:
-    fn()
-    calls, start = 0, time.perf_counter()
-    while time.perf_counter() - start < seconds:
-        fn()
-        calls += 1
-    return calls / (time.perf_counter() - start)
 
 
 def main() -> None:

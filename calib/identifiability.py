@@ -130,16 +130,25 @@ def covariance(
     """
     dof = max(len(residuals) - dof_lost - jac.shape[1], 1)
     s2 = float(residuals @ residuals) / dof if noise_mm is None else float(noise_mm) ** 2
-    scaled, norms = normalised(jac)
     # the eigenvalues of the (n, n) normal matrix are the squared singular values of the tall
     # Jacobian: an SVD of (3N, n) took 35 ms at 4000 poses, this a fraction of a millisecond
-    w, v = np.linalg.eigh(scaled.T @ scaled)
+    cov, condition = covariance_of_normal(jac.T @ jac, s2)
+    return cov, s2, condition
+
+
+def covariance_of_normal(normal: np.ndarray, s2: float) -> tuple[np.ndarray, float]:
+    """:func:`covariance` from the normal matrix ``J^T J`` (n, n) and ``s^2``: what a guide's
+    what-if changes by adding poses' rows, without a Jacobian of every pose again. Returns the
+    covariance and the condition number."""
+    norms = np.sqrt(np.clip(np.diag(normal), 0.0, None))
+    live = norms > ZERO_COLUMN * norms.max() if norms.size else norms > 0
+    inv_norms = np.where(live, 1.0 / np.where(live, norms, 1.0), 0.0)
+    w, v = np.linalg.eigh(normal * np.outer(inv_norms, inv_norms))
     seen = w > EXACT_TOL**2 * w[-1]
     cov_scaled = (v[:, seen] / w[seen]) @ v[:, seen].T
-    inv_norms = np.where(norms > 0, 1.0 / np.where(norms > 0, norms, 1.0), 0.0)
     cov = cov_scaled * np.outer(inv_norms, inv_norms) * s2
     condition = float(np.sqrt(w[-1] / w[0])) if w[0] > 0 else float("inf")
-    return cov, s2, condition
+    return cov, condition
 
 
 def uncertainty(

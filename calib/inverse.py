@@ -26,9 +26,11 @@ def solve_arm_joints(
     start_deg: np.ndarray,
     joints: tuple[int, int, int] = POSITION_JOINTS[0],
     iterations: int = 60,
+    stop_mm: float = 0.0,
 ) -> np.ndarray:
     """Readings as ``start_deg`` (M, 6) but with ``joints`` solved, from there, by damped Newton
-    so that the tip reaches ``targets_mm`` (M, 3); rows that failed are NaN."""
+    so that the tip reaches ``targets_mm`` (M, 3); rows that failed are NaN. The iterations end
+    early once every row is within ``stop_mm`` (0: never, the same steps however fast)."""
     m = len(targets_mm)
     r = np.array(start_deg, dtype=float)
     cols = list(joints)
@@ -37,6 +39,8 @@ def solve_arm_joints(
         probes = np.concatenate([r] + [r + step_deg * np.eye(6)[j] for j in cols])
         tips = tip_points(params, probes)[0].reshape(4, m, 3)
         residual = tips[0] - targets_mm
+        if np.abs(residual).max() < stop_mm:
+            break
         jac = np.stack([(tips[j + 1] - tips[0]) / step_deg for j in range(3)], axis=2)
         ok = np.abs(np.linalg.det(jac)) > 1e-9
         delta = np.zeros((m, 3))
@@ -50,16 +54,21 @@ def solve_arm_joints(
 
 
 def reach(
-    params: np.ndarray, targets_mm: np.ndarray, start_deg: np.ndarray, iterations: int = 60
+    params: np.ndarray,
+    targets_mm: np.ndarray,
+    start_deg: np.ndarray,
+    iterations: int = 60,
+    stop_mm: float = 0.0,
 ) -> np.ndarray:
     """Readings (M, 6) that put the tip of arm ``params`` on ``targets_mm`` (M, 3) from
     ``start_deg`` (M, 6), trying the :data:`POSITION_JOINTS` in turn (the next only while half the
-    rows or more failed, kept if it reaches more). Rows that did not converge are NaN."""
-    best = solve_arm_joints(params, targets_mm, start_deg, POSITION_JOINTS[0], iterations)
+    rows or more failed, kept if it reaches more). Rows that did not converge are NaN.
+    ``stop_mm``: as :func:`solve_arm_joints`'s."""
+    best = solve_arm_joints(params, targets_mm, start_deg, POSITION_JOINTS[0], iterations, stop_mm)
     for joints in POSITION_JOINTS[1:]:
         if np.isnan(best).any(axis=1).mean() < 0.5:
             break
-        r = solve_arm_joints(params, targets_mm, start_deg, joints, iterations)
+        r = solve_arm_joints(params, targets_mm, start_deg, joints, iterations, stop_mm)
         if np.isnan(r).any(axis=1).sum() < np.isnan(best).any(axis=1).sum():
             best = r
     return best

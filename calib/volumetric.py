@@ -264,49 +264,121 @@ def propagate(
 ) -> AccuracyPrediction:
     """The covariance ``cov`` of the ``free`` parameters (indices) of ``params`` (27,) carried to
     the profile's test points: see the module docstring."""
-    tp = workspace_poses(profile)
-    readings = poses_reaching(params, tp)
+    return TestPoints.at(profile, params, free, scale_held=scale_held).predict(cov, noise_mm)
+
+
+@dataclass(frozen=True)
+class TestPoints:
+    """The test points' Jacobians at one fit (``params``, ``free``): every covariance of that
+    fit is then carried to them by :meth:`predict` in a few matrix products, without solving
+    the test poses again (a guide's what-ifs share one fit)."""
+
+    free: np.ndarray
+    #: Per test pose, the tip's Jacobian minus its point's mean (K, 3, n).
+    dev: np.ndarray
+    #: Test pose k belongs to point m (K, M); poses per point (M,).
+    onehot: np.ndarray
+    count: np.ndarray
+    points_mm: np.ndarray
+    bars: np.ndarray
+    #: Per bar, the Jacobian of its length (B, n); None with the scale held.
+    length_jac: np.ndarray | None
+
+    @classmethod
+    def at(
+        cls, profile: ArmProfile, params: np.ndarray, free: np.ndarray, *, scale_held: bool
+    ) -> TestPoints:
+        tp = workspace_poses(profile)
+        readings = poses_reaching(params, tp)
+        jac = tip_jacobian(params, free, readings)
+        m = len(tp.points_mm)
+        onehot = tp.point_index[:, None] == np.arange(m)  # (K, M)
+        count = onehot.sum(axis=0)
+        mean_jac = np.einsum("km,kan->man", onehot, jac) / count[:, None, None]
+        bars = tp.bars
+        length_jac = None
+        if not scale_held:
+            ends = tip_points_by_axis(params, readings)[0].T  # (K, 3)
+            centre = (onehot.T @ ends) / count[:, None]
+            u = centre[bars[:, 1]] - centre[bars[:, 0]]
+            u /= np.linalg.norm(u, axis=1, keepdims=True)
+            length_jac = np.einsum("ba,ban->bn", u, mean_jac[bars[:, 1]] - mean_jac[bars[:, 0]])
+        dev = jac - mean_jac[tp.point_index]
+        return cls(free, dev, onehot, count, tp.points_mm, bars, length_jac)
+
+    def worst_um(self, cov: np.ndarray) -> float:
+        """The larger of the worst point and worst length errors (um, 2 sigma) of ``cov``: what
+        a what-if needs of :meth:`predict`, without the rest."""
+        _, sigma_um, length_sigma = self._spread(cov)
+        return float(2 * max(sigma_um.max(), 0.0 if length_sigma is None else length_sigma.max()))
+
+    def _spread(self, cov: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """Per test pose the deviation per unit normal parameter draw (K, 3, n), per point the
+        1 sigma spread (um), per bar the length's 1 sigma (um; None with the scale held)."""
+        root = _sqrt_psd(cov)  # cov = root @ root.T
+        a = self.dev @ root
+        per_pose_var = np.sum(a * a, axis=(1, 2))  # mm^2
+        sigma_um = 1000.0 * np.sqrt((self.onehot.T @ per_pose_var) / self.count)
+        length_sigma = None
+        if self.length_jac is not None:
+            length_sigma = 1000.0 * np.linalg.norm(self.length_jac @ root, axis=1)
+        return a, sigma_um, length_sigma
+
+    def predict(self, cov: np.ndarray, noise_mm: float) -> AccuracyPrediction:
+        """The prediction of a fit whose free parameters have covariance ``cov``."""
+        a, sigma_um, length_sigma = self._spread(cov)
+        draws = np.random.default_rng(TEST_SEED).standard_normal((len(self.free), F_DRAWS))
+        e = np.linalg.norm(a @ draws, axis=1)  # (K, draws) mm
+        f_um = 1000.0 * np.array([_f_of(e[self.onehot[:, i]]) for i in range(len(self.count))])
+        return AccuracyPrediction(
+            worst_point_um=float(2 * sigma_um.max()),
+            median_point_um=float(2 * np.median(sigma_um)),
+            worst_length_um=None if length_sigma is None else float(2 * length_sigma.max()),
+            median_length_um=None if length_sigma is None else float(2 * np.median(length_sigma)),
+            scale_held=self.length_jac is None,
+            points_mm=self.points_mm,
+            point_sigma_um=sigma_um,
+            point_f_um=f_um,
+            bars=self.bars,
+            length_sigma_um=length_sigma,
+            noise_mm=noise_mm,
+            free=[NAMES[i] for i in self.free],
+        )
+
+
+def tip_jacobian(params: np.ndarray, free: np.ndarray, readings_deg: np.ndarray) -> np.ndarray:
+    """(K, 3, n) central-difference Jacobian of the tips of ``readings_deg`` (K, 6) by the
+    ``free`` parameters of ``params`` (27,), in one batched kinematics call."""
     n = len(free)
     steps = np.eye(n) * FD_STEP
     batch = np.repeat(params[None, :], 2 * n, axis=0)
     batch[:, free] += np.concatenate([steps, -steps])
-    tips = tip_points_by_axis(batch, readings)  # (2n, 3, K)
-    jac = ((tips[:n] - tips[n:]) / (2 * FD_STEP)).transpose(2, 1, 0)  # (K, 3, n)
-    m = len(tp.points_mm)
-    onehot = tp.point_index[:, None] == np.arange(m)  # (K, M)
-    mean_jac = np.einsum("km,kan->man", onehot, jac) / onehot.sum(axis=0)[:, None, None]
-    dev = jac - mean_jac[tp.point_index]  # (K, 3, n)
-    root = _sqrt_psd(cov)  # cov = root @ root.T
-    a = dev @ root  # (K, 3, n): each pose's deviation per unit normal parameter draw
-    per_pose_var = np.sum(a * a, axis=(1, 2))  # mm^2
-    count = onehot.sum(axis=0)
-    sigma_um = 1000.0 * np.sqrt((onehot.T @ per_pose_var) / count)
-    draws = np.random.default_rng(TEST_SEED).standard_normal((n, F_DRAWS))
-    e = np.linalg.norm(a @ draws, axis=1)  # (K, draws) mm
-    f_um = 1000.0 * np.array([_f_of(e[onehot[:, i]]) for i in range(m)])
-    bars = tp.bars
-    length_sigma = None
-    if not scale_held:
-        ends = tip_points_by_axis(params, readings)[0].T  # (K, 3)
-        centre = (onehot.T @ ends) / count[:, None]
-        u = centre[bars[:, 1]] - centre[bars[:, 0]]
-        u /= np.linalg.norm(u, axis=1, keepdims=True)
-        g = np.einsum("ba,ban->bn", u, mean_jac[bars[:, 1]] - mean_jac[bars[:, 0]])
-        length_sigma = 1000.0 * np.linalg.norm(g @ root, axis=1)
-    return AccuracyPrediction(
-        worst_point_um=float(2 * sigma_um.max()),
-        median_point_um=float(2 * np.median(sigma_um)),
-        worst_length_um=None if length_sigma is None else float(2 * length_sigma.max()),
-        median_length_um=None if length_sigma is None else float(2 * np.median(length_sigma)),
-        scale_held=scale_held,
-        points_mm=tp.points_mm,
-        point_sigma_um=sigma_um,
-        point_f_um=f_um,
-        bars=bars,
-        length_sigma_um=length_sigma,
-        noise_mm=noise_mm,
-        free=[NAMES[i] for i in free],
-    )
+    tips = tip_points_by_axis(batch, readings_deg)  # (2n, 3, K)
+    return ((tips[:n] - tips[n:]) / (2 * FD_STEP)).transpose(2, 1, 0)
+
+
+def normal_matrix(
+    tip_jac: np.ndarray,
+    tips_mm: np.ndarray,
+    seat_index: np.ndarray,
+    pairs: Sequence[tuple[int, int]],
+) -> np.ndarray:
+    """``J^T J`` of a fit's residuals (:class:`~armcal.calib.residuals.ResidualModel`'s: each
+    tip minus its seat's mean, and a weighted residual per bar between seats ``pairs``) from
+    the tips' Jacobians (K, 3, n) and the tips (K, 3): poses added to a seat add rows here,
+    with no Jacobian of the others again (the guide's what-ifs)."""
+    onehot = seat_index[:, None] == np.arange(int(seat_index.max()) + 1)  # (K, C)
+    counts = onehot.sum(axis=0)
+    mean_jac = np.einsum("kc,kan->can", onehot, tip_jac) / counts[:, None, None]
+    dev = (tip_jac - mean_jac[seat_index]).reshape(-1, tip_jac.shape[2])
+    normal = dev.T @ dev
+    means = (onehot.T @ tips_mm) / counts[:, None]
+    for i, j in pairs:
+        u = means[i] - means[j]
+        weight = 1.0 / np.sqrt(1.0 / counts[i] + 1.0 / counts[j])
+        g = weight * (u / np.linalg.norm(u)) @ (mean_jac[i] - mean_jac[j])
+        normal += np.outer(g, g)
+    return normal
 
 
 def poses_reaching(params: np.ndarray, tp: WorkspacePoses) -> np.ndarray:

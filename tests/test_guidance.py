@@ -21,7 +21,14 @@ from armcal.acquisition.capture import (
     EventKind,
     Stillness,
 )
-from armcal.acquisition.guidance import Forecast, GuidanceSettings, Guide, joint_coverage_deg
+from armcal.acquisition.guidance import (
+    Forecast,
+    GuidanceSettings,
+    Guide,
+    LiveForecast,
+    forecast_poses,
+    joint_coverage_deg,
+)
 from armcal.acquisition.journal import read_journal
 from armcal.calib.posedata import PoseData
 from armcal.calib.residuals import LengthReference
@@ -251,3 +258,33 @@ def test_a_guided_simulated_capture_stops_at_its_target(tmp_path, capsys):
     assert 24 <= len(done.poses) < 60
     guidance = done.runs[-1]["guidance"]
     assert guidance["reached"] and guidance["worst_point_um"] < 500
+
+
+def test_the_warm_forecast_agrees_with_a_cold_one_of_the_same_poses(profile):
+    """Following pose by pose (least squares from the previous fit, the what-ifs' rows added
+    to one normal matrix) gives a cold forecast's figures within 2 % (docs/tui.md)."""
+    bars = (LengthReference("A", "B", 300.0),)
+    sim = simulate_capture(
+        profile, seats=["A", "B"], n_per_seat=40, seed=3, lengths_mm={("A", "B"): 300.0}
+    )
+    order = np.concatenate([np.flatnonzero(sim.data.seats == s) for s in ("A", "B")])
+
+    def first(n: int) -> PoseData:
+        return PoseData(sim.data.readings_deg[order[:n]], sim.data.seats[order[:n]])
+
+    live = LiveForecast(profile, bars)
+    live(first(60))  # cold
+    for n in range(65, 81, 5):
+        warm = live(first(n))
+    cold = forecast_poses(profile, bars, first(80))
+    assert warm.prediction.worst_length_um is not None
+    pairs = [
+        (warm.prediction.worst_point_um, cold.prediction.worst_point_um),
+        (warm.prediction.worst_length_um, cold.prediction.worst_length_um),
+        *((warm.what_if_um[s], cold.what_if_um[s]) for s in cold.what_if_um),
+        *((warm.joint_what_if_um[j], cold.joint_what_if_um[j]) for j in cold.joint_what_if_um),
+    ]
+    assert set(warm.joint_what_if_um) == set(cold.joint_what_if_um) == {4, 5, 6}
+    warm_um, cold_um = np.array(pairs).T
+    np.testing.assert_allclose(warm_um, cold_um, rtol=0.02)
+    np.testing.assert_allclose(warm.parameters, cold.parameters, atol=1e-4)
