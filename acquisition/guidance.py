@@ -325,6 +325,8 @@ class Update:
     forecast: Forecast | None
     duration_s: float
     error: str | None = None
+    #: When it began (s since the epoch): what a fault at that time can be laid against.
+    started_s: float = 0.0
 
 
 class ForecastWorker:
@@ -372,13 +374,14 @@ class ForecastWorker:
                 data, self._pending, self._busy = self._pending, None, True
             assert data is not None
             counts = {s: int(np.sum(data.seats == s)) for s in data.seat_names}
-            start_s = time.perf_counter()
+            start_s, started_s = time.perf_counter(), time.time()
             forecast, error = None, None
             try:  # too few poses for a fit yet, most often
                 forecast = self._forecast(data)
             except (ArmcalError, ValueError, np.linalg.LinAlgError) as err:
                 error = str(err)
-            update = Update(len(data), counts, forecast, time.perf_counter() - start_s, error)
+            took_s = time.perf_counter() - start_s
+            update = Update(len(data), counts, forecast, took_s, error, started_s)
             with self._cond:
                 self._done, self._busy = update, False
                 self._cond.notify_all()
@@ -458,6 +461,12 @@ class Guide:
             "worst_point_um": None if prediction is None else prediction.worst_point_um,
             "worst_length_um": None if prediction is None else prediction.worst_length_um,
             "update_ms": [round(u.duration_s * 1000.0, 1) for u in self.updates if u.forecast],
+            # when each ran (s since the epoch): faults can be laid against the forecasts
+            "update_spans_s": [
+                [round(u.started_s, 3), round(u.started_s + u.duration_s, 3)]
+                for u in self.updates
+                if u.forecast
+            ],
         }
 
     def __call__(

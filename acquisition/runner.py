@@ -55,6 +55,15 @@ GIVE_UP_S = 20.0
 GuideCallback = Callable[[CaptureMachine, Sequence[CaptureEvent]], list[CaptureEvent]]
 
 
+def never_answered(answer_timeout_s: float, last_error: DriverError | None) -> NoAnswerError:
+    """The encoders gave no good sample within ``answer_timeout_s`` of the first open: what
+    every reader raises then, naming the latest error."""
+    last = f": {last_error}" if last_error is not None else ""
+    return NoAnswerError(
+        f"the encoders gave no good sample within {answer_timeout_s:g} s of opening{last}"
+    )
+
+
 @dataclass(frozen=True)
 class RunResult:
     """How a run ended."""
@@ -214,11 +223,7 @@ class AcquisitionRunner:
             return
         waited_s = time.monotonic() - self._started_s
         if waited_s >= self.answer_timeout_s:
-            last = f": {self._last_error}" if self._last_error is not None else ""
-            raise NoAnswerError(
-                f"the encoders gave no good sample within {self.answer_timeout_s:g} s of "
-                f"opening{last}"
-            )
+            raise never_answered(self.answer_timeout_s, self._last_error)
 
     def _done(self) -> bool:
         return self.machine.state is CaptureState.DONE

@@ -7,9 +7,12 @@
    (``LiveForecast``) and warm through the worker process (``ProcessForecast``: pickling both
    ways); median and longest.
 2. ``--tui``: the README's guided main job (4 seats, 2 bars, ``--target-um``) in the TUI,
-   headless (Textual's ``run_test``), with ``--busy-cores`` cores kept busy; prints the poses, the
-   fault incidents by kind (from the journal: SYNCs missed by a starved reader show as
-   ``host-timing`` or ``silent``), whether the target was reached and the forecast times.
+   headless (Textual's ``run_test``, 80x24; the simulated device in its child process as with
+   ``armcal tui --simulate``), with ``--busy-cores`` cores kept busy; prints the poses, the fault
+   incidents by kind (from the journal: SYNCs missed by a starved reader show as ``host-timing``,
+   ``silent`` or ``late``), those that began while a forecast ran (the journal's
+   ``update_spans_s``: attributed to forecasting), whether the target was reached and the
+   forecast times.
 
     .venv/bin/python bench/forecast.py [--repeat 5] [--tui] [--busy-cores 1]
 """
@@ -81,6 +84,17 @@ def timing(repeat: int) -> list[dict]:
     return rows
 
 
+#: Fault kinds a SYNC window the reader or the simulated nodes missed shows as.
+MISSED_SYNC = {"host-timing", "silent", "late"}
+#: A fault this close to a forecast (s) is laid against it.
+MARGIN_S = 0.05
+
+
+def _during(t_s: float, spans: list[list[float]]) -> bool:
+    """``t_s`` fell while a forecast ran (within ``MARGIN_S``)."""
+    return any(a - MARGIN_S <= t_s <= b + MARGIN_S for a, b in spans)
+
+
 async def guided_tui_run(folder: Path) -> dict:
     from armcal.tui.app import ArmcalApp
     from armcal.tui.session import Session
@@ -115,11 +129,18 @@ async def guided_tui_run(folder: Path) -> dict:
     doc = json.loads(journal.read_text())
     guidance = doc["runs"][-1].get("guidance", {})
     times = guidance.get("update_ms", [])
+    spans = guidance.get("update_spans_s", [])
+    missed = [f for f in doc["faults"] if f["kind"] in MISSED_SYNC]
+    during = [f for f in doc["faults"] if _during(f["start_s"], spans)]
     return {
         "wall_s": round(time.monotonic() - start_s, 1),
         "poses": len(doc["poses"]),
         "fault_incidents": doc["fault_counts"],
         "faults": sum(doc["fault_counts"].values()),
+        "missed_sync_incidents": len(missed),
+        "faults_during_a_forecast": len(during),
+        "missed_sync_during_a_forecast": sum(f["kind"] in MISSED_SYNC for f in during),
+        "forecasts": len(spans),
         "reached": guidance.get("reached"),
         "forecast_median_ms": statistics.median(times) if times else None,
         "forecast_max_ms": max(times) if times else None,
@@ -142,8 +163,11 @@ def main() -> None:
         print(
             f"guided TUI run, {args.busy_cores} cores kept busy (load {load:.1f} on "
             f"{os.cpu_count()} CPUs): {run['poses']} poses in {run['wall_s']} s, target reached "
-            f"{run['reached']}, {run['faults']} faults {run['fault_incidents'] or ''}; forecast "
-            f"median {run['forecast_median_ms']} ms, longest {run['forecast_max_ms']} ms"
+            f"{run['reached']}, {run['faults']} faults {run['fault_incidents'] or ''} "
+            f"({run['missed_sync_incidents']} of missed SYNCs); during one of the "
+            f"{run['forecasts']} forecasts: {run['faults_during_a_forecast']} faults, "
+            f"{run['missed_sync_during_a_forecast']} of missed SYNCs; forecast median "
+            f"{run['forecast_median_ms']} ms, longest {run['forecast_max_ms']} ms"
         )
     out = Path(__file__).parent / "results" / "forecast.json"
     out.write_text(json.dumps(results, indent=2) + "\n")

@@ -3,6 +3,7 @@ answer and what to check; an encoder falling silent after answering stays an inc
 
 from __future__ import annotations
 
+import asyncio
 import os
 import subprocess
 import sys
@@ -12,12 +13,14 @@ import pytest
 from capture_helpers import ScriptedSource, seats_fixture, visits  # noqa: F401 - fixture
 from encoder_helpers import fresh_channel, no_leaks  # noqa: F401 - autouse
 
-from armcal import api
+from armcal import api, cli
 from armcal.acquisition.capture import CaptureMachine, CaptureSettings
 from armcal.acquisition.journal import Journal
 from armcal.acquisition.runner import AcquisitionRunner
 from armcal.base import exit_status
+from armcal.commands import tui as tui_command
 from armcal.drivers.errors import EncoderTimeoutError
+from armcal.tui.app import ArmcalApp
 
 #: The issue's bound on the whole command (start-up included) on a loaded machine.
 BOUND_S = 30.0
@@ -103,3 +106,51 @@ def test_an_encoder_silent_after_answering_stays_an_incident(tmp_path, profile, 
     )
     result = runner.run()
     assert result.complete and journal.fault_counts == {"silent": 1}
+
+
+def test_simulate_honours_the_answer_timeout(tmp_path, capsys):
+    """A simulated device whose encoder 3 is silent from the start never answers: exit 3
+    after ``--answer-timeout-s``, not the default 10 s."""
+    schedule = tmp_path / "faults.toml"
+    schedule.write_text(
+        'format_version = 1\n[[fault]]\nat_s = 0.0\naction = "silence"\nnode = 3\n'
+        "duration_s = 1000\n"
+    )
+    argv = ["acquire", "--simulate", "--sim-faults", str(schedule), "--answer-timeout-s", "2"]
+    start = time.monotonic()
+    status = cli.main([*argv, "--journal", str(tmp_path / "j.json")])
+    assert status == exit_status.NO_HARDWARE and time.monotonic() - start < BOUND_S
+    last = capsys.readouterr().err.strip().splitlines()[-1]
+    assert last.startswith("armcal acquire: the hardware never answered: can ")
+    assert "(simulated)" in last and "within 2 s of opening" in last and "node 3" in last
+
+
+def test_the_tui_on_encoders_that_never_answer_exits_3_naming_them(tmp_path, monkeypatch, capsys):
+    """The live screen does not retry for ever: after ``--answer-timeout-s`` the app ends and
+    ``armcal tui`` exits 3 with the message every command gives."""
+    ended = []
+
+    def launch(session):  # the command's own launch, headless
+        app = ArmcalApp(session)
+
+        async def drive():
+            async with app.run_test(size=(80, 24)) as pilot:
+                for _ in range(200):
+                    if app.return_code is not None:
+                        break
+                    await pilot.pause(0.05)
+
+        asyncio.run(drive())
+        ended.append(app.return_code)
+        return app.no_answer
+
+    monkeypatch.setattr(tui_command, "launch", launch)
+    channel = fresh_channel()
+    argv = ["tui", "--transport", "can", "--interface", "virtual", "--channel", channel]
+    argv += ["--answer-timeout-s", "1", "--journal", str(tmp_path / "j.json")]
+    assert cli.main(argv) == exit_status.NO_HARDWARE
+    assert ended == [exit_status.NO_HARDWARE]
+    last = capsys.readouterr().err.strip().splitlines()[-1]
+    assert last.startswith(f"armcal tui: the hardware never answered: can {channel}: ")
+    assert "within 1 s of opening" in last and "(node 1) did not answer" in last
+    assert f"check that the six nodes are powered and on CAN channel {channel}" in last

@@ -8,6 +8,8 @@ from typing import ClassVar
 from textual.app import App
 from textual.binding import Binding, BindingType
 
+from armcal.base import exit_status
+from armcal.base.errors import NoAnswerError
 from armcal.tui.calibrate import CalibrateScreen
 from armcal.tui.screens import CaptureScreen, LiveScreen
 from armcal.tui.session import EncoderOwner, Session
@@ -36,6 +38,14 @@ class ArmcalApp(App[None]):
         self.session = session
         #: Only one screen's worker has the encoders open at a time.
         self.encoders = EncoderOwner()
+        #: Why the app ended on its own: the hardware never answered (the command's exit 3).
+        self.no_answer: NoAnswerError | None = None
+
+    def never_answered(self, err: NoAnswerError) -> None:
+        """End the app: the encoders never answered (``armcal tui`` then exits 3 with the
+        message; retrying for ever would leave the technician looking at a dead screen)."""
+        self.no_answer = err
+        self.exit(return_code=exit_status.NO_HARDWARE)
 
     def on_mount(self) -> None:
         self.push_screen("live")

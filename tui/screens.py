@@ -30,7 +30,7 @@ from armcal.acquisition.capture import CaptureEvent, CaptureState, EventKind, Pr
 from armcal.acquisition.guidance import DEFAULT_SWING_DEG, Update, joint_coverage_deg
 from armcal.acquisition.runner import AcquisitionRunner, RunResult
 from armcal.api import Acquisition
-from armcal.base.errors import ArmcalError
+from armcal.base.errors import ArmcalError, NoAnswerError
 from armcal.calib.kinematics import tip_points
 from armcal.drivers.base import FaultEvent
 from armcal.drivers.errors import DriverError
@@ -107,9 +107,12 @@ class ArmScreen(Screen[None]):
         return self.armcal.session
 
     def on_worker_state_changed(self, event: Worker.StateChanged) -> None:
-        """A worker that raised is shown, never allowed to end the app."""
+        """A worker that raised is shown, never allowed to end the app; but hardware that
+        never answered ends it, with exit status 3 and the message (as every command)."""
         error = event.worker.error
-        if event.state is WorkerState.ERROR and error is not None:
+        if event.state is WorkerState.ERROR and isinstance(error, NoAnswerError):
+            self.armcal.never_answered(error)
+        elif event.state is WorkerState.ERROR and error is not None:
             why = (
                 str(error) if isinstance(error, ArmcalError) else f"{type(error).__name__}: {error}"
             )
@@ -182,8 +185,12 @@ class LiveScreen(ArmScreen):
                     self.session.open_source,
                     lambda r: self.post_message(self.Reading(r)),
                     cancelled,
+                    answer_timeout_s=self.session.source.answer_timeout_s,
                 )
-                reader.run()
+                try:
+                    reader.run()
+                except NoAnswerError as err:
+                    raise self.session.source.never_answered(err) from err
 
     def on_live_screen_reading(self, message: Reading) -> None:
         self.show_reading(message.reading)

@@ -21,7 +21,7 @@ import numpy as np
 from armcal.acquisition.capture import CaptureSettings
 from armcal.acquisition.giveup import GiveUpRule
 from armcal.acquisition.guidance import GuidanceSettings
-from armcal.acquisition.runner import ProgressCallback
+from armcal.acquisition.runner import ProgressCallback, never_answered
 from armcal.api import Acquisition, Source, Tolerances
 from armcal.calib.identify import IdentifySettings
 from armcal.calib.profile import ArmProfile
@@ -119,6 +119,7 @@ class LiveReader:
         reopen_after_s: float = 3.0,
         reopen_interval_s: float = 1.0,
         refresh_s: float = 0.1,
+        answer_timeout_s: float | None = None,
     ) -> None:
         self._open_source = open_source
         self._deliver = deliver
@@ -127,6 +128,9 @@ class LiveReader:
         self.reopen_after_s = reopen_after_s
         self.reopen_interval_s = reopen_interval_s
         self.refresh_s = refresh_s
+        self.answer_timeout_s = answer_timeout_s
+        #: The latest error, while no sample has come yet (what a NoAnswerError names).
+        self._last_error: DriverError | None = None
         #: Faults of sources already closed, and failed opens.
         self._closed_counts: collections.Counter[str] = collections.Counter()
         self._open_failing = False
@@ -134,18 +138,25 @@ class LiveReader:
         self._previous: EncoderSource | None = None
 
     def run(self) -> None:
-        """Blocks until ``stop`` is set; always closes the source it opened."""
+        """Blocks until ``stop`` is set; always closes the source it opened.
+
+        :raises NoAnswerError: with ``answer_timeout_s``, no sample in that time from the start.
+        """
         source: EncoderSource | None = None
         give_up = GiveUpRule(self.reopen_after_s)
-        next_s = 0.0
+        next_s, started_s, answered = 0.0, time.monotonic(), False
         try:
             while not self._stop.is_set():
+                timeout_s = None if answered else self.answer_timeout_s
+                if timeout_s is not None and time.monotonic() - started_s >= timeout_s:
+                    raise never_answered(timeout_s, self._last_error)
                 if source is None:
                     source = self._open()
                     continue
                 try:
                     sample = source.read(self.read_timeout_s)
                 except DriverError as err:
+                    self._last_error = err
                     fault = source.record_fault(err)  # the incident read recorded it as
                     self._deliver(LiveReading(None, fault, self._counts(source)))
                     if give_up.failed(err):
@@ -154,6 +165,7 @@ class LiveReader:
                         give_up.reset()
                     continue
                 give_up.reset()
+                answered = True
                 if sample.events or time.monotonic() >= next_s:
                     next_s = time.monotonic() + self.refresh_s
                     self._deliver(LiveReading(sample, None, self._counts(source)))
@@ -165,6 +177,7 @@ class LiveReader:
         try:
             source = self._open_source()
         except DriverError as err:
+            self._last_error = err
             fault = FaultEvent.from_error(err)
             if not self._open_failing:  # failed opens in a row are one incident
                 self._closed_counts[fault.kind] += 1

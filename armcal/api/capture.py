@@ -200,9 +200,7 @@ class Acquisition:
         try:
             result = self.runner.run()
         except NoAnswerError as err:
-            raise NoAnswerError(
-                f"{self.source.description}: {err}; {self.source.checklist()}"
-            ) from err
+            raise self.source.never_answered(err) from err
         finally:
             guide.close()
             if forecast is not None:

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from armcal.acquisition.capture import CaptureSettings
-from armcal.base.errors import ConfigError
+from armcal.base.errors import ConfigError, NoAnswerError
 from armcal.calib.profile import ArmProfile
 from armcal.drivers import open_source
 from armcal.drivers.base import EncoderSource
@@ -47,6 +47,10 @@ class Source:
     operators: tuple[Callable[[Mapping[str, object]], None], ...] = ()
     opener: Callable[[], EncoderSource] | None = None
     answer_timeout_s: float | None = DEFAULT_ANSWER_TIMEOUT_S
+
+    def never_answered(self, err: NoAnswerError) -> NoAnswerError:
+        """``err`` naming these encoders and what to check (every face says it so)."""
+        return NoAnswerError(f"{self.description}: {err}; {self.checklist()}")
 
     def checklist(self) -> str:
         """What to check when these encoders never answer."""
@@ -110,11 +114,14 @@ def simulated_source(
     move_s: float = OPERATOR_MOVE_S,
     hold_s: float = OPERATOR_HOLD_S,
     transit_s: float = OPERATOR_TRANSIT_S,
+    answer_timeout_s: float | None = DEFAULT_ANSWER_TIMEOUT_S,
 ) -> Iterator[Source]:
     """Simulated encoders in a child process (:class:`armcal.sim_fixtures.device.SimulatedDevice`),
     moved by a simulated operator who serves ``capture`` (its seats, poses per seat and hold)
     and follows the prompts' instructions, running until the block ends (``move_s``,
     ``hold_s``, ``transit_s``: the operator's move, hold and seat-to-seat times).
+    ``answer_timeout_s`` as :func:`hardware_source`'s: a simulated device whose faults silence
+    every encoder from the start never answers either.
 
     :raises ConfigError: the operator holds still no longer than the capture needs.
     """
@@ -139,4 +146,11 @@ def simulated_source(
         kwargs = device.driver_kwargs
         where = kwargs.get("channel") or kwargs.get("port")
         description = f"{device.backend} {where} (simulated)"
-        yield Source(device.backend, kwargs, description, device.truth, (device.tell_operator,))
+        yield Source(
+            device.backend,
+            kwargs,
+            description,
+            device.truth,
+            (device.tell_operator,),
+            answer_timeout_s=answer_timeout_s,
+        )

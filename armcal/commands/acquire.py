@@ -305,5 +305,6 @@ def encoder_source(
         move_s=args.sim_move_s,
         hold_s=args.sim_hold_s,
         transit_s=args.sim_transit_s,
+        answer_timeout_s=args.answer_timeout_s,
     ) as source:
         yield source

@@ -16,7 +16,7 @@ import numpy as np
 
 from armcal import api
 from armcal.acquisition.journal import session_to_resume
-from armcal.base.errors import ConfigError
+from armcal.base.errors import ConfigError, NoAnswerError
 from armcal.base.outputs import CommandFiles
 from armcal.calib.paramfile import read_parameter_file
 from armcal.calib.profile import ArmProfile
@@ -106,12 +106,15 @@ def run(args: argparse.Namespace) -> int:
             target_um=args.target_um,
             db=args.db,
         )
-        launch(session)
+        no_answer = launch(session)
+    if no_answer is not None:  # exit 3, said as every command says it
+        raise no_answer
     return 0
 
 
-def launch(session: Session) -> None:
-    """Run the app until the technician quits (tests replace this)."""
+def launch(session: Session) -> NoAnswerError | None:
+    """Run the app until the technician quits, or the hardware never answered: then its
+    error (tests replace this)."""
     from multiprocessing import resource_tracker
 
     from armcal.tui.app import ArmcalApp
@@ -119,4 +122,6 @@ def launch(session: Session) -> None:
     # the guided capture's forecast process is spawned from inside the app, whose stderr has no
     # file descriptor; multiprocessing's resource tracker needs one when it first starts
     resource_tracker.ensure_running()
-    ArmcalApp(session).run()
+    app = ArmcalApp(session)
+    app.run()
+    return app.no_answer
