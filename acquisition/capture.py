@@ -253,6 +253,10 @@ class Progress:
     poses_per_min: float | None = None
     #: At that pace, how long the current seat's remaining poses take (s).
     time_left_s: float | None = None
+    #: Where the probe was last seen: the seat of the latest still pose's tip, or the one the
+    #: operator said it is in (None: not known). It differs from ``seat`` between an automatic
+    #: seat change and the probe's arrival in the new seat.
+    probe_seat: str | None = None
 
 
 def joint_distance_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -339,6 +343,8 @@ class CaptureMachine:
         self._gaps_s: collections.deque[float] = collections.deque(maxlen=50)
         self._rate_warned = False
         self._resumed = len(self.poses)
+        #: See :attr:`Progress.probe_seat`.
+        self.probe_seat: str | None = None
 
     # --- operator commands ------------------------------------------------------------------
 
@@ -359,6 +365,7 @@ class CaptureMachine:
             return []
         self.state = CaptureState.MOVING
         self._window = None
+        self.probe_seat = self.seat
         return [self._event(EventKind.PROMPT, self._shake_text(), timestamp_s)]
 
     def select_seat(
@@ -377,6 +384,7 @@ class CaptureMachine:
             self.state = CaptureState.WAIT_SEAT
             return [self._prompt(timestamp_s)]
         self.state = CaptureState.MOVING
+        self.probe_seat = seat
         return [
             self._event(EventKind.SEAT_CHANGED, f"seat {seat}: {self._shake_text()}", timestamp_s)
         ]
@@ -504,6 +512,7 @@ class CaptureMachine:
             sample_s=self._last_sample_s,
             poses_per_min=per_min,
             time_left_s=left_s,
+            probe_seat=self.probe_seat,
         )
 
     def counts(self) -> dict[str, int]:
@@ -539,6 +548,7 @@ class CaptureMachine:
         tip = tip_points(self.nominal, reading[None])[0, 0]
         events: list[CaptureEvent] = []
         seat, why = self._seat_of(tip)
+        self.probe_seat = seat
         if seat is None:
             self._hindrances["off_seat"] += 1
             return [self._event(EventKind.OFF_SEAT, f"off seat: {why}; pose ignored", t)]

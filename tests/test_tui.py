@@ -24,7 +24,7 @@ from tui_helpers import (
     until,
 )
 
-from armcal.acquisition.capture import CaptureMachine, CaptureSettings
+from armcal.acquisition.capture import CaptureEvent, CaptureMachine, CaptureSettings, EventKind
 from armcal.acquisition.journal import read_journal
 from armcal.acquisition.runner import RunResult
 from armcal.api import Tolerances
@@ -391,3 +391,40 @@ async def test_a_guided_capture_shows_the_forecast_against_the_target(tmp_path, 
         screen.on_capture_screen_ended(CaptureScreen.Ended(RunResult(True, False, 96, 0, 0, 0)))
         banner = screen.query_one(Banner)
         assert banner.action == "TARGET 8 um REACHED - the capture is done; press i to calibrate"
+
+
+async def test_the_banner_follows_the_probe_and_a_warning_stays_until_one_of_its_weight(
+    tmp_path, profile, seats
+):
+    """Seat A full, the machine moves on to B on its own: while the probe still sits in A the
+    banner says to move it there, never "seat B: ..."; "pose undone" outlasts the prompts."""
+    settings = CaptureSettings(seats=("A", "B"), poses_per_seat=2, hold_s=0.1, auto_seat=True)
+    size = SIZES[0]
+    async with puppet_capture(tmp_path, profile, settings, seats, size) as (pilot, screen, puppet):
+        banner, bars = screen.query_one(Banner), screen.query_one(SeatBars)
+        await until(pilot, lambda: bars.counts.get("A") == 1, "first pose")
+        await pilot.press("u")
+        await until(pilot, lambda: bars.counts.get("A") == 0, "undone")
+        undone = banner.detail
+        assert undone.startswith("pose ") and "undone" in undone
+        prompt = CaptureEvent(EventKind.PROMPT, "swing joint 4", T_S, "A")  # the guide's advice
+        screen.show_update(dataclasses.replace(screen_view(screen), events=(prompt,)))
+        assert banner.detail == undone  # lighter: it does not replace the warning
+        puppet.angles = seats["A"][1]
+        await until(pilot, lambda: bars.counts.get("A") == 1, "captured: moved on")
+        screen.show_update(dataclasses.replace(screen_view(screen), events=(prompt,)))
+        assert banner.detail == "swing joint 4"  # the warning is over: advice shows again
+        puppet.angles = seats["A"][2]
+        await until(pilot, lambda: bars.counts.get("A") == 2, "seat A full")
+        puppet.angles = seats["A"][3]  # the probe stays in A: a still pose there
+        moving = "Step 2 of 2 - move the probe from seat A to seat B"
+        await until(pilot, lambda: banner.action == moving, "told to move the probe")
+        assert bars.counts == {"A": 2, "B": 0}
+        puppet.angles = seats["B"][0]
+        await until(pilot, lambda: bars.counts.get("B") == 1, "a pose in B")
+        assert banner.action.startswith("Step 2 of 2 - seat B: ")
+
+
+def screen_view(screen: CaptureScreen) -> CaptureView:
+    """The capture screen's latest snapshot as a view with no events."""
+    return CaptureView(screen.progress, (), (), {})

@@ -28,6 +28,10 @@ def capture_banner(
         return "DONE - every seat has its poses; press i to calibrate", "done"
     step = f"Step {seats.index(progress.seat) + 1} of {len(seats)}"
     seat = f"seat {progress.seat}"
+    probe = progress.probe_seat
+    if progress.state is not CaptureState.WAIT_SEAT and probe not in (None, progress.seat):
+        # the seat changed on its own (a full seat): never "seat B: ..." while the probe is in A
+        return f"{step} - move the probe from seat {probe} to {seat}", "step"
     actions = {
         CaptureState.WAIT_SEAT: f"put the probe in {seat}, then press Enter",
         CaptureState.MOVING: f"{seat}: swing every joint, hold still now and then",

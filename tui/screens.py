@@ -244,6 +244,29 @@ TOLD = frozenset(
 )
 
 
+#: Of those, the ones of more weight (what the operator must react to, and a change of seat,
+#: the seat prompts among them): the guide's advice and the other prompts never replace one, the
+#: next of them or a captured pose (the operator moved on) does; "pose undone" is not gone half a
+#: second later.
+HEAVY = frozenset(
+    {
+        EventKind.DUPLICATE,
+        EventKind.OUTLIER,
+        EventKind.OFF_SEAT,
+        EventKind.UNDONE,
+        EventKind.SEAT_FULL,
+        EventKind.SEAT_CHANGED,
+        EventKind.DONE,
+    }
+)
+
+
+def heavy(event: CaptureEvent) -> bool:
+    """The event is of :data:`HEAVY` weight: one of those kinds, or a seat prompt."""
+    seat_prompt = event.instruction is not None and event.instruction.get("op") == "seat"
+    return event.kind in HEAVY or (event.kind is EventKind.PROMPT and seat_prompt)
+
+
 @dataclass(frozen=True)
 class CaptureView:
     """What the capture screen shows of one moment of the run: the runner's progress and
@@ -293,6 +316,8 @@ class CaptureScreen(ArmScreen):
         self.runner: AcquisitionRunner | None = None
         #: What check_action said of STATEFUL when the footer was last drawn.
         self.offered: tuple[bool | None, ...] = ()
+        #: The banner's detail tells a HEAVY event (see there).
+        self.detail_heavy = False
         #: The latest snapshot shown (None before the runner's first).
         self.progress: Progress | None = None
 
@@ -428,10 +453,12 @@ class CaptureScreen(ArmScreen):
         stalled = self.incidents.stalling(progress.sample_s)
         pause = stalled[-1] if stalled else None
         self.query_one(RecentEvents).add([event.message for event in view.events])
-        told = [e for e in view.events if e.kind in TOLD]
         banner = self.query_one(Banner)
-        if told:
-            banner.detail = told[-1].message
+        for event in view.events:
+            if event.kind is EventKind.CAPTURED:
+                self.detail_heavy = False
+            elif event.kind in TOLD and (heavy(event) or not self.detail_heavy):
+                banner.detail, self.detail_heavy = event.message, heavy(event)
         self.say(*capture_banner(progress, self.session.capture.seats, pause))
         bars = self.query_one(SeatBars)
         bars.seat, bars.counts = progress.seat, progress.counts
