@@ -329,13 +329,18 @@ def _from_doc(path: Path, doc: Mapping[str, Any]) -> Journal:
 
 
 def session_to_resume(
-    path: str | Path, settings: CaptureSettings, *, new_session: bool = False
+    path: str | Path,
+    settings: CaptureSettings,
+    *,
+    new_session: bool = False,
+    reidentify_hint: bool = True,
 ) -> Journal | None:
     """The unfinished journal at ``path`` a run with ``settings`` continues, or None: a new
     session starts (no journal there, or ``new_session``: the old one archived first).
 
     :raises DataFileError: the file is not a valid journal.
-    :raises ConfigError: it is finished: naming ``--new-session`` and ``--reidentify``.
+    :raises ConfigError: it is finished: naming ``--new-session`` and (``reidentify_hint``: a
+        calibration's journal) ``--reidentify``.
     """
     path = Path(path)
     if not path.exists():
@@ -345,10 +350,12 @@ def session_to_resume(
         archive(journal)
         return None
     if journal.finished_for(settings):
+        hint = " or, to calibrate, --reidentify to identify the same poses again"
+        hint = hint if reidentify_hint else ""
         raise ConfigError(
             f"{path}: the session of {journal.started_utc} is finished ({journal.summary()}): "
             "pass --new-session to capture a new one (this journal is archived beside it, with "
-            "its date) or, to calibrate, --reidentify to identify the same poses again"
+            f"its date){hint}"
         )
     return journal
 

@@ -24,6 +24,7 @@ import math
 import os
 import re
 import sqlite3
+import tempfile
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -351,6 +352,11 @@ def _record(row: Mapping[str, Any], parameters: Sequence[Mapping[str, Any]]) -> 
     )
 
 
+def _no_folder(path: Path) -> ConfigError:
+    """A database named in a folder that does not exist: a typo is refused, not created."""
+    return ConfigError(f"records database {path}: no folder {path.parent} (make it first)")
+
+
 class _SQLite:
     """A SQLite file: WAL, ``synchronous=FULL``, a busy timeout, ``BEGIN IMMEDIATE``."""
 
@@ -362,9 +368,7 @@ class _SQLite:
             raise ConfigError(f"records database {path}: a folder, not a database file")
         if not path.parent.is_dir():
             if explicit:  # a typo is refused, not created
-                raise ConfigError(
-                    f"records database {path}: no folder {path.parent} (make it first)"
-                )
+                raise _no_folder(path)
             if create:
                 try:
                     path.parent.mkdir(parents=True, exist_ok=True)
@@ -404,6 +408,17 @@ class _SQLite:
 
     def lock_schema(self) -> None:
         """``BEGIN IMMEDIATE`` already holds the write lock."""
+
+    def check_writable(self) -> None:
+        """A write tried for real and rolled back: a read-only file, folder or mount opens, and
+        even takes the write lock, but cannot be written."""
+        self.db.execute("BEGIN IMMEDIATE")
+        try:
+            self.set_version(self.version())
+        except sqlite3.DatabaseError as err:
+            raise ConfigError(f"records database {self.path}: not writable: {err}") from err
+        finally:
+            self.db.execute("ROLLBACK")
 
     def close(self) -> None:
         self.db.close()
@@ -452,6 +467,14 @@ class _Postgres:
     def set_version(self, version: int) -> None:
         self.execute("DELETE FROM armcal_schema")
         self.execute("INSERT INTO armcal_schema (version) VALUES (?)", (version,))
+
+    def check_writable(self) -> None:
+        found = self.execute(
+            "SELECT has_table_privilege('records', 'INSERT') AS r, "
+            "has_table_privilege('parameters', 'INSERT') AS p"
+        ).fetchone()
+        if not (found["r"] and found["p"]):
+            raise ConfigError(f"records database {self.path}: no permission to insert")
 
     def lock_schema(self) -> None:
         """One migrating process at a time (a lock held until the transaction ends)."""
@@ -597,17 +620,7 @@ class Records:
 
     def check_writable(self) -> None:
         """:raises ConfigError: a record could not be written here (checked before the work)."""
-        if isinstance(self._db, _Postgres):
-            found = self._db.execute(
-                "SELECT has_table_privilege('records', 'INSERT') AS r, "
-                "has_table_privilege('parameters', 'INSERT') AS p"
-            ).fetchone()
-            if not (found["r"] and found["p"]):
-                raise ConfigError(f"records database {self.location}: no permission to insert")
-            return
-        path = self._db.path
-        if not (os.access(path, os.W_OK) and os.access(path.parent, os.W_OK | os.X_OK)):
-            raise ConfigError(f"records database {path}: not writable")
+        self._db.check_writable()
 
     def calibration_of(self, parameter_file_sha256: str) -> Record | None:
         """The latest calibration that wrote a parameter file of this hash (None: none)."""
@@ -615,3 +628,27 @@ class Records:
             "kind = 'calibration' AND parameter_file_sha256 = ?", (parameter_file_sha256,)
         )
         return found[-1] if found else None
+
+
+def check_writable(db: str | Path | Location | None) -> None:
+    """Before the work: could a job be recorded at ``db`` (as :class:`Records` takes it)? Tried
+    for real, and nothing is made: a database that does not exist yet is not created (its
+    folder, or the nearest one that exists, must take a file), so a job refused after this
+    check leaves no empty database behind.
+
+    :raises ConfigError: naming the database and why.
+    """
+    location = db if isinstance(db, Location) else locate(db)
+    path = location.path
+    if path is None or path.exists():
+        with Records(location) as records:
+            records.check_writable()
+        return
+    if location.explicit and not path.parent.is_dir():
+        raise _no_folder(path)
+    folder = next(p for p in path.parents if p.exists())
+    try:
+        with tempfile.TemporaryFile(dir=folder):  # the file the database would be
+            pass
+    except OSError as err:
+        raise ConfigError(f"records database {path}: cannot be made in {folder}: {err}") from err

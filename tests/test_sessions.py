@@ -34,11 +34,13 @@ def test_a_rerun_of_a_finished_calibration_is_refused_or_explicit(tmp_path, caps
     first = journal.read_bytes()
     capsys.readouterr()
 
-    assert _calibrate(tmp_path, "--sim-seed", "4") == 2  # another arm: nothing reused
+    db = tmp_path / "other.sqlite"
+    assert _calibrate(tmp_path, "--sim-seed", "4", "--db", str(db)) == 2  # nothing reused
     err = capsys.readouterr().err
     assert "is finished (40 poses in A, B)" in err
     assert "--new-session" in err and "--reidentify" in err
     assert journal.read_bytes() == first and len(_records(capsys)) == 1
+    assert not db.exists()  # refused: no empty database left behind
 
     assert _calibrate(tmp_path, "--reidentify", "--sim-seed", "4") == 0
     assert "identifying again the session of" in capsys.readouterr().err

@@ -24,6 +24,7 @@ from tui_helpers import (
     until,
 )
 
+from armcal import api
 from armcal.acquisition.capture import CaptureMachine, CaptureSettings
 from armcal.acquisition.journal import read_journal
 from armcal.acquisition.runner import RunResult
@@ -260,6 +261,28 @@ async def test_result_card_verdict_and_the_overwrite_question(tmp_path, profile,
         await until(pilot, lambda: "previous kept as params.toml.bak" in banner.detail, "y")
     assert (tmp_path / "params.toml.bak").read_bytes() == first
     assert read_parameter_file(session.out_path).identification["pose_count"] == 80
+    # r again identified the same poses: recorded as a re-identification, the same data hash
+    first_record, again = api.history()
+    assert (first_record.session, again.session) == ("new", "reidentified")
+    assert first_record.data_sha256 == again.data_sha256
+
+
+async def test_reidentify_identifies_the_finished_session_and_captures_nothing(tmp_path, profile):
+    settings = captured_journal(tmp_path / "session.json", profile, 40, seats=("A", "B"))
+    before = (tmp_path / "session.json").read_bytes()
+    session = make_session(tmp_path, profile, None, capture=settings, reidentify=True)
+    async with ArmcalApp(session).run_test(size=SIZES[0]) as pilot:
+        await pilot.press("c")
+        capture = await screen_of(pilot, CaptureScreen)
+        banner = capture.query_one(Banner)
+        await until(pilot, lambda: banner.action.startswith("NOTHING TO CAPTURE"), "said")
+        assert "--reidentify" in banner.action and capture.runner is None
+        banner = (await run_identification(pilot)).query_one(Banner)
+        await until(pilot, lambda: banner.detail == f"wrote {session.out_path}", "written")
+    (record,) = api.history()
+    assert record.session == "reidentified"
+    assert record.data_sha256 == read_journal(tmp_path / "session.json").pose_data().digest()
+    assert (tmp_path / "session.json").read_bytes() == before  # nothing captured
 
 
 async def test_a_result_outside_the_tolerance_fails(tmp_path, profile):

@@ -107,6 +107,13 @@ def test_a_finished_session_is_refused_before_the_screen_opens(tmp_path, monkeyp
     err = capsys.readouterr().err
     assert "is finished (30 poses in A, B)" in err
     assert "--new-session" in err and "--reidentify" in err
+    assert cli.main([*argv, "--journal", str(journal), "--reidentify", "--new-session"]) == 2
+    assert "no new session" in capsys.readouterr().err and "session" not in seen
+    assert cli.main([*argv, "--journal", str(journal), "--reidentify"]) == 0
+    assert seen.pop("session").reidentify and journal.exists()  # the same poses, again
     assert cli.main([*argv, "--journal", str(journal), "--new-session"]) == 0
-    assert "session" in seen and not journal.exists()
+    assert not seen["session"].reidentify and not journal.exists()
     assert len(list(tmp_path.glob("j.*Z.json"))) == 1  # the finished session, archived
+    capsys.readouterr()
+    assert cli.main([*argv, "--journal", str(journal), "--reidentify"]) == 2  # none to identify
+    assert str(journal) in capsys.readouterr().err

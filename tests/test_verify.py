@@ -122,6 +122,13 @@ def test_a_simulated_verification_is_captured_and_recorded(tmp_path, profile, ca
     (result,) = read_journal(journal).verifications
     assert result["passed"] and [s["seat"] for s in result["seats"]] == ["V1", "V2"]
     assert result["lengths"][0]["error_mm"] == pytest.approx(0.0, abs=0.01)
+    finished = journal.read_bytes()
+    db = tmp_path / "other.sqlite"
+    assert verify(*argv, "--db", str(db)) == exit_status.BAD_INPUT  # a rerun reuses nothing
+    err = capsys.readouterr().err
+    assert "is finished (10 poses in V1, V2): pass --new-session" in err
+    assert "--reidentify" not in err  # a verification captures its own poses
+    assert journal.read_bytes() == finished and not db.exists()  # no empty database left
 
 
 def test_an_impossible_plan_is_refused_before_any_capture(tmp_path, profile, capsys):
@@ -130,6 +137,7 @@ def test_an_impossible_plan_is_refused_before_any_capture(tmp_path, profile, cap
     argv = ["--params", truth, "--simulate", "--seats", "V1,V2", "--journal", str(journal)]
     assert verify(*argv, "--poses-per-seat", "3") == exit_status.BAD_INPUT
     assert "at least 5 poses per seat" in capsys.readouterr().err
-    assert verify(*argv, "--length", "V1-V3=300") == exit_status.BAD_INPUT
+    db = tmp_path / "records.sqlite"
+    assert verify(*argv, "--length", "V1-V3=300", "--db", str(db)) == exit_status.BAD_INPUT
     assert "names seat V3" in capsys.readouterr().err
-    assert not journal.exists()
+    assert not journal.exists() and not db.exists()  # refused: no empty database behind

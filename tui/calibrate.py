@@ -108,6 +108,9 @@ class CalibrateScreen(ArmScreen):
         self.data: PoseData | None = None
         self.written = False
         self.ready = False
+        #: Data hashes of the poses already recorded from here: identified again, a record of
+        #: them says ``reidentified``.
+        self.recorded: set[str] = set()
 
     def compose(self) -> ComposeResult:
         settings, tolerances = self.session.identify, self.session.tolerances
@@ -291,6 +294,8 @@ class CalibrateScreen(ArmScreen):
     def _write(self) -> None:
         assert self.result is not None and self.data is not None
         session = self.session
+        journal = read_journal(session.journal_path)
+        again = session.reidentify or self.result.data_sha256 in self.recorded
         finished = api.finish(  # the parameter file, the report and the record, as calibrate's
             self.result,
             self.data,
@@ -300,9 +305,11 @@ class CalibrateScreen(ArmScreen):
             ),
             lengths=session.lengths,
             journal_path=session.journal_path,
-            encoder_serials=read_journal(session.journal_path).encoder_serials(),
+            encoder_serials=journal.encoder_serials(),
+            session=api.session_of(journal, reidentified=again),
             verdict=self.judged,
         )
+        self.recorded.add(self.result.data_sha256)
         self.show_written(written_text(session.out_path, finished.parameter_backup), written=True)
         went = [Content(line) for line in where_it_went(finished, self.next_command())]
         self.query_one("#card", Static).update(Content("\n").join([*went, Content(""), *self.card]))

@@ -323,6 +323,13 @@ class CaptureScreen(ArmScreen):
 
     def start(self) -> None:
         """Start the runner (a method, so a test can show fixed progress instead)."""
+        if self.session.reidentify:
+            self.say(
+                "NOTHING TO CAPTURE - --reidentify identifies the finished session again: press i",
+                "step",
+                f"journal {self.session.journal_path}",
+            )
+            return
         feed = _CaptureFeed(self)
         try:
             acquisition = new_acquisition(self.session, feed)

@@ -52,6 +52,8 @@ class Session:
     target_um: float | None = None
     #: The records database (None: ``$ARMCAL_DB``, else the user's data directory).
     db: Path | str | None = None
+    #: ``--reidentify``: the journal is a finished session, identified again (nothing captured).
+    reidentify: bool = False
 
     @property
     def source_name(self) -> str:

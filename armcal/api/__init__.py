@@ -22,7 +22,9 @@ from armcal.api.capture import (
     acquire,
     capture_settings,
     check_capture_plan,
+    check_session,
     default_journal,
+    session_of,
 )
 from armcal.api.finish import (
     Finished,
@@ -85,6 +87,7 @@ __all__ = [
     "capture_settings",
     "check_capture_plan",
     "check_outputs",
+    "check_session",
     "check_verification_plan",
     "compare",
     "default_journal",
@@ -98,6 +101,7 @@ __all__ = [
     "limit_blas_threads",
     "load_profile",
     "parameter_file",
+    "session_of",
     "simulated_source",
     "solve",
     "stages",

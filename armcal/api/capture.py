@@ -13,7 +13,8 @@ import numpy as np
 
 from armcal.acquisition.capture import CaptureEvent, CaptureMachine, CaptureSettings, Progress
 from armcal.acquisition.guidance import GuidanceSettings, Guide, ProcessForecast
-from armcal.acquisition.journal import Journal, reidentify
+from armcal.acquisition.journal import Journal, session_to_resume
+from armcal.acquisition.journal import reidentify as reidentify_session
 from armcal.acquisition.operator import InstructionListener
 from armcal.acquisition.runner import AcquisitionRunner, ProgressCallback, RunResult
 from armcal.api.sources import Source
@@ -72,6 +73,45 @@ def check_capture_plan(capture: CaptureSettings, identify: IdentifySettings) -> 
         check_pose_counts(plan, identify.holdout_fraction)
     except IdentificationError as err:
         raise ConfigError(f"--seats/--poses-per-seat/--holdout: {err}") from None
+
+
+def check_session(
+    journal_path: str | Path,
+    capture: CaptureSettings,
+    profile: ArmProfile,
+    *,
+    new_session: bool = False,
+    reidentify: bool = False,
+    verification: bool = False,
+) -> None:
+    """Refuse, before any capture (before a simulator starts or a screen opens), a run that
+    would reuse a finished session silently: ``calibrate``, ``tui`` and ``verify`` decide
+    here alike. A finished journal needs ``new_session`` (it is archived beside it now, and a
+    new session captured) or, for a calibration, ``reidentify`` (its poses identified again);
+    an unfinished one is resumed.
+
+    :raises ConfigError: a finished session and neither option (naming them; a verification's
+        journal names ``--new-session`` only), both options, ``reidentify`` of an unfinished
+        session or another arm's.
+    :raises DataFileError: no journal to identify again, or a malformed one.
+    """
+    if reidentify:
+        if new_session:
+            raise ConfigError("--reidentify identifies the session's poses again: no new session")
+        reidentify_session(journal_path, profile.name)
+        return
+    session_to_resume(
+        journal_path, capture, new_session=new_session, reidentify_hint=not verification
+    )
+
+
+def session_of(journal: Journal, *, reidentified: bool) -> str:
+    """How a calibration's poses came, as its record says: ``reidentified`` (a finished
+    session's poses identified again: the same data hash as before), ``resumed`` (the capture
+    went on from a journal that had poses) or ``new``."""
+    if reidentified:
+        return "reidentified"
+    return "resumed" if journal.resumed else "new"
 
 
 def default_journal(parameter_file: str | Path) -> str:
@@ -253,7 +293,7 @@ def reacquired(
 
     :raises DataFileError, ConfigError: no such journal, another arm's, or unfinished.
     """
-    journal = reidentify(journal_path, profile.name)
+    journal = reidentify_session(journal_path, profile.name)
     tell_session(emitter, journal, "reidentified")
     result = RunResult(
         complete=True,

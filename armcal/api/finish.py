@@ -28,7 +28,7 @@ from armcal.calib.profile import ArmProfile
 from armcal.calib.residuals import LengthReference
 from armcal.change import Comparison, compare
 from armcal.events import Emitter
-from armcal.records import Record, Records, locate
+from armcal.records import Record, Records, check_writable, locate
 
 
 def parameter_file(
@@ -135,8 +135,7 @@ def check_outputs(outputs: Outputs) -> tuple[Outputs, str | None]:
         return outputs, None
     location = locate(outputs.db)
     try:
-        with Records(location) as records:
-            records.check_writable()
+        check_writable(location)  # nothing made: a job refused later leaves no database
     except ConfigError as err:
         if location.explicit:
             raise

@@ -28,8 +28,10 @@ from armcal.api.capture import (
     Acquired,
     acquire,
     check_capture_plan,
+    check_session,
     default_journal,
     reacquired,
+    session_of,
 )
 from armcal.api.finish import Finished, Outputs, finish, finish_verification
 from armcal.api.identification import StageCallback, identify
@@ -167,9 +169,8 @@ def calibrate(
         if outputs.parameter_file is None:
             raise ConfigError("a calibration needs a parameter file or a journal to write")
         journal_path = default_journal(outputs.parameter_file)
+    check_session(journal_path, capture, profile, new_session=new_session, reidentify=reidentify)
     if reidentify:
-        if new_session:
-            raise ConfigError("--reidentify identifies the session's poses again: no new session")
         truth = None if source is None else source.truth
         acquired = reacquired(journal_path, profile, emitter, truth)
     else:
@@ -192,7 +193,7 @@ def calibrate(
     if acquired.truth is not None:  # the certificate of a simulated arm says so on every page
         outputs = replace(outputs, simulated=True)
     data = acquired.data
-    session = "reidentified" if reidentify else "resumed" if acquired.journal.resumed else "new"
+    session = session_of(acquired.journal, reidentified=reidentify)
     if poses_out is not None:
         acquired.journal.export_poses(poses_out)
     solved = solve(
@@ -294,6 +295,7 @@ def verify(
         capture = capture or CaptureSettings(seats=("V1", "V2"), poses_per_seat=10)
         check_verification_plan(capture, lengths)
         journal_path = journal_path or default_verify_journal(params)
+        check_session(journal_path, capture, profile, new_session=new_session, verification=True)
         acquired = acquire(
             source,
             profile,

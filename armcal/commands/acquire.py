@@ -160,6 +160,15 @@ def add_guidance_options(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def add_reidentify_option(parser: argparse.ArgumentParser) -> None:
+    """``--reidentify`` (``calibrate``, ``tui``): a finished session's poses identified again."""
+    parser.add_argument(
+        "--reidentify",
+        action="store_true",
+        help="identify a finished session's poses again (nothing captured; recorded as such)",
+    )
+
+
 def capture_settings(args: argparse.Namespace) -> CaptureSettings:
     """The capture the options ask for (:func:`armcal.api.capture_settings`: its policy)."""
     return api.capture_settings(

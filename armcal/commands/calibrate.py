@@ -21,6 +21,7 @@ from armcal.commands.acquire import (
     acquire_inputs,
     add_acquire_options,
     add_guidance_options,
+    add_reidentify_option,
     capture_settings,
     encoder_source,
     listen_for_enter,
@@ -56,11 +57,7 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--poses-out", type=file_path, metavar="poses.csv", help="also write the pose file"
     )
-    parser.add_argument(
-        "--reidentify",
-        action="store_true",
-        help="identify a finished session's poses again (nothing captured; recorded as such)",
-    )
+    add_reidentify_option(parser)
     add_output_options(parser)
     add_events_option(parser)
     parser.set_defaults(func=run, files=files)
@@ -86,6 +83,9 @@ def run(args: argparse.Namespace) -> int:
             )
     outputs = outputs_from(args, args.out)  # before the work: can it be reported, recorded?
     journal = args.journal or api.default_journal(args.out)
+    api.check_session(  # a finished session: refused before a simulator starts
+        journal, capture, profile, new_session=args.new_session, reidentify=args.reidentify
+    )
     with contextlib.ExitStack() as stack:
         source = None  # --reidentify: nothing captured, no encoders opened
         if not args.reidentify:

@@ -15,7 +15,6 @@ from pathlib import Path
 import numpy as np
 
 from armcal import api
-from armcal.acquisition.journal import session_to_resume
 from armcal.base.errors import ConfigError
 from armcal.base.outputs import CommandFiles
 from armcal.calib.paramfile import read_parameter_file
@@ -24,6 +23,7 @@ from armcal.commands.acquire import (
     acquire_inputs,
     add_acquire_options,
     add_guidance_options,
+    add_reidentify_option,
     capture_settings,
     encoder_source,
 )
@@ -42,6 +42,7 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.description = __doc__
     add_acquire_options(parser, journal_required=False)
     add_guidance_options(parser)
+    add_reidentify_option(parser)
     add_identify_options(parser)
     parser.add_argument(
         "--params",
@@ -89,7 +90,9 @@ def run(args: argparse.Namespace) -> int:
     display = display_parameters(args, profile)
     journal_path = Path(args.journal or api.default_journal(args.out))
     # a finished session is refused (exit 2, naming the choices) before the screen opens
-    session_to_resume(journal_path, settings, new_session=args.new_session)
+    api.check_session(
+        journal_path, settings, profile, new_session=args.new_session, reidentify=args.reidentify
+    )
     # a bar length places the simulated seats; on a real arm it only enters the identification
     placed = lengths_dict(args.length)
     with encoder_source(args, settings, placed, profile) as source:
@@ -105,6 +108,7 @@ def run(args: argparse.Namespace) -> int:
             tolerances=tolerances_from(args, profile),
             target_um=args.target_um,
             db=args.db,
+            reidentify=args.reidentify,
         )
         launch(session)
     return 0

@@ -102,6 +102,9 @@ def run(args: argparse.Namespace) -> int:
         capture = capture_settings(args)
         api.check_verification_plan(capture, lengths)
         journal = args.journal or api.default_verify_journal(args.params)
+        api.check_session(  # a finished verification: refused before a simulator starts
+            journal, capture, profile, new_session=args.new_session, verification=True
+        )
         with (
             encoder_source(args, capture, lengths_dict(args.length), profile) as source,
             telling_interrupt(journal),
