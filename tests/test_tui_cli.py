@@ -117,3 +117,19 @@ def test_a_finished_session_is_refused_before_the_screen_opens(tmp_path, monkeyp
     capsys.readouterr()
     assert cli.main([*argv, "--journal", str(journal), "--reidentify"]) == 2  # none to identify
     assert str(journal) in capsys.readouterr().err
+
+
+def test_the_records_database_is_checked_before_the_screen_opens(tmp_path, monkeypatch, capsys):
+    seen = launched(monkeypatch)
+    argv = ["tui", "--transport", "can", "--journal", str(tmp_path / "j.json")]
+    typo = tmp_path / "typo" / "r.sqlite"
+    assert cli.main([*argv, "--db", str(typo)]) == 2 and not seen
+    assert f"records database {typo}: no folder" in capsys.readouterr().err
+    blocked = tmp_path / "a-file"
+    blocked.write_text("")  # no folder can be made below a file, even by root
+    monkeypatch.setenv("ARMCAL_DB", "")
+    monkeypatch.setenv("XDG_DATA_HOME", str(blocked))
+    assert cli.main(argv) == 0 and not seen["session"].record
+    (warning,) = capsys.readouterr().err.splitlines()
+    assert warning.startswith(f"armcal: not recorded: records database {blocked}/armcal/")
+    assert warning.endswith("; pass --db")

@@ -301,7 +301,10 @@ class CalibrateScreen(ArmScreen):
             self.data,
             session.profile,
             api.Outputs(
-                session.out_path, db=session.db, simulated=session.source.truth is not None
+                session.out_path,
+                db=session.db,
+                record=session.record,
+                simulated=session.source.truth is not None,
             ),
             lengths=session.lengths,
             journal_path=session.journal_path,

@@ -52,6 +52,8 @@ class Session:
     target_um: float | None = None
     #: The records database (None: ``$ARMCAL_DB``, else the user's data directory).
     db: Path | str | None = None
+    #: False: the database cannot be written (``armcal tui`` warned of it): results unrecorded.
+    record: bool = True
     #: ``--reidentify``: the journal is a finished session, identified again (nothing captured).
     reidentify: bool = False
 

@@ -51,14 +51,15 @@ def add_events_option(parser: argparse.ArgumentParser) -> None:
 
 def outputs_from(args: argparse.Namespace, parameter_file: str | None) -> Outputs:
     """The job's outputs, checked before the work (:func:`armcal.api.check_outputs`); a
-    default records database that cannot be written is a warning on stderr."""
+    default records database that cannot be written is a warning on stderr. (``armcal tui``
+    has ``--db`` of these options only.)"""
     outputs, warning = check_outputs(
         Outputs(
             parameter_file,
-            args.report,
+            getattr(args, "report", None),
             args.db,
-            operator=args.operator,
-            temperature_c=args.temperature,
+            operator=getattr(args, "operator", None),
+            temperature_c=getattr(args, "temperature", None),
             references=references_from(getattr(args, "config", None)),
             simulated=bool(getattr(args, "simulate", False)),
         )

@@ -34,6 +34,7 @@ from armcal.commands.common import (
     profile_from,
     tolerances_from,
 )
+from armcal.commands.output_options import outputs_from
 from armcal.commands.solve import add_identify_options, identify_options
 from armcal.tui.session import Session
 
@@ -89,6 +90,8 @@ def run(args: argparse.Namespace) -> int:
     api.check_capture_plan(settings, identify_settings)
     display = display_parameters(args, profile)
     journal_path = Path(args.journal or api.default_journal(args.out))
+    # before the screen opens: a --db that cannot be written refused, the default warned of
+    outputs = outputs_from(args, args.out)
     # a finished session is refused (exit 2, naming the choices) before the screen opens
     api.check_session(
         journal_path, settings, profile, new_session=args.new_session, reidentify=args.reidentify
@@ -108,6 +111,7 @@ def run(args: argparse.Namespace) -> int:
             tolerances=tolerances_from(args, profile),
             target_um=args.target_um,
             db=args.db,
+            record=outputs.record,
             reidentify=args.reidentify,
         )
         launch(session)
