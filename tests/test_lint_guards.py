@@ -40,6 +40,8 @@ def test_mypy_fails_on_a_type_error_planted_in_any_room(tmp_path):
                         ignore=shutil.ignore_patterns("__pycache__"))  # fmt: skip
     for room in ROOMS:
         (copy / room / "planted.py").write_text('x: int = "not a number"\n')
+    if (ROOT / ".mypy_cache").is_dir():  # scripts/test ran mypy first: only the copy's changes
+        shutil.copytree(ROOT / ".mypy_cache", tmp_path / "cache")  # checked (by hash) anew
     mypy = subprocess.run(
         [str(BIN / "mypy"), "--cache-dir", str(tmp_path / "cache")],
         cwd=copy, capture_output=True, text=True, timeout=600,
