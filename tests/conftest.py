@@ -7,8 +7,10 @@ import os
 import pwd
 import shutil
 import subprocess
+import sys
 import tempfile
 from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
@@ -32,6 +34,37 @@ def clean_capture(profile) -> SimulatedCapture:
 def noisy_capture(profile) -> SimulatedCapture:
     """One seat, 100 poses, default encoder and seating noise."""
     return simulate_capture(profile, seats=["A"], n_per_seat=100, seed=5)
+
+
+@dataclass(frozen=True)
+class SimulatedCalibration:
+    """One ``calibrate --simulate --events json`` run through the real command line."""
+
+    folder: Path
+    returncode: int
+    stdout: str
+    stderr: str
+
+
+#: The simulated operator and capture of the tests' quick simulated runs.
+FAST = ["--sim-move-s", "0.1", "--sim-hold-s", "0.2", "--sim-transit-s", "0.4", "--hold-s", "0.1"]
+
+
+@pytest.fixture(scope="session")
+def simulated_calibration(tmp_path_factory) -> SimulatedCalibration:
+    """A small simulated calibration (seats A, B, 15 poses each, a 300 mm bar, no hold-out,
+    judged loosely), shared by the tests that read what one leaves: its events, its report and
+    certificate (one capture and one PDF render for all of them)."""
+    folder = tmp_path_factory.mktemp("simulated-calibration")
+    argv = ["calibrate", "--simulate", *FAST, "--seats", "A,B", "--poses-per-seat", "15"]
+    argv += ["--length", "A-B=300", "--algo", "lm", "--holdout", "0", "--tol-point-mm", "1"]
+    argv += ["--tol-length-mm", "1"]  # 30 poses: a calibration this small fails the defaults
+    argv += ["--out", str(folder / "p.toml"), "--events", "json", "--operator", "J. Tech"]
+    argv += ["--db", str(folder / "records.sqlite")]
+    done = subprocess.run(
+        [sys.executable, "-m", "armcal", *argv], capture_output=True, text=True, timeout=600
+    )
+    return SimulatedCalibration(folder, done.returncode, done.stdout, done.stderr)
 
 
 @pytest.fixture(autouse=True)

@@ -13,10 +13,6 @@ import subprocess
 import pytest
 from encoder_helpers import no_leaks  # noqa: F401 - autouse
 
-from armcal import cli
-
-FAST = ["--sim-move-s", "0.1", "--sim-hold-s", "0.2", "--sim-transit-s", "0.4", "--hold-s", "0.1"]
-
 
 def _poppler(tool: str) -> str:
     found = shutil.which(tool)
@@ -26,15 +22,10 @@ def _poppler(tool: str) -> str:
 
 
 @pytest.fixture(scope="module")
-def certificate(tmp_path_factory):
-    """A simulated calibration's report folder."""
-    tmp_path = tmp_path_factory.mktemp("certificate")
-    argv = ["calibrate", "--simulate", *FAST, "--seats", "A,B", "--poses-per-seat", "20"]
-    argv += ["--length", "A-B=300", "--algo", "lm", "--out", str(tmp_path / "p.toml")]
-    argv += ["--operator", "J. Tech", "--db", str(tmp_path / "r.sqlite")]
-    argv += ["--tol-point-mm", "1", "--tol-length-mm", "1"]  # a small fit: judged loosely here
-    assert cli.main(argv) == 0
-    folder = (tmp_path / "p.report").resolve()
+def certificate(simulated_calibration):
+    """A simulated calibration's report folder (operator J. Tech)."""
+    assert simulated_calibration.returncode == 0, simulated_calibration.stderr[-3000:]
+    folder = (simulated_calibration.folder / "p.report").resolve()
     return folder, json.loads((folder / "report.json").read_text())
 
 

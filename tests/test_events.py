@@ -33,12 +33,10 @@ def lines(text: str) -> list[dict]:
     return [json.loads(line) for line in text.splitlines()]
 
 
-def test_a_simulated_calibration_writes_its_events_in_the_documented_order(tmp_path, capsys):
-    argv = ["calibrate", "--simulate", *FAST, "--seats", "A,B", "--poses-per-seat", "15"]
-    argv += ["--length", "A-B=300", "--algo", "lm", "--holdout", "0", "--tol-point-mm", "1"]
-    argv += ["--tol-length-mm", "1"]  # 30 poses: a calibration this small fails the defaults
-    assert cli.main([*argv, "--out", str(tmp_path / "p.toml"), "--events", "json"]) == 0
-    out, err = capsys.readouterr()
+def test_a_simulated_calibration_writes_its_events_in_the_documented_order(simulated_calibration):
+    run = simulated_calibration  # calibrate --simulate --events json, 15 poses in A and in B
+    assert run.returncode == 0, run.stderr[-3000:]
+    tmp_path, out, err = run.folder, run.stdout, run.stderr
     events = lines(out)
     keys = documented()
     for event in events:
