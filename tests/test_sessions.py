@@ -16,8 +16,9 @@ FAST = ["--sim-move-s", "0.1", "--sim-hold-s", "0.2", "--sim-transit-s", "0.4", 
 
 
 def _calibrate(tmp_path, *extra: str) -> int:
-    argv = ["calibrate", "--simulate", *FAST, "--seats", "A,B", "--poses-per-seat", "20"]
+    argv = ["calibrate", "--simulate", *FAST, "--seats", "A,B", "--poses-per-seat", "14"]
     argv += ["--length", "A-B=300", "--algo", "lm", "--out", str(tmp_path / "p.toml")]
+    argv += ["--holdout", "0"]  # the fewest poses a calibration takes: sessions are the point
     argv += ["--tol-point-mm", "1", "--tol-length-mm", "1"]  # a small fit: judged loosely here
     return cli.main([*argv, *extra])
 
@@ -37,7 +38,7 @@ def test_a_rerun_of_a_finished_calibration_is_refused_or_explicit(tmp_path, caps
     db = tmp_path / "other.sqlite"
     assert _calibrate(tmp_path, "--sim-seed", "4", "--db", str(db)) == 2  # nothing reused
     err = capsys.readouterr().err
-    assert "is finished (40 poses in A, B)" in err
+    assert "is finished (28 poses in A, B)" in err
     assert "--new-session" in err and "--reidentify" in err
     assert journal.read_bytes() == first and len(_records(capsys)) == 1
     assert not db.exists()  # refused: no empty database left behind
@@ -48,7 +49,7 @@ def test_a_rerun_of_a_finished_calibration_is_refused_or_explicit(tmp_path, caps
     assert _calibrate(tmp_path, "--new-session", "--sim-seed", "4") == 0
     (archived,) = tmp_path.glob("p.journal.*Z.json")  # the first session, kept with its date
     assert archived.read_bytes() == first
-    assert len(read_journal(journal).poses) == 40 and read_journal(journal).runs[0]
+    assert len(read_journal(journal).poses) == 28 and read_journal(journal).runs[0]
 
     records = _records(capsys)
     assert [r["session"] for r in records] == ["new", "reidentified", "new"]
