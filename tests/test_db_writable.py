@@ -26,7 +26,7 @@ SOLVE = ["solve", str(POSES), "--algo", "lm", "--seed", "1"]
 
 
 def run_readonly(folder: Path, *args: str, env: dict[str, str]) -> subprocess.CompletedProcess:
-    """``python -m armcal ARGS`` with ``folder`` read-only."""
+    """``python -m armcal ARGS`` with ``folder`` (or a file) read-only."""
     command = [sys.executable, "-m", "armcal", *args]
     if os.geteuid() == 0:
         unshare = shutil.which("unshare")
@@ -63,6 +63,13 @@ def test_an_explicit_db_that_cannot_be_written_is_refused_before_the_work(tmp_pa
     assert f"records database {existing}" in done.stderr and "iteration" not in done.stderr
     assert not out.exists() and existing.read_bytes() == before
     assert sorted(p.name for p in locked.iterdir()) == ["records.sqlite"]
+
+    alone = tmp_path / "alone.sqlite"  # the file read-only in a folder that takes files:
+    Records(alone).close()  # it opens, and even takes the write lock, but cannot be written
+    done = run_readonly(alone, *SOLVE, "--db", str(alone), "--out", str(out), env={})
+    assert done.returncode == 2, done.stderr
+    assert f"records database {alone}: not writable" in done.stderr
+    assert "iteration" not in done.stderr and not out.exists()
 
 
 def test_the_default_db_that_cannot_be_written_is_a_warning_before_the_work(tmp_path):
