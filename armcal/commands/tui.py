@@ -15,7 +15,6 @@ from pathlib import Path
 import numpy as np
 
 from armcal import api
-from armcal.acquisition.journal import session_to_resume
 from armcal.base.errors import ConfigError, NoAnswerError
 from armcal.base.outputs import CommandFiles
 from armcal.calib.paramfile import read_parameter_file
@@ -24,6 +23,7 @@ from armcal.commands.acquire import (
     acquire_inputs,
     add_acquire_options,
     add_guidance_options,
+    add_reidentify_option,
     capture_settings,
     encoder_source,
 )
@@ -34,6 +34,7 @@ from armcal.commands.common import (
     profile_from,
     tolerances_from,
 )
+from armcal.commands.output_options import outputs_from
 from armcal.commands.solve import add_identify_options, identify_options
 from armcal.tui.session import Session
 
@@ -42,6 +43,7 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.description = __doc__
     add_acquire_options(parser, journal_required=False)
     add_guidance_options(parser)
+    add_reidentify_option(parser)
     add_identify_options(parser)
     parser.add_argument(
         "--params",
@@ -88,8 +90,12 @@ def run(args: argparse.Namespace) -> int:
     api.check_capture_plan(settings, identify_settings)
     display = display_parameters(args, profile)
     journal_path = Path(args.journal or api.default_journal(args.out))
+    # before the screen opens: a --db that cannot be written refused, the default warned of
+    outputs = outputs_from(args, args.out)
     # a finished session is refused (exit 2, naming the choices) before the screen opens
-    session_to_resume(journal_path, settings, new_session=args.new_session)
+    api.check_session(
+        journal_path, settings, profile, new_session=args.new_session, reidentify=args.reidentify
+    )
     # a bar length places the simulated seats; on a real arm it only enters the identification
     placed = lengths_dict(args.length)
     with encoder_source(args, settings, placed, profile) as source:
@@ -105,6 +111,8 @@ def run(args: argparse.Namespace) -> int:
             tolerances=tolerances_from(args, profile),
             target_um=args.target_um,
             db=args.db,
+            record=outputs.record,
+            reidentify=args.reidentify,
         )
         no_answer = launch(session)
     if no_answer is not None:  # exit 3, said as every command says it
