@@ -25,7 +25,7 @@ from typing import NoReturn
 
 from armcal.base import exit_status, termination
 from armcal.base.blas import limit_blas_threads
-from armcal.base.errors import ArmcalError, NoAnswerError
+from armcal.base.errors import ArmcalError, NoAnswerError, SecondaryOutputError
 from armcal.base.outputs import claim
 
 #: Subcommand: (its module, its one-line help).
@@ -155,6 +155,10 @@ def _status(args: argparse.Namespace) -> int:
         args.error = str(err)
         print(f"armcal {args.command}: the hardware never answered: {err}", file=sys.stderr)
         return exit_status.NO_HARDWARE
+    except SecondaryOutputError as err:
+        args.error = str(err)
+        print(f"armcal {args.command}: error: {err}", file=sys.stderr)
+        return exit_status.SECONDARY_OUTPUT_FAILED
     except ArmcalError as err:
         args.error = str(err)
         print(f"armcal {args.command}: error: {err}", file=sys.stderr)

@@ -290,6 +290,12 @@ _COLUMNS = (
     "tol_length_mm", "session", "simulated",
 )  # fmt: skip
 _JSON = ("figures", "files")
+_PARAMETER_COLUMNS = {"record", "name", "unit", "value", "sigma", "held"}
+#: What a message about a records database that cannot be used tells the user to do.
+_WHAT_TO_DO = (
+    "is it armcal's records database, on a writable disk with room? Restore it from a backup, "
+    "or give --db (or $ARMCAL_DB) another one"
+)
 
 
 def _number(value: Any) -> float | None:
@@ -376,12 +382,20 @@ class _SQLite:
         except sqlite3.Error as err:
             raise ConfigError(f"records database {path}: cannot open: {err}") from err
         self.db.row_factory = sqlite3.Row
-        try:
-            self.db.execute("PRAGMA journal_mode=WAL")
-            self.db.execute("PRAGMA synchronous=FULL")
-        except sqlite3.DatabaseError as err:
-            self.db.close()
-            raise ConfigError(f"records database {path}: {err}") from err
+
+    def prepare(self) -> None:
+        """WAL and full sync: after :meth:`Records._check_ours`, as WAL mode rewrites the file's
+        header."""
+        self.db.execute("PRAGMA journal_mode=WAL")
+        self.db.execute("PRAGMA synchronous=FULL")
+
+    def tables(self) -> set[str]:
+        return {
+            row[0] for row in self.db.execute("SELECT name FROM sqlite_master WHERE type='table'")
+        }
+
+    def columns(self, table: str) -> set[str]:
+        return {row[1] for row in self.db.execute(f"PRAGMA table_info({table})")}
 
     def execute(self, sql: str, args: Sequence[Any] = ()) -> Any:
         return self.db.execute(sql, tuple(args))
@@ -431,6 +445,24 @@ class _Postgres:
             )
         except psycopg.Error as err:
             raise ConfigError(f"records database {location}: cannot connect: {err}") from err
+
+    def prepare(self) -> None:
+        """Nothing to set: the server's own settings hold."""
+
+    def tables(self) -> set[str]:
+        found = self.execute(
+            "SELECT table_name AS t FROM information_schema.tables "
+            "WHERE table_schema = current_schema()"
+        )
+        return {row["t"] for row in found.fetchall()}
+
+    def columns(self, table: str) -> set[str]:
+        found = self.execute(
+            "SELECT column_name AS c FROM information_schema.columns "
+            "WHERE table_schema = current_schema() AND table_name = ?",
+            (table,),
+        )
+        return {row["c"] for row in found.fetchall()}
 
     def execute(self, sql: str, args: Sequence[Any] = ()) -> Any:
         for pattern, spelling in self._SPELLING:
@@ -488,10 +520,39 @@ class Records:
             assert self.location.path is not None
             self._db = _SQLite(self.location.path, create, self.location.explicit)
         try:
+            self._check_ours()
+            self._db.prepare()
             self._migrate(upto)
         except self._db.errors as err:
             self._db.close()
-            raise ConfigError(f"records database {self.location}: {err}") from err
+            raise ConfigError(f"records database {self.location}: {err}; {_WHAT_TO_DO}") from err
+        except ConfigError:
+            self._db.close()
+            raise
+
+    def _check_ours(self) -> None:
+        """Refuse, changing nothing, a database of another tool (SQLite: any table and no
+        schema version of ours; PostgreSQL, where other tools' tables are at home: our tables'
+        names taken), or one of our version whose tables lack a column."""
+        version, tables = self._db.version(), self._db.tables() - {"armcal_schema"}
+        ours = {"records", "parameters"}
+        foreign = tables & ours if isinstance(self._db, _Postgres) else tables
+        if version == 0 and foreign:
+            raise ConfigError(
+                f"records database {self.location}: holds tables of another tool "
+                f"({', '.join(sorted(foreign))}) and no armcal schema; give --db another "
+                "database"
+            )
+        if version != SCHEMA_VERSION:
+            return
+        expected = {"records": {"id", *_COLUMNS, *HEADLINE}, "parameters": _PARAMETER_COLUMNS}
+        for table, columns in expected.items():
+            missing = sorted(columns - self._db.columns(table))
+            if missing:
+                raise ConfigError(
+                    f"records database {self.location}: its {table} table lacks "
+                    f"{', '.join(missing)}: damaged, or not armcal's; {_WHAT_TO_DO}"
+                )
 
     @property
     def path(self) -> Location | Path:
@@ -536,8 +597,26 @@ class Records:
         """One SQL statement in SQLite's spelling (``?`` placeholders), for tests and tools."""
         return self._db.execute(sql, args)
 
+    @contextmanager
+    def _said(self, doing: str) -> Iterator[None]:
+        """The database's own errors (a corrupt file, a read-only or full disk, rows of another
+        tool) as one message naming the database and what to do, never a traceback."""
+        errors: tuple[type[Exception], ...] = (*self._db.errors, LookupError, TypeError, ValueError)
+        try:
+            yield
+        except errors as err:
+            if isinstance(err, ConfigError):
+                raise
+            raise ConfigError(
+                f"records database {self.location}: cannot {doing}: {err}; {_WHAT_TO_DO}"
+            ) from err
+
     def add(self, record: Record) -> int:
         """Record one job, its parameters included, in a single transaction; returns its id."""
+        with self._said("record the job"):
+            return self._add(record)
+
+    def _add(self, record: Record) -> int:
         values = _row(record, record.recorded_utc or utc_now())
         placeholders = ", ".join("?" * len(values))
         with self._db.transaction():
@@ -555,6 +634,10 @@ class Records:
         return record_id
 
     def _select(self, where: str, args: Sequence[Any]) -> list[Record]:
+        with self._said("read the records"):
+            return self._read(where, args)
+
+    def _read(self, where: str, args: Sequence[Any]) -> list[Record]:
         rows = self._db.execute(f"SELECT * FROM records WHERE {where} ORDER BY id", args)
         rows = rows.fetchall()
         if not rows:
@@ -606,7 +689,14 @@ class Records:
                 raise ConfigError(f"records database {self.location}: no permission to insert")
             return
         path = self._db.path
-        if not (os.access(path, os.W_OK) and os.access(path.parent, os.W_OK | os.X_OK)):
+        with self._said("read it"):  # a damaged file is found now, not after the work
+            damage = self._db.execute("PRAGMA quick_check(1)").fetchone()[0]
+        if damage != "ok":
+            said = " ".join(str(damage).split())
+            raise ConfigError(f"records database {path}: damaged ({said}); {_WHAT_TO_DO}")
+        folder = next(p for p in path.parents if p.exists())  # the default one is made
+        file_ok = not path.exists() or os.access(path, os.W_OK)
+        if not (file_ok and os.access(folder, os.W_OK | os.X_OK)):
             raise ConfigError(f"records database {path}: not writable")
 
     def calibration_of(self, parameter_file_sha256: str) -> Record | None:

@@ -59,9 +59,14 @@ class ParameterFile:
 
 def write_parameter_file(path: str | Path, content: ParameterFile) -> Path | None:
     """Write atomically, keeping the previous file as ``<path>.bak``; returns the backup path."""
+    return atomic_write_bytes(path, parameter_bytes(content, path), backup=True)
+
+
+def parameter_bytes(content: ParameterFile, path: str | Path) -> bytes:
+    """The file's bytes, read back first: never write what could not be read back."""
     data = content.to_toml().encode()
-    read_parameter_text(data.decode(), str(path))  # never write what we could not read back
-    return atomic_write_bytes(path, data, backup=True)
+    read_parameter_text(data.decode(), str(path))
+    return data
 
 
 def read_parameter_file(path: str | Path) -> ParameterFile:

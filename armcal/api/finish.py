@@ -7,8 +7,8 @@ what was written.
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
+import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -18,17 +18,19 @@ import numpy as np
 
 from armcal import __version__
 from armcal.api.verdict import Tolerances, Verdict, judge
+from armcal.base import termination
+from armcal.base.atomicfile import atomic_write_all
 from armcal.base.clock import utc_now
-from armcal.base.errors import ConfigError
+from armcal.base.errors import ArmcalError, ConfigError, OutputError, SecondaryOutputError
 from armcal.calib.identify import Identification
 from armcal.calib.objective import objective
-from armcal.calib.paramfile import ParameterFile, write_parameter_file
+from armcal.calib.paramfile import ParameterFile, parameter_bytes
 from armcal.calib.posedata import PoseData
 from armcal.calib.profile import ArmProfile
 from armcal.calib.residuals import LengthReference
 from armcal.change import Comparison, compare
 from armcal.events import Emitter
-from armcal.records import Record, Records, locate
+from armcal.records import Location, Record, Records, locate
 
 
 def parameter_file(
@@ -129,13 +131,14 @@ def check_outputs(outputs: Outputs) -> tuple[Outputs, str | None]:
     :raises ConfigError: the named database is refused (unknown scheme, no such folder, ...).
     :raises OutputError: the report folder cannot be made, or already holds a report.
     """
+    location = locate(outputs.db) if outputs.record else None
+    _check_distinct(outputs, location)
     for kind in ("calibration", "verification"):
         _check_report_place(outputs, kind)
-    if not outputs.record:
+    if location is None:
         return outputs, None
-    location = locate(outputs.db)
     try:
-        with Records(location) as records:
+        with Records(location, create=False) as records:  # made at the commit, not before
             records.check_writable()
     except ConfigError as err:
         if location.explicit:
@@ -218,32 +221,102 @@ def _check_report_place(outputs: Outputs, kind: str) -> None:
         check_folder(outputs.report_dir)
 
 
-def _write_and_record(
-    doc: dict[str, Any], record: Record, outputs: Outputs, records: Records | None
-) -> tuple[list[Path], int | None]:
-    """Write the report into a folder of its own (then point the link at it) and record the
-    job with the report's absolute path and certificate number."""
+def _check_distinct(outputs: Outputs, location: Location | None) -> None:
+    """The parameter file, the report folder and the records database are three places: one
+    inside or the same as another would be replaced by it (``--out rec.sqlite --db rec.sqlite``
+    replaced the database with TOML).
+
+    :raises OutputError: naming the two.
+    """
+    places = {
+        "the parameter file": outputs.parameter_file,
+        "the records database": None if location is None else location.path,
+    }
+    paper, db = (None if p is None else Path(os.path.realpath(p)) for p in places.values())
+    if paper is not None and paper == db:
+        raise OutputError(
+            f"{outputs.parameter_file} is both the parameter file and the records database "
+            "(--db): give them different names"
+        )
+    if outputs.report_dir is None:
+        return
+    folder = Path(os.path.realpath(outputs.report_dir))
+    for what, path in places.items():
+        other = None if path is None else Path(os.path.realpath(path))
+        if other is not None and (
+            other == folder or folder in other.parents or other in folder.parents
+        ):
+            raise OutputError(
+                f"report folder {outputs.report_dir}: it would hold or replace {what} {path}; "
+                "give --report another folder"
+            )
+
+
+def _commit(
+    doc: dict[str, Any],
+    record: Record,
+    outputs: Outputs,
+    parameter: tuple[Path, bytes] | None = None,
+) -> tuple[list[Path], int | None, Path | None]:
+    """Render the report in memory, then commit every output together with Ctrl-C and SIGTERM
+    held back: the parameter file and the report's files (all new content on disk before the
+    first rename), then the report link, then the record. A failure before the renames leaves
+    every old file (the report's new folder removed); one after them is a
+    :class:`SecondaryOutputError` (exit 4) saying what is written and what is not. Returns the
+    report's files, the record's id and the parameter file's backup."""
     from armcal.report import writer  # matplotlib: only when a report is written
 
     link = outputs.report_link(record.kind)
     stamp = record.recorded_utc.replace("-", "").replace(":", "")
-    name, folder = f"{stamp}-{record.kind}", None
-    if link is not None:
-        folder = writer.new_folder(writer.reports_folder(link), name)
-        name = folder.name  # "-2" when another report of this second took the name
-    elif outputs.report_dir is not None:
-        folder = Path(outputs.report_dir).absolute()
-    certificate = f"{record.arm}-{name}"
-    doc["header"]["certificate"] = certificate
-    files = {**record.files, "report": None if folder is None else str(folder.resolve())}
-    doc["files"] = {**doc["files"], **files}
-    written = writer.write_report(folder, doc) if folder is not None else []
-    if link is not None and folder is not None:
-        writer.point_link(link, folder)
-    if records is None:
-        return written, None
-    done = replace(record, files=files, verdict=doc["header"]["verdict"], certificate=certificate)
-    return written, records.add(done)
+    name, folder, made = f"{stamp}-{record.kind}", None, []
+    committed = False
+    try:
+        if link is not None:
+            made = writer.missing_folders(writer.reports_folder(link))
+            folder = writer.new_folder(writer.reports_folder(link), name)  # reserves the name
+            made.append(folder)
+            name = folder.name  # "-2" when another report of this second took the name
+        elif outputs.report_dir is not None:
+            folder = Path(outputs.report_dir).absolute()
+            made = writer.missing_folders(folder)
+            writer.make_folder(folder)
+        certificate = f"{record.arm}-{name}"
+        doc["header"]["certificate"] = certificate
+        files = {**record.files, "report": None if folder is None else str(folder.resolve())}
+        doc["files"] = {**doc["files"], **files}
+        rendered = writer.render_report(doc) if folder is not None else []
+        report = [] if folder is None else [(folder / n, data, False) for n, data in rendered]
+        with termination.signals_held():
+            first = [] if parameter is None else [(parameter[0], parameter[1], True)]
+            backups = atomic_write_all(first + report)
+            committed = bool(backups)
+            backup = backups[0] if parameter is not None else None
+            primary = str(parameter[0]) if parameter is not None else f"report {folder}"
+            try:
+                if link is not None and folder is not None:
+                    writer.point_link(link, folder)
+                record_id = None
+                if outputs.record:
+                    done = replace(
+                        record,
+                        files=files,
+                        verdict=doc["header"]["verdict"],
+                        certificate=certificate,
+                    )
+                    with Records(outputs.db) as records:
+                        record_id = records.add(done)
+            except (ArmcalError, OSError) as err:
+                if not committed:  # nothing written before it: an error of its own
+                    raise
+                kept = f" (the previous one is {backup})" if backup is not None else ""
+                raise SecondaryOutputError(
+                    f"{primary} is written{kept}, but not everything after it: {err}"
+                ) from err
+    except BaseException:
+        if not committed:
+            writer.remove_folders(made)
+        raise
+    return [p for p, _, _ in report], record_id, backup
 
 
 def finish(
@@ -300,29 +373,30 @@ def finish(
         session=session,
         simulated=outputs.simulated,
     )
-    with contextlib.ExitStack() as stack:
-        # the records open first: a database that cannot be opened stops before any file
-        records = stack.enter_context(Records(outputs.db)) if outputs.record else None
-        _check_report_place(outputs, "calibration")
-        backup = None
-        if out is not None:
-            backup = write_parameter_file(out, parameter_file(result, profile.name, lengths))
-            record = replace(record, parameter_file_sha256=_sha256(out))
-        previous = records.previous_calibration(profile.name, serials) if records else None
-        change = compare(previous, record) if previous is not None else None
-        doc = calibration_report(
-            result,
-            used,
-            profile,
-            _header(profile, serials, outputs, now),
-            files=record.files,
-            change=None if change is None else change.to_dict(),
-            judgement=verdict.line(),
-        )
-        doc["files"]["parameter_file_sha256"] = record.parameter_file_sha256
-        certified = {ref.label(): ref.length_mm for ref in lengths}
-        doc["length_standards"] = _length_standards(certified, outputs.references)
-        written, record_id = _write_and_record(doc, record, outputs, records)
+    _check_report_place(outputs, "calibration")
+    parameter = None
+    if out is not None:
+        content = parameter_bytes(parameter_file(result, profile.name, lengths), out)
+        parameter = (out, content)
+        record = replace(record, parameter_file_sha256=hashlib.sha256(content).hexdigest())
+    previous = None
+    if outputs.record:
+        with Records(outputs.db, create=False) as records:  # made at the commit
+            previous = records.previous_calibration(profile.name, serials)
+    change = compare(previous, record) if previous is not None else None
+    doc = calibration_report(
+        result,
+        used,
+        profile,
+        _header(profile, serials, outputs, now),
+        files=record.files,
+        change=None if change is None else change.to_dict(),
+        judgement=verdict.line(),
+    )
+    doc["files"]["parameter_file_sha256"] = record.parameter_file_sha256
+    certified = {ref.label(): ref.length_mm for ref in lengths}
+    doc["length_standards"] = _length_standards(certified, outputs.references)
+    written, record_id, backup = _commit(doc, record, outputs, parameter)
     done = Finished(
         doc["header"]["verdict"], out, written, record_id, change, backup, judged=verdict
     )
@@ -438,17 +512,18 @@ def finish_verification(
         tol_length_mm=verification["tol_length_mm"],
         simulated=outputs.simulated,
     )
-    with contextlib.ExitStack() as stack:
-        records = stack.enter_context(Records(outputs.db)) if outputs.record else None
-        _check_report_place(outputs, "verification")
-        verified = records.calibration_of(sha) if records is not None and sha else None
-        if verified is not None:
-            record = replace(record, verified_record=verified.id)
-        doc["verification"]["calibration_record"] = record.verified_record
-        doc["verification"]["parameter_file_sha256"] = sha
-        certified = {b["placement"]: b["certified_mm"] for b in verification["lengths"]}
-        doc["length_standards"] = _length_standards(certified, outputs.references)
-        written, record_id = _write_and_record(doc, record, outputs, records)
+    _check_report_place(outputs, "verification")
+    verified = None
+    if outputs.record and sha:
+        with Records(outputs.db, create=False) as records:  # made at the commit
+            verified = records.calibration_of(sha)
+    if verified is not None:
+        record = replace(record, verified_record=verified.id)
+    doc["verification"]["calibration_record"] = record.verified_record
+    doc["verification"]["parameter_file_sha256"] = sha
+    certified = {b["placement"]: b["certified_mm"] for b in verification["lengths"]}
+    doc["length_standards"] = _length_standards(certified, outputs.references)
+    written, record_id, _ = _commit(doc, record, outputs)
     out = None if outputs.parameter_file is None else Path(outputs.parameter_file).absolute()
     done = Finished(doc["header"]["verdict"], out, written, record_id, kind="verification")
     emitter.emit(

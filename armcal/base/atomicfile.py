@@ -22,6 +22,8 @@ import os
 import re
 import stat
 import tempfile
+from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 from armcal.base.errors import OutputError
@@ -162,24 +164,85 @@ def backup_paths(target: Path) -> list[Path]:
     ]
 
 
-def _rotate_backups(target: Path, mode: int) -> Path:
+def _shift_backups(target: Path, old: Path) -> Path:
+    """``old`` (a copy of ``target``'s content) becomes ``<name>.bak``, the older ones shift."""
     backups = backup_paths(target)
-    old = _write_temp(target.parent, backups[0].name, _read_regular(target), mode)
     try:
         for newer, older in zip(backups[-2::-1], backups[:0:-1], strict=True):
             if newer.is_file():
                 os.replace(newer, older)
         os.replace(old, backups[0])
     except OSError as err:  # a folder named p.toml.bak: say so, not "cannot write p.toml"
-        _discard(old)
         raise OutputError(
             f"cannot keep the previous {target.name} as {backups[0].name} (or shift the older "
             f"backups) in {target.parent}: {err.strerror or err}"
         ) from err
-    except BaseException:
-        _discard(old)
-        raise
     return backups[0]
+
+
+@dataclass
+class _Staged:
+    """One file of :func:`atomic_write_all`: its new content (and its backup copy) on disk."""
+
+    path: str | Path
+    target: Path
+    new: Path | None = None
+    old: Path | None = None
+
+    def discard(self) -> None:
+        for tmp in (self.new, self.old):
+            if tmp is not None:
+                _discard(tmp)
+
+    def commit(self) -> Path | None:
+        assert self.new is not None
+        backup = _shift_backups(self.target, self.old) if self.old is not None else None
+        self.old = None
+        os.replace(self.new, self.target)
+        self.new = None
+        _fsync_dir(self.target.parent)
+        return backup
+
+
+def _stage(path: str | Path, data: bytes, backup: bool, staged: list[_Staged]) -> None:
+    target = check_output(path)
+    clean_stale_temporaries(target)
+    entry = _Staged(path, target)
+    staged.append(entry)
+    exists = target.exists()
+    mode = stat.S_IMODE(target.stat().st_mode) if exists else _default_mode()
+    entry.new = _write_temp(target.parent, target.name, data, mode)
+    if backup and exists:
+        name = backup_paths(target)[0].name
+        entry.old = _write_temp(target.parent, name, _read_regular(target), mode)
+
+
+def atomic_write_all(writes: Sequence[tuple[str | Path, bytes, bool]]) -> list[Path | None]:
+    """Replace several files together: ``(path, data, backup)`` each, as
+    :func:`atomic_write_bytes` does one. Every new content and backup copy is written and
+    fsynced before the first rename, so a failure while writing (a full disk) leaves every
+    old file; the renames follow in the order given (a reader finding the last finds the rest).
+
+    :raises OutputError: as :func:`atomic_write_bytes`, naming the file that failed.
+    """
+    staged: list[_Staged] = []
+    current: str | Path = ""
+    try:
+        for current, data, backup in writes:
+            _stage(current, data, backup, staged)
+        backups = []
+        for entry in staged:
+            current = entry.path
+            backups.append(entry.commit())
+        return backups
+    except OutputError:
+        raise
+    except OSError as err:
+        reason = "the disk is full" if err.errno == errno.ENOSPC else err.strerror or str(err)
+        raise OutputError(f"cannot write {current}: {reason}") from err
+    finally:
+        for entry in staged:
+            entry.discard()
 
 
 def atomic_write_bytes(path: str | Path, data: bytes, *, backup: bool = True) -> Path | None:
@@ -192,24 +255,4 @@ def atomic_write_bytes(path: str | Path, data: bytes, *, backup: bool = True) ->
     :raises OutputError: the path breaks a rule of the module docstring, or the write failed
         (missing or read-only folder, full disk); the message names the path and the reason.
     """
-    target = check_output(path)
-    clean_stale_temporaries(target)
-    backup_path = None
-    try:
-        exists = target.exists()
-        mode = stat.S_IMODE(target.stat().st_mode) if exists else _default_mode()
-        new = _write_temp(target.parent, target.name, data, mode)
-        try:
-            if backup and exists:
-                backup_path = _rotate_backups(target, mode)
-            os.replace(new, target)
-        except BaseException:
-            _discard(new)
-            raise
-        _fsync_dir(target.parent)
-    except OutputError:
-        raise
-    except OSError as err:
-        reason = "the disk is full" if err.errno == errno.ENOSPC else err.strerror or str(err)
-        raise OutputError(f"cannot write {path}: {reason}") from err
-    return backup_path
+    return atomic_write_all([(path, data, backup)])[0]

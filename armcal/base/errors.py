@@ -4,6 +4,7 @@
      +-- ConfigError (ValueError)        bad option, profile, bounds, settings
      +-- DataFileError (ValueError)      a pose, parameter or profile file is malformed
      +-- OutputError (OSError)           an output path is refused or cannot be written
+     |    +-- SecondaryOutputError       the primary output is written, a later one not: exit 4
      +-- IdentificationError             the data cannot support an identification
      +-- DriverError                     encoder I/O (see armcal.drivers.errors for the subtree)
      |    +-- NoAnswerError              the encoders never answered: exit status 3
@@ -45,6 +46,12 @@ class DataFileError(ArmcalError, ValueError):
 
 class OutputError(ArmcalError, OSError):
     """An output is refused (not a regular file, in use, also an input) or cannot be written."""
+
+
+class SecondaryOutputError(OutputError):
+    """The primary output (the parameter file; verify: the report) is written, a secondary one
+    (the report link, the record) failed after it: the command exits 4 and says which is which
+    (``docs/robustness.md``, "Order of a job's outputs")."""
 
 
 class IdentificationError(ArmcalError):

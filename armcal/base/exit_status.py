@@ -6,6 +6,8 @@
      ended while a manual seat change waited for Enter; the journal keeps the poses)
 3    hardware never answered: no good sample from the encoders in the allowed time (also
      mid-run: 20 s without one; the journal keeps the poses)
+4    the primary output (the parameter file; verify: the report) is written, but a secondary
+     one (the report link, the record) failed after it; the message says which
 141  stdout closed by its reader (``--events json | head -1``): the job stopped quietly, as a
      SIGPIPE would stop it; the journal keeps what was captured
 130  interrupted by Ctrl-C (SIGINT); the journal keeps what was captured
@@ -19,6 +21,7 @@ VERIFICATION_FAILED = 1
 CALIBRATION_FAILED = 1
 BAD_INPUT = 2
 NO_HARDWARE = 3
+SECONDARY_OUTPUT_FAILED = 4
 INTERRUPTED = 130
 STDOUT_CLOSED = 141
 TERMINATED = 143

@@ -8,6 +8,7 @@ latest, replaced atomically. A folder named with ``--report`` must not hold a re
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import time
@@ -15,7 +16,7 @@ from collections.abc import MutableMapping
 from pathlib import Path
 from typing import Any
 
-from armcal.base.atomicfile import atomic_write_bytes
+from armcal.base.atomicfile import atomic_write_all
 from armcal.base.errors import OutputError
 from armcal.base.jsonvalues import finite
 from armcal.report.html import render
@@ -43,6 +44,9 @@ def check_folder(folder: str | Path, *, fresh: bool = True) -> None:
     :raises OutputError: naming the folder.
     """
     folder = Path(folder).absolute()
+    _check_limits(folder)
+    if folder.is_symlink() and not folder.exists():
+        raise OutputError(f"report folder {folder}: a symlink to nothing, or a loop")
     if folder.exists() and not folder.is_dir():
         raise OutputError(f"report folder {folder}: a file of that name is in the way")
     if fresh and (folder / "report.json").exists():
@@ -53,6 +57,34 @@ def check_folder(folder: str | Path, *, fresh: bool = True) -> None:
     existing = next(p for p in (folder, *folder.parents) if p.exists())
     if not existing.is_dir() or not os.access(existing, os.W_OK | os.X_OK):
         raise OutputError(f"report folder {folder}: {existing} is not a writable folder")
+
+
+#: Bytes a report's own files may add to its folder's path: a folder of its own in
+#: ``params.reports/`` (``20261217T112813Z-verification-999``) and a file's temporary
+#: (``.e_per_pose_B.png.<pid>.<random>.tmp``).
+_INSIDE_BYTES = 96
+
+
+def _check_limits(folder: Path) -> None:
+    """A name over NAME_MAX or a path over PATH_MAX (``OSError: [Errno 36]`` at the first
+    ``exists``, or at the write after the work) is refused by name, shortened in the message."""
+    try:
+        name_max = os.pathconf("/", "PC_NAME_MAX")
+        path_max = os.pathconf("/", "PC_PATH_MAX")
+    except (OSError, ValueError):
+        name_max, path_max = 255, 4096
+    shown = str(folder) if len(str(folder)) <= 80 else f"{str(folder)[:60]}..."
+    too_long = next((part for part in folder.parts if len(os.fsencode(part)) > name_max), None)
+    if too_long is not None:
+        raise OutputError(
+            f"report folder {shown}: the name {too_long[:40]}... is longer than the {name_max} "
+            "bytes a file name may have; use a shorter name"
+        )
+    if len(os.fsencode(str(folder))) + _INSIDE_BYTES > path_max:
+        raise OutputError(
+            f"report folder {shown}: the path is longer than the {path_max} bytes the system "
+            "allows (with the report's files); use a shorter path"
+        )
 
 
 def check_link(link: Path) -> None:
@@ -103,29 +135,36 @@ def point_link(link: Path, folder: Path) -> None:
         raise OutputError(f"report link {link}: cannot be made: {err}") from err
 
 
-def _make_folder(folder: str | Path) -> Path:
-    """Create the report folder (and its parents) if needed.
+def missing_folders(folder: Path) -> list[Path]:
+    """``folder`` and those of its parents that do not exist yet, outermost first: what a job
+    makes for its report, and removes again (:func:`remove_folders`) when it fails before its
+    commit."""
+    missing = [p for p in (folder, *folder.parents) if not p.exists() and not p.is_symlink()]
+    return missing[::-1]
 
-    :raises OutputError: it cannot be made (a file of that name, no permission).
+
+def make_folder(folder: Path) -> None:
+    """Make the report folder (and its parents).
+
+    :raises OutputError: it cannot be made (a file of that name, no permission, a full disk).
     """
-    folder = Path(folder)
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as err:
         raise OutputError(f"report folder {folder}: cannot be made: {err}") from err
-    return folder
 
 
-def write_report(folder: str | Path, doc: MutableMapping[str, Any]) -> list[Path]:
-    """Draw the plots ``doc`` has data for, list them in ``doc["plots"]``, write everything.
+def remove_folders(folders: list[Path]) -> None:
+    """Remove what :func:`missing_folders` listed, innermost first, each only if still empty."""
+    for folder in reversed(folders):
+        with contextlib.suppress(OSError):
+            folder.rmdir()
 
-    Returns the files written, report.html last (a reader that finds it finds the rest).
-    Everything is made before the first file is written: a PDF that cannot be made leaves
-    the folder empty, not half written.
 
-    :raises OutputError: the folder cannot be made or a file in it cannot be written.
-    """
-    folder = _make_folder(folder)
+def render_report(doc: MutableMapping[str, Any]) -> list[tuple[str, bytes]]:
+    """The report's files (name, content) in memory, report.html last: the plots ``doc`` has
+    data for (listed in ``doc["plots"]``), report.json, report.pdf, report.html. A job renders
+    them before it commits any output (``docs/robustness.md``)."""
     plots = draw_all(doc)
     doc["plots"] = [{"file": p.name, "title": p.title, "points": p.points} for p in plots]
     files = [(p.name, p.png) for p in plots]
@@ -135,9 +174,17 @@ def write_report(folder: str | Path, doc: MutableMapping[str, Any]) -> list[Path
     page = render(doc, plots)
     files.append(("report.pdf", pdf_bytes(page)))
     files.append(("report.html", page.encode()))
-    for name, data in files:
-        try:
-            atomic_write_bytes(folder / name, data, backup=False)
-        except OSError as err:
-            raise OutputError(f"report {folder / name}: cannot be written: {err}") from err
+    return files
+
+
+def write_report(folder: str | Path, doc: MutableMapping[str, Any]) -> list[Path]:
+    """Render the report (:func:`render_report`) and write its files into ``folder`` (made if
+    needed), all or none; returns them, report.html last.
+
+    :raises OutputError: the folder cannot be made or a file in it cannot be written.
+    """
+    folder = Path(folder)
+    files = render_report(doc)
+    make_folder(folder)
+    atomic_write_all([(folder / name, data, False) for name, data in files])
     return [folder / name for name, _ in files]
