@@ -4,19 +4,23 @@ the status is not 0 (the helpers of ``test_hostile_inputs``)."""
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
 import signal
+import sqlite3
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 from child_helpers import start_armcal
-from test_hostile_inputs import GOOD_JOURNAL, refused
+from test_hostile_inputs import GOOD_JOURNAL, refused, snapshot, tiny_mount
 from test_hostile_inputs import work as hostile_work
 
 from armcal import cli
-from armcal.base import exit_status
+from armcal.base import exit_status, termination
+from armcal.records import SCHEMA_VERSION, Records
 
 SOLVE = ["--algo", "lm", "--holdout", "0"]
 
@@ -186,3 +190,156 @@ def test_a_long_simulate_poses_says_its_progress(tmp_path):
     assert done.returncode == 0, done.stderr[-2000:]
     assert "seat A: 1000 poses (1 of 2 seats, " in done.stderr
     assert "seat B: 1000 poses (2 of 2 seats, " in done.stderr
+
+
+# --- all outputs or none (item 3) ---------------------------------------------------------------
+
+LOOSE = ["--tol-point-mm", "1", "--tol-length-mm", "1"]  # a small fit: judged loosely here
+
+
+def test_the_parameter_file_as_the_records_database_is_refused(work, capsys):
+    db = work / "rec.sqlite"
+    assert cli.main(solve(work, *LOOSE, "--out", str(work / "first.toml"), "--db", str(db))) == 0
+    capsys.readouterr()
+    err = refused(solve(work, "--out", str(db), "--db", str(db)), capsys, work)
+    assert "both the parameter file and the records database" in err
+    assert cli.main(["history", "--db", str(db)]) == 0
+    assert "calibration" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    "report", ["same", "under", "holds db", "dangling", "loop", "name_max", "path_max"]
+)
+def test_a_report_folder_that_cannot_be_is_refused_before_any_file(work, capsys, report):
+    out, db = work / "new.toml", work / "r.sqlite"
+    folder = {
+        "same": out,
+        "under": out / "r",
+        "holds db": work,
+        "dangling": work / "gone",
+        "loop": work / "loop",
+        "name_max": work / ("r" * 300),
+        "path_max": work / ("r/" * 2100),
+    }[report]
+    if report == "dangling":
+        os.symlink(work / "nowhere", folder)
+    if report == "loop":
+        os.symlink(folder, folder)
+    argv = solve(work, "--out", str(out), "--db", str(db), "--report", str(folder))
+    err = refused(argv, capsys, work)
+    assert "report folder" in err and len(err) < 800
+
+
+def test_a_refused_job_makes_no_records_database(work, capsys):
+    argv = solve(work, "--out", str(work / "new.toml"), "--db", str(work / "r.sqlite"))
+    argv[argv.index("A-B=300")] = "A-B=30"  # refused after the outputs were checked
+    assert "A-B" in refused(argv, capsys, work)
+
+
+def _damage(db: Path, damage: str) -> None:
+    if damage == "corrupt":
+        first = Records(db)
+        first.close()
+        size = db.stat().st_size
+        with db.open("r+b") as f:  # pages past the header overwritten: found by quick_check
+            f.seek(4096)
+            f.write(b"\xff" * max(size - 4096, 4096))
+        return
+    with contextlib.closing(sqlite3.connect(db)) as con:
+        if damage == "no column":
+            con.execute("CREATE TABLE records (id INTEGER PRIMARY KEY, kind TEXT)")
+            con.execute("CREATE TABLE parameters (record INTEGER, name TEXT)")
+            con.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
+        else:
+            con.execute("CREATE TABLE other (x)")
+        con.commit()
+
+
+@pytest.mark.parametrize("damage", ["corrupt", "no column", "another tool"])
+def test_a_records_database_that_is_not_ours_is_refused_before_the_work(work, capsys, damage):
+    db = work / "r.sqlite"
+    _damage(db, damage)
+    err = refused(solve(work, "--out", str(work / "new.toml"), "--db", str(db)), capsys, work)
+    assert f"records database {db}" in err and "--db" in err
+    assert "validation iteration" not in err and "training poses" not in err  # before the work
+    assert f"records database {db}" in refused(["history", "--db", str(db)], capsys, work)
+
+
+@pytest.mark.parametrize("damage", ["no column", "another tool"])
+def test_a_postgresql_database_that_is_not_ours_is_refused(work, capsys, postgres_server, damage):
+    url = postgres_server()
+    import psycopg
+
+    with psycopg.connect(url, autocommit=True) as con:
+        if damage == "no column":
+            Records(url).close()
+            con.execute("ALTER TABLE records DROP COLUMN operator CASCADE")
+        else:
+            con.execute("CREATE TABLE records (x INTEGER)")
+    err = refused(solve(work, "--out", str(work / "new.toml"), "--db", url), capsys, work)
+    assert "records database postgresql://" in err
+    assert ("lacks operator" if damage == "no column" else "another tool") in err
+
+
+def test_a_full_disk_under_the_report_leaves_every_old_file(work, capsys):
+    with tiny_mount(work / "full", "size=256k"):
+        out = work / "full" / "p.toml"
+        out.write_text((work / "params.toml").read_text())
+        with contextlib.suppress(OSError):
+            (work / "full" / "filler").write_bytes(b"x" * 1_000_000)
+        before = snapshot(work)
+        code = cli.main(solve(work, *LOOSE, "--out", str(out), "--db", str(work / "r.sqlite")))
+        err = capsys.readouterr().err
+        assert code == exit_status.BAD_INPUT and "the disk is full" in err, err
+        assert "Traceback" not in err
+        after = {k: v for k, v in snapshot(work).items() if k != "r.sqlite"}  # made, not replaced
+        assert after == {k: v for k, v in before.items() if k != "r.sqlite"}
+
+
+def _fill(folder: Path, leave_kib: int) -> None:
+    """Fill the tmpfs at ``folder`` in 4 KiB files, then free ``leave_kib``."""
+    fillers = []
+    with contextlib.suppress(OSError):
+        while True:
+            fillers.append(folder / f"filler{len(fillers)}")
+            fillers[-1].write_bytes(b"x" * 4096)
+    for filler in fillers[-1 - leave_kib // 4 :]:
+        filler.unlink(missing_ok=True)
+
+
+@pytest.mark.parametrize("leave_kib", [0, 48])
+def test_a_full_disk_under_the_records_database(work, capsys, leave_kib):
+    """Full: refused before the work (it cannot even be opened); 48 KiB left, enough to open it
+    but not for the record: exit 4, after the parameter file, saying so."""
+    with tiny_mount(work / "full", "size=512k"):
+        db = work / "full" / "r.sqlite"
+        Records(db).close()
+        _fill(work / "full", leave_kib)
+        out = work / "new.toml"
+        code = cli.main(solve(work, *LOOSE, "--out", str(out), "--db", str(db)))
+        err = capsys.readouterr().err
+    assert "Traceback" not in err
+    if leave_kib == 0:
+        assert code == exit_status.BAD_INPUT and f"records database {db}" in err, err
+        assert "training poses" not in err and not out.exists()
+        return
+    assert code == exit_status.SECONDARY_OUTPUT_FAILED, err
+    assert f"{out} is written, but not everything after it: records database" in err
+    assert "database or disk is full" in err and out.exists()
+
+
+def test_simulate_poses_with_its_truth_on_a_full_disk_writes_no_pose_file(work, capsys):
+    with tiny_mount(work / "full", "size=16k"):
+        with contextlib.suppress(OSError):
+            (work / "full" / "filler").write_bytes(b"x" * 1_000_000)
+        argv = ["simulate-poses", "--seats", "A,B", "--poses-per-seat", "5"]
+        argv += ["--out", str(work / "sim.csv"), "--truth", str(work / "full" / "t.toml")]
+        assert "the disk is full" in refused(argv, capsys, work)
+
+
+def test_signals_are_held_back_until_the_outputs_are_committed():
+    committed = []
+    with pytest.raises(KeyboardInterrupt), termination.signals_held():
+        os.kill(os.getpid(), signal.SIGINT)
+        committed.append("all")  # not interrupted: the signal waits for the block's end
+    assert committed == ["all"]

@@ -6,10 +6,11 @@ import argparse
 import sys
 import time
 
+from armcal.base.atomicfile import atomic_write_all
 from armcal.base.errors import ConfigError
 from armcal.base.outputs import CommandFiles
-from armcal.calib.paramfile import ParameterFile, write_parameter_file
-from armcal.calib.posefile import write_poses
+from armcal.calib.paramfile import ParameterFile, parameter_bytes
+from armcal.calib.posefile import format_poses
 from armcal.commands.common import (
     Renamed,
     add_length_option,
@@ -98,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
         noise=noise,
         progress=progress if args.poses_per_seat * len(seats) >= PROGRESS_POSES else None,
     )
-    write_poses(args.out, sim.data)
+    writes = [(args.out, format_poses(sim.data).encode(), False)]
     if args.truth:
         simulation = {
             "seed": args.seed,
@@ -112,7 +113,8 @@ def run(args: argparse.Namespace) -> int:
         truth = ParameterFile(
             sim.truth, profile.name, {"algorithm": "truth (simulated)"}, {"simulation": simulation}
         )
-        write_parameter_file(args.truth, truth)
+        writes.append((args.truth, parameter_bytes(truth, args.truth), True))
+    atomic_write_all(writes)  # both or neither: a full disk at the truth leaves no pose file
     print(f"wrote {len(sim.data)} poses in seat(s) {', '.join(seats)} to {args.out}")
     for (a, b), length in sim.lengths_mm.items():
         print(f"bar {a}-{b}: {length:.6f} mm")
