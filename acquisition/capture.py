@@ -65,7 +65,13 @@ SETTING_RANGES: dict[str, tuple[float, float]] = {
     "min_separation_deg": (0.0, 180.0),
     "max_poll_s": (0.0, 5.0),
     "max_gap_s": (0.0, 5.0),
-    "seat_radius_mm": (0.0, 2000.0),
+    "seat_radius_mm": (10.0, 2000.0),
+}
+#: Why a range is what it is, where the number alone does not say.
+SETTING_REASONS = {
+    "seat_radius_mm": "the nominal arm's tips of one seat lie up to about 6 mm from their mean "
+    "(simulated Table 1 arm): a smaller radius files a seat's poses under another and the "
+    "capture stalls; seats are hundreds of mm apart, so the default 25 loses nothing",
 }
 
 
@@ -122,7 +128,10 @@ class CaptureSettings:
             # compared as they are: math.isfinite of a 401-digit integer raises OverflowError
             if f.type == "float" and not (number and low < value <= high and value == value):
                 shown = repr(value) if len(repr(value)) <= 40 else f"{repr(value)[:20]}..."
-                raise ConfigError(f"{f.name} must be a number in ({low:g}, {high:g}]: {shown}")
+                reason = f" ({SETTING_REASONS[f.name]})" if f.name in SETTING_REASONS else ""
+                raise ConfigError(
+                    f"{f.name} must be a number in ({low:g}, {high:g}]: {shown}{reason}"
+                )
 
     def to_dict(self) -> dict:
         return asdict(self) | {"seats": list(self.seats)}

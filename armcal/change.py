@@ -6,7 +6,9 @@ A parameter identified in both records has **moved** when
 
 (3 combined standard deviations: two calibrations of an unchanged arm differ by that much for
 one parameter in 27 only about once in 14 comparisons if the deviations were independent; they
-are in fact correlated, which makes it rarer). Parameters held in either record are not judged.
+are in fact correlated, which makes it rarer). Parameters held in either record are not judged,
+and none is when only one of the two calibrations had a length reference: the other held the
+scale (a parameter fixed at nominal), so every length differs by that scale, not by a change.
 Independently, the previous parameters are scored on the new poses: F of the old parameters
 above ``F_RATIO`` times the new fit's F (the floor those poses allow) means the old parameters
 no longer describe the arm, even when no single parameter moved clearly.
@@ -53,6 +55,8 @@ class Comparison:
     #: F of the old parameters on the new poses, and of the new ones (None: no poses kept).
     f_previous_on_new_mm: float | None
     floor_mm: float | None
+    #: Why the parameters were not judged (one held the scale, one identified it), else None.
+    not_judged: str | None = None
 
     @property
     def changed(self) -> bool:
@@ -70,6 +74,8 @@ class Comparison:
 
     def message(self) -> str:
         """``arm has changed since 2026-11-02: a3 +0.21 mm`` (or that it has not)."""
+        if self.not_judged is not None and not self.changed:
+            return f"no change found on these poses since {self.since}; {self.not_judged}"
         if not self.changed:
             return f"no change beyond the uncertainties since {self.since}"
         parts = [f"{m.name} {m.change:+.3g} {m.unit}" for m in self.moved[:SHOWN]]
@@ -86,6 +92,8 @@ class Comparison:
                 f"F of the previous parameters on these poses {self.f_previous_on_new_mm:.4f} mm, "
                 f"{ratio} the new {self.floor_mm:.4f} mm"
             )
+        if self.not_judged is not None:
+            parts.append(self.not_judged)
         return f"arm has changed since {self.since}: " + "; ".join(parts)
 
     def to_dict(self) -> dict[str, Any]:
@@ -96,6 +104,7 @@ class Comparison:
             "moved": [m.__dict__ for m in self.moved],
             "f_previous_on_new_mm": self.f_previous_on_new_mm,
             "floor_mm": self.floor_mm,
+            "parameters_not_judged": self.not_judged,
             "message": self.message(),
         }
 
@@ -124,10 +133,12 @@ def compare(old: Record, new: Record) -> Comparison:
     changes: dict[str, float] = {}
     limits: dict[str, float | None] = {}
     moved: list[Moved] = []
+    not_judged = _scales_differ(old, new)
     for i, name in enumerate(NAMES):
         changes[name] = float(delta[i])
         sd_old, sd_new = old.std.get(name), new.std.get(name)
-        if sd_old is None or sd_new is None or name in old.held or name in new.held:
+        held = name in old.held or name in new.held
+        if sd_old is None or sd_new is None or held or not_judged is not None:
             limits[name] = None
             continue
         limit = MOVE_SIGMAS * float(np.hypot(sd_old, sd_new))
@@ -139,4 +150,21 @@ def compare(old: Record, new: Record) -> Comparison:
     if new.poses is not None:
         f_old = float(objective(old.parameters, new.poses)[0])
         floor = float(objective(new.parameters, new.poses)[0])
-    return Comparison(old, new, changes, limits, moved, f_old, floor)
+    return Comparison(old, new, changes, limits, moved, f_old, floor, not_judged)
+
+
+def _scale_held(record: Record) -> bool:
+    """A calibration without a length reference: its scale is held, not identified."""
+    return record.kind == "calibration" and not record.figures.get("length_errors_mm")
+
+
+def _scales_differ(old: Record, new: Record) -> str | None:
+    """Why the parameters of ``old`` and ``new`` cannot be judged against each other, if so."""
+    if _scale_held(old) == _scale_held(new):
+        return None
+    held, measured = ("the previous", "this") if _scale_held(old) else ("this", "the previous")
+    return (
+        f"parameters not compared: {held} calibration held the scale (no length reference), "
+        f"{measured} one identified it with a bar, so its lengths differ by the scale, not by a "
+        "change of the arm"
+    )

@@ -343,3 +343,27 @@ def test_signals_are_held_back_until_the_outputs_are_committed():
         os.kill(os.getpid(), signal.SIGINT)
         committed.append("all")  # not interrupted: the signal waits for the block's end
     assert committed == ["all"]
+
+
+def test_a_scale_held_fit_and_a_scale_identified_one_are_not_called_a_change(work, capsys):
+    db = str(work / "r.sqlite")
+    held = ["solve", str(work / "poses.csv"), *SOLVE, *LOOSE, "--db", db]
+    assert cli.main([*held, "--out", str(work / "a.toml")]) == 0
+    assert cli.main(solve(work, *LOOSE, "--out", str(work / "b.toml"), "--db", db)) == 0
+    out = capsys.readouterr().out
+    assert "arm has changed" not in out
+    assert "the previous calibration held the scale (no length reference)" in out
+    assert cli.main(["history", "--db", db, "--compare", "2", "1"]) == 0
+    out = capsys.readouterr().out
+    assert "arm has changed" not in out and "moved" not in out
+    assert "this calibration held the scale" in out
+
+
+def test_a_seat_radius_that_makes_the_capture_impossible_is_refused(tmp_path):
+    argv = ["acquire", "--simulate", "--seat-radius-mm", "0.5", "--poses-per-seat", "3"]
+    command = [sys.executable, "-m", "armcal", *argv, "--journal", str(tmp_path / "j.json")]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2 and "Traceback" not in done.stderr, done.stderr[-2000:]
+    assert "seat_radius_mm must be a number in (10, 2000]: 0.5" in done.stderr
+    assert "files a seat's poses under another" in done.stderr
+    assert list(tmp_path.iterdir()) == []

@@ -81,7 +81,8 @@ def comparison_lines(compared: api.Compared) -> list[str]:
     moved = {m.name for m in comparison.moved}
     for i, name in enumerate(NAMES):
         limit = comparison.limits[name]
-        shown = "held" if limit is None else f"{limit:9.4f}"
+        unjudged = "held" if comparison.not_judged is None else "-"
+        shown = unjudged if limit is None else f"{limit:9.4f}"
         flag = "  moved" if name in moved else ""
         lines.append(
             f"{name:>10} {a.parameters[i]:12.4f} {b.parameters[i]:12.4f} "
