@@ -105,13 +105,20 @@ def test_history_compare_of_an_id_beyond_sqlite_is_refused(work, capsys):
     assert "is not in 1.." in refused(argv, capsys, work)
 
 
-def test_a_bar_naming_a_seat_not_captured_is_refused_before_the_capture(tmp_path):
-    argv = ["calibrate", "--simulate", "--seats", "A,B", "--length", "A-C=300"]
-    command = [sys.executable, "-m", "armcal", *argv, "--out", str(tmp_path / "p.toml")]
+def refused_before_the_capture(folder: Path, argv: list[str]) -> str:
+    """Run ``armcal argv`` as the program; assert exit 2, no traceback, nothing in ``folder``;
+    return stderr."""
+    command = [sys.executable, "-m", "armcal", *argv]
     done = subprocess.run(command, capture_output=True, text=True, timeout=60)
     assert done.returncode == 2 and "Traceback" not in done.stderr, done.stderr[-2000:]
-    assert "names seat C" in done.stderr
-    assert list(tmp_path.iterdir()) == []
+    assert list(folder.iterdir()) == []
+    return done.stderr
+
+
+def test_a_bar_naming_a_seat_not_captured_is_refused_before_the_capture(tmp_path):
+    argv = ["calibrate", "--simulate", "--seats", "A,B", "--length", "A-C=300"]
+    err = refused_before_the_capture(tmp_path, [*argv, "--out", str(tmp_path / "p.toml")])
+    assert "names seat C" in err
 
 
 FAST = ["--sim-move-s", "0.1", "--sim-hold-s", "0.2", "--sim-transit-s", "0.4", "--hold-s", "0.1"]
@@ -361,9 +368,6 @@ def test_a_scale_held_fit_and_a_scale_identified_one_are_not_called_a_change(wor
 
 def test_a_seat_radius_that_makes_the_capture_impossible_is_refused(tmp_path):
     argv = ["acquire", "--simulate", "--seat-radius-mm", "0.5", "--poses-per-seat", "3"]
-    command = [sys.executable, "-m", "armcal", *argv, "--journal", str(tmp_path / "j.json")]
-    done = subprocess.run(command, capture_output=True, text=True, timeout=60)
-    assert done.returncode == 2 and "Traceback" not in done.stderr, done.stderr[-2000:]
-    assert "seat_radius_mm must be a number in (10, 2000]: 0.5" in done.stderr
-    assert "files a seat's poses under another" in done.stderr
-    assert list(tmp_path.iterdir()) == []
+    err = refused_before_the_capture(tmp_path, [*argv, "--journal", str(tmp_path / "j.json")])
+    assert "seat_radius_mm must be a number in (10, 2000]: 0.5" in err
+    assert "files a seat's poses under another" in err
