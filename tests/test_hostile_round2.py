@@ -44,13 +44,14 @@ def solve(work: Path, *extra: str) -> list[str]:
 
 
 @pytest.mark.parametrize("value", ["5", '"fitted"', "[1, 2]"])
-@pytest.mark.parametrize("command", ["fk", "verify"])
+@pytest.mark.parametrize("command", ["fk", "verify", "tui"])
 def test_an_identification_that_is_not_a_table_is_refused(work, capsys, value, command):
     text = (work / "params.toml").read_text().replace("[identification]", "[identification_old]")
     (work / "params.toml").write_text(f"identification = {value}\n" + text)
     argv = {
         "fk": ["fk", "--params", str(work / "params.toml"), "--poses", str(work / "poses.csv")],
         "verify": verify_argv(work),
+        "tui": ["tui", "--simulate", "--params", str(work / "params.toml")],
     }[command]
     err = refused(argv, capsys, work)
     assert "[identification] must be a table" in err
@@ -241,6 +242,23 @@ def test_a_refused_job_makes_no_records_database(work, capsys):
     argv = solve(work, "--out", str(work / "new.toml"), "--db", str(work / "r.sqlite"))
     argv[argv.index("A-B=300")] = "A-B=30"  # refused after the outputs were checked
     assert "A-B" in refused(argv, capsys, work)
+
+
+def test_a_records_folder_that_does_not_exist_is_refused_and_not_made(work, capsys, monkeypatch):
+    missing = work / "nope" / "deeper" / "r.sqlite"
+    argv = solve(work, "--out", str(work / "new.toml"))
+    assert "no folder" in refused([*argv, "--db", str(missing)], capsys, work)
+    monkeypatch.setenv("ARMCAL_DB", str(missing))
+    assert "no folder" in refused(argv, capsys, work)
+
+
+def test_a_read_only_records_database_is_refused_before_the_work(work, capsys):
+    with tiny_mount(work / "ro", "size=512k"):
+        db = work / "ro" / "r.sqlite"
+        Records(db).close()
+        subprocess.run(["mount", "-o", "remount,ro", str(work / "ro")], check=True)
+        err = refused(solve(work, "--out", str(work / "new.toml"), "--db", str(db)), capsys, work)
+    assert f"records database {db}" in err
 
 
 def _damage(db: Path, damage: str) -> None:
