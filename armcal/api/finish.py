@@ -373,6 +373,7 @@ def finish(
         session=session,
         simulated=outputs.simulated,
     )
+    _check_distinct(outputs, locate(outputs.db) if outputs.record else None)  # the API too
     _check_report_place(outputs, "calibration")
     parameter = None
     if out is not None:
@@ -512,6 +513,7 @@ def finish_verification(
         tol_length_mm=verification["tol_length_mm"],
         simulated=outputs.simulated,
     )
+    _check_distinct(outputs, locate(outputs.db) if outputs.record else None)  # the API too
     _check_report_place(outputs, "verification")
     verified = None
     if outputs.record and sha:
