@@ -370,6 +370,41 @@ def test_simulate_poses_with_its_truth_on_a_full_disk_writes_no_pose_file(work, 
         assert "the disk is full" in refused(argv, capsys, work)
 
 
+@pytest.mark.parametrize("where", ["render_report", "atomic_write_all"])
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_a_signal_while_the_report_is_made_leaves_all_old_and_at_the_commit_all_new(
+    work, capsys, monkeypatch, where, sig
+):
+    """While the report is rendered: the old files, every one; once the commit has begun:
+    everything new. Either way exit 130 or 143, no traceback (a SIGTERM inside matplotlib was
+    a ValueError, one inside a weakref callback was swallowed and the job wrote everything)."""
+    argv = solve(work, *LOOSE, "--out", str(work / "p.toml"), "--db", str(work / "r.sqlite"))
+    assert cli.main(argv) == 0
+    capsys.readouterr()
+    before = snapshot(work)
+    name = "armcal.report.writer" if where == "render_report" else "armcal.api.finish"
+    module = sys.modules[name]
+    real = getattr(module, where)
+
+    def signalled(*args):
+        os.kill(os.getpid(), sig)
+        return real(*args)
+
+    monkeypatch.setattr(module, where, signalled)
+    code = cli.main(argv)
+    err = capsys.readouterr().err
+    assert code == (exit_status.TERMINATED if sig == signal.SIGTERM else exit_status.INTERRUPTED)
+    assert "Traceback" not in err
+    after = snapshot(work)
+    if where == "render_report":
+        assert after == before
+    else:
+        assert after["p.toml"] != before["p.toml"] and "p.toml.bak" in after
+        assert len(list((work / "p.reports").iterdir())) == 2
+        with Records(work / "r.sqlite") as records:
+            assert len(records.list()) == 2
+
+
 def test_signals_are_held_back_until_the_outputs_are_committed():
     committed = []
     with pytest.raises(KeyboardInterrupt), termination.signals_held():

@@ -21,7 +21,13 @@ from armcal.api.verdict import Tolerances, Verdict, judge
 from armcal.base import termination
 from armcal.base.atomicfile import atomic_write_all
 from armcal.base.clock import utc_now
-from armcal.base.errors import ArmcalError, ConfigError, OutputError, SecondaryOutputError
+from armcal.base.errors import (
+    ArmcalError,
+    Cancelled,
+    ConfigError,
+    OutputError,
+    SecondaryOutputError,
+)
 from armcal.calib.identify import Identification
 from armcal.calib.objective import objective
 from armcal.calib.paramfile import ParameterFile, parameter_bytes
@@ -258,18 +264,18 @@ def _commit(
     outputs: Outputs,
     parameter: tuple[Path, bytes] | None = None,
 ) -> tuple[list[Path], int | None, Path | None]:
-    """Render the report in memory, then commit every output together with Ctrl-C and SIGTERM
-    held back: the parameter file and the report's files (all new content on disk before the
-    first rename), then the report link, then the record. A failure before the renames leaves
-    every old file (the report's new folder removed); one after them is a
-    :class:`SecondaryOutputError` (exit 4) saying what is written and what is not. Returns the
-    report's files, the record's id and the parameter file's backup."""
+    """Render the report in memory, then commit every output together, Ctrl-C and SIGTERM
+    held back throughout: the parameter file and the report's files (all new content on disk
+    before the first rename), then the report link, then the record. A signal while rendering,
+    or a failure before the renames, leaves every old file (the report's new folder removed);
+    a failure after them is a :class:`SecondaryOutputError` (exit 4) saying what is written and
+    what is not. Returns the report's files, the record's id and the parameter file's backup."""
     from armcal.report import writer  # matplotlib: only when a report is written
 
     link = outputs.report_link(record.kind)
     stamp = record.recorded_utc.replace("-", "").replace(":", "")
     name, folder, made = f"{stamp}-{record.kind}", None, []
-    committed = False
+    written: tuple[list[Path], int | None, Path | None] | None = None
     try:
         if link is not None:
             made = writer.missing_folders(writer.reports_folder(link))
@@ -284,39 +290,55 @@ def _commit(
         doc["header"]["certificate"] = certificate
         files = {**record.files, "report": None if folder is None else str(folder.resolve())}
         doc["files"] = {**doc["files"], **files}
-        rendered = writer.render_report(doc) if folder is not None else []
-        report = [] if folder is None else [(folder / n, data, False) for n, data in rendered]
-        with termination.signals_held():
-            first = [] if parameter is None else [(parameter[0], parameter[1], True)]
-            backups = atomic_write_all(first + report)
-            committed = bool(backups)
-            backup = backups[0] if parameter is not None else None
-            primary = str(parameter[0]) if parameter is not None else f"report {folder}"
-            try:
-                if link is not None and folder is not None:
-                    writer.point_link(link, folder)
-                record_id = None
-                if outputs.record:
-                    done = replace(
-                        record,
-                        files=files,
-                        verdict=doc["header"]["verdict"],
-                        certificate=certificate,
-                    )
-                    with Records(outputs.db) as records:
-                        record_id = records.add(done)
-            except (ArmcalError, OSError) as err:
-                if not committed:  # nothing written before it: an error of its own
-                    raise
-                kept = f" (the previous one is {backup})" if backup is not None else ""
-                raise SecondaryOutputError(
-                    f"{primary} is written{kept}, but not everything after it: {err}"
-                ) from err
+        done = replace(
+            record, files=files, verdict=doc["header"]["verdict"], certificate=certificate
+        )
+        with termination.signals_held() as held:
+            rendered = writer.render_report(doc) if folder is not None else []
+            if termination.received():  # a SIGTERM whose exception a __del__ swallowed
+                raise termination.Terminated()
+            if not held:  # else delivered at the block's end, before anything is written
+                report = [] if folder is None else [(folder / n, b, False) for n, b in rendered]
+                written = _write_all(outputs, done, parameter, report, link)
     except BaseException:
-        if not committed:
+        if written is None:
             writer.remove_folders(made)
         raise
-    return [p for p, _, _ in report], record_id, backup
+    if written is None:  # a signal's handler that did not end the job
+        writer.remove_folders(made)
+        raise Cancelled("interrupted before the outputs were written: nothing written")
+    return written
+
+
+def _write_all(
+    outputs: Outputs,
+    record: Record,
+    parameter: tuple[Path, bytes] | None,
+    report: list[tuple[Path, bytes, bool]],
+    link: Path | None,
+) -> tuple[list[Path], int | None, Path | None]:
+    """:func:`_commit`'s writes, in its order."""
+    from armcal.report import writer
+
+    first = [] if parameter is None else [(parameter[0], parameter[1], True)]
+    backups = atomic_write_all(first + report)
+    backup = backups[0] if parameter is not None else None
+    record_id = None
+    try:
+        if link is not None and report:
+            writer.point_link(link, report[0][0].parent)
+        if outputs.record:
+            with Records(outputs.db) as records:
+                record_id = records.add(record)
+    except (ArmcalError, OSError) as err:
+        if not backups:  # nothing written before it: an error of its own
+            raise
+        primary = str(parameter[0]) if parameter is not None else f"report {report[0][0].parent}"
+        kept = f" (the previous one is {backup})" if backup is not None else ""
+        raise SecondaryOutputError(
+            f"{primary} is written{kept}, but not everything after it: {err}"
+        ) from err
+    return [path for path, _, _ in report], record_id, backup
 
 
 def finish(

@@ -45,21 +45,23 @@ def handling_sigterm() -> Iterator[None]:
 
 
 @contextlib.contextmanager
-def signals_held() -> Iterator[None]:
+def signals_held() -> Iterator[list[int]]:
     """Ctrl-C and SIGTERM held back inside the block and delivered at its end, so the outputs a
-    job commits together are all written (main thread only; elsewhere a no-op). When the block
-    fails, its error is what the job reports, and a held signal is dropped: the job ends anyway."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
+    job commits together are all written, and no signal lands inside a library that would turn
+    it into an error of its own (matplotlib made a ValueError of one). Yields the signals held
+    so far (the block may stop early when one came). Main thread only; elsewhere a no-op. When
+    the block fails, its error is what the job reports, and a held signal is dropped."""
     pending: list[int] = []
+    if threading.current_thread() is not threading.main_thread():
+        yield pending
+        return
 
     def hold(signum: int, frame: FrameType | None) -> None:
         pending.append(signum)
 
     previous = {sig: signal.signal(sig, hold) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
-        yield
+        yield pending
     except BaseException:
         pending.clear()
         raise
