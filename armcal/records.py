@@ -533,7 +533,15 @@ class Records:
     def _check_ours(self) -> None:
         """Refuse, changing nothing, a database of another tool (SQLite: any table and no
         schema version of ours; PostgreSQL, where other tools' tables are at home: our tables'
-        names taken), or one of our version whose tables lack a column."""
+        names taken), one of our version whose tables lack a column, or a damaged SQLite file
+        (``quick_check`` at every opening, so it is found before the work, not after it)."""
+        if isinstance(self._db, _SQLite):
+            damage = self._db.execute("PRAGMA quick_check(1)").fetchone()[0]
+            if damage != "ok":
+                said = " ".join(str(damage).split())
+                raise ConfigError(
+                    f"records database {self.location}: damaged ({said}); {_WHAT_TO_DO}"
+                )
         version, tables = self._db.version(), self._db.tables() - {"armcal_schema"}
         ours = {"records", "parameters"}
         foreign = tables & ours if isinstance(self._db, _Postgres) else tables
@@ -689,14 +697,7 @@ class Records:
                 raise ConfigError(f"records database {self.location}: no permission to insert")
             return
         path = self._db.path
-        with self._said("read it"):  # a damaged file is found now, not after the work
-            damage = self._db.execute("PRAGMA quick_check(1)").fetchone()[0]
-        if damage != "ok":
-            said = " ".join(str(damage).split())
-            raise ConfigError(f"records database {path}: damaged ({said}); {_WHAT_TO_DO}")
-        folder = next(p for p in path.parents if p.exists())  # the default one is made
-        file_ok = not path.exists() or os.access(path, os.W_OK)
-        if not (file_ok and os.access(folder, os.W_OK | os.X_OK)):
+        if not (os.access(path, os.W_OK) and os.access(path.parent, os.W_OK | os.X_OK)):
             raise ConfigError(f"records database {path}: not writable")
 
     def calibration_of(self, parameter_file_sha256: str) -> Record | None:

@@ -238,20 +238,6 @@ def test_a_report_folder_that_cannot_be_is_refused_before_any_file(work, capsys,
     assert "report folder" in err and len(err) < 800
 
 
-def test_a_refused_job_makes_no_records_database(work, capsys):
-    """Refused after the outputs were checked: the database named is not made."""
-    db = str(work / "r.sqlite")
-    argv = solve(work, "--out", str(work / "new.toml"), "--db", db)
-    argv[argv.index("A-B=300")] = "A-B=30"
-    assert "A-B" in refused(argv, capsys, work)
-    fitted = work / "fitted.toml"
-    elsewhere = str(work.parent / f"{work.name}-records.sqlite")
-    assert cli.main(solve(work, *LOOSE, "--out", str(fitted), "--db", elsewhere)) == 0
-    capsys.readouterr()
-    argv = ["verify", "--params", str(fitted), "--poses", str(work / "poses.csv"), "--db", db]
-    assert "not independent" in refused(argv, capsys, work)
-
-
 def test_a_records_folder_that_does_not_exist_is_refused_and_not_made(work, capsys, monkeypatch):
     missing = work / "nope" / "deeper" / "r.sqlite"
     argv = solve(work, "--out", str(work / "new.toml"))

@@ -137,14 +137,14 @@ def check_outputs(outputs: Outputs) -> tuple[Outputs, str | None]:
     :raises ConfigError: the named database is refused (unknown scheme, no such folder, ...).
     :raises OutputError: the report folder cannot be made, or already holds a report.
     """
-    location = locate(outputs.db) if outputs.record else None
-    _check_distinct(outputs, location)
+    _check_distinct(outputs, locate(outputs.db) if outputs.record else None)
     for kind in ("calibration", "verification"):
         _check_report_place(outputs, kind)
-    if location is None:
+    if not outputs.record:
         return outputs, None
+    location = locate(outputs.db)
     try:
-        with Records(location, create=False) as records:  # made at the commit, not before
+        with Records(location) as records:
             records.check_writable()
     except ConfigError as err:
         if location.explicit:
