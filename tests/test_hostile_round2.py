@@ -4,19 +4,23 @@ the status is not 0 (the helpers of ``test_hostile_inputs``)."""
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
 import signal
+import sqlite3
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 from child_helpers import start_armcal
-from test_hostile_inputs import GOOD_JOURNAL, refused
+from test_hostile_inputs import GOOD_JOURNAL, refused, snapshot, tiny_mount
 from test_hostile_inputs import work as hostile_work
 
 from armcal import cli
-from armcal.base import exit_status
+from armcal.base import exit_status, termination
+from armcal.records import SCHEMA_VERSION, Records
 
 SOLVE = ["--algo", "lm", "--holdout", "0"]
 
@@ -40,13 +44,14 @@ def solve(work: Path, *extra: str) -> list[str]:
 
 
 @pytest.mark.parametrize("value", ["5", '"fitted"', "[1, 2]"])
-@pytest.mark.parametrize("command", ["fk", "verify"])
+@pytest.mark.parametrize("command", ["fk", "verify", "tui"])
 def test_an_identification_that_is_not_a_table_is_refused(work, capsys, value, command):
     text = (work / "params.toml").read_text().replace("[identification]", "[identification_old]")
     (work / "params.toml").write_text(f"identification = {value}\n" + text)
     argv = {
         "fk": ["fk", "--params", str(work / "params.toml"), "--poses", str(work / "poses.csv")],
         "verify": verify_argv(work),
+        "tui": ["tui", "--simulate", "--params", str(work / "params.toml")],
     }[command]
     err = refused(argv, capsys, work)
     assert "[identification] must be a table" in err
@@ -101,13 +106,20 @@ def test_history_compare_of_an_id_beyond_sqlite_is_refused(work, capsys):
     assert "is not in 1.." in refused(argv, capsys, work)
 
 
-def test_a_bar_naming_a_seat_not_captured_is_refused_before_the_capture(tmp_path):
-    argv = ["calibrate", "--simulate", "--seats", "A,B", "--length", "A-C=300"]
-    command = [sys.executable, "-m", "armcal", *argv, "--out", str(tmp_path / "p.toml")]
+def refused_before_the_capture(folder: Path, argv: list[str]) -> str:
+    """Run ``armcal argv`` as the program; assert exit 2, no traceback, nothing in ``folder``;
+    return stderr."""
+    command = [sys.executable, "-m", "armcal", *argv]
     done = subprocess.run(command, capture_output=True, text=True, timeout=60)
     assert done.returncode == 2 and "Traceback" not in done.stderr, done.stderr[-2000:]
-    assert "names seat C" in done.stderr
-    assert list(tmp_path.iterdir()) == []
+    assert list(folder.iterdir()) == []
+    return done.stderr
+
+
+def test_a_bar_naming_a_seat_not_captured_is_refused_before_the_capture(tmp_path):
+    argv = ["calibrate", "--simulate", "--seats", "A,B", "--length", "A-C=300"]
+    err = refused_before_the_capture(tmp_path, [*argv, "--out", str(tmp_path / "p.toml")])
+    assert "names seat C" in err
 
 
 FAST = ["--sim-move-s", "0.1", "--sim-hold-s", "0.2", "--sim-transit-s", "0.4", "--hold-s", "0.1"]
@@ -186,3 +198,223 @@ def test_a_long_simulate_poses_says_its_progress(tmp_path):
     assert done.returncode == 0, done.stderr[-2000:]
     assert "seat A: 1000 poses (1 of 2 seats, " in done.stderr
     assert "seat B: 1000 poses (2 of 2 seats, " in done.stderr
+
+
+# --- all outputs or none (item 3) ---------------------------------------------------------------
+
+LOOSE = ["--tol-point-mm", "1", "--tol-length-mm", "1"]  # a small fit: judged loosely here
+
+
+def test_the_parameter_file_as_the_records_database_is_refused(work, capsys):
+    db = work / "rec.sqlite"
+    assert cli.main(solve(work, *LOOSE, "--out", str(work / "first.toml"), "--db", str(db))) == 0
+    capsys.readouterr()
+    err = refused(solve(work, "--out", str(db), "--db", str(db)), capsys, work)
+    assert "both the parameter file and the records database" in err
+    assert cli.main(["history", "--db", str(db)]) == 0
+    assert "calibration" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    "report", ["same", "under", "holds db", "dangling", "loop", "name_max", "path_max"]
+)
+def test_a_report_folder_that_cannot_be_is_refused_before_any_file(work, capsys, report):
+    out, db = work / "new.toml", work / "r.sqlite"
+    folder = {
+        "same": out,
+        "under": out / "r",
+        "holds db": work,
+        "dangling": work / "gone",
+        "loop": work / "loop",
+        "name_max": work / ("r" * 300),
+        "path_max": work / ("r/" * 2100),
+    }[report]
+    if report == "dangling":
+        os.symlink(work / "nowhere", folder)
+    if report == "loop":
+        os.symlink(folder, folder)
+    argv = solve(work, "--out", str(out), "--db", str(db), "--report", str(folder))
+    err = refused(argv, capsys, work)
+    assert "report folder" in err and len(err) < 800
+
+
+def test_a_records_folder_that_does_not_exist_is_refused_and_not_made(work, capsys, monkeypatch):
+    missing = work / "nope" / "deeper" / "r.sqlite"
+    argv = solve(work, "--out", str(work / "new.toml"))
+    assert "no folder" in refused([*argv, "--db", str(missing)], capsys, work)
+    monkeypatch.setenv("ARMCAL_DB", str(missing))
+    assert "no folder" in refused(argv, capsys, work)
+
+
+def test_a_read_only_records_database_is_refused_before_the_work(work, capsys):
+    with tiny_mount(work / "ro", "size=512k"):
+        db = work / "ro" / "r.sqlite"
+        Records(db).close()
+        subprocess.run(["mount", "-o", "remount,ro", str(work / "ro")], check=True)
+        err = refused(solve(work, "--out", str(work / "new.toml"), "--db", str(db)), capsys, work)
+    assert f"records database {db}" in err
+
+
+def _damage(db: Path, damage: str) -> None:
+    if damage == "corrupt":
+        first = Records(db)
+        first.close()
+        size = db.stat().st_size
+        with db.open("r+b") as f:  # pages past the header overwritten: found by quick_check
+            f.seek(4096)
+            f.write(b"\xff" * max(size - 4096, 4096))
+        return
+    with contextlib.closing(sqlite3.connect(db)) as con:
+        if damage == "no column":
+            con.execute("CREATE TABLE records (id INTEGER PRIMARY KEY, kind TEXT)")
+            con.execute("CREATE TABLE parameters (record INTEGER, name TEXT)")
+            con.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
+        else:
+            con.execute("CREATE TABLE other (x)")
+        con.commit()
+
+
+@pytest.mark.parametrize("damage", ["corrupt", "no column", "another tool"])
+def test_a_records_database_that_is_not_ours_is_refused_before_the_work(work, capsys, damage):
+    db = work / "r.sqlite"
+    _damage(db, damage)
+    err = refused(solve(work, "--out", str(work / "new.toml"), "--db", str(db)), capsys, work)
+    assert f"records database {db}" in err and "--db" in err
+    assert "validation iteration" not in err and "training poses" not in err  # before the work
+    assert f"records database {db}" in refused(["history", "--db", str(db)], capsys, work)
+
+
+@pytest.mark.parametrize("damage", ["no column", "another tool"])
+def test_a_postgresql_database_that_is_not_ours_is_refused(work, capsys, postgres_server, damage):
+    url = postgres_server()
+    import psycopg
+
+    with psycopg.connect(url, autocommit=True) as con:
+        if damage == "no column":
+            Records(url).close()
+            con.execute("ALTER TABLE records DROP COLUMN operator CASCADE")
+        else:
+            con.execute("CREATE TABLE records (x INTEGER)")
+    err = refused(solve(work, "--out", str(work / "new.toml"), "--db", url), capsys, work)
+    assert "records database postgresql://" in err
+    assert ("lacks operator" if damage == "no column" else "another tool") in err
+
+
+def test_a_full_disk_under_the_report_leaves_every_old_file(work, capsys):
+    with tiny_mount(work / "full", "size=256k"):
+        out = work / "full" / "p.toml"
+        out.write_text((work / "params.toml").read_text())
+        with contextlib.suppress(OSError):
+            (work / "full" / "filler").write_bytes(b"x" * 1_000_000)
+        before = snapshot(work)
+        code = cli.main(solve(work, *LOOSE, "--out", str(out), "--db", str(work / "r.sqlite")))
+        err = capsys.readouterr().err
+        assert code == exit_status.BAD_INPUT and "the disk is full" in err, err
+        assert "Traceback" not in err
+        after = {k: v for k, v in snapshot(work).items() if k != "r.sqlite"}  # made, not replaced
+        assert after == {k: v for k, v in before.items() if k != "r.sqlite"}
+
+
+def _fill(folder: Path, leave_kib: int) -> None:
+    """Fill the tmpfs at ``folder`` in 4 KiB files, then free ``leave_kib``."""
+    fillers = []
+    with contextlib.suppress(OSError):
+        while True:
+            fillers.append(folder / f"filler{len(fillers)}")
+            fillers[-1].write_bytes(b"x" * 4096)
+    for filler in fillers[-1 - leave_kib // 4 :]:
+        filler.unlink(missing_ok=True)
+
+
+@pytest.mark.parametrize("leave_kib", [0, 48])
+def test_a_full_disk_under_the_records_database(work, capsys, leave_kib):
+    """Full: refused before the work (it cannot even be opened); 48 KiB left, enough to open it
+    but not for the record: exit 4, after the parameter file, saying so."""
+    with tiny_mount(work / "full", "size=512k"):
+        db = work / "full" / "r.sqlite"
+        Records(db).close()
+        _fill(work / "full", leave_kib)
+        out = work / "new.toml"
+        code = cli.main(solve(work, *LOOSE, "--out", str(out), "--db", str(db)))
+        err = capsys.readouterr().err
+    assert "Traceback" not in err
+    if leave_kib == 0:
+        assert code == exit_status.BAD_INPUT and f"records database {db}" in err, err
+        assert "training poses" not in err and not out.exists()
+        return
+    assert code == exit_status.SECONDARY_OUTPUT_FAILED, err
+    assert f"{out} is written, but not everything after it: records database" in err
+    assert "database or disk is full" in err and out.exists()
+
+
+def test_simulate_poses_with_its_truth_on_a_full_disk_writes_no_pose_file(work, capsys):
+    with tiny_mount(work / "full", "size=16k"):
+        with contextlib.suppress(OSError):
+            (work / "full" / "filler").write_bytes(b"x" * 1_000_000)
+        argv = ["simulate-poses", "--seats", "A,B", "--poses-per-seat", "5"]
+        argv += ["--out", str(work / "sim.csv"), "--truth", str(work / "full" / "t.toml")]
+        assert "the disk is full" in refused(argv, capsys, work)
+
+
+@pytest.mark.parametrize("where", ["render_report", "atomic_write_all"])
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_a_signal_while_the_report_is_made_leaves_all_old_and_at_the_commit_all_new(
+    work, capsys, monkeypatch, where, sig
+):
+    """While the report is rendered: the old files, every one; once the commit has begun:
+    everything new. Either way exit 130 or 143, no traceback (a SIGTERM inside matplotlib was
+    a ValueError, one inside a weakref callback was swallowed and the job wrote everything)."""
+    argv = solve(work, *LOOSE, "--out", str(work / "p.toml"), "--db", str(work / "r.sqlite"))
+    assert cli.main(argv) == 0
+    capsys.readouterr()
+    before = snapshot(work)
+    name = "armcal.report.writer" if where == "render_report" else "armcal.api.finish"
+    module = sys.modules[name]
+    real = getattr(module, where)
+
+    def signalled(*args):
+        os.kill(os.getpid(), sig)
+        return real(*args)
+
+    monkeypatch.setattr(module, where, signalled)
+    code = cli.main(argv)
+    err = capsys.readouterr().err
+    assert code == (exit_status.TERMINATED if sig == signal.SIGTERM else exit_status.INTERRUPTED)
+    assert "Traceback" not in err
+    after = snapshot(work)
+    if where == "render_report":
+        assert after == before
+    else:
+        assert after["p.toml"] != before["p.toml"] and "p.toml.bak" in after
+        assert len(list((work / "p.reports").iterdir())) == 2
+        with Records(work / "r.sqlite") as records:
+            assert len(records.list()) == 2
+
+
+def test_signals_are_held_back_until_the_outputs_are_committed():
+    committed = []
+    with pytest.raises(KeyboardInterrupt), termination.signals_held():
+        os.kill(os.getpid(), signal.SIGINT)
+        committed.append("all")  # not interrupted: the signal waits for the block's end
+    assert committed == ["all"]
+
+
+def test_a_scale_held_fit_and_a_scale_identified_one_are_not_called_a_change(work, capsys):
+    db = str(work / "r.sqlite")
+    held = ["solve", str(work / "poses.csv"), *SOLVE, *LOOSE, "--db", db]
+    assert cli.main([*held, "--out", str(work / "a.toml")]) == 0
+    assert cli.main(solve(work, *LOOSE, "--out", str(work / "b.toml"), "--db", db)) == 0
+    out = capsys.readouterr().out
+    assert "arm has changed" not in out
+    assert "the previous calibration held the scale (no length reference)" in out
+    assert cli.main(["history", "--db", db, "--compare", "2", "1"]) == 0
+    out = capsys.readouterr().out
+    assert "arm has changed" not in out and "moved" not in out
+    assert "this calibration held the scale" in out
+
+
+def test_a_seat_radius_that_makes_the_capture_impossible_is_refused(tmp_path):
+    argv = ["acquire", "--simulate", "--seat-radius-mm", "0.5", "--poses-per-seat", "3"]
+    err = refused_before_the_capture(tmp_path, [*argv, "--journal", str(tmp_path / "j.json")])
+    assert "seat_radius_mm must be a number in (10, 2000]: 0.5" in err
+    assert "files a seat's poses under another" in err
