@@ -401,6 +401,15 @@ class _SQLite:
     def columns(self, table: str) -> set[str]:
         return {row[1] for row in self.db.execute(f"PRAGMA table_info({table})")}
 
+    def damage(self) -> str | None:
+        """What ``quick_check`` finds wrong with the file (None: nothing), at every opening."""
+        found = str(self.db.execute("PRAGMA quick_check(1)").fetchone()[0])
+        return None if found == "ok" else " ".join(found.split())
+
+    def foreign(self, tables: set[str]) -> set[str]:
+        """Of a file with no armcal schema, the tables that make it another tool's: any."""
+        return tables
+
     def execute(self, sql: str, args: Sequence[Any] = ()) -> Any:
         return self.db.execute(sql, tuple(args))
 
@@ -478,6 +487,14 @@ class _Postgres:
             (table,),
         )
         return {row["c"] for row in found.fetchall()}
+
+    def damage(self) -> str | None:
+        """The server keeps its own files whole."""
+        return None
+
+    def foreign(self, tables: set[str]) -> set[str]:
+        """Other tools' tables are at home in a server database: only our names taken count."""
+        return tables & {"records", "parameters"}
 
     def execute(self, sql: str, args: Sequence[Any] = ()) -> Any:
         for pattern, spelling in self._SPELLING:
@@ -558,16 +575,13 @@ class Records:
         schema version of ours; PostgreSQL, where other tools' tables are at home: our tables'
         names taken), one of our version whose tables lack a column, or a damaged SQLite file
         (``quick_check`` at every opening, so it is found before the work, not after it)."""
-        if isinstance(self._db, _SQLite):
-            damage = self._db.execute("PRAGMA quick_check(1)").fetchone()[0]
-            if damage != "ok":
-                said = " ".join(str(damage).split())
-                raise ConfigError(
-                    f"records database {self.location}: damaged ({said}); {_WHAT_TO_DO}"
-                )
+        damage = self._db.damage()
+        if damage is not None:
+            raise ConfigError(
+                f"records database {self.location}: damaged ({damage}); {_WHAT_TO_DO}"
+            )
         version, tables = self._db.version(), self._db.tables() - {"armcal_schema"}
-        ours = {"records", "parameters"}
-        foreign = tables & ours if isinstance(self._db, _Postgres) else tables
+        foreign = self._db.foreign(tables)
         if version == 0 and foreign:
             raise ConfigError(
                 f"records database {self.location}: holds tables of another tool "

@@ -137,9 +137,7 @@ def check_outputs(outputs: Outputs) -> tuple[Outputs, str | None]:
     :raises ConfigError: the named database is refused (unknown scheme, no such folder, ...).
     :raises OutputError: the report folder cannot be made, or already holds a report.
     """
-    _check_distinct(outputs, locate(outputs.db) if outputs.record else None)
-    for kind in ("calibration", "verification"):
-        _check_report_place(outputs, kind)
+    _check_places(outputs, "calibration", "verification")
     if not outputs.record:
         return outputs, None
     location = locate(outputs.db)
@@ -212,6 +210,14 @@ def _length_standards(
         }
         for name, mm in certified_mm.items()
     ]
+
+
+def _check_places(outputs: Outputs, *kinds: str) -> None:
+    """The parameter file, the report folder and the records database are distinct places, and
+    the report folder of each of ``kinds`` can be made."""
+    _check_distinct(outputs, locate(outputs.db) if outputs.record else None)
+    for kind in kinds:
+        _check_report_place(outputs, kind)
 
 
 def _check_report_place(outputs: Outputs, kind: str) -> None:
@@ -394,8 +400,7 @@ def finish(
         session=session,
         simulated=outputs.simulated,
     )
-    _check_distinct(outputs, locate(outputs.db) if outputs.record else None)  # the API too
-    _check_report_place(outputs, "calibration")
+    _check_places(outputs, "calibration")  # the API and the TUI come here directly
     parameter = None
     if out is not None:
         content = parameter_bytes(parameter_file(result, profile.name, lengths), out)
@@ -534,8 +539,7 @@ def finish_verification(
         tol_length_mm=verification["tol_length_mm"],
         simulated=outputs.simulated,
     )
-    _check_distinct(outputs, locate(outputs.db) if outputs.record else None)  # the API too
-    _check_report_place(outputs, "verification")
+    _check_places(outputs, "verification")  # the API and the TUI come here directly
     verified = None
     if outputs.record and sha:
         with Records(outputs.db, create=False) as records:  # made at the commit
