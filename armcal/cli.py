@@ -57,6 +57,10 @@ COMMANDS = {
         "armcal.commands.verify",
         "verify a parameter file at seats the fit did not use (pass/fail)",
     ),
+    "reverify": (
+        "armcal.commands.reverify",
+        "ISO 10360-12 reverification: P_Size, P_Form, L_Dia, E_Uni against their MPEs",
+    ),
     "history": (
         "armcal.commands.history",
         "list recorded calibrations; --compare A B: what changed between two",

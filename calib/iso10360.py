@@ -33,9 +33,9 @@ MIN_SPHERE_POINTS = 5
 #: Points whose directions from the fitted centre all lie within this half-angle (deg) of their
 #: mean direction are a cap too small to fix the sphere's size: ill-conditioned.
 MIN_CAP_HALF_ANGLE_DEG = 30.0
-#: A length error larger than this (mm) is a gross error: a wrong standard, a wrong length, an
-#: end not seated, not an arm's error (the default of ``gross_error_mm``).
-GROSS_LENGTH_ERROR_MM = 0.5
+#: A length error larger than this (mm) is a gross error: a wrong standard or a wrong length, not
+#: an arm's error (an uncalibrated arm is off by a few mm; the default of ``gross_error_mm``).
+GROSS_LENGTH_ERROR_MM = 10.0
 #: Reference temperature of lengths (ISO 1), deg C.
 REFERENCE_TEMPERATURE_C = 20.0
 #: The decision rules of :func:`judge` (ISO 14253-1): ``simple`` accepts a figure within its MPE;

@@ -1,0 +1,191 @@
+"""``armcal reverify``: the ISO 10360-12 reverification of a parameter file (docs/iso10360.md).
+
+Guided as the cone capture is: each surface point of the reference sphere (at each of its
+positions), each point of each named articulation for L_Dia and each end of the length standard
+at each placement and repetition is prompted, and taken when the probe is still. P_Size, P_Form,
+L_Dia and E_Uni are computed with the parameters under test and judged against their MPEs under
+the decision rule given; each is PASS or FAIL with its U (k = 2). Exit status 0 when every
+figure passes, 1 when one fails, 2 for bad input (a diameter of 0, points that do not fix a
+sphere, a gross length error: nothing is written). ``--simulate``: the simulated arm (the one
+``calibrate --simulate`` calibrates, same ``--seed``) probes the simulated artefacts, whose
+certificates are then the defaults.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+from typing import Any
+
+from armcal.acquisition.probing import Counts, ProbeSettings
+from armcal.api.reverify import (
+    Specification,
+    Sphere,
+    reverify,
+    simulated_probing_source,
+    simulated_specification,
+)
+from armcal.base import exit_status
+from armcal.base.errors import ConfigError
+from armcal.base.jsonvalues import finite
+from armcal.base.outputs import CommandFiles
+from armcal.calib import iso10360 as iso
+from armcal.calib.paramfile import read_parameter_file
+from armcal.commands.common import add_profile_option, decimal, file_path, profile_from
+from armcal.commands.output_options import add_events_option, job_emitter, report_stream
+from armcal.events import Emitter
+
+#: The MPE options, by figure.
+MPE_OPTIONS = {
+    "p_size": "--mpe-p-size-um",
+    "p_form": "--mpe-p-form-um",
+    "l_dia": "--mpe-l-dia-um",
+    "e_uni": "--mpe-e-uni-um",
+}
+COUNT_OPTIONS = {
+    "sphere_points": ("--sphere-points", "surface points per sphere position"),
+    "sphere_positions": ("--sphere-positions", "positions of the sphere (1 or 2)"),
+    "articulation_points": ("--articulation-points", "points per articulation (L_Dia)"),
+    "articulations": ("--articulations", "articulations (L_Dia, at most 5)"),
+    "length_placements": ("--length-placements", "placements of the length standard (E_Uni)"),
+    "length_repetitions": ("--length-repetitions", "repetitions per placement (E_Uni)"),
+}
+
+
+def register(parser: argparse.ArgumentParser) -> None:
+    parser.description = __doc__
+    parser.add_argument("--params", required=True, type=file_path, metavar="params.toml")
+    add_profile_option(parser)
+    parser.add_argument("--simulate", action="store_true", help="the simulated arm and artefacts")
+    parser.add_argument("--seed", type=int, default=0, help="the simulated arm's seed")
+    for key, option in MPE_OPTIONS.items():
+        parser.add_argument(
+            option, type=decimal, required=True, dest=f"mpe_{key}", help=f"MPE of {iso.NAMES[key]}"
+        )
+    parser.add_argument("--decision-rule", choices=iso.DECISION_RULES, default="simple")
+    parser.add_argument("--sphere-diameter-mm", type=decimal, help="calibrated diameter")
+    parser.add_argument("--sphere-u-um", type=decimal, help="its U (k = 2)")
+    parser.add_argument("--sphere-form-um", type=decimal, help="its calibrated form")
+    parser.add_argument("--sphere-id", help="its identity (serial, certificate)")
+    parser.add_argument("--sphere-calibrated", metavar="YYYY-MM-DD")
+    parser.add_argument("--probe-diameter-mm", type=decimal, help="from its qualification")
+    parser.add_argument("--length-mm", type=decimal, help="the standard's length at 20 deg C")
+    parser.add_argument("--length-u-um", type=decimal, help="its U (k = 2)")
+    parser.add_argument("--expansion-per-k", type=decimal, help="its expansion coefficient")
+    parser.add_argument("--standard-id", help="its identity")
+    parser.add_argument("--standard-calibrated", metavar="YYYY-MM-DD")
+    parser.add_argument("--temperature", type=decimal, default=iso.REFERENCE_TEMPERATURE_C)
+    parser.add_argument("--gross-error-mm", type=decimal, default=iso.GROSS_LENGTH_ERROR_MM)
+    for key, (option, text) in COUNT_OPTIONS.items():
+        default = getattr(Counts(), key)
+        parser.add_argument(option, type=int, default=default, dest=key, help=f"{text}")
+    parser.add_argument("--report", type=file_path, metavar="DIR", help="folder for report.json")
+    parser.add_argument("--today", metavar="YYYY-MM-DD", help="for artefact due dates")
+    add_events_option(parser)
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.set_defaults(func=run, files=files)
+
+
+def files(args: argparse.Namespace) -> CommandFiles:
+    return CommandFiles({}, {"--params": args.params, "--profile": args.profile})
+
+
+def specification_from(args: argparse.Namespace) -> Specification:
+    """The specification: the options, over the simulated certificates with ``--simulate``.
+
+    :raises ConfigError: an artefact option missing on a real arm, or a bad value.
+    """
+    mpe = {key: getattr(args, f"mpe_{key}") for key in MPE_OPTIONS}
+    if args.simulate:
+        base = simulated_specification(mpe)
+    else:
+        needed = {
+            "--sphere-diameter-mm": args.sphere_diameter_mm,
+            "--sphere-u-um": args.sphere_u_um,
+            "--probe-diameter-mm": args.probe_diameter_mm,
+            "--length-mm": args.length_mm,
+            "--length-u-um": args.length_u_um,
+        }
+        missing = [name for name, value in needed.items() if value is None]
+        if missing:
+            raise ConfigError(f"a reverification of a real arm needs {', '.join(missing)}")
+        base = Specification(
+            Sphere(args.sphere_diameter_mm, args.sphere_u_um),
+            args.probe_diameter_mm,
+            iso.LengthStandard({"L": args.length_mm}, args.length_u_um),
+            mpe,
+        )
+    sphere = dataclasses.replace(
+        base.sphere,
+        **given(
+            diameter_mm=args.sphere_diameter_mm,
+            u_um=args.sphere_u_um,
+            form_um=args.sphere_form_um,
+            identity=args.sphere_id,
+            calibrated=args.sphere_calibrated,
+        ),
+    )
+    lengths = base.standard.lengths_mm
+    if args.length_mm is not None:
+        lengths = {name: args.length_mm for name in lengths}
+    standard = dataclasses.replace(
+        base.standard,
+        lengths_mm=lengths,
+        **given(
+            uncertainty_um=args.length_u_um,
+            expansion_per_k=args.expansion_per_k,
+            identity=args.standard_id,
+            calibrated=args.standard_calibrated,
+        ),
+    )
+    return dataclasses.replace(
+        base,
+        sphere=sphere,
+        standard=standard,
+        **given(probe_diameter_mm=args.probe_diameter_mm),
+        rule=args.decision_rule,
+        counts=Counts(**{key: getattr(args, key) for key in COUNT_OPTIONS}),
+        temperature_c=args.temperature,
+        gross_error_mm=args.gross_error_mm,
+    )
+
+
+def given(**values: Any) -> dict[str, Any]:
+    """The options given (not None)."""
+    return {key: value for key, value in values.items() if value is not None}
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.json and args.events == "json":
+        raise ConfigError("--json and --events json both write to stdout: choose one")
+    if not args.simulate:
+        raise ConfigError(
+            "reverify probes the simulated arm only so far (--simulate); see docs/iso10360.md"
+        )
+    emitter = Emitter(None, "reverify") if args.json else job_emitter(args, "reverify")
+    profile = profile_from(args)
+    spec = specification_from(args)
+    params = read_parameter_file(args.params)
+    if params.arm_name != profile.name:
+        raise ConfigError(f"{args.params} is of arm {params.arm_name!r}, not {profile.name!r}")
+    with simulated_probing_source(profile, seed=args.seed) as source:
+        done = reverify(
+            params.parameters,
+            source,
+            spec,
+            report_dir=args.report,
+            settings=ProbeSettings(),
+            emitter=emitter,
+            today=args.today,
+        )
+    if args.json:
+        json.dump(finite(done.to_dict()), sys.stdout)
+        print()
+    else:
+        lines = done.lines()
+        if done.report_file is not None:
+            lines.append(f"report: {done.report_file}")
+        print("\n".join(lines), file=report_stream(args))
+    return exit_status.DONE if done.passed else exit_status.VERIFICATION_FAILED
