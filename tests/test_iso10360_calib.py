@@ -128,6 +128,6 @@ def test_points_all_on_one_side():
 
 def test_gross_length_error():
     std = iso.LengthStandard({"L1": 300.0}, 2.0)
-    m = iso.LengthMeasurement("3", 2, "L1", np.zeros(3), np.array([310.0, 0.0, 0.0]))
+    m = iso.LengthMeasurement("3", 2, "L1", np.zeros(3), np.array([311.0, 0.0, 0.0]))
     with pytest.raises(iso.GrossLengthError, match=r"placement 3, repetition 2.*gross-error"):
         iso.length_errors([m], std)
