@@ -16,7 +16,7 @@ from armcal.acquisition.probing import (
     hemisphere_directions,
     reverification_plan,
 )
-from armcal.api import reverify as rv
+from armcal.api import reverification as rv
 from armcal.calib import iso10360 as iso
 from armcal.calib.parameters import NAMES
 from armcal.calib.profile import load_profile

@@ -48,6 +48,14 @@ from armcal.api.jobs import (
     solve,
     verify,
 )
+from armcal.api.reverification import (
+    Reverified,
+    Specification,
+    Sphere,
+    reverify,
+    simulated_probing_source,
+    simulated_specification,
+)
 from armcal.api.sources import DEFAULT_ANSWER_TIMEOUT_S, Source, hardware_source, simulated_source
 from armcal.api.verdict import TOL_LENGTH_MM, TOL_POINT_MM, Tolerances, Verdict, judge
 from armcal.base.blas import limit_blas_threads
@@ -76,8 +84,11 @@ __all__ = [
     "LengthReference",
     "NoAnswerError",
     "Outputs",
+    "Reverified",
     "Solved",
     "Source",
+    "Specification",
+    "Sphere",
     "Stage",
     "Tolerances",
     "Verdict",
@@ -101,8 +112,11 @@ __all__ = [
     "limit_blas_threads",
     "load_profile",
     "parameter_file",
+    "reverify",
     "session_of",
+    "simulated_probing_source",
     "simulated_source",
+    "simulated_specification",
     "solve",
     "stages",
     "verify",

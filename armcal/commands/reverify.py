@@ -20,7 +20,7 @@ import sys
 from typing import Any
 
 from armcal.acquisition.probing import Counts, ProbeSettings
-from armcal.api.reverify import (
+from armcal.api.reverification import (
     Specification,
     Sphere,
     reverify,
