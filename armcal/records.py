@@ -66,6 +66,22 @@ class _Database(Protocol):
 
     def execute(self, sql: str, args: Sequence[Any] = ()) -> Any: ...
 
+    def allow_kinds(self, kinds: Sequence[str]) -> None: ...
+
+
+#: The kinds of record (``records.kind``'s CHECK constraint since the reverification's migration).
+KINDS = ("calibration", "verification", "reverification")
+
+
+def _kind_check(kinds: Sequence[str]) -> str:
+    return "CHECK (kind IN ({}))".format(", ".join(f"'{k}'" for k in kinds))
+
+
+def _allow_reverification(db: _Database) -> None:
+    """Version 3 -> 4: ``kind`` may also be ``reverification`` (ISO 10360-12, docs/iso10360.md):
+    each backend relaxes its CHECK constraint its own way."""
+    db.allow_kinds(KINDS)
+
 
 def _parameters_to_rows(db: _Database) -> None:
     """Version 2 -> 3: the JSON parameter list, std and held of each record become rows, and
@@ -161,6 +177,7 @@ MIGRATIONS: tuple[tuple[str | Callable[[_Database], None], ...], ...] = (
             FROM records r JOIN parameters p ON p.record = r.id;
         """,
     ),
+    (_allow_reverification,),
 )
 SCHEMA_VERSION = len(MIGRATIONS)
 
@@ -393,6 +410,33 @@ class _SQLite:
         self.db.execute("PRAGMA journal_mode=WAL")
         self.db.execute("PRAGMA synchronous=FULL")
 
+    def allow_kinds(self, kinds: Sequence[str]) -> None:
+        """SQLite cannot alter a CHECK constraint: ``records`` is rebuilt with the new one
+        (SQLite's own procedure; foreign keys are not enforced here, the views and indexes are
+        made again, AUTOINCREMENT's counter moves with the table's name)."""
+        (sql,) = self.db.execute(
+            "SELECT sql FROM sqlite_master WHERE type = 'table' AND name = 'records'"
+        ).fetchone()
+        rebuilt, found = re.subn(r"CHECK \(kind IN \([^)]*\)\)", _kind_check(kinds), sql)
+        if found != 1:
+            raise sqlite3.DatabaseError("records.kind has no CHECK constraint to relax")
+        again = [
+            (row[0], row[1], row[2])
+            for row in self.db.execute(
+                "SELECT type, name, sql FROM sqlite_master WHERE type IN ('view', 'index') "
+                "AND sql IS NOT NULL AND (type = 'view' OR tbl_name = 'records')"
+            )
+        ]
+        for kind, name, _ in again:
+            if kind == "view":
+                self.db.execute(f"DROP VIEW {name}")
+        self.db.execute(rebuilt.replace("CREATE TABLE records", "CREATE TABLE records_new", 1))
+        self.db.execute("INSERT INTO records_new SELECT * FROM records")
+        self.db.execute("DROP TABLE records")
+        self.db.execute("ALTER TABLE records_new RENAME TO records")
+        for _, _, made in again:
+            self.db.execute(made)
+
     def tables(self) -> set[str]:
         return {
             row[0] for row in self.db.execute("SELECT name FROM sqlite_master WHERE type='table'")
@@ -495,6 +539,11 @@ class _Postgres:
     def foreign(self, tables: set[str]) -> set[str]:
         """Other tools' tables are at home in a server database: only our names taken count."""
         return tables & {"records", "parameters"}
+
+    def allow_kinds(self, kinds: Sequence[str]) -> None:
+        """The column's CHECK constraint (PostgreSQL names it ``records_kind_check``) replaced."""
+        self.execute("ALTER TABLE records DROP CONSTRAINT records_kind_check")
+        self.execute(f"ALTER TABLE records ADD CONSTRAINT records_kind_check {_kind_check(kinds)}")
 
     def execute(self, sql: str, args: Sequence[Any] = ()) -> Any:
         for pattern, spelling in self._SPELLING:

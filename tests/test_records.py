@@ -134,7 +134,7 @@ def test_a_database_of_every_earlier_version_is_migrated(location, version):
         if version >= 1:
             old.execute(OLD_ROW, (json.dumps([float(i) for i in range(27)]),))
     with Records(location) as records:
-        assert records.schema_version == SCHEMA_VERSION == 3
+        assert records.schema_version == SCHEMA_VERSION
         found = records.list()
         if version >= 1:
             (migrated,) = found

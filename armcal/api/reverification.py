@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import datetime
+import hashlib
 import json
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -16,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from armcal import __version__
 from armcal.acquisition.probing import (
     Counts,
     ProbeCapture,
@@ -25,12 +28,14 @@ from armcal.acquisition.probing import (
 )
 from armcal.api.sources import Source
 from armcal.base.atomicfile import atomic_write_bytes
+from armcal.base.clock import utc_now
 from armcal.base.errors import ConfigError
 from armcal.base.jsonvalues import finite
 from armcal.calib import iso10360 as iso
 from armcal.calib.kinematics import tip_points
 from armcal.calib.profile import ArmProfile
 from armcal.events import Emitter
+from armcal.records import Record, Records
 from armcal.sim_fixtures import probing as sim
 from armcal.sim_fixtures.arm import true_parameters
 
@@ -332,6 +337,114 @@ def reverify(
             emitter.emit("figure", **f.to_dict())
         emitter.emit("result", passed=done.passed, failed=list(done.failed))
     return done
+
+
+def record_reverification(
+    done: Reverified,
+    parameter_file: str | Path,
+    params: np.ndarray,
+    arm: str,
+    *,
+    db: str | Path | None = None,
+    encoder_serials: tuple[int | None, ...] | None = None,
+    operator: str | None = None,
+    simulated: bool = False,
+    interval_days: int | None = None,
+) -> int:
+    """Record the reverification (kind ``reverification``), linked to the calibration that
+    wrote ``parameter_file`` (found by its hash); ``interval_days``: when the next one is due.
+
+    The record's ``objective_mm`` is the worst P_Form (mm): the spread of the arm's points
+    about one place, as F is for a calibration."""
+    sha = hashlib.sha256(Path(parameter_file).read_bytes()).hexdigest()
+    readings = np.array([p.readings_deg for p in done.points])
+    now = utc_now()
+    figures: dict = {f"{f.key}_um": f.value_um for f in done.figures}
+    figures |= {
+        "passed": done.passed,
+        "failed": list(done.failed),
+        "rule": done.specification.rule,
+        "iso10360": [f.to_dict() for f in done.figures],
+    }
+    if interval_days is not None:
+        figures["due_utc"] = due_after(now, interval_days)
+    form_mm = max(s.form_mm for s in done.size_form)
+    record = Record(
+        kind="reverification",
+        arm=arm,
+        parameters=np.asarray(params, dtype=float),
+        std={},
+        held=[],
+        objective_mm=float(form_mm),
+        data_sha256=hashlib.sha256(readings.tobytes()).hexdigest(),
+        verdict=done.lines()[-1],
+        software_version=__version__,
+        encoder_serials=encoder_serials,
+        operator=operator,
+        figures=figures,
+        files={
+            "parameter_file": str(Path(parameter_file).absolute()),
+            "report": None if done.report_file is None else str(done.report_file.absolute()),
+        },
+        recorded_utc=now,
+        parameter_file_sha256=sha,
+        passed=done.passed,
+        simulated=simulated,
+    )
+    with Records(db) as records:
+        calibration = records.calibration_of(sha)
+        if calibration is not None:
+            record = dataclasses.replace(record, verified_record=calibration.id)
+        return records.add(record)
+
+
+def due_after(utc: str, days: int) -> str:
+    """The UTC timestamp ``days`` after ``utc`` (both ``YYYY-MM-DDTHH:MM:SSZ``)."""
+    if isinstance(days, bool) or not isinstance(days, int) or not 1 <= days <= 3660:
+        raise ConfigError(f"the reverification interval must be 1..3660 days, got {days!r}")
+    then = datetime.datetime.strptime(utc, "%Y-%m-%dT%H:%M:%SZ") + datetime.timedelta(days)
+    return then.strftime("%Y-%m-%dT%H:%M:%SZ")
+
+
+#: A reverification due within this many days is "due" (after it, "overdue").
+DUE_SOON_DAYS = 30
+
+
+def due_list(records: list[Record], now: str | None = None) -> list[dict]:
+    """Per arm (name and encoder serials): its last calibration and reverification, when the
+    next reverification is due (the latest record that says) and its ``status``: ``overdue``,
+    ``due`` (within :data:`DUE_SOON_DAYS`), ``not due``, or ``no due date``."""
+    now = now or utc_now()
+    arms: dict[tuple, dict] = {}
+    for r in records:  # oldest first
+        key = (r.arm, r.encoder_serials)
+        arm = arms.setdefault(
+            key,
+            {
+                "arm": r.arm,
+                "encoder_serials": None if r.encoder_serials is None else list(r.encoder_serials),
+                "last_calibration": None,
+                "last_reverification": None,
+                "due_utc": None,
+            },
+        )
+        if r.kind in ("calibration", "reverification"):
+            arm[f"last_{r.kind}"] = {"id": r.id, "recorded_utc": r.recorded_utc, "passed": r.passed}
+        if isinstance(r.figures.get("due_utc"), str):
+            arm["due_utc"] = r.figures["due_utc"]
+    soon = due_after(now, DUE_SOON_DAYS)
+    for arm in arms.values():
+        due = arm["due_utc"]
+        arm["status"] = (
+            "no due date"
+            if due is None
+            else "overdue"
+            if due < now
+            else "due"
+            if due <= soon
+            else "not due"
+        )
+    return list(arms.values())
 
 
 def artefact_warnings(spec: Specification, today: str | None) -> tuple[str, ...]:

@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 
 from armcal import api
+from armcal.api.reverification import due_list
 from armcal.calib.parameters import NAMES, UNITS
 from armcal.change import MOVE_SIGMAS
 from armcal.commands.common import integer_in, print_json
@@ -31,6 +32,11 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--db", metavar="PATH|URL", help="records database: a file, or postgresql://..."
     )
+    parser.add_argument(
+        "--due",
+        action="store_true",
+        help="each arm's last calibration and reverification and whether one is due",
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.set_defaults(func=run)
 
@@ -45,6 +51,13 @@ def run(args: argparse.Namespace) -> int:
             print("\n".join(comparison_lines(compared)))
         return 0
     found = api.history(args.arm, args.db)
+    if args.due:
+        due = due_list(found)
+        if args.json:
+            print_json(due)
+        else:
+            print("\n".join(due_lines(due)))
+        return 0
     if args.json:
         print_json([listing_dict(r) for r in found])
     elif not found:
@@ -53,6 +66,24 @@ def run(args: argparse.Namespace) -> int:
     else:
         print("\n".join(listing_lines(found)))
     return 0
+
+
+def due_lines(due: list[dict]) -> list[str]:
+    lines = [
+        f"{'arm':32}  {'last calibration':20}  {'last reverification':20}  {'due (UTC)':20}  status"
+    ]
+    for arm in due:
+        name = (
+            arm["arm"]
+            if arm["encoder_serials"] is None
+            else f"{arm['arm']} {arm['encoder_serials']}"
+        )
+        cal, rev = arm["last_calibration"], arm["last_reverification"]
+        lines.append(
+            f"{name:32}  {cal['recorded_utc'] if cal else '-':20}  "
+            f"{rev['recorded_utc'] if rev else '-':20}  {arm['due_utc'] or '-':20}  {arm['status']}"
+        )
+    return lines
 
 
 def listing_dict(record: Record) -> dict:

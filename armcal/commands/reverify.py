@@ -23,6 +23,8 @@ from armcal.acquisition.probing import Counts, ProbeSettings
 from armcal.api.reverification import (
     Specification,
     Sphere,
+    due_after,
+    record_reverification,
     reverify,
     simulated_probing_source,
     simulated_specification,
@@ -36,6 +38,7 @@ from armcal.calib.paramfile import read_parameter_file
 from armcal.commands.common import add_profile_option, decimal, file_path, profile_from
 from armcal.commands.output_options import add_events_option, job_emitter, report_stream
 from armcal.events import Emitter
+from armcal.records import check_writable
 
 #: The MPE options, by figure.
 MPE_OPTIONS = {
@@ -83,6 +86,12 @@ def register(parser: argparse.ArgumentParser) -> None:
         parser.add_argument(option, type=int, default=default, dest=key, help=f"{text}")
     parser.add_argument("--report", type=file_path, metavar="DIR", help="folder for report.json")
     parser.add_argument("--today", metavar="YYYY-MM-DD", help="for artefact due dates")
+    parser.add_argument("--db", metavar="PATH|URL", help="the records database (as verify's)")
+    parser.add_argument("--no-record", action="store_true", help="record nothing")
+    parser.add_argument("--operator", help="who probed")
+    parser.add_argument(
+        "--interval-days", type=int, help="the next reverification is due this many days on"
+    )
     add_events_option(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.set_defaults(func=run, files=files)
@@ -167,6 +176,10 @@ def run(args: argparse.Namespace) -> int:
     emitter = Emitter(None, "reverify") if args.json else job_emitter(args, "reverify")
     profile = profile_from(args)
     spec = specification_from(args)
+    if args.interval_days is not None:
+        due_after("2026-01-01T00:00:00Z", args.interval_days)  # refused before the work
+    if not args.no_record:
+        check_writable(args.db)
     params = read_parameter_file(args.params)
     if params.arm_name != profile.name:
         raise ConfigError(f"{args.params} is of arm {params.arm_name!r}, not {profile.name!r}")
@@ -180,12 +193,26 @@ def run(args: argparse.Namespace) -> int:
             emitter=emitter,
             today=args.today,
         )
+    record_id = None
+    if not args.no_record:
+        record_id = record_reverification(
+            done,
+            args.params,
+            params.parameters,
+            profile.name,
+            db=args.db,
+            operator=args.operator,
+            simulated=args.simulate,
+            interval_days=args.interval_days,
+        )
     if args.json:
-        json.dump(finite(done.to_dict()), sys.stdout)
+        json.dump(finite(done.to_dict() | {"record_id": record_id}), sys.stdout)
         print()
     else:
         lines = done.lines()
         if done.report_file is not None:
             lines.append(f"report: {done.report_file}")
+        if record_id is not None:
+            lines.append(f"recorded as reverification {record_id}")
         print("\n".join(lines), file=report_stream(args))
     return exit_status.DONE if done.passed else exit_status.VERIFICATION_FAILED
