@@ -411,3 +411,56 @@ def judge(
         Figure(key, value, float(mpe_um[key]), float(uu), rule)
         for key, (value, uu) in values.items()
     )
+
+
+#: A profile's ``[specification]`` keys (the ``armcal reverify`` options' names, ``_`` for
+#: ``-``) and what each takes: ``positive`` and ``nonnegative`` numbers, ``days`` (an integer
+#: 1..3660), ``rule`` (one of :data:`DECISION_RULES`), ``date`` (YYYY-MM-DD), ``text``.
+SPECIFICATION_KEYS = {
+    **{f"mpe_{key}_um": "positive" for key in DESIGNATIONS},
+    "decision_rule": "rule",
+    "interval_days": "days",
+    "sphere_diameter_mm": "positive",
+    "sphere_u_um": "nonnegative",
+    "sphere_form_um": "nonnegative",
+    "sphere_id": "text",
+    "sphere_calibrated": "date",
+    "probe_diameter_mm": "positive",
+    "length_mm": "positive",
+    "length_u_um": "nonnegative",
+    "expansion_per_k": "nonnegative",
+    "standard_id": "text",
+    "standard_calibrated": "date",
+}
+
+
+def check_specification(section: object, where: str) -> None:
+    """:raises ConfigError: a ``[specification]`` that is not a table, an unknown key, or a
+    value its key does not take (named)."""
+    if not isinstance(section, dict):
+        raise ConfigError(f"{where}: [specification] must be a table")
+    for key, value in section.items():
+        kind = SPECIFICATION_KEYS.get(key)
+        if kind is None:
+            raise ConfigError(
+                f"{where}: [specification] {key}: not a setting ({', '.join(SPECIFICATION_KEYS)})"
+            )
+        number = isinstance(value, int | float) and not isinstance(value, bool)
+        ok = {
+            "positive": number and np.isfinite(value) and value > 0,
+            "nonnegative": number and np.isfinite(value) and value >= 0,
+            "days": isinstance(value, int) and not isinstance(value, bool) and 1 <= value <= 3660,
+            "rule": value in DECISION_RULES,
+            "date": isinstance(value, str) and _is_date(value),
+            "text": isinstance(value, str),
+        }[kind]
+        if not ok:
+            raise ConfigError(f"{where}: [specification] {key} = {value!r}: must be {kind}")
+
+
+def _is_date(text: str) -> bool:
+    try:
+        np.datetime64(text, "D")
+    except ValueError:
+        return False
+    return len(text) == 10

@@ -25,6 +25,7 @@ import numpy as np
 
 from armcal.base.errors import ConfigError
 from armcal.base.inputfiles import printable_name, read_toml
+from armcal.calib.iso10360 import check_specification
 from armcal.calib.parameters import NAMES, from_table
 
 DEFAULT_PROFILE = "table1"
@@ -86,6 +87,8 @@ def profile_from_dict(doc: dict, source: str) -> ArmProfile:
     name = arm["name"]
     if not printable_name(name):
         raise ConfigError(f"{source}: [arm] name {name!r}: empty, or holds control characters")
+    if "specification" in doc:  # armcal reverify's settings (docs/iso10360.md)
+        check_specification(doc["specification"], source)
     return ArmProfile(name, nominal, lower, upper, source, tol)
 
 

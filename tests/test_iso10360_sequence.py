@@ -2,6 +2,8 @@
 artefacts, the figures of true, identified-like and wrong parameters, the report and the command."""
 
 import json
+import re
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -220,3 +222,59 @@ def test_one_sided_points_fail_the_fit_by_name():
     d = hemisphere_directions(25, low_deg=80.0)
     with pytest.raises(iso.IllConditionedSphereError, match="all on one side"):
         iso.size_and_form(14.0 * d, 25.0, 3.0)
+
+
+def _poppler(tool: str) -> str:
+    found = shutil.which(tool)
+    if found is None:
+        pytest.skip(f"no {tool} (poppler-utils, which scripts/setup installs)")
+    return found
+
+
+def test_certificate_shows_every_figure_against_its_mpe_on_numbered_simulated_pages(
+    tmp_path, capsys
+):
+    assert command(tmp_path, "--operator", "J. Tech", "--mpe-e-uni-um", "0.5") == 1
+    assert "reverification FAIL (E_Uni)" in capsys.readouterr().out
+    folder = tmp_path / "rv"
+    page = (folder / "report.html").read_text()
+    for designation in iso.DESIGNATIONS.values():
+        assert designation in page
+    assert "0.5 \u00b5m" in page and "FAIL" in page and "simulated bar B-300" in page
+    pages = int(
+        re.search(
+            r"^Pages:\s+(\d+)",
+            subprocess.run(
+                [_poppler("pdfinfo"), str(folder / "report.pdf")], capture_output=True, text=True
+            ).stdout,
+            re.M,
+        ).group(1)
+    )
+    for n in range(1, pages + 1):
+        text = subprocess.run(
+            [_poppler("pdftotext"), "-f", str(n), "-l", str(n), str(folder / "report.pdf"), "-"],
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout
+        assert f"page {n} of {pages}" in text and "SIMULATED" in text
+        if n == 1:
+            assert "EUni:Tact.AArm" in text and "J. Tech" in text
+
+
+def test_the_profiles_specification_section_sets_mpes_and_is_checked(tmp_path, capsys):
+    truth = tmp_path / "truth.toml"
+    assert main(["simulate-poses", "--seats", "A", "--poses-per-seat", "3",
+                 "--out", str(tmp_path / "p.csv"), "--truth", str(truth)]) == 0  # fmt: skip
+    small = ["--sphere-points", "8", "--articulations", "2", "--length-placements", "2",
+             "--length-repetitions", "1", "--no-record", "--json"]  # fmt: skip
+    capsys.readouterr()
+    assert main(["reverify", "--simulate", "--params", str(truth), *small]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert [f["mpe_um"] for f in out["figures"]] == [10.0, 10.0, 20.0, 25.0]  # table1.toml's
+    builtin = (ROOT / "calib" / "profiles" / "table1.toml").read_text()
+    bad = tmp_path / "arm.toml"
+    bad.write_text(builtin.replace("mpe_l_dia_um = 20.0", "mpe_l_dai_um = 20.0"))
+    argv = ["reverify", "--simulate", "--params", str(truth), "--profile", str(bad), *small]
+    assert main(argv) == 2
+    assert "[specification] mpe_l_dai_um: not a setting" in capsys.readouterr().err

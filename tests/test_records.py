@@ -127,16 +127,20 @@ OLD_ROW = (
 )
 
 
+#: The versions whose records table OLD_ROW fits (later ones: tests/test_iso10360_records.py).
+OLD_ROW_VERSIONS = (1, 2)
+
+
 @pytest.mark.parametrize("version", range(SCHEMA_VERSION))
 def test_a_database_of_every_earlier_version_is_migrated(location, version):
     with Records(location, upto=version) as old:
         assert old.schema_version == version
-        if version >= 1:
+        if version in OLD_ROW_VERSIONS:
             old.execute(OLD_ROW, (json.dumps([float(i) for i in range(27)]),))
     with Records(location) as records:
         assert records.schema_version == SCHEMA_VERSION
         found = records.list()
-        if version >= 1:
+        if version in OLD_ROW_VERSIONS:
             (migrated,) = found
             assert migrated.recorded_utc == "2026-11-02T10:00:00Z" and migrated.poses is None
             assert list(migrated.parameters) == [float(i) for i in range(27)]

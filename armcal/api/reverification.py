@@ -12,9 +12,12 @@ import dataclasses
 import datetime
 import hashlib
 import json
-from collections.abc import Iterator
+import tomllib
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
+from importlib import resources
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -27,15 +30,17 @@ from armcal.acquisition.probing import (
     reverification_plan,
 )
 from armcal.api.sources import Source
-from armcal.base.atomicfile import atomic_write_bytes
+from armcal.base.atomicfile import atomic_write_all
 from armcal.base.clock import utc_now
 from armcal.base.errors import ConfigError
+from armcal.base.inputfiles import read_toml
 from armcal.base.jsonvalues import finite
 from armcal.calib import iso10360 as iso
 from armcal.calib.kinematics import tip_points
 from armcal.calib.profile import ArmProfile
 from armcal.events import Emitter
 from armcal.records import Record, Records
+from armcal.report.reverification import certificate_files
 from armcal.sim_fixtures import probing as sim
 from armcal.sim_fixtures.arm import true_parameters
 
@@ -309,10 +314,13 @@ def reverify(
     settings: ProbeSettings | None = None,
     emitter: Emitter | None = None,
     today: str | None = None,
+    header: Mapping[str, Any] | None = None,
 ) -> Reverified:
     """Probe the reverification's points on ``source``, judge ``params`` (27,) on them, and
-    write ``report.json`` into ``report_dir`` (when given). Nothing is written when a figure
-    cannot be computed (a named error)."""
+    write ``report.json``, ``report.html`` and ``report.pdf`` (the certificate) into
+    ``report_dir`` (when given; ``header``: the arm, ``encoder_serials``, ``parameter_file``,
+    ``operator``, ``simulated``, ``calibration_record`` for the certificate). Nothing is
+    written when a figure cannot be computed (a named error)."""
     warnings = artefact_warnings(spec, today)
     if emitter is not None:
         for w in warnings:
@@ -324,19 +332,63 @@ def reverify(
         figures, size_form, articulated, lengths, points, centres, spec, None, warnings
     )
     if report_dir is not None:
-        folder = Path(report_dir)
-        folder.mkdir(parents=True, exist_ok=True)
-        path = folder / "report.json"
-        text = json.dumps(finite(done.to_dict()), indent=1, allow_nan=False)
-        atomic_write_bytes(path, text.encode() + b"\n", backup=False)
-        done = Reverified(
-            figures, size_form, articulated, lengths, points, centres, spec, path, warnings
-        )
+        path = write_report(done, report_dir, header or {})
+        done = dataclasses.replace(done, report_file=path)
     if emitter is not None:
         for f in figures:
             emitter.emit("figure", **f.to_dict())
         emitter.emit("result", passed=done.passed, failed=list(done.failed))
     return done
+
+
+def specification_section(profile: ArmProfile) -> dict[str, Any]:
+    """The profile file's ``[specification]`` table (empty when it has none)."""
+    if profile.source.startswith("builtin:"):
+        name = profile.source.removeprefix("builtin:")
+        ref = resources.files("armcal.calib.profiles") / f"{name}.toml"
+        doc = tomllib.loads(ref.read_text())
+    else:
+        doc = read_toml(profile.source)
+    section = doc.get("specification", {})
+    if not isinstance(section, dict):
+        raise ConfigError(f"{profile.source}: [specification] must be a table")
+    return section
+
+
+def write_report(done: Reverified, report_dir: str | Path, header: Mapping[str, Any]) -> Path:
+    """report.json, report.html and report.pdf in ``report_dir``, all or none; returns
+    report.json's path."""
+    doc = done.to_dict()
+    now = utc_now()
+    digest = hashlib.sha256(json.dumps(doc["points"]).encode()).hexdigest()[:8]
+    doc["header"] = {
+        "arm": "",
+        "encoder_serials": None,
+        "simulated": False,
+        **header,
+        "date_utc": now,
+        "certificate": f"RV-{now[:10].replace('-', '')}-{digest}",
+        "software_version": __version__,
+        "verdict": done.lines()[-1],
+        "decision_rule": rule_text(done.specification.rule),
+    }
+    folder = Path(report_dir)
+    folder.mkdir(parents=True, exist_ok=True)
+    text = json.dumps(finite(doc), indent=1, allow_nan=False).encode() + b"\n"
+    pages = certificate_files(doc)
+    atomic_write_all(
+        [(folder / "report.json", text, False)]
+        + [(folder / name, data, False) for name, data in pages.items()]
+    )
+    return folder / "report.json"
+
+
+def calibration_record(parameter_file: str | Path, db: str | Path | None) -> int | None:
+    """The id of the calibration that wrote this parameter file (by its hash), if recorded."""
+    sha = hashlib.sha256(Path(parameter_file).read_bytes()).hexdigest()
+    with Records(db, create=False) as records:
+        found = records.calibration_of(sha)
+    return None if found is None else found.id
 
 
 def record_reverification(
@@ -393,8 +445,11 @@ def record_reverification(
     )
     with Records(db) as records:
         calibration = records.calibration_of(sha)
-        if calibration is not None:
-            record = dataclasses.replace(record, verified_record=calibration.id)
+        if calibration is not None:  # the same arm: its serials, when these were not read
+            serials = encoder_serials or calibration.encoder_serials
+            record = dataclasses.replace(
+                record, verified_record=calibration.id, encoder_serials=serials
+            )
         return records.add(record)
 
 

@@ -17,17 +17,20 @@ import argparse
 import dataclasses
 import json
 import sys
+from pathlib import Path
 from typing import Any
 
 from armcal.acquisition.probing import Counts, ProbeSettings
 from armcal.api.reverification import (
     Specification,
     Sphere,
+    calibration_record,
     due_after,
     record_reverification,
     reverify,
     simulated_probing_source,
     simulated_specification,
+    specification_section,
 )
 from armcal.base import exit_status
 from armcal.base.errors import ConfigError
@@ -65,9 +68,9 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="the simulated arm's seed")
     for key, option in MPE_OPTIONS.items():
         parser.add_argument(
-            option, type=decimal, required=True, dest=f"mpe_{key}", help=f"MPE of {iso.NAMES[key]}"
+            option, type=decimal, dest=f"mpe_{key}_um", help=f"MPE of {iso.NAMES[key]}"
         )
-    parser.add_argument("--decision-rule", choices=iso.DECISION_RULES, default="simple")
+    parser.add_argument("--decision-rule", choices=iso.DECISION_RULES)
     parser.add_argument("--sphere-diameter-mm", type=decimal, help="calibrated diameter")
     parser.add_argument("--sphere-u-um", type=decimal, help="its U (k = 2)")
     parser.add_argument("--sphere-form-um", type=decimal, help="its calibrated form")
@@ -106,7 +109,13 @@ def specification_from(args: argparse.Namespace) -> Specification:
 
     :raises ConfigError: an artefact option missing on a real arm, or a bad value.
     """
-    mpe = {key: getattr(args, f"mpe_{key}") for key in MPE_OPTIONS}
+    missing_mpe = [o for key, o in MPE_OPTIONS.items() if getattr(args, f"mpe_{key}_um") is None]
+    if missing_mpe:
+        raise ConfigError(
+            f"no MPE for {', '.join(missing_mpe)}: give the options or the profile's "
+            "[specification] section (docs/iso10360.md)"
+        )
+    mpe = {key: getattr(args, f"mpe_{key}_um") for key in MPE_OPTIONS}
     if args.simulate:
         base = simulated_specification(mpe)
     else:
@@ -154,11 +163,19 @@ def specification_from(args: argparse.Namespace) -> Specification:
         sphere=sphere,
         standard=standard,
         **given(probe_diameter_mm=args.probe_diameter_mm),
-        rule=args.decision_rule,
+        rule=args.decision_rule or "simple",
         counts=Counts(**{key: getattr(args, key) for key in COUNT_OPTIONS}),
         temperature_c=args.temperature,
         gross_error_mm=args.gross_error_mm,
     )
+
+
+def with_profile(args: argparse.Namespace, section: dict[str, Any]) -> None:
+    """Fill the options not given from the profile's [specification] section (checked when
+    the profile was read: :func:`armcal.calib.iso10360.check_specification`)."""
+    for key, value in section.items():
+        if getattr(args, key) is None:
+            setattr(args, key, value)
 
 
 def given(**values: Any) -> dict[str, Any]:
@@ -175,6 +192,7 @@ def run(args: argparse.Namespace) -> int:
         )
     emitter = Emitter(None, "reverify") if args.json else job_emitter(args, "reverify")
     profile = profile_from(args)
+    with_profile(args, specification_section(profile))
     spec = specification_from(args)
     if args.interval_days is not None:
         due_after("2026-01-01T00:00:00Z", args.interval_days)  # refused before the work
@@ -192,6 +210,15 @@ def run(args: argparse.Namespace) -> int:
             settings=ProbeSettings(),
             emitter=emitter,
             today=args.today,
+            header={
+                "arm": profile.name,
+                "parameter_file": str(Path(args.params).absolute()),
+                "operator": args.operator,
+                "simulated": args.simulate,
+                "calibration_record": None
+                if args.no_record
+                else calibration_record(args.params, args.db),
+            },
         )
     record_id = None
     if not args.no_record:
