@@ -156,3 +156,24 @@ def test_reverify_records_linked_to_the_calibration_and_due(tmp_path, capsys):
     assert set(rev.figures) >= {"p_size_um", "p_form_um", "l_dia_um", "e_uni_um", "due_utc"}
     assert cli.main(["history", "--db", db, "--due", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)[0]["status"] == "not due"
+
+
+def test_solve_records_when_the_next_reverification_is_due(tmp_path, capsys):
+    db = str(tmp_path / "r.sqlite")
+    poses = tmp_path / "poses.csv"
+    assert cli.main(["simulate-poses", "--seats", "A,B", "--poses-per-seat", "30",
+                     "--length", "A-B=300", "--out", str(poses)]) == 0  # fmt: skip
+    solve = ["solve", str(poses), "--length", "A-B=300", "--algo", "lm", "--holdout", "0",
+             "--tol-point-mm", "1", "--tol-length-mm", "1", "--db", db]  # fmt: skip
+    with pytest.raises(SystemExit) as refused:
+        cli.main([*solve, "--out", str(tmp_path / "p.toml"), "--interval-days", "0"])
+    assert refused.value.code == 2
+    assert "--interval-days" in capsys.readouterr().err
+    assert cli.main([*solve, "--out", str(tmp_path / "p.toml"), "--interval-days", "30"]) == 0
+    with Records(db) as records:
+        (calibration,) = records.list(kind="calibration")
+    assert calibration.figures["due_utc"] == due_after(calibration.recorded_utc, 30)
+    capsys.readouterr()
+    assert cli.main(["history", "--db", db, "--due", "--json"]) == 0
+    (arm,) = json.loads(capsys.readouterr().out)
+    assert arm["status"] == "due" and arm["last_calibration"]["id"] == calibration.id

@@ -18,7 +18,7 @@ import numpy as np
 
 from armcal import __version__
 from armcal.api.verdict import Tolerances, Verdict, judge
-from armcal.base import termination
+from armcal.base import clock, termination
 from armcal.base.atomicfile import atomic_write_all
 from armcal.base.clock import utc_now
 from armcal.base.errors import (
@@ -78,6 +78,8 @@ class Outputs:
     temperature_c: float | None = None
     references: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     simulated: bool = False
+    #: Days to the next reverification: recorded as the record's ``due_utc`` (docs/iso10360.md).
+    interval_days: int | None = None
 
     def report_link(self, kind: str) -> Path | None:
         """The link to the latest report (None: ``report_dir`` given, or no parameter file)."""
@@ -277,6 +279,9 @@ def _commit(
     what is not. Returns the report's files, the record's id and the parameter file's backup."""
     from armcal.report import writer  # matplotlib: only when a report is written
 
+    if outputs.interval_days is not None:  # when the next reverification is due
+        due = clock.due_after(record.recorded_utc, outputs.interval_days)
+        record = replace(record, figures={**record.figures, "due_utc": due})
     link = outputs.report_link(record.kind)
     stamp = record.recorded_utc.replace("-", "").replace(":", "")
     name, folder, made = f"{stamp}-{record.kind}", None, []

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import datetime
 import hashlib
 import json
 import tomllib
@@ -30,6 +29,7 @@ from armcal.acquisition.probing import (
     reverification_plan,
 )
 from armcal.api.sources import Source
+from armcal.base import clock
 from armcal.base.atomicfile import atomic_write_all
 from armcal.base.clock import utc_now
 from armcal.base.errors import ConfigError
@@ -454,11 +454,11 @@ def record_reverification(
 
 
 def due_after(utc: str, days: int) -> str:
-    """The UTC timestamp ``days`` after ``utc`` (both ``YYYY-MM-DDTHH:MM:SSZ``)."""
-    if isinstance(days, bool) or not isinstance(days, int) or not 1 <= days <= 3660:
-        raise ConfigError(f"the reverification interval must be 1..3660 days, got {days!r}")
-    then = datetime.datetime.strptime(utc, "%Y-%m-%dT%H:%M:%SZ") + datetime.timedelta(days)
-    return then.strftime("%Y-%m-%dT%H:%M:%SZ")
+    """:func:`armcal.base.clock.due_after`, a bad interval a :class:`ConfigError`."""
+    try:
+        return clock.due_after(utc, days)
+    except ValueError as err:
+        raise ConfigError(str(err)) from err
 
 
 #: A reverification due within this many days is "due" (after it, "overdue").

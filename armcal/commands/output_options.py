@@ -8,14 +8,15 @@ import sys
 from typing import Any
 
 from armcal.api import Outputs, check_outputs
+from armcal.base.clock import MAX_INTERVAL_DAYS
 from armcal.base.errors import ConfigError
 from armcal.base.inputfiles import read_toml
-from armcal.commands.common import file_path, number_in
+from armcal.commands.common import file_path, integer_in, number_in
 from armcal.events import Emitter, Event, EventCallback, human_text, json_lines
 
 
 def add_output_options(parser: argparse.ArgumentParser) -> None:
-    """``--report DIR``, ``--operator NAME``, ``--db PATH``."""
+    """``--report DIR``, ``--operator NAME``, ``--db PATH``, ``--interval-days N``."""
     parser.add_argument(
         "--report",
         type=file_path,
@@ -36,6 +37,12 @@ def add_output_options(parser: argparse.ArgumentParser) -> None:
         metavar="PATH|URL",
         help="records database: a file, or postgresql://user@host:port/db (default $ARMCAL_DB, "
         "else $XDG_DATA_HOME/armcal/records.sqlite)",
+    )
+    parser.add_argument(
+        "--interval-days",
+        type=integer_in(1, MAX_INTERVAL_DAYS),
+        metavar="N",
+        help="the next reverification is due N days on: recorded (armcal history --due)",
     )
 
 
@@ -62,6 +69,7 @@ def outputs_from(args: argparse.Namespace, parameter_file: str | None) -> Output
             temperature_c=getattr(args, "temperature", None),
             references=references_from(getattr(args, "config", None)),
             simulated=bool(getattr(args, "simulate", False)),
+            interval_days=getattr(args, "interval_days", None),
         )
     )
     if warning:

@@ -25,7 +25,6 @@ from armcal.api.reverification import (
     Specification,
     Sphere,
     calibration_record,
-    due_after,
     record_reverification,
     reverify,
     simulated_probing_source,
@@ -33,12 +32,19 @@ from armcal.api.reverification import (
     specification_section,
 )
 from armcal.base import exit_status
+from armcal.base.clock import MAX_INTERVAL_DAYS
 from armcal.base.errors import ConfigError
 from armcal.base.jsonvalues import finite
 from armcal.base.outputs import CommandFiles
 from armcal.calib import iso10360 as iso
 from armcal.calib.paramfile import read_parameter_file
-from armcal.commands.common import add_profile_option, decimal, file_path, profile_from
+from armcal.commands.common import (
+    add_profile_option,
+    decimal,
+    file_path,
+    integer_in,
+    profile_from,
+)
 from armcal.commands.output_options import add_events_option, job_emitter, report_stream
 from armcal.events import Emitter
 from armcal.records import check_writable
@@ -93,7 +99,9 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-record", action="store_true", help="record nothing")
     parser.add_argument("--operator", help="who probed")
     parser.add_argument(
-        "--interval-days", type=int, help="the next reverification is due this many days on"
+        "--interval-days",
+        type=integer_in(1, MAX_INTERVAL_DAYS),
+        help="the next reverification is due this many days on",
     )
     add_events_option(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object")
@@ -194,8 +202,6 @@ def run(args: argparse.Namespace) -> int:
     profile = profile_from(args)
     with_profile(args, specification_section(profile))
     spec = specification_from(args)
-    if args.interval_days is not None:
-        due_after("2026-01-01T00:00:00Z", args.interval_days)  # refused before the work
     if not args.no_record:
         check_writable(args.db)
     params = read_parameter_file(args.params)
