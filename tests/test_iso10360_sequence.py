@@ -278,3 +278,15 @@ def test_the_profiles_specification_section_sets_mpes_and_is_checked(tmp_path, c
     argv = ["reverify", "--simulate", "--params", str(truth), "--profile", str(bad), *small]
     assert main(argv) == 2
     assert "[specification] mpe_l_dai_um: not a setting" in capsys.readouterr().err
+
+
+def test_a_real_arm_needs_its_encoders_and_its_artefacts_certificates(tmp_path, capsys):
+    truth = tmp_path / "truth.toml"
+    assert main(["simulate-poses", "--seats", "A", "--poses-per-seat", "3",
+                 "--out", str(tmp_path / "p.csv"), "--truth", str(truth)]) == 0  # fmt: skip
+    capsys.readouterr()
+    assert main(["reverify", "--params", str(truth)]) == 2
+    assert "give the encoders (--config FILE or --transport ...)" in capsys.readouterr().err
+    assert main(["reverify", "--params", str(truth), "--transport", "can"]) == 2
+    err = capsys.readouterr().err
+    assert "needs --sphere-diameter-mm, --sphere-u-um, --probe-diameter-mm, --length-mm" in err

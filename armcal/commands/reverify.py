@@ -6,7 +6,9 @@ at each placement and repetition is prompted, and taken when the probe is still.
 L_Dia and E_Uni are computed with the parameters under test and judged against their MPEs under
 the decision rule given; each is PASS or FAIL with its U (k = 2). Exit status 0 when every
 figure passes, 1 when one fails, 2 for bad input (a diameter of 0, points that do not fix a
-sphere, a gross length error: nothing is written). ``--simulate``: the simulated arm (the one
+sphere, a gross length error: nothing is written). The encoders: ``--config FILE`` or
+``--transport ...`` as ``acquire`` takes them (a real arm needs its artefacts' certificates),
+or ``--simulate``: the simulated arm (the one
 ``calibrate --simulate`` calibrates, same ``--seed``) probes the simulated artefacts, whose
 certificates are then the defaults.
 """
@@ -14,9 +16,11 @@ certificates are then the defaults.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import json
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -31,6 +35,7 @@ from armcal.api.reverification import (
     simulated_specification,
     specification_section,
 )
+from armcal.api.sources import Source, hardware_source
 from armcal.base import exit_status
 from armcal.base.clock import MAX_INTERVAL_DAYS
 from armcal.base.errors import ConfigError
@@ -38,6 +43,7 @@ from armcal.base.jsonvalues import finite
 from armcal.base.outputs import CommandFiles
 from armcal.calib import iso10360 as iso
 from armcal.calib.paramfile import read_parameter_file
+from armcal.calib.profile import ArmProfile
 from armcal.commands.common import (
     add_profile_option,
     decimal,
@@ -46,6 +52,7 @@ from armcal.commands.common import (
     profile_from,
 )
 from armcal.commands.output_options import add_events_option, job_emitter, report_stream
+from armcal.commands.source_options import add_source_options, source_config
 from armcal.events import Emitter
 from armcal.records import check_writable
 
@@ -70,6 +77,7 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.description = __doc__
     parser.add_argument("--params", required=True, type=file_path, metavar="params.toml")
     add_profile_option(parser)
+    add_source_options(parser, required=False)
     parser.add_argument("--simulate", action="store_true", help="the simulated arm and artefacts")
     parser.add_argument("--seed", type=int, default=0, help="the simulated arm's seed")
     for key, option in MPE_OPTIONS.items():
@@ -109,7 +117,8 @@ def register(parser: argparse.ArgumentParser) -> None:
 
 
 def files(args: argparse.Namespace) -> CommandFiles:
-    return CommandFiles({}, {"--params": args.params, "--profile": args.profile})
+    inputs = {"--params": args.params, "--profile": args.profile, "--config": args.config}
+    return CommandFiles({}, inputs)
 
 
 def specification_from(args: argparse.Namespace) -> Specification:
@@ -178,6 +187,19 @@ def specification_from(args: argparse.Namespace) -> Specification:
     )
 
 
+@contextlib.contextmanager
+def probing_source(args: argparse.Namespace, profile: ArmProfile) -> Iterator[Source]:
+    """The options' encoders, or with ``--simulate`` the simulated arm probing its artefacts."""
+    if args.simulate:
+        with simulated_probing_source(profile, seed=args.seed) as source:
+            yield source
+        return
+    backend, kwargs = source_config(args)
+    described = f"{backend} from {args.config}" if args.config else None
+    with hardware_source(backend, kwargs, described) as source:
+        yield source
+
+
 def with_profile(args: argparse.Namespace, section: dict[str, Any]) -> None:
     """Fill the options not given from the profile's [specification] section (checked when
     the profile was read: :func:`armcal.calib.iso10360.check_specification`)."""
@@ -194,10 +216,10 @@ def given(**values: Any) -> dict[str, Any]:
 def run(args: argparse.Namespace) -> int:
     if args.json and args.events == "json":
         raise ConfigError("--json and --events json both write to stdout: choose one")
-    if not args.simulate:
-        raise ConfigError(
-            "reverify probes the simulated arm only so far (--simulate); see docs/iso10360.md"
-        )
+    if args.simulate and (args.config or args.transport):
+        raise ConfigError("--simulate makes its own encoders; it takes no --config or --transport")
+    if not args.simulate and not (args.config or args.transport):
+        raise ConfigError("give the encoders (--config FILE or --transport ...), or --simulate")
     emitter = Emitter(None, "reverify") if args.json else job_emitter(args, "reverify")
     profile = profile_from(args)
     with_profile(args, specification_section(profile))
@@ -207,7 +229,7 @@ def run(args: argparse.Namespace) -> int:
     params = read_parameter_file(args.params)
     if params.arm_name != profile.name:
         raise ConfigError(f"{args.params} is of arm {params.arm_name!r}, not {profile.name!r}")
-    with simulated_probing_source(profile, seed=args.seed) as source:
+    with probing_source(args, profile) as source:
         done = reverify(
             params.parameters,
             source,
