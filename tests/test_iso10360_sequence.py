@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_events import documented
 
 from armcal.acquisition.probing import (
     Counts,
@@ -91,8 +92,9 @@ def probed():
     spec = rv.simulated_specification(MPE, counts=SMALL)
     events = []
 
+    emitter = Emitter(events.append, "t")
     with rv.simulated_probing_source(profile, seed=0) as source:
-        done = rv.reverify(source.truth, source, spec, emitter=Emitter(events.append, "t"))
+        done = rv.reverify(source.truth, source, spec, emitter=emitter, today="2027-07-01")
     return profile, spec, done, events
 
 
@@ -104,6 +106,11 @@ def test_true_parameters_give_every_figure_below_half_its_mpe(probed):
     figures = [e for e in events if e["event"] == "figure"]
     assert [e["name"] for e in figures] == ["P_Size", "P_Form", "L_Dia", "E_Uni"]
     assert sum(e["event"] == "probed" for e in events) == len(reverification_plan(SMALL))
+    keys = documented()
+    for event in events:
+        assert set(event) <= keys[event["event"]], event
+    assert [e["event"] for e in events][:3] == ["start", "warning", "warning"]
+    assert [e["event"] for e in events][-5:] == ["figure"] * 4 + ["result"]
 
 
 def test_nominal_and_another_arms_parameters_fail_naming_the_figures(probed):

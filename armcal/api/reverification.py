@@ -248,7 +248,12 @@ def probe(
                 idle = 0
                 assert prompt is not None
                 if emitter is not None:
-                    emitter.emit("prompt", message=prompt.text, test=prompt.test)
+                    emitter.emit(
+                        "prompt",
+                        message=prompt.text,
+                        test=prompt.test,
+                        instruction=prompt.instruction,
+                    )
                 for tell in source.operators:
                     tell(prompt.instruction)
             point = machine.feed(encoders.read())
