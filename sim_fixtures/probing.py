@@ -1,7 +1,7 @@
 """The simulated arm probing ISO 10360-12 artefacts: a reference sphere and a length standard.
 
 The artefacts are placed in the simulated workspace (:data:`SPHERE_POSITIONS_MM`,
-:data:`LENGTH_PLACEMENTS_MM`, inside the volume the calibration seats A to D span). The
+:data:`LENGTH_PLACEMENTS_MM`, inside the volume the accuracy prediction covers). The
 simulated operator follows the procedure's instructions (:meth:`ProbingOperator.instruct`):
 for a surface point it brings the probe ball into contact with the sphere at the direction
 named, its centre on the surface normal at ``R + r`` from the sphere's centre plus Gaussian
@@ -44,16 +44,18 @@ SPHERE_POSITIONS_MM = {
 }
 #: The length standard: a 300 mm bar with cone ends, its true length at 20 deg C.
 STANDARD_LENGTHS_MM = {"L300": 300.0}
-#: Seven placements of its first end (mm) and its direction: along x, y, z and diagonals, in the
-#: volume seats A to D span (the Table 1 arm reaches no nearer its base axis than about 400 mm).
+#: Seven placements of its first end (mm) and its direction: along x, y, z and diagonals, every
+#: end inside the volume the calibration's accuracy is predicted over (the Table 1 profile's
+#: workspace test points, armcal.calib.volumetric: 464 to 596 mm from the base axis, -244 to
+#: 527 mm high; tests/test_iso10360_sequence.py checks it).
 LENGTH_PLACEMENTS_MM = {
-    "1": ((350.0, -300.0, 60.0), "x"),
+    "1": ((-150.0, -480.0, 60.0), "x"),
     "2": ((500.0, -150.0, 40.0), "y"),
     "3": ((480.0, 50.0, -110.0), "z"),
     "4": ((330.0, -380.0, -40.0), "xy"),
-    "5": ((450.0, 250.0, -60.0), "xz"),
-    "6": ((560.0, -250.0, -80.0), "yz"),
-    "7": ((380.0, -250.0, -90.0), "xyz"),
+    "5": ((-106.0, 480.0, -60.0), "xz"),
+    "6": ((480.0, -106.0, -80.0), "yz"),
+    "7": ((330.0, -420.0, -90.0), "xyz"),
 }
 _AXES = {
     "x": (1.0, 0.0, 0.0),

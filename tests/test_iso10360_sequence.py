@@ -297,3 +297,15 @@ def test_a_real_arm_needs_its_encoders_and_its_artefacts_certificates(tmp_path, 
     assert main(["reverify", "--params", str(truth), "--transport", "can"]) == 2
     err = capsys.readouterr().err
     assert "needs --sphere-diameter-mm, --sphere-u-um, --probe-diameter-mm, --length-mm" in err
+
+
+def test_the_length_placements_lie_in_the_volume_the_prediction_covers():
+    from armcal.calib.volumetric import workspace_poses
+    from armcal.sim_fixtures.probing import LENGTH_PLACEMENTS_MM, length_ends_mm
+
+    points = workspace_poses(load_profile()).points_mm
+    reach = np.hypot(points[:, 0], points[:, 1])
+    for placement in LENGTH_PLACEMENTS_MM:
+        for end in length_ends_mm(placement):
+            assert reach.min() <= np.hypot(end[0], end[1]) <= reach.max(), placement
+            assert points[:, 2].min() <= end[2] <= points[:, 2].max(), placement
