@@ -23,6 +23,7 @@ import threading
 from collections.abc import Sequence
 from typing import NoReturn
 
+from armcal import __version__
 from armcal.base import exit_status, termination
 from armcal.base.blas import limit_blas_threads
 from armcal.base.errors import ArmcalError, NoAnswerError, SecondaryOutputError
@@ -81,6 +82,7 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
     parser = _Parser(
         prog="armcal", description="Acquisition and calibration of 6-DOF measuring arms."
     )
+    parser.add_argument("--version", action="version", version=f"armcal {__version__}")
     subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name, (module, summary) in COMMANDS.items():
         command = subparsers.add_parser(name, help=summary, description=summary)

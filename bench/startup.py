@@ -1,8 +1,10 @@
-"""Start-up time of armcal's quick commands, side by side with ``import numpy, can``.
+"""Start-up time of every armcal command, side by side with ``import numpy, can``.
 
-Each command is started afresh (a new interpreter, the kernels' cache warm) ``--repeat`` times;
-the median wall time is printed with its ratio to the baseline. The goal: ``armcal --help``,
-``fk --help``, ``encoders --help`` and ``history`` within 1.5 x the baseline.
+``armcal --help``, ``armcal --version``, ``armcal CMD --help`` for every command of
+:data:`armcal.cli.COMMANDS`, and ``history`` on an empty database, each started afresh (a new
+interpreter, the kernels' cache warm) ``--repeat`` times, interleaved with the baseline so a
+busy machine slows both alike; the median wall time is printed with its ratio to the baseline's
+median. The goal: every one within 1.5 x (issue 22).
 """
 
 from __future__ import annotations
@@ -14,24 +16,25 @@ import sys
 import tempfile
 import time
 
+from armcal.cli import COMMANDS
+
 BASELINE = [sys.executable, "-c", "import numpy, can"]
-COMMANDS = {
-    "armcal --help": ["--help"],
-    "armcal fk --help": ["fk", "--help"],
-    "armcal encoders --help": ["encoders", "--help"],
-    "armcal history --help": ["history", "--help"],
-    "armcal history (empty db)": ["history", "--db", "{db}"],
-    "armcal solve --help": ["solve", "--help"],
-}
+#: Goal: each command within this many times the baseline.
+GOAL = 1.5
 
 
-def wall_s(command: list[str], repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        start = time.perf_counter()
-        subprocess.run(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, check=False)
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
+def started(db: str) -> dict[str, list[str]]:
+    """Each command timed, by its label: its arguments to ``python -m armcal``."""
+    runs = {"armcal --help": ["--help"], "armcal --version": ["--version"]}
+    runs |= {f"armcal {name} --help": [name, "--help"] for name in COMMANDS}
+    runs["armcal history (empty db)"] = ["history", "--db", db]
+    return runs
+
+
+def wall_s(command: list[str]) -> float:
+    start = time.perf_counter()
+    subprocess.run(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, check=False)
+    return time.perf_counter() - start
 
 
 def main() -> None:
@@ -39,14 +42,21 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=7)
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as folder:
-        db = f"{folder}/records.sqlite"
-        base = wall_s(BASELINE, args.repeat)
+        runs = started(f"{folder}/records.sqlite")
+        base: list[float] = []
+        took: dict[str, list[float]] = {name: [] for name in runs}
+        for _ in range(args.repeat):
+            for name, argv in runs.items():
+                base.append(wall_s(BASELINE))
+                took[name].append(wall_s([sys.executable, "-m", "armcal", *argv]))
+        base_s = statistics.median(base)
         label = 'python -c "import numpy, can"'
-        print(f"{label:32s} {base:6.3f} s  1.00 x")
-        for name, argv in COMMANDS.items():
-            argv = [a.format(db=db) for a in argv]
-            took = wall_s([sys.executable, "-m", "armcal", *argv], args.repeat)
-            print(f"{name:32s} {took:6.3f} s  {took / base:4.2f} x")
+        print(f"{label:36s} {base_s:6.3f} s  1.00 x")
+        for name, times in took.items():
+            median = statistics.median(times)
+            ratio = median / base_s
+            mark = "" if ratio <= GOAL else f"  above the {GOAL} x goal"
+            print(f"{name:36s} {median:6.3f} s  {ratio:4.2f} x{mark}")
 
 
 if __name__ == "__main__":

@@ -36,6 +36,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from armcal.base.errors import ConfigError, IdentificationError
+from armcal.calib.algorithms import ALGORITHMS
 from armcal.calib.identifiability import Uncertainty, choose_held, exact_held, uncertainty
 from armcal.calib.leastsq import fit_least_squares
 from armcal.calib.metrics import SeatStatistics, seat_statistics
@@ -49,8 +50,6 @@ from armcal.calib.residuals import LengthReference, ResidualModel
 from armcal.calib.subset import SWARM_POSES_PER_SEAT, representative
 from armcal.calib.swarm import SwarmResult, SwarmSettings, minimize_swarm
 from armcal.calib.volumetric import AccuracyPrediction, predict_from_data
-
-ALGORITHMS = ("mcso+lm", "mcso", "cso", "lm")
 
 #: Fewest training poses per seat, and how many residuals per free parameter at least.
 MIN_TRAIN_PER_SEAT = 12

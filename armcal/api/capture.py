@@ -17,6 +17,7 @@ from armcal.acquisition.journal import Journal, session_to_resume
 from armcal.acquisition.journal import reidentify as reidentify_session
 from armcal.acquisition.operator import InstructionListener
 from armcal.acquisition.runner import AcquisitionRunner, ProgressCallback, RunResult
+from armcal.api.defaults import DEFAULT_CEILING_FACTOR
 from armcal.api.sources import Source
 from armcal.base.errors import ConfigError, IdentificationError, NoAnswerError
 from armcal.calib.identify import IdentifySettings, check_pose_counts
@@ -24,11 +25,6 @@ from armcal.calib.posedata import PoseData
 from armcal.calib.profile import ArmProfile
 from armcal.drivers.base import EncoderSource
 from armcal.events import CaptureEvents, Emitter
-
-#: A target asked for without a value (um, 2 sigma).
-DEFAULT_TARGET_UM = 8.0
-#: With a target and no ``max_poses``, the ceiling is this many times the least poses.
-DEFAULT_CEILING_FACTOR = 4
 
 
 def capture_settings(

@@ -10,9 +10,6 @@ import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
-
-import numpy as np
 
 from armcal.acquisition.capture import CaptureSettings
 from armcal.acquisition.guidance import GuidanceSettings
@@ -35,20 +32,17 @@ from armcal.api.capture import (
 )
 from armcal.api.finish import Finished, Outputs, finish, finish_verification
 from armcal.api.identification import StageCallback, identify
+from armcal.api.recorded import objective_mm
 from armcal.api.sources import Source
 from armcal.api.verdict import Tolerances, Verdict, judge
 from armcal.base.errors import Cancelled, ConfigError
 from armcal.calib.identify import Identification, IdentifySettings
-from armcal.calib.objective import objective
 from armcal.calib.plausibility import check_references
 from armcal.calib.posedata import PoseData
 from armcal.calib.posefile import read_poses
 from armcal.calib.profile import ArmProfile
 from armcal.calib.residuals import LengthReference
-from armcal.change import Comparison, check_comparable
-from armcal.change import compare as compare_records
 from armcal.events import Emitter
-from armcal.records import Record, Records
 
 
 @dataclass(frozen=True)
@@ -81,12 +75,12 @@ class Calibration:
     def truth_f_mm(self) -> float | None:
         """F of a simulated arm's true parameters on the poses (the noise floor), else None."""
         truth = self.acquired.truth
-        return None if truth is None else _f(truth, self.data)
+        return None if truth is None else objective_mm(truth, self.data)
 
     @property
     def identified_f_mm(self) -> float:
         """F of the identified parameters on every captured pose."""
-        return _f(self.identification.parameters, self.data)
+        return objective_mm(self.identification.parameters, self.data)
 
 
 def solve(
@@ -343,52 +337,3 @@ def verify(
         emitter=emitter,
     )
     return Verified(outcome, finished, acquired)
-
-
-def history(arm: str | None = None, db: str | Path | None = None) -> list[Record]:
-    """The recorded calibrations and verifications, oldest first (of ``arm`` only, if given);
-    ``db`` None: ``$ARMCAL_DB``, else the user's data directory."""
-    with Records(db, create=False) as records:  # nothing recorded yet: none, nothing made
-        return records.list(arm)
-
-
-@dataclass(frozen=True)
-class Compared:
-    """Two records compared: every parameter's change against its limit, whether the arm
-    changed (:class:`armcal.change.Comparison`), and F of each record's parameters on its own
-    and on the other's poses (mm; None where a record keeps no poses)."""
-
-    comparison: Comparison
-    f_mm: dict[str, float | None]
-
-    def to_dict(self) -> dict[str, Any]:
-        c = self.comparison
-        return {
-            "a": c.old.id,
-            "b": c.new.id,
-            "changes": c.changes,
-            "limits": c.limits,
-            "f_mm": self.f_mm,
-            **c.to_dict(),
-        }
-
-
-def compare(a: int, b: int, db: str | Path | None = None) -> Compared:
-    """Record ``a`` against record ``b`` (ids of :func:`history`).
-
-    :raises ConfigError: no such record, or two of another kind or arm.
-    """
-    with Records(db, create=False) as records:
-        old, new = records.get(a), records.get(b)
-    check_comparable(old, new)
-    comparison = compare_records(old, new)
-    f_mm: dict[str, float | None] = {}
-    for params_of, first in (("A", old), ("B", new)):
-        for poses_of, second in (("A", old), ("B", new)):
-            f = None if second.poses is None else _f(first.parameters, second.poses)
-            f_mm[f"params_{params_of}_on_poses_{poses_of}_mm"] = f
-    return Compared(comparison, f_mm)
-
-
-def _f(parameters: np.ndarray, poses: PoseData) -> float:
-    return float(objective(parameters, poses)[0])

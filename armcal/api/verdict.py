@@ -13,13 +13,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+from armcal.api.defaults import TOL_LENGTH_MM, TOL_POINT_MM
 from armcal.calib.identify import Identification
 from armcal.calib.profile import ArmProfile
 from armcal.calib.verification import check_tolerances
-
-#: Default maximum permissible errors (mm): a few times the simulated arm's seat noise.
-TOL_POINT_MM = 0.025
-TOL_LENGTH_MM = 0.025
 
 
 @dataclass(frozen=True)

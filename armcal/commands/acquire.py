@@ -14,12 +14,11 @@ import sys
 import threading
 from collections.abc import Iterator
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from armcal import api
 from armcal.acquisition.capture import MAX_POSES_PER_SEAT, CaptureSettings
-from armcal.acquisition.guidance import GuidanceSettings
 from armcal.acquisition.runner import AcquisitionRunner, RunResult
-from armcal.api import Acquired
 from armcal.base import exit_status
 from armcal.base.errors import ConfigError
 from armcal.base.outputs import CommandFiles
@@ -40,6 +39,9 @@ from armcal.commands.output_options import add_events_option, job_emitter, repor
 from armcal.commands.source_options import add_source_options, source_config
 from armcal.events import Emitter
 from armcal.sim_fixtures.device import OPERATOR_HOLD_S, OPERATOR_MOVE_S, OPERATOR_TRANSIT_S
+
+if TYPE_CHECKING:
+    from armcal.api import Acquired
 
 
 def register(parser: argparse.ArgumentParser) -> None:
@@ -192,7 +194,7 @@ def acquire(args: argparse.Namespace, profile: ArmProfile, emitter: Emitter) -> 
     settings = capture_settings(args)
     lengths = lengths_dict(args.length)
     refs = tuple(LengthReference(a, b, mm) for (a, b), mm in lengths.items())
-    guidance = GuidanceSettings(target_um=args.target_um, lengths=refs)
+    guidance = api.GuidanceSettings(target_um=args.target_um, lengths=refs)
     with (
         encoder_source(args, settings, lengths, profile) as source,
         telling_interrupt(args.journal),

@@ -5,13 +5,16 @@ from __future__ import annotations
 
 import argparse
 import sys
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from armcal.api import Outputs, check_outputs
+from armcal import api
 from armcal.base.errors import ConfigError
 from armcal.base.inputfiles import read_toml
 from armcal.commands.common import file_path, number_in
 from armcal.events import Emitter, Event, EventCallback, human_text, json_lines
+
+if TYPE_CHECKING:
+    from armcal.api import Outputs
 
 
 def add_output_options(parser: argparse.ArgumentParser) -> None:
@@ -53,8 +56,8 @@ def outputs_from(args: argparse.Namespace, parameter_file: str | None) -> Output
     """The job's outputs, checked before the work (:func:`armcal.api.check_outputs`); a
     default records database that cannot be written is a warning on stderr. (``armcal tui``
     has ``--db`` of these options only.)"""
-    outputs, warning = check_outputs(
-        Outputs(
+    outputs, warning = api.check_outputs(
+        api.Outputs(
             parameter_file,
             getattr(args, "report", None),
             args.db,

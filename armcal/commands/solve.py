@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import argparse
+from typing import TYPE_CHECKING
 
 from armcal import api
-from armcal.api import Finished, Verdict
 from armcal.base import exit_status
 from armcal.base.figures import figure
 from armcal.base.outputs import CommandFiles
-from armcal.calib.identify import ALGORITHMS, Identification, IdentifySettings
+from armcal.calib.algorithms import ALGORITHMS
 from armcal.calib.residuals import LengthReference
 from armcal.calib.swarm import SwarmSettings
 from armcal.commands.common import (
@@ -27,6 +27,10 @@ from armcal.commands.common import (
 )
 from armcal.commands.output_options import add_output_options, job_emitter, outputs_from
 from armcal.events import Emitter
+
+if TYPE_CHECKING:
+    from armcal.api import Finished, IdentifySettings, Verdict
+    from armcal.calib.identify import Identification
 
 
 def register(parser: argparse.ArgumentParser) -> None:
@@ -76,7 +80,7 @@ def identify_options(
 ) -> tuple[tuple[LengthReference, ...], IdentifySettings]:
     """The length references and identification settings the options ask for."""
     lengths = tuple(LengthReference(a, b, mm) for (a, b), mm in lengths_dict(args.length).items())
-    settings = IdentifySettings(
+    settings = api.IdentifySettings(
         algorithm=args.algo,
         seed=args.seed,
         holdout_fraction=args.holdout,

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -36,7 +37,9 @@ from armcal.commands.common import (
 )
 from armcal.commands.output_options import outputs_from
 from armcal.commands.solve import add_identify_options, identify_options
-from armcal.tui.session import Session
+
+if TYPE_CHECKING:
+    from armcal.tui.session import Session
 
 
 def register(parser: argparse.ArgumentParser) -> None:
@@ -84,6 +87,8 @@ def display_parameters(args: argparse.Namespace, profile: ArmProfile) -> np.ndar
 
 
 def run(args: argparse.Namespace) -> int:
+    from armcal.tui.session import Session  # the screens load textual: not for --help
+
     profile = profile_from(args)
     lengths, identify_settings = identify_options(args)
     settings = capture_settings(args)

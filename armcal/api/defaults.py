@@ -1,0 +1,12 @@
+"""The workflow's default figures, in a module that imports nothing: the command line's parsers
+print them in ``--help`` without loading the workflow (``bench/startup.py``)."""
+
+#: Encoders with no good sample this long after the open never answered (s).
+DEFAULT_ANSWER_TIMEOUT_S = 10.0
+#: A target asked for without a value (um, 2 sigma).
+DEFAULT_TARGET_UM = 8.0
+#: With a target and no ``max_poses``, the ceiling is this many times the least poses.
+DEFAULT_CEILING_FACTOR = 4
+#: Default maximum permissible errors (mm): a few times the simulated arm's seat noise.
+TOL_POINT_MM = 0.025
+TOL_LENGTH_MM = 0.025
