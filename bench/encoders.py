@@ -36,7 +36,7 @@ from armcal.base.blas import limit_blas_threads
 from armcal.drivers import modbus_codec as mb
 from armcal.drivers.can_source import CanEncoderSource
 from armcal.drivers.serial_source import ModbusEncoderSource
-from armcal.sim_fixtures.device import SimulatedDevice
+from armcal.sim_fixtures.device import SimulatedDevice, SimulatorSettings
 
 
 def thread_cpu_s(*threads: threading.Thread) -> float:
@@ -70,7 +70,7 @@ def busy_cores(count: int) -> Iterator[None]:
 
 def bench_can(seconds: float, sync_hz: float) -> dict:
     with (
-        SimulatedDevice("can") as device,
+        SimulatedDevice(SimulatorSettings("can")) as device,
         CanEncoderSource(**device.driver_kwargs, sync_rate_hz=sync_hz) as source,
     ):
         assert device.pid is not None
@@ -118,7 +118,9 @@ def bench_can(seconds: float, sync_hz: float) -> dict:
 
 def bench_modbus(seconds: float, baudrate: int = 115200) -> dict:
     with (
-        SimulatedDevice("serial", counts_per_rev=1 << 17, baudrate=baudrate) as device,
+        SimulatedDevice(
+            SimulatorSettings("serial", counts_per_rev=1 << 17, baudrate=baudrate)
+        ) as device,
         ModbusEncoderSource(**device.driver_kwargs) as source,  # parity N: a pty has none;
     ):  # the emulated timing counts 11 bits a character
         source.read(1.0)

@@ -103,7 +103,10 @@ async def guided_tui_run(folder: Path) -> dict:
     capture = api.capture_settings(SEATS, 20, target_um=api.DEFAULT_TARGET_UM, simulated=True)
     journal = folder / "params.journal.json"
     start_s = time.monotonic()
-    with api.simulated_source(profile, capture, lengths_mm=LENGTHS, move_s=0.15, hold_s=0.3) as src:
+    operator = api.SimulatorSettings(
+        lengths_mm=tuple((a, b, mm) for (a, b), mm in LENGTHS.items()), move_s=0.15, hold_s=0.3
+    )
+    with api.simulated_source(profile, capture, operator) as src:
         session = Session(
             source=src,
             profile=profile,

@@ -22,7 +22,7 @@ from typing import TypeVar
 
 from armcal.base.blas import limit_blas_threads
 from armcal.drivers.scan import scan_can, scan_modbus
-from armcal.sim_fixtures.device import SimulatedDevice
+from armcal.sim_fixtures.device import SimulatedDevice, SimulatorSettings
 
 RESULTS = Path(__file__).parent / "results" / "scan.json"
 
@@ -45,7 +45,7 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args()
     figures: dict[str, object] = {"load_average": os.getloadavg()[0]}
-    with SimulatedDevice("can") as device:
+    with SimulatedDevice(SimulatorSettings("can")) as device:
         kwargs = device.driver_kwargs
         times, can_scan = _timed(
             lambda: scan_can(kwargs["interface"], kwargs["channel"]), args.repeats
@@ -56,7 +56,7 @@ def main() -> None:
         f" (min {min(times):.2f}, max {max(times):.2f}), nodes found {found}"
     )
     figures["can"] = {"interface": kwargs["interface"], "seconds": times, "found": found}
-    with SimulatedDevice("serial", baudrate=115200) as device:
+    with SimulatedDevice(SimulatorSettings("serial", baudrate=115200)) as device:
         kwargs = device.driver_kwargs
         line = {k: kwargs[k] for k in ("port", "baudrate", "parity")}
         times, modbus_scan = _timed(lambda: scan_modbus(**line), max(1, args.repeats // 2))

@@ -29,7 +29,7 @@ import sys
 import tempfile
 import threading
 import time
-from collections.abc import Iterable, Iterator, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -116,8 +116,8 @@ def vcan_available(channel: str = "vcan0") -> bool:
 class SimulatedDevice:
     """Context manager: the simulated encoders running in a child process.
 
-    The keyword arguments are those of :class:`SimulatorSettings` (``lengths_mm`` as a mapping
-    ``{(seat, seat): mm}``; ``counts_per_rev`` None: :data:`SIM_COUNTS_PER_REV`).
+    ``settings`` are handed to the child as they are (the command line's options, or
+    :func:`armcal.api.simulated_source`'s, build them once).
 
     Inside the block: ``backend`` and ``driver_kwargs`` (for :func:`armcal.drivers.open_source`),
     ``truth`` (the arm's true parameters, (27,)), ``pid``, and :meth:`tell_operator`.
@@ -125,41 +125,9 @@ class SimulatedDevice:
     :raises DriverInitError: the child did not start (its messages are on stderr).
     """
 
-    def __init__(
-        self,
-        transport: str = "can",
-        *,
-        seats: Sequence[str] = ("A",),
-        poses_per_seat: int = 40,
-        lengths_mm: Mapping[tuple[str, str], float] | None = None,
-        profile_path: str | None = None,
-        seed: int = 0,
-        move_s: float = OPERATOR_MOVE_S,
-        hold_s: float = OPERATOR_HOLD_S,
-        transit_s: float = OPERATOR_TRANSIT_S,
-        faults_path: str | None = None,
-        counts_per_rev: int | None = None,
-        interface: str | None = None,
-        channel: str | None = None,
-        baudrate: int | None = None,
-    ) -> None:
-        _schedule(transport, faults_path)  # a bad file is bad input, here, not a dead child
-        self.settings = SimulatorSettings(
-            transport=transport,
-            seats=tuple(seats),
-            poses_per_seat=poses_per_seat,
-            lengths_mm=tuple((a, b, float(mm)) for (a, b), mm in (lengths_mm or {}).items()),
-            profile_path=profile_path,
-            seed=seed,
-            move_s=move_s,
-            hold_s=hold_s,
-            transit_s=transit_s,
-            faults_path=faults_path,
-            counts_per_rev=counts_per_rev or SIM_COUNTS_PER_REV,
-            interface=interface,
-            channel=channel,
-            baudrate=baudrate or 0,
-        )
+    def __init__(self, settings: SimulatorSettings) -> None:
+        _schedule(settings.transport, settings.faults_path)  # a bad file: bad input, here
+        self.settings = settings
         self.backend = ""
         self.driver_kwargs: dict[str, Any] = {}
         self.truth = np.zeros(0)

@@ -119,7 +119,7 @@ def test_calibrate_takes_a_bar_length_for_real_encoders(profile):
     argv += ["--seats", "A,B", "--length", "A-B=300", "--out", "params.toml"]
     args = cli.build_parser(argv).parse_args(argv)
     settings = capture_settings(args)
-    with encoder_source(args, settings, {("A", "B"): 300.0}, profile) as source:
+    with encoder_source(args, settings, profile) as source:
         assert source.backend == "can" and source.kwargs["channel"] == "bar"
         assert source.truth is None
 

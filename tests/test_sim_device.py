@@ -17,7 +17,7 @@ from encoder_helpers import ctrl_c_as_in_a_terminal
 
 from armcal.base.errors import DriverError
 from armcal.drivers import open_source
-from armcal.sim_fixtures.device import SimulatedDevice, _follow_instructions
+from armcal.sim_fixtures.device import SimulatedDevice, SimulatorSettings, _follow_instructions
 
 ROOT = Path(__file__).resolve().parents[1]
 #: Seconds a child gets to start (imports, building the arm) or to go away.
@@ -44,7 +44,8 @@ def wait_gone(pid: int) -> bool:
 
 @pytest.mark.parametrize("transport", ["can", "serial"])
 def test_the_driver_reads_the_child_like_hardware(transport):
-    with SimulatedDevice(transport, seats=("A", "B"), lengths_mm={("A", "B"): 300.0}) as device:
+    placed = SimulatorSettings(transport, seats=("A", "B"), lengths_mm=(("A", "B", 300.0),))
+    with SimulatedDevice(placed) as device:
         assert device.pid is not None and not gone(device.pid)
         assert device.truth.shape == (27,)
         with open_source(device.backend, **device.driver_kwargs) as source:
@@ -78,7 +79,10 @@ def test_instructions_reach_the_motion_one_json_line_each(capsys):
 
 
 def test_the_child_is_reaped_when_the_block_raises():
-    with pytest.raises(RuntimeError, match="boom"), SimulatedDevice("can") as device:
+    with (
+        pytest.raises(RuntimeError, match="boom"),
+        SimulatedDevice(SimulatorSettings("can")) as device,
+    ):
         pid = device.pid
         raise RuntimeError("boom")
     assert gone(pid)
@@ -87,8 +91,8 @@ def test_the_child_is_reaped_when_the_block_raises():
 PARENT = textwrap.dedent(
     """
     import sys, time
-    from armcal.sim_fixtures.device import SimulatedDevice
-    with SimulatedDevice("can") as device:
+    from armcal.sim_fixtures.device import SimulatedDevice, SimulatorSettings
+    with SimulatedDevice(SimulatorSettings("can")) as device:
         print(device.pid, flush=True)
         time.sleep(600)
     """

@@ -105,9 +105,9 @@ def test_bus_off_is_a_lost_bus_that_comes_back(sim):
 
 
 def test_the_simulated_device_uses_vcan_where_it_exists():
-    from armcal.sim_fixtures.device import SimulatedDevice
+    from armcal.sim_fixtures.device import SimulatedDevice, SimulatorSettings
 
-    with SimulatedDevice("can", channel=CHANNEL) as device:
+    with SimulatedDevice(SimulatorSettings("can", channel=CHANNEL)) as device:
         assert device.driver_kwargs == {"interface": "socketcan", "channel": CHANNEL}
         with open_source(device.backend, **device.driver_kwargs, sync_rate_hz=50) as source:
             samples = [source.read(TIMEOUT_S) for _ in range(20)]

@@ -76,6 +76,7 @@ if TYPE_CHECKING:
     from armcal.calib.profile import load_profile
     from armcal.calib.residuals import LengthReference
     from armcal.events import Emitter
+    from armcal.sim_fixtures.device import SimulatorSettings
 
 #: Each public name, and the module it is loaded from when first used.
 _HOME = {
@@ -127,6 +128,7 @@ _HOME = {
     "load_profile": "armcal.calib.profile",
     "LengthReference": "armcal.calib.residuals",
     "Emitter": "armcal.events",
+    "SimulatorSettings": "armcal.sim_fixtures.device",
 }
 
 __all__ = [
@@ -148,6 +150,7 @@ __all__ = [
     "LengthReference",
     "NoAnswerError",
     "Outputs",
+    "SimulatorSettings",
     "Solved",
     "Source",
     "Stage",

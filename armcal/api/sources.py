@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import contextlib
 from collections.abc import Callable, Iterator, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -18,12 +18,7 @@ from armcal.base.errors import ConfigError, NoAnswerError
 from armcal.calib.profile import ArmProfile
 from armcal.drivers import open_source
 from armcal.drivers.base import EncoderSource
-from armcal.sim_fixtures.device import (
-    OPERATOR_HOLD_S,
-    OPERATOR_MOVE_S,
-    OPERATOR_TRANSIT_S,
-    SimulatedDevice,
-)
+from armcal.sim_fixtures.device import SimulatedDevice, SimulatorSettings
 
 
 @dataclass(frozen=True)
@@ -104,43 +99,35 @@ def hardware_source(
 def simulated_source(
     profile: ArmProfile,
     capture: CaptureSettings,
+    simulator: SimulatorSettings | None = None,
     *,
-    lengths_mm: Mapping[tuple[str, str], float] | None = None,
-    seed: int = 0,
-    transport: str = "can",
-    faults_file: str | None = None,
-    move_s: float = OPERATOR_MOVE_S,
-    hold_s: float = OPERATOR_HOLD_S,
-    transit_s: float = OPERATOR_TRANSIT_S,
     answer_timeout_s: float | None = DEFAULT_ANSWER_TIMEOUT_S,
 ) -> Iterator[Source]:
     """Simulated encoders in a child process (:class:`armcal.sim_fixtures.device.SimulatedDevice`),
-    moved by a simulated operator who serves ``capture`` (its seats, poses per seat and hold)
-    and follows the prompts' instructions, running until the block ends (``move_s``,
-    ``hold_s``, ``transit_s``: the operator's move, hold and seat-to-seat times).
+    as ``simulator`` describes them (transport, seed, bars, fault schedule, the operator's move,
+    hold and seat-to-seat times; default :class:`SimulatorSettings`), running until the block
+    ends. Its simulated operator serves ``capture`` (its seats and poses per seat, which replace
+    the settings' own) on ``profile``'s arm, and follows the prompts' instructions.
     ``answer_timeout_s`` as :func:`hardware_source`'s: a simulated device whose faults silence
     every encoder from the start never answers either.
 
     :raises ConfigError: the operator holds still no longer than the capture needs.
     """
-    if not hold_s > capture.hold_s:  # else it never holds still long enough: a hang
+    simulator = simulator or SimulatorSettings()
+    if not simulator.hold_s > capture.hold_s:  # else it never holds still long enough: a hang
         raise ConfigError(
-            f"the simulated operator holds still {hold_s:g} s (--sim-hold-s), not longer "
-            f"than the {capture.hold_s:g} s a capture needs (--hold-s): no pose could be captured"
+            f"the simulated operator holds still {simulator.hold_s:g} s (--sim-hold-s), not "
+            f"longer than the {capture.hold_s:g} s a capture needs (--hold-s): no pose could be "
+            "captured"
         )
     builtin = profile.source.startswith("builtin:")
-    with SimulatedDevice(
-        transport,
+    serving = replace(
+        simulator,
         seats=capture.seats,
         poses_per_seat=capture.poses_per_seat,
-        lengths_mm=dict(lengths_mm or {}),
         profile_path=None if builtin else profile.source,
-        seed=seed,
-        move_s=move_s,
-        hold_s=hold_s,
-        transit_s=transit_s,
-        faults_path=faults_file,
-    ) as device:
+    )
+    with SimulatedDevice(serving) as device:
         kwargs = device.driver_kwargs
         where = kwargs.get("channel") or kwargs.get("port")
         description = f"{device.backend} {where} (simulated)"

@@ -27,6 +27,7 @@ from armcal.calib.residuals import LengthReference
 from armcal.commands.common import (
     add_length_option,
     add_profile_option,
+    bars,
     decimal,
     file_path,
     integer_in,
@@ -38,7 +39,7 @@ from armcal.commands.common import (
 from armcal.commands.output_options import add_events_option, job_emitter, report_stream
 from armcal.commands.source_options import add_source_options, source_config
 from armcal.events import Emitter
-from armcal.sim_fixtures.device import OPERATOR_HOLD_S, OPERATOR_MOVE_S, OPERATOR_TRANSIT_S
+from armcal.sim_fixtures.device import SimulatorSettings
 
 if TYPE_CHECKING:
     from armcal.api import Acquired
@@ -123,16 +124,17 @@ def add_acquire_options(parser: argparse.ArgumentParser, *, journal_required: bo
     )
     sim.add_argument("--sim-seed", type=seed_type, default=0, help="seed of the simulated arm")
     operator_s = number_in(0.0, 60.0)
+    default = SimulatorSettings()
     sim.add_argument(
-        "--sim-move-s", type=operator_s, default=OPERATOR_MOVE_S, help="operator: move time"
+        "--sim-move-s", type=operator_s, default=default.move_s, help="operator: move time"
     )
     sim.add_argument(
-        "--sim-hold-s", type=operator_s, default=OPERATOR_HOLD_S, help="operator: hold time"
+        "--sim-hold-s", type=operator_s, default=default.hold_s, help="operator: hold time"
     )
     sim.add_argument(
         "--sim-transit-s",
         type=operator_s,
-        default=OPERATOR_TRANSIT_S,
+        default=default.transit_s,
         help="operator: seat-to-seat time",
     )
     sim.add_argument(
@@ -192,11 +194,10 @@ def capture_settings(args: argparse.Namespace) -> CaptureSettings:
 def acquire(args: argparse.Namespace, profile: ArmProfile, emitter: Emitter) -> Acquired:
     """Run the capture the options describe (:func:`armcal.api.acquire`)."""
     settings = capture_settings(args)
-    lengths = lengths_dict(args.length)
-    refs = tuple(LengthReference(a, b, mm) for (a, b), mm in lengths.items())
+    refs = tuple(LengthReference(a, b, mm) for (a, b), mm in lengths_dict(args.length).items())
     guidance = api.GuidanceSettings(target_um=args.target_um, lengths=refs)
     with (
-        encoder_source(args, settings, lengths, profile) as source,
+        encoder_source(args, settings, profile) as source,
         telling_interrupt(args.journal),
     ):
         done = api.acquire(
@@ -287,16 +288,29 @@ def listen_for_enter(runner: AcquisitionRunner) -> None:
     threading.Thread(target=listen, name="armcal-acquire-stdin", daemon=True).start()
 
 
+def simulator_settings(args: argparse.Namespace) -> SimulatorSettings:
+    """The simulator ``--simulate`` starts, as the options describe it (its operator serves the
+    capture: :func:`armcal.api.simulated_source` fills in the seats and the profile)."""
+    return SimulatorSettings(
+        transport=args.transport or "can",
+        lengths_mm=bars(args.length),
+        seed=args.sim_seed,
+        move_s=args.sim_move_s,
+        hold_s=args.sim_hold_s,
+        transit_s=args.sim_transit_s,
+        faults_path=args.sim_faults,
+    )
+
+
 @contextlib.contextmanager
 def encoder_source(
-    args: argparse.Namespace,
-    settings: CaptureSettings,
-    lengths: dict[tuple[str, str], float],
-    profile: ArmProfile,
+    args: argparse.Namespace, settings: CaptureSettings, profile: ArmProfile
 ) -> Iterator[api.Source]:
     """The options' encoders, or with ``--simulate`` a running simulator
-    (:func:`armcal.api.simulated_source`) whose simulated operator follows the prompts."""
-    if not args.simulate:  # real seats are where they are: lengths only matter to identify
+    (:func:`simulator_settings`, :func:`armcal.api.simulated_source`) whose simulated operator
+    follows the prompts. A ``--length`` places the simulated seats; on a real arm it only enters
+    the identification."""
+    if not args.simulate:
         backend, kwargs = source_config(args)
         described = f"{backend} from {args.config}" if args.config else None
         with api.hardware_source(
@@ -306,16 +320,8 @@ def encoder_source(
         return
     if args.config:
         raise ConfigError("--simulate makes its own encoders; it takes no --config")
+    simulator = simulator_settings(args)
     with api.simulated_source(
-        profile,
-        settings,
-        lengths_mm=lengths,
-        seed=args.sim_seed,
-        transport=args.transport or "can",
-        faults_file=args.sim_faults,
-        move_s=args.sim_move_s,
-        hold_s=args.sim_hold_s,
-        transit_s=args.sim_transit_s,
-        answer_timeout_s=args.answer_timeout_s,
+        profile, settings, simulator, answer_timeout_s=args.answer_timeout_s
     ) as source:
         yield source

@@ -31,7 +31,6 @@ from armcal.commands.acquire import (
 from armcal.commands.common import (
     add_tolerance_options,
     file_path,
-    lengths_dict,
     profile_from,
     tolerances_from,
 )
@@ -89,8 +88,7 @@ def run(args: argparse.Namespace) -> int:
     with contextlib.ExitStack() as stack:
         source = None  # --reidentify: nothing captured, no encoders opened
         if not args.reidentify:
-            lengths_mm = lengths_dict(args.length)
-            source = stack.enter_context(encoder_source(args, capture, lengths_mm, profile))
+            source = stack.enter_context(encoder_source(args, capture, profile))
             stack.enter_context(telling_interrupt(journal))
         done = api.calibrate(
             source,

@@ -150,6 +150,11 @@ def lengths_dict(items: list[tuple[tuple[str, str], float]]) -> dict[tuple[str, 
     return out
 
 
+def bars(items: list[tuple[tuple[str, str], float]]) -> tuple[tuple[str, str, float], ...]:
+    """``--length`` options as the simulator places its seats: ``(seat, seat, mm)``."""
+    return tuple((a, b, mm) for (a, b), mm in lengths_dict(items).items())
+
+
 def print_json(obj: object) -> None:
     json.dump(obj, sys.stdout, indent=2)
     sys.stdout.write("\n")

@@ -7,24 +7,23 @@ started by hand it prints the ``armcal encoders ...`` line that reads it.
 from __future__ import annotations
 
 import argparse
+from dataclasses import replace
 
 from armcal.acquisition.capture import MAX_POSES_PER_SEAT
+from armcal.commands.acquire import simulator_settings
 from armcal.commands.common import (
     add_length_option,
     add_profile_option,
     file_path,
     integer_in,
-    lengths_dict,
     number_in,
     seed_type,
 )
 from armcal.drivers.config import MAX_COUNTS_PER_REV
-from armcal.sim_fixtures.device import (
-    OPERATOR_HOLD_S,
-    OPERATOR_MOVE_S,
-    OPERATOR_TRANSIT_S,
-    SIM_COUNTS_PER_REV,
-)
+from armcal.sim_fixtures.device import SimulatorSettings
+
+#: The defaults, the simulator's own.
+DEFAULT = SimulatorSettings()
 
 
 def register(parser: argparse.ArgumentParser) -> None:
@@ -45,8 +44,8 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--counts-per-rev",
         type=integer_in(2, MAX_COUNTS_PER_REV),
-        default=SIM_COUNTS_PER_REV,
-        help=f"resolution of every encoder (default {SIM_COUNTS_PER_REV})",
+        default=DEFAULT.counts_per_rev,
+        help=f"resolution of every encoder (default {DEFAULT.counts_per_rev})",
     )
     parser.add_argument(
         "--baudrate",
@@ -58,24 +57,26 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--poses-per-seat",
         type=integer_in(1, MAX_POSES_PER_SEAT),
-        default=40,
-        help="the operator's poses in each seat (default 40)",
+        default=DEFAULT.poses_per_seat,
+        help=f"the operator's poses in each seat (default {DEFAULT.poses_per_seat})",
     )
     operator_s = number_in(0.0, 60.0)
+    times = (("--move-s", "move"), ("--hold-s", "hold"), ("--transit-s", "seat-to-seat"))
+    for option, what in times:
+        field = option[2:].replace("-", "_")  # the dest of acquire's --sim-move-s, ...
+        default = getattr(DEFAULT, field)
+        parser.add_argument(
+            option,
+            dest=f"sim_{field}",
+            type=operator_s,
+            default=default,
+            help=f"operator: {what} time ({default:g})",
+        )
     parser.add_argument(
-        "--move-s", type=operator_s, default=OPERATOR_MOVE_S, help="operator: move time"
+        "--seed", dest="sim_seed", type=seed_type, default=DEFAULT.seed, help="seed of the motion"
     )
     parser.add_argument(
-        "--hold-s", type=operator_s, default=OPERATOR_HOLD_S, help="operator: hold time"
-    )
-    parser.add_argument(
-        "--transit-s", type=operator_s, default=OPERATOR_TRANSIT_S, help="operator: seat-to-seat"
-    )
-    parser.add_argument(
-        "--seed", type=seed_type, default=0, help="seed of the simulated arm/motion"
-    )
-    parser.add_argument(
-        "--faults", type=file_path, metavar="FILE", help="TOML fault schedule ([[fault]] steps)"
+        "--faults", dest="sim_faults", type=file_path, metavar="FILE", help="fault schedule (TOML)"
     )
     parser.add_argument(
         "--duration-s",
@@ -88,19 +89,13 @@ def register(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from armcal.sim_fixtures.device import SimulatorSettings, serve
+    from armcal.sim_fixtures.device import serve
 
-    settings = SimulatorSettings(
-        transport=args.transport,
+    settings = replace(  # the options acquire --simulate shares, and this command's own
+        simulator_settings(args),
         seats=tuple(s.strip() for s in args.seats.split(",") if s.strip()),
         poses_per_seat=args.poses_per_seat,
-        lengths_mm=tuple((a, b, mm) for (a, b), mm in lengths_dict(args.length).items()),
         profile_path=args.profile,
-        seed=args.seed,
-        move_s=args.move_s,
-        hold_s=args.hold_s,
-        transit_s=args.transit_s,
-        faults_path=args.faults,
         counts_per_rev=args.counts_per_rev,
         interface=args.interface,
         channel=args.channel,

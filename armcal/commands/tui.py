@@ -31,7 +31,6 @@ from armcal.commands.acquire import (
 from armcal.commands.common import (
     add_tolerance_options,
     file_path,
-    lengths_dict,
     profile_from,
     tolerances_from,
 )
@@ -101,9 +100,7 @@ def run(args: argparse.Namespace) -> int:
     api.check_session(
         journal_path, settings, profile, new_session=args.new_session, reidentify=args.reidentify
     )
-    # a bar length places the simulated seats; on a real arm it only enters the identification
-    placed = lengths_dict(args.length)
-    with encoder_source(args, settings, placed, profile) as source:
+    with encoder_source(args, settings, profile) as source:
         session = Session(
             source=source,
             profile=profile,

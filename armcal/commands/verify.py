@@ -106,7 +106,7 @@ def run(args: argparse.Namespace) -> int:
             journal, capture, profile, new_session=args.new_session, verification=True
         )
         with (
-            encoder_source(args, capture, lengths_dict(args.length), profile) as source,
+            encoder_source(args, capture, profile) as source,
             telling_interrupt(journal),
         ):
             done = api.verify(
