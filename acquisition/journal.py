@@ -6,9 +6,10 @@ the poses rejected (duplicates, outliers) and the fault events seen. It is repla
 :func:`armcal.base.atomicfile.atomic_write_bytes` (temporary file, fsync, rename), so a crash at any
 moment leaves the previous or the new journal, never a torn one: nothing already captured is
 lost. A new run given an unfinished journal continues from it and says so; a finished one
-(its capture completed) is never reused silently: :meth:`Journal.open` refuses it unless a new
-session is asked for (the old journal is archived beside it, never deleted), and
-:func:`reidentify` reads it to identify the same poses again. A resume whose encoders' serial
+(its capture completed) is never reused silently. What a run does with the journal is decided
+once, before anything starts (:func:`plan_session`: resume, a new session, or the finished one
+identified again), and carried out when the capture begins (:meth:`SessionPlan.open`): only then
+is an old journal archived beside it, never deleted. A resume whose encoders' serial
 numbers differ from the journal's is refused: another arm.
 """
 
@@ -68,36 +69,17 @@ class Journal:
 
     @classmethod
     def open(
-        cls,
-        path: str | Path,
-        settings: CaptureSettings,
-        profile_name: str,
-        source: str,
-        *,
-        new_session: bool = False,
+        cls, path: str | Path, settings: CaptureSettings, profile_name: str, source: str
     ) -> Journal:
         """Resume the unfinished journal at ``path`` if there is one, else start one; record
-        this run. ``new_session``: archive an existing journal (:func:`archive`) and start anew.
-
-        Nothing is written until :meth:`save` (the runner saves once the source is open), but
-        the archived journal, which is moved at once.
+        this run (:func:`plan_session` with no option, carried out). Nothing is written until
+        :meth:`save` (the runner saves once the source is open).
 
         :raises DataFileError: the existing file is not a valid journal.
         :raises ConfigError: it is finished (naming ``--new-session`` and ``--reidentify``),
             belongs to another arm, or holds seats this run does not name.
         """
-        path = Path(path)
-        resumed = session_to_resume(path, settings, new_session=new_session)
-        if resumed is None:
-            journal = cls.create(path, settings, profile_name)
-        else:
-            journal = resumed
-            journal.check_resumable(settings, profile_name)
-            journal.settings = settings
-        journal.runs.append(
-            {"started_utc": utc_now(), "source": source, "poses_before": len(journal.poses)}
-        )
-        return journal
+        return plan_session(path, settings, profile_name).open(settings, profile_name, source)
 
     @property
     def resumed(self) -> bool:
@@ -328,36 +310,118 @@ def _from_doc(path: Path, doc: Mapping[str, Any]) -> Journal:
     return journal
 
 
-def session_to_resume(
+@dataclass(frozen=True)
+class SessionPlan:
+    """What a run does with the session journal at ``path``, decided once, before anything
+    starts (:func:`plan_session`), and carried out when the capture begins (:meth:`open`):
+
+    - ``"resume"``: continue the unfinished session there (or start the first one);
+    - ``"new"``: start a new session; the journal there (``found``) is archived beside it when
+      the plan is carried out, not before;
+    - ``"reidentify"``: identify the finished session ``found`` again; nothing is captured.
+    """
+
+    path: Path
+    action: str
+    #: The journal at ``path`` when the plan was made (None: there was none).
+    found: Journal | None = None
+    #: A verification's journal: a finished one names ``--new-session`` only.
+    verification: bool = False
+    #: The file ``found`` was read from (inode, mtime, size): the one a new session archives.
+    found_file: tuple[int, int, int] | None = None
+
+    def begin(self) -> SessionPlan:
+        """Carry out what comes before the capture: a ``"new"`` plan archives the journal it
+        found, if that is still the file at ``path`` (so carried out twice, it archives
+        nothing more). Returns what is left to carry out: resume what is there now.
+
+        :raises ConfigError: the old journal cannot be archived.
+        """
+        if self.action != "new":
+            return self
+        if self.found is not None and _file_of(self.path) == self.found_file:
+            archive(self.found)
+        return SessionPlan(self.path, "resume", verification=self.verification)
+
+    def open(self, settings: CaptureSettings, profile_name: str, source: str) -> Journal:
+        """Carry the plan out for a capture with ``settings`` from ``source``: :meth:`begin`
+        (a new session's predecessor archived), then resume the journal at ``path`` or start
+        one, and record this run.
+
+        :raises DataFileError: the journal at ``path`` is not a valid journal.
+        :raises ConfigError: a ``"reidentify"`` plan (it captures nothing); the journal there
+            is finished, belongs to another arm or holds seats this run does not name; the old
+            journal cannot be archived.
+        """
+        if self.action == "reidentify":
+            raise ConfigError(f"{self.path}: --reidentify identifies the session again, no capture")
+        self.begin()
+        current = read_journal(self.path) if self.path.exists() else None
+        if current is None:
+            journal = Journal.create(self.path, settings, profile_name)
+        else:
+            _refuse_finished(current, settings, verification=self.verification)
+            journal = current
+            journal.check_resumable(settings, profile_name)
+            journal.settings = settings
+        journal.runs.append(
+            {"started_utc": utc_now(), "source": source, "poses_before": len(journal.poses)}
+        )
+        return journal
+
+
+def plan_session(
     path: str | Path,
     settings: CaptureSettings,
+    profile_name: str,
     *,
     new_session: bool = False,
-    reidentify_hint: bool = True,
-) -> Journal | None:
-    """The unfinished journal at ``path`` a run with ``settings`` continues, or None: a new
-    session starts (no journal there, or ``new_session``: the old one archived first).
+    reidentify: bool = False,
+    verification: bool = False,
+) -> SessionPlan:
+    """Decide what a run with ``settings`` does with the journal at ``path`` (nothing is moved
+    or written here): with ``new_session``, a new session; with ``reidentify``, the finished
+    session identified again; otherwise the unfinished one resumed, or the first one started.
+    A finished session is never reused silently.
 
-    :raises DataFileError: the file is not a valid journal.
-    :raises ConfigError: it is finished: naming ``--new-session`` and (``reidentify_hint``: a
-        calibration's journal) ``--reidentify``.
+    :raises DataFileError: the file is not a valid journal, or ``reidentify`` and none there.
+    :raises ConfigError: it is finished and neither option is given (naming ``--new-session``
+        and, but for a ``verification``, ``--reidentify``); both options; ``reidentify`` of an
+        unfinished session or another arm's.
     """
     path = Path(path)
-    if not path.exists():
-        return None
-    journal = read_journal(path)
+    if reidentify:
+        if new_session:
+            raise ConfigError("--reidentify identifies the session's poses again: no new session")
+        return SessionPlan(path, "reidentify", _finished_session(path, profile_name))
+    found = read_journal(path) if path.exists() else None
     if new_session:
-        archive(journal)
+        return SessionPlan(path, "new", found, verification, _file_of(path))
+    if found is not None:
+        _refuse_finished(found, settings, verification=verification)
+    return SessionPlan(path, "resume", found, verification)
+
+
+def _file_of(path: Path) -> tuple[int, int, int] | None:
+    """Which file is at ``path`` (a journal is replaced, never rewritten in place)."""
+    try:
+        found = path.stat()
+    except FileNotFoundError:
         return None
+    return found.st_ino, found.st_mtime_ns, found.st_size
+
+
+def _refuse_finished(journal: Journal, settings: CaptureSettings, *, verification: bool) -> None:
+    """:raises ConfigError: ``journal`` is finished for a run with ``settings``."""
     if journal.finished_for(settings):
-        hint = " or, to calibrate, --reidentify to identify the same poses again"
-        hint = hint if reidentify_hint else ""
-        raise ConfigError(
-            f"{path}: the session of {journal.started_utc} is finished ({journal.summary()}): "
-            "pass --new-session to capture a new one (this journal is archived beside it, with "
-            f"its date){hint}"
+        hint = "" if verification else (
+            " or, to calibrate, --reidentify to identify the same poses again"
         )
-    return journal
+        raise ConfigError(
+            f"{journal.path}: the session of {journal.started_utc} is finished "
+            f"({journal.summary()}): pass --new-session to capture a new one (this journal is "
+            f"archived beside it, with its date){hint}"
+        )
 
 
 def archive(journal: Journal) -> Path:
@@ -385,7 +449,7 @@ def archive(journal: Journal) -> Path:
     raise ConfigError(f"{journal.path}: 999 archived journals of that session exist")
 
 
-def reidentify(path: str | Path, profile_name: str) -> Journal:
+def _finished_session(path: str | Path, profile_name: str) -> Journal:
     """The finished session at ``path``, to identify its poses again (nothing is captured).
 
     :raises DataFileError: no journal there, or not a valid one.

@@ -112,7 +112,7 @@ async def guided_tui_run(folder: Path) -> dict:
             profile=profile,
             display_params=profile.nominal,
             capture=capture,
-            journal_path=journal,
+            plan=api.plan_session(journal, capture, profile),
             lengths=BARS,
             identify=api.IdentifySettings(),
             out_path=folder / "params.toml",

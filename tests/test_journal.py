@@ -10,7 +10,7 @@ import pytest
 
 from armcal.acquisition import journal as journal_module
 from armcal.acquisition.capture import CapturedPose, CaptureSettings, Rejection, Stillness
-from armcal.acquisition.journal import Journal, read_journal
+from armcal.acquisition.journal import Journal, plan_session, read_journal
 from armcal.base.errors import ConfigError, DataFileError
 from armcal.calib.posefile import read_poses
 from armcal.drivers.base import FaultEvent
@@ -187,7 +187,8 @@ def test_a_new_session_archives_the_old_journal_beside_it(tmp_path):
     old = finished(path)
     before = path.read_bytes()
     for _ in range(2):  # twice in one second: two archives, neither written over
-        fresh = Journal.open(path, SETTINGS, "table1", "can virtual", new_session=True)
+        plan = plan_session(path, SETTINGS, "table1", new_session=True)
+        fresh = plan.open(SETTINGS, "table1", "can virtual")
         assert fresh.poses == [] and not fresh.resumed
         fresh.save()
     stamp = old.started_utc.replace("-", "").replace(":", "")
@@ -196,16 +197,41 @@ def test_a_new_session_archives_the_old_journal_beside_it(tmp_path):
     assert (tmp_path / f"session.{stamp}.json").read_bytes() == before
 
 
+def test_a_new_session_is_only_decided_until_it_is_carried_out(tmp_path):
+    """Deciding moves nothing; carrying out archives the old journal; carried out again (the
+    TUI's capture screen, left and entered again) the plan continues the session it began."""
+    path = tmp_path / "session.json"
+    finished(path)
+    before = path.read_bytes()
+    plan = plan_session(path, SETTINGS, "table1", new_session=True)
+    assert plan.action == "new" and path.read_bytes() == before
+    assert [p.name for p in tmp_path.iterdir()] == ["session.json"]
+
+    fresh = plan.open(SETTINGS, "table1", "can virtual")
+    fresh.add_pose(pose("A", 0))
+    fresh.save()
+    (archived,) = (p for p in tmp_path.iterdir() if p.name != "session.json")
+    assert archived.read_bytes() == before
+
+    again = plan.open(SETTINGS, "table1", "can virtual")
+    assert len(again.poses) == 1 and again.resumed  # the new session, not archived in turn
+    assert len(list(tmp_path.iterdir())) == 2
+
+
 def test_reidentify_reads_a_finished_session_only(tmp_path):
     path = tmp_path / "session.json"
     old = finished(path)
-    again = journal_module.reidentify(path, "table1")
+    plan = plan_session(path, SETTINGS, "table1", reidentify=True)
+    assert plan.action == "reidentify" and plan.found is not None
+    again = plan.found
     assert again.poses == old.poses and again.pose_data().digest() == old.pose_data().digest()
     with pytest.raises(ConfigError, match="a journal of arm 'table1'"):
-        journal_module.reidentify(path, "table2")
+        plan_session(path, SETTINGS, "table2", reidentify=True)
     filled(tmp_path / "part.json")
     with pytest.raises(ConfigError, match="not finished"):
-        journal_module.reidentify(tmp_path / "part.json", "table1")
+        plan_session(tmp_path / "part.json", SETTINGS, "table1", reidentify=True)
+    with pytest.raises(ConfigError, match="no capture"):
+        plan.open(SETTINGS, "table1", "can virtual")
 
 
 def test_a_resume_with_other_encoder_serials_is_refused(tmp_path):

@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 
 from encoder_helpers import no_leaks  # noqa: F401 - autouse
+from tui_helpers import captured_journal
 
 from armcal import cli
 from armcal.acquisition.journal import read_journal
@@ -85,3 +86,16 @@ def test_a_resume_on_another_arms_encoders_is_refused(tmp_path, capsys):
 def test_reidentify_needs_a_session(tmp_path, capsys):
     assert _calibrate(tmp_path, "--reidentify") == 2
     assert "p.journal.json" in capsys.readouterr().err
+
+
+def test_a_new_session_refused_before_it_began_keeps_the_old_journal(tmp_path, profile, capsys):
+    """The plan is decided before the simulator starts, the journal archived only as the capture
+    begins: a run refused in between (the simulated operator holds still too briefly) leaves
+    the finished session where it was (it was archived by the check before)."""
+    journal = tmp_path / "p.journal.json"
+    captured_journal(journal, profile, 14, seats=("A", "B"))
+    before = journal.read_bytes()
+    assert _calibrate(tmp_path, "--new-session", "--sim-hold-s", "0.05") == 2
+    assert "the simulated operator holds still 0.05 s" in capsys.readouterr().err
+    assert journal.read_bytes() == before
+    assert [p.name for p in tmp_path.iterdir()] == ["p.journal.json"]

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from armcal.acquisition.capture import CapturedPose, CaptureSettings, Stillness
-from armcal.acquisition.journal import Journal
+from armcal.acquisition.journal import Journal, plan_session
 from armcal.api import Source
 from armcal.calib.identify import IdentifySettings
 from armcal.drivers import EncoderSource, open_source
@@ -57,12 +57,15 @@ def make_session(
         return open_source("can", interface="virtual", channel=channel, counts_per_rev=CPR, **LIGHT)
 
     opener = opener or (no_encoders if channel is None else on_channel)
+    journal = changes.pop("journal_path", folder / "session.json")
+    again = changes.pop("reidentify", False)
+    capture = changes.get("capture", CaptureSettings())
     fields = {
         "source": Source("can", {}, source_name or f"can {channel}", opener=opener),
         "profile": profile,
         "display_params": profile.nominal,
-        "capture": CaptureSettings(),
-        "journal_path": folder / "session.json",
+        "capture": capture,
+        "plan": plan_session(journal, capture, profile.name, reidentify=again),
         "lengths": (),
         "identify": IdentifySettings(algorithm="lm"),
         "out_path": folder / "params.toml",

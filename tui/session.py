@@ -21,6 +21,7 @@ import numpy as np
 from armcal.acquisition.capture import CaptureSettings
 from armcal.acquisition.giveup import GiveUpRule
 from armcal.acquisition.guidance import GuidanceSettings
+from armcal.acquisition.journal import SessionPlan
 from armcal.acquisition.runner import ProgressCallback, never_answered
 from armcal.api import Acquisition, Source, Tolerances
 from armcal.calib.identify import IdentifySettings
@@ -41,7 +42,11 @@ class Session:
     #: Parameters (27,) of the live tip and single-point error (nominal or ``--params``).
     display_params: np.ndarray
     capture: CaptureSettings
-    journal_path: Path
+    #: What the capture does with the journal (:func:`armcal.api.plan_session`), decided by
+    #: ``armcal tui`` before its encoders were set up and begun once they were
+    #: (:meth:`SessionPlan.begin`: a new session's old journal archived); the capture screen
+    #: resumes it (or starts the session), the identify screen identifies it.
+    plan: SessionPlan
     lengths: tuple[LengthReference, ...]
     identify: IdentifySettings
     #: Parameter file the calibrate screen writes.
@@ -54,8 +59,16 @@ class Session:
     db: Path | str | None = None
     #: False: the database cannot be written (``armcal tui`` warned of it): results unrecorded.
     record: bool = True
-    #: ``--reidentify``: the journal is a finished session, identified again (nothing captured).
-    reidentify: bool = False
+
+    @property
+    def journal_path(self) -> Path:
+        return self.plan.path
+
+    @property
+    def reidentify(self) -> bool:
+        """``--reidentify``: the journal is a finished session, identified again (nothing
+        captured)."""
+        return self.plan.action == "reidentify"
 
     @property
     def source_name(self) -> str:
@@ -84,7 +97,7 @@ def new_acquisition(
         session.source,
         session.profile,
         session.capture,
-        session.journal_path,
+        session.plan,
         emitter=emitter,
         display_params=session.display_params,
         listeners=(progress,),

@@ -27,14 +27,15 @@ from typing import TYPE_CHECKING, Any
 if TYPE_CHECKING:
     from armcal.acquisition.capture import CaptureSettings
     from armcal.acquisition.guidance import GuidanceSettings
+    from armcal.acquisition.journal import SessionPlan
     from armcal.api.capture import (
         Acquired,
         Acquisition,
         acquire,
         capture_settings,
         check_capture_plan,
-        check_session,
         default_journal,
+        plan_session,
         session_of,
     )
     from armcal.api.defaults import (
@@ -86,13 +87,14 @@ _HOME = {
     "TOL_LENGTH_MM": "armcal.api.defaults",
     "TOL_POINT_MM": "armcal.api.defaults",
     "CaptureSettings": "armcal.acquisition.capture",
+    "SessionPlan": "armcal.acquisition.journal",
     "GuidanceSettings": "armcal.acquisition.guidance",
     "Acquired": "armcal.api.capture",
     "Acquisition": "armcal.api.capture",
     "acquire": "armcal.api.capture",
     "capture_settings": "armcal.api.capture",
     "check_capture_plan": "armcal.api.capture",
-    "check_session": "armcal.api.capture",
+    "plan_session": "armcal.api.capture",
     "default_journal": "armcal.api.capture",
     "session_of": "armcal.api.capture",
     "Finished": "armcal.api.finish",
@@ -150,6 +152,7 @@ __all__ = [
     "LengthReference",
     "NoAnswerError",
     "Outputs",
+    "SessionPlan",
     "SimulatorSettings",
     "Solved",
     "Source",
@@ -162,7 +165,6 @@ __all__ = [
     "capture_settings",
     "check_capture_plan",
     "check_outputs",
-    "check_session",
     "check_verification_plan",
     "compare",
     "default_journal",
@@ -176,6 +178,7 @@ __all__ = [
     "limit_blas_threads",
     "load_profile",
     "parameter_file",
+    "plan_session",
     "session_of",
     "simulated_source",
     "solve",

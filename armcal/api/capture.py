@@ -13,8 +13,8 @@ import numpy as np
 
 from armcal.acquisition.capture import CaptureEvent, CaptureMachine, CaptureSettings, Progress
 from armcal.acquisition.guidance import GuidanceSettings, Guide, ProcessForecast
-from armcal.acquisition.journal import Journal, session_to_resume
-from armcal.acquisition.journal import reidentify as reidentify_session
+from armcal.acquisition.journal import Journal, SessionPlan
+from armcal.acquisition.journal import plan_session as journal_plan
 from armcal.acquisition.operator import InstructionListener
 from armcal.acquisition.runner import AcquisitionRunner, ProgressCallback, RunResult
 from armcal.api.defaults import DEFAULT_CEILING_FACTOR
@@ -71,7 +71,7 @@ def check_capture_plan(capture: CaptureSettings, identify: IdentifySettings) -> 
         raise ConfigError(f"--seats/--poses-per-seat/--holdout: {err}") from None
 
 
-def check_session(
+def plan_session(
     journal_path: str | Path,
     capture: CaptureSettings,
     profile: ArmProfile,
@@ -79,26 +79,41 @@ def check_session(
     new_session: bool = False,
     reidentify: bool = False,
     verification: bool = False,
-) -> None:
-    """Refuse, before any capture (before a simulator starts or a screen opens), a run that
-    would reuse a finished session silently: ``calibrate``, ``tui`` and ``verify`` decide
-    here alike. A finished journal needs ``new_session`` (it is archived beside it now, and a
-    new session captured) or, for a calibration, ``reidentify`` (its poses identified again);
-    an unfinished one is resumed.
+) -> SessionPlan:
+    """Decide, once and before any capture (before a simulator starts or a screen opens), what
+    the run does with its journal: ``calibrate``, ``tui``, ``acquire`` and ``verify`` decide
+    here alike. An unfinished session is resumed; a finished one needs ``new_session`` (a new
+    session: the journal is archived beside it when the capture begins) or, for a
+    calibration, ``reidentify`` (its poses identified again). Nothing is moved here; the jobs
+    take the plan as their ``journal_path`` and carry it out.
 
     :raises ConfigError: a finished session and neither option (naming them; a verification's
         journal names ``--new-session`` only), both options, ``reidentify`` of an unfinished
         session or another arm's.
     :raises DataFileError: no journal to identify again, or a malformed one.
     """
-    if reidentify:
-        if new_session:
-            raise ConfigError("--reidentify identifies the session's poses again: no new session")
-        reidentify_session(journal_path, profile.name)
-        return
-    session_to_resume(
-        journal_path, capture, new_session=new_session, reidentify_hint=not verification
+    return journal_plan(
+        journal_path,
+        capture,
+        profile.name,
+        new_session=new_session,
+        reidentify=reidentify,
+        verification=verification,
     )
+
+
+def planned(
+    journal_path: str | Path | SessionPlan,
+    capture: CaptureSettings,
+    profile: ArmProfile,
+    *,
+    verification: bool = False,
+) -> SessionPlan:
+    """``journal_path``'s plan: itself when it is one, else the journal there resumed (or the
+    first session started; a finished one refused)."""
+    if isinstance(journal_path, SessionPlan):
+        return journal_path
+    return plan_session(journal_path, capture, profile, verification=verification)
 
 
 def session_of(journal: Journal, *, reidentified: bool) -> str:
@@ -140,10 +155,11 @@ class Acquired:
 
 
 class Acquisition:
-    """One capture set up: the journal opened (resumed when it exists), the machine holding its
-    poses, the runner ready for a UI's requests (:attr:`runner`: ``confirm_seat``, ``undo_last``,
-    ...); :meth:`run` captures. What runs threads (the guide's forecasts, the operators'
-    listeners) lives only inside :meth:`run`.
+    """One capture set up: the journal opened (``journal_path``'s :class:`SessionPlan` carried
+    out: a path's journal resumed when it exists, a new session's predecessor archived now), the
+    machine holding its poses, the runner ready for a UI's requests (:attr:`runner`:
+    ``confirm_seat``, ``undo_last``, ...); :meth:`run` captures. What runs threads (the
+    guide's forecasts, the operators' listeners) lives only inside :meth:`run`.
 
     ``cancel`` ends the capture when set (the runner's ``stop`` sets it too); ``listeners`` get
     the runner's progress callbacks (``(snapshot, capture events)``, on the runner's thread)
@@ -158,25 +174,23 @@ class Acquisition:
         source: Source,
         profile: ArmProfile,
         settings: CaptureSettings,
-        journal_path: str | Path,
+        journal_path: str | Path | SessionPlan,
         *,
         emitter: Emitter | None = None,
         display_params: np.ndarray | None = None,
         listeners: Sequence[ProgressCallback] = (),
         guidance: GuidanceSettings | None = None,
         cancel: threading.Event | None = None,
-        new_session: bool = False,
     ) -> None:
         self.source = source
         self.profile = profile
         self.settings = settings
-        self.journal_path = journal_path
+        plan = planned(journal_path, settings, profile)
+        self.journal_path = plan.path
         self.emitter = emitter or Emitter(None, "acquire")
         self.guidance = guidance or GuidanceSettings()
         self.listeners = tuple(listeners)
-        self.journal = Journal.open(
-            journal_path, settings, profile.name, source.description, new_session=new_session
-        )
+        self.journal = plan.open(settings, profile.name, source.description)
         tell_session(self.emitter, self.journal, "resumed" if self.journal.resumed else "new")
         self.machine = CaptureMachine(
             settings,
@@ -280,14 +294,11 @@ def tell_session(emitter: Emitter, journal: Journal, state: str) -> None:
     )
 
 
-def reacquired(
-    journal_path: str | Path, profile: ArmProfile, emitter: Emitter, truth: np.ndarray | None
-) -> Acquired:
-    """A finished session's poses as they were captured, to identify them again.
-
-    :raises DataFileError, ConfigError: no such journal, another arm's, or unfinished.
-    """
-    journal = reidentify_session(journal_path, profile.name)
+def reacquired(plan: SessionPlan, emitter: Emitter, truth: np.ndarray | None) -> Acquired:
+    """The poses of the finished session a ``"reidentify"`` plan found
+    (:func:`plan_session`), as they were captured, to identify them again."""
+    journal = plan.found
+    assert plan.action == "reidentify" and journal is not None, plan
     tell_session(emitter, journal, "reidentified")
     result = RunResult(
         complete=True,
@@ -304,7 +315,7 @@ def acquire(
     source: Source,
     profile: ArmProfile,
     settings: CaptureSettings,
-    journal_path: str | Path,
+    journal_path: str | Path | SessionPlan,
     *,
     emitter: Emitter | None = None,
     display_params: np.ndarray | None = None,
@@ -312,7 +323,6 @@ def acquire(
     listeners: Sequence[ProgressCallback] = (),
     guidance: GuidanceSettings | None = None,
     cancel: threading.Event | None = None,
-    new_session: bool = False,
 ) -> Acquired:
     """Capture poses until every seat is full, the target is reached, ``cancel`` is set or
     Ctrl-C (:class:`Acquisition`; ``controls(runner)`` is called before the run starts, for a UI
@@ -333,7 +343,6 @@ def acquire(
         listeners=listeners,
         guidance=guidance,
         cancel=cancel,
-        new_session=new_session,
     )
     if controls is not None:
         controls(acquisition.runner)

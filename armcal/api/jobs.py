@@ -13,6 +13,7 @@ from pathlib import Path
 
 from armcal.acquisition.capture import CaptureSettings
 from armcal.acquisition.guidance import GuidanceSettings
+from armcal.acquisition.journal import SessionPlan
 from armcal.acquisition.runner import AcquisitionRunner, ProgressCallback
 from armcal.acquisition.verification import (
     VerificationOutcome,
@@ -25,8 +26,8 @@ from armcal.api.capture import (
     Acquired,
     acquire,
     check_capture_plan,
-    check_session,
     default_journal,
+    planned,
     reacquired,
     session_of,
 )
@@ -127,7 +128,7 @@ def calibrate(
     capture: CaptureSettings,
     outputs: Outputs,
     *,
-    journal_path: str | Path | None = None,
+    journal_path: str | Path | SessionPlan | None = None,
     lengths: tuple[LengthReference, ...] = (),
     settings: IdentifySettings | None = None,
     target_um: float | None = None,
@@ -138,18 +139,17 @@ def calibrate(
     listeners: Sequence[ProgressCallback] = (),
     progress: StageCallback | None = None,
     cancel: threading.Event | None = None,
-    new_session: bool = False,
-    reidentify: bool = False,
 ) -> Calibration:
     """The whole job: check the plan, capture (guided to ``target_um`` when given, else until
     every seat is full), identify, judge (``tolerances``: :func:`armcal.api.verdict.judge`),
     write the parameter file and the report, record it.
 
     ``journal_path`` None: next to the parameter file (:func:`default_journal`); a journal of
-    an interrupted run is continued, a finished one refused unless ``new_session`` (it is
-    archived, and a new session captured) or ``reidentify`` (its poses identified again,
-    nothing captured, ``source`` not used: the record says ``reidentified``). ``poses_out``:
-    also the pose file of the capture.
+    an interrupted run is continued, a finished one refused. A :class:`SessionPlan` made by
+    :func:`plan_session` instead decides it: a new session (the old journal archived as the
+    capture begins) or the finished one's poses identified again (nothing captured, ``source``
+    not used: the record says ``reidentified``). ``poses_out``: also the pose file of the
+    capture.
 
     :raises ConfigError: a plan the identification would refuse, before any capture.
     :raises Cancelled: ``cancel`` was set: the journal keeps the poses, nothing is identified.
@@ -163,10 +163,11 @@ def calibrate(
         if outputs.parameter_file is None:
             raise ConfigError("a calibration needs a parameter file or a journal to write")
         journal_path = default_journal(outputs.parameter_file)
-    check_session(journal_path, capture, profile, new_session=new_session, reidentify=reidentify)
+    plan = planned(journal_path, capture, profile)
+    reidentify = plan.action == "reidentify"
     if reidentify:
         truth = None if source is None else source.truth
-        acquired = reacquired(journal_path, profile, emitter, truth)
+        acquired = reacquired(plan, emitter, truth)
     else:
         if source is None:
             raise ConfigError("a capture needs a source of encoders")
@@ -174,16 +175,15 @@ def calibrate(
             source,
             profile,
             capture,
-            journal_path,
+            plan,
             emitter=emitter,
             controls=controls,
             listeners=listeners,
             guidance=GuidanceSettings(target_um=target_um, lengths=lengths),
             cancel=cancel,
-            new_session=new_session,
         )
     if not acquired.result.complete:
-        raise Cancelled(f"capture cancelled: {journal_path} keeps its poses; nothing identified")
+        raise Cancelled(f"capture cancelled: {plan.path} keeps its poses; nothing identified")
     if acquired.truth is not None:  # the certificate of a simulated arm says so on every page
         outputs = replace(outputs, simulated=True)
     data = acquired.data
@@ -207,7 +207,7 @@ def calibrate(
         profile,
         outputs,
         lengths=lengths,
-        journal_path=journal_path,
+        journal_path=plan.path,
         encoder_serials=acquired.encoder_serials,
         emitter=emitter,
         session=session,
@@ -252,7 +252,7 @@ def verify(
     poses: PoseData | str | Path | None = None,
     source: Source | None = None,
     capture: CaptureSettings | None = None,
-    journal_path: str | Path | None = None,
+    journal_path: str | Path | SessionPlan | None = None,
     lengths: tuple[LengthReference, ...] = (),
     tolerances: Tolerances | None = None,
     fit_journal: str | Path | None = None,
@@ -260,7 +260,6 @@ def verify(
     emitter: Emitter | None = None,
     controls: Callable[[AcquisitionRunner], None] | None = None,
     cancel: threading.Event | None = None,
-    new_session: bool = False,
 ) -> Verified:
     """Judge the parameter file ``params`` on poses in verification seats the fit did not use:
     ``poses`` (a pose file or poses), or a capture of ``capture``'s seats from ``source`` into
@@ -268,7 +267,8 @@ def verify(
     default the calibration journal next to ``params`` when there) a verification seat on a fit
     seat is warned of. Judged against ``tolerances`` (default :meth:`Tolerances.of` the
     profile); the outcome is reported and recorded (``outputs``, default: the report next to
-    ``params``). A finished verification journal is refused unless ``new_session``.
+    ``params``). A finished verification journal is refused, unless ``journal_path`` is a plan
+    for a new session (:func:`plan_session` with ``verification``).
 
     :raises ConfigError: another arm's parameter file, a plan that cannot be judged, a source
         and poses both or neither, the very poses the parameters were fitted from.
@@ -288,21 +288,21 @@ def verify(
         assert source is not None
         capture = capture or CaptureSettings(seats=("V1", "V2"), poses_per_seat=10)
         check_verification_plan(capture, lengths)
-        journal_path = journal_path or default_verify_journal(params)
-        check_session(journal_path, capture, profile, new_session=new_session, verification=True)
+        plan = planned(
+            journal_path or default_verify_journal(params), capture, profile, verification=True
+        )
         acquired = acquire(
             source,
             profile,
             capture,
-            journal_path,
+            plan,
             emitter=emitter,
             display_params=parameter_file.parameters,
             controls=controls,
             cancel=cancel,
-            new_session=new_session,
         )
         if not acquired.result.complete:
-            raise Cancelled(f"capture cancelled: {journal_path} keeps its poses; nothing judged")
+            raise Cancelled(f"capture cancelled: {plan.path} keeps its poses; nothing judged")
         data = acquired.data
     if data.digest() == parameter_file.identification.get("data_sha256"):
         raise ConfigError(

@@ -196,6 +196,9 @@ def acquire(args: argparse.Namespace, profile: ArmProfile, emitter: Emitter) -> 
     settings = capture_settings(args)
     refs = tuple(LengthReference(a, b, mm) for (a, b), mm in lengths_dict(args.length).items())
     guidance = api.GuidanceSettings(target_um=args.target_um, lengths=refs)
+    # decided once, before a simulator starts: a finished session refused, an old journal
+    # archived only as the capture begins
+    plan = api.plan_session(args.journal, settings, profile, new_session=args.new_session)
     with (
         encoder_source(args, settings, profile) as source,
         telling_interrupt(args.journal),
@@ -204,11 +207,10 @@ def acquire(args: argparse.Namespace, profile: ArmProfile, emitter: Emitter) -> 
             source,
             profile,
             settings,
-            args.journal,
+            plan,
             emitter=emitter,
             controls=None if settings.auto_seat else listen_for_enter,
             guidance=guidance,
-            new_session=args.new_session,
         )
     print_acquired(done, args.journal)
     return done

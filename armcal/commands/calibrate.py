@@ -82,9 +82,9 @@ def run(args: argparse.Namespace) -> int:
             )
     outputs = outputs_from(args, args.out)  # before the work: can it be reported, recorded?
     journal = args.journal or api.default_journal(args.out)
-    api.check_session(  # a finished session: refused before a simulator starts
+    plan = api.plan_session(  # decided here, once: a finished session refused before a
         journal, capture, profile, new_session=args.new_session, reidentify=args.reidentify
-    )
+    )  # simulator starts, an old journal archived only as the capture begins
     with contextlib.ExitStack() as stack:
         source = None  # --reidentify: nothing captured, no encoders opened
         if not args.reidentify:
@@ -95,7 +95,7 @@ def run(args: argparse.Namespace) -> int:
             profile,
             capture,
             outputs,
-            journal_path=journal,
+            journal_path=plan,
             lengths=lengths,
             settings=settings,
             target_um=args.target_um,
@@ -103,8 +103,6 @@ def run(args: argparse.Namespace) -> int:
             poses_out=args.poses_out,
             emitter=emitter,
             controls=None if capture.auto_seat else listen_for_enter,
-            new_session=args.new_session,
-            reidentify=args.reidentify,
         )
     print_acquired(done.acquired, journal)
     out = report_stream(args)

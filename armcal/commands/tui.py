@@ -96,8 +96,9 @@ def run(args: argparse.Namespace) -> int:
     journal_path = Path(args.journal or api.default_journal(args.out))
     # before the screen opens: a --db that cannot be written refused, the default warned of
     outputs = outputs_from(args, args.out)
-    # a finished session is refused (exit 2, naming the choices) before the screen opens
-    api.check_session(
+    # decided once: a finished session is refused (exit 2, naming the choices) before the
+    # screen opens; an old journal is archived only when the capture screen begins
+    plan = api.plan_session(
         journal_path, settings, profile, new_session=args.new_session, reidentify=args.reidentify
     )
     with encoder_source(args, settings, profile) as source:
@@ -106,7 +107,7 @@ def run(args: argparse.Namespace) -> int:
             profile=profile,
             display_params=display,
             capture=settings,
-            journal_path=journal_path,
+            plan=plan.begin(),  # the encoders are ready: a new session's old journal archived
             lengths=lengths,
             identify=identify_settings,
             out_path=Path(args.out),
@@ -114,7 +115,6 @@ def run(args: argparse.Namespace) -> int:
             target_um=args.target_um,
             db=args.db,
             record=outputs.record,
-            reidentify=args.reidentify,
         )
         no_answer = launch(session)
     if no_answer is not None:  # exit 3, said as every command says it

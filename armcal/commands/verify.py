@@ -102,7 +102,7 @@ def run(args: argparse.Namespace) -> int:
         capture = capture_settings(args)
         api.check_verification_plan(capture, lengths)
         journal = args.journal or api.default_verify_journal(args.params)
-        api.check_session(  # a finished verification: refused before a simulator starts
+        plan = api.plan_session(  # a finished verification: refused before a simulator starts
             journal, capture, profile, new_session=args.new_session, verification=True
         )
         with (
@@ -114,9 +114,8 @@ def run(args: argparse.Namespace) -> int:
                 profile,
                 source=source,
                 capture=capture,
-                journal_path=journal,
+                journal_path=plan,
                 controls=None if capture.auto_seat else listen_for_enter,
-                new_session=args.new_session,
                 **judged,
             )
         assert done.acquired is not None
