@@ -1,15 +1,16 @@
 """Every armcal job from Python: the layer the ``armcal`` commands and the TUI stand on.
 
 The jobs as single calls (:mod:`armcal.api.jobs`): :func:`calibrate` (check the plan, capture,
-identify, write, report, record), :func:`solve` from a pose file, :func:`verify`,
-:func:`history` and :func:`compare`. Their steps, for a face that shows each one: a source
-(:func:`hardware_source`, :func:`simulated_source`: context managers), the capture's policy and
-run (:func:`capture_settings`, :func:`check_capture_plan`, :class:`Acquisition`,
-:func:`acquire`), the identification by :class:`Stage` (:func:`identify`), the outputs
-(:func:`finish`, :func:`finish_verification`). Events are the dicts of :mod:`armcal.events`
-(``docs/events.md``). Runnable examples are in ``docs/api.md``. A script should call
-:func:`limit_blas_threads` first, as the commands do: armcal's matrices are small, and a
-multi-threaded BLAS only slows them.
+identify, write, report, record), :func:`solve` from a pose file, :func:`verify`; and the
+records read back (:mod:`armcal.api.recorded`): :func:`history` and :func:`compare`. Their
+steps, for a face that shows each one: a source (:func:`hardware_source`,
+:func:`simulated_source`: context managers), the capture's policy and run
+(:func:`capture_settings`, :func:`check_capture_plan`, :func:`plan_session`,
+:class:`Acquisition`, :func:`acquire`), the identification by :class:`Stage`
+(:func:`identify`), the outputs (:func:`finish`, :func:`finish_verification`). Events are the
+dicts of :mod:`armcal.events` (``docs/events.md``). Runnable examples are in ``docs/api.md``. A
+script should call :func:`limit_blas_threads` first, as the commands do: armcal's matrices are
+small, and a multi-threaded BLAS only slows them.
 
 Importing ``armcal.api`` imports none of its parts: each name is loaded when first used
 (:func:`__getattr__`, PEP 562), so a command's ``--help`` and a script that needs one part do not

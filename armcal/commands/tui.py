@@ -97,7 +97,7 @@ def run(args: argparse.Namespace) -> int:
     # before the screen opens: a --db that cannot be written refused, the default warned of
     outputs = outputs_from(args, args.out)
     # decided once: a finished session is refused (exit 2, naming the choices) before the
-    # screen opens; an old journal is archived only when the capture screen begins
+    # encoders are set up and the screen opens; an old journal archived only once they are
     plan = api.plan_session(
         journal_path, settings, profile, new_session=args.new_session, reidentify=args.reidentify
     )
