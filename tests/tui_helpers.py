@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from armcal.acquisition.capture import CapturedPose, CaptureSettings, Stillness
-from armcal.acquisition.journal import Journal, plan_session
+from armcal.acquisition.journal import Journal, SessionPlan
 from armcal.api import Source
 from armcal.calib.identify import IdentifySettings
 from armcal.drivers import EncoderSource, open_source
@@ -65,7 +65,8 @@ def make_session(
         "profile": profile,
         "display_params": profile.nominal,
         "capture": capture,
-        "plan": plan_session(journal, capture, profile.name, reidentify=again),
+        # the screens under test, not the decision: a finished journal is theirs to show
+        "plan": SessionPlan(Path(journal), "reidentify" if again else "resume"),
         "lengths": (),
         "identify": IdentifySettings(algorithm="lm"),
         "out_path": folder / "params.toml",
