@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from armcal import cli
-from armcal.api.reverification import due_after, due_list
+from armcal.api.recorded import due_list
+from armcal.api.reverification import due_after
 from armcal.base.errors import ConfigError
 from armcal.records import SCHEMA_VERSION, Record, Records
 

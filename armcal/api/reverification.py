@@ -466,47 +466,6 @@ def due_after(utc: str, days: int) -> str:
         raise ConfigError(str(err)) from err
 
 
-#: A reverification due within this many days is "due" (after it, "overdue").
-DUE_SOON_DAYS = 30
-
-
-def due_list(records: list[Record], now: str | None = None) -> list[dict]:
-    """Per arm (name and encoder serials): its last calibration and reverification, when the
-    next reverification is due (the latest record that says) and its ``status``: ``overdue``,
-    ``due`` (within :data:`DUE_SOON_DAYS`), ``not due``, or ``no due date``."""
-    now = now or utc_now()
-    arms: dict[tuple, dict] = {}
-    for r in records:  # oldest first
-        key = (r.arm, r.encoder_serials)
-        arm = arms.setdefault(
-            key,
-            {
-                "arm": r.arm,
-                "encoder_serials": None if r.encoder_serials is None else list(r.encoder_serials),
-                "last_calibration": None,
-                "last_reverification": None,
-                "due_utc": None,
-            },
-        )
-        if r.kind in ("calibration", "reverification"):
-            arm[f"last_{r.kind}"] = {"id": r.id, "recorded_utc": r.recorded_utc, "passed": r.passed}
-        if isinstance(r.figures.get("due_utc"), str):
-            arm["due_utc"] = r.figures["due_utc"]
-    soon = due_after(now, DUE_SOON_DAYS)
-    for arm in arms.values():
-        due = arm["due_utc"]
-        arm["status"] = (
-            "no due date"
-            if due is None
-            else "overdue"
-            if due < now
-            else "due"
-            if due <= soon
-            else "not due"
-        )
-    return list(arms.values())
-
-
 def artefact_warnings(spec: Specification, today: str | None) -> tuple[str, ...]:
     """An artefact whose calibration is more than a year before ``today`` (ISO dates)."""
     if today is None:

@@ -31,7 +31,6 @@ from armcal.commands.acquire import (
 from armcal.commands.common import (
     add_tolerance_options,
     file_path,
-    lengths_dict,
     profile_from,
     tolerances_from,
 )
@@ -83,21 +82,20 @@ def run(args: argparse.Namespace) -> int:
             )
     outputs = outputs_from(args, args.out)  # before the work: can it be reported, recorded?
     journal = args.journal or api.default_journal(args.out)
-    api.check_session(  # a finished session: refused before a simulator starts
+    plan = api.plan_session(  # decided here, once: a finished session refused before a
         journal, capture, profile, new_session=args.new_session, reidentify=args.reidentify
-    )
+    )  # simulator starts, an old journal archived only as the capture begins
     with contextlib.ExitStack() as stack:
         source = None  # --reidentify: nothing captured, no encoders opened
         if not args.reidentify:
-            lengths_mm = lengths_dict(args.length)
-            source = stack.enter_context(encoder_source(args, capture, lengths_mm, profile))
+            source = stack.enter_context(encoder_source(args, capture, profile))
             stack.enter_context(telling_interrupt(journal))
         done = api.calibrate(
             source,
             profile,
             capture,
             outputs,
-            journal_path=journal,
+            journal_path=plan,
             lengths=lengths,
             settings=settings,
             target_um=args.target_um,
@@ -105,8 +103,6 @@ def run(args: argparse.Namespace) -> int:
             poses_out=args.poses_out,
             emitter=emitter,
             controls=None if capture.auto_seat else listen_for_enter,
-            new_session=args.new_session,
-            reidentify=args.reidentify,
         )
     print_acquired(done.acquired, journal)
     out = report_stream(args)

@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 
 from armcal import api
-from armcal.api.reverification import due_list
+from armcal.api.recorded import due_list
 from armcal.calib.parameters import NAMES, UNITS
 from armcal.change import MOVE_SIGMAS
 from armcal.commands.common import integer_in, print_json

@@ -22,19 +22,9 @@ import json
 import sys
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from armcal.acquisition.probing import Counts, ProbeSettings
-from armcal.api.reverification import (
-    Specification,
-    Sphere,
-    calibration_record,
-    record_reverification,
-    reverify,
-    simulated_probing_source,
-    simulated_specification,
-    specification_section,
-)
 from armcal.api.sources import Source, hardware_source
 from armcal.base import exit_status
 from armcal.base.clock import MAX_INTERVAL_DAYS
@@ -55,6 +45,9 @@ from armcal.commands.output_options import add_events_option, job_emitter, repor
 from armcal.commands.source_options import add_source_options, source_config
 from armcal.events import Emitter
 from armcal.records import check_writable
+
+if TYPE_CHECKING:
+    from armcal.api.reverification import Specification
 
 #: The MPE options, by figure.
 MPE_OPTIONS = {
@@ -126,6 +119,8 @@ def specification_from(args: argparse.Namespace) -> Specification:
 
     :raises ConfigError: an artefact option missing on a real arm, or a bad value.
     """
+    from armcal.api.reverification import Specification, Sphere, simulated_specification
+
     missing_mpe = [o for key, o in MPE_OPTIONS.items() if getattr(args, f"mpe_{key}_um") is None]
     if missing_mpe:
         raise ConfigError(
@@ -190,6 +185,8 @@ def specification_from(args: argparse.Namespace) -> Specification:
 @contextlib.contextmanager
 def probing_source(args: argparse.Namespace, profile: ArmProfile) -> Iterator[Source]:
     """The options' encoders, or with ``--simulate`` the simulated arm probing its artefacts."""
+    from armcal.api.reverification import simulated_probing_source
+
     if args.simulate:
         with simulated_probing_source(profile, seed=args.seed) as source:
             yield source
@@ -214,6 +211,13 @@ def given(**values: Any) -> dict[str, Any]:
 
 
 def run(args: argparse.Namespace) -> int:
+    from armcal.api.reverification import (
+        calibration_record,
+        record_reverification,
+        reverify,
+        specification_section,
+    )
+
     if args.json and args.events == "json":
         raise ConfigError("--json and --events json both write to stdout: choose one")
     if args.simulate and (args.config or args.transport):

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -30,13 +31,14 @@ from armcal.commands.acquire import (
 from armcal.commands.common import (
     add_tolerance_options,
     file_path,
-    lengths_dict,
     profile_from,
     tolerances_from,
 )
 from armcal.commands.output_options import outputs_from
 from armcal.commands.solve import add_identify_options, identify_options
-from armcal.tui.session import Session
+
+if TYPE_CHECKING:
+    from armcal.tui.session import Session
 
 
 def register(parser: argparse.ArgumentParser) -> None:
@@ -84,6 +86,8 @@ def display_parameters(args: argparse.Namespace, profile: ArmProfile) -> np.ndar
 
 
 def run(args: argparse.Namespace) -> int:
+    from armcal.tui.session import Session  # the screens load textual: not for --help
+
     profile = profile_from(args)
     lengths, identify_settings = identify_options(args)
     settings = capture_settings(args)
@@ -92,19 +96,18 @@ def run(args: argparse.Namespace) -> int:
     journal_path = Path(args.journal or api.default_journal(args.out))
     # before the screen opens: a --db that cannot be written refused, the default warned of
     outputs = outputs_from(args, args.out)
-    # a finished session is refused (exit 2, naming the choices) before the screen opens
-    api.check_session(
+    # decided once: a finished session is refused (exit 2, naming the choices) before the
+    # encoders are set up and the screen opens; an old journal archived only once they are
+    plan = api.plan_session(
         journal_path, settings, profile, new_session=args.new_session, reidentify=args.reidentify
     )
-    # a bar length places the simulated seats; on a real arm it only enters the identification
-    placed = lengths_dict(args.length)
-    with encoder_source(args, settings, placed, profile) as source:
+    with encoder_source(args, settings, profile) as source:
         session = Session(
             source=source,
             profile=profile,
             display_params=display,
             capture=settings,
-            journal_path=journal_path,
+            plan=plan.begin(),  # the encoders are ready: a new session's old journal archived
             lengths=lengths,
             identify=identify_settings,
             out_path=Path(args.out),
@@ -112,7 +115,6 @@ def run(args: argparse.Namespace) -> int:
             target_um=args.target_um,
             db=args.db,
             record=outputs.record,
-            reidentify=args.reidentify,
         )
         no_answer = launch(session)
     if no_answer is not None:  # exit 3, said as every command says it
