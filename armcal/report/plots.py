@@ -3,6 +3,12 @@
 Each function takes the report document (:mod:`armcal.report.content`), draws one figure and
 returns a :class:`Plot`: the PNG bytes and how many data points it drew, counted from the
 figure's own artists, so a test can check the plot shows every pose.
+
+Drawn light, as most of a report's time was matplotlib's (``bench/report.py``): figures made
+without pyplot, titles at a fixed height (no search for overlapping tick labels), at most five
+ticks an axis (each tick is five artists), a histogram as one outline, and the PNGs written as
+opaque RGB, which WeasyPrint embeds in report.pdf as they are instead of decoding and
+re-encoding an alpha channel.
 """
 
 from __future__ import annotations
@@ -12,17 +18,14 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-import matplotlib
-
-matplotlib.use("Agg")  # before pyplot: no display is needed or wanted
-
-import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import Collection
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.ticker import MaxNLocator
+from PIL import Image
 
 DPI = 90
 BEFORE, AFTER, HELD = "#c0504d", "#1f77b4", "#999999"
@@ -46,10 +49,32 @@ def _render(name: str, title: str, fig: Figure) -> Plot:
                 points += np.size(artist.get_xdata())
             elif isinstance(artist, Collection) and artist.get_gid() == "data":
                 points += len(np.asarray(artist.get_offsets()))
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    image = Image.frombuffer("RGBA", canvas.get_width_height(), canvas.buffer_rgba())
     buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=DPI)
-    plt.close(fig)
+    image.convert("RGB").save(buffer, format="PNG", dpi=(DPI, DPI))
     return Plot(name, title, buffer.getvalue(), points)
+
+
+#: Most ticks an axis gets: fewer tick artists to make and draw.
+_TICKS = 5
+
+
+def _figure(rows: int, cols: int, size: tuple[float, float], **options: Any) -> tuple[Figure, Any]:
+    """A figure of ``rows`` x ``cols`` axes (a 2-D array), each with at most :data:`_TICKS`
+    ticks an axis."""
+    fig = Figure(figsize=size, dpi=DPI)
+    axes = fig.subplots(rows, cols, squeeze=False, **options)
+    for ax in axes.flat:
+        ax.xaxis.set_major_locator(MaxNLocator(_TICKS))
+        ax.yaxis.set_major_locator(MaxNLocator(_TICKS))
+    return fig, axes
+
+
+def _title(ax: Axes, title: str) -> None:
+    """A title at a fixed height: matplotlib's own placement measures every tick label."""
+    ax.set_title(title, fontsize=9, y=1.0, pad=4)
 
 
 def _layout(fig: Figure, **margins: float) -> None:
@@ -61,7 +86,7 @@ _MARGINS = {"left": 0.09, "right": 0.98, "bottom": 0.12, "top": 0.92, "wspace": 
 
 
 def _label(ax: Axes, title: str, xlabel: str, ylabel: str) -> None:
-    ax.set_title(title, fontsize=9)
+    _title(ax, title)
     ax.set_xlabel(xlabel, fontsize=8)
     ax.set_ylabel(ylabel, fontsize=8)
     ax.tick_params(labelsize=7)
@@ -77,7 +102,7 @@ def error_per_pose(doc: Mapping[str, Any]) -> Plot:
     before = np.array(doc["poses"]["error_before_mm"])
     after = np.array(doc["poses"]["error_after_mm"])
     seats = _by_seat(doc)
-    fig, axes = plt.subplots(len(seats), 2, figsize=(9, 2.4 * len(seats)), squeeze=False)
+    fig, axes = _figure(len(seats), 2, (9, 2.4 * len(seats)))
     for row, (seat, idx) in enumerate(seats):
         n = np.arange(1, len(idx) + 1)
         for ax, values, colour, when in (
@@ -86,20 +111,20 @@ def error_per_pose(doc: Mapping[str, Any]) -> Plot:
         ):
             ax.plot(n, values[idx], "o-", ms=2.5, lw=0.6, color=colour, gid="data")
             _label(ax, f"seat {seat}: E, {when} parameters", "pose", "E (mm)")
-            ax.xaxis.set_major_locator(MaxNLocator(integer=True))  # poses are counted
+            ax.xaxis.set_major_locator(MaxNLocator(_TICKS, integer=True))  # poses are counted
     _layout(fig, hspace=0.6)
     return _render("error_per_pose.png", "E per pose before and after", fig)
 
 
 def error_distribution(doc: Mapping[str, Any]) -> Plot:
     """Histograms of E before and after, all seats (different scales: two panels)."""
-    fig, axes = plt.subplots(1, 2, figsize=(9, 2.8))
+    fig, axes = _figure(1, 2, (9, 2.8))
     for ax, key, colour, when in (
-        (axes[0], "error_before_mm", BEFORE, "nominal"),
-        (axes[1], "error_after_mm", AFTER, "identified"),
+        (axes[0, 0], "error_before_mm", BEFORE, "nominal"),
+        (axes[0, 1], "error_after_mm", AFTER, "identified"),
     ):
         values = np.array(doc["poses"][key])
-        ax.hist(values, bins=20, color=colour)
+        ax.stairs(*np.histogram(values, bins=20), fill=True, color=colour)
         ax.plot(values, np.zeros_like(values), "|", color="k", ms=6, gid="data")
         _label(ax, f"distribution of E, {when} parameters", "E (mm)", "poses")
     _layout(fig, bottom=0.16)
@@ -108,7 +133,7 @@ def error_distribution(doc: Mapping[str, Any]) -> Plot:
 
 def axis_deviations(doc: Mapping[str, Any]) -> Plot:
     """x, y and z of ``p_k - mean(p)`` per pose, before and after (the paper's Tables 6-8)."""
-    fig, axes = plt.subplots(3, 2, figsize=(9, 6), sharex=True)
+    fig, axes = _figure(3, 2, (9, 6), sharex=True)
     for col, (key, colour, when) in enumerate(
         (("deviation_before_mm", BEFORE, "nominal"), ("deviation_after_mm", AFTER, "identified"))
     ):
@@ -120,7 +145,7 @@ def axis_deviations(doc: Mapping[str, Any]) -> Plot:
             ax.axhline(0.0, color="k", lw=0.5)
             ax.set_ylabel(f"d{axis} (mm)", fontsize=8)
             ax.tick_params(labelsize=7)
-        axes[0, col].set_title(f"deviation from the seat mean, {when}", fontsize=9)
+        _title(axes[0, col], f"deviation from the seat mean, {when}")
         axes[2, col].set_xlabel("pose (all seats)", fontsize=8)
     _layout(fig, bottom=0.08, top=0.95, hspace=0.3)
     return _render("axis_deviations.png", "Per-axis deviations before and after", fig)
@@ -129,8 +154,8 @@ def axis_deviations(doc: Mapping[str, Any]) -> Plot:
 def parameter_changes(doc: Mapping[str, Any]) -> Plot:
     """Identified minus nominal with 2-sigma bars; held parameters drawn grey, marked 'held'."""
     rows = doc["parameters"]
-    fig, axes = plt.subplots(1, 2, figsize=(9, 5.5))
-    for ax, unit in zip(axes, ("mm", "deg"), strict=True):
+    fig, axes = _figure(1, 2, (9, 5.5))
+    for ax, unit in zip(axes.flat, ("mm", "deg"), strict=True):
         mine = [r for r in rows if r["unit"] == unit]
         y = np.arange(len(mine))[::-1]
         change = np.array([r["change"] for r in mine])
@@ -157,7 +182,8 @@ def predicted_accuracy(doc: Mapping[str, Any]) -> Plot:
     accuracy = doc["accuracy"]
     points = np.asarray(accuracy["points_mm"], dtype=float).reshape(-1, 3)
     point_um = 2.0 * np.asarray(accuracy["point_sigma_um"], dtype=float)
-    fig, (top, ranked) = plt.subplots(1, 2, figsize=(9, 3.4))
+    fig, axes = _figure(1, 2, (9, 3.4))
+    top, ranked = axes.flat
     shown = top.scatter(points[:, 0], points[:, 1], c=point_um, s=10, cmap="viridis", gid="data")
     fig.colorbar(shown, ax=top, label="2 sigma (um)")
     top.set_aspect("equal", adjustable="datalim")
@@ -180,7 +206,8 @@ def predicted_accuracy(doc: Mapping[str, Any]) -> Plot:
 def verification_results(doc: Mapping[str, Any]) -> Plot:
     """Each verification check's error against its limit."""
     checks = doc["verification"]["checks"]
-    fig, ax = plt.subplots(figsize=(9, 0.5 + 0.3 * max(len(checks), 3)))
+    fig, axes = _figure(1, 1, (9, 0.5 + 0.3 * max(len(checks), 3)))
+    ax = axes[0, 0]
     y = np.arange(len(checks))[::-1]
     errors = np.array([c["error_um"] for c in checks])
     limits = np.array([c["limit_um"] for c in checks])
