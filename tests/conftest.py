@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import fcntl
 import itertools
+import json
 import os
 import pwd
 import shutil
@@ -50,12 +52,34 @@ class SimulatedCalibration:
 FAST = ["--sim-move-s", "0.1", "--sim-hold-s", "0.2", "--sim-transit-s", "0.4", "--hold-s", "0.1"]
 
 
+def once_per_run(tmp_path_factory, name: str, make: Callable[[Path], dict]) -> dict:
+    """What ``make(folder)`` returns (JSON values), made once per test run in a folder shared by
+    pytest-xdist's worker processes (under a lock: the first worker makes it, the others read
+    it), or once in this process when the tests run without workers."""
+    run = os.environ.get("PYTEST_XDIST_TESTRUNUID")
+    if run is None:
+        return make(tmp_path_factory.mktemp(name))
+    shared = tmp_path_factory.getbasetemp().parent / f"{name}-{run}"
+    shared.mkdir(exist_ok=True)
+    done = shared / "made.json"
+    with (shared / "lock").open("w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not done.exists():
+            (shared / "folder").mkdir()
+            done.write_text(json.dumps(make(shared / "folder")))
+        return json.loads(done.read_text())
+
+
 @pytest.fixture(scope="session")
 def simulated_calibration(tmp_path_factory) -> SimulatedCalibration:
     """A small simulated calibration (seats A, B, 15 poses each, a 300 mm bar, no hold-out,
     judged loosely), shared by the tests that read what one leaves: its events, its report and
-    certificate (one capture and one PDF render for all of them)."""
-    folder = tmp_path_factory.mktemp("simulated-calibration")
+    certificate (one capture and one PDF render for all of them, in every worker process)."""
+    made = once_per_run(tmp_path_factory, "simulated-calibration", _calibrate)
+    return SimulatedCalibration(Path(made["folder"]), *(made[k] for k in ("rc", "out", "err")))
+
+
+def _calibrate(folder: Path) -> dict:
     argv = ["calibrate", "--simulate", *FAST, "--seats", "A,B", "--poses-per-seat", "15"]
     argv += ["--length", "A-B=300", "--algo", "lm", "--holdout", "0", "--tol-point-mm", "1"]
     argv += ["--tol-length-mm", "1"]  # 30 poses: a calibration this small fails the defaults
@@ -64,7 +88,7 @@ def simulated_calibration(tmp_path_factory) -> SimulatedCalibration:
     done = subprocess.run(
         [sys.executable, "-m", "armcal", *argv], capture_output=True, text=True, timeout=600
     )
-    return SimulatedCalibration(folder, done.returncode, done.stdout, done.stderr)
+    return {"folder": str(folder), "rc": done.returncode, "out": done.stdout, "err": done.stderr}
 
 
 @pytest.fixture(autouse=True)

@@ -46,13 +46,18 @@ class Hang(Exception):
     pass
 
 
+#: A command still running after this long hangs: far beyond any test's time on a loaded machine
+#: (a solve here once took 20 s with the suite in worker processes beside six other jobs).
+HANG_S = 120
+
+
 @pytest.fixture(autouse=True)
 def hang_alarm() -> Iterator[None]:
     def hung(signum, frame):
         raise Hang("the command hung")
 
     previous = signal.signal(signal.SIGALRM, hung)
-    signal.alarm(20)
+    signal.alarm(HANG_S)
     yield
     signal.alarm(0)
     signal.signal(signal.SIGALRM, previous)
