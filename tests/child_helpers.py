@@ -19,8 +19,10 @@ def start_armcal(argv: list[str]) -> subprocess.Popen[str]:
     )
 
 
-def wait_for_poses(journal: Path, poses: int = 1, timeout_s: float = 30.0) -> None:
-    """Until ``journal`` holds at least ``poses`` poses (a journal is replaced atomically)."""
+def wait_for_poses(journal: Path, poses: int = 1, timeout_s: float = 120.0) -> None:
+    """Until ``journal`` holds at least ``poses`` poses (a journal is replaced atomically).
+    The timeout only catches a child that never captures: a loaded machine (the suite in
+    worker processes beside other jobs) took over 30 s for a first pose."""
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         if journal.exists() and len(read_journal(journal).poses) >= poses:

@@ -20,6 +20,24 @@ import pytest
 from armcal.calib.profile import ArmProfile, load_profile
 from armcal.sim_fixtures.arm import NO_NOISE, SimulatedCapture, simulate_capture
 
+#: Files holding tests of a minute or more on a loaded machine (bench/suite.py lists the slowest):
+#: collected first, so that pytest-xdist's workers start them early and the rest fills in
+#: around them instead of one of them running alone at the end.
+SLOW_FIRST = (
+    "test_resume_cycles.py",
+    "test_sessions.py",
+    "test_api.py",
+    "test_acquisition_cli.py",
+    "test_readonly_install.py",
+    "test_certificate.py",
+)
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """The files of :data:`SLOW_FIRST` first, in that order; the rest as collected."""
+    rank = {name: i for i, name in enumerate(SLOW_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))
+
 
 @pytest.fixture(scope="session")
 def profile() -> ArmProfile:
