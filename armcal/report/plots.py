@@ -7,8 +7,8 @@ figure's own artists, so a test can check the plot shows every pose.
 Drawn light, as most of a report's time was matplotlib's (``bench/report.py``): figures made
 without pyplot, titles at a fixed height (no search for overlapping tick labels), at most five
 ticks an axis (each tick is five artists), a histogram as one outline, and the PNGs written as
-opaque RGB, which WeasyPrint embeds in report.pdf as they are instead of decoding and
-re-encoding an alpha channel.
+opaque RGB, which WeasyPrint embeds in report.pdf without splitting off and encoding an alpha
+mask for each.
 """
 
 from __future__ import annotations
