@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from armcal.acquisition.capture import CapturedPose, CaptureSettings, Rejection, Stillness
+from armcal.base import inputlimits
 from armcal.base.atomicfile import atomic_write_bytes
 from armcal.base.clock import utc_now
 from armcal.base.errors import ArmcalError, ConfigError, DataFileError
@@ -145,6 +146,7 @@ class Journal:
                 f"these {list(serials)}: another arm; pass --new-session to start its own "
                 "session (this journal is archived, kept)"
             )
+
     def encoder_serials(self) -> tuple[int | None, ...] | None:
         """The encoder serials of the latest run that read them (None: no run did): the
         record of a calibration from this journal names the encoders."""
@@ -253,7 +255,8 @@ def read_journal(path: str | Path) -> Journal:
         (the message names the file and the entry).
     """
     path = Path(path)
-    text = read_input_text(path)
+    text = read_input_text(path, "journal")
+    inputlimits.check_json(path, text)
     try:
         doc = json.loads(text, object_pairs_hook=_unique_keys)
     except _DuplicateKey as err:
@@ -261,7 +264,7 @@ def read_journal(path: str | Path) -> Journal:
     except json.JSONDecodeError as err:
         raise DataFileError(path, f"not valid JSON: {err}", line=err.lineno) from err
     except RecursionError:
-        raise DataFileError(path, "not valid JSON: nested too deeply") from None
+        raise inputlimits.too_deep(path) from None
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
         raise DataFileError(path, f'not an acquisition journal (no "format": "{FORMAT}")')
     version = doc.get("format_version")

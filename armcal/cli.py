@@ -17,7 +17,6 @@ import contextlib
 import importlib
 import itertools
 import os
-import signal
 import sys
 import threading
 from collections.abc import Sequence
@@ -104,8 +103,7 @@ def main(argv: list[str] | None = None) -> int:
     if the_program and threading.current_thread() is threading.main_thread():
         # the program's status is decided and every output written: a signal from now on (in
         # the interpreter's exit) must not turn it into 130 or 143
-        signal.signal(signal.SIGTERM, signal.SIG_IGN)
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        termination.ignore_from_now()
     emitter = getattr(args, "emitter", None)  # a job's event stream ends with its exit status
     if emitter is not None:
         try:
@@ -146,7 +144,7 @@ def _status(args: argparse.Namespace) -> int:
     files = getattr(args, "files", None)
     try:
         claimed = claim(files(args)) if files else contextlib.nullcontext()
-        with termination.handling_sigterm(), claimed:
+        with termination.handling_termination(), claimed:
             status = int(args.func(args) or 0)
         if termination.received():  # a run that caught it and saved its journal
             raise termination.Terminated()
@@ -168,10 +166,11 @@ def _status(args: argparse.Namespace) -> int:
         args.error = "stdout closed"
         return exit_status.STDOUT_CLOSED
     except KeyboardInterrupt:
-        if termination.received():
-            args.error = "terminated (SIGTERM)"
-            print(f"armcal {args.command}: terminated (SIGTERM)", file=sys.stderr)
-            return exit_status.TERMINATED
+        signum = termination.received()
+        if signum is not None:
+            args.error = f"terminated ({termination.describe(signum)})"
+            print(f"armcal {args.command}: {args.error}", file=sys.stderr)
+            return termination.exit_status(signum)
         args.error = "interrupted"
         print(f"armcal {args.command}: interrupted", file=sys.stderr)
         return exit_status.INTERRUPTED

@@ -22,6 +22,7 @@ import numpy as np
 from armcal.base.atomicfile import atomic_write_bytes
 from armcal.base.errors import DataFileError
 from armcal.base.inputfiles import printable_name, read_input_text
+from armcal.base.inputlimits import check_csv
 from armcal.calib.posedata import READING_LIMIT_DEG, PoseData
 
 THETA_COLUMNS = tuple(f"theta{i}" for i in range(1, 7))
@@ -34,7 +35,9 @@ PLAIN_NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)
 
 def read_poses(path: str | Path) -> PoseData:
     """Read a pose file. Raises DataFileError naming the file, line and column of a fault."""
-    rows = csv.reader(io.StringIO(read_input_text(path)))
+    text = read_input_text(path, "pose file")
+    check_csv(path, text)
+    rows = csv.reader(io.StringIO(text))
     try:
         return _read_rows(path, rows)
     except csv.Error as err:

@@ -11,7 +11,7 @@ import sys
 
 from armcal.base.blas import limit_blas_threads
 from armcal.base.errors import ArmcalError
-from armcal.base.termination import handling_sigterm
+from armcal.base.termination import handling_termination
 
 
 def main() -> int:
@@ -25,7 +25,7 @@ def main() -> int:
         print(f"simulated encoders: not a settings line ({err}): {line[:200]!r}", file=sys.stderr)
         return 2
     try:
-        with handling_sigterm():
+        with handling_termination():
             return serve(settings, ready_json=True)
     except ArmcalError as err:
         print(f"simulated encoders: error: {err}", file=sys.stderr)

@@ -168,7 +168,7 @@ FILE_CASES: dict[str, tuple[Case, str]] = {
     ),
     "profile nested too deeply": (
         lambda d: ["solve", "poses.csv", "--profile", put(d, "p.toml", "x = " + "[" * 5000)],
-        "not valid TOML",
+        "over armcal's input limit: more than 32 levels of nesting",
     ),
     "CSV cell over 131072 characters": (
         lambda d: [
@@ -179,7 +179,7 @@ FILE_CASES: dict[str, tuple[Case, str]] = {
                 "theta1,theta2,theta3,theta4,theta5,theta6\n" + "1" * 200_000 + ",2,3,4,5,6\n",
             ),
         ],
-        "not a readable CSV",
+        "over armcal's input limit: more than 100 digits in a number",
     ),
     "CSV 1_0": (
         lambda d: [
@@ -209,7 +209,7 @@ FILE_CASES: dict[str, tuple[Case, str]] = {
     ),
     "journal nested deeply": (
         lambda d: ["acquire", "--simulate", "--journal", put(d, "j.json", "[" * 100_000)],
-        "nested too deeply",
+        "more than 32 levels of nesting",
     ),
     "journal with a string in fault_counts": (
         lambda d: [

@@ -11,7 +11,8 @@
 141  stdout closed by its reader (``--events json | head -1``): the job stopped quietly, as a
      SIGPIPE would stop it; the journal keeps what was captured
 130  interrupted by Ctrl-C (SIGINT); the journal keeps what was captured
-143  terminated by SIGTERM; the journal keeps what was captured
+143  terminated by SIGTERM; the journal keeps what was captured; 128 + N for the other
+     terminating signals (SIGHUP 129, SIGUSR1 138, SIGALRM 142: ``base/termination.py``)
 """
 
 from __future__ import annotations

@@ -14,10 +14,8 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
+from armcal.base import inputlimits
 from armcal.base.errors import DataFileError
-
-#: Largest input read (bytes): far above any journal or pose file armcal writes.
-MAX_INPUT_BYTES = 256 * 1024 * 1024
 
 _KINDS = (
     (stat.S_ISDIR, "a folder"),
@@ -33,35 +31,45 @@ def file_kind(mode: int) -> str:
     return next((name for test, name in _KINDS if test(mode)), "a regular file")
 
 
-def read_input_bytes(path: str | Path) -> bytes:
-    """The bytes of the regular file ``path``.
+def read_input_bytes(path: str | Path, kind: str) -> bytes:
+    """The bytes of the regular file ``path``, a ``kind`` of :data:`inputlimits.MAX_BYTES`.
 
-    :raises DataFileError: missing, not a regular file, larger than :data:`MAX_INPUT_BYTES`,
-        or unreadable; the message names the file.
+    :raises DataFileError: missing, not a regular file, or unreadable; the message names the
+        file. :class:`~armcal.base.inputlimits.InputLimitError`: larger than its kind's limit.
     """
+    limit = inputlimits.MAX_BYTES[kind]
     try:
         st = os.stat(path)
         if not stat.S_ISREG(st.st_mode):
             raise DataFileError(path, f"is {file_kind(st.st_mode)}, not a file")
-        if st.st_size > MAX_INPUT_BYTES:
-            raise DataFileError(path, f"{st.st_size} bytes: larger than any armcal input")
+        if st.st_size > limit:
+            raise _too_large(path, kind, st.st_size, limit)
         fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
         with os.fdopen(fd, "rb") as f:
-            return f.read(MAX_INPUT_BYTES + 1)
+            data = f.read(limit + 1)  # a file growing while read
+        if len(data) > limit:
+            raise _too_large(path, kind, len(data), limit)
+        return data
     except FileNotFoundError:
         raise DataFileError(path, "no such file") from None
     except OSError as err:
         raise DataFileError(path, f"cannot read: {err.strerror or err}") from err
 
 
-def read_input_text(path: str | Path) -> str:
+def _too_large(path: str | Path, kind: str, size: int, limit: int) -> DataFileError:
+    return inputlimits.InputLimitError(
+        path, f"{size} bytes: over armcal's input limit of {limit} bytes for a {kind}"
+    )
+
+
+def read_input_text(path: str | Path, kind: str) -> str:
     """The UTF-8 text of ``path`` (a leading byte-order mark dropped), lines ending in LF
     whether the file ends them in CRLF, LF or CR alone (old Mac editors: the CSV reader took
     such a file for one line and gave Python's "universal-newline mode" hint).
 
     :raises DataFileError: as :func:`read_input_bytes`, or the bytes are not UTF-8.
     """
-    data = read_input_bytes(path)
+    data = read_input_bytes(path, kind)
     try:
         return data.decode("utf-8-sig").replace("\r\n", "\n").replace("\r", "\n")
     except UnicodeDecodeError as err:
@@ -70,14 +78,16 @@ def read_input_text(path: str | Path) -> str:
 
 
 def read_toml(path: str | Path) -> dict[str, Any]:
-    """Parse a TOML file; a syntax error becomes a DataFileError naming the file and line."""
-    text = read_input_text(path)
+    """Parse a TOML file within :mod:`armcal.base.inputlimits`; a syntax error becomes a
+    DataFileError naming the file and line."""
+    text = read_input_text(path, "TOML")
+    inputlimits.check_toml(path, text)
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise DataFileError(path, f"not valid TOML: {err}") from err
     except RecursionError:
-        raise DataFileError(path, "not valid TOML: nested too deeply") from None
+        raise inputlimits.too_deep(path) from None
 
 
 def printable_name(name: str) -> bool:

@@ -40,6 +40,7 @@ from armcal.commands.output_options import (
     add_output_options,
     job_emitter,
     outputs_from,
+    records_file,
     report_stream,
 )
 from armcal.commands.solve import add_identify_options, identify_options, summary
@@ -65,7 +66,8 @@ def register(parser: argparse.ArgumentParser) -> None:
 
 def files(args: argparse.Namespace) -> CommandFiles:
     outputs = {"--journal": args.journal or api.default_journal(args.out), "--out": args.out}
-    return CommandFiles(outputs | {"--poses-out": args.poses_out}, acquire_inputs(args))
+    outputs |= {"--poses-out": args.poses_out}
+    return CommandFiles(outputs, acquire_inputs(args), records_file(args))
 
 
 def run(args: argparse.Namespace) -> int:

@@ -12,6 +12,7 @@ from armcal.base.errors import ConfigError
 from armcal.base.inputfiles import read_toml
 from armcal.commands.common import file_path, number_in
 from armcal.events import Emitter, Event, EventCallback, human_text, json_lines
+from armcal.records import locate
 
 
 def add_output_options(parser: argparse.ArgumentParser) -> None:
@@ -47,6 +48,14 @@ def add_events_option(parser: argparse.ArgumentParser) -> None:
         help="json: one JSON object per line on stdout for every event (docs/events.md); "
         "the human text goes to stderr",
     )
+
+
+def records_file(args: argparse.Namespace) -> dict[str, str | None]:
+    """The records database as a file the command keeps (:class:`CommandFiles`), checked
+    against its outputs before the work: ``calibrate --journal n.sqlite --db n.sqlite``
+    captured everything first."""
+    location = locate(args.db)
+    return {"--db": None if location.path is None else str(location.path)}
 
 
 def outputs_from(args: argparse.Namespace, parameter_file: str | None) -> Outputs:

@@ -25,7 +25,12 @@ from armcal.commands.common import (
     seed_type,
     tolerances_from,
 )
-from armcal.commands.output_options import add_output_options, job_emitter, outputs_from
+from armcal.commands.output_options import (
+    add_output_options,
+    job_emitter,
+    outputs_from,
+    records_file,
+)
 from armcal.events import Emitter
 
 
@@ -44,7 +49,8 @@ def register(parser: argparse.ArgumentParser) -> None:
 
 
 def files(args: argparse.Namespace) -> CommandFiles:
-    return CommandFiles({"--out": args.out}, {"POSES.csv": args.poses, "--profile": args.profile})
+    inputs = {"POSES.csv": args.poses, "--profile": args.profile}
+    return CommandFiles({"--out": args.out}, inputs, records_file(args))
 
 
 def add_identify_options(parser: argparse.ArgumentParser) -> None:

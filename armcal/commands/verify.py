@@ -44,6 +44,7 @@ from armcal.commands.output_options import (
     add_output_options,
     job_emitter,
     outputs_from,
+    records_file,
     report_stream,
 )
 from armcal.events import Emitter
@@ -77,7 +78,7 @@ def files(args: argparse.Namespace) -> CommandFiles:
     """Writes the verification journal (when capturing); reads the parameter file and more."""
     journal = None if args.poses else args.journal or api.default_verify_journal(args.params)
     inputs = {"--params": args.params, "--poses": args.poses, "--fit-journal": args.fit_journal}
-    return CommandFiles({"--journal": journal}, acquire_inputs(args) | inputs)
+    return CommandFiles({"--journal": journal}, acquire_inputs(args) | inputs, records_file(args))
 
 
 def run(args: argparse.Namespace) -> int:
