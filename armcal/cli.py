@@ -16,13 +16,12 @@ import argparse
 import contextlib
 import importlib
 import itertools
-import os
 import sys
 import threading
 from collections.abc import Sequence
 from typing import NoReturn
 
-from armcal.base import exit_status, termination
+from armcal.base import exit_status, streams, termination
 from armcal.base.blas import limit_blas_threads
 from armcal.base.errors import ArmcalError, NoAnswerError, SecondaryOutputError
 from armcal.base.outputs import claim
@@ -91,6 +90,8 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     limit_blas_threads()
     the_program = argv is None  # not a call from Python (tests, scripts)
+    if the_program:
+        streams.guard_standard_streams()
     argv = sys.argv[1:] if argv is None else argv
     try:
         args = build_parser(argv).parse_args(argv)
@@ -112,16 +113,18 @@ def main(argv: list[str] | None = None) -> int:
             _drop_stdout()
     elif getattr(args, "events", None) == "json":  # refused before the job's events began
         _refused_before_the_job(args.command, getattr(args, "error", None), status)
+    try:
+        sys.stdout.flush()  # a full stdout found here, not in the interpreter's exit
+    except BrokenPipeError:
+        _drop_stdout()
+        return exit_status.STDOUT_CLOSED if status == exit_status.DONE else status
     return status
 
 
 def _drop_stdout() -> None:
     """stdout's reader has gone (``| head -1``): what is left for it goes to /dev/null, so the
     interpreter's exit does not print a BrokenPipeError as it flushes."""
-    with contextlib.suppress(OSError, ValueError):
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-        os.close(devnull)
+    streams.drop(sys.stdout)
 
 
 def _wants_json_events(argv: Sequence[str]) -> bool:

@@ -30,7 +30,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
-from urllib.parse import urlsplit, urlunsplit
+from urllib.parse import parse_qsl, unquote, urlencode, urlsplit, urlunsplit
 
 import numpy as np
 
@@ -175,18 +175,53 @@ class Location:
     explicit: bool = True
 
     def __str__(self) -> str:
-        if self.url is None:
-            return str(self.path)
-        parts = urlsplit(self.url)  # never print a password
-        netloc = parts.netloc.rpartition("@")
-        user = netloc[0].partition(":")[0]
-        shown = f"{user}@{netloc[2]}" if netloc[1] else netloc[2]
-        return urlunsplit(parts._replace(netloc=shown))
+        return str(self.path) if self.url is None else redacted(self.url)
+
+    def scrub(self, text: str) -> str:
+        """``text`` (a driver's error, say) with this location's password replaced by ``***``."""
+        for secret in _passwords(self.url or ""):
+            text = text.replace(secret, "***")
+        return text
+
+
+def _is_password(key: str) -> bool:
+    return "password" in key.lower()
+
+
+def redacted(url: str) -> str:
+    """``url`` with its password removed, from the user-info (``bob:pw@``) and from the query
+    (``?password=pw``, any key naming a password): what every message and record shows."""
+    try:
+        parts = urlsplit(url)
+    except ValueError:
+        return url.split("://", 1)[0] + "://..."
+    netloc = parts.netloc.rpartition("@")
+    user = netloc[0].partition(":")[0]
+    shown = f"{user}@{netloc[2]}" if netloc[1] else netloc[2]
+    query = [(k, "***" if _is_password(k) else v) for k, v in parse_qsl(parts.query, True)]
+    return urlunsplit(parts._replace(netloc=shown, query=urlencode(query, safe="*")))
+
+
+def _passwords(url: str) -> list[str]:
+    """Every password in ``url``, as written and decoded, longest first."""
+    found: list[str] = []
+    userinfo = url.split("://", 1)[-1].split("/", 1)[0].rpartition("@")[0]
+    if ":" in userinfo:
+        found.append(userinfo.partition(":")[2])
+    query = url.partition("?")[2].partition("#")[0]
+    for item in query.split("&"):
+        key, _, value = item.partition("=")
+        if _is_password(unquote(key)):
+            found.append(value)
+    found += [unquote(secret) for secret in found]
+    return sorted({secret for secret in found if secret}, key=len, reverse=True)
 
 
 def default_path(environ: Mapping[str, str] = os.environ) -> Path:
     """The user's data directory's records file."""
-    data_home = environ.get("XDG_DATA_HOME") or str(Path.home() / ".local" / "share")
+    data_home = environ.get("XDG_DATA_HOME", "")
+    if not os.path.isabs(data_home):  # the XDG spec: a relative path is to be ignored
+        data_home = str(Path.home() / ".local" / "share")
     return Path(data_home) / "armcal" / "records.sqlite"
 
 
@@ -205,6 +240,14 @@ def locate(db: str | Path | None, environ: Mapping[str, str] = os.environ) -> Lo
                 f"records database {text.split('://', 1)[0]}://...: unknown scheme {scheme!r} "
                 "(a file path, or postgresql://user@host:port/db)"
             )
+        try:
+            parts = urlsplit(text)
+            parts.port  # noqa: B018  (a port that is not a number raises here)
+        except ValueError:  # the message would hold the URL, password and all
+            raise ConfigError(
+                f"records database {scheme}://...: not a valid URL "
+                "(postgresql://user@host:port/db; an IPv6 host in brackets)"
+            ) from None
         return Location(url=text)
     return Location(path=Path(text))
 
@@ -468,7 +511,8 @@ class _Postgres:
                 str(location.url), autocommit=True, row_factory=dict_row, connect_timeout=10
             )
         except psycopg.Error as err:
-            raise ConfigError(f"records database {location}: cannot connect: {err}") from err
+            why = location.scrub(str(err))
+            raise ConfigError(f"records database {location}: cannot connect: {why}") from None
 
     def prepare(self) -> None:
         """Nothing to set: the server's own settings hold."""
@@ -565,7 +609,8 @@ class Records:
             self._migrate(upto)
         except self._db.errors as err:
             self._db.close()
-            raise ConfigError(f"records database {self.location}: {err}; {_WHAT_TO_DO}") from err
+            why = self.location.scrub(str(err))
+            raise ConfigError(f"records database {self.location}: {why}; {_WHAT_TO_DO}") from None
         except ConfigError:
             self._db.close()
             raise
@@ -652,9 +697,10 @@ class Records:
         except errors as err:
             if isinstance(err, ConfigError):
                 raise
+            why = self.location.scrub(str(err))
             raise ConfigError(
-                f"records database {self.location}: cannot {doing}: {err}; {_WHAT_TO_DO}"
-            ) from err
+                f"records database {self.location}: cannot {doing}: {why}; {_WHAT_TO_DO}"
+            ) from None
 
     def add(self, record: Record) -> int:
         """Record one job, its parameters included, in a single transaction; returns its id."""

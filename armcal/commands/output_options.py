@@ -9,7 +9,7 @@ from typing import Any
 
 from armcal.api import Outputs, check_outputs
 from armcal.base.errors import ConfigError
-from armcal.base.inputfiles import read_toml
+from armcal.base.inputfiles import printable_name, read_toml
 from armcal.commands.common import file_path, number_in
 from armcal.events import Emitter, Event, EventCallback, human_text, json_lines
 from armcal.records import locate
@@ -24,7 +24,9 @@ def add_output_options(parser: argparse.ArgumentParser) -> None:
         help="report folder, new or empty (default: a folder of its own in params.reports/ "
         "next to --out, params.report linking to the latest)",
     )
-    parser.add_argument("--operator", metavar="NAME", help="who ran it, for the report header")
+    parser.add_argument(
+        "--operator", type=operator_name, metavar="NAME", help="who ran it, for the report header"
+    )
     parser.add_argument(
         "--temperature",
         type=number_in(-40.0, 60.0),
@@ -38,6 +40,15 @@ def add_output_options(parser: argparse.ArgumentParser) -> None:
         help="records database: a file, or postgresql://user@host:port/db (default $ARMCAL_DB, "
         "else $XDG_DATA_HOME/armcal/records.sqlite)",
     )
+
+
+def operator_name(text: str) -> str:
+    """``--operator``: a name for the report's header and the history table, printable."""
+    if not printable_name(text):
+        raise argparse.ArgumentTypeError(
+            f"{text[:60]!r}: a name, not empty, without control characters (a newline, a tab)"
+        )
+    return text
 
 
 def add_events_option(parser: argparse.ArgumentParser) -> None:

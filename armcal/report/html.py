@@ -14,6 +14,7 @@ import html
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from armcal.base.escaping import css_string
 from armcal.report.plots import Plot
 
 #: The coverage factor of every expanded uncertainty the certificate states.
@@ -56,11 +57,6 @@ figure { margin: 0.5em 0; } img { max-width: 100%; }
 """
 
 
-def _css_string(text: str) -> str:
-    """``text`` as a CSS string literal (a newline as CSS's line break, ``\\A``)."""
-    return '"' + text.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\A ") + '"'
-
-
 def _page_css(doc: Mapping[str, Any]) -> str:
     """@page: A4, the running head (arm, serials, date, certificate number), page N of M and,
     for a simulated run, SIMULATED in every page's top margin."""
@@ -72,11 +68,11 @@ def _page_css(doc: Mapping[str, Any]) -> str:
     return f"""
 @page {{
   size: A4; margin: 22mm 16mm 20mm 16mm;
-  @top-left {{ content: {_css_string(head)}; {box} width: 45%; white-space: pre-wrap; }}
-  @top-center {{ content: {_css_string(simulated)}; {box} font-size: 12pt; font-weight: bold;
+  @top-left {{ content: {css_string(head)}; {box} width: 45%; white-space: pre-wrap; }}
+  @top-center {{ content: {css_string(simulated)}; {box} font-size: 12pt; font-weight: bold;
                  color: #b00; }}
-  @top-right {{ content: {_css_string(right)}; {box} width: 35%; white-space: pre; }}
-  @bottom-left {{ content: {_css_string(f"armcal {h['software_version']}")}; {box} }}
+  @top-right {{ content: {css_string(right)}; {box} width: 35%; white-space: pre; }}
+  @bottom-left {{ content: {css_string(f"armcal {h['software_version']}")}; {box} }}
   @bottom-right {{ content: "page " counter(page) " of " counter(pages); {box} }}
 }}
 """

@@ -24,6 +24,8 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.ticker import MaxNLocator
 
+from armcal.base.escaping import plot_text
+
 DPI = 90
 BEFORE, AFTER, HELD = "#c0504d", "#1f77b4", "#999999"
 
@@ -61,9 +63,9 @@ _MARGINS = {"left": 0.09, "right": 0.98, "bottom": 0.12, "top": 0.92, "wspace": 
 
 
 def _label(ax: Axes, title: str, xlabel: str, ylabel: str) -> None:
-    ax.set_title(title, fontsize=9)
-    ax.set_xlabel(xlabel, fontsize=8)
-    ax.set_ylabel(ylabel, fontsize=8)
+    ax.set_title(plot_text(title), fontsize=9)
+    ax.set_xlabel(plot_text(xlabel), fontsize=8)
+    ax.set_ylabel(plot_text(ylabel), fontsize=8)
     ax.tick_params(labelsize=7)
 
 
