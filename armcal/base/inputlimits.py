@@ -71,12 +71,10 @@ def check_toml(path: str | Path, text: str) -> None:
         if kind == "space" or kind == "comment":
             continue
         if kind == "word":
-            if len(value) > MAX_KEY_CHARS:
-                raise _over(
-                    path, text, token.start(), "characters in a key or value", MAX_KEY_CHARS
-                )
             if _DIGITS.search(value):
                 raise _over(path, text, token.start(), "digits in a number", MAX_DIGITS)
+            if len(value) > MAX_KEY_CHARS:
+                raise _over(path, text, token.start(), "characters in a word", MAX_KEY_CHARS)
         elif kind == "string":
             if len(value) > MAX_STRING_CHARS:
                 raise _over(path, text, token.start(), "string characters", MAX_STRING_CHARS)

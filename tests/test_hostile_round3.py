@@ -1,0 +1,289 @@
+"""Issue 25's hostile inputs, third round, through the real command line: names that cannot
+inject, inputs that cannot exhaust, secrets never echoed, repeated data that cannot buy a PASS,
+streams, locales and signals that end a run cleanly. Each failed on the code before its fix."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from child_helpers import start_armcal
+from test_hostile_inputs import GOOD_JOURNAL, profile_with, put, refused, snapshot
+from test_hostile_inputs import work as hostile_work
+
+from armcal import cli
+from armcal.base import exit_status
+
+SOLVE = ["--algo", "lm", "--holdout", "0"]
+SECRET = "S3CRETpw"
+
+
+@pytest.fixture()
+def work(tmp_path: Path) -> Path:
+    """The folder of ``test_hostile_inputs``: a good pose file, parameter file and profile."""
+    return hostile_work.__wrapped__(tmp_path)
+
+
+def solve(work: Path, *extra: str) -> list[str]:
+    return ["solve", str(work / "poses.csv"), *SOLVE, "--length", "A-B=300", *extra]
+
+
+def run_child(argv: list[str], **kwargs) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "armcal", *argv],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        **kwargs,
+    )
+
+
+# --- 1. outputs and locks ----------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (
+            [
+                "simulate-poses",
+                "--seats",
+                "A,B",
+                "--poses-per-seat",
+                "5",
+                "--out",
+                "q.csv",
+                "--truth",
+                "q.csv.lock",
+            ],
+            "--truth q.csv.lock is named like the run lock armcal keeps beside --out q.csv",
+        ),
+        (
+            ["acquire", "--simulate", "--journal", "jj.json", "--out", "jj.json.lock"],
+            "--out jj.json.lock is named like the run lock armcal keeps beside --journal",
+        ),
+        (
+            [
+                "calibrate",
+                "--simulate",
+                "--out",
+                "params.toml",
+                "--poses-out",
+                "params.toml.lock",
+                "--db",
+                "r.sqlite",
+            ],
+            "--poses-out params.toml.lock is named like the run lock",
+        ),
+        (
+            ["solve", "poses.csv", "--out", "p.toml", "--db", "p.toml.bak.2"],
+            "--db p.toml.bak.2 is named like a backup armcal keeps beside --out p.toml",
+        ),
+        (
+            ["solve", "poses.csv", "--out", "r.sqlite-wal", "--db", "r.sqlite"],
+            "--out r.sqlite-wal is named like SQLite's file armcal keeps beside --db r.sqlite",
+        ),
+        (
+            ["fk", "--poses", "poses.csv", "--out", "q.csv", "--params", ".q.csv.123.abcd.tmp"],
+            "named like a temporary file armcal keeps beside --out q.csv",
+        ),
+    ],
+)
+def test_a_file_named_like_an_outputs_lock_backup_or_temporary_is_refused(
+    work, capsys, monkeypatch, argv, message
+):
+    monkeypatch.chdir(work)
+    if "--params" in argv:
+        put(work, ".q.csv.123.abcd.tmp", (work / "params.toml").read_text())
+    assert message in refused(argv, capsys, work)
+
+
+@pytest.mark.parametrize("option", ["--journal", "--poses-out"])
+def test_the_records_database_as_journal_or_pose_file_is_refused_before_the_capture(
+    work, capsys, monkeypatch, option
+):
+    """It used to run the whole capture first (the journal written), then exit 2."""
+    monkeypatch.chdir(work)
+    argv = ["calibrate", "--simulate", "--out", "params.toml", option, "n.sqlite"]
+    err = refused([*argv, "--db", "n.sqlite"], capsys, work)
+    assert f"{option} n.sqlite is also the records database --db n.sqlite" in err
+
+
+# --- 2. escaping -------------------------------------------------------------------------------
+
+
+def test_an_arm_name_cannot_inject_a_script_through_the_page_css(work, monkeypatch):
+    name = "</style><script>alert(3)</script><style>"
+    put(work, "arm.toml", profile_with('name = "table1"', f'name = "{name}"'))
+    monkeypatch.chdir(work)
+    argv = solve(work, "--profile", "arm.toml", "--out", "p.toml", "--db", "r.sqlite")
+    assert cli.main([*argv, "--report", "rep"]) in (
+        exit_status.DONE,
+        exit_status.CALIBRATION_FAILED,
+    )
+    page = (work / "rep" / "report.html").read_text()
+    assert "<script" not in page
+    assert "\\3c /style\\3e \\3c script\\3e " in page  # the CSS string keeps the name
+
+
+def test_a_seat_name_with_mathtext_is_drawn_as_text(work, monkeypatch):
+    """``$\\undefined$`` in a seat name made matplotlib fail the report (its mathtext)."""
+    seat = "$\\nosuchcommand$"
+    text = (work / "poses.csv").read_text().replace(",B\n", f",{seat}\n")
+    put(work, "poses.csv", text)
+    monkeypatch.chdir(work)
+    argv = ["solve", "poses.csv", *SOLVE, "--out", "p.toml"]
+    status = cli.main([*argv, "--db", "r.sqlite", "--report", "rep"])
+    assert status in (exit_status.DONE, exit_status.CALIBRATION_FAILED)
+    assert (work / "rep" / "report.html").exists()
+
+
+def test_an_operator_with_a_newline_is_refused(work, capsys, monkeypatch):
+    monkeypatch.chdir(work)
+    err = refused(solve(work, "--out", "p.toml", "--operator", "bob\nFAIL"), capsys, work)
+    assert "without control characters" in err
+
+
+# --- 3. input limits ---------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("name", "text", "limit"),
+    [
+        ("params.toml", "k" + ".k" * 100_000 + " = 1\n", "more than 16 dotted-key parts"),
+        ("params.toml", "x = " + "[" * 200 + "]" * 200 + "\n", "more than 32 levels of nesting"),
+        ("params.toml", f'"{"k" * 5000}" = 1\n', "more than 256 key characters"),
+        ("params.toml", f'x = "{"s" * 70_000}"\n', "more than 65536 string characters"),
+        ("params.toml", "x = " + "7" * 4300 + "\n", "more than 100 digits in a number"),
+        ("params.toml", "x = 1\n" * 1_000_000, "over armcal's input limit of 4194304 bytes"),
+    ],
+)
+def test_a_parameter_file_over_a_limit_is_refused_quickly_without_its_value(
+    work, capsys, name, text, limit
+):
+    """One key of 100,000 dotted parts (200 KB) grew verify to 24 GB before it was killed."""
+    path = put(work, name, text)
+    argv = ["fk", "--params", path, "--poses", str(work / "poses.csv")]
+    err = refused(argv, capsys, work)
+    assert limit in err
+    assert len(err) < 400  # the huge value is not echoed
+
+
+def test_a_journal_with_a_4300_digit_number_is_refused_without_it(work, capsys):
+    text = json.dumps(GOOD_JOURNAL).replace(
+        '"poses_per_seat": ', '"poses_per_seat": ' + "9" * 4300, 1
+    )
+    path = put(work, "j.json", text)
+    err = refused(["acquire", "--simulate", "--journal", path], capsys, work)
+    assert "more than 100 digits in a number" in err and "9" * 101 not in err
+
+
+def test_a_pose_file_with_a_long_number_is_refused_without_it(work, capsys):
+    header = "theta1,theta2,theta3,theta4,theta5,theta6\n"
+    path = put(work, "q.csv", header + "1" * 4300 + ",2,3,4,5,6\n")
+    err = refused(["fk", "--poses", path], capsys, work)
+    assert "more than 100 digits" in err and "1" * 101 not in err
+
+
+# --- 4. secrets --------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "url",
+    [
+        f"postgresql://bob@127.0.0.1:1/x?password={SECRET}",
+        f"postgresql://bob:{SECRET}@127.0.0.1:1/x",
+        f"postgresql://bob:{SECRET}@[::1/x",
+        f"postgresql://bob:{SECRET}@127.0.0.1:port/x",
+    ],
+)
+@pytest.mark.parametrize("command", ["solve", "history"])
+def test_a_database_password_is_never_shown(work, capsys, monkeypatch, url, command):
+    monkeypatch.chdir(work)
+    argv = solve(work, "--out", "p.toml") if command == "solve" else ["history"]
+    err = refused([*argv, "--db", url], capsys, work)
+    assert SECRET not in err and "records database postgresql://" in err
+
+
+# --- 6. streams and locale ---------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("command", ["solve", "history"])
+def test_a_full_stdout_is_a_closed_pipe_not_a_traceback(work, command):
+    argv = solve(work, "--out", "p.toml") if command == "solve" else ["history"]
+    with open("/dev/full", "w") as full:
+        done = subprocess.run(
+            [sys.executable, "-m", "armcal", *argv, "--db", str(work / "r.sqlite")],
+            stdout=full,
+            stderr=subprocess.PIPE,
+            text=True,
+            timeout=120,
+            cwd=work,
+        )
+    assert done.returncode == exit_status.STDOUT_CLOSED, done.stderr
+    assert "Traceback" not in done.stderr
+    if command == "solve":  # committed before stdout failed: all of it
+        assert (work / "p.toml").exists() and (work / "r.sqlite").exists()
+
+
+def test_a_full_stderr_does_not_stop_the_job(work):
+    with open("/dev/full", "w") as full:
+        done = subprocess.run(
+            [sys.executable, "-m", "armcal", *solve(work, "--out", "p.toml", "--db", "r.sqlite")],
+            stdout=subprocess.PIPE,
+            stderr=full,
+            text=True,
+            timeout=120,
+            cwd=work,
+        )
+    assert done.returncode in (exit_status.DONE, exit_status.CALIBRATION_FAILED)
+    assert "wrote" in done.stdout and (work / "p.toml").exists()
+
+
+def test_a_non_ascii_arm_name_under_a_non_utf8_locale_is_escaped(work, monkeypatch):
+    put(work, "arm.toml", profile_with('name = "table1"', 'name = "b\u00e2ton"'))
+    monkeypatch.chdir(work)
+    argv = solve(work, "--profile", "arm.toml", "--out", "p.toml", "--db", "r.sqlite")
+    assert cli.main(argv) in (exit_status.DONE, exit_status.CALIBRATION_FAILED)
+    env = {**os.environ, "PYTHONIOENCODING": "ascii", "LC_ALL": "C"}
+    done = run_child(["history", "--db", "r.sqlite"], cwd=work, env=env)
+    assert done.returncode == 0, done.stderr
+    assert "b\\xe2ton" in done.stdout and "Traceback" not in done.stderr
+
+
+# --- 8. signals --------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("sig", [signal.SIGHUP, signal.SIGUSR1, signal.SIGALRM])
+def test_a_terminating_signal_during_solve_leaves_nothing_and_exits_128_plus_n(work, sig):
+    before = snapshot(work)
+    argv = [*solve(work, "--out", str(work / "p.toml")), "--db", str(work / "r.sqlite")]
+    child = start_armcal([*argv, "--algo", "mcso+lm"])
+    assert child.stderr is not None
+    first = child.stderr.readline()  # the job's first progress line: its handlers are in place
+    child.send_signal(sig)
+    _, err = child.communicate(timeout=60)
+    err = first + err
+    assert child.returncode == 128 + sig, err
+    assert f"terminated ({signal.Signals(sig).name})" in err and "Traceback" not in err
+    assert snapshot(work) == before  # no report folder, no lock, no parameter file
+
+
+# --- 9. the smaller items ----------------------------------------------------------------------
+
+
+def test_a_relative_xdg_data_home_is_ignored(work, monkeypatch, tmp_path):
+    home = tmp_path / "home"
+    home.mkdir()
+    monkeypatch.setenv("HOME", str(home))
+    monkeypatch.setenv("XDG_DATA_HOME", "rel")
+    monkeypatch.delenv("ARMCAL_DB", raising=False)
+    monkeypatch.chdir(work)
+    assert cli.main(solve(work, "--out", "p.toml")) in (0, 1)
+    assert not (work / "rel").exists()
+    assert (home / ".local" / "share" / "armcal" / "records.sqlite").exists()
