@@ -15,6 +15,7 @@ numbers differ from the journal's is refused: another arm.
 from __future__ import annotations
 
 import collections
+import datetime
 import json
 import math
 import os
@@ -32,7 +33,7 @@ from armcal.base.clock import utc_now
 from armcal.base.errors import ArmcalError, ConfigError, DataFileError
 from armcal.base.inputfiles import read_input_text
 from armcal.calib.posedata import READING_LIMIT_DEG, PoseData
-from armcal.calib.posefile import write_poses
+from armcal.calib.posefile import copies_message, exact_copies, write_poses
 from armcal.drivers.base import FaultEvent, same_encoders
 
 FORMAT = "armcal-acquisition-journal"
@@ -311,6 +312,10 @@ def _from_doc(path: Path, doc: Mapping[str, Any]) -> Journal:
         raise ConfigError("runs: each run must be an object")
     for i, entry in enumerate(_get(doc, "poses", list), start=1):
         journal.poses.append(_pose(entry, f"pose {i}", settings.seats))
+    copies = exact_copies([p.readings_deg for p in journal.poses], [p.seat for p in journal.poses])
+    if copies:  # a capture never keeps two identical means: a hand edit
+        names = [f"pose {i}" for i in range(1, len(journal.poses) + 1)]
+        raise ConfigError(copies_message(copies, names))
     for i, entry in enumerate(doc.get("undone", []), start=1):  # absent before undo existed
         journal.undone.append(_pose(entry, f"undone pose {i}", settings.seats))
     # journals written before outliers were rejected list only duplicates, under "duplicates"
@@ -325,10 +330,22 @@ def _from_doc(path: Path, doc: Mapping[str, Any]) -> Journal:
     if "verifications" in doc:  # journals written before armcal verify have none
         journal.verifications = list(_get(doc, "verifications", list))
     completed = doc.get("completed_utc")  # absent before completion was recorded
-    if completed is not None and not isinstance(completed, str):
-        raise ConfigError(f"completed_utc must be a timestamp, got {completed!r}")
+    if completed is not None and not _is_timestamp(completed):
+        shown = repr(completed)[:40]
+        raise ConfigError(f"completed_utc must be a timestamp like 2026-12-17T08:11:12Z: {shown}")
     journal.completed_utc = completed
     return journal
+
+
+def _is_timestamp(value: object) -> bool:
+    """A UTC timestamp as :func:`armcal.base.clock.utc_now` writes it."""
+    if not isinstance(value, str) or not value.endswith("Z"):
+        return False
+    try:
+        datetime.datetime.fromisoformat(value[:-1])
+    except ValueError:
+        return False
+    return True
 
 
 def session_to_resume(

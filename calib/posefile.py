@@ -3,7 +3,9 @@
 Format: a header row, then one pose per row. Columns ``theta1`` .. ``theta6`` (sensor readings,
 degrees) are required; ``seat`` (seat label, e.g. A, B) is optional, all poses belong to seat
 ``A`` when it is absent (``cone``, its name in files of armcal 0.1, is still read); other
-columns are ignored. Blank lines are skipped. A reading is a
+columns are ignored. Blank lines are skipped. A pose given twice exactly (the same readings
+in the same seat) is refused naming both lines: copies are not evidence, and a file repeated
+10 times turned a FAIL into a PASS. A reading is a
 plain decimal number (``-12.5``, ``1e-3``): Python's extras (``1_0``, ``inf``, ``nan``, other
 scripts' digits) are refused. Anything else malformed is refused with the file, line and column
 named.
@@ -15,6 +17,7 @@ import csv
 import io
 import math
 import re
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -48,12 +51,13 @@ def _read_rows(path: str | Path, rows) -> PoseData:
     header = _read_header(path, rows)
     columns = {name: i for i, name in enumerate(header)}
     seat_column = OLD_SEAT_COLUMN if SEAT_COLUMN not in columns else SEAT_COLUMN
-    readings, seats = [], []
+    readings, seats, lines = [], [], []
     for row in rows:
         line = rows.line_num
         if not any(cell.strip() for cell in row):
             continue
         readings.append([_reading(path, line, name, row, columns[name]) for name in THETA_COLUMNS])
+        lines.append(line)
         if seat_column in columns:
             seat = _cell(path, line, seat_column, row, columns[seat_column])
             if not printable_name(seat):  # a quoted newline broke the history table
@@ -62,7 +66,36 @@ def _read_rows(path: str | Path, rows) -> PoseData:
             seats.append(seat)
     if not readings:
         raise DataFileError(path, "no poses after the header row", line=rows.line_num or 1)
+    copies = exact_copies(readings, seats or None)
+    if copies:
+        raise DataFileError(path, copies_message(copies, [f"line {n}" for n in lines]))
     return PoseData(np.array(readings), np.array(seats) if seats else None)
+
+
+def exact_copies(
+    readings: Sequence[Sequence[float]], seats: Sequence[str] | None
+) -> list[tuple[int, int]]:
+    """``(copy, first)`` indices of every pose that repeats an earlier one exactly (the same
+    readings in the same seat)."""
+    first: dict[tuple, int] = {}
+    copies = []
+    for i, pose in enumerate(readings):
+        key = (tuple(pose), None if seats is None else seats[i])
+        if key in first:
+            copies.append((i, first[key]))
+        else:
+            first[key] = i
+    return copies
+
+
+def copies_message(copies: Sequence[tuple[int, int]], names: Sequence[str]) -> str:
+    """What :func:`exact_copies` found, naming the first few (``names``: each pose's name)."""
+    shown = ", ".join(f"{names[i]} repeats {names[j]}" for i, j in copies[:5])
+    more = f" and {len(copies) - 5} more" if len(copies) > 5 else ""
+    return (
+        f"{len(copies)} pose(s) given twice exactly ({shown}{more}): a copy is not a new "
+        "measurement and would make the prediction look better; remove the copies"
+    )
 
 
 def _read_header(path: str | Path, rows) -> list[str]:

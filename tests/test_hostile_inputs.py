@@ -179,7 +179,7 @@ FILE_CASES: dict[str, tuple[Case, str]] = {
                 "theta1,theta2,theta3,theta4,theta5,theta6\n" + "1" * 200_000 + ",2,3,4,5,6\n",
             ),
         ],
-        "over armcal's input limit: more than 100 digits in a number",
+        "over armcal's input limit: more than 65536 characters in a line",
     ),
     "CSV 1_0": (
         lambda d: [

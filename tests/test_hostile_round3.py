@@ -287,3 +287,46 @@ def test_a_relative_xdg_data_home_is_ignored(work, monkeypatch, tmp_path):
     assert cli.main(solve(work, "--out", "p.toml")) in (0, 1)
     assert not (work / "rel").exists()
     assert (home / ".local" / "share" / "armcal" / "records.sqlite").exists()
+
+
+# --- 5. repeated data --------------------------------------------------------------------------
+
+
+def test_a_pose_file_repeated_ten_times_never_gets_a_better_verdict(work, capsys, monkeypatch):
+    """It turned FAIL (49.7 um, exit 1) into PASS (13.8 um, exit 0): copies counted as evidence.
+    Exact copies are refused, naming the lines, nothing written."""
+    header, *rows = (work / "poses.csv").read_text().splitlines()
+    put(work, "p10.csv", "\n".join([header, *rows * 10]) + "\n")
+    monkeypatch.chdir(work)
+    argv = ["solve", "p10.csv", *SOLVE, "--length", "A-B=300", "--out", "p.toml"]
+    err = refused([*argv, "--db", "r.sqlite"], capsys, work)
+    assert f"{len(rows) * 9} pose(s) given twice exactly (line {len(rows) + 2} repeats line 2" in err
+
+
+def test_a_journal_with_a_pose_given_twice_is_refused(work, capsys):
+    doc = json.loads(json.dumps(GOOD_JOURNAL))
+    doc["poses"].append(doc["poses"][0])
+    path = put(work, "j.json", json.dumps(doc))
+    err = refused(["acquire", "--simulate", "--journal", path], capsys, work)
+    assert f"pose {len(doc['poses'])} repeats pose 1" in err
+
+
+def test_a_journal_completed_yesterday_is_refused(work, capsys):
+    doc = json.loads(json.dumps(GOOD_JOURNAL)) | {"completed_utc": "yesterday"}
+    path = put(work, "j.json", json.dumps(doc))
+    err = refused(["acquire", "--simulate", "--journal", path], capsys, work)
+    assert "completed_utc must be a timestamp like 2026-12-17T08:11:12Z: 'yesterday'" in err
+
+
+# --- 7. options honoured -----------------------------------------------------------------------
+
+
+def test_verify_poses_verifies_exactly_the_seats_given(work, capsys, monkeypatch):
+    """``--seats X,Y`` verified whatever seats the file held and recorded a PASS."""
+    monkeypatch.chdir(work)
+    argv = ["verify", "--params", "params.toml", "--poses", "poses.csv", "--db", "r.sqlite"]
+    err = refused([*argv, "--seats", "X,Y"], capsys, work)
+    assert "--seats X,Y: poses.csv has no poses in seat(s) X, Y (its seats: A, B)" in err
+    cli.main([*argv, "--seats", "B", "--json", "--report", "rep"])
+    shown = json.loads(capsys.readouterr().out)
+    assert [seat["seat"] for seat in shown["seats"]] == ["B"]

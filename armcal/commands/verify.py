@@ -15,11 +15,15 @@ from __future__ import annotations
 
 import argparse
 
+import numpy as np
+
 from armcal import api
 from armcal.acquisition.verification import outcome_lines
 from armcal.base import exit_status
 from armcal.base.errors import ConfigError
 from armcal.base.outputs import CommandFiles
+from armcal.calib.posedata import PoseData
+from armcal.calib.posefile import read_poses
 from armcal.calib.residuals import LengthReference
 from armcal.commands.acquire import (
     acquire_inputs,
@@ -59,7 +63,7 @@ def register(parser: argparse.ArgumentParser) -> None:
         "--poses", type=file_path, metavar="poses.csv", help="verification poses (no capture)"
     )
     add_acquire_options(parser, journal_required=False)
-    parser.set_defaults(seats="V1,V2", poses_per_seat=10)
+    parser.set_defaults(seats=None, poses_per_seat=10)  # None: V1,V2, or the pose file's
     add_length_option(parser, "seats A and B are the ends of a bar MM long; repeatable")
     parser.add_argument(
         "--fit-journal",
@@ -81,6 +85,29 @@ def files(args: argparse.Namespace) -> CommandFiles:
     return CommandFiles({"--journal": journal}, acquire_inputs(args) | inputs, records_file(args))
 
 
+#: The seats a verification captures when ``--seats`` is not given.
+DEFAULT_SEATS = "V1,V2"
+
+
+def poses_of_seats(args: argparse.Namespace) -> PoseData:
+    """The ``--poses`` file's poses in exactly the ``--seats`` given (all, when not given):
+    ``--seats X,Y`` verified whatever seats the file held, and recorded a PASS.
+
+    :raises ConfigError: a seat the file lacks.
+    """
+    data = read_poses(args.poses)
+    if args.seats is None:
+        return data
+    seats = [seat.strip() for seat in args.seats.split(",") if seat.strip()]
+    missing = [seat for seat in seats if seat not in data.seat_names]
+    if not seats or missing:
+        raise ConfigError(
+            f"--seats {args.seats}: {args.poses} has no poses in seat(s) {', '.join(missing)} "
+            f"(its seats: {', '.join(data.seat_names)})"
+        )
+    return data.subset(np.flatnonzero(np.isin(data.seats, seats)))
+
+
 def run(args: argparse.Namespace) -> int:
     if args.json and args.events == "json":
         raise ConfigError("--json and --events json both write to stdout: choose one")
@@ -98,8 +125,9 @@ def run(args: argparse.Namespace) -> int:
     if args.poses:
         if args.simulate or args.config or args.transport:
             raise ConfigError("--poses reads the verification poses from a file: no source")
-        done = api.verify(args.params, profile, poses=args.poses, **judged)
+        done = api.verify(args.params, profile, poses=poses_of_seats(args), **judged)
     else:
+        args.seats = args.seats or DEFAULT_SEATS
         capture = capture_settings(args)
         api.check_verification_plan(capture, lengths)
         journal = args.journal or api.default_verify_journal(args.params)
