@@ -85,9 +85,8 @@ def test_a_401_digit_number_in_a_journal_is_refused(work, capsys, place):
     node[place[-1]] = 10**400
     (work / "j.json").write_text(json.dumps(doc))
     argv = verify_argv(work, "--fit-journal", str(work / "j.json"))
-    err = refused(argv, capsys, work)
-    key = place[-1] if isinstance(place[-1], str) else f"[{place[-1]}]"
-    assert f"{key} must be" in err and len(err) < 600
+    err = refused(argv, capsys, work)  # the input limit (issue 25), before the journal's checks
+    assert "more than 100 digits in a number" in err and len(err) < 600
 
 
 def test_a_duplicate_key_or_a_format_version_not_an_integer_in_a_journal_is_refused(work, capsys):
@@ -210,7 +209,7 @@ def test_the_parameter_file_as_the_records_database_is_refused(work, capsys):
     assert cli.main(solve(work, *LOOSE, "--out", str(work / "first.toml"), "--db", str(db))) == 0
     capsys.readouterr()
     err = refused(solve(work, "--out", str(db), "--db", str(db)), capsys, work)
-    assert "both the parameter file and the records database" in err
+    assert f"--out {db} is also the records database --db {db}" in err  # claimed (issue 25)
     assert cli.main(["history", "--db", str(db)]) == 0
     assert "calibration" in capsys.readouterr().out
 
@@ -301,6 +300,7 @@ def test_a_postgresql_database_that_is_not_ours_is_refused(work, capsys, postgre
 
 
 def test_a_full_disk_under_the_report_leaves_every_old_file(work, capsys):
+    """Found before the work since issue 25 (free space with a margin), not at the write."""
     with tiny_mount(work / "full", "size=256k"):
         out = work / "full" / "p.toml"
         out.write_text((work / "params.toml").read_text())
@@ -309,8 +309,8 @@ def test_a_full_disk_under_the_report_leaves_every_old_file(work, capsys):
         before = snapshot(work)
         code = cli.main(solve(work, *LOOSE, "--out", str(out), "--db", str(work / "r.sqlite")))
         err = capsys.readouterr().err
-        assert code == exit_status.BAD_INPUT and "the disk is full" in err, err
-        assert "Traceback" not in err
+        assert code == exit_status.BAD_INPUT and "not enough free space for the report" in err, err
+        assert "Traceback" not in err and "training poses" not in err
         after = {k: v for k, v in snapshot(work).items() if k != "r.sqlite"}  # made, not replaced
         assert after == {k: v for k, v in before.items() if k != "r.sqlite"}
 
@@ -329,7 +329,8 @@ def _fill(folder: Path, leave_kib: int) -> None:
 @pytest.mark.parametrize("leave_kib", [0, 48])
 def test_a_full_disk_under_the_records_database(work, capsys, leave_kib):
     """Full: refused before the work (it cannot even be opened); 48 KiB left, enough to open it
-    but not for the record: exit 4, after the parameter file, saying so."""
+    but not for a record with a margin: refused before the work too (issue 25; it was exit 4,
+    after the parameter file)."""
     with tiny_mount(work / "full", "size=512k"):
         db = work / "full" / "r.sqlite"
         Records(db).close()
@@ -338,13 +339,10 @@ def test_a_full_disk_under_the_records_database(work, capsys, leave_kib):
         code = cli.main(solve(work, *LOOSE, "--out", str(out), "--db", str(db)))
         err = capsys.readouterr().err
     assert "Traceback" not in err
-    if leave_kib == 0:
-        assert code == exit_status.BAD_INPUT and f"records database {db}" in err, err
-        assert "training poses" not in err and not out.exists()
-        return
-    assert code == exit_status.SECONDARY_OUTPUT_FAILED, err
-    assert f"{out} is written, but not everything after it: records database" in err
-    assert "database or disk is full" in err and out.exists()
+    assert code == exit_status.BAD_INPUT and f"records database {db}" in err, err
+    assert "training poses" not in err and not out.exists()
+    if leave_kib:
+        assert "not enough free space for the records database" in err
 
 
 def test_simulate_poses_with_its_truth_on_a_full_disk_writes_no_pose_file(work, capsys):

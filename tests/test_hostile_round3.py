@@ -330,3 +330,14 @@ def test_verify_poses_verifies_exactly_the_seats_given(work, capsys, monkeypatch
     cli.main([*argv, "--seats", "B", "--json", "--report", "rep"])
     shown = json.loads(capsys.readouterr().out)
     assert [seat["seat"] for seat in shown["seats"]] == ["B"]
+
+
+def test_free_space_for_the_record_is_checked_before_the_capture(work, capsys, monkeypatch):
+    """A records database on a full disk was found only after the parameter file (exit 4)."""
+    from test_hostile_inputs import FAST, tiny_mount
+
+    monkeypatch.chdir(work)
+    with tiny_mount(work / "small", "size=1m"):
+        argv = ["calibrate", "--simulate", *FAST, "--out", "p.toml", "--db", "small/r.sqlite"]
+        err = refused(argv, capsys, work)
+    assert "not enough free space for the records database small/r.sqlite" in err

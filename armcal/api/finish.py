@@ -28,6 +28,7 @@ from armcal.base.errors import (
     OutputError,
     SecondaryOutputError,
 )
+from armcal.base.freespace import RECORD_BYTES, REPORT_BYTES, check_free_space
 from armcal.calib.identify import Identification
 from armcal.calib.objective import objective
 from armcal.calib.paramfile import ParameterFile, parameter_bytes
@@ -138,12 +139,17 @@ def check_outputs(outputs: Outputs) -> tuple[Outputs, str | None]:
     :raises OutputError: the report folder cannot be made, or already holds a report.
     """
     _check_places(outputs, "calibration", "verification")
+    report = outputs.report_dir or outputs.parameter_file
+    if report is not None:
+        check_free_space(report, REPORT_BYTES, "the report")
     if not outputs.record:
         return outputs, None
     location = locate(outputs.db)
     try:
         check_writable(location)  # nothing made: a job refused later leaves no database
-    except ConfigError as err:
+        if location.path is not None:
+            check_free_space(location.path, RECORD_BYTES, f"the records database {location}")
+    except (ConfigError, OutputError) as err:
         if location.explicit:
             raise
         return replace(outputs, record=False), f"not recorded: {err}; pass --db"
