@@ -300,7 +300,8 @@ def test_a_pose_file_repeated_ten_times_never_gets_a_better_verdict(work, capsys
     monkeypatch.chdir(work)
     argv = ["solve", "p10.csv", *SOLVE, "--length", "A-B=300", "--out", "p.toml"]
     err = refused([*argv, "--db", "r.sqlite"], capsys, work)
-    assert f"{len(rows) * 9} pose(s) given twice exactly (line {len(rows) + 2} repeats line 2" in err
+    copies = len(rows) * 9
+    assert f"{copies} pose(s) given twice exactly (line {len(rows) + 2} repeats line 2" in err
 
 
 def test_a_journal_with_a_pose_given_twice_is_refused(work, capsys):
