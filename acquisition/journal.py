@@ -33,7 +33,8 @@ from armcal.base.clock import utc_now
 from armcal.base.errors import ArmcalError, ConfigError, DataFileError
 from armcal.base.inputfiles import read_input_text
 from armcal.calib.posedata import READING_LIMIT_DEG, PoseData
-from armcal.calib.posefile import copies_message, exact_copies, write_poses
+from armcal.calib.posefile import write_poses
+from armcal.calib.repeats import copies_message, exact_copies
 from armcal.drivers.base import FaultEvent, same_encoders
 
 FORMAT = "armcal-acquisition-journal"

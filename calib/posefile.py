@@ -17,7 +17,6 @@ import csv
 import io
 import math
 import re
-from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -27,6 +26,7 @@ from armcal.base.errors import DataFileError
 from armcal.base.inputfiles import printable_name, read_input_text
 from armcal.base.inputlimits import check_csv
 from armcal.calib.posedata import READING_LIMIT_DEG, PoseData
+from armcal.calib.repeats import copies_message, exact_copies
 
 THETA_COLUMNS = tuple(f"theta{i}" for i in range(1, 7))
 SEAT_COLUMN = "seat"
@@ -70,32 +70,6 @@ def _read_rows(path: str | Path, rows) -> PoseData:
     if copies:
         raise DataFileError(path, copies_message(copies, [f"line {n}" for n in lines]))
     return PoseData(np.array(readings), np.array(seats) if seats else None)
-
-
-def exact_copies(
-    readings: Sequence[Sequence[float]], seats: Sequence[str] | None
-) -> list[tuple[int, int]]:
-    """``(copy, first)`` indices of every pose that repeats an earlier one exactly (the same
-    readings in the same seat)."""
-    first: dict[tuple, int] = {}
-    copies = []
-    for i, pose in enumerate(readings):
-        key = (tuple(pose), None if seats is None else seats[i])
-        if key in first:
-            copies.append((i, first[key]))
-        else:
-            first[key] = i
-    return copies
-
-
-def copies_message(copies: Sequence[tuple[int, int]], names: Sequence[str]) -> str:
-    """What :func:`exact_copies` found, naming the first few (``names``: each pose's name)."""
-    shown = ", ".join(f"{names[i]} repeats {names[j]}" for i, j in copies[:5])
-    more = f" and {len(copies) - 5} more" if len(copies) > 5 else ""
-    return (
-        f"{len(copies)} pose(s) given twice exactly ({shown}{more}): a copy is not a new "
-        "measurement and would make the prediction look better; remove the copies"
-    )
 
 
 def _read_header(path: str | Path, rows) -> list[str]:

@@ -342,3 +342,21 @@ def test_free_space_for_the_record_is_checked_before_the_capture(work, capsys, m
         argv = ["calibrate", "--simulate", *FAST, "--out", "p.toml", "--db", "small/r.sqlite"]
         err = refused(argv, capsys, work)
     assert "not enough free space for the records database small/r.sqlite" in err
+
+
+def test_near_copies_are_counted_in_the_summary_and_json(work, capsys, monkeypatch):
+    """Each pose beside a copy 0.01 deg away: no exact copy, but no new evidence either."""
+    header, *rows = (work / "poses.csv").read_text().splitlines()
+    nudged = []
+    for row in rows:
+        cells = row.split(",")
+        nudged += [row, ",".join([f"{float(cells[0]) + 0.01:.9f}", *cells[1:]])]
+    put(work, "near.csv", "\n".join([header, *nudged]) + "\n")
+    monkeypatch.chdir(work)
+    argv = ["solve", "near.csv", *SOLVE, "--length", "A-B=300"]
+    cli.main([*argv, "--json"])
+    notes = json.loads(capsys.readouterr().out)["notes"]
+    count = f"{len(nudged)} of {len(nudged)} poses lie within 5 deg (joint space) of another"
+    assert any(count in note for note in notes), notes
+    cli.main(argv)
+    assert count in capsys.readouterr().out

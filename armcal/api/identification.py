@@ -6,11 +6,13 @@ import enum
 import threading
 from collections.abc import Callable
 
+from armcal.acquisition.capture import CaptureSettings
 from armcal.base.errors import Cancelled
 from armcal.calib.identify import Identification, IdentifySettings
 from armcal.calib.identify import identify as identify_parameters
 from armcal.calib.posedata import PoseData
 from armcal.calib.profile import ArmProfile
+from armcal.calib.repeats import near_copies
 from armcal.calib.residuals import LengthReference
 from armcal.events import Emitter
 
@@ -92,4 +94,11 @@ def identify(
     )
     if cancel is not None and cancel.is_set():
         raise Cancelled("identification cancelled: nothing identified")
+    separation = CaptureSettings().min_separation_deg
+    near = near_copies(data, separation)
+    if near:  # in the summary, the report and --json, with the other notes
+        result.notes.append(
+            f"{near} of {len(data)} poses lie within {separation:g} deg (joint space) of another "
+            "pose of their seat, closer than a capture keeps: they add little new evidence"
+        )
     return result
