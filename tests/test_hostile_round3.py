@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -360,3 +361,32 @@ def test_near_copies_are_counted_in_the_summary_and_json(work, capsys, monkeypat
     assert any(count in note for note in notes), notes
     cli.main(argv)
     assert count in capsys.readouterr().out
+
+
+def test_a_report_folder_that_is_not_empty_is_refused(work, capsys, monkeypatch):
+    """The input file's own folder was accepted as --report."""
+    monkeypatch.chdir(work)
+    (work / "data").mkdir()
+    shutil.copy(work / "poses.csv", work / "data" / "poses.csv")
+    argv = ["solve", "data/poses.csv", *SOLVE, "--out", "p.toml", "--db", "r.sqlite"]
+    assert "is not empty: --report takes a new or empty folder" in refused(
+        [*argv, "--report", "data"], capsys, work
+    )
+    for folder in ("data",):
+        argv = solve(work, "--out", "p.toml", "--db", "r.sqlite", "--report", folder)
+        assert "is not empty: --report takes a new or empty folder" in refused(argv, capsys, work)
+
+
+def test_a_4300_digit_option_is_not_echoed_whole(work, capsys, monkeypatch):
+    monkeypatch.chdir(work)
+    for option in ("--seed", "--holdout"):
+        err = refused(solve(work, option, "1" * 4300), capsys, work)
+        assert "(4300 chars) is not in" in err and "1" * 100 not in err
+
+
+def test_a_bar_too_long_to_place_is_named(work, capsys, monkeypatch):
+    monkeypatch.chdir(work)
+    argv = ["simulate-poses", "--seats", "A,B", "--length", "A-B=5000", "--out", "s.csv"]
+    assert "--length A-B=5000 puts a seat where the arm cannot reach it" in refused(
+        argv, capsys, work
+    )

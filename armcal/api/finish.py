@@ -236,6 +236,12 @@ def _check_report_place(outputs: Outputs, kind: str) -> None:
         check_link(link)
     elif outputs.report_dir is not None:
         check_folder(outputs.report_dir)
+        folder = Path(outputs.report_dir)
+        if folder.is_dir() and any(folder.iterdir()):  # the input's own folder was taken
+            raise OutputError(
+                f"report folder {outputs.report_dir} is not empty: --report takes a new or "
+                "empty folder (leave it out for a folder of its own per report)"
+            )
 
 
 def _check_distinct(outputs: Outputs, location: Location | None) -> None:

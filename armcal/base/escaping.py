@@ -22,3 +22,9 @@ def plot_text(text: str) -> str:
     """``text`` for a matplotlib label: ``$`` would start its mathtext (``$\\frac{}{}$`` in a
     seat name drew a fraction, or failed the report)."""
     return text.replace("$", r"\$")
+
+
+def brief(text: str, limit: int = 40) -> str:
+    """``text`` for a message on the terminal: quoted with its control characters escaped
+    (``repr``), and cut to ``limit`` characters (a 4300-digit option was echoed whole)."""
+    return repr(text) if len(text) <= limit else repr(text[:limit]) + f"... ({len(text)} chars)"

@@ -12,6 +12,7 @@ from typing import Any
 
 from armcal import api
 from armcal.base.errors import ConfigError
+from armcal.base.escaping import brief
 from armcal.calib.posefile import PLAIN_NUMBER
 from armcal.calib.profile import ArmProfile, load_profile
 
@@ -27,7 +28,9 @@ def integer_in(low: int, high: int) -> Callable[[str], int]:
 
     def parse(text: str) -> int:
         if not _INTEGER.fullmatch(text.strip()):  # int() also takes 1_0 and other scripts' digits
-            raise argparse.ArgumentTypeError(f"{text!r} is not an integer")
+            raise argparse.ArgumentTypeError(f"{brief(text)} is not an integer")
+        if len(text.strip().lstrip("+-").lstrip("0")) > len(str(max(abs(low), abs(high)))):
+            raise argparse.ArgumentTypeError(f"{brief(text)} is not in {low}..{high}")
         value = int(text, 10)
         if not low <= value <= high:
             raise argparse.ArgumentTypeError(f"{value} is not in {low}..{high}")
@@ -44,7 +47,7 @@ def number_in(low: float, high: float, *, zero: bool = False) -> Callable[[str],
         above_low = low <= value if zero else low < value
         if not (math.isfinite(value) and above_low and value <= high):
             bounds = f"{'[' if zero else '('}{low:g}, {high:g}]"
-            raise argparse.ArgumentTypeError(f"{text} is not in {bounds}")
+            raise argparse.ArgumentTypeError(f"{brief(text)} is not in {bounds}")
         return value
 
     return parse
@@ -55,7 +58,7 @@ def decimal(text: str) -> float:
     pass, for the range check to name): ``float()`` alone also reads ``1_0`` as 10."""
     word = text.strip().lower().lstrip("+-")
     if not (PLAIN_NUMBER.fullmatch(text.strip()) or word in ("nan", "inf", "infinity")):
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number")
+        raise argparse.ArgumentTypeError(f"{brief(text)} is not a number")
     return float(text)
 
 

@@ -90,15 +90,25 @@ def run(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
 
-    sim = simulate_capture(
-        profile,
-        seats=seats,
-        n_per_seat=args.poses_per_seat,
-        seed=args.seed,
-        lengths_mm=lengths_dict(args.length),
-        noise=noise,
-        progress=progress if args.poses_per_seat * len(seats) >= PROGRESS_POSES else None,
-    )
+    lengths = lengths_dict(args.length)
+    try:
+        sim = simulate_capture(
+            profile,
+            seats=seats,
+            n_per_seat=args.poses_per_seat,
+            seed=args.seed,
+            lengths_mm=lengths,
+            noise=noise,
+            progress=progress if args.poses_per_seat * len(seats) >= PROGRESS_POSES else None,
+        )
+    except ConfigError as err:  # a seat moved out of reach by a bar: say which bar did it
+        bars = [f"{a}-{b}={mm:g}" for (a, b), mm in lengths.items()]
+        if not bars or "could not place" not in str(err):
+            raise
+        raise ConfigError(
+            f"{err}: --length {' '.join(bars)} puts a seat where the arm cannot reach it; "
+            "give a length the arm can span"
+        ) from None
     writes = [(args.out, format_poses(sim.data).encode(), False)]
     if args.truth:
         simulation = {
