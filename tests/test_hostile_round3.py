@@ -390,3 +390,25 @@ def test_a_bar_too_long_to_place_is_named(work, capsys, monkeypatch):
     assert "--length A-B=5000 puts a seat where the arm cannot reach it" in refused(
         argv, capsys, work
     )
+
+
+def test_a_working_folder_renamed_mid_run_leaves_no_partial_outputs(work):
+    """The report's folders made the moved folder again, the job wrote everything there, and
+    its lock stayed in the moved folder."""
+    (work / "run").mkdir()
+    shutil.copy(work / "poses.csv", work / "run" / "poses.csv")
+    argv = ["solve", str(work / "run" / "poses.csv"), *SOLVE, "--length", "A-B=300"]
+    child = start_armcal([*argv, "--out", str(work / "run" / "p.toml"), "--db", str(work / "r.db")])
+    assert child.stderr is not None
+    seen = []
+    for line in child.stderr:  # the fit's last stage: the outputs are not yet made
+        seen.append(line)
+        if "validation" in line:
+            break
+    (work / "run").rename(work / "moved")
+    _, err = child.communicate(timeout=60)
+    err = "".join(seen) + err
+    assert child.returncode == exit_status.BAD_INPUT, err
+    assert f"the folder {work / 'run'} of" in err and "moved or removed during the run" in err
+    assert not (work / "run").exists()
+    assert sorted(p.name for p in (work / "moved").iterdir()) == ["poses.csv"]

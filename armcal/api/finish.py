@@ -275,6 +275,23 @@ def _check_distinct(outputs: Outputs, location: Location | None) -> None:
             )
 
 
+def _check_folder_still_there(outputs: Outputs) -> None:
+    """The parameter file's folder, checked to exist before the work, still does: a working
+    folder renamed or removed mid-run was made again by the report's folders, and the job wrote
+    everything there (its lock left in the moved folder).
+
+    :raises OutputError: nothing written.
+    """
+    if outputs.parameter_file is None:
+        return
+    folder = Path(outputs.parameter_file).absolute().parent
+    if not folder.is_dir():
+        raise OutputError(
+            f"the folder {folder} of {outputs.parameter_file} was moved or removed during the "
+            "run: nothing written; run again where the files are"
+        )
+
+
 def _commit(
     doc: dict[str, Any],
     record: Record,
@@ -293,6 +310,7 @@ def _commit(
     stamp = record.recorded_utc.replace("-", "").replace(":", "")
     name, folder, made = f"{stamp}-{record.kind}", None, []
     written: tuple[list[Path], int | None, Path | None] | None = None
+    _check_folder_still_there(outputs)
     try:
         if link is not None:
             made = writer.missing_folders(writer.reports_folder(link))

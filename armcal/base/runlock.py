@@ -33,6 +33,10 @@ class RunLock:
     def __init__(self, target: Path, fd: int) -> None:
         self.path = lock_path(target)
         self._fd: int | None = fd
+        #: The lock's folder, held open: a folder renamed mid-run still loses its lock file.
+        self._folder: int | None = None
+        with contextlib.suppress(OSError):
+            self._folder = os.open(self.path.parent, os.O_RDONLY | os.O_DIRECTORY)
 
     @classmethod
     def acquire(cls, target: Path, shown_as: str) -> RunLock:
@@ -76,9 +80,15 @@ class RunLock:
         if self._fd is None:
             return
         with contextlib.suppress(OSError):
-            os.unlink(self.path)
+            if self._folder is None:
+                os.unlink(self.path)
+            else:
+                os.unlink(self.path.name, dir_fd=self._folder)
         os.close(self._fd)
         self._fd = None
+        if self._folder is not None:
+            os.close(self._folder)
+            self._folder = None
 
 
 #: What a lock file holds, one JSON object: who has the lock, for the refusal message.
