@@ -317,6 +317,7 @@ def _from_doc(path: Path, doc: Mapping[str, Any]) -> Journal:
     if copies:  # a capture never keeps two identical means: a hand edit
         names = [f"pose {i}" for i in range(1, len(journal.poses) + 1)]
         raise ConfigError(copies_message(copies, names))
+    _check_counts(journal)
     for i, entry in enumerate(doc.get("undone", []), start=1):  # absent before undo existed
         journal.undone.append(_pose(entry, f"undone pose {i}", settings.seats))
     # journals written before outliers were rejected list only duplicates, under "duplicates"
@@ -336,6 +337,25 @@ def _from_doc(path: Path, doc: Mapping[str, Any]) -> Journal:
         raise ConfigError(f"completed_utc must be a timestamp like 2026-12-17T08:11:12Z: {shown}")
     journal.completed_utc = completed
     return journal
+
+
+def _check_counts(journal: Journal) -> None:
+    """No more poses than the settings capture: ``poses_per_seat`` in each seat, or with
+    ``max_poses`` that many in all (a hand edit overfilled a seat)."""
+    settings, counts = journal.settings, collections.Counter(p.seat for p in journal.poses)
+    if settings.max_poses is not None:
+        if len(journal.poses) > settings.max_poses:
+            raise ConfigError(
+                f"{len(journal.poses)} poses, more than the settings' max_poses "
+                f"{settings.max_poses} (a hand edit?)"
+            )
+        return
+    over = [f"{seat} ({n})" for seat, n in counts.items() if n > settings.poses_per_seat]
+    if over:
+        raise ConfigError(
+            f"seat(s) {', '.join(over)} hold more poses than the settings' poses_per_seat "
+            f"{settings.poses_per_seat} (a hand edit?)"
+        )
 
 
 def _is_timestamp(value: object) -> bool:

@@ -412,3 +412,14 @@ def test_a_working_folder_renamed_mid_run_leaves_no_partial_outputs(work):
     assert f"the folder {work / 'run'} of" in err and "moved or removed during the run" in err
     assert not (work / "run").exists()
     assert sorted(p.name for p in (work / "moved").iterdir()) == ["poses.csv"]
+
+
+def test_a_journal_with_a_seat_overfilled_is_refused(work, capsys):
+    doc = json.loads(json.dumps(GOOD_JOURNAL))
+    for i in range(doc["settings"]["poses_per_seat"]):
+        copy = json.loads(json.dumps(doc["poses"][0]))
+        copy["readings_deg"][0] += 10.0 * (i + 1)
+        doc["poses"].append(copy)
+    path = put(work, "j.json", json.dumps(doc))
+    err = refused(["acquire", "--simulate", "--journal", path], capsys, work)
+    assert "hold more poses than the settings' poses_per_seat" in err
