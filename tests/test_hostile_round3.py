@@ -381,7 +381,7 @@ def test_a_4300_digit_option_is_not_echoed_whole(work, capsys, monkeypatch):
     monkeypatch.chdir(work)
     for option in ("--seed", "--holdout"):
         err = refused(solve(work, option, "1" * 4300), capsys, work)
-        assert "(4300 chars) is not in" in err and "1" * 100 not in err
+        assert "1111... (4300 chars) is not in" in err and "1" * 100 not in err
 
 
 def test_a_bar_too_long_to_place_is_named(work, capsys, monkeypatch):

@@ -24,7 +24,9 @@ def plot_text(text: str) -> str:
     return text.replace("$", r"\$")
 
 
-def brief(text: str, limit: int = 40) -> str:
-    """``text`` for a message on the terminal: quoted with its control characters escaped
-    (``repr``), and cut to ``limit`` characters (a 4300-digit option was echoed whole)."""
-    return repr(text) if len(text) <= limit else repr(text[:limit]) + f"... ({len(text)} chars)"
+def brief(text: str, limit: int = 40, *, quoted: bool = True) -> str:
+    """``text`` for a message on the terminal, cut to ``limit`` characters (a 4300-digit option
+    was echoed whole); ``quoted``: as ``repr``, its control characters escaped (unquoted only
+    for text already checked to be plain, a number)."""
+    show = repr if quoted else str
+    return show(text) if len(text) <= limit else show(text[:limit]) + f"... ({len(text)} chars)"

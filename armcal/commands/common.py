@@ -30,7 +30,7 @@ def integer_in(low: int, high: int) -> Callable[[str], int]:
         if not _INTEGER.fullmatch(text.strip()):  # int() also takes 1_0 and other scripts' digits
             raise argparse.ArgumentTypeError(f"{brief(text)} is not an integer")
         if len(text.strip().lstrip("+-").lstrip("0")) > len(str(max(abs(low), abs(high)))):
-            raise argparse.ArgumentTypeError(f"{brief(text)} is not in {low}..{high}")
+            raise argparse.ArgumentTypeError(f"{brief(text, quoted=False)} is not in {low}..{high}")
         value = int(text, 10)
         if not low <= value <= high:
             raise argparse.ArgumentTypeError(f"{value} is not in {low}..{high}")
@@ -47,7 +47,7 @@ def number_in(low: float, high: float, *, zero: bool = False) -> Callable[[str],
         above_low = low <= value if zero else low < value
         if not (math.isfinite(value) and above_low and value <= high):
             bounds = f"{'[' if zero else '('}{low:g}, {high:g}]"
-            raise argparse.ArgumentTypeError(f"{brief(text)} is not in {bounds}")
+            raise argparse.ArgumentTypeError(f"{brief(text, quoted=False)} is not in {bounds}")
         return value
 
     return parse
