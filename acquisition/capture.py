@@ -648,7 +648,8 @@ class CaptureMachine:
         self._progress_s, self._hindrances = t, collections.Counter()
         names = {"off_seat": "off-seat pose", "seat_full": "full-seat pose"}
         what = ", ".join(
-            f"{n} {names.get(kind, kind)}{'' if n == 1 else 's'}" for kind, n in seen.most_common()
+            f"{n} {names.get(kind, kind)}{'' if n == 1 else 's'}"
+            for kind, n in seen.most_common()
         )
         advice = {
             "duplicate": "move the joints further between poses (--min-separation-deg "

@@ -117,3 +117,4 @@ IDENTIFICATION_TYPES: dict[str, type] = {
     "held_fixed": list,
     "excluded_poses": list,
 }
+
