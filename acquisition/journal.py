@@ -16,6 +16,7 @@ numbers differ from the journal's is refused: another arm.
 from __future__ import annotations
 
 import collections
+import datetime
 import json
 import math
 import os
@@ -27,12 +28,14 @@ from typing import Any
 import numpy as np
 
 from armcal.acquisition.capture import CapturedPose, CaptureSettings, Rejection, Stillness
+from armcal.base import inputlimits
 from armcal.base.atomicfile import atomic_write_bytes
 from armcal.base.clock import utc_now
 from armcal.base.errors import ArmcalError, ConfigError, DataFileError
 from armcal.base.inputfiles import read_input_text
 from armcal.calib.posedata import READING_LIMIT_DEG, PoseData
 from armcal.calib.posefile import write_poses
+from armcal.calib.repeats import copies_message, exact_copies
 from armcal.drivers.base import FaultEvent, same_encoders
 
 FORMAT = "armcal-acquisition-journal"
@@ -127,6 +130,7 @@ class Journal:
                 f"these {list(serials)}: another arm; pass --new-session to start its own "
                 "session (this journal is archived, kept)"
             )
+
     def encoder_serials(self) -> tuple[int | None, ...] | None:
         """The encoder serials of the latest run that read them (None: no run did): the
         record of a calibration from this journal names the encoders."""
@@ -235,7 +239,8 @@ def read_journal(path: str | Path) -> Journal:
         (the message names the file and the entry).
     """
     path = Path(path)
-    text = read_input_text(path)
+    text = read_input_text(path, "journal")
+    inputlimits.check_json(path, text)
     try:
         doc = json.loads(text, object_pairs_hook=_unique_keys)
     except _DuplicateKey as err:
@@ -243,7 +248,7 @@ def read_journal(path: str | Path) -> Journal:
     except json.JSONDecodeError as err:
         raise DataFileError(path, f"not valid JSON: {err}", line=err.lineno) from err
     except RecursionError:
-        raise DataFileError(path, "not valid JSON: nested too deeply") from None
+        raise inputlimits.too_deep(path) from None
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
         raise DataFileError(path, f'not an acquisition journal (no "format": "{FORMAT}")')
     version = doc.get("format_version")
@@ -290,6 +295,11 @@ def _from_doc(path: Path, doc: Mapping[str, Any]) -> Journal:
         raise ConfigError("runs: each run must be an object")
     for i, entry in enumerate(_get(doc, "poses", list), start=1):
         journal.poses.append(_pose(entry, f"pose {i}", settings.seats))
+    copies = exact_copies([p.readings_deg for p in journal.poses], [p.seat for p in journal.poses])
+    if copies:  # a capture never keeps two identical means: a hand edit
+        names = [f"pose {i}" for i in range(1, len(journal.poses) + 1)]
+        raise ConfigError(copies_message(copies, names))
+    _check_counts(journal)
     for i, entry in enumerate(doc.get("undone", []), start=1):  # absent before undo existed
         journal.undone.append(_pose(entry, f"undone pose {i}", settings.seats))
     # journals written before outliers were rejected list only duplicates, under "duplicates"
@@ -304,10 +314,41 @@ def _from_doc(path: Path, doc: Mapping[str, Any]) -> Journal:
     if "verifications" in doc:  # journals written before armcal verify have none
         journal.verifications = list(_get(doc, "verifications", list))
     completed = doc.get("completed_utc")  # absent before completion was recorded
-    if completed is not None and not isinstance(completed, str):
-        raise ConfigError(f"completed_utc must be a timestamp, got {completed!r}")
+    if completed is not None and not _is_timestamp(completed):
+        shown = repr(completed)[:40]
+        raise ConfigError(f"completed_utc must be a timestamp like 2026-12-17T08:11:12Z: {shown}")
     journal.completed_utc = completed
     return journal
+
+
+def _check_counts(journal: Journal) -> None:
+    """No more poses than the settings capture: ``poses_per_seat`` in each seat, or with
+    ``max_poses`` that many in all (a hand edit overfilled a seat)."""
+    settings, counts = journal.settings, collections.Counter(p.seat for p in journal.poses)
+    if settings.max_poses is not None:
+        if len(journal.poses) > settings.max_poses:
+            raise ConfigError(
+                f"{len(journal.poses)} poses, more than the settings' max_poses "
+                f"{settings.max_poses} (a hand edit?)"
+            )
+        return
+    over = [f"{seat} ({n})" for seat, n in counts.items() if n > settings.poses_per_seat]
+    if over:
+        raise ConfigError(
+            f"seat(s) {', '.join(over)} hold more poses than the settings' poses_per_seat "
+            f"{settings.poses_per_seat} (a hand edit?)"
+        )
+
+
+def _is_timestamp(value: object) -> bool:
+    """A UTC timestamp as :func:`armcal.base.clock.utc_now` writes it."""
+    if not isinstance(value, str) or not value.endswith("Z"):
+        return False
+    try:
+        datetime.datetime.fromisoformat(value[:-1])
+    except ValueError:
+        return False
+    return True
 
 
 @dataclass(frozen=True)

@@ -16,15 +16,13 @@ import argparse
 import contextlib
 import importlib
 import itertools
-import os
-import signal
 import sys
 import threading
 from collections.abc import Sequence
 from typing import NoReturn
 
 from armcal import __version__
-from armcal.base import exit_status, termination
+from armcal.base import exit_status, streams, termination
 from armcal.base.blas import limit_blas_threads
 from armcal.base.errors import ArmcalError, NoAnswerError, SecondaryOutputError
 from armcal.base.outputs import claim
@@ -98,6 +96,8 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     limit_blas_threads()
     the_program = argv is None  # not a call from Python (tests, scripts)
+    if the_program:
+        streams.guard_standard_streams()
     argv = sys.argv[1:] if argv is None else argv
     try:
         args = build_parser(argv).parse_args(argv)
@@ -110,8 +110,7 @@ def main(argv: list[str] | None = None) -> int:
     if the_program and threading.current_thread() is threading.main_thread():
         # the program's status is decided and every output written: a signal from now on (in
         # the interpreter's exit) must not turn it into 130 or 143
-        signal.signal(signal.SIGTERM, signal.SIG_IGN)
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        termination.ignore_from_now()
     emitter = getattr(args, "emitter", None)  # a job's event stream ends with its exit status
     if emitter is not None:
         try:
@@ -120,16 +119,18 @@ def main(argv: list[str] | None = None) -> int:
             _drop_stdout()
     elif getattr(args, "events", None) == "json":  # refused before the job's events began
         _refused_before_the_job(args.command, getattr(args, "error", None), status)
+    try:
+        sys.stdout.flush()  # a full stdout found here, not in the interpreter's exit
+    except BrokenPipeError:
+        _drop_stdout()
+        return exit_status.STDOUT_CLOSED if status == exit_status.DONE else status
     return status
 
 
 def _drop_stdout() -> None:
     """stdout's reader has gone (``| head -1``): what is left for it goes to /dev/null, so the
     interpreter's exit does not print a BrokenPipeError as it flushes."""
-    with contextlib.suppress(OSError, ValueError):
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-        os.close(devnull)
+    streams.drop(sys.stdout)
 
 
 def _wants_json_events(argv: Sequence[str]) -> bool:
@@ -152,7 +153,7 @@ def _status(args: argparse.Namespace) -> int:
     files = getattr(args, "files", None)
     try:
         claimed = claim(files(args)) if files else contextlib.nullcontext()
-        with termination.handling_sigterm(), claimed:
+        with termination.handling_termination(), claimed:
             status = int(args.func(args) or 0)
         if termination.received():  # a run that caught it and saved its journal
             raise termination.Terminated()
@@ -174,10 +175,11 @@ def _status(args: argparse.Namespace) -> int:
         args.error = "stdout closed"
         return exit_status.STDOUT_CLOSED
     except KeyboardInterrupt:
-        if termination.received():
-            args.error = "terminated (SIGTERM)"
-            print(f"armcal {args.command}: terminated (SIGTERM)", file=sys.stderr)
-            return exit_status.TERMINATED
+        signum = termination.received()
+        if signum is not None:
+            args.error = f"terminated ({termination.describe(signum)})"
+            print(f"armcal {args.command}: {args.error}", file=sys.stderr)
+            return termination.exit_status(signum)
         args.error = "interrupted"
         print(f"armcal {args.command}: interrupted", file=sys.stderr)
         return exit_status.INTERRUPTED

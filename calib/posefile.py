@@ -3,7 +3,9 @@
 Format: a header row, then one pose per row. Columns ``theta1`` .. ``theta6`` (sensor readings,
 degrees) are required; ``seat`` (seat label, e.g. A, B) is optional, all poses belong to seat
 ``A`` when it is absent (``cone``, its name in files of armcal 0.1, is still read); other
-columns are ignored. Blank lines are skipped. A reading is a
+columns are ignored. Blank lines are skipped. A pose given twice exactly (the same readings
+in the same seat) is refused naming both lines: copies are not evidence, and a file repeated
+10 times turned a FAIL into a PASS. A reading is a
 plain decimal number (``-12.5``, ``1e-3``): Python's extras (``1_0``, ``inf``, ``nan``, other
 scripts' digits) are refused. Anything else malformed is refused with the file, line and column
 named.
@@ -22,7 +24,9 @@ import numpy as np
 from armcal.base.atomicfile import atomic_write_bytes
 from armcal.base.errors import DataFileError
 from armcal.base.inputfiles import printable_name, read_input_text
+from armcal.base.inputlimits import check_csv
 from armcal.calib.posedata import READING_LIMIT_DEG, PoseData
+from armcal.calib.repeats import copies_message, exact_copies
 
 THETA_COLUMNS = tuple(f"theta{i}" for i in range(1, 7))
 SEAT_COLUMN = "seat"
@@ -34,7 +38,9 @@ PLAIN_NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)
 
 def read_poses(path: str | Path) -> PoseData:
     """Read a pose file. Raises DataFileError naming the file, line and column of a fault."""
-    rows = csv.reader(io.StringIO(read_input_text(path)))
+    text = read_input_text(path, "pose file")
+    check_csv(path, text)
+    rows = csv.reader(io.StringIO(text))
     try:
         return _read_rows(path, rows)
     except csv.Error as err:
@@ -45,12 +51,13 @@ def _read_rows(path: str | Path, rows) -> PoseData:
     header = _read_header(path, rows)
     columns = {name: i for i, name in enumerate(header)}
     seat_column = OLD_SEAT_COLUMN if SEAT_COLUMN not in columns else SEAT_COLUMN
-    readings, seats = [], []
+    readings, seats, lines = [], [], []
     for row in rows:
         line = rows.line_num
         if not any(cell.strip() for cell in row):
             continue
         readings.append([_reading(path, line, name, row, columns[name]) for name in THETA_COLUMNS])
+        lines.append(line)
         if seat_column in columns:
             seat = _cell(path, line, seat_column, row, columns[seat_column])
             if not printable_name(seat):  # a quoted newline broke the history table
@@ -59,6 +66,9 @@ def _read_rows(path: str | Path, rows) -> PoseData:
             seats.append(seat)
     if not readings:
         raise DataFileError(path, "no poses after the header row", line=rows.line_num or 1)
+    copies = exact_copies(readings, seats or None)
+    if copies:
+        raise DataFileError(path, copies_message(copies, [f"line {n}" for n in lines]))
     return PoseData(np.array(readings), np.array(seats) if seats else None)
 
 

@@ -28,6 +28,7 @@ from armcal.base.errors import (
     OutputError,
     SecondaryOutputError,
 )
+from armcal.base.freespace import RECORD_BYTES, REPORT_BYTES, check_free_space
 from armcal.calib.identify import Identification
 from armcal.calib.objective import objective
 from armcal.calib.paramfile import ParameterFile, parameter_bytes
@@ -140,12 +141,17 @@ def check_outputs(outputs: Outputs) -> tuple[Outputs, str | None]:
     :raises OutputError: the report folder cannot be made, or already holds a report.
     """
     _check_places(outputs, "calibration", "verification")
+    report = outputs.report_dir or outputs.parameter_file
+    if report is not None:
+        check_free_space(report, REPORT_BYTES, "the report")
     if not outputs.record:
         return outputs, None
     location = locate(outputs.db)
     try:
         check_writable(location)  # nothing made: a job refused later leaves no database
-    except ConfigError as err:
+        if location.path is not None:
+            check_free_space(location.path, RECORD_BYTES, f"the records database {location}")
+    except (ConfigError, OutputError) as err:
         if location.explicit:
             raise
         return replace(outputs, record=False), f"not recorded: {err}; pass --db"
@@ -232,6 +238,12 @@ def _check_report_place(outputs: Outputs, kind: str) -> None:
         check_link(link)
     elif outputs.report_dir is not None:
         check_folder(outputs.report_dir)
+        folder = Path(outputs.report_dir)
+        if folder.is_dir() and any(folder.iterdir()):  # the input's own folder was taken
+            raise OutputError(
+                f"report folder {outputs.report_dir} is not empty: --report takes a new or "
+                "empty folder (leave it out for a folder of its own per report)"
+            )
 
 
 def _check_distinct(outputs: Outputs, location: Location | None) -> None:
@@ -265,6 +277,23 @@ def _check_distinct(outputs: Outputs, location: Location | None) -> None:
             )
 
 
+def _check_folder_still_there(outputs: Outputs) -> None:
+    """The parameter file's folder, checked to exist before the work, still does: a working
+    folder renamed or removed mid-run was made again by the report's folders, and the job wrote
+    everything there (its lock left in the moved folder).
+
+    :raises OutputError: nothing written.
+    """
+    if outputs.parameter_file is None:
+        return
+    folder = Path(outputs.parameter_file).absolute().parent
+    if not folder.is_dir():
+        raise OutputError(
+            f"the folder {folder} of {outputs.parameter_file} was moved or removed during the "
+            "run: nothing written; run again where the files are"
+        )
+
+
 def _commit(
     doc: dict[str, Any],
     record: Record,
@@ -286,6 +315,7 @@ def _commit(
     stamp = record.recorded_utc.replace("-", "").replace(":", "")
     name, folder, made = f"{stamp}-{record.kind}", None, []
     written: tuple[list[Path], int | None, Path | None] | None = None
+    _check_folder_still_there(outputs)
     try:
         if link is not None:
             made = writer.missing_folders(writer.reports_folder(link))

@@ -10,9 +10,10 @@ from typing import TYPE_CHECKING, Any
 from armcal import api
 from armcal.base.clock import MAX_INTERVAL_DAYS
 from armcal.base.errors import ConfigError
-from armcal.base.inputfiles import read_toml
+from armcal.base.inputfiles import printable_name, read_toml
 from armcal.commands.common import file_path, integer_in, number_in
 from armcal.events import Emitter, Event, EventCallback, human_text, json_lines
+from armcal.records import locate
 
 if TYPE_CHECKING:
     from armcal.api import Outputs
@@ -27,7 +28,9 @@ def add_output_options(parser: argparse.ArgumentParser) -> None:
         help="report folder, new or empty (default: a folder of its own in params.reports/ "
         "next to --out, params.report linking to the latest)",
     )
-    parser.add_argument("--operator", metavar="NAME", help="who ran it, for the report header")
+    parser.add_argument(
+        "--operator", type=operator_name, metavar="NAME", help="who ran it, for the report header"
+    )
     parser.add_argument(
         "--temperature",
         type=number_in(-40.0, 60.0),
@@ -49,6 +52,15 @@ def add_output_options(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def operator_name(text: str) -> str:
+    """``--operator``: a name for the report's header and the history table, printable."""
+    if not printable_name(text):
+        raise argparse.ArgumentTypeError(
+            f"{text[:60]!r}: a name, not empty, without control characters (a newline, a tab)"
+        )
+    return text
+
+
 def add_events_option(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--events",
@@ -57,6 +69,14 @@ def add_events_option(parser: argparse.ArgumentParser) -> None:
         help="json: one JSON object per line on stdout for every event (docs/events.md); "
         "the human text goes to stderr",
     )
+
+
+def records_file(args: argparse.Namespace) -> dict[str, str | None]:
+    """The records database as a file the command keeps (:class:`CommandFiles`), checked
+    against its outputs before the work: ``calibrate --journal n.sqlite --db n.sqlite``
+    captured everything first."""
+    location = locate(args.db)
+    return {"--db": None if location.path is None else str(location.path)}
 
 
 def outputs_from(args: argparse.Namespace, parameter_file: str | None) -> Outputs:
