@@ -12,7 +12,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from armcal.calib.posedata import PoseData
 
@@ -46,6 +45,8 @@ def copies_message(copies: Sequence[tuple[int, int]], names: Sequence[str]) -> s
 def near_copies(data: PoseData, min_separation_deg: float) -> int:
     """How many poses have another of their seat within ``min_separation_deg`` (the joint-space
     distance of wrapped differences, as the capture measures it)."""
+    from scipy.spatial import cKDTree  # imported here: reading a pose file loads no scipy
+
     close: set[int] = set()
     for seat in data.seat_names:
         indices = np.flatnonzero(data.seats == seat)
