@@ -9,7 +9,7 @@ capture machine captures:
 - **forecast**: after every capture the poses go to a worker thread (never the reading loop),
   which fits them and predicts the accuracy (:class:`LiveForecast`, warm-started from the
   previous fit; in a worker process of its own with :class:`ProcessForecast`, off the reading
-  process's GIL): the predicted worst point error and worst length error at 2 sigma, and what
+  process's GIL): upper bounds (95 %) on the worst point error and worst length error, and what
   ``what_if_poses`` more poses in each seat would make of it. The fit becomes the machine's
   display parameters: the live error and the live tip-spread check
   (:mod:`armcal.acquisition.tip_spread`) then judge by it, not by nominal, whose mm-sized errors
@@ -34,7 +34,7 @@ import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Protocol
 
 import numpy as np
@@ -51,7 +51,7 @@ from armcal.calib.parameters import index_of
 from armcal.calib.posedata import PoseData
 from armcal.calib.profile import ArmProfile
 from armcal.calib.residuals import LengthReference, ResidualModel
-from armcal.calib.volumetric import TestPoints, normal_matrix, tip_jacobian
+from armcal.calib.volumetric import COVERAGE, TestPoints, fit_errors, normal_matrix, tip_jacobian
 
 #: Least arc (deg) each joint should cover in a seat; None: the joint follows the others
 #: (on the Table 1 arm the shoulder and elbow keep the tip in the cone).
@@ -81,7 +81,7 @@ class Prediction(Protocol):
 
 @dataclass(frozen=True)
 class Forecast:
-    """A prediction from the poses so far, and the worst error (um, 2 sigma) ``what_if_poses``
+    """A prediction from the poses so far, and the worst error (um, upper bound) ``what_if_poses``
     more poses like the latest in each seat would leave."""
 
     prediction: Prediction
@@ -191,10 +191,8 @@ class LiveForecast:
     ) -> Forecast:
         names = list(data.seat_names)
         pairs = [(names.index(r.first), names.index(r.second)) for r in refs]
-        model = ResidualModel(data, refs, base=x.copy(), free=free)
-        r = model.residuals(x[free])
-        dof = max(len(r) - 3 * len(names) - len(free), 1)
-        noise_mm = float(np.sqrt(r @ r / dof))
+        errors = fit_errors(self.profile, x, data, refs, free)  # noise per seat, held bias
+        noise_mm = float(np.sqrt(np.mean(np.square(list(errors.noise_by_seat_mm.values())))))
         seat = str(data.seats[-1])
         here = np.flatnonzero(data.seats == seat)
         latest = data.readings_deg[here[-self.what_if_poses :]]
@@ -229,7 +227,7 @@ class LiveForecast:
             return covariance_of_normal(normal, noise_mm**2)[0]
 
         base = np.arange(n)
-        accuracy = points.predict(cov(base, data.seat_index), noise_mm)
+        accuracy = points.predict(errors)
         what_if: dict[str, float] = {}
         joint_what_if: dict[int, float] = {}
         offset = n
@@ -237,7 +235,7 @@ class LiveForecast:
             rows = np.concatenate([base, np.arange(offset, offset + len(poses))])
             offset += len(poses)
             seat_index = np.concatenate([data.seat_index, np.full(len(poses), index)])
-            worst = points.worst_um(cov(rows, seat_index))
+            worst = points.worst_um(replace(errors, cov=cov(rows, seat_index)))
             if isinstance(key, str):
                 what_if[key] = worst
             else:
@@ -291,7 +289,8 @@ def worst_um(prediction: Prediction) -> float:
 class GuidanceSettings:
     """What the guide asks for; units in the names."""
 
-    #: End the capture when the predicted worst error (2 sigma) is below this (None: no stop).
+    #: End the capture when the upper bound (95 %) of the worst error over the test volume is
+    #: below this (None: no stop): the bound, not an estimate, so the truth keeps to it.
     target_um: float | None = None
     #: Least arc per joint in a seat (None: no prompt for that joint).
     swing_deg: tuple[float | None, ...] = DEFAULT_SWING_DEG
@@ -650,11 +649,12 @@ class Guide:
 
 
 def prediction_text(prediction: Prediction) -> str:
-    """``worst point error 3.1 um, worst length error 4.0 um (2 sigma)``."""
+    """``worst point error 3.1 um, worst length error 4.0 um (upper bounds, 95 %)``."""
     text = f"worst point error {prediction.worst_point_um:.1f} um"
     if prediction.worst_length_um is not None:
         text += f", worst length error {prediction.worst_length_um:.1f} um"
-    return text + " (2 sigma)"
+    coverage = getattr(prediction, "coverage", COVERAGE)
+    return text + f" (upper bounds, {100 * coverage:g} %)"
 
 
 def _open_ended(machine: CaptureMachine) -> bool:

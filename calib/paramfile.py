@@ -117,4 +117,3 @@ IDENTIFICATION_TYPES: dict[str, type] = {
     "held_fixed": list,
     "excluded_poses": list,
 }
-

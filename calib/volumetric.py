@@ -1,58 +1,60 @@
-"""Predicted accuracy away from the seats: the fit's parameter covariance at workspace test points.
+"""Predicted accuracy away from the seats: upper bounds, at a stated coverage, on the errors the
+fit leaves at test points spread over the working volume.
 
 A fit is only judged at its own seats by its residuals. How well the arm then measures elsewhere
-depends on how well the data pinned the parameter combinations other places read differently, and
-a linearised propagation predicts it (notes, volumetric accuracy):
+depends on how well the data pinned the parameter combinations other places read differently,
+and on the parameters the data could not identify at all. The fit's error is modelled as two
+independent parts (docs/volumetric.md), and its effect at the test points bounded:
 
-- the covariance of the free parameters ``C = s^2 (J^T J)^-1`` with J the Jacobian of the fit's
-  residuals (tip minus seat mean, plus the length residuals) and ``s^2`` the residual variance
-  (:func:`armcal.calib.identifiability.covariance`); exact equivalences (rigid base motion, ``d6 +
-  lz``, parallel-joint offsets, the scale without a length reference) are held or get no variance
-  and contribute nothing, as they change no spread and no distance;
-- the test points (:func:`workspace_poses`): a fixed set derived from the profile alone, the
-  same for every session of an arm: in a seeded cloud of nominal tips over the joint ranges, the
-  0.3 and 0.65 quantiles of horizontal reach and the 0.25, 0.5 and 0.75 quantiles of height, each
-  at two azimuths (12 points, azimuth 135 degrees apart from one to the next), each reached with
-  up to 12 wrist orientations (joints 4 to 6 on a grid, joints 1 to 3 solved);
-- per test point, the tips' Jacobian minus its mean over the point's poses, D; per pose the 3x3
-  block of ``D C D^T`` is the covariance of its deviation from the point's mean: the predicted
-  parameter-induced spread (1 sigma rms over poses) and the F it implies (the median F of fixed
-  normal draws of the parameter error);
-- per bar between two test points, the length's variance ``g C g^T`` with g the Jacobian of the
-  distance between the points' mean tips.
+- **noise**: the free parameters' covariance, the sandwich ``A+ (J^T S J) A+`` (``A = J^T J``,
+  J the Jacobian of the fit's residuals: tip minus seat mean, plus the weighted length
+  residuals). S is the tip noise per seat, estimated robustly from the residuals
+  (:func:`seat_noise`, corrected for the degrees of freedom the fit used), and the
+  poses of one cluster (near-identical readings: the same still window, a copied pose) count as
+  one: their noise is taken as shared, so ten copies weigh what one does;
+- **bias**: every held parameter deviates from nominal by its manufacturing tolerance
+  (:attr:`armcal.calib.profile.ArmProfile.deviation_sigma`, 1 sigma) and the free ones absorb
+  what they can of it (``-A+ J^T J_held``, what least squares does); an exact equivalence (rigid
+  base motion, ``d6 + lz``, the parallel joints' offsets, the scale without a length reference)
+  is absorbed whole and adds nothing;
+- **test points** (:func:`workspace_poses`): spread over the volume the figures are claimed for
+  (the arm's whole reach unless a :class:`~armcal.calib.volume.Volume` is named), each reached by
+  several wrist orientations;
+- per test point, fixed normal draws of both parts give the tips' deviation from their mean: the
+  bound is the ``coverage`` quantile over draws of twice the rms deviation ("point error", the
+  2 sigma spread of the tips) and of ``F = mean(E) + 3 std(E)``; per bar between two test
+  points, the length error is normal and its bound ``z * sqrt(noise^2 + bias^2)``.
 
-Headline figures are 2 sigma in um: worst and median over test points and over bars. Without a
-length reference the scale is held and lengths are not calibrated: the length figures are None.
+Every figure is given whole and as its noise part and its bias part (each the bound of that part
+alone: they do not add). Without a length reference the scale is held and lengths are not
+calibrated: the length figures are None.
 """
 
 from __future__ import annotations
 
 import itertools
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.special import ndtri
 
-from armcal.base.errors import IdentificationError
-from armcal.calib.identifiability import covariance, exact_held
+from armcal.base.errors import ConfigError, IdentificationError
+from armcal.calib.identifiability import covariance_of_normal, exact_held
 from armcal.calib.inverse import POSITION_JOINTS, solve_arm_joints
 from armcal.calib.kinematics import tip_points_by_axis
+from armcal.calib.outliers import CHI2_3_MEDIAN
 from armcal.calib.parameters import NAMES, index_of
 from armcal.calib.posedata import PoseData
 from armcal.calib.profile import ArmProfile
 from armcal.calib.residuals import FD_STEP, LengthReference, ResidualModel
+from armcal.calib.volume import Volume, parse_volume
 
 #: Seed of the test-point construction: fixed, so every session of a profile gets the same.
 TEST_SEED = 7
 #: Nominal tips sampled to find the workspace, and the joint ranges they are drawn from (deg).
 CLOUD_POSES = 4096
 CLOUD_SPAN_DEG = np.array([180.0, 150.0, 150.0, 180.0, 120.0, 180.0])
-#: Quantiles of the cloud's horizontal reach and height the test points sit at.
-REACH_QUANTILES = (0.3, 0.65)
-HEIGHT_QUANTILES = (0.25, 0.5, 0.75)
-#: Azimuths per (reach, height), and the turn from one test point to the next (deg).
-AZIMUTHS_PER_LEVEL = 2
-AZIMUTH_STEP_DEG = 135.0
 #: Wrist orientations tried at each test point: joints 4, 5, 6 readings (deg) on a grid.
 WRIST_GRID_DEG = ((-120.0, 0.0, 120.0), (-60.0, 60.0), (-90.0, 90.0))
 #: Random starts of joints 1 to 3 per wrist orientation; the first that reaches the point counts.
@@ -60,11 +62,33 @@ STARTS_PER_WRIST = 4
 #: A test point reached with fewer wrist orientations than this is left out (another arm's
 #: profile may make a point awkward; both shipped profiles reach every point 7 to 12 times).
 MIN_POSES_PER_POINT = 4
-#: Normal draws of the parameter error from which the implied F is taken (fixed seed).
-F_DRAWS = 256
 #: Newton steps refining the cached nominal poses for the arm being judged (they start within
 #: a mm of the point: quadratic convergence reaches 1e-9 mm in three or four).
 REFINE_ITERATIONS = 6
+
+
+#: Coverage of the printed bounds unless the caller names another.
+COVERAGE = 0.95
+#: The prediction method, recorded with each figure: 1 was 2 sigma of the noise alone at 12
+#: points within 0.65 of the horizontal reach, with the per-point F the median of draws; 2 is
+#: this module's bounds (noise and bias, over the volume).
+METHOD_VERSION = 2
+#: Test points: candidates picked over the volume's cloud of tips, and how many are kept.
+CANDIDATES = 48
+TEST_POINTS = 20
+#: Test points lie within this share of the outermost sampled reach (from the cloud's centre).
+REACH_MARGIN = 0.97
+#: Two poses of a seat whose readings all differ by less than this (deg) are one cluster.
+CLUSTER_DEG = 0.02
+#: Normal draws of the parameter error the point bounds are quantiles of (fixed seed); the
+#: guide's what-ifs, which only rank, use fewer.
+DRAWS = 1024
+WHAT_IF_DRAWS = 256
+#: Residuals beyond this many robust sigmas do not count toward the noise (an outlier's).
+NOISE_CUT = 6.0
+#: A held parameter moving no test figure by more than this (mm per sigma) is absorbed whole
+#: (the rigid motions of the base reach 3e-4: finite differences at poses solved to 1e-9 mm).
+ABSORBED_MM = 1e-3
 
 
 SCALE_HELD = "no length reference, the scale is held"
@@ -72,14 +96,15 @@ SCALE_HELD = "no length reference, the scale is held"
 
 @dataclass(frozen=True)
 class WorkspacePoses:
-    """The test points of a profile (M, 3) mm, and poses reaching them: readings (K, 6) deg
-    of the nominal arm, each with the index of its point (K,), and the three joints solved for
-    the tip position (those of :data:`armcal.calib.inverse.POSITION_JOINTS` that reached most)."""
+    """The test points (M, 3) mm of a volume, and poses reaching them: readings (K, 6) deg of
+    the nominal arm, each with the index of its point (K,), and the three joints solved for the
+    tip position (those of :data:`armcal.calib.inverse.POSITION_JOINTS` that reached most)."""
 
     points_mm: np.ndarray
     readings_deg: np.ndarray
     point_index: np.ndarray
     joints: tuple[int, int, int]
+    volume: Volume = field(default_factory=Volume)
 
     @property
     def bars(self) -> np.ndarray:
@@ -87,30 +112,78 @@ class WorkspacePoses:
         return np.array(list(itertools.combinations(range(len(self.points_mm)), 2)))
 
 
-_WORKSPACE_POSES: dict[bytes, WorkspacePoses] = {}
+_WORKSPACE_POSES: dict[tuple[bytes, str], WorkspacePoses] = {}
 
 
-def workspace_poses(profile: ArmProfile) -> WorkspacePoses:
-    """The profile's test points and the nominal arm's poses reaching them (cached per
-    profile: a few hundred ms the first time)."""
-    key = profile.nominal.tobytes()
+def claimed_volume(profile: ArmProfile, volume: Volume | None = None) -> Volume:
+    """``volume``, else the profile's, else the arm's whole reach."""
+    if volume is not None:
+        return volume
+    return parse_volume(profile.volume) if profile.volume else Volume()
+
+
+def workspace_poses(profile: ArmProfile, volume: Volume | None = None) -> WorkspacePoses:
+    """The test points of ``volume`` (default :func:`claimed_volume`) and the nominal arm's
+    poses reaching them (cached per profile and volume: about a second the first time).
+
+    Raises:
+        ConfigError: the arm reaches too little of the volume to place test points in it.
+    """
+    chosen = claimed_volume(profile, volume)
+    key = (profile.nominal.tobytes(), chosen.text())
     if key not in _WORKSPACE_POSES:
-        _WORKSPACE_POSES[key] = _build_workspace_poses(profile.nominal)
+        _WORKSPACE_POSES[key] = _build_workspace_poses(profile.nominal, chosen)
     return _WORKSPACE_POSES[key]
 
 
-def _build_workspace_poses(nominal: np.ndarray) -> WorkspacePoses:
+def spread_points(cloud: np.ndarray, count: int) -> np.ndarray:
+    """``count`` points of ``cloud`` (N, 3) spread over it by farthest-point sampling, from the
+    one farthest from its centre: the outermost reach first, then the gaps between."""
+    centre = cloud.mean(axis=0)
+    pick = [int(np.argmax(np.linalg.norm(cloud - centre, axis=1)))]
+    nearest = np.linalg.norm(cloud - cloud[pick[0]], axis=1)
+    for _ in range(min(count, len(cloud)) - 1):
+        pick.append(int(np.argmax(nearest)))
+        nearest = np.minimum(nearest, np.linalg.norm(cloud - cloud[pick[-1]], axis=1))
+    return cloud[pick]
+
+
+def _build_workspace_poses(nominal: np.ndarray, volume: Volume) -> WorkspacePoses:
     rng = np.random.default_rng(TEST_SEED)
     cloud = tip_points_by_axis(nominal, rng.uniform(-1.0, 1.0, (CLOUD_POSES, 6)) * CLOUD_SPAN_DEG)
-    radius = np.hypot(cloud[0, 0], cloud[0, 1])
-    levels = itertools.product(
-        np.quantile(radius, REACH_QUANTILES), np.quantile(cloud[0, 2], HEIGHT_QUANTILES)
+    tips = cloud[0].T
+    reach = np.linalg.norm(tips - tips.mean(axis=0), axis=1)
+    # a margin inside the outermost reach: another arm of the profile must reach it too
+    inside = tips[volume.contains(tips) & (reach <= REACH_MARGIN * reach.max())]
+    if len(inside) < TEST_POINTS:
+        raise ConfigError(
+            f"the arm reaches too little of {volume.describe()} ({len(inside)} of {CLOUD_POSES} "
+            "sampled tips) to place test points there: name a volume within its reach"
+        )
+    found = poses_for_points(nominal, spread_points(inside, CANDIDATES), rng)
+    if len(found.points_mm) < 2:
+        raise ConfigError(
+            f"the arm reaches no test point of {volume.describe()} with several wrist "
+            "orientations: name a volume within its reach"
+        )
+    keep = np.arange(min(TEST_POINTS, len(found.points_mm)))
+    rows = np.isin(found.point_index, keep)
+    return WorkspacePoses(
+        found.points_mm[keep],
+        found.readings_deg[rows],
+        found.point_index[rows],
+        found.joints,
+        volume,
     )
-    cyl = [(r, z) for r, z in levels for _ in range(AZIMUTHS_PER_LEVEL)]
-    phi = np.deg2rad(AZIMUTH_STEP_DEG * np.arange(len(cyl)))
-    points = np.array(
-        [(r * np.cos(p), r * np.sin(p), z) for (r, z), p in zip(cyl, phi, strict=True)]
-    )
+
+
+def poses_for_points(
+    nominal: np.ndarray, points_mm: np.ndarray, rng: np.random.Generator
+) -> WorkspacePoses:
+    """Poses of the arm ``nominal`` reaching each of ``points_mm`` (M, 3) with up to 12 wrist
+    orientations (:data:`WRIST_GRID_DEG`, joints 1 to 3 solved); a point reached by fewer than
+    :data:`MIN_POSES_PER_POINT` is left out, the others keep their order."""
+    points = np.asarray(points_mm, dtype=float)
     wrists = np.array(list(itertools.product(*WRIST_GRID_DEG)))
     m, w, s = len(points), len(wrists), STARTS_PER_WRIST
     start = np.empty((m, w, s, 6))
@@ -136,76 +209,149 @@ def _build_workspace_poses(nominal: np.ndarray) -> WorkspacePoses:
 
 
 @dataclass(frozen=True)
-class AccuracyPrediction:
-    """Predicted parameter-induced errors at the profile's test points.
+class Bounds:
+    """Per test point (or bar), the bound of the whole error and of its noise and bias parts
+    alone (um, at the prediction's coverage)."""
 
-    Headline figures are 2 sigma in um; the ``*_length_um`` ones are None when the scale is held
-    (no length reference: lengths are not calibrated). Per-point arrays follow ``points_mm``;
-    per-bar arrays follow ``bars`` (pairs of point indices).
+    total: np.ndarray
+    noise: np.ndarray
+    bias: np.ndarray
+
+    def to_dict(self) -> dict:
+        return {k: getattr(self, k).tolist() for k in ("total", "noise", "bias")}
+
+    def summary(self) -> dict:
+        """Worst and median of the whole bound, and each part's worst."""
+        return {
+            "worst_um": float(self.total.max()),
+            "median_um": float(np.median(self.total)),
+            "worst_noise_um": float(self.noise.max()),
+            "worst_bias_um": float(self.bias.max()),
+        }
+
+
+@dataclass(frozen=True)
+class AccuracyPrediction:
+    """Upper bounds, at ``coverage``, on the errors of a fit at the test points of ``volume``.
+
+    Headline figures in um: ``*_point_um`` bound twice the rms deviation of a point's tips from
+    their mean, ``*_f_um`` its F, ``*_length_um`` the length error of a bar between two test
+    points (None when the scale is held: lengths are not calibrated). Per-point bounds follow
+    ``points_mm``; per-bar bounds follow ``bars`` (pairs of point indices).
     """
 
     worst_point_um: float
     median_point_um: float
+    worst_f_um: float
+    median_f_um: float
     worst_length_um: float | None
     median_length_um: float | None
     scale_held: bool
     points_mm: np.ndarray
-    #: 1 sigma rms over a point's poses of the tip's deviation from their mean (um).
-    point_sigma_um: np.ndarray
-    #: The F (mean E + 3 std E over the point's poses) that spread implies, median of draws (um).
-    point_f_um: np.ndarray
+    point: Bounds
+    point_f: Bounds
     bars: np.ndarray
-    #: 1 sigma of each bar's length (um); None when the scale is held.
-    length_sigma_um: np.ndarray | None
-    #: Residual (noise) sigma per tip coordinate the covariance was scaled with (mm).
-    noise_mm: float
+    length: Bounds | None
+    #: Tip noise per seat the covariance was scaled with (1 sigma per coordinate, mm).
+    noise_by_seat_mm: dict[str, float]
+    #: Poses the noise counted: clusters of near-identical readings count once.
+    effective_poses: int
     free: list[str]
+    #: Held parameters whose tolerance adds to the figures (the others are absorbed whole).
+    biased_by: list[str]
+    coverage: float = COVERAGE
+    volume: Volume = field(default_factory=Volume)
+    method_version: int = METHOD_VERSION
+
+    @property
+    def noise_mm(self) -> float:
+        """The rms of the seats' noise (1 sigma per coordinate, mm)."""
+        return float(np.sqrt(np.mean(np.square(list(self.noise_by_seat_mm.values())))))
 
     def headline(self) -> str:
         """One line for a summary: the headline figures, or why the lengths have none."""
         points = (
-            f"predicted at {len(self.points_mm)} workspace test points (2 sigma): point error "
-            f"worst {self.worst_point_um:.1f} um, median {self.median_point_um:.1f} um"
+            f"predicted upper bounds ({100 * self.coverage:g} % coverage) at "
+            f"{len(self.points_mm)} test points over {self.volume.describe()}: point error worst "
+            f"{self.worst_point_um:.1f} um (noise {self.point.noise.max():.1f}, bias "
+            f"{self.point.bias.max():.1f}), median {self.median_point_um:.1f} um; F worst "
+            f"{self.worst_f_um:.1f} um"
         )
-        if self.worst_length_um is None or self.median_length_um is None:
+        if self.length is None or self.worst_length_um is None:
             return f"{points}; lengths not calibrated ({SCALE_HELD})"
         return (
-            f"{points}; length error worst {self.worst_length_um:.1f} um, "
-            f"median {self.median_length_um:.1f} um"
+            f"{points}; length error worst {self.worst_length_um:.1f} um (noise "
+            f"{self.length.noise.max():.1f}, bias {self.length.bias.max():.1f}), median "
+            f"{self.median_length_um:.1f} um"
         )
 
     def file_table(self) -> dict:
         """The headline figures as the parameter file's ``[identification.predicted_accuracy]``
         (TOML has no null: without a length reference, ``lengths`` says why instead)."""
         table: dict[str, object] = {
+            "method_version": self.method_version,
+            "coverage": self.coverage,
+            "volume": self.volume.text(),
             "test_points": len(self.points_mm),
-            "worst_point_2sigma_um": self.worst_point_um,
-            "median_point_2sigma_um": self.median_point_um,
+            "worst_point_bound_um": self.worst_point_um,
+            "median_point_bound_um": self.median_point_um,
+            "worst_point_noise_um": float(self.point.noise.max()),
+            "worst_point_bias_um": float(self.point.bias.max()),
+            "worst_f_bound_um": self.worst_f_um,
             "scale_held": self.scale_held,
         }
-        if self.worst_length_um is None:
+        if self.length is None:
             table["lengths"] = f"not calibrated: {SCALE_HELD}"
         else:
-            table["worst_length_2sigma_um"] = self.worst_length_um
-            table["median_length_2sigma_um"] = self.median_length_um
+            table |= {
+                "worst_length_bound_um": self.worst_length_um,
+                "median_length_bound_um": self.median_length_um,
+                "worst_length_noise_um": float(self.length.noise.max()),
+                "worst_length_bias_um": float(self.length.bias.max()),
+            }
         return table
 
     def to_dict(self) -> dict:
-        lengths = self.length_sigma_um
         return {
+            "method_version": self.method_version,
+            "coverage": self.coverage,
+            "volume": self.volume.text(),
+            "volume_text": self.volume.describe(),
             "worst_point_um": self.worst_point_um,
             "median_point_um": self.median_point_um,
+            "worst_f_um": self.worst_f_um,
+            "median_f_um": self.median_f_um,
             "worst_length_um": self.worst_length_um,
             "median_length_um": self.median_length_um,
+            "parts": {
+                "point": self.point.summary(),
+                "f": self.point_f.summary(),
+                "length": None if self.length is None else self.length.summary(),
+            },
             "scale_held": self.scale_held,
             "noise_mm": self.noise_mm,
+            "noise_by_seat_mm": self.noise_by_seat_mm,
+            "effective_poses": self.effective_poses,
             "free": self.free,
+            "biased_by": self.biased_by,
             "points_mm": self.points_mm.tolist(),
-            "point_sigma_um": self.point_sigma_um.tolist(),
-            "point_f_um": self.point_f_um.tolist(),
+            "point_bound_um": self.point.to_dict(),
+            "point_f_um": self.point_f.to_dict(),
             "bars": self.bars.tolist(),
-            "length_sigma_um": None if lengths is None else lengths.tolist(),
+            "length_bound_um": None if self.length is None else self.length.to_dict(),
         }
+
+
+@dataclass(frozen=True)
+class FitErrors:
+    """A fit's error model: the free parameters' noise covariance (n, n) and the held
+    parameters' bias, as the change of all 27 parameters per unit normal draw (27, h)."""
+
+    cov: np.ndarray
+    bias: np.ndarray
+    noise_by_seat_mm: dict[str, float]
+    effective_poses: int
+    held: list[int]
 
 
 def predict_from_data(
@@ -216,18 +362,23 @@ def predict_from_data(
     lengths: tuple[LengthReference, ...] = (),
     free: Sequence[str | int] | None = None,
     noise_mm: float | None = None,
+    coverage: float = COVERAGE,
+    volume: Volume | None = None,
 ) -> AccuracyPrediction:
     """Predicted accuracy of parameters ``params`` (27,) fitted to ``data`` (and ``lengths``).
 
     ``free`` names (or indexes) the identified parameters; None finds them from the data (every
     parameter but the exact equivalences and, without a length reference, the scale).
-    ``noise_mm`` is the tip noise (1 sigma per coordinate, mm); None takes the residual variance
-    of ``params`` on ``data``, right when ``params`` are a fit of it.
+    ``noise_mm`` is the tip noise (1 sigma per coordinate, mm, every seat); None estimates it per
+    seat from the residuals of ``params`` on ``data``, right when ``params`` are a fit of it.
 
     Raises:
         IdentificationError: fewer independent residuals than free parameters (too few poses).
-        ConfigError: a length names a seat not in the data, or ``free`` an unknown parameter.
+        ConfigError: a length names a seat not in the data, ``free`` an unknown parameter, or
+            the volume holds too little of the arm's reach.
     """
+    if not 0.5 <= coverage < 1.0:
+        raise ConfigError(f"coverage {coverage!r}: must be at least 0.5 and below 1")
     x = np.asarray(params, dtype=float)
     if free is None:
         if len(data) + len(lengths) < 27:
@@ -236,63 +387,124 @@ def predict_from_data(
         free_idx = np.array([i for i in range(27) if i not in held])
     else:
         free_idx = np.array([index_of(f) if isinstance(f, str) else int(f) for f in free])
-    if 3 * len(data) - 3 * len(data.seat_names) + len(lengths) <= len(free_idx):
+    errors = fit_errors(profile, x, data, lengths, free_idx, noise_mm)
+    points = TestPoints.at(profile, x, free_idx, scale_held=not lengths, volume=volume)
+    return points.predict(errors, coverage)
+
+
+def fit_errors(
+    profile: ArmProfile,
+    x: np.ndarray,
+    data: PoseData,
+    lengths: tuple[LengthReference, ...],
+    free: np.ndarray,
+    noise_mm: float | None = None,
+) -> FitErrors:
+    """The error model of the fit ``x`` of ``data`` with ``free`` identified (module docstring).
+
+    Raises:
+        IdentificationError: fewer independent residuals than free parameters.
+    """
+    cluster = pose_clusters(data)
+    n_eff = int(cluster.max()) + 1
+    seats = len(data.seat_names)
+    dof = 3 * n_eff - 3 * seats + len(lengths) - len(free)
+    if dof <= 0:
         raise _too_few(data)
-    model = ResidualModel(data, lengths, base=x.copy(), free=free_idx)
-    z = x[free_idx]
-    cov, s2, _ = covariance(
-        model.jacobian(z), model.residuals(z), 3 * len(data.seat_names), noise_mm
-    )
-    return propagate(profile, x, free_idx, cov, scale_held=not lengths, noise_mm=float(np.sqrt(s2)))
+    model = ResidualModel(data, lengths, base=x.copy(), free=free)
+    z = x[free]
+    jac, r = model.jacobian(z), model.residuals(z)
+    n = len(data)
+    if noise_mm is None:
+        e2 = np.sum(r[: 3 * n].reshape(n, 3) ** 2, axis=1)
+        # the fit leaves fewer degrees of freedom than components: scale the estimate up
+        inflate = (3 * n_eff + len(lengths)) / dof
+        sigma = np.array([seat_noise(e2[data.seat_index == c]) for c in range(seats)])
+        sigma *= np.sqrt(inflate)
+    else:
+        sigma = np.full(seats, float(noise_mm))
+    pose_jac = jac[: 3 * n].reshape(n, 3, -1) * sigma[data.seat_index][:, None, None]
+    summed = np.zeros((n_eff, 3, jac.shape[1]))
+    np.add.at(summed, cluster, pose_jac)  # a cluster's noise is shared: its rows add
+    meat = np.einsum("kan,kam->nm", summed, summed)
+    for (i, j, _), row in zip(model.seat_pairs, jac[3 * n :], strict=True):
+        meat += 0.5 * (sigma[i] ** 2 + sigma[j] ** 2) * np.outer(row, row)
+    a_plus = covariance_of_normal(jac.T @ jac, 1.0)[0]
+    cov = a_plus @ meat @ a_plus
+    held = [i for i in range(27) if i not in set(free.tolist())]
+    bias = np.zeros((27, len(held)))
+    if held:
+        held_jac = ResidualModel(data, lengths, base=x.copy(), free=np.array(held)).jacobian(
+            x[held]
+        )
+        bias[free] = -a_plus @ (jac.T @ held_jac)  # what least squares absorbs
+        bias[held, np.arange(len(held))] = 1.0
+        bias *= profile.deviation_sigma[held][None, :]
+    names = data.seat_names
+    return FitErrors(cov, bias, dict(zip(names, sigma.tolist(), strict=True)), n_eff, held)
+
+
+def seat_noise(e2: np.ndarray) -> float:
+    """Per-axis tip noise (mm) of one seat from its poses' squared residuals ``e2``: the mean
+    of those within :data:`NOISE_CUT` robust sigmas (``median / 2.366``, the chi-square median),
+    so that an outlier cannot inflate it; the median alone reads low when the tip noise is not
+    the same along every axis (encoder noise is not), by 5 to 15 % on simulated arms."""
+    robust = np.median(e2) / CHI2_3_MEDIAN
+    kept = e2[e2 <= NOISE_CUT**2 * robust]
+    return float(np.sqrt(kept.mean() / 3.0))
+
+
+def pose_clusters(data: PoseData) -> np.ndarray:
+    """(N,) cluster number of each pose: poses of one seat whose readings agree within
+    :data:`CLUSTER_DEG` on every joint (a grid cell: the same still window, a copy) share one."""
+    cells = np.floor(data.readings_deg / CLUSTER_DEG).astype(np.int64)
+    keys = np.concatenate([data.seat_index[:, None], cells], axis=1)
+    return np.unique(keys, axis=0, return_inverse=True)[1].reshape(-1)
 
 
 def _too_few(data: PoseData) -> IdentificationError:
     return IdentificationError(
         f"too few poses to predict the accuracy: {len(data)} in {len(data.seat_names)} seat(s) "
-        "give fewer independent residuals than there are parameters to judge; capture more"
+        "give fewer independent residuals than there are parameters to judge (poses with "
+        "near-identical readings count once); capture more"
     )
-
-
-def propagate(
-    profile: ArmProfile,
-    params: np.ndarray,
-    free: np.ndarray,
-    cov: np.ndarray,
-    *,
-    scale_held: bool,
-    noise_mm: float,
-) -> AccuracyPrediction:
-    """The covariance ``cov`` of the ``free`` parameters (indices) of ``params`` (27,) carried to
-    the profile's test points: see the module docstring."""
-    return TestPoints.at(profile, params, free, scale_held=scale_held).predict(cov, noise_mm)
 
 
 @dataclass(frozen=True)
 class TestPoints:
-    """The test points' Jacobians at one fit (``params``, ``free``): every covariance of that
+    """The test points' Jacobians at one fit (``params``, ``free``): every error model of that
     fit is then carried to them by :meth:`predict` in a few matrix products, without solving
     the test poses again (a guide's what-ifs share one fit)."""
 
     free: np.ndarray
-    #: Per test pose, the tip's Jacobian minus its point's mean (K, 3, n).
+    #: Per test pose, the tip's Jacobian by all 27 parameters minus its point's mean (K, 3, 27).
     dev: np.ndarray
     #: Test pose k belongs to point m (K, M); poses per point (M,).
     onehot: np.ndarray
     count: np.ndarray
     points_mm: np.ndarray
     bars: np.ndarray
-    #: Per bar, the Jacobian of its length (B, n); None with the scale held.
+    #: Per bar, the Jacobian of its length by all 27 parameters (B, 27); None with the scale held.
     length_jac: np.ndarray | None
+    volume: Volume
 
     @classmethod
     def at(
-        cls, profile: ArmProfile, params: np.ndarray, free: np.ndarray, *, scale_held: bool
+        cls,
+        profile: ArmProfile,
+        params: np.ndarray,
+        free: np.ndarray,
+        *,
+        scale_held: bool,
+        volume: Volume | None = None,
+        poses: WorkspacePoses | None = None,
     ) -> TestPoints:
-        tp = workspace_poses(profile)
-        readings = poses_reaching(params, tp)
-        jac = tip_jacobian(params, free, readings)
+        """The test points of ``volume`` (or the given ``poses``: any points) for the fit."""
+        tp = workspace_poses(profile, volume) if poses is None else poses
+        readings, use = poses_reaching(params, tp)
+        jac = tip_jacobian(params, np.arange(27), readings)
         m = len(tp.points_mm)
-        onehot = tp.point_index[:, None] == np.arange(m)  # (K, M)
+        onehot = (tp.point_index[:, None] == np.arange(m)) & use[:, None]  # (K, M)
         count = onehot.sum(axis=0)
         mean_jac = np.einsum("km,kan->man", onehot, jac) / count[:, None, None]
         bars = tp.bars
@@ -303,47 +515,87 @@ class TestPoints:
             u = centre[bars[:, 1]] - centre[bars[:, 0]]
             u /= np.linalg.norm(u, axis=1, keepdims=True)
             length_jac = np.einsum("ba,ban->bn", u, mean_jac[bars[:, 1]] - mean_jac[bars[:, 0]])
-        dev = jac - mean_jac[tp.point_index]
-        return cls(free, dev, onehot, count, tp.points_mm, bars, length_jac)
+        dev = (jac - mean_jac[tp.point_index]) * use[:, None, None]
+        return cls(free, dev, onehot, count, tp.points_mm, bars, length_jac, tp.volume)
 
-    def worst_um(self, cov: np.ndarray) -> float:
-        """The larger of the worst point and worst length errors (um, 2 sigma) of ``cov``: what
-        a what-if needs of :meth:`predict`, without the rest."""
-        _, sigma_um, length_sigma = self._spread(cov)
-        return float(2 * max(sigma_um.max(), 0.0 if length_sigma is None else length_sigma.max()))
+    def _generators(self, errors: FitErrors) -> tuple[np.ndarray, np.ndarray]:
+        """(27, n) and (27, h): all parameters' error per unit normal draw, noise and bias."""
+        noise = np.zeros((27, len(self.free)))
+        noise[self.free] = _sqrt_psd(errors.cov)
+        return noise, errors.bias
 
-    def _spread(self, cov: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-        """Per test pose the deviation per unit normal parameter draw (K, 3, n), per point the
-        1 sigma spread (um), per bar the length's 1 sigma (um; None with the scale held)."""
-        root = _sqrt_psd(cov)  # cov = root @ root.T
-        a = self.dev @ root
-        per_pose_var = np.sum(a * a, axis=(1, 2))  # mm^2
-        sigma_um = 1000.0 * np.sqrt((self.onehot.T @ per_pose_var) / self.count)
-        length_sigma = None
+    def _point_draws(self, gen: np.ndarray, draws: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+        """Per point and draw (M, D) twice the rms deviation and the F of the tips (um)."""
+        if gen.shape[1] == 0:
+            zero = np.zeros((len(self.count), draws))
+            return zero, zero
+        z = np.random.default_rng(seed).standard_normal((gen.shape[1], draws))
+        e = np.linalg.norm((self.dev @ gen) @ z, axis=1)  # (K, D) mm
+        total = self.onehot.T @ e
+        square = self.onehot.T @ e**2
+        mean = total / self.count[:, None]
+        var = np.clip(square - self.count[:, None] * mean**2, 0.0, None) / (self.count - 1)[:, None]
+        rms = np.sqrt(square / self.count[:, None])
+        return 2000.0 * rms, 1000.0 * (mean + 3.0 * np.sqrt(var))
+
+    def worst_um(self, errors: FitErrors, coverage: float = COVERAGE) -> float:
+        """The larger of the worst point and worst length bounds (um) of ``errors``: what a
+        what-if needs of :meth:`predict`, with fewer draws and without the parts."""
+        noise, bias = self._generators(errors)
+        gen = np.concatenate([noise, bias], axis=1)
+        rms, _ = self._point_draws(gen, WHAT_IF_DRAWS, TEST_SEED)
+        worst = float(np.quantile(rms, coverage, axis=1).max())
         if self.length_jac is not None:
-            length_sigma = 1000.0 * np.linalg.norm(self.length_jac @ root, axis=1)
-        return a, sigma_um, length_sigma
+            z = _normal_quantile(coverage)
+            lengths = np.linalg.norm(self.length_jac @ gen, axis=1)
+            worst = max(worst, 1000.0 * z * float(lengths.max()))
+        return worst
 
-    def predict(self, cov: np.ndarray, noise_mm: float) -> AccuracyPrediction:
-        """The prediction of a fit whose free parameters have covariance ``cov``."""
-        a, sigma_um, length_sigma = self._spread(cov)
-        draws = np.random.default_rng(TEST_SEED).standard_normal((len(self.free), F_DRAWS))
-        e = np.linalg.norm(a @ draws, axis=1)  # (K, draws) mm
-        f_um = 1000.0 * np.array([_f_of(e[self.onehot[:, i]]) for i in range(len(self.count))])
+    def predict(self, errors: FitErrors, coverage: float = COVERAGE) -> AccuracyPrediction:
+        """The bounds of a fit with error model ``errors``."""
+        noise, bias = self._generators(errors)
+        both = np.concatenate([noise, bias], axis=1)
+        parts = []
+        for k, gen in enumerate((both, noise, bias)):
+            # the whole uses its own draws: the same as the parts' would tie them together
+            rms, f = self._point_draws(gen, DRAWS, TEST_SEED + k)
+            parts.append((np.quantile(rms, coverage, axis=1), np.quantile(f, coverage, axis=1)))
+        point = Bounds(parts[0][0], parts[1][0], parts[2][0])
+        point_f = Bounds(parts[0][1], parts[1][1], parts[2][1])
+        length = None
+        if self.length_jac is not None:
+            z = 1000.0 * _normal_quantile(coverage)
+            sd = [np.linalg.norm(self.length_jac @ g, axis=1) for g in (both, noise, bias)]
+            length = Bounds(*(z * s for s in sd))
+        effect = np.abs(self.dev @ bias).max(axis=(0, 1)) if errors.held else np.zeros(0)
+        if errors.held and self.length_jac is not None:
+            effect = np.maximum(effect, np.abs(self.length_jac @ bias).max(axis=0))
+        biased = [NAMES[i] for i, e in zip(errors.held, effect, strict=True) if e > ABSORBED_MM]
         return AccuracyPrediction(
-            worst_point_um=float(2 * sigma_um.max()),
-            median_point_um=float(2 * np.median(sigma_um)),
-            worst_length_um=None if length_sigma is None else float(2 * length_sigma.max()),
-            median_length_um=None if length_sigma is None else float(2 * np.median(length_sigma)),
+            worst_point_um=float(point.total.max()),
+            median_point_um=float(np.median(point.total)),
+            worst_f_um=float(point_f.total.max()),
+            median_f_um=float(np.median(point_f.total)),
+            worst_length_um=None if length is None else float(length.total.max()),
+            median_length_um=None if length is None else float(np.median(length.total)),
             scale_held=self.length_jac is None,
             points_mm=self.points_mm,
-            point_sigma_um=sigma_um,
-            point_f_um=f_um,
+            point=point,
+            point_f=point_f,
             bars=self.bars,
-            length_sigma_um=length_sigma,
-            noise_mm=noise_mm,
+            length=length,
+            noise_by_seat_mm=errors.noise_by_seat_mm,
+            effective_poses=errors.effective_poses,
             free=[NAMES[i] for i in self.free],
+            biased_by=biased,
+            coverage=coverage,
+            volume=self.volume,
         )
+
+
+def _normal_quantile(coverage: float) -> float:
+    """z with P(|N(0, 1)| <= z) = coverage."""
+    return float(ndtri(0.5 + coverage / 2.0))
 
 
 def tip_jacobian(params: np.ndarray, free: np.ndarray, readings_deg: np.ndarray) -> np.ndarray:
@@ -381,23 +633,21 @@ def normal_matrix(
     return normal
 
 
-def poses_reaching(params: np.ndarray, tp: WorkspacePoses) -> np.ndarray:
+def poses_reaching(params: np.ndarray, tp: WorkspacePoses) -> tuple[np.ndarray, np.ndarray]:
     """Poses of arm ``params`` reaching the test points, from the nominal arm's (a few Newton
-    steps); a pose that does not converge keeps the nominal readings (its Jacobian differs by
-    a part in a thousand)."""
+    steps), and which to use (K,): a pose that does not converge is left out (near the edge of
+    the reach its tip can lie mm from the point, and a base rotation would then seem to spread
+    the point), unless fewer than two of its point's converge: then the point keeps all its
+    nominal readings."""
     targets = tp.points_mm[tp.point_index]
     solved = solve_arm_joints(params, targets, tp.readings_deg, tp.joints, REFINE_ITERATIONS)
-    bad = np.isnan(solved).any(axis=1)
-    solved[bad] = tp.readings_deg[bad]
-    return solved
+    ok = ~np.isnan(solved).any(axis=1)
+    solved[~ok] = tp.readings_deg[~ok]
+    short = np.bincount(tp.point_index, weights=ok, minlength=len(tp.points_mm)) < 2
+    return solved, ok | short[tp.point_index]
 
 
 def _sqrt_psd(cov: np.ndarray) -> np.ndarray:
     """R with ``R R^T = cov`` for a symmetric positive semi-definite matrix."""
     w, v = np.linalg.eigh(cov)
     return v * np.sqrt(np.clip(w, 0.0, None))
-
-
-def _f_of(e: np.ndarray) -> float:
-    """Median over draws (columns) of F = mean(E) + 3 std(E) over poses (rows)."""
-    return float(np.median(e.mean(axis=0) + 3.0 * e.std(axis=0, ddof=1)))

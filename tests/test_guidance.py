@@ -232,7 +232,7 @@ def test_the_forecast_runs_on_a_worker_and_never_blocks_the_reading_loop(seat_a)
         release.set()
         guide.close()
     assert prediction.kind is EventKind.PREDICTION
-    assert prediction.message.startswith("predicted worst point error 5.0 um (2 sigma)")
+    assert prediction.message.startswith("predicted worst point error 5.0 um (upper bounds, 95 %)")
     assert prediction.figures is not None
     assert prediction.figures["worst_point_um"] == 5.0 and prediction.figures["target_um"] is None
     assert f"({prediction.figures['poses']} poses;" in prediction.message

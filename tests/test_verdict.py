@@ -54,11 +54,11 @@ def test_a_failing_calibration_says_fail_and_why_everywhere(
     tmp_path, bar_poses, capsys, records_db
 ):
     out = tmp_path / "params.toml"
-    code = solve(bar_poses, "--out", str(out), "--tol-length-mm", "0.0001")
+    code = solve(bar_poses, "--out", str(out), "--tol-point-mm", "1", "--tol-length-mm", "0.0001")
     assert code == exit_status.CALIBRATION_FAILED
     printed = capsys.readouterr().out
     line = next(t for t in printed.splitlines() if t.startswith("FAIL - "))
-    assert line.startswith("FAIL - predicted worst length (2 sigma) ") and line.endswith(
+    assert line.startswith("FAIL - predicted worst length (95 % bound) ") and line.endswith(
         " > 0.1 um"
     )
     assert f"{out} is written but failed its tolerances: do not load it" in printed
@@ -94,7 +94,7 @@ def test_the_result_event_carries_the_verdict(tmp_path, bar_poses):
 def test_the_largest_held_out_deviation_of_the_worst_seat_is_judged(tol_mm, word):
     seats = [SimpleNamespace(spat_max_mm=0.004), SimpleNamespace(spat_max_mm=0.012)]
     train = SimpleNamespace(seats=[SimpleNamespace(spat_max_mm=0.1)])
-    accuracy = SimpleNamespace(worst_point_um=3.0, worst_length_um=None)
+    accuracy = SimpleNamespace(worst_point_um=3.0, worst_length_um=None, coverage=0.95)
     result = SimpleNamespace(
         after={"train": train, "holdout": SimpleNamespace(seats=seats)}, accuracy=accuracy
     )

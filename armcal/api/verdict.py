@@ -4,8 +4,8 @@
 A calibration passes when, against the maximum permissible errors (``tol_point_mm``,
 ``tol_length_mm``, verify's rule, ASME B89.4.22), every seat's largest deviation from its mean
 tip on the poses the fit did not use (held out; the training poses when none were) is within the
-point tolerance, and the predicted worst point error and worst length error (2 sigma, at the
-profile's workspace test points) are within theirs.
+point tolerance, and the predicted worst point error and worst length error (upper bounds at
+95 % coverage over the test volume, armcal.calib.volumetric) are within theirs.
 """
 
 from __future__ import annotations
@@ -100,6 +100,7 @@ def judge(result: Identification, tolerances: Tolerances) -> Verdict:
     after = result.after["holdout" if held else "train"]
     basis = "held-out" if held else "training (none held out)"
     point_um, length_um = 1000.0 * tolerances.point_mm, 1000.0 * tolerances.length_mm
+    bound = f"{100 * result.accuracy.coverage:g} % bound"
     figures = [
         Figure(
             "largest_deviation_um",
@@ -109,7 +110,7 @@ def judge(result: Identification, tolerances: Tolerances) -> Verdict:
         ),
         Figure(
             "predicted_worst_point_um",
-            "predicted worst point (2 sigma)",
+            f"predicted worst point ({bound})",
             result.accuracy.worst_point_um,
             point_um,
         ),
@@ -118,7 +119,7 @@ def judge(result: Identification, tolerances: Tolerances) -> Verdict:
         figures.append(
             Figure(
                 "predicted_worst_length_um",
-                "predicted worst length (2 sigma)",
+                f"predicted worst length ({bound})",
                 result.accuracy.worst_length_um,
                 length_um,
             )

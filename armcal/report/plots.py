@@ -151,27 +151,26 @@ def parameter_changes(doc: Mapping[str, Any]) -> Plot:
 
 
 def predicted_accuracy(doc: Mapping[str, Any]) -> Plot:
-    """The predicted 2-sigma point error at every workspace test point of
-    ``armcal.calib.volumetric`` (top view, coloured), and the point and bar errors sorted against
-    the headline figures."""
+    """The predicted point error bound at every test point of ``armcal.calib.volumetric`` (top
+    view, coloured), and the point and bar bounds sorted against the headline figures."""
     accuracy = doc["accuracy"]
     points = np.asarray(accuracy["points_mm"], dtype=float).reshape(-1, 3)
-    point_um = 2.0 * np.asarray(accuracy["point_sigma_um"], dtype=float)
+    point_um = np.asarray(accuracy["point_bound_um"]["total"], dtype=float)
     fig, (top, ranked) = plt.subplots(1, 2, figsize=(9, 3.4))
     shown = top.scatter(points[:, 0], points[:, 1], c=point_um, s=10, cmap="viridis", gid="data")
-    fig.colorbar(shown, ax=top, label="2 sigma (um)")
+    fig.colorbar(shown, ax=top, label="upper bound (um)")
     top.set_aspect("equal", adjustable="datalim")
     _label(top, "predicted point error, top view", "x (mm)", "y (mm)")
     ranked.plot(np.sort(point_um), ".", ms=3, color=AFTER, label="points")
-    if accuracy.get("length_sigma_um") is not None:
-        bars_um = 2.0 * np.sort(np.asarray(accuracy["length_sigma_um"], dtype=float))
+    if accuracy.get("length_bound_um") is not None:
+        bars_um = np.sort(np.asarray(accuracy["length_bound_um"]["total"], dtype=float))
         ranked.plot(bars_um, ".", ms=3, color=BEFORE, label="bar lengths")
     for what, colour in (("point", "k"), ("length", BEFORE)):
         for which, style in (("median", "--"), ("worst", ":")):
             value = accuracy.get(f"{which}_{what}_um")
             if value is not None:  # lengths: None when the scale is held
                 ranked.axhline(value, ls=style, color=colour, lw=0.8, label=f"{which} {what}")
-    _label(ranked, "sorted", "test point or bar (sorted)", "predicted 2 sigma (um)")
+    _label(ranked, "sorted", "test point or bar (sorted)", "predicted upper bound (um)")
     ranked.legend(fontsize=7)
     _layout(fig, bottom=0.16, wspace=0.35)
     return _render("predicted_accuracy.png", "Predicted accuracy over the workspace", fig)
