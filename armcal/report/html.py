@@ -223,10 +223,15 @@ def _parameters(doc: Mapping[str, Any]) -> str:
 def _accuracy(doc: Mapping[str, Any]) -> str:
     a = doc["accuracy"]
     n = len(a.get("points_mm") or [])
+    parts = a.get("parts") or {}
     rows: list[tuple[str, object]] = [
         (f"point error, worst of {n} test points", _num(a["worst_point_um"], "\u00b5m", 1)),
         ("point error, median", _num(a["median_point_um"], "\u00b5m", 1)),
     ]
+    rows += _part_rows("point error", parts.get("point"))
+    if a.get("worst_f_um") is not None:
+        rows.append(("F at a point, worst", _num(a["worst_f_um"], "\u00b5m", 1)))
+        rows += _part_rows("F", parts.get("f"))
     if a.get("worst_length_um") is None:
         rows.append(("length error", "not calibrated: no length standard, the scale is held"))
     else:
@@ -234,7 +239,24 @@ def _accuracy(doc: Mapping[str, Any]) -> str:
             ("length error, worst bar", _num(a["worst_length_um"], "\u00b5m", 1)),
             ("length error, median", _num(a["median_length_um"], "\u00b5m", 1)),
         ]
-    return f"<h2>Predicted accuracy (2 sigma, k = {COVERAGE_K})</h2>" + _pairs(rows)
+        rows += _part_rows("length error", parts.get("length"))
+    if a.get("volume_text"):
+        rows.append(("test volume", a["volume_text"]))
+    if a.get("method_version") is None or a.get("coverage") is None:
+        return f"<h2>Predicted accuracy (2 sigma, k = {COVERAGE_K})</h2>" + _pairs(rows)
+    rows.append(("prediction method", f"version {a['method_version']}"))
+    title = f"Predicted accuracy (upper bounds, {100 * a['coverage']:g} % coverage)"
+    return f"<h2>{title}</h2>" + _pairs(rows)
+
+
+def _part_rows(what: str, part: Mapping[str, Any] | None) -> list[tuple[str, object]]:
+    """The noise and bias parts of a figure's worst (each its own bound: they do not add)."""
+    if not part:
+        return []
+    return [
+        (f"{what}, worst: noise part", _num(part["worst_noise_um"], "\u00b5m", 1)),
+        (f"{what}, worst: bias part (held parameters)", _num(part["worst_bias_um"], "\u00b5m", 1)),
+    ]
 
 
 def _identification(doc: Mapping[str, Any]) -> str:
@@ -290,19 +312,37 @@ def _uncertainty(doc: Mapping[str, Any]) -> str:
     a = doc.get("accuracy")
     if a:
         n = len(a.get("points_mm") or [])
-        text = (
-            f"The expanded uncertainty of a point measured with these parameters, from the "
-            f"parameters' uncertainty alone, is U = {a['worst_point_um']:.1f} \u00b5m at the worst "
-            f"of {n} workspace test points (median {a['median_point_um']:.1f} \u00b5m)"
-        )
+        if a.get("coverage") is None:  # a record predicted before method version 2
+            text = (
+                f"The expanded uncertainty of a point measured with these parameters, from the "
+                f"parameters' uncertainty alone, is U = {a['worst_point_um']:.1f} \u00b5m at the "
+                f"worst of {n} workspace test points (median {a['median_point_um']:.1f} \u00b5m)"
+            )
+        else:
+            parts = a.get("parts") or {}
+            point = parts.get("point") or {}
+            text = (
+                f"The error a point measured with these parameters is predicted not to exceed, "
+                f"at {100 * a['coverage']:g} % coverage, is U = {a['worst_point_um']:.1f} \u00b5m "
+                f"at the worst of {n} test points over {a.get('volume_text', 'the reach')} "
+                f"(median {a['median_point_um']:.1f} \u00b5m; noise part "
+                f"{point.get('worst_noise_um', 0.0):.1f} \u00b5m, bias part of the parameters "
+                f"the data could not identify {point.get('worst_bias_um', 0.0):.1f} \u00b5m)"
+            )
         if a.get("worst_length_um") is not None:
             text += (
                 f", and U = {a['worst_length_um']:.1f} \u00b5m for a length between two test "
                 f"points (median {a['median_length_um']:.1f} \u00b5m)"
             )
+        coverage = (
+            f". U = k u with coverage factor k = {k}, about 95 % coverage for a normal distribution"
+            if a.get("coverage") is None
+            else ". These are upper bounds (armcal's prediction method version "
+            f"{a['method_version']}), covering the parameters' noise and the manufacturing "
+            "tolerance of the parameters held at nominal"
+        )
         text += (
-            f". U = k u with coverage factor k = {k}, about 95 % coverage for a normal "
-            "distribution. It does not include the probing repeatability, the length "
+            coverage + ". It does not include the probing repeatability, the length "
             "standard's own uncertainty or thermal effects." + bar
         )
     else:
