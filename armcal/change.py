@@ -57,6 +57,8 @@ class Comparison:
     floor_mm: float | None
     #: Why the parameters were not judged (one held the scale, one identified it), else None.
     not_judged: str | None = None
+    #: That the two calibrations' accuracy figures were predicted by different methods, else None.
+    predicted_differently: str | None = None
 
     @property
     def changed(self) -> bool:
@@ -105,6 +107,7 @@ class Comparison:
             "f_previous_on_new_mm": self.f_previous_on_new_mm,
             "floor_mm": self.floor_mm,
             "parameters_not_judged": self.not_judged,
+            "predicted_differently": self.predicted_differently,
             "message": self.message(),
         }
 
@@ -150,7 +153,27 @@ def compare(old: Record, new: Record) -> Comparison:
     if new.poses is not None:
         f_old = float(objective(old.parameters, new.poses)[0])
         floor = float(objective(new.parameters, new.poses)[0])
-    return Comparison(old, new, changes, limits, moved, f_old, floor, not_judged)
+    predicted = _predicted_differently(old, new)
+    return Comparison(old, new, changes, limits, moved, f_old, floor, not_judged, predicted)
+
+
+def prediction_method(record: Record) -> int | None:
+    """The accuracy prediction method of a calibration (1 before records carried it)."""
+    if record.kind != "calibration":
+        return None
+    return int(record.figures.get("prediction_method", 1))
+
+
+def _predicted_differently(old: Record, new: Record) -> str | None:
+    a, b = prediction_method(old), prediction_method(new)
+    if a == b:
+        return None
+    return (
+        f"predicted accuracy figures not comparable: record {old.id} was predicted by method "
+        f"{a}, record {new.id} by method {b} (method 1 gave 2 sigma of the noise alone at "
+        "points within 0.65 of the reach, and per-point F figures that were medians, not "
+        "bounds; method 2 gives upper bounds at 95 % coverage over the whole reach)"
+    )
 
 
 def _scale_held(record: Record) -> bool:

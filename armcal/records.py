@@ -47,8 +47,9 @@ BUSY_TIMEOUT_S = 30.0
 POSTGRES_SCHEMES = ("postgresql", "postgres")
 _URL = re.compile(r"^[A-Za-z][A-Za-z0-9+.-]*://")
 
-#: Headline figures kept as columns of ``records`` (taken from :attr:`Record.figures`).
-HEADLINE = (
+#: Headline figures kept as columns of ``records`` (taken from :attr:`Record.figures`), as
+#: migration 3 made them; :data:`HEADLINE` has those of later migrations too.
+HEADLINE_V3 = (
     "objective_before_mm",
     "validation_objective_mm",
     "condition_number",
@@ -59,6 +60,7 @@ HEADLINE = (
     "max_deviation_mm",
     "max_length_error_mm",
 )
+HEADLINE = (*HEADLINE_V3, "prediction_method")
 
 
 class _Database(Protocol):
@@ -80,7 +82,7 @@ def _parameters_to_rows(db: _Database) -> None:
                 "VALUES (?, ?, ?, ?, ?, ?)",
                 (row["id"], name, UNITS[i], float(values[i]), std.get(name), name in held),
             )
-        columns = {k: figures.get(k) for k in (*HEADLINE, "passed", "tol_point_mm")}
+        columns = {k: figures.get(k) for k in (*HEADLINE_V3, "passed", "tol_point_mm")}
         columns["tol_length_mm"] = figures.get("tol_length_mm")
         db.execute(
             f"UPDATE records SET {', '.join(f'{k} = ?' for k in columns)} WHERE id = ?",
@@ -159,6 +161,14 @@ MIGRATIONS: tuple[tuple[str | Callable[[_Database], None], ...], ...] = (
                    r.certificate, r.verdict, r.passed, r.objective_mm, r.data_sha256,
                    r.parameter_file_sha256, p.name, p.unit, p.value, p.sigma, p.held
             FROM records r JOIN parameters p ON p.record = r.id;
+        """,
+    ),
+    (
+        # the accuracy prediction's method (armcal.calib.volumetric.METHOD_VERSION): every
+        # calibration recorded before the column was predicted by method 1
+        """
+        ALTER TABLE records ADD COLUMN prediction_method REAL;
+        UPDATE records SET prediction_method = 1 WHERE kind = 'calibration';
         """,
     ),
 )

@@ -18,10 +18,13 @@ import pytest
 
 from armcal import api, cli
 from armcal.base.errors import ConfigError
-from armcal.calib.parameters import index_of
+from armcal.calib.parameters import NAMES, UNITS, index_of
 from armcal.calib.posefile import write_poses
 from armcal.calib.profile import load_profile
 from armcal.calib.residuals import LengthReference
+from armcal.calib.volumetric import METHOD_VERSION
+from armcal.change import compare as compare_records
+from armcal.change import prediction_method
 from armcal.records import SCHEMA_VERSION, Record, Records
 from armcal.sim_fixtures.arm import simulate_capture, true_parameters
 
@@ -125,6 +128,33 @@ OLD_ROW = (
     "'2026-11-02T10:00:00Z', 'table1', '0.0', 'x', ?, '{\"a1\": 0.5}', '[\"a0\"]', 0.02, "
     "'{\"passed\": true, \"worst_point_um\": 4.5}', '{}', 'verification passed')"
 )
+#: A calibration as versions 1 to 3 wrote it: no prediction method.
+OLD_CALIBRATION = OLD_ROW.replace("'verification', ", "'calibration', ", 1).replace(
+    "verification passed", "calibrated"
+)
+
+
+def _insert_old(db: Records, version: int, kind: str = "verification") -> None:
+    """OLD_ROW (a ``kind``) as a database of ``version`` holds it: from version 3 on, the
+    parameters are rows and the headline figures columns."""
+    row = OLD_ROW if kind == "verification" else OLD_CALIBRATION
+    if version < 3:
+        db.execute(row, (json.dumps([float(i) for i in range(27)]),))
+        return
+    db.execute(
+        row.replace("parameters, std, held, ", "").replace("?, '{\"a1\": 0.5}', '[\"a0\"]', ", "")
+    )
+    (record,) = db.execute("SELECT max(id) AS id FROM records").fetchall()
+    db.execute(
+        "UPDATE records SET passed = ?, worst_point_um = 4.5 WHERE id = ?",
+        (kind == "verification", record["id"]),
+    )
+    for i, name in enumerate(NAMES):
+        db.execute(
+            "INSERT INTO parameters (record, name, unit, value, sigma, held) "
+            "VALUES (?, ?, ?, ?, ?, ?)",
+            (record["id"], name, UNITS[i], float(i), 0.5 if name == "a1" else None, name == "a0"),
+        )
 
 
 @pytest.mark.parametrize("version", range(SCHEMA_VERSION))
@@ -132,9 +162,9 @@ def test_a_database_of_every_earlier_version_is_migrated(location, version):
     with Records(location, upto=version) as old:
         assert old.schema_version == version
         if version >= 1:
-            old.execute(OLD_ROW, (json.dumps([float(i) for i in range(27)]),))
+            _insert_old(old, version)
     with Records(location) as records:
-        assert records.schema_version == SCHEMA_VERSION == 3
+        assert records.schema_version == SCHEMA_VERSION
         found = records.list()
         if version >= 1:
             (migrated,) = found
@@ -155,6 +185,34 @@ def test_a_database_of_every_earlier_version_is_migrated(location, version):
             )
         new_id = records.add(_record(7))
         assert records.get(new_id).parameters[5] == 7.0
+
+
+def test_calibrations_recorded_before_the_prediction_method_are_method_1(location):
+    version = SCHEMA_VERSION - 1  # the database before this migration
+    with Records(location, upto=version) as old:
+        _insert_old(old, version, "calibration")
+        _insert_old(old, version)
+    with Records(location) as records:
+        rows = records.execute("SELECT kind, prediction_method FROM records ORDER BY id").fetchall()
+        assert [(r["kind"], r["prediction_method"]) for r in rows] == [
+            ("calibration", 1),
+            ("verification", None),
+        ]
+        calibration, verification = records.list()
+        assert prediction_method(calibration) == 1 and prediction_method(verification) is None
+        newer = type(calibration)(
+            **{**_record(3).__dict__, "figures": {"prediction_method": METHOD_VERSION}}
+        )
+        new_id = records.add(newer)
+        value = records.execute(
+            "SELECT prediction_method FROM records WHERE id = ?", (new_id,)
+        ).fetchone()["prediction_method"]
+        assert value == METHOD_VERSION
+        said = compare_records(calibration, records.get(new_id)).predicted_differently
+        assert said is not None and "method 1" in said and f"method {METHOD_VERSION}" in said
+        assert (
+            compare_records(records.get(new_id), records.get(new_id)).predicted_differently is None
+        )
 
 
 def test_parameters_verdict_and_figures_are_columns(location):

@@ -163,7 +163,24 @@ def _figures(result: Identification) -> dict[str, Any]:
     }
     accuracy = result.accuracy.to_dict()
     headline = ("worst_point_um", "median_point_um", "worst_length_um", "median_length_um")
-    return figures | {key: accuracy[key] for key in headline}
+    return figures | {key: accuracy[key] for key in headline} | prediction_figures(accuracy)
+
+
+def prediction_figures(accuracy: dict[str, Any]) -> dict[str, Any]:
+    """The prediction's method, coverage, volume, worst F and the parts of its worst figures
+    (a record's figures: ``history --compare`` says when two were predicted differently)."""
+    parts = accuracy["parts"]
+    out = {
+        "prediction_method": accuracy["method_version"],
+        "prediction_coverage": accuracy["coverage"],
+        "prediction_volume": accuracy["volume"],
+        "worst_f_um": accuracy["worst_f_um"],
+    }
+    for what in ("point", "f", "length"):
+        if parts[what] is not None:
+            out[f"worst_{what}_noise_um"] = parts[what]["worst_noise_um"]
+            out[f"worst_{what}_bias_um"] = parts[what]["worst_bias_um"]
+    return out
 
 
 def _sha256(path: str | Path | None) -> str | None:
@@ -470,7 +487,8 @@ def _result_figures(result: Identification) -> dict[str, Any]:
         "predicted_accuracy": {
             key: accuracy[key]
             for key in ("worst_point_um", "median_point_um", "worst_length_um", "median_length_um")
-        },
+        }
+        | prediction_figures(accuracy),
         "notes": list(result.notes),
     }
 

@@ -93,6 +93,8 @@ def comparison_lines(compared: api.Compared) -> list[str]:
         if f is not None:
             lines.append(f"F {key.removesuffix('_mm').replace('_', ' ')}: {f:.4f} mm")
     lines.append(comparison.message())
+    if comparison.predicted_differently is not None:
+        lines.append(comparison.predicted_differently)
     return lines
 
 
