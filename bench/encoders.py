@@ -57,9 +57,7 @@ def process_cpu_s(pid: int) -> float:
 @contextlib.contextmanager
 def busy_cores(count: int) -> Iterator[None]:
     """``count`` other processes each keeping one core busy with a plain loop."""
-    loops = [
-        subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(count)
-    ]
+    loops = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(count)]
     try:
         yield
     finally:

@@ -7,7 +7,8 @@ at the eight cone points of :mod:`armcal.sim_fixtures.truth` (noise-free poses o
 the parameter error shows). Prints, per seed: wall time, poses, the predicted accuracy at the
 end, the truth's median parameter-induced F and worst length error between the eight points,
 the verification's figures. Done when (issue 7): median F <= 3 um, worst length error <= 6 um,
-<= 120 s.
+<= 120 s. Issue 26: the truth's worst length error at new points, the eight and twelve more
+spread over the whole reach of the true arm, within the target the run reported reaching.
 
     .venv/bin/python bench/main_job.py [--seeds 0,1] [--out bench/results/main_job.json]
 """
@@ -28,7 +29,7 @@ from armcal.base.blas import limit_blas_threads
 from armcal.calib.paramfile import read_parameter_file
 from armcal.calib.profile import load_profile
 from armcal.sim_fixtures.arm import true_parameters
-from armcal.sim_fixtures.truth import judge
+from armcal.sim_fixtures.truth import judge, point_errors, reach_poses
 
 README = Path(__file__).resolve().parent.parent / "README.md"
 
@@ -81,7 +82,12 @@ def run_seed(folder: Path, seed: int) -> dict:
         raise SystemExit(f"verify failed ({verify.returncode}):\n{verify.stderr[-3000:]}")
     written = read_parameter_file(params)
     journal = read_journal(params.with_suffix(".journal.json"))
-    truth = judge(true_parameters(load_profile(), seed), written.parameters)
+    true_arm = true_parameters(load_profile(), seed)
+    truth = judge(true_arm, written.parameters)
+    reach = reach_poses(true_arm, seed=9000 + seed)
+    over_reach = point_errors(
+        written.parameters, reach.readings_deg, reach.point_index, reach.points_mm
+    )
     guidance = journal.runs[-1].get("guidance", {})
     checked = json.loads(verify.stdout)
     return {
@@ -95,12 +101,22 @@ def run_seed(folder: Path, seed: int) -> dict:
         "median_update_ms": _median(guidance.get("update_ms", [])),
         "truth_median_f_um": round(truth.median_f_um, 2),
         "truth_worst_length_um": round(truth.worst_length_um, 2),
+        "truth_worst_length_reach_um": round(over_reach.worst_length_um, 2),
+        "target_um": guidance.get("target_um"),
         "verify_passed": checked["passed"],
         "verify_max_deviation_um": round(
             1000 * max(s["max_deviation_mm"] for s in checked["seats"]), 1
         ),
         "verify_length_error_um": round(1000 * checked["lengths"][0]["error_mm"], 1),
     }
+
+
+def _within(row: dict) -> bool | None:
+    """The truth's worst length error, at both sets of new points, within the reported bound."""
+    bound = max(row["predicted_worst_point_um"] or 0.0, row["predicted_worst_length_um"] or 0.0)
+    if not bound:
+        return None
+    return max(row["truth_worst_length_um"], row["truth_worst_length_reach_um"]) <= bound
 
 
 def _median(values: list[float]) -> float | None:
@@ -126,13 +142,14 @@ def main() -> None:
             print(json.dumps(row), flush=True)
     print(
         "seed  time_s  poses  reached  pred_point_um  pred_length_um  truth_median_F_um  "
-        "truth_worst_length_um  verify"
+        "truth_worst_length_um  reach_um  within  verify"
     )
     for r in rows:
         print(
             f"{r['seed']:4d}  {r['time_s']:6.1f}  {r['poses']:5d}  {r['target_reached']!s:7}  "
             f"{r['predicted_worst_point_um']:13.1f}  {r['predicted_worst_length_um'] or 0:14.1f}  "
             f"{r['truth_median_f_um']:17.2f}  {r['truth_worst_length_um']:21.2f}  "
+            f"{r['truth_worst_length_reach_um']:8.2f}  {_within(r)!s:6}  "
             f"{'pass' if r['verify_passed'] else 'FAIL'} ({r['verify_max_deviation_um']} um, "
             f"{r['verify_length_error_um']:+} um)"
         )

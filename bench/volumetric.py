@@ -34,20 +34,17 @@ import numpy as np
 
 from armcal.base.blas import limit_blas_threads
 from armcal.calib.identify import IdentifySettings, identify
-from armcal.calib.kinematics import tip_points, tip_points_by_axis
+from armcal.calib.kinematics import tip_points
 from armcal.calib.leastsq import fit_least_squares
 from armcal.calib.parameters import NAMES
 from armcal.calib.profile import load_profile
 from armcal.calib.residuals import LengthReference, ResidualModel
 from armcal.calib.volumetric import (
-    CLOUD_SPAN_DEG,
     TestPoints,
     fit_errors,
-    poses_for_points,
-    spread_points,
 )
 from armcal.sim_fixtures.arm import simulate_capture
-from armcal.sim_fixtures.truth import judge_at_test_points, point_errors
+from armcal.sim_fixtures.truth import judge_at_test_points, point_errors, reach_poses
 
 PROFILES = Path(__file__).resolve().parents[1] / "calib" / "profiles"
 BAR_MM = 300.0
@@ -65,20 +62,6 @@ def arm_config(i: int) -> dict:
         "poses": POSES[(i // 3) % len(POSES)],
         "seed": 101 + i,
     }
-
-
-def independent(profile, truth, seed: int):
-    """Readings of the true arm at points spread over its own reach, and their index."""
-    rng = np.random.default_rng(seed)
-    cloud = tip_points_by_axis(truth, rng.uniform(-1, 1, (4096, 6)) * CLOUD_SPAN_DEG)[0].T
-    r = np.linalg.norm(cloud - cloud.mean(axis=0), axis=1)
-    picks = spread_points(cloud[r <= 0.97 * r.max()], 3 * INDEPENDENT_POINTS)
-    found = poses_for_points(truth, picks, rng)
-    keep = np.arange(min(INDEPENDENT_POINTS, len(found.points_mm)))
-    rows = np.isin(found.point_index, keep)
-    return type(found)(
-        found.points_mm[keep], found.readings_deg[rows], found.point_index[rows], found.joints
-    )
 
 
 def compare(pred, actual) -> dict:
@@ -111,7 +94,7 @@ def run_arm(cfg: dict) -> dict:
     )
     x, pred = result.parameters, result.accuracy
     own = compare(pred, judge_at_test_points(profile, sim.truth, x))
-    poses = independent(profile, sim.truth, 7000 + cfg["seed"])
+    poses = reach_poses(sim.truth, INDEPENDENT_POINTS, 7000 + cfg["seed"])
     free = np.array([NAMES.index(n) for n in result.free])
     points = TestPoints.at(profile, x, free, scale_held=not refs, poses=poses)
     errors = fit_errors(profile, x, sim.data, refs, free)

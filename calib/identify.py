@@ -48,7 +48,7 @@ from armcal.calib.profile import ArmProfile
 from armcal.calib.residuals import LengthReference, ResidualModel
 from armcal.calib.subset import SWARM_POSES_PER_SEAT, representative
 from armcal.calib.swarm import SwarmResult, SwarmSettings, minimize_swarm
-from armcal.calib.volumetric import AccuracyPrediction, predict_from_data
+from armcal.calib.volumetric import COVERAGE, AccuracyPrediction, predict_from_data
 
 ALGORITHMS = ("mcso+lm", "mcso", "cso", "lm")
 
@@ -75,6 +75,8 @@ class IdentifySettings:
     #: Hold directions whose 1-sigma uncertainty exceeds this, in mm (angles as mm at reach).
     weak_std_mm: float = 5.0
     swarm: SwarmSettings = field(default_factory=SwarmSettings)
+    #: Coverage of the predicted accuracy's upper bounds (armcal.calib.volumetric).
+    coverage: float = COVERAGE
 
     def __post_init__(self) -> None:
         if self.algorithm not in ALGORITHMS:
@@ -85,6 +87,8 @@ class IdentifySettings:
             raise ConfigError(f"holdout_fraction {self.holdout_fraction} must be in [0, 0.9)")
         if not self.weak_std_mm > 0:
             raise ConfigError("weak_std_mm must be positive")
+        if not 0.5 <= self.coverage < 1.0:
+            raise ConfigError(f"coverage {self.coverage!r} must be at least 0.5 and below 1")
 
 
 @dataclass(frozen=True)
@@ -341,7 +345,9 @@ def identify(
         after=after,
         written=written,
         precision=precision,
-        accuracy=predict_from_data(profile, x, data, lengths=lengths, free=list(free)),
+        accuracy=predict_from_data(
+            profile, x, data, lengths=lengths, free=list(free), coverage=settings.coverage
+        ),
         history=history,
         time_s=time.perf_counter() - start,
         data_sha256=data_sha256,

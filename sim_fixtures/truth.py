@@ -19,7 +19,14 @@ import numpy as np
 from armcal.calib.inverse import solve_arm_joints
 from armcal.calib.kinematics import tip_points_by_axis
 from armcal.calib.profile import ArmProfile
-from armcal.calib.volumetric import workspace_poses
+from armcal.calib.volumetric import (
+    CLOUD_SPAN_DEG,
+    REACH_MARGIN,
+    WorkspacePoses,
+    poses_for_points,
+    spread_points,
+    workspace_poses,
+)
 from armcal.sim_fixtures.arm import poses_at
 
 #: Eight points no simulated seat uses (mm, base frame).
@@ -108,6 +115,21 @@ def judge(
     judge points), from ``per_point`` noise-free poses of the true arm at each."""
     readings, index = true_poses(truth, points_mm, per_point, seed)
     return point_errors(params, readings, index, points_mm)
+
+
+def reach_poses(truth: np.ndarray, count: int = 12, seed: int = 0) -> WorkspacePoses:
+    """Noise-free poses of the true arm at ``count`` points spread over its whole reach:
+    farthest-point sampled from a seeded cloud of its tips (other points than the prediction's
+    test points), each reached with the prediction's wrist grid."""
+    rng = np.random.default_rng(seed)
+    cloud = tip_points_by_axis(truth, rng.uniform(-1, 1, (4096, 6)) * CLOUD_SPAN_DEG)[0].T
+    r = np.linalg.norm(cloud - cloud.mean(axis=0), axis=1)
+    picks = spread_points(cloud[r <= REACH_MARGIN * r.max()], 3 * count)
+    found = poses_for_points(truth, picks, rng)
+    keep = np.isin(found.point_index, np.arange(count))
+    return WorkspacePoses(
+        found.points_mm[:count], found.readings_deg[keep], found.point_index[keep], found.joints
+    )
 
 
 def judge_at_test_points(profile: ArmProfile, truth: np.ndarray, params: np.ndarray) -> PointErrors:

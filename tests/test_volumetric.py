@@ -203,3 +203,21 @@ def test_solve_reports_the_prediction_in_text_json_and_the_parameter_file(
     assert len(accuracy["length_bound_um"]["bias"]) == 190
     parts = accuracy["parts"]["length"]
     assert parts["worst_um"] >= max(parts["worst_noise_um"], parts["worst_bias_um"])
+
+
+def test_solve_claims_the_figures_over_the_volume_and_coverage_asked_for(
+    tmp_path, capsys, geometry
+):
+    poses = tmp_path / "poses.csv"
+    write_poses(poses, with_noise(geometry, 9))
+    argv = ["solve", str(poses), "--algo", "lm", "--length", "A-B=300", "--json"]
+    argv += ["--tol-point-mm", "1", "--tol-length-mm", "1"]
+    assert main([*argv, "--volume", "shell:0,0,150,0,700", "--coverage", "0.9"]) == 0
+    accuracy = json.loads(capsys.readouterr().out)["accuracy"]
+    assert accuracy["coverage"] == 0.9 and accuracy["volume"] == "shell:0,0,150,0,700"
+    assert accuracy["volume_text"] == "the sphere of radius 700 mm of (0, 0, 150) mm"
+    centre = np.array([0.0, 0.0, 150.0])
+    assert np.all(np.linalg.norm(np.array(accuracy["points_mm"]) - centre, axis=1) <= 700)
+    with pytest.raises(SystemExit) as bad:
+        main([*argv, "--volume", "cube:1,2"])
+    assert bad.value.code != 0 and "--volume 'cube:1,2': use 'reach'" in capsys.readouterr().err

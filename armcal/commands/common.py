@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import re
@@ -83,7 +84,11 @@ def add_profile_option(parser: argparse._ActionsContainer) -> None:
 
 
 def profile_from(args: argparse.Namespace) -> ArmProfile:
-    return load_profile(args.profile)
+    """The profile ``--profile`` names, with the volume ``--volume`` names (where a command
+    has it): the predicted accuracy, the guide's included, is claimed over that volume."""
+    profile = load_profile(args.profile)
+    volume = getattr(args, "volume", None)
+    return profile if volume is None else dataclasses.replace(profile, volume=volume)
 
 
 #: A tolerance option: finite and positive (``inf`` or ``1e400`` passed any parameter file).

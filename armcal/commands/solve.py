@@ -7,11 +7,14 @@ import argparse
 from armcal import api
 from armcal.api import Finished, Verdict
 from armcal.base import exit_status
+from armcal.base.errors import ConfigError
 from armcal.base.figures import figure
 from armcal.base.outputs import CommandFiles
 from armcal.calib.identify import ALGORITHMS, Identification, IdentifySettings
 from armcal.calib.residuals import LengthReference
 from armcal.calib.swarm import SwarmSettings
+from armcal.calib.volume import parse_volume
+from armcal.calib.volumetric import COVERAGE
 from armcal.commands.common import (
     add_length_option,
     add_profile_option,
@@ -48,7 +51,8 @@ def files(args: argparse.Namespace) -> CommandFiles:
 
 
 def add_identify_options(parser: argparse.ArgumentParser) -> None:
-    """``--algo``, ``--length``, ``--seed``, ``--iterations``, ``--holdout``."""
+    """``--algo``, ``--length``, ``--seed``, ``--iterations``, ``--holdout``, ``--coverage``,
+    ``--volume``."""
     parser.add_argument(
         "--algo",
         choices=ALGORITHMS,
@@ -69,6 +73,19 @@ def add_identify_options(parser: argparse.ArgumentParser) -> None:
         default=0.25,
         help="fraction of each seat's poses held out for validation (0 to 0.5)",
     )
+    parser.add_argument(
+        "--coverage",
+        type=number_in(0.5, 0.999),
+        default=COVERAGE,
+        help="coverage of the predicted accuracy's upper bounds (default 0.95)",
+    )
+    parser.add_argument(
+        "--volume",
+        type=volume_type,
+        metavar="VOLUME",
+        help="where the predicted accuracy is claimed (mm, base frame): 'reach' (default, "
+        "or the profile's), 'box:X0,Y0,Z0,X1,Y1,Z1' or 'shell:CX,CY,CZ,R0,R1'",
+    )
 
 
 def identify_options(
@@ -81,8 +98,17 @@ def identify_options(
         seed=args.seed,
         holdout_fraction=args.holdout,
         swarm=SwarmSettings(iterations=args.iterations),
+        coverage=args.coverage,
     )
     return lengths, settings
+
+
+def volume_type(text: str) -> str:
+    """``--volume``: checked here, kept as its text (the profile carries it on)."""
+    try:
+        return parse_volume(text).text()
+    except ConfigError as err:
+        raise argparse.ArgumentTypeError(str(err)) from err
 
 
 def run(args: argparse.Namespace) -> int:
