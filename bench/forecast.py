@@ -37,8 +37,9 @@ from encoders import busy_cores  # the one busy-loop helper of the benchmarks
 from timing import times_ms  # the benchmarks' one timing loop
 
 from armcal import api
-from armcal.acquisition.guidance import LiveForecast, ProcessForecast, forecast_poses
+from armcal.acquisition.guidance import ProcessForecast
 from armcal.base.blas import limit_blas_threads
+from armcal.calib.forecast import LiveForecast, forecast_poses
 from armcal.calib.posedata import PoseData
 from armcal.sim_fixtures.arm import simulate_capture
 

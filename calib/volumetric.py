@@ -75,6 +75,8 @@ COVERAGE = 0.95
 METHOD_VERSION = 2
 #: Test points: candidates picked over the volume's cloud of tips, and how many are kept.
 CANDIDATES = 48
+#: Candidates solved at a time, until enough are reached (the first batch chooses the joints).
+CANDIDATE_BATCH = 24
 TEST_POINTS = 20
 #: Test points lie within this share of the outermost sampled reach (from the cloud's centre).
 REACH_MARGIN = 0.97
@@ -160,29 +162,39 @@ def _build_workspace_poses(nominal: np.ndarray, volume: Volume) -> WorkspacePose
             f"the arm reaches too little of {volume.describe()} ({len(inside)} of {CLOUD_POSES} "
             "sampled tips) to place test points there: name a volume within its reach"
         )
-    found = poses_for_points(nominal, spread_points(inside, CANDIDATES), rng)
-    if len(found.points_mm) < 2:
+    picks = spread_points(inside, CANDIDATES)
+    parts: list[WorkspacePoses] = []
+    joints = None
+    for first in range(0, CANDIDATES, CANDIDATE_BATCH):  # most arms need only the first batch
+        part = poses_for_points(nominal, picks[first : first + CANDIDATE_BATCH], rng, joints)
+        parts.append(part)
+        joints = part.joints
+        if sum(len(p.points_mm) for p in parts) >= TEST_POINTS:
+            break
+    offsets = np.cumsum([0] + [len(p.points_mm) for p in parts])
+    points = np.concatenate([p.points_mm for p in parts])
+    if len(points) < 2:
         raise ConfigError(
             f"the arm reaches no test point of {volume.describe()} with several wrist "
             "orientations: name a volume within its reach"
         )
-    keep = np.arange(min(TEST_POINTS, len(found.points_mm)))
-    rows = np.isin(found.point_index, keep)
-    return WorkspacePoses(
-        found.points_mm[keep],
-        found.readings_deg[rows],
-        found.point_index[rows],
-        found.joints,
-        volume,
-    )
+    index = np.concatenate([p.point_index + o for p, o in zip(parts, offsets, strict=False)])
+    readings = np.concatenate([p.readings_deg for p in parts])
+    keep = np.arange(min(TEST_POINTS, len(points)))
+    rows = np.isin(index, keep)
+    return WorkspacePoses(points[keep], readings[rows], index[rows], parts[0].joints, volume)
 
 
 def poses_for_points(
-    nominal: np.ndarray, points_mm: np.ndarray, rng: np.random.Generator
+    nominal: np.ndarray,
+    points_mm: np.ndarray,
+    rng: np.random.Generator,
+    joints: tuple[int, int, int] | None = None,
 ) -> WorkspacePoses:
     """Poses of the arm ``nominal`` reaching each of ``points_mm`` (M, 3) with up to 12 wrist
-    orientations (:data:`WRIST_GRID_DEG`, joints 1 to 3 solved); a point reached by fewer than
-    :data:`MIN_POSES_PER_POINT` is left out, the others keep their order."""
+    orientations (:data:`WRIST_GRID_DEG`, the position joints solved: ``joints``, or those of
+    :data:`~armcal.calib.inverse.POSITION_JOINTS` that reach most); a point reached by fewer
+    than :data:`MIN_POSES_PER_POINT` is left out, the others keep their order."""
     points = np.asarray(points_mm, dtype=float)
     wrists = np.array(list(itertools.product(*WRIST_GRID_DEG)))
     m, w, s = len(points), len(wrists), STARTS_PER_WRIST
@@ -190,9 +202,9 @@ def poses_for_points(
     start[..., :3] = rng.uniform(-1.0, 1.0, (m, w, s, 3)) * CLOUD_SPAN_DEG[:3]
     start[..., 3:] = wrists[None, :, None, :]
     targets = np.broadcast_to(points[:, None, None, :], (m, w, s, 3))
+    sets = POSITION_JOINTS if joints is None else (joints,)
     tries = [
-        solve_arm_joints(nominal, targets.reshape(-1, 3), start.reshape(-1, 6), joints)
-        for joints in POSITION_JOINTS
+        solve_arm_joints(nominal, targets.reshape(-1, 3), start.reshape(-1, 6), j) for j in sets
     ]
     reached = [int((~np.isnan(t).any(axis=1)).sum()) for t in tries]
     best = int(np.argmax(reached))
@@ -205,7 +217,7 @@ def poses_for_points(
     renumber = np.cumsum(usable) - 1
     index = np.repeat(renumber[:, None], w, axis=1)
     keep = found & usable[:, None]
-    return WorkspacePoses(points[usable], pick[keep], index[keep], POSITION_JOINTS[best])
+    return WorkspacePoses(points[usable], pick[keep], index[keep], sets[best])
 
 
 @dataclass(frozen=True)

@@ -21,15 +21,9 @@ from armcal.acquisition.capture import (
     EventKind,
     Stillness,
 )
-from armcal.acquisition.guidance import (
-    Forecast,
-    GuidanceSettings,
-    Guide,
-    LiveForecast,
-    forecast_poses,
-    joint_coverage_deg,
-)
+from armcal.acquisition.guidance import GuidanceSettings, Guide, joint_coverage_deg
 from armcal.acquisition.journal import read_journal
+from armcal.calib.forecast import Forecast, LiveForecast, forecast_poses
 from armcal.calib.posedata import PoseData
 from armcal.calib.residuals import LengthReference
 from armcal.sim_fixtures.arm import simulate_capture

@@ -16,8 +16,9 @@ from capture_helpers import OK6, sample, seats_fixture, visits  # noqa: F401 - f
 from tui_helpers import FrozenApp, captured_journal, fault, make_session
 
 from armcal.acquisition.capture import CaptureMachine, CaptureSettings
-from armcal.acquisition.guidance import Forecast, Update, joint_coverage_deg
+from armcal.acquisition.guidance import Update, joint_coverage_deg
 from armcal.api import Stage
+from armcal.calib.forecast import Forecast
 from armcal.calib.identify import identify
 from armcal.tui.screens import CaptureView
 from armcal.tui.session import LiveReading, Session
