@@ -80,6 +80,7 @@ class ProcessForecast:
             initializer=_start_worker,
             initargs=(profile, lengths),
         )
+        self._pool.submit(int)  # start the worker now: its forecast builds its test points
 
     def __call__(self, data: PoseData) -> Forecast:
         return self._pool.submit(_worker_forecast, data).result()
