@@ -542,9 +542,13 @@ class TestPoints:
             zero = np.zeros((len(self.count), draws))
             return zero, zero
         z = np.random.default_rng(seed).standard_normal((gen.shape[1], draws))
-        e = np.linalg.norm((self.dev @ gen) @ z, axis=1)  # (K, D) mm
-        total = self.onehot.T @ e
-        square = self.onehot.T @ e**2
+        k = len(self.dev)
+        d = ((self.dev.reshape(3 * k, 27) @ gen) @ z).reshape(k, 3, draws)  # one 2-D product
+        e2 = np.einsum("kad,kad->kd", d, d)  # (K, D) mm^2
+        e = np.sqrt(e2)
+        weights = self.onehot.T.astype(float)
+        total = weights @ e
+        square = weights @ e2
         mean = total / self.count[:, None]
         var = np.clip(square - self.count[:, None] * mean**2, 0.0, None) / (self.count - 1)[:, None]
         rms = np.sqrt(square / self.count[:, None])
