@@ -1,6 +1,8 @@
 """The accuracy prediction at workspace test points, against refits and the simulated truth."""
 
 import json
+import tomllib
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,6 +13,7 @@ from armcal.calib.kinematics import tip_points_by_axis
 from armcal.calib.paramfile import read_parameter_file
 from armcal.calib.posedata import PoseData
 from armcal.calib.posefile import write_poses
+from armcal.calib.profile import profile_from_dict
 from armcal.calib.residuals import LengthReference
 from armcal.calib.volume import parse_volume
 from armcal.calib.volumetric import (
@@ -24,6 +27,7 @@ from armcal.sim_fixtures.arm import NO_NOISE, simulate_capture
 from armcal.sim_fixtures.truth import judge_at_test_points
 
 BAR = (LengthReference("A", "B", 300.0),)
+PROFILES = Path(__file__).resolve().parents[1] / "calib" / "profiles"
 ENCODER_NOISE_DEG = 0.001
 
 
@@ -221,3 +225,17 @@ def test_solve_claims_the_figures_over_the_volume_and_coverage_asked_for(
     with pytest.raises(SystemExit) as bad:
         main([*argv, "--volume", "cube:1,2"])
     assert bad.value.code != 0 and "--volume 'cube:1,2': use 'reach'" in capsys.readouterr().err
+
+
+def test_the_shipped_profiles_carry_manufacturing_tolerances_and_bad_ones_are_refused(profile):
+    assert profile.tolerance is not None
+    assert np.all(profile.deviation_sigma == profile.tolerance / 2)
+    machined = np.r_[0:18, 24:27]  # every parameter but the encoder zeros: not search bounds
+    assert np.all(profile.deviation_sigma[machined] < 0.1 * profile.half_width[machined])
+    assert np.all(profile.tolerance[18:24] == profile.half_width[18:24])  # zeros: mounted at will
+    doc = tomllib.loads((PROFILES / "table1.toml").read_text())
+    doc["tolerance"]["d_mm"][2] = -0.5
+    with pytest.raises(ConfigError, match=r"\[tolerance\] must be positive.*d3"):
+        profile_from_dict(doc, "bad.toml")
+    del doc["tolerance"]
+    assert profile_from_dict(doc, "none.toml").tolerance is None
