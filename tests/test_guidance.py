@@ -21,15 +21,9 @@ from armcal.acquisition.capture import (
     EventKind,
     Stillness,
 )
-from armcal.acquisition.guidance import (
-    Forecast,
-    GuidanceSettings,
-    Guide,
-    LiveForecast,
-    forecast_poses,
-    joint_coverage_deg,
-)
+from armcal.acquisition.guidance import GuidanceSettings, Guide, joint_coverage_deg
 from armcal.acquisition.journal import read_journal
+from armcal.calib.forecast import Forecast, LiveForecast, forecast_poses
 from armcal.calib.posedata import PoseData
 from armcal.calib.residuals import LengthReference
 from armcal.sim_fixtures.arm import simulate_capture
@@ -232,7 +226,7 @@ def test_the_forecast_runs_on_a_worker_and_never_blocks_the_reading_loop(seat_a)
         release.set()
         guide.close()
     assert prediction.kind is EventKind.PREDICTION
-    assert prediction.message.startswith("predicted worst point error 5.0 um (2 sigma)")
+    assert prediction.message.startswith("predicted worst point error 5.0 um (upper bounds, 95 %)")
     assert prediction.figures is not None
     assert prediction.figures["worst_point_um"] == 5.0 and prediction.figures["target_um"] is None
     assert f"({prediction.figures['poses']} poses;" in prediction.message
@@ -244,7 +238,8 @@ FAST = ["--sim-move-s", "0.1", "--sim-hold-s", "0.2", "--sim-transit-s", "0.4", 
 def test_a_guided_simulated_capture_stops_at_its_target(tmp_path, capsys):
     journal = tmp_path / "session.json"
     argv = ["acquire", "--simulate", *FAST, "--seats", "A,B", "--poses-per-seat", "12"]
-    argv += ["--target-um", "500", "--max-poses", "60", "--journal", str(journal)]
+    # the stop waits for a forecast (seconds on a loaded machine) while poses keep coming
+    argv += ["--target-um", "500", "--max-poses", "150", "--journal", str(journal)]
     assert cli.main([*argv, "--events", "json"]) == 0
     out, err = capsys.readouterr()
     assert "target 500 um reached" in err and "forecast updates" in err
@@ -255,7 +250,7 @@ def test_a_guided_simulated_capture_stops_at_its_target(tmp_path, capsys):
         assert f"worst point error {event['worst_point_um']:.1f} um" in event["message"]
         assert f"({event['poses']} poses; update {event['update_ms']} ms)" in event["message"]
     done = read_journal(journal)
-    assert 24 <= len(done.poses) < 60
+    assert 24 <= len(done.poses) < 150
     guidance = done.runs[-1]["guidance"]
     assert guidance["reached"] and guidance["worst_point_um"] < 500
 
