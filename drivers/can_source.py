@@ -127,7 +127,8 @@ class CanEncoderSource(EncoderSource):
         self.bus_options = bus_options
         #: Serial numbers (0x650B) read at connect, per joint; None where the node refused.
         self.serial_numbers: tuple[int | None, ...] = (None,) * len(self.node_ids)
-        #: SYNC windows that were not coherent (a pose lost on the bus).
+        #: SYNC windows not delivered as poses: not coherent, or the first in step after one
+        #: that was not (a pose lost on the bus; see armcal.drivers.coherence).
         self.samples_lost = 0
         #: Coherent samples dropped because the reader did not keep up.
         self.samples_overrun = 0
@@ -513,10 +514,13 @@ class CanEncoderSource(EncoderSource):
         if self._held:
             held, self._held = self._held, []
             self._host_was_late(held)
-        self.samples_coherent += 1
         for node in [n for n in self._silent if n in window.counts]:
             self._silent.discard(node)
             self._recovered.add(node)
+        if not window.trusted:  # the first in step after a gap: an answer may be older
+            self.samples_lost += 1
+            return
+        self.samples_coherent += 1
         if self._alarms:
             return  # withheld: read() raises EncoderFaultError naming the alarm
         counts = tuple(window.counts[n] for n in self.node_ids)

@@ -12,6 +12,14 @@ closed, and judged, when the next SYNC is seen:
   answer means one of them belonged to an earlier SYNC), and the SYNC counter gap if our own
   SYNC echo went missing.
 
+A coherent window is *trusted* (delivered as a pose) only when the window before it was coherent
+too. Bus order cannot tell a node's answer to SYNC *k* that came after SYNC *k+1* (an answer held
+up past the synchronous window, or one to a SYNC from before a reopen) from its answer to *k+1*:
+the window such an answer lands in holds one frame per node and looks whole. But the window it
+was missing from was not whole, so the window after any incomplete one, and the first window
+after opening (or reopening) the bus, is never delivered: every node must first answer two SYNCs
+in a row in step.
+
 An optional ``sync_window_s`` also drops TPDOs that arrive later than that after their SYNC.
 """
 
@@ -37,10 +45,17 @@ class Window:
     #: SYNCs that went by unseen between this window and the one that closed it.
     skipped_syncs: int = 0
     missing: tuple[int, ...] = ()
+    #: The window before this one was coherent (every node answered it once, in step).
+    follows_coherent: bool = False
 
     @property
     def coherent(self) -> bool:
         return not (self.missing or self.duplicated or self.late or self.bad or self.skipped_syncs)
+
+    @property
+    def trusted(self) -> bool:
+        """Coherent, after a coherent window: no answer in it can belong to an earlier SYNC."""
+        return self.coherent and self.follows_coherent
 
 
 class SyncAssembler:
@@ -57,6 +72,8 @@ class SyncAssembler:
         self.counter_overflow = counter_overflow
         self.sync_window_s = sync_window_s
         self._window: Window | None = None
+        #: The last closed window was coherent (False at the start: nothing is known yet).
+        self._in_step = False
         #: TPDOs seen before the first SYNC (ignored: they answer a SYNC we did not see).
         self.stray_tpdos = 0
 
@@ -68,6 +85,7 @@ class SyncAssembler:
                 n for n in self.node_ids if n not in closed.counts and n not in closed.bad
             )
             closed.skipped_syncs = self._skipped(closed.counter, counter)
+            closed.follows_coherent, self._in_step = self._in_step, closed.coherent
         self._window = Window(counter, timestamp_s)
         return closed
 

@@ -162,8 +162,10 @@ class ModbusEncoderSource(EncoderSource):
     # --- port -------------------------------------------------------------------------------
 
     def _connect(self) -> serial.SerialBase:
+        """The port, opened with nothing in its input: a round after a reopen holds only
+        answers to requests sent after it (no answer from before is read as one of them)."""
         try:
-            return serial.serial_for_url(
+            port = serial.serial_for_url(
                 self.port,
                 baudrate=self.baudrate,
                 parity=self.parity,
@@ -172,6 +174,8 @@ class ModbusEncoderSource(EncoderSource):
                 timeout=self.response_timeout_s,
                 **self.serial_options,
             )
+            port.reset_input_buffer()
+            return port
         except _OPEN_ERRORS as err:
             raise PortLostError(
                 f"{LOST_PREFIX}cannot open serial port {self.port!r}: {err}; check the adapter's "

@@ -74,6 +74,9 @@ class SimCanEncoders:
     #: bus timestamp) is not answered: the answer could arrive after the next SYNC, which the
     #: driver may send as soon as half a period later.
     LATE_FRACTION = 0.4
+    #: A SYNC can follow ours no sooner than half a period later (the driver's own spacing):
+    #: before a quarter, none is looked for.
+    PEEK_FRACTION = 0.25
 
     def __init__(
         self,
@@ -102,6 +105,8 @@ class SimCanEncoders:
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
         self._late_queue: list[tuple[int, bytes]] = []
+        #: Frames read while looking for the next SYNC, handled before the next receive.
+        self._inbox: collections.deque[can.Message] = collections.deque()
         self._t0 = 0.0
         self._lock = threading.Lock()
         #: Shuffle the order of the six TPDOs after each SYNC (a bus never does; tests do).
@@ -115,6 +120,8 @@ class SimCanEncoders:
         self.answered_late = 0
         #: SYNCs not answered because this process handled them too late (see _on_sync).
         self.skipped_late = 0
+        #: Answers not sent because the next SYNC came before this process sent them.
+        self.cut_short = 0
         self._last_answer_s = 0.0
         self._last_sync_s = 0.0
         self._period_s = 0.0  # the SYNC period, averaged
@@ -244,7 +251,7 @@ class SimCanEncoders:
                 self._reopen()
                 continue
             try:
-                msg = bus.recv(self.POLL_S)
+                msg = self._inbox.popleft() if self._inbox else bus.recv(self.POLL_S)
             except (can.CanError, OSError):
                 self._drop_bus()
                 continue
@@ -343,9 +350,26 @@ class SimCanEncoders:
             frames.append((cob_id, payload))
         if self.shuffle:
             random.shuffle(frames)
-        for frame in frames:
+        for sent, frame in enumerate(frames):
+            if sent and self._next_sync_came(timestamp_s):
+                # Descheduled mid-answer: the rest would go out after the next SYNC, into its
+                # window. Those nodes miss this SYNC instead (an honest gap, not a mixed pose).
+                self.cut_short += len(frames) - sent
+                break
             self._send(*frame)
         self._last_answer_s = time.time()
+
+    def _next_sync_came(self, sync_s: float) -> bool:
+        """The next SYNC is already waiting to be handled (frames read meanwhile are kept for
+        :meth:`_run`). Looked at only once it can have come: a quarter period after ours."""
+        if self._answers_in_order or time.time() < sync_s + self.PEEK_FRACTION * self._period_s:
+            return False
+        try:
+            while (msg := self._bus.recv(0) if self._bus is not None else None) is not None:
+                self._inbox.append(msg)
+        except (can.CanError, OSError):
+            return False
+        return any(m.arbitration_id == co.SYNC_COB_ID for m in self._inbox)
 
     def _timers(self, now_s: float) -> None:
         while self.faults and now_s - self._t0 >= self.faults[0].at_s:

@@ -394,13 +394,18 @@ def test_a_pulled_adapter_is_one_incident_and_the_bus_comes_back(channel, code):
         ).open()
         try:
             check(source.read(TIMEOUT_S), sim)
+            pulled_wall_s = time.time()
             PullableBus.PULLED[channel] = code
             pulled_s = time.monotonic()
-            raised = []
+            raised: list[LinkLostError] = []
             while time.monotonic() - pulled_s < 1.5:  # reads fail, each the same incident
-                with pytest.raises(LinkLostError) as err:
-                    source.read(SHORT_TIMEOUT_S)
-                raised.append(err.value)
+                try:
+                    sample = source.read(SHORT_TIMEOUT_S)
+                except LinkLostError as err:
+                    raised.append(err)
+                    continue
+                # Only a pose latched before the pull, read late (a loaded host), comes now.
+                assert not raised and sample.timestamp_s <= pulled_wall_s, sample
             word = "gone" if code == errno.ENODEV else "down or gone"
             assert str(raised[0]).startswith(f"bus lost: {channel} {word}")
             del PullableBus.PULLED[channel]
@@ -431,3 +436,80 @@ def test_bus_off_is_a_lost_bus_that_comes_back(rig):
     seen = read_until(source, lambda s: any(e.kind == "lost" for e in s.events))
     assert seen[-1].events[-1].message.startswith("bus back after")
     check(seen[-1], sim)
+
+
+def _feed(source: CanEncoderSource, frames) -> list:
+    """Hand ``frames`` to the driver's receive side in bus order, as its thread would, and
+    return the samples it would deliver. ``("sync", counter)`` or ``(node, counts)``."""
+    from armcal.drivers import canopen_codec as co
+
+    for t, (who, value) in enumerate(frames):
+        if who == "sync":
+            cob_id, data = co.sync(value)
+        else:
+            cob_id, data = co.position_tpdo(who, value)
+        source._dispatch(can.Message(arbitration_id=cob_id, data=data, timestamp=t * 1e-3))
+    samples = []
+    while not source._samples.empty():
+        samples.append(source._samples.get_nowait())
+    return samples
+
+
+def _answers(counts: int, nodes=range(1, 7)) -> list:
+    return [(node, counts) for node in nodes]
+
+
+@pytest.mark.parametrize(
+    "frames",
+    [
+        # The first SYNC after a reopen, answered by node 5 with a position latched at a SYNC
+        # from before it (its answer held up on the bus or in the adapter), then by the others.
+        [
+            ("sync", 1),
+            (5, 100),
+            *_answers(1000, [1, 2, 3, 4, 6]),
+            ("sync", 2),
+            *_answers(1001),
+            ("sync", 3),
+        ],
+        # The simulator's first SYNCs after a pause: its answer to SYNC 1 straddles SYNC 2
+        # (joints 5 and 6 go out after it), and its answer to SYNC 2 straddles SYNC 3 the same way.
+        [
+            ("sync", 1),
+            *_answers(1000, [1, 2, 3, 4]),
+            ("sync", 2),
+            *_answers(1000, [5, 6]),
+            *_answers(1001, [1, 2, 3, 4]),
+            ("sync", 3),
+            *_answers(1001, [5, 6]),
+            *_answers(1002),
+            ("sync", 4),
+            *_answers(1003),
+            ("sync", 5),
+            *_answers(1004),
+            ("sync", 6),
+        ],
+    ],
+    ids=["answer-from-before-the-reopen", "straddled-first-syncs"],
+)
+def test_no_window_after_a_reopen_mixes_two_syncs(frames):
+    # A fresh source is in the state a reopen leaves (_reopen_bus: fresh assembler, not settled).
+    source = CanEncoderSource(interface="virtual", channel=fresh_channel(), counts_per_rev=CPR)
+    samples = _feed(source, frames)
+    for sample in samples:
+        assert len(set(sample.counts)) == 1, f"mixed pose delivered: {sample.counts}"
+    # Poses flow again as soon as every node has answered two SYNCs in a row in step.
+    assert [s.counts for s in samples] == [(samples[-1].counts[0],) * 6]
+    assert samples[-1].counts[0] in (1001, 1004)
+
+
+def test_a_window_after_one_a_node_missed_is_not_delivered():
+    """Steady state too: joints 5 and 6 answer SYNC 3 after SYNC 4; the window of SYNC 4 then
+    holds one frame from each node but two instants."""
+    source = CanEncoderSource(interface="virtual", channel=fresh_channel(), counts_per_rev=CPR)
+    frames = [("sync", 1), *_answers(1), ("sync", 2), *_answers(2), ("sync", 3)]
+    frames += [*_answers(3, [1, 2, 3, 4]), ("sync", 4), *_answers(3, [5, 6])]
+    frames += [*_answers(4, [1, 2, 3, 4]), ("sync", 5), *_answers(4, [5, 6]), *_answers(5)]
+    frames += [("sync", 6), *_answers(6), ("sync", 7), *_answers(7), ("sync", 8)]
+    samples = _feed(source, frames)
+    assert [s.counts for s in samples] == [(2,) * 6, (7,) * 6]
