@@ -7,18 +7,15 @@ talks to it only through the thread-safe :meth:`~AcquisitionRunner.stop`,
 request and return at once. The ``progress`` callback is called on the runner's thread with a
 snapshot; other threads read the snapshots, never the machine itself.
 
-Hardware that never answers is not: with ``answer_timeout_s``, a run whose source gave no good
-sample within that time from the start (opens failing, or reads that all fail) ends with
-:class:`armcal.base.errors.NoAnswerError`, naming the last error. Hardware faults after the first
-good sample are expected: a read that raises a :class:`armcal.drivers.errors.DriverError` is
-reported and reading goes on; a fault that persists (one marked ``permanent``, a closed source,
-or failures for ``reopen_after_s``) closes the source and reopens it through the factory,
-retrying every ``reopen_interval_s``. When no good sample (no fault event, every status OK) has
-come for ``give_up_s`` (and the bus is not lost: the source waits for it), the run ends with
-:class:`armcal.base.errors.NoAnswerError` too, naming the
-latest fault: an encoder silent for good is not waited for for ever. Faults are incidents
-(:class:`armcal.drivers.base.FaultEvent`): each is recorded, counted and shown once, by its incident
-number, however many reads raise it or samples carry it; failed reopens in a row are one incident.
+The encoders are read through :class:`armcal.acquisition.reader.ReopeningReader`, the one
+open-read-reopen loop: hardware that never answers (with ``answer_timeout_s``) ends the run with
+:class:`armcal.base.errors.NoAnswerError`; faults after the first good sample are reported and
+reading goes on, a source that stays failed is closed and reopened, and one fault is one incident
+across reopens (:class:`armcal.drivers.base.FaultEvent`: recorded, counted and shown once, by
+its incident number). When no good sample (no fault event, every status OK) has come for
+``give_up_s`` (and the bus is not lost: the source waits for it), the run ends with
+:class:`~armcal.base.errors.NoAnswerError` too, naming the latest fault: an encoder silent for
+good is not waited for for ever.
 The journal is saved after every capture and every rejection, and on the way out, Ctrl-C included.
 """
 
@@ -37,12 +34,11 @@ from armcal.acquisition.capture import (
     EventKind,
     Progress,
 )
-from armcal.acquisition.giveup import GiveUpRule
 from armcal.acquisition.journal import Journal
+from armcal.acquisition.reader import ReopeningReader
 from armcal.base.clock import utc_now
 from armcal.base.errors import NoAnswerError
 from armcal.drivers.base import LOST, EncoderSource, FaultEvent
-from armcal.drivers.errors import DriverError
 
 #: ``progress(snapshot, events)``: called after every sample that produced events, and at most
 #: every ``progress_interval_s`` otherwise.
@@ -53,15 +49,6 @@ GIVE_UP_S = 20.0
 #: with what the machine said (often nothing); it may prompt, or end the capture with
 #: ``machine.finish`` (:class:`armcal.acquisition.guidance.Guide`).
 GuideCallback = Callable[[CaptureMachine, Sequence[CaptureEvent]], list[CaptureEvent]]
-
-
-def never_answered(answer_timeout_s: float, last_error: DriverError | None) -> NoAnswerError:
-    """The encoders gave no good sample within ``answer_timeout_s`` of the first open: what
-    every reader raises then, naming the latest error."""
-    last = f": {last_error}" if last_error is not None else ""
-    return NoAnswerError(
-        f"the encoders gave no good sample within {answer_timeout_s:g} s of opening{last}"
-    )
 
 
 @dataclass(frozen=True)
@@ -105,33 +92,25 @@ class AcquisitionRunner:
         stop: threading.Event | None = None,
         answer_timeout_s: float | None = None,
     ) -> None:
-        self._open_source = open_source
         self.machine = machine
         self.journal = journal
         self._progress = progress
         #: Called after every read (:data:`GuideCallback`); may be set until :meth:`run`.
         self.guide = guide
-        self.read_timeout_s = read_timeout_s
-        self._give_up = GiveUpRule(reopen_after_s)
-        self.reopen_interval_s = reopen_interval_s
         self.progress_interval_s = progress_interval_s
         self._stop = stop if stop is not None else threading.Event()
+        self._reader = ReopeningReader(
+            open_source,
+            read_timeout_s=read_timeout_s,
+            reopen_after_s=reopen_after_s,
+            reopen_interval_s=reopen_interval_s,
+            answer_timeout_s=answer_timeout_s,
+            stop=self._stop,
+        )
         self._requests: queue.SimpleQueue[Callable[[float], list[CaptureEvent]]] = (
             queue.SimpleQueue()
         )
-        self._source: EncoderSource | None = None
-        #: The source closed to be reopened: its ongoing incidents go on in the next one.
-        self._previous: EncoderSource | None = None
-        #: The incident of the failed opens in a row, while they last.
-        self._open_failure: FaultEvent | None = None
         self._next_progress_s = 0.0
-        self.reopened = 0
-        self.answer_timeout_s = answer_timeout_s
-        #: When the run started (monotonic), and whether a good sample has come since.
-        self._started_s = 0.0
-        self._answered = False
-        #: The latest error while no sample has come: what a NoAnswerError names.
-        self._last_error: DriverError | None = None
         self.give_up_s = give_up_s
         #: When the latest good sample came (monotonic s), and the latest fault's message.
         self._good_s = time.monotonic()
@@ -179,29 +158,21 @@ class AcquisitionRunner:
         :raises NoAnswerError: with ``answer_timeout_s``, no good sample in that time; and no
             good sample for ``give_up_s`` later on (the journal is saved).
         """
-        self._started_s, self._answered, self._last_error = time.monotonic(), False, None
-        try:
-            self._source = self._open_source()
-        except DriverError as err:
-            if self.answer_timeout_s is None:
-                raise
-            self._emit(self._record_fault(self._first_open_failed(err)))
+        if self._reader.answer_timeout_s is None:
+            self._reader.open()  # its failure raised: the caller retries
         self._good_s = time.monotonic()
         interrupted = False
         try:
             self._emit(self.machine.begin(time.time()))
             while not self._stop.is_set() and not self._done():
                 self._step()
-                self._check_answered()
         except KeyboardInterrupt:
             interrupted = True
         finally:
-            if self._source is not None:
-                self._source.close()
-                self._source = None
+            self._reader.close()
             if self._done():
                 self.journal.completed_utc = utc_now()  # finished: never resumed silently
-            if self._answered or self.journal.path.exists():  # else nothing to keep
+            if self._reader.answered or self.journal.path.exists():  # else nothing to keep
                 self.journal.save()
         return RunResult(
             complete=self._done(),
@@ -209,21 +180,8 @@ class AcquisitionRunner:
             poses=len(self.journal.poses),
             duplicates=len(self.journal.duplicates),
             faults=sum(self.journal.fault_counts.values()),
-            reopened=self.reopened,
+            reopened=self._reader.reopened,
         )
-
-    def _first_open_failed(self, err: DriverError) -> FaultEvent:
-        """The first open's failure: the incident of the failed opens in a row, retried."""
-        self._last_error = err
-        self._open_failure = FaultEvent.from_error(err)
-        return self._open_failure
-
-    def _check_answered(self) -> None:
-        if self._answered or self.answer_timeout_s is None:
-            return
-        waited_s = time.monotonic() - self._started_s
-        if waited_s >= self.answer_timeout_s:
-            raise never_answered(self.answer_timeout_s, self._last_error)
 
     def _done(self) -> bool:
         return self.machine.state is CaptureState.DONE
@@ -249,51 +207,26 @@ class AcquisitionRunner:
                 f"{fault.message if fault else 'none reported'}); check the encoders' power, "
                 "wiring and bus, then run the same command to continue from the journal"
             )
-        if self._source is None:
-            self._reopen()
-            return
-        try:
-            sample = self._source.read(self.read_timeout_s)
-        except DriverError as err:
-            self._read_failed(err)
-            return
-        self._give_up.reset()
-        self._answered = True
-        if not sample.events and not any(sample.status):
-            self._good_s = time.monotonic()
+        reading = self._reader.read()
         events: list[CaptureEvent] = []
-        for fault in sample.events:
+        for fault in reading.faults:
             events += self._record_fault(fault)
-        events += self.machine.feed(sample)
+        sample = reading.sample
+        if sample is not None:
+            if not sample.events and not any(sample.status):
+                self._good_s = time.monotonic()
+            events += self.machine.feed(sample)
         self._emit(events)
 
-    def _read_failed(self, err: DriverError) -> None:
-        assert self._source is not None
-        self._last_error = err
-        self._emit(self._record_fault(self._source.record_fault(err)))  # its ongoing incident
-        if self._give_up.failed(err):
-            assert self._source is not None
-            self._source.close()
-            self._previous, self._source = self._source, None
+    @property
+    def reopened(self) -> int:
+        """Sources opened after the first."""
+        return self._reader.reopened
 
-    def _reopen(self) -> None:
-        try:
-            self._source = self._open_source()
-        except DriverError as err:
-            self._last_error = err
-            if self._open_failure is None:
-                self._open_failure = FaultEvent.from_error(err)
-                self._emit(self._record_fault(self._open_failure))
-            self._stop.wait(self.reopen_interval_s)
-            return
-        if self._previous is not None:
-            self._source.continue_incidents(self._previous)
-            self._previous = None
-        if self._open_failure is not None:
-            self.journal.add_fault(self._open_failure.ended(time.time()))
-            self._open_failure = None
-        self.reopened += 1
-        self._give_up.reset()
+    @property
+    def reopen_interval_s(self) -> float:
+        """The wait between failed opens."""
+        return self._reader.reopen_interval_s
 
     def _record_fault(self, fault: FaultEvent) -> list[CaptureEvent]:
         """Journal every event; the machine hears of (and shows) each incident once, and of

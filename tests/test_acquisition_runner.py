@@ -71,8 +71,8 @@ def test_an_incident_spanning_100_polls_counts_once_everywhere(tmp_path, profile
     script = [*samples[:40], *alarm, *samples[40:]]
     runner, shown, _ = make_runner(tmp_path, profile, script)
     sources = []
-    opener = runner._open_source
-    runner._open_source = lambda: sources.append(opener()) or sources[-1]
+    opener = runner._reader._open_source
+    runner._reader._open_source = lambda: sources.append(opener()) or sources[-1]
     result = runner.run()
     assert result.complete and result.faults == 1  # runner
     (source,) = sources
@@ -194,3 +194,32 @@ def test_an_undone_pose_is_journaled_and_a_resumed_session_does_not_bring_it_bac
     np.testing.assert_allclose(saved.undone[0].readings_deg, seats["A"][1], atol=1e-9)
     resumed, _, _ = make_runner(tmp_path, profile, iter(()))
     assert resumed.machine.counts() == {"A": 1}
+
+
+def test_a_silence_whose_reopen_fails_is_one_incident_in_the_journal(tmp_path, profile, seats):
+    """Issue 22: node 4 silent for 6 s. The runner gives the source up; the reopen's SDO read of
+    node 4 fails too (the same silence, seen by the open). One incident in the journal, the
+    events and on the capture screen; the old runner made the failed open a second one."""
+    samples = list(visits(seats["A"][:3]))
+    silent = EncoderTimeoutError("no answer to SYNC 224 from joint 4 (node 4)", joint=4, node=4)
+    sdo = EncoderTimeoutError(
+        "joint 4 (node 4) did not answer the SDO read of 0x6001 within 0.5 s", joint=4, node=4
+    )
+
+    def opener(n):
+        if n in (2, 3, 4):
+            raise sdo
+
+    script = [*samples[:40], silent, *samples[40:]]
+    runner, shown, opens = make_runner(
+        tmp_path, profile, script, opener=opener, reopen_after_s=0.0
+    )
+    result = runner.run()
+    assert result.complete and len(opens) == 5
+    saved = read_journal(tmp_path / "session.json")
+    assert saved.fault_counts == {"silent": 1}, saved.faults
+    (incident,) = {f.incident: f for f in saved.faults}.values()
+    assert incident.end_s is not None  # ended by the reopened source's first sample
+    assert runner.machine.faults == 1
+    faults = [e.message for e in events_of(shown) if e.kind is EventKind.FAULT]
+    assert faults == [f"fault: {silent}"]

@@ -94,12 +94,20 @@ def test_live_view_until_ctrl_c(armsim_url, monkeypatch, capsys):
 def test_errors_are_one_line_and_exit_2(capsys):
     assert cli.main(["encoders", "--transport", "serial"]) == 2
     assert "needs --port and --counts-per-rev" in capsys.readouterr().err
+
+
+def test_once_on_a_bus_that_never_answers_exits_3_as_the_capture_does(capsys):
+    """Issue 25: ``encoders --once`` on a silent bus exited 2 where ``acquire`` exits 3. Now it
+    reads through the capture's reader: the opens are retried, the failure shown once, and the
+    encoders that never answered are exit 3 with the one no-answer message."""
     channel = fresh_channel()
     argv = ["encoders", "--transport", "can", "--interface", "virtual", "--channel", channel]
-    assert cli.main([*argv, "--once"]) == 2
-    told, error = capsys.readouterr().err.splitlines()  # which bus, then the error: one line
+    assert cli.main([*argv, "--once", "--answer-timeout-s", "1.5"]) == 3
+    told, fault, error = capsys.readouterr().err.splitlines()  # bus, the incident once, error
     assert told == f"CAN: virtual {channel} (interface, channel from the command line)"
-    assert error.startswith("armcal encoders: error: ") and "joint 1 (node 1)" in error
+    assert fault.startswith("fault: joint 1 (node 1) did not answer the SDO read")
+    assert error.startswith(f"armcal encoders: the hardware never answered: can {channel}: ")
+    assert "no good sample within 1.5 s" in error and "joint 1 (node 1)" in error
 
 
 @pytest.mark.parametrize("transport", ["serial", "can"])

@@ -15,6 +15,7 @@ from encoder_helpers import fresh_channel, no_leaks  # noqa: F401 - autouse
 from textual.app import App
 from tui_helpers import (
     CPR,
+    LIGHT,
     SIZES,
     FrozenApp,
     PuppetSource,
@@ -32,6 +33,7 @@ from armcal.api import Tolerances
 from armcal.calib.identify import IdentifySettings
 from armcal.calib.paramfile import read_parameter_file
 from armcal.calib.swarm import SwarmSettings
+from armcal.drivers import open_source
 from armcal.sim_fixtures.can_encoders import SimCanEncoders
 from armcal.tui.app import ArmcalApp
 from armcal.tui.calibrate import CalibrateScreen, OverwriteQuestion
@@ -89,7 +91,11 @@ async def screen_of(pilot, kind):
 
 async def test_live_screen_shows_the_angles_and_a_silenced_encoder_as_stale(tmp_path, profile):
     with encoders(lambda t_s: POSE_DEG) as (sim, channel):
-        app = ArmcalApp(make_session(tmp_path, profile, channel))
+
+        def resolution_by_sdo():  # as --simulate opens them: a reopen asks node 4 by SDO too
+            return open_source("can", interface="virtual", channel=channel, **LIGHT)
+
+        app = ArmcalApp(make_session(tmp_path, profile, channel, opener=resolution_by_sdo))
         async with app.run_test(size=SIZES[0]) as pilot:
             screen = await screen_of(pilot, LiveScreen)
             angles, banner = screen.query_one(JointAngles), screen.query_one(Banner)
@@ -101,22 +107,24 @@ async def test_live_screen_shows_the_angles_and_a_silenced_encoder_as_stale(tmp_
             logged = {"f"} if screen.fault_log else set()  # a loaded host may have shown one
             assert footer_keys(app) == {"c", "i", "q"} | logged  # l is the screen shown
             faults = screen.query_one(FaultPanel)
-            # a loaded host may have shown an incident already: the silence adds exactly one
-            silent_before = faults.counts.get("silent", 0)
             sim.silence(4)
             await until(pilot, lambda: angles.status[3] == "FAULT", "joint 4 flagged")
             row = str(angles.render()).splitlines()[3]
             assert angles.stale and re.fullmatch(r"J4 +-(39\.99|40\.00)\d\d deg  FAULT stale", row)
             assert banner.action == "FAULT - joint 4 not answering; its angle is stale"
-            # one incident, however many SYNCs it spans
-            assert faults.counts["silent"] == silent_before + 1
             assert faults.lines[0] == "J4 silent, ongoing" and faults.has_class("-active")
             assert "joint 4" in screen.fault_log[-1]
+            # 6 s: the reader gives the source up and reopens it while joint 4 is still silent
+            await pilot.pause(6.0)
             sim.silence(4, False)
             await until(pilot, lambda: not angles.stale, "fresh angles")
             await until(pilot, lambda: not faults.active, "faults cleared")
             assert re.fullmatch(r"J4 silent \d+\.\d s, recovered", faults.lines[0])
-            assert faults.counts["silent"] == silent_before + 1
+            # one incident, however many SYNCs, reads and reopens it spans (issue 22)
+            joint4 = [i for i in screen.incidents.by_number.values() if i.joint == 4]
+            assert [i.kind for i in joint4] == ["silent"], joint4
+            silent = [i for i in screen.incidents.by_number.values() if i.kind == "silent"]
+            assert faults.counts["silent"] == len(silent)  # a loaded host's own, if any, beside
 
 
 @pytest.mark.parametrize("size", SIZES)

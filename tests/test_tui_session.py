@@ -8,7 +8,7 @@ from capture_helpers import sample
 from test_acquisition_runner import ScriptedSource
 
 from armcal.drivers.errors import BusError, DriverInitError, EncoderTimeoutError
-from armcal.tui.session import LiveReader
+from armcal.tui.session import read_live
 
 
 def test_faults_are_delivered_counted_and_a_stuck_source_reopened():
@@ -29,7 +29,7 @@ def test_faults_are_delivered_counted_and_a_stuck_source_reopened():
         if len(shown) == 5:
             stop.set()
 
-    LiveReader(opener, deliver, stop, read_timeout_s=0, reopen_interval_s=0, refresh_s=0).run()
+    read_live(opener, deliver, stop, read_timeout_s=0, reopen_interval_s=0, refresh_s=0)
     assert len(opens) == 3  # failed, opened, reopened after the stuck fault
     failed_open, first, *faults, last = shown
     assert failed_open.fault.message == "port busy" and failed_open.sample is None
@@ -54,8 +54,7 @@ def test_a_silence_that_outlasts_a_reopen_is_one_incident():
     def opener():
         return ScriptedSource(iter(next(scripts))).open()
 
-    reader = LiveReader(opener, deliver, stop, read_timeout_s=0, reopen_after_s=0, refresh_s=0)
-    reader.run()
+    read_live(opener, deliver, stop, read_timeout_s=0, reopen_after_s=0, refresh_s=0)
     faults = [r.fault for r in shown if r.fault is not None]
     assert len(faults) == 2 and len({f.incident for f in faults}) == 1
     (ended,) = shown[-1].sample.events

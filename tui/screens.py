@@ -36,7 +36,7 @@ from armcal.drivers.base import FaultEvent
 from armcal.drivers.errors import DriverError
 from armcal.tui.banner import capture_banner, live_banner
 from armcal.tui.faults import Incidents, incident_lines
-from armcal.tui.session import LiveReader, LiveReading, Session, new_acquisition
+from armcal.tui.session import LiveReading, Session, new_acquisition, read_live
 from armcal.tui.widgets import (
     NO_STATUS,
     Banner,
@@ -181,14 +181,13 @@ class LiveScreen(ArmScreen):
         cancelled = get_current_worker().cancelled_event
         with self.armcal.encoders.hold(cancelled) as held:
             if held:
-                reader = LiveReader(
-                    self.session.open_source,
-                    lambda r: self.post_message(self.Reading(r)),
-                    cancelled,
-                    answer_timeout_s=self.session.source.answer_timeout_s,
-                )
                 try:
-                    reader.run()
+                    read_live(
+                        self.session.open_source,
+                        lambda r: self.post_message(self.Reading(r)),
+                        cancelled,
+                        answer_timeout_s=self.session.source.answer_timeout_s,
+                    )
                 except NoAnswerError as err:
                     raise self.session.source.never_answered(err) from err
 

@@ -2,13 +2,12 @@
 
 The command line builds a :class:`Session` (a source factory, the profile, the capture and
 identification settings, the files) and hands it to the app; the app never knows whether the
-encoders are real or simulated. :class:`LiveReader` is the live view's encoder loop;
+encoders are real or simulated. :func:`read_live` is the live view's encoder loop;
 :func:`new_acquisition` is ``armcal acquire``'s capture (:class:`armcal.api.Acquisition`).
 """
 
 from __future__ import annotations
 
-import collections
 import contextlib
 import threading
 import time
@@ -19,15 +18,14 @@ from pathlib import Path
 import numpy as np
 
 from armcal.acquisition.capture import CaptureSettings
-from armcal.acquisition.giveup import GiveUpRule
 from armcal.acquisition.guidance import GuidanceSettings
-from armcal.acquisition.runner import ProgressCallback, never_answered
+from armcal.acquisition.reader import ReopeningReader
+from armcal.acquisition.runner import ProgressCallback
 from armcal.api import Acquisition, Source, Tolerances
 from armcal.calib.identify import IdentifySettings
 from armcal.calib.profile import ArmProfile
 from armcal.calib.residuals import LengthReference
 from armcal.drivers.base import EncoderSource, FaultEvent, Sample
-from armcal.drivers.errors import DriverError
 from armcal.events import Emitter
 
 
@@ -103,105 +101,41 @@ class LiveReading:
     fault_counts: dict[str, int]
 
 
-class LiveReader:
-    """The live view's loop: read, hand a reading to ``deliver`` at most every ``refresh_s``
-    (at once when it carries faults), until ``stop`` is set.
+def read_live(
+    open_source: Callable[[], EncoderSource],
+    deliver: Callable[[LiveReading], object],
+    stop: threading.Event,
+    *,
+    answer_timeout_s: float | None = None,
+    refresh_s: float = 0.1,
+    read_timeout_s: float = 0.5,
+    reopen_after_s: float = 3.0,
+    reopen_interval_s: float = 1.0,
+) -> None:
+    """The live view's loop: read through a :class:`~armcal.acquisition.reader.ReopeningReader`
+    and hand a reading to ``deliver`` at most every ``refresh_s`` (at once when it carries
+    faults), until ``stop`` is set; always closes the source it opened. Fault counts are the
+    reader's incidents, one per fault across reopens.
 
-    A failed read is delivered with its fault and reading goes on; a source that stays failed
-    (a fault marked ``permanent``, a closed source, or failures for ``reopen_after_s``) is closed
-    and reopened every ``reopen_interval_s`` (:class:`~armcal.acquisition.giveup.GiveUpRule`). Fault
-    counts are the drivers' own (``EncoderSource.fault_counts``), kept across reopens.
+    :raises NoAnswerError: with ``answer_timeout_s``, no sample in that time from the start.
     """
-
-    def __init__(
-        self,
-        open_source: Callable[[], EncoderSource],
-        deliver: Callable[[LiveReading], object],
-        stop: threading.Event,
-        *,
-        read_timeout_s: float = 0.5,
-        reopen_after_s: float = 3.0,
-        reopen_interval_s: float = 1.0,
-        refresh_s: float = 0.1,
-        answer_timeout_s: float | None = None,
-    ) -> None:
-        self._open_source = open_source
-        self._deliver = deliver
-        self._stop = stop
-        self.read_timeout_s = read_timeout_s
-        self.reopen_after_s = reopen_after_s
-        self.reopen_interval_s = reopen_interval_s
-        self.refresh_s = refresh_s
-        self.answer_timeout_s = answer_timeout_s
-        #: The latest error, while no sample has come yet (what a NoAnswerError names).
-        self._last_error: DriverError | None = None
-        #: Faults of sources already closed, and failed opens.
-        self._closed_counts: collections.Counter[str] = collections.Counter()
-        self._open_failing = False
-        #: The source closed to be reopened: its ongoing incidents go on in the next one.
-        self._previous: EncoderSource | None = None
-
-    def run(self) -> None:
-        """Blocks until ``stop`` is set; always closes the source it opened.
-
-        :raises NoAnswerError: with ``answer_timeout_s``, no sample in that time from the start.
-        """
-        source: EncoderSource | None = None
-        give_up = GiveUpRule(self.reopen_after_s)
-        next_s, started_s, answered = 0.0, time.monotonic(), False
-        try:
-            while not self._stop.is_set():
-                timeout_s = None if answered else self.answer_timeout_s
-                if timeout_s is not None and time.monotonic() - started_s >= timeout_s:
-                    raise never_answered(timeout_s, self._last_error)
-                if source is None:
-                    source = self._open()
-                    continue
-                try:
-                    sample = source.read(self.read_timeout_s)
-                except DriverError as err:
-                    self._last_error = err
-                    fault = source.record_fault(err)  # the incident read recorded it as
-                    self._deliver(LiveReading(None, fault, self._counts(source)))
-                    if give_up.failed(err):
-                        self._close(source)
-                        source = None
-                        give_up.reset()
-                    continue
-                give_up.reset()
-                answered = True
-                if sample.events or time.monotonic() >= next_s:
-                    next_s = time.monotonic() + self.refresh_s
-                    self._deliver(LiveReading(sample, None, self._counts(source)))
-        finally:
-            if source is not None:
-                self._close(source)
-
-    def _open(self) -> EncoderSource | None:
-        try:
-            source = self._open_source()
-        except DriverError as err:
-            self._last_error = err
-            fault = FaultEvent.from_error(err)
-            if not self._open_failing:  # failed opens in a row are one incident
-                self._closed_counts[fault.kind] += 1
-            self._open_failing = True
-            self._deliver(LiveReading(None, fault, dict(self._closed_counts)))
-            self._stop.wait(self.reopen_interval_s)
-            return None
-        self._open_failing = False
-        if self._previous is not None:
-            source.continue_incidents(self._previous)
-            self._previous = None
-        return source
-
-    def _close(self, source: EncoderSource) -> None:
-        self._closed_counts += source.fault_counts
-        source.close()
-        self._previous = source
-
-    def _counts(self, source: EncoderSource) -> dict[str, int]:
-        return dict(self._closed_counts + source.fault_counts)
+    reader = ReopeningReader(
+        open_source,
+        read_timeout_s=read_timeout_s,
+        reopen_after_s=reopen_after_s,
+        reopen_interval_s=reopen_interval_s,
+        answer_timeout_s=answer_timeout_s,
+        stop=stop,
+    )
+    next_s = 0.0
+    with reader:
+        while not stop.is_set():
+            reading = reader.read()
+            if reading.sample is None:
+                deliver(LiveReading(None, reading.fault, reading.fault_counts))
+            elif reading.faults or time.monotonic() >= next_s:
+                next_s = time.monotonic() + refresh_s
+                deliver(LiveReading(reading.sample, None, reading.fault_counts))
 
 
 class EncoderOwner:

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from armcal.acquisition.capture import CaptureSettings
+from armcal.acquisition.reader import DEFAULT_ANSWER_TIMEOUT_S
 from armcal.base.errors import ConfigError, NoAnswerError
 from armcal.calib.profile import ArmProfile
 from armcal.drivers import open_source
@@ -23,9 +24,6 @@ from armcal.sim_fixtures.device import (
     OPERATOR_TRANSIT_S,
     SimulatedDevice,
 )
-
-#: Encoders with no good sample this long after the open never answered (s).
-DEFAULT_ANSWER_TIMEOUT_S = 10.0
 
 
 @dataclass(frozen=True)

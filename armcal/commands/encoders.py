@@ -12,12 +12,13 @@ from typing import Any
 
 import tomli_w
 
+from armcal.acquisition.reader import DEFAULT_ANSWER_TIMEOUT_S, ReopeningReader
 from armcal.base import exit_status
 from armcal.base.atomicfile import atomic_write_bytes, check_output
-from armcal.base.errors import ConfigError
+from armcal.base.errors import ConfigError, NoAnswerError
 from armcal.commands.common import integer_in, number_in, print_json
 from armcal.commands.source_options import add_source_options, source_config
-from armcal.drivers import EncoderSource, Sample, open_source
+from armcal.drivers import Sample, open_source
 from armcal.drivers.base import LOST, N_JOINTS
 from armcal.drivers.config import MODBUS_LINE_KEYS, bus_options, section_of
 from armcal.drivers.errors import DriverError
@@ -31,6 +32,14 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.description = "Connect to the arm's six encoders and show angles, status and faults."
     add_source_options(parser)
     parser.add_argument("--once", action="store_true", help="print one sample and exit")
+    parser.add_argument(
+        "--answer-timeout-s",
+        type=number_in(0.0, 3600.0),
+        default=DEFAULT_ANSWER_TIMEOUT_S,
+        metavar="S",
+        help="encoders with no good sample this long after opening never answered: exit 3 "
+        f"(default {DEFAULT_ANSWER_TIMEOUT_S:g})",
+    )
     parser.add_argument("--json", action="store_true", help="one JSON object per sample")
     parser.add_argument(
         "--refresh-hz",
@@ -328,14 +337,21 @@ def _confirmed(question: str) -> bool:
     return answer.strip().lower() in ("y", "yes")
 
 
-def _open(args: argparse.Namespace) -> EncoderSource:
+def _reader(args: argparse.Namespace) -> tuple[ReopeningReader, str]:
+    """The encoders, read through the one reopening reader, and how to name them."""
     backend, kwargs = source_config(args)
     _say_bus(backend, kwargs, args)
-    return open_source(backend, **kwargs)
+    where = kwargs.get("channel") or kwargs.get("port") or ""
+    reader = ReopeningReader(
+        lambda: open_source(backend, **kwargs),
+        read_timeout_s=READ_TIMEOUT_S,
+        answer_timeout_s=args.answer_timeout_s,
+    )
+    return reader, f"{backend} {where}".strip()
 
 
-def sample_dict(sample: Sample, source: EncoderSource) -> dict[str, Any]:
-    """A sample as JSON-ready data, with the source's fault counts so far."""
+def sample_dict(sample: Sample, fault_counts: dict[str, int]) -> dict[str, Any]:
+    """A sample as JSON-ready data, with the fault incidents counted so far."""
     return {
         "timestamp_s": sample.timestamp_s,
         "angles_deg": [round(float(a), 6) for a in sample.angles_deg],
@@ -345,22 +361,22 @@ def sample_dict(sample: Sample, source: EncoderSource) -> dict[str, Any]:
         "poll_start_s": sample.poll_start_s,
         "poll_end_s": sample.poll_end_s,
         "events": [dataclasses.asdict(e) for e in sample.events],
-        "fault_counts": dict(source.fault_counts),
+        "fault_counts": dict(fault_counts),
     }
 
 
-def sample_line(sample: Sample, source: EncoderSource) -> str:
+def sample_line(sample: Sample, fault_counts: dict[str, int]) -> str:
     angles = "  ".join(f"J{j}={a:9.4f}" for j, a in enumerate(sample.angles_deg, start=1))
     flagged = [
         f"J{j}:{s.name}" for j, s in enumerate(sample.status, start=1) if s.name not in (None, "OK")
     ]
-    faults = sum(source.fault_counts.values())
+    faults = sum(fault_counts.values())
     return f"{angles}  deg  {' '.join(flagged) or 'all OK'}  faults={faults}"
 
 
-def _show(sample: Sample, source: EncoderSource, as_json: bool) -> None:
+def _show(sample: Sample, fault_counts: dict[str, int], as_json: bool) -> None:
     if as_json:
-        print(json.dumps(sample_dict(sample, source)), flush=True)
+        print(json.dumps(sample_dict(sample, fault_counts)), flush=True)
         return
     for event in sample.events:  # an incident's start, and its end
         if event.kind == LOST and event.end_s is not None:
@@ -368,7 +384,7 @@ def _show(sample: Sample, source: EncoderSource, as_json: bool) -> None:
             continue
         over = "" if event.end_s is None else f" (over after {event.end_s - event.start_s:.2f} s)"
         print(f"fault{over}: {event.message}", flush=True)
-    print(sample_line(sample, source), flush=True)
+    print(sample_line(sample, fault_counts), flush=True)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -382,26 +398,26 @@ def run(args: argparse.Namespace) -> int:
         return _commission(args)
     if args.set_node_id is not None:
         return _set_node_id(args)
-    with _open(args) as source:
-        if args.once:
-            _show(source.read(READ_TIMEOUT_S), source, args.json)
-            return 0
-        period_s = 1.0 / args.refresh_hz
-        next_s = 0.0
-        failing = 0  # the incident of the failing reads, printed once
-        try:
+    reader, where = _reader(args)
+    period_s = 1.0 / args.refresh_hz
+    next_s = 0.0
+    told: set[int] = set()  # the incidents of failing reads and opens, each printed once
+    try:
+        with reader:
             while True:
-                try:
-                    sample = source.read(READ_TIMEOUT_S)
-                except DriverError as err:
-                    incident = source.record_fault(err).incident  # the one read recorded
-                    if incident != failing:
-                        failing = incident
-                        print(f"fault: {err}", file=sys.stderr, flush=True)
+                reading = reader.read()
+                fault, sample = reading.fault, reading.sample
+                if sample is None:
+                    if fault is not None and fault.incident not in told:
+                        told.add(fault.incident)
+                        print(f"fault: {fault.message}", file=sys.stderr, flush=True)
                     continue
-                failing = 0
-                if time.monotonic() >= next_s or sample.events:
+                if args.once or time.monotonic() >= next_s or sample.events:
                     next_s = time.monotonic() + period_s
-                    _show(sample, source, args.json)
-        except KeyboardInterrupt:
-            return 0
+                    _show(sample, reading.fault_counts, args.json)
+                if args.once:
+                    return 0
+    except NoAnswerError as err:
+        raise NoAnswerError(f"{where}: {err}") from err
+    except KeyboardInterrupt:
+        return 0
