@@ -14,22 +14,21 @@ reopens it with a backoff; once open it starts the nodes and SYNC again, and the
 
 from __future__ import annotations
 
-import errno
-import itertools
 import logging
-import os
 import queue
 import socket
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import can
 
 from armcal.base.errors import ConfigError
 from armcal.drivers import canopen_codec as co
-from armcal.drivers.base import LOST_PREFIX, Backoff, EncoderSource, EncoderStatus, Sample
+from armcal.drivers.alarms import AlarmBook
+from armcal.drivers.attribution import Attribution
+from armcal.drivers.base import LOST_PREFIX, EncoderSource, EncoderStatus, Sample
 from armcal.drivers.coherence import SyncAssembler, Window
 from armcal.drivers.config import joint_ids, joint_scaling, positive
 from armcal.drivers.errors import (
@@ -42,6 +41,10 @@ from armcal.drivers.errors import (
     HostTimingError,
     LinkLostError,
 )
+from armcal.drivers.heartbeat import HeartbeatWatch
+from armcal.drivers.link import LinkKeeper
+from armcal.drivers.sdo import SdoReader
+from armcal.drivers.sync_producer import SyncProducer
 
 log = logging.getLogger(__name__)
 
@@ -49,21 +52,6 @@ log = logging.getLogger(__name__)
 RX_POLL_S = 0.05
 #: Coherent samples kept for a slow reader before the oldest are dropped (and counted).
 SAMPLE_QUEUE_LEN = 4096
-#: What a socket on an interface that went away says: deleted (a pulled USB adapter: ENODEV on
-#: receive, ENXIO on send) or down (ENETDOWN; a deleted interface goes down first).
-LOST_ERRNOS = {errno.ENODEV: "gone", errno.ENXIO: "gone", errno.ENETDOWN: "down or gone"}
-#: What to check, by how the bus went.
-LOST_HINTS = {
-    "gone": "check the adapter's USB plug and `ip link show {channel}`",
-    "down or gone": "check the adapter's USB plug and that `ip link show {channel}` says UP",
-    "bus-off": "check wiring, termination and bit rate",
-}
-#: First wait before reopening a lost bus (doubling up to RELINK_MOST_S).
-RELINK_FIRST_S = 0.1
-RELINK_MOST_S = 2.0
-#: Longest run of windows no encoder answered that is held as a late host (s between their
-#: SYNCs); longer, the encoders are silent.
-HOLD_MOST_S = 0.25
 
 
 def open_bus(interface: str, channel: str, **options: Any) -> can.BusABC:
@@ -127,45 +115,39 @@ class CanEncoderSource(EncoderSource):
         self.bus_options = bus_options
         #: Serial numbers (0x650B) read at connect, per joint; None where the node refused.
         self.serial_numbers: tuple[int | None, ...] = (None,) * len(self.node_ids)
-        #: SYNC windows not delivered as poses: not coherent, or the first in step after one
-        #: that was not (a pose lost on the bus; see armcal.drivers.coherence).
-        self.samples_lost = 0
         #: Coherent samples dropped because the reader did not keep up.
         self.samples_overrun = 0
         #: Coherent SYNC windows seen (delivered, overrun or withheld for an alarm).
         self.samples_coherent = 0
         self._joint_of = {n: j + 1 for j, n in enumerate(self.node_ids)}
+        self._attribution = Attribution(self.node_ids, self.record_fault)
         self._bus: can.BusABC | None = None
-        self._sync_task: Any = None
+        self._heartbeats = HeartbeatWatch(self._joint_of, heartbeat_timeout_s, self.record_fault)
+        self._sdo = SdoReader(self._send, self._joint_of, self.sdo_timeout_s)
+        self._sync = SyncProducer(
+            self.sync_rate_hz, self.sync_counter_overflow, self._send, self._fault
+        )
         self._rx_thread: threading.Thread | None = None
         self._stop = threading.Event()
         self._send_lock = threading.Lock()
-        self._backoff = Backoff(RELINK_FIRST_S, RELINK_MOST_S)
-        #: The receive thread is to close and reopen the bus (it went away); with the "bus lost"
-        #: incident, set and cleared under ``_link_lock`` against the judging of windows.
-        self._relink = False
-        self._link_lock = threading.Lock()
+        self._link = LinkKeeper(self.channel, self.record_fault, self._drain)
         self._reset_link_state()
 
     def _reset_link_state(self) -> None:
         """Forget everything learned on the bus: a reopened source starts afresh."""
         self._samples: queue.Queue[Sample] = queue.Queue(SAMPLE_QUEUE_LEN)
         self._assembler = self._new_assembler()
-        self._alarms: dict[int, co.Emcy] = {}
-        self._silent: set[int] = set()
-        self._recovered: set[int] = set()
-        self._last_heartbeat: dict[int, float] = {}
-        self._late_heartbeat: set[int] = set()
+        self._alarms = AlarmBook(self._joint_of, self.record_fault)
+        self._attribution.restart()
         self._last_sync_s: float | None = None
-        self._sdo_wait: dict[int, tuple[threading.Event, list[bytes]]] = {}
         self._last_bus_error: tuple[float, BusError] | None = None
         self._rx_error: DriverError | None = None
-        #: The bus went away and no coherent sample came since: the "bus lost" incident.
-        self._lost: LinkLostError | None = None
-        #: Windows in a row no encoder answered, judged with the next (see _report_incoherent).
-        self._held: list[Window] = []
-        #: False until the first coherent window: start-up windows are not faults.
-        self._settled = False
+
+    @property
+    def samples_lost(self) -> int:
+        """SYNC windows not delivered as poses: not coherent, or the first in step after one
+        that was not (a pose lost on the bus; see :mod:`armcal.drivers.coherence`)."""
+        return self._attribution.windows_lost
 
     def _new_assembler(self) -> SyncAssembler:
         return SyncAssembler(
@@ -179,10 +161,9 @@ class CanEncoderSource(EncoderSource):
     def _open_internal(self) -> None:
         self._reset_link_state()
         self._stop.clear()
-        self._relink = False
+        self._link.reset()
         self._bus = self._make_bus()
-        # A node that never sends a heartbeat is flagged one timeout after connect.
-        self._last_heartbeat = dict.fromkeys(self.node_ids, time.time())
+        self._heartbeats.restart(time.time())
         try:
             self._rx_thread = threading.Thread(
                 target=self._rx_loop, name=f"armcal-can-rx-{self.channel}", daemon=True
@@ -192,7 +173,7 @@ class CanEncoderSource(EncoderSource):
             if self.start_nodes:
                 for node in self.node_ids:
                     self._send(*co.nmt(co.NMT_START, node))
-            self._start_sync()
+            self._sync.start(self._bus, self.interface)
         except BaseException:
             self._close_internal()
             raise
@@ -211,7 +192,7 @@ class CanEncoderSource(EncoderSource):
         if self._rx_thread is not None:
             self._rx_thread.join()
             self._rx_thread = None
-        self._stop_sync()
+        self._sync.stop()
         self._shutdown_bus()
 
     # --- connect ------------------------------------------------------------------------------
@@ -236,18 +217,6 @@ class CanEncoderSource(EncoderSource):
             return False
         return True
 
-    def _stop_sync(self) -> None:
-        if self._sync_task is None:
-            return
-        try:
-            self._sync_task.stop()
-        except (can.CanError, OSError) as err:  # the kernel dropped it with the interface
-            log.debug("stopping SYNC: %s", err)
-        thread = getattr(self._sync_task, "thread", None)  # ours; the kernel's has none
-        if thread is not None:
-            thread.join()
-        self._sync_task = None
-
     def _shutdown_bus(self) -> None:
         if self._bus is None:
             return
@@ -267,67 +236,10 @@ class CanEncoderSource(EncoderSource):
 
     def _identify_nodes(self) -> None:
         """Read resolution (0x6001) and serial number (0x650B) of every node by SDO."""
-        cpr = list(self.scaling.counts_per_rev)
-        serials: list[int | None] = []
-        for joint, node in enumerate(self.node_ids, start=1):
-            resolution = self._sdo_upload_u32(
-                node, co.OD_RESOLUTION, required=not self._cpr_configured
-            )
-            if resolution is not None and self._cpr_configured and resolution != cpr[joint - 1]:
-                raise DriverInitError(
-                    f"joint {joint} (node {node}) reports {resolution} counts/rev, "
-                    f"configured {cpr[joint - 1]}"
-                )
-            if resolution is not None:
-                cpr[joint - 1] = resolution
-            serials.append(self._sdo_upload_u32(node, co.OD_SERIAL_NUMBER, required=False))
-        self.serial_numbers = tuple(serials)
+        cpr, self.serial_numbers = self._sdo.identify(
+            self.node_ids, self.scaling.counts_per_rev, configured=self._cpr_configured
+        )
         self.scaling = joint_scaling(cpr, self.scaling.direction, self.scaling.offset_deg)
-
-    def _sdo_upload_u32(self, node: int, index: int, *, required: bool) -> int | None:
-        event, box = threading.Event(), list[bytes]()
-        self._sdo_wait[node] = (event, box)
-        try:
-            self._send(*co.sdo_upload_request(node, index))
-            if not event.wait(self.sdo_timeout_s):
-                if required:
-                    raise EncoderTimeoutError(
-                        f"joint {self._joint_of[node]} (node {node}) did not answer the SDO "
-                        f"read of 0x{index:04X} within {self.sdo_timeout_s} s",
-                        joint=self._joint_of[node],
-                        node=node,
-                    )
-                return None
-            value = co.decode_sdo_upload_response(box[0], index, 0)
-        except (co.SdoAbort, co.CodecError) as err:
-            if required:
-                raise DriverInitError(
-                    f"joint {self._joint_of[node]} (node {node}): reading 0x{index:04X}: {err}"
-                ) from err
-            return None
-        finally:
-            self._sdo_wait.pop(node, None)
-        return int.from_bytes(value, "little")
-
-    def _start_sync(self) -> None:
-        """SYNC from the interface's own cyclic sender when it has one (SocketCAN's kernel
-        broadcast manager, some adapters' hardware), else from a paced thread."""
-        if self.sync_counter_overflow:
-            frames = [co.sync(c) for c in range(1, self.sync_counter_overflow + 1)]
-        else:
-            frames = [co.sync()]
-        assert self._bus is not None
-        period_s = 1.0 / self.sync_rate_hz
-        if type(self._bus)._send_periodic_internal is not can.BusABC._send_periodic_internal:
-            messages = [
-                can.Message(arbitration_id=i, data=d, is_extended_id=False) for i, d in frames
-            ]
-            try:
-                self._sync_task = self._bus.send_periodic(messages, period_s)
-                return
-            except (can.CanError, OSError) as err:  # e.g. a kernel without can-bcm
-                log.warning("no cyclic sender in %s (%s); SYNC from a thread", self.interface, err)
-        self._sync_task = _SyncThread(self._send, frames, period_s, self._fault)
 
     def _send(self, cob_id: int, data: bytes) -> None:
         message = can.Message(arbitration_id=cob_id, data=data, is_extended_id=False)
@@ -335,52 +247,31 @@ class CanEncoderSource(EncoderSource):
             with self._send_lock:
                 bus = self._bus
                 if bus is None:
-                    raise self._lost or LinkLostError(f"{LOST_PREFIX}{self.channel} closed")
+                    raise self._link.lost or LinkLostError(f"{LOST_PREFIX}{self.channel} closed")
                 bus.send(message, timeout=0.1)
         except (can.CanError, OSError) as err:
-            lost = self._as_lost(err)
+            lost = self._link.as_lost(err)
             if lost is None:
                 raise BusError(f"sending 0x{cob_id:03X} failed: {err}") from err
-            self._lose(lost)
+            self._link.lose(lost)
             raise lost from err
 
     # --- a bus that went away -----------------------------------------------------------------
 
-    def _as_lost(self, err: Exception) -> LinkLostError | None:
-        """``err`` as a "bus lost" fault when it says the interface went or went down."""
-        code = err.error_code if isinstance(err, can.CanError) else getattr(err, "errno", None)
-        if code not in LOST_ERRNOS:
-            return None
-        lost = self._lost_error(LOST_ERRNOS[code], os.strerror(code))
-        lost.__cause__ = err
-        return lost
-
-    def _lost_error(self, how: str, detail: str) -> LinkLostError:
-        hint = LOST_HINTS[how].format(channel=self.channel)
-        return LinkLostError(f"{LOST_PREFIX}{self.channel} {how} ({detail}); {hint}")
-
-    def _lose(self, err: LinkLostError) -> None:
-        """The bus went: one incident until samples flow again; the receive thread reopens.
-        Called by any thread that sees it (receive, SYNC, a caller's send)."""
-        with self._link_lock:
-            self._relink = True
-            lost = self._lost
-            if lost is None:
-                lost = self._lost = err
-                log.warning("%s; reopening", err)
-            while True:  # poses queued before the loss are not read as after it
-                try:
-                    self._samples.get_nowait()
-                except queue.Empty:
-                    break
-        self.record_fault(lost)
+    def _drain(self) -> None:
+        """Poses queued before the loss are not read as after it."""
+        while True:
+            try:
+                self._samples.get_nowait()
+            except queue.Empty:
+                return
 
     def _reopen_bus(self) -> None:
         """One attempt, after the backoff's wait: close, reopen, start the nodes and SYNC."""
-        self._stop_sync()
+        self._sync.stop()
         with self._send_lock:
             self._shutdown_bus()
-        if self._stop.wait(self._backoff.next_s()) or not self._interface_exists():
+        if self._stop.wait(self._link.backoff.next_s()) or not self._interface_exists():
             return
         try:
             bus = self._make_bus()
@@ -389,19 +280,18 @@ class CanEncoderSource(EncoderSource):
             return
         with self._send_lock:
             self._bus = bus
-        with self._link_lock:
+        with self._link.lock:
             # A fresh start: SYNC counts from 1 again and start-up windows are no faults.
             self._assembler = self._new_assembler()
-            self._settled, self._held, self._last_sync_s = False, [], None
-            self._silent.clear()
-            self._relink = False
-        self._last_heartbeat = dict.fromkeys(self.node_ids, time.time())
-        self._late_heartbeat.clear()
+            self._attribution.restart()
+            self._last_sync_s = None
+            self._link.relinking = False
+        self._heartbeats.restart(time.time())
         try:
             if self.start_nodes:
                 for node in self.node_ids:
                     self._send(*co.nmt(co.NMT_START, node))
-            self._start_sync()
+            self._sync.start(self._bus, self.interface)
         except LinkLostError:
             return  # gone again: _send asked for another attempt
         log.info("CAN bus %s reopened", self.channel)
@@ -412,7 +302,7 @@ class CanEncoderSource(EncoderSource):
         """Receive and dispatch until stopped; a crash is kept and raised by every ``read``."""
         try:
             while not self._stop.is_set():
-                if self._relink:
+                if self._link.relinking:
                     self._reopen_bus()
                 else:
                     self._rx_once()
@@ -429,9 +319,9 @@ class CanEncoderSource(EncoderSource):
         except (can.CanError, OSError) as err:
             if self._stop.is_set():
                 return
-            lost = self._as_lost(err)
+            lost = self._link.as_lost(err)
             if lost is not None:
-                self._lose(lost)
+                self._link.lose(lost)
                 return
             self._fault(BusError(f"receiving failed: {err}"))
             self._stop.wait(RX_POLL_S)
@@ -439,7 +329,7 @@ class CanEncoderSource(EncoderSource):
         try:
             if msg is not None:
                 self._dispatch(msg)
-            self._check_heartbeats(time.time())
+            self._heartbeats.check(time.time())
         except DriverError as err:
             self._fault(err)
 
@@ -453,7 +343,7 @@ class CanEncoderSource(EncoderSource):
         if msg.is_error_frame:
             text, bus_off = co.describe_error_frame(msg.arbitration_id, bytes(msg.data))
             if bus_off:
-                self._lose(self._lost_error("bus-off", text))
+                self._link.lose(self._link.lost_error("bus-off", text))
             else:
                 self._fault(BusError(text))
             return
@@ -467,10 +357,8 @@ class CanEncoderSource(EncoderSource):
             self._on_emcy(node, data)
         elif function == co.HEARTBEAT_BASE:
             self._on_heartbeat(node, data, ts)
-        elif function == co.SDO_TX_BASE and node in self._sdo_wait:
-            event, box = self._sdo_wait[node]
-            box.append(data)
-            event.set()
+        elif function == co.SDO_TX_BASE:
+            self._sdo.on_answer(node, data)
 
     def _on_sync(self, data: bytes, timestamp_s: float) -> None:
         try:
@@ -493,32 +381,15 @@ class CanEncoderSource(EncoderSource):
             ) from err
 
     def _judge(self, window: Window) -> None:
-        with self._link_lock:
-            if self._relink:
+        with self._link.lock:
+            if self._link.relinking:
                 return  # the bus went: a window of the old one is not read as after the loss
             self._judge_window(window)
 
     def _judge_window(self, window: Window) -> None:
-        if not window.coherent:
-            if self._settled:
-                self.samples_lost += 1
-                self._report_incoherent(window)
-            elif not self._silent or set(window.missing) != set(self.node_ids):
-                self._silent = set(window.missing)  # the latest answers; none at all: a late host
-            return
-        self._settled = True
-        if self._lost is not None:  # samples flow again: the next delivered one ends it
-            self._lost = None
-            self._backoff.reset()
-            log.info("CAN bus %s back", self.channel)
-        if self._held:
-            held, self._held = self._held, []
-            self._host_was_late(held)
-        for node in [n for n in self._silent if n in window.counts]:
-            self._silent.discard(node)
-            self._recovered.add(node)
-        if not window.trusted:  # the first in step after a gap: an answer may be older
-            self.samples_lost += 1
+        if window.coherent:  # samples flow again: the next delivered one ends a loss
+            self._link.back()
+        if not self._attribution.judge(window):
             return
         self.samples_coherent += 1
         if self._alarms:
@@ -531,7 +402,7 @@ class CanEncoderSource(EncoderSource):
             status=tuple(self._status(n) for n in self.node_ids),
             sync_counter=window.counter,
         )
-        self._recovered.clear()
+        self._attribution.recovered.clear()
         try:
             self._samples.put_nowait(sample)
         except queue.Full:
@@ -541,137 +412,24 @@ class CanEncoderSource(EncoderSource):
 
     def _status(self, node: int) -> EncoderStatus:
         status = EncoderStatus.OK
-        if node in self._recovered:
+        if node in self._attribution.recovered:
             status |= EncoderStatus.RECOVERED
-        if node in self._late_heartbeat:
+        if node in self._heartbeats.late:
             status |= EncoderStatus.HEARTBEAT_LATE
         return status
 
-    def _report_incoherent(self, window: Window) -> None:
-        """One event when nodes fall silent (not one per SYNC), one per window answered late.
-
-        When no encoder answered a SYNC in its window and every one of them answered twice in
-        the next (the answers came after the next SYNC), the host was late, not six encoders
-        at once: that pair is one host-timing fault with no joint to blame. So a window with
-        no answer at all is judged only with the next answered one: windows in a row for up to
-        ``HOLD_MOST_S`` are a late host (or lost SYNCs), longer ones a silence. The encoders
-        already silent are not expected to answer: while one is, a window none of the others
-        answered is held too (a late host during a silence is no second silence).
-        """
-        held, self._held = self._held, []
-        answering = self._answering()
-        unanswered = bool(answering) and set(window.missing) >= answering
-        unanswered = unanswered and not window.skipped_syncs
-        if held:
-            if unanswered and window.timestamp_s - held[0].timestamp_s <= HOLD_MOST_S:
-                self._held = [*held, window]
-                return
-            if unanswered:
-                self._report_silent(held[0])  # too long for a late host: silent
-            elif set(window.duplicated) | set(window.late) >= answering:
-                self.record_fault(
-                    HostTimingError(
-                        f"every encoder's answer to {_syncs(held)} came after SYNC "
-                        f"{window.counter}: the host was late (scheduling), not the encoders; "
-                        f"{_dropped([*held, window])}"
-                    ),
-                    held[0].timestamp_s,
-                )
-                return
-            else:
-                self._host_was_late(held)
-        elif unanswered:
-            self._held = [window]
-            return
-        self._report_silent(window)
-        doubled = sorted(window.duplicated | window.late)
-
-        if doubled:
-            self.record_fault(
-                FrameError(
-                    f"{self._names(doubled)} answered SYNC {window.counter} late or twice; "
-                    "pose dropped",
-                    code="late",
-                    **self._one(doubled),
-                ),
-                window.timestamp_s,
-            )
-        if window.skipped_syncs:
-            self.record_fault(
-                HostTimingError(
-                    f"{window.skipped_syncs} of our own SYNC(s) after counter {window.counter} "
-                    "not seen back: the receiving side fell behind"
-                ),
-                window.timestamp_s,
-            )
-
-    def _host_was_late(self, held: Sequence[Window]) -> None:
-        """Windows no encoder answered, for less than ``HOLD_MOST_S``, then answers again: the
-        encoders do not all stop at once and come back; the host was late or SYNCs were lost."""
-        self.record_fault(
-            HostTimingError(
-                f"no encoder answered {_syncs(held)}, then they answered again: "
-                f"{_were_lost(held)} or the host was late, not the encoders; {_dropped(held)}"
-            ),
-            held[0].timestamp_s,
-        )
-
-    def _answering(self) -> set[int]:
-        """The nodes expected to answer a SYNC: those not known to be silent."""
-        return set(self.node_ids) - self._silent
-
-    def _report_silent(self, window: Window) -> None:
-        newly_silent = [n for n in window.missing if n not in self._silent]
-        self._silent.update(window.missing)
-        if newly_silent:
-            self.record_fault(
-                EncoderTimeoutError(
-                    f"no answer to SYNC {window.counter} from {self._names(newly_silent)}",
-                    **self._one(newly_silent),
-                ),
-                window.timestamp_s,
-            )
-
-    def _names(self, nodes: Sequence[int]) -> str:
-        return ", ".join(f"joint {self._joint_of[n]} (node {n})" for n in nodes)
-
-    def _one(self, nodes: Sequence[int]) -> dict[str, int]:
-        """``joint`` and ``node`` for an error about exactly one encoder."""
-        return {"joint": self._joint_of[nodes[0]], "node": nodes[0]} if len(nodes) == 1 else {}
-
     def _on_emcy(self, node: int, data: bytes) -> None:
-        joint = self._joint_of[node]
-        try:
-            emcy = co.decode_emcy(data)
-        except co.CodecError as err:
-            raise FrameError(
-                f"joint {joint} (node {node}): {err}", code="length", joint=joint, node=node
-            ) from err
-        if emcy.is_reset:
-            if self._alarms.pop(node, None) is not None:
-                self._recovered.add(node)
-            return
-        self._alarms[node] = emcy
-        self.record_fault(self._alarm_error(node, emcy))
-
-    def _alarm_error(self, node: int, emcy: co.Emcy) -> EncoderFaultError:
-        joint = self._joint_of[node]
-        return EncoderFaultError(
-            f"joint {joint} (node {node}): {emcy.describe()}",
-            joint=joint,
-            node=node,
-            error_code=emcy.error_code,
-        )
+        if self._alarms.on_emcy(node, data):
+            self._attribution.recovered.add(node)
 
     def _on_heartbeat(self, node: int, data: bytes, timestamp_s: float) -> None:
-        self._last_heartbeat[node] = time.time()
-        self._late_heartbeat.discard(node)
+        self._heartbeats.seen(node, time.time())
         state = co.decode_heartbeat(data)
         if state == co.STATE_OPERATIONAL or not self.start_nodes:
             return
         joint = self._joint_of[node]
         if state == co.STATE_BOOTUP:
-            self._alarms.pop(node, None)  # a reboot clears the node's errors
+            self._alarms.clear(node)  # a reboot clears the node's errors
             self.record_fault(
                 EncoderFaultError(
                     f"joint {joint} (node {node}) rebooted; starting it again",
@@ -682,41 +440,24 @@ class CanEncoderSource(EncoderSource):
             )
         self._send(*co.nmt(co.NMT_START, node))
 
-    def _check_heartbeats(self, now_s: float) -> None:
-        if not self.heartbeat_timeout_s:
-            return
-        for node, seen_s in self._last_heartbeat.items():
-            if node not in self._late_heartbeat and now_s - seen_s > self.heartbeat_timeout_s:
-                self._late_heartbeat.add(node)
-                joint = self._joint_of[node]
-                self.record_fault(
-                    EncoderTimeoutError(
-                        f"joint {joint} (node {node}): no heartbeat for "
-                        f"{self.heartbeat_timeout_s} s",
-                        joint=joint,
-                        node=node,
-                    )
-                )
-
     def _why_no_sample(self, timeout_s: float) -> DriverError:
         """The most specific reason no coherent sample came: alarm, silent node, no SYNC."""
         if self._rx_error is not None:
             return self._rx_error
-        if self._lost is not None:
-            return self._lost
+        if self._link.lost is not None:
+            return self._link.lost
         if self._alarms:
-            node, emcy = next(iter(self._alarms.items()))
-            return self._alarm_error(node, emcy)
-        if self._silent:
-            silent = sorted(self._silent)
+            return self._alarms.first()
+        if self._attribution.silent:
+            silent = sorted(self._attribution.silent)
             return EncoderTimeoutError(
-                f"no answer within {timeout_s:.3g} s from {self._names(silent)}",
-                **self._one(silent),
+                f"no answer within {timeout_s:.3g} s from {self._attribution.names(silent)}",
+                **self._attribution.one(silent),
             )
         if self._last_bus_error and time.time() - self._last_bus_error[0] < max(timeout_s, 1):
             return self._last_bus_error[1]
         if self._last_sync_s is None or time.time() - self._last_sync_s > timeout_s:
-            if isinstance(self._sync_task, _SyncThread) and self._sync_task.starved(timeout_s):
+            if self._sync.starved(timeout_s):
                 return HostTimingError(
                     f"our SYNC thread sent nothing for over {timeout_s:.3g} s: the host did not "
                     "schedule it (overloaded); no encoder and no wiring is to blame"
@@ -726,67 +467,3 @@ class CanEncoderSource(EncoderSource):
                 "is the interface up and the bus terminated?"
             )
         return EncoderTimeoutError(f"no coherent sample within {timeout_s:.3g} s")
-
-
-class _SyncThread:
-    """SYNC from a thread, never two closer than half a period.
-
-    python-can's software cyclic sender catches up after a late wake-up by sending the missed
-    frames back to back; two SYNCs a few microseconds apart would interleave the encoders'
-    answers and lose both poses. Here a late SYNC moves the schedule instead: the counter
-    stays continuous and only the rate dips.
-    """
-
-    #: Least time between two SYNCs, in periods.
-    MIN_SPACING = 0.5
-
-    def __init__(
-        self,
-        send: Callable[[int, bytes], None],
-        frames: Sequence[tuple[int, bytes]],
-        period_s: float,
-        on_error: Callable[[DriverError], None],
-    ) -> None:
-        self._send, self._frames, self._period_s = send, frames, period_s
-        self._on_error = on_error
-        #: Host clock of the last SYNC handed to the bus (None before the first).
-        self.last_sent_s: float | None = None
-        self._stop = threading.Event()
-        self.thread = threading.Thread(target=self._run, name="armcal-can-sync", daemon=True)
-        self.thread.start()
-
-    def stop(self) -> None:
-        self._stop.set()
-
-    def starved(self, timeout_s: float) -> bool:
-        """The next SYNC is overdue by half of ``timeout_s``: the host did not run this thread."""
-        last_s = self.last_sent_s
-        return last_s is None or time.time() - last_s > self._period_s + 0.5 * timeout_s
-
-    def _run(self) -> None:
-        due_s = time.perf_counter()
-        for frame in itertools.cycle(self._frames):
-            try:
-                self._send(*frame)
-                self.last_sent_s = time.time()
-            except DriverError as err:
-                self._on_error(err)
-            now_s = time.perf_counter()
-            due_s = max(due_s + self._period_s, now_s + self._period_s * self.MIN_SPACING)
-            if self._stop.wait(due_s - now_s):
-                return
-
-
-def _syncs(held: Sequence[Window]) -> str:
-    """ "SYNC 7", or "SYNCs 7 to 9" for a run of windows."""
-    if len(held) == 1:
-        return f"SYNC {held[0].counter}"
-    return f"SYNCs {held[0].counter} to {held[-1].counter}"
-
-
-def _dropped(windows: Sequence[Window]) -> str:
-    return "pose dropped" if len(windows) == 1 else f"{len(windows)} poses dropped"
-
-
-def _were_lost(held: Sequence[Window]) -> str:
-    return "that SYNC was lost" if len(held) == 1 else "those SYNCs were lost"

@@ -358,7 +358,7 @@ def test_a_sync_thread_the_host_did_not_run_is_host_timing_not_wiring(rig):
     source = connect(counts_per_rev=CPR)
     source.read(TIMEOUT_S)
     stalled = threading.Event()
-    source._sync_task._send = lambda *frame: stalled.wait()  # as if never scheduled again
+    source._sync._task._send = lambda *frame: stalled.wait()  # as if never scheduled again
     try:
         with pytest.raises(HostTimingError, match="SYNC thread sent nothing"):
             drain_until_raises(source, HostTimingError)
