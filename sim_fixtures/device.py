@@ -103,6 +103,11 @@ class SimulatorSettings:
         return {(a, b): mm for a, b, mm in self.lengths_mm}
 
 
+#: SYNC rate the driver is given for the simulated nodes on a kernel bus (``vcan0``); on the
+#: armcal_sim bus the nodes answer in order whatever the rate, and the driver's default holds.
+KERNEL_BUS_SYNC_HZ = 50.0
+
+
 def vcan_available(channel: str = "vcan0") -> bool:
     """Whether this kernel has the SocketCAN interface ``channel`` up."""
     try:
@@ -367,7 +372,12 @@ def _serve_can(
         description = (
             f"simulating 6 CiA 406 encoders, nodes {list(sim.nodes)}, on {interface} {channel}"
         )
-        yield "can", {"interface": interface, "channel": channel}, description
+        kwargs: dict[str, Any] = {"interface": interface, "channel": channel}
+        if interface != "armcal_sim":
+            # The nodes are Python on this host, each SYNC answered by six sends that compete
+            # with the driver for the CPU: at 200 Hz (5 ms) a loaded host cuts answers short.
+            kwargs["sync_rate_hz"] = KERNEL_BUS_SYNC_HZ
+        yield "can", kwargs, description
 
 
 def _hub_answers(path: str) -> bool:

@@ -34,6 +34,7 @@ from armcal.calib.identify import IdentifySettings
 from armcal.calib.paramfile import read_parameter_file
 from armcal.calib.swarm import SwarmSettings
 from armcal.drivers import open_source
+from armcal.drivers.errors import EncoderTimeoutError
 from armcal.sim_fixtures.can_encoders import SimCanEncoders
 from armcal.tui.app import ArmcalApp
 from armcal.tui.calibrate import CalibrateScreen, OverwriteQuestion
@@ -194,6 +195,46 @@ async def test_a_silent_joint_pauses_the_capture_and_its_angle_shows_stale(
         await until(pilot, lambda: banner.action.startswith("Step 1 of 1"), "going on")
         assert not angles.stale
         await until(pilot, lambda: angles.status == ("OK",) * 6, "joint 4 back")
+
+
+class SilentAtReopen(PuppetSource):
+    """A puppet whose silent joint does not answer the SDO reads of an open either, as a
+    reopened CAN source meets a silent node."""
+
+    def _open_internal(self) -> None:
+        joint = self.silent
+        if joint is not None:
+            message = f"joint {joint} (node {joint}) did not answer the SDO read of 0x6001"
+            raise EncoderTimeoutError(message, joint=joint, node=joint)
+
+
+async def test_a_6_s_silence_is_one_incident_on_the_capture_screen_and_in_the_journal(
+    tmp_path, profile, seats
+):
+    """Issue 22: joint 4 silent for 6 s; the runner gives the source up after 3 s and its
+    reopens fail on joint 4 too. One incident on the capture screen and in the journal (the
+    old runner made the failed reopen a second one: "silent 2")."""
+    settings = CaptureSettings(seats=("A",), poses_per_seat=2, hold_s=0.1, auto_seat=True)
+    puppet = SilentAtReopen()
+    puppet.angles = seats["A"][0]
+    app = ArmcalApp(make_session(tmp_path, profile, None, capture=settings, opener=puppet))
+    async with app.run_test(size=SIZES[0]) as pilot:
+        await pilot.press("c")
+        screen = await screen_of(pilot, CaptureScreen)
+        banner, panel = screen.query_one(Banner), screen.query_one(FaultPanel)
+        await until(pilot, lambda: banner.action.startswith("Step 1 of 1 - seat A"), "capturing")
+        puppet.silent = 4
+        await until(pilot, lambda: banner.action.startswith("PAUSED - joint 4"), "paused")
+        await pilot.pause(6.0)
+        puppet.silent = None
+        await until(pilot, lambda: not banner.action.startswith("PAUSED"), "going on")
+        await until(pilot, lambda: any("recovered" in line for line in panel.lines), "recovered")
+        assert panel.counts == {"silent": 1}, panel.lines
+        assert str(panel.render()).startswith("faults: 1 incident")
+        journal = screen.runner.journal
+        assert journal.fault_counts == {"silent": 1}
+        assert len({f.incident for f in journal.faults}) == 1
+        assert screen.runner.reopened >= 1  # the silence did outlast a reopen
 
 
 async def test_encoders_that_cannot_be_opened_pause_with_what_to_check(tmp_path, profile):

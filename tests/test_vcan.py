@@ -89,7 +89,8 @@ def test_kernel_filters_drop_other_frames_before_python():
 
 
 def test_bus_off_is_a_lost_bus_that_comes_back(sim):
-    with open_source("can", interface="socketcan", channel=CHANNEL, counts_per_rev=CPR) as source:
+    kwargs = {"interface": "socketcan", "channel": CHANNEL, "counts_per_rev": CPR}
+    with open_source("can", **kwargs, sync_rate_hz=50) as source:  # the guest's one slow CPU
         source.read(TIMEOUT_S)
         sim.error_frame(bus_off=True)
         for _ in range(1000):
@@ -105,11 +106,15 @@ def test_bus_off_is_a_lost_bus_that_comes_back(sim):
 
 
 def test_the_simulated_device_uses_vcan_where_it_exists():
-    from armcal.sim_fixtures.device import SimulatedDevice
+    from armcal.sim_fixtures.device import KERNEL_BUS_SYNC_HZ, SimulatedDevice
 
     with SimulatedDevice("can", channel=CHANNEL) as device:
-        assert device.driver_kwargs == {"interface": "socketcan", "channel": CHANNEL}
-        with open_source(device.backend, **device.driver_kwargs, sync_rate_hz=50) as source:
+        assert device.driver_kwargs == {
+            "interface": "socketcan",
+            "channel": CHANNEL,
+            "sync_rate_hz": KERNEL_BUS_SYNC_HZ,  # Python nodes on a kernel socket
+        }
+        with open_source(device.backend, **device.driver_kwargs) as source:
             samples = [source.read(TIMEOUT_S) for _ in range(20)]
     assert len(samples) == 20 and source.scaling.counts_per_rev == (CPR,) * 6
 
