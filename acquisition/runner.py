@@ -12,8 +12,9 @@ open-read-reopen loop: hardware that never answers (with ``answer_timeout_s``) e
 :class:`armcal.base.errors.NoAnswerError`; faults after the first good sample are reported and
 reading goes on, a source that stays failed is closed and reopened, and one fault is one incident
 across reopens (:class:`armcal.drivers.base.FaultEvent`: recorded, counted and shown once, by
-its incident number). When no good sample (no fault event, every status OK) has come for
-``give_up_s`` (and the bus is not lost: the source waits for it), the run ends with
+its incident number). When no good sample (a pose with no encoder flagged but RECOVERED; faults
+between poses do not count) has come for ``give_up_s`` (and the bus is not lost: the source
+waits for it), the run ends with
 :class:`~armcal.base.errors.NoAnswerError` too, naming the latest fault: an encoder silent for
 good is not waited for for ever.
 The journal is saved after every capture and every rejection, and on the way out, Ctrl-C included.
@@ -38,7 +39,7 @@ from armcal.acquisition.journal import Journal
 from armcal.acquisition.reader import ReopeningReader
 from armcal.base.clock import utc_now
 from armcal.base.errors import NoAnswerError
-from armcal.drivers.base import LOST, EncoderSource, FaultEvent
+from armcal.drivers.base import LOST, EncoderSource, EncoderStatus, FaultEvent
 
 #: ``progress(snapshot, events)``: called after every sample that produced events, and at most
 #: every ``progress_interval_s`` otherwise.
@@ -213,8 +214,8 @@ class AcquisitionRunner:
             events += self._record_fault(fault)
         sample = reading.sample
         if sample is not None:
-            if not sample.events and not any(sample.status):
-                self._good_s = time.monotonic()
+            if not any(s & ~EncoderStatus.RECOVERED for s in sample.status):
+                self._good_s = time.monotonic()  # the encoders answer (faults between or not)
             events += self.machine.feed(sample)
         self._emit(events)
 

@@ -63,7 +63,7 @@ class Attribution:
         for node in [n for n in self.silent if n in window.counts]:
             self.silent.discard(node)
             self.recovered.add(node)
-        if not window.trusted:  # the first in step after a gap: an answer may be older
+        if not window.trusted:  # a node in it may have answered the SYNC before
             self.windows_lost += 1
             return False
         return True

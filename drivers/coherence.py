@@ -12,15 +12,14 @@ closed, and judged, when the next SYNC is seen:
   answer means one of them belonged to an earlier SYNC), and the SYNC counter gap if our own
   SYNC echo went missing.
 
-A coherent window is *trusted* (delivered as a pose) only when the window before it was coherent
-too. Bus order cannot tell a node's answer to SYNC *k* that came after SYNC *k+1* (an answer held
-up past the synchronous window, or one to a SYNC from before a reopen) from its answer to *k+1*:
-the window such an answer lands in holds one frame per node and looks whole. But the window it
-was missing from was not whole, so the window after any incomplete one, and the first window
-after opening (or reopening) the bus, is never delivered: every node must first answer two SYNCs
-in a row in step.
-
-An optional ``sync_window_s`` also drops TPDOs that arrive later than that after their SYNC.
+A coherent window is *trusted* (delivered as a pose) only when no node in it is suspect: a node
+that answered nothing in the window before, while others did. Bus order cannot tell a node's
+answer to SYNC *k* that came after SYNC *k+1* (an answer held up past the synchronous window) from
+its answer to *k+1*: the window it lands in holds one frame per node and looks whole, but the node
+was missing from the window before. The first window after opening (or reopening) the bus, and the
+one after our own SYNC went unseen, are never trusted: an answer in it may be to a SYNC from before.
+A window no node answered at all (a late host) makes nobody suspect: the encoders do not answer
+some of one SYNC after the next one and the rest in time.
 """
 
 from __future__ import annotations
@@ -45,8 +44,8 @@ class Window:
     #: SYNCs that went by unseen between this window and the one that closed it.
     skipped_syncs: int = 0
     missing: tuple[int, ...] = ()
-    #: The window before this one was coherent (every node answered it once, in step).
-    follows_coherent: bool = False
+    #: Nodes whose answer here may be to the SYNC before: missing from the window before.
+    suspect: frozenset[int] = frozenset()
 
     @property
     def coherent(self) -> bool:
@@ -54,8 +53,8 @@ class Window:
 
     @property
     def trusted(self) -> bool:
-        """Coherent, after a coherent window: no answer in it can belong to an earlier SYNC."""
-        return self.coherent and self.follows_coherent
+        """Coherent, and no answer in it can belong to an earlier SYNC."""
+        return self.coherent and not self.suspect
 
 
 class SyncAssembler:
@@ -72,8 +71,8 @@ class SyncAssembler:
         self.counter_overflow = counter_overflow
         self.sync_window_s = sync_window_s
         self._window: Window | None = None
-        #: The last closed window was coherent (False at the start: nothing is known yet).
-        self._in_step = False
+        #: Nodes suspect in the window now open (all of them at the start: nothing is known).
+        self._suspect = frozenset(self.node_ids)
         #: TPDOs seen before the first SYNC (ignored: they answer a SYNC we did not see).
         self.stray_tpdos = 0
 
@@ -85,7 +84,7 @@ class SyncAssembler:
                 n for n in self.node_ids if n not in closed.counts and n not in closed.bad
             )
             closed.skipped_syncs = self._skipped(closed.counter, counter)
-            closed.follows_coherent, self._in_step = self._in_step, closed.coherent
+            closed.suspect, self._suspect = self._suspect, self._suspect_after(closed)
         self._window = Window(counter, timestamp_s)
         return closed
 
@@ -105,6 +104,14 @@ class SyncAssembler:
         """A frame from ``node`` in this window failed to decode: the window cannot be coherent."""
         if self._window is not None:
             self._window.bad.add(node)
+
+    def _suspect_after(self, closed: Window) -> frozenset[int]:
+        """The nodes suspect in the window after ``closed``."""
+        if closed.skipped_syncs:
+            return frozenset(self.node_ids)  # SYNCs went by unseen: anything may be late
+        if not (closed.counts or closed.bad):
+            return frozenset()  # nobody answered: a late host, not some nodes late
+        return frozenset(closed.missing)
 
     def _skipped(self, previous: int | None, current: int | None) -> int:
         if previous is None or current is None or not self.counter_overflow:

@@ -351,7 +351,7 @@ class SimCanEncoders:
         if self.shuffle:
             random.shuffle(frames)
         for sent, frame in enumerate(frames):
-            if sent and self._next_sync_came(timestamp_s):
+            if self._next_sync_came(timestamp_s):
                 # Descheduled mid-answer: the rest would go out after the next SYNC, into its
                 # window. Those nodes miss this SYNC instead (an honest gap, not a mixed pose).
                 self.cut_short += len(frames) - sent

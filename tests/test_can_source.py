@@ -492,15 +492,15 @@ def _answers(counts: int, nodes=range(1, 7)) -> list:
     ],
     ids=["answer-from-before-the-reopen", "straddled-first-syncs"],
 )
-def test_no_window_after_a_reopen_mixes_two_syncs(frames):
+def test_no_window_after_a_reopen_mixes_two_syncs(frames, request):
     # A fresh source is in the state a reopen leaves (_reopen_bus: fresh assembler, not settled).
     source = CanEncoderSource(interface="virtual", channel=fresh_channel(), counts_per_rev=CPR)
     samples = _feed(source, frames)
     for sample in samples:
         assert len(set(sample.counts)) == 1, f"mixed pose delivered: {sample.counts}"
-    # Poses flow again as soon as every node has answered two SYNCs in a row in step.
-    assert [s.counts for s in samples] == [(samples[-1].counts[0],) * 6]
-    assert samples[-1].counts[0] in (1001, 1004)
+    # Poses flow again once no node's answer can be to an earlier SYNC.
+    again = {"answer-from-before-the-reopen": [1001], "straddled-first-syncs": [1003, 1004]}
+    assert [s.counts for s in samples] == [(c,) * 6 for c in again[request.node.callspec.id]]
 
 
 def test_a_window_after_one_a_node_missed_is_not_delivered():
@@ -512,4 +512,4 @@ def test_a_window_after_one_a_node_missed_is_not_delivered():
     frames += [*_answers(4, [1, 2, 3, 4]), ("sync", 5), *_answers(4, [5, 6]), *_answers(5)]
     frames += [("sync", 6), *_answers(6), ("sync", 7), *_answers(7), ("sync", 8)]
     samples = _feed(source, frames)
-    assert [s.counts for s in samples] == [(2,) * 6, (7,) * 6]
+    assert [s.counts for s in samples] == [(2,) * 6, (6,) * 6, (7,) * 6]
