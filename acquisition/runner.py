@@ -113,8 +113,10 @@ class AcquisitionRunner:
         )
         self._next_progress_s = 0.0
         self.give_up_s = give_up_s
-        #: When the latest good sample came (monotonic s), and the latest fault's message.
-        self._good_s = time.monotonic()
+        #: Seconds spent reading the encoders since the latest good sample (time the runner
+        #: itself was busy, a first kernel compiled or a forecast on a slow host, is not theirs),
+        #: and the latest fault.
+        self._waited_s = 0.0
         self._last_fault: FaultEvent | None = None
         self._confirmations_ended = False
 
@@ -161,7 +163,7 @@ class AcquisitionRunner:
         """
         if self._reader.answer_timeout_s is None:
             self._reader.open()  # its failure raised: the caller retries
-        self._good_s = time.monotonic()
+        self._waited_s = 0.0
         interrupted = False
         try:
             self._emit(self.machine.begin(time.time()))
@@ -199,23 +201,24 @@ class AcquisitionRunner:
             self._emit([CaptureEvent(EventKind.STALLED, text, time.time(), seat)])
             self._stop.set()
             return
-        silent_s = time.monotonic() - self._good_s
         fault = self._last_fault
         bus_lost = fault is not None and fault.kind == LOST and fault.end_s is None
-        if silent_s >= self.give_up_s and not bus_lost:  # a lost bus is waited for, said so
+        if self._waited_s >= self.give_up_s and not bus_lost:  # a lost bus is waited for, said so
             raise NoAnswerError(
                 f"no good sample from the encoders for {self.give_up_s:g} s (latest fault: "
                 f"{fault.message if fault else 'none reported'}); check the encoders' power, "
                 "wiring and bus, then run the same command to continue from the journal"
             )
+        read_s = time.monotonic()
         reading = self._reader.read()
+        self._waited_s += time.monotonic() - read_s
         events: list[CaptureEvent] = []
         for fault in reading.faults:
             events += self._record_fault(fault)
         sample = reading.sample
         if sample is not None:
             if not any(s & ~EncoderStatus.RECOVERED for s in sample.status):
-                self._good_s = time.monotonic()  # the encoders answer (faults between or not)
+                self._waited_s = 0.0  # the encoders answer (faults between or not)
             events += self.machine.feed(sample)
         self._emit(events)
 
@@ -234,7 +237,7 @@ class AcquisitionRunner:
         the end of a lost bus ("bus back")."""
         self._last_fault = fault
         if fault.kind == LOST:  # waited for while lost; the encoders get their time again after
-            self._good_s = time.monotonic()
+            self._waited_s = 0.0
         if self.journal.add_fault(fault):
             return self.machine.fault(fault)
         if fault.kind == LOST and fault.end_s is not None:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import threading
+import time
 
 import numpy as np
 from capture_helpers import ScriptedSource, sample, seats_fixture, visits  # noqa: F401 - fixture
@@ -223,3 +224,19 @@ def test_a_silence_whose_reopen_fails_is_one_incident_in_the_journal(tmp_path, p
     assert runner.machine.faults == 1
     faults = [e.message for e in events_of(shown) if e.kind is EventKind.FAULT]
     assert faults == [f"fault: {silent}"]
+
+
+def test_time_the_runner_itself_is_busy_is_not_the_encoders_silence(tmp_path, profile, seats):
+    """A first kernel compiled, or a forecast on a slow host, can hold the runner for longer
+    than ``give_up_s``: the encoders answered every read, so the run goes on (it gave up)."""
+    busy = [1]
+
+    def slow_guide(machine, events):
+        if busy:
+            busy.pop()
+            time.sleep(0.6)
+        return []
+
+    samples = list(visits(seats["A"][:3]))
+    runner, _, _ = make_runner(tmp_path, profile, samples, guide=slow_guide, give_up_s=0.5)
+    assert runner.run().complete and not busy
