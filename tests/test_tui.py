@@ -34,7 +34,7 @@ from armcal.calib.identify import IdentifySettings
 from armcal.calib.paramfile import read_parameter_file
 from armcal.calib.swarm import SwarmSettings
 from armcal.drivers import open_source
-from armcal.drivers.errors import EncoderTimeoutError
+from armcal.drivers.errors import DriverInitError, EncoderTimeoutError
 from armcal.sim_fixtures.can_encoders import SimCanEncoders
 from armcal.tui.app import ArmcalApp
 from armcal.tui.calibrate import CalibrateScreen, OverwriteQuestion
@@ -238,11 +238,19 @@ async def test_a_6_s_silence_is_one_incident_on_the_capture_screen_and_in_the_jo
 
 
 async def test_encoders_that_cannot_be_opened_pause_with_what_to_check(tmp_path, profile):
-    async with ArmcalApp(make_session(tmp_path, profile, None)).run_test(size=SIZES[0]) as pilot:
+    opens = []
+
+    def no_encoders():
+        opens.append(1)
+        raise DriverInitError("no encoders in this test")
+
+    session = make_session(tmp_path, profile, None, opener=no_encoders)
+    async with ArmcalApp(session).run_test(size=SIZES[0]) as pilot:
         live = await screen_of(pilot, LiveScreen)
         faults = live.query_one(FaultPanel)
-        await until(pilot, lambda: len(live.fault_log) >= 2, "retried")
+        await until(pilot, lambda: len(opens) >= 2 and live.fault_log, "retried")
         assert faults.counts == {"open": 1}  # failed opens in a row: one incident
+        assert len(live.fault_log) == 1  # and told once
         assert live.query_one(Banner).action == (
             "FAULT - the encoders are not answering; the angles are stale"
         )
