@@ -12,7 +12,14 @@ closed, and judged, when the next SYNC is seen:
   answer means one of them belonged to an earlier SYNC), and the SYNC counter gap if our own
   SYNC echo went missing.
 
-An optional ``sync_window_s`` also drops TPDOs that arrive later than that after their SYNC.
+A coherent window is *trusted* (delivered as a pose) only when no node in it is suspect: a node
+that answered nothing in the window before, while others did. Bus order cannot tell a node's
+answer to SYNC *k* that came after SYNC *k+1* (an answer held up past the synchronous window) from
+its answer to *k+1*: the window it lands in holds one frame per node and looks whole, but the node
+was missing from the window before. The first window after opening (or reopening) the bus, and the
+one after our own SYNC went unseen, are never trusted: an answer in it may be to a SYNC from before.
+A window no node answered at all (a late host) makes nobody suspect: the encoders do not answer
+some of one SYNC after the next one and the rest in time.
 """
 
 from __future__ import annotations
@@ -37,10 +44,17 @@ class Window:
     #: SYNCs that went by unseen between this window and the one that closed it.
     skipped_syncs: int = 0
     missing: tuple[int, ...] = ()
+    #: Nodes whose answer here may be to the SYNC before: missing from the window before.
+    suspect: frozenset[int] = frozenset()
 
     @property
     def coherent(self) -> bool:
         return not (self.missing or self.duplicated or self.late or self.bad or self.skipped_syncs)
+
+    @property
+    def trusted(self) -> bool:
+        """Coherent, and no answer in it can belong to an earlier SYNC."""
+        return self.coherent and not self.suspect
 
 
 class SyncAssembler:
@@ -57,6 +71,8 @@ class SyncAssembler:
         self.counter_overflow = counter_overflow
         self.sync_window_s = sync_window_s
         self._window: Window | None = None
+        #: Nodes suspect in the window now open (all of them at the start: nothing is known).
+        self._suspect = frozenset(self.node_ids)
         #: TPDOs seen before the first SYNC (ignored: they answer a SYNC we did not see).
         self.stray_tpdos = 0
 
@@ -68,6 +84,7 @@ class SyncAssembler:
                 n for n in self.node_ids if n not in closed.counts and n not in closed.bad
             )
             closed.skipped_syncs = self._skipped(closed.counter, counter)
+            closed.suspect, self._suspect = self._suspect, self._suspect_after(closed)
         self._window = Window(counter, timestamp_s)
         return closed
 
@@ -87,6 +104,14 @@ class SyncAssembler:
         """A frame from ``node`` in this window failed to decode: the window cannot be coherent."""
         if self._window is not None:
             self._window.bad.add(node)
+
+    def _suspect_after(self, closed: Window) -> frozenset[int]:
+        """The nodes suspect in the window after ``closed``."""
+        if closed.skipped_syncs:
+            return frozenset(self.node_ids)  # SYNCs went by unseen: anything may be late
+        if not (closed.counts or closed.bad):
+            return frozenset()  # nobody answered: a late host, not some nodes late
+        return frozenset(closed.missing)
 
     def _skipped(self, previous: int | None, current: int | None) -> int:
         if previous is None or current is None or not self.counter_overflow:

@@ -15,6 +15,7 @@ from encoder_helpers import fresh_channel, no_leaks  # noqa: F401 - autouse
 from textual.app import App
 from tui_helpers import (
     CPR,
+    LIGHT,
     SIZES,
     FrozenApp,
     PuppetSource,
@@ -32,6 +33,8 @@ from armcal.api import Tolerances
 from armcal.calib.identify import IdentifySettings
 from armcal.calib.paramfile import read_parameter_file
 from armcal.calib.swarm import SwarmSettings
+from armcal.drivers import open_source
+from armcal.drivers.errors import DriverInitError, EncoderTimeoutError
 from armcal.sim_fixtures.can_encoders import SimCanEncoders
 from armcal.tui.app import ArmcalApp
 from armcal.tui.calibrate import CalibrateScreen, OverwriteQuestion
@@ -89,7 +92,11 @@ async def screen_of(pilot, kind):
 
 async def test_live_screen_shows_the_angles_and_a_silenced_encoder_as_stale(tmp_path, profile):
     with encoders(lambda t_s: POSE_DEG) as (sim, channel):
-        app = ArmcalApp(make_session(tmp_path, profile, channel))
+
+        def resolution_by_sdo():  # as --simulate opens them: a reopen asks node 4 by SDO too
+            return open_source("can", interface="virtual", channel=channel, **LIGHT)
+
+        app = ArmcalApp(make_session(tmp_path, profile, channel, opener=resolution_by_sdo))
         async with app.run_test(size=SIZES[0]) as pilot:
             screen = await screen_of(pilot, LiveScreen)
             angles, banner = screen.query_one(JointAngles), screen.query_one(Banner)
@@ -101,22 +108,24 @@ async def test_live_screen_shows_the_angles_and_a_silenced_encoder_as_stale(tmp_
             logged = {"f"} if screen.fault_log else set()  # a loaded host may have shown one
             assert footer_keys(app) == {"c", "i", "q"} | logged  # l is the screen shown
             faults = screen.query_one(FaultPanel)
-            # a loaded host may have shown an incident already: the silence adds exactly one
-            silent_before = faults.counts.get("silent", 0)
             sim.silence(4)
             await until(pilot, lambda: angles.status[3] == "FAULT", "joint 4 flagged")
             row = str(angles.render()).splitlines()[3]
             assert angles.stale and re.fullmatch(r"J4 +-(39\.99|40\.00)\d\d deg  FAULT stale", row)
             assert banner.action == "FAULT - joint 4 not answering; its angle is stale"
-            # one incident, however many SYNCs it spans
-            assert faults.counts["silent"] == silent_before + 1
             assert faults.lines[0] == "J4 silent, ongoing" and faults.has_class("-active")
             assert "joint 4" in screen.fault_log[-1]
+            # 6 s: the reader gives the source up and reopens it while joint 4 is still silent
+            await pilot.pause(6.0)
             sim.silence(4, False)
             await until(pilot, lambda: not angles.stale, "fresh angles")
             await until(pilot, lambda: not faults.active, "faults cleared")
             assert re.fullmatch(r"J4 silent \d+\.\d s, recovered", faults.lines[0])
-            assert faults.counts["silent"] == silent_before + 1
+            # one incident, however many SYNCs, reads and reopens it spans (issue 22)
+            joint4 = [i for i in screen.incidents.by_number.values() if i.joint == 4]
+            assert [i.kind for i in joint4] == ["silent"], joint4
+            silent = [i for i in screen.incidents.by_number.values() if i.kind == "silent"]
+            assert faults.counts["silent"] == len(silent)  # a loaded host's own, if any, beside
 
 
 @pytest.mark.parametrize("size", SIZES)
@@ -188,12 +197,60 @@ async def test_a_silent_joint_pauses_the_capture_and_its_angle_shows_stale(
         await until(pilot, lambda: angles.status == ("OK",) * 6, "joint 4 back")
 
 
+class SilentAtReopen(PuppetSource):
+    """A puppet whose silent joint does not answer the SDO reads of an open either, as a
+    reopened CAN source meets a silent node."""
+
+    def _open_internal(self) -> None:
+        joint = self.silent
+        if joint is not None:
+            message = f"joint {joint} (node {joint}) did not answer the SDO read of 0x6001"
+            raise EncoderTimeoutError(message, joint=joint, node=joint)
+
+
+async def test_a_6_s_silence_is_one_incident_on_the_capture_screen_and_in_the_journal(
+    tmp_path, profile, seats
+):
+    """Issue 22: joint 4 silent for 6 s; the runner gives the source up after 3 s and its
+    reopens fail on joint 4 too. One incident on the capture screen and in the journal (the
+    old runner made the failed reopen a second one: "silent 2")."""
+    settings = CaptureSettings(seats=("A",), poses_per_seat=2, hold_s=0.1, auto_seat=True)
+    puppet = SilentAtReopen()
+    puppet.angles = seats["A"][0]
+    app = ArmcalApp(make_session(tmp_path, profile, None, capture=settings, opener=puppet))
+    async with app.run_test(size=SIZES[0]) as pilot:
+        await pilot.press("c")
+        screen = await screen_of(pilot, CaptureScreen)
+        banner, panel = screen.query_one(Banner), screen.query_one(FaultPanel)
+        await until(pilot, lambda: banner.action.startswith("Step 1 of 1 - seat A"), "capturing")
+        puppet.silent = 4
+        await until(pilot, lambda: banner.action.startswith("PAUSED - joint 4"), "paused")
+        await pilot.pause(6.0)
+        puppet.silent = None
+        await until(pilot, lambda: not banner.action.startswith("PAUSED"), "going on")
+        await until(pilot, lambda: any("recovered" in line for line in panel.lines), "recovered")
+        assert panel.counts == {"silent": 1}, panel.lines
+        assert str(panel.render()).startswith("faults: 1 incident")
+        journal = screen.runner.journal
+        assert journal.fault_counts == {"silent": 1}
+        assert len({f.incident for f in journal.faults}) == 1
+        assert screen.runner.reopened >= 1  # the silence did outlast a reopen
+
+
 async def test_encoders_that_cannot_be_opened_pause_with_what_to_check(tmp_path, profile):
-    async with ArmcalApp(make_session(tmp_path, profile, None)).run_test(size=SIZES[0]) as pilot:
+    opens = []
+
+    def no_encoders():
+        opens.append(1)
+        raise DriverInitError("no encoders in this test")
+
+    session = make_session(tmp_path, profile, None, opener=no_encoders)
+    async with ArmcalApp(session).run_test(size=SIZES[0]) as pilot:
         live = await screen_of(pilot, LiveScreen)
         faults = live.query_one(FaultPanel)
-        await until(pilot, lambda: len(live.fault_log) >= 2, "retried")
+        await until(pilot, lambda: len(opens) >= 2 and live.fault_log, "retried")
         assert faults.counts == {"open": 1}  # failed opens in a row: one incident
+        assert len(live.fault_log) == 1  # and told once
         assert live.query_one(Banner).action == (
             "FAULT - the encoders are not answering; the angles are stale"
         )

@@ -1,8 +1,9 @@
-"""The workflow's default figures, in a module that imports nothing: the command line's parsers
-print them in ``--help`` without loading the workflow (``bench/startup.py``)."""
+"""The workflow's default figures, in a module that imports almost nothing: the command line's
+parsers print them in ``--help`` without loading the workflow (``bench/startup.py``)."""
 
-#: Encoders with no good sample this long after the open never answered (s).
-DEFAULT_ANSWER_TIMEOUT_S = 10.0
+# Encoders with no good sample this long after the open never answered (s): the reader's own.
+from armcal.acquisition.reader import DEFAULT_ANSWER_TIMEOUT_S as DEFAULT_ANSWER_TIMEOUT_S
+
 #: A target asked for without a value (um, 2 sigma).
 DEFAULT_TARGET_UM = 8.0
 #: With a target and no ``max_poses``, the ceiling is this many times the least poses.
