@@ -6,7 +6,9 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import os
 import re
+import signal
 
 import numpy as np
 import pytest
@@ -35,7 +37,7 @@ from armcal.calib.swarm import SwarmSettings
 from armcal.sim_fixtures.can_encoders import SimCanEncoders
 from armcal.tui.app import ArmcalApp
 from armcal.tui.calibrate import CalibrateScreen, OverwriteQuestion
-from armcal.tui.screens import CaptureScreen, CaptureView, FaultLog, LiveScreen
+from armcal.tui.screens import CaptureScreen, CaptureView, FaultLog, LiveScreen, QuitQuestion
 from armcal.tui.widgets import (
     Banner,
     Coverage,
@@ -225,41 +227,111 @@ async def test_result_card_verdict_and_the_overwrite_question(tmp_path, profile,
         assert banner.action.startswith("PASS - held-out largest deviation ")
         assert banner.action.endswith(" <= 25 um")
         assert "predicted worst point (2 sigma) " in banner.action
-        assert banner.detail == f"wrote {session.out_path}"
+        await until(pilot, lambda: banner.detail == "wrote params.toml", "written")
         card = str(screen.query_one("#card").render()).splitlines()
         (folder,) = (tmp_path / "params.reports").glob("*-calibration")  # the record's own
-        assert card[:3] == [
+        assert card[:5] == [
             f"parameter file {session.out_path}",
-            f"report {folder / 'report.html'}",
+            f"report folder {folder}",
+            "  report.pdf (also report.html, report.json)",
             "recorded as calibration 1",
+            f"next: armcal verify --seats V1,V2 --params {session.out_path}",
         ]
-        assert card[3] == "next: armcal verify (the same source options) --params " + (
-            f"{session.out_path} --seats V1,V2"
-        )
         top = card.index("PASS against the tolerances:")
         assert card[top + 4 + len(screen.judged.figures)].split()[0] == "F"
+        assert "outlier screening: 0 of 80 poses excluded" in card
         card = "\n".join(card)
         assert "bar" not in card
-        assert " mm" in card and " deg" in card  # parameter changes carry their units
+        assert " um" in card and " mdeg" in card  # parameter changes carry their units
+        assert pilot.app.status == 0
         stages = str(screen.query_one(IdentifyStages).render())
         assert stages == "[x] identifiability, least squares, validation, refit on all poses"
         first = session.out_path.read_bytes()
         await pilot.press("r")  # again: the file exists now, so it asks
         question = await screen_of(pilot, OverwriteQuestion)
-        assert f"{session.out_path} exists" in str(question.query_one("Static").render())
+        said = str(question.query_one("Static").render())
+        assert f"{session.out_path} exists" in said and "new result PASSES" in said
         await pilot.press("n")
-        await until(pilot, lambda: "not written" in banner.detail, "kept")
-        assert session.out_path.read_bytes() == first and "w" in footer_keys(pilot.app)
-        await pilot.press("w")
+        await until(pilot, lambda: "attempt recorded" in banner.detail, "kept")
+        assert session.out_path.read_bytes() == first
+        assert "recorded as calibration 2, parameter file not written" in str(
+            screen.query_one("#card").render()
+        )
+        await pilot.press("r")
         await screen_of(pilot, OverwriteQuestion)
         await pilot.press("y")
         await until(pilot, lambda: "previous kept as params.toml.bak" in banner.detail, "y")
     assert (tmp_path / "params.toml.bak").read_bytes() == first
     assert read_parameter_file(session.out_path).identification["pose_count"] == 80
-    # r again identified the same poses: recorded as a re-identification, the same data hash
-    first_record, again = api.history()
-    assert (first_record.session, again.session) == ("new", "reidentified")
-    assert first_record.data_sha256 == again.data_sha256
+    # r again identified the same poses: recorded as a re-identification, the same data hash;
+    # the attempt whose file was kept is recorded too, and says so
+    first_record, kept, again = api.history()
+    assert (first_record.session, kept.session, again.session) == ("new",) + ("reidentified",) * 2
+    assert first_record.data_sha256 == again.data_sha256 == kept.data_sha256
+    assert kept.figures["parameter_file_written"] is False and kept.files["parameter_file"] is None
+    assert again.figures["parameter_file_written"] is True
+
+
+async def test_a_failed_result_keeps_a_passing_file_by_default_and_exits_1(tmp_path, profile):
+    settings = captured_journal(tmp_path / "session.json", profile, 40, seats=("A", "B"))
+    session = make_session(tmp_path, profile, None, capture=settings)
+    app = ArmcalApp(session)
+    async with app.run_test(size=SIZES[0]) as pilot:
+        banner = (await run_identification(pilot)).query_one(Banner)
+        await until(pilot, lambda: banner.detail == "wrote params.toml", "the passing file")
+    passing = session.out_path.read_bytes()
+    tight = dataclasses.replace(session, tolerances=Tolerances(1e-6, 1e-6))
+    app = ArmcalApp(tight)
+    async with app.run_test(size=SIZES[0]) as pilot:
+        screen = await run_identification(pilot)
+        question = await screen_of(pilot, OverwriteQuestion)
+        said = str(question.query_one("Static").render())
+        assert "is not known to have failed" in said
+        assert "The new result FAILED its tolerances (held-out largest deviation" in said
+        assert "do not load it into the controller" in said
+        await pilot.press("enter")  # Enter keeps the passing file; only y writes over it
+        banner = screen.query_one(Banner)
+        await until(pilot, lambda: "attempt recorded" in banner.detail, "kept")
+        card = str(screen.query_one("#card").render()).splitlines()
+        head = next(line for line in card if line.startswith("FAIL - "))
+        assert head.endswith("over tolerance: do not load it into the controller")
+        assert "next: capture more poses, more seats or a bar (c), and calibrate again" in card
+        await pilot.press("q")
+    assert app.return_code == 1
+    assert session.out_path.read_bytes() == passing
+    _, failed = api.history()
+    assert failed.passed is False and failed.figures["parameter_file_written"] is False
+    assert failed.figures["figures_um"]["largest_deviation_um"] > 0.001
+
+
+@pytest.mark.parametrize(("how", "status"), [("ctrl+c", 130), ("q", 130), ("hup", 129)])
+async def test_ctrl_c_q_after_its_question_and_a_hang_up_save_the_journal(
+    tmp_path, profile, seats, how, status
+):
+    settings = CaptureSettings(seats=("A", "B"), poses_per_seat=3, hold_s=0.1)
+    async with puppet_capture(tmp_path, profile, settings, seats, SIZES[0]) as (
+        pilot,
+        screen,
+        puppet,
+    ):
+        bars = screen.query_one(SeatBars)
+        await until(pilot, lambda: "enter" in footer_keys(pilot.app), "seat A prompt")
+        await pilot.press("enter")
+        puppet.angles = seats["A"][1]
+        await until(pilot, lambda: bars.counts.get("A") == 1, "a pose captured")
+        if how == "q":
+            await pilot.press("q")
+            question = await screen_of(pilot, QuitQuestion)
+            said = str(question.query_one("Static").render())
+            assert "session.json keeps its 1 pose: run the same armcal tui command again" in said
+            await pilot.press("q")
+        elif how == "ctrl+c":  # a key in the terminal's raw mode: no Textual pop-up
+            await pilot.press("ctrl+c")
+        else:
+            os.kill(os.getpid(), signal.SIGHUP)
+        await until(pilot, lambda: pilot.app.return_code is not None, "the app ends")
+    assert pilot.app.return_code == status
+    assert len(read_journal(tmp_path / "session.json").poses) >= 1  # it went on under the question
 
 
 async def test_reidentify_identifies_the_finished_session_and_captures_nothing(tmp_path, profile):
@@ -267,13 +339,18 @@ async def test_reidentify_identifies_the_finished_session_and_captures_nothing(t
     before = (tmp_path / "session.json").read_bytes()
     session = make_session(tmp_path, profile, None, capture=settings, reidentify=True)
     async with ArmcalApp(session).run_test(size=SIZES[0]) as pilot:
+        live = await screen_of(pilot, LiveScreen)
+        said = live.query_one(Banner).action
+        assert said == "RE-IDENTIFY - press i to identify the 80 captured poses"
+        assert live.reader is None  # no encoders read: nothing to capture
         await pilot.press("c")
         capture = await screen_of(pilot, CaptureScreen)
         banner = capture.query_one(Banner)
         await until(pilot, lambda: banner.action.startswith("NOTHING TO CAPTURE"), "said")
-        assert "--reidentify" in banner.action and capture.runner is None
+        assert banner.action.endswith("press i to identify the 80 captured poses")
+        assert capture.runner is None
         banner = (await run_identification(pilot)).query_one(Banner)
-        await until(pilot, lambda: banner.detail == f"wrote {session.out_path}", "written")
+        await until(pilot, lambda: banner.detail == "wrote params.toml", "written")
     (record,) = api.history()
     assert record.session == "reidentified"
     assert record.data_sha256 == read_journal(tmp_path / "session.json").pose_data().digest()

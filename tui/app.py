@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import asyncio
+import signal
 from pathlib import Path
 from typing import ClassVar
 
@@ -11,8 +13,16 @@ from textual.binding import Binding, BindingType
 from armcal.base import exit_status
 from armcal.base.errors import NoAnswerError
 from armcal.tui.calibrate import CalibrateScreen
-from armcal.tui.screens import CaptureScreen, LiveScreen
+from armcal.tui.screens import CaptureScreen, LiveScreen, QuitQuestion
 from armcal.tui.session import EncoderOwner, Session
+
+#: The signals that end the app as the command line's Ctrl-C does (the journal saved), and the
+#: exit status of each (armcal.base.exit_status): a closed terminal (SIGHUP) is the commonest.
+ENDING_SIGNALS = {
+    signal.SIGINT: exit_status.INTERRUPTED,
+    signal.SIGHUP: exit_status.HUNG_UP,
+    signal.SIGTERM: exit_status.TERMINATED,
+}
 
 
 class ArmcalApp(App[None]):
@@ -40,6 +50,9 @@ class ArmcalApp(App[None]):
         self.encoders = EncoderOwner()
         #: Why the app ended on its own: the hardware never answered (the command's exit 3).
         self.no_answer: NoAnswerError | None = None
+        #: The exit status of the latest finished job (a calibration's verdict, ...): what ``q``
+        #: leaves with.
+        self.status = exit_status.DONE
 
     def never_answered(self, err: NoAnswerError) -> None:
         """End the app: the encoders never answered (``armcal tui`` then exits 3 with the
@@ -48,7 +61,41 @@ class ArmcalApp(App[None]):
         self.exit(return_code=exit_status.NO_HARDWARE)
 
     def on_mount(self) -> None:
+        loop = asyncio.get_running_loop()
+        for sig, status in ENDING_SIGNALS.items():
+            loop.add_signal_handler(sig, self.interrupt, status)
         self.push_screen("live")
+
+    def on_unmount(self) -> None:
+        loop = asyncio.get_running_loop()
+        for sig in ENDING_SIGNALS:
+            loop.remove_signal_handler(sig)
+
+    def interrupt(self, status: int = exit_status.INTERRUPTED) -> None:
+        """End now as a signal ends a command: the workers are cancelled (the capture's runner
+        saves the journal and closes the encoders) and ``armcal tui`` exits ``status``."""
+        self.exit(return_code=status)
+
+    def action_help_quit(self) -> None:
+        """Ctrl-C, a key in the terminal's raw mode: the command line's Ctrl-C (exit 130), not
+        Textual's "press ctrl+q" notice."""
+        self.interrupt()
+
+    async def action_quit(self) -> None:
+        """``q``: mid-capture, ask once (the journal is kept, the capture resumes on the next
+        run; exit 130); else leave with the status of the latest finished job."""
+        capture = next((s for s in self.screen_stack if isinstance(s, CaptureScreen)), None)
+        if capture is None or not capture.capturing():
+            self.exit(return_code=self.status)
+            return
+        if isinstance(self.screen, QuitQuestion):
+            return
+
+        def answered(yes: bool | None) -> None:
+            if yes:
+                self.interrupt()
+
+        self.push_screen(QuitQuestion(capture.resume_text()), answered)
 
     def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
         """The key of the screen already shown is not offered."""

@@ -4,6 +4,7 @@ the pictures and the detail. Writing over an existing parameter file asks first.
 
 from __future__ import annotations
 
+import shlex
 import time
 from typing import ClassVar
 
@@ -14,13 +15,15 @@ from textual.containers import Container, Vertical, VerticalScroll
 from textual.content import Content
 from textual.message import Message
 from textual.screen import ModalScreen
+from textual.timer import Timer
 from textual.widgets import Footer, Static
 from textual.worker import Worker, get_current_worker
 
 from armcal import api
 from armcal.acquisition.capture import CaptureMachine
 from armcal.acquisition.journal import Journal, read_journal
-from armcal.base.errors import ArmcalError, Cancelled
+from armcal.base import exit_status
+from armcal.base.errors import ArmcalError, Cancelled, SecondaryOutputError
 from armcal.calib.identify import Identification
 from armcal.calib.posedata import PoseData
 from armcal.tui.result import (
@@ -30,6 +33,7 @@ from armcal.tui.result import (
     histogram_lines,
     parameter_changes,
     scatter_lines,
+    verdict_head,
     where_it_went,
     written_text,
 )
@@ -43,28 +47,39 @@ IDENTIFY_REFRESH_S = 0.1
 
 
 class OverwriteQuestion(ModalScreen[bool]):
-    """Asks before a parameter file is written over: y writes (the previous is kept as .bak),
-    n or Escape keeps it."""
+    """Asks before a parameter file is written over, naming the new result's verdict: y writes
+    (the previous is kept as .bak); n, Enter or Escape keep it. Either way the attempt is
+    reported and recorded."""
 
     BINDINGS: ClassVar[list[BindingType]] = [
         Binding("y", "answer(True)", "Write over it"),
         Binding("n", "answer(False)", "Keep it"),
+        Binding("enter", "answer(False)", "Keep it", show=False),
         Binding("escape", "answer(False)", "Keep it", show=False),
     ]
 
-    def __init__(self, path: str) -> None:
+    def __init__(self, path: str, verdict: api.Verdict, old_passes: bool) -> None:
         super().__init__()
-        self.path = path
+        self.path, self.verdict, self.old_passes = path, verdict, old_passes
+
+    def text(self) -> str:
+        old = " and is not known to have failed" if self.old_passes else ""
+        if self.verdict.passed:
+            new = "The new result PASSES its tolerances."
+        else:
+            new = (
+                f"The new result FAILED its tolerances ({self.verdict.reason}): do not load it "
+                "into the controller."
+            )
+        return (
+            f"{self.path} exists{old}.\n{new}\nWrite the new parameters over it? The previous "
+            f"file is kept as {self.path}.bak. Either way this attempt is reported and "
+            "recorded.\n\ny: write over it    n, Enter or Esc: keep it"
+        )
 
     def compose(self) -> ComposeResult:
         with Vertical(id="question"):
-            yield Static(
-                Content(
-                    f"{self.path} exists.\nWrite the new parameters over it? The previous "
-                    f"file is kept as {self.path}.bak.\n\n"
-                    "y: write over it    n: keep it (w writes later)"
-                )
-            )
+            yield Static(Content(self.text()))
         yield Footer()
 
     def action_answer(self, answer: bool) -> None:
@@ -78,7 +93,6 @@ class CalibrateScreen(ArmScreen):
     BINDINGS: ClassVar[list[BindingType]] = [
         Binding("r", "identify", "Run identification"),
         Binding("x", "cancel", "Cancel"),
-        Binding("w", "write", "Write parameters"),
     ]
 
     class Step(Message):
@@ -94,6 +108,13 @@ class CalibrateScreen(ArmScreen):
             super().__init__()
             self.result, self.data = result, data
 
+    class Written(Message):
+        """The report worker's end: what was written, or why not and the exit status."""
+
+        def __init__(self, finished: api.Finished | None, error: str = "", status: int = 0) -> None:
+            super().__init__()
+            self.finished, self.error, self.status = finished, error, status
+
     def __init__(self) -> None:
         super().__init__()
         self.worker: Worker[None] | None = None
@@ -103,10 +124,13 @@ class CalibrateScreen(ArmScreen):
         self.card: list[Content] = []
         #: The verdict on the latest identification (None before one).
         self.judged: api.Verdict | None = None
-        #: The latest identification, until written (or declined).
+        #: The latest identification.
         self.result: Identification | None = None
         self.data: PoseData | None = None
-        self.written = False
+        #: The report worker (the parameter file, the report, the record) while it runs.
+        self.writer: Worker[None] | None = None
+        self.writing_since_s = 0.0
+        self.ticker: Timer | None = None
         self.ready = False
         #: Data hashes of the poses already recorded from here: identified again, a record of
         #: them says ``reidentified``.
@@ -147,18 +171,20 @@ class CalibrateScreen(ArmScreen):
 
     # --- keys -------------------------------------------------------------------------------
 
+    def busy(self) -> bool:
+        """An identification or the report worker runs."""
+        return any(w is not None and w.is_running for w in (self.worker, self.writer))
+
     def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
         running = self.worker is not None and self.worker.is_running
         if action == "identify":
-            return not running and self.ready
+            return not self.busy() and self.ready
         if action == "cancel":
             return running
-        if action == "write":
-            return not running and self.result is not None and not self.written
         return True
 
     def action_identify(self) -> None:
-        if self.worker is not None and self.worker.is_running:
+        if self.busy():
             return
         data = self._complete_data()
         if data is None:
@@ -175,7 +201,7 @@ class CalibrateScreen(ArmScreen):
         stages.stages = tuple(stage.label(settings.algorithm) for stage in self.stages)
         stages.current, stages.finished, stages.best_f_mm = 0, False, None
         stages.iterations = settings.swarm.iterations
-        self.result, self.written = None, False
+        self.result = None
         for part in ("#card", "#figures", "#detail"):
             self.query_one(part, Static).update("")
         self.say("Identifying - x cancels", "running", "")
@@ -184,21 +210,33 @@ class CalibrateScreen(ArmScreen):
         if self.worker is not None and self.worker.is_running:
             self.worker.cancel()
 
-    def action_write(self) -> None:
-        """Write the result, asking first when it would replace a file."""
+    def decide(self) -> None:
+        """Write the result, asking first when it would replace a file; whatever the answer,
+        the attempt is reported and recorded (a kept file: the record says it was not
+        written)."""
         out = self.session.out_path
         if not out.exists():
-            self._write()
+            self.write(write_parameters=True)
             return
+        assert self.judged is not None
+        outputs = api.Outputs(out, db=self.session.db, record=self.session.record)
+        question = OverwriteQuestion(str(out), self.judged, api.passing_file(out, outputs))
+        self.query_one(Banner).detail = f"{out} exists: write over it? (y/n)"
+        self.app.push_screen(question, lambda yes: self.write(write_parameters=bool(yes)))
 
-        def answered(yes: bool | None) -> None:
-            if yes:
-                self._write()
-            else:
-                self.show_written(f"{out} not written (kept as it was); w writes it", written=False)
+    def write(self, *, write_parameters: bool) -> None:
+        """Write in a worker (the report takes seconds), a progress line in the banner."""
+        self.writing_since_s = time.monotonic()
+        self.writer = self.run_finish(write_parameters)
+        self._say_writing()
+        self.ticker = self.set_interval(1.0, self._say_writing)
+        self.refresh_bindings()
 
-        self.show_written(f"{out} exists: write over it? (y/n)", written=False)
-        self.app.push_screen(OverwriteQuestion(str(out)), answered)
+    def _say_writing(self) -> None:
+        spent = time.monotonic() - self.writing_since_s
+        self.query_one(
+            Banner
+        ).detail = f"writing the report (report.pdf, report.html) and the record... {spent:.0f} s"
 
     # --- the worker and its messages --------------------------------------------------------
 
@@ -257,22 +295,26 @@ class CalibrateScreen(ArmScreen):
             self.refresh_bindings()
             return
         self.show_result(message.result, message.data)
-        self.action_write()
+        self.decide()
 
     def show_result(self, result: Identification, data: PoseData) -> None:
         """The card first (verdict, before/after, changes), then the pictures and detail."""
-        self.result, self.data, self.written = result, data, False
+        self.result, self.data = result, data
         stages = self.query_one(IdentifyStages)
         stages.finished, stages.best_f_mm = True, result.after["train"].objective_mm
         judged = self.judged = api.judge(result, self.session.tolerances)
+        total = len(result.screening.kept) + len(result.screening.excluded)
         card = [
-            Content(f"{judged.word} against the tolerances:"),
+            Content(verdict_head(judged)),
             *(Content(f"  {'ok' if f.passed else 'FAILED'} {f.text()}") for f in judged.figures),
             Content(""),
             *(Content(line) for line in comparison_table(result)),
             Content(""),
             Content(result.accuracy.headline()),
-            *(Content(line) for line in result.screening.notes()[:1]),
+            Content(
+                f"outlier screening: {len(result.screening.excluded)} of {total} poses excluded"
+            ),
+            *(Content(line) for line in result.screening.notes()[1:]),
             Content(""),
             Content("parameter changes (identified - nominal, ±1 sigma):"),
             *(
@@ -291,43 +333,70 @@ class CalibrateScreen(ArmScreen):
         self.say(judged.line(), "done" if judged.passed else "fail", "")
         self.refresh_bindings()
 
-    def _write(self) -> None:
+    @work(thread=True, exclusive=True, exit_on_error=False, name="report")
+    def run_finish(self, write_parameters: bool) -> None:
+        """The parameter file (unless kept), the report and the record, as calibrate's."""
         assert self.result is not None and self.data is not None
         session = self.session
         journal = read_journal(session.journal_path)
         again = session.reidentify or self.result.data_sha256 in self.recorded
-        finished = api.finish(  # the parameter file, the report and the record, as calibrate's
-            self.result,
-            self.data,
-            session.profile,
-            api.Outputs(
-                session.out_path,
-                db=session.db,
-                record=session.record,
-                simulated=session.source.truth is not None,
-            ),
-            lengths=session.lengths,
-            journal_path=session.journal_path,
-            encoder_serials=journal.encoder_serials(),
-            session=api.session_of(journal, reidentified=again),
-            verdict=self.judged,
+        outputs = api.Outputs(  # the technician was asked: a failing result may be written
+            session.out_path,
+            db=session.db,
+            record=session.record,
+            simulated=session.source.truth is not None,
+            write_failed=True,
         )
+        try:
+            finished = api.finish(
+                self.result,
+                self.data,
+                session.profile,
+                outputs,
+                lengths=session.lengths,
+                journal_path=session.journal_path,
+                encoder_serials=journal.encoder_serials(),
+                session=api.session_of(journal, reidentified=again),
+                verdict=self.judged,
+                write_parameters=write_parameters,
+            )
+        except SecondaryOutputError as err:
+            self.post_message(self.Written(None, str(err), exit_status.SECONDARY_OUTPUT_FAILED))
+            return
+        except ArmcalError as err:
+            self.post_message(self.Written(None, str(err), exit_status.BAD_INPUT))
+            return
         self.recorded.add(self.result.data_sha256)
-        self.show_written(written_text(session.out_path, finished.parameter_backup), written=True)
-        went = [Content(line) for line in where_it_went(finished, self.next_command())]
+        self.post_message(self.Written(finished))
+
+    def on_calibrate_screen_written(self, message: Written) -> None:
+        if self.ticker is not None:
+            self.ticker.stop()
+        finished = message.finished
+        if finished is None:
+            self.armcal.status = message.status
+            self.say("NOT WRITTEN - why below; r tries again", "fail", message.error)
+            self.refresh_bindings()
+            return
+        passed = finished.judged is not None and finished.judged.passed
+        self.armcal.status = exit_status.DONE if passed else exit_status.CALIBRATION_FAILED
+        self.show_written(finished)
+
+    def show_written(self, finished: api.Finished) -> None:
+        """Where everything went, on top of the card."""
+        self.query_one(Banner).detail = written_text(finished)
+        went = [Content(line) for line in where_it_went(finished, self.next_command(finished))]
         self.query_one("#card", Static).update(Content("\n").join([*went, Content(""), *self.card]))
-
-    def next_command(self) -> str:
-        """What to run next: the verification at seats the fit did not use."""
-        session = self.session
-        source = "--simulate" if session.source.truth is not None else "(the same source options)"
-        return f"armcal verify {source} --params {session.out_path} --seats V1,V2"
-
-    def show_written(self, text: str, *, written: bool) -> None:
-        """Say whether the result was written (else ``w`` is offered)."""
-        self.written = written
-        self.query_one(Banner).detail = text
         self.refresh_bindings()
+
+    def next_command(self, finished: api.Finished) -> str:
+        """What to run next: a failed result is calibrated again; a passing one verified at
+        seats the fit did not use, with the same encoders and records database (recorded
+        linked to this calibration) and the verification's seats and bars, in full."""
+        if finished.judged is not None and not finished.judged.passed:
+            return "capture more poses, more seats or a bar (c), and calibrate again"
+        params = finished.parameter_file or finished.kept or self.session.out_path
+        return shlex.join(["armcal", "verify", *self.session.verify_argv, "--params", str(params)])
 
     def worker_failed(self, text: str) -> None:
         self.say("CANNOT CALIBRATE - why below; c captures more poses, r tries again", "fail", text)

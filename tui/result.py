@@ -9,11 +9,10 @@ data (each pose's tip deviation from its seat's mean). The verdict is the API's
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
-from armcal.api import Finished
+from armcal.api import Finished, Verdict
 from armcal.calib.identify import Evaluation, Identification
 from armcal.calib.objective import deviations
 from armcal.calib.parameters import IS_ANGLE, NAMES
@@ -22,18 +21,44 @@ from armcal.tui.plots import block_histogram, braille_scatter, framed, nice_ceil
 from armcal.tui.units import scale, um
 
 
-def written_text(out_path: Path, backup: Path | None) -> str:
+def verdict_head(verdict: Verdict) -> str:
+    """The card's first line: a pass, or what failed and that it must not be loaded."""
+    if verdict.passed:
+        return "PASS against the tolerances:"
+    failed = ", ".join(f.name for f in verdict.figures if not f.passed)
+    return f"FAIL - {failed} over tolerance: do not load it into the controller"
+
+
+def written_text(finished: Finished) -> str:
+    """The banner's word once written: the file written, or the one kept."""
+    if finished.parameter_file is None:
+        return f"kept {finished.kept.name if finished.kept else 'the file'}; attempt recorded"
+    backup = finished.parameter_backup
     kept = f" (previous kept as {backup.name})" if backup is not None else ""
-    return f"wrote {out_path}{kept}"
+    if finished.kept is not None:
+        kept = f" ({finished.kept.name} kept as it was)"
+    return f"wrote {finished.parameter_file.name}{kept}"
 
 
 def where_it_went(finished: Finished, next_command: str) -> list[str]:
-    """The result card's first lines once written: the parameter file and its backup, the
-    report folder, the record, and what to run next."""
-    lines = [f"parameter file {finished.parameter_file}"]
+    """The result card's first lines once written: the parameter file and its backup, or the
+    one kept, the report folder, the record, and what to run next."""
+    lines = []
+    if finished.parameter_file is not None:
+        lines.append(f"parameter file {finished.parameter_file}")
     if finished.parameter_backup is not None:
         lines.append(f"  previous kept as {finished.parameter_backup}")
-    return [*lines, *finished.lines(), f"next: {next_command}"]
+    if finished.kept is not None:
+        lines.append(f"kept {finished.kept} as it was")
+    if finished.report_files:
+        lines.append(f"report folder {finished.report_files[-1].parent}")
+        lines.append("  report.pdf (also report.html, report.json)")
+    if finished.record_id is not None:
+        written = "" if finished.parameter_file is not None else ", parameter file not written"
+        lines.append(f"recorded as {finished.kind} {finished.record_id}{written}")
+    if finished.change is not None:
+        lines.append(finished.change.message())
+    return [*lines, f"next: {next_command}"]
 
 
 def _rows(ev: Evaluation) -> dict[str, float]:
@@ -64,17 +89,30 @@ def comparison_table(result: Identification) -> list[str]:
     return lines
 
 
+def two_figures(value: float) -> str:
+    """``value`` with two significant figures, never in exponent form (0.41, 12, 1300)."""
+    if value == 0 or not np.isfinite(value):
+        return f"{value:.0f}" if np.isfinite(value) else str(value)
+    decimals = max(0, 1 - int(np.floor(np.log10(abs(value)))))
+    return f"{round(value, decimals):.{decimals}f}"
+
+
 def parameter_changes(result: Identification, nominal: np.ndarray, width: int = 80) -> list[str]:
-    """Identified minus nominal of each free parameter, with its 1-sigma and unit, as many to
-    a line as fit in ``width`` columns."""
+    """Identified minus nominal of each free parameter in um or mdeg, with its 1-sigma to two
+    significant figures (the change to the same digits), as many to a line as fit in
+    ``width`` columns."""
     cells = []
     for name in result.free:
         i = NAMES.index(name)
-        unit, digits = ("deg", 4) if IS_ANGLE[i] else ("mm", 3)
-        change = result.parameters[i] - nominal[i]
+        unit = "mdeg" if IS_ANGLE[i] else "um"
+        change = 1000.0 * (result.parameters[i] - nominal[i])
         std = result.precision.std.get(name)
-        spread = f" ±{std:.{digits}f}" if std is not None else ""
-        cells.append(f"{name} {change:+.{digits}f}{spread} {unit}")
+        if std is None:
+            cells.append(f"{name} {change:+.1f} {unit}")
+            continue
+        spread = two_figures(1000.0 * std)
+        decimals = len(spread.partition(".")[2])
+        cells.append(f"{name} {change:+.{decimals}f} ±{spread} {unit}")
     cell = max((len(c) for c in cells), default=0) + 2
     per_line = max(1, width // cell)
     return [

@@ -28,6 +28,7 @@ from textual.worker import Worker, WorkerState, get_current_worker
 
 from armcal.acquisition.capture import CaptureEvent, CaptureState, EventKind, Progress
 from armcal.acquisition.guidance import DEFAULT_SWING_DEG, Update, joint_coverage_deg
+from armcal.acquisition.journal import read_journal
 from armcal.acquisition.runner import AcquisitionRunner, RunResult
 from armcal.api import Acquisition
 from armcal.base.errors import ArmcalError, NoAnswerError
@@ -37,6 +38,7 @@ from armcal.drivers.errors import DriverError
 from armcal.tui.banner import capture_banner, live_banner
 from armcal.tui.faults import Incidents, incident_lines
 from armcal.tui.session import LiveReader, LiveReading, Session, new_acquisition
+from armcal.tui.units import plural
 from armcal.tui.widgets import (
     NO_STATUS,
     Banner,
@@ -68,13 +70,46 @@ class FaultLog(ModalScreen[None]):
         self.messages = tuple(messages)
 
     def compose(self) -> ComposeResult:
-        count = f"{len(self.messages)} fault messages, newest last"
+        count = f"{plural(len(self.messages), 'fault message')}, newest last"
         with VerticalScroll(id="fault-log"):
             yield Static(Content("\n".join([count, "", *self.messages])))
         yield Footer()
 
     def on_mount(self) -> None:
         self.query_one("#fault-log").scroll_end(animate=False)
+
+
+def identify_word(session: Session) -> str:
+    """``--reidentify``'s instruction: the finished journal's poses are identified again."""
+    try:
+        poses = len(read_journal(session.journal_path).poses)
+    except ArmcalError:
+        return "press i to identify the captured poses"
+    return f"press i to identify the {plural(poses, 'captured pose')}"
+
+
+class QuitQuestion(ModalScreen[bool]):
+    """Asked once when ``q`` comes mid-capture: y or q stops and quits (the journal kept, exit
+    130), n or Escape goes on capturing."""
+
+    BINDINGS: ClassVar[list[BindingType]] = [
+        Binding("y", "answer(True)", "Stop and quit"),
+        Binding("q", "answer(True)", "Stop and quit", show=False),
+        Binding("n", "answer(False)", "Go on"),
+        Binding("escape", "answer(False)", "Go on", show=False),
+    ]
+
+    def __init__(self, text: str) -> None:
+        super().__init__()
+        self.text = text
+
+    def compose(self) -> ComposeResult:
+        with Vertical(id="question"):
+            yield Static(Content(self.text))
+        yield Footer()
+
+    def action_answer(self, answer: bool) -> None:
+        self.dismiss(answer)
 
 
 class ArmScreen(Screen[None]):
@@ -162,9 +197,14 @@ class LiveScreen(ArmScreen):
         self.reader: Worker[None] | None = None
 
     def on_mount(self) -> None:
+        if self.session.reidentify:
+            self.say(f"RE-IDENTIFY - {identify_word(self.session)}", "step", "")
+            return
         self.say(*live_banner(NO_STATUS, None))
 
     def on_screen_resume(self) -> None:
+        if self.session.reidentify:  # --reidentify: nothing is read or captured
+            return
         if self.reader is None or not self.reader.is_running:  # not back from a dialog
             self.start()
 
@@ -357,9 +397,9 @@ class CaptureScreen(ArmScreen):
         """Start the runner (a method, so a test can show fixed progress instead)."""
         if self.session.reidentify:
             self.say(
-                "NOTHING TO CAPTURE - --reidentify identifies the finished session again: press i",
+                f"NOTHING TO CAPTURE - {identify_word(self.session)}",
                 "step",
-                f"journal {self.session.journal_path}",
+                f"--reidentify: journal {self.session.journal_path}",
             )
             return
         feed = _CaptureFeed(self)
@@ -379,6 +419,21 @@ class CaptureScreen(ArmScreen):
             self.runner.stop()
         self.runner = None
         self.refresh_bindings()
+
+    def capturing(self) -> bool:
+        """A capture is under way (quitting stops it)."""
+        return self.runner is not None and (
+            self.progress is None or self.progress.state is not CaptureState.DONE
+        )
+
+    def resume_text(self) -> str:
+        """What quitting mid-capture keeps, and how to go on (the quit question)."""
+        poses = 0 if self.progress is None else sum(self.progress.counts.values())
+        return (
+            f"Stop the capture and quit?\nThe journal {self.session.journal_path} keeps its "
+            f"{plural(poses, 'pose')}: run the same armcal tui command again and the capture "
+            "resumes where it stopped.\n\ny or q: stop and quit (exit 130)    n or Esc: go on"
+        )
 
     # --- keys -------------------------------------------------------------------------------
 
@@ -520,7 +575,9 @@ class CaptureScreen(ArmScreen):
             self.say("DONE - every seat has its poses; press i to calibrate", "done")
         else:
             self.say("STOPPED - the journal keeps its poses; press l, then c to go on", "step")
-        self.query_one(Banner).detail = f"{result.poses} poses, {result.faults} faults"
+        self.query_one(
+            Banner
+        ).detail = f"{plural(result.poses, 'pose')}, {plural(result.faults, 'fault')}"
         angles = self.query_one(JointAngles)
         angles.angles_deg, angles.status, angles.stale = None, NO_STATUS, False  # closed
         self.refresh_bindings()

@@ -56,6 +56,9 @@ class Session:
     record: bool = True
     #: ``--reidentify``: the journal is a finished session, identified again (nothing captured).
     reidentify: bool = False
+    #: ``armcal verify``'s options after this calibration but ``--params`` (the same encoders
+    #: and records database, the verification's seats and bars): the card's next command.
+    verify_argv: tuple[str, ...] = ("--seats", "V1,V2")
 
     @property
     def source_name(self) -> str:

@@ -18,3 +18,8 @@ def scale(value_um: float) -> str:
 def length(value_um: float) -> str:
     """A distance with its unit: um below a millimetre, else mm ("420.6 mm")."""
     return f"{um(value_um)} um" if abs(value_um) < 1000 else f"{value_um / 1000:.1f} mm"
+
+
+def plural(count: int, noun: str) -> str:
+    """``1 pose``, ``2 poses``, ``0 faults``."""
+    return f"{count} {noun}{'' if count == 1 else 's'}"

@@ -30,9 +30,11 @@ from armcal.api.finish import (
     Finished,
     Outputs,
     check_outputs,
+    failed_beside,
     finish,
     finish_verification,
     parameter_file,
+    passing_file,
 )
 from armcal.api.identification import Stage, identify, stages
 from armcal.api.jobs import (
@@ -92,6 +94,7 @@ __all__ = [
     "compare",
     "default_journal",
     "default_verify_journal",
+    "failed_beside",
     "finish",
     "finish_verification",
     "hardware_source",
@@ -101,6 +104,7 @@ __all__ = [
     "limit_blas_threads",
     "load_profile",
     "parameter_file",
+    "passing_file",
     "session_of",
     "simulated_source",
     "solve",

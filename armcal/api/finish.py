@@ -78,6 +78,9 @@ class Outputs:
     temperature_c: float | None = None
     references: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     simulated: bool = False
+    #: A failing result may replace a passing parameter file (``--write-failed``); else it is
+    #: written beside it (:func:`failed_beside`).
+    write_failed: bool = False
 
     def report_link(self, kind: str) -> Path | None:
         """The link to the latest report (None: ``report_dir`` given, or no parameter file)."""
@@ -103,10 +106,17 @@ class Finished:
     kind: str = "calibration"
     #: A calibration's pass or fail (:func:`armcal.api.verdict.judge`); None for a verification.
     judged: Verdict | None = None
+    #: The parameter file that was kept, when the result was not written over it (a failing
+    #: result beside a passing file, or the technician kept it).
+    kept: Path | None = None
 
     def lines(self) -> list[str]:
-        """The report, the record and any change of the arm, for a summary."""
+        """Any parameter file kept, the report, the record and any change of the arm, for a
+        summary."""
         lines = []
+        if self.kept is not None:
+            written = "" if self.parameter_file is None else f"; wrote {self.parameter_file}"
+            lines.append(f"kept {self.kept} as it was{written}")
         if self.report_files:
             lines.append(f"report {self.report_files[-1]}")
         if self.record_id is not None:
@@ -123,7 +133,27 @@ class Finished:
             "report": [str(p) for p in self.report_files],
             "record": self.record_id,
             "change": None if self.change is None else self.change.to_dict(),
+            "kept": None if self.kept is None else str(self.kept),
         }
+
+
+def failed_beside(path: str | Path) -> Path:
+    """Where a failing result goes when it must not replace ``path``: ``params.failed.toml``."""
+    path = Path(path)
+    return path.with_name(f"{path.stem}.failed{path.suffix}")
+
+
+def passing_file(path: str | Path, outputs: Outputs) -> bool:
+    """``path`` is a parameter file not known to have failed: its calibration's record passed,
+    or no record of it is found (an unknown file is kept, as a passing one would be)."""
+    sha = _sha256(path)
+    if sha is None:
+        return False
+    if not outputs.record:
+        return True
+    with Records(outputs.db, create=False) as records:
+        found = records.calibration_of(sha)
+    return found is None or found.passed is not False
 
 
 def check_outputs(outputs: Outputs) -> tuple[Outputs, str | None]:
@@ -358,6 +388,7 @@ def finish(
     emitter: Emitter | None = None,
     session: str | None = None,
     verdict: Verdict | None = None,
+    write_parameters: bool = True,
 ) -> Finished:
     """Write the parameter file, compare with the arm's previous calibration, write the report
     and record the calibration; a ``result`` event says what was written and found, and the
@@ -366,15 +397,24 @@ def finish(
     ``data`` is what was given to :func:`identify`; the report and the record keep the poses
     the fit used (``result.screening``: outliers excluded, and named in the report).
     ``session`` says how the poses came (``new``, ``resumed``, ``reidentified``; None: a file).
-    The parameter file is written whether the verdict is a pass or a fail: the report, the
-    record and the exit status say which.
+    A passing result is written over the parameter file (the previous kept as ``.bak``). A
+    failing one is too unless the file there passes (:func:`passing_file`) and not
+    ``outputs.write_failed``: then it goes beside it (:func:`failed_beside`). With
+    ``write_parameters`` False (the technician kept the file) no parameter file is written; the
+    attempt is reported and recorded all the same, and the record says which
+    (``figures.parameter_file_written``, ``files.parameter_file``).
     """
     verdict = verdict or judge(result, Tolerances.of(profile))
     from armcal.report.content import calibration_report, calibration_verdict
 
     emitter = emitter or Emitter(None, "finish")
     used = data.subset(result.screening.kept)  # the poses the fit kept (outliers excluded)
-    out = None if outputs.parameter_file is None else Path(outputs.parameter_file).absolute()
+    named = None if outputs.parameter_file is None else Path(outputs.parameter_file).absolute()
+    out, kept = named, None
+    if named is not None and not write_parameters:
+        out, kept = None, named
+    elif named is not None and not (verdict.passed or outputs.write_failed):
+        out, kept = (failed_beside(named), named) if passing_file(named, outputs) else (out, None)
     serials = None if encoder_serials is None else tuple(encoder_serials)
     now = utc_now()
     record = Record(
@@ -390,7 +430,7 @@ def finish(
         encoder_serials=serials,
         operator=outputs.operator,
         journal_sha256=_sha256(journal_path),
-        figures=_figures(result) | verdict.to_dict(),
+        figures=_figures(result) | verdict.to_dict() | {"parameter_file_written": out is not None},
         files={"parameter_file": _absolute(out), "journal": _absolute(journal_path)},
         passed=verdict.passed,
         tol_point_mm=verdict.tolerances.point_mm,
@@ -425,7 +465,7 @@ def finish(
     doc["length_standards"] = _length_standards(certified, outputs.references)
     written, record_id, backup = _commit(doc, record, outputs, parameter)
     done = Finished(
-        doc["header"]["verdict"], out, written, record_id, change, backup, judged=verdict
+        doc["header"]["verdict"], out, written, record_id, change, backup, judged=verdict, kept=kept
     )
     emitter.emit(
         "result",

@@ -10,6 +10,7 @@
      one (the report link, the record) failed after it; the message says which
 141  stdout closed by its reader (``--events json | head -1``): the job stopped quietly, as a
      SIGPIPE would stop it; the journal keeps what was captured
+129  hung up (SIGHUP: the terminal closed; armcal tui); the journal keeps what was captured
 130  interrupted by Ctrl-C (SIGINT); the journal keeps what was captured
 143  terminated by SIGTERM; the journal keeps what was captured
 """
@@ -22,6 +23,7 @@ CALIBRATION_FAILED = 1
 BAD_INPUT = 2
 NO_HARDWARE = 3
 SECONDARY_OUTPUT_FAILED = 4
+HUNG_UP = 129
 INTERRUPTED = 130
 STDOUT_CLOSED = 141
 TERMINATED = 143

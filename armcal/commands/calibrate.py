@@ -38,6 +38,7 @@ from armcal.commands.common import (
 from armcal.commands.output_options import (
     add_events_option,
     add_output_options,
+    add_write_failed_option,
     job_emitter,
     outputs_from,
     report_stream,
@@ -58,6 +59,7 @@ def register(parser: argparse.ArgumentParser) -> None:
         "--poses-out", type=file_path, metavar="poses.csv", help="also write the pose file"
     )
     add_reidentify_option(parser)
+    add_write_failed_option(parser)
     add_output_options(parser)
     add_events_option(parser)
     parser.set_defaults(func=run, files=files)

@@ -39,6 +39,15 @@ def add_output_options(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def add_write_failed_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--write-failed",
+        action="store_true",
+        help="a result that fails its tolerances replaces a passing parameter file (default: "
+        "it is written beside it, as params.failed.toml, and the passing one is kept)",
+    )
+
+
 def add_events_option(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--events",
@@ -62,6 +71,7 @@ def outputs_from(args: argparse.Namespace, parameter_file: str | None) -> Output
             temperature_c=getattr(args, "temperature", None),
             references=references_from(getattr(args, "config", None)),
             simulated=bool(getattr(args, "simulate", False)),
+            write_failed=bool(getattr(args, "write_failed", False)),
         )
     )
     if warning:

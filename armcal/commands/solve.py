@@ -25,7 +25,12 @@ from armcal.commands.common import (
     seed_type,
     tolerances_from,
 )
-from armcal.commands.output_options import add_output_options, job_emitter, outputs_from
+from armcal.commands.output_options import (
+    add_output_options,
+    add_write_failed_option,
+    job_emitter,
+    outputs_from,
+)
 from armcal.events import Emitter
 
 
@@ -38,6 +43,7 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--out", type=file_path, metavar="params.toml", help="parameter file to write"
     )
+    add_write_failed_option(parser)
     add_output_options(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.set_defaults(func=run, files=files)
@@ -150,17 +156,20 @@ def summary(
         pairs = ", ".join(f"{a}~{b} ({r:+.2f})" for a, b, r in result.precision.correlated[:6])
         lines.append(f"strongly correlated: {pairs}")
     lines += [f"note: {n}" for n in result.notes]
-    if out:
-        lines.append(f"wrote {out}")
+    written = out if finished is None else finished.parameter_file
+    if written and (finished is None or finished.kept is None):
+        lines.append(f"wrote {written}")
     if finished is not None:
         lines += finished.lines()
     lines.append(verdict.line())
-    if not verdict.passed and out:
+    if not verdict.passed and written:
         kept = ""
         if finished is not None and finished.parameter_backup is not None:
             kept = f"; the previous file is {finished.parameter_backup}"
+        if finished is not None and finished.kept is not None:
+            kept = f"; the passing {finished.kept} is kept, --write-failed writes over it"
         lines.append(
-            f"{out} is written but failed its tolerances: do not load it into the controller "
+            f"{written} is written but failed its tolerances: do not load it into the controller "
             f"(capture more poses, more seats or a bar, and calibrate again{kept})"
         )
     return "\n".join(lines)

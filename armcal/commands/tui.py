@@ -10,12 +10,14 @@ journal (default next to ``--out``) is shared, so either can continue the other'
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 import numpy as np
 
 from armcal import api
-from armcal.base.errors import ConfigError, NoAnswerError
+from armcal.base import exit_status
+from armcal.base.errors import ConfigError
 from armcal.base.outputs import CommandFiles
 from armcal.calib.paramfile import read_parameter_file
 from armcal.calib.profile import ArmProfile
@@ -31,12 +33,21 @@ from armcal.commands.common import (
     add_tolerance_options,
     file_path,
     lengths_dict,
+    parse_length,
     profile_from,
     tolerances_from,
 )
 from armcal.commands.output_options import outputs_from
 from armcal.commands.solve import add_identify_options, identify_options
+from armcal.records import locate
 from armcal.tui.session import Session
+
+#: The statuses of an app ended by a signal or by ``q`` mid-capture: the journal is kept.
+INTERRUPTED = {
+    exit_status.INTERRUPTED: "interrupted",
+    exit_status.HUNG_UP: "hung up (SIGHUP)",
+    exit_status.TERMINATED: "terminated (SIGTERM)",
+}
 
 
 def register(parser: argparse.ArgumentParser) -> None:
@@ -65,6 +76,21 @@ def register(parser: argparse.ArgumentParser) -> None:
         metavar="params.toml",
         help="parameter file the identify screen writes (default params.toml)",
     )
+    parser.add_argument(
+        "--verify-seats",
+        default="V1,V2",
+        metavar="V1,V2",
+        help="seats of the verification the result card offers, ones the fit did not use "
+        "(default V1,V2)",
+    )
+    parser.add_argument(
+        "--verify-length",
+        metavar="V1-V2=MM",
+        action="append",
+        default=[],
+        type=parse_length,
+        help="a bar of the verification (with --simulate: placed so); repeatable",
+    )
     parser.set_defaults(func=run, files=files)
 
 
@@ -83,12 +109,54 @@ def display_parameters(args: argparse.Namespace, profile: ArmProfile) -> np.ndar
     return found.parameters
 
 
+def source_argv(args: argparse.Namespace) -> list[str]:
+    """The options that name this run's encoders (and profile), as another command takes them."""
+    argv = [] if args.profile is None else ["--profile", str(args.profile)]
+    if args.simulate:
+        argv.append("--simulate")
+        if args.transport:
+            argv += ["--transport", args.transport]
+        return [*argv, "--sim-seed", str(args.sim_seed)]
+    if args.config:
+        return [*argv, "--config", str(args.config)]
+    argv += ["--transport", args.transport]
+    named = {"--interface": args.interface, "--channel": args.channel, "--port": args.port}
+    if args.transport == "serial":
+        named |= {"--baudrate": args.baudrate, "--parity": args.parity}
+    named["--counts-per-rev"] = args.counts_per_rev
+    return argv + [x for k, v in named.items() if v is not None for x in (k, str(v))]
+
+
+def verify_argv(args: argparse.Namespace) -> tuple[str, ...]:
+    """``armcal verify``'s options for the result card's next command (all but ``--params``):
+    the same encoders, the records database the calibration went to (so the verification is
+    recorded linked to it), the tolerances, the verification's seats and bars."""
+    seats = [s.strip() for s in args.verify_seats.split(",") if s.strip()]
+    bars = lengths_dict(args.verify_length)
+    for a, b in bars:
+        missing = [s for s in (a, b) if s not in seats]
+        if missing:
+            raise ConfigError(
+                f"--verify-length {a}-{b} names seat {missing[0]}, which --verify-seats "
+                f"{','.join(seats)} does not have"
+            )
+    # the database by name, the default one too (a PostgreSQL URL without its password)
+    argv = [*source_argv(args), "--db", str(locate(args.db)), "--seats", ",".join(seats)]
+    argv += [x for (a, b), mm in bars.items() for x in ("--length", f"{a}-{b}={mm:g}")]
+    if args.tol_point_mm is not None:
+        argv += ["--tol-point-mm", f"{args.tol_point_mm:g}"]
+    if args.tol_length_mm is not None:
+        argv += ["--tol-length-mm", f"{args.tol_length_mm:g}"]
+    return tuple(argv)
+
+
 def run(args: argparse.Namespace) -> int:
     profile = profile_from(args)
     lengths, identify_settings = identify_options(args)
     settings = capture_settings(args)
     api.check_capture_plan(settings, identify_settings)
     display = display_parameters(args, profile)
+    verify = verify_argv(args)
     journal_path = Path(args.journal or api.default_journal(args.out))
     # before the screen opens: a --db that cannot be written refused, the default warned of
     outputs = outputs_from(args, args.out)
@@ -113,16 +181,22 @@ def run(args: argparse.Namespace) -> int:
             db=args.db,
             record=outputs.record,
             reidentify=args.reidentify,
+            verify_argv=verify,
         )
-        no_answer = launch(session)
-    if no_answer is not None:  # exit 3, said as every command says it
-        raise no_answer
-    return 0
+        status = launch(session) or exit_status.DONE
+    if status in INTERRUPTED:
+        print(
+            f"armcal tui: {INTERRUPTED[status]}; the journal {journal_path} keeps the poses: "
+            "run the same command again to resume",
+            file=sys.stderr,
+        )
+    return status
 
 
-def launch(session: Session) -> NoAnswerError | None:
-    """Run the app until the technician quits, or the hardware never answered: then its
-    error (tests replace this)."""
+def launch(session: Session) -> int:
+    """Run the app until the technician quits; its exit status (the command line's). The
+    hardware that never answered raises its :class:`NoAnswerError` (exit 3, said as every
+    command says it). Tests replace this."""
     from multiprocessing import resource_tracker
 
     from armcal.tui.app import ArmcalApp
@@ -132,4 +206,6 @@ def launch(session: Session) -> NoAnswerError | None:
     resource_tracker.ensure_running()
     app = ArmcalApp(session)
     app.run()
-    return app.no_answer
+    if app.no_answer is not None:
+        raise app.no_answer
+    return app.return_code or exit_status.DONE

@@ -330,22 +330,33 @@ def _plot(plot: Plot) -> str:
     )
 
 
+def title_of(doc: Mapping[str, Any]) -> str:
+    """``Calibration certificate``, or ``Failed calibration report`` for a calibration that
+    failed its tolerances (its verdict leads with the API's ``FAIL - ...``): a failed
+    calibration certifies nothing."""
+    kind = doc["kind"]
+    if kind == "calibration" and doc["header"]["verdict"].startswith("FAIL"):
+        return "Failed calibration report"
+    return f"{kind.capitalize()} certificate"
+
+
 def render(doc: Mapping[str, Any], plots: Sequence[Plot]) -> str:
     """The certificate: identity, verdict and decision rule, length standard, figures,
     uncertainty statement, signature lines, then the plots."""
     kind = doc["kind"]
     h = doc["header"]
     rule = DECISION_RULE if kind == "verification" else CALIBRATION_RULE
+    title = title_of(doc)
     parts = [
         "<!DOCTYPE html><html><head><meta charset='utf-8'>",
-        f"<title>armcal {_e(kind)} certificate {_e(h.get('certificate') or '')}: {_e(h['arm'])}"
+        f"<title>armcal {_e(title.lower())} {_e(h.get('certificate') or '')}: {_e(h['arm'])}"
         "</title>",
         f"<style>{_STYLE}{_page_css(doc)}</style></head><body>",
     ]
     if h.get("simulated"):
         parts.append('<p class="simulated">SIMULATED: not a measurement of a real arm</p>')
     parts += [
-        f"<h1>{_e(kind.capitalize())} certificate</h1>",
+        f"<h1>{_e(title)}</h1>",
         _identity(doc),
         f'<p class="verdict">{_e(h["verdict"])}</p>',
         f"<p><b>Decision rule.</b> {_e(rule)}</p>",
