@@ -57,6 +57,7 @@ COMMANDS = {
         "armcal.commands.verify",
         "verify a parameter file at seats the fit did not use (pass/fail)",
     ),
+    "export": ("armcal.commands.export", "write a journal's captured poses as a pose file (CSV)"),
     "history": (
         "armcal.commands.history",
         "list recorded calibrations; --compare A B: what changed between two",

@@ -114,12 +114,13 @@ def _reading(path, line: int, name: str, row: list[str], index: int) -> float:
 
 
 def format_poses(data: PoseData) -> str:
-    """The pose file text of ``data`` (readings written with 9 decimals: below a micro-degree)."""
+    """The pose file text of ``data``: each reading in the shortest form that reads back as the
+    same double, so the file's poses have the ``data_sha256`` of the poses written."""
     out = io.StringIO()
     writer = csv.writer(out, lineterminator="\n")
     writer.writerow([*THETA_COLUMNS, SEAT_COLUMN])
     for reading, seat in zip(data.readings_deg, data.seats, strict=True):
-        writer.writerow([f"{v:.9f}" for v in reading] + [seat])
+        writer.writerow([repr(float(v)) for v in reading] + [seat])
     return out.getvalue()
 
 

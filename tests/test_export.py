@@ -1,0 +1,42 @@
+"""``armcal export``: a journal's poses as a pose file that ``armcal solve`` identifies to the
+calibration's record: the same ``data_sha256`` and the same parameters."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+from tui_helpers import captured_journal
+
+from armcal import api
+from armcal.acquisition.journal import read_journal
+from armcal.calib.identify import IdentifySettings
+from armcal.calib.paramfile import read_parameter_file
+from armcal.cli import main
+
+
+def test_solve_on_the_export_reports_the_records_data_hash_and_parameters(
+    tmp_path, profile, capsys
+):
+    journal_path = tmp_path / "session.json"
+    captured_journal(journal_path, profile, 30, seats=("A", "B"))
+    data = read_journal(journal_path).pose_data()
+    result = api.identify(data, profile, settings=IdentifySettings(algorithm="lm"))
+    api.finish(result, data, profile, api.Outputs(tmp_path / "params.toml"))
+    (record,) = api.history()
+    poses = tmp_path / "poses.csv"
+    assert main(["export", str(journal_path), "--out", str(poses)]) == 0
+    assert (
+        f"wrote 60 poses to {poses} (data_sha256 {record.data_sha256})" in capsys.readouterr().out
+    )
+    out = tmp_path / "again.toml"
+    assert main(["solve", str(poses), "--algo", "lm", "--out", str(out), "--json"]) == 0
+    solved = json.loads(capsys.readouterr().out)
+    assert solved["data_sha256"] == record.data_sha256
+    np.testing.assert_allclose(read_parameter_file(out).parameters, record.parameters, atol=1e-9)
+
+
+def test_export_of_a_missing_journal_is_refused(tmp_path, capsys):
+    assert main(["export", str(tmp_path / "none.json"), "--out", str(tmp_path / "p.csv")]) == 2
+    assert "none.json" in capsys.readouterr().err
+    assert not (tmp_path / "p.csv").exists()
