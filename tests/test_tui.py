@@ -34,10 +34,13 @@ from armcal.api import Tolerances
 from armcal.calib.identify import IdentifySettings
 from armcal.calib.paramfile import read_parameter_file
 from armcal.calib.swarm import SwarmSettings
+from armcal.sim_fixtures.arm import NO_NOISE, simulate_capture
 from armcal.sim_fixtures.can_encoders import SimCanEncoders
 from armcal.tui.app import ArmcalApp
 from armcal.tui.calibrate import CalibrateScreen, OverwriteQuestion
 from armcal.tui.screens import CaptureScreen, CaptureView, FaultLog, LiveScreen, QuitQuestion
+from armcal.tui.session import VerifyPlan
+from armcal.tui.verify import VerifyScreen
 from armcal.tui.widgets import (
     Banner,
     Coverage,
@@ -528,3 +531,41 @@ async def test_the_banner_follows_the_probe_and_a_warning_stays_until_one_of_its
 def screen_view(screen: CaptureScreen) -> CaptureView:
     """The capture screen's latest snapshot as a view with no events."""
     return CaptureView(screen.progress, (), (), {})
+
+
+async def test_the_card_verifies_on_the_same_screen_as_armcal_verify_judges(tmp_path, profile):
+    settings = captured_journal(tmp_path / "session.json", profile, 40, seats=("A", "B"))
+    truth = simulate_capture(profile, seats=["V1", "V2"], n_per_seat=5, seed=4, noise=NO_NOISE)
+    poses = {s: truth.data.readings_deg[truth.data.seats == s] for s in ("V1", "V2")}
+    plan = VerifyPlan(CaptureSettings(seats=("V1", "V2"), poses_per_seat=5, hold_s=0.1))
+    puppet = PuppetSource()
+    puppet.angles = poses["V1"][0]
+    session = make_session(tmp_path, profile, None, capture=settings, opener=puppet)
+    session = dataclasses.replace(session, verification=plan)
+    app = ArmcalApp(session)
+    async with app.run_test(size=SIZES[0]) as pilot:
+        screen = await run_identification(pilot)
+        await until(pilot, lambda: "v" in footer_keys(pilot.app), "v offered")
+        card = str(screen.query_one("#card").render())
+        assert "next: press v to verify here (seats V1,V2, 5 poses each; no bar)" in card
+        await pilot.press("v")
+        verify = await screen_of(pilot, VerifyScreen)
+        banner, bars = verify.query_one(Banner), verify.query_one(SeatBars)
+        for seat in ("V1", "V2"):
+            await until(pilot, lambda: "enter" in footer_keys(pilot.app), f"{seat} prompt")
+            assert banner.action.endswith(f"put the probe in seat {seat}, then press Enter")
+            await pilot.press("enter")
+            for k, pose in enumerate(poses[seat]):
+                puppet.angles = pose
+                await until(pilot, lambda k=k, s=seat: bars.counts.get(s, 0) > k, "captured")
+        await until(pilot, lambda: banner.action.startswith("VERIFICATION "), "judged")
+        said = banner.action
+        await pilot.press("q")
+    calibration, verification = api.history()
+    assert verification.kind == "verification"
+    assert verification.verified_record == calibration.id  # linked to its calibration
+    # armcal verify's verdict on the same poses
+    captured = read_journal(tmp_path / "params.verify.json").pose_data()
+    again = api.verify(session.out_path, profile, poses=captured)
+    assert said.startswith("VERIFICATION PASSED" if again.passed else "VERIFICATION FAILED")
+    assert app.return_code == (0 if again.passed else 1)

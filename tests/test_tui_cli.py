@@ -133,3 +133,34 @@ def test_the_records_database_is_checked_before_the_screen_opens(tmp_path, monke
     (warning,) = capsys.readouterr().err.splitlines()
     assert warning.startswith(f"armcal: not recorded: records database {blocked}/armcal/")
     assert warning.endswith("; pass --db")
+
+
+def test_the_cards_verify_command_is_complete(tmp_path, monkeypatch, capsys):
+    seen = launched(monkeypatch)
+    db = tmp_path / "r.sqlite"
+    argv = ["tui", "--transport", "can", "--interface", "virtual", "--channel", "bench"]
+    argv += ["--journal", str(tmp_path / "j.json"), "--db", str(db), "--tol-point-mm", "0.03"]
+    assert cli.main([*argv, "--verify-seats", "V1,V2", "--verify-length", "V1-V2=300"]) == 0
+    session = seen["session"]
+    assert session.verify_argv == (
+        "--transport", "can", "--interface", "virtual", "--channel", "bench",
+        "--db", str(db), "--seats", "V1,V2", "--length", "V1-V2=300", "--tol-point-mm", "0.03",
+    )  # fmt: skip
+    assert session.verification.capture.seats == ("V1", "V2")
+    assert [(r.label(), r.length_mm) for r in session.verification.lengths] == [("V1-V2", 300.0)]
+    assert cli.main([*argv, "--verify-length", "V1-V3=300"]) == 2
+    assert "--verify-length V1-V3 names seat V3" in capsys.readouterr().err
+    assert cli.main([*argv, "--seats", "A,V1", "--verify-seats", "V1,V2"]) == 2
+    assert "verify at seats the fit did not use" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(("status", "said"), [(130, "interrupted"), (129, "hung up (SIGHUP)")])
+def test_the_apps_status_is_the_commands(tmp_path, monkeypatch, capsys, status, said):
+    monkeypatch.setattr(tui_command, "launch", lambda session: status)
+    journal = tmp_path / "j.json"
+    argv = ["tui", "--transport", "can", "--journal", str(journal)]
+    assert cli.main(argv) == status
+    err = capsys.readouterr().err
+    assert f"armcal tui: {said}; the journal {journal} keeps the poses" in err
+    monkeypatch.setattr(tui_command, "launch", lambda session: 1)  # a failed calibration
+    assert cli.main(argv) == 1

@@ -15,6 +15,7 @@ from armcal.base.errors import NoAnswerError
 from armcal.tui.calibrate import CalibrateScreen
 from armcal.tui.screens import CaptureScreen, LiveScreen, QuitQuestion
 from armcal.tui.session import EncoderOwner, Session
+from armcal.tui.verify import VerifyScreen
 
 #: The signals that end the app as the command line's Ctrl-C does (the journal saved), and the
 #: exit status of each (armcal.base.exit_status): a closed terminal (SIGHUP) is the commonest.
@@ -35,7 +36,12 @@ class ArmcalApp(App[None]):
     ENABLE_COMMAND_PALETTE = False
     #: A ``-huge`` screen puts the result card and its pictures side by side (armcal.tcss).
     HORIZONTAL_BREAKPOINTS = [(0, "-normal"), (160, "-huge")]  # noqa: RUF012 - Textual's
-    SCREENS: ClassVar = {"live": LiveScreen, "capture": CaptureScreen, "calibrate": CalibrateScreen}
+    SCREENS: ClassVar = {
+        "live": LiveScreen,
+        "capture": CaptureScreen,
+        "calibrate": CalibrateScreen,
+        "verify": VerifyScreen,  # offered by the result card (v), not by a key of its own
+    }
     BINDINGS: ClassVar[list[BindingType]] = [
         Binding("l", "switch_screen('live')", "Live"),
         Binding("c", "switch_screen('capture')", "Capture"),
@@ -85,17 +91,21 @@ class ArmcalApp(App[None]):
         """``q``: mid-capture, ask once (the journal is kept, the capture resumes on the next
         run; exit 130); else leave with the status of the latest finished job."""
         capture = next((s for s in self.screen_stack if isinstance(s, CaptureScreen)), None)
+        verify = next((s for s in self.screen_stack if isinstance(s, VerifyScreen)), None)
+        if verify is not None and verify.runner is not None:
+            self.push_screen(QuitQuestion(verify.resume_text()), self._quit_answered)
+            return
         if capture is None or not capture.capturing():
             self.exit(return_code=self.status)
             return
         if isinstance(self.screen, QuitQuestion):
             return
 
-        def answered(yes: bool | None) -> None:
-            if yes:
-                self.interrupt()
+        self.push_screen(QuitQuestion(capture.resume_text()), self._quit_answered)
 
-        self.push_screen(QuitQuestion(capture.resume_text()), answered)
+    def _quit_answered(self, yes: bool | None) -> None:
+        if yes:
+            self.interrupt()
 
     def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
         """The key of the screen already shown is not offered."""

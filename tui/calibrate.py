@@ -93,6 +93,7 @@ class CalibrateScreen(ArmScreen):
     BINDINGS: ClassVar[list[BindingType]] = [
         Binding("r", "identify", "Run identification"),
         Binding("x", "cancel", "Cancel"),
+        Binding("v", "verify", "Verify"),
     ]
 
     class Step(Message):
@@ -127,6 +128,8 @@ class CalibrateScreen(ArmScreen):
         #: The latest identification.
         self.result: Identification | None = None
         self.data: PoseData | None = None
+        #: What the latest result's report worker wrote (None: not yet).
+        self.finished: api.Finished | None = None
         #: The report worker (the parameter file, the report, the record) while it runs.
         self.writer: Worker[None] | None = None
         self.writing_since_s = 0.0
@@ -181,7 +184,24 @@ class CalibrateScreen(ArmScreen):
             return not self.busy() and self.ready
         if action == "cancel":
             return running
+        if action == "verify":
+            return not self.busy() and self.verifiable()
         return True
+
+    def verifiable(self) -> bool:
+        """The latest result passed and its parameter file is written: it can be verified."""
+        done = self.finished
+        return (
+            done is not None
+            and done.parameter_file is not None
+            and done.judged is not None
+            and done.judged.passed
+        )
+
+    def action_verify(self) -> None:
+        """``v``: ``armcal verify``'s check of the file just written, on the same screen."""
+        if self.verifiable():
+            self.app.switch_screen("verify")
 
     def action_identify(self) -> None:
         if self.busy():
@@ -201,7 +221,7 @@ class CalibrateScreen(ArmScreen):
         stages.stages = tuple(stage.label(settings.algorithm) for stage in self.stages)
         stages.current, stages.finished, stages.best_f_mm = 0, False, None
         stages.iterations = settings.swarm.iterations
-        self.result = None
+        self.result = self.finished = None
         for part in ("#card", "#figures", "#detail"):
             self.query_one(part, Static).update("")
         self.say("Identifying - x cancels", "running", "")
@@ -380,6 +400,7 @@ class CalibrateScreen(ArmScreen):
             return
         passed = finished.judged is not None and finished.judged.passed
         self.armcal.status = exit_status.DONE if passed else exit_status.CALIBRATION_FAILED
+        self.finished = finished
         self.show_written(finished)
 
     def show_written(self, finished: api.Finished) -> None:
@@ -396,7 +417,12 @@ class CalibrateScreen(ArmScreen):
         if finished.judged is not None and not finished.judged.passed:
             return "capture more poses, more seats or a bar (c), and calibrate again"
         params = finished.parameter_file or finished.kept or self.session.out_path
-        return shlex.join(["armcal", "verify", *self.session.verify_argv, "--params", str(params)])
+        command = shlex.join(
+            ["armcal", "verify", *self.session.verify_argv, "--params", str(params)]
+        )
+        if finished.parameter_file is None:  # kept the old file: the card verifies no file
+            return command
+        return f"press v to verify here ({self.session.verification.text()}), or: {command}"
 
     def worker_failed(self, text: str) -> None:
         self.say("CANNOT CALIBRATE - why below; c captures more poses, r tries again", "fail", text)

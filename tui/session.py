@@ -32,6 +32,22 @@ from armcal.events import Emitter
 
 
 @dataclass(frozen=True)
+class VerifyPlan:
+    """A verification's seats (ones the fit did not use) and bars: ``--verify-seats``,
+    ``--verify-length``."""
+
+    capture: CaptureSettings
+    lengths: tuple[LengthReference, ...] = ()
+
+    def text(self) -> str:
+        bars = ", ".join(f"bar {r.label()} = {r.length_mm:g} mm" for r in self.lengths)
+        seats = ",".join(self.capture.seats)
+        return f"seats {seats}, {self.capture.poses_per_seat} poses each" + (
+            f"; {bars}" if bars else "; no bar"
+        )
+
+
+@dataclass(frozen=True)
 class Session:
     """Everything the screens need; built by ``armcal tui`` from its options."""
 
@@ -59,6 +75,10 @@ class Session:
     #: ``armcal verify``'s options after this calibration but ``--params`` (the same encoders
     #: and records database, the verification's seats and bars): the card's next command.
     verify_argv: tuple[str, ...] = ("--seats", "V1,V2")
+    #: The verification the result card offers (``v``): its seats and bars.
+    verification: VerifyPlan = field(
+        default_factory=lambda: VerifyPlan(CaptureSettings(seats=("V1", "V2"), poses_per_seat=10))
+    )
 
     @property
     def source_name(self) -> str:

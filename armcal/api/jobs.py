@@ -265,6 +265,7 @@ def verify(
     outputs: Outputs | None = None,
     emitter: Emitter | None = None,
     controls: Callable[[AcquisitionRunner], None] | None = None,
+    listeners: Sequence[ProgressCallback] = (),
     cancel: threading.Event | None = None,
     new_session: bool = False,
 ) -> Verified:
@@ -275,6 +276,7 @@ def verify(
     seat is warned of. Judged against ``tolerances`` (default :meth:`Tolerances.of` the
     profile); the outcome is reported and recorded (``outputs``, default: the report next to
     ``params``). A finished verification journal is refused unless ``new_session``.
+    ``controls`` and ``listeners`` as :func:`calibrate`'s (a screen's keys and progress).
 
     :raises ConfigError: another arm's parameter file, a plan that cannot be judged, a source
         and poses both or neither, the very poses the parameters were fitted from.
@@ -304,6 +306,7 @@ def verify(
             emitter=emitter,
             display_params=parameter_file.parameters,
             controls=controls,
+            listeners=listeners,
             cancel=cancel,
             new_session=new_session,
         )

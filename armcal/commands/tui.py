@@ -10,17 +10,20 @@ journal (default next to ``--out``) is shared, so either can continue the other'
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 
 import numpy as np
 
 from armcal import api
+from armcal.acquisition.capture import CaptureSettings
 from armcal.base import exit_status
 from armcal.base.errors import ConfigError
 from armcal.base.outputs import CommandFiles
 from armcal.calib.paramfile import read_parameter_file
 from armcal.calib.profile import ArmProfile
+from armcal.calib.residuals import LengthReference
 from armcal.commands.acquire import (
     acquire_inputs,
     add_acquire_options,
@@ -40,7 +43,7 @@ from armcal.commands.common import (
 from armcal.commands.output_options import outputs_from
 from armcal.commands.solve import add_identify_options, identify_options
 from armcal.records import locate
-from armcal.tui.session import Session
+from armcal.tui.session import Session, VerifyPlan
 
 #: The statuses of an app ended by a signal or by ``q`` mid-capture: the journal is kept.
 INTERRUPTED = {
@@ -127,11 +130,20 @@ def source_argv(args: argparse.Namespace) -> list[str]:
     return argv + [x for k, v in named.items() if v is not None for x in (k, str(v))]
 
 
-def verify_argv(args: argparse.Namespace) -> tuple[str, ...]:
-    """``armcal verify``'s options for the result card's next command (all but ``--params``):
-    the same encoders, the records database the calibration went to (so the verification is
-    recorded linked to it), the tolerances, the verification's seats and bars."""
-    seats = [s.strip() for s in args.verify_seats.split(",") if s.strip()]
+def verify_plan(args: argparse.Namespace, capture: CaptureSettings) -> VerifyPlan:
+    """The verification the result card offers: ``--verify-seats`` (10 poses each, as
+    ``armcal verify``), ``--verify-length`` bars between them.
+
+    :raises ConfigError: a bar naming a seat that is not a verification seat, or a seat that
+        is also a calibration seat (the verification would not be independent).
+    """
+    seats = tuple(s.strip() for s in args.verify_seats.split(",") if s.strip())
+    shared = [s for s in seats if s in capture.seats]
+    if shared:
+        raise ConfigError(
+            f"--verify-seats names seat {shared[0]}, which the calibration captures "
+            f"(--seats {','.join(capture.seats)}): verify at seats the fit did not use"
+        )
     bars = lengths_dict(args.verify_length)
     for a, b in bars:
         missing = [s for s in (a, b) if s not in seats]
@@ -140,9 +152,18 @@ def verify_argv(args: argparse.Namespace) -> tuple[str, ...]:
                 f"--verify-length {a}-{b} names seat {missing[0]}, which --verify-seats "
                 f"{','.join(seats)} does not have"
             )
+    lengths = tuple(LengthReference(a, b, mm) for (a, b), mm in bars.items())
+    return VerifyPlan(dataclasses.replace(capture, seats=seats, poses_per_seat=10), lengths)
+
+
+def verify_argv(args: argparse.Namespace, plan: VerifyPlan) -> tuple[str, ...]:
+    """``armcal verify``'s options for the result card's next command (all but ``--params``):
+    the same encoders, the records database the calibration went to (so the verification is
+    recorded linked to it), the tolerances, the verification's seats and bars."""
     # the database by name, the default one too (a PostgreSQL URL without its password)
-    argv = [*source_argv(args), "--db", str(locate(args.db)), "--seats", ",".join(seats)]
-    argv += [x for (a, b), mm in bars.items() for x in ("--length", f"{a}-{b}={mm:g}")]
+    seats = ",".join(plan.capture.seats)
+    argv = [*source_argv(args), "--db", str(locate(args.db)), "--seats", seats]
+    argv += [x for ref in plan.lengths for x in ("--length", f"{ref.label()}={ref.length_mm:g}")]
     if args.tol_point_mm is not None:
         argv += ["--tol-point-mm", f"{args.tol_point_mm:g}"]
     if args.tol_length_mm is not None:
@@ -156,7 +177,7 @@ def run(args: argparse.Namespace) -> int:
     settings = capture_settings(args)
     api.check_capture_plan(settings, identify_settings)
     display = display_parameters(args, profile)
-    verify = verify_argv(args)
+    plan = verify_plan(args, settings)
     journal_path = Path(args.journal or api.default_journal(args.out))
     # before the screen opens: a --db that cannot be written refused, the default warned of
     outputs = outputs_from(args, args.out)
@@ -164,9 +185,11 @@ def run(args: argparse.Namespace) -> int:
     api.check_session(
         journal_path, settings, profile, new_session=args.new_session, reidentify=args.reidentify
     )
-    # a bar length places the simulated seats; on a real arm it only enters the identification
-    placed = lengths_dict(args.length)
-    with encoder_source(args, settings, placed, profile) as source:
+    # a bar length places the simulated seats; on a real arm it only enters the identification;
+    # the simulated operator knows the verification's seats and bars too
+    placed = lengths_dict(args.length) | {(r.first, r.second): r.length_mm for r in plan.lengths}
+    served = dataclasses.replace(settings, seats=settings.seats + plan.capture.seats)
+    with encoder_source(args, served if args.simulate else settings, placed, profile) as source:
         session = Session(
             source=source,
             profile=profile,
@@ -181,7 +204,8 @@ def run(args: argparse.Namespace) -> int:
             db=args.db,
             record=outputs.record,
             reidentify=args.reidentify,
-            verify_argv=verify,
+            verify_argv=verify_argv(args, plan),
+            verification=plan,
         )
         status = launch(session) or exit_status.DONE
     if status in INTERRUPTED:
