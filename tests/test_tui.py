@@ -28,6 +28,7 @@ from tui_helpers import (
 
 from armcal import api
 from armcal.acquisition.capture import CaptureEvent, CaptureMachine, CaptureSettings, EventKind
+from armcal.acquisition.guidance import Update
 from armcal.acquisition.journal import read_journal
 from armcal.acquisition.runner import RunResult
 from armcal.api import Tolerances
@@ -92,6 +93,11 @@ async def screen_of(pilot, kind):
     )
 
 
+def silences_of_joint_4(screen) -> list:
+    """The screen's incidents of joint 4 being silent (a loaded host may add others')."""
+    return [e for e in screen.incidents.by_number.values() if e.joint == 4 and e.kind == "silent"]
+
+
 async def test_live_screen_shows_the_angles_and_a_silenced_encoder_as_stale(tmp_path, profile):
     with encoders(lambda t_s: POSE_DEG) as (sim, channel):
         app = ArmcalApp(make_session(tmp_path, profile, channel))
@@ -106,22 +112,24 @@ async def test_live_screen_shows_the_angles_and_a_silenced_encoder_as_stale(tmp_
             logged = {"f"} if screen.fault_log else set()  # a loaded host may have shown one
             assert footer_keys(app) == {"c", "i", "q"} | logged  # l is the screen shown
             faults = screen.query_one(FaultPanel)
-            # a loaded host may have shown an incident already: the silence adds exactly one
-            silent_before = faults.counts.get("silent", 0)
             sim.silence(4)
             await until(pilot, lambda: angles.status[3] == "FAULT", "joint 4 flagged")
             row = str(angles.render()).splitlines()[3]
             assert angles.stale and re.fullmatch(r"J4 +-(39\.99|40\.00)\d\d deg  FAULT stale", row)
-            assert banner.action == "FAULT - joint 4 not answering; its angle is stale"
+            # (a loaded host may interleave a read that names no joint, or another joint's
+            # short silence: the banner is the latest failed read's, the panel every incident's)
+            joint4 = "FAULT - joint 4 not answering; its angle is stale"
+            await until(pilot, lambda: banner.action == joint4, "joint 4 in the banner")
             # one incident, however many SYNCs it spans
-            assert faults.counts["silent"] == silent_before + 1
-            assert faults.lines[0] == "J4 silent, ongoing" and faults.has_class("-active")
-            assert "joint 4" in screen.fault_log[-1]
+            assert len(silences_of_joint_4(screen)) == 1
+            assert "J4 silent, ongoing" in faults.lines and faults.has_class("-active")
+            assert any("joint 4" in m for m in screen.fault_log)
             sim.silence(4, False)
             await until(pilot, lambda: not angles.stale, "fresh angles")
             await until(pilot, lambda: not faults.active, "faults cleared")
-            assert re.fullmatch(r"J4 silent \d+\.\d s, recovered", faults.lines[0])
-            assert faults.counts["silent"] == silent_before + 1
+            recovered = r"J4 silent \d+\.\d s, recovered"
+            assert any(re.fullmatch(recovered, line) for line in faults.lines)
+            assert len(silences_of_joint_4(screen)) == 1
 
 
 @pytest.mark.parametrize("size", SIZES)
@@ -233,18 +241,19 @@ async def test_result_card_verdict_and_the_overwrite_question(tmp_path, profile,
         await until(pilot, lambda: banner.detail == "wrote params.toml", "written")
         card = str(screen.query_one("#card").render()).splitlines()
         (folder,) = (tmp_path / "params.reports").glob("*-calibration")  # the record's own
-        assert card[:5] == [
+        assert card[:6] == [
             f"parameter file {session.out_path}",
             f"report folder {folder}",
             "  report.pdf (also report.html, report.json)",
             "recorded as calibration 1",
-            f"next: armcal verify --seats V1,V2 --params {session.out_path}",
+            "next: press v to verify here (seats V1,V2, 10 poses each; no bar)",
+            f"  or run: armcal verify --seats V1,V2 --params {session.out_path}",
         ]
         top = card.index("PASS against the tolerances:")
         assert card[top + 4 + len(screen.judged.figures)].split()[0] == "F"
         assert "outlier screening: 0 of 80 poses excluded" in card
+        assert not any(line.startswith("bar ") for line in card)  # no bar, no bar rows
         card = "\n".join(card)
-        assert "bar" not in card
         assert " um" in card and " mdeg" in card  # parameter changes carry their units
         assert pilot.app.status == 0
         stages = str(screen.query_one(IdentifyStages).render())
@@ -489,8 +498,17 @@ async def test_a_guided_capture_shows_the_forecast_against_the_target(tmp_path, 
             "predicted worst point 5.1, length 9.8 um (2 sigma, 96 poses); target 8 um\n"
             "out of reach"
         )
+        one_seat = dataclasses.replace(
+            guided_view(machine, events, reached=False, notice="out of reach"),
+            forecast=Update(40, {"A": 40}, None, 0.04, "too few poses in seat B"),
+        )
+        screen.show_update(one_seat)  # seat B has poses the forecast waits for: no estimate
+        assert str(forecast.render()).splitlines()[1:] == [
+            "forecast waits for 12 poses in A (5 so far)",  # why the figures have not moved
+            "poses needed: not estimated until every seat has poses (B has none)",
+        ]
         screen.show_update(guided_view(machine, [], reached=True))  # back within reach
-        assert str(forecast.render()).endswith("(2 sigma, 96 poses); REACHED")
+        assert str(forecast.render()).endswith("(2 sigma, 96 poses); < 8 um REACHED")
         screen.on_capture_screen_ended(CaptureScreen.Ended(RunResult(True, False, 96, 0, 0, 0)))
         banner = screen.query_one(Banner)
         assert banner.action == "TARGET 8 um REACHED - the capture is done; press i to calibrate"

@@ -5,10 +5,14 @@ from __future__ import annotations
 
 import numpy as np
 
+from armcal.acquisition.capture import CapturedPose, CaptureState, Progress, Stillness
 from armcal.drivers.base import FaultEvent
 from armcal.tui.faults import Incidents, counts_text, describe, incident_lines
 from armcal.tui.plots import block_histogram, braille_scatter, nice_ceiling
-from armcal.tui.units import length, um
+from armcal.tui.result import two_figures
+from armcal.tui.screens import this_run_pace
+from armcal.tui.units import length, plural, um
+from armcal.tui.widgets import deciding
 
 
 def test_braille_scatter_puts_each_point_in_its_dot():
@@ -62,3 +66,40 @@ def test_incidents_in_words_one_per_incident():
     assert back.message == "bus back after 3.1 s (it was can0 gone (No such device); check ...)"
     assert counts_text({}) == "faults: none"
     assert counts_text({"silent": 1}) == "faults: 1 incident (silent 1)"
+
+
+def test_a_reached_target_shows_the_digits_that_decide_it():
+    assert deciding(7.97, 8.0) == "7.97"  # not "8.0", which reads as missing the target
+    assert deciding(7.4, 8.0) == "7.4" and deciding(8.04, 8.0) == "8.04"
+    assert deciding(7.9996, 8.0) == "7.9996"
+
+
+def test_uncertainties_have_two_significant_figures():
+    assert [two_figures(v) for v in (0.41, 0.0123, 12.34, 1340.0)] == [
+        "0.41",
+        "0.012",
+        "12",
+        "1340",
+    ]
+
+
+def test_plurals():
+    assert [plural(n, "pose") for n in (0, 1, 2)] == ["0 poses", "1 pose", "2 poses"]
+
+
+def test_host_timing_is_told_only_while_capturing():
+    host = FaultEvent(1.0, "host-timing", "late", None, None, incident=1, end_s=1.01)
+    assert incident_lines([host]) == ["host timing: 1 pose dropped"]
+    assert incident_lines([host], capturing=False) == []
+
+
+def test_the_pace_counts_this_run_only():
+    still = Stillness(0.25, 25, (0.0,) * 6, None)
+    earlier = [CapturedPose("A", 100.0 + k, (0.0,) * 6, still) for k in range(5)]  # last run
+    now = [CapturedPose("A", 10_000.0 + 6 * k, (0.0,) * 6, still) for k in range(3)]
+    progress = Progress(CaptureState.MOVING, "A", {"A": 8}, 20, 0, 0, None, None, None, None,
+                        poses_per_min=1.0, time_left_s=720.0)  # fmt: skip
+    paced = this_run_pace(progress, [*earlier, *now], since_s=9_000.0)
+    assert paced.poses_per_min == 10.0  # 2 poses in 12 s, not the resumed journal's crawl
+    assert paced.time_left_s == 72.0  # the 12 poses left at that pace
+    assert this_run_pace(progress, earlier, since_s=9_000.0).poses_per_min is None

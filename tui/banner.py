@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from armcal.acquisition.capture import CaptureState, Progress
+from armcal.acquisition.capture import CaptureSettings, CaptureState, Progress
 from armcal.drivers.base import FaultEvent
 
 
@@ -17,9 +17,16 @@ def not_answering(fault: FaultEvent) -> str:
 
 
 def capture_banner(
-    progress: Progress, seats: Sequence[str], pause: FaultEvent | None
+    progress: Progress,
+    capture: CaptureSettings,
+    pause: FaultEvent | None,
+    asked_seat: str | None = None,
 ) -> tuple[str, str]:
-    """The capture's banner; ``pause`` is the fault that stopped the samples, if any."""
+    """The capture's banner; ``pause`` is the fault that stopped the samples, if any;
+    ``asked_seat`` the seat the latest seat prompt sent the probe to. It never names a seat
+    with the tip far from it: a tip beyond ``seat_radius_mm`` of the seat's mean, or a prompt
+    for another seat, is "move the probe to seat C"."""
+    seats = capture.seats
     if pause is not None:
         if progress.sample_s is None:
             return "PAUSED - no answer from the encoders yet; check cable and power", "paused"
@@ -32,6 +39,11 @@ def capture_banner(
     if progress.state is not CaptureState.WAIT_SEAT and probe not in (None, progress.seat):
         # the seat changed on its own (a full seat): never "seat B: ..." while the probe is in A
         return f"{step} - move the probe from seat {probe} to {seat}", "step"
+    if progress.state is not CaptureState.WAIT_SEAT and asked_seat not in (None, progress.seat):
+        return f"{step} - move the probe to seat {asked_seat}", "step"
+    off = progress.live_error_mm is not None and progress.live_error_mm > capture.seat_radius_mm
+    if progress.state in (CaptureState.MOVING, CaptureState.HOLDING) and off:
+        return f"{step} - the tip is not in {seat}: move the probe to {seat}", "step"
     actions = {
         CaptureState.WAIT_SEAT: f"put the probe in {seat}, then press Enter",
         CaptureState.MOVING: f"{seat}: swing every joint, hold still now and then",

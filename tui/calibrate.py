@@ -422,7 +422,7 @@ class CalibrateScreen(ArmScreen):
         )
         if finished.parameter_file is None:  # kept the old file: the card verifies no file
             return command
-        return f"press v to verify here ({self.session.verification.text()}), or: {command}"
+        return f"press v to verify here ({self.session.verification.text()})\n  or run: {command}"
 
     def worker_failed(self, text: str) -> None:
         self.say("CANNOT CALIBRATE - why below; c captures more poses, r tries again", "fail", text)

@@ -77,12 +77,15 @@ def describe(event: FaultEvent) -> str:
     return f"{who}{what} {lasted_s:.1f} s, recovered"
 
 
-def incident_lines(incidents: Sequence[FaultEvent], most: int = 3) -> list[str]:
-    """The latest ``most`` incidents that blame an encoder or the line (newest last), then the
-    host-timing incidents summed: each dropped a pose, and no encoder is to blame."""
+def incident_lines(
+    incidents: Sequence[FaultEvent], most: int = 3, *, capturing: bool = True
+) -> list[str]:
+    """The latest ``most`` incidents that blame an encoder or the line (newest last), then,
+    while ``capturing``, the host-timing incidents summed: each dropped a pose, and no encoder
+    is to blame (with nothing captured, no pose was dropped)."""
     host = [e for e in incidents if e.kind == HOST_TIMING]
     others = [describe(e) for e in incidents if e.kind != HOST_TIMING][-most:]
-    if host:
+    if host and capturing:
         n = len(host)
         others.append(f"host timing: {n} pose{'s' if n > 1 else ''} dropped")
     return others

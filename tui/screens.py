@@ -26,12 +26,20 @@ from textual.screen import ModalScreen, Screen
 from textual.widgets import Footer, Static
 from textual.worker import Worker, WorkerState, get_current_worker
 
-from armcal.acquisition.capture import CaptureEvent, CaptureState, EventKind, Progress
+from armcal.acquisition.capture import (
+    PACE_POSES,
+    CapturedPose,
+    CaptureEvent,
+    CaptureState,
+    EventKind,
+    Progress,
+)
 from armcal.acquisition.guidance import DEFAULT_SWING_DEG, Update, joint_coverage_deg
 from armcal.acquisition.journal import read_journal
 from armcal.acquisition.runner import AcquisitionRunner, RunResult
 from armcal.api import Acquisition
 from armcal.base.errors import ArmcalError, NoAnswerError
+from armcal.calib.identify import MIN_TRAIN_PER_SEAT
 from armcal.calib.kinematics import tip_points
 from armcal.drivers.base import FaultEvent
 from armcal.drivers.errors import DriverError
@@ -70,10 +78,19 @@ class FaultLog(ModalScreen[None]):
         self.messages = tuple(messages)
 
     def compose(self) -> ComposeResult:
-        count = f"{plural(len(self.messages), 'fault message')}, newest last"
         with VerticalScroll(id="fault-log"):
-            yield Static(Content("\n".join([count, "", *self.messages])))
+            yield Static(Content(self._text()))
         yield Footer()
+
+    def _text(self) -> str:
+        count = f"{plural(len(self.messages), 'fault message')}, newest last"
+        return "\n".join([count, "", *self.messages])
+
+    def show(self, messages: Sequence[str]) -> None:
+        """The messages now (the screen underneath goes on logging while this is open)."""
+        self.messages = tuple(messages)
+        self.query_one("#fault-log Static", Static).update(Content(self._text()))
+        self.query_one("#fault-log").scroll_end(animate=False)
 
     def on_mount(self) -> None:
         self.query_one("#fault-log").scroll_end(animate=False)
@@ -127,6 +144,8 @@ class ArmScreen(Screen[None]):
         if messages:
             had = bool(self.fault_log)
             self.fault_log = [*self.fault_log, *messages][-self.FAULT_LOG :]
+            if isinstance(self.app.screen, FaultLog):  # open: it follows the faults live
+                self.app.screen.show(self.fault_log)
             if not had:
                 self.refresh_bindings()
 
@@ -245,7 +264,8 @@ class LiveScreen(ArmScreen):
         self.query_one(RecentEvents).add([e.message for e in new])
         faults = self.query_one(FaultPanel)
         faults.counts = reading.fault_counts
-        faults.lines = tuple(incident_lines(list(self.incidents.by_number.values())))
+        incidents = list(self.incidents.by_number.values())
+        faults.lines = tuple(incident_lines(incidents, capturing=False))
         faults.active = reading.fault is not None or bool(new)
         angles = self.query_one(JointAngles)
         if reading.fault is not None:
@@ -360,6 +380,8 @@ class CaptureScreen(ArmScreen):
         self.detail_heavy = False
         #: The latest snapshot shown (None before the runner's first).
         self.progress: Progress | None = None
+        #: The seat the latest seat prompt (the guide's, the capture's) sent the probe to.
+        self.asked_seat: str | None = None
 
     def compose(self) -> ComposeResult:
         capture = self.session.capture
@@ -521,18 +543,23 @@ class CaptureScreen(ArmScreen):
                 self.detail_heavy = False
             elif event.kind in TOLD and (heavy(event) or not self.detail_heavy):
                 banner.detail, self.detail_heavy = event.message, heavy(event)
-        self.say(*capture_banner(progress, self.session.capture.seats, pause))
+        for event in view.events:
+            if event.instruction is not None and event.instruction.get("op") == "seat":
+                self.asked_seat = str(event.instruction.get("seat"))
+        if self.asked_seat == progress.seat:  # the capture is there now
+            self.asked_seat = None
+        self.say(*capture_banner(progress, self.session.capture, pause, self.asked_seat))
         bars = self.query_one(SeatBars)
         bars.seat, bars.counts = progress.seat, progress.counts
         bars.poses_per_seat = progress.poses_per_seat
         bars.poses_per_min, bars.time_left_s = progress.poses_per_min, progress.time_left_s
         error = self.query_one(SinglePointError)
-        error.seat = progress.seat
+        error.seat, error.basis = progress.seat, self.session.display_basis
         error.live_error_mm, error.seat_f_mm = progress.live_error_mm, progress.seat_f_mm
         error.duplicates = progress.duplicates
         coverage = self.query_one(Coverage)
         coverage.seat, coverage.covered_deg = progress.seat, view.coverage_deg
-        self.show_forecast(view)
+        self.show_forecast(view, progress)
         angles = self.query_one(JointAngles)
         angles.angles_deg = progress.angles_deg
         fresh = ("OK",) * 6 if progress.angles_deg is not None else NO_STATUS
@@ -545,15 +572,37 @@ class CaptureScreen(ArmScreen):
         panel.active = pause is not None or bool(new)
         self.refresh_keys()
 
-    def show_forecast(self, view: CaptureView) -> None:
-        """The guided capture's latest forecast against the target, and its notice."""
+    def show_forecast(self, view: CaptureView, progress: Progress) -> None:
+        """The guided capture's latest forecast against the target, its notice, and why it
+        has not moved while a new seat has too few poses to fit."""
         shown = self.query_one(GuidedForecast)
         update = view.forecast
         if update is not None and update.forecast is not None:
             prediction = update.forecast.prediction
             shown.poses, shown.point_um = update.poses, prediction.worst_point_um
             shown.length_um, shown.reached = prediction.worst_length_um, view.reached
-        shown.notice = view.notice or ""
+        short = {s: n for s, n in progress.counts.items() if 0 < n < MIN_TRAIN_PER_SEAT}
+        waits = update is not None and update.forecast is None and short
+        shown.waiting = (
+            "forecast waits for "
+            + ", ".join(f"{MIN_TRAIN_PER_SEAT} poses in {s} ({n} so far)" for s, n in short.items())
+            if waits
+            else ""
+        )
+        shown.notice = self.reach_notice(view)
+
+    def reach_notice(self, view: CaptureView) -> str:
+        """The guide's out-of-reach notice, once every seat of the plan is in the forecast: with
+        seats still to come its poses-needed estimate was 4.7 to 7.9 times too high
+        (bench/poses_needed.py, 5 seeds, at 60 poses in 3 of 4 seats; with every seat in, 0.92
+        to 1.03 times the poses needed)."""
+        update = view.forecast
+        if not view.notice or update is None:
+            return ""
+        missing = [s for s in self.session.capture.seats if not update.seat_counts.get(s)]
+        if missing:
+            return f"poses needed: not estimated until every seat has poses ({missing[0]} has none)"
+        return view.notice
 
     def refresh_keys(self) -> None:
         """Redraw the footer when the keys on offer change (a redraw rebuilds it: not 10
@@ -580,7 +629,26 @@ class CaptureScreen(ArmScreen):
         ).detail = f"{plural(result.poses, 'pose')}, {plural(result.faults, 'fault')}"
         angles = self.query_one(JointAngles)
         angles.angles_deg, angles.status, angles.stale = None, NO_STATUS, False  # closed
+        panel = self.query_one(FaultPanel)  # nothing captured now: no pose is being dropped
+        panel.lines = tuple(
+            incident_lines(list(self.incidents.by_number.values()), capturing=False)
+        )
         self.refresh_bindings()
+
+
+def this_run_pace(progress: Progress, poses: Sequence[CapturedPose], since_s: float) -> Progress:
+    """``progress`` with the current seat's pace over this run's poses only (a resumed
+    journal's poses of an earlier run are hours old: they would make the pace a crawl)."""
+    times = [p.timestamp_s for p in poses if p.seat == progress.seat and p.timestamp_s >= since_s]
+    times = times[-PACE_POSES:]
+    if len(times) < 2 or times[-1] <= times[0]:
+        return dataclasses.replace(progress, poses_per_min=None, time_left_s=None)
+    per_min = 60.0 * (len(times) - 1) / (times[-1] - times[0])
+    left_s = None
+    if progress.poses_per_min and progress.time_left_s is not None:
+        remaining = progress.time_left_s * progress.poses_per_min / 60.0
+        left_s = 60.0 * remaining / per_min
+    return dataclasses.replace(progress, poses_per_min=per_min, time_left_s=left_s)
 
 
 class _CaptureFeed:
@@ -608,6 +676,7 @@ class _CaptureFeed:
         seat = [p.readings_deg for p in runner.machine.poses if p.seat == progress.seat]
         coverage = tuple(joint_coverage_deg(np.array(seat))) if len(seat) >= 2 else None
         guide = None if self.acquisition is None else self.acquisition.guide
+        progress = this_run_pace(progress, runner.machine.poses, self.since_s)
         view = CaptureView(progress, tuple(events), tuple(recent), counts, coverage)
         if guide is not None:
             view = dataclasses.replace(

@@ -64,6 +64,8 @@ class Session:
     out_path: Path
     #: What the result is judged against (:func:`armcal.api.judge`).
     tolerances: Tolerances = field(default_factory=Tolerances)
+    #: Whose the display parameters are, as the screens name them ("nominal", "params.toml").
+    display_basis: str = "nominal"
     #: The guided capture's target (um, 2 sigma; None: capture to the pose counts).
     target_um: float | None = None
     #: The records database (None: ``$ARMCAL_DB``, else the user's data directory).

@@ -149,7 +149,7 @@ class VerifyScreen(ArmScreen):
     def on_verify_screen_update(self, message: Update) -> None:
         progress = self.progress = message.progress
         self.query_one(RecentEvents).add([e.message for e in message.events])
-        self.say(*capture_banner(progress, self.session.verification.capture.seats, None))
+        self.say(*capture_banner(progress, self.session.verification.capture, None))
         bars = self.query_one(SeatBars)
         bars.seat, bars.counts = progress.seat, progress.counts
         bars.poses_per_seat = progress.poses_per_seat

@@ -5,6 +5,7 @@ Text is rendered as plain ``Content``, never markup: a driver's message such as 
 
 from __future__ import annotations
 
+import textwrap
 from collections.abc import Sequence
 
 from textual.content import Content
@@ -117,13 +118,15 @@ class SinglePointError(PlainText):
     live_error_mm: reactive[float | None] = reactive(None)
     seat_f_mm: reactive[float | None] = reactive(None)
     duplicates: reactive[int] = reactive(0)
+    #: Whose parameters the tip is computed with ("nominal", "params.toml").
+    basis: reactive[str] = reactive("nominal")
 
     def text(self) -> str:
         live = "---" if self.live_error_mm is None else length(1000 * self.live_error_mm)
         f = "---" if self.seat_f_mm is None else length(1000 * self.seat_f_mm)
         return (
-            f"seat {self.seat}: tip {live} from the seat's mean, seat F {f}; "
-            f"duplicates {self.duplicates}"
+            f"seat {self.seat}: tip {live} from the seat's mean, seat F {f} "
+            f"({self.basis} parameters); duplicates {self.duplicates}"
         )
 
 
@@ -138,6 +141,8 @@ class GuidedForecast(PlainText):
     length_um: reactive[float | None] = reactive(None)
     reached: reactive[bool] = reactive(False)
     notice: reactive[str] = reactive("", layout=True)
+    #: Why the forecast has not moved: it waits for a new seat's first poses.
+    waiting: reactive[str] = reactive("", layout=True)
 
     def text(self) -> str:
         if self.target_um is None:
@@ -145,12 +150,13 @@ class GuidedForecast(PlainText):
         if self.point_um is None:
             line = f"target {self.target_um:g} um (2 sigma): forecast after the first poses"
         else:
-            figures = f"point {self.point_um:.1f}"
+            target = self.target_um
+            figures = f"point {deciding(self.point_um, target)}"
             if self.length_um is not None:
-                figures += f", length {self.length_um:.1f}"
-            state = "REACHED" if self.reached else f"target {self.target_um:g} um"
+                figures += f", length {deciding(self.length_um, target)}"
+            state = f"< {target:g} um REACHED" if self.reached else f"target {target:g} um"
             line = f"predicted worst {figures} um (2 sigma, {self.poses} poses); {state}"
-        return "\n".join([line, self.notice] if self.notice else [line])
+        return "\n".join(t for t in (line, self.waiting, self.notice) if t)
 
     def watch_target_um(self, target_um: float | None) -> None:
         self.set_class(target_um is None, "-off")
@@ -171,6 +177,16 @@ class FaultPanel(PlainText):
         self.set_class(active, "-active")
 
 
+def deciding(value_um: float, target_um: float) -> str:
+    """``value_um`` with one decimal, or as many more as show which side of the target it is
+    (7.97 against 8, never "8.0")."""
+    for digits in range(1, 5):
+        text = f"{value_um:.{digits}f}"
+        if (float(text) < target_um) == (value_um < target_um) and float(text) != target_um:
+            return text
+    return f"{value_um:.4f}"
+
+
 def bar(done: int, total: int, width: int) -> str:
     """A progress bar of ``width`` cells, full blocks for what is done."""
     filled = 0 if total <= 0 else min(width, round(width * done / total))
@@ -179,7 +195,8 @@ def bar(done: int, total: int, width: int) -> str:
 
 class SeatBars(PlainText):
     """A bar per seat (``>`` marks the current one) and the pace of the current seat (poses
-    per minute, time left) while it needs poses."""
+    per minute, time left) while it needs poses. The bars are as wide as fit on one line
+    (3 to 10 cells); the pace goes on a line of its own when it does not fit beside them."""
 
     seat: reactive[str] = reactive("")
     counts: reactive[dict[str, int]] = reactive(dict, layout=True)
@@ -187,19 +204,30 @@ class SeatBars(PlainText):
     poses_per_min: reactive[float | None] = reactive(None)
     time_left_s: reactive[float | None] = reactive(None)
 
-    #: Cells of each seat's bar.
+    #: Cells of each seat's bar, at most and at least.
     BAR = 10
+    LEAST_BAR = 3
 
-    def text(self) -> str:
-        seats = "  ".join(
-            f"{'>' if seat == self.seat else ' '}{seat} {bar(n, self.poses_per_seat, self.BAR)}"
+    def _seats(self, cells: int) -> str:
+        return "  ".join(
+            f"{'>' if seat == self.seat else ' '}{seat} {bar(n, self.poses_per_seat, cells)}"
             f" {n}/{self.poses_per_seat}"
             for seat, n in self.counts.items()
         )
-        pace = ""
-        if self.poses_per_min is not None and self.time_left_s:
-            pace = f"   {self.poses_per_min:.0f} poses/min, {_duration(self.time_left_s)} left"
-        return f"{seats}{pace}"
+
+    def text(self) -> str:
+        width = self.size.width or 78
+        cells = next(
+            (c for c in range(self.BAR, self.LEAST_BAR, -1) if len(self._seats(c)) <= width),
+            self.LEAST_BAR,
+        )
+        seats = self._seats(cells)
+        if self.poses_per_min is None or not self.time_left_s:
+            return seats
+        pace = f"{self.poses_per_min:.0f} poses/min, {_duration(self.time_left_s)} left"
+        if len(seats) + 3 + len(pace) <= width:
+            return f"{seats}   {pace}"
+        return f"{seats}\n{pace}"
 
 
 class Coverage(Widget):
@@ -229,9 +257,9 @@ def _duration(seconds: float) -> str:
 
 
 class RecentEvents(PlainText):
-    """The latest capture events, newest last: a repaint per update, no scrolling layout (a
-    ``Log`` relayouts the screen on every line, which starved the encoder threads of the GIL).
-    The whole history is in the journal."""
+    """The latest capture events, newest last, each wrapped whole (a figure is never cut): a
+    repaint per update, no scrolling layout (a ``Log`` relayouts the screen on every line,
+    which starved the encoder threads of the GIL). The whole history is in the journal."""
 
     #: Lines kept; the widget shows as many of the newest as fit.
     KEEP = 100
@@ -247,7 +275,14 @@ class RecentEvents(PlainText):
             self.lines = (*self.lines, *messages)[-self.KEEP :]
 
     def text(self) -> str:
-        return "\n".join(self.lines[-max(self.size.height, 1) :])
+        height, width = max(self.size.height, 1), max(self.size.width, 20)
+        rows: list[str] = []
+        for line in reversed(self.lines):
+            wrapped = textwrap.wrap(line, width, subsequent_indent="  ") or [""]
+            rows[:0] = wrapped
+            if len(rows) >= height:
+                break
+        return "\n".join(rows[-height:])
 
 
 class IdentifyStages(PlainText):

@@ -194,6 +194,7 @@ def run(args: argparse.Namespace) -> int:
             source=source,
             profile=profile,
             display_params=display,
+            display_basis="nominal" if not args.params else Path(args.params).name,
             capture=settings,
             journal_path=journal_path,
             lengths=lengths,
