@@ -1,6 +1,8 @@
-"""SVG snapshots of the screens at 80x24 (and the capture and result at 120x36), compared with
-the committed ones in ``tests/__snapshots__``: the screens are shown fixed data (no encoder
-workers, no identification worker, no clock), so the pictures are the same on every run.
+"""SVG snapshots of every screen at 80x24 and 120x40 (live, capture running, guided and paused,
+identification, result PASS and FAIL, re-identify, resumed, verification), compared with the
+committed ones in ``tests/__snapshots__``: the screens are shown fixed data (no encoder
+workers, no identification or verification worker, no clock), so the pictures are the same on
+every run.
 Update them after a deliberate change with ``pytest tests/test_tui_snapshots.py
 --snapshot-update`` and look at the SVGs before committing."""
 
@@ -15,18 +17,23 @@ import pytest
 from capture_helpers import OK6, sample, seats_fixture, visits  # noqa: F401 - fixture
 from tui_helpers import FrozenApp, captured_journal, fault, make_session
 
+from armcal import api
 from armcal.acquisition.capture import CaptureMachine, CaptureSettings
 from armcal.acquisition.guidance import Forecast, Update, joint_coverage_deg
-from armcal.api import Stage
+from armcal.acquisition.journal import read_journal
+from armcal.api import Stage, Tolerances
 from armcal.calib.identify import identify
 from armcal.tui.screens import CaptureView
-from armcal.tui.session import LiveReading, Session
+from armcal.tui.session import LiveReading, Session, VerifyPlan
+from armcal.tui.verify import VerifyScreen
 
 POSE_DEG = (10.0, -20.0, 30.0, -40.0, 50.0, -60.0)
 SILENT = "joint 4 (node 4) did not answer SYNC 812 within 20 ms"
 LATE = "every encoder's answer to SYNC 130 came after SYNC 131: the host was late; 2 poses dropped"
 #: The wall-clock instant of the fixed data (s since the epoch).
 T_S = 1_797_000_000.0
+#: Every screen at the smallest supported terminal and a common larger one.
+SIZES = pytest.mark.parametrize("size", [(80, 24), (120, 40)], ids=["80x24", "120x40"])
 
 
 @pytest.fixture(name="session")
@@ -45,7 +52,8 @@ def session_fixture(tmp_path, monkeypatch, profile) -> Session:
     )
 
 
-def test_live_screen_with_a_silent_joint(snap_compare, session):
+@SIZES
+def test_live_screen_with_a_silent_joint(snap_compare, session, size):
     async def show(pilot):
         screen = pilot.app.screen
         reading = sample(T_S, POSE_DEG)
@@ -53,7 +61,7 @@ def test_live_screen_with_a_silent_joint(snap_compare, session):
         silent = fault("silent", 4, SILENT, T_S)
         screen.show_reading(LiveReading(None, silent, {"silent": 1}))
 
-    assert snap_compare(FrozenApp(session), run_before=show)
+    assert snap_compare(FrozenApp(session), run_before=show, terminal_size=size)
 
 
 def capturing(session: Session, seats, poses: int):
@@ -65,7 +73,7 @@ def capturing(session: Session, seats, poses: int):
     return machine, events
 
 
-@pytest.mark.parametrize("size", [(80, 24), (120, 36)], ids=["80x24", "120x36"])
+@SIZES
 def test_capture_screen(snap_compare, session, seats, size):
     async def show(pilot):
         await pilot.press("c")
@@ -88,7 +96,8 @@ def guided_view(machine, events, *, reached: bool, notice: str | None = None) ->
     return CaptureView(machine.progress(), events, [], {}, None, update, reached, notice)
 
 
-def test_guided_capture_screen(snap_compare, session, seats):
+@SIZES
+def test_guided_capture_screen(snap_compare, session, seats, size):
     notice = "target 4 um looks out of reach: predicted 9.8 um with 96 poses, about 576 would be"
     guided = dataclasses.replace(session, target_um=4.0)
 
@@ -98,10 +107,11 @@ def test_guided_capture_screen(snap_compare, session, seats):
         machine, events = capturing(guided, seats, 5)
         pilot.app.screen.show_update(guided_view(machine, events, reached=False, notice=notice))
 
-    assert snap_compare(FrozenApp(guided), run_before=show)
+    assert snap_compare(FrozenApp(guided), run_before=show, terminal_size=size)
 
 
-def test_capture_screen_paused_by_a_silent_joint(snap_compare, session, seats):
+@SIZES
+def test_capture_screen_paused_by_a_silent_joint(snap_compare, session, seats, size):
     async def show(pilot):
         await pilot.press("c")
         await pilot.pause()
@@ -111,10 +121,11 @@ def test_capture_screen_paused_by_a_silent_joint(snap_compare, session, seats):
             CaptureView(machine.progress(), events, [silent], {"silent": 1})
         )
 
-    assert snap_compare(FrozenApp(session), run_before=show)
+    assert snap_compare(FrozenApp(session), run_before=show, terminal_size=size)
 
 
-def test_identification_screen(snap_compare, session):
+@SIZES
+def test_identification_screen(snap_compare, session, size):
     captured_journal(Path("session.json"), session.profile, 20, seats=("A", "B"))
 
     async def show(pilot):
@@ -127,17 +138,23 @@ def test_identification_screen(snap_compare, session):
     identifying = dataclasses.replace(
         session, identify=dataclasses.replace(session.identify, algorithm="mcso+lm")
     )
-    assert snap_compare(FrozenApp(identifying), run_before=show)
+    assert snap_compare(FrozenApp(identifying), run_before=show, terminal_size=size)
 
 
-@pytest.mark.parametrize("size", [(80, 24), (120, 36)], ids=["80x24", "120x36"])
-def test_result_screen(snap_compare, session, size):
+def fixed_result(session: Session):
+    """An identification of a fixed journal (no clock in it) and its poses."""
     captured_journal(Path("session.json"), session.profile, 20, seats=("A", "B"))
-    from armcal.acquisition.journal import read_journal
-
     data = read_journal(Path("session.json")).pose_data()
     result = identify(data, session.profile, settings=session.identify)
-    result = dataclasses.replace(result, time_s=1.0)  # no clock in the picture
+    return dataclasses.replace(result, time_s=1.0), data
+
+
+REPORT = Path("params.reports/20261217T080000Z-calibration/report.html")
+
+
+@SIZES
+def test_result_screen(snap_compare, session, size):
+    result, data = fixed_result(session)
 
     async def show(pilot):
         await pilot.press("i")
@@ -145,6 +162,80 @@ def test_result_screen(snap_compare, session, size):
         screen = pilot.app.screen
         screen.show_start()
         screen.show_result(result, data)
-        screen.show_written("wrote params.toml (previous kept as params.toml.bak)", written=True)
+        judged = api.judge(result, session.tolerances)
+        backup = Path("params.toml.bak")
+        done = api.Finished("PASS", session.out_path, [REPORT], 1, None, backup, judged=judged)
+        screen.finished = done
+        screen.show_written(done)
 
     assert snap_compare(FrozenApp(session), run_before=show, terminal_size=size)
+
+
+@SIZES
+def test_failed_result_screen_kept_the_passing_file(snap_compare, session, size):
+    tight = dataclasses.replace(session, tolerances=Tolerances(0.001, 0.001))
+    result, data = fixed_result(tight)
+
+    async def show(pilot):
+        await pilot.press("i")
+        await pilot.pause()
+        screen = pilot.app.screen
+        screen.show_start()
+        screen.show_result(result, data)
+        judged = api.judge(result, tight.tolerances)
+        done = api.Finished("FAIL", None, [REPORT], 2, judged=judged, kept=tight.out_path)
+        screen.show_written(done)
+
+    assert snap_compare(FrozenApp(tight), run_before=show, terminal_size=size)
+
+
+@SIZES
+def test_reidentify_opens_on_its_instruction(snap_compare, session, size):
+    captured_journal(Path("session.json"), session.profile, 20, seats=("A", "B"))
+    again = dataclasses.replace(session, reidentify=True)
+
+    async def show(pilot):
+        await pilot.pause()
+
+    assert snap_compare(FrozenApp(again), run_before=show, terminal_size=size)
+
+
+@SIZES
+def test_resumed_capture_says_what_it_resumed(snap_compare, session, seats, size):
+    captured_journal(Path("session.json"), session.profile, 12, seats=("A", "B"))
+    journal = read_journal(Path("session.json"))
+    journal.started_utc = "2026-12-17T08:00:00Z"  # no clock in the picture
+    journal.save()
+
+    async def show(pilot):
+        await pilot.press("c")
+        await pilot.pause()
+        machine, events = capturing(session, seats, 3)
+        pilot.app.screen.show_update(CaptureView(machine.progress(), events, [], {}))
+
+    assert snap_compare(FrozenApp(session), run_before=show, terminal_size=size)
+
+
+@SIZES
+def test_verification_screen(snap_compare, session, seats, size):
+    plan = VerifyPlan(CaptureSettings(seats=("V1", "V2"), poses_per_seat=10))
+    verifying = dataclasses.replace(session, verification=plan)
+    lines = [
+        "verification of params.toml",
+        "  seat V1 (10 poses): largest deviation 9.4 um, 2 sigma 7.1 um (tolerance 25.0 um) pass",
+        "  seat V2 (10 poses): largest deviation 11.2 um, 2 sigma 8.0 um (tolerance 25.0 um) pass",
+        "verification PASSED: largest deviation 11.2 um",
+        "recorded as verification 2",
+        "report folder params.verify-reports/20261217T081500Z-verification",
+    ]
+
+    async def show(pilot):
+        pilot.app.switch_screen("verify")
+        await pilot.pause()
+        screen = pilot.app.screen
+        machine = CaptureMachine(plan.capture, session.profile.nominal, poses=())
+        events = machine.confirm_seat(T_S)
+        screen.on_verify_screen_update(VerifyScreen.Update(machine.progress(), events))
+        screen.on_verify_screen_ended(VerifyScreen.Ended(lines, 0, lines[3]))
+
+    assert snap_compare(FrozenApp(verifying), run_before=show, terminal_size=size)

@@ -20,9 +20,10 @@ from armcal.tui.app import ArmcalApp
 from armcal.tui.calibrate import CalibrateScreen
 from armcal.tui.screens import CaptureScreen, LiveScreen
 from armcal.tui.session import Session, new_acquisition
+from armcal.tui.verify import VerifyScreen
 
 #: Pilot pauses before a wait gives up: a guard against a hang, not a timing assertion.
-MAX_PAUSES = 400
+MAX_PAUSES = 1200  # 60 s: a report rendered on a loaded machine took over 20
 PAUSE_S = 0.05
 CPR = 1 << 19
 #: Driver options of a light load: Pilot's key presses wait for the process to go idle.
@@ -132,10 +133,22 @@ class FrozenCapture(CaptureScreen):
         self.runner = new_acquisition(self.session, lambda progress, events: None).runner
 
 
+class FrozenVerify(VerifyScreen):
+    """No verification worker: the test shows fixed progress and outcome."""
+
+    def start(self) -> None:
+        pass
+
+
 class FrozenApp(ArmcalApp):
     """The app with screens that show what the test gives them, no workers."""
 
-    SCREENS = {"live": FrozenLive, "capture": FrozenCapture, "calibrate": CalibrateScreen}  # noqa: RUF012
+    SCREENS = {  # noqa: RUF012
+        "live": FrozenLive,
+        "capture": FrozenCapture,
+        "calibrate": CalibrateScreen,
+        "verify": FrozenVerify,
+    }
 
 
 def fault(

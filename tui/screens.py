@@ -96,6 +96,19 @@ class FaultLog(ModalScreen[None]):
         self.query_one("#fault-log").scroll_end(animate=False)
 
 
+def resumed_text(session: Session) -> str:
+    """What a capture resumes: the session's date, its poses and seats ("" for a new one)."""
+    if session.reidentify or not session.journal_path.exists():
+        return ""
+    try:
+        journal = read_journal(session.journal_path)
+    except ArmcalError:
+        return ""  # the capture says what is wrong with it
+    if not journal.poses:
+        return ""
+    return f"resumed the session of {journal.started_utc}: {journal.summary()}"
+
+
 def identify_word(session: Session) -> str:
     """``--reidentify``'s instruction: the finished journal's poses are identified again."""
     try:
@@ -383,17 +396,19 @@ class CaptureScreen(ArmScreen):
         #: The seat the latest seat prompt (the guide's, the capture's) sent the probe to.
         self.asked_seat: str | None = None
 
-    def compose(self) -> ComposeResult:
+    def settings_text(self) -> str:
         capture = self.session.capture
         seats = ",".join(capture.seats)
         keys = f" (keys 1-{len(capture.seats)})" if len(capture.seats) > 1 else ""
         mode = "auto" if capture.auto_seat else "manual"
-        yield Banner()
-        yield Static(
+        return (
             f"seats {seats}{keys}, {capture.poses_per_seat} poses each, {mode} seat change; "
-            f"journal {self.session.journal_path}; encoders {self.session.source_name}",
-            id="settings",
+            f"journal {self.session.journal_path}; encoders {self.session.source_name}"
         )
+
+    def compose(self) -> ComposeResult:
+        yield Banner()
+        yield Static(self.settings_text(), id="settings")
         yield SeatBars()
         coverage = Coverage()
         coverage.set_reactive(Coverage.swing_deg, DEFAULT_SWING_DEG)
@@ -412,7 +427,10 @@ class CaptureScreen(ArmScreen):
     def on_screen_resume(self) -> None:
         if self.runner is not None:  # back from a dialog: the run went on
             return
-        self.say("Starting the capture...", "step", "")
+        resumed = resumed_text(self.session)
+        self.say("Starting the capture...", "step", resumed)
+        if resumed:  # said where it stays: the settings line
+            self.query_one("#settings", Static).update(f"{self.settings_text()}; {resumed}")
         self.start()
 
     def start(self) -> None:

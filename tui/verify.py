@@ -75,7 +75,11 @@ class VerifyScreen(ArmScreen):
     def on_screen_resume(self) -> None:
         if self.worker is None or not self.worker.is_running:
             self.say("Starting the verification...", "step", "")
-            self.worker = self.run_verify()
+            self.start()
+
+    def start(self) -> None:
+        """Start the verification (a method, so a test can show fixed progress instead)."""
+        self.worker = self.run_verify()
 
     def on_screen_suspend(self) -> None:
         if not self.covered():

@@ -13,7 +13,7 @@ from textual.reactive import reactive
 from textual.widget import Widget
 
 from armcal.tui.faults import counts_text
-from armcal.tui.units import length, um
+from armcal.tui.units import length, plural, um
 
 N_JOINTS = 6
 NO_STATUS = ("-",) * N_JOINTS
@@ -107,7 +107,7 @@ class TipPosition(PlainText):
         if self.tip_mm is None:
             return "tip  ---"
         x, y, z = self.tip_mm
-        return f"tip  x {x:9.3f}  y {y:9.3f}  z {z:9.3f} mm"
+        return f"tip x {x:.3f}  y {y:.3f}  z {z:.3f} mm"
 
 
 class SinglePointError(PlainText):
@@ -125,8 +125,8 @@ class SinglePointError(PlainText):
         live = "---" if self.live_error_mm is None else length(1000 * self.live_error_mm)
         f = "---" if self.seat_f_mm is None else length(1000 * self.seat_f_mm)
         return (
-            f"seat {self.seat}: tip {live} from the seat's mean, seat F {f} "
-            f"({self.basis} parameters); duplicates {self.duplicates}"
+            f"seat {self.seat}: tip {live} off its mean, seat F {f} ({self.basis}); "
+            f"{plural(self.duplicates, 'duplicate')}"
         )
 
 
@@ -273,6 +273,9 @@ class RecentEvents(PlainText):
     def add(self, messages: Sequence[str]) -> None:
         if messages:
             self.lines = (*self.lines, *messages)[-self.KEEP :]
+
+    def watch_lines(self, lines: tuple[str, ...]) -> None:
+        self.set_class(not lines, "-empty")
 
     def text(self) -> str:
         height, width = max(self.size.height, 1), max(self.size.width, 20)
