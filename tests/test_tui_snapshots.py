@@ -225,8 +225,8 @@ def test_verification_screen(snap_compare, session, seats, size):
         "  seat V1 (10 poses): largest deviation 9.4 um, 2 sigma 7.1 um (tolerance 25.0 um) pass",
         "  seat V2 (10 poses): largest deviation 11.2 um, 2 sigma 8.0 um (tolerance 25.0 um) pass",
         "verification PASSED: largest deviation 11.2 um",
+        "report params.reports/20261217T081500Z-verification/report.html",
         "recorded as verification 2",
-        "report folder params.verify-reports/20261217T081500Z-verification",
     ]
 
     async def show(pilot):

@@ -23,7 +23,7 @@ from armcal.tui.session import Session, new_acquisition
 from armcal.tui.verify import VerifyScreen
 
 #: Pilot pauses before a wait gives up: a guard against a hang, not a timing assertion.
-MAX_PAUSES = 1200  # 60 s: a report rendered on a loaded machine took over 20
+MAX_PAUSES = 1200  # 60 s: a report rendered on a loaded machine took over 20 s
 PAUSE_S = 0.05
 CPR = 1 << 19
 #: Driver options of a light load: Pilot's key presses wait for the process to go idle.

@@ -104,8 +104,19 @@ class ArmcalApp(App[None]):
         self.push_screen(QuitQuestion(capture.resume_text()), self._quit_answered)
 
     def _quit_answered(self, yes: bool | None) -> None:
-        if yes:
+        """y: stop and leave with 130; but a capture that finished while the question was
+        open was no interruption: the finished job's status then."""
+        if not yes:
+            return
+        busy = any(
+            (isinstance(s, CaptureScreen) and s.capturing())
+            or (isinstance(s, VerifyScreen) and s.runner is not None)
+            for s in self.screen_stack
+        )
+        if busy:
             self.interrupt()
+        else:
+            self.exit(return_code=self.status)
 
     def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
         """The key of the screen already shown is not offered."""

@@ -37,7 +37,10 @@ def written_text(finished: Finished) -> str:
     kept = f" (previous kept as {backup.name})" if backup is not None else ""
     if finished.kept is not None:
         kept = f" ({finished.kept.name} kept as it was)"
-    return f"wrote {finished.parameter_file.name}{kept}"
+    failed = finished.judged is not None and not finished.judged.passed
+    return f"wrote {finished.parameter_file.name}{kept}" + (
+        ": FAILED, do not load it into the controller" if failed else ""
+    )
 
 
 def where_it_went(finished: Finished, next_command: str) -> list[str]:

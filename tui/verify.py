@@ -147,13 +147,15 @@ class VerifyScreen(ArmScreen):
                 return
         status = exit_status.DONE if done.passed else exit_status.VERIFICATION_FAILED
         said = outcome_lines(done.outcome)
-        report = [f"report folder {p.parent}" for p in done.finished.report_files[-1:]]
-        self.post_message(self.Ended([*said, *done.finished.lines(), *report], status, said[-1]))
+        self.post_message(self.Ended([*said, *done.finished.lines()], status, said[-1]))
 
     def on_verify_screen_update(self, message: Update) -> None:
         progress = self.progress = message.progress
         self.query_one(RecentEvents).add([e.message for e in message.events])
-        self.say(*capture_banner(progress, self.session.verification.capture, None))
+        if progress.state is CaptureState.DONE:  # armcal verify's verdict comes next
+            self.say("Judging the verification: writing its report and record...", "running")
+        else:
+            self.say(*capture_banner(progress, self.session.verification.capture, None))
         bars = self.query_one(SeatBars)
         bars.seat, bars.counts = progress.seat, progress.counts
         bars.poses_per_seat = progress.poses_per_seat
