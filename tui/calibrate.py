@@ -141,7 +141,8 @@ class CalibrateScreen(ArmScreen):
 
     def compose(self) -> ComposeResult:
         settings, tolerances = self.session.identify, self.session.tolerances
-        lengths = ", ".join(f"{r.label()} = {r.length_mm:g} mm" for r in self.session.lengths)
+        # no space inside a length: a wrapped line never splits "C-B" from "=300mm"
+        lengths = ", ".join(f"{r.label()}={r.length_mm:g}mm" for r in self.session.lengths)
         yield Banner()
         yield Static(
             f"algorithm {settings.algorithm}, {settings.swarm.iterations} swarm iterations, "

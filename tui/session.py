@@ -40,7 +40,8 @@ class VerifyPlan:
     lengths: tuple[LengthReference, ...] = ()
 
     def text(self) -> str:
-        bars = ", ".join(f"bar {r.label()} = {r.length_mm:g} mm" for r in self.lengths)
+        # no space inside a length: a wrapped line never splits "V1-V2" from "=300mm"
+        bars = ", ".join(f"bar {r.label()}={r.length_mm:g}mm" for r in self.lengths)
         seats = ",".join(self.capture.seats)
         return f"seats {seats}, {self.capture.poses_per_seat} poses each" + (
             f"; {bars}" if bars else "; no bar"
