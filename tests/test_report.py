@@ -211,7 +211,9 @@ def test_verify_writes_its_report_and_records_it(tmp_path, profile, calibration,
     params = tmp_path / "p.toml"
     api.finish(result, data, profile, api.Outputs(params), lengths=BAR)
     poses = tmp_path / "poses.csv"
-    write_poses(poses, data)  # the fit's own seats: enough to exercise the files
+    # the fit's own seats, less one pose: enough to exercise the files (the very poses would be
+    # refused as not independent: a pose file now keeps their data_sha256)
+    write_poses(poses, data.subset(np.arange(1, len(data))))
     argv = ["verify", "--params", str(params), "--poses", str(poses), "--operator", "V"]
     assert cli.main(argv) in (0, 1)
     printed = capsys.readouterr().out
