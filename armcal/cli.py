@@ -56,6 +56,7 @@ COMMANDS = {
         "armcal.commands.verify",
         "verify a parameter file at seats the fit did not use (pass/fail)",
     ),
+    "export": ("armcal.commands.export", "write a journal's captured poses as a pose file (CSV)"),
     "reverify": (
         "armcal.commands.reverify",
         "ISO 10360-12 reverification: P_Size, P_Form, L_Dia, E_Uni against their MPEs",

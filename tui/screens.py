@@ -26,17 +26,27 @@ from textual.screen import ModalScreen, Screen
 from textual.widgets import Footer, Static
 from textual.worker import Worker, WorkerState, get_current_worker
 
-from armcal.acquisition.capture import CaptureEvent, CaptureState, EventKind, Progress
+from armcal.acquisition.capture import (
+    PACE_POSES,
+    CapturedPose,
+    CaptureEvent,
+    CaptureState,
+    EventKind,
+    Progress,
+)
 from armcal.acquisition.guidance import DEFAULT_SWING_DEG, Update, joint_coverage_deg
+from armcal.acquisition.journal import read_journal
 from armcal.acquisition.runner import AcquisitionRunner, RunResult
 from armcal.api import Acquisition
 from armcal.base.errors import ArmcalError, NoAnswerError
+from armcal.calib.identify import MIN_TRAIN_PER_SEAT
 from armcal.calib.kinematics import tip_points
 from armcal.drivers.base import FaultEvent
 from armcal.drivers.errors import DriverError
 from armcal.tui.banner import capture_banner, live_banner
 from armcal.tui.faults import Incidents, incident_lines
 from armcal.tui.session import LiveReading, Session, new_acquisition, read_live
+from armcal.tui.units import plural
 from armcal.tui.widgets import (
     NO_STATUS,
     Banner,
@@ -68,13 +78,68 @@ class FaultLog(ModalScreen[None]):
         self.messages = tuple(messages)
 
     def compose(self) -> ComposeResult:
-        count = f"{len(self.messages)} fault messages, newest last"
         with VerticalScroll(id="fault-log"):
-            yield Static(Content("\n".join([count, "", *self.messages])))
+            yield Static(Content(self._text()))
         yield Footer()
+
+    def _text(self) -> str:
+        count = f"{plural(len(self.messages), 'fault message')}, newest last"
+        return "\n".join([count, "", *self.messages])
+
+    def show(self, messages: Sequence[str]) -> None:
+        """The messages now (the screen underneath goes on logging while this is open)."""
+        self.messages = tuple(messages)
+        self.query_one("#fault-log Static", Static).update(Content(self._text()))
+        self.query_one("#fault-log").scroll_end(animate=False)
 
     def on_mount(self) -> None:
         self.query_one("#fault-log").scroll_end(animate=False)
+
+
+def resumed_text(session: Session) -> str:
+    """What a capture resumes: the session's date, its poses and seats ("" for a new one)."""
+    if session.reidentify or not session.journal_path.exists():
+        return ""
+    try:
+        journal = read_journal(session.journal_path)
+    except ArmcalError:
+        return ""  # the capture says what is wrong with it
+    if not journal.poses:
+        return ""
+    return f"resumed the session of {journal.started_utc}: {journal.summary()}"
+
+
+def identify_word(session: Session) -> str:
+    """``--reidentify``'s instruction: the finished journal's poses are identified again."""
+    try:
+        poses = len(read_journal(session.journal_path).poses)
+    except ArmcalError:
+        return "press i to identify the captured poses"
+    return f"press i to identify the {plural(poses, 'captured pose')}"
+
+
+class QuitQuestion(ModalScreen[bool]):
+    """Asked once when ``q`` comes mid-capture: y or q stops and quits (the journal kept, exit
+    130), n or Escape goes on capturing."""
+
+    BINDINGS: ClassVar[list[BindingType]] = [
+        Binding("y", "answer(True)", "Stop and quit"),
+        Binding("q", "answer(True)", "Stop and quit", show=False),
+        Binding("n", "answer(False)", "Go on"),
+        Binding("escape", "answer(False)", "Go on", show=False),
+    ]
+
+    def __init__(self, text: str) -> None:
+        super().__init__()
+        self.text = text
+
+    def compose(self) -> ComposeResult:
+        with Vertical(id="question"):
+            yield Static(Content(self.text))
+        yield Footer()
+
+    def action_answer(self, answer: bool) -> None:
+        self.dismiss(answer)
 
 
 class ArmScreen(Screen[None]):
@@ -92,6 +157,8 @@ class ArmScreen(Screen[None]):
         if messages:
             had = bool(self.fault_log)
             self.fault_log = [*self.fault_log, *messages][-self.FAULT_LOG :]
+            if isinstance(self.app.screen, FaultLog):  # open: it follows the faults live
+                self.app.screen.show(self.fault_log)
             if not had:
                 self.refresh_bindings()
 
@@ -162,9 +229,14 @@ class LiveScreen(ArmScreen):
         self.reader: Worker[None] | None = None
 
     def on_mount(self) -> None:
+        if self.session.reidentify:
+            self.say(f"RE-IDENTIFY - {identify_word(self.session)}", "step", "")
+            return
         self.say(*live_banner(NO_STATUS, None))
 
     def on_screen_resume(self) -> None:
+        if self.session.reidentify:  # --reidentify: nothing is read or captured
+            return
         if self.reader is None or not self.reader.is_running:  # not back from a dialog
             self.start()
 
@@ -204,7 +276,8 @@ class LiveScreen(ArmScreen):
         self.query_one(RecentEvents).add([e.message for e in new])
         faults = self.query_one(FaultPanel)
         faults.counts = reading.fault_counts
-        faults.lines = tuple(incident_lines(list(self.incidents.by_number.values())))
+        incidents = list(self.incidents.by_number.values())
+        faults.lines = tuple(incident_lines(incidents, capturing=False))
         faults.active = reading.fault is not None or bool(new)
         angles = self.query_one(JointAngles)
         if reading.fault is not None:
@@ -319,18 +392,22 @@ class CaptureScreen(ArmScreen):
         self.detail_heavy = False
         #: The latest snapshot shown (None before the runner's first).
         self.progress: Progress | None = None
+        #: The seat the latest seat prompt (the guide's, the capture's) sent the probe to.
+        self.asked_seat: str | None = None
 
-    def compose(self) -> ComposeResult:
+    def settings_text(self) -> str:
         capture = self.session.capture
         seats = ",".join(capture.seats)
         keys = f" (keys 1-{len(capture.seats)})" if len(capture.seats) > 1 else ""
         mode = "auto" if capture.auto_seat else "manual"
-        yield Banner()
-        yield Static(
+        return (
             f"seats {seats}{keys}, {capture.poses_per_seat} poses each, {mode} seat change; "
-            f"journal {self.session.journal_path}; encoders {self.session.source_name}",
-            id="settings",
+            f"journal {self.session.journal_path}; encoders {self.session.source_name}"
         )
+
+    def compose(self) -> ComposeResult:
+        yield Banner()
+        yield Static(self.settings_text(), id="settings")
         yield SeatBars()
         coverage = Coverage()
         coverage.set_reactive(Coverage.swing_deg, DEFAULT_SWING_DEG)
@@ -349,16 +426,19 @@ class CaptureScreen(ArmScreen):
     def on_screen_resume(self) -> None:
         if self.runner is not None:  # back from a dialog: the run went on
             return
-        self.say("Starting the capture...", "step", "")
+        resumed = resumed_text(self.session)
+        self.say("Starting the capture...", "step", resumed)
+        if resumed:  # said where it stays: the settings line
+            self.query_one("#settings", Static).update(f"{self.settings_text()}; {resumed}")
         self.start()
 
     def start(self) -> None:
         """Start the runner (a method, so a test can show fixed progress instead)."""
         if self.session.reidentify:
             self.say(
-                "NOTHING TO CAPTURE - --reidentify identifies the finished session again: press i",
+                f"NOTHING TO CAPTURE - {identify_word(self.session)}",
                 "step",
-                f"journal {self.session.journal_path}",
+                f"--reidentify: journal {self.session.journal_path}",
             )
             return
         feed = _CaptureFeed(self)
@@ -378,6 +458,21 @@ class CaptureScreen(ArmScreen):
             self.runner.stop()
         self.runner = None
         self.refresh_bindings()
+
+    def capturing(self) -> bool:
+        """A capture is under way (quitting stops it)."""
+        return self.runner is not None and (
+            self.progress is None or self.progress.state is not CaptureState.DONE
+        )
+
+    def resume_text(self) -> str:
+        """What quitting mid-capture keeps, and how to go on (the quit question)."""
+        poses = 0 if self.progress is None else sum(self.progress.counts.values())
+        return (
+            f"Stop the capture and quit?\nThe journal {self.session.journal_path} keeps its "
+            f"{plural(poses, 'pose')}: run the same armcal tui command again and the capture "
+            "resumes where it stopped.\n\ny or q: stop and quit (exit 130)    n or Esc: go on"
+        )
 
     # --- keys -------------------------------------------------------------------------------
 
@@ -465,18 +560,23 @@ class CaptureScreen(ArmScreen):
                 self.detail_heavy = False
             elif event.kind in TOLD and (heavy(event) or not self.detail_heavy):
                 banner.detail, self.detail_heavy = event.message, heavy(event)
-        self.say(*capture_banner(progress, self.session.capture.seats, pause))
+        for event in view.events:
+            if event.instruction is not None and event.instruction.get("op") == "seat":
+                self.asked_seat = str(event.instruction.get("seat"))
+        if self.asked_seat == progress.seat:  # the capture is there now
+            self.asked_seat = None
+        self.say(*capture_banner(progress, self.session.capture, pause, self.asked_seat))
         bars = self.query_one(SeatBars)
         bars.seat, bars.counts = progress.seat, progress.counts
         bars.poses_per_seat = progress.poses_per_seat
         bars.poses_per_min, bars.time_left_s = progress.poses_per_min, progress.time_left_s
         error = self.query_one(SinglePointError)
-        error.seat = progress.seat
+        error.seat, error.basis = progress.seat, self.session.display_basis
         error.live_error_mm, error.seat_f_mm = progress.live_error_mm, progress.seat_f_mm
         error.duplicates = progress.duplicates
         coverage = self.query_one(Coverage)
         coverage.seat, coverage.covered_deg = progress.seat, view.coverage_deg
-        self.show_forecast(view)
+        self.show_forecast(view, progress)
         angles = self.query_one(JointAngles)
         angles.angles_deg = progress.angles_deg
         fresh = ("OK",) * 6 if progress.angles_deg is not None else NO_STATUS
@@ -489,15 +589,37 @@ class CaptureScreen(ArmScreen):
         panel.active = pause is not None or bool(new)
         self.refresh_keys()
 
-    def show_forecast(self, view: CaptureView) -> None:
-        """The guided capture's latest forecast against the target, and its notice."""
+    def show_forecast(self, view: CaptureView, progress: Progress) -> None:
+        """The guided capture's latest forecast against the target, its notice, and why it
+        has not moved while a new seat has too few poses to fit."""
         shown = self.query_one(GuidedForecast)
         update = view.forecast
         if update is not None and update.forecast is not None:
             prediction = update.forecast.prediction
             shown.poses, shown.point_um = update.poses, prediction.worst_point_um
             shown.length_um, shown.reached = prediction.worst_length_um, view.reached
-        shown.notice = view.notice or ""
+        short = {s: n for s, n in progress.counts.items() if 0 < n < MIN_TRAIN_PER_SEAT}
+        waits = update is not None and update.forecast is None and short
+        shown.waiting = (
+            "forecast waits for "
+            + ", ".join(f"{MIN_TRAIN_PER_SEAT} poses in {s} ({n} so far)" for s, n in short.items())
+            if waits
+            else ""
+        )
+        shown.notice = self.reach_notice(view)
+
+    def reach_notice(self, view: CaptureView) -> str:
+        """The guide's out-of-reach notice, once every seat of the plan is in the forecast: with
+        seats still to come its poses-needed estimate was 4.7 to 7.9 times too high
+        (bench/poses_needed.py, 5 seeds, at 60 poses in 3 of 4 seats; with every seat in, 0.92
+        to 1.03 times the poses needed)."""
+        update = view.forecast
+        if not view.notice or update is None:
+            return ""
+        missing = [s for s in self.session.capture.seats if not update.seat_counts.get(s)]
+        if missing:
+            return f"poses needed: not estimated until every seat has poses ({missing[0]} has none)"
+        return view.notice
 
     def refresh_keys(self) -> None:
         """Redraw the footer when the keys on offer change (a redraw rebuilds it: not 10
@@ -519,10 +641,31 @@ class CaptureScreen(ArmScreen):
             self.say("DONE - every seat has its poses; press i to calibrate", "done")
         else:
             self.say("STOPPED - the journal keeps its poses; press l, then c to go on", "step")
-        self.query_one(Banner).detail = f"{result.poses} poses, {result.faults} faults"
+        self.query_one(
+            Banner
+        ).detail = f"{plural(result.poses, 'pose')}, {plural(result.faults, 'fault')}"
         angles = self.query_one(JointAngles)
         angles.angles_deg, angles.status, angles.stale = None, NO_STATUS, False  # closed
+        panel = self.query_one(FaultPanel)  # nothing captured now: no pose is being dropped
+        panel.lines = tuple(
+            incident_lines(list(self.incidents.by_number.values()), capturing=False)
+        )
         self.refresh_bindings()
+
+
+def this_run_pace(progress: Progress, poses: Sequence[CapturedPose], since_s: float) -> Progress:
+    """``progress`` with the current seat's pace over this run's poses only (a resumed
+    journal's poses of an earlier run are hours old: they would make the pace a crawl)."""
+    times = [p.timestamp_s for p in poses if p.seat == progress.seat and p.timestamp_s >= since_s]
+    times = times[-PACE_POSES:]
+    if len(times) < 2 or times[-1] <= times[0]:
+        return dataclasses.replace(progress, poses_per_min=None, time_left_s=None)
+    per_min = 60.0 * (len(times) - 1) / (times[-1] - times[0])
+    left_s = None
+    if progress.poses_per_min and progress.time_left_s is not None:
+        remaining = progress.time_left_s * progress.poses_per_min / 60.0
+        left_s = 60.0 * remaining / per_min
+    return dataclasses.replace(progress, poses_per_min=per_min, time_left_s=left_s)
 
 
 class _CaptureFeed:
@@ -550,6 +693,7 @@ class _CaptureFeed:
         seat = [p.readings_deg for p in runner.machine.poses if p.seat == progress.seat]
         coverage = tuple(joint_coverage_deg(np.array(seat))) if len(seat) >= 2 else None
         guide = None if self.acquisition is None else self.acquisition.guide
+        progress = this_run_pace(progress, runner.machine.poses, self.since_s)
         view = CaptureView(progress, tuple(events), tuple(recent), counts, coverage)
         if guide is not None:
             view = dataclasses.replace(

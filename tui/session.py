@@ -31,6 +31,23 @@ from armcal.events import Emitter
 
 
 @dataclass(frozen=True)
+class VerifyPlan:
+    """A verification's seats (ones the fit did not use) and bars: ``--verify-seats``,
+    ``--verify-length``."""
+
+    capture: CaptureSettings
+    lengths: tuple[LengthReference, ...] = ()
+
+    def text(self) -> str:
+        # no space inside a length: a wrapped line never splits "V1-V2" from "=300mm"
+        bars = ", ".join(f"bar {r.label()}={r.length_mm:g}mm" for r in self.lengths)
+        seats = ",".join(self.capture.seats)
+        return f"seats {seats}, {self.capture.poses_per_seat} poses each" + (
+            f"; {bars}" if bars else "; no bar"
+        )
+
+
+@dataclass(frozen=True)
 class Session:
     """Everything the screens need; built by ``armcal tui`` from its options."""
 
@@ -51,12 +68,21 @@ class Session:
     out_path: Path
     #: What the result is judged against (:func:`armcal.api.judge`).
     tolerances: Tolerances = field(default_factory=Tolerances)
+    #: Whose the display parameters are, as the screens name them ("nominal", "params.toml").
+    display_basis: str = "nominal"
     #: The guided capture's target (um, 2 sigma; None: capture to the pose counts).
     target_um: float | None = None
     #: The records database (None: ``$ARMCAL_DB``, else the user's data directory).
     db: Path | str | None = None
     #: False: the database cannot be written (``armcal tui`` warned of it): results unrecorded.
     record: bool = True
+    #: ``armcal verify``'s options after this calibration but ``--params`` (the same encoders
+    #: and records database, the verification's seats and bars): the card's next command.
+    verify_argv: tuple[str, ...] = ("--seats", "V1,V2")
+    #: The verification the result card offers (``v``): its seats and bars.
+    verification: VerifyPlan = field(
+        default_factory=lambda: VerifyPlan(CaptureSettings(seats=("V1", "V2"), poses_per_seat=10))
+    )
 
     @property
     def journal_path(self) -> Path:

@@ -50,9 +50,11 @@ if TYPE_CHECKING:
         Finished,
         Outputs,
         check_outputs,
+        failed_beside,
         finish,
         finish_verification,
         parameter_file,
+        passing_file,
     )
     from armcal.api.identification import Stage, identify, stages
     from armcal.api.jobs import (
@@ -110,7 +112,9 @@ _HOME = {
     "Outputs": "armcal.api.finish",
     "check_outputs": "armcal.api.finish",
     "finish": "armcal.api.finish",
+    "failed_beside": "armcal.api.finish",
     "finish_verification": "armcal.api.finish",
+    "passing_file": "armcal.api.finish",
     "parameter_file": "armcal.api.finish",
     "Stage": "armcal.api.identification",
     "identify": "armcal.api.identification",
@@ -187,6 +191,7 @@ __all__ = [
     "compare",
     "default_journal",
     "default_verify_journal",
+    "failed_beside",
     "finish",
     "finish_verification",
     "hardware_source",
@@ -196,6 +201,7 @@ __all__ = [
     "limit_blas_threads",
     "load_profile",
     "parameter_file",
+    "passing_file",
     "plan_session",
     "reverify",
     "session_of",

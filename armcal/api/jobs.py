@@ -259,6 +259,7 @@ def verify(
     outputs: Outputs | None = None,
     emitter: Emitter | None = None,
     controls: Callable[[AcquisitionRunner], None] | None = None,
+    listeners: Sequence[ProgressCallback] = (),
     cancel: threading.Event | None = None,
 ) -> Verified:
     """Judge the parameter file ``params`` on poses in verification seats the fit did not use:
@@ -269,6 +270,7 @@ def verify(
     profile); the outcome is reported and recorded (``outputs``, default: the report next to
     ``params``). A finished verification journal is refused, unless ``journal_path`` is a plan
     for a new session (:func:`plan_session` with ``verification``).
+    ``controls`` and ``listeners`` as :func:`calibrate`'s (a screen's keys and progress).
 
     :raises ConfigError: another arm's parameter file, a plan that cannot be judged, a source
         and poses both or neither, the very poses the parameters were fitted from.
@@ -299,6 +301,7 @@ def verify(
             emitter=emitter,
             display_params=parameter_file.parameters,
             controls=controls,
+            listeners=listeners,
             cancel=cancel,
         )
         if not acquired.result.complete:

@@ -306,12 +306,15 @@ def simulator_settings(args: argparse.Namespace) -> SimulatorSettings:
 
 @contextlib.contextmanager
 def encoder_source(
-    args: argparse.Namespace, settings: CaptureSettings, profile: ArmProfile
+    args: argparse.Namespace,
+    settings: CaptureSettings,
+    profile: ArmProfile,
+    simulator: SimulatorSettings | None = None,
 ) -> Iterator[api.Source]:
-    """The options' encoders, or with ``--simulate`` a running simulator
-    (:func:`simulator_settings`, :func:`armcal.api.simulated_source`) whose simulated operator
-    follows the prompts. A ``--length`` places the simulated seats; on a real arm it only enters
-    the identification."""
+    """The options' encoders, or with ``--simulate`` a running simulator (``simulator``, by
+    default :func:`simulator_settings`; :func:`armcal.api.simulated_source`) whose simulated
+    operator follows the prompts. A ``--length`` places the simulated seats; on a real arm it
+    only enters the identification."""
     if not args.simulate:
         backend, kwargs = source_config(args)
         described = f"{backend} from {args.config}" if args.config else None
@@ -322,7 +325,7 @@ def encoder_source(
         return
     if args.config:
         raise ConfigError("--simulate makes its own encoders; it takes no --config")
-    simulator = simulator_settings(args)
+    simulator = simulator or simulator_settings(args)
     with api.simulated_source(
         profile, settings, simulator, answer_timeout_s=args.answer_timeout_s
     ) as source:

@@ -10,16 +10,21 @@ journal (default next to ``--out``) is shared, so either can continue the other'
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from armcal import api
-from armcal.base.errors import ConfigError, NoAnswerError
+from armcal.acquisition.capture import CaptureSettings
+from armcal.base import exit_status
+from armcal.base.errors import ConfigError
 from armcal.base.outputs import CommandFiles
 from armcal.calib.paramfile import read_parameter_file
 from armcal.calib.profile import ArmProfile
+from armcal.calib.residuals import LengthReference
 from armcal.commands.acquire import (
     acquire_inputs,
     add_acquire_options,
@@ -27,18 +32,29 @@ from armcal.commands.acquire import (
     add_reidentify_option,
     capture_settings,
     encoder_source,
+    simulator_settings,
 )
 from armcal.commands.common import (
     add_tolerance_options,
     file_path,
+    lengths_dict,
+    parse_length,
     profile_from,
     tolerances_from,
 )
 from armcal.commands.output_options import outputs_from
 from armcal.commands.solve import add_identify_options, identify_options
+from armcal.records import locate
 
 if TYPE_CHECKING:
-    from armcal.tui.session import Session
+    from armcal.tui.session import Session, VerifyPlan
+
+#: The statuses of an app ended by a signal or by ``q`` mid-capture: the journal is kept.
+INTERRUPTED = {
+    exit_status.INTERRUPTED: "interrupted",
+    exit_status.HUNG_UP: "hung up (SIGHUP)",
+    exit_status.TERMINATED: "terminated (SIGTERM)",
+}
 
 
 def register(parser: argparse.ArgumentParser) -> None:
@@ -67,6 +83,21 @@ def register(parser: argparse.ArgumentParser) -> None:
         metavar="params.toml",
         help="parameter file the identify screen writes (default params.toml)",
     )
+    parser.add_argument(
+        "--verify-seats",
+        default="V1,V2",
+        metavar="V1,V2",
+        help="seats of the verification the result card offers, ones the fit did not use "
+        "(default V1,V2)",
+    )
+    parser.add_argument(
+        "--verify-length",
+        metavar="V1-V2=MM",
+        action="append",
+        default=[],
+        type=parse_length,
+        help="a bar of the verification (with --simulate: placed so); repeatable",
+    )
     parser.set_defaults(func=run, files=files)
 
 
@@ -85,6 +116,67 @@ def display_parameters(args: argparse.Namespace, profile: ArmProfile) -> np.ndar
     return found.parameters
 
 
+def source_argv(args: argparse.Namespace) -> list[str]:
+    """The options that name this run's encoders (and profile), as another command takes them."""
+    argv = [] if args.profile is None else ["--profile", str(args.profile)]
+    if args.simulate:
+        argv.append("--simulate")
+        if args.transport:
+            argv += ["--transport", args.transport]
+        return [*argv, "--sim-seed", str(args.sim_seed)]
+    if args.config:
+        return [*argv, "--config", str(args.config)]
+    argv += ["--transport", args.transport]
+    named = {"--interface": args.interface, "--channel": args.channel, "--port": args.port}
+    if args.transport == "serial":
+        named |= {"--baudrate": args.baudrate, "--parity": args.parity}
+    named["--counts-per-rev"] = args.counts_per_rev
+    return argv + [x for k, v in named.items() if v is not None for x in (k, str(v))]
+
+
+def verify_plan(args: argparse.Namespace, capture: CaptureSettings) -> VerifyPlan:
+    """The verification the result card offers: ``--verify-seats`` (10 poses each, as
+    ``armcal verify``), ``--verify-length`` bars between them.
+
+    :raises ConfigError: a bar naming a seat that is not a verification seat, or a seat that
+        is also a calibration seat (the verification would not be independent).
+    """
+    from armcal.tui.session import VerifyPlan  # the screens load textual: not for --help
+
+    seats = tuple(s.strip() for s in args.verify_seats.split(",") if s.strip())
+    shared = [s for s in seats if s in capture.seats]
+    if shared:
+        raise ConfigError(
+            f"--verify-seats names seat {shared[0]}, which the calibration captures "
+            f"(--seats {','.join(capture.seats)}): verify at seats the fit did not use"
+        )
+    bars = lengths_dict(args.verify_length)
+    for a, b in bars:
+        missing = [s for s in (a, b) if s not in seats]
+        if missing:
+            raise ConfigError(
+                f"--verify-length {a}-{b} names seat {missing[0]}, which --verify-seats "
+                f"{','.join(seats)} does not have"
+            )
+    lengths = tuple(LengthReference(a, b, mm) for (a, b), mm in bars.items())
+    return VerifyPlan(dataclasses.replace(capture, seats=seats, poses_per_seat=10), lengths)
+
+
+def verify_argv(args: argparse.Namespace, plan: VerifyPlan) -> tuple[str, ...]:
+    """``armcal verify``'s options for the result card's next command (all but ``--params``):
+    the same encoders, the records database the calibration went to (so the verification is
+    recorded linked to it), the tolerances, the verification's seats and bars."""
+    # the database by name, the default one too (a PostgreSQL URL without its password)
+    seats = ",".join(plan.capture.seats)
+    argv = [*source_argv(args), "--db", str(locate(args.db)), "--seats", seats]
+    argv += [x for ref in plan.lengths for x in ("--length", f"{ref.label()}={ref.length_mm:g}")]
+    if args.tol_point_mm is not None:
+        argv += ["--tol-point-mm", f"{args.tol_point_mm:g}"]
+    if args.tol_length_mm is not None:
+        argv += ["--tol-length-mm", f"{args.tol_length_mm:g}"]
+    return tuple(argv)
+
+
 def run(args: argparse.Namespace) -> int:
     from armcal.tui.session import Session  # the screens load textual: not for --help
 
@@ -93,6 +185,7 @@ def run(args: argparse.Namespace) -> int:
     settings = capture_settings(args)
     api.check_capture_plan(settings, identify_settings)
     display = display_parameters(args, profile)
+    verification = verify_plan(args, settings)
     journal_path = Path(args.journal or api.default_journal(args.out))
     # before the screen opens: a --db that cannot be written refused, the default warned of
     outputs = outputs_from(args, args.out)
@@ -101,11 +194,20 @@ def run(args: argparse.Namespace) -> int:
     plan = api.plan_session(
         journal_path, settings, profile, new_session=args.new_session, reidentify=args.reidentify
     )
-    with encoder_source(args, settings, profile) as source:
+    # the simulated operator knows the verification's seats and bars too
+    served = dataclasses.replace(settings, seats=settings.seats + verification.capture.seats)
+    simulator = simulator_settings(args)
+    simulator = dataclasses.replace(
+        simulator,
+        lengths_mm=simulator.lengths_mm
+        + tuple((r.first, r.second, r.length_mm) for r in verification.lengths),
+    )
+    with encoder_source(args, served if args.simulate else settings, profile, simulator) as source:
         session = Session(
             source=source,
             profile=profile,
             display_params=display,
+            display_basis="nominal" if not args.params else Path(args.params).name,
             capture=settings,
             plan=plan.begin(),  # the encoders are ready: a new session's old journal archived
             lengths=lengths,
@@ -115,16 +217,23 @@ def run(args: argparse.Namespace) -> int:
             target_um=args.target_um,
             db=args.db,
             record=outputs.record,
+            verify_argv=verify_argv(args, verification),
+            verification=verification,
         )
-        no_answer = launch(session)
-    if no_answer is not None:  # exit 3, said as every command says it
-        raise no_answer
-    return 0
+        status = launch(session) or exit_status.DONE
+    if status in INTERRUPTED:
+        print(
+            f"armcal tui: {INTERRUPTED[status]}; the journal {journal_path} keeps the poses: "
+            "run the same command again to resume",
+            file=sys.stderr,
+        )
+    return status
 
 
-def launch(session: Session) -> NoAnswerError | None:
-    """Run the app until the technician quits, or the hardware never answered: then its
-    error (tests replace this)."""
+def launch(session: Session) -> int:
+    """Run the app until the technician quits; its exit status (the command line's). The
+    hardware that never answered raises its :class:`NoAnswerError` (exit 3, said as every
+    command says it). Tests replace this."""
     from multiprocessing import resource_tracker
 
     from armcal.tui.app import ArmcalApp
@@ -134,4 +243,6 @@ def launch(session: Session) -> NoAnswerError | None:
     resource_tracker.ensure_running()
     app = ArmcalApp(session)
     app.run()
-    return app.no_answer
+    if app.no_answer is not None:
+        raise app.no_answer
+    return app.return_code or exit_status.DONE
