@@ -355,6 +355,14 @@ class CaptureMachine:
         #: See :attr:`Progress.probe_seat`.
         self.probe_seat: str | None = None
 
+    def compile_kernels(self) -> None:
+        """Run the tip and per-seat F kernels once on made-up poses, before any encoder is read:
+        numba compiles a kernel on its first call (seconds with a cold cache, longer on a slow
+        CPU), and encoders read meanwhile pile up a backlog of samples behind the live ones."""
+        made_up = PoseData(np.zeros((2, 6)), np.array(["warm-up"] * 2))
+        tip_points(self.nominal, made_up.readings_deg[:1])
+        seat_statistics(self.display_params, made_up)
+
     # --- operator commands ------------------------------------------------------------------
 
     def begin(self, timestamp_s: float) -> list[CaptureEvent]:

@@ -21,6 +21,7 @@ rules of :func:`judge`.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -434,6 +435,16 @@ SPECIFICATION_KEYS = {
 }
 
 
+def _finite_number(value: object) -> bool:
+    """A TOML number that is a finite float (an integer too large for one is not)."""
+    if not isinstance(value, int | float) or isinstance(value, bool):
+        return False
+    try:
+        return math.isfinite(float(value))
+    except OverflowError:
+        return False
+
+
 def check_specification(section: object, where: str) -> None:
     """:raises ConfigError: a ``[specification]`` that is not a table, an unknown key, or a
     value its key does not take (named)."""
@@ -445,10 +456,10 @@ def check_specification(section: object, where: str) -> None:
             raise ConfigError(
                 f"{where}: [specification] {key}: not a setting ({', '.join(SPECIFICATION_KEYS)})"
             )
-        number = isinstance(value, int | float) and not isinstance(value, bool)
+        number = _finite_number(value)
         ok = {
-            "positive": number and np.isfinite(value) and value > 0,
-            "nonnegative": number and np.isfinite(value) and value >= 0,
+            "positive": number and value > 0,
+            "nonnegative": number and value >= 0,
             "days": isinstance(value, int) and not isinstance(value, bool) and 1 <= value <= 3660,
             "rule": value in DECISION_RULES,
             "date": isinstance(value, str) and _is_date(value),

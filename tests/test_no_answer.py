@@ -142,7 +142,9 @@ def test_the_tui_on_encoders_that_never_answer_exits_3_naming_them(tmp_path, mon
 
         asyncio.run(drive())
         ended.append(app.return_code)
-        return app.no_answer
+        if app.no_answer is not None:  # as the command's own launch ends
+            raise app.no_answer
+        return app.return_code
 
     monkeypatch.setattr(tui_command, "launch", launch)
     channel = fresh_channel()

@@ -25,7 +25,7 @@ from armcal.calib.residuals import LengthReference
 from armcal.calib.volumetric import METHOD_VERSION
 from armcal.change import compare as compare_records
 from armcal.change import prediction_method
-from armcal.records import SCHEMA_VERSION, Record, Records
+from armcal.records import MIGRATIONS, SCHEMA_VERSION, Record, Records
 from armcal.sim_fixtures.arm import simulate_capture, true_parameters
 
 BAR = (LengthReference("A", "B", 300.0),)
@@ -188,7 +188,10 @@ def test_a_database_of_every_earlier_version_is_migrated(location, version):
 
 
 def test_calibrations_recorded_before_the_prediction_method_are_method_1(location):
-    version = SCHEMA_VERSION - 1  # the database before this migration
+    # the database before this migration (later ones may follow it)
+    version = next(
+        i for i, steps in enumerate(MIGRATIONS) if any("prediction_method" in str(s) for s in steps)
+    )
     with Records(location, upto=version) as old:
         _insert_old(old, version, "calibration")
         _insert_old(old, version)
