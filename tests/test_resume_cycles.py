@@ -27,6 +27,9 @@ def test_three_kills_and_resumes_each_go_on_and_the_last_finishes(tmp_path):
     argv = ["calibrate", "--simulate", "--seats", "A,B", "--poses-per-seat", "40"]
     argv += ["--length", "A-B=300", *FAST, "--algo", "lm", "--out", str(out)]
     argv += ["--db", str(tmp_path / "records.sqlite")]
+    # the subject is the resumes, not the verdict: 80 poses in two seats bound the accuracy
+    # honestly above the default 25 um (docs/volumetric.md), so the tolerances are wide
+    argv += ["--tol-point-mm", "0.2", "--tol-length-mm", "0.2"]
     for kill_at in (5, 38, 55):
         child = start_armcal(argv)
         try:
