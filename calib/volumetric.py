@@ -574,8 +574,12 @@ class TestPoints:
             # the whole uses its own draws: the same as the parts' would tie them together
             rms, f = self._point_draws(gen, DRAWS, TEST_SEED + k)
             parts.append((np.quantile(rms, coverage, axis=1), np.quantile(f, coverage, axis=1)))
-        point = Bounds(parts[0][0], parts[1][0], parts[2][0])
-        point_f = Bounds(parts[0][1], parts[1][1], parts[2][1])
+        # the whole from its own draws can come out below one of its parts (sampling noise of
+        # the draws): a bound that reads below its own noise part is optimistic, so the whole is
+        # at least its larger part
+        whole = [np.maximum.reduce([part[i] for part in parts]) for i in (0, 1)]
+        point = Bounds(whole[0], parts[1][0], parts[2][0])
+        point_f = Bounds(whole[1], parts[1][1], parts[2][1])
         length = None
         if self.length_jac is not None:
             z = 1000.0 * _normal_quantile(coverage)

@@ -23,6 +23,9 @@ from armcal.records import Records
 
 POSES = Path(__file__).resolve().parents[1] / "sim_fixtures" / "data" / "table1_A60.csv"
 SOLVE = ["solve", str(POSES), "--algo", "lm", "--seed", "1"]
+# 60 poses in one seat predict a worst point of about 36 um as a 95 % upper bound (issue 26),
+# over the 25 um default; where a solve must succeed, the verdict is not the subject: 50 um.
+LOOSE = ["--tol-point-mm", "0.05", "--tol-length-mm", "0.05"]
 
 
 def run_readonly(folder: Path, *args: str, env: dict[str, str]) -> subprocess.CompletedProcess:
@@ -77,7 +80,7 @@ def test_the_default_db_that_cannot_be_written_is_a_warning_before_the_work(tmp_
     data_home.mkdir()
     out = tmp_path / "p.toml"
     env = {"XDG_DATA_HOME": str(data_home), "ARMCAL_DB": ""}
-    done = run_readonly(data_home, *SOLVE, "--out", str(out), env=env)
+    done = run_readonly(data_home, *SOLVE, *LOOSE, "--out", str(out), env=env)
     assert done.returncode == 0, done.stderr
     first = done.stderr.splitlines()[0]  # before the identification's progress
     assert first.startswith(f"armcal: not recorded: records database {data_home}/armcal/")

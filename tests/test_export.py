@@ -30,7 +30,10 @@ def test_solve_on_the_export_reports_the_records_data_hash_and_parameters(
         f"wrote 60 poses to {poses} (data_sha256 {record.data_sha256})" in capsys.readouterr().out
     )
     out = tmp_path / "again.toml"
-    assert main(["solve", str(poses), "--algo", "lm", "--out", str(out), "--json"]) == 0
+    # 60 poses without a bar predict a worst point of about 42 um as a 95 % upper bound (issue
+    # 26), over the 25 um default; this test is about the hash and parameters: allow 60 um.
+    loose = ["--tol-point-mm", "0.06", "--tol-length-mm", "0.06"]
+    assert main(["solve", str(poses), "--algo", "lm", "--out", str(out), "--json", *loose]) == 0
     solved = json.loads(capsys.readouterr().out)
     assert solved["data_sha256"] == record.data_sha256
     np.testing.assert_allclose(read_parameter_file(out).parameters, record.parameters, atol=1e-9)

@@ -13,6 +13,9 @@ from armcal.cli import main
 from armcal.sim_fixtures.arm import simulate_capture
 
 TIGHT = ["--tol-point-mm", "0.0001", "--tol-length-mm", "0.0001"]
+# The first solve must pass: 60 poses without a bar predict a worst point of about 42 um as a
+# 95 % upper bound (issue 26), over the 25 um default, so it is judged against 60 um.
+LOOSE = ["--tol-point-mm", "0.06", "--tol-length-mm", "0.06"]
 
 
 @pytest.fixture(scope="module")
@@ -34,7 +37,7 @@ def history(capsys):
 
 def test_a_failing_result_is_written_beside_a_passing_file_and_recorded(tmp_path, poses, capsys):
     out = tmp_path / "params.toml"
-    assert solve(poses, out) == 0
+    assert solve(poses, out, *LOOSE) == 0
     passing = out.read_bytes()
     assert solve(poses, out, *TIGHT) == 1
     said = capsys.readouterr().out
@@ -57,7 +60,7 @@ def test_a_failing_result_is_written_beside_a_passing_file_and_recorded(tmp_path
 
 def test_write_failed_replaces_the_passing_file(tmp_path, poses, capsys):
     out = tmp_path / "params.toml"
-    assert solve(poses, out) == 0
+    assert solve(poses, out, *LOOSE) == 0
     passing = out.read_bytes()
     assert solve(poses, out, *TIGHT, "--write-failed") == 1
     assert out.read_bytes() != passing

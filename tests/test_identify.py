@@ -158,6 +158,12 @@ def test_unknown_algorithm_is_refused():
 # --- the solve command ------------------------------------------------------------------------
 
 
+# 160 poses in two seats predict a worst point and length of about 32 and 41 um as 95 % upper
+# bounds (issue 26), which fail the 25 um defaults. These tests are about what solve writes and
+# prints, not its verdict: they allow 60 um.
+LOOSE = ["--tol-point-mm", "0.06", "--tol-length-mm", "0.06"]
+
+
 @pytest.fixture(scope="module")
 def bar_poses(tmp_path_factory, bar_capture):
     path = tmp_path_factory.mktemp("solve") / "poses.csv"
@@ -178,6 +184,7 @@ def test_solve_writes_the_parameter_file_and_json(tmp_path, bar_poses, capsys, b
             "--out",
             str(out),
             "--json",
+            *LOOSE,
         ]
     )
     assert code == 0
@@ -196,7 +203,7 @@ def test_solve_writes_the_parameter_file_and_json(tmp_path, bar_poses, capsys, b
 
 
 def test_solve_prints_a_readable_summary(bar_poses, capsys):
-    assert main(["solve", str(bar_poses), "--algo", "lm", "--length", "A-B=300"]) == 0
+    assert main(["solve", str(bar_poses), "--algo", "lm", "--length", "A-B=300", *LOOSE]) == 0
     out = capsys.readouterr().out
     assert "holdout (training fit): F" in out and "all (written): F" in out
     assert "held at nominal: a0" in out and "length A-B" in out

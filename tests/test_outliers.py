@@ -103,6 +103,9 @@ def test_solve_names_the_excluded_pose_in_json_summary_and_parameter_file(
 ):
     out = tmp_path / "params.toml"
     args = ["solve", str(bar_files / "bad.csv"), "--algo", "lm", "--length", "A-B=300"]
+    # 320 poses predict a worst length of about 26 um as a 95 % bound (issue 26), just over the
+    # 25 um default; this test is about naming the excluded pose, not the verdict: allow 40 um.
+    args += ["--tol-point-mm", "0.04", "--tol-length-mm", "0.04"]
     assert main([*args, "--json", "--out", str(out)]) == 0
     (excluded,) = json.loads(capsys.readouterr().out)["excluded_poses"]
     assert excluded["row"] == BAD_ROW and excluded["seat"] == "A" and excluded["residual_mm"] > 1
@@ -158,6 +161,10 @@ def test_solve_fails_and_writes_nothing_when_a_parameter_leaves_its_bounds_far(
     text = (resources.files("armcal.calib.profiles") / "table1.toml").read_text()
     narrow = text.replace("a_mm = [0.0, 0.0, 385.0,", "a_mm = [0.0, 0.0, 394.99,", 1)
     narrow = narrow.replace("a_mm = [10.0, 10.0, 405.0,", "a_mm = [10.0, 10.0, 395.01,", 1)
+    # a2's manufacturing tolerance (issue 26) must fit in the narrowed bounds, or the profile
+    # itself is refused before the fit
+    narrow = narrow.replace("a_mm = [0.6, 0.6, 0.6,", "a_mm = [0.6, 0.6, 0.01,", 1)
+    assert narrow.count("394.99") == narrow.count("395.01") == 1 and "0.6, 0.01," in narrow
     profile_path = tmp_path / "narrow.toml"
     profile_path.write_text(narrow)
     out = tmp_path / "params.toml"

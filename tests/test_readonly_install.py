@@ -19,6 +19,9 @@ from armcal.calib import jitcache
 
 ROOT = Path(__file__).resolve().parents[1]
 POSES = ROOT / "sim_fixtures" / "data" / "table1_A60.csv"
+# 60 poses in one seat predict a worst point of about 36 um as a 95 % upper bound (issue 26),
+# over the 25 um default; these tests are about the read-only install, not the verdict: 50 um.
+LOOSE = ("--tol-point-mm", "0.05", "--tol-length-mm", "0.05")
 
 
 @pytest.fixture(scope="module")
@@ -78,7 +81,7 @@ def test_solve_and_fk_run_from_a_readonly_install(readonly_install):
     assert written.returncode == 2 and not probe.exists()  # the copy really is read-only
 
     solved = run_readonly(
-        readonly_install, "solve", str(POSES), "--algo", "lm", "--seed", "1", "--json"
+        readonly_install, "solve", str(POSES), "--algo", "lm", "--seed", "1", "--json", *LOOSE
     )
     assert solved.returncode == 0, solved.stderr
     assert len(json.loads(solved.stdout)["parameters"]["a_mm"]) == 6
@@ -97,9 +100,8 @@ def test_solve_with_a_readonly_home_writes_its_files_and_warns_it_is_not_recorde
     readonly_install,
 ):
     out = readonly_install["tmp"] / "p.toml"
-    solved = run_readonly(
-        readonly_install, "solve", str(POSES), "--algo", "lm", "--seed", "1", "--out", str(out)
-    )
+    args = ["solve", str(POSES), "--algo", "lm", "--seed", "1", "--out", str(out), *LOOSE]
+    solved = run_readonly(readonly_install, *args)
     assert solved.returncode == 0, solved.stderr
     (warning,) = [line for line in solved.stderr.splitlines() if "not recorded" in line]
     assert str(readonly_install["home"]) in warning and warning.endswith("; pass --db")

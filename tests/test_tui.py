@@ -18,6 +18,7 @@ from textual.app import App
 from tui_helpers import (
     CPR,
     LIGHT,
+    PASSING,
     SIZES,
     FrozenApp,
     PuppetSource,
@@ -284,14 +285,15 @@ async def run_identification(pilot) -> CalibrateScreen:
 @pytest.mark.parametrize("size", SIZES)
 async def test_result_card_verdict_and_the_overwrite_question(tmp_path, profile, size):
     settings = captured_journal(tmp_path / "session.json", profile, 40, seats=("A", "B"))
-    session = make_session(tmp_path, profile, None, capture=settings)
+    # a passing result: 80 poses' 95 % bound (33 um) is over the default 25 um
+    session = make_session(tmp_path, profile, None, capture=settings, tolerances=PASSING)
     async with ArmcalApp(session).run_test(size=size) as pilot:
         screen = await run_identification(pilot)
         banner = screen.query_one(Banner)
         await until(pilot, lambda: banner.kind in ("done", "fail"), "identification ends")
         assert banner.action.startswith("PASS - held-out largest deviation ")
-        assert banner.action.endswith(" <= 25 um")
-        assert "predicted worst point (2 sigma) " in banner.action
+        assert banner.action.endswith(" <= 60 um")
+        assert "predicted worst point (95 % bound) " in banner.action
         await until(pilot, lambda: banner.detail == "wrote params.toml", "written")
         card = str(screen.query_one("#card").render()).splitlines()
         (folder,) = (tmp_path / "params.reports").glob("*-calibration")  # the record's own
@@ -340,7 +342,8 @@ async def test_result_card_verdict_and_the_overwrite_question(tmp_path, profile,
 
 async def test_a_failed_result_keeps_a_passing_file_by_default_and_exits_1(tmp_path, profile):
     settings = captured_journal(tmp_path / "session.json", profile, 40, seats=("A", "B"))
-    session = make_session(tmp_path, profile, None, capture=settings)
+    # the first file passes: 80 poses' 95 % bound (33 um) is over the default 25 um
+    session = make_session(tmp_path, profile, None, capture=settings, tolerances=PASSING)
     app = ArmcalApp(session)
     async with app.run_test(size=SIZES[0]) as pilot:
         banner = (await run_identification(pilot)).query_one(Banner)
@@ -403,7 +406,10 @@ async def test_ctrl_c_q_after_its_question_and_a_hang_up_save_the_journal(
 async def test_reidentify_identifies_the_finished_session_and_captures_nothing(tmp_path, profile):
     settings = captured_journal(tmp_path / "session.json", profile, 40, seats=("A", "B"))
     before = (tmp_path / "session.json").read_bytes()
-    session = make_session(tmp_path, profile, None, capture=settings, reidentify=True)
+    # a passing result, written: 80 poses' 95 % bound (33 um) is over the default 25 um
+    session = make_session(
+        tmp_path, profile, None, capture=settings, reidentify=True, tolerances=PASSING
+    )
     async with ArmcalApp(session).run_test(size=SIZES[0]) as pilot:
         live = await screen_of(pilot, LiveScreen)
         said = live.query_one(Banner).action
@@ -612,7 +618,11 @@ async def test_the_card_verifies_on_the_same_screen_as_armcal_verify_judges(tmp_
     plan = VerifyPlan(CaptureSettings(seats=("V1", "V2"), poses_per_seat=5, hold_s=0.1))
     puppet = PuppetSource()
     puppet.angles = poses["V1"][0]
-    session = make_session(tmp_path, profile, None, capture=settings, opener=puppet)
+    # a passing result, which the card offers to verify: 80 poses' 95 % bound (33 um) is over
+    # the default 25 um
+    session = make_session(
+        tmp_path, profile, None, capture=settings, opener=puppet, tolerances=PASSING
+    )
     session = dataclasses.replace(session, verification=plan)
     app = ArmcalApp(session)
     async with app.run_test(size=SIZES[0]) as pilot:
@@ -638,6 +648,6 @@ async def test_the_card_verifies_on_the_same_screen_as_armcal_verify_judges(tmp_
     assert verification.verified_record == calibration.id  # linked to its calibration
     # armcal verify's verdict on the same poses
     captured = read_journal(tmp_path / "params.verify.json").pose_data()
-    again = api.verify(session.out_path, profile, poses=captured)
+    again = api.verify(session.out_path, profile, poses=captured, tolerances=session.tolerances)
     assert said.startswith("VERIFICATION PASSED" if again.passed else "VERIFICATION FAILED")
     assert app.return_code == (0 if again.passed else 1)

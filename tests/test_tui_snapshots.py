@@ -15,7 +15,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 from capture_helpers import OK6, sample, seats_fixture, visits  # noqa: F401 - fixture
-from tui_helpers import FrozenApp, captured_journal, fault, make_session
+from tui_helpers import PASSING, FrozenApp, captured_journal, fault, make_session
 
 from armcal import api
 from armcal.acquisition.capture import CaptureMachine, CaptureSettings
@@ -155,6 +155,8 @@ REPORT = Path("params.reports/20261217T080000Z-calibration/report.html")
 
 @SIZES
 def test_result_screen(snap_compare, session, size):
+    # a PASS card: 40 poses' 95 % bound (50 um) is over the default 25 um
+    session = dataclasses.replace(session, tolerances=PASSING)
     result, data = fixed_result(session)
 
     async def show(pilot):

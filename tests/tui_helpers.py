@@ -10,7 +10,7 @@ import pytest
 
 from armcal.acquisition.capture import CapturedPose, CaptureSettings, Stillness
 from armcal.acquisition.journal import Journal, SessionPlan
-from armcal.api import Source
+from armcal.api import Source, Tolerances
 from armcal.calib.identify import IdentifySettings
 from armcal.drivers import EncoderSource, open_source
 from armcal.drivers.base import EncoderStatus, FaultEvent, JointScaling, Sample
@@ -31,6 +31,9 @@ LIGHT = {"sdo_timeout_s": 0.2, "sync_rate_hz": 50.0}
 #: The terminal sizes every screen test runs at: the smallest supported, and a common one.
 SIZES = [(80, 24), (120, 36)]
 NOISE = Noise()
+#: Tolerances the tests' small simulated captures pass: the predicted worst point's 95 % bound
+#: (issue 26) of 40-80 poses in two seats is 33-50 um, over the default 25 um.
+PASSING = Tolerances(0.06, 0.06)
 
 
 async def until(pilot, condition, what: str):

@@ -105,15 +105,15 @@ def add_tolerance_options(parser: argparse.ArgumentParser) -> None:
         "--tol-point-mm",
         type=TOLERANCE_MM,
         metavar="MM",
-        help="largest deviation per seat from its mean, and predicted worst point error (2 "
-        f"sigma), allowed (default: the profile's tol_point_mm, else {api.TOL_POINT_MM})",
+        help="largest deviation per seat from its mean, and predicted worst point error (its "
+        f"upper bound), allowed (default: the profile's tol_point_mm, else {api.TOL_POINT_MM})",
     )
     parser.add_argument(
         "--tol-length-mm",
         type=TOLERANCE_MM,
         metavar="MM",
-        help="largest length error per bar placement, and predicted worst length error (2 "
-        f"sigma), allowed (default {api.TOL_LENGTH_MM})",
+        help="largest length error per bar placement, and predicted worst length error (its "
+        f"upper bound), allowed (default {api.TOL_LENGTH_MM})",
     )
 
 
