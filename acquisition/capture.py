@@ -306,6 +306,16 @@ class _Window:
         return self.last_s - self.start_s
 
 
+def compile_kernels(params: np.ndarray) -> None:
+    """Run the capture's tip and per-seat F kernels once on made-up poses with ``params`` (27,),
+    before any encoder is read or a simulator's clock starts: numba compiles a kernel on its
+    first call (about 2 s with a cold cache, longer on a slow or loaded CPU), and encoders read
+    meanwhile pile up a backlog of samples behind the live ones."""
+    made_up = PoseData(np.zeros((2, 6)), np.array(["warm-up"] * 2))
+    tip_points(params, made_up.readings_deg[:1])
+    seat_statistics(params, made_up)
+
+
 class CaptureMachine:
     """Decides, sample by sample, what is captured in which seat, and says so in events.
 
@@ -354,14 +364,6 @@ class CaptureMachine:
         self._resumed = len(self.poses)
         #: See :attr:`Progress.probe_seat`.
         self.probe_seat: str | None = None
-
-    def compile_kernels(self) -> None:
-        """Run the tip and per-seat F kernels once on made-up poses, before any encoder is read:
-        numba compiles a kernel on its first call (seconds with a cold cache, longer on a slow
-        CPU), and encoders read meanwhile pile up a backlog of samples behind the live ones."""
-        made_up = PoseData(np.zeros((2, 6)), np.array(["warm-up"] * 2))
-        tip_points(self.nominal, made_up.readings_deg[:1])
-        seat_statistics(self.display_params, made_up)
 
     # --- operator commands ------------------------------------------------------------------
 

@@ -34,6 +34,7 @@ from armcal.acquisition.capture import (
     CaptureState,
     EventKind,
     Progress,
+    compile_kernels,
 )
 from armcal.acquisition.journal import Journal
 from armcal.acquisition.reader import ReopeningReader
@@ -161,7 +162,7 @@ class AcquisitionRunner:
         :raises NoAnswerError: with ``answer_timeout_s``, no good sample in that time; and no
             good sample for ``give_up_s`` later on (the journal is saved).
         """
-        self.machine.compile_kernels()  # before the encoders are read, not while
+        compile_kernels(self.machine.nominal)  # before the encoders are read, not while
         if self._reader.answer_timeout_s is None:
             self._reader.open()  # its failure raised: the caller retries
         self._waited_s = 0.0

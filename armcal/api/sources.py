@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from armcal.acquisition.capture import CaptureSettings
+from armcal.acquisition.capture import CaptureSettings, compile_kernels
 from armcal.api.defaults import DEFAULT_ANSWER_TIMEOUT_S
 from armcal.base.errors import ConfigError, NoAnswerError
 from armcal.calib.profile import ArmProfile
@@ -120,6 +120,7 @@ def simulated_source(
             f"longer than the {capture.hold_s:g} s a capture needs (--hold-s): no pose could be "
             "captured"
         )
+    compile_kernels(profile.nominal)  # before the device's clock (and its fault schedule) starts
     builtin = profile.source.startswith("builtin:")
     serving = replace(
         simulator,
