@@ -59,6 +59,15 @@ _TOML_TOKEN = re.compile(
 )
 
 
+def _refuse_matches(path: str | Path, text: str, *checks: tuple[re.Pattern[str], str, int]) -> None:
+    """:raises InputLimitError: at the first match of a check's pattern (what it counts, and
+    its limit)."""
+    for pattern, what, limit in checks:
+        found = pattern.search(text)
+        if found:
+            raise _over(path, text, found.start(), what, limit)
+
+
 def check_toml(path: str | Path, text: str) -> None:
     """Refuse TOML text over :data:`LIMITS`, in one linear pass of its tokens.
 
@@ -106,13 +115,12 @@ def check_json(path: str | Path, text: str) -> None:
 
     :raises InputLimitError: naming the limit and the line.
     """
-    for pattern, what, limit in (
+    _refuse_matches(
+        path,
+        text,
         (_DIGITS, "digits in a number", MAX_DIGITS),
         (_JSON_STRING, "string characters", MAX_STRING_CHARS),
-    ):
-        found = pattern.search(text)
-        if found:
-            raise _over(path, text, found.start(), what, limit)
+    )
     brackets = _NOT_BRACKET.sub("", _ANY_JSON_STRING.sub("", text))
     for _ in range(MAX_DEPTH):  # each pass takes away the innermost level
         brackets = _EMPTY_PAIR.sub("", brackets)
@@ -137,10 +145,9 @@ def check_csv(path: str | Path, text: str) -> None:
 
     :raises InputLimitError: naming the limit and the line.
     """
-    for pattern, what, limit in (
+    _refuse_matches(
+        path,
+        text,
         (_CSV_LINE, "characters in a line", MAX_CSV_LINE_CHARS),
         (_DIGITS, "digits in a number", MAX_DIGITS),
-    ):
-        found = pattern.search(text)
-        if found:
-            raise _over(path, text, found.start(), what, limit)
+    )

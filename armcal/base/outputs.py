@@ -82,28 +82,30 @@ def check_files(files: CommandFiles) -> dict[str, Path]:
                 raise OutputError(f"{option} and {seen[key]} name the same file {path}")
             if key is not None:
                 seen[key] = option
-    for option, path in files.inputs.items():
-        if not path:
-            continue
-        real, inode = _identity(path)
-        clash = seen.get(real) or (seen.get(inode) if inode is not None else None)
-        if clash:
-            raise OutputError(
-                f"{clash} {files.outputs[clash]} is also the input {option} {path}: "
-                "writing it would destroy what is being read; write to another file"
-            )
-    for option, path in files.kept.items():
-        if not path:
-            continue
-        real, inode = _identity(path)
-        clash = seen.get(real) or (seen.get(inode) if inode is not None else None)
-        if clash:
-            raise OutputError(
-                f"{clash} {files.outputs[clash]} is also the records database {option} {path}: "
-                "give them different names"
-            )
+    for group, what, mend in (
+        (
+            files.inputs,
+            "the input",
+            "writing it would destroy what is being read; write to another file",
+        ),
+        (files.kept, "the records database", "give them different names"),
+    ):
+        for option, path in group.items():
+            clash = _output_named(seen, path)
+            if clash:
+                raise OutputError(
+                    f"{clash} {files.outputs[clash]} is also {what} {option} {path}: {mend}"
+                )
     _check_reserved(files, targets)
     return targets
+
+
+def _output_named(seen: dict[object, str], path: str | None) -> str | None:
+    """The output option already naming the file at ``path`` (by real path or inode), if any."""
+    if not path:
+        return None
+    real, inode = _identity(path)
+    return seen.get(real) or (seen.get(inode) if inode is not None else None)
 
 
 def _check_reserved(files: CommandFiles, targets: Mapping[str, Path]) -> None:
