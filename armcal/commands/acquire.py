@@ -34,6 +34,7 @@ from armcal.commands.common import (
     lengths_dict,
     number_in,
     profile_from,
+    seat_names,
     seed_type,
 )
 from armcal.commands.output_options import add_events_option, job_emitter, report_stream
@@ -176,7 +177,7 @@ def add_reidentify_option(parser: argparse.ArgumentParser) -> None:
 def capture_settings(args: argparse.Namespace) -> CaptureSettings:
     """The capture the options ask for (:func:`armcal.api.capture_settings`: its policy)."""
     return api.capture_settings(
-        [s.strip() for s in args.seats.split(",") if s.strip()],
+        seat_names(args.seats),
         args.poses_per_seat,
         target_um=args.target_um,
         max_poses=args.max_poses,

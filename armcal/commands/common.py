@@ -121,6 +121,11 @@ def tolerances_from(args: argparse.Namespace, profile: ArmProfile) -> api.Tolera
     return api.Tolerances.of(profile, args.tol_point_mm, args.tol_length_mm)
 
 
+def seat_names(text: str) -> tuple[str, ...]:
+    """``--seats A,B``: the seat names, stripped, empty items dropped (checked by the caller)."""
+    return tuple(s.strip() for s in text.split(",") if s.strip())
+
+
 def add_length_option(parser: argparse.ArgumentParser, help_text: str) -> None:
     parser.add_argument(
         "--length",

@@ -17,6 +17,7 @@ from armcal.commands.common import (
     file_path,
     integer_in,
     number_in,
+    seat_names,
     seed_type,
 )
 from armcal.drivers.config import MAX_COUNTS_PER_REV
@@ -93,7 +94,7 @@ def run(args: argparse.Namespace) -> int:
 
     settings = replace(  # the options acquire --simulate shares, and this command's own
         simulator_settings(args),
-        seats=tuple(s.strip() for s in args.seats.split(",") if s.strip()),
+        seats=seat_names(args.seats),
         poses_per_seat=args.poses_per_seat,
         profile_path=args.profile,
         counts_per_rev=args.counts_per_rev,

@@ -20,6 +20,7 @@ from armcal.commands.common import (
     lengths_dict,
     number_in,
     profile_from,
+    seat_names,
     seed_type,
 )
 from armcal.drivers.config import MAX_COUNTS_PER_REV
@@ -76,7 +77,7 @@ def files(args: argparse.Namespace) -> CommandFiles:
 
 def run(args: argparse.Namespace) -> int:
     profile = profile_from(args)
-    seats = [c.strip() for c in args.seats.split(",") if c.strip()]
+    seats = list(seat_names(args.seats))
     if not seats or len(set(seats)) != len(seats):  # "" ended in a traceback, A,A doubled seat A
         raise ConfigError(f"--seats: distinct seat names, comma separated, got {args.seats!r}")
     noise = Noise(args.encoder_noise_deg, args.counts_per_rev, args.seating_noise_mm)

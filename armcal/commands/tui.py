@@ -40,6 +40,7 @@ from armcal.commands.common import (
     lengths_dict,
     parse_length,
     profile_from,
+    seat_names,
     tolerances_from,
 )
 from armcal.commands.output_options import outputs_from
@@ -143,7 +144,7 @@ def verify_plan(args: argparse.Namespace, capture: CaptureSettings) -> VerifyPla
     """
     from armcal.tui.session import VerifyPlan  # the screens load textual: not for --help
 
-    seats = tuple(s.strip() for s in args.verify_seats.split(",") if s.strip())
+    seats = seat_names(args.verify_seats)
     shared = [s for s in seats if s in capture.seats]
     if shared:
         raise ConfigError(

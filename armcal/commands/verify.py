@@ -41,6 +41,7 @@ from armcal.commands.common import (
     lengths_dict,
     print_json,
     profile_from,
+    seat_names,
     tolerances_from,
 )
 from armcal.commands.output_options import (
@@ -98,7 +99,7 @@ def poses_of_seats(args: argparse.Namespace) -> PoseData:
     data = read_poses(args.poses)
     if args.seats is None:
         return data
-    seats = [seat.strip() for seat in args.seats.split(",") if seat.strip()]
+    seats = seat_names(args.seats)
     missing = [seat for seat in seats if seat not in data.seat_names]
     if not seats or missing:
         raise ConfigError(
