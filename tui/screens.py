@@ -42,7 +42,6 @@ from armcal.base.errors import ArmcalError, NoAnswerError
 from armcal.calib.identify import MIN_TRAIN_PER_SEAT
 from armcal.calib.kinematics import tip_points
 from armcal.drivers.base import FaultEvent
-from armcal.drivers.errors import DriverError
 from armcal.tui.banner import capture_banner, live_banner
 from armcal.tui.faults import Incidents, incident_lines
 from armcal.tui.session import LiveReading, Session, new_acquisition, read_live
@@ -523,23 +522,13 @@ class CaptureScreen(ArmScreen):
 
     @work(thread=True, exclusive=True, exit_on_error=False, name="acquisition")
     def capture(self, acquisition: Acquisition) -> None:
+        """The run, read through the runner's one reopening reader (failed opens are its
+        incidents, retried); a source without an answer timeout whose first open fails raises,
+        and :meth:`on_worker_state_changed` shows it."""
         worker = get_current_worker()
-        runner = acquisition.runner
-        fault: FaultEvent | None = None
         with self.armcal.encoders.hold(worker.cancelled_event) as held:
-            while held and not worker.is_cancelled:
-                try:
-                    result = acquisition.run().result
-                except DriverError as err:  # only the first open may fail: retry it
-                    fault = fault or FaultEvent.from_error(err)  # failures in a row: 1 incident
-                    runner.journal.add_fault(fault)
-                    counts = dict(runner.journal.fault_counts)
-                    view = CaptureView(runner.machine.progress(), (), (fault,), counts)
-                    self.post_message(self.Update(view))
-                    worker.cancelled_event.wait(runner.reopen_interval_s)
-                    continue
-                self.post_message(self.Ended(result))
-                return
+            if held and not worker.is_cancelled:
+                self.post_message(self.Ended(acquisition.run().result))
 
     def on_capture_screen_update(self, message: Update) -> None:
         self.show_update(message.view)
