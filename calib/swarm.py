@@ -194,103 +194,37 @@ def minimize_swarm(
         raise ConfigError(f"settings must be a SwarmSettings, got {type(settings).__name__}")
     lower, upper, x0 = _check_box(lower, upper, x0)
     s = settings
-    p, d = s.n_chickens, lower.size
-    nr, nh, nc = s.role_counts()
+    p = s.n_chickens
     mcso = algorithm == "mcso"
     greedy = s.memory == "personal_best" or (s.memory == "auto" and not mcso)
     is_cancelled = _cancel_check(cancel)
-
-    # Search coordinates: X = offset + z * scale (exact identity for "raw").
-    if s.coordinates in ("best", "centred"):
-        offset, scale = x0, (upper - lower) / 2.0
-    else:
-        offset, scale = np.zeros(d), np.ones(d)
-    zlo, zhi = (lower - offset) / scale, (upper - offset) / scale
-
-    # One stream per kind of draw (initial swarm, regrouping, hens' rand, roosters' randn, rival
-    # picks), each consumed in order, so the block size of the per-iteration draws cannot
-    # change the result.
-    if isinstance(seed, np.random.Generator):
-        streams = seed.spawn(5)
-    else:
-        ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
-        streams = [np.random.default_rng(c) for c in ss.spawn(5)]
-    rng_init, rng_roles, rng_hens, rng_normal, rng_pick = streams
+    frame = _Frame.of(s.coordinates, x0, lower, upper)
+    rng_init, rng_roles, rng_hens, rng_normal, rng_pick = _streams(seed)
 
     # Steps 1-2: initial swarm uniform in the box, x0 as its first member; evaluate.
-    x_init = lower + rng_init.random((p, d)) * (upper - lower)
+    x_init = lower + rng_init.random((p, lower.size)) * (upper - lower)
     x_init[0] = x0
-    z = (x_init - offset) / scale
-    np.clip(z, zlo, zhi, out=z)
-    x_eval = np.clip(offset + z * scale, lower, upper)
+    z = np.clip((x_init - frame.offset) / frame.scale, frame.zlo, frame.zhi)
+    x_eval = np.clip(frame.offset + z * frame.scale, lower, upper)
     f = _evaluate(objective, x_eval, p)
     ibest = int(np.argmin(f))
     zbest, xbest, fbest = z[ibest].copy(), x_eval[ibest].copy(), float(f[ibest])
 
-    zero = np.zeros(d)
     history = np.empty(s.iterations + 1)
     history[0] = fbest
-    roosters = hens = chicks = mates = mothers = np.empty(0, np.int64)
-    fl = np.empty(0)
+    draws = _Draws(s, mcso, lower.size, rng_hens, rng_normal, rng_pick)
+    families = _Families(s)
     nit, cancelled = 0, False
     for t in range(1, s.iterations + 1):
         if is_cancelled():
             cancelled = True
             break
-        k = (t - 1) % _BLOCK
-        if k == 0:
-            nb = min(_BLOCK, s.iterations - t + 1)
-            u_hens = rng_hens.random((nb, nh, 2, d))
-            if mcso:  # eq 18 and 19 need no rooster noise and no random rival
-                normals, u_pick = np.empty((nb, 0, d)), np.empty((nb, 0))
-            else:
-                normals = rng_normal.standard_normal((nb, nr, d))
-                u_pick = rng_pick.random((nb, nr + nh))
+        normals, u_hens, u_pick = draws.next(t)
         if (t - 1) % s.regroup_every == 0:
-            # Step 3, mod(iter, G) = 1: rank by fitness (personal best fitness when greedy),
-            # best nr roosters, worst nc chicks; each hen joins a random rooster's family and
-            # each chick follows a random hen, with its FL drawn once per regrouping (Meng).
-            order = np.argsort(f, kind="stable")
-            roosters, hens, chicks = order[:nr], order[nr : nr + nh], order[nr + nh :]
-            mates = rng_roles.integers(0, nr, nh)
-            mothers = hens[rng_roles.integers(0, nh, nc)]
-            fl = rng_roles.uniform(s.fl_range[0], s.fl_range[1], nc)
-        # Steps 4-6 (eq 16, 17 for the weights).
-        w1 = math.sin(math.pi / 2 * t / s.iterations)
-        w2 = math.cos(math.pi / 2 * t / s.iterations)
-        z_trial = np.empty((p, d))
-        x_trial = np.empty((p, d))
-        # "best" coordinates: shift the origin to the best point for this move, and back.
-        zb = zbest.copy() if s.coordinates == "best" else zero
-        _propose(
-            z - zb,
-            f,
-            zbest - zb,
-            fbest,
-            roosters,
-            hens,
-            mates,
-            chicks,
-            mothers,
-            fl,
-            normals[k],
-            u_hens[k],
-            u_pick[k],
-            mcso,
-            w1,
-            w2,
-            s.c2 == "relative",
-            float(s.max_exponent),
-            zlo - zb,
-            zhi - zb,
-            offset + zb * scale,
-            scale,
-            lower,
-            upper,
-            z_trial,
-            x_trial,
+            families.regroup(f, rng_roles)
+        z_trial, x_trial = _move(
+            s, families, frame, z, f, zbest, fbest, t, mcso, normals, u_hens, u_pick, lower, upper
         )
-        z_trial += zb
         f_trial = _evaluate(objective, x_trial, p)
         fbest = _accept(z, f, z_trial, x_trial, f_trial, greedy, zbest, xbest, fbest)
         history[t] = fbest
@@ -312,6 +246,156 @@ def minimize_swarm(
         message=message,
         algorithm=algorithm,
     )
+
+
+# --- the steps of one run -----------------------------------------------------------------------
+
+
+def _streams(
+    seed: int | np.random.SeedSequence | np.random.Generator | None,
+) -> list[np.random.Generator]:
+    """One stream per kind of draw (initial swarm, regrouping, hens' rand, roosters' randn,
+    rival picks), each consumed in order, so the block size of the per-iteration draws cannot
+    change the result."""
+    if isinstance(seed, np.random.Generator):
+        return seed.spawn(5)
+    ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
+    return [np.random.default_rng(c) for c in ss.spawn(5)]
+
+
+@dataclass(frozen=True)
+class _Frame:
+    """The search coordinates: X = offset + z * scale (an exact identity for "raw"), and the
+    box in them."""
+
+    offset: np.ndarray
+    scale: np.ndarray
+    zlo: np.ndarray
+    zhi: np.ndarray
+
+    @classmethod
+    def of(cls, coordinates: str, x0: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> _Frame:
+        if coordinates in ("best", "centred"):
+            offset, scale = x0, (upper - lower) / 2.0
+        else:
+            offset, scale = np.zeros(x0.size), np.ones(x0.size)
+        return cls(offset, scale, (lower - offset) / scale, (upper - offset) / scale)
+
+
+class _Draws:
+    """The per-iteration random numbers, drawn ``_BLOCK`` iterations at a time."""
+
+    def __init__(
+        self,
+        s: SwarmSettings,
+        mcso: bool,
+        d: int,
+        rng_hens: np.random.Generator,
+        rng_normal: np.random.Generator,
+        rng_pick: np.random.Generator,
+    ) -> None:
+        self._s, self._mcso, self._d = s, mcso, d
+        self._rng_hens, self._rng_normal, self._rng_pick = rng_hens, rng_normal, rng_pick
+        self._blocks: tuple[np.ndarray, np.ndarray, np.ndarray] = (
+            np.empty(0),
+            np.empty(0),
+            np.empty(0),
+        )
+
+    def next(self, t: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Iteration ``t``'s roosters' normals, hens' uniforms and rival picks."""
+        k = (t - 1) % _BLOCK
+        if k == 0:
+            s, d = self._s, self._d
+            nr, nh, _ = s.role_counts()
+            nb = min(_BLOCK, s.iterations - t + 1)
+            u_hens = self._rng_hens.random((nb, nh, 2, d))
+            if self._mcso:  # eq 18 and 19 need no rooster noise and no random rival
+                normals, u_pick = np.empty((nb, 0, d)), np.empty((nb, 0))
+            else:
+                normals = self._rng_normal.standard_normal((nb, nr, d))
+                u_pick = self._rng_pick.random((nb, nr + nh))
+            self._blocks = (normals, u_hens, u_pick)
+        normals, u_hens, u_pick = self._blocks
+        return normals[k], u_hens[k], u_pick[k]
+
+
+class _Families:
+    """Step 3, mod(iter, G) = 1: the roles and families of the latest regrouping."""
+
+    def __init__(self, s: SwarmSettings) -> None:
+        self._s = s
+        empty = np.empty(0, np.int64)
+        self.roosters = self.hens = self.chicks = self.mates = self.mothers = empty
+        self.fl = np.empty(0)
+
+    def regroup(self, f: np.ndarray, rng: np.random.Generator) -> None:
+        """Rank by fitness (personal best fitness when greedy), best nr roosters, worst nc
+        chicks; each hen joins a random rooster's family and each chick follows a random hen,
+        with its FL drawn once per regrouping (Meng)."""
+        nr, nh, nc = self._s.role_counts()
+        order = np.argsort(f, kind="stable")
+        self.roosters, self.hens, self.chicks = order[:nr], order[nr : nr + nh], order[nr + nh :]
+        self.mates = rng.integers(0, nr, nh)
+        self.mothers = self.hens[rng.integers(0, nh, nc)]
+        self.fl = rng.uniform(self._s.fl_range[0], self._s.fl_range[1], nc)
+
+
+def _move(
+    s: SwarmSettings,
+    families: _Families,
+    frame: _Frame,
+    z: np.ndarray,
+    f: np.ndarray,
+    zbest: np.ndarray,
+    fbest: float,
+    t: int,
+    mcso: bool,
+    normals: np.ndarray,
+    u_hens: np.ndarray,
+    u_pick: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Steps 4-6: every chicken's trial position, in search coordinates and caller units, with
+    eq 16 and 17's weights for iteration ``t``."""
+    w1 = math.sin(math.pi / 2 * t / s.iterations)
+    w2 = math.cos(math.pi / 2 * t / s.iterations)
+    z_trial = np.empty_like(z)
+    x_trial = np.empty_like(z)
+    # "best" coordinates: shift the origin to the best point for this move, and back.
+    zb = zbest.copy() if s.coordinates == "best" else np.zeros(z.shape[1])
+    fam = families
+    _propose(
+        z - zb,
+        f,
+        zbest - zb,
+        fbest,
+        fam.roosters,
+        fam.hens,
+        fam.mates,
+        fam.chicks,
+        fam.mothers,
+        fam.fl,
+        normals,
+        u_hens,
+        u_pick,
+        mcso,
+        w1,
+        w2,
+        s.c2 == "relative",
+        float(s.max_exponent),
+        frame.zlo - zb,
+        frame.zhi - zb,
+        frame.offset + zb * frame.scale,
+        frame.scale,
+        lower,
+        upper,
+        z_trial,
+        x_trial,
+    )
+    z_trial += zb
+    return z_trial, x_trial
 
 
 # --- the kernels --------------------------------------------------------------------------------
