@@ -2,18 +2,21 @@
 
 Pure logic, fed one :class:`drivers.Sample` at a time (no I/O, no clock of its own: time is the
 samples' ``timestamp_s``), so it is tested with synthetic samples and reused by the headless
-runner and the TUI alike.
+runner and the TUI alike. :class:`CaptureMachine` holds the state; the rules are its
+collaborators':
 
-A pose is captured when the arm has been **still** for ``hold_s``: every joint's readings stayed
-within ``still_tol_deg`` peak to peak, no sample in that window carried a fault event or a
-non-OK status, no serial poll took longer than ``max_poll_s`` (its six joints were read too far
-apart to vouch for each other), and no gap between samples exceeded ``max_gap_s``. Anything else
-restarts the window. The pose captured is the window's mean reading. It must be **distinct**: its
-joint-space distance (Euclidean norm of the six wrapped differences, degrees) to every pose
-already captured in that seat must exceed ``min_separation_deg``, or it is rejected as a
-duplicate. Once a seat has a few poses, a pose whose tip lies far outside the seat's spread is
-rejected as an outlier and the operator asked to re-seat (:mod:`armcal.acquisition.tip_spread`).
-After a capture or a rejection the arm must move that far away before the next window can arm.
+- a pose is captured when the arm has been **still** for ``hold_s``
+  (:mod:`armcal.acquisition.stillness`: every joint within ``still_tol_deg`` peak to peak, no
+  fault event, no non-OK status, no serial poll over ``max_poll_s``, no gap over ``max_gap_s``).
+  The pose is the window's mean reading;
+- it must be **distinct**: farther than ``min_separation_deg`` in joint space (the Euclidean norm
+  of the six wrapped differences, degrees) from every pose already captured in its seat, or it
+  is a duplicate (:mod:`armcal.acquisition.seatbook`);
+- once a seat has a few poses, a pose whose tip lies far outside the seat's spread is rejected
+  as an outlier and the operator asked to re-seat (:mod:`armcal.acquisition.tip_spread`);
+- after a capture or a rejection the arm must move that far away before the next window arms;
+- no pose for a minute is said, with what stood in the way (:mod:`armcal.acquisition.stall`);
+- the operator's words are :mod:`armcal.acquisition.prompts`'.
 
 Seats: the operator says when the probe is in the next seat (:meth:`CaptureMachine.confirm_seat`,
 :meth:`CaptureMachine.select_seat`), and with ``auto_seat`` the machine recognises it too: the
@@ -24,8 +27,6 @@ else the next seat not yet started). Seats are hundreds of mm apart, nominal err
 
 from __future__ import annotations
 
-import collections
-import dataclasses
 import enum
 import math
 from collections.abc import Mapping, Sequence
@@ -33,27 +34,18 @@ from dataclasses import asdict, dataclass, fields, replace
 
 import numpy as np
 
-from armcal.acquisition.tip_spread import off_spread
+from armcal.acquisition import prompts
+from armcal.acquisition.seatbook import OffSeat, SeatBook, joint_distance_deg
+from armcal.acquisition.stall import StallWatch
+from armcal.acquisition.stillness import Hold, StillnessDetector, StillWindow
+from armcal.acquisition.tip_spread import SpreadCheck
 from armcal.base.errors import ConfigError
-from armcal.calib.kinematics import tip_points
-from armcal.calib.metrics import seat_statistics
-from armcal.calib.posedata import PoseData
-from armcal.drivers.base import FaultEvent, Sample, wrap_deg
+from armcal.drivers.base import FaultEvent, Sample
 
 #: A fault of the same kind on the same joint within this many seconds is not shown again.
 FAULT_REPEAT_S = 2.0
 #: The capture pace (poses per minute, time left) is taken over the seat's latest poses.
 PACE_POSES = 10
-#: A seat's live spread check is turned off (and the operator told why) once it has rejected
-#: more than ``OUTLIER_SLACK + OUTLIER_SHARE * poses captured in the seat``: a check that rejects
-#: good poses over and over would stall the capture; the identification screens every pose.
-OUTLIER_SLACK = 2
-OUTLIER_SHARE = 0.1
-#: No pose captured for this long (s, the samples' clock) while the arm should be giving poses
-#: is said, with what stood in the way, and again after as long.
-STALL_S = 60.0
-#: Gaps between samples seen before their rate is compared with ``max_gap_s``.
-RATE_SAMPLES = 20
 
 #: Most poses a seat may ask for.
 MAX_POSES_PER_SEAT = 10_000
@@ -180,7 +172,8 @@ class EventKind(enum.Enum):
     #: The predicted accuracy of the poses so far (a guided capture,
     #: ``armcal.acquisition.guidance``).
     PREDICTION = "prediction"
-    #: No pose for :data:`STALL_S`: what stood in the way, and what to do.
+    #: No pose for :data:`~armcal.acquisition.stall.STALL_S`: what stood in the way, and what
+    #: to do.
     STALLED = "stalled"
     DONE = "done"
 
@@ -268,56 +261,13 @@ class Progress:
     probe_seat: str | None = None
 
 
-def joint_distance_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Joint-space distance (deg): norm of the wrapped differences; ``b`` may be (N, 6)."""
-    return np.linalg.norm(wrap_deg(np.asarray(a) - np.asarray(b)), axis=-1)
-
-
-@dataclass
-class _Window:
-    """Samples since the arm came to rest: running min, max and sum, so each sample is O(1)."""
-
-    start_s: float
-    last_s: float
-    low: np.ndarray
-    high: np.ndarray
-    total: np.ndarray
-    samples: int = 1
-    max_poll_s: float | None = None
-
-    @classmethod
-    def of(cls, t_s: float, angles: np.ndarray, poll_s: float | None) -> _Window:
-        return cls(t_s, t_s, angles.copy(), angles.copy(), angles.copy(), 1, poll_s)
-
-    def add(self, t_s: float, angles: np.ndarray, poll_s: float | None, tol_deg: float) -> bool:
-        """Add a sample; False (and unchanged) if it breaks the tolerance."""
-        low, high = np.minimum(self.low, angles), np.maximum(self.high, angles)
-        if np.any(high - low > tol_deg):
-            return False
-        self.low, self.high, self.last_s = low, high, t_s
-        self.total = self.total + angles
-        self.samples += 1
-        if poll_s is not None:
-            self.max_poll_s = max(self.max_poll_s or 0.0, poll_s)
-        return True
-
-    @property
-    def duration_s(self) -> float:
-        return self.last_s - self.start_s
-
-
-def compile_kernels(params: np.ndarray) -> None:
-    """Run the capture's tip and per-seat F kernels once on made-up poses with ``params`` (27,),
-    before any encoder is read or a simulator's clock starts: numba compiles a kernel on its
-    first call (about 2 s with a cold cache, longer on a slow or loaded CPU), and encoders read
-    meanwhile pile up a backlog of samples behind the live ones."""
-    made_up = PoseData(np.zeros((2, 6)), np.array(["warm-up"] * 2))
-    tip_points(params, made_up.readings_deg[:1])
-    seat_statistics(params, made_up)
-
-
 class CaptureMachine:
     """Decides, sample by sample, what is captured in which seat, and says so in events.
+
+    It holds the state (:class:`CaptureState`) and asks its collaborators the rest: a
+    :class:`StillnessDetector` when the arm is still, a :class:`SeatBook` which seat a tip is in
+    and whether a pose repeats one, a :class:`SpreadCheck` whether its tip is an outlier, a
+    :class:`StallWatch` whether poses have stopped coming; :mod:`prompts` words the events.
 
     :param settings: capture rules.
     :param nominal: the profile's nominal parameters (27,), for seat recognition.
@@ -337,40 +287,41 @@ class CaptureMachine:
         self.settings = settings
         self.nominal = np.asarray(nominal, dtype=float)
         self.display_params = self.nominal if display_params is None else display_params
-        self.poses: list[CapturedPose] = []
         self.duplicates = duplicates
         self.faults = 0
-        self._tips: dict[str, list[np.ndarray]] = {s: [] for s in settings.seats}
-        self._seat_f: dict[str, float | None] = dict.fromkeys(settings.seats)
+        self._book = SeatBook(settings, self.nominal)
         for pose in poses:
-            if pose.seat not in self._tips:
-                raise ConfigError(f"a pose in seat {pose.seat!r}, not one of {settings.seats}")
-            self._add(pose)
-        self.seat = next((s for s in settings.seats if not self._full(s)), settings.seats[-1])
-        self.state = CaptureState.DONE if self._all_full() else self._seated_state()
-        self._window: _Window | None = None
+            self._book.add(pose, self.display_params)
+        pending = self._book.pending()
+        self.seat = pending[0] if pending else settings.seats[-1]
+        self.state = CaptureState.DONE if self._book.all_full() else self._seated_state()
+        self._stillness = StillnessDetector(
+            still_tol_deg=settings.still_tol_deg,
+            hold_s=settings.hold_s,
+            max_gap_s=settings.max_gap_s,
+            max_poll_s=settings.max_poll_s,
+        )
+        self._spread = SpreadCheck(settings.seats)
+        self._stall = StallWatch()
         self._away_from: np.ndarray | None = None
         self._last_angles: np.ndarray | None = None
         self._last_sample_s: float | None = None
         self._last_fault_s: dict[tuple[str, int | None], float] = {}
-        #: Outlier rejections of this run in each seat, and the seats whose check is off.
-        self._outliers: dict[str, int] = dict.fromkeys(settings.seats, 0)
-        self._spread_off: set[str] = set()
-        #: Since the latest capture (or the start): when, and what was seen instead.
-        self._progress_s: float | None = None
-        self._hindrances: collections.Counter[str] = collections.Counter()
-        self._gaps_s: collections.deque[float] = collections.deque(maxlen=50)
-        self._rate_warned = False
         self._resumed = len(self.poses)
         #: See :attr:`Progress.probe_seat`.
         self.probe_seat: str | None = None
+
+    @property
+    def poses(self) -> list[CapturedPose]:
+        """Every pose captured, in order (a resumed session's first)."""
+        return self._book.poses
 
     # --- operator commands ------------------------------------------------------------------
 
     def begin(self, timestamp_s: float) -> list[CaptureEvent]:
         """The first prompt of a run (a resumed run says what it continues)."""
         if self.state is CaptureState.DONE:
-            return [self._event(EventKind.DONE, "all seats have their poses", timestamp_s)]
+            return [self._event(EventKind.DONE, prompts.ALL_SEATS_DONE, timestamp_s)]
         prompt = self._prompt(timestamp_s)
         if self._resumed and prompt.instruction is not None:
             # a resumed session: an operator who follows instructions (the simulated one) must
@@ -383,9 +334,9 @@ class CaptureMachine:
         if self.state is not CaptureState.WAIT_SEAT:
             return []
         self.state = CaptureState.MOVING
-        self._window = None
+        self._stillness.restart()
         self.probe_seat = self.seat
-        return [self._event(EventKind.PROMPT, self._shake_text(), timestamp_s)]
+        return [self._event(EventKind.PROMPT, prompts.SHAKE, timestamp_s)]
 
     def select_seat(
         self, seat: str, timestamp_s: float, *, seated: bool = True
@@ -393,27 +344,26 @@ class CaptureMachine:
         """The operator says the probe is now in ``seat``; with ``seated=False`` it is on its
         way there: nothing is recorded until :meth:`confirm_seat` (a key pressed before the
         probe moves must not store the old seat's poses under the new name)."""
-        if seat not in self._tips:
+        if seat not in self.settings.seats:
             raise ConfigError(f"no seat {seat!r}; seats: {', '.join(self.settings.seats)}")
         if self.state is CaptureState.DONE:
             return []
         self.seat = seat
-        self._window = self._away_from = None
+        self._stillness.restart()
+        self._away_from = None
         if not seated:
             self.state = CaptureState.WAIT_SEAT
             return [self._prompt(timestamp_s)]
         self.state = CaptureState.MOVING
         self.probe_seat = seat
-        return [
-            self._event(EventKind.SEAT_CHANGED, f"seat {seat}: {self._shake_text()}", timestamp_s)
-        ]
+        return [self._event(EventKind.SEAT_CHANGED, prompts.seat_selected(seat), timestamp_s)]
 
     def next_seat(self, timestamp_s: float, *, seated: bool = True) -> list[CaptureEvent]:
         """The operator moves on to the next seat that still needs poses."""
         order = self.settings.seats
         start = order.index(self.seat)
         for seat in order[start + 1 :] + order[: start + 1]:
-            if not self._full(seat):
+            if not self._book.full(seat):
                 return self.select_seat(seat, timestamp_s, seated=seated)
         return []
 
@@ -426,18 +376,16 @@ class CaptureMachine:
         """
         if not self.poses:
             return []
-        pose = self.poses.pop()
-        self._tips[pose.seat].pop()  # the seat's latest tip is this pose's
-        self._update_seat_f(pose.seat)
+        pose = self._book.pop(self.display_params)
         moved = self.seat != pose.seat or self.state in (CaptureState.DONE, CaptureState.WAIT_SEAT)
         self.seat = pose.seat
-        self._window = None
+        self._stillness.restart()
         if moved and not self.settings.auto_seat:
             self.state, self._away_from = CaptureState.WAIT_SEAT, None
         else:
             self.state, self._away_from = CaptureState.MOVE_AWAY, np.array(pose.readings_deg)
-        n = len(self._tips[pose.seat])
-        text = f"pose undone: seat {pose.seat} back to {n}/{self.settings.poses_per_seat}"
+        n, total = self._book.count(pose.seat), self.settings.poses_per_seat
+        text = prompts.undone(pose.seat, n, total)
         event = CaptureEvent(EventKind.UNDONE, text, timestamp_s, pose.seat, undone=pose)
         return [event, self._prompt(timestamp_s)] if moved else [event]
 
@@ -459,65 +407,60 @@ class CaptureMachine:
         t = sample.timestamp_s
         angles = np.asarray(sample.angles_deg, dtype=float)
         if self._last_sample_s is not None and t > self._last_sample_s:
-            self._gaps_s.append(t - self._last_sample_s)
+            self._stall.gap(t - self._last_sample_s)
         self._last_angles, self._last_sample_s = angles, t
         if self.state in (CaptureState.DONE, CaptureState.WAIT_SEAT):
-            self._progress_s = None  # waiting for the operator's word is not a stall
+            self._stall.pause()
             return []
-        if self._progress_s is None:
-            self._progress_s = t
-        return self._rate_warning(t) + self._stalled(t) + self._judge_sample(sample, t, angles)
+        self._stall.wait(t)
+        return self._rate_warning(t) + self._stalled(t) + self._judge_sample(sample, angles)
 
-    def _judge_sample(self, sample: Sample, t: float, angles: np.ndarray) -> list[CaptureEvent]:
-        poll_s = None
-        if sample.poll_start_s is not None and sample.poll_end_s is not None:
-            poll_s = sample.poll_end_s - sample.poll_start_s
-        untrusted = bool(sample.events) or any(sample.status)  # OK is the empty flag
-        if untrusted or (poll_s is not None and poll_s > self.settings.max_poll_s):
-            self._restart(None)
-            return []
-        if self.state is CaptureState.MOVE_AWAY:
+    def _judge_sample(self, sample: Sample, angles: np.ndarray) -> list[CaptureEvent]:
+        if self.state is CaptureState.MOVE_AWAY and self._stillness.trusts(sample):
             assert self._away_from is not None
             if joint_distance_deg(angles, self._away_from) <= self.settings.min_separation_deg:
                 return []
             self.state = CaptureState.MOVING
-        return self._track(t, angles, poll_s)
+        hold = self._stillness.feed(sample)
+        if hold is Hold.BROKEN:
+            self._unhold()
+        elif hold is Hold.HELD:
+            return self._judge(self._stillness.take())
+        elif self.state is CaptureState.MOVING:
+            self.state = CaptureState.HOLDING
+            return [self._event(EventKind.HOLD_STILL, prompts.HOLD_STILL, sample.timestamp_s)]
+        return []
 
     def fault(self, event: FaultEvent) -> list[CaptureEvent]:
         """A fault (raised by a read or delivered in a sample): the window restarts; shown
         unless the same kind on the same joint was shown within :data:`FAULT_REPEAT_S`."""
         self.faults += 1
-        self._hindrances["fault"] += 1
-        self._restart(None)
+        self._stall.hinder("fault")
+        self._stillness.restart()
+        self._unhold()
         key = (event.kind, event.joint)
         last_s = self._last_fault_s.get(key)
         if last_s is not None and abs(event.timestamp_s - last_s) < FAULT_REPEAT_S:
             return []
         self._last_fault_s[key] = event.timestamp_s
-        shown = self._event(EventKind.FAULT, f"fault: {event.message}", event.timestamp_s)
-        return [dataclasses.replace(shown, fault=event)]
+        shown = self._event(EventKind.FAULT, prompts.fault(event.message), event.timestamp_s)
+        return [replace(shown, fault=event)]
 
     def bus_back(self, event: FaultEvent) -> list[CaptureEvent]:
         """The end of a "bus lost" incident: shown (not counted again); the window restarts."""
-        self._restart(None)
+        self._stillness.restart()
+        self._unhold()
         shown = self._event(EventKind.FAULT, event.message, event.timestamp_s)
-        return [dataclasses.replace(shown, fault=event)]
+        return [replace(shown, fault=event)]
 
     # --- display ----------------------------------------------------------------------------
 
     def progress(self) -> Progress:
         """Counts and the live single-point error of the latest sample."""
         live = None
-        tips = self._tips[self.seat]
-        if self._last_angles is not None and tips:
-            tip = tip_points(self.display_params, self._last_angles[None])[0, 0]
-            live = float(np.linalg.norm(tip - self._mean_tip(self.seat, self.display_params)))
-        times_s = [p.timestamp_s for p in self.poses if p.seat == self.seat][-PACE_POSES:]
-        per_min = left_s = None
-        if len(times_s) >= 2 and times_s[-1] > times_s[0]:
-            per_s = (len(times_s) - 1) / (times_s[-1] - times_s[0])
-            per_min = 60.0 * per_s
-            left_s = max(self.settings.poses_per_seat - len(self._tips[self.seat]), 0) / per_s
+        if self._last_angles is not None:
+            live = self._book.live_error_mm(self.seat, self._last_angles, self.display_params)
+        per_min, left_s = self._book.pace(self.seat, PACE_POSES)
         return Progress(
             state=self.state,
             seat=self.seat,
@@ -527,7 +470,7 @@ class CaptureMachine:
             faults=self.faults,
             angles_deg=None if self._last_angles is None else tuple(self._last_angles.tolist()),
             live_error_mm=live,
-            seat_f_mm=self._seat_f[self.seat],
+            seat_f_mm=self._book.seat_f_mm(self.seat),
             sample_s=self._last_sample_s,
             poses_per_min=per_min,
             time_left_s=left_s,
@@ -535,288 +478,130 @@ class CaptureMachine:
         )
 
     def counts(self) -> dict[str, int]:
-        return {seat: len(tips) for seat, tips in self._tips.items()}
+        return self._book.counts()
 
-    # --- internals --------------------------------------------------------------------------
+    # --- a still window judged --------------------------------------------------------------
 
-    def _track(self, t: float, angles: np.ndarray, poll_s: float | None) -> list[CaptureEvent]:
-        window = self._window
-        gap = window is not None and not 0 <= t - window.last_s <= self.settings.max_gap_s
-        if window is None or gap or not window.add(t, angles, poll_s, self.settings.still_tol_deg):
-            self._restart(_Window.of(t, angles, poll_s))
-            return []
-        if window.duration_s >= self.settings.hold_s:
-            return self._judge(window)
-        if self.state is CaptureState.MOVING:
-            self.state = CaptureState.HOLDING
-            return [self._event(EventKind.HOLD_STILL, "hold still", t)]
-        return []
-
-    def _restart(self, window: _Window | None) -> None:
-        self._window = window
-        if self.state is CaptureState.HOLDING:
-            self.state = CaptureState.MOVING
-
-    def _judge(self, window: _Window) -> list[CaptureEvent]:
+    def _judge(self, window: StillWindow) -> list[CaptureEvent]:
         """A still window: capture it, or say why not; either way the arm must move away."""
-        t = window.last_s
-        reading = window.total / window.samples
-        self._window = None
+        t, reading = window.last_s, window.mean_deg
         self._away_from = reading
         self.state = CaptureState.MOVE_AWAY
-        tip = tip_points(self.nominal, reading[None])[0, 0]
-        events: list[CaptureEvent] = []
-        seat, why = self._seat_of(tip)
+        seat = self._book.seat_of(reading, self.seat)
+        if isinstance(seat, OffSeat):
+            self.probe_seat = None
+            self._stall.hinder("off_seat")
+            return [self._event(EventKind.OFF_SEAT, prompts.off_seat(self.seat, seat), t)]
         self.probe_seat = seat
-        if seat is None:
-            self._hindrances["off_seat"] += 1
-            return [self._event(EventKind.OFF_SEAT, f"off seat: {why}; pose ignored", t)]
-        if self._full(seat):
-            self._hindrances["seat_full"] += 1
-            text = f"the probe is in seat {seat}, which is full: {self._next_text()}"
+        if self._book.full(seat):
+            self._stall.hinder("seat_full")
+            text = prompts.seat_full(seat, self._book.pending())
             return [self._event(EventKind.SEAT_FULL, text, t)]
+        events: list[CaptureEvent] = []
         if seat != self.seat:
             self.seat = seat
-            events.append(
-                self._event(EventKind.SEAT_CHANGED, f"probe recognised in seat {seat}", t)
-            )
-        readings = tuple(float(v) for v in reading)
-        duplicate = self._nearest(seat, reading)
+            events.append(self._event(EventKind.SEAT_CHANGED, prompts.seat_recognised(seat), t))
+        return events + self._screen(window, seat, reading)
+
+    def _screen(self, window: StillWindow, seat: str, reading: np.ndarray) -> list[CaptureEvent]:
+        """A still pose in ``seat``: refused as a duplicate or an outlier, else captured."""
+        t, readings = window.last_s, tuple(float(v) for v in reading)
+        duplicate = self._book.duplicate_of(seat, reading)
         if duplicate is not None:
             index, distance = duplicate
             self.duplicates += 1
-            self._hindrances["duplicate"] += 1
+            self._stall.hinder("duplicate")
             rejection = Rejection(seat, t, readings, distance, index)
-            text = (
-                f"duplicate rejected: {distance:.1f} deg from pose {index + 1} "
-                f"(need > {self.settings.min_separation_deg:g} deg); move the joints further"
-            )
-            return [*events, self._event(EventKind.DUPLICATE, text, t, rejection=rejection)]
-        outlying = None
-        if seat not in self._spread_off:
-            calibrated = self.display_params is not self.nominal
-            outlying = off_spread(
-                self.display_params, self._seat_readings(seat), reading, calibrated=calibrated
-            )
-        if outlying is not None and self._outliers[seat] + 1 > self._outlier_budget(seat):
-            events.append(self._spread_check_off(seat, outlying, t))
-        elif outlying is not None:
-            self._outliers[seat] += 1
-            self._hindrances["outlier"] += 1
-            rejection = Rejection(seat, t, readings, None, None, "outlier", outlying)
-            text = f"re-seat the probe in {seat}, then move to the next pose"
-            return [
-                *events,
-                self._event(EventKind.OUTLIER, f"rejected: {outlying}", t, rejection=rejection),
-                self._event(EventKind.PROMPT, text, t),
-            ]
-        span = tuple(float(v) for v in window.high - window.low)
-        pose = CapturedPose(
-            seat, t, readings, Stillness(window.duration_s, window.samples, span, window.max_poll_s)
+            text = prompts.duplicate(index, distance, self.settings.min_separation_deg)
+            return [self._event(EventKind.DUPLICATE, text, t, rejection=rejection)]
+        outlying = self._spread.judge(
+            seat,
+            self.display_params,
+            self._book.readings(seat),
+            reading,
+            calibrated=self.display_params is not self.nominal,
         )
-        self._add(pose)
-        self._progress_s, self._hindrances = t, collections.Counter()
-        n, total = len(self._tips[seat]), self.settings.poses_per_seat
-        text = f"captured {n}/{total} in seat {seat}"
-        if self.settings.max_poses is not None:
-            least = n if n > total else f"{n}/{total}"
-            text = f"captured {least} in seat {seat} ({len(self.poses)} of at most "
-            text += f"{self.settings.max_poses} in all)"
-        if self._seat_f[seat] is not None:
-            text += f"; seat F {self._seat_f[seat]:.3f} mm"
-        events.append(self._event(EventKind.CAPTURED, text, t, pose=pose))
-        if self._full(seat):
+        if outlying is not None and not outlying.check_off:
+            self._stall.hinder("outlier")
+            rejection = Rejection(seat, t, readings, None, None, "outlier", outlying.why)
+            text = prompts.outlier(outlying.why)
+            return [
+                self._event(EventKind.OUTLIER, text, t, rejection=rejection),
+                self._event(EventKind.PROMPT, prompts.reseat(seat), t),
+            ]
+        events = []
+        if outlying is not None:
+            text = prompts.spread_check_off(seat, outlying.rejected, outlying.why)
+            events.append(self._event(EventKind.PROMPT, text, t))
+        stillness = Stillness(window.duration_s, window.samples, window.span_deg, window.max_poll_s)
+        return events + self._capture(CapturedPose(seat, t, readings, stillness))
+
+    def _capture(self, pose: CapturedPose) -> list[CaptureEvent]:
+        seat, t = pose.seat, pose.timestamp_s
+        self._book.add(pose, self.display_params)
+        self._stall.progressed(t)
+        in_seat, f_mm = self._book.count(seat), self._book.seat_f_mm(seat)
+        text = prompts.captured(seat, in_seat, len(self.poses), self.settings, f_mm)
+        events = [self._event(EventKind.CAPTURED, text, t, pose=pose)]
+        if self._book.full(seat):
             events += self._seat_done(t)
-        elif self._beyond_least() and len(self.poses) == self._least_poses():
-            text = f"every seat has its {total} poses; capturing on towards the target"
+        elif self._book.beyond_least() and len(self.poses) == self._book.least_poses():
+            text = prompts.capturing_on(self.settings.poses_per_seat)
             events.append(self._event(EventKind.PROMPT, text, t))
         return events
 
-    def _outlier_budget(self, seat: str) -> float:
-        return OUTLIER_SLACK + OUTLIER_SHARE * len(self._tips[seat])
+    # --- internals --------------------------------------------------------------------------
 
-    def _spread_check_off(self, seat: str, why: str, t: float) -> CaptureEvent:
-        """The seat has rejected more poses than a seated probe would give: the check, not the
-        poses, is likely wrong (the nominal arm far off in these configurations)."""
-        self._spread_off.add(seat)
-        text = (
-            f"{self._outliers[seat] + 1} poses in seat {seat} lay outside its spread "
-            f"(the latest: {why}); that many means the nominal arm is off in these "
-            f"configurations rather than the probe: the spread check is off for seat {seat} "
-            "and the fit screens its poses. If the probe is loose in the cone, re-seat it and "
-            "undo the poses taken since"
-        )
-        return self._event(EventKind.PROMPT, text, t)
+    def _unhold(self) -> None:
+        """Stillness broken: a holding arm is moving again."""
+        if self.state is CaptureState.HOLDING:
+            self.state = CaptureState.MOVING
 
     def _stalled(self, t: float) -> list[CaptureEvent]:
-        """A STALLED event once no pose has come for :data:`STALL_S`, saying what was seen."""
-        assert self._progress_s is not None
-        waited_s = t - self._progress_s
-        if waited_s < STALL_S:
+        """A STALLED event once no pose has come for a while, saying what was seen."""
+        stall = self._stall.stalled(t)
+        if stall is None:
             return []
-        seen = self._hindrances
-        self._progress_s, self._hindrances = t, collections.Counter()
-        names = {"off_seat": "off-seat pose", "seat_full": "full-seat pose"}
-        what = ", ".join(
-            f"{n} {names.get(kind, kind)}{'' if n == 1 else 's'}"
-            for kind, n in seen.most_common()
+        waited_s, seen = stall
+        text = prompts.stalled(
+            self.settings,
+            self.seat,
+            waited_s,
+            seen,
+            moving_away=self.state is CaptureState.MOVE_AWAY,
+            pending=self._book.pending(),
+            median_gap_s=self._stall.median_gap_s(),
         )
-        advice = {
-            "duplicate": "move the joints further between poses (--min-separation-deg "
-            f"{self.settings.min_separation_deg:g})",
-            "off_seat": f"seat the probe in {self.seat} (a tip farther than --seat-radius-mm "
-            f"{self.settings.seat_radius_mm:g} from a seat's mean is off seat)",
-            "seat_full": f"{self._next_text()}",
-            "outlier": f"re-seat the probe in {self.seat}",
-            "fault": "see the faults above: the encoders are not giving clean samples",
-        }
-        if not seen and self.state is CaptureState.MOVE_AWAY:
-            what = (
-                f"the arm stayed within {self.settings.min_separation_deg:g} deg of the latest pose"
-            )
-            todo = "move on to the next pose"
-        elif seen:
-            todo = advice[seen.most_common(1)[0][0]]
-        else:
-            what, todo = "no still window", self._no_still_window_advice()
-        text = f"no pose captured for {waited_s:.0f} s in seat {self.seat} ({what}): {todo}"
         return [self._event(EventKind.STALLED, text, t)]
 
     def _rate_warning(self, t: float) -> list[CaptureEvent]:
         """Once, as soon as the samples' rate is known: a ``max_gap_s`` they cannot meet."""
-        if self._rate_warned or len(self._gaps_s) < RATE_SAMPLES:
+        if not self._stall.rate_known():
             return []
-        self._rate_warned = True
-        gap_s = float(np.median(self._gaps_s))
-        if gap_s <= self.settings.max_gap_s:
+        gap_s = self._stall.median_gap_s()
+        if gap_s is None or gap_s <= self.settings.max_gap_s:
             return []
-        return [self._event(EventKind.STALLED, self._no_still_window_advice(), t)]
-
-    def _no_still_window_advice(self) -> str:
-        """Why no window was still long enough: the sample rate against the settings, or the
-        arm."""
-        settings = self.settings
-        if self._gaps_s:
-            gap_s = float(np.median(self._gaps_s))
-            if gap_s > settings.max_gap_s:
-                return (
-                    f"samples come every {gap_s:.3g} s, more than --max-gap-s "
-                    f"{settings.max_gap_s:g}: no window can be still; raise --max-gap-s"
-                )
-        return (
-            f"hold the arm still for {settings.hold_s:g} s (--hold-s), every joint within "
-            f"{settings.still_tol_deg:g} deg (--still-tol-deg)"
-        )
+        return [self._event(EventKind.STALLED, prompts.no_still_window(self.settings, gap_s), t)]
 
     def _seat_done(self, t: float) -> list[CaptureEvent]:
-        if self._all_full():
+        if self._book.all_full():
             self.state = CaptureState.DONE
-            text = "all seats have their poses"
-            if self.settings.max_poses is not None:
-                text = f"{self.settings.max_poses} poses captured: the most allowed (max_poses)"
-            return [self._event(EventKind.DONE, text, t)]
-        self.seat = next(s for s in self.settings.seats if not self._full(s))
+            return [self._event(EventKind.DONE, prompts.all_captured(self.settings), t)]
+        self.seat = self._book.pending()[0]
         if not self.settings.auto_seat:
             self.state = CaptureState.WAIT_SEAT
         return [self._prompt(t)]
 
-    def _seat_of(self, tip: np.ndarray) -> tuple[str | None, str]:
-        """The seat this still pose's nominal tip belongs to, or None and why not."""
-        radius = self.settings.seat_radius_mm
-        if self._tip_distance_mm(self.seat, tip) <= radius:
-            return self.seat, ""
-        near = [s for s in self._tips if s != self.seat and self._tip_distance_mm(s, tip) <= radius]
-        if near and self.settings.auto_seat:
-            return near[0], ""
-        if near:
-            return None, f"the tip is in seat {near[0]}, not {self.seat}"
-        if not self._tips[self.seat]:
-            return self.seat, ""
-        far = self._tip_distance_mm(self.seat, tip)
-        if self.settings.auto_seat:
-            fresh = next((s for s in self.settings.seats if not self._tips[s]), None)
-            if fresh is not None:
-                return fresh, ""
-        return None, f"the tip is {far:.1f} mm from seat {self.seat}'s mean"
-
-    def _nearest(self, seat: str, reading: np.ndarray) -> tuple[int, float] | None:
-        """(index, distance) of the closest pose in ``seat`` if it is a duplicate's."""
-        indices = [i for i, p in enumerate(self.poses) if p.seat == seat]
-        if not indices:
-            return None
-        others = np.array([self.poses[i].readings_deg for i in indices])
-        distances = joint_distance_deg(reading, others)
-        k = int(np.argmin(distances))
-        if distances[k] > self.settings.min_separation_deg:
-            return None
-        return indices[k], float(distances[k])
-
-    def _add(self, pose: CapturedPose) -> None:
-        self.poses.append(pose)
-        self._tips[pose.seat].append(
-            tip_points(self.nominal, np.array(pose.readings_deg)[None])[0, 0]
-        )
-        self._update_seat_f(pose.seat)
-
-    def _update_seat_f(self, seat: str) -> None:
-        seat_poses = [p.readings_deg for p in self.poses if p.seat == seat]
-        self._seat_f[seat] = None
-        if len(seat_poses) >= 2:
-            data = PoseData(np.array(seat_poses), np.array([seat] * len(seat_poses)))
-            self._seat_f[seat] = seat_statistics(self.display_params, data)[0].objective_mm
-
-    def _seat_readings(self, seat: str) -> np.ndarray:
-        return np.array([p.readings_deg for p in self.poses if p.seat == seat]).reshape(-1, 6)
-
-    def _mean_tip(self, seat: str, params: np.ndarray) -> np.ndarray:
-        if params is self.nominal:
-            return np.mean(self._tips[seat], axis=0)
-        return tip_points(params, self._seat_readings(seat))[0].mean(axis=0)
-
-    def _tip_distance_mm(self, seat: str, tip: np.ndarray) -> float:
-        if not self._tips[seat]:
-            return math.inf
-        return float(np.linalg.norm(tip - self._mean_tip(seat, self.nominal)))
-
-    def _full(self, seat: str) -> bool:
-        """A seat takes no more poses: it has its ``poses_per_seat`` (while any seat lacks its
-        own, with ``max_poses``), or ``max_poses`` are captured in all."""
-        ceiling = self.settings.max_poses
-        if ceiling is not None and len(self.poses) >= ceiling:
-            return True
-        if self._beyond_least():
-            return False
-        return len(self._tips[seat]) >= self.settings.poses_per_seat
-
-    def _beyond_least(self) -> bool:
-        """With ``max_poses``, every seat has its ``poses_per_seat``: poses go anywhere."""
-        return self.settings.max_poses is not None and all(
-            len(tips) >= self.settings.poses_per_seat for tips in self._tips.values()
-        )
-
-    def _least_poses(self) -> int:
-        return len(self.settings.seats) * self.settings.poses_per_seat
-
-    def _all_full(self) -> bool:
-        return all(self._full(s) for s in self.settings.seats)
-
     def _seated_state(self) -> CaptureState:
         return CaptureState.MOVING if self.settings.auto_seat else CaptureState.WAIT_SEAT
 
-    def _shake_text(self) -> str:
-        return "move the joints through their range, holding still now and then"
-
-    def _next_text(self) -> str:
-        pending = [s for s in self.settings.seats if not self._full(s)]
-        return f"seat the probe in {pending[0]}" if pending else "all seats have their poses"
-
     def _prompt(self, t: float) -> CaptureEvent:
-        n = len(self._tips[self.seat])
-        have = f" ({n}/{self.settings.poses_per_seat} captured)" if n else ""
-        if self.state is CaptureState.WAIT_SEAT:
-            text = f"seat the probe in {self.seat}{have}, then confirm"
-        else:
-            text = f"seat the probe in {self.seat}{have} and {self._shake_text()}"
+        text = prompts.seat_prompt(
+            self.seat,
+            self._book.count(self.seat),
+            self.settings.poses_per_seat,
+            confirm=self.state is CaptureState.WAIT_SEAT,
+        )
         event = self._event(EventKind.PROMPT, text, t)
         return replace(event, instruction={"op": "seat", "seat": self.seat})
 

@@ -4,9 +4,10 @@
 sphere at each of its positions (spread over the reachable hemisphere), the points of each
 named articulation for L_Dia, then each end of the length standard at each placement and
 repetition. :class:`ProbeCapture` is fed one sample at a time (no I/O, no clock of its own) and
-takes a point when the probe is still, by the cone capture's stillness rule (every joint within
-``still_tol_deg`` peak to peak for ``hold_s``, no fault, no non-OK status, no gap over
-``max_gap_s``): the window's mean reading. Unlike the cone capture it takes exactly one point
+takes a point when the probe is still, by the cone capture's stillness rule
+(:class:`~armcal.acquisition.stillness.StillnessDetector`: every joint within ``still_tol_deg``
+peak to peak for ``hold_s``, no fault, no non-OK status, no gap over ``max_gap_s``): the
+window's mean reading. Unlike the cone capture it takes exactly one point
 per prompt and has no seat radius, separation or spread test (surface points are meant to be
 scattered); the arm must have moved (a broken window) since the previous point before the next
 one can be taken, so one still pose is never two points.
@@ -18,9 +19,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from armcal.acquisition.capture import _Window
+from armcal.acquisition.stillness import Hold, StillnessDetector
 from armcal.base.errors import ConfigError
-from armcal.drivers.base import EncoderStatus, Sample
+from armcal.drivers.base import Sample
 
 #: armcal's named articulations for L_Dia, in the order they are prompted.
 ARTICULATIONS = (
@@ -162,7 +163,11 @@ class ProbeCapture:
         self.plan = plan
         self.settings = settings
         self.points: list[ProbedPoint] = []
-        self._window: _Window | None = None
+        self._stillness = StillnessDetector(
+            still_tol_deg=settings.still_tol_deg,
+            hold_s=settings.hold_s,
+            max_gap_s=settings.max_gap_s,
+        )
         self._armed = False  # the arm has moved since the last point
 
     @property
@@ -177,23 +182,16 @@ class ProbeCapture:
         """The point taken with this sample, if one is."""
         if self.done:
             return None
-        t, angles = sample.timestamp_s, np.asarray(sample.angles_deg, dtype=float)
-        clean = not sample.events and all(s == EncoderStatus.OK for s in sample.status)
-        w = self._window
-        if (
-            w is None
-            or not clean
-            or t - w.last_s > self.settings.max_gap_s
-            or not w.add(t, angles, None, self.settings.still_tol_deg)
-        ):
-            self._armed = self._armed or w is not None
-            self._window = _Window.of(t, angles, None) if clean else None
+        had_window = self._stillness.window is not None
+        hold = self._stillness.feed(sample)
+        if hold is Hold.BROKEN:
+            self._armed = self._armed or had_window
             return None
-        if not self._armed or w.duration_s < self.settings.hold_s:
+        if not self._armed or hold is Hold.STILL:
             return None
         assert self.prompt is not None
-        point = ProbedPoint(self.prompt, w.total / w.samples, t, w.samples)
+        window = self._stillness.take()
+        point = ProbedPoint(self.prompt, window.mean_deg, window.last_s, window.samples)
         self.points.append(point)
         self._armed = False
-        self._window = None
         return point

@@ -34,10 +34,10 @@ from armcal.acquisition.capture import (
     CaptureState,
     EventKind,
     Progress,
-    compile_kernels,
 )
 from armcal.acquisition.journal import Journal
 from armcal.acquisition.reader import ReopeningReader
+from armcal.acquisition.seatbook import compile_kernels
 from armcal.base.clock import utc_now
 from armcal.base.errors import NoAnswerError
 from armcal.drivers.base import LOST, EncoderSource, EncoderStatus, FaultEvent

@@ -11,9 +11,16 @@ distances from that mean, and it is rejected when it exceeds ``max(median + SPRE
 FLOOR_MM)`` (MAD scaled by 1.4826 to a standard deviation). With a calibration's parameters (error:
 noise) every pose of the seat is comparable. A pose in a configuration not seen before is not
 judged here; the identification's outlier screening judges every pose.
+
+A check that rejects good poses over and over would stall the capture: :class:`SpreadCheck` turns
+a seat's check off (and the operator is told why) once it has rejected more than
+``OUTLIER_SLACK + OUTLIER_SHARE * poses captured in the seat``.
 """
 
 from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -30,6 +37,10 @@ SPREAD_K = 15.0
 FLOOR_MM = 0.05
 #: Joints 1 to 3 of a comparable pose each lie within this of the new pose's (deg).
 COMPARABLE_DEG = 45.0
+#: The rejections a seat's check may make before it is turned off: this many, and this share
+#: of the poses captured in the seat.
+OUTLIER_SLACK = 2
+OUTLIER_SHARE = 0.1
 
 
 def off_spread(
@@ -66,3 +77,45 @@ def off_spread(
         f"tip {mine:.{digits}f} mm from the mean of the seat's {len(comparable)} poses in a "
         f"similar configuration, beyond the {limit:.{digits}f} mm they allow: is the probe seated?"
     )
+
+
+@dataclass(frozen=True)
+class Outlying:
+    """A still pose outside its seat's spread: ``why``, and the seat's ``rejected`` count with
+    it. With ``check_off`` that count is more than the seat's check may make: the check is
+    turned off and the pose taken."""
+
+    why: str
+    rejected: int
+    check_off: bool
+
+
+class SpreadCheck:
+    """Each seat's live spread check, and the seats whose check was turned off this run."""
+
+    def __init__(self, seats: Sequence[str]) -> None:
+        self._rejected: dict[str, int] = dict.fromkeys(seats, 0)
+        self._off: set[str] = set()
+
+    def judge(
+        self,
+        seat: str,
+        params: np.ndarray,
+        seat_readings_deg: np.ndarray,
+        reading_deg: np.ndarray,
+        *,
+        calibrated: bool,
+    ) -> Outlying | None:
+        """None when the pose may be taken (within the spread, or the seat's check is off);
+        else why not, counted as a rejection unless it turns the check off."""
+        if seat in self._off:
+            return None
+        why = off_spread(params, seat_readings_deg, reading_deg, calibrated=calibrated)
+        if why is None:
+            return None
+        rejected = self._rejected[seat] + 1
+        if rejected > OUTLIER_SLACK + OUTLIER_SHARE * len(seat_readings_deg):
+            self._off.add(seat)
+            return Outlying(why, rejected, check_off=True)
+        self._rejected[seat] = rejected
+        return Outlying(why, rejected, check_off=False)

@@ -12,7 +12,8 @@ from typing import Any
 
 import numpy as np
 
-from armcal.acquisition.capture import CaptureSettings, compile_kernels
+from armcal.acquisition.capture import CaptureSettings
+from armcal.acquisition.seatbook import compile_kernels
 from armcal.api.defaults import DEFAULT_ANSWER_TIMEOUT_S
 from armcal.base.errors import ConfigError, NoAnswerError
 from armcal.calib.profile import ArmProfile
