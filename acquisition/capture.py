@@ -384,8 +384,7 @@ class CaptureMachine:
             self.state, self._away_from = CaptureState.WAIT_SEAT, None
         else:
             self.state, self._away_from = CaptureState.MOVE_AWAY, np.array(pose.readings_deg)
-        n, total = self._book.count(pose.seat), self.settings.poses_per_seat
-        text = prompts.undone(pose.seat, n, total)
+        text = prompts.undone(pose.seat, self._book.count(pose.seat), self.settings.poses_per_seat)
         event = CaptureEvent(EventKind.UNDONE, text, timestamp_s, pose.seat, undone=pose)
         return [event, self._prompt(timestamp_s)] if moved else [event]
 
@@ -443,15 +442,14 @@ class CaptureMachine:
         if last_s is not None and abs(event.timestamp_s - last_s) < FAULT_REPEAT_S:
             return []
         self._last_fault_s[key] = event.timestamp_s
-        shown = self._event(EventKind.FAULT, prompts.fault(event.message), event.timestamp_s)
-        return [replace(shown, fault=event)]
+        text = prompts.fault(event.message)
+        return [self._event(EventKind.FAULT, text, event.timestamp_s, fault=event)]
 
     def bus_back(self, event: FaultEvent) -> list[CaptureEvent]:
         """The end of a "bus lost" incident: shown (not counted again); the window restarts."""
         self._stillness.restart()
         self._unhold()
-        shown = self._event(EventKind.FAULT, event.message, event.timestamp_s)
-        return [replace(shown, fault=event)]
+        return [self._event(EventKind.FAULT, event.message, event.timestamp_s, fault=event)]
 
     # --- display ----------------------------------------------------------------------------
 
@@ -613,5 +611,6 @@ class CaptureMachine:
         *,
         pose: CapturedPose | None = None,
         rejection: Rejection | None = None,
+        fault: FaultEvent | None = None,
     ) -> CaptureEvent:
-        return CaptureEvent(kind, message, timestamp_s, self.seat, pose, rejection)
+        return CaptureEvent(kind, message, timestamp_s, self.seat, pose, rejection, fault=fault)
