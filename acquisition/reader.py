@@ -61,7 +61,7 @@ class ReopeningReader:
     :param read_timeout_s: longest one read blocks (bounds the reaction to ``stop``).
     :param reopen_after_s: failing reads for this long close the source (``GiveUpRule``).
     :param reopen_interval_s: wait between failed opens.
-    :param answer_timeout_s: no sample this long after the start raises ``NoAnswerError``
+    :param answer_timeout_s: no sample this long after the first open raises ``NoAnswerError``
         (None: wait for ever).
     :param stop: cuts the wait between failed opens short.
     """
@@ -87,7 +87,9 @@ class ReopeningReader:
         self._previous: EncoderSource | None = None
         #: Failed first opens (no source before them to carry the incident), by kind and joint.
         self._first_open_failures: dict[tuple[str, int | None], FaultEvent] = {}
-        self._started_s = time.monotonic()
+        #: When the first open was tried: the answer timeout counts from it, not from the
+        #: reader's creation (a runner compiles its kernels in between).
+        self._started_s: float | None = None
         #: A sample has come since the start.
         self.answered = False
         #: The latest error of a read or an open (what a NoAnswerError names).
@@ -114,16 +116,18 @@ class ReopeningReader:
         :raises DriverError: it cannot be opened.
         """
         if self._source is None:
+            self._start()
             self._source = self._open_source()
         return self
 
     def read(self) -> Reading:
         """One attempt: open the source if none is open, then read it.
 
-        :raises NoAnswerError: with ``answer_timeout_s``, no sample in that time from the start.
+        :raises NoAnswerError: with ``answer_timeout_s``, no sample in that time from the first open.
         """
+        started_s = self._start()
         timeout_s = None if self.answered else self.answer_timeout_s
-        if timeout_s is not None and time.monotonic() - self._started_s >= timeout_s:
+        if timeout_s is not None and time.monotonic() - started_s >= timeout_s:
             raise never_answered(timeout_s, self.last_error)
         ended: tuple[FaultEvent, ...] = ()
         if self._source is None:
@@ -153,6 +157,12 @@ class ReopeningReader:
 
     def __exit__(self, *exc_info: object) -> None:
         self.close()
+
+    def _start(self) -> float:
+        """The time of the first open, now if this is it."""
+        if self._started_s is None:
+            self._started_s = time.monotonic()
+        return self._started_s
 
     def _reopen(self) -> EncoderSource:
         source = self._open_source()
