@@ -311,6 +311,11 @@ class CaptureMachine:
         #: See :attr:`Progress.probe_seat`.
         self.probe_seat: str | None = None
 
+    def judge_by(self, parameters: np.ndarray) -> None:
+        """The live error, seat F and the tip-spread check judge by ``parameters`` from now on
+        (the guide's latest fit: um, not the nominal arm's mm)."""
+        self.display_params = parameters
+
     @property
     def poses(self) -> list[CapturedPose]:
         """Every pose captured, in order (a resumed session's first)."""

@@ -368,8 +368,7 @@ class Guide:
         if update.forecast is None:
             return []
         if update.forecast.parameters is not None:
-            # the live error and the tip-spread check judge by the fit from now on: um, not mm
-            machine.display_params = update.forecast.parameters
+            machine.judge_by(update.forecast.parameters)
         prediction = update.forecast.prediction
         target = self.settings.target_um
         text = f"predicted {prediction_text(prediction)}"

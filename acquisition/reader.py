@@ -123,7 +123,8 @@ class ReopeningReader:
     def read(self) -> Reading:
         """One attempt: open the source if none is open, then read it.
 
-        :raises NoAnswerError: with ``answer_timeout_s``, no sample in that time from the first open.
+        :raises NoAnswerError: with ``answer_timeout_s``, no sample in that time from the first
+            open.
         """
         started_s = self._start()
         timeout_s = None if self.answered else self.answer_timeout_s
