@@ -55,7 +55,7 @@ class SeatStatistics:
 
 
 def seat_statistics(params: np.ndarray, data: PoseData) -> list[SeatStatistics]:
-    """Statistics of each seat in ``data.cone_names`` order for one parameter vector (27,)."""
+    """Statistics of each seat in ``data.seat_names`` order for one parameter vector (27,)."""
     dev = deviations(params, data)[0]
     out = []
     for i, seat in enumerate(data.seat_names):

@@ -82,7 +82,7 @@ def deviations(params: np.ndarray, data: PoseData) -> np.ndarray:
 
 
 def seat_means(params: np.ndarray, data: PoseData) -> np.ndarray:
-    """Mean tip point of each seat in mm, shape (P, n_cones, 3), in order of ``cone_names``."""
+    """Mean tip point of each seat in mm, shape (P, n_cones, 3), in order of ``seat_names``."""
     return _seat_means(tip_points_by_axis(params, data.pose_set), data).transpose(0, 2, 1)
 
 

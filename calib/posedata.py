@@ -42,7 +42,7 @@ class PoseData:
 
     @cached_property
     def seat_index(self) -> np.ndarray:
-        """(N,) index of each pose's seat in :attr:`cone_names`."""
+        """(N,) index of each pose's seat in :attr:`seat_names`."""
         lookup = {name: i for i, name in enumerate(self.seat_names)}
         return np.array([lookup[c] for c in self.seats], dtype=np.int64)
 

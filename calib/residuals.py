@@ -52,7 +52,7 @@ class ResidualModel:
 
     def __post_init__(self) -> None:
         names = self.data.seat_names
-        #: Per length reference: (seat index, seat index, length in mm), seats as in cone_names.
+        #: Per length reference: (seat index, seat index, length in mm), seats as in seat_names.
         self.seat_pairs: list[tuple[int, int, float]] = []
         for ref in self.lengths:
             for seat in (ref.first, ref.second):
