@@ -8,7 +8,8 @@ in the same seat) is refused naming both lines: copies are not evidence, and a f
 10 times turned a FAIL into a PASS. A reading is a
 plain decimal number (``-12.5``, ``1e-3``): Python's extras (``1_0``, ``inf``, ``nan``, other
 scripts' digits) are refused. Anything else malformed is refused with the file, line and column
-named.
+named. A seat label that begins like a spreadsheet formula (``=``, ``+``, ``-``, ``@``) is
+written with a leading ``'`` and read back without it (:func:`armcal.base.escaping.csv_cell`).
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ import numpy as np
 
 from armcal.base.atomicfile import atomic_write_bytes
 from armcal.base.errors import DataFileError
+from armcal.base.escaping import csv_cell, from_csv_cell
 from armcal.base.inputfiles import printable_name, read_input_text
 from armcal.base.inputlimits import check_csv
 from armcal.calib.posedata import READING_LIMIT_DEG, PoseData
@@ -63,7 +65,7 @@ def _read_rows(path: str | Path, rows) -> PoseData:
             if not printable_name(seat):  # a quoted newline broke the history table
                 why = f"seat label {seat!r} holds control characters"
                 raise DataFileError(path, why, line=line, column=seat_column)
-            seats.append(seat)
+            seats.append(from_csv_cell(seat))
     if not readings:
         raise DataFileError(path, "no poses after the header row", line=rows.line_num or 1)
     copies = exact_copies(readings, seats or None)
@@ -130,7 +132,7 @@ def format_poses(data: PoseData) -> str:
     writer = csv.writer(out, lineterminator="\n")
     writer.writerow([*THETA_COLUMNS, SEAT_COLUMN])
     for reading, seat in zip(data.readings_deg, data.seats, strict=True):
-        writer.writerow([repr(float(v)) for v in reading] + [seat])
+        writer.writerow([repr(float(v)) for v in reading] + [csv_cell(str(seat))])
     return out.getvalue()
 
 

@@ -119,8 +119,8 @@ def test_the_records_database_as_journal_or_pose_file_is_refused_before_the_capt
 
 
 def test_an_arm_name_cannot_inject_a_script_through_the_page_css(work, monkeypatch):
-    name = "</style><script>alert(3)</script><style>"
-    put(work, "arm.toml", profile_with('name = "table1"', f'name = "{name}"'))
+    name = "</style><script>alert(3)</script><style> $\\frac{a}{b}$ [b]x[/] ( ) \\ =1"
+    put(work, "arm.toml", profile_with('name = "table1"', f"name = '{name}'"))
     monkeypatch.chdir(work)
     argv = solve(work, "--profile", "arm.toml", "--out", "p.toml", "--db", "r.sqlite")
     assert cli.main([*argv, "--report", "rep"]) in (
@@ -130,6 +130,20 @@ def test_an_arm_name_cannot_inject_a_script_through_the_page_css(work, monkeypat
     page = (work / "rep" / "report.html").read_text()
     assert "<script" not in page
     assert "\\3c /style\\3e \\3c script\\3e " in page  # the CSS string keeps the name
+    # the PDF's metadata (WeasyPrint's Title, from <title>; armcal writes no other field) holds
+    # the name as it is: HTML-escaped in the page, a PDF string in the file
+    pdfinfo = shutil.which("pdfinfo")
+    if pdfinfo is None:
+        pytest.skip("no pdfinfo (poppler-utils, which scripts/setup installs)")
+    info = subprocess.run(
+        [pdfinfo, "-enc", "UTF-8", str(work / "rep" / "report.pdf")],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
+    (title,) = [line for line in info.splitlines() if line.startswith("Title:")]
+    assert title.endswith(f": {name}"), title
+    assert not [line for line in info.splitlines() if line.startswith(("Author:", "Subject:"))]
 
 
 def test_a_seat_name_with_mathtext_is_drawn_as_text(work, monkeypatch):
@@ -144,10 +158,127 @@ def test_a_seat_name_with_mathtext_is_drawn_as_text(work, monkeypatch):
     assert (work / "rep" / "report.html").exists()
 
 
-def test_an_operator_with_a_newline_is_refused(work, capsys, monkeypatch):
+@pytest.mark.parametrize("command", ["solve", "reverify"])
+def test_an_operator_with_a_newline_is_refused(work, capsys, monkeypatch, command):
+    """An option is typed by the user: a name with control characters is refused (reverify's
+    put ``bob<ESC>[31m`` in the certificate and the record)."""
     monkeypatch.chdir(work)
-    err = refused(solve(work, "--out", "p.toml", "--operator", "bob\nFAIL"), capsys, work)
-    assert "without control characters" in err
+    argv = (
+        solve(work, "--out", "p.toml")
+        if command == "solve"
+        else ["reverify", "--simulate", "--params", "params.toml", "--no-record"]
+    )
+    for operator in ("bob\nFAIL", "bob\x1b[31m"):
+        err = refused([*argv, "--operator", operator], capsys, work)
+        assert "without control characters" in err
+
+
+#: Control characters a name or path may carry to the terminal: an OSC retitling it, BEL, an SGR
+#: colour, a CSI in C1, a right-to-left override; with Textual markup and a CR.
+RAW_CONTROLS = "\x1b]0;PWNED\x07\x1b[31m\x9b\u202eRTL\r"
+SHOWN_CONTROLS = "\\x1b]0;PWNED\\x07\\x1b[31m\\x9b\\u202eRTL\\r"
+CONTROLS = set("\x1b\x07\x9b\u202e\r")
+
+
+def test_control_characters_in_paths_reach_the_terminal_escaped(work):
+    """A path is not refused for its characters; what armcal prints shows them escaped (it sent
+    them raw: ``wrote 10 poses to q<ESC>]0;PWNED<BEL>...``)."""
+    name = f"q{RAW_CONTROLS}.csv"
+    argv = ["simulate-poses", "--seats", "A,B", "--poses-per-seat", "5", "--out", name]
+    wrote = subprocess.run([sys.executable, "-m", "armcal", *argv], capture_output=True, cwd=work)
+    missing = subprocess.run(  # bytes: text mode would read a raw CR as a newline
+        [sys.executable, "-m", "armcal", "fk", "--poses", f"nosuch{RAW_CONTROLS}.csv"],
+        capture_output=True,
+        cwd=work,
+    )
+    assert wrote.returncode == 0 and missing.returncode == exit_status.BAD_INPUT
+    assert (work / name).exists()
+    for done in (wrote, missing):
+        shown = (done.stdout + done.stderr).decode()
+        assert not CONTROLS & set(shown), repr(shown)
+        assert SHOWN_CONTROLS in shown
+    assert f"to q{SHOWN_CONTROLS}.csv" in wrote.stdout.decode()
+
+
+def test_names_read_from_the_records_database_keep_history_on_its_lines(work, capsys, monkeypatch):
+    """A database is shared and can be edited: its names are not refused but shown escaped, one
+    record to a line (a newline in an arm name made a second, forged row)."""
+    import sqlite3
+
+    monkeypatch.chdir(work)
+    assert cli.main(solve(work, "--out", "p.toml", "--db", "r.sqlite")) in (0, 1)
+    with sqlite3.connect(work / "r.sqlite") as db:
+        db.execute("UPDATE records SET arm = ?", (f"arm\n  99  forged{RAW_CONTROLS}",))
+    capsys.readouterr()
+    assert cli.main(["history", "--db", "r.sqlite"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert len(lines) == 2 and f"arm\\n  99  forged{SHOWN_CONTROLS}" in lines[1], lines
+    assert not CONTROLS & set("".join(lines))
+
+
+def test_markup_and_control_characters_show_literally_on_the_tui(work, monkeypatch):
+    """A channel, journal or parameter file name went into the screens as Textual markup:
+    ``[/]`` ended the app with a MarkupError, ``[@click=app.quit]`` made a link, and ESC went
+    to the terminal raw."""
+    import asyncio
+
+    from textual.widgets import Static
+
+    from armcal.commands import tui as tui_command
+    from armcal.tui.app import ArmcalApp
+
+    channel = f"[bold red]x[/] [/]{RAW_CONTROLS}end"
+    out = "p[@click=app.quit]x[red].toml"  # a file name: no "/"
+    shown = {}
+
+    async def look(session):
+        app = ArmcalApp(session)
+        async with app.run_test() as pilot:
+            for key, screen in (("l", "live"), ("i", "calibrate"), ("c", "capture")):
+                await pilot.press(key)
+                await pilot.pause()
+                shown[screen] = app.screen.query_one("#settings", Static).render().plain
+            app.exit()
+
+    monkeypatch.setattr(tui_command, "launch", lambda session: asyncio.run(look(session)))
+    monkeypatch.chdir(work)
+    argv = ["tui", "--transport", "can", "--interface", "virtual", "--channel", channel]
+    cli.main([*argv, "--out", out, "--journal", f"j{RAW_CONTROLS}.json", "--db", "r.sqlite"])
+    assert f"encoders can [bold red]x[/] [/]{SHOWN_CONTROLS}end" in shown["live"]
+    assert f"writes {out}" in shown["calibrate"]
+    assert f"journal j{SHOWN_CONTROLS}.json" in shown["capture"]
+    assert not CONTROLS & set("".join(shown.values()))
+
+
+def test_a_seat_that_looks_like_a_formula_is_text_in_a_written_pose_file(work):
+    """A pose file's seat cell beginning with = + - @ is written with a leading ' (a spreadsheet
+    ran ``=HYPERLINK(...)``), and armcal reads it back exactly: the same data_sha256."""
+    import numpy as np
+
+    from armcal.calib.posedata import PoseData
+    from armcal.calib.posefile import read_poses, write_poses
+
+    data = read_poses(work / "poses.csv")
+    names = {"A": '=HYPERLINK("http://x")', "B": "'=B"}  # the second: a quote of its own
+    hostile = PoseData(data.readings_deg, np.array([names[s] for s in data.seats]))
+    write_poses(work / "hostile.csv", hostile)
+    cells = [line.rsplit(",", 1)[1] for line in (work / "hostile.csv").read_text().splitlines()]
+    assert set(cells[1:]) == {'"\'=HYPERLINK(""http://x"")"', "''=B"}
+    done = run_child(["solve", "hostile.csv", *SOLVE, "--out", "p.toml", "--json"], cwd=work)
+    assert done.returncode in (exit_status.DONE, exit_status.CALIBRATION_FAILED), done.stderr
+    assert json.loads(done.stdout)["data_sha256"] == hostile.digest()
+
+
+def test_a_verification_seat_with_mathtext_is_drawn_as_text(work, capsys, monkeypatch):
+    """The verification plot's labels (``seat $\\nosuchcommand$ largest deviation``) went to
+    matplotlib unescaped: its mathtext failed the report."""
+    seat = "$\\nosuchcommand$"
+    put(work, "poses.csv", (work / "poses.csv").read_text().replace(",B\n", f",{seat}\n"))
+    monkeypatch.chdir(work)
+    argv = ["verify", "--params", "params.toml", "--poses", "poses.csv", "--seats", f"A,{seat}"]
+    status = cli.main([*argv, "--db", "r.sqlite", "--report", "rep"])
+    assert status in (exit_status.DONE, exit_status.CALIBRATION_FAILED), capsys.readouterr().err
+    assert (work / "rep" / "verification.png").exists()
 
 
 # --- 3. input limits ---------------------------------------------------------------------------

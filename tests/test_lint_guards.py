@@ -49,3 +49,37 @@ def test_mypy_fails_on_a_type_error_planted_in_any_room(tmp_path):
     assert mypy.returncode == 1, mypy.stdout
     for room in ROOMS:
         assert f"armcal/{room}/planted.py:1: error: Incompatible types" in mypy.stdout
+
+
+def test_the_tui_shows_text_only_through_plain():
+    """Every text a screen shows is ``armcal.tui.widgets.plain`` (control characters escaped,
+    never markup): a string given to ``Static``, ``Label``, ``update`` or ``notify`` is parsed
+    as Textual markup (``[/]`` in a file name ended the app), and ``Content`` of a name sends
+    its ESC raw to the terminal. ``Content`` itself only of literals (``Content("\\n").join``)."""
+    import ast
+
+    shown_by = {"Static", "Label", "update", "notify"}
+    found = []
+    for path in sorted((ROOT / "tui").glob("*.py")):
+        tree = ast.parse(path.read_text())
+        for node in ast.walk(tree):
+            if isinstance(node, ast.FunctionDef) and node.name == "plain":
+                node.body = []  # the one place that makes a Content of outside text
+        for node in ast.walk(tree):
+            if not isinstance(node, ast.Call):
+                continue
+            func = node.func
+            name = func.id if isinstance(func, ast.Name) else getattr(func, "attr", "")
+            owner = getattr(getattr(func, "value", None), "id", None)
+            if "Content" in (name, owner):
+                literal = all(isinstance(a, ast.Constant) for a in node.args)
+                if not literal:
+                    found.append(f"{path.name}:{node.lineno} Content of a non-literal")
+            elif name in shown_by and node.args:
+                first = node.args[0]
+                text = isinstance(first, ast.JoinedStr) or (
+                    isinstance(first, ast.Constant) and isinstance(first.value, str) and first.value
+                )
+                if text:
+                    found.append(f"{path.name}:{node.lineno} {name} of a string (markup)")
+    assert not found, found

@@ -38,7 +38,7 @@ from armcal.tui.result import (
     written_text,
 )
 from armcal.tui.screens import ArmScreen
-from armcal.tui.widgets import Banner, IdentifyStages
+from armcal.tui.widgets import Banner, IdentifyStages, plain
 
 #: The result card's width beside its pictures on a -huge screen (armcal.tcss #card).
 CARD_COLUMNS = 82
@@ -79,7 +79,7 @@ class OverwriteQuestion(ModalScreen[bool]):
 
     def compose(self) -> ComposeResult:
         with Vertical(id="question"):
-            yield Static(Content(self.text()))
+            yield Static(plain(self.text()))
         yield Footer()
 
     def action_answer(self, answer: bool) -> None:
@@ -145,10 +145,12 @@ class CalibrateScreen(ArmScreen):
         lengths = ", ".join(f"{r.label()}={r.length_mm:g}mm" for r in self.session.lengths)
         yield Banner()
         yield Static(
-            f"algorithm {settings.algorithm}, {settings.swarm.iterations} swarm iterations, "
-            f"{settings.holdout_fraction:g} held out; bar {lengths or 'none'}; "
-            f"tolerances {1000 * tolerances.point_mm:g}/{1000 * tolerances.length_mm:g} um "
-            f"(point/length); writes {self.session.out_path}",
+            plain(
+                f"algorithm {settings.algorithm}, {settings.swarm.iterations} swarm iterations, "
+                f"{settings.holdout_fraction:g} held out; bar {lengths or 'none'}; "
+                f"tolerances {1000 * tolerances.point_mm:g}/{1000 * tolerances.length_mm:g} um "
+                f"(point/length); writes {self.session.out_path}"
+            ),
             id="settings",
         )
         yield Static(id="journal")
@@ -163,7 +165,7 @@ class CalibrateScreen(ArmScreen):
     def on_screen_resume(self) -> None:
         if self.worker is not None and self.worker.is_running:
             return
-        self.query_one("#journal", Static).update(Content(self._journal_text()))
+        self.query_one("#journal", Static).update(plain(self._journal_text()))
         if self.result is None:
             self._say_ready()
         self.refresh_bindings()
@@ -326,20 +328,20 @@ class CalibrateScreen(ArmScreen):
         judged = self.judged = api.judge(result, self.session.tolerances)
         total = len(result.screening.kept) + len(result.screening.excluded)
         card = [
-            Content(verdict_head(judged)),
-            *(Content(f"  {'ok' if f.passed else 'FAILED'} {f.text()}") for f in judged.figures),
-            Content(""),
-            *(Content(line) for line in comparison_table(result)),
-            Content(""),
-            Content(result.accuracy.headline()),
-            Content(
+            plain(verdict_head(judged)),
+            *(plain(f"  {'ok' if f.passed else 'FAILED'} {f.text()}") for f in judged.figures),
+            plain(""),
+            *(plain(line) for line in comparison_table(result)),
+            plain(""),
+            plain(result.accuracy.headline()),
+            plain(
                 f"outlier screening: {len(result.screening.excluded)} of {total} poses excluded"
             ),
-            *(Content(line) for line in result.screening.notes()[1:]),
-            Content(""),
-            Content("parameter changes (identified - nominal, ±1 sigma):"),
+            *(plain(line) for line in result.screening.notes()[1:]),
+            plain(""),
+            plain("parameter changes (identified - nominal, ±1 sigma):"),
             *(
-                Content(line)
+                plain(line)
                 for line in parameter_changes(
                     result, self.session.profile.nominal, min(self.size.width, CARD_COLUMNS) - 4
                 )
@@ -349,8 +351,8 @@ class CalibrateScreen(ArmScreen):
         self.query_one("#card", Static).update(Content("\n").join(card))
         deviations = TipDeviations.of(self.session.profile.nominal, result.parameters, data)
         pictures = [*histogram_lines(deviations), "", *scatter_lines(deviations)]
-        self.query_one("#figures", Static).update(Content("\n".join(pictures)))
-        self.query_one("#detail", Static).update(Content("\n".join(detail(result))))
+        self.query_one("#figures", Static).update(plain("\n".join(pictures)))
+        self.query_one("#detail", Static).update(plain("\n".join(detail(result))))
         self.say(judged.line(), "done" if judged.passed else "fail", "")
         self.refresh_bindings()
 
@@ -407,8 +409,8 @@ class CalibrateScreen(ArmScreen):
     def show_written(self, finished: api.Finished) -> None:
         """Where everything went, on top of the card."""
         self.query_one(Banner).detail = written_text(finished)
-        went = [Content(line) for line in where_it_went(finished, self.next_command(finished))]
-        self.query_one("#card", Static).update(Content("\n").join([*went, Content(""), *self.card]))
+        went = [plain(line) for line in where_it_went(finished, self.next_command(finished))]
+        self.query_one("#card", Static).update(Content("\n").join([*went, plain(""), *self.card]))
         self.refresh_bindings()
 
     def next_command(self, finished: api.Finished) -> str:

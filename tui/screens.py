@@ -20,7 +20,6 @@ from textual import work
 from textual.app import ComposeResult
 from textual.binding import Binding, BindingType
 from textual.containers import Horizontal, Vertical, VerticalScroll
-from textual.content import Content
 from textual.message import Message
 from textual.screen import ModalScreen, Screen
 from textual.widgets import Footer, Static
@@ -58,6 +57,7 @@ from armcal.tui.widgets import (
     SeatBars,
     SinglePointError,
     TipPosition,
+    plain,
 )
 
 if TYPE_CHECKING:
@@ -79,7 +79,7 @@ class FaultLog(ModalScreen[None]):
 
     def compose(self) -> ComposeResult:
         with VerticalScroll(id="fault-log"):
-            yield Static(Content(self._text()))
+            yield Static(plain(self._text()))
         yield Footer()
 
     def _text(self) -> str:
@@ -89,7 +89,7 @@ class FaultLog(ModalScreen[None]):
     def show(self, messages: Sequence[str]) -> None:
         """The messages now (the screen underneath goes on logging while this is open)."""
         self.messages = tuple(messages)
-        self.query_one("#fault-log Static", Static).update(Content(self._text()))
+        self.query_one("#fault-log Static", Static).update(plain(self._text()))
         self.query_one("#fault-log").scroll_end(animate=False)
 
     def on_mount(self) -> None:
@@ -135,7 +135,7 @@ class QuitQuestion(ModalScreen[bool]):
 
     def compose(self) -> ComposeResult:
         with Vertical(id="question"):
-            yield Static(Content(self.text))
+            yield Static(plain(self.text))
         yield Footer()
 
     def action_answer(self, answer: bool) -> None:
@@ -214,7 +214,7 @@ class LiveScreen(ArmScreen):
 
     def compose(self) -> ComposeResult:
         yield Banner()
-        yield Static(f"encoders {self.session.source_name}", id="settings")
+        yield Static(plain(f"encoders {self.session.source_name}"), id="settings")
         with Horizontal(id="body"):
             with Vertical(id="side"):
                 yield JointAngles()
@@ -407,7 +407,7 @@ class CaptureScreen(ArmScreen):
 
     def compose(self) -> ComposeResult:
         yield Banner()
-        yield Static(self.settings_text(), id="settings")
+        yield Static(plain(self.settings_text()), id="settings")
         yield SeatBars()
         coverage = Coverage()
         coverage.set_reactive(Coverage.swing_deg, DEFAULT_SWING_DEG)
@@ -429,7 +429,7 @@ class CaptureScreen(ArmScreen):
         resumed = resumed_text(self.session)
         self.say("Starting the capture...", "step", resumed)
         if resumed:  # said where it stays: the settings line
-            self.query_one("#settings", Static).update(f"{self.settings_text()}; {resumed}")
+            self.query_one("#settings", Static).update(plain(f"{self.settings_text()}; {resumed}"))
         self.start()
 
     def start(self) -> None:

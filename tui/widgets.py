@@ -1,7 +1,7 @@
 """Small display widgets, each a few reactive attributes and a ``render``: screens set the
 attributes, Textual repaints. State that should look different is a CSS class (``armcal.tcss``).
-Text is rendered as plain ``Content``, never markup: a driver's message such as "bad frame
-[crc]" must show as it is."""
+Text is rendered as plain ``Content`` (:func:`plain`), never markup: a driver's message such
+as "bad frame [crc]", a file named ``[/]x.toml`` must show as they are."""
 
 from __future__ import annotations
 
@@ -12,6 +12,7 @@ from textual.content import Content
 from textual.reactive import reactive
 from textual.widget import Widget
 
+from armcal.base.escaping import terminal_text
 from armcal.tui.faults import counts_text
 from armcal.tui.units import length, plural, um
 
@@ -21,6 +22,14 @@ NO_STATUS = ("-",) * N_JOINTS
 FAULTED = ("FAULT",)
 
 
+def plain(text: str, style: str = "") -> Content:
+    """``text`` as it is, in ``style``: never markup, and its control characters escaped
+    (:func:`armcal.base.escaping.terminal_text`), since ``Content`` sends ESC, C1 and bidi
+    controls in a name or path raw to the terminal. Every text the screens show is made here."""
+    shown = terminal_text(text)
+    return Content.styled(shown, style) if style else Content(shown)
+
+
 class PlainText(Widget):
     """A widget showing its ``text()`` as it is."""
 
@@ -28,7 +37,7 @@ class PlainText(Widget):
         raise NotImplementedError
 
     def render(self) -> Content:
-        return Content(self.text())
+        return plain(self.text())
 
 
 class KindClass(Widget):
@@ -51,8 +60,8 @@ class Banner(KindClass):
     detail: reactive[str] = reactive("")
 
     def render(self) -> Content:
-        head = Content.styled(self.action, "bold")
-        return head if not self.detail else Content("\n").join([head, Content(self.detail)])
+        head = plain(self.action, "bold")
+        return head if not self.detail else Content("\n").join([head, plain(self.detail)])
 
     def watch_action(self) -> None:
         self._fit()
@@ -88,7 +97,7 @@ class JointAngles(Widget):
             value = "       ---" if angle is None else f"{angle:10.4f}"
             mark = " stale" if self.stale and angle is not None else ""
             row = f"J{j} {value} deg  {status}{mark}"
-            rows.append(Content.styled(row, "bold $error") if status in FAULTED else Content(row))
+            rows.append(plain(row, "bold $error") if status in FAULTED else plain(row))
         return Content("\n").join(rows)
 
     def watch_status(self, status: tuple[str, ...]) -> None:
@@ -241,13 +250,13 @@ class Coverage(Widget):
 
     def render(self) -> Content:
         if self.covered_deg is None:
-            return Content(f"coverage in {self.seat}: ---")
-        parts: list[Content] = [Content(f"coverage in {self.seat}:")]
+            return plain(f"coverage in {self.seat}: ---")
+        parts: list[Content] = [plain(f"coverage in {self.seat}:")]
         for j, (covered, swing) in enumerate(zip(self.covered_deg, self.swing_deg, strict=True)):
             text = f" J{j + 1} {covered:.0f}" + ("" if swing is None else f"/{swing:.0f}")
             short = swing is not None and covered < swing
-            parts.append(Content.styled(text, "bold $warning") if short else Content(text))
-        return Content("").join([*parts, Content(" deg")])
+            parts.append(plain(text, "bold $warning") if short else plain(text))
+        return plain("").join([*parts, plain(" deg")])
 
 
 def _duration(seconds: float) -> str:

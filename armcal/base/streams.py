@@ -1,4 +1,10 @@
-"""The standard streams of the command line: any locale, full or closed.
+"""The standard streams of the command line: any locale, full or closed, nothing raw.
+
+Every character that is not printable is written as its escape
+(:func:`armcal.base.escaping.terminal_text`: ESC as ``\\x1b``, a bidi override as ``\\u202e``),
+whatever it came from (a path, a name read from a records database or an encoder, an option
+echoed in an error): nothing armcal prints can move the cursor, retitle the terminal or reorder
+a line. Newlines are kept; a name that must stay on its line is escaped where it is put there.
 
 Under a locale that is not UTF-8 (``LC_ALL=en_US.ISO-8859-1``, ``C``) a seat or arm name outside
 it is written with a backslash escape, never a ``UnicodeEncodeError`` after the work. A stdout
@@ -17,12 +23,15 @@ import os
 import sys
 from typing import Any, TextIO
 
+from armcal.base.escaping import terminal_text
+
 #: Errors of a write that say the stream can take no more.
 _GONE = {errno.EPIPE, errno.ENOSPC, errno.EIO, errno.EBADF, errno.EDQUOT, errno.EFBIG}
 
 
 class _Guarded:
-    """A text stream whose failed writes are a closed pipe (stdout) or given up (stderr)."""
+    """A text stream that shows control characters escaped, and whose failed writes are a
+    closed pipe (stdout) or given up (stderr)."""
 
     def __init__(self, stream: TextIO, give_up: bool) -> None:
         self._stream = stream
@@ -32,7 +41,7 @@ class _Guarded:
         return getattr(self._stream, name)
 
     def write(self, text: str) -> int:
-        return self._guard(self._stream.write, text)
+        return self._guard(self._stream.write, terminal_text(text))
 
     def flush(self) -> None:
         self._guard(self._stream.flush)
@@ -59,7 +68,8 @@ def drop(stream: TextIO) -> None:
 
 
 def guard_standard_streams() -> None:
-    """Escape what the locale cannot encode, and guard stdout and stderr (the program only)."""
+    """Escape control characters and what the locale cannot encode, and guard stdout and
+    stderr (the program only)."""
     for name, give_up in (("stdout", False), ("stderr", True)):
         stream = getattr(sys, name)
         with contextlib.suppress(AttributeError, ValueError, OSError):

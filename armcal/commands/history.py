@@ -13,6 +13,7 @@ import argparse
 
 from armcal import api
 from armcal.api.recorded import due_list
+from armcal.base.escaping import terminal_text
 from armcal.calib.parameters import NAMES, UNITS
 from armcal.change import MOVE_SIGMAS
 from armcal.commands.common import integer_in, print_json
@@ -48,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
         if args.json:
             print_json(compared.to_dict())
         else:
-            print("\n".join(comparison_lines(compared)))
+            print_lines(comparison_lines(compared))
         return 0
     found = api.history(args.arm, args.db)
     if args.due:
@@ -56,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
         if args.json:
             print_json(due)
         else:
-            print("\n".join(due_lines(due)))
+            print_lines(due_lines(due))
         return 0
     if args.json:
         print_json([listing_dict(r) for r in found])
@@ -64,8 +65,14 @@ def run(args: argparse.Namespace) -> int:
         where = locate(args.db)
         print(f"no records{f' of arm {args.arm}' if args.arm else ''} in {where}")
     else:
-        print("\n".join(listing_lines(found)))
+        print_lines(listing_lines(found))
     return 0
+
+
+def print_lines(lines: list[str]) -> None:
+    """Each line of a table on its own line: a name read from the database (another tool's
+    rows, a hand edit) may hold a newline, shown escaped, as the streams show the rest."""
+    print("\n".join(terminal_text(line, lines=False) for line in lines))
 
 
 def due_lines(due: list[dict]) -> list[str]:

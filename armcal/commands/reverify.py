@@ -41,7 +41,12 @@ from armcal.commands.common import (
     integer_in,
     profile_from,
 )
-from armcal.commands.output_options import add_events_option, job_emitter, report_stream
+from armcal.commands.output_options import (
+    add_events_option,
+    job_emitter,
+    operator_name,
+    report_stream,
+)
 from armcal.commands.source_options import add_source_options, source_config
 from armcal.events import Emitter
 from armcal.records import check_writable
@@ -98,7 +103,7 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--today", metavar="YYYY-MM-DD", help="for artefact due dates")
     parser.add_argument("--db", metavar="PATH|URL", help="the records database (as verify's)")
     parser.add_argument("--no-record", action="store_true", help="record nothing")
-    parser.add_argument("--operator", help="who probed")
+    parser.add_argument("--operator", type=operator_name, metavar="NAME", help="who probed")
     parser.add_argument(
         "--interval-days",
         type=integer_in(1, MAX_INTERVAL_DAYS),

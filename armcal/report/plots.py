@@ -214,7 +214,7 @@ def verification_results(doc: Mapping[str, Any]) -> Plot:
     limits = np.array([c["limit_um"] for c in checks])
     ax.barh(y, errors, color=[AFTER if c["passed"] else BEFORE for c in checks])
     ax.plot(limits, y, "|", ms=12, color="k", gid="data")
-    ax.set_yticks(y, [c["name"] for c in checks], fontsize=7)
+    ax.set_yticks(y, [plot_text(c["name"]) for c in checks], fontsize=7)
     ax.set_xlabel("error (um); | the limit", fontsize=8)
     _layout(fig, left=0.25, bottom=0.2)
     return _render("verification.png", "Verification", fig)
