@@ -16,6 +16,7 @@ import argparse
 import contextlib
 import importlib
 import itertools
+import os
 import sys
 import threading
 from collections.abc import Sequence
@@ -128,6 +129,16 @@ def main(argv: list[str] | None = None) -> int:
     return status
 
 
+def _working_folder_exists() -> bool:
+    """False when the working folder was removed: a relative name cannot be resolved then
+    (``os.getcwd()`` fails wherever a path is made absolute), and no file can be made in it."""
+    try:
+        os.getcwd()
+    except FileNotFoundError:
+        return False
+    return True
+
+
 def _drop_stdout() -> None:
     """stdout's reader has gone (``| head -1``): what is left for it goes to /dev/null, so the
     interpreter's exit does not print a BrokenPipeError as it flushes."""
@@ -175,6 +186,16 @@ def _status(args: argparse.Namespace) -> int:
         _drop_stdout()
         args.error = "stdout closed"
         return exit_status.STDOUT_CLOSED
+    except FileNotFoundError:
+        if _working_folder_exists():
+            raise
+        named = f" {os.environ['PWD']}" if os.environ.get("PWD") else ""
+        args.error = (
+            f"the working folder{named} no longer exists (removed before or during the run): "
+            "nothing written in it"
+        )
+        print(f"armcal {args.command}: error: {args.error}", file=sys.stderr)
+        return exit_status.BAD_INPUT
     except KeyboardInterrupt:
         signum = termination.received()
         if signum is not None:

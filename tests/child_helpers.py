@@ -6,16 +6,18 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 from armcal.acquisition.journal import read_journal
 
 
-def start_armcal(argv: list[str]) -> subprocess.Popen[str]:
+def start_armcal(argv: list[str], **popen: Any) -> subprocess.Popen[str]:
     return subprocess.Popen(
         [sys.executable, "-m", "armcal", *argv],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        **popen,
     )
 
 

@@ -523,6 +523,20 @@ def test_a_bar_too_long_to_place_is_named(work, capsys, monkeypatch):
     )
 
 
+def at_the_fits_last_stage(child: subprocess.Popen[str], act) -> tuple[int, str]:
+    """``act()`` once ``child`` (a solve) reaches the fit's last stage, before its outputs are
+    made; its status and stderr."""
+    assert child.stderr is not None
+    seen = []
+    for line in child.stderr:
+        seen.append(line)
+        if "validation" in line:
+            break
+    act()
+    _, rest = child.communicate(timeout=60)
+    return child.returncode, "".join(seen) + rest
+
+
 def test_a_working_folder_renamed_mid_run_leaves_no_partial_outputs(work):
     """The report's folders made the moved folder again, the job wrote everything there, and
     its lock stayed in the moved folder."""
@@ -530,19 +544,33 @@ def test_a_working_folder_renamed_mid_run_leaves_no_partial_outputs(work):
     shutil.copy(work / "poses.csv", work / "run" / "poses.csv")
     argv = ["solve", str(work / "run" / "poses.csv"), *SOLVE, "--length", "A-B=300"]
     child = start_armcal([*argv, "--out", str(work / "run" / "p.toml"), "--db", str(work / "r.db")])
-    assert child.stderr is not None
-    seen = []
-    for line in child.stderr:  # the fit's last stage: the outputs are not yet made
-        seen.append(line)
-        if "validation" in line:
-            break
-    (work / "run").rename(work / "moved")
-    _, err = child.communicate(timeout=60)
-    err = "".join(seen) + err
-    assert child.returncode == exit_status.BAD_INPUT, err
+    status, err = at_the_fits_last_stage(child, lambda: (work / "run").rename(work / "moved"))
+    assert status == exit_status.BAD_INPUT, err
     assert f"the folder {work / 'run'} of" in err and "moved or removed during the run" in err
     assert not (work / "run").exists()
     assert sorted(p.name for p in (work / "moved").iterdir()) == ["poses.csv"]
+
+
+@pytest.mark.parametrize("when", ["before the start", "at the fit's last stage"])
+def test_a_working_folder_removed_is_reported_without_a_traceback(work, when):
+    """Relative names in a removed working folder: ``os.getcwd()`` failed wherever a path was
+    made absolute, and ``solve`` ended in a FileNotFoundError traceback."""
+    run = work / "run"
+    run.mkdir()
+    shutil.copy(work / "poses.csv", run / "poses.csv")
+    argv = ["solve", "poses.csv", *SOLVE, "--length", "A-B=300", "--out", "p.toml"]
+    argv += ["--db", str(work / "r.db")]
+    if when == "before the start":  # the shell is in it when it goes
+        shell = f'cd {run} && rm -r {run} && exec {sys.executable} -m armcal "$@"'
+        done = subprocess.run(["sh", "-c", shell, "sh", *argv], capture_output=True, text=True)
+        status, err = done.returncode, done.stderr
+    else:
+        child = start_armcal(argv, cwd=run, env={**os.environ, "PWD": str(run)})
+        status, err = at_the_fits_last_stage(child, lambda: shutil.rmtree(run))
+    assert status == exit_status.BAD_INPUT, err
+    assert "Traceback" not in err
+    assert f"the working folder {run} no longer exists (removed before or during the run)" in err
+    assert sorted(p.name for p in work.iterdir()) == ["arm.toml", "params.toml", "poses.csv"]
 
 
 def test_a_journal_with_a_seat_overfilled_is_refused(work, capsys):
