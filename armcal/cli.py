@@ -129,14 +129,13 @@ def main(argv: list[str] | None = None) -> int:
     return status
 
 
-def _working_folder_exists() -> bool:
-    """False when the working folder was removed: a relative name cannot be resolved then
+def _working_folder() -> str | None:
+    """The working folder; None when it was removed: a relative name cannot be resolved then
     (``os.getcwd()`` fails wherever a path is made absolute), and no file can be made in it."""
     try:
-        os.getcwd()
+        return os.getcwd()
     except FileNotFoundError:
-        return False
-    return True
+        return None
 
 
 def _drop_stdout() -> None:
@@ -163,6 +162,7 @@ def _refused_before_the_job(
 
 def _status(args: argparse.Namespace) -> int:
     files = getattr(args, "files", None)
+    started_in = _working_folder()
     try:
         claimed = claim(files(args)) if files else contextlib.nullcontext()
         with termination.handling_termination(), claimed:
@@ -187,9 +187,9 @@ def _status(args: argparse.Namespace) -> int:
         args.error = "stdout closed"
         return exit_status.STDOUT_CLOSED
     except FileNotFoundError:
-        if _working_folder_exists():
+        if _working_folder() is not None:
             raise
-        named = f" {os.environ['PWD']}" if os.environ.get("PWD") else ""
+        named = f" {started_in}" if started_in else ""
         args.error = (
             f"the working folder{named} no longer exists (removed before or during the run): "
             "nothing written in it"

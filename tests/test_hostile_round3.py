@@ -565,11 +565,12 @@ def test_a_working_folder_removed_is_reported_without_a_traceback(work, when):
         done = subprocess.run(["sh", "-c", shell, "sh", *argv], capture_output=True, text=True)
         status, err = done.returncode, done.stderr
     else:
-        child = start_armcal(argv, cwd=run, env={**os.environ, "PWD": str(run)})
+        child = start_armcal(argv, cwd=run)
         status, err = at_the_fits_last_stage(child, lambda: shutil.rmtree(run))
     assert status == exit_status.BAD_INPUT, err
     assert "Traceback" not in err
-    assert f"the working folder {run} no longer exists (removed before or during the run)" in err
+    named = "" if when == "before the start" else f" {run}"  # as it was when armcal started
+    assert f"the working folder{named} no longer exists (removed before or during" in err
     assert sorted(p.name for p in work.iterdir()) == ["arm.toml", "params.toml", "poses.csv"]
 
 
