@@ -342,6 +342,22 @@ def test_a_database_password_is_never_shown(work, capsys, monkeypatch, url, comm
     assert SECRET not in err and "records database postgresql://" in err
 
 
+def test_a_database_password_is_in_no_output_of_a_recorded_job(work, postgres_server):
+    """With a server that takes the URL (the suite's trusts every connection), the job's
+    messages, ``--json``, report and record, and ``history``, hold the URL without its
+    password."""
+    url = postgres_server().replace("armcal@", f"armcal:{SECRET}@", 1) + f"?password={SECRET}"
+    argv = solve(work, "--out", "p.toml", "--report", "rep", "--db", url)
+    done = [run_child(argv, cwd=work), run_child([*argv, "--json"], cwd=work)]
+    done += [run_child(["history", "--db", url, *extra], cwd=work) for extra in ([], ["--json"])]
+    assert done[0].returncode in (exit_status.DONE, exit_status.CALIBRATION_FAILED), done[0]
+    assert done[2].returncode == 0 and "calibration" in done[2].stdout
+    for each in done:
+        assert SECRET not in each.stdout + each.stderr
+    for path in work.rglob("*"):
+        assert not path.is_file() or SECRET.encode() not in path.read_bytes(), path
+
+
 # --- 6. streams and locale ---------------------------------------------------------------------
 
 
