@@ -63,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
         print_json([listing_dict(r) for r in found])
     elif not found:
         where = locate(args.db)
-        print(f"no records{f' of arm {args.arm}' if args.arm else ''} in {where}")
+        print_lines([f"no records{f' of arm {args.arm}' if args.arm else ''} in {where}"])
     else:
         print_lines(listing_lines(found))
     return 0
