@@ -16,6 +16,7 @@ import argparse
 import contextlib
 import importlib
 import itertools
+import os
 import sys
 import threading
 from collections.abc import Sequence
@@ -128,6 +129,15 @@ def main(argv: list[str] | None = None) -> int:
     return status
 
 
+def _working_folder() -> str | None:
+    """The working folder; None when it was removed: a relative name cannot be resolved then
+    (``os.getcwd()`` fails wherever a path is made absolute), and no file can be made in it."""
+    try:
+        return os.getcwd()
+    except FileNotFoundError:
+        return None
+
+
 def _drop_stdout() -> None:
     """stdout's reader has gone (``| head -1``): what is left for it goes to /dev/null, so the
     interpreter's exit does not print a BrokenPipeError as it flushes."""
@@ -152,6 +162,7 @@ def _refused_before_the_job(
 
 def _status(args: argparse.Namespace) -> int:
     files = getattr(args, "files", None)
+    started_in = _working_folder()
     try:
         claimed = claim(files(args)) if files else contextlib.nullcontext()
         with termination.handling_termination(), claimed:
@@ -175,6 +186,16 @@ def _status(args: argparse.Namespace) -> int:
         _drop_stdout()
         args.error = "stdout closed"
         return exit_status.STDOUT_CLOSED
+    except FileNotFoundError:
+        if _working_folder() is not None:
+            raise
+        named = f" {started_in}" if started_in else ""
+        args.error = (
+            f"the working folder{named} no longer exists (removed before or during the run): "
+            "nothing written in it"
+        )
+        print(f"armcal {args.command}: error: {args.error}", file=sys.stderr)
+        return exit_status.BAD_INPUT
     except KeyboardInterrupt:
         signum = termination.received()
         if signum is not None:
