@@ -134,6 +134,12 @@ class Identification:
     screening: Screening
     notes: list[str] = field(default_factory=list)
 
+    @property
+    def validation(self) -> Evaluation:
+        """The training fit on the held-out poses (on the training poses when none were held
+        out): what the result is validated and judged on."""
+        return self.after.get("holdout", self.after["train"])
+
     def to_dict(self) -> dict:
         return {
             "parameters": to_table(self.parameters),

@@ -28,7 +28,12 @@ def test_a_plan_the_identification_refuses_captures_nothing(tmp_path, profile):
     opened: list = []
     capture = api.capture_settings(("A",), 3, simulated=True)
     with pytest.raises(ConfigError, match="--seats/--poses-per-seat/--holdout"):
-        api.calibrate(scripted([], opened), profile, capture, api.Outputs(tmp_path / "p.toml"))
+        api.calibrate(
+            scripted([], opened),
+            profile,
+            capture,
+            api.check_outputs(api.Outputs(tmp_path / "p.toml")),
+        )
     assert opened == [] and list(tmp_path.iterdir()) == []
 
 
@@ -42,7 +47,7 @@ def test_ctrl_c_saves_the_journal_and_identifies_nothing(tmp_path, profile, seat
             source,
             profile,
             capture,
-            api.Outputs(tmp_path / "p.toml"),
+            api.check_outputs(api.Outputs(tmp_path / "p.toml")),
             settings=api.IdentifySettings(algorithm="lm", holdout_fraction=0.0),
             emitter=api.Emitter(events.append, "test"),
         )
@@ -66,7 +71,7 @@ def test_a_cancel_ends_the_capture_with_cancelled_and_the_journal_kept(tmp_path,
             scripted(samples, []),
             profile,
             capture,
-            api.Outputs(tmp_path / "p.toml"),
+            api.check_outputs(api.Outputs(tmp_path / "p.toml")),
             listeners=(stop_after_two,),
             cancel=cancel,
         )

@@ -102,7 +102,8 @@ def test_the_length_standard_is_named_from_the_configurations_references(tmp_pat
     bar = (LengthReference("A", "B", 300.0),)
     result = api.identify(sim.data, profile, lengths=bar, settings=api.IdentifySettings("lm"))
     outputs = api.Outputs(tmp_path / "p.toml", references=references, temperature_c=20.4)
-    api.finish(result, sim.data, profile, outputs, lengths=bar)
+    judged = api.CalibrationResult.judged(result, api.Tolerances.of(profile))
+    api.finish(judged, sim.data, profile, api.check_outputs(outputs), lengths=bar)
     whole = " ".join(_pages(tmp_path / "p.report" / "report.pdf"))
     assert "ball bar BB-300 #4711" in whole and "DKD-K-12345 2026-03" in whole
     assert "1.2 µm" in whole and "temperature 20.4 °C" in whole and "SIMULATED" not in whole

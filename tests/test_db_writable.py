@@ -91,8 +91,8 @@ def test_the_default_db_that_cannot_be_written_is_a_warning_before_the_work(tmp_
 
 def test_the_check_makes_no_database(tmp_path):
     db = tmp_path / "records.sqlite"
-    outputs, warning = api.check_outputs(api.Outputs(tmp_path / "p.toml", db=db))
-    assert outputs.record and warning is None and not db.exists()
+    checked = api.check_outputs(api.Outputs(tmp_path / "p.toml", db=db))
+    assert checked.outputs.record and checked.warning is None and not db.exists()
     with pytest.raises(ConfigError, match="no folder"):
         api.check_outputs(api.Outputs(tmp_path / "p.toml", db=tmp_path / "typo" / "r.sqlite"))
     assert not (tmp_path / "typo").exists()

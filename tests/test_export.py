@@ -22,7 +22,8 @@ def test_solve_on_the_export_reports_the_records_data_hash_and_parameters(
     captured_journal(journal_path, profile, 30, seats=("A", "B"))
     data = read_journal(journal_path).pose_data()
     result = api.identify(data, profile, settings=IdentifySettings(algorithm="lm"))
-    api.finish(result, data, profile, api.Outputs(tmp_path / "params.toml"))
+    judged = api.CalibrationResult.judged(result, api.Tolerances.of(profile))
+    api.finish(judged, data, profile, api.check_outputs(api.Outputs(tmp_path / "params.toml")))
     (record,) = api.history()
     poses = tmp_path / "poses.csv"
     assert main(["export", str(journal_path), "--out", str(poses)]) == 0

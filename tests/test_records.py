@@ -41,7 +41,10 @@ def _calibrate(profile, truth, seed, db):
         lengths_mm={("A", "B"): 300.0},
     )
     result = api.identify(sim.data, profile, lengths=BAR, settings=api.IdentifySettings("lm"))
-    return api.finish(result, sim.data, profile, api.Outputs(None, db=db), lengths=BAR)
+    judged = api.CalibrationResult.judged(result, api.Tolerances.of(profile))
+    return api.finish(
+        judged, sim.data, profile, api.check_outputs(api.Outputs(None, db=db)), lengths=BAR
+    )
 
 
 @pytest.fixture(scope="module")
@@ -71,7 +74,7 @@ def test_a_changed_arm_is_flagged_with_the_parameter_that_moved(history):
     assert [m.name for m in change.moved] == ["a3"]
     assert change.moved[0].change == pytest.approx(0.2, abs=0.02)
     assert change.message().startswith(f"arm has changed since {change.since}: a3 +0.2")
-    assert change.message() in done[2].verdict
+    assert change.message() in done[2].headline
 
 
 def test_history_lists_and_compares(history, capsys):

@@ -41,7 +41,9 @@ def report(tmp_path_factory, profile, calibration):
     outputs = api.Outputs(  # a database of its own: module fixtures come before ARMCAL_DB's
         tmp_path / "params.toml", db=tmp_path / "records.sqlite", operator="Q. A. Engineer"
     )
-    done = api.finish(result, data, profile, outputs, lengths=BAR, encoder_serials=(7,) * 6)
+    checked = api.check_outputs(outputs)
+    judged = api.CalibrationResult.judged(result, api.Tolerances.of(profile))
+    done = api.finish(judged, data, profile, checked, lengths=BAR, encoder_serials=(7,) * 6)
     folder = tmp_path / "params.report"
     return folder, json.loads((folder / "report.json").read_text()), done
 
@@ -51,8 +53,8 @@ def test_report_json_matches_its_schema(report):
     assert problems(doc) == []
     assert doc["header"]["operator"] == "Q. A. Engineer"
     assert doc["header"]["encoder_serials"] == [7] * 6
-    assert doc["header"]["verdict"] == done.verdict and doc["header"]["verdict"].startswith(
-        f"{done.judged.line()}; calibrated"
+    assert doc["header"]["verdict"] == done.headline and doc["header"]["verdict"].startswith(
+        f"{done.verdict.line()}; calibrated"
     )
     assert len(doc["poses"]["error_after_mm"]) == 2 * PER_SEAT
     held = {p["name"] for p in doc["parameters"] if p["held"]}
@@ -149,7 +151,8 @@ def test_a_verification_is_reported_and_recorded(tmp_path, profile, calibration,
                      "error_mm": 0.004, "passed": True}],
     }  # fmt: skip
     outputs = api.Outputs(tmp_path / "p.toml", operator="V")
-    done = api.finish_verification(verification, result.parameters, data, profile, outputs)
+    checked = api.check_outputs(outputs)
+    done = api.finish_verification(verification, result.parameters, data, profile, checked)
     doc = json.loads((tmp_path / "p.verify-report" / "report.json").read_text())
     assert problems(doc) == []
     assert doc["kind"] == "verification"
@@ -181,7 +184,13 @@ def test_a_pose_the_fit_excluded_is_named_and_not_plotted(tmp_path, profile, cal
     readings[3, 1] += 0.5  # one bad reading: its tip lands a few mm off the seat
     bad = PoseData(readings, data.seats)
     result = api.identify(bad, profile, lengths=BAR, settings=api.IdentifySettings("lm"))
-    api.finish(result, bad, profile, api.Outputs(tmp_path / "p.toml", record=False), lengths=BAR)
+    api.finish(
+        api.CalibrationResult.judged(result, api.Tolerances.of(profile)),
+        bad,
+        profile,
+        api.check_outputs(api.Outputs(tmp_path / "p.toml", record=False)),
+        lengths=BAR,
+    )
     doc = json.loads((tmp_path / "p.report" / "report.json").read_text())
     assert [p["row"] for p in doc["identification"]["screening"]["excluded_poses"]] == [4]
     assert len(doc["poses"]["error_after_mm"]) == 2 * PER_SEAT - 1
@@ -209,7 +218,8 @@ def test_a_database_or_report_folder_that_cannot_be_made_stops_before_any_file(
 def test_verify_writes_its_report_and_records_it(tmp_path, profile, calibration, capsys):
     data, result = calibration
     params = tmp_path / "p.toml"
-    api.finish(result, data, profile, api.Outputs(params), lengths=BAR)
+    judged = api.CalibrationResult.judged(result, api.Tolerances.of(profile))
+    api.finish(judged, data, profile, api.check_outputs(api.Outputs(params)), lengths=BAR)
     poses = tmp_path / "poses.csv"
     # the fit's own seats, less one pose: enough to exercise the files (the very poses would be
     # refused as not independent: a pose file now keeps their data_sha256)
@@ -226,3 +236,29 @@ def test_verify_writes_its_report_and_records_it(tmp_path, profile, calibration,
     assert cli.main(["history", "--json"]) == 0
     kinds = [r["kind"] for r in json.loads(capsys.readouterr().out)]
     assert kinds == ["calibration", "verification"]
+
+
+def test_the_record_is_the_one_record_from_builds_of_the_result(report, calibration, profile):
+    """The record ``finish`` keeps is :func:`api.record_from` of the judged result, with what
+    only the commit knows (the parameter file's hash, the report, the certificate)."""
+    folder, _, done = report
+    data, result = calibration
+    (stored,) = api.history(db=folder.parent / "records.sqlite")
+    judged = api.CalibrationResult.judged(result, api.Tolerances.of(profile))
+    built = api.record_from(
+        judged,
+        data.subset(result.screening.kept),
+        profile,
+        api.Outputs(done.parameter_file, operator="Q. A. Engineer"),
+        parameter_file=done.parameter_file,
+        encoder_serials=(7,) * 6,
+        recorded_utc=stored.recorded_utc,
+    )
+    assert json.loads(json.dumps(built.figures)) == stored.figures
+    assert built.figures["parameter_file_written"] is True
+    assert built.figures["passed"] == done.verdict.passed == stored.passed
+    assert built.std == stored.std and built.objective_mm == stored.objective_mm
+    assert sorted(built.held) == sorted(stored.held)  # the database keeps them sorted
+    assert built.files["parameter_file"] == stored.files["parameter_file"]
+    assert (built.operator, built.encoder_serials) == (stored.operator, stored.encoder_serials)
+    assert np.array_equal(built.parameters, stored.parameters)

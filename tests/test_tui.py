@@ -306,7 +306,7 @@ async def test_result_card_verdict_and_the_overwrite_question(tmp_path, profile,
             f"  or run: armcal verify --seats V1,V2 --params {session.out_path}",
         ]
         top = card.index("PASS against the tolerances:")
-        assert card[top + 4 + len(screen.judged.figures)].split()[0] == "F"
+        assert card[top + 4 + len(screen.result.verdict.figures)].split()[0] == "F"
         assert "outlier screening: 0 of 80 poses excluded" in card
         assert not any(line.startswith("bar ") for line in card)  # no bar, no bar rows
         card = "\n".join(card)

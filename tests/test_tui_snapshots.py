@@ -167,7 +167,7 @@ def test_result_screen(snap_compare, session, size):
         screen.show_result(result, data)
         judged = api.judge(result, session.tolerances)
         backup = Path("params.toml.bak")
-        done = api.Finished("PASS", session.out_path, [REPORT], 1, None, backup, judged=judged)
+        done = api.Finished("PASS", session.out_path, [REPORT], 1, None, backup, verdict=judged)
         screen.finished = done
         screen.show_written(done)
 
@@ -186,7 +186,7 @@ def test_failed_result_screen_kept_the_passing_file(snap_compare, session, size)
         screen.show_start()
         screen.show_result(result, data)
         judged = api.judge(result, tight.tolerances)
-        done = api.Finished("FAIL", None, [REPORT], 2, judged=judged, kept=tight.out_path)
+        done = api.Finished("FAIL", None, [REPORT], 2, verdict=judged, kept=tight.out_path)
         screen.show_written(done)
 
     assert snap_compare(FrozenApp(tight), run_before=show, terminal_size=size)

@@ -80,7 +80,7 @@ def test_the_result_event_carries_the_verdict(tmp_path, bar_poses):
         profile,
         lengths=bar,
         settings=api.IdentifySettings(algorithm="lm"),
-        outputs=api.Outputs(tmp_path / "p.toml", record=False),
+        outputs=api.check_outputs(api.Outputs(tmp_path / "p.toml", record=False)),
         tolerances=api.Tolerances(0.5, 0.5),
         emitter=api.Emitter(seen.append, "test"),
     )
@@ -95,8 +95,9 @@ def test_the_largest_held_out_deviation_of_the_worst_seat_is_judged(tol_mm, word
     seats = [SimpleNamespace(spat_max_mm=0.004), SimpleNamespace(spat_max_mm=0.012)]
     train = SimpleNamespace(seats=[SimpleNamespace(spat_max_mm=0.1)])
     accuracy = SimpleNamespace(worst_point_um=3.0, worst_length_um=None, coverage=0.95)
+    holdout = SimpleNamespace(seats=seats)
     result = SimpleNamespace(
-        after={"train": train, "holdout": SimpleNamespace(seats=seats)}, accuracy=accuracy
+        after={"train": train, "holdout": holdout}, validation=holdout, accuracy=accuracy
     )
     judged = api.judge(result, api.Tolerances(tol_mm, 1.0))
     assert judged.word == word

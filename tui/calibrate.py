@@ -123,10 +123,8 @@ class CalibrateScreen(ArmScreen):
         self.stages: tuple[api.Stage, ...] = ()
         #: The result card's lines below what was written.
         self.card: list[Content] = []
-        #: The verdict on the latest identification (None before one).
-        self.judged: api.Verdict | None = None
-        #: The latest identification.
-        self.result: Identification | None = None
+        #: The latest identification, judged (None before one).
+        self.result: api.CalibrationResult | None = None
         self.data: PoseData | None = None
         #: What the latest result's report worker wrote (None: not yet).
         self.finished: api.Finished | None = None
@@ -195,8 +193,8 @@ class CalibrateScreen(ArmScreen):
         return (
             done is not None
             and done.parameter_file is not None
-            and done.judged is not None
-            and done.judged.passed
+            and done.verdict is not None
+            and done.verdict.passed
         )
 
     def action_verify(self) -> None:
@@ -239,9 +237,9 @@ class CalibrateScreen(ArmScreen):
         if not out.exists():
             self.write(write_parameters=True)
             return
-        assert self.judged is not None
+        assert self.result is not None
         outputs = api.Outputs(out, db=self.session.db, record=self.session.record)
-        question = OverwriteQuestion(str(out), self.judged, api.passing_file(out, outputs))
+        question = OverwriteQuestion(str(out), self.result.verdict, api.passing_file(out, outputs))
         self.query_one(Banner).detail = f"{out} exists: write over it? (y/n)"
         self.app.push_screen(question, lambda yes: self.write(write_parameters=bool(yes)))
 
@@ -320,10 +318,10 @@ class CalibrateScreen(ArmScreen):
 
     def show_result(self, result: Identification, data: PoseData) -> None:
         """The card first (verdict, before/after, changes), then the pictures and detail."""
-        self.result, self.data = result, data
+        self.result = api.CalibrationResult.judged(result, self.session.tolerances)
+        self.data, judged = data, self.result.verdict
         stages = self.query_one(IdentifyStages)
         stages.finished, stages.best_f_mm = True, result.after["train"].objective_mm
-        judged = self.judged = api.judge(result, self.session.tolerances)
         total = len(result.screening.kept) + len(result.screening.excluded)
         card = [
             Content(verdict_head(judged)),
@@ -360,15 +358,18 @@ class CalibrateScreen(ArmScreen):
         assert self.result is not None and self.data is not None
         session = self.session
         journal = read_journal(session.journal_path)
-        again = session.reidentify or self.result.data_sha256 in self.recorded
-        outputs = api.Outputs(  # the technician was asked: a failing result may be written
-            session.out_path,
-            db=session.db,
-            record=session.record,
-            simulated=session.source.truth is not None,
-            write_failed=True,
-        )
+        sha = self.result.identification.data_sha256
+        again = session.reidentify or sha in self.recorded
         try:
+            outputs = api.check_outputs(  # the technician was asked: a failing result may be
+                api.Outputs(  # written
+                    session.out_path,
+                    db=session.db,
+                    record=session.record,
+                    simulated=session.source.truth is not None,
+                    write_failed=True,
+                )
+            )
             finished = api.finish(
                 self.result,
                 self.data,
@@ -378,7 +379,6 @@ class CalibrateScreen(ArmScreen):
                 journal_path=session.journal_path,
                 encoder_serials=journal.encoder_serials(),
                 session=api.session_of(journal, reidentified=again),
-                verdict=self.judged,
                 write_parameters=write_parameters,
             )
         except SecondaryOutputError as err:
@@ -387,7 +387,7 @@ class CalibrateScreen(ArmScreen):
         except ArmcalError as err:
             self.post_message(self.Written(None, str(err), exit_status.BAD_INPUT))
             return
-        self.recorded.add(self.result.data_sha256)
+        self.recorded.add(sha)
         self.post_message(self.Written(finished))
 
     def on_calibrate_screen_written(self, message: Written) -> None:
@@ -399,7 +399,7 @@ class CalibrateScreen(ArmScreen):
             self.say("NOT WRITTEN - why below; r tries again", "fail", message.error)
             self.refresh_bindings()
             return
-        passed = finished.judged is not None and finished.judged.passed
+        passed = finished.verdict is not None and finished.verdict.passed
         self.armcal.status = exit_status.DONE if passed else exit_status.CALIBRATION_FAILED
         self.finished = finished
         self.show_written(finished)
@@ -415,7 +415,7 @@ class CalibrateScreen(ArmScreen):
         """What to run next: a failed result is calibrated again; a passing one verified at
         seats the fit did not use, with the same encoders and records database (recorded
         linked to this calibration) and the verification's seats and bars, in full."""
-        if finished.judged is not None and not finished.judged.passed:
+        if finished.verdict is not None and not finished.verdict.passed:
             return "capture more poses, more seats or a bar (c), and calibrate again"
         params = finished.parameter_file or finished.kept or self.session.out_path
         command = shlex.join(

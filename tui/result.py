@@ -37,7 +37,7 @@ def written_text(finished: Finished) -> str:
     kept = f" (previous kept as {backup.name})" if backup is not None else ""
     if finished.kept is not None:
         kept = f" ({finished.kept.name} kept as it was)"
-    failed = finished.judged is not None and not finished.judged.passed
+    failed = finished.verdict is not None and not finished.verdict.passed
     return f"wrote {finished.parameter_file.name}{kept}" + (
         ": FAILED, do not load it into the controller" if failed else ""
     )

@@ -129,7 +129,7 @@ class VerifyScreen(ArmScreen):
                     capture=plan.capture,
                     lengths=plan.lengths,
                     tolerances=session.tolerances,
-                    outputs=outputs,
+                    outputs=api.check_outputs(outputs),
                     controls=keep,
                     listeners=(progress,),
                     cancel=worker.cancelled_event,

@@ -7,10 +7,11 @@ steps, for a face that shows each one: a source (:func:`hardware_source`,
 :func:`simulated_source`: context managers), the capture's policy and run
 (:func:`capture_settings`, :func:`check_capture_plan`, :func:`plan_session`,
 :class:`Acquisition`, :func:`acquire`), the identification by :class:`Stage`
-(:func:`identify`), the outputs (:func:`finish`, :func:`finish_verification`). Events are the
-dicts of :mod:`armcal.events` (``docs/events.md``). Runnable examples are in ``docs/api.md``. A
-script should call :func:`limit_blas_threads` first, as the commands do: armcal's matrices are
-small, and a multi-threaded BLAS only slows them.
+(:func:`identify`), judged (:class:`CalibrationResult`), the outputs (:func:`check_outputs`
+before the work, then :func:`finish`, :func:`finish_verification`). Events are the dicts of
+:mod:`armcal.events` (``docs/events.md``). Runnable examples are in ``docs/api.md``. A script
+should call :func:`limit_blas_threads` first, as the commands do: armcal's matrices are small,
+and a multi-threaded BLAS only slows them.
 
 Importing ``armcal.api`` imports none of its parts: each name is loaded when first used
 (:func:`__getattr__`, PEP 562), so a command's ``--help`` and a script that needs one part do not
@@ -47,14 +48,15 @@ if TYPE_CHECKING:
         TOL_POINT_MM,
     )
     from armcal.api.finish import (
+        CheckedOutputs,
         Finished,
         Outputs,
         check_outputs,
         failed_beside,
         finish,
         finish_verification,
-        parameter_file,
         passing_file,
+        record_from,
     )
     from armcal.api.identification import Stage, identify, stages
     from armcal.api.jobs import (
@@ -68,6 +70,7 @@ if TYPE_CHECKING:
         verify,
     )
     from armcal.api.recorded import Compared, compare, history
+    from armcal.api.result import CalibrationResult
     from armcal.api.reverification import (
         Reverified,
         Specification,
@@ -108,6 +111,7 @@ _HOME = {
     "plan_session": "armcal.api.capture",
     "default_journal": "armcal.api.capture",
     "session_of": "armcal.api.capture",
+    "CheckedOutputs": "armcal.api.finish",
     "Finished": "armcal.api.finish",
     "Outputs": "armcal.api.finish",
     "check_outputs": "armcal.api.finish",
@@ -115,7 +119,8 @@ _HOME = {
     "failed_beside": "armcal.api.finish",
     "finish_verification": "armcal.api.finish",
     "passing_file": "armcal.api.finish",
-    "parameter_file": "armcal.api.finish",
+    "record_from": "armcal.api.finish",
+    "CalibrationResult": "armcal.api.result",
     "Stage": "armcal.api.identification",
     "identify": "armcal.api.identification",
     "stages": "armcal.api.identification",
@@ -161,8 +166,10 @@ __all__ = [
     "Acquired",
     "Acquisition",
     "Calibration",
+    "CalibrationResult",
     "Cancelled",
     "CaptureSettings",
+    "CheckedOutputs",
     "Compared",
     "Emitter",
     "Finished",
@@ -200,9 +207,9 @@ __all__ = [
     "judge",
     "limit_blas_threads",
     "load_profile",
-    "parameter_file",
     "passing_file",
     "plan_session",
+    "record_from",
     "reverify",
     "session_of",
     "simulated_probing_source",

@@ -1,8 +1,10 @@
 """Writing a job's results: the parameter file, the report, the record, and the ``result`` event.
 
-:func:`finish` writes and records a calibration, :func:`finish_verification` a verification;
-:class:`Outputs` says where (checked before the work by :func:`check_outputs`), :class:`Finished`
-what was written.
+:func:`finish` writes and records a calibration (its record built by :func:`record_from`),
+:func:`finish_verification` a verification;
+:class:`Outputs` says where; :func:`check_outputs` checks them before the work and returns the
+:class:`CheckedOutputs` that both take (no job finishes unchecked); :class:`Finished` says what
+was written.
 """
 
 from __future__ import annotations
@@ -17,7 +19,8 @@ from typing import Any
 import numpy as np
 
 from armcal import __version__
-from armcal.api.verdict import Tolerances, Verdict, judge
+from armcal.api.result import CalibrationResult
+from armcal.api.verdict import Verdict
 from armcal.base import clock, termination
 from armcal.base.atomicfile import atomic_write_all
 from armcal.base.clock import utc_now
@@ -29,35 +32,14 @@ from armcal.base.errors import (
     SecondaryOutputError,
 )
 from armcal.base.freespace import RECORD_BYTES, REPORT_BYTES, check_free_space
-from armcal.calib.identify import Identification
 from armcal.calib.objective import objective
-from armcal.calib.paramfile import ParameterFile, parameter_bytes
+from armcal.calib.paramfile import parameter_bytes
 from armcal.calib.posedata import PoseData
 from armcal.calib.profile import ArmProfile
 from armcal.calib.residuals import LengthReference
 from armcal.change import Comparison, compare
 from armcal.events import Emitter
 from armcal.records import Location, Record, Records, check_writable, locate
-
-
-def parameter_file(
-    result: Identification, arm_name: str, lengths: tuple[LengthReference, ...]
-) -> ParameterFile:
-    """The controller's parameter file of an identification (``docs/formats.md``)."""
-    evaluation = result.after.get("holdout", result.after["train"])
-    identification = {
-        "algorithm": result.algorithm,
-        "objective_before_mm": result.written["before"].objective_mm,
-        "objective_after_mm": result.written["after"].objective_mm,
-        "pose_count": result.train_poses + result.holdout_poses,
-        "data_sha256": result.data_sha256,
-        "held_fixed": result.held,
-        "length_references_mm": {ref.label(): ref.length_mm for ref in lengths},
-        "validation_objective_mm": evaluation.objective_mm,  # the training fit, held-out poses
-        "excluded_poses": [p.row for p in result.screening.excluded],  # 1-based pose numbers
-        "predicted_accuracy": result.accuracy.file_table(),
-    }
-    return ParameterFile(result.parameters, arm_name, identification)
 
 
 @dataclass(frozen=True)
@@ -98,7 +80,9 @@ class Outputs:
 class Finished:
     """What :func:`finish` wrote and found."""
 
-    verdict: str
+    #: The report's one line on the result (the record's ``verdict`` text): ``calibrated: F
+    #: ... -> ...; validated on ...``, or the verification's.
+    headline: str
     parameter_file: Path | None
     report_files: list[Path] = field(default_factory=list)
     record_id: int | None = None
@@ -108,7 +92,7 @@ class Finished:
     parameter_backup: Path | None = None
     kind: str = "calibration"
     #: A calibration's pass or fail (:func:`armcal.api.verdict.judge`); None for a verification.
-    judged: Verdict | None = None
+    verdict: Verdict | None = None
     #: The parameter file that was kept, when the result was not written over it (a failing
     #: result beside a passing file, or the technician kept it).
     kept: Path | None = None
@@ -129,9 +113,9 @@ class Finished:
         return lines
 
     def to_dict(self) -> dict[str, Any]:
-        judged = {} if self.judged is None else self.judged.to_dict()
+        judged = {} if self.verdict is None else self.verdict.to_dict()
         return judged | {
-            "verdict": self.verdict,
+            "verdict": self.headline,
             "parameter_file": None if self.parameter_file is None else str(self.parameter_file),
             "report": [str(p) for p in self.report_files],
             "record": self.record_id,
@@ -159,9 +143,34 @@ def passing_file(path: str | Path, outputs: Outputs) -> bool:
     return found is None or found.passed is not False
 
 
-def check_outputs(outputs: Outputs) -> tuple[Outputs, str | None]:
+@dataclass(frozen=True)
+class CheckedOutputs:
+    """:class:`Outputs` that passed :func:`check_outputs`: what :func:`finish` and
+    :func:`finish_verification` take, so a job cannot finish unchecked. ``warning``: the
+    check's (``not recorded: ...; pass --db``), for the face to show."""
+
+    outputs: Outputs
+    warning: str | None = None
+
+    def but(
+        self, *, simulated: bool | None = None, write_failed: bool | None = None
+    ) -> CheckedOutputs:
+        """The same places, with what the report says (``simulated``) or the write policy
+        (``write_failed``) changed: neither is part of the check."""
+        outputs = self.outputs
+        return replace(
+            self,
+            outputs=replace(
+                outputs,
+                simulated=outputs.simulated if simulated is None else simulated,
+                write_failed=outputs.write_failed if write_failed is None else write_failed,
+            ),
+        )
+
+
+def check_outputs(outputs: Outputs) -> CheckedOutputs:
     """Before the work: can the report be written and the job recorded? Returns the outputs to
-    use and a warning.
+    use (:class:`CheckedOutputs`) with a warning.
 
     The default records database that cannot be written is a warning (``not recorded: ...;
     pass --db``) and the job goes on unrecorded; a database the user named (``--db``,
@@ -175,7 +184,7 @@ def check_outputs(outputs: Outputs) -> tuple[Outputs, str | None]:
     if report is not None:
         check_free_space(report, REPORT_BYTES, "the report")
     if not outputs.record:
-        return outputs, None
+        return CheckedOutputs(outputs)
     location = locate(outputs.db)
     try:
         check_writable(location)  # nothing made: a job refused later leaves no database
@@ -184,41 +193,8 @@ def check_outputs(outputs: Outputs) -> tuple[Outputs, str | None]:
     except (ConfigError, OutputError) as err:
         if location.explicit:
             raise
-        return replace(outputs, record=False), f"not recorded: {err}; pass --db"
-    return outputs, None
-
-
-def _figures(result: Identification) -> dict[str, Any]:
-    """What the record keeps of an identification's figures: F before and after on each set
-    of poses, F of the training fit on the held-out poses, the condition number, the bar
-    errors, and the predicted accuracy's headline figures."""
-    figures = {
-        **result.to_dict()["objective_mm"],
-        "objective_before_mm": result.written["before"].objective_mm,
-        "validation_objective_mm": result.after.get("holdout", result.after["train"]).objective_mm,
-        "condition_number": result.precision.condition_number,
-        "length_errors_mm": result.written["after"].length_errors_mm,
-    }
-    accuracy = result.accuracy.to_dict()
-    headline = ("worst_point_um", "median_point_um", "worst_length_um", "median_length_um")
-    return figures | {key: accuracy[key] for key in headline} | prediction_figures(accuracy)
-
-
-def prediction_figures(accuracy: dict[str, Any]) -> dict[str, Any]:
-    """The prediction's method, coverage, volume, worst F and the parts of its worst figures
-    (a record's figures: ``history --compare`` says when two were predicted differently)."""
-    parts = accuracy["parts"]
-    out = {
-        "prediction_method": accuracy["method_version"],
-        "prediction_coverage": accuracy["coverage"],
-        "prediction_volume": accuracy["volume"],
-        "worst_f_um": accuracy["worst_f_um"],
-    }
-    for what in ("point", "f", "length"):
-        if parts[what] is not None:
-            out[f"worst_{what}_noise_um"] = parts[what]["worst_noise_um"]
-            out[f"worst_{what}_bias_um"] = parts[what]["worst_bias_um"]
-    return out
+        return CheckedOutputs(replace(outputs, record=False), f"not recorded: {err}; pass --db")
+    return CheckedOutputs(outputs)
 
 
 def _sha256(path: str | Path | None) -> str | None:
@@ -428,39 +404,99 @@ def _write_all(
     return [path for path, _, _ in report], record_id, backup
 
 
-def finish(
-    result: Identification,
-    data: PoseData,
+def record_from(
+    result: CalibrationResult,
+    poses: PoseData,
     profile: ArmProfile,
     outputs: Outputs,
+    *,
+    parameter_file: Path | None,
+    journal_path: str | Path | None = None,
+    encoder_serials: tuple[int | None, ...] | None = None,
+    session: str | None = None,
+    recorded_utc: str,
+) -> Record:
+    """The record of a calibration, read from its result: the identified parameters, their
+    figures and the verdict, with the poses the fit used (``poses``), where the parameter file
+    went (None: not written) and how the poses came (``session``)."""
+    from armcal.report.content import calibration_verdict
+
+    identification, verdict = result.identification, result.verdict
+    return Record(
+        kind="calibration",
+        parameters=identification.parameters,
+        std=dict(identification.precision.std),
+        held=list(identification.held),
+        objective_mm=identification.written["after"].objective_mm,
+        data_sha256=identification.data_sha256,
+        verdict=calibration_verdict(identification),
+        figures=result.record_figures() | {"parameter_file_written": parameter_file is not None},
+        passed=verdict.passed,
+        tol_point_mm=verdict.tolerances.point_mm,
+        tol_length_mm=verdict.tolerances.length_mm,
+        session=session,
+        **_provenance(
+            profile, outputs, poses, parameter_file, journal_path, encoder_serials, recorded_utc
+        ),
+    )
+
+
+def _provenance(
+    profile: ArmProfile,
+    outputs: Outputs,
+    poses: PoseData,
+    parameter_file: str | Path | None,
+    journal_path: str | Path | None,
+    encoder_serials: tuple[int | None, ...] | None,
+    recorded_utc: str,
+) -> dict[str, Any]:
+    """What every record keeps of where a result came from: the arm, the software, the
+    encoders, the operator, the journal, the files, the poses and when."""
+    return {
+        "arm": profile.name,
+        "software_version": __version__,
+        "encoder_serials": encoder_serials,
+        "operator": outputs.operator,
+        "journal_sha256": _sha256(journal_path),
+        "files": {"parameter_file": _absolute(parameter_file), "journal": _absolute(journal_path)},
+        "poses": poses,
+        "recorded_utc": recorded_utc,
+        "simulated": outputs.simulated,
+    }
+
+
+def finish(
+    result: CalibrationResult,
+    data: PoseData,
+    profile: ArmProfile,
+    checked: CheckedOutputs,
     *,
     lengths: tuple[LengthReference, ...] = (),
     journal_path: str | Path | None = None,
     encoder_serials: Sequence[int | None] | None = None,
     emitter: Emitter | None = None,
     session: str | None = None,
-    verdict: Verdict | None = None,
     write_parameters: bool = True,
 ) -> Finished:
     """Write the parameter file, compare with the arm's previous calibration, write the report
     and record the calibration; a ``result`` event says what was written and found, and the
-    verdict (``verdict``, default judged against the profile's or the default tolerances).
+    verdict (``result.verdict``).
 
     ``data`` is what was given to :func:`identify`; the report and the record keep the poses
-    the fit used (``result.screening``: outliers excluded, and named in the report).
-    ``session`` says how the poses came (``new``, ``resumed``, ``reidentified``; None: a file).
-    A passing result is written over the parameter file (the previous kept as ``.bak``). A
-    failing one is too unless the file there passes (:func:`passing_file`) and not
-    ``outputs.write_failed``: then it goes beside it (:func:`failed_beside`). With
+    the fit used (``result.identification.screening``: outliers excluded, and named in the
+    report). ``session`` says how the poses came (``new``, ``resumed``, ``reidentified``; None:
+    a file). A passing result is written over the parameter file (the previous kept as
+    ``.bak``). A failing one is too unless the file there passes (:func:`passing_file`) and
+    not ``outputs.write_failed``: then it goes beside it (:func:`failed_beside`). With
     ``write_parameters`` False (the technician kept the file) no parameter file is written; the
     attempt is reported and recorded all the same, and the record says which
     (``figures.parameter_file_written``, ``files.parameter_file``).
     """
-    verdict = verdict or judge(result, Tolerances.of(profile))
-    from armcal.report.content import calibration_report, calibration_verdict
+    from armcal.report.content import calibration_report
 
+    outputs, identification, verdict = checked.outputs, result.identification, result.verdict
     emitter = emitter or Emitter(None, "finish")
-    used = data.subset(result.screening.kept)  # the poses the fit kept (outliers excluded)
+    used = data.subset(identification.screening.kept)  # the poses the fit kept (no outliers)
     named = None if outputs.parameter_file is None else Path(outputs.parameter_file).absolute()
     out, kept = named, None
     if named is not None and not write_parameters:
@@ -469,33 +505,21 @@ def finish(
         out, kept = (failed_beside(named), named) if passing_file(named, outputs) else (out, None)
     serials = None if encoder_serials is None else tuple(encoder_serials)
     now = utc_now()
-    record = Record(
-        kind="calibration",
-        arm=profile.name,
-        parameters=result.parameters,
-        std=dict(result.precision.std),
-        held=list(result.held),
-        objective_mm=result.written["after"].objective_mm,
-        data_sha256=result.data_sha256,
-        verdict=calibration_verdict(result),
-        software_version=__version__,
+    record = record_from(
+        result,
+        used,
+        profile,
+        outputs,
+        parameter_file=out,
+        journal_path=journal_path,
         encoder_serials=serials,
-        operator=outputs.operator,
-        journal_sha256=_sha256(journal_path),
-        figures=_figures(result) | verdict.to_dict() | {"parameter_file_written": out is not None},
-        files={"parameter_file": _absolute(out), "journal": _absolute(journal_path)},
-        passed=verdict.passed,
-        tol_point_mm=verdict.tolerances.point_mm,
-        tol_length_mm=verdict.tolerances.length_mm,
-        poses=used,
-        recorded_utc=now,
         session=session,
-        simulated=outputs.simulated,
+        recorded_utc=now,
     )
-    _check_places(outputs, "calibration")  # the API and the TUI come here directly
+    _check_places(outputs, "calibration")  # checked before the work: still so after it?
     parameter = None
     if out is not None:
-        content = parameter_bytes(parameter_file(result, profile.name, lengths), out)
+        content = parameter_bytes(result.parameter_file(profile.name, lengths), out)
         parameter = (out, content)
         record = replace(record, parameter_file_sha256=hashlib.sha256(content).hexdigest())
     previous = None
@@ -504,7 +528,7 @@ def finish(
             previous = records.previous_calibration(profile.name, serials)
     change = compare(previous, record) if previous is not None else None
     doc = calibration_report(
-        result,
+        identification,
         used,
         profile,
         _header(profile, serials, outputs, now),
@@ -517,55 +541,17 @@ def finish(
     doc["length_standards"] = _length_standards(certified, outputs.references)
     written, record_id, backup = _commit(doc, record, outputs, parameter)
     done = Finished(
-        doc["header"]["verdict"], out, written, record_id, change, backup, judged=verdict, kept=kept
+        doc["header"]["verdict"],
+        out,
+        written,
+        record_id,
+        change,
+        backup,
+        verdict=verdict,
+        kept=kept,
     )
-    emitter.emit(
-        "result",
-        objective_before_mm=result.written["before"].objective_mm,
-        objective_after_mm=result.written["after"].objective_mm,
-        parameters=[float(v) for v in result.parameters],
-        held=list(result.held),
-        **_result_figures(result),
-        **done.to_dict(),
-    )
+    emitter.emit("result", **result.event_figures(), **done.to_dict())
     return done
-
-
-def _result_figures(result: Identification) -> dict[str, Any]:
-    """Every figure the calibration's summary prints, by name, for its ``result`` event."""
-    before, after = result.written["before"], result.written["after"]
-    accuracy = result.accuracy.to_dict()
-    return {
-        "algorithm": result.algorithm,
-        "train_poses": result.train_poses,
-        "holdout_poses": result.holdout_poses,
-        "time_s": result.time_s,
-        "objective_mm": result.to_dict()["objective_mm"],
-        "validation_objective_mm": result.after.get("holdout", result.after["train"]).objective_mm,
-        "seats": [
-            {
-                "seat": a.seat,
-                "poses": a.poses,
-                "mean_e_before_mm": b.error.mean,
-                "mean_e_after_mm": a.error.mean,
-                "max_e_before_mm": b.error.max,
-                "max_e_after_mm": a.error.max,
-                "two_sigma_before_mm": b.spat_2sigma_mm,
-                "two_sigma_after_mm": a.spat_2sigma_mm,
-            }
-            for b, a in zip(before.seats, after.seats, strict=True)
-        ],
-        "length_errors_mm": {"before": before.length_errors_mm, "after": after.length_errors_mm},
-        "condition_number": result.precision.condition_number,
-        "std": dict(result.precision.std),
-        "correlated": [list(c) for c in result.precision.correlated],
-        "predicted_accuracy": {
-            key: accuracy[key]
-            for key in ("worst_point_um", "median_point_um", "worst_length_um", "median_length_um")
-        }
-        | prediction_figures(accuracy),
-        "notes": list(result.notes),
-    }
 
 
 def finish_verification(
@@ -573,7 +559,7 @@ def finish_verification(
     parameters: np.ndarray,
     data: PoseData,
     profile: ArmProfile,
-    outputs: Outputs,
+    checked: CheckedOutputs,
     *,
     journal_path: str | Path | None = None,
     encoder_serials: Sequence[int | None] | None = None,
@@ -589,6 +575,7 @@ def finish_verification(
     """
     from armcal.report.content import verification_report
 
+    outputs = checked.outputs
     emitter = emitter or Emitter(None, "verify")
     serials = None if encoder_serials is None else tuple(encoder_serials)
     now = utc_now()
@@ -596,10 +583,6 @@ def finish_verification(
         verification, parameters, data, profile, _header(profile, serials, outputs, now)
     )
     sha = _sha256(outputs.parameter_file)
-    files = {
-        "parameter_file": _absolute(outputs.parameter_file),
-        "journal": _absolute(journal_path),
-    }
     figures = {
         **verification,
         "max_deviation_mm": max(
@@ -611,28 +594,20 @@ def finish_verification(
     }
     record = Record(
         kind="verification",
-        arm=profile.name,
         parameters=np.asarray(parameters, dtype=float),
         std={},
         held=[],
         objective_mm=float(objective(parameters, data)[0]),
         data_sha256=data.digest(),
         verdict=doc["header"]["verdict"],
-        software_version=__version__,
-        encoder_serials=serials,
-        operator=outputs.operator,
-        journal_sha256=_sha256(journal_path),
         figures=figures,
-        files=files,
-        poses=data,
-        recorded_utc=now,
         parameter_file_sha256=sha,
         passed=bool(verification["passed"]),
         tol_point_mm=verification["tol_point_mm"],
         tol_length_mm=verification["tol_length_mm"],
-        simulated=outputs.simulated,
+        **_provenance(profile, outputs, data, outputs.parameter_file, journal_path, serials, now),
     )
-    _check_places(outputs, "verification")  # the API and the TUI come here directly
+    _check_places(outputs, "verification")  # checked before the work: still so after it?
     verified = None
     if outputs.record and sha:
         with Records(outputs.db, create=False) as records:  # made at the commit

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import threading
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 from armcal.acquisition.capture import CaptureSettings
@@ -31,11 +31,19 @@ from armcal.api.capture import (
     reacquired,
     session_of,
 )
-from armcal.api.finish import Finished, Outputs, finish, finish_verification
+from armcal.api.finish import (
+    CheckedOutputs,
+    Finished,
+    Outputs,
+    check_outputs,
+    finish,
+    finish_verification,
+)
 from armcal.api.identification import StageCallback, identify
 from armcal.api.recorded import objective_mm
+from armcal.api.result import CalibrationResult
 from armcal.api.sources import Source
-from armcal.api.verdict import Tolerances, Verdict, judge
+from armcal.api.verdict import Tolerances, Verdict
 from armcal.base.errors import Cancelled, ConfigError
 from armcal.calib.identify import Identification, IdentifySettings
 from armcal.calib.plausibility import check_references
@@ -46,31 +54,39 @@ from armcal.calib.residuals import LengthReference
 from armcal.events import Emitter
 
 
-@dataclass(frozen=True)
-class Solved:
-    """An identification from poses at hand, and what was written of it (None: nothing)."""
+class _Judged:
+    """A job's judged identification, read through its :class:`CalibrationResult`."""
 
-    data: PoseData
-    identification: Identification
-    finished: Finished | None
-    #: Pass or fail against the tolerances (the same in the report and the record).
-    verdict: Verdict
+    result: CalibrationResult
 
-
-@dataclass(frozen=True)
-class Calibration:
-    """A calibration: the capture, its poses, the identification, what was written."""
-
-    acquired: Acquired
-    data: PoseData
-    identification: Identification
-    finished: Finished
+    @property
+    def identification(self) -> Identification:
+        return self.result.identification
 
     @property
     def verdict(self) -> Verdict:
-        """Pass or fail against the tolerances (as the report and the record say)."""
-        assert self.finished.judged is not None
-        return self.finished.judged
+        """Pass or fail against the tolerances (the same in the report and the record)."""
+        return self.result.verdict
+
+
+@dataclass(frozen=True)
+class Solved(_Judged):
+    """An identification from poses at hand, judged, and what was written of it (None:
+    nothing)."""
+
+    data: PoseData
+    result: CalibrationResult
+    finished: Finished | None
+
+
+@dataclass(frozen=True)
+class Calibration(_Judged):
+    """A calibration: the capture, its poses, the judged identification, what was written."""
+
+    acquired: Acquired
+    data: PoseData
+    result: CalibrationResult
+    finished: Finished
 
     @property
     def truth_f_mm(self) -> float | None:
@@ -90,7 +106,7 @@ def solve(
     *,
     lengths: tuple[LengthReference, ...] = (),
     settings: IdentifySettings | None = None,
-    outputs: Outputs | None = None,
+    outputs: CheckedOutputs | None = None,
     tolerances: Tolerances | None = None,
     emitter: Emitter | None = None,
     progress: StageCallback | None = None,
@@ -113,20 +129,18 @@ def solve(
         progress=progress,
         cancel=cancel,
     )
-    verdict = judge(result, tolerances or Tolerances.of(profile))
+    judged = CalibrationResult.judged(result, tolerances or Tolerances.of(profile))
     finished = None
     if outputs is not None:
-        finished = finish(
-            result, data, profile, outputs, lengths=lengths, emitter=emitter, verdict=verdict
-        )
-    return Solved(data, result, finished, verdict)
+        finished = finish(judged, data, profile, outputs, lengths=lengths, emitter=emitter)
+    return Solved(data, judged, finished)
 
 
 def calibrate(
     source: Source | None,
     profile: ArmProfile,
     capture: CaptureSettings,
-    outputs: Outputs,
+    outputs: CheckedOutputs,
     *,
     journal_path: str | Path | SessionPlan | None = None,
     lengths: tuple[LengthReference, ...] = (),
@@ -160,9 +174,9 @@ def calibrate(
     emitter = emitter or Emitter(None, "calibrate")
     check_capture_plan(capture, settings)
     if journal_path is None:
-        if outputs.parameter_file is None:
+        if outputs.outputs.parameter_file is None:
             raise ConfigError("a calibration needs a parameter file or a journal to write")
-        journal_path = default_journal(outputs.parameter_file)
+        journal_path = default_journal(outputs.outputs.parameter_file)
     plan = planned(journal_path, capture, profile)
     reidentify = plan.action == "reidentify"
     if reidentify:
@@ -185,7 +199,7 @@ def calibrate(
     if not acquired.result.complete:
         raise Cancelled(f"capture cancelled: {plan.path} keeps its poses; nothing identified")
     if acquired.truth is not None:  # the certificate of a simulated arm says so on every page
-        outputs = replace(outputs, simulated=True)
+        outputs = outputs.but(simulated=True)
     data = acquired.data
     session = session_of(acquired.journal, reidentified=reidentify)
     if poses_out is not None:
@@ -200,9 +214,8 @@ def calibrate(
         progress=progress,
         cancel=cancel,
     )
-    result = solved.identification
     finished = finish(
-        result,
+        solved.result,
         data,
         profile,
         outputs,
@@ -211,9 +224,8 @@ def calibrate(
         encoder_serials=acquired.encoder_serials,
         emitter=emitter,
         session=session,
-        verdict=solved.verdict,
     )
-    return Calibration(acquired, data, result, finished)
+    return Calibration(acquired, data, solved.result, finished)
 
 
 @dataclass(frozen=True)
@@ -256,7 +268,7 @@ def verify(
     lengths: tuple[LengthReference, ...] = (),
     tolerances: Tolerances | None = None,
     fit_journal: str | Path | None = None,
-    outputs: Outputs | None = None,
+    outputs: CheckedOutputs | None = None,
     emitter: Emitter | None = None,
     controls: Callable[[AcquisitionRunner], None] | None = None,
     listeners: Sequence[ProgressCallback] = (),
@@ -279,6 +291,10 @@ def verify(
     """
     emitter = emitter or Emitter(None, "verify")
     parameter_file = parameters_for(params, profile)
+    if outputs is None:  # checked before the work, as a face checks its own
+        outputs = check_outputs(Outputs(params))
+        if outputs.warning:
+            emitter.emit("warning", message=outputs.warning)
     if fit_journal is None and Path(default_journal(params)).exists():
         fit_journal = default_journal(params)
     acquired = None
@@ -314,9 +330,7 @@ def verify(
             "calibration, in other seats"
         )
     check_references(data, profile, lengths)  # a wrong bar is bad input, not a failed arm
-    simulated = (outputs is not None and outputs.simulated) or (
-        acquired is not None and acquired.truth is not None
-    )
+    simulated = outputs.outputs.simulated or (acquired is not None and acquired.truth is not None)
     tolerances = tolerances or Tolerances.of(profile)
     outcome = verify_parameters(
         params,
@@ -334,7 +348,7 @@ def verify(
         parameter_file.parameters,
         data,
         profile,
-        replace(outputs or Outputs(params), simulated=simulated),
+        outputs.but(simulated=simulated),
         journal_path=None if acquired is None else acquired.journal.path,
         encoder_serials=None if acquired is None else acquired.encoder_serials,
         emitter=emitter,

@@ -93,9 +93,8 @@ class Verdict:
 
 def judge(result: Identification, tolerances: Tolerances) -> Verdict:
     """The verdict on ``result`` against ``tolerances`` (the module's rule)."""
-    held = "holdout" in result.after
-    after = result.after["holdout" if held else "train"]
-    basis = "held-out" if held else "training (none held out)"
+    after = result.validation
+    basis = "held-out" if "holdout" in result.after else "training (none held out)"
     point_um, length_um = 1000.0 * tolerances.point_mm, 1000.0 * tolerances.length_mm
     bound = f"{100 * result.accuracy.coverage:g} % bound"
     figures = [

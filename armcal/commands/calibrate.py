@@ -110,7 +110,7 @@ def run(args: argparse.Namespace) -> int:
         )
     print_acquired(done.acquired, journal)
     out = report_stream(args)
-    print(summary(done.identification, args.out, done.finished, done.verdict), file=out)
+    print(summary(done.result, args.out, done.finished), file=out)
     floor_mm = done.truth_f_mm
     if floor_mm is not None:
         found_mm = done.identified_f_mm

@@ -16,7 +16,7 @@ from armcal.events import Emitter, Event, EventCallback, human_text, json_lines
 from armcal.records import locate
 
 if TYPE_CHECKING:
-    from armcal.api import Outputs
+    from armcal.api import CheckedOutputs
 
 
 def add_output_options(parser: argparse.ArgumentParser) -> None:
@@ -88,11 +88,11 @@ def records_file(args: argparse.Namespace) -> dict[str, str | None]:
     return {"--db": None if location.path is None else str(location.path)}
 
 
-def outputs_from(args: argparse.Namespace, parameter_file: str | None) -> Outputs:
+def outputs_from(args: argparse.Namespace, parameter_file: str | None) -> CheckedOutputs:
     """The job's outputs, checked before the work (:func:`armcal.api.check_outputs`); a
     default records database that cannot be written is a warning on stderr. (``armcal tui``
     has ``--db`` of these options only.)"""
-    outputs, warning = api.check_outputs(
+    checked = api.check_outputs(
         api.Outputs(
             parameter_file,
             getattr(args, "report", None),
@@ -105,9 +105,9 @@ def outputs_from(args: argparse.Namespace, parameter_file: str | None) -> Output
             write_failed=bool(getattr(args, "write_failed", False)),
         )
     )
-    if warning:
-        print(f"armcal: {warning}", file=sys.stderr)
-    return outputs
+    if checked.warning:
+        print(f"armcal: {checked.warning}", file=sys.stderr)
+    return checked
 
 
 #: What a ``[references."A-B"]`` table of the configuration may say of a length standard.

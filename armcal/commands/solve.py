@@ -37,8 +37,7 @@ from armcal.commands.output_options import (
 from armcal.events import Emitter
 
 if TYPE_CHECKING:
-    from armcal.api import Finished, IdentifySettings, Verdict
-    from armcal.calib.identify import Identification
+    from armcal.api import CalibrationResult, Finished, IdentifySettings
 
 
 def register(parser: argparse.ArgumentParser) -> None:
@@ -141,7 +140,7 @@ def run(args: argparse.Namespace) -> int:
         verdict = done.verdict.to_dict()
         print_json(result.to_dict() | verdict | {"out": args.out} | _written(finished))
     else:
-        print(summary(result, args.out, finished, done.verdict))
+        print(summary(done.result, args.out, finished))
     return exit_status.DONE if done.verdict.passed else exit_status.CALIBRATION_FAILED
 
 
@@ -149,9 +148,9 @@ def _written(finished: Finished | None) -> dict:
     return {} if finished is None else {"written": finished.to_dict()}
 
 
-def summary(
-    result: Identification, out: str | None, finished: Finished | None, verdict: Verdict
-) -> str:
+def summary(judged: CalibrationResult, out: str | None, finished: Finished | None) -> str:
+    """The human summary of a judged identification and what was written of it."""
+    result, verdict = judged.identification, judged.verdict
     lines = [
         f"algorithm {result.algorithm}: {result.train_poses} training poses, "
         f"{result.holdout_poses} held out; {result.time_s:.2f} s"

@@ -217,7 +217,7 @@ def run(args: argparse.Namespace) -> int:
             tolerances=tolerances_from(args, profile),
             target_um=args.target_um,
             db=args.db,
-            record=outputs.record,
+            record=outputs.outputs.record,
             verify_argv=verify_argv(args, verification),
             verification=verification,
         )
