@@ -49,7 +49,7 @@ def test_ctrl_c_saves_the_journal_and_identifies_nothing(tmp_path, profile, seat
             capture,
             api.check_outputs(api.Outputs(tmp_path / "p.toml")),
             settings=api.IdentifySettings(algorithm="lm", holdout_fraction=0.0),
-            emitter=api.Emitter(events.append, "test"),
+            job=api.JobContext(api.Emitter(events.append, "test")),
         )
     assert len(read_journal(tmp_path / "p.journal.json").poses) == 2
     assert not (tmp_path / "p.toml").exists()
@@ -72,8 +72,7 @@ def test_a_cancel_ends_the_capture_with_cancelled_and_the_journal_kept(tmp_path,
             profile,
             capture,
             api.check_outputs(api.Outputs(tmp_path / "p.toml")),
-            listeners=(stop_after_two,),
-            cancel=cancel,
+            job=api.JobContext(cancel=cancel, listeners=(stop_after_two,)),
         )
     assert len(read_journal(tmp_path / "p.journal.json").poses) == 2
     assert not (tmp_path / "p.toml").exists()
@@ -83,7 +82,8 @@ def test_identify_names_its_stages_and_a_cancel_leaves_no_result(profile):
     data = simulate_capture(profile, seats=["A", "B"], n_per_seat=20, seed=4).data
     settings = api.IdentifySettings(algorithm="lm")
     seen: list = []
-    api.identify(data, profile, settings=settings, progress=lambda s, i, f: seen.append(s))
+    followed = api.JobContext(stages=lambda s, i, f: seen.append(s))
+    api.identify(data, profile, settings=settings, job=followed)
     assert tuple(dict.fromkeys(seen)) == api.stages(settings)
     assert [s.label("mcso+lm") for s in api.stages(api.IdentifySettings())] == [
         "identifiability",
@@ -95,4 +95,4 @@ def test_identify_names_its_stages_and_a_cancel_leaves_no_result(profile):
     cancel = threading.Event()
     cancel.set()
     with pytest.raises(api.Cancelled):
-        api.identify(data, profile, settings=settings, cancel=cancel)
+        api.identify(data, profile, settings=settings, job=api.JobContext(cancel=cancel))

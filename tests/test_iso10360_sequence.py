@@ -6,6 +6,7 @@ import re
 import shutil
 import subprocess
 import sys
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +21,8 @@ from armcal.acquisition.probing import (
     reverification_plan,
 )
 from armcal.api import reverification as rv
+from armcal.api.context import JobContext
+from armcal.base.errors import Cancelled
 from armcal.calib import iso10360 as iso
 from armcal.calib.parameters import NAMES
 from armcal.calib.profile import load_profile
@@ -85,6 +88,21 @@ def test_plan_names_each_point_articulation_and_placement():
     assert np.linalg.norm(d, axis=1) == pytest.approx(1.0) and (d[:, 2] > 0.17).all()
 
 
+def test_a_cancelled_reverification_probes_and_judges_nothing():
+    """The job's cancel ends the probing with Cancelled: no point, no figure, no result."""
+    events: list = []
+    cancel = threading.Event()
+    cancel.set()
+    job = JobContext(Emitter(events.append, "t"), cancel=cancel)
+    spec = rv.simulated_specification(MPE, counts=SMALL)
+    with (
+        rv.simulated_probing_source(load_profile(), seed=0) as source,
+        pytest.raises(Cancelled, match="reverification cancelled: nothing judged"),
+    ):
+        rv.reverify(source.truth, source, spec, job=job, today="2027-07-01")
+    assert not {"probed", "figure", "result"} & {e["event"] for e in events}
+
+
 @pytest.fixture(scope="module")
 def probed():
     """The simulated arm (seed 0) probes the small sequence once; figures of any parameters."""
@@ -94,7 +112,8 @@ def probed():
 
     emitter = Emitter(events.append, "t")
     with rv.simulated_probing_source(profile, seed=0) as source:
-        done = rv.reverify(source.truth, source, spec, emitter=emitter, today="2027-07-01")
+        job = JobContext(emitter)
+        done = rv.reverify(source.truth, source, spec, job=job, today="2027-07-01")
     return profile, spec, done, events
 
 

@@ -82,7 +82,7 @@ def test_the_result_event_carries_the_verdict(tmp_path, bar_poses):
         settings=api.IdentifySettings(algorithm="lm"),
         outputs=api.check_outputs(api.Outputs(tmp_path / "p.toml", record=False)),
         tolerances=api.Tolerances(0.5, 0.5),
-        emitter=api.Emitter(seen.append, "test"),
+        job=api.JobContext(api.Emitter(seen.append, "test")),
     )
     (result,) = [e for e in seen if e["event"] == "result"]
     assert result["passed"] is True and done.verdict.passed

@@ -285,8 +285,7 @@ class CalibrateScreen(ArmScreen):
                 session.profile,
                 lengths=session.lengths,
                 settings=session.identify,
-                progress=step,
-                cancel=worker.cancelled_event,
+                job=api.JobContext(cancel=worker.cancelled_event, stages=step),
             )
         except Cancelled:
             result = None

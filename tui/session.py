@@ -22,12 +22,11 @@ from armcal.acquisition.guidance import GuidanceSettings
 from armcal.acquisition.journal import SessionPlan
 from armcal.acquisition.reader import ReopeningReader
 from armcal.acquisition.runner import ProgressCallback
-from armcal.api import Acquisition, Source, Tolerances
+from armcal.api import Acquisition, JobContext, Source, Tolerances
 from armcal.calib.identify import IdentifySettings
 from armcal.calib.profile import ArmProfile
 from armcal.calib.residuals import LengthReference
 from armcal.drivers.base import EncoderSource, FaultEvent, Sample
-from armcal.events import Emitter
 
 
 @dataclass(frozen=True)
@@ -104,12 +103,7 @@ class Session:
         return self.source.open()
 
 
-def new_acquisition(
-    session: Session,
-    progress: ProgressCallback,
-    cancel: threading.Event | None = None,
-    emitter: Emitter | None = None,
-) -> Acquisition:
+def new_acquisition(session: Session, progress: ProgressCallback) -> Acquisition:
     """The capture of ``session`` (:class:`armcal.api.Acquisition`, as ``armcal acquire`` runs
     it: the operators' instructions, the events, the guidance and the encoder serials), resuming
     its journal when there is one; ``progress`` gets the runner's snapshots.
@@ -122,11 +116,9 @@ def new_acquisition(
         session.profile,
         session.capture,
         session.plan,
-        emitter=emitter,
         display_params=session.display_params,
-        listeners=(progress,),
         guidance=GuidanceSettings(target_um=session.target_um, lengths=session.lengths),
-        cancel=cancel,
+        job=JobContext(listeners=(progress,)),
     )
 
 

@@ -130,9 +130,9 @@ class VerifyScreen(ArmScreen):
                     lengths=plan.lengths,
                     tolerances=session.tolerances,
                     outputs=api.check_outputs(outputs),
-                    controls=keep,
-                    listeners=(progress,),
-                    cancel=worker.cancelled_event,
+                    job=api.JobContext(
+                        cancel=worker.cancelled_event, listeners=(progress,), controls=keep
+                    ),
                     # each verification from the card is a session of its own
                     journal_path=api.plan_session(
                         api.default_verify_journal(session.out_path),

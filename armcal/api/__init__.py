@@ -8,10 +8,11 @@ steps, for a face that shows each one: a source (:func:`hardware_source`,
 (:func:`capture_settings`, :func:`check_capture_plan`, :func:`plan_session`,
 :class:`Acquisition`, :func:`acquire`), the identification by :class:`Stage`
 (:func:`identify`), judged (:class:`CalibrationResult`), the outputs (:func:`check_outputs`
-before the work, then :func:`finish`, :func:`finish_verification`). Events are the dicts of
-:mod:`armcal.events` (``docs/events.md``). Runnable examples are in ``docs/api.md``. A script
-should call :func:`limit_blas_threads` first, as the commands do: armcal's matrices are small,
-and a multi-threaded BLAS only slows them.
+before the work, then :func:`finish`, :func:`finish_verification`). Each job's events (the
+dicts of :mod:`armcal.events`, ``docs/events.md``), cancel and listeners travel in one
+:class:`JobContext`. Runnable examples are in ``docs/api.md``. A script should call
+:func:`limit_blas_threads` first, as the commands do: armcal's matrices are small, and a
+multi-threaded BLAS only slows them.
 
 Importing ``armcal.api`` imports none of its parts: each name is loaded when first used
 (:func:`__getattr__`, PEP 562), so a command's ``--help`` and a script that needs one part do not
@@ -40,6 +41,7 @@ if TYPE_CHECKING:
         plan_session,
         session_of,
     )
+    from armcal.api.context import JobContext
     from armcal.api.defaults import (
         DEFAULT_ANSWER_TIMEOUT_S,
         DEFAULT_CEILING_FACTOR,
@@ -121,6 +123,7 @@ _HOME = {
     "passing_file": "armcal.api.finish",
     "record_from": "armcal.api.finish",
     "CalibrationResult": "armcal.api.result",
+    "JobContext": "armcal.api.context",
     "Stage": "armcal.api.identification",
     "identify": "armcal.api.identification",
     "stages": "armcal.api.identification",
@@ -175,6 +178,7 @@ __all__ = [
     "Finished",
     "GuidanceSettings",
     "IdentifySettings",
+    "JobContext",
     "LengthReference",
     "NoAnswerError",
     "Outputs",

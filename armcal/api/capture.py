@@ -3,8 +3,7 @@ journal) and the acquisition itself, guided, cancellable, and saved on Ctrl-C.""
 
 from __future__ import annotations
 
-import threading
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -17,6 +16,7 @@ from armcal.acquisition.journal import Journal, SessionPlan
 from armcal.acquisition.journal import plan_session as journal_plan
 from armcal.acquisition.operator import InstructionListener
 from armcal.acquisition.runner import AcquisitionRunner, ProgressCallback, RunResult
+from armcal.api.context import JobContext
 from armcal.api.defaults import DEFAULT_CEILING_FACTOR
 from armcal.api.sources import Source
 from armcal.base.errors import ConfigError, IdentificationError, NoAnswerError
@@ -161,10 +161,11 @@ class Acquisition:
     ``confirm_seat``, ``undo_last``, ...); :meth:`run` captures. What runs threads (the
     guide's forecasts, the operators' listeners) lives only inside :meth:`run`.
 
-    ``cancel`` ends the capture when set (the runner's ``stop`` sets it too); ``listeners`` get
-    the runner's progress callbacks (``(snapshot, capture events)``, on the runner's thread)
-    besides the events; ``guidance`` with ``settings.max_poses`` adds the accuracy forecast, the
-    seat advice and ``guidance.target_um``'s stop rule to the coverage prompts.
+    ``job`` (:class:`JobContext`): its ``cancel`` ends the capture when set (the runner's
+    ``stop`` sets it too), its ``listeners`` get the runner's progress callbacks
+    (``(snapshot, capture events)``, on the runner's thread) besides its events; ``guidance``
+    with ``settings.max_poses`` adds the accuracy forecast, the seat advice and
+    ``guidance.target_um``'s stop rule to the coverage prompts.
 
     :raises ConfigError, DataFileError: the journal belongs to another session or is malformed.
     """
@@ -176,20 +177,19 @@ class Acquisition:
         settings: CaptureSettings,
         journal_path: str | Path | SessionPlan,
         *,
-        emitter: Emitter | None = None,
         display_params: np.ndarray | None = None,
-        listeners: Sequence[ProgressCallback] = (),
         guidance: GuidanceSettings | None = None,
-        cancel: threading.Event | None = None,
+        job: JobContext | None = None,
     ) -> None:
+        job = job or JobContext()
         self.source = source
         self.profile = profile
         self.settings = settings
         plan = planned(journal_path, settings, profile)
         self.journal_path = plan.path
-        self.emitter = emitter or Emitter(None, "acquire")
+        self.emitter = job.emitter
         self.guidance = guidance or GuidanceSettings()
-        self.listeners = tuple(listeners)
+        self.listeners = tuple(job.listeners)
         self.journal = plan.open(settings, profile.name, source.description)
         tell_session(self.emitter, self.journal, "resumed" if self.journal.resumed else "new")
         self.machine = CaptureMachine(
@@ -209,7 +209,7 @@ class Acquisition:
             self.machine,
             self.journal,
             progress=self._progress,
-            stop=cancel,
+            stop=job.cancel,
             answer_timeout_s=source.answer_timeout_s,
         )
 
@@ -317,33 +317,29 @@ def acquire(
     settings: CaptureSettings,
     journal_path: str | Path | SessionPlan,
     *,
-    emitter: Emitter | None = None,
     display_params: np.ndarray | None = None,
-    controls: Callable[[AcquisitionRunner], None] | None = None,
-    listeners: Sequence[ProgressCallback] = (),
     guidance: GuidanceSettings | None = None,
-    cancel: threading.Event | None = None,
+    job: JobContext | None = None,
 ) -> Acquired:
-    """Capture poses until every seat is full, the target is reached, ``cancel`` is set or
-    Ctrl-C (:class:`Acquisition`; ``controls(runner)`` is called before the run starts, for a UI
-    to attach the operator's seat confirmations and stop button).
+    """Capture poses until every seat is full, the target is reached, ``job.cancel`` is set or
+    Ctrl-C (:class:`Acquisition`; ``job.controls(runner)`` is called before the run starts, for
+    a UI to attach the operator's seat confirmations and stop button).
 
     :raises NoAnswerError: the encoders never answered (the source's ``answer_timeout_s``).
     :raises ConfigError, DataFileError: the journal belongs to another session or is malformed.
     :raises KeyboardInterrupt: Ctrl-C, once the journal is saved: nothing may go on from
         partial data.
     """
+    job = job or JobContext()
     acquisition = Acquisition(
         source,
         profile,
         settings,
         journal_path,
-        emitter=emitter,
         display_params=display_params,
-        listeners=listeners,
         guidance=guidance,
-        cancel=cancel,
+        job=job,
     )
-    if controls is not None:
-        controls(acquisition.runner)
+    if job.controls is not None:
+        job.controls(acquisition.runner)
     return acquisition.run()

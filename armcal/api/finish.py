@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from armcal import __version__
+from armcal.api.context import JobContext
 from armcal.api.result import CalibrationResult
 from armcal.api.verdict import Verdict
 from armcal.base import clock, termination
@@ -38,7 +39,6 @@ from armcal.calib.posedata import PoseData
 from armcal.calib.profile import ArmProfile
 from armcal.calib.residuals import LengthReference
 from armcal.change import Comparison, compare
-from armcal.events import Emitter
 from armcal.records import Location, Record, Records, check_writable, locate
 
 
@@ -474,9 +474,9 @@ def finish(
     lengths: tuple[LengthReference, ...] = (),
     journal_path: str | Path | None = None,
     encoder_serials: Sequence[int | None] | None = None,
-    emitter: Emitter | None = None,
     session: str | None = None,
     write_parameters: bool = True,
+    job: JobContext | None = None,
 ) -> Finished:
     """Write the parameter file, compare with the arm's previous calibration, write the report
     and record the calibration; a ``result`` event says what was written and found, and the
@@ -495,7 +495,7 @@ def finish(
     from armcal.report.content import calibration_report
 
     outputs, identification, verdict = checked.outputs, result.identification, result.verdict
-    emitter = emitter or Emitter(None, "finish")
+    emitter = (job or JobContext()).emitter
     used = data.subset(identification.screening.kept)  # the poses the fit kept (no outliers)
     named = None if outputs.parameter_file is None else Path(outputs.parameter_file).absolute()
     out, kept = named, None
@@ -563,7 +563,7 @@ def finish_verification(
     *,
     journal_path: str | Path | None = None,
     encoder_serials: Sequence[int | None] | None = None,
-    emitter: Emitter | None = None,
+    job: JobContext | None = None,
 ) -> Finished:
     """Report and record a verification of ``parameters`` on ``data``.
 
@@ -576,7 +576,7 @@ def finish_verification(
     from armcal.report.content import verification_report
 
     outputs = checked.outputs
-    emitter = emitter or Emitter(None, "verify")
+    emitter = (job or JobContext()).emitter
     serials = None if encoder_serials is None else tuple(encoder_serials)
     now = utc_now()
     doc = verification_report(

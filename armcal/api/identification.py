@@ -1,12 +1,12 @@
-"""The identification, with its stages named once (:class:`Stage`) and a cancel."""
+"""The identification, with its stages named once (:class:`Stage`), followed and cancelled
+through its :class:`JobContext`."""
 
 from __future__ import annotations
 
 import enum
-import threading
-from collections.abc import Callable
 
 from armcal.acquisition.capture import CaptureSettings
+from armcal.api.context import JobContext
 from armcal.base.errors import Cancelled
 from armcal.calib.identify import Identification, IdentifySettings
 from armcal.calib.identify import identify as identify_parameters
@@ -14,7 +14,6 @@ from armcal.calib.posedata import PoseData
 from armcal.calib.profile import ArmProfile
 from armcal.calib.repeats import near_copies
 from armcal.calib.residuals import LengthReference
-from armcal.events import Emitter
 
 
 class Stage(enum.Enum):
@@ -54,45 +53,39 @@ def stages(settings: IdentifySettings) -> tuple[Stage, ...]:
     return tuple(found)
 
 
-#: ``progress(stage, iteration, best_f_mm)``: each stage when it starts, the swarm's every
-#: iteration; ``best_f_mm`` is the best training F so far.
-StageCallback = Callable[[Stage, int, float], None]
-
-
 def identify(
     data: PoseData,
     profile: ArmProfile,
     *,
     lengths: tuple[LengthReference, ...] = (),
     settings: IdentifySettings | None = None,
-    emitter: Emitter | None = None,
-    progress: StageCallback | None = None,
-    cancel: threading.Event | None = None,
+    job: JobContext | None = None,
 ) -> Identification:
     """:func:`armcal.calib.identify.identify` with its stages as ``stage`` events and as
-    ``progress(stage, ...)`` calls, stopped by ``cancel``.
+    ``job.stages(stage, ...)`` calls, stopped by ``job.cancel``.
 
-    :raises Cancelled: ``cancel`` was set: there is no result.
+    :raises Cancelled: ``job.cancel`` was set: there is no result.
     :raises ConfigError: a length names a seat not in the data.
     :raises IdentificationError: the data cannot support an identification.
     """
     settings = settings or IdentifySettings()
-    emitter = emitter or Emitter(None, "identify")
+    job = job or JobContext()
+    emitter = job.emitter
     seats = list(data.seat_names)
     emitter.emit("identify", poses=len(data), seats=seats, algorithm=settings.algorithm)
     tell = emitter.stage_printer()
 
     def step(reported: str, iteration: int, best_f_mm: float) -> None:
-        if cancel is not None and cancel.is_set():
+        if job.cancelled():
             raise Cancelled("identification cancelled: nothing identified")
         tell(reported, iteration, best_f_mm)
-        if progress is not None:
-            progress(Stage.of(reported), iteration, best_f_mm)
+        if job.stages is not None:
+            job.stages(Stage.of(reported), iteration, best_f_mm)
 
     result = identify_parameters(
-        data, profile, lengths=lengths, settings=settings, progress=step, cancel=cancel
+        data, profile, lengths=lengths, settings=settings, progress=step, cancel=job.cancel
     )
-    if cancel is not None and cancel.is_set():
+    if job.cancelled():
         raise Cancelled("identification cancelled: nothing identified")
     separation = CaptureSettings().min_separation_deg
     near = near_copies(data, separation)

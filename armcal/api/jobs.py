@@ -6,15 +6,12 @@ the commands of the same names parse their options, call these and print what th
 
 from __future__ import annotations
 
-import threading
-from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 from armcal.acquisition.capture import CaptureSettings
 from armcal.acquisition.guidance import GuidanceSettings
 from armcal.acquisition.journal import SessionPlan
-from armcal.acquisition.runner import AcquisitionRunner, ProgressCallback
 from armcal.acquisition.verification import (
     VerificationOutcome,
     check_plan,
@@ -31,6 +28,7 @@ from armcal.api.capture import (
     reacquired,
     session_of,
 )
+from armcal.api.context import JobContext
 from armcal.api.finish import (
     CheckedOutputs,
     Finished,
@@ -39,7 +37,7 @@ from armcal.api.finish import (
     finish,
     finish_verification,
 )
-from armcal.api.identification import StageCallback, identify
+from armcal.api.identification import identify
 from armcal.api.recorded import objective_mm
 from armcal.api.result import CalibrationResult
 from armcal.api.sources import Source
@@ -51,7 +49,6 @@ from armcal.calib.posedata import PoseData
 from armcal.calib.posefile import read_poses
 from armcal.calib.profile import ArmProfile
 from armcal.calib.residuals import LengthReference
-from armcal.events import Emitter
 
 
 class _Judged:
@@ -108,31 +105,21 @@ def solve(
     settings: IdentifySettings | None = None,
     outputs: CheckedOutputs | None = None,
     tolerances: Tolerances | None = None,
-    emitter: Emitter | None = None,
-    progress: StageCallback | None = None,
-    cancel: threading.Event | None = None,
+    job: JobContext | None = None,
 ) -> Solved:
     """Identify from a pose file (or poses) and judge the result (``tolerances``, default
-    :meth:`Tolerances.of` the profile); with ``outputs``, write, report and record.
+    :meth:`Tolerances.of` the profile); with ``outputs``, write, report and record. ``job``:
+    its events, its cancel and the identification's ``stages`` listener.
 
     :raises DataFileError: the pose file is malformed.
     :raises IdentificationError, ConfigError, Cancelled: as :func:`identify`.
     """
     data = read_poses(poses) if isinstance(poses, str | Path) else poses
-    emitter = emitter or Emitter(None, "solve")
-    result = identify(
-        data,
-        profile,
-        lengths=lengths,
-        settings=settings,
-        emitter=emitter,
-        progress=progress,
-        cancel=cancel,
-    )
+    result = identify(data, profile, lengths=lengths, settings=settings, job=job)
     judged = CalibrationResult.judged(result, tolerances or Tolerances.of(profile))
     finished = None
     if outputs is not None:
-        finished = finish(judged, data, profile, outputs, lengths=lengths, emitter=emitter)
+        finished = finish(judged, data, profile, outputs, lengths=lengths, job=job)
     return Solved(data, judged, finished)
 
 
@@ -148,11 +135,7 @@ def calibrate(
     target_um: float | None = None,
     tolerances: Tolerances | None = None,
     poses_out: str | Path | None = None,
-    emitter: Emitter | None = None,
-    controls: Callable[[AcquisitionRunner], None] | None = None,
-    listeners: Sequence[ProgressCallback] = (),
-    progress: StageCallback | None = None,
-    cancel: threading.Event | None = None,
+    job: JobContext | None = None,
 ) -> Calibration:
     """The whole job: check the plan, capture (guided to ``target_um`` when given, else until
     every seat is full), identify, judge (``tolerances``: :func:`armcal.api.verdict.judge`),
@@ -163,15 +146,17 @@ def calibrate(
     :func:`plan_session` instead decides it: a new session (the old journal archived as the
     capture begins) or the finished one's poses identified again (nothing captured, ``source``
     not used: the record says ``reidentified``). ``poses_out``: also the pose file of the
-    capture.
+    capture. ``job`` (:class:`JobContext`): the events, the cancel, the capture's ``controls``
+    and ``listeners`` (a screen's keys and progress), the identification's ``stages``.
 
     :raises ConfigError: a plan the identification would refuse, before any capture.
-    :raises Cancelled: ``cancel`` was set: the journal keeps the poses, nothing is identified.
+    :raises Cancelled: ``job.cancel`` was set: the journal keeps the poses, nothing is
+        identified.
     :raises KeyboardInterrupt: Ctrl-C, once the journal is saved.
     :raises DriverError, IdentificationError, OutputError: as the steps raise them.
     """
     settings = settings or IdentifySettings()
-    emitter = emitter or Emitter(None, "calibrate")
+    job = job or JobContext()
     check_capture_plan(capture, settings)
     if journal_path is None:
         if outputs.outputs.parameter_file is None:
@@ -181,7 +166,7 @@ def calibrate(
     reidentify = plan.action == "reidentify"
     if reidentify:
         truth = None if source is None else source.truth
-        acquired = reacquired(plan, emitter, truth)
+        acquired = reacquired(plan, job.emitter, truth)
     else:
         if source is None:
             raise ConfigError("a capture needs a source of encoders")
@@ -190,11 +175,8 @@ def calibrate(
             profile,
             capture,
             plan,
-            emitter=emitter,
-            controls=controls,
-            listeners=listeners,
             guidance=GuidanceSettings(target_um=target_um, lengths=lengths),
-            cancel=cancel,
+            job=job,
         )
     if not acquired.result.complete:
         raise Cancelled(f"capture cancelled: {plan.path} keeps its poses; nothing identified")
@@ -210,9 +192,7 @@ def calibrate(
         lengths=lengths,
         settings=settings,
         tolerances=tolerances,
-        emitter=emitter,
-        progress=progress,
-        cancel=cancel,
+        job=job,
     )
     finished = finish(
         solved.result,
@@ -222,8 +202,8 @@ def calibrate(
         lengths=lengths,
         journal_path=plan.path,
         encoder_serials=acquired.encoder_serials,
-        emitter=emitter,
         session=session,
+        job=job,
     )
     return Calibration(acquired, data, solved.result, finished)
 
@@ -269,10 +249,7 @@ def verify(
     tolerances: Tolerances | None = None,
     fit_journal: str | Path | None = None,
     outputs: CheckedOutputs | None = None,
-    emitter: Emitter | None = None,
-    controls: Callable[[AcquisitionRunner], None] | None = None,
-    listeners: Sequence[ProgressCallback] = (),
-    cancel: threading.Event | None = None,
+    job: JobContext | None = None,
 ) -> Verified:
     """Judge the parameter file ``params`` on poses in verification seats the fit did not use:
     ``poses`` (a pose file or poses), or a capture of ``capture``'s seats from ``source`` into
@@ -282,19 +259,19 @@ def verify(
     profile); the outcome is reported and recorded (``outputs``, default: the report next to
     ``params``). A finished verification journal is refused, unless ``journal_path`` is a plan
     for a new session (:func:`plan_session` with ``verification``).
-    ``controls`` and ``listeners`` as :func:`calibrate`'s (a screen's keys and progress).
+    ``job`` as :func:`calibrate`'s (its events, cancel, a screen's keys and progress).
 
     :raises ConfigError: another arm's parameter file, a plan that cannot be judged, a source
         and poses both or neither, the very poses the parameters were fitted from.
     :raises IdentificationError: a length reference no arm could show (bad input).
-    :raises Cancelled: ``cancel`` was set during the capture.
+    :raises Cancelled: ``job.cancel`` was set during the capture.
     """
-    emitter = emitter or Emitter(None, "verify")
+    job = job or JobContext()
     parameter_file = parameters_for(params, profile)
     if outputs is None:  # checked before the work, as a face checks its own
         outputs = check_outputs(Outputs(params))
         if outputs.warning:
-            emitter.emit("warning", message=outputs.warning)
+            job.emitter.emit("warning", message=outputs.warning)
     if fit_journal is None and Path(default_journal(params)).exists():
         fit_journal = default_journal(params)
     acquired = None
@@ -314,11 +291,8 @@ def verify(
             profile,
             capture,
             plan,
-            emitter=emitter,
             display_params=parameter_file.parameters,
-            controls=controls,
-            listeners=listeners,
-            cancel=cancel,
+            job=job,
         )
         if not acquired.result.complete:
             raise Cancelled(f"capture cancelled: {plan.path} keeps its poses; nothing judged")
@@ -351,6 +325,6 @@ def verify(
         outputs.but(simulated=simulated),
         journal_path=None if acquired is None else acquired.journal.path,
         encoder_serials=None if acquired is None else acquired.encoder_serials,
-        emitter=emitter,
+        job=job,
     )
     return Verified(outcome, finished, acquired)

@@ -28,17 +28,17 @@ from armcal.acquisition.probing import (
     ProbeSettings,
     reverification_plan,
 )
+from armcal.api.context import JobContext
 from armcal.api.sources import Source
 from armcal.base import clock
 from armcal.base.atomicfile import atomic_write_all
 from armcal.base.clock import utc_now
-from armcal.base.errors import ConfigError
+from armcal.base.errors import Cancelled, ConfigError
 from armcal.base.inputfiles import read_toml
 from armcal.base.jsonvalues import finite
 from armcal.calib import iso10360 as iso
 from armcal.calib.kinematics import tip_points
 from armcal.calib.profile import ArmProfile
-from armcal.events import Emitter
 from armcal.records import Record, Records
 from armcal.report.reverification import certificate_files
 from armcal.sim_fixtures import probing as sim
@@ -233,32 +233,35 @@ def probe(
     source: Source,
     plan,
     settings: ProbeSettings | None = None,
-    emitter: Emitter | None = None,
+    job: JobContext | None = None,
 ) -> tuple[ProbedPoint, ...]:
-    """Take one still point per prompt of ``plan`` from ``source``, telling its operators."""
+    """Take one still point per prompt of ``plan`` from ``source``, telling its operators.
+
+    :raises Cancelled: ``job.cancel`` was set: no point kept.
+    """
+    job = job or JobContext()
+    emitter = job.emitter
     machine = ProbeCapture(plan, settings or ProbeSettings())
     told = None
     with contextlib.closing(source.open()) as encoders:
         encoders.open()
         idle = 0
         while not machine.done:
+            if job.cancelled():
+                raise Cancelled("reverification cancelled: nothing judged")
             prompt = machine.prompt
             if prompt is not told:
                 told = prompt
                 idle = 0
                 assert prompt is not None
-                if emitter is not None:
-                    emitter.emit(
-                        "prompt",
-                        message=prompt.text,
-                        test=prompt.test,
-                        instruction=prompt.instruction,
-                    )
+                emitter.emit(
+                    "prompt", message=prompt.text, test=prompt.test, instruction=prompt.instruction
+                )
                 for tell in source.operators:
                     tell(prompt.instruction)
             point = machine.feed(encoders.read())
             idle += 1
-            if point is not None and emitter is not None:
+            if point is not None:
                 emitter.emit(
                     "probed",
                     test=point.prompt.test,
@@ -317,7 +320,7 @@ def reverify(
     *,
     report_dir: str | Path | None = None,
     settings: ProbeSettings | None = None,
-    emitter: Emitter | None = None,
+    job: JobContext | None = None,
     today: str | None = None,
     header: Mapping[str, Any] | None = None,
 ) -> Reverified:
@@ -325,13 +328,14 @@ def reverify(
     write ``report.json``, ``report.html`` and ``report.pdf`` (the certificate) into
     ``report_dir`` (when given; ``header``: the arm, ``encoder_serials``, ``parameter_file``,
     ``operator``, ``simulated``, ``calibration_record`` for the certificate). Nothing is
-    written when a figure cannot be computed (a named error)."""
+    written when a figure cannot be computed (a named error). ``job``: its events, and its
+    cancel between points (:class:`armcal.api.Cancelled`, nothing judged)."""
+    job = job or JobContext()
     warnings = artefact_warnings(spec, today)
-    if emitter is not None:
-        for w in warnings:
-            emitter.emit("warning", message=f"warning: {w}")
+    for w in warnings:
+        job.emitter.emit("warning", message=f"warning: {w}")
     plan = reverification_plan(spec.counts)
-    points = probe(source, plan, settings, emitter)
+    points = probe(source, plan, settings, job)
     centres, size_form, articulated, lengths, figures = figures_of(params, points, spec)
     done = Reverified(
         figures, size_form, articulated, lengths, points, centres, spec, None, warnings
@@ -339,10 +343,9 @@ def reverify(
     if report_dir is not None:
         path = write_report(done, report_dir, header or {})
         done = dataclasses.replace(done, report_file=path)
-    if emitter is not None:
-        for f in figures:
-            emitter.emit("figure", **f.to_dict())
-        emitter.emit("result", passed=done.passed, failed=list(done.failed))
+    for f in figures:
+        job.emitter.emit("figure", **f.to_dict())
+    job.emitter.emit("result", passed=done.passed, failed=list(done.failed))
     return done
 
 

@@ -209,9 +209,8 @@ def acquire(args: argparse.Namespace, profile: ArmProfile, emitter: Emitter) -> 
             profile,
             settings,
             plan,
-            emitter=emitter,
-            controls=None if settings.auto_seat else listen_for_enter,
             guidance=guidance,
+            job=api.JobContext(emitter, controls=None if settings.auto_seat else listen_for_enter),
         )
     print_acquired(done, args.journal)
     return done

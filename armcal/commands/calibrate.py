@@ -105,8 +105,7 @@ def run(args: argparse.Namespace) -> int:
             target_um=args.target_um,
             tolerances=tolerances_from(args, profile),
             poses_out=args.poses_out,
-            emitter=emitter,
-            controls=None if capture.auto_seat else listen_for_enter,
+            job=api.JobContext(emitter, controls=None if capture.auto_seat else listen_for_enter),
         )
     print_acquired(done.acquired, journal)
     out = report_stream(args)

@@ -211,6 +211,7 @@ def given(**values: Any) -> dict[str, Any]:
 
 
 def run(args: argparse.Namespace) -> int:
+    from armcal.api.context import JobContext
     from armcal.api.reverification import (
         calibration_record,
         record_reverification,
@@ -240,7 +241,7 @@ def run(args: argparse.Namespace) -> int:
             spec,
             report_dir=args.report,
             settings=ProbeSettings(),
-            emitter=emitter,
+            job=JobContext(emitter),
             today=args.today,
             header={
                 "arm": profile.name,

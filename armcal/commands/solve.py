@@ -133,7 +133,7 @@ def run(args: argparse.Namespace) -> int:
         settings=settings,
         outputs=outputs,
         tolerances=tolerances_from(args, profile),
-        emitter=emitter,
+        job=api.JobContext(emitter),
     )
     result, finished = done.identification, done.finished
     if args.json:

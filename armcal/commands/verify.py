@@ -121,12 +121,12 @@ def run(args: argparse.Namespace) -> int:
         "tolerances": tolerances,
         "fit_journal": args.fit_journal,
         "outputs": outputs_from(args, args.params),
-        "emitter": emitter,
     }
     if args.poses:
         if args.simulate or args.config or args.transport:
             raise ConfigError("--poses reads the verification poses from a file: no source")
-        done = api.verify(args.params, profile, poses=poses_of_seats(args), **judged)
+        poses = poses_of_seats(args)
+        done = api.verify(args.params, profile, poses=poses, job=api.JobContext(emitter), **judged)
     else:
         args.seats = args.seats or DEFAULT_SEATS
         capture = capture_settings(args)
@@ -145,7 +145,9 @@ def run(args: argparse.Namespace) -> int:
                 source=source,
                 capture=capture,
                 journal_path=plan,
-                controls=None if capture.auto_seat else listen_for_enter,
+                job=api.JobContext(
+                    emitter, controls=None if capture.auto_seat else listen_for_enter
+                ),
                 **judged,
             )
         assert done.acquired is not None
