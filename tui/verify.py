@@ -130,10 +130,10 @@ class VerifyScreen(ArmScreen):
                     capture=plan.capture,
                     lengths=plan.lengths,
                     tolerances=session.tolerances,
-                    outputs=outputs,
-                    controls=keep,
-                    listeners=(progress,),
-                    cancel=worker.cancelled_event,
+                    outputs=api.check_outputs(outputs),
+                    job=api.JobContext(
+                        cancel=worker.cancelled_event, listeners=(progress,), controls=keep
+                    ),
                     # each verification from the card is a session of its own
                     journal_path=api.plan_session(
                         api.default_verify_journal(session.out_path),

@@ -105,12 +105,11 @@ def run(args: argparse.Namespace) -> int:
             target_um=args.target_um,
             tolerances=tolerances_from(args, profile),
             poses_out=args.poses_out,
-            emitter=emitter,
-            controls=None if capture.auto_seat else listen_for_enter,
+            job=api.JobContext(emitter, controls=None if capture.auto_seat else listen_for_enter),
         )
     print_acquired(done.acquired, journal)
     out = report_stream(args)
-    print(summary(done.identification, args.out, done.finished, done.verdict), file=out)
+    print(summary(done.result, args.out, done.finished), file=out)
     floor_mm = done.truth_f_mm
     if floor_mm is not None:
         found_mm = done.identified_f_mm
