@@ -20,8 +20,10 @@ capture machine captures:
   bar when that is the one, and says when more poses pay off little anywhere (a new seat at
   another height or reach would help more);
 - **stop**: with a target, the capture ends (:meth:`CaptureMachine.finish`) once the predicted
-  worst point error (and with a bar the worst length error) is below it; the guide says when the
-  target looks out of reach of ``max_poses``.
+  worst point error (and with a bar the worst length error) is below it; the guide keeps the
+  range of poses the target needs (:func:`armcal.calib.forecast.poses_needed`) and says once,
+  when its high end (more poses only like those so far) is beyond ``max_poses``, what helps
+  more than more poses.
 
 Prompts carry an ``instruction`` for an operator that reads them (the simulated operator,
 ``armcal.sim_fixtures.motion``); a person reads the message.
@@ -29,7 +31,6 @@ Prompts carry an ``instruction`` for an operator that reads them (the simulated 
 
 from __future__ import annotations
 
-import math
 import multiprocessing
 import threading
 import time
@@ -47,7 +48,9 @@ from armcal.calib.forecast import (
     Forecast,
     ForecastFunction,
     LiveForecast,
+    PosesNeeded,
     Prediction,
+    poses_needed,
 )
 from armcal.calib.posedata import PoseData
 from armcal.calib.profile import ArmProfile
@@ -216,7 +219,7 @@ class _Said:
 
     joint: dict[tuple[str, int], int] = field(default_factory=dict)
     move_from: tuple[str, int] | None = None
-    out_of_reach: bool = False
+    beyond_ceiling: bool = False
     flat: bool = False
     duplicates: int = 0
 
@@ -235,8 +238,8 @@ class Guide:
         #: Every finished update, in order.
         self.updates: list[Update] = []
         self._said = _Said()
-        #: The out-of-reach notice while the latest forecast is out of reach (else None).
-        self.notice: str | None = None
+        #: The poses the target needs, by the latest forecast (None: no target or ceiling).
+        self.needed: PosesNeeded | None = None
         #: Pose count of the current seat when the guide last saw the seat change.
         self._seat_entry: tuple[str, int] | None = None
 
@@ -389,7 +392,7 @@ class Guide:
             text = f"target {target:g} um reached after {update.poses} poses: predicted "
             return out + machine.finish(text + prediction_text(prediction), t)
         if target is not None:
-            out += self._reach(machine, prediction, update.poses, target, t)
+            out += self._needs(machine, update, target, t)
         if open_ended:
             out += self.seat_advice(machine, update, t)
         return out
@@ -408,27 +411,31 @@ class Guide:
             return True
         return prediction.worst_length_um is not None and prediction.worst_length_um < target
 
-    def _reach(
-        self, machine: CaptureMachine, prediction: Prediction, poses: int, target: float, t: float
+    def _needs(
+        self, machine: CaptureMachine, update: Update, target: float, t: float
     ) -> list[CaptureEvent]:
-        """Once: the target looks out of reach of ``max_poses`` (error falls as 1/sqrt(N));
-        :attr:`notice` says so while the latest forecast still does."""
+        """:attr:`needed` from the latest forecast; once, when poses only like those so far
+        would need more than ``max_poses``, what helps more than more poses."""
         ceiling = machine.settings.max_poses
+        assert update.forecast is not None
         if ceiling is None:
             return []
-        needed = math.ceil(poses * (worst_um(prediction) / target) ** 2)
-        if needed <= ceiling:
-            self.notice = None
-            return []
-        self.notice = (
-            f"target {target:g} um looks out of reach: predicted {worst_um(prediction):.1f} um "
-            f"with {poses} poses, about {needed} would be needed and at most {ceiling} are "
-            "allowed (max poses); more seats, wider swings or a bar help more than more poses"
+        settings = machine.settings
+        self.needed = needed = poses_needed(
+            worst_um(update.forecast.prediction),
+            target,
+            update.seat_counts,
+            settings.seats,
+            settings.poses_per_seat,
         )
-        if self._said.out_of_reach:
+        if needed.about <= ceiling or self._said.beyond_ceiling:
             return []
-        self._said.out_of_reach = True
-        return [_prompt(self.notice, t, machine.seat, None)]
+        self._said.beyond_ceiling = True
+        text = (
+            f"target {target:g} um: {needed_text(needed, ceiling)} (max poses); more seats, "
+            "wider swings or a bar help more than more poses"
+        )
+        return [_prompt(text, t, machine.seat, None)]
 
     # --- seats ------------------------------------------------------------------------------
 
@@ -470,6 +477,20 @@ class Guide:
             f"{now_um:.1f} um); move the probe to {where}"
         )
         return [*out, _prompt(text, t, seat, {"op": "seat", "seat": best})]
+
+
+def needed_text(needed: PosesNeeded, ceiling: int | None = None) -> str:
+    """``poses needed: 80 to about 598 of at most 320`` (and the seats the forecast knows
+    nothing of yet)."""
+    if needed.about <= needed.least:
+        text = f"poses needed: {needed.least}"
+    else:
+        text = f"poses needed: {needed.least} to about {needed.about}"
+    if ceiling is not None:
+        text += f" of at most {ceiling}"
+    if needed.missing:
+        text += f" ({', '.join(needed.missing)} not in the forecast yet)"
+    return text
 
 
 def prediction_text(prediction: Prediction) -> str:

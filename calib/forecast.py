@@ -5,6 +5,7 @@ runs it on a worker thread or in a worker process, and stops the capture on it.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 from typing import Protocol
@@ -206,3 +207,34 @@ class LiveForecast:
             else:
                 joint_what_if[key] = worst
         return Forecast(accuracy, what_if, x, joint_what_if, seat)
+
+
+@dataclass(frozen=True)
+class PosesNeeded:
+    """The poses a target needs, as a range. ``least``: the poses the capture cannot stop
+    before (every seat of the plan with its least), the low end: a seat still to come, or
+    poses wider than those so far, can cut the error far faster than more of the same.
+    ``about``: where the error falling as 1/sqrt(N) puts it, the high end: more poses only
+    like those so far. ``bench/poses_needed.py`` checks both against the poses actually
+    needed; a guided run at 80x24 reached 8 um at 117 poses where ``about`` said 598 at 82."""
+
+    least: int
+    about: int
+    #: Seats of the plan with no poses in the forecast yet (the high end knows nothing of them).
+    missing: tuple[str, ...] = ()
+
+
+def poses_needed(
+    worst_um: float,
+    target_um: float,
+    counts: Mapping[str, int],
+    plan_seats: tuple[str, ...],
+    least_per_seat: int,
+) -> PosesNeeded:
+    """The range of poses needed for a forecast of ``worst_um`` from poses ``counts`` (per seat)
+    to reach ``target_um``, in a plan of ``plan_seats`` with ``least_per_seat`` each."""
+    poses = sum(counts.values())
+    least = max(poses, sum(max(counts.get(s, 0), least_per_seat) for s in plan_seats))
+    about = max(least, math.ceil(poses * (worst_um / target_um) ** 2))
+    missing = tuple(s for s in plan_seats if not counts.get(s))
+    return PosesNeeded(least, about, missing)

@@ -21,9 +21,15 @@ from armcal.acquisition.capture import (
     EventKind,
     Stillness,
 )
-from armcal.acquisition.guidance import GuidanceSettings, Guide, joint_coverage_deg
+from armcal.acquisition.guidance import GuidanceSettings, Guide, joint_coverage_deg, needed_text
 from armcal.acquisition.journal import read_journal
-from armcal.calib.forecast import Forecast, LiveForecast, forecast_poses
+from armcal.calib.forecast import (
+    Forecast,
+    LiveForecast,
+    PosesNeeded,
+    forecast_poses,
+    poses_needed,
+)
 from armcal.calib.posedata import PoseData
 from armcal.calib.residuals import LengthReference
 from armcal.sim_fixtures.arm import simulate_capture
@@ -161,7 +167,7 @@ def test_with_a_bar_the_length_error_must_reach_the_target_too(seat_a):
     assert "worst length error 17.9 um" in events[0].message
 
 
-def test_a_target_out_of_reach_of_the_ceiling_is_said_once(seat_a):
+def test_poses_beyond_the_ceiling_are_said_once_with_the_range(seat_a):
     def flat(data: PoseData) -> Forecast:
         return Forecast(Predicted(30.0), {"A": 30.0})
 
@@ -172,9 +178,23 @@ def test_a_target_out_of_reach_of_the_ceiling_is_said_once(seat_a):
         again = run_forecast(guide, machine)
     finally:
         guide.close()
-    (reach,) = [e for e in first if "out of reach" in e.message]
-    assert "about 720 would be needed and at most 60 are allowed" in reach.message
-    assert not any("out of reach" in e.message for e in again)
+    (said,) = [e for e in first if "of at most 60" in e.message]
+    # 20 poses at 30 um: 20 (30 / 5)^2 = 720 by 1/sqrt(N); the capture may stop at 20
+    assert said.message.startswith("target 5 um: poses needed: 20 to about 720 of at most 60")
+    assert "out of reach" not in said.message  # the low end is within the ceiling
+    assert not any("at most 60" in e.message for e in again)
+    assert guide.needed == PosesNeeded(20, 720)
+
+
+def test_the_poses_needed_range_starts_at_the_plan_and_names_the_seats_to_come():
+    # 60 poses in A, B, C of a 4-seat plan of 20 each at 56 um against 8 um: the 1/sqrt(N)
+    # figure knows nothing of D (bench/poses_needed.py: 5.6 to 9.6 times too high there)
+    counts = {"A": 20, "B": 20, "C": 20}
+    needed = poses_needed(56.0, 8.0, counts, ("A", "B", "C", "D"), 20)
+    assert needed == PosesNeeded(80, 2940, ("D",))
+    assert needed_text(needed) == "poses needed: 80 to about 2940 (D not in the forecast yet)"
+    reached = poses_needed(7.0, 8.0, {"A": 50, "B": 30}, ("A", "B"), 20)
+    assert needed_text(reached) == "poses needed: 80"  # the target is beaten already
 
 
 def test_a_seat_that_pays_off_less_sends_the_probe_to_the_far_end_of_the_bar(profile):

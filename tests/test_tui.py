@@ -9,6 +9,7 @@ import dataclasses
 import os
 import re
 import signal
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -34,6 +35,7 @@ from armcal.acquisition.guidance import Update
 from armcal.acquisition.journal import read_journal
 from armcal.acquisition.runner import RunResult
 from armcal.api import Tolerances
+from armcal.calib.forecast import Forecast, PosesNeeded
 from armcal.calib.identify import IdentifySettings
 from armcal.calib.paramfile import read_parameter_file
 from armcal.calib.swarm import SwarmSettings
@@ -115,7 +117,8 @@ async def test_live_screen_shows_the_angles_and_a_silenced_encoder_as_stale(tmp_
             shown = await until(pilot, lambda: angles.angles_deg, "angles shown")
             assert np.abs(np.array(shown) - POSE_DEG).max() <= RESOLUTION_DEG
             await until(pilot, lambda: angles.status == ("OK",) * 6, "all OK")
-            assert re.match(r"J1 +(9\.99|10\.00)\d\d deg  OK\n", str(angles.render()))
+            # the arm stands still: each joint has swept nothing yet
+            assert re.match(r"J1 +(9\.99|10\.00)\d\d deg  OK +0 deg swept\n", str(angles.render()))
             assert banner.action.startswith("Live - move each joint")
             logged = {"f"} if screen.fault_log else set()  # a loaded host may have shown one
             assert footer_keys(app) == {"c", "i", "q"} | logged  # l is the screen shown
@@ -123,7 +126,8 @@ async def test_live_screen_shows_the_angles_and_a_silenced_encoder_as_stale(tmp_
             sim.silence(4)
             await until(pilot, lambda: angles.status[3] == "FAULT", "joint 4 flagged")
             row = str(angles.render()).splitlines()[3]
-            assert angles.stale and re.fullmatch(r"J4 +-(39\.99|40\.00)\d\d deg  FAULT stale", row)
+            stale = r"J4 +-(39\.99|40\.00)\d\d deg  FAULT stale +0 deg swept"
+            assert angles.stale and re.fullmatch(stale, row)
             joint4 = "FAULT - joint 4 not answering; its angle is stale"
             await until(pilot, lambda: banner.action == joint4, "joint 4 in the banner")
             assert "J4 silent, ongoing" in faults.lines and faults.has_class("-active")
@@ -552,23 +556,27 @@ async def test_a_guided_capture_shows_the_forecast_against_the_target(tmp_path, 
         machine, events = capturing(session, seats, 5)
         forecast = screen.query_one(GuidedForecast)
         assert str(forecast.render()).startswith("target 8 um (2 sigma): forecast after")
-        screen.show_update(guided_view(machine, events, reached=False, notice="out of reach"))
+        needed = PosesNeeded(96, 150)
+        screen.show_update(guided_view(machine, events, reached=False, needed=needed))
         text = str(forecast.render())
         assert text == (
             "predicted worst point 5.1, length 9.8 um (2 sigma, 96 poses); target 8 um\n"
-            "out of reach"
+            "forecast waits for 12 poses in A (5 so far)\n"  # why the figures have not moved
+            "poses needed: 96 to about 150 of at most 160"
         )
-        one_seat = dataclasses.replace(
-            guided_view(machine, events, reached=False, notice="out of reach"),
-            forecast=Update(40, {"A": 40}, None, 0.04, "too few poses in seat B"),
+        to_come = dataclasses.replace(
+            guided_view(machine, events, reached=False, needed=PosesNeeded(80, 2940, ("B",))),
+            forecast=Update(40, {"A": 40}, Forecast(SimpleNamespace(worst_point_um=56.0,
+                            worst_length_um=None), {}), 0.04),
+        )  # fmt: skip
+        screen.show_update(to_come)  # seat B yet to come: a range, never "out of reach"
+        assert str(forecast.render()).splitlines()[2] == (
+            "poses needed: 80 to about 2940 of at most 160 (B not in the forecast yet)"
         )
-        screen.show_update(one_seat)  # seat B has poses the forecast waits for: no estimate
-        assert str(forecast.render()).splitlines()[1:] == [
-            "forecast waits for 12 poses in A (5 so far)",  # why the figures have not moved
-            "poses needed: not estimated until every seat has poses (B has none)",
-        ]
         screen.show_update(guided_view(machine, [], reached=True))  # back within reach
-        assert str(forecast.render()).endswith("(2 sigma, 96 poses); < 8 um REACHED")
+        assert (
+            str(forecast.render()).splitlines()[0].endswith("(2 sigma, 96 poses); < 8 um REACHED")
+        )
         screen.on_capture_screen_ended(CaptureScreen.Ended(RunResult(True, False, 96, 0, 0, 0)))
         banner = screen.query_one(Banner)
         assert banner.action == "TARGET 8 um REACHED - the capture is done; press i to calibrate"

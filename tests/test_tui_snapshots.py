@@ -9,20 +9,29 @@ Update them after a deliberate change with ``pytest tests/test_tui_snapshots.py
 from __future__ import annotations
 
 import dataclasses
+import os
 from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
 from capture_helpers import OK6, sample, seats_fixture, visits  # noqa: F401 - fixture
-from tui_helpers import PASSING, FrozenApp, captured_journal, fault, make_session
+from tui_helpers import (
+    PASSING,
+    FrozenApp,
+    captured_journal,
+    fault,
+    make_session,
+    screen_text,
+    unreadable,
+)
 
 from armcal import api
 from armcal.acquisition.capture import CaptureMachine, CaptureSettings
 from armcal.acquisition.guidance import Update, joint_coverage_deg
 from armcal.acquisition.journal import SessionPlan, read_journal
 from armcal.api import Stage, Tolerances
-from armcal.calib.forecast import Forecast
+from armcal.calib.forecast import Forecast, PosesNeeded
 from armcal.calib.identify import identify
 from armcal.tui.screens import CaptureView
 from armcal.tui.session import LiveReading, Session, VerifyPlan
@@ -35,6 +44,21 @@ LATE = "every encoder's answer to SYNC 130 came after SYNC 131: the host was lat
 T_S = 1_797_000_000.0
 #: Every screen at the smallest supported terminal and a common larger one.
 SIZES = pytest.mark.parametrize("size", [(80, 24), (120, 40)], ids=["80x24", "120x40"])
+
+
+def readable_snapshot(snap_compare, app, show, size) -> bool:
+    """The screen ``show`` leaves matches its snapshot, and its text reads whole at its size
+    (:func:`tui_helpers.unreadable`: no cut figure, wrapped bar, split length, wrong plural)."""
+
+    async def shown(pilot):
+        await show(pilot)
+        await pilot.pause()
+        lines = screen_text(pilot.app)
+        if os.environ.get("ARMCAL_SHOW_SCREENS"):
+            print("\n".join(lines))
+        assert not unreadable(lines), "\n".join(["", *lines, "", *unreadable(lines)])
+
+    return snap_compare(app, run_before=shown, terminal_size=size)
 
 
 @pytest.fixture(name="session")
@@ -62,7 +86,7 @@ def test_live_screen_with_a_silent_joint(snap_compare, session, size):
         silent = fault("silent", 4, SILENT, T_S)
         screen.show_reading(LiveReading(None, silent, {"silent": 1}))
 
-    assert snap_compare(FrozenApp(session), run_before=show, terminal_size=size)
+    assert readable_snapshot(snap_compare, FrozenApp(session), show, size)
 
 
 def capturing(session: Session, seats, poses: int):
@@ -74,12 +98,17 @@ def capturing(session: Session, seats, poses: int):
     return machine, events
 
 
+async def capture_shown(pilot, session: Session, seats, poses: int):
+    """The capture screen opened (c), and a machine that captured ``poses`` poses in A."""
+    await pilot.press("c")
+    await pilot.pause()
+    return capturing(session, seats, poses)
+
+
 @SIZES
 def test_capture_screen(snap_compare, session, seats, size):
     async def show(pilot):
-        await pilot.press("c")
-        await pilot.pause()
-        machine, events = capturing(session, seats, 5)
+        machine, events = await capture_shown(pilot, session, seats, 5)
         late = fault("host-timing", None, LATE, T_S + 1, end_s=T_S + 1.02)
         screen = pilot.app.screen
         covered = tuple(joint_coverage_deg(np.array([p.readings_deg for p in machine.poses])))
@@ -87,42 +116,39 @@ def test_capture_screen(snap_compare, session, seats, size):
             CaptureView(machine.progress(), events, [late], {"host-timing": 1}, covered)
         )
 
-    assert snap_compare(FrozenApp(session), run_before=show, terminal_size=size)
+    assert readable_snapshot(snap_compare, FrozenApp(session), show, size)
 
 
-def guided_view(machine, events, *, reached: bool, notice: str | None = None) -> CaptureView:
+def guided_view(machine, events, *, reached: bool, needed=None) -> CaptureView:
     """A guided capture's view: a forecast of 5.1 um point and 9.8 um length error."""
     prediction = SimpleNamespace(worst_point_um=5.1, worst_length_um=9.8)
     update = Update(96, {"A": 48, "B": 48}, Forecast(prediction, {"A": 5.0}), 0.04)
-    return CaptureView(machine.progress(), events, [], {}, None, update, reached, notice)
+    view = CaptureView(machine.progress(), events, [], {}, None, update, reached, needed)
+    return dataclasses.replace(view, basis="live fit")
 
 
 @SIZES
 def test_guided_capture_screen(snap_compare, session, seats, size):
-    notice = "target 4 um looks out of reach: predicted 9.8 um with 96 poses, about 576 would be"
+    needed = PosesNeeded(96, 576)
     guided = dataclasses.replace(session, target_um=4.0)
 
     async def show(pilot):
-        await pilot.press("c")
-        await pilot.pause()
-        machine, events = capturing(guided, seats, 5)
-        pilot.app.screen.show_update(guided_view(machine, events, reached=False, notice=notice))
+        machine, events = await capture_shown(pilot, guided, seats, 5)
+        pilot.app.screen.show_update(guided_view(machine, events, reached=False, needed=needed))
 
-    assert snap_compare(FrozenApp(guided), run_before=show, terminal_size=size)
+    assert readable_snapshot(snap_compare, FrozenApp(guided), show, size)
 
 
 @SIZES
 def test_capture_screen_paused_by_a_silent_joint(snap_compare, session, seats, size):
     async def show(pilot):
-        await pilot.press("c")
-        await pilot.pause()
-        machine, events = capturing(session, seats, 3)
+        machine, events = await capture_shown(pilot, session, seats, 3)
         silent = fault("silent", 4, SILENT, T_S + 60)
         pilot.app.screen.show_update(
             CaptureView(machine.progress(), events, [silent], {"silent": 1})
         )
 
-    assert snap_compare(FrozenApp(session), run_before=show, terminal_size=size)
+    assert readable_snapshot(snap_compare, FrozenApp(session), show, size)
 
 
 @SIZES
@@ -139,7 +165,7 @@ def test_identification_screen(snap_compare, session, size):
     identifying = dataclasses.replace(
         session, identify=dataclasses.replace(session.identify, algorithm="mcso+lm")
     )
-    assert snap_compare(FrozenApp(identifying), run_before=show, terminal_size=size)
+    assert readable_snapshot(snap_compare, FrozenApp(identifying), show, size)
 
 
 def fixed_result(session: Session):
@@ -171,7 +197,7 @@ def test_result_screen(snap_compare, session, size):
         screen.finished = done
         screen.show_written(done)
 
-    assert snap_compare(FrozenApp(session), run_before=show, terminal_size=size)
+    assert readable_snapshot(snap_compare, FrozenApp(session), show, size)
 
 
 @SIZES
@@ -189,7 +215,7 @@ def test_failed_result_screen_kept_the_passing_file(snap_compare, session, size)
         done = api.Finished("FAIL", None, [REPORT], 2, judged=judged, kept=tight.out_path)
         screen.show_written(done)
 
-    assert snap_compare(FrozenApp(tight), run_before=show, terminal_size=size)
+    assert readable_snapshot(snap_compare, FrozenApp(tight), show, size)
 
 
 @SIZES
@@ -200,7 +226,7 @@ def test_reidentify_opens_on_its_instruction(snap_compare, session, size):
     async def show(pilot):
         await pilot.pause()
 
-    assert snap_compare(FrozenApp(again), run_before=show, terminal_size=size)
+    assert readable_snapshot(snap_compare, FrozenApp(again), show, size)
 
 
 @SIZES
@@ -211,12 +237,10 @@ def test_resumed_capture_says_what_it_resumed(snap_compare, session, seats, size
     journal.save()
 
     async def show(pilot):
-        await pilot.press("c")
-        await pilot.pause()
-        machine, events = capturing(session, seats, 3)
+        machine, events = await capture_shown(pilot, session, seats, 3)
         pilot.app.screen.show_update(CaptureView(machine.progress(), events, [], {}))
 
-    assert snap_compare(FrozenApp(session), run_before=show, terminal_size=size)
+    assert readable_snapshot(snap_compare, FrozenApp(session), show, size)
 
 
 @SIZES
@@ -241,4 +265,63 @@ def test_verification_screen(snap_compare, session, seats, size):
         screen.on_verify_screen_update(VerifyScreen.Update(machine.progress(), events))
         screen.on_verify_screen_ended(VerifyScreen.Ended(lines, 0, lines[3]))
 
-    assert snap_compare(FrozenApp(verifying), run_before=show, terminal_size=size)
+    assert readable_snapshot(snap_compare, FrozenApp(verifying), show, size)
+
+
+@SIZES
+def test_live_screen(snap_compare, session, size):
+    """Before the capture: the angles with the arc each joint swept, and the tip and "faults:
+    none" on one line (no empty fault panel)."""
+
+    async def show(pilot):
+        screen = pilot.app.screen
+        for k in range(10):  # every joint turned by 4.5 deg a step: 40.5 deg swept
+            angles = tuple(a + 4.5 * k for a in POSE_DEG)
+            screen.show_reading(LiveReading(sample(T_S + k, angles), None, {}))
+
+    assert readable_snapshot(snap_compare, FrozenApp(session), show, size)
+
+
+@SIZES
+def test_fault_log(snap_compare, session, size):
+    async def show(pilot):
+        screen = pilot.app.screen
+        screen.show_reading(LiveReading(sample(T_S, POSE_DEG), None, {}))
+        for k in range(3):
+            silent = fault("silent", 4, f"{SILENT} ({k + 1})", T_S + k, incident=k + 1)
+            screen.show_reading(LiveReading(None, silent, {"silent": k + 1}))
+        await pilot.press("f")
+
+    assert readable_snapshot(snap_compare, FrozenApp(session), show, size)
+
+
+@SIZES
+def test_quit_question_mid_capture(snap_compare, session, seats, size):
+    async def show(pilot):
+        machine, events = await capture_shown(pilot, session, seats, 5)
+        pilot.app.screen.show_update(CaptureView(machine.progress(), events, [], {}))
+        await pilot.press("q")
+
+    assert readable_snapshot(snap_compare, FrozenApp(session), show, size)
+
+
+@SIZES
+def test_guided_capture_with_a_seat_to_come(snap_compare, session, seats, size):
+    """A 4-seat plan with 2 bars at 60 poses in A, B, C: the forecast waits for 12 poses in D,
+    the poses needed are a range that names D, never "out of reach"."""
+    capture = CaptureSettings(seats=("A", "B", "C", "D"), poses_per_seat=20, max_poses=320)
+    bars = (api.LengthReference("A", "B", 300.0), api.LengthReference("C", "B", 300.0))
+    guided = dataclasses.replace(session, capture=capture, lengths=bars, target_um=8.0)
+
+    async def show(pilot):
+        machine, _ = await capture_shown(pilot, guided, seats, 5)
+        progress = dataclasses.replace(
+            machine.progress(), seat="D", counts={"A": 20, "B": 20, "C": 20, "D": 5}
+        )
+        prediction = SimpleNamespace(worst_point_um=55.2, worst_length_um=56.0)
+        update = Update(60, {"A": 20, "B": 20, "C": 20}, Forecast(prediction, {}), 0.06)
+        needed = PosesNeeded(80, 2940, ("D",))
+        view = CaptureView(progress, (), [], {}, None, update, False, needed, "live fit")
+        pilot.app.screen.show_update(view)
+
+    assert readable_snapshot(snap_compare, FrozenApp(guided), show, size)

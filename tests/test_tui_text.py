@@ -4,6 +4,7 @@ incidents in words, the verdict."""
 from __future__ import annotations
 
 import numpy as np
+from tui_helpers import unreadable
 
 from armcal.acquisition.capture import CapturedPose, CaptureState, Progress, Stillness
 from armcal.drivers.base import FaultEvent
@@ -11,7 +12,7 @@ from armcal.tui.faults import Incidents, counts_text, describe, incident_lines
 from armcal.tui.plots import block_histogram, braille_scatter, nice_ceiling
 from armcal.tui.result import two_figures
 from armcal.tui.screens import this_run_pace
-from armcal.tui.units import length, plural, um
+from armcal.tui.units import length, plural, um, wrap
 from armcal.tui.widgets import deciding
 
 
@@ -103,3 +104,43 @@ def test_the_pace_counts_this_run_only():
     assert paced.poses_per_min == 10.0  # 2 poses in 12 s, not the resumed journal's crawl
     assert paced.time_left_s == 72.0  # the 12 poses left at that pace
     assert this_run_pace(progress, earlier, since_s=9_000.0).poses_per_min is None
+
+
+def test_lines_wrap_whole_figures_bars_and_bounds():
+    verdict = (
+        "PASS - held-out largest deviation 9.4 <= 60 um; predicted worst point (95 % bound) 50.6"
+    )
+    assert wrap(verdict + " <= 60 um", 78) == [
+        "PASS - held-out largest deviation 9.4 <= 60 um; predicted worst point",
+        "  (95 % bound) 50.6 <= 60 um",  # not "(95 %" / "bound)"
+    ]
+    assert wrap("the far end of the bar C-B = 300 mm, seat C", 30) == [
+        "the far end of the bar",
+        "  C-B = 300 mm, seat C",
+    ]
+    assert wrap("  seat V1: 2 sigma 7.1 um (tolerance 25.0 um) pass", 40) == [
+        "  seat V1: 2 sigma 7.1 um (tolerance",
+        "    25.0 um) pass",  # a card line's continuation indented under it
+    ]
+
+
+def test_the_screen_check_finds_what_the_technician_saw():
+    # issue 23 at 80x24: a wrapped seat bar, a cut event, a split length and bound, "1 faults"
+    seen = [
+        " >C ██████████ 31/20   D ██████████",
+        "31/20",
+        "│ predicted worst point error 7.1… │",
+        "move the probe to the far end of the bar C-B",
+        "= 300 mm",
+        "predicted worst point (95 %",
+        "bound) 50.6 um; 1 faults, 1 fault messages",
+    ]
+    assert [w.split(":")[0] for w in unreadable(seen)] == [
+        "bar without its count",
+        "cut",
+        "split",
+        "split",
+        "plural",
+        "plural",
+    ]
+    assert unreadable([" >A ██░░ 5/20   B ░░░░ 0/20", "1 pose, 2 faults, 1 fault message"]) == []

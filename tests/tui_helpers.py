@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import io
+import re
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+from rich.console import Console
 
 from armcal.acquisition.capture import CapturedPose, CaptureSettings, Stillness
 from armcal.acquisition.journal import Journal, SessionPlan
@@ -163,3 +166,48 @@ def fault(
 ) -> FaultEvent:
     """An incident's event at ``t_s`` that began then (ended at ``end_s`` if given)."""
     return FaultEvent(t_s, kind, message, joint, joint, incident=incident, end_s=end_s)
+
+
+def screen_text(app) -> list[str]:
+    """The app's screen as the terminal shows it, line by line (dialogs over their screen)."""
+    width, height = app.size
+    console = Console(width=width, height=height, file=io.StringIO(), record=True)
+    console.print(
+        app.screen._compositor.render_update(full=True, screen_stack=app._background_screens)
+    )
+    return console.export_text().splitlines()
+
+
+#: The box drawing between and around panels: a screen line is read panel by panel.
+_BOXES = re.compile(r"[│┃╭╮╰╯─━▊▎▔▁]+")
+#: A seat's bar ("A ██░░"): its count goes on the same line.
+_BAR = re.compile(r"(?:^|\s)>?\w+ [█░]{3,}( \d+/\d+)?")
+#: A wrong plural: one of a counted noun in the plural, or several in the singular.
+_ONE_MANY = re.compile(r"(?<![\d.,/])1 (?:poses|faults|incidents|duplicates|fault messages)\b")
+_MANY_ONE = re.compile(
+    r"(?<![\d.,/])(?:0|[2-9]|\d{2,}) (?:pose|fault|incident|duplicate)(?!\w| message)"
+    r"|(?<![\d.,/])(?:0|[2-9]|\d{2,}) fault message(?!\w)"
+)
+#: A line may not end in these while the next line of its panel goes on with the rest.
+_SPLIT_END = re.compile(r"(?:-?\d[\d.]*|\(\d+ %|\w+-\w+|[<>=])$")
+_SPLIT_START = re.compile(r"^(?:um|mm|mdeg|deg|%|= |bound\)|poses?\b|< |> )")
+
+
+def unreadable(lines: list[str]) -> list[str]:
+    """What a screen's text does wrong at its size (empty: nothing): a line cut with "…", a
+    seat bar without its count on the same line, a figure split from its unit or a bar from its
+    length across lines, a wrong plural."""
+    wrong = []
+    panels = [[p.strip() for p in _BOXES.split(line)] for line in lines]
+    for k, line in enumerate(lines):
+        if "…" in line:
+            wrong.append(f"cut: {line!r}")
+        if any(bar.group(1) is None for bar in _BAR.finditer(line)):
+            wrong.append(f"bar without its count: {line!r}")
+        for plural in (*_ONE_MANY.finditer(line), *_MANY_ONE.finditer(line)):
+            wrong.append(f"plural: {plural.group(0)!r} in {line!r}")
+        if k + 1 < len(lines) and len(panels[k]) == len(panels[k + 1]):
+            for here, after in zip(panels[k], panels[k + 1], strict=True):
+                if here and after and _SPLIT_END.search(here) and _SPLIT_START.search(after):
+                    wrong.append(f"split: {here!r} / {after!r}")
+    return wrong

@@ -38,7 +38,7 @@ from armcal.tui.result import (
     written_text,
 )
 from armcal.tui.screens import ArmScreen
-from armcal.tui.widgets import Banner, IdentifyStages
+from armcal.tui.widgets import Banner, IdentifyStages, Para
 
 #: The result card's width beside its pictures on a -huge screen (armcal.tcss #card).
 CARD_COLUMNS = 82
@@ -141,17 +141,16 @@ class CalibrateScreen(ArmScreen):
 
     def compose(self) -> ComposeResult:
         settings, tolerances = self.session.identify, self.session.tolerances
-        # no space inside a length: a wrapped line never splits "C-B" from "=300mm"
-        lengths = ", ".join(f"{r.label()}={r.length_mm:g}mm" for r in self.session.lengths)
+        lengths = ", ".join(f"{r.label()} = {r.length_mm:g} mm" for r in self.session.lengths)
         yield Banner()
-        yield Static(
+        yield Para(
             f"algorithm {settings.algorithm}, {settings.swarm.iterations} swarm iterations, "
             f"{settings.holdout_fraction:g} held out; bar {lengths or 'none'}; "
             f"tolerances {1000 * tolerances.point_mm:g}/{1000 * tolerances.length_mm:g} um "
             f"(point/length); writes {self.session.out_path}",
             id="settings",
         )
-        yield Static(id="journal")
+        yield Para(id="journal")
         yield IdentifyStages()
         with VerticalScroll(id="result"):
             with Container(id="card-and-figures"):  # side by side on a very wide terminal
@@ -163,7 +162,7 @@ class CalibrateScreen(ArmScreen):
     def on_screen_resume(self) -> None:
         if self.worker is not None and self.worker.is_running:
             return
-        self.query_one("#journal", Static).update(Content(self._journal_text()))
+        self.query_one("#journal", Para).update(self._journal_text())
         if self.result is None:
             self._say_ready()
         self.refresh_bindings()

@@ -34,11 +34,17 @@ from armcal.acquisition.capture import (
     EventKind,
     Progress,
 )
-from armcal.acquisition.guidance import DEFAULT_SWING_DEG, Update, joint_coverage_deg
+from armcal.acquisition.guidance import (
+    DEFAULT_SWING_DEG,
+    Update,
+    joint_coverage_deg,
+    needed_text,
+)
 from armcal.acquisition.journal import read_journal
 from armcal.acquisition.runner import AcquisitionRunner, RunResult
 from armcal.api import Acquisition
 from armcal.base.errors import ArmcalError, NoAnswerError
+from armcal.calib.forecast import PosesNeeded
 from armcal.calib.identify import MIN_TRAIN_PER_SEAT
 from armcal.calib.kinematics import tip_points
 from armcal.drivers.base import FaultEvent
@@ -54,6 +60,7 @@ from armcal.tui.widgets import (
     FaultPanel,
     GuidedForecast,
     JointAngles,
+    Para,
     RecentEvents,
     SeatBars,
     SinglePointError,
@@ -200,7 +207,9 @@ class ArmScreen(Screen[None]):
 
 
 class LiveScreen(ArmScreen):
-    """Connect and watch: six angles, each encoder's status, the tip and the faults."""
+    """Connect and watch: six angles, each encoder's status and the arc each joint has swept
+    (is every encoder following?), the tip and the faults on one line, then the fault messages
+    once there are some: laid out for 80 columns."""
 
     BINDINGS: ClassVar[list[BindingType]] = [Binding("f", "fault_log", "Faults")]
 
@@ -214,23 +223,27 @@ class LiveScreen(ArmScreen):
 
     def compose(self) -> ComposeResult:
         yield Banner()
-        yield Static(f"encoders {self.session.source_name}", id="settings")
-        with Horizontal(id="body"):
-            with Vertical(id="side"):
-                yield JointAngles()
-                yield TipPosition()
-            with Vertical(id="faults"):
-                yield FaultPanel()
-                yield RecentEvents("fault messages (f: all)")
+        yield Para(f"encoders {self.session.source_name}", id="settings")
+        angles = JointAngles()
+        angles.set_reactive(JointAngles.swept_deg, (0.0,) * 6)
+        yield angles
+        with Horizontal(id="status"):
+            yield TipPosition()
+            yield FaultPanel()
+        yield RecentEvents("fault messages (f: all)")
         yield Footer()
 
     def __init__(self) -> None:
         super().__init__()
         self.reader: Worker[None] | None = None
+        #: The 1-degree bins each joint's readings have visited (360, 6): its swept arc.
+        self.visited = np.zeros((360, 6), dtype=bool)
 
     def on_mount(self) -> None:
-        if self.session.reidentify:
+        if self.session.reidentify:  # nothing is read: no angles, no tip
             self.say(f"RE-IDENTIFY - {identify_word(self.session)}", "step", "")
+            self.query_one(JointAngles).display = False
+            self.query_one("#status").display = False
             return
         self.say(*live_banner(NO_STATUS, None))
 
@@ -287,11 +300,23 @@ class LiveScreen(ArmScreen):
             return
         assert sample is not None
         angles.angles_deg = tuple(float(a) for a in sample.angles_deg)
+        bins = np.floor(np.mod(sample.angles_deg, 360.0)).astype(int) % 360
+        self.visited[bins, np.arange(6)] = True
+        angles.swept_deg = swept_deg(self.visited)
         angles.status = tuple(s.name or "OK" for s in sample.status)
         angles.stale = False
         tip = tip_points(self.session.display_params, sample.angles_deg[None])[0, 0]
         self.query_one(TipPosition).tip_mm = (float(tip[0]), float(tip[1]), float(tip[2]))
         self.say(*live_banner(angles.status, None))
+
+
+def swept_deg(visited: np.ndarray) -> tuple[float, ...]:
+    """Per joint, the arc (deg) its visited 1-degree bins (360, 6) cover, wrap-aware
+    (:func:`armcal.acquisition.guidance.joint_coverage_deg` of the bins' centres)."""
+    return tuple(
+        float(joint_coverage_deg(np.flatnonzero(visited[:, j])[:, None] + 0.5)[0])
+        for j in range(visited.shape[1])
+    )
 
 
 def joint_status(previous: Sequence[str], faults: Sequence[FaultEvent]) -> tuple[str, ...]:
@@ -351,10 +376,12 @@ class CaptureView:
     incidents: Sequence[FaultEvent]
     fault_counts: Mapping[str, int]
     coverage_deg: tuple[float, ...] | None = None
-    #: A guided capture's latest forecast, whether it beats the target, the out-of-reach notice.
+    #: A guided capture's latest forecast, whether it beats the target, the poses it needs.
     forecast: Update | None = None
     reached: bool = False
-    notice: str | None = None
+    needed: PosesNeeded | None = None
+    #: Whose parameters the tip and seat F are computed with (None: the session's).
+    basis: str | None = None
 
 
 class CaptureScreen(ArmScreen):
@@ -407,12 +434,12 @@ class CaptureScreen(ArmScreen):
 
     def compose(self) -> ComposeResult:
         yield Banner()
-        yield Static(self.settings_text(), id="settings")
+        yield Para(self.settings_text(), id="settings")
         yield SeatBars()
         coverage = Coverage()
         coverage.set_reactive(Coverage.swing_deg, DEFAULT_SWING_DEG)
         yield coverage
-        forecast = GuidedForecast()
+        forecast = GuidedForecast(classes="-off" if self.session.target_um is None else "")
         forecast.set_reactive(GuidedForecast.target_um, self.session.target_um)
         yield forecast
         yield SinglePointError()
@@ -429,7 +456,7 @@ class CaptureScreen(ArmScreen):
         resumed = resumed_text(self.session)
         self.say("Starting the capture...", "step", resumed)
         if resumed:  # said where it stays: the settings line
-            self.query_one("#settings", Static).update(f"{self.settings_text()}; {resumed}")
+            self.query_one("#settings", Para).update(f"{self.settings_text()}; {resumed}")
         self.start()
 
     def start(self) -> None:
@@ -571,7 +598,7 @@ class CaptureScreen(ArmScreen):
         bars.poses_per_seat = progress.poses_per_seat
         bars.poses_per_min, bars.time_left_s = progress.poses_per_min, progress.time_left_s
         error = self.query_one(SinglePointError)
-        error.seat, error.basis = progress.seat, self.session.display_basis
+        error.seat, error.basis = progress.seat, view.basis or self.session.display_basis
         error.live_error_mm, error.seat_f_mm = progress.live_error_mm, progress.seat_f_mm
         error.duplicates = progress.duplicates
         coverage = self.query_one(Coverage)
@@ -590,8 +617,8 @@ class CaptureScreen(ArmScreen):
         self.refresh_keys()
 
     def show_forecast(self, view: CaptureView, progress: Progress) -> None:
-        """The guided capture's latest forecast against the target, its notice, and why it
-        has not moved while a new seat has too few poses to fit."""
+        """The guided capture's latest forecast against the target, the range of poses it
+        needs, and why it has not moved while a new seat has too few poses to fit."""
         shown = self.query_one(GuidedForecast)
         update = view.forecast
         if update is not None and update.forecast is not None:
@@ -599,27 +626,14 @@ class CaptureScreen(ArmScreen):
             shown.poses, shown.point_um = update.poses, prediction.worst_point_um
             shown.length_um, shown.reached = prediction.worst_length_um, view.reached
         short = {s: n for s, n in progress.counts.items() if 0 < n < MIN_TRAIN_PER_SEAT}
-        waits = update is not None and update.forecast is None and short
         shown.waiting = (
             "forecast waits for "
             + ", ".join(f"{MIN_TRAIN_PER_SEAT} poses in {s} ({n} so far)" for s, n in short.items())
-            if waits
+            if short
             else ""
         )
-        shown.notice = self.reach_notice(view)
-
-    def reach_notice(self, view: CaptureView) -> str:
-        """The guide's out-of-reach notice, once every seat of the plan is in the forecast: with
-        seats still to come its poses-needed estimate was 4.7 to 7.9 times too high
-        (bench/poses_needed.py, 5 seeds, at 60 poses in 3 of 4 seats; with every seat in, 0.92
-        to 1.03 times the poses needed)."""
-        update = view.forecast
-        if not view.notice or update is None:
-            return ""
-        missing = [s for s in self.session.capture.seats if not update.seat_counts.get(s)]
-        if missing:
-            return f"poses needed: not estimated until every seat has poses ({missing[0]} has none)"
-        return view.notice
+        needed, ceiling = view.needed, self.session.capture.max_poses
+        shown.notice = "" if needed is None or view.reached else needed_text(needed, ceiling)
 
     def refresh_keys(self) -> None:
         """Redraw the footer when the keys on offer change (a redraw rebuilds it: not 10
@@ -696,7 +710,14 @@ class _CaptureFeed:
         progress = this_run_pace(progress, runner.machine.poses, self.since_s)
         view = CaptureView(progress, tuple(events), tuple(recent), counts, coverage)
         if guide is not None:
+            latest = guide.latest
+            fit = None if latest is None or latest.forecast is None else latest.forecast.parameters
             view = dataclasses.replace(
-                view, forecast=guide.latest, reached=guide.reached(), notice=guide.notice
+                view,
+                forecast=latest,
+                reached=guide.reached(),
+                needed=guide.needed,
+                # the guide's live fit is the machine's display parameters from its first
+                basis=None if fit is None else "live fit",
             )
         self.screen.post_message(CaptureScreen.Update(view))

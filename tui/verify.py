@@ -14,9 +14,8 @@ from typing import ClassVar
 from textual import work
 from textual.app import ComposeResult
 from textual.binding import Binding, BindingType
-from textual.content import Content
 from textual.message import Message
-from textual.widgets import Footer, Static
+from textual.widgets import Footer
 from textual.worker import Worker, get_current_worker
 
 from armcal import api
@@ -27,7 +26,7 @@ from armcal.base import exit_status
 from armcal.base.errors import ArmcalError, Cancelled, SecondaryOutputError
 from armcal.tui.banner import capture_banner
 from armcal.tui.screens import ArmScreen
-from armcal.tui.widgets import Banner, RecentEvents, SeatBars
+from armcal.tui.widgets import Banner, Para, RecentEvents, SeatBars
 
 
 class VerifyScreen(ArmScreen):
@@ -61,14 +60,14 @@ class VerifyScreen(ArmScreen):
     def compose(self) -> ComposeResult:
         plan = self.session.verification
         yield Banner()
-        yield Static(
+        yield Para(
             f"verify {self.session.out_path}: {plan.text()}; tolerances "
             f"{1000 * self.session.tolerances.point_mm:g}/"
             f"{1000 * self.session.tolerances.length_mm:g} um (point/length)",
             id="settings",
         )
         yield SeatBars()
-        yield Static(id="card")
+        yield Para(id="card")
         yield RecentEvents("latest events")
         yield Footer()
 
@@ -179,5 +178,5 @@ class VerifyScreen(ArmScreen):
             self.say(
                 f"VERIFICATION {word} - q quits; i shows the calibration", kind, message.verdict
             )
-            self.query_one("#card", Static).update(Content("\n".join(message.lines)))
+            self.query_one("#card", Para).update("\n".join(message.lines))
         self.refresh_bindings()

@@ -5,15 +5,15 @@ Text is rendered as plain ``Content``, never markup: a driver's message such as 
 
 from __future__ import annotations
 
-import textwrap
 from collections.abc import Sequence
 
 from textual.content import Content
+from textual.geometry import Size
 from textual.reactive import reactive
 from textual.widget import Widget
 
 from armcal.tui.faults import counts_text
-from armcal.tui.units import length, plural, um
+from armcal.tui.units import length, plural, um, wrap
 
 N_JOINTS = 6
 NO_STATUS = ("-",) * N_JOINTS
@@ -45,14 +45,21 @@ class KindClass(Widget):
 
 class Banner(KindClass):
     """The step and the next action, always; below it the latest word from the workflow.
-    ``kind`` (``step``, ``paused``, ``done``, ``fail``...) colours it."""
+    ``kind`` (``step``, ``paused``, ``done``, ``fail``...) colours it. Both wrap whole
+    (:func:`armcal.tui.units.wrap`: "(95 % bound)" is never split)."""
 
     action: reactive[str] = reactive("")
     detail: reactive[str] = reactive("")
 
+    def _lines(self) -> tuple[list[str], list[str]]:
+        width = self.size.width or 78
+        return wrap(self.action, width), wrap(self.detail, width) if self.detail else []
+
     def render(self) -> Content:
-        head = Content.styled(self.action, "bold")
-        return head if not self.detail else Content("\n").join([head, Content(self.detail)])
+        head, detail = self._lines()
+        return Content("\n").join(
+            [*(Content.styled(line, "bold") for line in head), *map(Content, detail)]
+        )
 
     def watch_action(self) -> None:
         self._fit()
@@ -66,10 +73,29 @@ class Banner(KindClass):
     def _fit(self) -> None:
         """As many lines as the wrapped text needs: a relayout only when that changes (the
         texts change several times a second while capturing)."""
-        width = max(self.size.width - 2, 20)  # the padding
-        lines = sum(max(1, -(-len(t) // width)) for t in (self.action, self.detail) if t)
-        if self.styles.height is None or self.styles.height.value != max(lines, 1):
-            self.styles.height = max(lines, 1)
+        lines = sum(map(len, self._lines()))
+        if self.styles.height is None or self.styles.height.value != lines:
+            self.styles.height = lines
+
+
+class Para(PlainText):
+    """Text wrapped whole at its width (:func:`armcal.tui.units.wrap`): a figure never parted
+    from its unit, a bar from its length; plain, never markup."""
+
+    body: reactive[str] = reactive("", layout=True)
+
+    def __init__(self, text: str = "", *, id: str | None = None) -> None:
+        super().__init__(id=id)
+        self.set_reactive(Para.body, text)
+
+    def update(self, text: str) -> None:
+        self.body = text
+
+    def text(self) -> str:
+        return "\n".join(wrap(self.body, self.size.width or 78))
+
+    def get_content_height(self, container: Size, viewport: Size, width: int) -> int:
+        return len(wrap(self.body, width)) if self.body else 0
 
 
 class JointAngles(Widget):
@@ -80,6 +106,8 @@ class JointAngles(Widget):
     angles_deg: reactive[tuple[float, ...] | None] = reactive(None)
     status: reactive[tuple[str, ...]] = reactive(NO_STATUS)
     stale: reactive[bool] = reactive(False)
+    #: Per joint, the arc (deg) swept so far (None: no such column).
+    swept_deg: reactive[tuple[float, ...] | None] = reactive(None)
 
     def render(self) -> Content:
         angles = self.angles_deg or (None,) * N_JOINTS
@@ -88,6 +116,8 @@ class JointAngles(Widget):
             value = "       ---" if angle is None else f"{angle:10.4f}"
             mark = " stale" if self.stale and angle is not None else ""
             row = f"J{j} {value} deg  {status}{mark}"
+            if self.swept_deg is not None:
+                row = f"{row:<30}{self.swept_deg[j - 1]:4.0f} deg swept"
             rows.append(Content.styled(row, "bold $error") if status in FAULTED else Content(row))
         return Content("\n").join(rows)
 
@@ -281,8 +311,7 @@ class RecentEvents(PlainText):
         height, width = max(self.size.height, 1), max(self.size.width, 20)
         rows: list[str] = []
         for line in reversed(self.lines):
-            wrapped = textwrap.wrap(line, width, subsequent_indent="  ") or [""]
-            rows[:0] = wrapped
+            rows[:0] = wrap(line, width)
             if len(rows) >= height:
                 break
         return "\n".join(rows[-height:])
