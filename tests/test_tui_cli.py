@@ -148,6 +148,12 @@ def test_the_cards_verify_command_is_complete(tmp_path, monkeypatch, capsys):
     )  # fmt: skip
     assert session.verification.capture.seats == ("V1", "V2")
     assert [(r.label(), r.length_mm) for r in session.verification.lengths] == [("V1-V2", 300.0)]
+    assert session.verification.capture.max_poses is None
+    # a guided calibration's ceiling is not the verification's: it stops at 10 poses a seat
+    assert cli.main([*argv, "--target-um", "8", "--max-poses", "200"]) == 0
+    assert seen["session"].capture.max_poses == 200
+    verification = seen["session"].verification.capture
+    assert (verification.poses_per_seat, verification.max_poses) == (10, None)
     assert cli.main([*argv, "--verify-length", "V1-V3=300"]) == 2
     assert "--verify-length V1-V3 names seat V3" in capsys.readouterr().err
     assert cli.main([*argv, "--seats", "A,V1", "--verify-seats", "V1,V2"]) == 2

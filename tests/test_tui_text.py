@@ -13,7 +13,7 @@ from armcal.tui.plots import block_histogram, braille_scatter, nice_ceiling
 from armcal.tui.result import two_figures
 from armcal.tui.screens import this_run_pace
 from armcal.tui.units import length, plural, um, wrap
-from armcal.tui.widgets import deciding
+from armcal.tui.widgets import SinglePointError, deciding
 
 
 def test_braille_scatter_puts_each_point_in_its_dot():
@@ -144,3 +144,13 @@ def test_the_screen_check_finds_what_the_technician_saw():
         "plural",
     ]
     assert unreadable([" >A ██░░ 5/20   B ░░░░ 0/20", "1 pose, 2 faults, 1 fault message"]) == []
+
+
+def test_a_tip_far_from_its_seat_is_not_said_to_be_in_it():
+    error = SinglePointError()
+    error.seat, error.basis, error.radius_mm = "B", "live fit", 25.0
+    error.live_error_mm, error.seat_f_mm, error.duplicates = 0.0031, 0.00549, 1
+    figures = "seat F 5.49 um (live fit); 1 duplicate"
+    assert error.text() == f"seat B: tip 3.10 um off its mean, {figures}"
+    error.live_error_mm = 261.3  # the guide sent the probe to D: never "seat B: tip 261.3 mm"
+    assert error.text() == f"tip not in seat B (261.3 mm away), {figures}"

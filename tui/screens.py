@@ -601,6 +601,7 @@ class CaptureScreen(ArmScreen):
         error.seat, error.basis = progress.seat, view.basis or self.session.display_basis
         error.live_error_mm, error.seat_f_mm = progress.live_error_mm, progress.seat_f_mm
         error.duplicates = progress.duplicates
+        error.radius_mm = self.session.capture.seat_radius_mm
         coverage = self.query_one(Coverage)
         coverage.seat, coverage.covered_deg = progress.seat, view.coverage_deg
         self.show_forecast(view, progress)

@@ -150,14 +150,16 @@ class SinglePointError(PlainText):
     duplicates: reactive[int] = reactive(0)
     #: Whose parameters the tip is computed with ("nominal", "params.toml").
     basis: reactive[str] = reactive("nominal")
+    #: A tip further than this (mm) from the seat's mean is not in the seat.
+    radius_mm: reactive[float] = reactive(float("inf"))
 
     def text(self) -> str:
         live = "---" if self.live_error_mm is None else length(1000 * self.live_error_mm)
         f = "---" if self.seat_f_mm is None else length(1000 * self.seat_f_mm)
-        return (
-            f"seat {self.seat}: tip {live} off its mean, seat F {f} ({self.basis}); "
-            f"{plural(self.duplicates, 'duplicate')}"
-        )
+        tip = f"seat {self.seat}: tip {live} off its mean"
+        if self.live_error_mm is not None and self.live_error_mm > self.radius_mm:
+            tip = f"tip not in seat {self.seat} ({live} away)"  # never "seat B: 261 mm off"
+        return f"{tip}, seat F {f} ({self.basis}); {plural(self.duplicates, 'duplicate')}"
 
 
 class GuidedForecast(PlainText):

@@ -160,7 +160,9 @@ def verify_plan(args: argparse.Namespace, capture: CaptureSettings) -> VerifyPla
                 f"{','.join(seats)} does not have"
             )
     lengths = tuple(LengthReference(a, b, mm) for (a, b), mm in bars.items())
-    return VerifyPlan(dataclasses.replace(capture, seats=seats, poses_per_seat=10), lengths)
+    # exactly 10 poses a seat: a guided calibration's max_poses would keep it capturing on
+    verify = dataclasses.replace(capture, seats=seats, poses_per_seat=10, max_poses=None)
+    return VerifyPlan(verify, lengths)
 
 
 def verify_argv(args: argparse.Namespace, plan: VerifyPlan) -> tuple[str, ...]:
