@@ -55,6 +55,7 @@ from armcal.tui.widgets import (
     GuidedForecast,
     IdentifyStages,
     JointAngles,
+    Para,
     RecentEvents,
     SeatBars,
 )
@@ -321,7 +322,7 @@ async def test_result_card_verdict_and_the_overwrite_question(tmp_path, profile,
         first = session.out_path.read_bytes()
         await pilot.press("r")  # again: the file exists now, so it asks
         question = await screen_of(pilot, OverwriteQuestion)
-        said = str(question.query_one("Static").render())
+        said = question.query_one(Para).body
         assert f"{session.out_path} exists" in said and "new result PASSES" in said
         await pilot.press("n")
         await until(pilot, lambda: "attempt recorded" in banner.detail, "kept")
@@ -358,7 +359,7 @@ async def test_a_failed_result_keeps_a_passing_file_by_default_and_exits_1(tmp_p
     async with app.run_test(size=SIZES[0]) as pilot:
         screen = await run_identification(pilot)
         question = await screen_of(pilot, OverwriteQuestion)
-        said = str(question.query_one("Static").render())
+        said = question.query_one(Para).body
         assert "is not known to have failed" in said
         assert "The new result FAILED its tolerances (held-out largest deviation" in said
         assert "do not load it into the controller" in said
@@ -366,7 +367,9 @@ async def test_a_failed_result_keeps_a_passing_file_by_default_and_exits_1(tmp_p
         banner = screen.query_one(Banner)
         await until(pilot, lambda: "attempt recorded" in banner.detail, "kept")
         card = str(screen.query_one("#card").render()).splitlines()
-        head = next(line for line in card if line.startswith("FAIL - "))
+        top = next(k for k, line in enumerate(card) if line.startswith("FAIL - "))
+        first = next(k for k in range(top, len(card)) if card[k].startswith("  FAILED "))
+        head = " ".join(line.strip() for line in card[top:first])  # wrapped whole at 80
         assert head.endswith("over tolerance: do not load it into the controller")
         assert "next: capture more poses, more seats or a bar (c), and calibrate again" in card
         await pilot.press("q")
@@ -395,7 +398,7 @@ async def test_ctrl_c_q_after_its_question_and_a_hang_up_save_the_journal(
         if how == "q":
             await pilot.press("q")
             question = await screen_of(pilot, QuitQuestion)
-            said = str(question.query_one("Static").render())
+            said = question.query_one(Para).body
             assert "session.json keeps its 1 pose: run the same armcal tui command again" in said
             await pilot.press("q")
         elif how == "ctrl+c":  # a key in the terminal's raw mode: no Textual pop-up

@@ -33,6 +33,7 @@ from armcal.acquisition.journal import SessionPlan, read_journal
 from armcal.api import Stage, Tolerances
 from armcal.calib.forecast import Forecast, PosesNeeded
 from armcal.calib.identify import identify
+from armcal.tui.calibrate import OverwriteQuestion
 from armcal.tui.screens import CaptureView
 from armcal.tui.session import LiveReading, Session, VerifyPlan
 from armcal.tui.verify import VerifyScreen
@@ -176,6 +177,22 @@ def fixed_result(session: Session):
     return dataclasses.replace(result, time_s=1.0), data
 
 
+def failing(session: Session):
+    """The session with 1 um tolerances, and its fixed result (a FAIL) and poses."""
+    tight = dataclasses.replace(session, tolerances=Tolerances(0.001, 0.001))
+    return tight, *fixed_result(tight)
+
+
+async def result_shown(pilot, session: Session, result, data):
+    """The calibrate screen (i) showing ``result``: the screen and the verdict."""
+    await pilot.press("i")
+    await pilot.pause()
+    screen = pilot.app.screen
+    screen.show_start()
+    screen.show_result(result, data)
+    return screen, api.judge(result, session.tolerances)
+
+
 REPORT = Path("params.reports/20261217T080000Z-calibration/report.html")
 
 
@@ -186,12 +203,7 @@ def test_result_screen(snap_compare, session, size):
     result, data = fixed_result(session)
 
     async def show(pilot):
-        await pilot.press("i")
-        await pilot.pause()
-        screen = pilot.app.screen
-        screen.show_start()
-        screen.show_result(result, data)
-        judged = api.judge(result, session.tolerances)
+        screen, judged = await result_shown(pilot, session, result, data)
         backup = Path("params.toml.bak")
         done = api.Finished("PASS", session.out_path, [REPORT], 1, None, backup, judged=judged)
         screen.finished = done
@@ -202,16 +214,10 @@ def test_result_screen(snap_compare, session, size):
 
 @SIZES
 def test_failed_result_screen_kept_the_passing_file(snap_compare, session, size):
-    tight = dataclasses.replace(session, tolerances=Tolerances(0.001, 0.001))
-    result, data = fixed_result(tight)
+    tight, result, data = failing(session)
 
     async def show(pilot):
-        await pilot.press("i")
-        await pilot.pause()
-        screen = pilot.app.screen
-        screen.show_start()
-        screen.show_result(result, data)
-        judged = api.judge(result, tight.tolerances)
+        screen, judged = await result_shown(pilot, tight, result, data)
         done = api.Finished("FAIL", None, [REPORT], 2, judged=judged, kept=tight.out_path)
         screen.show_written(done)
 
@@ -325,3 +331,14 @@ def test_guided_capture_with_a_seat_to_come(snap_compare, session, seats, size):
         pilot.app.screen.show_update(view)
 
     assert readable_snapshot(snap_compare, FrozenApp(guided), show, size)
+
+
+@SIZES
+def test_overwrite_question_for_a_failed_result(snap_compare, session, size):
+    tight, result, data = failing(session)
+
+    async def show(pilot):
+        _, judged = await result_shown(pilot, tight, result, data)
+        pilot.app.push_screen(OverwriteQuestion("params.toml", judged, old_passes=True))
+
+    assert readable_snapshot(snap_compare, FrozenApp(tight), show, size)

@@ -38,6 +38,7 @@ from armcal.tui.result import (
     written_text,
 )
 from armcal.tui.screens import ArmScreen
+from armcal.tui.units import wrap
 from armcal.tui.widgets import Banner, IdentifyStages, Para
 
 #: The result card's width beside its pictures on a -huge screen (armcal.tcss #card).
@@ -79,7 +80,7 @@ class OverwriteQuestion(ModalScreen[bool]):
 
     def compose(self) -> ComposeResult:
         with Vertical(id="question"):
-            yield Static(Content(self.text()))
+            yield Para(self.text())
         yield Footer()
 
     def action_answer(self, answer: bool) -> None:
@@ -156,7 +157,7 @@ class CalibrateScreen(ArmScreen):
             with Container(id="card-and-figures"):  # side by side on a very wide terminal
                 yield Static(id="card")
                 yield Static(id="figures")
-            yield Static(id="detail")
+            yield Para(id="detail")
         yield Footer()
 
     def on_screen_resume(self) -> None:
@@ -222,8 +223,9 @@ class CalibrateScreen(ArmScreen):
         stages.current, stages.finished, stages.best_f_mm = 0, False, None
         stages.iterations = settings.swarm.iterations
         self.result = self.finished = None
-        for part in ("#card", "#figures", "#detail"):
+        for part in ("#card", "#figures"):
             self.query_one(part, Static).update("")
+        self.query_one("#detail", Para).update("")
         self.say("Identifying - x cancels", "running", "")
 
     def action_cancel(self) -> None:
@@ -324,13 +326,18 @@ class CalibrateScreen(ArmScreen):
         stages.finished, stages.best_f_mm = True, result.after["train"].objective_mm
         judged = self.judged = api.judge(result, self.session.tolerances)
         total = len(result.screening.kept) + len(result.screening.excluded)
+        width = min(self.size.width, CARD_COLUMNS) - 4
+
+        def whole(text: str) -> list[Content]:  # wrapped here: a figure kept with its unit
+            return [Content(line) for line in wrap(text, width)]
+
         card = [
-            Content(verdict_head(judged)),
+            *whole(verdict_head(judged)),
             *(Content(f"  {'ok' if f.passed else 'FAILED'} {f.text()}") for f in judged.figures),
             Content(""),
             *(Content(line) for line in comparison_table(result)),
             Content(""),
-            Content(result.accuracy.headline()),
+            *whole(result.accuracy.headline()),
             Content(
                 f"outlier screening: {len(result.screening.excluded)} of {total} poses excluded"
             ),
@@ -339,9 +346,7 @@ class CalibrateScreen(ArmScreen):
             Content("parameter changes (identified - nominal, ±1 sigma):"),
             *(
                 Content(line)
-                for line in parameter_changes(
-                    result, self.session.profile.nominal, min(self.size.width, CARD_COLUMNS) - 4
-                )
+                for line in parameter_changes(result, self.session.profile.nominal, width)
             ),
         ]
         self.card = card
@@ -349,7 +354,7 @@ class CalibrateScreen(ArmScreen):
         deviations = TipDeviations.of(self.session.profile.nominal, result.parameters, data)
         pictures = [*histogram_lines(deviations), "", *scatter_lines(deviations)]
         self.query_one("#figures", Static).update(Content("\n".join(pictures)))
-        self.query_one("#detail", Static).update(Content("\n".join(detail(result))))
+        self.query_one("#detail", Para).update("\n".join(detail(result)))
         self.say(judged.line(), "done" if judged.passed else "fail", "")
         self.refresh_bindings()
 

@@ -142,7 +142,7 @@ class QuitQuestion(ModalScreen[bool]):
 
     def compose(self) -> ComposeResult:
         with Vertical(id="question"):
-            yield Static(Content(self.text))
+            yield Para(self.text)
         yield Footer()
 
     def action_answer(self, answer: bool) -> None:
