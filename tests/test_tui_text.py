@@ -6,12 +6,19 @@ from __future__ import annotations
 import numpy as np
 from tui_helpers import unreadable
 
-from armcal.acquisition.capture import CapturedPose, CaptureState, Progress, Stillness
+from armcal.acquisition.capture import (
+    CapturedPose,
+    CaptureEvent,
+    CaptureState,
+    EventKind,
+    Progress,
+    Stillness,
+)
 from armcal.drivers.base import FaultEvent
 from armcal.tui.faults import Incidents, counts_text, describe, incident_lines
 from armcal.tui.plots import block_histogram, braille_scatter, nice_ceiling
 from armcal.tui.result import two_figures
-from armcal.tui.screens import this_run_pace
+from armcal.tui.screens import event_line, this_run_pace
 from armcal.tui.units import length, plural, um, wrap
 from armcal.tui.widgets import SinglePointError, deciding
 
@@ -154,3 +161,16 @@ def test_a_tip_far_from_its_seat_is_not_said_to_be_in_it():
     assert error.text() == f"seat B: tip 3.10 um off its mean, {figures}"
     error.live_error_mm = 261.3  # the guide sent the probe to D: never "seat B: tip 261.3 mm"
     assert error.text() == f"tip not in seat B (261.3 mm away), {figures}"
+
+
+def test_a_forecast_is_short_in_the_latest_events():
+    said = "predicted worst point error 7.1 um, worst length error 11.9 um (upper bounds, 95 %)"
+    figures = {"worst_point_um": 7.14, "worst_length_um": 11.93, "poses": 186, "update_ms": 65}
+    forecast = CaptureEvent(EventKind.PREDICTION, said, 0.0, "A", figures=figures)
+    assert event_line(forecast) == "pred 7.1 / 11.9 um, 186 poses"  # 30 columns: one line
+    no_bar = CaptureEvent(
+        EventKind.PREDICTION, said, 0.0, "A", figures=figures | {"worst_length_um": None}
+    )
+    assert event_line(no_bar) == "pred 7.1 um, 186 poses"
+    captured = CaptureEvent(EventKind.CAPTURED, "captured 3/20 in seat A", 0.0, "A")
+    assert event_line(captured) == "captured 3/20 in seat A"

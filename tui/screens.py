@@ -580,7 +580,7 @@ class CaptureScreen(ArmScreen):
         self.log_faults([f.message for f in new])
         stalled = self.incidents.stalling(progress.sample_s)
         pause = stalled[-1] if stalled else None
-        self.query_one(RecentEvents).add([event.message for event in view.events])
+        self.query_one(RecentEvents).add([event_line(event) for event in view.events])
         banner = self.query_one(Banner)
         for event in view.events:
             if event.kind is EventKind.CAPTURED:
@@ -666,6 +666,18 @@ class CaptureScreen(ArmScreen):
             incident_lines(list(self.incidents.by_number.values()), capturing=False)
         )
         self.refresh_bindings()
+
+
+def event_line(event: CaptureEvent) -> str:
+    """An event as the latest events show it: a forecast short ("pred 7.1 / 11.9 um, 186
+    poses": point / length, as the forecast line above names them), so that it fits the narrow
+    panel at 80 columns; the others as said."""
+    figures = event.figures or {}
+    point, length, poses = (figures.get(k) for k in ("worst_point_um", "worst_length_um", "poses"))
+    if event.kind is not EventKind.PREDICTION or not isinstance(point, float):
+        return event.message
+    both = f"{point:.1f}" + (f" / {length:.1f}" if isinstance(length, float) else "")
+    return f"pred {both} um, {poses} poses"
 
 
 def this_run_pace(progress: Progress, poses: Sequence[CapturedPose], since_s: float) -> Progress:
