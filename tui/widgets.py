@@ -164,8 +164,8 @@ class SinglePointError(PlainText):
 
 class GuidedForecast(PlainText):
     """A guided capture's forecast (``--target-um``): the predicted worst point and length
-    errors (2 sigma) of the poses so far against the target, and the guide's out-of-reach
-    notice, which stays once said. Hidden (``-off``) without a target."""
+    errors (2 sigma) of the poses so far against the target, why it waits, and the range of
+    poses the target needs (``notice``). Hidden (``-off``) without a target."""
 
     target_um: reactive[float | None] = reactive(None)
     poses: reactive[int] = reactive(0)

@@ -199,7 +199,7 @@ class Acquisition:
             poses=self.journal.poses,
             duplicates=len(self.journal.duplicates),
         )
-        #: The guide while :meth:`run` runs (its latest forecast, its notice), else None.
+        #: The guide while :meth:`run` runs (its latest forecast, the poses needed), else None.
         self.guide: Guide | None = None
         #: Serial numbers the driver read at the latest open (None: it did not say).
         self.encoder_serials: tuple[int | None, ...] | None = None
