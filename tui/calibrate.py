@@ -38,7 +38,8 @@ from armcal.tui.result import (
     written_text,
 )
 from armcal.tui.screens import ArmScreen
-from armcal.tui.widgets import Banner, IdentifyStages, plain
+from armcal.tui.units import wrap
+from armcal.tui.widgets import Banner, IdentifyStages, Para, plain
 
 #: The result card's width beside its pictures on a -huge screen (armcal.tcss #card).
 CARD_COLUMNS = 82
@@ -79,7 +80,7 @@ class OverwriteQuestion(ModalScreen[bool]):
 
     def compose(self) -> ComposeResult:
         with Vertical(id="question"):
-            yield Static(plain(self.text()))
+            yield Para(self.text())
         yield Footer()
 
     def action_answer(self, answer: bool) -> None:
@@ -139,31 +140,28 @@ class CalibrateScreen(ArmScreen):
 
     def compose(self) -> ComposeResult:
         settings, tolerances = self.session.identify, self.session.tolerances
-        # no space inside a length: a wrapped line never splits "C-B" from "=300mm"
-        lengths = ", ".join(f"{r.label()}={r.length_mm:g}mm" for r in self.session.lengths)
+        lengths = ", ".join(f"{r.label()} = {r.length_mm:g} mm" for r in self.session.lengths)
         yield Banner()
-        yield Static(
-            plain(
-                f"algorithm {settings.algorithm}, {settings.swarm.iterations} swarm iterations, "
-                f"{settings.holdout_fraction:g} held out; bar {lengths or 'none'}; "
-                f"tolerances {1000 * tolerances.point_mm:g}/{1000 * tolerances.length_mm:g} um "
-                f"(point/length); writes {self.session.out_path}"
-            ),
+        yield Para(
+            f"algorithm {settings.algorithm}, {settings.swarm.iterations} swarm iterations, "
+            f"{settings.holdout_fraction:g} held out; bar {lengths or 'none'}; "
+            f"tolerances {1000 * tolerances.point_mm:g}/{1000 * tolerances.length_mm:g} um "
+            f"(point/length); writes {self.session.out_path}",
             id="settings",
         )
-        yield Static(id="journal")
+        yield Para(id="journal")
         yield IdentifyStages()
         with VerticalScroll(id="result"):
             with Container(id="card-and-figures"):  # side by side on a very wide terminal
                 yield Static(id="card")
                 yield Static(id="figures")
-            yield Static(id="detail")
+            yield Para(id="detail")
         yield Footer()
 
     def on_screen_resume(self) -> None:
         if self.worker is not None and self.worker.is_running:
             return
-        self.query_one("#journal", Static).update(plain(self._journal_text()))
+        self.query_one("#journal", Para).update(self._journal_text())
         if self.result is None:
             self._say_ready()
         self.refresh_bindings()
@@ -223,8 +221,9 @@ class CalibrateScreen(ArmScreen):
         stages.current, stages.finished, stages.best_f_mm = 0, False, None
         stages.iterations = settings.swarm.iterations
         self.result = self.finished = None
-        for part in ("#card", "#figures", "#detail"):
+        for part in ("#card", "#figures"):
             self.query_one(part, Static).update("")
+        self.query_one("#detail", Para).update("")
         self.say("Identifying - x cancels", "running", "")
 
     def action_cancel(self) -> None:
@@ -324,24 +323,25 @@ class CalibrateScreen(ArmScreen):
         stages = self.query_one(IdentifyStages)
         stages.finished, stages.best_f_mm = True, result.after["train"].objective_mm
         total = len(result.screening.kept) + len(result.screening.excluded)
+        width = min(self.size.width, CARD_COLUMNS) - 4
+
+        def whole(text: str) -> list[Content]:  # wrapped here: a figure kept with its unit
+            return [plain(line) for line in wrap(text, width)]
+
         card = [
-            plain(verdict_head(judged)),
+            *whole(verdict_head(judged)),
             *(plain(f"  {'ok' if f.passed else 'FAILED'} {f.text()}") for f in judged.figures),
             plain(""),
             *(plain(line) for line in comparison_table(result)),
             plain(""),
-            plain(result.accuracy.headline()),
-            plain(
-                f"outlier screening: {len(result.screening.excluded)} of {total} poses excluded"
-            ),
+            *whole(result.accuracy.headline()),
+            plain(f"outlier screening: {len(result.screening.excluded)} of {total} poses excluded"),
             *(plain(line) for line in result.screening.notes()[1:]),
             plain(""),
             plain("parameter changes (identified - nominal, ±1 sigma):"),
             *(
                 plain(line)
-                for line in parameter_changes(
-                    result, self.session.profile.nominal, min(self.size.width, CARD_COLUMNS) - 4
-                )
+                for line in parameter_changes(result, self.session.profile.nominal, width)
             ),
         ]
         self.card = card
@@ -349,7 +349,7 @@ class CalibrateScreen(ArmScreen):
         deviations = TipDeviations.of(self.session.profile.nominal, result.parameters, data)
         pictures = [*histogram_lines(deviations), "", *scatter_lines(deviations)]
         self.query_one("#figures", Static).update(plain("\n".join(pictures)))
-        self.query_one("#detail", Static).update(plain("\n".join(detail(result))))
+        self.query_one("#detail", Para).update("\n".join(detail(result)))
         self.say(judged.line(), "done" if judged.passed else "fail", "")
         self.refresh_bindings()
 

@@ -5,16 +5,16 @@ as "bad frame [crc]", a file named ``[/]x.toml`` must show as they are."""
 
 from __future__ import annotations
 
-import textwrap
 from collections.abc import Sequence
 
 from textual.content import Content
+from textual.geometry import Size
 from textual.reactive import reactive
 from textual.widget import Widget
 
 from armcal.base.escaping import terminal_text
 from armcal.tui.faults import counts_text
-from armcal.tui.units import length, plural, um
+from armcal.tui.units import length, plural, um, wrap
 
 N_JOINTS = 6
 NO_STATUS = ("-",) * N_JOINTS
@@ -54,14 +54,19 @@ class KindClass(Widget):
 
 class Banner(KindClass):
     """The step and the next action, always; below it the latest word from the workflow.
-    ``kind`` (``step``, ``paused``, ``done``, ``fail``...) colours it."""
+    ``kind`` (``step``, ``paused``, ``done``, ``fail``...) colours it. Both wrap whole
+    (:func:`armcal.tui.units.wrap`: "(95 % bound)" is never split)."""
 
     action: reactive[str] = reactive("")
     detail: reactive[str] = reactive("")
 
+    def _lines(self) -> tuple[list[str], list[str]]:
+        width = self.size.width or 78
+        return wrap(self.action, width), wrap(self.detail, width) if self.detail else []
+
     def render(self) -> Content:
-        head = plain(self.action, "bold")
-        return head if not self.detail else Content("\n").join([head, plain(self.detail)])
+        head, detail = self._lines()
+        return Content("\n").join([*(plain(line, "bold") for line in head), *map(plain, detail)])
 
     def watch_action(self) -> None:
         self._fit()
@@ -75,10 +80,29 @@ class Banner(KindClass):
     def _fit(self) -> None:
         """As many lines as the wrapped text needs: a relayout only when that changes (the
         texts change several times a second while capturing)."""
-        width = max(self.size.width - 2, 20)  # the padding
-        lines = sum(max(1, -(-len(t) // width)) for t in (self.action, self.detail) if t)
-        if self.styles.height is None or self.styles.height.value != max(lines, 1):
-            self.styles.height = max(lines, 1)
+        lines = sum(map(len, self._lines()))
+        if self.styles.height is None or self.styles.height.value != lines:
+            self.styles.height = lines
+
+
+class Para(PlainText):
+    """Text wrapped whole at its width (:func:`armcal.tui.units.wrap`): a figure never parted
+    from its unit, a bar from its length; plain, never markup."""
+
+    body: reactive[str] = reactive("", layout=True)
+
+    def __init__(self, text: str = "", *, id: str | None = None) -> None:
+        super().__init__(id=id)
+        self.set_reactive(Para.body, text)
+
+    def update(self, text: str) -> None:
+        self.body = text
+
+    def text(self) -> str:
+        return "\n".join(wrap(self.body, self.size.width or 78))
+
+    def get_content_height(self, container: Size, viewport: Size, width: int) -> int:
+        return len(wrap(self.body, width)) if self.body else 0
 
 
 class JointAngles(Widget):
@@ -89,6 +113,8 @@ class JointAngles(Widget):
     angles_deg: reactive[tuple[float, ...] | None] = reactive(None)
     status: reactive[tuple[str, ...]] = reactive(NO_STATUS)
     stale: reactive[bool] = reactive(False)
+    #: Per joint, the arc (deg) swept so far (None: no such column).
+    swept_deg: reactive[tuple[float, ...] | None] = reactive(None)
 
     def render(self) -> Content:
         angles = self.angles_deg or (None,) * N_JOINTS
@@ -97,6 +123,8 @@ class JointAngles(Widget):
             value = "       ---" if angle is None else f"{angle:10.4f}"
             mark = " stale" if self.stale and angle is not None else ""
             row = f"J{j} {value} deg  {status}{mark}"
+            if self.swept_deg is not None:
+                row = f"{row:<30}{self.swept_deg[j - 1]:4.0f} deg swept"
             rows.append(plain(row, "bold $error") if status in FAULTED else plain(row))
         return Content("\n").join(rows)
 
@@ -129,20 +157,22 @@ class SinglePointError(PlainText):
     duplicates: reactive[int] = reactive(0)
     #: Whose parameters the tip is computed with ("nominal", "params.toml").
     basis: reactive[str] = reactive("nominal")
+    #: A tip further than this (mm) from the seat's mean is not in the seat.
+    radius_mm: reactive[float] = reactive(float("inf"))
 
     def text(self) -> str:
         live = "---" if self.live_error_mm is None else length(1000 * self.live_error_mm)
         f = "---" if self.seat_f_mm is None else length(1000 * self.seat_f_mm)
-        return (
-            f"seat {self.seat}: tip {live} off its mean, seat F {f} ({self.basis}); "
-            f"{plural(self.duplicates, 'duplicate')}"
-        )
+        tip = f"seat {self.seat}: tip {live} off its mean"
+        if self.live_error_mm is not None and self.live_error_mm > self.radius_mm:
+            tip = f"tip not in seat {self.seat} ({live} away)"  # never "seat B: 261 mm off"
+        return f"{tip}, seat F {f} ({self.basis}); {plural(self.duplicates, 'duplicate')}"
 
 
 class GuidedForecast(PlainText):
     """A guided capture's forecast (``--target-um``): the predicted worst point and length
-    errors (2 sigma) of the poses so far against the target, and the guide's out-of-reach
-    notice, which stays once said. Hidden (``-off``) without a target."""
+    errors (2 sigma) of the poses so far against the target, why it waits, and the range of
+    poses the target needs (``notice``). Hidden (``-off``) without a target."""
 
     target_um: reactive[float | None] = reactive(None)
     poses: reactive[int] = reactive(0)
@@ -290,8 +320,7 @@ class RecentEvents(PlainText):
         height, width = max(self.size.height, 1), max(self.size.width, 20)
         rows: list[str] = []
         for line in reversed(self.lines):
-            wrapped = textwrap.wrap(line, width, subsequent_indent="  ") or [""]
-            rows[:0] = wrapped
+            rows[:0] = wrap(line, width)
             if len(rows) >= height:
                 break
         return "\n".join(rows[-height:])
