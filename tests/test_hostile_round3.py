@@ -222,8 +222,6 @@ def test_markup_and_control_characters_show_literally_on_the_tui(work, monkeypat
     to the terminal raw."""
     import asyncio
 
-    from textual.widgets import Static
-
     from armcal.commands import tui as tui_command
     from armcal.tui.app import ArmcalApp
 
@@ -237,7 +235,8 @@ def test_markup_and_control_characters_show_literally_on_the_tui(work, monkeypat
             for key, screen in (("l", "live"), ("i", "calibrate"), ("c", "capture")):
                 await pilot.press(key)
                 await pilot.pause()
-                shown[screen] = app.screen.query_one("#settings", Static).render().plain
+                settings = app.screen.query_one("#settings").render().plain
+                shown[screen] = " ".join(settings.split())  # wrapped whole, at spaces
             app.exit()
 
     monkeypatch.setattr(tui_command, "launch", lambda session: asyncio.run(look(session)))

@@ -161,7 +161,7 @@ class CalibrateScreen(ArmScreen):
     def on_screen_resume(self) -> None:
         if self.worker is not None and self.worker.is_running:
             return
-        self.query_one("#journal", Para).update(self._journal_text())
+        self.query_one("#journal", Para).body = self._journal_text()
         if self.result is None:
             self._say_ready()
         self.refresh_bindings()
@@ -223,7 +223,7 @@ class CalibrateScreen(ArmScreen):
         self.result = self.finished = None
         for part in ("#card", "#figures"):
             self.query_one(part, Static).update("")
-        self.query_one("#detail", Para).update("")
+        self.query_one("#detail", Para).body = ""
         self.say("Identifying - x cancels", "running", "")
 
     def action_cancel(self) -> None:
@@ -349,7 +349,7 @@ class CalibrateScreen(ArmScreen):
         deviations = TipDeviations.of(self.session.profile.nominal, result.parameters, data)
         pictures = [*histogram_lines(deviations), "", *scatter_lines(deviations)]
         self.query_one("#figures", Static).update(plain("\n".join(pictures)))
-        self.query_one("#detail", Para).update("\n".join(detail(result)))
+        self.query_one("#detail", Para).body = "\n".join(detail(result))
         self.say(judged.line(), "done" if judged.passed else "fail", "")
         self.refresh_bindings()
 

@@ -455,7 +455,7 @@ class CaptureScreen(ArmScreen):
         resumed = resumed_text(self.session)
         self.say("Starting the capture...", "step", resumed)
         if resumed:  # said where it stays: the settings line
-            self.query_one("#settings", Para).update(f"{self.settings_text()}; {resumed}")
+            self.query_one("#settings", Para).body = f"{self.settings_text()}; {resumed}"
         self.start()
 
     def start(self) -> None:

@@ -178,5 +178,5 @@ class VerifyScreen(ArmScreen):
             self.say(
                 f"VERIFICATION {word} - q quits; i shows the calibration", kind, message.verdict
             )
-            self.query_one("#card", Para).update("\n".join(message.lines))
+            self.query_one("#card", Para).body = "\n".join(message.lines)
         self.refresh_bindings()

@@ -61,8 +61,9 @@ class Banner(KindClass):
     detail: reactive[str] = reactive("")
 
     def _lines(self) -> tuple[list[str], list[str]]:
-        width = self.size.width or 78
-        return wrap(self.action, width), wrap(self.detail, width) if self.detail else []
+        width = self.size.width or 78  # escaped before wrapping, as Para's text
+        action, detail = terminal_text(self.action), terminal_text(self.detail)
+        return wrap(action, width), wrap(detail, width) if detail else []
 
     def render(self) -> Content:
         head, detail = self._lines()
@@ -95,14 +96,15 @@ class Para(PlainText):
         super().__init__(id=id)
         self.set_reactive(Para.body, text)
 
-    def update(self, text: str) -> None:
-        self.body = text
-
     def text(self) -> str:
-        return "\n".join(wrap(self.body, self.size.width or 78))
+        return "\n".join(self._lines(self.size.width or 78))
 
     def get_content_height(self, container: Size, viewport: Size, width: int) -> int:
-        return len(wrap(self.body, width)) if self.body else 0
+        return len(self._lines(width)) if self.body else 0
+
+    def _lines(self, width: int) -> list[str]:
+        # escaped before wrapping: textwrap would turn a name's CR or tab into a space
+        return wrap(terminal_text(self.body), width)
 
 
 class JointAngles(Widget):
