@@ -16,7 +16,7 @@ import contextlib
 import random
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
 import can
@@ -186,6 +186,13 @@ class SimCanEncoders:
     def silence(self, node: int, on: bool = True) -> None:
         """The node stops (or resumes) sending anything: TPDO, heartbeat, SDO answers."""
         self.nodes[node].silent = on
+
+    @contextlib.contextmanager
+    def at_one_sync(self) -> Iterator[None]:
+        """Faults switched on inside take effect at the same SYNC: none is handled meanwhile
+        (switched on one node at a time, a SYNC could come between two of them)."""
+        with self._lock:
+            yield
 
     def drop(self, node: int, count: int = 1) -> None:
         """The node's next ``count`` TPDOs are lost."""

@@ -2,18 +2,22 @@
 
 from __future__ import annotations
 
+import copy
 import errno
 import itertools
 import os
 import signal
 import threading
 import time
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
 import can
 import numpy as np
 import pytest
 from can.interfaces import virtual
+
+if TYPE_CHECKING:
+    from armcal.sim_fixtures.can_encoders import SimCanEncoders
 
 #: Seconds a test waits for something that should happen at once on the virtual bus.
 TIMEOUT_S = 2.0
@@ -100,10 +104,36 @@ class PullableBus(virtual.VirtualBus):
         super().send(msg, timeout)
 
 
+class WiredBus(virtual.VirtualBus):
+    """python-can's virtual bus with simulated nodes on the wire: every frame sent is handed to
+    the nodes of its channel (``NODES``, run by :meth:`SimCanEncoders.start_on`) before ``send``
+    returns, so they answer a SYNC in its window, as encoders in hardware do, however late a
+    loaded host would have run a thread of theirs. Their timers run at each frame sent."""
+
+    #: channel -> the nodes on its wire.
+    NODES: ClassVar[dict[str, SimCanEncoders]] = {}
+
+    def __init__(self, channel: str, **kwargs: object) -> None:
+        super().__init__(channel=channel, preserve_timestamps=True, **kwargs)
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        stamped = copy.copy(msg)
+        stamped.timestamp = time.time()  # the nodes see the frame the receivers see
+        super().send(stamped, timeout)
+        nodes = self.NODES.get(self.channel_id)
+        if nodes is not None:
+            nodes.feed(stamped, time.monotonic())
+
+
+def use_interface(monkeypatch: pytest.MonkeyPatch, name: str, bus: type[can.BusABC]) -> None:
+    """``interface=name`` opens a ``bus``, for this test."""
+    monkeypatch.setitem(can.interfaces.BACKENDS, name, (__name__, bus.__name__))
+    monkeypatch.setattr(can.util, "VALID_INTERFACES", can.util.VALID_INTERFACES | {name})
+
+
 @pytest.fixture
 def pullable_interface(monkeypatch):
     """``interface="pullable"`` opens a :class:`PullableBus`."""
-    monkeypatch.setitem(can.interfaces.BACKENDS, "pullable", (__name__, "PullableBus"))
-    monkeypatch.setattr(can.util, "VALID_INTERFACES", can.util.VALID_INTERFACES | {"pullable"})
+    use_interface(monkeypatch, "pullable", PullableBus)
     yield "pullable"
     PullableBus.PULLED.clear()

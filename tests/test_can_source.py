@@ -12,11 +12,13 @@ from encoder_helpers import (
     SHORT_TIMEOUT_S,
     TIMEOUT_S,
     PullableBus,
+    WiredBus,
     assert_coherent_ramp,
     fresh_channel,
     no_leaks,  # noqa: F401 - autouse fixture
     pullable_interface,  # noqa: F401 - fixture
     ramp_motion,
+    use_interface,
 )
 
 from armcal.drivers import EncoderStatus, open_source
@@ -208,35 +210,53 @@ def test_late_tpdo_is_never_mixed_into_a_pose(rig):
     assert source.samples_lost >= 2  # the window it missed and the one it answered twice
 
 
-def test_every_answer_after_the_next_sync_is_host_timing_not_six_silent_encoders(rig):
-    start_sim, connect = rig
-    sim = start_sim()
-    source = connect(counts_per_rev=CPR)
-    source.read(TIMEOUT_S)
-    for node in sim.nodes:
-        sim.late(node)  # all six answers to one SYNC go out after the next: a late host
+@pytest.fixture
+def wired(channel, monkeypatch):
+    """``(sim, source)``: the driver and six nodes on the wire (:class:`WiredBus`), which answer
+    each SYNC in its window however loaded the host: the only late host is the one a test
+    makes."""
+    use_interface(monkeypatch, "wired", WiredBus)
+    sim = SimCanEncoders(ramp_motion, channel=channel)
+    WiredBus.NODES[channel] = sim.start_on(can.Bus(interface="virtual", channel=channel))
+    try:
+        kwargs = {"counts_per_rev": CPR, "sdo_timeout_s": SHORT_TIMEOUT_S}
+        with CanEncoderSource(interface="wired", channel=channel, **kwargs) as source:
+            yield sim, source
+    finally:
+        sim.stop()
+        del WiredBus.NODES[channel]
+
+
+def all_six(sim, fault):
+    """``fault(node)`` for the six nodes, at one SYNC."""
+    with sim.at_one_sync():
+        for node in sim.nodes:
+            fault(node)
+
+
+def test_every_answer_after_the_next_sync_is_host_timing_not_six_silent_encoders(wired):
+    sim, source = wired
+    check(source.read(TIMEOUT_S), sim)
+    all_six(sim, sim.late)  # all six answers to one SYNC go out after the next: a late host
     seen = read_until(source, lambda s: any(e.kind == "host-timing" for e in s.events))
     for sample in seen:
         check(sample, sim)
     events = [e for s in seen for e in s.events]
     (timing,) = {e.incident: e for e in events if e.kind == "host-timing"}.values()
     assert timing.joint is None and "host was late" in timing.message
+    assert timing.message.endswith("2 poses dropped")
     assert not [e for e in events if e.kind in ("silent", "late")]
 
 
-def test_no_answer_for_a_few_syncs_from_every_encoder_is_host_timing_not_silence(rig):
-    start_sim, connect = rig
-    sim = start_sim()
-    source = connect(counts_per_rev=CPR)
-    source.read(TIMEOUT_S)
-    for node in sim.nodes:
-        sim.drop(node, 3)  # three SYNCs unanswered by all six, as a starved host shows it
+def test_no_answer_for_a_few_syncs_from_every_encoder_is_host_timing_not_silence(wired):
+    sim, source = wired
+    check(source.read(TIMEOUT_S), sim)
+    all_six(sim, lambda node: sim.drop(node, 3))  # three SYNCs unanswered, as a starved host
     seen = read_until(source, lambda s: any(e.kind == "host-timing" for e in s.events))
     events = [e for s in seen for e in s.events]
     (timing,) = {e.incident: e for e in events if e.kind == "host-timing"}.values()
-    pattern = r"no encoder answered SYNCs \d+ to \d+, .*; (\d+) poses dropped"
-    dropped = re.fullmatch(pattern, timing.message)
-    assert dropped and int(dropped[1]) >= 3  # a loaded host may skip more
+    pattern = r"no encoder answered SYNCs \d+ to \d+, .*; 3 poses dropped"
+    assert re.fullmatch(pattern, timing.message), timing.message
     assert not [e for e in events if e.kind in ("silent", "late")]
 
 
@@ -513,3 +533,29 @@ def test_a_window_after_one_a_node_missed_is_not_delivered():
     frames += [("sync", 6), *_answers(6), ("sync", 7), *_answers(7), ("sync", 8)]
     samples = _feed(source, frames)
     assert [s.counts for s in samples] == [(2,) * 6, (6,) * 6, (7,) * 6]
+
+
+@pytest.mark.parametrize(
+    ("unanswered", "message"),
+    [
+        (
+            1,
+            "no encoder answered SYNC 3, then they answered again: that SYNC was lost or the host "
+            "was late, not the encoders; pose dropped",
+        ),
+        (
+            3,
+            "no encoder answered SYNCs 3 to 5, then they answered again: those SYNCs were lost "
+            "or the host was late, not the encoders; 3 poses dropped",
+        ),
+    ],
+)
+def test_syncs_no_encoder_answered_are_one_host_timing_incident(unanswered, message):
+    source = CanEncoderSource(interface="virtual", channel=fresh_channel(), counts_per_rev=CPR)
+    frames = [("sync", 1), *_answers(1), ("sync", 2), *_answers(2)]
+    frames += [("sync", 3 + i) for i in range(unanswered)]
+    frames += [("sync", 3 + unanswered), *_answers(9), ("sync", 4 + unanswered)]
+    samples = _feed(source, frames)
+    assert [(e.kind, e.joint, e.message) for e in source.events] == [("host-timing", None, message)]
+    assert [s.counts for s in samples] == [(2,) * 6, (9,) * 6]
+    assert source.samples_lost == 1 + unanswered  # the first window, untrusted, and the gap
