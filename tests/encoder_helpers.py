@@ -66,8 +66,29 @@ def no_leaks():
         assert not virtual.channels, f"virtual channels left open: {list(virtual.channels)}"
 
 
-class PullableBus(virtual.VirtualBus):
-    """python-can's virtual bus with an adapter that can be pulled, as SocketCAN behaves when
+class WiredBus(virtual.VirtualBus):
+    """python-can's virtual bus with simulated nodes on the wire: every frame sent is handed to
+    the nodes of its channel (``NODES``, run by :meth:`SimCanEncoders.start_on`) before ``send``
+    returns, so they answer a SYNC in its window, as encoders in hardware do, however late a
+    loaded host would have run a thread of theirs. Their timers run at each frame sent."""
+
+    #: channel -> the nodes on its wire.
+    NODES: ClassVar[dict[str, SimCanEncoders]] = {}
+
+    def __init__(self, channel: str, **kwargs: object) -> None:
+        super().__init__(channel=channel, preserve_timestamps=True, **kwargs)
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        stamped = copy.copy(msg)
+        stamped.timestamp = time.time()  # the nodes see the frame the receivers see
+        super().send(stamped, timeout)
+        nodes = self.NODES.get(self.channel_id)
+        if nodes is not None:
+            nodes.feed(stamped, time.monotonic())
+
+
+class PullableBus(WiredBus):
+    """A :class:`WiredBus` with an adapter that can be pulled, as SocketCAN behaves when
     the interface is deleted (``errno.ENODEV``) or taken down (``errno.ENETDOWN``): while
     ``PULLED[channel]`` holds an errno, opening fails with it, a receive fails with it once and
     then hears nothing, and a send fails (ENXIO for a deleted interface)."""
@@ -102,27 +123,6 @@ class PullableBus(virtual.VirtualBus):
             code = errno.ENXIO if code == errno.ENODEV else code
             raise can.CanOperationError(f"Failed to transmit: {os.strerror(code)}", code)
         super().send(msg, timeout)
-
-
-class WiredBus(virtual.VirtualBus):
-    """python-can's virtual bus with simulated nodes on the wire: every frame sent is handed to
-    the nodes of its channel (``NODES``, run by :meth:`SimCanEncoders.start_on`) before ``send``
-    returns, so they answer a SYNC in its window, as encoders in hardware do, however late a
-    loaded host would have run a thread of theirs. Their timers run at each frame sent."""
-
-    #: channel -> the nodes on its wire.
-    NODES: ClassVar[dict[str, SimCanEncoders]] = {}
-
-    def __init__(self, channel: str, **kwargs: object) -> None:
-        super().__init__(channel=channel, preserve_timestamps=True, **kwargs)
-
-    def send(self, msg: can.Message, timeout: float | None = None) -> None:
-        stamped = copy.copy(msg)
-        stamped.timestamp = time.time()  # the nodes see the frame the receivers see
-        super().send(stamped, timeout)
-        nodes = self.NODES.get(self.channel_id)
-        if nodes is not None:
-            nodes.feed(stamped, time.monotonic())
 
 
 def use_interface(monkeypatch: pytest.MonkeyPatch, name: str, bus: type[can.BusABC]) -> None:

@@ -43,17 +43,23 @@ def channel():
 
 
 @pytest.fixture
-def rig(channel):
-    """``start_sim(**kwargs)`` and ``connect(**kwargs)``: simulator and driver on ``channel``."""
+def rig(channel, monkeypatch):
+    """``start_sim(**kwargs)`` and ``connect(**kwargs)``: simulated nodes on the wire of
+    ``channel`` (:class:`WiredBus`: they answer each SYNC in its window, however loaded the
+    host, so the only faults are those a test makes) and the driver."""
+    use_interface(monkeypatch, "wired", WiredBus)
     sims, sources = [], []
 
     def start_sim(**kwargs):
-        sims.append(SimCanEncoders(ramp_motion, channel=channel, **kwargs).start())
-        return sims[-1]
+        sim = SimCanEncoders(ramp_motion, channel=channel, **kwargs)
+        WiredBus.NODES[channel] = sim.start_on(can.Bus(interface="virtual", channel=channel))
+        sims.append(sim)
+        return sim
 
     def connect(**kwargs):
         kwargs.setdefault("sdo_timeout_s", SHORT_TIMEOUT_S)
-        sources.append(CanEncoderSource(interface="virtual", channel=channel, **kwargs).open())
+        kwargs.setdefault("interface", "wired")
+        sources.append(CanEncoderSource(channel=channel, **kwargs).open())
         return sources[-1]
 
     yield start_sim, connect
@@ -61,6 +67,7 @@ def rig(channel):
         source.close()
     for sim in sims:
         sim.stop()
+    WiredBus.NODES.pop(channel, None)
 
 
 def check(sample, sim):
@@ -210,23 +217,6 @@ def test_late_tpdo_is_never_mixed_into_a_pose(rig):
     assert source.samples_lost >= 2  # the window it missed and the one it answered twice
 
 
-@pytest.fixture
-def wired(channel, monkeypatch):
-    """``(sim, source)``: the driver and six nodes on the wire (:class:`WiredBus`), which answer
-    each SYNC in its window however loaded the host: the only late host is the one a test
-    makes."""
-    use_interface(monkeypatch, "wired", WiredBus)
-    sim = SimCanEncoders(ramp_motion, channel=channel)
-    WiredBus.NODES[channel] = sim.start_on(can.Bus(interface="virtual", channel=channel))
-    try:
-        kwargs = {"counts_per_rev": CPR, "sdo_timeout_s": SHORT_TIMEOUT_S}
-        with CanEncoderSource(interface="wired", channel=channel, **kwargs) as source:
-            yield sim, source
-    finally:
-        sim.stop()
-        del WiredBus.NODES[channel]
-
-
 def all_six(sim, fault):
     """``fault(node)`` for the six nodes, at one SYNC."""
     with sim.at_one_sync():
@@ -234,8 +224,10 @@ def all_six(sim, fault):
             fault(node)
 
 
-def test_every_answer_after_the_next_sync_is_host_timing_not_six_silent_encoders(wired):
-    sim, source = wired
+def test_every_answer_after_the_next_sync_is_host_timing_not_six_silent_encoders(rig):
+    start_sim, connect = rig
+    sim = start_sim()
+    source = connect(counts_per_rev=CPR)
     check(source.read(TIMEOUT_S), sim)
     all_six(sim, sim.late)  # all six answers to one SYNC go out after the next: a late host
     seen = read_until(source, lambda s: any(e.kind == "host-timing" for e in s.events))
@@ -248,8 +240,10 @@ def test_every_answer_after_the_next_sync_is_host_timing_not_six_silent_encoders
     assert not [e for e in events if e.kind in ("silent", "late")]
 
 
-def test_no_answer_for_a_few_syncs_from_every_encoder_is_host_timing_not_silence(wired):
-    sim, source = wired
+def test_no_answer_for_a_few_syncs_from_every_encoder_is_host_timing_not_silence(rig):
+    start_sim, connect = rig
+    sim = start_sim()
+    source = connect(counts_per_rev=CPR)
     check(source.read(TIMEOUT_S), sim)
     all_six(sim, lambda node: sim.drop(node, 3))  # three SYNCs unanswered, as a starved host
     seen = read_until(source, lambda s: any(e.kind == "host-timing" for e in s.events))
@@ -406,41 +400,37 @@ def test_unavailable_interface_is_an_init_error():
 
 @pytest.mark.parametrize("code", [errno.ENODEV, errno.ENETDOWN], ids=["deleted", "down"])
 @pytest.mark.usefixtures("pullable_interface")
-def test_a_pulled_adapter_is_one_incident_and_the_bus_comes_back(channel, code):
-    # The nodes sit on their own connection and keep running, as encoders on a wire do.
-    with SimCanEncoders(ramp_motion, channel=channel) as sim:
-        source = CanEncoderSource(
-            interface="pullable", channel=channel, sync_rate_hz=100, counts_per_rev=CPR
-        ).open()
+def test_a_pulled_adapter_is_one_incident_and_the_bus_comes_back(rig, channel, code):
+    # The nodes are on the wire, beyond the adapter: they hear nothing while it is pulled.
+    start_sim, connect = rig
+    sim = start_sim()
+    source = connect(interface="pullable", sync_rate_hz=100, counts_per_rev=CPR)
+    check(source.read(TIMEOUT_S), sim)
+    pulled_wall_s = time.time()
+    PullableBus.PULLED[channel] = code
+    pulled_s = time.monotonic()
+    raised: list[LinkLostError] = []
+    while time.monotonic() - pulled_s < 1.5:  # reads fail, each the same incident
         try:
-            check(source.read(TIMEOUT_S), sim)
-            pulled_wall_s = time.time()
-            PullableBus.PULLED[channel] = code
-            pulled_s = time.monotonic()
-            raised: list[LinkLostError] = []
-            while time.monotonic() - pulled_s < 1.5:  # reads fail, each the same incident
-                try:
-                    sample = source.read(SHORT_TIMEOUT_S)
-                except LinkLostError as err:
-                    raised.append(err)
-                    continue
-                # Only a pose latched before the pull, read late (a loaded host), comes now.
-                assert not raised and sample.timestamp_s <= pulled_wall_s, sample
-            word = "gone" if code == errno.ENODEV else "down or gone"
-            assert str(raised[0]).startswith(f"bus lost: {channel} {word}")
-            del PullableBus.PULLED[channel]
-            seen = read_until(source, lambda s: any(e.end_s for e in s.events), 3 * TIMEOUT_S)
-            back = [e for e in seen[-1].events if e.kind == "lost"]
-            assert len(back) == 1 and back[0].message.startswith("bus back after")
-            assert back[0].end_s - back[0].start_s >= 1.5
-            check(seen[-1], sim)  # exact angles again, from one SYNC
-            assert all(not s.events for s in seen[:-1])
-            assert source.fault_counts["lost"] == 1  # one incident, however many reads failed
-            assert not {"bus", "open", "silent", "late"} & set(source.fault_counts)
-            for _ in range(20):
-                check(source.read(TIMEOUT_S), sim)
-        finally:
-            source.close()
+            sample = source.read(SHORT_TIMEOUT_S)
+        except LinkLostError as err:
+            raised.append(err)
+            continue
+        # Only a pose latched before the pull, read late (a loaded host), comes now.
+        assert not raised and sample.timestamp_s <= pulled_wall_s, sample
+    word = "gone" if code == errno.ENODEV else "down or gone"
+    assert str(raised[0]).startswith(f"bus lost: {channel} {word}")
+    del PullableBus.PULLED[channel]
+    seen = read_until(source, lambda s: any(e.end_s for e in s.events), 3 * TIMEOUT_S)
+    back = [e for e in seen[-1].events if e.kind == "lost"]
+    assert len(back) == 1 and back[0].message.startswith("bus back after")
+    assert back[0].end_s - back[0].start_s >= 1.5
+    check(seen[-1], sim)  # exact angles again, from one SYNC
+    assert all(not s.events for s in seen[:-1])
+    assert source.fault_counts["lost"] == 1  # one incident, however many reads failed
+    assert not {"bus", "open", "silent", "late"} & set(source.fault_counts)
+    for _ in range(20):
+        check(source.read(TIMEOUT_S), sim)
 
 
 def test_bus_off_is_a_lost_bus_that_comes_back(rig):
