@@ -549,3 +549,12 @@ def test_syncs_no_encoder_answered_are_one_host_timing_incident(unanswered, mess
     assert [(e.kind, e.joint, e.message) for e in source.events] == [("host-timing", None, message)]
     assert [s.counts for s in samples] == [(2,) * 6, (9,) * 6]
     assert source.samples_lost == 1 + unanswered  # the first window, untrusted, and the gap
+
+
+def test_a_pose_is_timed_when_its_sync_was_received_not_when_it_was_read():
+    """A loaded host reads frames late; the pose keeps the SYNC's receive time (the kernel's on
+    SocketCAN), so a pose read after a pull is not taken for one from the outage."""
+    source = CanEncoderSource(interface="virtual", channel=fresh_channel(), counts_per_rev=CPR)
+    frames = [("sync", 1), *_answers(1), ("sync", 2), *_answers(2), ("sync", 3)]
+    (sample,) = _feed(source, frames)  # received at 1 ms a frame, in 1970: read long after
+    assert (sample.counts, sample.timestamp_s, sample.sync_counter) == ((2,) * 6, 7e-3, 2)

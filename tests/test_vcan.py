@@ -126,19 +126,25 @@ def _ip(*args: str) -> None:
 @pytest.fixture
 def pull_vcan():
     """``pull(how)``: delete vcan0 for 3 s and create it again (a USB adapter pulled and put
-    back), or take it down for 3 s; vcan0 is up again whatever the test does."""
+    back), or take it down for 3 s; vcan0 is up again whatever the test does. Returns when
+    vcan0 was surely gone and when it was yet to come up (host clock, as the kernel's receive
+    times): between them no frame was received; around them ``ip`` was starting or ending."""
     if CHANNEL != "vcan0":
         pytest.skip("pulls only the virtual vcan0")
 
-    def pull(how: str) -> None:
+    def pull(how: str) -> tuple[float, float]:
         if how == "deleted":
             _ip("del", CHANNEL)
+            gone_s = time.time()
             time.sleep(3)
             _ip("add", "dev", CHANNEL, "type", "vcan")
         else:
             _ip("set", CHANNEL, "down")
+            gone_s = time.time()
             time.sleep(3)
+        up_s = time.time()
         _ip("set", CHANNEL, "up")
+        return gone_s, up_s
 
     yield pull
     if subprocess.run(["ip", "link", "show", CHANNEL], capture_output=True).returncode:
@@ -210,9 +216,7 @@ def test_acquire_pauses_while_the_adapter_is_pulled_and_loses_no_pose(pull_vcan,
             line = lines.get(timeout=max(deadline_s - time.monotonic(), 0.01))
             assert line is not None, (tmp_path / "stderr.txt").read_text()
             events.append(json.loads(line))
-        pulled_s = time.time()
-        pull_vcan("deleted")
-        back_s = time.time()
+        gone_s, up_s = pull_vcan("deleted")
         while (line := lines.get(timeout=max(deadline_s - time.monotonic(), 0.01))) is not None:
             events.append(json.loads(line))
         status, err = proc.wait(timeout=30), (tmp_path / "stderr.txt").read_text()
@@ -223,11 +227,13 @@ def test_acquire_pauses_while_the_adapter_is_pulled_and_loses_no_pose(pull_vcan,
     assert any(m.startswith("bus back after") for m in messages), told
     journal = read_journal(journal_path)
     lost = [(f.incident, f.message, f.start_s, f.end_s) for f in journal.faults if f.kind == "lost"]
-    assert len(journal.poses) == 3 and journal.fault_counts["lost"] == 1, (lost, pulled_s, back_s)
-    # No pose from samples on both sides of the loss, nor from its time.
+    assert len(journal.poses) == 3 and journal.fault_counts["lost"] == 1, (lost, gone_s, up_s)
+    # No pose from samples on both sides of the loss, nor from its time: a pose's time is when
+    # the kernel received its frames, so one taken while `ip` was starting (a loaded host) is
+    # before the loss, and none can hold a sample from while vcan0 was gone.
     for pose in journal.poses:
         window_start_s = pose.timestamp_s - pose.stillness.window_s
-        assert pose.timestamp_s <= pulled_s or window_start_s >= back_s, (pose, pulled_s)
+        assert pose.timestamp_s <= gone_s or window_start_s >= up_s, (pose, gone_s, up_s)
 
 
 def _slow_sync(config) -> None:
