@@ -108,14 +108,10 @@ def test_samples_hold_the_positions_latched_at_one_sync(rig):
     samples = [source.read(TIMEOUT_S) for _ in range(20)]
     for sample in samples:
         check(sample, sim)
-        assert set(sample.status) <= {EncoderStatus.OK, EncoderStatus.RECOVERED}
-    # A loaded host may delay this test's in-process simulated nodes past the next SYNC: then a
-    # node recovers after a timing fault, never after any other kind.
-    if any(EncoderStatus.RECOVERED in s.status for s in samples):
-        assert {e.kind for e in source.events} <= {"late", "silent", "host-timing"}
-    counters = [s.sync_counter for s in samples]
-    # Consecutive unless a simulated node answered late (a loaded machine): then counted.
-    assert sum((b - a - 1) % 240 for a, b in itertools.pairwise(counters)) <= source.samples_lost
+        assert sample.status == (EncoderStatus.OK,) * 6 and not sample.events
+    # Every SYNC after the first (never trusted: an answer in it may be to one from before).
+    assert [s.sync_counter for s in samples] == list(range(2, 22))
+    assert source.samples_lost == 1 and not source.events
 
 
 def test_frames_the_driver_puts_on_the_bus(rig, channel):
@@ -272,7 +268,7 @@ def test_a_reopened_source_continues_the_silence_of_the_one_it_replaces(rig):
     seen = read_until(second, lambda s: bool(s.events))
     (began,) = [e for e in first.events if e.kind == "silent"]
     ended = [(e.incident, e.end_s is not None) for e in seen[-1].events if e.kind == "silent"]
-    assert ended == [(began.incident, True)]  # (a loaded host may add host-timing incidents)
+    assert ended == [(began.incident, True)]
     assert first.fault_counts["silent"] == 1 and second.fault_counts["silent"] == 0
 
 
