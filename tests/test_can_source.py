@@ -189,14 +189,19 @@ def test_dropped_tpdo_loses_that_pose_and_reports_it(rig):
     source = connect(counts_per_rev=CPR)
     source.read(TIMEOUT_S)
     sim.drop(3)
-    seen = read_until(source, lambda s: "EncoderTimeoutError" in kinds(s))
+    # The event rides on the next sample read, which may be one queued before the drop (a
+    # reader late on a loaded host); the first pose after it says joint 3 is back.
+    seen = read_until(source, lambda s: s.status[2] & EncoderStatus.RECOVERED)
     for sample in seen:
         check(sample, sim)
-    # a loaded host may add a host-timing incident (a SYNC the simulator was too late for)
-    (event,) = [e for e in seen[-1].events if e.kind == "silent"]
+    events = [e for s in seen for e in s.events]
+    (event,) = {e.incident: e for e in events}.values()  # one incident (maybe ended too)
     assert (event.error, event.joint, event.node) == ("EncoderTimeoutError", 3, 3)
-    assert seen[-1].status[2] & EncoderStatus.RECOVERED
-    assert source.samples_lost >= 1
+    assert (
+        seen[-1].status
+        == (EncoderStatus.OK,) * 2 + (EncoderStatus.RECOVERED,) + (EncoderStatus.OK,) * 3
+    )
+    assert source.samples_lost == 3  # the first window, the one it missed, the one after
 
 
 def test_late_tpdo_is_never_mixed_into_a_pose(rig):
@@ -356,8 +361,7 @@ def test_no_sync_echo_is_explained(rig):
     start_sim, connect = rig
     start_sim()
     source = connect(counts_per_rev=CPR, sync_rate_hz=1.0)
-    # On a loaded host this test's in-process nodes may answer one slow SYNC late: a timeout
-    # naming them comes first then, and the missing SYNC must still be explained after it.
+    # A read ending soon after a SYNC (one a second) has no sample yet: read past those.
     with pytest.raises(BusError, match="SYNC is not coming back"):
         drain_until_raises(source, BusError, passing=(EncoderTimeoutError,))
 
