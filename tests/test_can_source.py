@@ -12,11 +12,13 @@ from encoder_helpers import (
     SHORT_TIMEOUT_S,
     TIMEOUT_S,
     PullableBus,
+    WiredBus,
     assert_coherent_ramp,
     fresh_channel,
     no_leaks,  # noqa: F401 - autouse fixture
     pullable_interface,  # noqa: F401 - fixture
     ramp_motion,
+    use_interface,
 )
 
 from armcal.drivers import EncoderStatus, open_source
@@ -41,17 +43,23 @@ def channel():
 
 
 @pytest.fixture
-def rig(channel):
-    """``start_sim(**kwargs)`` and ``connect(**kwargs)``: simulator and driver on ``channel``."""
+def rig(channel, monkeypatch):
+    """``start_sim(**kwargs)`` and ``connect(**kwargs)``: simulated nodes on the wire of
+    ``channel`` (:class:`WiredBus`: they answer each SYNC in its window, however loaded the
+    host, so the only faults are those a test makes) and the driver."""
+    use_interface(monkeypatch, "wired", WiredBus)
     sims, sources = [], []
 
     def start_sim(**kwargs):
-        sims.append(SimCanEncoders(ramp_motion, channel=channel, **kwargs).start())
-        return sims[-1]
+        sim = SimCanEncoders(ramp_motion, channel=channel, **kwargs)
+        WiredBus.NODES[channel] = sim.start_on(can.Bus(interface="virtual", channel=channel))
+        sims.append(sim)
+        return sim
 
     def connect(**kwargs):
         kwargs.setdefault("sdo_timeout_s", SHORT_TIMEOUT_S)
-        sources.append(CanEncoderSource(interface="virtual", channel=channel, **kwargs).open())
+        kwargs.setdefault("interface", "wired")
+        sources.append(CanEncoderSource(channel=channel, **kwargs).open())
         return sources[-1]
 
     yield start_sim, connect
@@ -59,6 +67,7 @@ def rig(channel):
         source.close()
     for sim in sims:
         sim.stop()
+    WiredBus.NODES.pop(channel, None)
 
 
 def check(sample, sim):
@@ -99,14 +108,10 @@ def test_samples_hold_the_positions_latched_at_one_sync(rig):
     samples = [source.read(TIMEOUT_S) for _ in range(20)]
     for sample in samples:
         check(sample, sim)
-        assert set(sample.status) <= {EncoderStatus.OK, EncoderStatus.RECOVERED}
-    # A loaded host may delay this test's in-process simulated nodes past the next SYNC: then a
-    # node recovers after a timing fault, never after any other kind.
-    if any(EncoderStatus.RECOVERED in s.status for s in samples):
-        assert {e.kind for e in source.events} <= {"late", "silent", "host-timing"}
-    counters = [s.sync_counter for s in samples]
-    # Consecutive unless a simulated node answered late (a loaded machine): then counted.
-    assert sum((b - a - 1) % 240 for a, b in itertools.pairwise(counters)) <= source.samples_lost
+        assert sample.status == (EncoderStatus.OK,) * 6 and not sample.events
+    # Every SYNC after the first (never trusted: an answer in it may be to one from before).
+    assert [s.sync_counter for s in samples] == list(range(2, 22))
+    assert source.samples_lost == 1 and not source.events
 
 
 def test_frames_the_driver_puts_on_the_bus(rig, channel):
@@ -184,14 +189,19 @@ def test_dropped_tpdo_loses_that_pose_and_reports_it(rig):
     source = connect(counts_per_rev=CPR)
     source.read(TIMEOUT_S)
     sim.drop(3)
-    seen = read_until(source, lambda s: "EncoderTimeoutError" in kinds(s))
+    # The event rides on the next sample read, which may be one queued before the drop (a
+    # reader late on a loaded host); the first pose after it says joint 3 is back.
+    seen = read_until(source, lambda s: s.status[2] & EncoderStatus.RECOVERED)
     for sample in seen:
         check(sample, sim)
-    # a loaded host may add a host-timing incident (a SYNC the simulator was too late for)
-    (event,) = [e for e in seen[-1].events if e.kind == "silent"]
+    events = [e for s in seen for e in s.events]
+    (event,) = {e.incident: e for e in events}.values()  # one incident (maybe ended too)
     assert (event.error, event.joint, event.node) == ("EncoderTimeoutError", 3, 3)
-    assert seen[-1].status[2] & EncoderStatus.RECOVERED
-    assert source.samples_lost >= 1
+    assert (
+        seen[-1].status
+        == (EncoderStatus.OK,) * 2 + (EncoderStatus.RECOVERED,) + (EncoderStatus.OK,) * 3
+    )
+    assert source.samples_lost == 3  # the first window, the one it missed, the one after
 
 
 def test_late_tpdo_is_never_mixed_into_a_pose(rig):
@@ -208,19 +218,26 @@ def test_late_tpdo_is_never_mixed_into_a_pose(rig):
     assert source.samples_lost >= 2  # the window it missed and the one it answered twice
 
 
+def all_six(sim, fault):
+    """``fault(node)`` for the six nodes, at one SYNC."""
+    with sim.at_one_sync():
+        for node in sim.nodes:
+            fault(node)
+
+
 def test_every_answer_after_the_next_sync_is_host_timing_not_six_silent_encoders(rig):
     start_sim, connect = rig
     sim = start_sim()
     source = connect(counts_per_rev=CPR)
-    source.read(TIMEOUT_S)
-    for node in sim.nodes:
-        sim.late(node)  # all six answers to one SYNC go out after the next: a late host
+    check(source.read(TIMEOUT_S), sim)
+    all_six(sim, sim.late)  # all six answers to one SYNC go out after the next: a late host
     seen = read_until(source, lambda s: any(e.kind == "host-timing" for e in s.events))
     for sample in seen:
         check(sample, sim)
     events = [e for s in seen for e in s.events]
     (timing,) = {e.incident: e for e in events if e.kind == "host-timing"}.values()
     assert timing.joint is None and "host was late" in timing.message
+    assert timing.message.endswith("2 poses dropped")
     assert not [e for e in events if e.kind in ("silent", "late")]
 
 
@@ -228,15 +245,13 @@ def test_no_answer_for_a_few_syncs_from_every_encoder_is_host_timing_not_silence
     start_sim, connect = rig
     sim = start_sim()
     source = connect(counts_per_rev=CPR)
-    source.read(TIMEOUT_S)
-    for node in sim.nodes:
-        sim.drop(node, 3)  # three SYNCs unanswered by all six, as a starved host shows it
+    check(source.read(TIMEOUT_S), sim)
+    all_six(sim, lambda node: sim.drop(node, 3))  # three SYNCs unanswered, as a starved host
     seen = read_until(source, lambda s: any(e.kind == "host-timing" for e in s.events))
     events = [e for s in seen for e in s.events]
     (timing,) = {e.incident: e for e in events if e.kind == "host-timing"}.values()
-    pattern = r"no encoder answered SYNCs \d+ to \d+, .*; (\d+) poses dropped"
-    dropped = re.fullmatch(pattern, timing.message)
-    assert dropped and int(dropped[1]) >= 3  # a loaded host may skip more
+    pattern = r"no encoder answered SYNCs \d+ to \d+, .*; 3 poses dropped"
+    assert re.fullmatch(pattern, timing.message), timing.message
     assert not [e for e in events if e.kind in ("silent", "late")]
 
 
@@ -258,7 +273,7 @@ def test_a_reopened_source_continues_the_silence_of_the_one_it_replaces(rig):
     seen = read_until(second, lambda s: bool(s.events))
     (began,) = [e for e in first.events if e.kind == "silent"]
     ended = [(e.incident, e.end_s is not None) for e in seen[-1].events if e.kind == "silent"]
-    assert ended == [(began.incident, True)]  # (a loaded host may add host-timing incidents)
+    assert ended == [(began.incident, True)]
     assert first.fault_counts["silent"] == 1 and second.fault_counts["silent"] == 0
 
 
@@ -346,8 +361,7 @@ def test_no_sync_echo_is_explained(rig):
     start_sim, connect = rig
     start_sim()
     source = connect(counts_per_rev=CPR, sync_rate_hz=1.0)
-    # On a loaded host this test's in-process nodes may answer one slow SYNC late: a timeout
-    # naming them comes first then, and the missing SYNC must still be explained after it.
+    # A read ending soon after a SYNC (one a second) has no sample yet: read past those.
     with pytest.raises(BusError, match="SYNC is not coming back"):
         drain_until_raises(source, BusError, passing=(EncoderTimeoutError,))
 
@@ -386,41 +400,37 @@ def test_unavailable_interface_is_an_init_error():
 
 @pytest.mark.parametrize("code", [errno.ENODEV, errno.ENETDOWN], ids=["deleted", "down"])
 @pytest.mark.usefixtures("pullable_interface")
-def test_a_pulled_adapter_is_one_incident_and_the_bus_comes_back(channel, code):
-    # The nodes sit on their own connection and keep running, as encoders on a wire do.
-    with SimCanEncoders(ramp_motion, channel=channel) as sim:
-        source = CanEncoderSource(
-            interface="pullable", channel=channel, sync_rate_hz=100, counts_per_rev=CPR
-        ).open()
+def test_a_pulled_adapter_is_one_incident_and_the_bus_comes_back(rig, channel, code):
+    # The nodes are on the wire, beyond the adapter: they hear nothing while it is pulled.
+    start_sim, connect = rig
+    sim = start_sim()
+    source = connect(interface="pullable", sync_rate_hz=100, counts_per_rev=CPR)
+    check(source.read(TIMEOUT_S), sim)
+    pulled_wall_s = time.time()
+    PullableBus.PULLED[channel] = code
+    pulled_s = time.monotonic()
+    raised: list[LinkLostError] = []
+    while time.monotonic() - pulled_s < 1.5:  # reads fail, each the same incident
         try:
-            check(source.read(TIMEOUT_S), sim)
-            pulled_wall_s = time.time()
-            PullableBus.PULLED[channel] = code
-            pulled_s = time.monotonic()
-            raised: list[LinkLostError] = []
-            while time.monotonic() - pulled_s < 1.5:  # reads fail, each the same incident
-                try:
-                    sample = source.read(SHORT_TIMEOUT_S)
-                except LinkLostError as err:
-                    raised.append(err)
-                    continue
-                # Only a pose latched before the pull, read late (a loaded host), comes now.
-                assert not raised and sample.timestamp_s <= pulled_wall_s, sample
-            word = "gone" if code == errno.ENODEV else "down or gone"
-            assert str(raised[0]).startswith(f"bus lost: {channel} {word}")
-            del PullableBus.PULLED[channel]
-            seen = read_until(source, lambda s: any(e.end_s for e in s.events), 3 * TIMEOUT_S)
-            back = [e for e in seen[-1].events if e.kind == "lost"]
-            assert len(back) == 1 and back[0].message.startswith("bus back after")
-            assert back[0].end_s - back[0].start_s >= 1.5
-            check(seen[-1], sim)  # exact angles again, from one SYNC
-            assert all(not s.events for s in seen[:-1])
-            assert source.fault_counts["lost"] == 1  # one incident, however many reads failed
-            assert not {"bus", "open", "silent", "late"} & set(source.fault_counts)
-            for _ in range(20):
-                check(source.read(TIMEOUT_S), sim)
-        finally:
-            source.close()
+            sample = source.read(SHORT_TIMEOUT_S)
+        except LinkLostError as err:
+            raised.append(err)
+            continue
+        # Only a pose latched before the pull, read late (a loaded host), comes now.
+        assert not raised and sample.timestamp_s <= pulled_wall_s, sample
+    word = "gone" if code == errno.ENODEV else "down or gone"
+    assert str(raised[0]).startswith(f"bus lost: {channel} {word}")
+    del PullableBus.PULLED[channel]
+    seen = read_until(source, lambda s: any(e.end_s for e in s.events), 3 * TIMEOUT_S)
+    back = [e for e in seen[-1].events if e.kind == "lost"]
+    assert len(back) == 1 and back[0].message.startswith("bus back after")
+    assert back[0].end_s - back[0].start_s >= 1.5
+    check(seen[-1], sim)  # exact angles again, from one SYNC
+    assert all(not s.events for s in seen[:-1])
+    assert source.fault_counts["lost"] == 1  # one incident, however many reads failed
+    assert not {"bus", "open", "silent", "late"} & set(source.fault_counts)
+    for _ in range(20):
+        check(source.read(TIMEOUT_S), sim)
 
 
 def test_bus_off_is_a_lost_bus_that_comes_back(rig):
@@ -513,3 +523,38 @@ def test_a_window_after_one_a_node_missed_is_not_delivered():
     frames += [("sync", 6), *_answers(6), ("sync", 7), *_answers(7), ("sync", 8)]
     samples = _feed(source, frames)
     assert [s.counts for s in samples] == [(2,) * 6, (6,) * 6, (7,) * 6]
+
+
+@pytest.mark.parametrize(
+    ("unanswered", "message"),
+    [
+        (
+            1,
+            "no encoder answered SYNC 3, then they answered again: that SYNC was lost or the host "
+            "was late, not the encoders; pose dropped",
+        ),
+        (
+            3,
+            "no encoder answered SYNCs 3 to 5, then they answered again: those SYNCs were lost "
+            "or the host was late, not the encoders; 3 poses dropped",
+        ),
+    ],
+)
+def test_syncs_no_encoder_answered_are_one_host_timing_incident(unanswered, message):
+    source = CanEncoderSource(interface="virtual", channel=fresh_channel(), counts_per_rev=CPR)
+    frames = [("sync", 1), *_answers(1), ("sync", 2), *_answers(2)]
+    frames += [("sync", 3 + i) for i in range(unanswered)]
+    frames += [("sync", 3 + unanswered), *_answers(9), ("sync", 4 + unanswered)]
+    samples = _feed(source, frames)
+    assert [(e.kind, e.joint, e.message) for e in source.events] == [("host-timing", None, message)]
+    assert [s.counts for s in samples] == [(2,) * 6, (9,) * 6]
+    assert source.samples_lost == 1 + unanswered  # the first window, untrusted, and the gap
+
+
+def test_a_pose_is_timed_when_its_sync_was_received_not_when_it_was_read():
+    """A loaded host reads frames late; the pose keeps the SYNC's receive time (the kernel's on
+    SocketCAN), so a pose read after a pull is not taken for one from the outage."""
+    source = CanEncoderSource(interface="virtual", channel=fresh_channel(), counts_per_rev=CPR)
+    frames = [("sync", 1), *_answers(1), ("sync", 2), *_answers(2), ("sync", 3)]
+    (sample,) = _feed(source, frames)  # received at 1 ms a frame, in 1970: read long after
+    assert (sample.counts, sample.timestamp_s, sample.sync_counter) == ((2,) * 6, 7e-3, 2)
