@@ -20,23 +20,44 @@ import pytest
 from armcal.calib.profile import ArmProfile, load_profile
 from armcal.sim_fixtures.arm import NO_NOISE, SimulatedCapture, simulate_capture
 
-#: Files holding tests of a minute or more on a loaded machine (bench/suite.py lists the slowest):
-#: collected first, so that pytest-xdist's workers start them early and the rest fills in
-#: around them instead of one of them running alone at the end.
+#: Tests of ten seconds or more (bench/suite.py lists the slowest), the longest first, each a
+#: test id or the start of one (a file: its tests): collected first, so that the workers start
+#: them early and the rest fills in around them, instead of one of them running alone at the
+#: end. scripts/test hands out one test at a time (``--dist load --maxschedchunk 1``): pytest-
+#: xdist's other schedules give each worker a contiguous run of the collection, which would
+#: queue all of these on one worker.
 SLOW_FIRST = (
-    "test_resume_cycles.py",
-    "test_sessions.py",
-    "test_api.py",
-    "test_acquisition_cli.py",
-    "test_readonly_install.py",
-    "test_certificate.py",
+    "tests/test_tui.py::test_the_card_verifies_on_the_same_screen",
+    "tests/test_certificate.py",
+    "tests/test_resume_cycles.py::test_three_kills",
+    "tests/test_hostile_round3.py::test_a_full_stdout_is_a_closed_pipe",
+    "tests/test_tui_cli.py::test_simulate_starts_encoders",
+    "tests/test_readonly_install.py",
+    "tests/test_hostile_round2.py::test_a_signal_while_the_report_is_made",
+    "tests/test_resume_cycles.py",
+    "tests/test_sessions.py::test_a_rerun_of_a_finished_calibration",
+    "tests/test_api.py",
+    "tests/test_report.py",
+    "tests/test_sim_device.py",
+    "tests/test_hostile_round3.py",
+    "tests/test_hostile_round2.py",
+    "tests/test_audit.py",
+    "tests/test_tui.py",
+    "tests/test_acquisition_cli.py",
+    "tests/test_guidance.py",
+    "tests/test_cli_encoders.py",
+    "tests/test_no_answer.py",
 )
 
 
+def _slow_rank(nodeid: str) -> int:
+    ranks = (i for i, start in enumerate(SLOW_FIRST) if nodeid.startswith(start))
+    return next(ranks, len(SLOW_FIRST))
+
+
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
-    """The files of :data:`SLOW_FIRST` first, in that order; the rest as collected."""
-    rank = {name: i for i, name in enumerate(SLOW_FIRST)}
-    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))
+    """The tests of :data:`SLOW_FIRST` first, in that order; the rest as collected."""
+    items.sort(key=lambda item: _slow_rank(item.nodeid))
 
 
 @pytest.fixture(scope="session")
@@ -107,6 +128,24 @@ def _calibrate(folder: Path) -> dict:
         [sys.executable, "-m", "armcal", *argv], capture_output=True, text=True, timeout=600
     )
     return {"folder": str(folder), "rc": done.returncode, "out": done.stdout, "err": done.stderr}
+
+
+#: The stand-in for report.pdf of :func:`light_report`: a PDF's header and end, no page.
+LIGHT_PDF = b"%PDF-1.7\n% light_report: the report's PDF is not the subject of this test\n%%EOF\n"
+
+
+@pytest.fixture
+def light_report(monkeypatch) -> None:
+    """For a test whose subject is not the report (sessions, records, the card, the API's
+    example): the report is made without its plots (matplotlib, 3-4 s) and with a stand-in
+    for report.pdf (WeasyPrint, about 2 s), in this process only. report.json and report.html
+    are rendered as ever and every file is written with the job's outputs, all or none. Every
+    test without it renders the report whole (test_report.py, test_certificate.py and
+    test_hostile_round2.py are about the report)."""
+    from armcal.report import writer
+
+    monkeypatch.setattr(writer, "draw_all", lambda doc: [])
+    monkeypatch.setattr(writer, "pdf_bytes", lambda page: LIGHT_PDF)
 
 
 @pytest.fixture(autouse=True)

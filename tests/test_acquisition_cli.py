@@ -18,6 +18,9 @@ from armcal.calib.paramfile import read_parameter_file
 from armcal.calib.posefile import read_poses
 from armcal.sim_fixtures.arm import true_parameters
 
+# the report (plots, PDF) is not this file's subject: conftest.light_report
+pytestmark = pytest.mark.usefixtures("light_report")
+
 #: A quick operator and capture: 0.3 s per pose.
 FAST = ["--sim-move-s", "0.1", "--sim-hold-s", "0.2", "--sim-transit-s", "0.4", "--hold-s", "0.1"]
 

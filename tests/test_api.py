@@ -6,6 +6,7 @@ import json
 import re
 from pathlib import Path
 
+import pytest
 from encoder_helpers import no_leaks  # noqa: F401 - autouse
 
 from armcal.calib.paramfile import read_parameter_file
@@ -14,6 +15,7 @@ from armcal.records import Records
 API_MD = Path(__file__).parent.parent / "docs" / "api.md"
 
 
+@pytest.mark.usefixtures("light_report")  # three reports: their contents are test_report's
 def test_the_documented_example_runs(tmp_path, monkeypatch, capsys, records_db):
     """Calibrate, verify, solve, list and compare through armcal.api alone, as documented."""
     (example,) = re.findall(r"```python\n(.*?)```", API_MD.read_text(), re.S)

@@ -13,6 +13,9 @@ from armcal import cli
 from armcal.calib.posefile import write_poses
 from armcal.sim_fixtures.arm import simulate_capture
 
+# the report (plots, PDF) is not this file's subject: conftest.light_report
+pytestmark = pytest.mark.usefixtures("light_report")
+
 LOOSE = ["--tol-point-mm", "1", "--tol-length-mm", "1"]  # small fits: judged loosely here
 
 

@@ -13,6 +13,9 @@ from encoder_helpers import no_leaks  # noqa: F401 - autouse
 from armcal import cli
 from armcal.base.figures import figure
 
+# the report (plots, PDF) is not this file's subject: conftest.light_report
+pytestmark = pytest.mark.usefixtures("light_report")
+
 EVENTS_MD = Path(__file__).parent.parent / "docs" / "events.md"
 FAST = ["--sim-move-s", "0.1", "--sim-hold-s", "0.2", "--sim-transit-s", "0.4", "--hold-s", "0.1"]
 #: Fields of the driver's fault event with the incident identity (docs/events.md).

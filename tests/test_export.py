@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pytest
 from tui_helpers import captured_journal
 
 from armcal import api
@@ -13,6 +14,9 @@ from armcal.acquisition.journal import read_journal
 from armcal.calib.identify import IdentifySettings
 from armcal.calib.paramfile import read_parameter_file
 from armcal.cli import main
+
+# the report (plots, PDF) is not this file's subject: conftest.light_report
+pytestmark = pytest.mark.usefixtures("light_report")
 
 
 def test_solve_on_the_export_reports_the_records_data_hash_and_parameters(

@@ -16,6 +16,9 @@ from armcal.calib.swarm import SwarmSettings
 from armcal.cli import main
 from armcal.sim_fixtures.arm import simulate_capture
 
+# the report (plots, PDF) is not this file's subject: conftest.light_report
+pytestmark = pytest.mark.usefixtures("light_report")
+
 BAR = (LengthReference("A", "B", 300.0),)
 
 

@@ -13,6 +13,9 @@ from armcal.api.reverification import due_after
 from armcal.base.errors import ConfigError
 from armcal.records import SCHEMA_VERSION, Record, Records
 
+# the report (plots, PDF) is not this file's subject: conftest.light_report
+pytestmark = pytest.mark.usefixtures("light_report")
+
 
 @pytest.fixture(params=["sqlite", "postgresql"])
 def location(request, tmp_path) -> str:

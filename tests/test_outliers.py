@@ -20,6 +20,9 @@ from armcal.calib.residuals import LengthReference
 from armcal.cli import main
 from armcal.sim_fixtures.arm import NO_NOISE, simulate_capture
 
+# the report (plots, PDF) is not this file's subject: conftest.light_report
+pytestmark = pytest.mark.usefixtures("light_report")
+
 LM = IdentifySettings(algorithm="lm")
 BAD_ROW = 38  # 1-based: the pose whose joint 4 reading is off by 1 degree
 WRONG_ROW = 201  # a seat B pose labelled A

@@ -7,11 +7,15 @@ from __future__ import annotations
 
 import json
 
+import pytest
 from encoder_helpers import no_leaks  # noqa: F401 - autouse
 from tui_helpers import captured_journal
 
 from armcal import cli
 from armcal.acquisition.journal import read_journal
+
+# the report (plots, PDF) is not this file's subject: conftest.light_report
+pytestmark = pytest.mark.usefixtures("light_report")
 
 FAST = ["--sim-move-s", "0.1", "--sim-hold-s", "0.2", "--sim-transit-s", "0.4", "--hold-s", "0.1"]
 

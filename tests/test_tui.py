@@ -282,6 +282,7 @@ async def run_identification(pilot) -> CalibrateScreen:
     return screen
 
 
+@pytest.mark.usefixtures("light_report")  # the card, not the report, is the subject
 @pytest.mark.parametrize("size", SIZES)
 async def test_result_card_verdict_and_the_overwrite_question(tmp_path, profile, size):
     settings = captured_journal(tmp_path / "session.json", profile, 40, seats=("A", "B"))
@@ -340,6 +341,7 @@ async def test_result_card_verdict_and_the_overwrite_question(tmp_path, profile,
     assert again.figures["parameter_file_written"] is True
 
 
+@pytest.mark.usefixtures("light_report")  # the card, not the report, is the subject
 async def test_a_failed_result_keeps_a_passing_file_by_default_and_exits_1(tmp_path, profile):
     settings = captured_journal(tmp_path / "session.json", profile, 40, seats=("A", "B"))
     # the first file passes: 80 poses' 95 % bound (33 um) is over the default 25 um
@@ -403,6 +405,7 @@ async def test_ctrl_c_q_after_its_question_and_a_hang_up_save_the_journal(
     assert len(read_journal(tmp_path / "session.json").poses) >= 1  # it went on under the question
 
 
+@pytest.mark.usefixtures("light_report")  # the card, not the report, is the subject
 async def test_reidentify_identifies_the_finished_session_and_captures_nothing(tmp_path, profile):
     settings = captured_journal(tmp_path / "session.json", profile, 40, seats=("A", "B"))
     before = (tmp_path / "session.json").read_bytes()
@@ -429,6 +432,7 @@ async def test_reidentify_identifies_the_finished_session_and_captures_nothing(t
     assert (tmp_path / "session.json").read_bytes() == before  # nothing captured
 
 
+@pytest.mark.usefixtures("light_report")  # the card, not the report, is the subject
 async def test_a_result_outside_the_tolerance_fails(tmp_path, profile):
     settings = captured_journal(tmp_path / "session.json", profile, 40)
     tight = Tolerances(1e-6, 1e-6)

@@ -15,6 +15,9 @@ from armcal.cli import main
 from armcal.records import Records
 from armcal.sim_fixtures.arm import simulate_capture
 
+# the report (plots, PDF) is not this file's subject: conftest.light_report
+pytestmark = pytest.mark.usefixtures("light_report")
+
 
 @pytest.fixture(scope="module")
 def bar_poses(tmp_path_factory):

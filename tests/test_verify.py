@@ -18,6 +18,9 @@ from armcal.calib.posedata import PoseData
 from armcal.calib.posefile import write_poses
 from armcal.sim_fixtures.arm import simulate_capture, true_parameters
 
+# the report (plots, PDF) is not this file's subject: conftest.light_report
+pytestmark = pytest.mark.usefixtures("light_report")
+
 FAST = ["--sim-move-s", "0.1", "--sim-hold-s", "0.2", "--sim-transit-s", "0.4", "--hold-s", "0.1"]
 
 
