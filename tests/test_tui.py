@@ -29,7 +29,14 @@ from tui_helpers import (
 )
 
 from armcal import api
-from armcal.acquisition.capture import CaptureEvent, CaptureMachine, CaptureSettings, EventKind
+from armcal.acquisition.capture import (
+    CaptureEvent,
+    CaptureMachine,
+    CaptureSettings,
+    CaptureState,
+    EventKind,
+    Progress,
+)
 from armcal.acquisition.guidance import Update
 from armcal.acquisition.journal import read_journal
 from armcal.acquisition.runner import RunResult
@@ -95,6 +102,14 @@ async def screen_of(pilot, kind):
     return await until(
         pilot, lambda: isinstance(pilot.app.screen, kind) and pilot.app.screen, kind.__name__
     )
+
+
+async def question_text(pilot) -> str:
+    """The overwrite question's text, once it is drawn (a screen is current before its widgets
+    are mounted)."""
+    question = await screen_of(pilot, OverwriteQuestion)
+    await until(pilot, lambda: len(question.query("Static")), "the question drawn")
+    return str(question.query_one("Static").render())
 
 
 def silences_of_joint_4(screen) -> list:
@@ -317,8 +332,7 @@ async def test_result_card_verdict_and_the_overwrite_question(tmp_path, profile,
         assert stages == "[x] identifiability, least squares, validation, refit on all poses"
         first = session.out_path.read_bytes()
         await pilot.press("r")  # again: the file exists now, so it asks
-        question = await screen_of(pilot, OverwriteQuestion)
-        said = str(question.query_one("Static").render())
+        said = await question_text(pilot)
         assert f"{session.out_path} exists" in said and "new result PASSES" in said
         await pilot.press("n")
         await until(pilot, lambda: "attempt recorded" in banner.detail, "kept")
@@ -355,8 +369,7 @@ async def test_a_failed_result_keeps_a_passing_file_by_default_and_exits_1(tmp_p
     app = ArmcalApp(tight)
     async with app.run_test(size=SIZES[0]) as pilot:
         screen = await run_identification(pilot)
-        question = await screen_of(pilot, OverwriteQuestion)
-        said = str(question.query_one("Static").render())
+        said = await question_text(pilot)
         assert "is not known to have failed" in said
         assert "The new result FAILED its tolerances (held-out largest deviation" in said
         assert "do not load it into the controller" in said
@@ -655,3 +668,21 @@ async def test_the_card_verifies_on_the_same_screen_as_armcal_verify_judges(tmp_
     again = api.verify(session.out_path, profile, poses=captured, tolerances=session.tolerances)
     assert said.startswith("VERIFICATION PASSED" if again.passed else "VERIFICATION FAILED")
     assert app.return_code == (0 if again.passed else 1)
+
+
+async def test_the_verification_redraws_its_footer_only_when_its_keys_change(tmp_path, profile):
+    """A footer redraw rebuilds it: one at each progress update (10 a second) left a loaded
+    machine's verification screen 30 s behind the capture, frozen to the technician."""
+    plan = VerifyPlan(CaptureSettings(seats=("V1", "V2"), poses_per_seat=5, hold_s=0.1))
+    session = dataclasses.replace(make_session(tmp_path, profile, None), verification=plan)
+    async with FrozenApp(session).run_test(size=SIZES[0]) as pilot:
+        pilot.app.switch_screen("verify")
+        screen = await screen_of(pilot, VerifyScreen)
+        await pilot.pause()
+        offers = []  # Enter's offer at each redraw
+        screen.refresh_bindings = lambda: offers.append(screen.check_action("confirm_seat", ()))
+        waits = [(CaptureState.WAIT_SEAT, 0)] * 10
+        for state, n in [*waits, *[(CaptureState.MOVING, k) for k in range(10)]]:
+            progress = Progress(state, "V1", {"V1": n}, 5, 0, 0, None, None, None)
+            screen.on_verify_screen_update(VerifyScreen.Update(progress, ()))
+        assert offers == [True, False]

@@ -147,11 +147,24 @@ class ArmScreen(Screen[None]):
 
     #: Fault messages kept for the fault log (the journal keeps them all).
     FAULT_LOG = 500
+    #: The actions whose offer follows the workflow's progress (:meth:`refresh_keys`).
+    STATEFUL: ClassVar[tuple[str, ...]] = ()
 
     def __init__(self) -> None:
         super().__init__()
         self.fault_log: list[str] = []
         self.incidents = Incidents()
+        #: What check_action said of STATEFUL when the footer was last drawn.
+        self.offered: tuple[bool | None, ...] = ()
+
+    def refresh_keys(self) -> None:
+        """Redraw the footer when the keys on offer change. A redraw rebuilds it: not at each
+        progress update (10 a second), which a loaded machine cannot keep up with (the
+        screen fell 30 s behind)."""
+        offered = tuple(self.check_action(action, ()) for action in self.STATEFUL)
+        if offered != self.offered:
+            self.offered = offered
+            self.refresh_bindings()
 
     def log_faults(self, messages: Sequence[str]) -> None:
         if messages:
@@ -386,8 +399,6 @@ class CaptureScreen(ArmScreen):
     def __init__(self) -> None:
         super().__init__()
         self.runner: AcquisitionRunner | None = None
-        #: What check_action said of STATEFUL when the footer was last drawn.
-        self.offered: tuple[bool | None, ...] = ()
         #: The banner's detail tells a HEAVY event (see there).
         self.detail_heavy = False
         #: The latest snapshot shown (None before the runner's first).
@@ -620,14 +631,6 @@ class CaptureScreen(ArmScreen):
         if missing:
             return f"poses needed: not estimated until every seat has poses ({missing[0]} has none)"
         return view.notice
-
-    def refresh_keys(self) -> None:
-        """Redraw the footer when the keys on offer change (a redraw rebuilds it: not 10
-        times a second)."""
-        offered = tuple(self.check_action(action, ()) for action in self.STATEFUL)
-        if offered != self.offered:
-            self.offered = offered
-            self.refresh_bindings()
 
     def on_capture_screen_ended(self, message: Ended) -> None:
         result = message.result

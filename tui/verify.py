@@ -35,6 +35,7 @@ class VerifyScreen(ArmScreen):
     ``armcal verify`` does; Enter confirms the probe is seated (manual seat change)."""
 
     BINDINGS: ClassVar[list[BindingType]] = [Binding("enter", "confirm_seat", "Seated")]
+    STATEFUL = ("confirm_seat",)
 
     class Update(Message):
         def __init__(self, progress: Progress, events: Sequence[CaptureEvent]) -> None:
@@ -166,7 +167,7 @@ class VerifyScreen(ArmScreen):
         bars = self.query_one(SeatBars)
         bars.seat, bars.counts = progress.seat, progress.counts
         bars.poses_per_seat = progress.poses_per_seat
-        self.refresh_bindings()
+        self.refresh_keys()
 
     def on_verify_screen_ended(self, message: Ended) -> None:
         self.runner, self.progress = None, None
