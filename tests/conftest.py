@@ -137,8 +137,9 @@ LIGHT_PDF = b"%PDF-1.7\n% light_report: the report's PDF is not the subject of t
 @pytest.fixture
 def light_report(monkeypatch) -> None:
     """For a test whose subject is not the report (sessions, records, the card, the API's
-    example): the report is made without its plots (matplotlib, 3-4 s) and with a stand-in
-    for report.pdf (WeasyPrint, about 2 s), in this process only. report.json and report.html
+    example): the report is made without its plots and with a stand-in for report.pdf, in
+    this process only (the two are most of a report's 1.65 s idle, docs/figures.md, and of
+    its 11 s at load 8 to 9). report.json and report.html
     are rendered as ever and every file is written with the job's outputs, all or none. Every
     test without it renders the report whole (test_report.py, test_certificate.py and
     test_hostile_round2.py are about the report)."""

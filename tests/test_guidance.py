@@ -28,9 +28,6 @@ from armcal.calib.posedata import PoseData
 from armcal.calib.residuals import LengthReference
 from armcal.sim_fixtures.arm import simulate_capture
 
-# the report (plots, PDF) is not this file's subject: conftest.light_report
-pytestmark = pytest.mark.usefixtures("light_report")
-
 STILL = Stillness(0.25, 50, (0.0,) * 6, None)
 
 

@@ -18,9 +18,6 @@ from armcal.commands import tui as tui_command
 from armcal.tui.app import ArmcalApp
 from armcal.tui.widgets import JointAngles
 
-# the report (plots, PDF) is not this file's subject: conftest.light_report
-pytestmark = pytest.mark.usefixtures("light_report")
-
 
 def launched(monkeypatch, drive=None):
     """Replace the app's launch: keep the session, and drive the app headless if asked."""
