@@ -19,6 +19,14 @@ from armcal.tui.app import ArmcalApp
 from armcal.tui.widgets import JointAngles
 
 
+@pytest.fixture(autouse=True)
+def in_a_folder_of_its_own(tmp_path, monkeypatch):
+    """Each test's default outputs (params.toml, its lock) in a folder of its own, not in the
+    checkout: a test beside it in another worker held that lock (exit 2, "in use by another
+    armcal run")."""
+    monkeypatch.chdir(tmp_path)
+
+
 def launched(monkeypatch, drive=None):
     """Replace the app's launch: keep the session, and drive the app headless if asked."""
     seen = {}
