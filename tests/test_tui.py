@@ -30,7 +30,14 @@ from tui_helpers import (
 )
 
 from armcal import api
-from armcal.acquisition.capture import CaptureEvent, CaptureMachine, CaptureSettings, EventKind
+from armcal.acquisition.capture import (
+    CaptureEvent,
+    CaptureMachine,
+    CaptureSettings,
+    CaptureState,
+    EventKind,
+    Progress,
+)
 from armcal.acquisition.guidance import Update
 from armcal.acquisition.journal import read_journal
 from armcal.acquisition.runner import RunResult
@@ -98,6 +105,14 @@ async def screen_of(pilot, kind):
     return await until(
         pilot, lambda: isinstance(pilot.app.screen, kind) and pilot.app.screen, kind.__name__
     )
+
+
+async def question_text(pilot, kind=OverwriteQuestion) -> str:
+    """A question's text, once it is drawn (a screen is current before its widgets are
+    mounted)."""
+    question = await screen_of(pilot, kind)
+    await until(pilot, lambda: len(question.query(Para)), "the question drawn")
+    return question.query_one(Para).body
 
 
 def silences_of_joint_4(screen) -> list:
@@ -287,6 +302,7 @@ async def run_identification(pilot) -> CalibrateScreen:
     return screen
 
 
+@pytest.mark.usefixtures("light_report")  # the card, not the report, is the subject
 @pytest.mark.parametrize("size", SIZES)
 async def test_result_card_verdict_and_the_overwrite_question(tmp_path, profile, size):
     settings = captured_journal(tmp_path / "session.json", profile, 40, seats=("A", "B"))
@@ -321,8 +337,7 @@ async def test_result_card_verdict_and_the_overwrite_question(tmp_path, profile,
         assert stages == "[x] identifiability, least squares, validation, refit on all poses"
         first = session.out_path.read_bytes()
         await pilot.press("r")  # again: the file exists now, so it asks
-        question = await screen_of(pilot, OverwriteQuestion)
-        said = question.query_one(Para).body
+        said = await question_text(pilot)
         assert f"{session.out_path} exists" in said and "new result PASSES" in said
         await pilot.press("n")
         await until(pilot, lambda: "attempt recorded" in banner.detail, "kept")
@@ -345,6 +360,7 @@ async def test_result_card_verdict_and_the_overwrite_question(tmp_path, profile,
     assert again.figures["parameter_file_written"] is True
 
 
+@pytest.mark.usefixtures("light_report")  # the card, not the report, is the subject
 async def test_a_failed_result_keeps_a_passing_file_by_default_and_exits_1(tmp_path, profile):
     settings = captured_journal(tmp_path / "session.json", profile, 40, seats=("A", "B"))
     # the first file passes: 80 poses' 95 % bound (33 um) is over the default 25 um
@@ -358,8 +374,7 @@ async def test_a_failed_result_keeps_a_passing_file_by_default_and_exits_1(tmp_p
     app = ArmcalApp(tight)
     async with app.run_test(size=SIZES[0]) as pilot:
         screen = await run_identification(pilot)
-        question = await screen_of(pilot, OverwriteQuestion)
-        said = question.query_one(Para).body
+        said = await question_text(pilot)
         assert "is not known to have failed" in said
         assert "The new result FAILED its tolerances (held-out largest deviation" in said
         assert "do not load it into the controller" in said
@@ -397,8 +412,7 @@ async def test_ctrl_c_q_after_its_question_and_a_hang_up_save_the_journal(
         await until(pilot, lambda: bars.counts.get("A") == 1, "a pose captured")
         if how == "q":
             await pilot.press("q")
-            question = await screen_of(pilot, QuitQuestion)
-            said = question.query_one(Para).body
+            said = await question_text(pilot, QuitQuestion)
             assert "session.json keeps its 1 pose: run the same armcal tui command again" in said
             await pilot.press("q")
         elif how == "ctrl+c":  # a key in the terminal's raw mode: no Textual pop-up
@@ -410,6 +424,7 @@ async def test_ctrl_c_q_after_its_question_and_a_hang_up_save_the_journal(
     assert len(read_journal(tmp_path / "session.json").poses) >= 1  # it went on under the question
 
 
+@pytest.mark.usefixtures("light_report")  # the card, not the report, is the subject
 async def test_reidentify_identifies_the_finished_session_and_captures_nothing(tmp_path, profile):
     settings = captured_journal(tmp_path / "session.json", profile, 40, seats=("A", "B"))
     before = (tmp_path / "session.json").read_bytes()
@@ -436,6 +451,7 @@ async def test_reidentify_identifies_the_finished_session_and_captures_nothing(t
     assert (tmp_path / "session.json").read_bytes() == before  # nothing captured
 
 
+@pytest.mark.usefixtures("light_report")  # the card, not the report, is the subject
 async def test_a_result_outside_the_tolerance_fails(tmp_path, profile):
     settings = captured_journal(tmp_path / "session.json", profile, 40)
     tight = Tolerances(1e-6, 1e-6)
@@ -662,3 +678,21 @@ async def test_the_card_verifies_on_the_same_screen_as_armcal_verify_judges(tmp_
     again = api.verify(session.out_path, profile, poses=captured, tolerances=session.tolerances)
     assert said.startswith("VERIFICATION PASSED" if again.passed else "VERIFICATION FAILED")
     assert app.return_code == (0 if again.passed else 1)
+
+
+async def test_the_verification_redraws_its_footer_only_when_its_keys_change(tmp_path, profile):
+    """A footer redraw rebuilds it: one at each progress update (10 a second) left a loaded
+    machine's verification screen 30 s behind the capture, frozen to the technician."""
+    plan = VerifyPlan(CaptureSettings(seats=("V1", "V2"), poses_per_seat=5, hold_s=0.1))
+    session = dataclasses.replace(make_session(tmp_path, profile, None), verification=plan)
+    async with FrozenApp(session).run_test(size=SIZES[0]) as pilot:
+        pilot.app.switch_screen("verify")
+        screen = await screen_of(pilot, VerifyScreen)
+        await pilot.pause()
+        offers = []  # Enter's offer at each redraw
+        screen.refresh_bindings = lambda: offers.append(screen.check_action("confirm_seat", ()))
+        waits = [(CaptureState.WAIT_SEAT, 0)] * 10
+        for state, n in [*waits, *[(CaptureState.MOVING, k) for k in range(10)]]:
+            progress = Progress(state, "V1", {"V1": n}, 5, 0, 0, None, None, None)
+            screen.on_verify_screen_update(VerifyScreen.Update(progress, ()))
+        assert offers == [True, False]
