@@ -15,6 +15,7 @@ from pathlib import Path
 
 import pytest
 from child_helpers import start_armcal
+from encoder_helpers import ctrl_c_as_in_a_terminal
 from test_hostile_inputs import GOOD_JOURNAL, refused, snapshot, tiny_mount
 from test_hostile_inputs import work as hostile_work
 
@@ -354,31 +355,48 @@ def test_simulate_poses_with_its_truth_on_a_full_disk_writes_no_pose_file(work, 
         assert "the disk is full" in refused(argv, capsys, work)
 
 
+#: A job whose ``where`` sends its own process ``sig`` (then goes on), run as the program is.
+SIGNALLED_JOB = """
+import os, sys
+from armcal import cli
+module_name, where, sig = sys.argv[1], sys.argv[2], int(sys.argv[3])
+module = sys.modules[module_name] if module_name in sys.modules else __import__(
+    module_name, fromlist=["_"])
+real = getattr(module, where)
+def signalled(*args):
+    os.kill(os.getpid(), sig)
+    return real(*args)
+setattr(module, where, signalled)
+sys.exit(cli.main(sys.argv[4:]))
+"""
+
+
 @pytest.mark.parametrize("where", ["render_report", "atomic_write_all"])
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
 def test_a_signal_while_the_report_is_made_leaves_all_old_and_at_the_commit_all_new(
-    work, capsys, monkeypatch, where, sig
+    work, capsys, where, sig
 ):
     """While the report is rendered: the old files, every one; once the commit has begun:
     everything new. Either way exit 130 or 143, no traceback (a SIGTERM inside matplotlib was
-    a ValueError, one inside a weakref callback was swallowed and the job wrote everything)."""
+    a ValueError, one inside a weakref callback was swallowed and the job wrote everything).
+    The signalled job runs in a process of its own: a signal sent to the test's own process
+    came, now and then, to the next test of the same pytest worker."""
     argv = solve(work, *LOOSE, "--out", str(work / "p.toml"), "--db", str(work / "r.sqlite"))
     assert cli.main(argv) == 0
     capsys.readouterr()
     before = snapshot(work)
     name = "armcal.report.writer" if where == "render_report" else "armcal.api.finish"
-    module = sys.modules[name]
-    real = getattr(module, where)
-
-    def signalled(*args):
-        os.kill(os.getpid(), sig)
-        return real(*args)
-
-    monkeypatch.setattr(module, where, signalled)
-    code = cli.main(argv)
-    err = capsys.readouterr().err
-    assert code == (exit_status.TERMINATED if sig == signal.SIGTERM else exit_status.INTERRUPTED)
-    assert "Traceback" not in err
+    done = subprocess.run(
+        [sys.executable, "-c", SIGNALLED_JOB, name, where, str(int(sig)), *argv],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        preexec_fn=ctrl_c_as_in_a_terminal,
+    )
+    assert done.returncode == (
+        exit_status.TERMINATED if sig == signal.SIGTERM else exit_status.INTERRUPTED
+    ), done.stderr
+    assert "Traceback" not in done.stderr
     after = snapshot(work)
     if where == "render_report":
         assert after == before
