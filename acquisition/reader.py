@@ -28,6 +28,8 @@ from armcal.drivers.errors import DriverError
 
 #: Seconds after the start within which encoders must give a sample, else they never answered.
 DEFAULT_ANSWER_TIMEOUT_S = 10.0
+#: Seconds without a good sample after which a capture gives the encoders up (exit 3).
+DEFAULT_GIVE_UP_S = 20.0
 
 
 def never_answered(answer_timeout_s: float, last_error: DriverError | None) -> NoAnswerError:

@@ -36,7 +36,7 @@ from armcal.acquisition.capture import (
     Progress,
 )
 from armcal.acquisition.journal import Journal
-from armcal.acquisition.reader import ReopeningReader
+from armcal.acquisition.reader import DEFAULT_GIVE_UP_S, ReopeningReader
 from armcal.acquisition.seatbook import compile_kernels
 from armcal.base.clock import utc_now
 from armcal.base.errors import NoAnswerError
@@ -45,8 +45,6 @@ from armcal.drivers.base import LOST, EncoderSource, EncoderStatus, FaultEvent
 #: ``progress(snapshot, events)``: called after every sample that produced events, and at most
 #: every ``progress_interval_s`` otherwise.
 ProgressCallback = Callable[[Progress, Sequence[CaptureEvent]], None]
-#: Seconds without a good sample after which a run gives the encoders up (exit 3).
-GIVE_UP_S = 20.0
 #: ``guide(machine, events) -> more events``: called on the runner's thread after every read
 #: with what the machine said (often nothing); it may prompt, or end the capture with
 #: ``machine.finish`` (:class:`armcal.acquisition.guidance.Guide`).
@@ -90,7 +88,7 @@ class AcquisitionRunner:
         reopen_after_s: float = 3.0,
         reopen_interval_s: float = 1.0,
         progress_interval_s: float = 0.1,
-        give_up_s: float = GIVE_UP_S,
+        give_up_s: float = DEFAULT_GIVE_UP_S,
         stop: threading.Event | None = None,
         answer_timeout_s: float | None = None,
     ) -> None:

@@ -55,7 +55,6 @@ def test_three_kills_and_resumes_each_go_on_and_the_last_finishes(tmp_path):
     assert "rejected: tip" not in done.stderr
 
 
-
 def test_an_encoder_silent_for_good_ends_the_run_with_exit_3_naming_it(tmp_path):
     schedule = tmp_path / "faults.toml"
     schedule.write_text(
@@ -64,11 +63,13 @@ def test_an_encoder_silent_for_good_ends_the_run_with_exit_3_naming_it(tmp_path)
     )
     journal = tmp_path / "j.json"
     argv = ["acquire", "--simulate", *FAST, "--poses-per-seat", "200", "--journal", str(journal)]
+    argv += ["--give-up-s", "5"]  # the documented option; a technician's default is 20 s
     command = [sys.executable, "-m", "armcal", *argv, "--sim-faults", str(schedule)]
     done = subprocess.run(command, capture_output=True, text=True, timeout=120)
     assert done.returncode == 3, done.stderr[-2000:]
-    # silent from the start: the hardware never answered (exit 3 within the answer timeout)
+    # silent after the first poses: given up after --give-up-s without a good sample, exit 3
     assert "the hardware never answered" in done.stderr
+    assert "no good sample from the encoders for 5 s" in done.stderr
     assert "node 3" in done.stderr and "Traceback" not in done.stderr
     assert journal.exists()  # what was captured before is kept
 

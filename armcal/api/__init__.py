@@ -45,6 +45,7 @@ if TYPE_CHECKING:
     from armcal.api.defaults import (
         DEFAULT_ANSWER_TIMEOUT_S,
         DEFAULT_CEILING_FACTOR,
+        DEFAULT_GIVE_UP_S,
         DEFAULT_TARGET_UM,
         TOL_LENGTH_MM,
         TOL_POINT_MM,
@@ -99,6 +100,7 @@ if TYPE_CHECKING:
 _HOME = {
     "DEFAULT_ANSWER_TIMEOUT_S": "armcal.api.defaults",
     "DEFAULT_CEILING_FACTOR": "armcal.api.defaults",
+    "DEFAULT_GIVE_UP_S": "armcal.api.defaults",
     "DEFAULT_TARGET_UM": "armcal.api.defaults",
     "TOL_LENGTH_MM": "armcal.api.defaults",
     "TOL_POINT_MM": "armcal.api.defaults",
@@ -163,6 +165,7 @@ _HOME = {
 __all__ = [
     "DEFAULT_ANSWER_TIMEOUT_S",
     "DEFAULT_CEILING_FACTOR",
+    "DEFAULT_GIVE_UP_S",
     "DEFAULT_TARGET_UM",
     "TOL_LENGTH_MM",
     "TOL_POINT_MM",

@@ -211,6 +211,7 @@ class Acquisition:
             progress=self._progress,
             stop=job.cancel,
             answer_timeout_s=source.answer_timeout_s,
+            give_up_s=source.give_up_s,
         )
 
     def _open(self) -> EncoderSource:

@@ -14,7 +14,7 @@ import numpy as np
 
 from armcal.acquisition.capture import CaptureSettings
 from armcal.acquisition.seatbook import compile_kernels
-from armcal.api.defaults import DEFAULT_ANSWER_TIMEOUT_S
+from armcal.api.defaults import DEFAULT_ANSWER_TIMEOUT_S, DEFAULT_GIVE_UP_S
 from armcal.base.errors import ConfigError, NoAnswerError
 from armcal.calib.profile import ArmProfile
 from armcal.drivers import open_source
@@ -31,7 +31,8 @@ class Source:
     simulated operator follows them. ``opener``, when given, opens the encoders instead of the
     backend (an encoder source of one's own, a test's puppet). ``answer_timeout_s``: encoders
     with no good sample this long after the open never answered (``NoAnswerError``; None: wait
-    for ever).
+    for ever); ``give_up_s``: a capture with no good sample this long after one came gives the
+    encoders up (``NoAnswerError``).
     """
 
     backend: str
@@ -41,6 +42,11 @@ class Source:
     operators: tuple[Callable[[Mapping[str, object]], None], ...] = ()
     opener: Callable[[], EncoderSource] | None = None
     answer_timeout_s: float | None = DEFAULT_ANSWER_TIMEOUT_S
+    give_up_s: float = DEFAULT_GIVE_UP_S
+
+    def __post_init__(self) -> None:
+        if not self.give_up_s > 0:
+            raise ConfigError(f"give_up_s must be positive, got {self.give_up_s!r}")
 
     def never_answered(self, err: NoAnswerError) -> NoAnswerError:
         """``err`` naming these encoders and what to check (every face says it so)."""
@@ -84,16 +90,20 @@ def hardware_source(
     description: str | None = None,
     *,
     answer_timeout_s: float | None = DEFAULT_ANSWER_TIMEOUT_S,
+    give_up_s: float = DEFAULT_GIVE_UP_S,
 ) -> Iterator[Source]:
     """Real encoders (``"can"`` or ``"serial"`` and the driver's options, as a config file's
     ``[encoders]`` gives them): the same shape as :func:`simulated_source`, so a script swaps one
     for the other. Encoders that give no good sample within ``answer_timeout_s`` of the open
-    never answered: the capture raises ``NoAnswerError``, naming them and what to check."""
+    never answered: the capture raises ``NoAnswerError``, naming them and what to check; so it does
+    when no good sample has come for ``give_up_s`` later on."""
     if answer_timeout_s is not None and not answer_timeout_s > 0:
         raise ConfigError(f"answer_timeout_s must be positive, got {answer_timeout_s!r}")
     where = kwargs.get("channel") or kwargs.get("port") or ""
     described = description or f"{backend} {where}".strip()
-    yield Source(backend, dict(kwargs), described, answer_timeout_s=answer_timeout_s)
+    yield Source(
+        backend, dict(kwargs), described, answer_timeout_s=answer_timeout_s, give_up_s=give_up_s
+    )
 
 
 @contextlib.contextmanager
@@ -103,14 +113,15 @@ def simulated_source(
     simulator: SimulatorSettings | None = None,
     *,
     answer_timeout_s: float | None = DEFAULT_ANSWER_TIMEOUT_S,
+    give_up_s: float = DEFAULT_GIVE_UP_S,
 ) -> Iterator[Source]:
     """Simulated encoders in a child process (:class:`armcal.sim_fixtures.device.SimulatedDevice`),
     as ``simulator`` describes them (transport, seed, bars, fault schedule, the operator's move,
     hold and seat-to-seat times; default :class:`SimulatorSettings`), running until the block
     ends. Its simulated operator serves ``capture`` (its seats and poses per seat, which replace
     the settings' own) on ``profile``'s arm, and follows the prompts' instructions.
-    ``answer_timeout_s`` as :func:`hardware_source`'s: a simulated device whose faults silence
-    every encoder from the start never answers either.
+    ``answer_timeout_s`` and ``give_up_s`` as :func:`hardware_source`'s: a simulated device whose
+    faults silence every encoder from the start never answers either.
 
     :raises ConfigError: the operator holds still no longer than the capture needs.
     """
@@ -140,4 +151,5 @@ def simulated_source(
             device.truth,
             (device.tell_operator,),
             answer_timeout_s=answer_timeout_s,
+            give_up_s=give_up_s,
         )

@@ -70,14 +70,27 @@ def acquire_inputs(args: argparse.Namespace) -> dict[str, str | None]:
 def add_acquire_options(parser: argparse.ArgumentParser, *, journal_required: bool) -> None:
     """Source, profile, capture and simulation options (``--length`` is the caller's)."""
     add_source_options(parser, required=False)
-    parser.add_argument(
-        "--answer-timeout-s",
-        type=number_in(0.0, 3600.0),
-        default=api.DEFAULT_ANSWER_TIMEOUT_S,
-        metavar="S",
-        help="encoders with no good sample this long after opening never answered: exit 3 "
-        f"(default {api.DEFAULT_ANSWER_TIMEOUT_S:g})",
+    waits = (
+        (
+            "--answer-timeout-s",
+            api.DEFAULT_ANSWER_TIMEOUT_S,
+            "encoders with no good sample this long after opening never answered: exit 3",
+        ),
+        (
+            "--give-up-s",
+            api.DEFAULT_GIVE_UP_S,
+            "no good sample from the encoders for this long "
+            "once they answered ends the run: exit 3, the journal kept",
+        ),
     )
+    for flag, wait_s, said in waits:
+        parser.add_argument(
+            flag,
+            type=number_in(0.0, 3600.0),
+            default=wait_s,
+            metavar="S",
+            help=f"{said} (default {wait_s:g})",
+        )
     add_profile_option(parser)
     defaults = CaptureSettings()
     parser.add_argument("--seats", default="A", help="seat labels in capture order (A,B,...)")
@@ -319,7 +332,11 @@ def encoder_source(
         backend, kwargs = source_config(args)
         described = f"{backend} from {args.config}" if args.config else None
         with api.hardware_source(
-            backend, kwargs, described, answer_timeout_s=args.answer_timeout_s
+            backend,
+            kwargs,
+            described,
+            answer_timeout_s=args.answer_timeout_s,
+            give_up_s=args.give_up_s,
         ) as source:
             yield source
         return
@@ -327,6 +344,10 @@ def encoder_source(
         raise ConfigError("--simulate makes its own encoders; it takes no --config")
     simulator = simulator or simulator_settings(args)
     with api.simulated_source(
-        profile, settings, simulator, answer_timeout_s=args.answer_timeout_s
+        profile,
+        settings,
+        simulator,
+        answer_timeout_s=args.answer_timeout_s,
+        give_up_s=args.give_up_s,
     ) as source:
         yield source
