@@ -249,7 +249,8 @@ def test_markup_and_control_characters_show_literally_on_the_tui(work, monkeypat
     assert not CONTROLS & set("".join(shown.values()))
 
 
-def test_a_seat_that_looks_like_a_formula_is_text_in_a_written_pose_file(work):
+@pytest.mark.usefixtures("light_report")  # the pose file is the subject, not the report
+def test_a_seat_that_looks_like_a_formula_is_text_in_a_written_pose_file(work, capsys, monkeypatch):
     """A pose file's seat cell beginning with = + - @ is written with a leading ' (a spreadsheet
     ran ``=HYPERLINK(...)``), and armcal reads it back exactly: the same data_sha256."""
     import numpy as np
@@ -263,9 +264,12 @@ def test_a_seat_that_looks_like_a_formula_is_text_in_a_written_pose_file(work):
     write_poses(work / "hostile.csv", hostile)
     cells = [line.rsplit(",", 1)[1] for line in (work / "hostile.csv").read_text().splitlines()]
     assert set(cells[1:]) == {'"\'=HYPERLINK(""http://x"")"', "''=B"}
-    done = run_child(["solve", "hostile.csv", *SOLVE, "--out", "p.toml", "--json"], cwd=work)
-    assert done.returncode in (exit_status.DONE, exit_status.CALIBRATION_FAILED), done.stderr
-    assert json.loads(done.stdout)["data_sha256"] == hostile.digest()
+    monkeypatch.chdir(work)
+    capsys.readouterr()
+    status = cli.main(["solve", "hostile.csv", *SOLVE, "--out", "p.toml", "--json"])
+    out, err = capsys.readouterr()
+    assert status in (exit_status.DONE, exit_status.CALIBRATION_FAILED), err
+    assert json.loads(out)["data_sha256"] == hostile.digest()
 
 
 def test_a_verification_seat_with_mathtext_is_drawn_as_text(work, capsys, monkeypatch):
@@ -341,18 +345,29 @@ def test_a_database_password_is_never_shown(work, capsys, monkeypatch, url, comm
     assert SECRET not in err and "records database postgresql://" in err
 
 
-def test_a_database_password_is_in_no_output_of_a_recorded_job(work, postgres_server):
+def test_a_database_password_is_in_no_output_of_a_recorded_job(
+    work, postgres_server, capfd, monkeypatch
+):
     """With a server that takes the URL (the suite's trusts every connection), the job's
     messages, ``--json``, report and record, and ``history``, hold the URL without its
-    password."""
+    password (in this process: every byte written to its stdout and stderr, capfd)."""
     url = postgres_server().replace("armcal@", f"armcal:{SECRET}@", 1) + f"?password={SECRET}"
     argv = solve(work, "--out", "p.toml", "--report", "rep", "--db", url)
-    done = [run_child(argv, cwd=work), run_child([*argv, "--json"], cwd=work)]
-    done += [run_child(["history", "--db", url, *extra], cwd=work) for extra in ([], ["--json"])]
-    assert done[0].returncode in (exit_status.DONE, exit_status.CALIBRATION_FAILED), done[0]
-    assert done[2].returncode == 0 and "calibration" in done[2].stdout
-    for each in done:
-        assert SECRET not in each.stdout + each.stderr
+    monkeypatch.chdir(work)
+    done = []
+    for each in (
+        argv,
+        [*argv, "--json"],
+        ["history", "--db", url],
+        ["history", "--db", url, "--json"],
+    ):
+        capfd.readouterr()
+        status = cli.main(each)
+        done.append((status, *capfd.readouterr()))
+    assert done[0][0] in (exit_status.DONE, exit_status.CALIBRATION_FAILED), done[0]
+    assert done[2][0] == 0 and "calibration" in done[2][1]
+    for _, out, err in done:
+        assert SECRET not in out + err
     for path in work.rglob("*"):
         assert not path.is_file() or SECRET.encode() not in path.read_bytes(), path
 
