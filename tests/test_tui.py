@@ -638,6 +638,7 @@ def screen_view(screen: CaptureScreen) -> CaptureView:
     return CaptureView(screen.progress, (), (), {})
 
 
+@pytest.mark.usefixtures("light_report")  # the card and the verdict are the subject
 async def test_the_card_verifies_on_the_same_screen_as_armcal_verify_judges(tmp_path, profile):
     settings = captured_journal(tmp_path / "session.json", profile, 40, seats=("A", "B"))
     truth = simulate_capture(profile, seats=["V1", "V2"], n_per_seat=5, seed=4, noise=NO_NOISE)
