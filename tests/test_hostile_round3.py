@@ -200,6 +200,7 @@ def test_control_characters_in_paths_reach_the_terminal_escaped(work):
     assert f"to q{SHOWN_CONTROLS}.csv" in wrote.stdout.decode()
 
 
+@pytest.mark.usefixtures("light_report")  # the subject: history's lines, not the report
 def test_names_read_from_the_records_database_keep_history_on_its_lines(work, capsys, monkeypatch):
     """A database is shared and can be edited: its names are not refused but shown escaped, one
     record to a line (a newline in an arm name made a second, forged row)."""
@@ -407,6 +408,7 @@ def test_a_full_stderr_does_not_stop_the_job(work):
     assert "wrote" in done.stdout and (work / "p.toml").exists()
 
 
+@pytest.mark.usefixtures("light_report")  # the subject: history's output, not the report
 def test_a_non_ascii_arm_name_under_a_non_utf8_locale_is_escaped(work, monkeypatch):
     put(work, "arm.toml", profile_with('name = "table1"', 'name = "b\u00e2ton"'))
     monkeypatch.chdir(work)
@@ -439,6 +441,7 @@ def test_a_terminating_signal_during_solve_leaves_nothing_and_exits_128_plus_n(w
 # --- 9. the smaller items ----------------------------------------------------------------------
 
 
+@pytest.mark.usefixtures("light_report")  # the subject: where the database goes
 def test_a_relative_xdg_data_home_is_ignored(work, monkeypatch, tmp_path):
     home = tmp_path / "home"
     home.mkdir()
@@ -484,6 +487,7 @@ def test_a_journal_completed_yesterday_is_refused(work, capsys):
 # --- 7. options honoured -----------------------------------------------------------------------
 
 
+@pytest.mark.usefixtures("light_report")  # the subject: the seats verified, not the report
 def test_verify_poses_verifies_exactly_the_seats_given(work, capsys, monkeypatch):
     """``--seats X,Y`` verified whatever seats the file held and recorded a PASS."""
     monkeypatch.chdir(work)
@@ -506,6 +510,7 @@ def test_free_space_for_the_record_is_checked_before_the_capture(work, capsys, m
     assert "not enough free space for the records database small/r.sqlite" in err
 
 
+@pytest.mark.usefixtures("light_report")  # the subject: the summary and --json, not the report
 def test_near_copies_are_counted_in_the_summary_and_json(work, capsys, monkeypatch):
     """Each pose beside a copy 0.01 deg away: no exact copy, but no new evidence either."""
     header, *rows = (work / "poses.csv").read_text().splitlines()
