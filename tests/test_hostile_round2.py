@@ -165,6 +165,7 @@ def test_a_seat_label_with_a_newline_is_refused(work, capsys):
     assert "holds control characters" in err
 
 
+@pytest.mark.usefixtures("light_report")  # the subject: the figures printed, not the report
 def test_no_negative_zero_is_printed_as_a_figure(work, capsys):
     argv = solve(work, "--out", str(work / "n.toml"), "--db", str(work / "r.sqlite"))
     argv += ["--tol-point-mm", "1", "--tol-length-mm", "1"]  # a small fit: judged loosely here
@@ -397,6 +398,7 @@ def test_signals_are_held_back_until_the_outputs_are_committed():
     assert committed == ["all"]
 
 
+@pytest.mark.usefixtures("light_report")  # the subject: the comparison said, not the report
 def test_a_scale_held_fit_and_a_scale_identified_one_are_not_called_a_change(work, capsys):
     db = str(work / "r.sqlite")
     held = ["solve", str(work / "poses.csv"), *SOLVE, *LOOSE, "--db", db]
