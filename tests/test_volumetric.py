@@ -186,6 +186,7 @@ def test_too_few_poses_to_predict_are_refused_with_a_message(profile, geometry):
         predict_from_data(profile, profile.nominal, few, lengths=BAR, noise_mm=0.004)
 
 
+@pytest.mark.usefixtures("light_report")  # the subject: text, --json, file, not the report
 def test_solve_reports_the_prediction_in_text_json_and_the_parameter_file(
     tmp_path, capsys, geometry
 ):
@@ -209,6 +210,7 @@ def test_solve_reports_the_prediction_in_text_json_and_the_parameter_file(
     assert parts["worst_um"] >= max(parts["worst_noise_um"], parts["worst_bias_um"])
 
 
+@pytest.mark.usefixtures("light_report")  # the subject: --json's claim, not the report
 def test_solve_claims_the_figures_over_the_volume_and_coverage_asked_for(
     tmp_path, capsys, geometry
 ):
