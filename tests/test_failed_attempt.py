@@ -12,6 +12,10 @@ from armcal.calib.posefile import write_poses
 from armcal.cli import main
 from armcal.sim_fixtures.arm import simulate_capture
 
+# the report's plots and PDF are not this file's subject (conftest.light_report); its title is
+# in report.html, which is rendered as ever
+pytestmark = pytest.mark.usefixtures("light_report")
+
 TIGHT = ["--tol-point-mm", "0.0001", "--tol-length-mm", "0.0001"]
 # The first solve must pass: 60 poses without a bar predict a worst point of about 42 um as a
 # 95 % upper bound (issue 26), over the 25 um default, so it is judged against 60 um.
