@@ -289,6 +289,7 @@ def test_a_named_database_that_cannot_be_written_is_refused_before_the_work(tmp_
     assert "unknown scheme 'sqlite'" in capsys.readouterr().err
 
 
+@pytest.mark.usefixtures("light_report")  # the subject: the warning, not the report
 def test_the_default_database_unwritable_is_a_warning(tmp_path, monkeypatch, capsys):
     blocked = tmp_path / "a-file"
     blocked.write_text("")  # no folder can be made below a file, even by root
