@@ -37,6 +37,9 @@ from armcal.base.inputfiles import read_toml
 from armcal.drivers.base import N_JOINTS, JointScaling
 
 TRANSPORTS = ("can", "serial")
+#: Seconds a Modbus encoder is given to answer before it is called silent (the serial
+#: driver's default): a real encoder at 115200 baud answers within a few milliseconds.
+RESPONSE_TIMEOUT_S = 0.05
 _COMMON_KEYS = {"transport", "counts_per_rev", "direction", "offset_deg"}
 _CAN_KEYS = {
     "interface",

@@ -20,7 +20,7 @@ import serial
 from armcal.base.errors import ConfigError
 from armcal.drivers import modbus_codec as mb
 from armcal.drivers.base import LOST_PREFIX, Backoff, EncoderSource, EncoderStatus, Sample
-from armcal.drivers.config import joint_ids, joint_scaling, positive
+from armcal.drivers.config import RESPONSE_TIMEOUT_S, joint_ids, joint_scaling, positive
 from armcal.drivers.errors import (
     DriverInitError,
     EncoderFaultError,
@@ -88,7 +88,7 @@ class ModbusEncoderSource(EncoderSource):
         status_offset: int | None = None,
         alarm_mask: int = 0xFFFF,
         warning_mask: int = 0,
-        response_timeout_s: float = 0.05,
+        response_timeout_s: float = RESPONSE_TIMEOUT_S,
         reconnect_interval_s: float = 0.5,
         **serial_options: Any,
     ) -> None:

@@ -103,6 +103,11 @@ class SimulatorSettings:
         return {(a, b): mm for a, b, mm in self.lengths_mm}
 
 
+#: Seconds the driver is given for each answer of the simulated Modbus line (the driver's own
+#: default, 50 ms, is a real encoder's). The pty's bytes are carried between the two ends by a
+#: kernel worker the host schedules like any process, whatever the simulator's own priority:
+#: with two busy loops and three readers on this 2-core host, a poll took up to 0.18 s.
+PTY_RESPONSE_TIMEOUT_S = 0.5
 #: SYNC rate the driver is given for the simulated nodes on a kernel bus (``vcan0``); on the
 #: armcal_sim bus the nodes answer in order whatever the rate, and the driver's default holds.
 KERNEL_BUS_SYNC_HZ = 50.0
@@ -376,6 +381,7 @@ def _serve_serial(
             "parity": "N",  # a pty has no parity
             "counts_per_rev": settings.counts_per_rev,
             "status_offset": line.status_offset,
+            "response_timeout_s": PTY_RESPONSE_TIMEOUT_S,
         }
         if settings.baudrate:
             kwargs["baudrate"] = settings.baudrate
@@ -395,7 +401,8 @@ def _connect_line(backend: str, kwargs: Mapping[str, Any]) -> str:
         )
     line = (
         f"armcal encoders --transport serial --port {kwargs['port']} "
-        f"--counts-per-rev {kwargs['counts_per_rev']} --parity {kwargs['parity']}"
+        f"--counts-per-rev {kwargs['counts_per_rev']} --parity {kwargs['parity']} "
+        f"--response-timeout-s {kwargs['response_timeout_s']:g}"
     )
     return line + (f" --baudrate {kwargs['baudrate']}" if "baudrate" in kwargs else "")
 

@@ -16,8 +16,10 @@ from encoder_helpers import (  # noqa: F401 - autouse
 
 from armcal import cli
 from armcal.commands import encoders
+from armcal.drivers.config import RESPONSE_TIMEOUT_S
 from armcal.sim_fixtures import protocol_armsim
 from armcal.sim_fixtures.can_encoders import SimCanEncoders
+from armcal.sim_fixtures.device import PTY_RESPONSE_TIMEOUT_S
 from armcal.sim_fixtures.modbus_encoders import SimModbusLine, register_line, unregister_line
 
 POSE_DEG = np.array([1.0, 2.0, 3.0, 4.0, 5.0, 6.0])
@@ -122,9 +124,12 @@ def test_simulate_encoders_prints_the_encoders_line_that_reads_it(transport, cap
     try:
         assert simulator.stdout is not None
         line = simulator.stdout.readline().split()
-        if transport == "serial":  # everything the driver needs: port, resolution, parity
+        if transport == "serial":  # everything the driver needs: port, resolution, parity,
             assert line[:4] == ["armcal", "encoders", "--transport", "serial"]
             assert "--counts-per-rev" in line and "--parity" in line
+            # and the answer time a pty on a loaded host keeps (not a real encoder's 50 ms)
+            timeout_s = float(line[line.index("--response-timeout-s") + 1])
+            assert timeout_s == PTY_RESPONSE_TIMEOUT_S > RESPONSE_TIMEOUT_S
         assert cli.main([*line[1:], "--once", "--json"]) == 0
         simulator.send_signal(signal.SIGINT)  # Ctrl-C
         assert simulator.wait(10) == 0

@@ -48,10 +48,8 @@ def test_the_driver_reads_the_child_like_hardware(transport):
     with SimulatedDevice(placed) as device:
         assert device.pid is not None and not gone(device.pid)
         assert device.truth.shape == (27,)
-        # The child is a process on this (shared, loaded) host, not an encoder answering in
-        # 1 ms: the serial default of 50 ms per answer is not what it promises.
-        slow = {"response_timeout_s": 0.5} if transport == "serial" else {}
-        with open_source(device.backend, **device.driver_kwargs, **slow) as source:
+        # Read as the device says (a pty's answers need longer than a real encoder's 50 ms).
+        with open_source(device.backend, **device.driver_kwargs) as source:
             samples = [source.read(2.0) for _ in range(20)]
         device.tell_operator({"op": "seat", "seat": "B"})  # reaches the child's stdin
     assert all(np.all(np.abs(s.angles_deg) <= 180.0) for s in samples)

@@ -6,9 +6,10 @@ import argparse
 from typing import Any
 
 from armcal.base.errors import ConfigError
-from armcal.commands.common import file_path, integer_in
+from armcal.commands.common import file_path, integer_in, number_in
 from armcal.drivers.config import (
     MAX_COUNTS_PER_REV,
+    RESPONSE_TIMEOUT_S,
     check_options,
     load_config,
     python_can_settings,
@@ -36,6 +37,13 @@ def add_source_options(parser: argparse.ArgumentParser, *, required: bool = True
     )
     parser.add_argument(
         "--parity", choices=("E", "N", "O"), default="E", help="serial parity (a pty needs N)"
+    )
+    parser.add_argument(
+        "--response-timeout-s",
+        type=number_in(0.0, 10.0),
+        metavar="S",
+        help="serial: wait this long for an encoder's answer before calling it silent "
+        f"(default {RESPONSE_TIMEOUT_S:g})",
     )
     parser.add_argument(
         "--counts-per-rev",
@@ -67,5 +75,7 @@ def source_config(args: argparse.Namespace) -> tuple[str, dict[str, Any]]:
         raise ConfigError("--transport serial needs --port and --counts-per-rev")
     else:
         kwargs |= {"port": args.port, "baudrate": args.baudrate, "parity": args.parity}
+        if args.response_timeout_s is not None:
+            kwargs["response_timeout_s"] = args.response_timeout_s
     check_options(args.transport, kwargs)
     return args.transport, kwargs
