@@ -65,9 +65,11 @@ def test_a_failing_result_is_written_beside_a_passing_file_and_recorded(tmp_path
 def test_write_failed_replaces_the_passing_file(tmp_path, poses, capsys):
     out = tmp_path / "params.toml"
     assert solve(poses, out, *LOOSE) == 0
-    passing = out.read_bytes()
+    passing, passing_inode = out.read_bytes(), out.stat().st_ino
     assert solve(poses, out, *TIGHT, "--write-failed") == 1
-    assert out.read_bytes() != passing
+    # written anew (atomically: a new file in its place); its bytes may equal the passing
+    # file's, which holds the same fit and its date to the second
+    assert out.stat().st_ino != passing_inode
     assert (tmp_path / "params.toml.bak").read_bytes() == passing
     assert not (tmp_path / "params.failed.toml").exists()
     # a failing file is no passing one: the next failing result replaces it

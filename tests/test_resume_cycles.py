@@ -1,7 +1,7 @@
 """Issue 18: a capture killed (kill -9) at different moments and run again always finishes.
 
-Through the real command line, as a child process: ``calibrate --simulate`` of two seats x 20
-poses and a bar, killed after 3 poses (seat A), after 19 (the change of seat) and after 28
+Through the real command line, as a child process: ``calibrate --simulate`` of two seats x 40
+poses and a bar, killed after 5 poses (seat A), after 38 (the change of seat) and after 55
 (seat B), each time resumed by the same command; the last run ends with exit 0 and a parameter
 file. A resumed simulated operator shakes the arm with fresh poses, not the ones it gave before,
 and poses of a configuration the live spread check has not seen are not rejected.
@@ -24,15 +24,13 @@ FAST = ["--sim-move-s", "0.1", "--sim-hold-s", "0.2", "--sim-transit-s", "0.4", 
 def test_three_kills_and_resumes_each_go_on_and_the_last_finishes(tmp_path):
     out = tmp_path / "p.toml"
     journal = tmp_path / "p.journal.json"
-    argv = ["calibrate", "--simulate", "--seats", "A,B", "--poses-per-seat", "20"]
+    argv = ["calibrate", "--simulate", "--seats", "A,B", "--poses-per-seat", "40"]
     argv += ["--length", "A-B=300", *FAST, "--algo", "lm", "--out", str(out)]
     argv += ["--db", str(tmp_path / "records.sqlite")]
-    # the subject is the resumes, not the verdict: 40 poses (the fewest that keep three kill
-    # points apart at the simulated operator's real-time pace), all identified (no hold-out),
-    # bound the accuracy honestly above the default 25 um, so the tolerances are wide
-    argv += ["--holdout", "0", "--tol-point-mm", "0.3", "--tol-length-mm", "0.3"]
-    kills = (3, 19, 28)
-    for kill_at in kills:
+    # the subject is the resumes, not the verdict: 80 poses in two seats bound the accuracy
+    # honestly above the default 25 um (docs/volumetric.md), so the tolerances are wide
+    argv += ["--tol-point-mm", "0.2", "--tol-length-mm", "0.2"]
+    for kill_at in (5, 38, 55):
         child = start_armcal(argv)
         try:
             wait_for_poses(journal, kill_at, timeout_s=120.0)
@@ -43,16 +41,17 @@ def test_three_kills_and_resumes_each_go_on_and_the_last_finishes(tmp_path):
     command = [sys.executable, "-m", "armcal", *argv]
     done = subprocess.run(command, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr[-3000:]
-    assert read_parameter_file(out).identification["pose_count"] == 40
+    assert read_parameter_file(out).identification["pose_count"] == 80
     session = read_journal(journal)
     assert len(session.runs) == 4
     befores = [run["poses_before"] for run in session.runs[1:]]
-    assert all(n >= kill for n, kill in zip(befores, kills, strict=True)), befores
+    assert all(n >= kill for n, kill in zip(befores, (5, 38, 55), strict=True)), befores
     outliers = [r for r in session.rejections if r.kind == "outlier"]
     assert len(outliers) <= 3, [r.reason for r in outliers]
     # a resumed operator does not replay its earlier poses: few duplicates in all
-    assert len(session.duplicates) <= 5, len(session.duplicates)
+    assert len(session.duplicates) <= 10, len(session.duplicates)
     assert "rejected: tip" not in done.stderr
+
 
 
 def test_an_encoder_silent_for_good_ends_the_run_with_exit_3_naming_it(tmp_path):
