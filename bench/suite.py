@@ -3,7 +3,7 @@
 Clones this checkout's HEAD into a temporary folder (so the compile caches are as cold as a
 fresh clone has them: no ``__pycache__``, numba cache or ``.mypy_cache``), runs ``scripts/setup``
 there (not timed), then times ``scripts/test --durations=20`` and prints each stage's wall time
-(ruff, mypy, the host tests, the vcan tests after them, the whole), the CPU time of everything
+(ruff, the host tests, mypy and the vcan tests beside them, the whole), the CPU time of everything
 it ran, and the 20 slowest host tests. The budget is 300 s on this 2-core machine, idle.
 
     .venv/bin/python bench/suite.py [--here] [--keep] [pytest args for the host tests]

@@ -18,15 +18,14 @@ ROOMS = ("calib", "drivers", "acquisition", "tui", "sim_fixtures")
 @pytest.mark.parametrize("line", ["import calib", "from drivers.base import EncoderSource",
                                   "import sim_fixtures.arm", "from tui import app"])  # fmt: skip
 def test_ruff_refuses_an_old_top_level_name(tmp_path, line):
-    planted = ROOT / "tests" / f"_planted_{tmp_path.name}.py"
+    # planted outside the tree (other workers lint and copy it), judged by the checkout's config
+    planted = tmp_path / "planted.py"
     planted.write_text(f'"""Planted."""\n\n{line}\n\n__all__ = ["x"]\n')
-    try:
-        ruff = subprocess.run(
-            [str(BIN / "ruff"), "check", "--select", "TID251", str(planted)],
-            cwd=ROOT, capture_output=True, text=True,
-        )  # fmt: skip
-    finally:
-        planted.unlink()
+    ruff = subprocess.run(
+        [str(BIN / "ruff"), "check", "--config", str(ROOT / "pyproject.toml"), "--select", "TID251",
+         str(planted)],
+        cwd=ROOT, capture_output=True, text=True,
+    )  # fmt: skip
     assert ruff.returncode == 1 and "TID251" in ruff.stdout, ruff.stdout
 
 
