@@ -6,9 +6,10 @@ import time
 
 import numpy as np
 import pytest
+import serial
 from encoder_helpers import TIMEOUT_S, no_leaks  # noqa: F401 - autouse fixture
 
-from armcal.drivers import EncoderStatus, open_source
+from armcal.drivers import EncoderStatus, open_source, serial_source
 from armcal.drivers import modbus_codec as mb
 from armcal.drivers.errors import (
     DriverInitError,
@@ -287,3 +288,34 @@ def test_a_late_answer_blames_only_the_late_encoder(monkeypatch):
     assert [e.kind for e in sample.events] == ["silent"]
     assert sample.events[0].joint == 2
     assert source.fault_counts == {"silent": 1}
+
+
+def test_a_round_after_an_open_or_a_reopen_holds_no_answer_from_before(monkeypatch):
+    """CAN's rule for its windows, for a polling round: an answer left in the port's input
+    from before the open (another pose) is not read as this round's joint 1, on the first open
+    and after a lost port is reopened."""
+    line = SimModbusLine(still, counts_per_rev=CPR)
+    earlier = SimModbusLine(lambda t_s: POSE_DEG + 5.0, counts_per_rev=CPR)
+    ports: list[_LateLine] = []
+
+    def serial_for_url(url, **kwargs):
+        port = _LateLine(line, late_address=None, delay_s=0.0, timeout_s=kwargs["timeout"])
+        port._chunks.append((0.0, earlier.handle(mb.read_request(1, 0, 3))))  # in since before
+        ports.append(port)
+        return port
+
+    monkeypatch.setattr(serial_source.serial, "serial_for_url", serial_for_url)
+    with ModbusEncoderSource(
+        port="fake", counts_per_rev=CPR, status_offset=2, reconnect_interval_s=0.01
+    ) as source:
+        first = source.read(TIMEOUT_S)
+        assert first.counts == expected_counts() and not first.events
+
+        def unplugged(data):
+            raise serial.SerialException("device reports readiness to read but returned no data")
+
+        monkeypatch.setattr(ports[0], "write", unplugged)
+        reopened = source.read(TIMEOUT_S)  # the port is reopened: a new one, with its old input
+    assert len(ports) == 2 and [e.error for e in reopened.events] == ["PortLostError"]
+    assert reopened.counts == expected_counts()
+    assert all(s & EncoderStatus.RECOVERED for s in reopened.status)
