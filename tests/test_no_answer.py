@@ -4,6 +4,7 @@ answer and what to check; an encoder falling silent after answering stays an inc
 from __future__ import annotations
 
 import asyncio
+import json
 import os
 import subprocess
 import sys
@@ -27,23 +28,31 @@ BOUND_S = 30.0
 
 
 def armcal(*argv: str) -> tuple[subprocess.CompletedProcess[str], float]:
-    start = time.monotonic()
+    """The command run in a child with ``--events json``, and how long it read (s): from its
+    first prompt (the capture starts reading) to its end, on the child's own clock, so that
+    neither its start-up nor the machine's load is counted."""
     done = subprocess.run(
-        [sys.executable, "-m", "armcal", *argv],
+        [sys.executable, "-m", "armcal", *argv, "--events", "json"],
         capture_output=True,
         text=True,
-        timeout=2 * BOUND_S,
+        timeout=4 * BOUND_S,  # a hang, not a slow start
     )
-    return done, time.monotonic() - start
+    events = [json.loads(line) for line in done.stdout.splitlines()]
+    read_from_s = next(e["t_s"] for e in events if e["event"] == "prompt")
+    return done, events[-1]["t_s"] - read_from_s
+
+
+#: What ending after the answer timeout may take beyond it: one more read, the journal, the end.
+ENDING_S = 5.0
 
 
 def test_a_can_channel_with_no_node_exits_3_naming_the_node(tmp_path):
     journal = tmp_path / "session.json"
     argv = ["--interface", "virtual", "--channel", fresh_channel(), "--journal", str(journal)]
     argv += ["--seat-change", "auto"]  # stdin is not a terminal here
-    done, took_s = armcal("acquire", "--transport", "can", *argv)
+    done, read_s = armcal("acquire", "--transport", "can", *argv)
     assert done.returncode == exit_status.NO_HARDWARE, done.stderr
-    assert took_s < BOUND_S
+    assert 10.0 <= read_s < 10.0 + ENDING_S  # the default answer timeout, 10 s
     last = done.stderr.strip().splitlines()[-1]
     assert last.startswith("armcal acquire: the hardware never answered: can armcal-test-")
     assert "within 10 s of opening" in last and "(node 1) did not answer" in last
@@ -58,12 +67,12 @@ def test_a_serial_line_nobody_answers_exits_3_naming_port_baud_rate_and_parity(t
         options = ["--port", port, "--parity", "N", "--baudrate", "57600", "--counts-per-rev"]
         argv = [*options, "524288", "--answer-timeout-s", "3", "--journal", str(tmp_path / "j")]
         argv += ["--seat-change", "auto"]  # stdin is not a terminal here
-        done, took_s = armcal("calibrate", "--transport", "serial", *argv, "--out", "p.toml")
+        done, read_s = armcal("calibrate", "--transport", "serial", *argv, "--out", "p.toml")
     finally:
         os.close(controller)
         os.close(device)
     assert done.returncode == exit_status.NO_HARDWARE, done.stderr
-    assert took_s < BOUND_S
+    assert 3.0 <= read_s < 3.0 + ENDING_S
     last = done.stderr.strip().splitlines()[-1]
     assert "the hardware never answered" in last and "within 3 s of opening" in last
     assert "joint 1 (address 1) did not answer" in last
