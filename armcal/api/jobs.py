@@ -44,6 +44,7 @@ from armcal.api.sources import Source
 from armcal.api.verdict import Tolerances, Verdict
 from armcal.base.errors import Cancelled, ConfigError
 from armcal.calib.identify import Identification, IdentifySettings
+from armcal.calib.paramfile import ParameterFile
 from armcal.calib.plausibility import check_references
 from armcal.calib.posedata import PoseData
 from armcal.calib.posefile import read_poses
@@ -114,7 +115,7 @@ def solve(
     :raises DataFileError: the pose file is malformed.
     :raises IdentificationError, ConfigError, Cancelled: as :func:`identify`.
     """
-    data = read_poses(poses) if isinstance(poses, str | Path) else poses
+    data = _poses_of(poses)
     result = identify(data, profile, lengths=lengths, settings=settings, job=job)
     judged = CalibrationResult.judged(result, tolerances or Tolerances.of(profile))
     finished = None
@@ -158,41 +159,16 @@ def calibrate(
     settings = settings or IdentifySettings()
     job = job or JobContext()
     check_capture_plan(capture, settings)
-    if journal_path is None:
-        if outputs.outputs.parameter_file is None:
-            raise ConfigError("a calibration needs a parameter file or a journal to write")
-        journal_path = default_journal(outputs.outputs.parameter_file)
-    plan = planned(journal_path, capture, profile)
-    reidentify = plan.action == "reidentify"
-    if reidentify:
-        truth = None if source is None else source.truth
-        acquired = reacquired(plan, job.emitter, truth)
-    else:
-        if source is None:
-            raise ConfigError("a capture needs a source of encoders")
-        acquired = acquire(
-            source,
-            profile,
-            capture,
-            plan,
-            guidance=GuidanceSettings(target_um=target_um, lengths=lengths),
-            job=job,
-        )
-    if not acquired.result.complete:
-        raise Cancelled(f"capture cancelled: {plan.path} keeps its poses; nothing identified")
-    if acquired.truth is not None:  # the certificate of a simulated arm says so on every page
-        outputs = outputs.but(simulated=True)
+    plan = planned(_calibration_journal(journal_path, outputs), capture, profile)
+    guidance = GuidanceSettings(target_um=target_um, lengths=lengths)
+    acquired = _calibration_capture(source, profile, capture, plan, guidance, job)
+    outputs = _as_captured(outputs, acquired)
     data = acquired.data
-    session = session_of(acquired.journal, reidentified=reidentify)
+    session = session_of(acquired.journal, reidentified=plan.action == "reidentify")
     if poses_out is not None:
         acquired.journal.export_poses(poses_out)
     solved = solve(
-        data,
-        profile,
-        lengths=lengths,
-        settings=settings,
-        tolerances=tolerances,
-        job=job,
+        data, profile, lengths=lengths, settings=settings, tolerances=tolerances, job=job
     )
     finished = finish(
         solved.result,
@@ -206,6 +182,66 @@ def calibrate(
         job=job,
     )
     return Calibration(acquired, data, solved.result, finished)
+
+
+def _poses_of(poses: PoseData | str | Path) -> PoseData:
+    """The poses given, or read from the pose file named."""
+    return read_poses(poses) if isinstance(poses, str | Path) else poses
+
+
+def _calibration_journal(
+    journal_path: str | Path | SessionPlan | None, outputs: CheckedOutputs
+) -> str | Path | SessionPlan:
+    """The journal (or plan) given, else the journal next to the parameter file.
+
+    :raises ConfigError: neither a journal nor a parameter file to put it beside.
+    """
+    if journal_path is not None:
+        return journal_path
+    if outputs.outputs.parameter_file is None:
+        raise ConfigError("a calibration needs a parameter file or a journal to write")
+    return default_journal(outputs.outputs.parameter_file)
+
+
+def _calibration_capture(
+    source: Source | None,
+    profile: ArmProfile,
+    capture: CaptureSettings,
+    plan: SessionPlan,
+    guidance: GuidanceSettings,
+    job: JobContext,
+) -> Acquired:
+    """The plan carried out: a finished session's poses read again (``reidentify``), else a
+    capture from ``source``.
+
+    :raises ConfigError: a capture without a source.
+    :raises Cancelled: the capture was cancelled.
+    """
+    if plan.action == "reidentify":
+        truth = None if source is None else source.truth
+        return _complete(reacquired(plan, job.emitter, truth), plan, "nothing identified")
+    if source is None:
+        raise ConfigError("a capture needs a source of encoders")
+    acquired = acquire(source, profile, capture, plan, guidance=guidance, job=job)
+    return _complete(acquired, plan, "nothing identified")
+
+
+def _complete(acquired: Acquired, plan: SessionPlan, undone: str) -> Acquired:
+    """The capture, if it ran to its end: a cancelled one stops the job, its poses kept.
+
+    :raises Cancelled: naming the journal and what is ``undone``.
+    """
+    if not acquired.result.complete:
+        raise Cancelled(f"capture cancelled: {plan.path} keeps its poses; {undone}")
+    return acquired
+
+
+def _as_captured(outputs: CheckedOutputs, acquired: Acquired | None) -> CheckedOutputs:
+    """The outputs, marked simulated when the poses came from a simulated arm (the
+    certificate of a simulated arm says so on every page)."""
+    if acquired is None or acquired.truth is None:
+        return outputs
+    return outputs.but(simulated=True)
 
 
 @dataclass(frozen=True)
@@ -269,44 +305,103 @@ def verify(
     job = job or JobContext()
     parameter_file = parameters_for(params, profile)
     if outputs is None:  # checked before the work, as a face checks its own
-        outputs = check_outputs(Outputs(params))
-        if outputs.warning:
-            job.emitter.emit("warning", message=outputs.warning)
+        outputs = _beside_parameters(params, job)
     if fit_journal is None and Path(default_journal(params)).exists():
         fit_journal = default_journal(params)
-    acquired = None
     if (poses is None) == (source is None):
         raise ConfigError("a verification reads its poses from a file or captures them: one")
+    acquired = None
     if poses is not None:
-        data = read_poses(poses) if isinstance(poses, str | Path) else poses
+        data = _poses_of(poses)
     else:
         assert source is not None
-        capture = capture or CaptureSettings(seats=("V1", "V2"), poses_per_seat=10)
-        check_verification_plan(capture, lengths)
-        plan = planned(
-            journal_path or default_verify_journal(params), capture, profile, verification=True
+        acquired = _verification_capture(
+            source, params, profile, capture, journal_path, lengths, parameter_file, job
         )
-        acquired = acquire(
-            source,
-            profile,
-            capture,
-            plan,
-            display_params=parameter_file.parameters,
-            job=job,
-        )
-        if not acquired.result.complete:
-            raise Cancelled(f"capture cancelled: {plan.path} keeps its poses; nothing judged")
         data = acquired.data
+    _check_independent(data, params, parameter_file, profile, lengths)
+    outputs = _as_captured(outputs, acquired)
+    outcome = _judge(params, parameter_file, data, profile, lengths, tolerances, fit_journal)
+    finished = _write_verification(outcome, parameter_file, data, profile, outputs, acquired, job)
+    return Verified(outcome, finished, acquired)
+
+
+def _beside_parameters(params: str | Path, job: JobContext) -> CheckedOutputs:
+    """The default outputs of a verification (the report next to ``params``), checked, and
+    the check's warning emitted."""
+    outputs = check_outputs(Outputs(params))
+    if outputs.warning:
+        job.emitter.emit("warning", message=outputs.warning)
+    return outputs
+
+
+def _verification_capture(
+    source: Source,
+    params: str | Path,
+    profile: ArmProfile,
+    capture: CaptureSettings | None,
+    journal_path: str | Path | SessionPlan | None,
+    lengths: tuple[LengthReference, ...],
+    parameter_file: ParameterFile,
+    job: JobContext,
+) -> Acquired:
+    """The verification seats (``capture``, default V1 and V2 of 10 poses) captured into
+    ``journal_path`` (default next to ``params``), the arm shown by the parameters verified.
+
+    :raises ConfigError: a plan whose figures could not be computed, before any capture.
+    :raises Cancelled: the capture was cancelled.
+    """
+    capture = capture or CaptureSettings(seats=("V1", "V2"), poses_per_seat=10)
+    check_verification_plan(capture, lengths)
+    plan = planned(
+        journal_path or default_verify_journal(params), capture, profile, verification=True
+    )
+    acquired = acquire(
+        source,
+        profile,
+        capture,
+        plan,
+        display_params=parameter_file.parameters,
+        job=job,
+    )
+    return _complete(acquired, plan, "nothing judged")
+
+
+def _check_independent(
+    data: PoseData,
+    params: str | Path,
+    parameter_file: ParameterFile,
+    profile: ArmProfile,
+    lengths: tuple[LengthReference, ...],
+) -> None:
+    """The poses can judge the parameters: not the very poses they were fitted from, and no
+    bar no arm could show (bad input, not a failed arm).
+
+    :raises ConfigError: the fit's own poses.
+    :raises IdentificationError: a length reference no arm could show.
+    """
     if data.digest() == parameter_file.identification.get("data_sha256"):
         raise ConfigError(
             f"not independent: these are the very poses {params} was fitted from (the same "
             "data sha256), so they cannot verify it; verify with poses captured apart from the "
             "calibration, in other seats"
         )
-    check_references(data, profile, lengths)  # a wrong bar is bad input, not a failed arm
-    simulated = outputs.outputs.simulated or (acquired is not None and acquired.truth is not None)
+    check_references(data, profile, lengths)
+
+
+def _judge(
+    params: str | Path,
+    parameter_file: ParameterFile,
+    data: PoseData,
+    profile: ArmProfile,
+    lengths: tuple[LengthReference, ...],
+    tolerances: Tolerances | None,
+    fit_journal: str | Path | None,
+) -> VerificationOutcome:
+    """The parameters judged on the poses against ``tolerances`` (default
+    :meth:`Tolerances.of` the profile)."""
     tolerances = tolerances or Tolerances.of(profile)
-    outcome = verify_parameters(
+    return verify_parameters(
         params,
         parameter_file,
         data,
@@ -315,16 +410,27 @@ def verify(
         tol_length_mm=tolerances.length_mm,
         fit_journal=fit_journal,
     )
+
+
+def _write_verification(
+    outcome: VerificationOutcome,
+    parameter_file: ParameterFile,
+    data: PoseData,
+    profile: ArmProfile,
+    outputs: CheckedOutputs,
+    acquired: Acquired | None,
+    job: JobContext,
+) -> Finished:
+    """The outcome kept in the capture's journal (if captured), then reported and recorded."""
     if acquired is not None:
         record(acquired.journal, outcome)
-    finished = finish_verification(
+    return finish_verification(
         outcome.verification.to_dict(),
         parameter_file.parameters,
         data,
         profile,
-        outputs.but(simulated=simulated),
+        outputs,
         journal_path=None if acquired is None else acquired.journal.path,
         encoder_serials=None if acquired is None else acquired.encoder_serials,
         job=job,
     )
-    return Verified(outcome, finished, acquired)
