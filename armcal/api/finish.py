@@ -136,10 +136,7 @@ def passing_file(path: str | Path, outputs: Outputs) -> bool:
     sha = _sha256(path)
     if sha is None:
         return False
-    if not outputs.record:
-        return True
-    with Records(outputs.db, create=False) as records:
-        found = records.calibration_of(sha)
+    found = _calibration_of(sha, outputs)
     return found is None or found.passed is not False
 
 
@@ -205,6 +202,20 @@ def _sha256(path: str | Path | None) -> str | None:
 
 def _absolute(path: str | Path | None) -> str | None:
     return None if path is None else str(Path(path).absolute())
+
+
+def _named_file(outputs: Outputs) -> Path | None:
+    """The parameter file named in ``outputs``, absolute (None: none named)."""
+    return None if outputs.parameter_file is None else Path(outputs.parameter_file).absolute()
+
+
+def _calibration_of(sha: str | None, outputs: Outputs) -> Record | None:
+    """The recorded calibration that wrote a parameter file of hash ``sha`` (None: none
+    found, no file, or nothing recorded)."""
+    if not (outputs.record and sha):
+        return None
+    with Records(outputs.db, create=False) as records:  # made at the commit
+        return records.calibration_of(sha)
 
 
 def _header(
@@ -492,17 +503,10 @@ def finish(
     attempt is reported and recorded all the same, and the record says which
     (``figures.parameter_file_written``, ``files.parameter_file``).
     """
-    from armcal.report.content import calibration_report
-
-    outputs, identification, verdict = checked.outputs, result.identification, result.verdict
+    outputs, verdict = checked.outputs, result.verdict
     emitter = (job or JobContext()).emitter
-    used = data.subset(identification.screening.kept)  # the poses the fit kept (no outliers)
-    named = None if outputs.parameter_file is None else Path(outputs.parameter_file).absolute()
-    out, kept = named, None
-    if named is not None and not write_parameters:
-        out, kept = None, named
-    elif named is not None and not (verdict.passed or outputs.write_failed):
-        out, kept = (failed_beside(named), named) if passing_file(named, outputs) else (out, None)
+    used = data.subset(result.identification.screening.kept)  # the poses the fit kept
+    out, kept = _destination(outputs, verdict.passed, write_parameters)
     serials = None if encoder_serials is None else tuple(encoder_serials)
     now = utc_now()
     record = record_from(
@@ -522,36 +526,68 @@ def finish(
         content = parameter_bytes(result.parameter_file(profile.name, lengths), out)
         parameter = (out, content)
         record = replace(record, parameter_file_sha256=hashlib.sha256(content).hexdigest())
+    change = _change(record, profile, serials, outputs)
+    doc = _calibration_doc(result, used, profile, record, change, lengths, outputs)
+    written, record_id, backup = _commit(doc, record, outputs, parameter)
+    headline = doc["header"]["verdict"]
+    done = Finished(headline, out, written, record_id, change, backup, verdict=verdict, kept=kept)
+    emitter.emit("result", **result.event_figures(), **done.to_dict())
+    return done
+
+
+def _destination(
+    outputs: Outputs, passed: bool, write_parameters: bool
+) -> tuple[Path | None, Path | None]:
+    """Where the parameter file is written (None: nowhere), and the file kept as it was
+    (None: none): the rule of :func:`finish`."""
+    named = _named_file(outputs)
+    if named is not None and not write_parameters:
+        return None, named
+    if named is not None and not (passed or outputs.write_failed):
+        return (failed_beside(named), named) if passing_file(named, outputs) else (named, None)
+    return named, None
+
+
+def _change(
+    record: Record,
+    profile: ArmProfile,
+    serials: tuple[int | None, ...] | None,
+    outputs: Outputs,
+) -> Comparison | None:
+    """The calibration ``record`` against the arm's previous one (None: none recorded)."""
     previous = None
     if outputs.record:
         with Records(outputs.db, create=False) as records:  # made at the commit
             previous = records.previous_calibration(profile.name, serials)
-    change = compare(previous, record) if previous is not None else None
+    return compare(previous, record) if previous is not None else None
+
+
+def _calibration_doc(
+    result: CalibrationResult,
+    used: PoseData,
+    profile: ArmProfile,
+    record: Record,
+    change: Comparison | None,
+    lengths: tuple[LengthReference, ...],
+    outputs: Outputs,
+) -> dict[str, Any]:
+    """The calibration report's document: the identification on the poses it kept, the
+    record's files and date, the change and the verdict, the length standards."""
+    from armcal.report.content import calibration_report
+
     doc = calibration_report(
-        identification,
+        result.identification,
         used,
         profile,
-        _header(profile, serials, outputs, now),
+        _header(profile, record.encoder_serials, outputs, record.recorded_utc),
         files=record.files,
         change=None if change is None else change.to_dict(),
-        judgement=verdict.line(),
+        judgement=result.verdict.line(),
     )
     doc["files"]["parameter_file_sha256"] = record.parameter_file_sha256
     certified = {ref.label(): ref.length_mm for ref in lengths}
     doc["length_standards"] = _length_standards(certified, outputs.references)
-    written, record_id, backup = _commit(doc, record, outputs, parameter)
-    done = Finished(
-        doc["header"]["verdict"],
-        out,
-        written,
-        record_id,
-        change,
-        backup,
-        verdict=verdict,
-        kept=kept,
-    )
-    emitter.emit("result", **result.event_figures(), **done.to_dict())
-    return done
+    return doc
 
 
 def finish_verification(
@@ -583,7 +619,60 @@ def finish_verification(
         verification, parameters, data, profile, _header(profile, serials, outputs, now)
     )
     sha = _sha256(outputs.parameter_file)
-    figures = {
+    figures = _verification_figures(verification)
+    verdict = doc["header"]["verdict"]
+    record = _verification_record(
+        figures, parameters, data, profile, outputs, verdict, sha, journal_path, serials, now
+    )
+    _check_places(outputs, "verification")  # checked before the work: still so after it?
+    verified = _calibration_of(sha, outputs)
+    if verified is not None:
+        record = replace(record, verified_record=verified.id)
+    doc["verification"]["calibration_record"] = record.verified_record
+    doc["verification"]["parameter_file_sha256"] = sha
+    certified = {b["placement"]: b["certified_mm"] for b in verification["lengths"]}
+    doc["length_standards"] = _length_standards(certified, outputs.references)
+    written, record_id, _ = _commit(doc, record, outputs)
+    done = Finished(verdict, _named_file(outputs), written, record_id, kind="verification")
+    emitter.emit("result", **_verification_event(figures, record), **done.to_dict())
+    return done
+
+
+def _verification_record(
+    figures: dict[str, Any],
+    parameters: np.ndarray,
+    data: PoseData,
+    profile: ArmProfile,
+    outputs: Outputs,
+    verdict: str,
+    sha: str | None,
+    journal_path: str | Path | None,
+    serials: tuple[int | None, ...] | None,
+    now: str,
+) -> Record:
+    """The record of a verification (``figures``: :func:`_verification_figures`) of
+    ``parameters``, read from the parameter file of hash ``sha``, on ``data``."""
+    return Record(
+        kind="verification",
+        parameters=np.asarray(parameters, dtype=float),
+        std={},
+        held=[],
+        objective_mm=float(objective(parameters, data)[0]),
+        data_sha256=data.digest(),
+        verdict=verdict,
+        figures=figures,
+        parameter_file_sha256=sha,
+        passed=bool(figures["passed"]),
+        tol_point_mm=figures["tol_point_mm"],
+        tol_length_mm=figures["tol_length_mm"],
+        **_provenance(profile, outputs, data, outputs.parameter_file, journal_path, serials, now),
+    )
+
+
+def _verification_figures(verification: Mapping[str, Any]) -> dict[str, Any]:
+    """What the record keeps of a verification: all of it, with its worst seat's deviation
+    and its worst bar's error (None: none)."""
+    return {
         **verification,
         "max_deviation_mm": max(
             (s["max_deviation_mm"] for s in verification["seats"]), default=None
@@ -592,42 +681,14 @@ def finish_verification(
             (abs(b["error_mm"]) for b in verification["lengths"]), default=None
         ),
     }
-    record = Record(
-        kind="verification",
-        parameters=np.asarray(parameters, dtype=float),
-        std={},
-        held=[],
-        objective_mm=float(objective(parameters, data)[0]),
-        data_sha256=data.digest(),
-        verdict=doc["header"]["verdict"],
-        figures=figures,
-        parameter_file_sha256=sha,
-        passed=bool(verification["passed"]),
-        tol_point_mm=verification["tol_point_mm"],
-        tol_length_mm=verification["tol_length_mm"],
-        **_provenance(profile, outputs, data, outputs.parameter_file, journal_path, serials, now),
-    )
-    _check_places(outputs, "verification")  # checked before the work: still so after it?
-    verified = None
-    if outputs.record and sha:
-        with Records(outputs.db, create=False) as records:  # made at the commit
-            verified = records.calibration_of(sha)
-    if verified is not None:
-        record = replace(record, verified_record=verified.id)
-    doc["verification"]["calibration_record"] = record.verified_record
-    doc["verification"]["parameter_file_sha256"] = sha
-    certified = {b["placement"]: b["certified_mm"] for b in verification["lengths"]}
-    doc["length_standards"] = _length_standards(certified, outputs.references)
-    written, record_id, _ = _commit(doc, record, outputs)
-    out = None if outputs.parameter_file is None else Path(outputs.parameter_file).absolute()
-    done = Finished(doc["header"]["verdict"], out, written, record_id, kind="verification")
-    emitter.emit(
-        "result",
+
+
+def _verification_event(figures: Mapping[str, Any], record: Record) -> dict[str, Any]:
+    """The verification's own fields of its ``result`` event, in the event's order."""
+    return {
         **{k: figures[k] for k in ("passed", "tol_point_mm", "tol_length_mm", "seats", "lengths")},
-        max_deviation_mm=figures["max_deviation_mm"],
-        max_length_error_mm=figures["max_length_error_mm"],
-        parameter_file_sha256=sha,
-        verified_record=record.verified_record,
-        **done.to_dict(),
-    )
-    return done
+        "max_deviation_mm": figures["max_deviation_mm"],
+        "max_length_error_mm": figures["max_length_error_mm"],
+        "parameter_file_sha256": record.parameter_file_sha256,
+        "verified_record": record.verified_record,
+    }
