@@ -52,23 +52,14 @@ def render(doc: Mapping[str, Any]) -> str:
     """The certificate page of a reverification's report document (its report.json plus a
     ``header``: arm, encoder_serials, certificate, date_utc, simulated, software_version,
     operator, temperature_c, parameter_file, verdict)."""
+    parts = _opening(doc) + _particulars(doc) + _results(doc) + _artefacts(doc)
+    parts += _procedure(doc) + _uncertainty()
+    return "\n".join(parts)
+
+
+def _opening(doc: Mapping[str, Any]) -> list[str]:
+    """The page's head and title, SIMULATED first when the arm was."""
     h = doc["header"]
-    spec = doc["specification"]
-    sphere, standard = spec["sphere"], spec["standard"]
-    rows = [
-        (
-            f["name"],
-            f["designation"],
-            f"{f['value_um']:+.2f} \u00b5m",
-            f"{f['mpe_um']:g} \u00b5m",
-            f"{f['u_um']:.2f} \u00b5m",
-            f"{f['limit_um']:.2f} \u00b5m",
-            "PASS" if f["passed"] else "FAIL",
-        )
-        for f in doc["figures"]
-    ]
-    chart = base64.b64encode(figures_chart(doc["figures"])).decode("ascii")
-    lengths = ", ".join(f"{k} {v:.4f} mm" for k, v in standard["lengths_mm"].items())
     parts = [
         "<!DOCTYPE html><html><head><meta charset='utf-8'>",
         f"<title>armcal reverification certificate {_e(h['certificate'])}: {_e(h['arm'])}</title>",
@@ -76,8 +67,13 @@ def render(doc: Mapping[str, Any]) -> str:
     ]
     if h.get("simulated"):
         parts.append('<p class="simulated">SIMULATED: not a measurement of a real arm</p>')
-    parts += [
-        "<h1>Reverification certificate (ISO 10360-12)</h1>",
+    return [*parts, "<h1>Reverification certificate (ISO 10360-12)</h1>"]
+
+
+def _particulars(doc: Mapping[str, Any]) -> list[str]:
+    """What was verified, when and by whom; the decision and its rule."""
+    h, spec = doc["header"], doc["specification"]
+    return [
         _pairs(
             [
                 ("Arm", h["arm"]),
@@ -92,6 +88,25 @@ def render(doc: Mapping[str, Any]) -> str:
         ),
         f'<p class="verdict {"pass" if doc["passed"] else "fail"}">{_e(h["verdict"])}</p>',
         f"<p><b>Decision rule.</b> {_e(h['decision_rule'])}</p>",
+    ]
+
+
+def _results(doc: Mapping[str, Any]) -> list[str]:
+    """Each figure against its MPE, with its U and decision: a table and the chart."""
+    rows = [
+        (
+            f["name"],
+            f["designation"],
+            f"{f['value_um']:+.2f} \u00b5m",
+            f"{f['mpe_um']:g} \u00b5m",
+            f"{f['u_um']:.2f} \u00b5m",
+            f"{f['limit_um']:.2f} \u00b5m",
+            "PASS" if f["passed"] else "FAIL",
+        )
+        for f in doc["figures"]
+    ]
+    chart = base64.b64encode(figures_chart(doc["figures"])).decode("ascii")
+    return [
         "<h2>Results</h2>",
         _table(
             ["figure", "designation", "result", "MPE", "U (k = 2)", "accepted up to", "decision"],
@@ -100,6 +115,16 @@ def render(doc: Mapping[str, Any]) -> str:
         ),
         f'<figure class="keep"><img alt="figures against their MPEs" '
         f'src="data:image/png;base64,{chart}"></figure>',
+    ]
+
+
+def _artefacts(doc: Mapping[str, Any]) -> list[str]:
+    """The sphere, the length standard and the probe ball, then the warnings (an artefact
+    past its calibration date)."""
+    spec = doc["specification"]
+    sphere, standard = spec["sphere"], spec["standard"]
+    lengths = ", ".join(f"{k} {v:.4f} mm" for k, v in standard["lengths_mm"].items())
+    parts = [
         "<h2>Artefacts</h2>",
         _table(
             ["artefact", "identity", "certified", "U (k = 2)", "calibrated"],
@@ -123,10 +148,13 @@ def render(doc: Mapping[str, Any]) -> str:
             left=2,
         ),
     ]
-    for warning in doc.get("warnings", []):
-        parts.append(f'<p class="warn">{_e(warning)}</p>')
-    counts = spec["counts"]
-    parts += [
+    return parts + [f'<p class="warn">{_e(warning)}</p>' for warning in doc.get("warnings", [])]
+
+
+def _procedure(doc: Mapping[str, Any]) -> list[str]:
+    """How many points were probed, where, and how each was taken."""
+    counts = doc["specification"]["counts"]
+    return [
         "<h2>Procedure</h2>",
         f"<p>{counts['sphere_points']} points on the sphere at each of "
         f"{counts['sphere_positions']} positions (P_Size, P_Form: the worse position), "
@@ -135,6 +163,12 @@ def render(doc: Mapping[str, Any]) -> str:
         f"placements x {counts['length_repetitions']} repetitions (E_Uni). "
         f"{len(doc['points'])} points probed, each taken when the probe was still; every one is "
         "in report.json.</p>",
+    ]
+
+
+def _uncertainty() -> list[str]:
+    """What each U holds, then the signatures and the page's end."""
+    return [
         "<h2>Uncertainty</h2>",
         "<p>Each U is an expanded uncertainty with coverage factor k = 2 and holds what the "
         "artefacts contribute: the sphere's calibrated diameter (P_Size), its calibrated form "
@@ -142,7 +176,6 @@ def render(doc: Mapping[str, Any]) -> str:
         _signatures(),
         "</body></html>\n",
     ]
-    return "\n".join(parts)
 
 
 def certificate_files(doc: Mapping[str, Any]) -> dict[str, bytes]:
