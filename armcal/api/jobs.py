@@ -160,8 +160,7 @@ def calibrate(
     job = job or JobContext()
     check_capture_plan(capture, settings)
     plan = planned(_calibration_journal(journal_path, outputs), capture, profile)
-    guidance = GuidanceSettings(target_um=target_um, lengths=lengths)
-    acquired = _calibration_capture(source, profile, capture, plan, guidance, job)
+    acquired = _calibration_capture(source, profile, capture, plan, target_um, lengths, job)
     outputs = _as_captured(outputs, acquired)
     data = acquired.data
     session = session_of(acquired.journal, reidentified=plan.action == "reidentify")
@@ -208,11 +207,12 @@ def _calibration_capture(
     profile: ArmProfile,
     capture: CaptureSettings,
     plan: SessionPlan,
-    guidance: GuidanceSettings,
+    target_um: float | None,
+    lengths: tuple[LengthReference, ...],
     job: JobContext,
 ) -> Acquired:
     """The plan carried out: a finished session's poses read again (``reidentify``), else a
-    capture from ``source``.
+    capture from ``source`` guided to ``target_um``.
 
     :raises ConfigError: a capture without a source.
     :raises Cancelled: the capture was cancelled.
@@ -222,6 +222,7 @@ def _calibration_capture(
         return _complete(reacquired(plan, job.emitter, truth), plan, "nothing identified")
     if source is None:
         raise ConfigError("a capture needs a source of encoders")
+    guidance = GuidanceSettings(target_um=target_um, lengths=lengths)
     acquired = acquire(source, profile, capture, plan, guidance=guidance, job=job)
     return _complete(acquired, plan, "nothing identified")
 
