@@ -51,7 +51,8 @@ from armcal.drivers.errors import DriverInitError, EncoderTimeoutError
 from armcal.sim_fixtures.arm import NO_NOISE, simulate_capture
 from armcal.sim_fixtures.can_encoders import SimCanEncoders
 from armcal.tui.app import ArmcalApp
-from armcal.tui.calibrate import CalibrateScreen, OverwriteQuestion
+from armcal.tui.calibrate import CalibrateScreen
+from armcal.tui.overwrite import OverwriteQuestion
 from armcal.tui.screens import CaptureScreen, CaptureView, FaultLog, LiveScreen, QuitQuestion
 from armcal.tui.session import VerifyPlan
 from armcal.tui.verify import VerifyScreen

@@ -33,7 +33,7 @@ from armcal.acquisition.journal import SessionPlan, read_journal
 from armcal.api import Stage, Tolerances
 from armcal.calib.forecast import Forecast, PosesNeeded
 from armcal.calib.identify import identify
-from armcal.tui.calibrate import OverwriteQuestion
+from armcal.tui.overwrite import OverwriteQuestion
 from armcal.tui.screens import CaptureView
 from armcal.tui.session import LiveReading, Session, VerifyPlan
 from armcal.tui.verify import VerifyScreen

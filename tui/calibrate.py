@@ -4,87 +4,40 @@ the pictures and the detail. Writing over an existing parameter file asks first.
 
 from __future__ import annotations
 
-import shlex
 import time
 from typing import ClassVar
 
 from textual import work
 from textual.app import ComposeResult
 from textual.binding import Binding, BindingType
-from textual.containers import Container, Vertical, VerticalScroll
-from textual.content import Content
+from textual.containers import Container, VerticalScroll
 from textual.message import Message
-from textual.screen import ModalScreen
 from textual.timer import Timer
 from textual.widgets import Footer, Static
 from textual.worker import Worker, get_current_worker
 
 from armcal import api
-from armcal.acquisition.capture import CaptureMachine
-from armcal.acquisition.journal import Journal, read_journal
 from armcal.base import exit_status
-from armcal.base.errors import ArmcalError, Cancelled, SecondaryOutputError
+from armcal.base.errors import ArmcalError, Cancelled
 from armcal.calib.identify import Identification
 from armcal.calib.posedata import PoseData
+from armcal.tui.captured import captured, journal_text, shortfall
+from armcal.tui.overwrite import OverwriteQuestion
+from armcal.tui.pace import IdentifyPace
 from armcal.tui.result import (
-    TipDeviations,
-    comparison_table,
+    card_lines,
     detail,
-    histogram_lines,
-    parameter_changes,
-    scatter_lines,
-    verdict_head,
+    next_command,
+    picture_lines,
     where_it_went,
     written_text,
 )
 from armcal.tui.screens import ArmScreen
-from armcal.tui.units import wrap
-from armcal.tui.widgets import Banner, IdentifyStages, Para, plain
+from armcal.tui.widgets import Banner, IdentifyStages, Para, ResultCard, plain
+from armcal.tui.writing import WriteOutcome, write_result
 
 #: The result card's width beside its pictures on a -huge screen (armcal.tcss #card).
 CARD_COLUMNS = 82
-#: Seconds between two identification progress messages (the swarm reports every iteration).
-IDENTIFY_REFRESH_S = 0.1
-
-
-class OverwriteQuestion(ModalScreen[bool]):
-    """Asks before a parameter file is written over, naming the new result's verdict: y writes
-    (the previous is kept as .bak); n, Enter or Escape keep it. Either way the attempt is
-    reported and recorded."""
-
-    BINDINGS: ClassVar[list[BindingType]] = [
-        Binding("y", "answer(True)", "Write over it"),
-        Binding("n", "answer(False)", "Keep it"),
-        Binding("enter", "answer(False)", "Keep it", show=False),
-        Binding("escape", "answer(False)", "Keep it", show=False),
-    ]
-
-    def __init__(self, path: str, verdict: api.Verdict, old_passes: bool) -> None:
-        super().__init__()
-        self.path, self.verdict, self.old_passes = path, verdict, old_passes
-
-    def text(self) -> str:
-        old = " and is not known to have failed" if self.old_passes else ""
-        if self.verdict.passed:
-            new = "The new result PASSES its tolerances."
-        else:
-            new = (
-                f"The new result FAILED its tolerances ({self.verdict.reason}): do not load it "
-                "into the controller."
-            )
-        return (
-            f"{self.path} exists{old}.\n{new}\nWrite the new parameters over it? The previous "
-            f"file is kept as {self.path}.bak. Either way this attempt is reported and "
-            "recorded.\n\ny: write over it    n, Enter or Esc: keep it"
-        )
-
-    def compose(self) -> ComposeResult:
-        with Vertical(id="question"):
-            yield Para(self.text())
-        yield Footer()
-
-    def action_answer(self, answer: bool) -> None:
-        self.dismiss(answer)
 
 
 class CalibrateScreen(ArmScreen):
@@ -113,17 +66,15 @@ class CalibrateScreen(ArmScreen):
     class Written(Message):
         """The report worker's end: what was written, or why not and the exit status."""
 
-        def __init__(self, finished: api.Finished | None, error: str = "", status: int = 0) -> None:
+        def __init__(self, outcome: WriteOutcome) -> None:
             super().__init__()
-            self.finished, self.error, self.status = finished, error, status
+            self.outcome = outcome
 
     def __init__(self) -> None:
         super().__init__()
         self.worker: Worker[None] | None = None
         #: The stages of the identification under way, in order.
         self.stages: tuple[api.Stage, ...] = ()
-        #: The result card's lines below what was written.
-        self.card: list[Content] = []
         #: The latest identification, judged (None before one).
         self.result: api.CalibrationResult | None = None
         self.data: PoseData | None = None
@@ -153,7 +104,7 @@ class CalibrateScreen(ArmScreen):
         yield IdentifyStages()
         with VerticalScroll(id="result"):
             with Container(id="card-and-figures"):  # side by side on a very wide terminal
-                yield Static(id="card")
+                yield ResultCard()
                 yield Static(id="figures")
             yield Para(id="detail")
         yield Footer()
@@ -161,7 +112,7 @@ class CalibrateScreen(ArmScreen):
     def on_screen_resume(self) -> None:
         if self.worker is not None and self.worker.is_running:
             return
-        self.query_one("#journal", Para).body = self._journal_text()
+        self.query_one("#journal", Para).body = journal_text(self.session)
         if self.result is None:
             self._say_ready()
         self.refresh_bindings()
@@ -239,8 +190,7 @@ class CalibrateScreen(ArmScreen):
             self.write(write_parameters=True)
             return
         assert self.result is not None
-        outputs = api.Outputs(out, db=self.session.db, record=self.session.record)
-        question = OverwriteQuestion(str(out), self.result.verdict, api.passing_file(out, outputs))
+        question = OverwriteQuestion.over(self.session, self.result.verdict)
         self.query_one(Banner).detail = f"{out} exists: write over it? (y/n)"
         self.app.push_screen(question, lambda yes: self.write(write_parameters=bool(yes)))
 
@@ -264,20 +214,11 @@ class CalibrateScreen(ArmScreen):
     def run_identify(self, data: PoseData) -> None:
         worker = get_current_worker()
         session = self.session
-        next_s = 0.0
-        swarm_start_s: float | None = None
+        pace = IdentifyPace(session.identify.swarm.iterations)
 
         def step(stage: api.Stage, iteration: int, best_f_mm: float) -> None:
-            nonlocal next_s, swarm_start_s
-            now_s = time.monotonic()
-            left_s = None
-            if stage is api.Stage.SWARM:
-                swarm_start_s = now_s if swarm_start_s is None else swarm_start_s
-                if iteration > 0:
-                    per_s = (now_s - swarm_start_s) / iteration
-                    left_s = per_s * (session.identify.swarm.iterations - iteration)
-            if now_s >= next_s or iteration == 0:
-                next_s = now_s + IDENTIFY_REFRESH_S
+            shown, left_s = pace.step(stage, iteration)
+            if shown:
                 self.post_message(self.Step(stage, iteration, best_f_mm, left_s))
 
         try:
@@ -322,32 +263,9 @@ class CalibrateScreen(ArmScreen):
         self.data, judged = data, self.result.verdict
         stages = self.query_one(IdentifyStages)
         stages.finished, stages.best_f_mm = True, result.after["train"].objective_mm
-        total = len(result.screening.kept) + len(result.screening.excluded)
-        width = min(self.size.width, CARD_COLUMNS) - 4
-
-        def whole(text: str) -> list[Content]:  # wrapped here: a figure kept with its unit
-            return [plain(line) for line in wrap(text, width)]
-
-        card = [
-            *whole(verdict_head(judged)),
-            *(plain(f"  {'ok' if f.passed else 'FAILED'} {f.text()}") for f in judged.figures),
-            plain(""),
-            *(plain(line) for line in comparison_table(result)),
-            plain(""),
-            *whole(result.accuracy.headline()),
-            plain(f"outlier screening: {len(result.screening.excluded)} of {total} poses excluded"),
-            *(plain(line) for line in result.screening.notes()[1:]),
-            plain(""),
-            plain("parameter changes (identified - nominal, ±1 sigma):"),
-            *(
-                plain(line)
-                for line in parameter_changes(result, self.session.profile.nominal, width)
-            ),
-        ]
-        self.card = card
-        self.query_one("#card", Static).update(Content("\n").join(card))
-        deviations = TipDeviations.of(self.session.profile.nominal, result.parameters, data)
-        pictures = [*histogram_lines(deviations), "", *scatter_lines(deviations)]
+        nominal, width = self.session.profile.nominal, min(self.size.width, CARD_COLUMNS) - 4
+        self.query_one(ResultCard).show(card_lines(result, judged, nominal, width))
+        pictures = picture_lines(nominal, result.parameters, data)
         self.query_one("#figures", Static).update(plain("\n".join(pictures)))
         self.query_one("#detail", Para).body = "\n".join(detail(result))
         self.say(judged.line(), "done" if judged.passed else "fail", "")
@@ -357,47 +275,26 @@ class CalibrateScreen(ArmScreen):
     def run_finish(self, write_parameters: bool) -> None:
         """The parameter file (unless kept), the report and the record, as calibrate's."""
         assert self.result is not None and self.data is not None
-        session = self.session
-        journal = read_journal(session.journal_path)
         sha = self.result.identification.data_sha256
-        again = session.reidentify or sha in self.recorded
-        try:
-            outputs = api.check_outputs(  # the technician was asked: a failing result may be
-                api.Outputs(  # written
-                    session.out_path,
-                    db=session.db,
-                    record=session.record,
-                    simulated=session.source.truth is not None,
-                    write_failed=True,
-                )
-            )
-            finished = api.finish(
-                self.result,
-                self.data,
-                session.profile,
-                outputs,
-                lengths=session.lengths,
-                journal_path=session.journal_path,
-                encoder_serials=journal.encoder_serials(),
-                session=api.session_of(journal, reidentified=again),
-                write_parameters=write_parameters,
-            )
-        except SecondaryOutputError as err:
-            self.post_message(self.Written(None, str(err), exit_status.SECONDARY_OUTPUT_FAILED))
-            return
-        except ArmcalError as err:
-            self.post_message(self.Written(None, str(err), exit_status.BAD_INPUT))
-            return
-        self.recorded.add(sha)
-        self.post_message(self.Written(finished))
+        again = self.session.reidentify or sha in self.recorded
+        outcome = write_result(
+            self.session,
+            self.result,
+            self.data,
+            write_parameters=write_parameters,
+            reidentified=again,
+        )
+        if outcome.finished is not None:
+            self.recorded.add(sha)
+        self.post_message(self.Written(outcome))
 
     def on_calibrate_screen_written(self, message: Written) -> None:
         if self.ticker is not None:
             self.ticker.stop()
-        finished = message.finished
+        finished = message.outcome.finished
         if finished is None:
-            self.armcal.status = message.status
-            self.say("NOT WRITTEN - why below; r tries again", "fail", message.error)
+            self.armcal.status = message.outcome.status
+            self.say("NOT WRITTEN - why below; r tries again", "fail", message.outcome.error)
             self.refresh_bindings()
             return
         passed = finished.verdict is not None and finished.verdict.passed
@@ -408,23 +305,9 @@ class CalibrateScreen(ArmScreen):
     def show_written(self, finished: api.Finished) -> None:
         """Where everything went, on top of the card."""
         self.query_one(Banner).detail = written_text(finished)
-        went = [plain(line) for line in where_it_went(finished, self.next_command(finished))]
-        self.query_one("#card", Static).update(Content("\n").join([*went, plain(""), *self.card]))
+        went = where_it_went(finished, next_command(finished, self.session))
+        self.query_one(ResultCard).show_written(went)
         self.refresh_bindings()
-
-    def next_command(self, finished: api.Finished) -> str:
-        """What to run next: a failed result is calibrated again; a passing one verified at
-        seats the fit did not use, with the same encoders and records database (recorded
-        linked to this calibration) and the verification's seats and bars, in full."""
-        if finished.verdict is not None and not finished.verdict.passed:
-            return "capture more poses, more seats or a bar (c), and calibrate again"
-        params = finished.parameter_file or finished.kept or self.session.out_path
-        command = shlex.join(
-            ["armcal", "verify", *self.session.verify_argv, "--params", str(params)]
-        )
-        if finished.parameter_file is None:  # kept the old file: the card verifies no file
-            return command
-        return f"press v to verify here ({self.session.verification.text()})\n  or run: {command}"
 
     def worker_failed(self, text: str) -> None:
         self.say("CANNOT CALIBRATE - why below; c captures more poses, r tries again", "fail", text)
@@ -432,37 +315,17 @@ class CalibrateScreen(ArmScreen):
 
     # --- the journal ------------------------------------------------------------------------
 
-    def _journal_text(self) -> str:
-        try:
-            journal, machine = self._captured()
-        except ArmcalError as err:
-            return f"{err}: capture the poses first (c)"
-        counts = ", ".join(f"{s} {n}" for s, n in machine.counts().items())
-        return f"journal {journal.path}: {len(journal.poses)} poses ({counts})"
-
-    def _captured(self) -> tuple[Journal, CaptureMachine]:
-        """The journal and a state machine holding its poses (to count and judge them).
-
-        :raises ArmcalError: no journal, a bad one, or one naming other seats.
-        """
-        journal = read_journal(self.session.journal_path)
-        machine = CaptureMachine(
-            self.session.capture, self.session.profile.nominal, poses=journal.poses
-        )
-        return journal, machine
-
     def _complete_data(self) -> PoseData | None:
         """The journal's poses when every seat has its least (as ``armcal calibrate`` requires);
         else None, and the banner says what to do."""
         self.ready = False
         try:
-            journal, machine = self._captured()
+            journal, machine = captured(self.session)
         except ArmcalError as err:
             self.say("NOTHING TO CALIBRATE - capture the poses first: press c", "step", str(err))
             return None
-        need = self.session.capture.poses_per_seat
-        if any(n < need for n in machine.counts().values()):  # a guided capture goes beyond
-            counts = ", ".join(f"{s} {n}/{need}" for s, n in machine.counts().items())
+        counts = shortfall(self.session, machine)
+        if counts:
             self.say(
                 "CAPTURE INCOMPLETE - finish it on the capture screen: press c",
                 "step",

@@ -1,13 +1,14 @@
 """The result card: what a technician reads first after an identification, then the detail.
 
-Pure functions from a :class:`armcal.calib.identify.Identification` to text (no Textual): a
-before/after table in um, the parameter changes with units, the file written, and the pictures'
-data (each pose's tip deviation from its seat's mean). The verdict is the API's
-(:func:`armcal.api.judge`).
+Pure functions from a :class:`armcal.calib.identify.Identification` to text (no Textual): the
+card's lines, a before/after table in um, the parameter changes with units, the file written and
+what to run next, and the pictures (each pose's tip deviation from its seat's mean). The verdict
+is the API's (:func:`armcal.api.judge`).
 """
 
 from __future__ import annotations
 
+import shlex
 from dataclasses import dataclass
 
 import numpy as np
@@ -18,7 +19,8 @@ from armcal.calib.objective import deviations
 from armcal.calib.parameters import IS_ANGLE, NAMES
 from armcal.calib.posedata import PoseData
 from armcal.tui.plots import block_histogram, braille_scatter, framed, nice_ceiling, side_by_side
-from armcal.tui.units import scale, um
+from armcal.tui.session import Session
+from armcal.tui.units import scale, um, wrap
 
 
 def verdict_head(verdict: Verdict) -> str:
@@ -62,6 +64,41 @@ def where_it_went(finished: Finished, next_command: str) -> list[str]:
     if finished.change is not None:
         lines.append(finished.change.message())
     return [*lines, f"next: {next_command}"]
+
+
+def next_command(finished: Finished, session: Session) -> str:
+    """What to run next: a failed result is calibrated again; a passing one verified at
+    seats the fit did not use, with the same encoders and records database (recorded
+    linked to this calibration) and the verification's seats and bars, in full."""
+    if finished.verdict is not None and not finished.verdict.passed:
+        return "capture more poses, more seats or a bar (c), and calibrate again"
+    params = finished.parameter_file or finished.kept or session.out_path
+    command = shlex.join(["armcal", "verify", *session.verify_argv, "--params", str(params)])
+    if finished.parameter_file is None:  # kept the old file: the card verifies no file
+        return command
+    return f"press v to verify here ({session.verification.text()})\n  or run: {command}"
+
+
+def card_lines(
+    result: Identification, verdict: Verdict, nominal: np.ndarray, width: int
+) -> list[str]:
+    """The card below what was written: the verdict and its figures, before/after, the
+    accuracy and the screening, the parameter changes; paragraphs wrapped whole to ``width``
+    (a figure kept with its unit)."""
+    total = len(result.screening.kept) + len(result.screening.excluded)
+    return [
+        *wrap(verdict_head(verdict), width),
+        *(f"  {'ok' if f.passed else 'FAILED'} {f.text()}" for f in verdict.figures),
+        "",
+        *comparison_table(result),
+        "",
+        *wrap(result.accuracy.headline(), width),
+        f"outlier screening: {len(result.screening.excluded)} of {total} poses excluded",
+        *result.screening.notes()[1:],
+        "",
+        "parameter changes (identified - nominal, ±1 sigma):",
+        *parameter_changes(result, nominal, width),
+    ]
 
 
 def _rows(ev: Evaluation) -> dict[str, float]:
@@ -164,6 +201,12 @@ class TipDeviations:
     def of(cls, nominal: np.ndarray, parameters: np.ndarray, data: PoseData) -> TipDeviations:
         both = deviations(np.stack([nominal, parameters]), data) * 1000.0
         return cls(data.seat_names, data.seat_index, both[0], both[1])
+
+
+def picture_lines(nominal: np.ndarray, parameters: np.ndarray, data: PoseData) -> list[str]:
+    """The pictures beside or below the card: the histogram of E, then each seat's scatters."""
+    dev = TipDeviations.of(nominal, parameters, data)
+    return [*histogram_lines(dev), "", *scatter_lines(dev)]
 
 
 def scatter_lines(dev: TipDeviations, width: int = 16, height: int = 4) -> list[str]:

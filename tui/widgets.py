@@ -11,6 +11,7 @@ from textual.content import Content
 from textual.geometry import Size
 from textual.reactive import reactive
 from textual.widget import Widget
+from textual.widgets import Static
 
 from armcal.base.escaping import terminal_text
 from armcal.tui.faults import counts_text
@@ -361,3 +362,21 @@ class IdentifyStages(PlainText):
                 "distances from their seat's mean tip (lower is better)"
             )
         return "\n".join(rows)
+
+
+class ResultCard(Static):
+    """The result card: the verdict, before/after and the parameter changes; once written,
+    where everything went on top of them. A ``Static`` updated twice a result, not a
+    ``render`` per frame: the card is drawn once."""
+
+    def __init__(self) -> None:
+        super().__init__(id="card")
+        #: The card's lines below what was written.
+        self.lines: list[Content] = []
+
+    def show(self, lines: Sequence[str]) -> None:
+        self.lines = [plain(line) for line in lines]
+        self.update(Content("\n").join(self.lines))
+
+    def show_written(self, went: Sequence[str]) -> None:
+        self.update(Content("\n").join([*map(plain, went), plain(""), *self.lines]))
