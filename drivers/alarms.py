@@ -40,6 +40,10 @@ class AlarmBook:
         self._record(self._error(node, emcy))
         return False
 
+    def reset(self) -> None:
+        """The source opened afresh: no alarm is known."""
+        self._alarms.clear()
+
     def clear(self, node: int) -> None:
         """The node rebooted: its errors are gone."""
         self._alarms.pop(node, None)

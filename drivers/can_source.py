@@ -3,8 +3,10 @@
 One receive thread owns the bus's receive side and dispatches by COB-ID (SYNC echo, TPDO1,
 EMCY, heartbeat, SDO answers, error frames); SYNC is produced by python-can's cyclic sender
 (the kernel's broadcast manager on SocketCAN) cycling through the counter values 1..overflow.
-Coherence is decided by :class:`armcal.drivers.coherence.SyncAssembler`. Errors of the receive
-thread are recorded as fault events and raised on the caller's thread by the next ``read``.
+Coherence is decided by :class:`armcal.drivers.coherence.SyncAssembler`, in the pose path
+(:mod:`armcal.drivers.can_poses`); every frame goes out through one :class:`CanPort`. Errors of
+the receive thread are recorded as fault events and raised on the caller's thread by the next
+``read``.
 
 When the bus itself goes (the interface deleted as when a USB adapter is pulled, taken down, or
 bus-off) the receive thread records one "bus lost" incident, stops SYNC, closes the bus and
@@ -16,7 +18,6 @@ from __future__ import annotations
 
 import logging
 import queue
-import socket
 import threading
 import time
 from collections.abc import Sequence
@@ -28,21 +29,22 @@ from armcal.base.errors import ConfigError
 from armcal.drivers import canopen_codec as co
 from armcal.drivers.alarms import AlarmBook
 from armcal.drivers.attribution import Attribution
-from armcal.drivers.base import LOST_PREFIX, EncoderSource, EncoderStatus, Sample
-from armcal.drivers.coherence import SyncAssembler, Window
+from armcal.drivers.base import EncoderSource, Sample
+from armcal.drivers.can_port import CanPort
+from armcal.drivers.can_poses import PoseStream
+from armcal.drivers.coherence import Window
 from armcal.drivers.config import joint_ids, joint_scaling, positive
 from armcal.drivers.errors import (
     BusError,
     DriverError,
     DriverInitError,
-    EncoderFaultError,
     EncoderTimeoutError,
-    FrameError,
     HostTimingError,
     LinkLostError,
 )
 from armcal.drivers.heartbeat import HeartbeatWatch
 from armcal.drivers.link import LinkKeeper
+from armcal.drivers.nmt import NmtMaster
 from armcal.drivers.sdo import SdoReader
 from armcal.drivers.sync_producer import SyncProducer
 
@@ -115,31 +117,39 @@ class CanEncoderSource(EncoderSource):
         self.bus_options = bus_options
         #: Serial numbers (0x650B) read at connect, per joint; None where the node refused.
         self.serial_numbers: tuple[int | None, ...] = (None,) * len(self.node_ids)
-        #: Coherent samples dropped because the reader did not keep up.
-        self.samples_overrun = 0
-        #: Coherent SYNC windows seen (delivered, overrun or withheld for an alarm).
-        self.samples_coherent = 0
         self._joint_of = {n: j + 1 for j, n in enumerate(self.node_ids)}
         self._attribution = Attribution(self.node_ids, self.record_fault)
-        self._bus: can.BusABC | None = None
+        self._alarms = AlarmBook(self._joint_of, self.record_fault)
         self._heartbeats = HeartbeatWatch(self._joint_of, heartbeat_timeout_s, self.record_fault)
-        self._sdo = SdoReader(self._send, self._joint_of, self.sdo_timeout_s)
+        self._samples: queue.Queue[Sample] = queue.Queue(SAMPLE_QUEUE_LEN)
+        self._poses = PoseStream(
+            self.node_ids,
+            counter_overflow=self.sync_counter_overflow,
+            sync_window_s=self.sync_window_s,
+            attribution=self._attribution,
+            alarms=self._alarms,
+            heartbeats=self._heartbeats,
+            scaling=lambda: self.scaling,
+            samples=self._samples,
+        )
+        self._link = LinkKeeper(self.channel, self.record_fault, self._drain)
+        self._port = CanPort(self.interface, self.channel, self._link)
+        self._sdo = SdoReader(self._port.send, self._joint_of, self.sdo_timeout_s)
+        self._nmt = NmtMaster(
+            self.node_ids, self._port.send, self._alarms, self.record_fault, enabled=start_nodes
+        )
         self._sync = SyncProducer(
-            self.sync_rate_hz, self.sync_counter_overflow, self._send, self._fault
+            self.sync_rate_hz, self.sync_counter_overflow, self._port.send, self._fault
         )
         self._rx_thread: threading.Thread | None = None
         self._stop = threading.Event()
-        self._send_lock = threading.Lock()
-        self._link = LinkKeeper(self.channel, self.record_fault, self._drain)
         self._reset_link_state()
 
     def _reset_link_state(self) -> None:
         """Forget everything learned on the bus: a reopened source starts afresh."""
-        self._samples: queue.Queue[Sample] = queue.Queue(SAMPLE_QUEUE_LEN)
-        self._assembler = self._new_assembler()
-        self._alarms = AlarmBook(self._joint_of, self.record_fault)
-        self._attribution.restart()
-        self._last_sync_s: float | None = None
+        self._drain()
+        self._poses.restart()
+        self._alarms.reset()
         self._last_bus_error: tuple[float, BusError] | None = None
         self._rx_error: DriverError | None = None
 
@@ -149,12 +159,15 @@ class CanEncoderSource(EncoderSource):
         that was not (a pose lost on the bus; see :mod:`armcal.drivers.coherence`)."""
         return self._attribution.windows_lost
 
-    def _new_assembler(self) -> SyncAssembler:
-        return SyncAssembler(
-            self.node_ids,
-            counter_overflow=self.sync_counter_overflow or None,
-            sync_window_s=self.sync_window_s,
-        )
+    @property
+    def samples_overrun(self) -> int:
+        """Coherent samples dropped because the reader did not keep up."""
+        return self._poses.overrun
+
+    @property
+    def samples_coherent(self) -> int:
+        """Coherent SYNC windows seen (delivered, overrun or withheld for an alarm)."""
+        return self._poses.coherent
 
     # --- hooks ------------------------------------------------------------------------------
 
@@ -162,7 +175,8 @@ class CanEncoderSource(EncoderSource):
         self._reset_link_state()
         self._stop.clear()
         self._link.reset()
-        self._bus = self._make_bus()
+        bus = self._make_bus()
+        self._port.attach(bus)
         self._heartbeats.restart(time.time())
         try:
             self._rx_thread = threading.Thread(
@@ -170,10 +184,8 @@ class CanEncoderSource(EncoderSource):
             )
             self._rx_thread.start()
             self._identify_nodes()
-            if self.start_nodes:
-                for node in self.node_ids:
-                    self._send(*co.nmt(co.NMT_START, node))
-            self._sync.start(self._bus, self.interface)
+            self._nmt.start_all()
+            self._sync.start(bus, self.interface)
         except BaseException:
             self._close_internal()
             raise
@@ -193,7 +205,7 @@ class CanEncoderSource(EncoderSource):
             self._rx_thread.join()
             self._rx_thread = None
         self._sync.stop()
-        self._shutdown_bus()
+        self._port.close()
 
     # --- connect ------------------------------------------------------------------------------
 
@@ -205,26 +217,6 @@ class CanEncoderSource(EncoderSource):
             receive_own_messages=True,
             **self.bus_options,
         )
-
-    def _interface_exists(self) -> bool:
-        """False when a SocketCAN interface is known to be absent (no attempt, no log line
-        from python-can); True for other interfaces, whose opening will tell."""
-        if self.interface != "socketcan":
-            return True
-        try:
-            socket.if_nametoindex(str(self.channel))
-        except OSError:
-            return False
-        return True
-
-    def _shutdown_bus(self) -> None:
-        if self._bus is None:
-            return
-        bus, self._bus = self._bus, None
-        try:
-            bus.shutdown()
-        except (can.CanError, OSError) as err:
-            log.debug("closing the CAN bus: %s", err)
 
     def _kernel_filters(self) -> list[dict[str, Any]]:
         """One exact-match filter per COB-ID we listen to: the kernel drops everything else."""
@@ -241,21 +233,6 @@ class CanEncoderSource(EncoderSource):
         )
         self.scaling = joint_scaling(cpr, self.scaling.direction, self.scaling.offset_deg)
 
-    def _send(self, cob_id: int, data: bytes) -> None:
-        message = can.Message(arbitration_id=cob_id, data=data, is_extended_id=False)
-        try:
-            with self._send_lock:
-                bus = self._bus
-                if bus is None:
-                    raise self._link.lost or LinkLostError(f"{LOST_PREFIX}{self.channel} closed")
-                bus.send(message, timeout=0.1)
-        except (can.CanError, OSError) as err:
-            lost = self._link.as_lost(err)
-            if lost is None:
-                raise BusError(f"sending 0x{cob_id:03X} failed: {err}") from err
-            self._link.lose(lost)
-            raise lost from err
-
     # --- a bus that went away -----------------------------------------------------------------
 
     def _drain(self) -> None:
@@ -269,31 +246,24 @@ class CanEncoderSource(EncoderSource):
     def _reopen_bus(self) -> None:
         """One attempt, after the backoff's wait: close, reopen, start the nodes and SYNC."""
         self._sync.stop()
-        with self._send_lock:
-            self._shutdown_bus()
-        if self._stop.wait(self._link.backoff.next_s()) or not self._interface_exists():
+        self._port.close()
+        if self._stop.wait(self._link.backoff.next_s()) or not self._port.exists():
             return
         try:
             bus = self._make_bus()
         except DriverInitError as err:
             log.debug("reopening: %s", err)
             return
-        with self._send_lock:
-            self._bus = bus
+        self._port.attach(bus)
         with self._link.lock:
-            # A fresh start: SYNC counts from 1 again and start-up windows are no faults.
-            self._assembler = self._new_assembler()
-            self._attribution.restart()
-            self._last_sync_s = None
+            self._poses.restart()
             self._link.relinking = False
         self._heartbeats.restart(time.time())
         try:
-            if self.start_nodes:
-                for node in self.node_ids:
-                    self._send(*co.nmt(co.NMT_START, node))
-            self._sync.start(self._bus, self.interface)
+            self._nmt.start_all()
+            self._sync.start(bus, self.interface)
         except LinkLostError:
-            return  # gone again: _send asked for another attempt
+            return  # gone again: the failed send asked for another attempt
         log.info("CAN bus %s reopened", self.channel)
 
     # --- receive thread ---------------------------------------------------------------------
@@ -313,9 +283,10 @@ class CanEncoderSource(EncoderSource):
             self._rx_error = error
 
     def _rx_once(self) -> None:
-        assert self._bus is not None
+        bus = self._port.bus
+        assert bus is not None
         try:
-            msg = self._bus.recv(RX_POLL_S)
+            msg = bus.recv(RX_POLL_S)
         except (can.CanError, OSError) as err:
             if self._stop.is_set():
                 return
@@ -350,95 +321,27 @@ class CanEncoderSource(EncoderSource):
         cob_id, data, ts = msg.arbitration_id, bytes(msg.data), msg.timestamp
         function, node = cob_id & 0x780, cob_id & 0x7F
         if cob_id == co.SYNC_COB_ID:
-            self._on_sync(data, ts)
+            window = self._poses.on_sync(data, ts)
+            if window is not None:
+                self._judge(window)
         elif function == co.TPDO1_BASE:
-            self._on_tpdo(node, data, ts)
+            self._poses.on_tpdo(node, data, ts)
         elif function == co.EMCY_BASE:
-            self._on_emcy(node, data)
+            if self._alarms.on_emcy(node, data):
+                self._attribution.recovered.add(node)
         elif function == co.HEARTBEAT_BASE:
-            self._on_heartbeat(node, data, ts)
+            self._heartbeats.seen(node, time.time())
+            self._nmt.on_heartbeat(node, data, ts)
         elif function == co.SDO_TX_BASE:
             self._sdo.on_answer(node, data)
-
-    def _on_sync(self, data: bytes, timestamp_s: float) -> None:
-        try:
-            counter = co.decode_sync(data)
-        except co.CodecError as err:
-            raise BusError(f"another node sends SYNC on this bus: {err}") from err
-        self._last_sync_s = time.time()  # host clock: adapters' timestamps need not be epoch
-        window = self._assembler.on_sync(counter, timestamp_s)
-        if window is not None:
-            self._judge(window)
-
-    def _on_tpdo(self, node: int, data: bytes, timestamp_s: float) -> None:
-        try:
-            self._assembler.on_tpdo(node, co.decode_position(data), timestamp_s)
-        except co.CodecError as err:
-            self._assembler.mark_bad(node)
-            joint = self._joint_of[node]
-            raise FrameError(
-                f"joint {joint} (node {node}): {err}", code="length", joint=joint, node=node
-            ) from err
 
     def _judge(self, window: Window) -> None:
         with self._link.lock:
             if self._link.relinking:
                 return  # the bus went: a window of the old one is not read as after the loss
-            self._judge_window(window)
-
-    def _judge_window(self, window: Window) -> None:
-        if window.coherent:  # samples flow again: the next delivered one ends a loss
-            self._link.back()
-        if not self._attribution.judge(window):
-            return
-        self.samples_coherent += 1
-        if self._alarms:
-            return  # withheld: read() raises EncoderFaultError naming the alarm
-        counts = tuple(window.counts[n] for n in self.node_ids)
-        sample = Sample(
-            timestamp_s=window.timestamp_s,
-            angles_deg=self.scaling.to_degrees(counts),
-            counts=counts,
-            status=tuple(self._status(n) for n in self.node_ids),
-            sync_counter=window.counter,
-        )
-        self._attribution.recovered.clear()
-        try:
-            self._samples.put_nowait(sample)
-        except queue.Full:
-            self._samples.get_nowait()
-            self._samples.put_nowait(sample)
-            self.samples_overrun += 1
-
-    def _status(self, node: int) -> EncoderStatus:
-        status = EncoderStatus.OK
-        if node in self._attribution.recovered:
-            status |= EncoderStatus.RECOVERED
-        if node in self._heartbeats.late:
-            status |= EncoderStatus.HEARTBEAT_LATE
-        return status
-
-    def _on_emcy(self, node: int, data: bytes) -> None:
-        if self._alarms.on_emcy(node, data):
-            self._attribution.recovered.add(node)
-
-    def _on_heartbeat(self, node: int, data: bytes, timestamp_s: float) -> None:
-        self._heartbeats.seen(node, time.time())
-        state = co.decode_heartbeat(data)
-        if state == co.STATE_OPERATIONAL or not self.start_nodes:
-            return
-        joint = self._joint_of[node]
-        if state == co.STATE_BOOTUP:
-            self._alarms.clear(node)  # a reboot clears the node's errors
-            self.record_fault(
-                EncoderFaultError(
-                    f"joint {joint} (node {node}) rebooted; starting it again",
-                    joint=joint,
-                    node=node,
-                ),
-                timestamp_s,
-            )
-        self._send(*co.nmt(co.NMT_START, node))
+            if window.coherent:  # samples flow again: the next delivered one ends a loss
+                self._link.back()
+            self._poses.judge(window)
 
     def _why_no_sample(self, timeout_s: float) -> DriverError:
         """The most specific reason no coherent sample came: alarm, silent node, no SYNC."""
@@ -456,7 +359,8 @@ class CanEncoderSource(EncoderSource):
             )
         if self._last_bus_error and time.time() - self._last_bus_error[0] < max(timeout_s, 1):
             return self._last_bus_error[1]
-        if self._last_sync_s is None or time.time() - self._last_sync_s > timeout_s:
+        last_sync_s = self._poses.last_sync_s
+        if last_sync_s is None or time.time() - last_sync_s > timeout_s:
             if self._sync.starved(timeout_s):
                 return HostTimingError(
                     f"our SYNC thread sent nothing for over {timeout_s:.3g} s: the host did not "

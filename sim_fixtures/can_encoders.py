@@ -3,7 +3,8 @@
 Each node starts pre-operational and sends its boot-up heartbeat, answers NMT, expedited SDO
 uploads of 0x6001 (resolution) and 0x650B (serial number), sends its heartbeat, and once
 operational answers every SYNC with TPDO1 carrying 0x6004, the position latched from
-``motion(t_s)`` at that SYNC. Faults are switched on by methods or a :class:`FaultStep` schedule.
+``motion(t_s)`` at that SYNC (each node a :class:`armcal.sim_fixtures.can_node.SimNode`). Faults
+are switched on by methods or a :class:`FaultStep` schedule.
 Run on their own thread (:meth:`SimCanEncoders.start`), the nodes outlive their bus: when the
 interface goes away (deleted or down) they keep their state and reopen it, as encoders on a
 wire keep running when the appliance's adapter is pulled.
@@ -24,6 +25,7 @@ import numpy as np
 
 from armcal.drivers import canopen_codec as co
 from armcal.drivers.errors import DriverInitError
+from armcal.sim_fixtures.can_node import Frame, SimNode
 from armcal.sim_fixtures.faults import FaultStep
 from armcal.sim_fixtures.readings import degrees_to_counts
 
@@ -44,17 +46,42 @@ ACTIONS: tuple[str, ...] = (
 ADAPTER_LOST_S = 3.0
 
 
-class _Node:
-    def __init__(self, node_id: int, counts_per_rev: int, serial_number: int) -> None:
-        self.node_id = node_id
-        self.counts_per_rev = counts_per_rev
-        self.serial_number = serial_number
-        self.state = co.STATE_BOOTUP
-        self.silent = False
-        self.drop = 0
-        self.late = 0
-        self.truncate = 0
-        self.next_heartbeat_s = 0.0
+class _FaultPlayer:
+    """A fault schedule played on the nodes: each step at its time after ``start``, and, for a
+    silence or an alarm with a ``duration_s``, its end."""
+
+    def __init__(self, sim: SimCanEncoders, steps: Sequence[FaultStep]) -> None:
+        self._sim = sim
+        self.steps = collections.deque(sorted(steps, key=lambda f: f.at_s))
+        self._undo: list[tuple[float, str, int]] = []
+
+    def play(self, elapsed_s: float, now_s: float) -> None:
+        """Apply the steps due ``elapsed_s`` after start; end the steps whose time is up."""
+        while self.steps and elapsed_s >= self.steps[0].at_s:
+            self._apply(self.steps.popleft(), now_s)
+        for due_s, action, node in [u for u in self._undo if u[0] <= now_s]:
+            self._undo.remove((due_s, action, node))
+            if action == "silence":
+                self._sim.silence(node, False)
+            elif action == "alarm":
+                self._sim.clear_alarm(node)
+
+    def _apply(self, step: FaultStep, now_s: float) -> None:
+        sim = self._sim
+        if step.action in ("drop", "late", "truncate"):
+            getattr(sim, step.action)(step.node, step.count)
+        elif step.action == "error_frame":
+            sim.error_frame(bus_off=bool(step.node))
+        elif step.action == "shuffle":
+            sim.shuffle = True
+        elif step.action == "adapter_lost":
+            sim.adapter_lost(step.duration_s or ADAPTER_LOST_S)
+        elif step.action == "reboot":
+            sim.nodes[step.node].boot(sim.heartbeat_period_s)
+        else:
+            getattr(sim, step.action)(step.node)
+        if step.duration_s is not None and step.action in ("silence", "alarm"):
+            self._undo.append((now_s + step.duration_s, step.action, step.node))
 
 
 class SimCanEncoders:
@@ -96,15 +123,16 @@ class SimCanEncoders:
         )
         serials = serial_numbers or [0x4E430000 + n for n in node_ids]
         self.motion = motion
-        self.nodes = {n: _Node(n, c, s) for n, c, s in zip(node_ids, cpr, serials, strict=True)}
+        self.nodes = {
+            n: SimNode(n, c, s, self._send) for n, c, s in zip(node_ids, cpr, serials, strict=True)
+        }
         self.heartbeat_period_s = heartbeat_period_s
-        self.faults = collections.deque(sorted(faults, key=lambda f: f.at_s))
-        self._undo: list[tuple[float, str, int]] = []
+        self._faults = _FaultPlayer(self, faults)
         self._bus_args = dict(interface=interface, channel=channel, **bus_options)
         self._bus: can.BusABC | None = None
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
-        self._late_queue: list[tuple[int, bytes]] = []
+        self._late_queue: list[Frame] = []
         #: Frames read while looking for the next SYNC, handled before the next receive.
         self._inbox: collections.deque[can.Message] = collections.deque()
         self._t0 = 0.0
@@ -137,7 +165,7 @@ class SimCanEncoders:
         self._answers_in_order = True  # the owner feeds one frame at a time: never late
         self._t0 = time.monotonic()
         for node in self.nodes.values():
-            self._boot(node)
+            node.boot(self.heartbeat_period_s)
         return self
 
     def feed(self, msg: can.Message | None, now_s: float) -> None:
@@ -148,7 +176,7 @@ class SimCanEncoders:
             self._timers(now_s)
 
     def start(self) -> SimCanEncoders:
-        if any(step.action == "adapter_lost" for step in self.faults):
+        if any(step.action == "adapter_lost" for step in self._faults.steps):
             raise DriverInitError(
                 "adapter_lost needs the armcal_sim bus (the nodes host it); on a real interface "
                 "pull it yourself (ip link del vcan0)"
@@ -160,7 +188,7 @@ class SimCanEncoders:
         self._t0 = time.monotonic()
         self._stop.clear()
         for node in self.nodes.values():
-            self._boot(node)
+            node.boot(self.heartbeat_period_s)
         self._thread = threading.Thread(target=self._run, name="armcal-sim-can", daemon=True)
         self._thread.start()
         return self
@@ -225,7 +253,7 @@ class SimCanEncoders:
     def reboot(self, node: int) -> None:
         """The node resets: boot-up heartbeat, pre-operational until NMT start."""
         with self._lock:
-            self._boot(self.nodes[node])
+            self.nodes[node].boot(self.heartbeat_period_s)
 
     def error_frame(self, bus_off: bool = False) -> None:
         """Put an error frame on the bus (a controller problem, or bus-off)."""
@@ -237,14 +265,6 @@ class SimCanEncoders:
         self._bus.send(message)
 
     # --- node behaviour ---------------------------------------------------------------------
-
-    def _boot(self, node: _Node) -> None:
-        node.state = co.STATE_BOOTUP
-        node.drop = node.late = node.truncate = 0
-        if not node.silent:
-            self._send(*co.heartbeat(node.node_id, co.STATE_BOOTUP))
-        node.state = co.STATE_PRE_OPERATIONAL
-        node.next_heartbeat_s = time.monotonic() + self.heartbeat_period_s
 
     def _open_bus(self) -> can.BusABC:
         ids = [co.NMT_COB_ID, co.SYNC_COB_ID, *(co.SDO_RX_BASE + n for n in self.nodes)]
@@ -286,34 +306,11 @@ class SimCanEncoders:
             command, target = co.decode_nmt(data)
             for node in self.nodes.values():
                 if target in (0, node.node_id):
-                    self._on_nmt(node, command)
+                    node.on_nmt(command, self.heartbeat_period_s)
         elif cob_id & 0x780 == co.SDO_RX_BASE:
             server = self.nodes.get(cob_id & 0x7F)
-            if server is not None and not server.silent:
-                self._on_sdo(server, data)
-
-    def _on_nmt(self, node: _Node, command: int) -> None:
-        if command == co.NMT_START:
-            node.state = co.STATE_OPERATIONAL
-        elif command == co.NMT_STOP:
-            node.state = co.STATE_STOPPED
-        elif command == co.NMT_PRE_OPERATIONAL:
-            node.state = co.STATE_PRE_OPERATIONAL
-        elif command in (co.NMT_RESET_NODE, co.NMT_RESET_COMMUNICATION):
-            self._boot(node)
-
-    def _on_sdo(self, node: _Node, data: bytes) -> None:
-        try:
-            index, subindex = co.decode_sdo_upload_request(data)
-        except co.CodecError:
-            self._send(*co.sdo_abort(node.node_id, 0, 0, 0x05040001))
-            return
-        values = {co.OD_RESOLUTION: node.counts_per_rev, co.OD_SERIAL_NUMBER: node.serial_number}
-        if index in values and subindex == 0:
-            value = values[index].to_bytes(4, "little")
-            self._send(*co.sdo_upload_response(node.node_id, index, subindex, value))
-        else:
-            self._send(*co.sdo_abort(node.node_id, index, subindex, 0x06020000))
+            if server is not None:
+                server.on_sdo(data)
 
     def _on_sync(self, timestamp_s: float) -> None:
         self.syncs_seen += 1
@@ -339,22 +336,9 @@ class SimCanEncoders:
         self.answers[timestamp_s] = tuple(counts)
         if len(self.answers) > 10000:
             self.answers.popitem(last=False)
-        frames = []
+        frames: list[Frame] = []
         for node, value in zip(self.nodes.values(), counts, strict=True):
-            if node.state != co.STATE_OPERATIONAL or node.silent:
-                continue
-            cob_id, payload = co.position_tpdo(node.node_id, value)
-            if node.drop:
-                node.drop -= 1
-                continue
-            if node.truncate:
-                node.truncate -= 1
-                payload = payload[:3]
-            if node.late:
-                node.late -= 1
-                self._late_queue.append((cob_id, payload))
-                continue
-            frames.append((cob_id, payload))
+            node.answer(value, frames, self._late_queue)
         if self.shuffle:
             random.shuffle(frames)
         for sent, frame in enumerate(frames):
@@ -379,37 +363,11 @@ class SimCanEncoders:
         return any(m.arbitration_id == co.SYNC_COB_ID for m in self._inbox)
 
     def _timers(self, now_s: float) -> None:
-        while self.faults and now_s - self._t0 >= self.faults[0].at_s:
-            self._apply(self.faults.popleft(), now_s)
-        for due_s, action, node in [u for u in self._undo if u[0] <= now_s]:
-            self._undo.remove((due_s, action, node))
-            if action == "silence":
-                self.silence(node, False)
-            elif action == "alarm":
-                self.clear_alarm(node)
+        self._faults.play(now_s - self._t0, now_s)
         if not self.heartbeat_period_s:
             return
         for each in self.nodes.values():
-            if now_s >= each.next_heartbeat_s:
-                each.next_heartbeat_s = now_s + self.heartbeat_period_s
-                if not each.silent:
-                    self._send(*co.heartbeat(each.node_id, each.state))
-
-    def _apply(self, step: FaultStep, now_s: float) -> None:
-        if step.action in ("drop", "late", "truncate"):
-            getattr(self, step.action)(step.node, step.count)
-        elif step.action == "error_frame":
-            self.error_frame(bus_off=bool(step.node))
-        elif step.action == "shuffle":
-            self.shuffle = True
-        elif step.action == "adapter_lost":
-            self.adapter_lost(step.duration_s or ADAPTER_LOST_S)
-        elif step.action == "reboot":
-            self._boot(self.nodes[step.node])
-        else:
-            getattr(self, step.action)(step.node)
-        if step.duration_s is not None and step.action in ("silence", "alarm"):
-            self._undo.append((now_s + step.duration_s, step.action, step.node))
+            each.beat(now_s, self.heartbeat_period_s)
 
     def _send(self, cob_id: int, data: bytes) -> None:
         bus = self._bus
