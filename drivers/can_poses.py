@@ -19,6 +19,7 @@ from armcal.drivers.base import EncoderStatus, JointScaling, Sample
 from armcal.drivers.coherence import SyncAssembler, Window
 from armcal.drivers.errors import BusError, FrameError
 from armcal.drivers.heartbeat import HeartbeatWatch
+from armcal.drivers.link import LinkKeeper
 
 
 class PoseStream:
@@ -27,6 +28,8 @@ class PoseStream:
     :param counter_overflow: SYNC counter runs 1..this; 0: SYNC without a counter.
     :param sync_window_s: drop TPDOs later than this after their SYNC (None: any time before
         the next SYNC).
+    :param link: a window closed while the bus is being reopened is not judged; a coherent one
+        ends a "bus lost" incident.
     :param alarms: while one is in force, coherent poses are withheld.
     :param heartbeats: a node late there is ``HEARTBEAT_LATE`` in the samples' status.
     :param scaling: the source's scaling now (read again per sample: it is set by SDO at open).
@@ -40,6 +43,7 @@ class PoseStream:
         counter_overflow: int,
         sync_window_s: float | None,
         attribution: Attribution,
+        link: LinkKeeper,
         alarms: AlarmBook,
         heartbeats: HeartbeatWatch,
         scaling: Callable[[], JointScaling],
@@ -48,7 +52,8 @@ class PoseStream:
         self.node_ids = tuple(node_ids)
         self._joint_of = {n: j + 1 for j, n in enumerate(self.node_ids)}
         self._counter_overflow, self._sync_window_s = counter_overflow, sync_window_s
-        self._attribution, self._alarms, self._heartbeats = attribution, alarms, heartbeats
+        self._attribution, self._link = attribution, link
+        self._alarms, self._heartbeats = alarms, heartbeats
         self._scaling, self._samples = scaling, samples
         #: Coherent samples dropped because the reader did not keep up.
         self.overrun = 0
@@ -67,8 +72,8 @@ class PoseStream:
         #: Host clock of the last SYNC echo (None since the restart).
         self.last_sync_s: float | None = None
 
-    def on_sync(self, data: bytes, timestamp_s: float) -> Window | None:
-        """Our SYNC, seen back: the window it closed (to :meth:`judge`), if any.
+    def on_sync(self, data: bytes, timestamp_s: float) -> None:
+        """Our SYNC, seen back: it closes a window, judged.
 
         :raises BusError: the frame is not our SYNC (another node sends SYNC).
         """
@@ -77,7 +82,9 @@ class PoseStream:
         except co.CodecError as err:
             raise BusError(f"another node sends SYNC on this bus: {err}") from err
         self.last_sync_s = time.time()  # host clock: adapters' timestamps need not be epoch
-        return self._assembler.on_sync(counter, timestamp_s)
+        window = self._assembler.on_sync(counter, timestamp_s)
+        if window is not None:
+            self._judge(window)
 
     def on_tpdo(self, node: int, data: bytes, timestamp_s: float) -> None:
         """A position of ``node`` in the open window.
@@ -93,8 +100,16 @@ class PoseStream:
                 f"joint {joint} (node {node}): {err}", code="length", joint=joint, node=node
             ) from err
 
-    def judge(self, window: Window) -> None:
+    def _judge(self, window: Window) -> None:
+        with self._link.lock:
+            if self._link.relinking:
+                return  # the bus went: a window of the old one is not read as after the loss
+            self._judge_window(window)
+
+    def _judge_window(self, window: Window) -> None:
         """Record what ``window`` says, and queue it as a sample when it is a pose."""
+        if window.coherent:  # samples flow again: the next delivered one ends a loss
+            self._link.back()
         if not self._attribution.judge(window):
             return
         self.coherent += 1

@@ -32,7 +32,6 @@ from armcal.drivers.attribution import Attribution
 from armcal.drivers.base import EncoderSource, Sample
 from armcal.drivers.can_port import CanPort
 from armcal.drivers.can_poses import PoseStream
-from armcal.drivers.coherence import Window
 from armcal.drivers.config import joint_ids, joint_scaling, positive
 from armcal.drivers.errors import (
     BusError,
@@ -122,17 +121,18 @@ class CanEncoderSource(EncoderSource):
         self._alarms = AlarmBook(self._joint_of, self.record_fault)
         self._heartbeats = HeartbeatWatch(self._joint_of, heartbeat_timeout_s, self.record_fault)
         self._samples: queue.Queue[Sample] = queue.Queue(SAMPLE_QUEUE_LEN)
+        self._link = LinkKeeper(self.channel, self.record_fault, self._drain)
         self._poses = PoseStream(
             self.node_ids,
             counter_overflow=self.sync_counter_overflow,
             sync_window_s=self.sync_window_s,
             attribution=self._attribution,
+            link=self._link,
             alarms=self._alarms,
             heartbeats=self._heartbeats,
             scaling=lambda: self.scaling,
             samples=self._samples,
         )
-        self._link = LinkKeeper(self.channel, self.record_fault, self._drain)
         self._port = CanPort(self.interface, self.channel, self._link)
         self._sdo = SdoReader(self._port.send, self._joint_of, self.sdo_timeout_s)
         self._nmt = NmtMaster(
@@ -321,9 +321,7 @@ class CanEncoderSource(EncoderSource):
         cob_id, data, ts = msg.arbitration_id, bytes(msg.data), msg.timestamp
         function, node = cob_id & 0x780, cob_id & 0x7F
         if cob_id == co.SYNC_COB_ID:
-            window = self._poses.on_sync(data, ts)
-            if window is not None:
-                self._judge(window)
+            self._poses.on_sync(data, ts)
         elif function == co.TPDO1_BASE:
             self._poses.on_tpdo(node, data, ts)
         elif function == co.EMCY_BASE:
@@ -334,14 +332,6 @@ class CanEncoderSource(EncoderSource):
             self._nmt.on_heartbeat(node, data, ts)
         elif function == co.SDO_TX_BASE:
             self._sdo.on_answer(node, data)
-
-    def _judge(self, window: Window) -> None:
-        with self._link.lock:
-            if self._link.relinking:
-                return  # the bus went: a window of the old one is not read as after the loss
-            if window.coherent:  # samples flow again: the next delivered one ends a loss
-                self._link.back()
-            self._poses.judge(window)
 
     def _why_no_sample(self, timeout_s: float) -> DriverError:
         """The most specific reason no coherent sample came: alarm, silent node, no SYNC."""
