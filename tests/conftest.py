@@ -149,6 +149,14 @@ def light_report(monkeypatch) -> None:
 
 
 @pytest.fixture(autouse=True)
+def _own_working_folder(tmp_path_factory, monkeypatch) -> None:
+    """Every test runs in a folder of its own, never the checkout: a command given no --out or
+    --journal writes its defaults (params.toml, its journal and lock) where it runs, and two
+    workers' tests there refused each other's run ("in use by another armcal run")."""
+    monkeypatch.chdir(tmp_path_factory.mktemp("cwd"))
+
+
+@pytest.fixture(autouse=True)
 def records_db(tmp_path_factory, monkeypatch) -> Path:
     """Every test records calibrations in a database of its own, never the user's."""
     path = tmp_path_factory.mktemp("records") / "records.sqlite"
