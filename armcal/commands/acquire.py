@@ -70,6 +70,16 @@ def acquire_inputs(args: argparse.Namespace) -> dict[str, str | None]:
 def add_acquire_options(parser: argparse.ArgumentParser, *, journal_required: bool) -> None:
     """Source, profile, capture and simulation options (``--length`` is the caller's)."""
     add_source_options(parser, required=False)
+    _add_wait_options(parser)
+    add_profile_option(parser)
+    _add_session_options(parser, journal_required=journal_required)
+    _add_stillness_options(parser)
+    _add_simulator_options(parser)
+    parser.set_defaults(target_um=None, max_poses=None)  # add_guidance_options offers them
+
+
+def _add_wait_options(parser: argparse.ArgumentParser) -> None:
+    """The source's waits: ``--answer-timeout-s`` and ``--give-up-s``."""
     waits = (
         (
             "--answer-timeout-s",
@@ -91,7 +101,10 @@ def add_acquire_options(parser: argparse.ArgumentParser, *, journal_required: bo
             metavar="S",
             help=f"{said} (default {wait_s:g})",
         )
-    add_profile_option(parser)
+
+
+def _add_session_options(parser: argparse.ArgumentParser, *, journal_required: bool) -> None:
+    """The capture's seats and poses, its journal and how a seat change is told."""
     defaults = CaptureSettings()
     parser.add_argument("--seats", default="A", help="seat labels in capture order (A,B,...)")
     parser.add_argument(
@@ -119,6 +132,11 @@ def add_acquire_options(parser: argparse.ArgumentParser, *, journal_required: bo
         help="recognise the seat from the tip (auto) or only on Enter (manual); "
         "default auto with --simulate, else manual",
     )
+
+
+def _add_stillness_options(parser: argparse.ArgumentParser) -> None:
+    """The capture's rules for a still, distinct pose in its seat."""
+    defaults = CaptureSettings()
     # ranges: CaptureSettings' (SETTING_RANGES), checked when the settings are built
     for option, text in (
         ("--still-tol-deg", "still: every joint within this, peak to peak"),
@@ -130,6 +148,10 @@ def add_acquire_options(parser: argparse.ArgumentParser, *, journal_required: bo
     ):
         default = getattr(defaults, option[2:].replace("-", "_"))
         parser.add_argument(option, type=decimal, default=default, help=f"{text} ({default:g})")
+
+
+def _add_simulator_options(parser: argparse.ArgumentParser) -> None:
+    """The "simulation" group: ``--simulate`` and the simulator it starts."""
     sim = parser.add_argument_group("simulation")
     sim.add_argument(
         "--simulate",
@@ -154,7 +176,6 @@ def add_acquire_options(parser: argparse.ArgumentParser, *, journal_required: bo
     sim.add_argument(
         "--sim-faults", type=file_path, metavar="FILE", help="fault schedule of the simulator"
     )
-    parser.set_defaults(target_um=None, max_poses=None)  # add_guidance_options offers them
 
 
 def add_guidance_options(parser: argparse.ArgumentParser) -> None:

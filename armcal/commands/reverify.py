@@ -52,7 +52,9 @@ from armcal.events import Emitter
 from armcal.records import check_writable
 
 if TYPE_CHECKING:
-    from armcal.api.reverification import Specification
+    import numpy as np
+
+    from armcal.api.reverification import Reverified, Specification, Sphere
 
 #: The MPE options, by figure.
 MPE_OPTIONS = {
@@ -124,36 +126,64 @@ def specification_from(args: argparse.Namespace) -> Specification:
 
     :raises ConfigError: an artefact option missing on a real arm, or a bad value.
     """
-    from armcal.api.reverification import Specification, Sphere, simulated_specification
+    base = _base_specification(args, _mpe_from(args))
+    return dataclasses.replace(
+        base,
+        sphere=_sphere_from(args, base.sphere),
+        standard=_standard_from(args, base.standard),
+        **given(probe_diameter_mm=args.probe_diameter_mm),
+        rule=args.decision_rule or "simple",
+        counts=Counts(**{key: getattr(args, key) for key in COUNT_OPTIONS}),
+        temperature_c=args.temperature,
+        gross_error_mm=args.gross_error_mm,
+    )
 
+
+def _mpe_from(args: argparse.Namespace) -> dict[str, float]:
+    """The MPE of each figure, by figure.
+
+    :raises ConfigError: one is given neither by an option nor by the profile.
+    """
     missing_mpe = [o for key, o in MPE_OPTIONS.items() if getattr(args, f"mpe_{key}_um") is None]
     if missing_mpe:
         raise ConfigError(
             f"no MPE for {', '.join(missing_mpe)}: give the options or the profile's "
             "[specification] section (docs/iso10360.md)"
         )
-    mpe = {key: getattr(args, f"mpe_{key}_um") for key in MPE_OPTIONS}
+    return {key: getattr(args, f"mpe_{key}_um") for key in MPE_OPTIONS}
+
+
+def _base_specification(args: argparse.Namespace, mpe: dict[str, float]) -> Specification:
+    """The simulated artefacts' certificates with ``--simulate``; else the options' artefacts.
+
+    :raises ConfigError: a real arm's artefact option missing.
+    """
+    from armcal.api.reverification import Specification, Sphere, simulated_specification
+
     if args.simulate:
-        base = simulated_specification(mpe)
-    else:
-        needed = {
-            "--sphere-diameter-mm": args.sphere_diameter_mm,
-            "--sphere-u-um": args.sphere_u_um,
-            "--probe-diameter-mm": args.probe_diameter_mm,
-            "--length-mm": args.length_mm,
-            "--length-u-um": args.length_u_um,
-        }
-        missing = [name for name, value in needed.items() if value is None]
-        if missing:
-            raise ConfigError(f"a reverification of a real arm needs {', '.join(missing)}")
-        base = Specification(
-            Sphere(args.sphere_diameter_mm, args.sphere_u_um),
-            args.probe_diameter_mm,
-            iso.LengthStandard({"L": args.length_mm}, args.length_u_um),
-            mpe,
-        )
-    sphere = dataclasses.replace(
-        base.sphere,
+        return simulated_specification(mpe)
+    needed = {
+        "--sphere-diameter-mm": args.sphere_diameter_mm,
+        "--sphere-u-um": args.sphere_u_um,
+        "--probe-diameter-mm": args.probe_diameter_mm,
+        "--length-mm": args.length_mm,
+        "--length-u-um": args.length_u_um,
+    }
+    missing = [name for name, value in needed.items() if value is None]
+    if missing:
+        raise ConfigError(f"a reverification of a real arm needs {', '.join(missing)}")
+    return Specification(
+        Sphere(args.sphere_diameter_mm, args.sphere_u_um),
+        args.probe_diameter_mm,
+        iso.LengthStandard({"L": args.length_mm}, args.length_u_um),
+        mpe,
+    )
+
+
+def _sphere_from(args: argparse.Namespace, base: Sphere) -> Sphere:
+    """The reference sphere: ``base`` with the sphere options given."""
+    return dataclasses.replace(
+        base,
         **given(
             diameter_mm=args.sphere_diameter_mm,
             u_um=args.sphere_u_um,
@@ -162,11 +192,16 @@ def specification_from(args: argparse.Namespace) -> Specification:
             calibrated=args.sphere_calibrated,
         ),
     )
-    lengths = base.standard.lengths_mm
+
+
+def _standard_from(args: argparse.Namespace, base: iso.LengthStandard) -> iso.LengthStandard:
+    """The length standard: ``base`` with the length options given (``--length-mm`` for each
+    of its lengths)."""
+    lengths = base.lengths_mm
     if args.length_mm is not None:
         lengths = {name: args.length_mm for name in lengths}
-    standard = dataclasses.replace(
-        base.standard,
+    return dataclasses.replace(
+        base,
         lengths_mm=lengths,
         **given(
             uncertainty_um=args.length_u_um,
@@ -174,16 +209,6 @@ def specification_from(args: argparse.Namespace) -> Specification:
             identity=args.standard_id,
             calibrated=args.standard_calibrated,
         ),
-    )
-    return dataclasses.replace(
-        base,
-        sphere=sphere,
-        standard=standard,
-        **given(probe_diameter_mm=args.probe_diameter_mm),
-        rule=args.decision_rule or "simple",
-        counts=Counts(**{key: getattr(args, key) for key in COUNT_OPTIONS}),
-        temperature_c=args.temperature,
-        gross_error_mm=args.gross_error_mm,
     )
 
 
@@ -216,20 +241,9 @@ def given(**values: Any) -> dict[str, Any]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from armcal.api.context import JobContext
-    from armcal.api.reverification import (
-        calibration_record,
-        record_reverification,
-        reverify,
-        specification_section,
-    )
+    from armcal.api.reverification import specification_section
 
-    if args.json and args.events == "json":
-        raise ConfigError("--json and --events json both write to stdout: choose one")
-    if args.simulate and (args.config or args.transport):
-        raise ConfigError("--simulate makes its own encoders; it takes no --config or --transport")
-    if not args.simulate and not (args.config or args.transport):
-        raise ConfigError("give the encoders (--config FILE or --transport ...), or --simulate")
+    _refuse_conflicts(args)
     emitter = Emitter(None, "reverify") if args.json else job_emitter(args, "reverify")
     profile = profile_from(args)
     with_profile(args, specification_section(profile))
@@ -239,9 +253,39 @@ def run(args: argparse.Namespace) -> int:
     params = read_parameter_file(args.params)
     if params.arm_name != profile.name:
         raise ConfigError(f"{args.params} is of arm {params.arm_name!r}, not {profile.name!r}")
+    done = _probe(args, profile, params.parameters, spec, emitter)
+    record_id = None if args.no_record else _record(args, done, params.parameters, profile)
+    _print_reverified(args, done, record_id)
+    return exit_status.DONE if done.passed else exit_status.VERIFICATION_FAILED
+
+
+def _refuse_conflicts(args: argparse.Namespace) -> None:
+    """Options that cannot go together, refused before the job's events begin.
+
+    :raises ConfigError: naming the clash.
+    """
+    if args.json and args.events == "json":
+        raise ConfigError("--json and --events json both write to stdout: choose one")
+    if args.simulate and (args.config or args.transport):
+        raise ConfigError("--simulate makes its own encoders; it takes no --config or --transport")
+    if not args.simulate and not (args.config or args.transport):
+        raise ConfigError("give the encoders (--config FILE or --transport ...), or --simulate")
+
+
+def _probe(
+    args: argparse.Namespace,
+    profile: ArmProfile,
+    parameters: np.ndarray,
+    spec: Specification,
+    emitter: Emitter,
+) -> Reverified:
+    """Probe the artefacts with the options' encoders and judge the figures."""
+    from armcal.api.context import JobContext
+    from armcal.api.reverification import calibration_record, reverify
+
     with probing_source(args, profile) as source:
-        done = reverify(
-            params.parameters,
+        return reverify(
+            parameters,
             source,
             spec,
             report_dir=args.report,
@@ -258,26 +302,35 @@ def run(args: argparse.Namespace) -> int:
                 else calibration_record(args.params, args.db),
             },
         )
-    record_id = None
-    if not args.no_record:
-        record_id = record_reverification(
-            done,
-            args.params,
-            params.parameters,
-            profile.name,
-            db=args.db,
-            operator=args.operator,
-            simulated=args.simulate,
-            interval_days=args.interval_days,
-        )
+
+
+def _record(
+    args: argparse.Namespace, done: Reverified, parameters: np.ndarray, profile: ArmProfile
+) -> int:
+    """Record the reverification in the records database; its id."""
+    from armcal.api.reverification import record_reverification
+
+    return record_reverification(
+        done,
+        args.params,
+        parameters,
+        profile.name,
+        db=args.db,
+        operator=args.operator,
+        simulated=args.simulate,
+        interval_days=args.interval_days,
+    )
+
+
+def _print_reverified(args: argparse.Namespace, done: Reverified, record_id: int | None) -> None:
+    """The result: one JSON object with ``--json``, else its lines and where it was kept."""
     if args.json:
         json.dump(finite(done.to_dict() | {"record_id": record_id}), sys.stdout)
         print()
-    else:
-        lines = done.lines()
-        if done.report_file is not None:
-            lines.append(f"report: {done.report_file}")
-        if record_id is not None:
-            lines.append(f"recorded as reverification {record_id}")
-        print("\n".join(lines), file=report_stream(args))
-    return exit_status.DONE if done.passed else exit_status.VERIFICATION_FAILED
+        return
+    lines = done.lines()
+    if done.report_file is not None:
+        lines.append(f"report: {done.report_file}")
+    if record_id is not None:
+        lines.append(f"recorded as reverification {record_id}")
+    print("\n".join(lines), file=report_stream(args))

@@ -33,6 +33,20 @@ def register(parser: argparse.ArgumentParser) -> None:
         "The angles are those of a probe held in a seat while an operator moves the arm from "
         "seat to seat. Prints the armcal encoders command that reads them."
     )
+    _add_device_options(parser)
+    _add_operator_options(parser)
+    parser.add_argument(
+        "--duration-s",
+        type=number_in(0.0, 1e7),
+        help="stop after this many seconds (default: until Ctrl-C)",
+    )
+    add_profile_option(parser)
+    add_length_option(parser, "place seat B MM from seat A (a bar); repeatable")
+    parser.set_defaults(func=run)
+
+
+def _add_device_options(parser: argparse.ArgumentParser) -> None:
+    """The encoders' side: the transport, where the nodes sit, their resolution and speed."""
     parser.add_argument("--transport", choices=("can", "serial"), required=True)
     parser.add_argument(
         "--interface",
@@ -54,6 +68,11 @@ def register(parser: argparse.ArgumentParser) -> None:
         default=0,
         help="serial: hold answers back as a line of this speed would (0: answer at once)",
     )
+
+
+def _add_operator_options(parser: argparse.ArgumentParser) -> None:
+    """The simulated operator: the seats visited, the poses, the times, the motion's seed and
+    the faults (dests as ``acquire --simulate``'s, read by :func:`simulator_settings`)."""
     parser.add_argument("--seats", default="A", help="seats the operator visits in turn (A,B,..)")
     parser.add_argument(
         "--poses-per-seat",
@@ -79,14 +98,6 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--faults", dest="sim_faults", type=file_path, metavar="FILE", help="fault schedule (TOML)"
     )
-    parser.add_argument(
-        "--duration-s",
-        type=number_in(0.0, 1e7),
-        help="stop after this many seconds (default: until Ctrl-C)",
-    )
-    add_profile_option(parser)
-    add_length_option(parser, "place seat B MM from seat A (a bar); repeatable")
-    parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
