@@ -3,8 +3,9 @@
 :data:`COMMANDS` names each subcommand, its module and its one-line help. Only the module of the
 command being run is imported (``armcal --help`` imports none), so a quick command does not pay
 for scipy and numba. Each module has ``register(parser)``, which adds the subcommand's options
-and sets ``func`` to a callable taking the parsed namespace and returning an exit status, and,
-when the command writes files, ``files`` to a callable returning its
+and sets ``func`` to a callable taking the parsed namespace and the run's event stream
+(:class:`armcal.commands.job_events.JobEvents`, which ``main`` ends with the exit status) and
+returning an exit status, and, when the command writes files, ``files`` to a callable returning its
 :class:`armcal.base.outputs.CommandFiles`: those are checked and locked
 (:func:`armcal.base.outputs.claim`) before ``func`` starts. Exit statuses:
 :mod:`armcal.base.exit_status`.
@@ -20,13 +21,16 @@ import os
 import sys
 import threading
 from collections.abc import Sequence
-from typing import NoReturn
+from typing import TYPE_CHECKING, NoReturn
 
 from armcal import __version__
 from armcal.base import exit_status, streams, termination
 from armcal.base.blas import limit_blas_threads
 from armcal.base.errors import ArmcalError, NoAnswerError, SecondaryOutputError
 from armcal.base.outputs import claim
+
+if TYPE_CHECKING:
+    from armcal.commands.job_events import JobEvents
 
 #: Subcommand: (its module, its one-line help).
 COMMANDS = {
@@ -106,27 +110,30 @@ def main(argv: list[str] | None = None) -> int:
     except SystemExit as refused:  # an option error: the events still end, with status 2
         if refused.code == exit_status.BAD_INPUT and _wants_json_events(argv):
             command = next((arg for arg in argv if not arg.startswith("-")), "armcal")
-            _refused_before_the_job(command, _Parser.refused or "the options were refused")
+            refusal = _Parser.refused or "the options were refused"
+            _job_events(command, json=True).end(exit_status.BAD_INPUT, refusal)
         raise
-    status = _status(args)
+    events = _job_events(args.command, json=getattr(args, "events", None) == "json")
+    status, error = _status(args, events)
     if the_program and threading.current_thread() is threading.main_thread():
         # the program's status is decided and every output written: a signal from now on (in
         # the interpreter's exit) must not turn it into 130 or 143
         termination.ignore_from_now()
-    emitter = getattr(args, "emitter", None)  # a job's event stream ends with its exit status
-    if emitter is not None:
-        try:
-            emitter.emit("end", status=status, error=getattr(args, "error", None))
-        except BrokenPipeError:
-            _drop_stdout()
-    elif getattr(args, "events", None) == "json":  # refused before the job's events began
-        _refused_before_the_job(args.command, getattr(args, "error", None), status)
+    events.end(status, error)  # a job's event stream ends with its exit status
     try:
         sys.stdout.flush()  # a full stdout found here, not in the interpreter's exit
     except BrokenPipeError:
         _drop_stdout()
         return exit_status.STDOUT_CLOSED if status == exit_status.DONE else status
     return status
+
+
+def _job_events(command: str, *, json: bool) -> JobEvents:
+    """The run's event stream, which ``main`` ends (imported once the options are parsed:
+    ``armcal --help`` loads no events)."""
+    from armcal.commands.job_events import JobEvents
+
+    return JobEvents(command, json=json)
 
 
 def _working_folder() -> str | None:
@@ -150,58 +157,44 @@ def _wants_json_events(argv: Sequence[str]) -> bool:
     )
 
 
-def _refused_before_the_job(
-    command: str, error: str | None, status: int = exit_status.BAD_INPUT
-) -> None:
-    """``start`` and ``end`` on stdout for a job refused before its events began
-    (``docs/events.md``: every stream ends with ``end``)."""
-    from armcal.events import Emitter, json_lines
-
-    Emitter(json_lines(sys.stdout), command).emit("end", status=status, error=error)
-
-
-def _status(args: argparse.Namespace) -> int:
+def _status(args: argparse.Namespace, events: JobEvents) -> tuple[int, str | None]:
+    """Run the command: its exit status, and the error that ended it (None when it ran)."""
     files = getattr(args, "files", None)
     started_in = _working_folder()
     try:
         claimed = claim(files(args)) if files else contextlib.nullcontext()
         with termination.handling_termination(), claimed:
-            status = int(args.func(args) or 0)
+            status = int(args.func(args, events) or 0)
         if termination.received():  # a run that caught it and saved its journal
             raise termination.Terminated()
-        return status
+        return status, None
     except NoAnswerError as err:
-        args.error = str(err)
         print(f"armcal {args.command}: the hardware never answered: {err}", file=sys.stderr)
-        return exit_status.NO_HARDWARE
+        return exit_status.NO_HARDWARE, str(err)
     except SecondaryOutputError as err:
-        args.error = str(err)
         print(f"armcal {args.command}: error: {err}", file=sys.stderr)
-        return exit_status.SECONDARY_OUTPUT_FAILED
+        return exit_status.SECONDARY_OUTPUT_FAILED, str(err)
     except ArmcalError as err:
-        args.error = str(err)
         print(f"armcal {args.command}: error: {err}", file=sys.stderr)
-        return exit_status.BAD_INPUT
+        return exit_status.BAD_INPUT, str(err)
     except BrokenPipeError:  # stdout piped into head and the like, which has ended
         _drop_stdout()
-        args.error = "stdout closed"
-        return exit_status.STDOUT_CLOSED
+        return exit_status.STDOUT_CLOSED, "stdout closed"
     except FileNotFoundError:
         if _working_folder() is not None:
             raise
         named = f" {started_in}" if started_in else ""
-        args.error = (
+        error = (
             f"the working folder{named} no longer exists (removed before or during the run): "
             "nothing written in it"
         )
-        print(f"armcal {args.command}: error: {args.error}", file=sys.stderr)
-        return exit_status.BAD_INPUT
+        print(f"armcal {args.command}: error: {error}", file=sys.stderr)
+        return exit_status.BAD_INPUT, error
     except KeyboardInterrupt:
         signum = termination.received()
         if signum is not None:
-            args.error = f"terminated ({termination.describe(signum)})"
-            print(f"armcal {args.command}: {args.error}", file=sys.stderr)
-            return termination.exit_status(signum)
-        args.error = "interrupted"
+            error = f"terminated ({termination.describe(signum)})"
+            print(f"armcal {args.command}: {error}", file=sys.stderr)
+            return termination.exit_status(signum), error
         print(f"armcal {args.command}: interrupted", file=sys.stderr)
-        return exit_status.INTERRUPTED
+        return exit_status.INTERRUPTED, "interrupted"

@@ -37,13 +37,14 @@ from armcal.commands.common import (
     seat_names,
     seed_type,
 )
-from armcal.commands.output_options import add_events_option, job_emitter, report_stream
+from armcal.commands.output_options import add_events_option, report_stream
 from armcal.commands.source_options import add_source_options, source_config
 from armcal.events import Emitter
 from armcal.sim_fixtures.device import SimulatorSettings
 
 if TYPE_CHECKING:
     from armcal.api import Acquired
+    from armcal.commands.job_events import JobEvents
 
 
 def register(parser: argparse.ArgumentParser) -> None:
@@ -262,14 +263,14 @@ def print_acquired(done: Acquired, journal_path: str | Path) -> None:
     )
 
 
-def run(args: argparse.Namespace) -> int:
+def run(args: argparse.Namespace, events: JobEvents) -> int:
     if args.length and not args.simulate:
         raise ConfigError(
             "armcal acquire uses --length only to place simulated seats (with --simulate); "
             "give the bar length to armcal solve or armcal calibrate"
         )
     profile = profile_from(args)
-    done = acquire(args, profile, job_emitter(args, "acquire"))
+    done = acquire(args, profile, events.start())
     if args.out and done.journal.poses:
         done.journal.export_poses(args.out)
         print(f"wrote {len(done.journal.poses)} poses to {args.out}", file=report_stream(args))

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+from typing import TYPE_CHECKING
 
 from armcal import api
 from armcal.base import exit_status
@@ -38,12 +39,14 @@ from armcal.commands.output_options import (
     add_events_option,
     add_output_options,
     add_write_failed_option,
-    job_emitter,
     outputs_from,
     records_file,
     report_stream,
 )
 from armcal.commands.solve import add_identify_options, identify_options, summary
+
+if TYPE_CHECKING:
+    from armcal.commands.job_events import JobEvents
 
 
 def register(parser: argparse.ArgumentParser) -> None:
@@ -71,10 +74,10 @@ def files(args: argparse.Namespace) -> CommandFiles:
     return CommandFiles(outputs, acquire_inputs(args), records_file(args))
 
 
-def run(args: argparse.Namespace) -> int:
+def run(args: argparse.Namespace, events: JobEvents) -> int:
     profile = profile_from(args)
     lengths, settings = identify_options(args)
-    emitter = job_emitter(args, "calibrate")
+    emitter = events.start()
     capture = capture_settings(args)
     api.check_capture_plan(capture, settings)  # before a simulator starts
     for ref in lengths:

@@ -8,7 +8,7 @@ import dataclasses
 import json
 import sys
 import time
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import tomli_w
 
@@ -23,6 +23,9 @@ from armcal.drivers.base import LOST, N_JOINTS
 from armcal.drivers.config import MODBUS_LINE_KEYS, bus_options, section_of
 from armcal.drivers.errors import DriverError
 from armcal.drivers.scan import CanNode, CanScan, ModbusScan, transmission_type_text
+
+if TYPE_CHECKING:
+    from armcal.commands.job_events import JobEvents
 
 #: Seconds a read may wait before the display reports the fault and tries again.
 READ_TIMEOUT_S = 1.0
@@ -387,7 +390,7 @@ def _show(sample: Sample, fault_counts: dict[str, int], as_json: bool) -> None:
     print(sample_line(sample, fault_counts), flush=True)
 
 
-def run(args: argparse.Namespace) -> int:
+def run(args: argparse.Namespace, events: JobEvents) -> int:
     if args.write_config and not args.scan:
         raise ConfigError("--write-config goes with --scan")
     if args.joints and not (args.scan or args.commission):

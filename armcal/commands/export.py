@@ -8,10 +8,14 @@ labels, not of a file) and, with the same options, identifies the same parameter
 from __future__ import annotations
 
 import argparse
+from typing import TYPE_CHECKING
 
 from armcal.acquisition.journal import read_journal
 from armcal.base.outputs import CommandFiles
 from armcal.commands.common import file_path
+
+if TYPE_CHECKING:
+    from armcal.commands.job_events import JobEvents
 
 
 def register(parser: argparse.ArgumentParser) -> None:
@@ -27,7 +31,7 @@ def files(args: argparse.Namespace) -> CommandFiles:
     return CommandFiles({"--out": args.out}, {"JOURNAL": args.journal})
 
 
-def run(args: argparse.Namespace) -> int:
+def run(args: argparse.Namespace, events: JobEvents) -> int:
     journal = read_journal(args.journal)
     journal.export_poses(args.out)
     data = journal.pose_data()

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from typing import TYPE_CHECKING
 
 from armcal.base.atomicfile import atomic_write_bytes
 from armcal.base.outputs import CommandFiles
@@ -11,6 +12,9 @@ from armcal.calib.kinematics import tip_points
 from armcal.calib.paramfile import read_parameter_file
 from armcal.calib.posefile import read_poses
 from armcal.commands.common import add_profile_option, file_path, profile_from
+
+if TYPE_CHECKING:
+    from armcal.commands.job_events import JobEvents
 
 
 def register(parser: argparse.ArgumentParser) -> None:
@@ -34,7 +38,7 @@ def files(args: argparse.Namespace) -> CommandFiles:
     )
 
 
-def run(args: argparse.Namespace) -> int:
+def run(args: argparse.Namespace, events: JobEvents) -> int:
     params = (
         read_parameter_file(args.params).parameters if args.params else profile_from(args).nominal
     )

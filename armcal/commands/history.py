@@ -10,6 +10,7 @@ arm has changed; it compares two records of one kind and one arm only.
 from __future__ import annotations
 
 import argparse
+from typing import TYPE_CHECKING
 
 from armcal import api
 from armcal.api.recorded import due_list
@@ -18,6 +19,9 @@ from armcal.calib.parameters import NAMES, UNITS
 from armcal.change import MOVE_SIGMAS
 from armcal.commands.common import integer_in, print_json
 from armcal.records import Record, locate
+
+if TYPE_CHECKING:
+    from armcal.commands.job_events import JobEvents
 
 
 def register(parser: argparse.ArgumentParser) -> None:
@@ -42,7 +46,7 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.set_defaults(func=run)
 
 
-def run(args: argparse.Namespace) -> int:
+def run(args: argparse.Namespace, events: JobEvents) -> int:
     if args.compare:
         first, second = args.compare
         compared = api.compare(first, second, db=args.db)

@@ -1,5 +1,5 @@
 """The options of the commands that write results: report folder, operator, records database,
-and ``--events json``; and the job's event stream they choose."""
+and ``--events json`` (the stream it chooses: :mod:`armcal.commands.job_events`)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,6 @@ from armcal.base.clock import MAX_INTERVAL_DAYS
 from armcal.base.errors import ConfigError
 from armcal.base.inputfiles import printable_name, read_toml
 from armcal.commands.common import file_path, integer_in, number_in
-from armcal.events import Emitter, Event, EventCallback, human_text, json_lines
 from armcal.records import locate
 
 if TYPE_CHECKING:
@@ -141,26 +140,6 @@ def references_from(config: str | None) -> dict[str, dict[str, Any]]:
                 raise ConfigError(f"{where}: {key} must be text, got {entry[key]!r}")
         found[bar.replace(" ", "")] = dict(entry)
     return found
-
-
-def job_emitter(args: argparse.Namespace, command: str) -> Emitter:
-    """The job's events: human text on stderr, and JSON lines on stdout with ``--events json``.
-
-    The emitter is kept on ``args`` so that :func:`armcal.cli.main` can end the stream with an
-    ``error`` event when the job fails.
-    """
-    text = human_text(sys.stderr)
-    callback: EventCallback = text
-    if getattr(args, "events", "text") == "json":
-        lines = json_lines(sys.stdout)
-
-        def both(event: Event) -> None:
-            lines(event)
-            text(event)
-
-        callback = both
-    args.emitter = Emitter(callback, command)
-    return args.emitter
 
 
 def report_stream(args: argparse.Namespace):

@@ -43,7 +43,6 @@ from armcal.commands.common import (
 )
 from armcal.commands.output_options import (
     add_events_option,
-    job_emitter,
     operator_name,
     report_stream,
 )
@@ -55,6 +54,7 @@ if TYPE_CHECKING:
     import numpy as np
 
     from armcal.api.reverification import Reverified, Specification, Sphere
+    from armcal.commands.job_events import JobEvents
 
 #: The MPE options, by figure.
 MPE_OPTIONS = {
@@ -240,11 +240,11 @@ def given(**values: Any) -> dict[str, Any]:
     return {key: value for key, value in values.items() if value is not None}
 
 
-def run(args: argparse.Namespace) -> int:
+def run(args: argparse.Namespace, events: JobEvents) -> int:
     from armcal.api.reverification import specification_section
 
     _refuse_conflicts(args)
-    emitter = Emitter(None, "reverify") if args.json else job_emitter(args, "reverify")
+    emitter = Emitter(None, "reverify") if args.json else events.start()
     profile = profile_from(args)
     with_profile(args, specification_section(profile))
     spec = specification_from(args)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 from dataclasses import replace
+from typing import TYPE_CHECKING
 
 from armcal.acquisition.capture import MAX_POSES_PER_SEAT
 from armcal.commands.acquire import simulator_settings
@@ -22,6 +23,9 @@ from armcal.commands.common import (
 )
 from armcal.drivers.config import MAX_COUNTS_PER_REV
 from armcal.sim_fixtures.device import SimulatorSettings
+
+if TYPE_CHECKING:
+    from armcal.commands.job_events import JobEvents
 
 #: The defaults, the simulator's own.
 DEFAULT = SimulatorSettings()
@@ -100,7 +104,7 @@ def _add_operator_options(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def run(args: argparse.Namespace) -> int:
+def run(args: argparse.Namespace, events: JobEvents) -> int:
     from armcal.sim_fixtures.device import serve
 
     settings = replace(  # the options acquire --simulate shares, and this command's own

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from typing import TYPE_CHECKING
 
 from armcal.base.atomicfile import atomic_write_all
 from armcal.base.errors import ConfigError
@@ -25,6 +26,9 @@ from armcal.commands.common import (
 )
 from armcal.drivers.config import MAX_COUNTS_PER_REV
 from armcal.sim_fixtures.arm import Noise, simulate_capture
+
+if TYPE_CHECKING:
+    from armcal.commands.job_events import JobEvents
 
 #: A simulation of this many poses or more says its progress on stderr.
 PROGRESS_POSES = 2_000
@@ -75,7 +79,7 @@ def files(args: argparse.Namespace) -> CommandFiles:
     return CommandFiles({"--out": args.out, "--truth": args.truth}, {"--profile": args.profile})
 
 
-def run(args: argparse.Namespace) -> int:
+def run(args: argparse.Namespace, events: JobEvents) -> int:
     profile = profile_from(args)
     seats = list(seat_names(args.seats))
     if not seats or len(set(seats)) != len(seats):  # "" ended in a traceback, A,A doubled seat A

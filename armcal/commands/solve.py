@@ -30,7 +30,6 @@ from armcal.commands.common import (
 from armcal.commands.output_options import (
     add_output_options,
     add_write_failed_option,
-    job_emitter,
     outputs_from,
     records_file,
 )
@@ -38,6 +37,7 @@ from armcal.events import Emitter
 
 if TYPE_CHECKING:
     from armcal.api import CalibrationResult, Finished, IdentifySettings
+    from armcal.commands.job_events import JobEvents
 
 
 def register(parser: argparse.ArgumentParser) -> None:
@@ -121,10 +121,10 @@ def volume_type(text: str) -> str:
         raise argparse.ArgumentTypeError(str(err)) from err
 
 
-def run(args: argparse.Namespace) -> int:
+def run(args: argparse.Namespace, events: JobEvents) -> int:
     profile = profile_from(args)
     lengths, settings = identify_options(args)
-    emitter = Emitter(None, "solve") if args.json else job_emitter(args, "solve")
+    emitter = Emitter(None, "solve") if args.json else events.start()
     outputs = outputs_from(args, args.out) if args.out or args.report else None
     done = api.solve(
         args.poses,

@@ -48,6 +48,7 @@ from armcal.commands.solve import add_identify_options, identify_options
 from armcal.records import locate
 
 if TYPE_CHECKING:
+    from armcal.commands.job_events import JobEvents
     from armcal.tui.session import Session, VerifyPlan
 
 #: The statuses of an app ended by a signal or by ``q`` mid-capture: the journal is kept.
@@ -180,7 +181,7 @@ def verify_argv(args: argparse.Namespace, plan: VerifyPlan) -> tuple[str, ...]:
     return tuple(argv)
 
 
-def run(args: argparse.Namespace) -> int:
+def run(args: argparse.Namespace, events: JobEvents) -> int:
     from armcal.tui.session import Session  # the screens load textual: not for --help
 
     profile = profile_from(args)

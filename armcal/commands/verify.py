@@ -14,6 +14,7 @@ warning.
 from __future__ import annotations
 
 import argparse
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -47,12 +48,14 @@ from armcal.commands.common import (
 from armcal.commands.output_options import (
     add_events_option,
     add_output_options,
-    job_emitter,
     outputs_from,
     records_file,
     report_stream,
 )
 from armcal.events import Emitter
+
+if TYPE_CHECKING:
+    from armcal.commands.job_events import JobEvents
 
 
 def register(parser: argparse.ArgumentParser) -> None:
@@ -109,10 +112,10 @@ def poses_of_seats(args: argparse.Namespace) -> PoseData:
     return data.subset(np.flatnonzero(np.isin(data.seats, seats)))
 
 
-def run(args: argparse.Namespace) -> int:
+def run(args: argparse.Namespace, events: JobEvents) -> int:
     if args.json and args.events == "json":
         raise ConfigError("--json and --events json both write to stdout: choose one")
-    emitter = Emitter(None, "verify") if args.json else job_emitter(args, "verify")
+    emitter = Emitter(None, "verify") if args.json else events.start()
     profile = profile_from(args)
     lengths = tuple(LengthReference(a, b, mm) for (a, b), mm in lengths_dict(args.length).items())
     tolerances = tolerances_from(args, profile)
