@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 from dataclasses import replace
+from typing import TYPE_CHECKING
 
 from armcal.acquisition.capture import MAX_POSES_PER_SEAT
 from armcal.commands.acquire import simulator_settings
@@ -23,6 +24,9 @@ from armcal.commands.common import (
 from armcal.drivers.config import MAX_COUNTS_PER_REV
 from armcal.sim_fixtures.device import SimulatorSettings
 
+if TYPE_CHECKING:
+    from armcal.commands.job_events import JobEvents
+
 #: The defaults, the simulator's own.
 DEFAULT = SimulatorSettings()
 
@@ -33,6 +37,20 @@ def register(parser: argparse.ArgumentParser) -> None:
         "The angles are those of a probe held in a seat while an operator moves the arm from "
         "seat to seat. Prints the armcal encoders command that reads them."
     )
+    _add_device_options(parser)
+    _add_operator_options(parser)
+    parser.add_argument(
+        "--duration-s",
+        type=number_in(0.0, 1e7),
+        help="stop after this many seconds (default: until Ctrl-C)",
+    )
+    add_profile_option(parser)
+    add_length_option(parser, "place seat B MM from seat A (a bar); repeatable")
+    parser.set_defaults(func=run)
+
+
+def _add_device_options(parser: argparse.ArgumentParser) -> None:
+    """The encoders' side: the transport, where the nodes sit, their resolution and speed."""
     parser.add_argument("--transport", choices=("can", "serial"), required=True)
     parser.add_argument(
         "--interface",
@@ -54,6 +72,11 @@ def register(parser: argparse.ArgumentParser) -> None:
         default=0,
         help="serial: hold answers back as a line of this speed would (0: answer at once)",
     )
+
+
+def _add_operator_options(parser: argparse.ArgumentParser) -> None:
+    """The simulated operator: the seats visited, the poses, the times, the motion's seed and
+    the faults (dests as ``acquire --simulate``'s, read by :func:`simulator_settings`)."""
     parser.add_argument("--seats", default="A", help="seats the operator visits in turn (A,B,..)")
     parser.add_argument(
         "--poses-per-seat",
@@ -79,17 +102,9 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--faults", dest="sim_faults", type=file_path, metavar="FILE", help="fault schedule (TOML)"
     )
-    parser.add_argument(
-        "--duration-s",
-        type=number_in(0.0, 1e7),
-        help="stop after this many seconds (default: until Ctrl-C)",
-    )
-    add_profile_option(parser)
-    add_length_option(parser, "place seat B MM from seat A (a bar); repeatable")
-    parser.set_defaults(func=run)
 
 
-def run(args: argparse.Namespace) -> int:
+def run(args: argparse.Namespace, events: JobEvents) -> int:
     from armcal.sim_fixtures.device import serve
 
     settings = replace(  # the options acquire --simulate shares, and this command's own
