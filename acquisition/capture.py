@@ -3,7 +3,8 @@
 Pure logic, fed one :class:`drivers.Sample` at a time (no I/O, no clock of its own: time is the
 samples' ``timestamp_s``), so it is tested with synthetic samples and reused by the headless
 runner and the TUI alike. :class:`CaptureMachine` holds the state; the rules are its
-collaborators':
+collaborators' (a still window is judged by :mod:`armcal.acquisition.judging`; the events and
+the poses and refusals they carry are :mod:`armcal.acquisition.capture_events`'):
 
 - a pose is captured when the arm has been **still** for ``hold_s``
   (:mod:`armcal.acquisition.stillness`: every joint within ``still_tol_deg`` peak to peak, no
@@ -35,10 +36,11 @@ from dataclasses import asdict, dataclass, fields, replace
 import numpy as np
 
 from armcal.acquisition import prompts
-from armcal.acquisition.seatbook import OffSeat, SeatBook, joint_distance_deg
+from armcal.acquisition.capture_events import CapturedPose, CaptureEvent, EventKind
+from armcal.acquisition.judging import WindowJudge
+from armcal.acquisition.seatbook import SeatBook, joint_distance_deg
 from armcal.acquisition.stall import StallWatch
 from armcal.acquisition.stillness import Hold, StillnessDetector, StillWindow
-from armcal.acquisition.tip_spread import SpreadCheck
 from armcal.base.errors import ConfigError
 from armcal.drivers.base import FaultEvent, Sample
 
@@ -158,82 +160,6 @@ class CaptureState(enum.Enum):
     DONE = "done"
 
 
-class EventKind(enum.Enum):
-    PROMPT = "prompt"
-    HOLD_STILL = "hold_still"
-    CAPTURED = "captured"
-    DUPLICATE = "duplicate"
-    OUTLIER = "outlier"
-    OFF_SEAT = "off_seat"
-    SEAT_FULL = "seat_full"
-    SEAT_CHANGED = "seat_changed"
-    UNDONE = "undone"
-    FAULT = "fault"
-    #: The predicted accuracy of the poses so far (a guided capture,
-    #: ``armcal.acquisition.guidance``).
-    PREDICTION = "prediction"
-    #: No pose for :data:`~armcal.acquisition.stall.STALL_S`: what stood in the way, and what
-    #: to do.
-    STALLED = "stalled"
-    DONE = "done"
-
-
-@dataclass(frozen=True)
-class Stillness:
-    """How still a captured window was."""
-
-    window_s: float
-    samples: int
-    #: Peak-to-peak of each joint's readings over the window (deg).
-    span_deg: tuple[float, ...]
-    #: Longest serial poll in the window (s); None for CAN samples.
-    max_poll_s: float | None
-
-
-@dataclass(frozen=True)
-class CapturedPose:
-    """One pose: the window's mean readings (deg) in a seat, at the window's last sample."""
-
-    seat: str
-    timestamp_s: float
-    readings_deg: tuple[float, ...]
-    stillness: Stillness
-
-
-@dataclass(frozen=True)
-class Rejection:
-    """A still pose refused: ``kind`` "duplicate" of pose ``nearest`` (an index into the poses),
-    ``distance_deg`` away, or "outlier" (its tip outside the seat's spread; ``reason`` says)."""
-
-    seat: str
-    timestamp_s: float
-    readings_deg: tuple[float, ...]
-    distance_deg: float | None
-    nearest: int | None
-    kind: str = "duplicate"
-    reason: str = ""
-
-
-@dataclass(frozen=True)
-class CaptureEvent:
-    """Something the operator should see; ``pose``/``rejection``/``undone`` (a pose taken back)
-    ride along for the journal, ``fault`` for a headless client (``armcal --events json``)."""
-
-    kind: EventKind
-    message: str
-    timestamp_s: float
-    seat: str | None = None
-    pose: CapturedPose | None = None
-    rejection: Rejection | None = None
-    undone: CapturedPose | None = None
-    #: What the operator is asked to do, for an operator that reads it (the simulated one):
-    #: ``{"op": "seat", "seat": "B"}``, ``{"op": "swing", "joint": 4, "range_deg": 180}``.
-    instruction: Mapping[str, object] | None = None
-    fault: FaultEvent | None = None
-    #: The figures the message states, by name (a prediction's: ``worst_point_um``, ...).
-    figures: Mapping[str, object] | None = None
-
-
 @dataclass(frozen=True)
 class Progress:
     """A snapshot for display: state, counts and the live single-point error (mm)."""
@@ -265,9 +191,10 @@ class CaptureMachine:
     """Decides, sample by sample, what is captured in which seat, and says so in events.
 
     It holds the state (:class:`CaptureState`) and asks its collaborators the rest: a
-    :class:`StillnessDetector` when the arm is still, a :class:`SeatBook` which seat a tip is in
-    and whether a pose repeats one, a :class:`SpreadCheck` whether its tip is an outlier, a
-    :class:`StallWatch` whether poses have stopped coming; :mod:`prompts` words the events.
+    :class:`StillnessDetector` when the arm is still, a :class:`WindowJudge` whether a still
+    window's pose is captured or refused (by a :class:`SeatBook`, which files the poses by seat,
+    and each seat's tip-spread check), a :class:`StallWatch` whether poses have stopped coming,
+    and what to say then; :mod:`prompts` words the events.
 
     :param settings: capture rules.
     :param nominal: the profile's nominal parameters (27,), for seat recognition.
@@ -301,7 +228,7 @@ class CaptureMachine:
             max_gap_s=settings.max_gap_s,
             max_poll_s=settings.max_poll_s,
         )
-        self._spread = SpreadCheck(settings.seats)
+        self._window_judge = WindowJudge(settings, self._book)
         self._stall = StallWatch()
         self._away_from: np.ndarray | None = None
         self._last_angles: np.ndarray | None = None
@@ -417,7 +344,11 @@ class CaptureMachine:
             self._stall.pause()
             return []
         self._stall.wait(t)
-        return self._rate_warning(t) + self._stalled(t) + self._judge_sample(sample, angles)
+        moving_away = self.state is CaptureState.MOVE_AWAY
+        notices = self._stall.notices(
+            t, self.settings, self.seat, self._book, moving_away=moving_away
+        )
+        return notices + self._judge_sample(sample, angles)
 
     def _judge_sample(self, sample: Sample, angles: np.ndarray) -> list[CaptureEvent]:
         if self.state is CaptureState.MOVE_AWAY and self._stillness.trusts(sample):
@@ -487,57 +418,19 @@ class CaptureMachine:
 
     def _judge(self, window: StillWindow) -> list[CaptureEvent]:
         """A still window: capture it, or say why not; either way the arm must move away."""
-        t, reading = window.last_s, window.mean_deg
-        self._away_from = reading
-        self.state = CaptureState.MOVE_AWAY
-        seat = self._book.seat_of(reading, self.seat)
-        if isinstance(seat, OffSeat):
-            self.probe_seat = None
-            self._stall.hinder("off_seat")
-            return [self._event(EventKind.OFF_SEAT, prompts.off_seat(self.seat, seat), t)]
-        self.probe_seat = seat
-        if self._book.full(seat):
-            self._stall.hinder("seat_full")
-            text = prompts.seat_full(seat, self._book.pending())
-            return [self._event(EventKind.SEAT_FULL, text, t)]
-        events: list[CaptureEvent] = []
-        if seat != self.seat:
-            self.seat = seat
-            events.append(self._event(EventKind.SEAT_CHANGED, prompts.seat_recognised(seat), t))
-        return events + self._screen(window, seat, reading)
-
-    def _screen(self, window: StillWindow, seat: str, reading: np.ndarray) -> list[CaptureEvent]:
-        """A still pose in ``seat``: refused as a duplicate or an outlier, else captured."""
-        t, readings = window.last_s, tuple(float(v) for v in reading)
-        duplicate = self._book.duplicate_of(seat, reading)
-        if duplicate is not None:
-            index, distance = duplicate
-            self.duplicates += 1
-            self._stall.hinder("duplicate")
-            rejection = Rejection(seat, t, readings, distance, index)
-            text = prompts.duplicate(index, distance, self.settings.min_separation_deg)
-            return [self._event(EventKind.DUPLICATE, text, t, rejection=rejection)]
-        outlying = self._spread.judge(
-            seat,
-            self.display_params,
-            self._book.readings(seat),
-            reading,
-            calibrated=self.display_params is not self.nominal,
+        self._away_from, self.state = window.mean_deg, CaptureState.MOVE_AWAY
+        calibrated = self.display_params is not self.nominal
+        judged = self._window_judge.judge(
+            window, self.seat, self.display_params, calibrated=calibrated
         )
-        if outlying is not None and not outlying.check_off:
-            self._stall.hinder("outlier")
-            rejection = Rejection(seat, t, readings, None, None, "outlier", outlying.why)
-            text = prompts.outlier(outlying.why)
-            return [
-                self._event(EventKind.OUTLIER, text, t, rejection=rejection),
-                self._event(EventKind.PROMPT, prompts.reseat(seat), t),
-            ]
-        events = []
-        if outlying is not None:
-            text = prompts.spread_check_off(seat, outlying.rejected, outlying.why)
-            events.append(self._event(EventKind.PROMPT, text, t))
-        stillness = Stillness(window.duration_s, window.samples, window.span_deg, window.max_poll_s)
-        return events + self._capture(CapturedPose(seat, t, readings, stillness))
+        self.seat, self.probe_seat = judged.seat, judged.probe_seat
+        if judged.refused is not None:
+            self._stall.hinder(judged.refused)
+        if judged.refused == "duplicate":
+            self.duplicates += 1
+        if judged.pose is None:
+            return judged.events
+        return judged.events + self._capture(judged.pose)
 
     def _capture(self, pose: CapturedPose) -> list[CaptureEvent]:
         seat, t = pose.seat, pose.timestamp_s
@@ -559,32 +452,6 @@ class CaptureMachine:
         """Stillness broken: a holding arm is moving again."""
         if self.state is CaptureState.HOLDING:
             self.state = CaptureState.MOVING
-
-    def _stalled(self, t: float) -> list[CaptureEvent]:
-        """A STALLED event once no pose has come for a while, saying what was seen."""
-        stall = self._stall.stalled(t)
-        if stall is None:
-            return []
-        waited_s, seen = stall
-        text = prompts.stalled(
-            self.settings,
-            self.seat,
-            waited_s,
-            seen,
-            moving_away=self.state is CaptureState.MOVE_AWAY,
-            pending=self._book.pending(),
-            median_gap_s=self._stall.median_gap_s(),
-        )
-        return [self._event(EventKind.STALLED, text, t)]
-
-    def _rate_warning(self, t: float) -> list[CaptureEvent]:
-        """Once, as soon as the samples' rate is known: a ``max_gap_s`` they cannot meet."""
-        if not self._stall.rate_known():
-            return []
-        gap_s = self._stall.median_gap_s()
-        if gap_s is None or gap_s <= self.settings.max_gap_s:
-            return []
-        return [self._event(EventKind.STALLED, prompts.no_still_window(self.settings, gap_s), t)]
 
     def _seat_done(self, t: float) -> list[CaptureEvent]:
         if self._book.all_full():
@@ -615,7 +482,6 @@ class CaptureMachine:
         timestamp_s: float,
         *,
         pose: CapturedPose | None = None,
-        rejection: Rejection | None = None,
         fault: FaultEvent | None = None,
     ) -> CaptureEvent:
-        return CaptureEvent(kind, message, timestamp_s, self.seat, pose, rejection, fault=fault)
+        return CaptureEvent(kind, message, timestamp_s, self.seat, pose, fault=fault)

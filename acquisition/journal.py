@@ -27,7 +27,8 @@ from typing import Any
 
 import numpy as np
 
-from armcal.acquisition.capture import CapturedPose, CaptureSettings, Rejection, Stillness
+from armcal.acquisition.capture import CaptureSettings
+from armcal.acquisition.capture_events import CapturedPose, Rejection, Stillness
 from armcal.base import inputlimits
 from armcal.base.atomicfile import atomic_write_bytes
 from armcal.base.clock import utc_now

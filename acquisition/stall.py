@@ -9,8 +9,16 @@ farther apart than ``max_gap_s`` can never make a still window: that is said onc
 from __future__ import annotations
 
 import collections
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+from armcal.acquisition import prompts
+from armcal.acquisition.capture_events import CaptureEvent, EventKind
+
+if TYPE_CHECKING:  # the capture's settings and book: what the notices name
+    from armcal.acquisition.capture import CaptureSettings
+    from armcal.acquisition.seatbook import SeatBook
 
 #: No pose captured for this long (s) while the arm should be giving poses is a stall.
 STALL_S = 60.0
@@ -72,3 +80,30 @@ class StallWatch:
         seen = self.hindrances
         self.progressed(t)
         return waited_s, seen
+
+    def notices(
+        self, t: float, settings: CaptureSettings, seat: str, book: SeatBook, *, moving_away: bool
+    ) -> list[CaptureEvent]:
+        """The STALLED events due at ``t`` while poses are awaited in ``seat``: once, as soon as
+        the samples' rate is known, a ``max_gap_s`` they cannot meet; then no pose for a while,
+        saying what was seen."""
+        events = []
+        if self.rate_known():
+            gap_s = self.median_gap_s()
+            if gap_s is not None and gap_s > settings.max_gap_s:
+                text = prompts.no_still_window(settings, gap_s)
+                events.append(CaptureEvent(EventKind.STALLED, text, t, seat))
+        stall = self.stalled(t)
+        if stall is not None:
+            waited_s, seen = stall
+            text = prompts.stalled(
+                settings,
+                seat,
+                waited_s,
+                seen,
+                moving_away=moving_away,
+                pending=book.pending(),
+                median_gap_s=self.median_gap_s(),
+            )
+            events.append(CaptureEvent(EventKind.STALLED, text, t, seat))
+        return events

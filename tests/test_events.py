@@ -105,13 +105,8 @@ def test_a_refused_job_ends_its_events_with_the_error(tmp_path, capsys):
 
 
 def test_every_rejection_and_fault_becomes_a_documented_event():
-    from armcal.acquisition.capture import (
-        CaptureEvent,
-        CaptureState,
-        EventKind,
-        Progress,
-        Rejection,
-    )
+    from armcal.acquisition.capture import CaptureState, Progress
+    from armcal.acquisition.capture_events import CaptureEvent, EventKind, Rejection
     from armcal.drivers.base import FaultEvent
     from armcal.events import CaptureEvents, Emitter
 

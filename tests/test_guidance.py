@@ -12,15 +12,8 @@ import pytest
 from encoder_helpers import no_leaks  # noqa: F401 - autouse
 
 from armcal import cli
-from armcal.acquisition.capture import (
-    CapturedPose,
-    CaptureEvent,
-    CaptureMachine,
-    CaptureSettings,
-    CaptureState,
-    EventKind,
-    Stillness,
-)
+from armcal.acquisition.capture import CaptureMachine, CaptureSettings, CaptureState
+from armcal.acquisition.capture_events import CapturedPose, CaptureEvent, EventKind, Stillness
 from armcal.acquisition.guidance import GuidanceSettings, Guide, joint_coverage_deg, needed_text
 from armcal.acquisition.journal import read_journal
 from armcal.calib.forecast import (

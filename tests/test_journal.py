@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from armcal.acquisition import journal as journal_module
-from armcal.acquisition.capture import CapturedPose, CaptureSettings, Rejection, Stillness
+from armcal.acquisition.capture import CaptureSettings
+from armcal.acquisition.capture_events import CapturedPose, Rejection, Stillness
 from armcal.acquisition.journal import Journal, plan_session, read_journal
 from armcal.base.errors import ConfigError, DataFileError
 from armcal.calib.posefile import read_poses

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from armcal.acquisition.capture import CapturedPose, CaptureSettings, Stillness
+from armcal.acquisition.capture import CaptureSettings
+from armcal.acquisition.capture_events import CapturedPose, Stillness
 from armcal.acquisition.seatbook import OffSeat, SeatBook
 from armcal.base.errors import ConfigError
 from armcal.calib.metrics import seat_statistics

@@ -11,7 +11,8 @@ from tui_helpers import until
 
 import armcal.calib.profiles
 from armcal import cli
-from armcal.acquisition.capture import CapturedPose, CaptureSettings, Stillness
+from armcal.acquisition.capture import CaptureSettings
+from armcal.acquisition.capture_events import CapturedPose, Stillness
 from armcal.acquisition.journal import Journal
 from armcal.calib.paramfile import ParameterFile, write_parameter_file
 from armcal.commands import tui as tui_command

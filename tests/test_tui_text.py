@@ -6,14 +6,8 @@ from __future__ import annotations
 import numpy as np
 from tui_helpers import unreadable
 
-from armcal.acquisition.capture import (
-    CapturedPose,
-    CaptureEvent,
-    CaptureState,
-    EventKind,
-    Progress,
-    Stillness,
-)
+from armcal.acquisition.capture import CaptureState, Progress
+from armcal.acquisition.capture_events import CapturedPose, CaptureEvent, EventKind, Stillness
 from armcal.drivers.base import FaultEvent
 from armcal.tui.faults import Incidents, counts_text, describe, incident_lines
 from armcal.tui.plots import block_histogram, braille_scatter, nice_ceiling

@@ -10,7 +10,8 @@ import pytest
 from encoder_helpers import no_leaks  # noqa: F401 - autouse
 
 from armcal import cli
-from armcal.acquisition.capture import CapturedPose, CaptureSettings, Stillness
+from armcal.acquisition.capture import CaptureSettings
+from armcal.acquisition.capture_events import CapturedPose, Stillness
 from armcal.acquisition.journal import Journal, read_journal
 from armcal.base import exit_status
 from armcal.calib.paramfile import ParameterFile, write_parameter_file

@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 from rich.console import Console
 
-from armcal.acquisition.capture import CapturedPose, CaptureSettings, Stillness
+from armcal.acquisition.capture import CaptureSettings
+from armcal.acquisition.capture_events import CapturedPose, Stillness
 from armcal.acquisition.journal import Journal, SessionPlan
 from armcal.api import Source, Tolerances
 from armcal.calib.identify import IdentifySettings
