@@ -40,7 +40,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from armcal.acquisition.capture import CaptureEvent, CaptureMachine, CaptureState, EventKind
+from armcal.acquisition.capture import CaptureMachine, CaptureState
+from armcal.acquisition.capture_events import CaptureEvent, EventKind
 from armcal.base.blas import limit_blas_threads
 from armcal.base.errors import ArmcalError, ConfigError
 from armcal.calib.forecast import (

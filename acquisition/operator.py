@@ -13,7 +13,8 @@ import queue
 import threading
 from collections.abc import Callable, Mapping, Sequence
 
-from armcal.acquisition.capture import CaptureEvent, Progress
+from armcal.acquisition.capture import Progress
+from armcal.acquisition.capture_events import CaptureEvent
 
 Instruction = Mapping[str, object]
 

@@ -28,13 +28,8 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-from armcal.acquisition.capture import (
-    CaptureEvent,
-    CaptureMachine,
-    CaptureState,
-    EventKind,
-    Progress,
-)
+from armcal.acquisition.capture import CaptureMachine, CaptureState, Progress
+from armcal.acquisition.capture_events import CaptureEvent, EventKind
 from armcal.acquisition.journal import Journal
 from armcal.acquisition.reader import DEFAULT_GIVE_UP_S, ReopeningReader
 from armcal.acquisition.seatbook import compile_kernels

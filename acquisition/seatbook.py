@@ -21,7 +21,8 @@ from armcal.calib.posedata import PoseData
 from armcal.drivers.base import wrap_deg
 
 if TYPE_CHECKING:  # the capture's types: the book files its poses by its settings' rules
-    from armcal.acquisition.capture import CapturedPose, CaptureSettings
+    from armcal.acquisition.capture import CaptureSettings
+    from armcal.acquisition.capture_events import CapturedPose
 
 
 def joint_distance_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:

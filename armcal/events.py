@@ -17,7 +17,8 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any, TextIO
 
-from armcal.acquisition.capture import CaptureEvent, EventKind, Progress
+from armcal.acquisition.capture import Progress
+from armcal.acquisition.capture_events import CaptureEvent, EventKind
 from armcal.base.jsonvalues import finite
 
 FORMAT = "armcal-events"

@@ -9,7 +9,8 @@ import time
 import numpy as np
 from capture_helpers import ScriptedSource, sample, seats_fixture, visits  # noqa: F401 - fixture
 
-from armcal.acquisition.capture import CaptureMachine, CaptureSettings, CaptureState, EventKind
+from armcal.acquisition.capture import CaptureMachine, CaptureSettings, CaptureState
+from armcal.acquisition.capture_events import EventKind
 from armcal.acquisition.journal import Journal, read_journal
 from armcal.acquisition.runner import AcquisitionRunner
 from armcal.drivers.errors import BusError, DriverInitError, EncoderFaultError, EncoderTimeoutError

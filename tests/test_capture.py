@@ -10,9 +10,9 @@ from armcal.acquisition.capture import (
     CaptureMachine,
     CaptureSettings,
     CaptureState,
-    EventKind,
     joint_distance_deg,
 )
+from armcal.acquisition.capture_events import EventKind
 from armcal.acquisition.tip_spread import MIN_POSES, off_spread
 from armcal.base.errors import ConfigError
 from armcal.calib.kinematics import tip_points

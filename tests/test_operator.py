@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from encoder_helpers import no_leaks  # noqa: F401 - autouse
 
-from armcal.acquisition.capture import CaptureEvent, EventKind
+from armcal.acquisition.capture_events import CaptureEvent, EventKind
 from armcal.acquisition.guidance import joint_coverage_deg
 from armcal.acquisition.operator import InstructionListener
 from armcal.calib.kinematics import tip_points

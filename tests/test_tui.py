@@ -30,14 +30,8 @@ from tui_helpers import (
 )
 
 from armcal import api
-from armcal.acquisition.capture import (
-    CaptureEvent,
-    CaptureMachine,
-    CaptureSettings,
-    CaptureState,
-    EventKind,
-    Progress,
-)
+from armcal.acquisition.capture import CaptureMachine, CaptureSettings, CaptureState, Progress
+from armcal.acquisition.capture_events import CaptureEvent, EventKind
 from armcal.acquisition.guidance import Update
 from armcal.acquisition.journal import read_journal
 from armcal.acquisition.runner import RunResult

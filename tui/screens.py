@@ -25,14 +25,8 @@ from textual.screen import ModalScreen, Screen
 from textual.widgets import Footer, Static
 from textual.worker import Worker, WorkerState, get_current_worker
 
-from armcal.acquisition.capture import (
-    PACE_POSES,
-    CapturedPose,
-    CaptureEvent,
-    CaptureState,
-    EventKind,
-    Progress,
-)
+from armcal.acquisition.capture import PACE_POSES, CaptureState, Progress
+from armcal.acquisition.capture_events import CapturedPose, CaptureEvent, EventKind
 from armcal.acquisition.guidance import (
     DEFAULT_SWING_DEG,
     Update,

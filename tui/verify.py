@@ -19,7 +19,8 @@ from textual.widgets import Footer
 from textual.worker import Worker, get_current_worker
 
 from armcal import api
-from armcal.acquisition.capture import CaptureEvent, CaptureState, Progress
+from armcal.acquisition.capture import CaptureState, Progress
+from armcal.acquisition.capture_events import CaptureEvent
 from armcal.acquisition.runner import AcquisitionRunner
 from armcal.acquisition.verification import outcome_lines
 from armcal.base import exit_status

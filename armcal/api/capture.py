@@ -10,7 +10,8 @@ from typing import Any
 
 import numpy as np
 
-from armcal.acquisition.capture import CaptureEvent, CaptureMachine, CaptureSettings, Progress
+from armcal.acquisition.capture import CaptureMachine, CaptureSettings, Progress
+from armcal.acquisition.capture_events import CaptureEvent
 from armcal.acquisition.guidance import GuidanceSettings, Guide, ProcessForecast
 from armcal.acquisition.journal import Journal, SessionPlan
 from armcal.acquisition.journal import plan_session as journal_plan
