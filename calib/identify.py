@@ -62,6 +62,8 @@ LENGTH_SMOOTHING_MM = 0.05
 MIN_SEEN = 10
 #: Fewest held-out poses per seat that can validate a fit (a seat's F needs a spread to judge).
 MIN_HOLDOUT_PER_SEAT = 4
+#: The algorithms whose result is that of least squares (after the swarm, for mcso+lm).
+_REFINED = ("lm", "mcso+lm")
 
 
 @dataclass(frozen=True)
@@ -253,100 +255,31 @@ def identify(
     start = time.perf_counter()
     ResidualModel(data, lengths, profile.nominal)  # refuse a length naming an absent seat first
     data_sha256 = data.digest()
-    check_pose_counts(seat_counts(data), settings.holdout_fraction)
-    screening = screen_poses(
-        data, profile, lengths, lambda d: _free(d, profile, lengths, settings.weak_std_mm)
-    )
-    data = data.subset(screening.kept)
-    check_pose_counts(seat_counts(data), settings.holdout_fraction)
-    train_idx, hold_idx = split_holdout(data, settings.holdout_fraction, settings.seed)
-    train = data.subset(train_idx)
-    holdout = data.subset(hold_idx) if len(hold_idx) else None
+    screening, data = _screen(data, profile, lengths, settings)
+    train, holdout = _split(data, settings)
     history = np.array([objective(profile.nominal, train)[0]])
     if progress:
         progress("identifiability", 0, float(history[0]))
-    held, scale_held_by = _choose_free(train, profile, lengths, settings.weak_std_mm)
-    free = np.array([i for i in range(27) if i not in held])
-    _check_redundancy(train, free)
+    held, scale_held_by, free = _free_set(train, profile, lengths, settings.weak_std_mm)
     model = ResidualModel(train, lengths, base=profile.nominal.copy(), free=free)
-    algo = settings.algorithm
-    z = profile.nominal[free]
     notes = screening.notes()  # first: what was left out is read before what was made of the rest
-    if algo in ("mcso", "cso", "mcso+lm"):
-        few = representative(train, SWARM_POSES_PER_SEAT, settings.seed)
-        if len(few) < len(train):
-            notes.append(
-                f"the swarm ran on {len(few)} representative training poses (at most "
-                f"{SWARM_POSES_PER_SEAT} per seat, farthest apart in joint space); least squares "
-                "and every figure on all poses"
-            )
-        swarm_model = ResidualModel(train.subset(few), lengths, base=model.base, free=free)
-        swarm = _run_swarm(
-            swarm_model, profile, "cso" if algo == "cso" else "mcso", settings, progress, cancel
-        )
-        history = swarm.history
-        z = swarm.x
-    refines = algo in ("lm", "mcso+lm")
-    if refines:
-        if progress:
-            progress("least squares", 0, float(history[-1]))
-        z = fit_least_squares(model, z).x
-    x_train = model.full(z)[0]
+    z, history = _fit(model, profile, settings, history, notes, progress, cancel)
     if progress:
         progress("validation", 0, float(history[-1]))
-    before = _evaluate(profile.nominal, train, holdout, lengths)
-    after = _evaluate(x_train, train, holdout, lengths)
-    if holdout is None:
-        notes.append("no poses held out: the result is not validated")
-    elif after["holdout"].objective_mm >= before["holdout"].objective_mm:
-        shown_after = f"{after['holdout'].objective_mm:.4f}"
-        shown_before = f"{before['holdout'].objective_mm:.4f}"
-        # compared as printed: "worse than (2.6216 vs 2.6216)" read as a contradiction
-        worse = "worse than" if float(shown_after) > float(shown_before) else "no better than"
-        raise IdentificationError(
-            f"the fit is {worse} nominal on held-out poses "
-            f"(F {shown_after} mm after vs {shown_before} mm before): collect more poses, "
-            "spread over the whole joint range, in more than one seat"
-        )
+    before, after = _validate(profile.nominal, model.full(z)[0], train, holdout, lengths, notes)
+    refines = settings.algorithm in _REFINED
     if refines and holdout is not None:
-        # validated: now let every captured pose count, starting from the validated solution
-        if progress:
-            progress("refit", 0, after["train"].objective_mm)
-        model = ResidualModel(data, lengths, base=profile.nominal.copy(), free=free)
-        z = fit_least_squares(model, z).x
-        notes.append(
-            f"validated on {len(hold_idx)} held-out poses, then refit by least squares on all "
-            f"{len(data)} poses (the parameters written)"
-        )
-    x = model.full(z)[0]
-    written = {
-        "before": evaluation(profile.nominal, data, lengths),
-        "after": evaluation(x, data, lengths),
-    }
-    jac, residuals = model.jacobian(z), model.residuals(z)
-    check_consistency(model, z, jac, residuals)
-    precision = uncertainty(jac, residuals, list(free), 3 * len(model.data.seat_names))
-    if scale_held_by:
-        notes.append(
-            f"no length reference: the scale is held by fixing {scale_held_by} at nominal; "
-            "give --length A-B=MM (a bar between two seats) to identify it"
-        )
-    if not refines:
-        notes.append(
-            "the predicted accuracy is that of the least-squares minimum; the swarm alone stops "
-            "short of it, so the errors away from the seats are larger (use mcso+lm)"
-        )
-    outside = check_parameter_bounds(x, profile, free)
-    if outside:
-        notes.append(outside)
+        model, z = _refit(model, z, data, holdout, profile, after["train"], notes, progress)
+    x, written, precision = _written(model, z, data, profile.nominal)
+    _closing_notes(notes, profile, x, free, scale_held_by, refines)
     return Identification(
         parameters=x,
-        algorithm=algo,
+        algorithm=settings.algorithm,
         free=[NAMES[i] for i in free],
         held=[NAMES[i] for i in held],
         scale_held_by=scale_held_by,
         train_poses=len(train),
-        holdout_poses=len(hold_idx),
+        holdout_poses=len(data) - len(train),
         before=before,
         after=after,
         written=written,
@@ -360,6 +293,175 @@ def identify(
         screening=screening,
         notes=notes,
     )
+
+
+def _split(data: PoseData, settings: IdentifySettings) -> tuple[PoseData, PoseData | None]:
+    """Step 1: the training poses and the held-out poses (None when none are held out)."""
+    train_idx, hold_idx = split_holdout(data, settings.holdout_fraction, settings.seed)
+    return data.subset(train_idx), data.subset(hold_idx) if len(hold_idx) else None
+
+
+def _screen(
+    data: PoseData,
+    profile: ArmProfile,
+    lengths: tuple[LengthReference, ...],
+    settings: IdentifySettings,
+) -> tuple[Screening, PoseData]:
+    """Step 0: the screening, and the kept poses (their counts checked before and after)."""
+    check_pose_counts(seat_counts(data), settings.holdout_fraction)
+    screening = screen_poses(
+        data, profile, lengths, lambda d: _free(d, profile, lengths, settings.weak_std_mm)
+    )
+    data = data.subset(screening.kept)
+    check_pose_counts(seat_counts(data), settings.holdout_fraction)
+    return screening, data
+
+
+def _free_set(
+    train: PoseData, profile: ArmProfile, lengths: tuple[LengthReference, ...], weak_std_mm: float
+) -> tuple[list[int], str | None, np.ndarray]:
+    """Step 2: the held parameters, the length holding the scale, and the free indices, refused
+    when too few directions or too few residuals per parameter are left."""
+    held, scale_held_by = _choose_free(train, profile, lengths, weak_std_mm)
+    free = np.array([i for i in range(27) if i not in held])
+    _check_redundancy(train, free)
+    return held, scale_held_by, free
+
+
+def _fit(
+    model: ResidualModel,
+    profile: ArmProfile,
+    settings: IdentifySettings,
+    history: np.ndarray,
+    notes: list[str],
+    progress: Callable[[str, int, float], None] | None,
+    cancel: threading.Event | None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Step 3: the free parameters the algorithm finds on the training poses, and the history
+    (``history`` unchanged when no swarm runs)."""
+    algo = settings.algorithm
+    z = profile.nominal[model.free]
+    if algo in ("mcso", "cso", "mcso+lm"):
+        swarm = _run_swarm(
+            _swarm_model(model, settings.seed, notes),
+            profile,
+            "cso" if algo == "cso" else "mcso",
+            settings,
+            progress,
+            cancel,
+        )
+        history = swarm.history
+        z = swarm.x
+    if algo in _REFINED:
+        if progress:
+            progress("least squares", 0, float(history[-1]))
+        z = fit_least_squares(model, z).x
+    return z, history
+
+
+def _swarm_model(model: ResidualModel, seed: int, notes: list[str]) -> ResidualModel:
+    """The swarm's model: on at most 200 representative training poses per seat, said in a note
+    when that leaves poses out."""
+    train = model.data
+    few = representative(train, SWARM_POSES_PER_SEAT, seed)
+    if len(few) < len(train):
+        notes.append(
+            f"the swarm ran on {len(few)} representative training poses (at most "
+            f"{SWARM_POSES_PER_SEAT} per seat, farthest apart in joint space); least squares "
+            "and every figure on all poses"
+        )
+    return ResidualModel(train.subset(few), model.lengths, base=model.base, free=model.free)
+
+
+def _validate(
+    nominal: np.ndarray,
+    x_train: np.ndarray,
+    train: PoseData,
+    holdout: PoseData | None,
+    lengths: tuple[LengthReference, ...],
+    notes: list[str],
+) -> tuple[dict[str, Evaluation], dict[str, Evaluation]]:
+    """Step 4's first figures: nominal and the training fit on the training and held-out poses;
+    refused when the fit is no better than nominal on the held-out poses."""
+    before = _evaluate(nominal, train, holdout, lengths)
+    after = _evaluate(x_train, train, holdout, lengths)
+    if holdout is None:
+        notes.append("no poses held out: the result is not validated")
+    elif after["holdout"].objective_mm >= before["holdout"].objective_mm:
+        shown_after = f"{after['holdout'].objective_mm:.4f}"
+        shown_before = f"{before['holdout'].objective_mm:.4f}"
+        # compared as printed: "worse than (2.6216 vs 2.6216)" read as a contradiction
+        worse = "worse than" if float(shown_after) > float(shown_before) else "no better than"
+        raise IdentificationError(
+            f"the fit is {worse} nominal on held-out poses "
+            f"(F {shown_after} mm after vs {shown_before} mm before): collect more poses, "
+            "spread over the whole joint range, in more than one seat"
+        )
+    return before, after
+
+
+def _refit(
+    model: ResidualModel,
+    z: np.ndarray,
+    data: PoseData,
+    holdout: PoseData,
+    profile: ArmProfile,
+    train_fit: Evaluation,
+    notes: list[str],
+    progress: Callable[[str, int, float], None] | None,
+) -> tuple[ResidualModel, np.ndarray]:
+    """Validated: let every captured pose count, by least squares from the validated solution
+    ``z`` of ``model``; the model on all poses and its free parameters."""
+    if progress:
+        progress("refit", 0, train_fit.objective_mm)
+    model = ResidualModel(data, model.lengths, base=profile.nominal.copy(), free=model.free)
+    z = fit_least_squares(model, z).x
+    notes.append(
+        f"validated on {len(holdout)} held-out poses, then refit by least squares on all "
+        f"{len(data)} poses (the parameters written)"
+    )
+    return model, z
+
+
+def _written(
+    model: ResidualModel, z: np.ndarray, data: PoseData, nominal: np.ndarray
+) -> tuple[np.ndarray, dict[str, Evaluation], Uncertainty]:
+    """Step 4 for the parameters written, ``z`` of ``model``: all 27, nominal and they on all
+    poses, and their precision, refused when the residuals contradict the model
+    (:func:`armcal.calib.plausibility.check_consistency`)."""
+    x = model.full(z)[0]
+    written = {
+        "before": evaluation(nominal, data, model.lengths),
+        "after": evaluation(x, data, model.lengths),
+    }
+    jac, residuals = model.jacobian(z), model.residuals(z)
+    check_consistency(model, z, jac, residuals)
+    return x, written, uncertainty(jac, residuals, list(model.free), 3 * len(model.data.seat_names))
+
+
+def _closing_notes(
+    notes: list[str],
+    profile: ArmProfile,
+    x: np.ndarray,
+    free: np.ndarray,
+    scale_held_by: str | None,
+    refines: bool,
+) -> None:
+    """The notes on the written result: the held scale, a swarm's unrefined minimum, and
+    parameters far outside the profile's bounds."""
+    if scale_held_by:
+        notes.append(
+            f"no length reference: the scale is held by fixing {scale_held_by} at nominal; "
+            "give --length A-B=MM (a bar between two seats) to identify it"
+        )
+    if not refines:
+        notes.append(
+            "the predicted accuracy is that of the least-squares minimum; the swarm alone stops "
+            "short of it, so the errors away from the seats are larger (use mcso+lm)"
+        )
+    outside = check_parameter_bounds(x, profile, free)
+    if outside:
+        notes.append(outside)
 
 
 def _check_redundancy(train: PoseData, free: np.ndarray) -> None:

@@ -193,54 +193,32 @@ def minimize_swarm(
     if not isinstance(settings, SwarmSettings):
         raise ConfigError(f"settings must be a SwarmSettings, got {type(settings).__name__}")
     lower, upper, x0 = _check_box(lower, upper, x0)
-    s = settings
-    p = s.n_chickens
-    mcso = algorithm == "mcso"
-    greedy = s.memory == "personal_best" or (s.memory == "auto" and not mcso)
     is_cancelled = _cancel_check(cancel)
-    frame = _Frame.of(s.coordinates, x0, lower, upper)
-    rng_init, rng_roles, rng_hens, rng_normal, rng_pick = _streams(seed)
-
-    # Steps 1-2: initial swarm uniform in the box, x0 as its first member; evaluate.
-    x_init = lower + rng_init.random((p, lower.size)) * (upper - lower)
-    x_init[0] = x0
-    z = np.clip((x_init - frame.offset) / frame.scale, frame.zlo, frame.zhi)
-    x_eval = np.clip(frame.offset + z * frame.scale, lower, upper)
-    f = _evaluate(objective, x_eval, p)
-    ibest = int(np.argmin(f))
-    zbest, xbest, fbest = z[ibest].copy(), x_eval[ibest].copy(), float(f[ibest])
-
-    history = np.empty(s.iterations + 1)
-    history[0] = fbest
-    draws = _Draws(s, mcso, lower.size, rng_hens, rng_normal, rng_pick)
-    families = _Families(s)
-    nit, cancelled = 0, False
-    for t in range(1, s.iterations + 1):
-        if is_cancelled():
-            cancelled = True
-            break
-        normals, u_hens, u_pick = draws.next(t)
-        if (t - 1) % s.regroup_every == 0:
-            families.regroup(f, rng_roles)
-        z_trial, x_trial = _move(
-            s, families, frame, z, f, zbest, fbest, t, mcso, normals, u_hens, u_pick, lower, upper
-        )
-        f_trial = _evaluate(objective, x_trial, p)
-        fbest = _accept(z, f, z_trial, x_trial, f_trial, greedy, zbest, xbest, fbest)
-        history[t] = fbest
-        nit = t
-        if callback is not None and (t % s.callback_every == 0 or t == s.iterations):
-            callback(t, fbest, xbest.copy())
-
+    frame = _Frame.of(settings.coordinates, x0, lower, upper)
+    rng_init, *rngs = _streams(seed)
+    swarm = _initial_swarm(objective, frame, lower, upper, x0, settings.n_chickens, rng_init)
+    history, cancelled = _iterate(
+        objective,
+        settings,
+        algorithm == "mcso",
+        frame,
+        lower,
+        upper,
+        swarm,
+        rngs,
+        callback,
+        is_cancelled,
+    )
+    nit = history.size - 1
     if cancelled:
-        message = f"cancelled after {nit} of {s.iterations} iterations"
+        message = f"cancelled after {nit} of {settings.iterations} iterations"
     else:
         message = f"{nit} iterations done"
     return SwarmResult(
-        x=xbest,
-        fun=fbest,
-        history=history[: nit + 1].copy(),
-        nfev=p * (nit + 1),
+        x=swarm.xbest,
+        fun=swarm.fbest,
+        history=history,
+        nfev=settings.n_chickens * (nit + 1),
         nit=nit,
         cancelled=cancelled,
         message=message,
@@ -341,14 +319,92 @@ class _Families:
         self.fl = rng.uniform(self._s.fl_range[0], self._s.fl_range[1], nc)
 
 
+@dataclass
+class _Swarm:
+    """The state a run carries from one iteration to the next: every chicken's position in
+    search coordinates and its F, and the best point found (in both coordinates) with its F."""
+
+    z: np.ndarray
+    f: np.ndarray
+    zbest: np.ndarray
+    xbest: np.ndarray
+    fbest: float
+
+
+def _initial_swarm(
+    objective: Callable[[np.ndarray], np.ndarray],
+    frame: _Frame,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    x0: np.ndarray,
+    p: int,
+    rng: np.random.Generator,
+) -> _Swarm:
+    """Steps 1-2: initial swarm uniform in the box, x0 as its first member; evaluate."""
+    x_init = lower + rng.random((p, lower.size)) * (upper - lower)
+    x_init[0] = x0
+    z = np.clip((x_init - frame.offset) / frame.scale, frame.zlo, frame.zhi)
+    x_eval = np.clip(frame.offset + z * frame.scale, lower, upper)
+    f = _evaluate(objective, x_eval, p)
+    ibest = int(np.argmin(f))
+    return _Swarm(z, f, z[ibest].copy(), x_eval[ibest].copy(), float(f[ibest]))
+
+
+def _iterate(
+    objective: Callable[[np.ndarray], np.ndarray],
+    s: SwarmSettings,
+    mcso: bool,
+    frame: _Frame,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    swarm: _Swarm,
+    rngs: list[np.random.Generator],
+    callback: Callable[[int, float, np.ndarray], None] | None,
+    is_cancelled: Callable[[], bool],
+) -> tuple[np.ndarray, bool]:
+    """Steps 3-7, iterated on ``swarm`` until the last iteration or a cancel: the best-so-far
+    history (the initial swarm's first), and whether the run was cancelled."""
+    rng_roles, rng_hens, rng_normal, rng_pick = rngs
+    greedy = s.memory == "personal_best" or (s.memory == "auto" and not mcso)
+    history = np.empty(s.iterations + 1)
+    history[0] = swarm.fbest
+    draws = _Draws(s, mcso, lower.size, rng_hens, rng_normal, rng_pick)
+    families = _Families(s)
+    nit, cancelled = 0, False
+    for t in range(1, s.iterations + 1):
+        if is_cancelled():
+            cancelled = True
+            break
+        normals, u_hens, u_pick = draws.next(t)
+        if (t - 1) % s.regroup_every == 0:
+            families.regroup(swarm.f, rng_roles)
+        z_trial, x_trial = _move(
+            s, families, frame, swarm, t, mcso, normals, u_hens, u_pick, lower, upper
+        )
+        f_trial = _evaluate(objective, x_trial, s.n_chickens)
+        swarm.fbest = _accept(
+            swarm.z,
+            swarm.f,
+            z_trial,
+            x_trial,
+            f_trial,
+            greedy,
+            swarm.zbest,
+            swarm.xbest,
+            swarm.fbest,
+        )
+        history[t] = swarm.fbest
+        nit = t
+        if callback is not None and (t % s.callback_every == 0 or t == s.iterations):
+            callback(t, swarm.fbest, swarm.xbest.copy())
+    return history[: nit + 1].copy(), cancelled
+
+
 def _move(
     s: SwarmSettings,
     families: _Families,
     frame: _Frame,
-    z: np.ndarray,
-    f: np.ndarray,
-    zbest: np.ndarray,
-    fbest: float,
+    swarm: _Swarm,
     t: int,
     mcso: bool,
     normals: np.ndarray,
@@ -361,16 +417,17 @@ def _move(
     eq 16 and 17's weights for iteration ``t``."""
     w1 = math.sin(math.pi / 2 * t / s.iterations)
     w2 = math.cos(math.pi / 2 * t / s.iterations)
+    z = swarm.z
     z_trial = np.empty_like(z)
     x_trial = np.empty_like(z)
     # "best" coordinates: shift the origin to the best point for this move, and back.
-    zb = zbest.copy() if s.coordinates == "best" else np.zeros(z.shape[1])
+    zb = swarm.zbest.copy() if s.coordinates == "best" else np.zeros(z.shape[1])
     fam = families
     _propose(
         z - zb,
-        f,
-        zbest - zb,
-        fbest,
+        swarm.f,
+        swarm.zbest - zb,
+        swarm.fbest,
         fam.roosters,
         fam.hens,
         fam.mates,
@@ -445,7 +502,18 @@ def _propose(
     Meng's reference code moves chickens one after another, each seeing the moves before it;
     with a batched objective all moves use the state at the start of the iteration.
     """
-    nr, nh, nc, d = roosters.size, hens.size, chicks.size, z.shape[1]
+    _move_roosters(z, f, zbest, roosters, normals, u_pick, mcso, w1, w2, cap, z_out)
+    _move_hens(
+        z, f, zbest, fbest, roosters, hens, mates, u_hens, u_pick, mcso, w2, c2_relative, cap, z_out
+    )
+    _move_chicks(z, chicks, mothers, fl, w2 if mcso else 1.0, z_out)
+    _clip_to_box(z_out, zlo, zhi, offset, scale, lower, upper, x_out)
+
+
+@njit(cache=True)
+def _move_roosters(z, f, zbest, roosters, normals, u_pick, mcso, w1, w2, cap, z_out):
+    """The roosters' moves: toward the best point (mCSO) or a random step (CSO)."""
+    nr, d = roosters.size, z.shape[1]
     for a in range(nr):
         i = roosters[a]
         if mcso:
@@ -466,6 +534,15 @@ def _propose(
                     sigma = _capped_exp((f[kk] - f[i]) / (abs(f[i]) + _EPS), cap)
             for j in range(d):
                 z_out[i, j] = z[i, j] * (1.0 + sigma * normals[a, j])
+
+
+@njit(cache=True)
+def _move_hens(
+    z, f, zbest, fbest, roosters, hens, mates, u_hens, u_pick, mcso, w2, c2_relative, cap, z_out
+):
+    """The hens' moves: toward their own rooster and toward the best point (mCSO) or a random
+    chicken ranked above them (CSO)."""
+    nr, nh, d = roosters.size, hens.size, z.shape[1]
     for a in range(nh):
         i = hens[a]
         r1 = roosters[mates[a]]
@@ -498,14 +575,24 @@ def _propose(
                 + c1 * u_hens[a, 0, j] * (z[r1, j] - z[i, j])
                 + c2 * u_hens[a, 1, j] * (target - z[i, j])
             )
-    self_w = w2 if mcso else 1.0
-    for a in range(nc):
-        # eq 15 / 21: follow the mother with coefficient FL.
+
+
+@njit(cache=True)
+def _move_chicks(z, chicks, mothers, fl, self_w, z_out):
+    """The chicks' moves, eq 15 / 21: follow the mother with coefficient FL (the self term
+    weighted by w2 in mCSO)."""
+    d = z.shape[1]
+    for a in range(chicks.size):
         i, mo = chicks[a], mothers[a]
         for j in range(d):
             z_out[i, j] = self_w * z[i, j] + fl[a] * (z[mo, j] - z[i, j])
-    # Clip to the box (paper section 4), then map to caller units, clipped again so rounding in
-    # offset + z * scale can never step outside [lower, upper].
+
+
+@njit(cache=True)
+def _clip_to_box(z_out, zlo, zhi, offset, scale, lower, upper, x_out):
+    """Clip to the box (paper section 4), then map to caller units, clipped again so rounding in
+    offset + z * scale can never step outside [lower, upper]."""
+    d = z_out.shape[1]
     for i in range(z_out.shape[0]):
         for j in range(d):
             v = min(max(z_out[i, j], zlo[j]), zhi[j])
