@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import queue
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping
 
 from armcal.drivers import canopen_codec as co
 from armcal.drivers.alarms import AlarmBook
@@ -25,6 +25,7 @@ from armcal.drivers.link import LinkKeeper
 class PoseStream:
     """Assembles, judges and queues the poses of one bus.
 
+    :param joint_of: the joint (1..6) of each node ID, in joint order (a sample's order).
     :param counter_overflow: SYNC counter runs 1..this; 0: SYNC without a counter.
     :param sync_window_s: drop TPDOs later than this after their SYNC (None: any time before
         the next SYNC).
@@ -38,7 +39,7 @@ class PoseStream:
 
     def __init__(
         self,
-        node_ids: Sequence[int],
+        joint_of: Mapping[int, int],
         *,
         counter_overflow: int,
         sync_window_s: float | None,
@@ -49,8 +50,8 @@ class PoseStream:
         scaling: Callable[[], JointScaling],
         samples: queue.Queue[Sample],
     ) -> None:
-        self.node_ids = tuple(node_ids)
-        self._joint_of = {n: j + 1 for j, n in enumerate(self.node_ids)}
+        self._joint_of = joint_of
+        self.node_ids = tuple(joint_of)
         self._counter_overflow, self._sync_window_s = counter_overflow, sync_window_s
         self._attribution, self._link = attribution, link
         self._alarms, self._heartbeats = alarms, heartbeats

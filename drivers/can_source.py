@@ -123,7 +123,7 @@ class CanEncoderSource(EncoderSource):
         self._samples: queue.Queue[Sample] = queue.Queue(SAMPLE_QUEUE_LEN)
         self._link = LinkKeeper(self.channel, self.record_fault, self._drain)
         self._poses = PoseStream(
-            self.node_ids,
+            self._joint_of,
             counter_overflow=self.sync_counter_overflow,
             sync_window_s=self.sync_window_s,
             attribution=self._attribution,
@@ -136,7 +136,7 @@ class CanEncoderSource(EncoderSource):
         self._port = CanPort(self.interface, self.channel, self._link)
         self._sdo = SdoReader(self._port.send, self._joint_of, self.sdo_timeout_s)
         self._nmt = NmtMaster(
-            self.node_ids, self._port.send, self._alarms, self.record_fault, enabled=start_nodes
+            self._joint_of, self._port.send, self._alarms, self.record_fault, enabled=start_nodes
         )
         self._sync = SyncProducer(
             self.sync_rate_hz, self.sync_counter_overflow, self._port.send, self._fault

@@ -3,7 +3,7 @@ again when one reboots or leaves operational, so that every node answers SYNC.""
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping
 
 from armcal.drivers import canopen_codec as co
 from armcal.drivers.alarms import AlarmBook
@@ -13,27 +13,27 @@ from armcal.drivers.errors import DriverError, EncoderFaultError
 class NmtMaster:
     """Sends NMT start when the source is to start the nodes (``enabled``); else nothing.
 
+    :param joint_of: the joint (1..6) of each node ID, in joint order.
     :param alarms: a node that reboots has no errors any more.
     :param record: records the reboot (``EncoderSource.record_fault``).
     """
 
     def __init__(
         self,
-        node_ids: Sequence[int],
+        joint_of: Mapping[int, int],
         send: Callable[[int, bytes], None],
         alarms: AlarmBook,
         record: Callable[[DriverError, float], object],
         *,
         enabled: bool,
     ) -> None:
-        self.node_ids, self.enabled = tuple(node_ids), enabled
-        self._joint_of = {n: j + 1 for j, n in enumerate(self.node_ids)}
+        self._joint_of, self.enabled = joint_of, enabled
         self._send, self._alarms, self._record = send, alarms, record
 
     def start_all(self) -> None:
         """Every node to operational (at open, and after a reopen)."""
         if self.enabled:
-            for node in self.node_ids:
+            for node in self._joint_of:
                 self._send(*co.nmt(co.NMT_START, node))
 
     def on_heartbeat(self, node: int, data: bytes, timestamp_s: float) -> None:
